@@ -1,0 +1,83 @@
+//! The robot adapter: how the tick engine runs actions. The sim adapter sends
+//! them to the sim; a real robot's adapter calls its own stack. See
+//! `deploy/README.md` for writing one.
+
+use hbt_protocol::message::{ActionCommand, ActionHandle, ActionState, ActionStatus};
+use hbt_protocol::{GroundAction, RobotIdx};
+use std::collections::HashMap;
+
+/// Runs durative actions. The engine starts an action once, polls it on every
+/// tick that reaches it, and halts it when its branch is abandoned or patched
+/// away. Handles are never reused within a mission.
+pub trait RobotAdapter {
+    fn start(&mut self, handle: ActionHandle, action: &GroundAction);
+    fn poll(&mut self, handle: ActionHandle) -> ActionState;
+    /// Stops an action; a no-op for one that has already finished.
+    fn halt(&mut self, handle: ActionHandle);
+    /// A status reported by whatever executes the actions (the sim's status key).
+    fn on_status(&mut self, _status: &ActionStatus) {}
+}
+
+/// The adapter for the simulated world: start/halt become commands for the sim,
+/// and statuses from the sim answer polls.
+#[derive(Debug)]
+pub struct SimAdapter {
+    robot: RobotIdx,
+    outbox: Vec<ActionCommand>,
+    states: HashMap<ActionHandle, ActionState>,
+}
+
+impl SimAdapter {
+    pub fn new(robot: RobotIdx) -> SimAdapter {
+        SimAdapter {
+            robot,
+            outbox: Vec::new(),
+            states: HashMap::new(),
+        }
+    }
+
+    /// The commands for the sim since the last call.
+    pub fn take_commands(&mut self) -> Vec<ActionCommand> {
+        std::mem::take(&mut self.outbox)
+    }
+}
+
+impl RobotAdapter for SimAdapter {
+    fn start(&mut self, handle: ActionHandle, action: &GroundAction) {
+        self.states.insert(handle, ActionState::Running);
+        self.outbox.push(ActionCommand::Start {
+            robot: self.robot,
+            handle,
+            action: action.clone(),
+        });
+    }
+
+    fn poll(&mut self, handle: ActionHandle) -> ActionState {
+        match self.states.get(&handle).copied() {
+            Some(ActionState::Running) => ActionState::Running,
+            Some(done) => {
+                self.states.remove(&handle);
+                done
+            }
+            // Never started here (or already reported): nothing runs.
+            None => ActionState::Failure,
+        }
+    }
+
+    fn halt(&mut self, handle: ActionHandle) {
+        if self.states.remove(&handle) == Some(ActionState::Running) {
+            self.outbox.push(ActionCommand::Halt {
+                robot: self.robot,
+                handle,
+            });
+        }
+    }
+
+    fn on_status(&mut self, status: &ActionStatus) {
+        // Only statuses of runs we still track count; a late one for a halted
+        // run is dropped.
+        if let Some(s) = self.states.get_mut(&status.handle) {
+            *s = status.state;
+        }
+    }
+}

@@ -1,0 +1,177 @@
+//! The agent role: one robot's tree, belief, engine and adapter, as a sans-IO
+//! state machine. It takes tick messages and patches, and gives tick reports,
+//! patch acks and (through its adapter) action commands.
+
+use crate::adapter::RobotAdapter;
+use crate::engine::Engine;
+use crate::extension::{ancestor_conditions, extend_locally};
+use hbt_protocol::belief::Belief;
+use hbt_protocol::message::{CallHelp, FailureNode, Join, LocalExtension, PatchAck, PatchMsg, TickMsg, TickReport};
+use hbt_protocol::planning::Planner;
+use hbt_protocol::tree::{DelegationId, IdAllocator};
+use hbt_protocol::{NodeId, NodeKind, PatchError, PatchOp, RobotIdx, Status, Subtree, Tree};
+use std::collections::HashSet;
+use std::sync::Arc;
+
+/// Local extensions one robot may make within one tick before it stops and
+/// reports (a bound on work per tick, not on the mission).
+pub const MAX_EXTENSIONS_PER_TICK: usize = 64;
+
+pub struct Agent<A: RobotAdapter> {
+    robot: RobotIdx,
+    planner: Arc<Planner>,
+    tree: Tree,
+    belief: Belief,
+    engine: Engine,
+    adapter: A,
+    ids: IdAllocator,
+    /// Failure nodes already reported with a call for help.
+    helped: HashSet<NodeId>,
+    /// Delegations already reported as served.
+    served: HashSet<DelegationId>,
+    last_visited: u32,
+}
+
+impl<A: RobotAdapter> Agent<A> {
+    pub fn new(robot: RobotIdx, planner: Arc<Planner>, adapter: A) -> Agent<A> {
+        Agent {
+            belief: Belief::new(planner.statics().clone()),
+            robot,
+            planner,
+            tree: Tree::new(),
+            engine: Engine::new((robot.0 as u64) << 40),
+            adapter,
+            ids: IdAllocator::robot(robot),
+            helped: HashSet::new(),
+            served: HashSet::new(),
+            last_visited: 0,
+        }
+    }
+
+    pub fn robot(&self) -> RobotIdx {
+        self.robot
+    }
+
+    pub fn tree(&self) -> &Tree {
+        &self.tree
+    }
+
+    pub fn adapter_mut(&mut self) -> &mut A {
+        &mut self.adapter
+    }
+
+    pub fn belief(&self) -> &Belief {
+        &self.belief
+    }
+
+    /// Nodes visited by the last tick (for the engine benchmark and reports).
+    pub fn last_visited(&self) -> u32 {
+        self.last_visited
+    }
+
+    /// The first message of a robot: what it sees.
+    pub fn join(&mut self, msg: &TickMsg) -> Join {
+        self.belief.update(self.planner.domain(), &msg.observation);
+        Join {
+            robot: self.robot,
+            observation: msg.observation.clone(),
+        }
+    }
+
+    /// Every action node in `sub` must be one of this robot's own actions
+    /// (defence in depth: Alex never sends another's, a forged patch might).
+    fn check_actions(&self, sub: &Subtree) -> Result<(), PatchError> {
+        if let NodeKind::Action(a) = &sub.kind {
+            let kind = self.planner.domain().robot_kind(self.robot);
+            if a.robot != self.robot
+                || kind.actions.get(a.schema as usize).is_none_or(|s| s.params.len() != a.args.len())
+                || a.args.first() != Some(&self.planner.domain().robots[self.robot.index()].object)
+            {
+                return Err(PatchError::ForeignAction {
+                    action: format!("{a:?}"),
+                });
+            }
+        }
+        sub.children.iter().try_for_each(|c| self.check_actions(c))
+    }
+
+    /// Applies a patch from Alex between ticks, halting any running action it removes.
+    pub fn on_patch(&mut self, msg: &PatchMsg) -> PatchAck {
+        let result = (|| {
+            for op in &msg.patch.ops {
+                if let PatchOp::Replace { subtree, .. } | PatchOp::Insert { subtree, .. } = op {
+                    self.check_actions(subtree)?;
+                }
+            }
+            let applied = self.tree.apply(&msg.patch)?;
+            self.engine.forget(&applied.removed, &mut self.adapter);
+            self.helped.retain(|id| !applied.removed.contains(id));
+            Ok(applied.version)
+        })();
+        PatchAck {
+            robot: self.robot,
+            patch: msg.patch.id,
+            result,
+        }
+    }
+
+    /// One tick: update the belief, tick the tree, extend it locally while the
+    /// robot can, and report failure nodes it cannot fix as calls for help.
+    pub fn on_tick(&mut self, msg: &TickMsg) -> TickReport {
+        for s in &msg.statuses {
+            self.adapter.on_status(s);
+        }
+        let domain = self.planner.domain().clone();
+        self.belief.update(&domain, &msg.observation);
+        let mut report = TickReport {
+            robot: self.robot,
+            tick: msg.tick,
+            tree_version: 0,
+            status: Status::Running,
+            observation: msg.observation.clone(),
+            failures: Vec::new(),
+            local: Vec::new(),
+            call_help: Vec::new(),
+            served: Vec::new(),
+            started: Vec::new(),
+        };
+        let mut costs = None;
+        for round in 0..=MAX_EXTENSIONS_PER_TICK {
+            let out = self.engine.tick(&self.tree, self.belief.state(), &mut self.adapter);
+            self.last_visited = out.visited;
+            report.status = out.status.unwrap_or(Status::Failure);
+            for d in out.served {
+                if self.served.insert(d) {
+                    report.served.push(d);
+                }
+            }
+            report.started.extend(out.started.into_iter().map(|(_, a)| a));
+            let Some(s) = out.failure else { break };
+            let node = self.tree.slot(s).id;
+            let NodeKind::Condition(condition) = self.tree.slot(s).kind else { break };
+            if self.helped.contains(&node) || round == MAX_EXTENSIONS_PER_TICK {
+                break;
+            }
+            report.failures.push(FailureNode { node, condition });
+            let costs = costs.get_or_insert_with(|| self.planner.h_add(self.belief.state()));
+            match extend_locally(&self.planner, self.robot, &self.tree, s, self.belief.state(), costs, &mut self.ids) {
+                Some((patch, action)) => {
+                    let applied = self.tree.apply(&patch).expect("a local patch of the current version applies");
+                    self.engine.forget(&applied.removed, &mut self.adapter);
+                    report.local.push(LocalExtension { node, condition, action, patch });
+                }
+                None => {
+                    self.helped.insert(node);
+                    report.call_help.push(CallHelp {
+                        node,
+                        condition,
+                        ancestors: ancestor_conditions(&self.tree, s),
+                    });
+                    break;
+                }
+            }
+        }
+        report.tree_version = self.tree.version();
+        report
+    }
+}

@@ -1,0 +1,220 @@
+//! The tick engine: the paper's semantics (eq. 1 and its Fallback/Parallel
+//! analogues) with Running, over a [`Tree`] it does not own.
+//!
+//! Composites are reactive (no memory): every tick starts from the root and
+//! re-evaluates every condition on the way, so a disturbance is noticed at the
+//! next tick. An action that ran last tick and is not reached this tick is
+//! halted (its branch was abandoned); one that a patch removes is halted by
+//! [`Engine::forget`].
+
+use crate::adapter::RobotAdapter;
+use hbt_protocol::action::holds;
+use hbt_protocol::message::{ActionHandle, ActionState};
+use hbt_protocol::tree::{DelegationId, ExpandedBy, NodeTag};
+use hbt_protocol::{AtomSet, GroundAction, NodeId, NodeKind, Status, Tree};
+use std::collections::HashMap;
+
+/// What one tick of a tree gave.
+#[derive(Clone, Debug, Default)]
+pub struct TickOutcome {
+    pub status: Option<Status>,
+    /// The failure node: the condition whose failure made the tree fail.
+    pub failure: Option<u32>,
+    /// Delegated subtrees that succeeded.
+    pub served: Vec<DelegationId>,
+    /// Actions started this tick.
+    pub started: Vec<(NodeId, GroundAction)>,
+    /// Actions that reported failure this tick.
+    pub action_failures: Vec<NodeId>,
+    /// Nodes visited.
+    pub visited: u32,
+}
+
+/// Run-time state of a tree: which actions run, under which handles.
+#[derive(Debug, Default)]
+pub struct Engine {
+    running: HashMap<NodeId, ActionHandle>,
+    now_running: HashMap<NodeId, ActionHandle>,
+    next_handle: u64,
+    handle_base: u64,
+}
+
+struct Ctx<'a> {
+    tree: &'a Tree,
+    belief: &'a AtomSet,
+    adapter: &'a mut dyn RobotAdapter,
+    out: TickOutcome,
+}
+
+impl Engine {
+    /// `handle_base` keeps handles of different robots apart (robot index << 40).
+    pub fn new(handle_base: u64) -> Engine {
+        Engine {
+            handle_base,
+            ..Engine::default()
+        }
+    }
+
+    /// Ticks the tree once from the root.
+    pub fn tick(&mut self, tree: &Tree, belief: &AtomSet, adapter: &mut dyn RobotAdapter) -> TickOutcome {
+        self.now_running.clear();
+        let mut cx = Ctx {
+            tree,
+            belief,
+            adapter,
+            out: TickOutcome::default(),
+        };
+        let (status, cause) = self.tick_node(&mut cx, Tree::ROOT_SLOT);
+        cx.out.status = Some(status);
+        if status == Status::Failure {
+            cx.out.failure = cause;
+        }
+        // Halt what ran last tick and was not reached now.
+        for (id, h) in self.running.drain() {
+            if !self.now_running.contains_key(&id) {
+                cx.adapter.halt(h);
+            }
+        }
+        std::mem::swap(&mut self.running, &mut self.now_running);
+        cx.out
+    }
+
+    /// The node ids of running actions.
+    pub fn running(&self) -> impl Iterator<Item = NodeId> + '_ {
+        self.running.keys().copied()
+    }
+
+    /// Halts the actions among `removed` (nodes a patch took out).
+    pub fn forget(&mut self, removed: &[NodeId], adapter: &mut dyn RobotAdapter) {
+        for id in removed {
+            if let Some(h) = self.running.remove(id) {
+                adapter.halt(h);
+            }
+        }
+    }
+
+    fn tick_node(&mut self, cx: &mut Ctx<'_>, s: u32) -> (Status, Option<u32>) {
+        cx.out.visited += 1;
+        let node = cx.tree.slot(s);
+        let result = match &node.kind {
+            NodeKind::Sequence => {
+                let mut r = (Status::Success, None);
+                for &c in &node.children {
+                    let x = self.tick_node(cx, c);
+                    if x.0 != Status::Success {
+                        r = x;
+                        break;
+                    }
+                }
+                r
+            }
+            NodeKind::Fallback => {
+                let mut r = (Status::Failure, None);
+                for &c in &node.children {
+                    let x = self.tick_node(cx, c);
+                    if x.0 != Status::Failure {
+                        r = (x.0, None);
+                        break;
+                    }
+                    // The last failing child's cause is the one to extend.
+                    r.1 = x.1;
+                }
+                r
+            }
+            NodeKind::Parallel { success_threshold } => {
+                let n = node.children.len() as u32;
+                let k = (*success_threshold).min(n);
+                let (mut ok, mut failed, mut cause) = (0, 0, None);
+                for &c in &node.children {
+                    let x = self.tick_node(cx, c);
+                    match x.0 {
+                        Status::Success => ok += 1,
+                        Status::Failure => {
+                            failed += 1;
+                            cause = cause.or(x.1);
+                        }
+                        Status::Running => {}
+                    }
+                }
+                let status = if ok >= k {
+                    Status::Success
+                } else if failed > n - k {
+                    Status::Failure
+                } else {
+                    Status::Running
+                };
+                if status != Status::Running {
+                    // A finished Parallel stops the children still running.
+                    self.halt_below(cx, s);
+                }
+                (status, if status == Status::Failure { cause } else { None })
+            }
+            NodeKind::Condition(lit) => {
+                if holds(cx.belief, lit) {
+                    (Status::Success, None)
+                } else {
+                    (Status::Failure, Some(s))
+                }
+            }
+            NodeKind::Wait { condition, .. } => {
+                if holds(cx.belief, condition) {
+                    (Status::Success, None)
+                } else {
+                    (Status::Running, None)
+                }
+            }
+            NodeKind::Action(action) => {
+                let id = node.id;
+                let state = match self.running.get(&id).copied().or_else(|| self.now_running.get(&id).copied()) {
+                    Some(h) => {
+                        let st = cx.adapter.poll(h);
+                        if st == ActionState::Running {
+                            self.now_running.insert(id, h);
+                        } else {
+                            self.running.remove(&id);
+                            self.now_running.remove(&id);
+                        }
+                        st
+                    }
+                    None => {
+                        let h = ActionHandle(self.handle_base | self.next_handle);
+                        self.next_handle += 1;
+                        cx.adapter.start(h, action);
+                        cx.out.started.push((id, action.clone()));
+                        self.now_running.insert(id, h);
+                        ActionState::Running
+                    }
+                };
+                match state {
+                    ActionState::Running => (Status::Running, None),
+                    ActionState::Success => (Status::Success, None),
+                    ActionState::Failure => {
+                        cx.out.action_failures.push(id);
+                        (Status::Failure, None)
+                    }
+                }
+            }
+        };
+        if result.0 == Status::Success
+            && let NodeTag::Expansion {
+                by: ExpandedBy::Delegated { delegation, .. },
+                ..
+            } = &node.tag
+        {
+            cx.out.served.push(*delegation);
+        }
+        result
+    }
+
+    /// Halts every action running (this tick) below slot `s`.
+    fn halt_below(&mut self, cx: &mut Ctx<'_>, s: u32) {
+        for &c in &cx.tree.slot(s).children {
+            let id = cx.tree.slot(c).id;
+            if let Some(h) = self.now_running.remove(&id) {
+                self.running.remove(&id);
+                cx.adapter.halt(h);
+            }
+            self.halt_below(cx, c);
+        }
+    }
+}

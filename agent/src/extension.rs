@@ -1,0 +1,50 @@
+//! Independent extension (PA-BT): a failed condition `c` that the robot's own
+//! library can achieve is replaced by `Fallback(c, Sequence(pre(a)..., a))`.
+
+use hbt_protocol::planning::{Costs, Planner};
+use hbt_protocol::tree::{expansion_subtree, ExpandedBy, IdAllocator, NodeTag};
+use hbt_protocol::{AtomSet, GroundAction, Literal, NodeKind, Patch, PatchOp, RobotIdx, Tree};
+
+/// The conditions that the expansions above slot `s` achieve, nearest first:
+/// an achiever for `s` that needs one of them undone would go round in a cycle.
+pub fn ancestor_conditions(tree: &Tree, s: u32) -> Vec<Literal> {
+    let mut out = Vec::new();
+    let mut cur = tree.parent(s);
+    while let Some(p) = cur {
+        if let NodeTag::Expansion { condition, .. } = &tree.slot(p).tag {
+            out.push(*condition);
+        }
+        cur = tree.parent(p);
+    }
+    out
+}
+
+/// The local extension of the failed condition at slot `s`, if the robot's own
+/// library achieves it without a cycle: the patch and the chosen action.
+pub fn extend_locally(
+    planner: &Planner,
+    robot: RobotIdx,
+    tree: &Tree,
+    s: u32,
+    belief: &AtomSet,
+    costs: &Costs,
+    ids: &mut IdAllocator,
+) -> Option<(Patch, GroundAction)> {
+    let NodeKind::Condition(condition) = tree.slot(s).kind else {
+        return None;
+    };
+    let mut exclude = ancestor_conditions(tree, s);
+    exclude.push(condition);
+    let (op, _) = planner.best_achiever(robot, &condition, belief, costs, &exclude)?;
+    let pre = planner.ordered_pre(op, belief, costs);
+    let subtree = expansion_subtree(condition, &pre, &op.action, ExpandedBy::Local, ids);
+    let patch = Patch {
+        id: ids.patch(),
+        base_version: tree.version(),
+        ops: vec![PatchOp::Replace {
+            target: tree.slot(s).id,
+            subtree,
+        }],
+    };
+    Some((patch, op.action.clone()))
+}

@@ -1,0 +1,375 @@
+//! Alex, the coordinator, as a sans-IO state machine: task initialization, the
+//! failure queue, delegated extension and its retirement, a mirror of every
+//! robot's tree, and the mission-level failure checks (no achiever, livelock).
+
+use crate::reasoner::{AssignRequest, Reasoner};
+use hbt_protocol::action::holds;
+use hbt_protocol::belief::Belief;
+use hbt_protocol::message::{CallHelp, Join, PatchAck, PatchMsg, TickReport};
+use hbt_protocol::planning::Planner;
+use hbt_protocol::tree::{expansion_subtree, DelegationId, ExpandedBy, IdAllocator, NodeTag};
+use hbt_protocol::{GroundAction, Literal, NodeId, NodeKind, Patch, PatchError, PatchOp, RobotIdx, Subtree, Tree};
+use std::collections::{BTreeMap, HashMap, VecDeque};
+use std::sync::Arc;
+
+/// How often one condition may be delegated before Alex calls it a livelock.
+pub const MAX_DELEGATIONS_PER_CONDITION: u32 = 8;
+
+/// How often the world may come back to a state it has left before Alex calls
+/// it a livelock (expansions undoing each other).
+pub const MAX_STATE_RETURNS: u32 = 3;
+
+/// Something Alex decided, for the run's log.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub enum Decision {
+    Initialized { robot: RobotIdx, goals: Vec<Literal> },
+    Delegated {
+        delegation: DelegationId,
+        requester: RobotIdx,
+        helper: RobotIdx,
+        condition: Literal,
+        action: GroundAction,
+        reason: String,
+    },
+    Retired { delegation: DelegationId, helper: RobotIdx, requester: RobotIdx, condition: Literal },
+    PatchRefused { robot: RobotIdx, error: PatchError },
+}
+
+/// Why the mission cannot be completed.
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+#[error("{reason}")]
+pub struct MissionFailure {
+    pub reason: String,
+}
+
+#[derive(Clone, Debug)]
+struct Delegation {
+    condition: Literal,
+    requester: RobotIdx,
+    /// The Wait node in the requester's tree.
+    wait: NodeId,
+    helper: RobotIdx,
+    /// The delegated subtree's root in the helper's tree.
+    subtree: NodeId,
+}
+
+/// Counters for the run's summary.
+#[derive(Clone, Debug, Default, PartialEq, Eq)]
+pub struct AlexStats {
+    pub reasoner_calls: u64,
+    pub delegations: u64,
+    pub retired: u64,
+    pub local_extensions: u64,
+    pub patches_sent: u64,
+    pub patches_refused: u64,
+}
+
+pub struct Alex {
+    planner: Arc<Planner>,
+    reasoner: Box<dyn Reasoner>,
+    goals: Vec<Literal>,
+    mirrors: Vec<Tree>,
+    view: Belief,
+    joined: Vec<bool>,
+    queue: VecDeque<(RobotIdx, CallHelp)>,
+    active: BTreeMap<DelegationId, Delegation>,
+    to_retire: Vec<DelegationId>,
+    next_delegation: u64,
+    ids: IdAllocator,
+    per_condition: HashMap<Literal, u32>,
+    seen_states: HashMap<u64, u32>,
+    last_state: Option<u64>,
+    outbox: Vec<PatchMsg>,
+    decisions: Vec<Decision>,
+    stats: AlexStats,
+}
+
+impl Alex {
+    pub fn new(planner: Arc<Planner>, reasoner: Box<dyn Reasoner>, goals: Vec<Literal>) -> Alex {
+        let n = planner.domain().robots.len();
+        Alex {
+            view: Belief::new(planner.statics().clone()),
+            planner,
+            reasoner,
+            goals,
+            mirrors: vec![Tree::new(); n],
+            joined: vec![false; n],
+            queue: VecDeque::new(),
+            active: BTreeMap::new(),
+            to_retire: Vec::new(),
+            next_delegation: 1,
+            ids: IdAllocator::alex(),
+            per_condition: HashMap::new(),
+            seen_states: HashMap::new(),
+            last_state: None,
+            outbox: Vec::new(),
+            decisions: Vec::new(),
+            stats: AlexStats::default(),
+        }
+    }
+
+    pub fn stats(&self) -> &AlexStats {
+        &self.stats
+    }
+
+    pub fn reasoner_name(&self) -> &str {
+        self.reasoner.name()
+    }
+
+    /// Alex's copy of a robot's tree.
+    pub fn mirror(&self, r: RobotIdx) -> &Tree {
+        &self.mirrors[r.index()]
+    }
+
+    /// The calls for help not yet answered (the failure queue).
+    pub fn queue_len(&self) -> usize {
+        self.queue.len()
+    }
+
+    pub fn on_join(&mut self, j: &Join) {
+        if let Some(x) = self.joined.get_mut(j.robot.index()) {
+            *x = true;
+            self.view.update(self.planner.domain(), &j.observation);
+        }
+    }
+
+    pub fn all_joined(&self) -> bool {
+        self.joined.iter().all(|j| *j)
+    }
+
+    fn busy(&self) -> Vec<u32> {
+        let mut b = vec![0; self.mirrors.len()];
+        for d in self.active.values() {
+            b[d.helper.index()] += 1;
+        }
+        b
+    }
+
+    fn send(&mut self, robot: RobotIdx, ops: Vec<PatchOp>) {
+        let mirror = &mut self.mirrors[robot.index()];
+        let patch = Patch {
+            id: self.ids.patch(),
+            base_version: mirror.version(),
+            ops,
+        };
+        mirror.apply(&patch).expect("Alex's patches are built against its mirror");
+        self.stats.patches_sent += 1;
+        self.outbox.push(PatchMsg { robot, patch });
+    }
+
+    /// Task initialization: each goal condition goes to the robot that can
+    /// achieve it at the least estimated cost, as a Sequence of goals at the
+    /// root of its tree. Goals that do not hold yet enter the failure queue in
+    /// the form of those robots' first failure nodes.
+    pub fn initialize(&mut self) -> Result<Vec<PatchMsg>, MissionFailure> {
+        let d = self.planner.domain().clone();
+        let mut per_robot: Vec<Vec<Literal>> = vec![Vec::new(); self.mirrors.len()];
+        let busy = vec![0; self.mirrors.len()];
+        for g in self.goals.clone() {
+            let req = AssignRequest {
+                condition: g,
+                requester: None,
+                ancestors: &[],
+                view: self.view.state(),
+                busy: &busy,
+            };
+            self.stats.reasoner_calls += 1;
+            let a = self.reasoner.assign(&req).map_err(|e| MissionFailure {
+                reason: format!("this task cannot be completed: goal {} cannot be achieved: {}", d.fmt_lit(&g), e.why),
+            })?;
+            per_robot[a.robot.index()].push(g);
+        }
+        for (r, goals) in per_robot.into_iter().enumerate() {
+            if goals.is_empty() {
+                continue;
+            }
+            let robot = RobotIdx(r as u16);
+            let ops = goals
+                .iter()
+                .enumerate()
+                .map(|(i, g)| PatchOp::Insert {
+                    parent: NodeId::ROOT,
+                    index: i as u32,
+                    subtree: Subtree {
+                        id: self.ids.node(),
+                        kind: NodeKind::Condition(*g),
+                        tag: NodeTag::Goal,
+                        children: Vec::new(),
+                    },
+                })
+                .collect();
+            self.send(robot, ops);
+            self.decisions.push(Decision::Initialized { robot, goals });
+        }
+        Ok(std::mem::take(&mut self.outbox))
+    }
+
+    /// Takes a robot's tick report: its observation, its local extensions (applied
+    /// to the mirror), served delegations and calls for help.
+    pub fn on_report(&mut self, rep: &TickReport) {
+        let r = rep.robot.index();
+        if r >= self.mirrors.len() {
+            return;
+        }
+        self.view.update(self.planner.domain(), &rep.observation);
+        for ext in &rep.local {
+            self.stats.local_extensions += 1;
+            if let Err(error) = self.mirrors[r].apply(&ext.patch) {
+                self.stats.patches_refused += 1;
+                self.decisions.push(Decision::PatchRefused { robot: rep.robot, error });
+            }
+        }
+        for d in &rep.served {
+            if self.active.get(d).is_some_and(|x| x.helper == rep.robot) && !self.to_retire.contains(d) {
+                self.to_retire.push(*d);
+            }
+        }
+        for h in &rep.call_help {
+            self.queue.push_back((rep.robot, h.clone()));
+        }
+    }
+
+    pub fn on_ack(&mut self, ack: &PatchAck) {
+        if let Err(error) = &ack.result {
+            self.stats.patches_refused += 1;
+            self.decisions.push(Decision::PatchRefused { robot: ack.robot, error: error.clone() });
+        }
+    }
+
+    /// Ends Alex's part of a tick: retires served delegations, answers every
+    /// call for help in the queue, and checks for livelock. Returns the patches
+    /// to send, or why the mission cannot be completed.
+    pub fn end_tick(&mut self) -> Result<Vec<PatchMsg>, MissionFailure> {
+        let d = self.planner.domain().clone();
+        for id in std::mem::take(&mut self.to_retire) {
+            self.retire(id);
+        }
+        while let Some((requester, help)) = self.queue.pop_front() {
+            self.delegate(requester, help)?;
+        }
+        // Livelock: the world keeps coming back to a state it left.
+        let fp = self.view.state().fingerprint();
+        if self.last_state != Some(fp) {
+            let n = self.seen_states.entry(fp).or_insert(0);
+            *n += 1;
+            if *n > MAX_STATE_RETURNS {
+                let unmet: Vec<String> = self
+                    .goals
+                    .iter()
+                    .filter(|g| !holds(self.view.state(), g))
+                    .map(|g| d.fmt_lit(g))
+                    .collect();
+                return Err(MissionFailure {
+                    reason: format!(
+                        "livelock: the world came back to the same state {} times while {} stayed unmet (expansions undo each other)",
+                        *n, unmet.join(", ")
+                    ),
+                });
+            }
+            self.last_state = Some(fp);
+        }
+        Ok(std::mem::take(&mut self.outbox))
+    }
+
+    fn retire(&mut self, id: DelegationId) {
+        let Some(del) = self.active.remove(&id) else { return };
+        if self.mirrors[del.helper.index()].contains(del.subtree) {
+            self.send(del.helper, vec![PatchOp::Remove { target: del.subtree }]);
+        }
+        if self.mirrors[del.requester.index()].contains(del.wait) {
+            // The requester checks the condition itself again, so a later
+            // disturbance becomes a new failure node and a new delegation.
+            let subtree = Subtree::leaf(self.ids.node(), NodeKind::Condition(del.condition));
+            self.send(del.requester, vec![PatchOp::Replace { target: del.wait, subtree }]);
+        }
+        self.stats.retired += 1;
+        self.decisions.push(Decision::Retired {
+            delegation: id,
+            helper: del.helper,
+            requester: del.requester,
+            condition: del.condition,
+        });
+    }
+
+    fn delegate(&mut self, requester: RobotIdx, help: CallHelp) -> Result<(), MissionFailure> {
+        let d = self.planner.domain().clone();
+        if !self.mirrors[requester.index()].contains(help.node) {
+            return Ok(()); // The node is gone already (patched away): nothing to do.
+        }
+        let n = self.per_condition.entry(help.condition).or_insert(0);
+        *n += 1;
+        if *n > MAX_DELEGATIONS_PER_CONDITION {
+            return Err(MissionFailure {
+                reason: format!(
+                    "livelock: {} was delegated {} times and keeps failing",
+                    d.fmt_lit(&help.condition),
+                    MAX_DELEGATIONS_PER_CONDITION
+                ),
+            });
+        }
+        let busy = self.busy();
+        let req = AssignRequest {
+            condition: help.condition,
+            requester: Some(requester),
+            ancestors: &help.ancestors,
+            view: self.view.state(),
+            busy: &busy,
+        };
+        self.stats.reasoner_calls += 1;
+        let a = self.reasoner.assign(&req).map_err(|e| MissionFailure {
+            reason: format!(
+                "this task cannot be completed: {} needs {}, and {}",
+                d.robots[requester.index()].name,
+                d.fmt_lit(&help.condition),
+                e.why
+            ),
+        })?;
+        let delegation = DelegationId(self.next_delegation);
+        self.next_delegation += 1;
+        let by = ExpandedBy::Delegated { delegation, requester };
+        let subtree = expansion_subtree(help.condition, &a.pre, &a.action, by, &mut self.ids);
+        let root = subtree.id;
+        if a.robot == requester {
+            // The requester itself after all (e.g. once it is less busy): extend in place.
+            self.send(requester, vec![PatchOp::Replace { target: help.node, subtree }]);
+        } else {
+            self.send(a.robot, vec![PatchOp::Insert { parent: NodeId::ROOT, index: 0, subtree }]);
+            let wait = self.ids.node();
+            let w = Subtree::leaf(
+                wait,
+                NodeKind::Wait {
+                    condition: help.condition,
+                    delegation,
+                    helper: a.robot,
+                },
+            );
+            self.send(requester, vec![PatchOp::Replace { target: help.node, subtree: w }]);
+            self.active.insert(
+                delegation,
+                Delegation {
+                    condition: help.condition,
+                    requester,
+                    wait,
+                    helper: a.robot,
+                    subtree: root,
+                },
+            );
+        }
+        self.stats.delegations += 1;
+        self.decisions.push(Decision::Delegated {
+            delegation,
+            requester,
+            helper: a.robot,
+            condition: help.condition,
+            action: a.action,
+            reason: a.reason,
+        });
+        Ok(())
+    }
+
+    /// Decisions made since the last call.
+    pub fn take_decisions(&mut self) -> Vec<Decision> {
+        std::mem::take(&mut self.decisions)
+    }
+}
+

@@ -1,0 +1,10 @@
+//! Alex, the coordinator of hbt: task initialization, the failure queue, the
+//! reasoners (symbolic by default), delegated extension and tree mirrors.
+
+pub mod alex;
+pub mod reasoner;
+pub mod symbolic;
+
+pub use alex::{Alex, AlexStats, Decision, MissionFailure};
+pub use reasoner::{AssignRequest, Assignment, NoAchiever, Reasoner};
+pub use symbolic::SymbolicReasoner;

@@ -1,0 +1,45 @@
+//! The robot kinds and scenarios shipped inside the binary, so `hbt run cafe`
+//! works from any directory. The files under `deploy/robots` and
+//! `deploy/scenarios` are the sources; a file on disk always wins.
+
+use hbt_protocol::load::{load_scenario, load_scenario_text, LoadError, LoadOptions};
+use hbt_protocol::Scenario;
+use std::path::{Path, PathBuf};
+
+pub const KINDS: &[(&str, &str)] = &[
+    ("arm", include_str!("../robots/arm.toml")),
+    ("quadruped", include_str!("../robots/quadruped.toml")),
+    ("drone", include_str!("../robots/drone.toml")),
+];
+
+pub const SCENARIOS: &[(&str, &str)] = &[
+    ("cafe", include_str!("../scenarios/cafe.toml")),
+    ("apple_handover", include_str!("../scenarios/apple_handover.toml")),
+    ("rooftop_parcel", include_str!("../scenarios/rooftop_parcel.toml")),
+];
+
+pub fn options() -> LoadOptions<'static> {
+    LoadOptions { builtin_kinds: KINDS }
+}
+
+/// Loads `arg`: a scenario file, or the name of a built-in scenario.
+pub fn load(arg: &str) -> Result<Scenario, LoadError> {
+    let path = Path::new(arg);
+    if path.exists() || arg.ends_with(".toml") || arg.contains('/') {
+        return load_scenario(path, options());
+    }
+    match SCENARIOS.iter().find(|(n, _)| *n == arg) {
+        Some((name, text)) => load_scenario_text(
+            PathBuf::from(format!("<built-in>/scenarios/{name}.toml")),
+            text.to_string(),
+            options(),
+        ),
+        None => Err(LoadError::File {
+            file: path.to_path_buf(),
+            message: format!(
+                "no such file, and no built-in scenario of that name (built-in: {})",
+                SCENARIOS.iter().map(|(n, _)| *n).collect::<Vec<_>>().join(", ")
+            ),
+        }),
+    }
+}

@@ -1,0 +1,7 @@
+//! The `hbt` command's library: the built-in files, the in-process driver and
+//! the run's printed report. The binary (`main.rs`) parses arguments and calls
+//! into here; the end-to-end tests call the same functions.
+
+pub mod builtin;
+pub mod mission;
+pub mod report;

@@ -1,0 +1,282 @@
+//! The in-process driver: the sim, Alex and one agent per robot in one process,
+//! messages passed in memory, in lock-step. Deterministic for a seed.
+//!
+//! One tick, in order: the sim fires due disturbances and checks the goal;
+//! every robot gets its observation and action statuses, ticks its tree
+//! (extending it locally as far as it can) and reports to Alex; its action
+//! commands go to the sim; Alex retires served delegations, answers every call
+//! for help and sends patches, which the robots apply before the next tick;
+//! then the sim advances every running action by one tick.
+
+use hbt_agent::{Agent, SimAdapter};
+use hbt_coordinator::{Alex, Decision, SymbolicReasoner};
+use hbt_protocol::message::{PatchMsg, TickReport};
+use hbt_protocol::planning::{Planner, PlanningError};
+use hbt_protocol::{Domain, GroundAction, Literal, RobotIdx, Scenario, Subtree};
+use hbt_sim::{Sim, SimEvent};
+use serde::Serialize;
+use std::sync::Arc;
+
+/// Knobs of one run.
+#[derive(Clone, Debug, Default)]
+pub struct MissionOptions {
+    pub seed: u64,
+    /// Overrides the scenario's `max_ticks`.
+    pub max_ticks: Option<u32>,
+}
+
+/// Something that happened during a run, in order.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub enum Event {
+    Initialized { robot: RobotIdx, goals: Vec<Literal> },
+    Disturbance { tick: u64, description: String },
+    FailureNode { tick: u64, robot: RobotIdx, condition: Literal },
+    LocalExtension { tick: u64, robot: RobotIdx, condition: Literal, action: GroundAction },
+    CallHelp { tick: u64, robot: RobotIdx, condition: Literal },
+    Delegated { tick: u64, requester: RobotIdx, helper: RobotIdx, condition: Literal, action: GroundAction, reason: String },
+    Retired { tick: u64, helper: RobotIdx, requester: RobotIdx, condition: Literal },
+    ActionStarted { tick: u64, action: GroundAction },
+    ActionFinished { tick: u64, action: GroundAction, ok: bool, reason: Option<String> },
+    PatchRefused { tick: u64, robot: RobotIdx, error: String },
+}
+
+impl Event {
+    /// One line for the terminal.
+    pub fn describe(&self, d: &Domain) -> String {
+        let name = |r: &RobotIdx| d.robots[r.index()].name.clone();
+        match self {
+            Event::Initialized { robot, goals } => format!(
+                "[init] {} <- goals: {}",
+                name(robot),
+                goals.iter().map(|g| d.fmt_lit(g)).collect::<Vec<_>>().join(", ")
+            ),
+            Event::Disturbance { tick, description } => format!("[t={tick}] world: disturbance: {description}"),
+            Event::FailureNode { tick, robot, condition } => {
+                format!("[t={tick}] {}: failure node {}", name(robot), d.fmt_lit(condition))
+            }
+            Event::LocalExtension { tick, robot, condition, action } => format!(
+                "[t={tick}] {}: local extension {} <- {}",
+                name(robot),
+                d.fmt_lit(condition),
+                d.fmt_action(action)
+            ),
+            Event::CallHelp { tick, robot, condition } => {
+                format!("[t={tick}] {}: call_help {}", name(robot), d.fmt_lit(condition))
+            }
+            Event::Delegated { tick, requester, helper, condition, action, reason } => format!(
+                "[t={tick}] alex: delegated {} from {} to {}: {} ({reason})",
+                d.fmt_lit(condition),
+                name(requester),
+                name(helper),
+                d.fmt_action(action)
+            ),
+            Event::Retired { tick, helper, requester, condition } => format!(
+                "[t={tick}] alex: {} holds; retired {}'s subtree, {} checks it again",
+                d.fmt_lit(condition),
+                name(helper),
+                name(requester)
+            ),
+            Event::ActionStarted { tick, action } => format!("[t={tick}] sim: start {}", d.fmt_action(action)),
+            Event::ActionFinished { tick, action, ok: true, .. } => format!("[t={tick}] sim: done {}", d.fmt_action(action)),
+            Event::ActionFinished { tick, action, reason, .. } => format!(
+                "[t={tick}] sim: FAILED {}: {}",
+                d.fmt_action(action),
+                reason.as_deref().unwrap_or("failed")
+            ),
+            Event::PatchRefused { tick, robot, error } => format!("[t={tick}] {}: patch refused: {error}", name(robot)),
+        }
+    }
+}
+
+/// A robot's tree at the end of the run.
+#[derive(Clone, Debug, Serialize)]
+pub struct FinalTree {
+    pub robot: String,
+    pub version: u64,
+    pub nodes: usize,
+    #[serde(skip)]
+    pub tree: Subtree,
+}
+
+/// The outcome of a run; `--json` prints it.
+#[derive(Clone, Debug, Serialize)]
+pub struct MissionResult {
+    pub scenario: String,
+    pub seed: u64,
+    pub success: bool,
+    pub reason: String,
+    pub ticks: u64,
+    /// Actions completed successfully.
+    pub actions: u64,
+    pub actions_failed: u64,
+    pub local_extensions: u64,
+    pub delegations: u64,
+    pub reasoner_calls: u64,
+    pub reasoner: String,
+    /// Nodes per robot in the final trees.
+    pub tree_nodes: std::collections::BTreeMap<String, usize>,
+    #[serde(skip)]
+    pub final_trees: Vec<FinalTree>,
+}
+
+/// The static facts of the world as the sim drew it.
+fn statics(sim: &Sim, d: &Domain) -> hbt_protocol::AtomSet {
+    let mut s = d.empty_set();
+    for a in sim.state().iter().filter(|a| d.is_static(a.pred)) {
+        s.insert(&a);
+    }
+    s
+}
+
+/// Runs a mission to its end: the goal holds, Alex says why it cannot, or
+/// the tick bound is reached.
+pub fn run_in_process(
+    scenario: Arc<Scenario>,
+    opts: &MissionOptions,
+    on_event: &mut dyn FnMut(&Event),
+) -> Result<MissionResult, PlanningError> {
+    let d = scenario.domain.clone();
+    let mut sim = Sim::new(scenario.clone(), opts.seed);
+    let planner = Arc::new(Planner::new(d.clone(), statics(&sim, &d))?);
+    let robots: Vec<RobotIdx> = (0..d.robots.len() as u16).map(RobotIdx).collect();
+    let mut agents: Vec<Agent<SimAdapter>> =
+        robots.iter().map(|&r| Agent::new(r, planner.clone(), SimAdapter::new(r))).collect();
+    let reasoner = Box::new(SymbolicReasoner::new(planner.clone()));
+    let mut alex = Alex::new(planner.clone(), reasoner, scenario.goal.clone());
+    let max_ticks = opts.max_ticks.unwrap_or(scenario.max_ticks) as u64;
+
+    for (r, agent) in robots.iter().zip(agents.iter_mut()) {
+        let msg = sim.tick_msg(*r);
+        alex.on_join(&agent.join(&msg));
+    }
+    let mut outcome: Option<(bool, String)> = None;
+    match alex.initialize() {
+        Ok(patches) => deliver(&patches, &mut agents, &mut alex, 0, on_event),
+        Err(f) => outcome = Some((false, f.reason)),
+    }
+    emit_decisions(&mut alex, 0, on_event);
+
+    while outcome.is_none() {
+        let tick = sim.tick();
+        for e in sim.begin_tick() {
+            emit_sim(e, tick, on_event);
+        }
+        if sim.goal_holds() {
+            outcome = Some((true, format!("every goal condition holds after {tick} ticks")));
+            break;
+        }
+        if tick >= max_ticks {
+            outcome = Some((false, format!("the tick bound ({max_ticks}) was reached before the goal held")));
+            break;
+        }
+        for (r, agent) in robots.iter().zip(agents.iter_mut()) {
+            let msg = sim.tick_msg(*r);
+            let rep = agent.on_tick(&msg);
+            emit_report(&rep, on_event);
+            for cmd in agent.adapter_mut().take_commands() {
+                for e in sim.on_command(cmd) {
+                    emit_sim(e, tick, on_event);
+                }
+            }
+            alex.on_report(&rep);
+        }
+        match alex.end_tick() {
+            Ok(patches) => {
+                emit_decisions(&mut alex, tick, on_event);
+                deliver(&patches, &mut agents, &mut alex, tick, on_event);
+                // Halts caused by patches go to the sim before it advances.
+                for agent in agents.iter_mut() {
+                    for cmd in agent.adapter_mut().take_commands() {
+                        sim.on_command(cmd);
+                    }
+                }
+            }
+            Err(f) => {
+                emit_decisions(&mut alex, tick, on_event);
+                outcome = Some((false, f.reason));
+                break;
+            }
+        }
+        for e in sim.end_tick() {
+            emit_sim(e, tick, on_event);
+        }
+    }
+    let (success, reason) = outcome.expect("the loop ends with an outcome");
+    let final_trees: Vec<FinalTree> = agents
+        .iter()
+        .map(|a| FinalTree {
+            robot: d.robots[a.robot().index()].name.clone(),
+            version: a.tree().version(),
+            nodes: a.tree().len(),
+            tree: a.tree().snapshot(),
+        })
+        .collect();
+    let stats = alex.stats().clone();
+    Ok(MissionResult {
+        scenario: scenario.name.clone(),
+        seed: opts.seed,
+        success,
+        reason,
+        ticks: sim.tick(),
+        actions: sim.actions_completed(),
+        actions_failed: sim.actions_failed(),
+        local_extensions: stats.local_extensions,
+        delegations: stats.delegations,
+        reasoner_calls: stats.reasoner_calls,
+        reasoner: alex.reasoner_name().to_string(),
+        tree_nodes: final_trees.iter().map(|t| (t.robot.clone(), t.nodes)).collect(),
+        final_trees,
+    })
+}
+
+fn deliver(
+    patches: &[PatchMsg],
+    agents: &mut [Agent<SimAdapter>],
+    alex: &mut Alex,
+    tick: u64,
+    on_event: &mut dyn FnMut(&Event),
+) {
+    for p in patches {
+        let ack = agents[p.robot.index()].on_patch(p);
+        if let Err(e) = &ack.result {
+            on_event(&Event::PatchRefused { tick, robot: p.robot, error: e.to_string() });
+        }
+        alex.on_ack(&ack);
+    }
+}
+
+fn emit_report(rep: &TickReport, on_event: &mut dyn FnMut(&Event)) {
+    let (tick, robot) = (rep.tick, rep.robot);
+    for f in &rep.failures {
+        on_event(&Event::FailureNode { tick, robot, condition: f.condition });
+    }
+    for l in &rep.local {
+        on_event(&Event::LocalExtension { tick, robot, condition: l.condition, action: l.action.clone() });
+    }
+    for h in &rep.call_help {
+        on_event(&Event::CallHelp { tick, robot, condition: h.condition });
+    }
+}
+
+fn emit_decisions(alex: &mut Alex, tick: u64, on_event: &mut dyn FnMut(&Event)) {
+    for d in alex.take_decisions() {
+        let e = match d {
+            Decision::Initialized { robot, goals } => Event::Initialized { robot, goals },
+            Decision::Delegated { requester, helper, condition, action, reason, .. } => {
+                Event::Delegated { tick, requester, helper, condition, action, reason }
+            }
+            Decision::Retired { helper, requester, condition, .. } => Event::Retired { tick, helper, requester, condition },
+            Decision::PatchRefused { robot, error } => Event::PatchRefused { tick, robot, error: error.to_string() },
+        };
+        on_event(&e);
+    }
+}
+
+fn emit_sim(e: SimEvent, tick: u64, on_event: &mut dyn FnMut(&Event)) {
+    let e = match e {
+        SimEvent::ActionStarted { action, .. } => Event::ActionStarted { tick, action },
+        SimEvent::ActionFinished { action, ok, reason, .. } => Event::ActionFinished { tick, action, ok, reason },
+        SimEvent::Disturbance { tick, description } => Event::Disturbance { tick, description },
+    };
+    on_event(&e);
+}

@@ -1,0 +1,165 @@
+//! The vocabulary of one mission: types, objects, predicates, robot kinds and
+//! robots, plus the dense atom index and the names used to print everything.
+
+use crate::action::{ActionSchema, GroundAction};
+use crate::atom::{Atom, Literal};
+use crate::state::{AtomIndexer, AtomSet};
+use crate::symbols::{ObjId, PredId, RobotIdx, TypeId};
+use std::path::PathBuf;
+use std::sync::Arc;
+
+/// A declared object with its type tags (a bit mask over [`Domain::types`]).
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct ObjectDecl {
+    pub name: String,
+    pub types: u64,
+}
+
+/// A predicate; `is_static` when no action of the team adds or deletes it.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Predicate {
+    pub name: String,
+    pub params: Vec<TypeId>,
+    pub is_static: bool,
+}
+
+/// A robot kind: a library of actions, loaded from one file.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct RobotKind {
+    pub name: String,
+    pub source: PathBuf,
+    pub actions: Vec<ActionSchema>,
+}
+
+/// A robot of the team.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Robot {
+    pub name: String,
+    pub kind: usize,
+    /// The robot as an object (what `?self` binds to).
+    pub object: ObjId,
+}
+
+/// Everything the processes of a mission share about its vocabulary.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Domain {
+    pub types: Vec<String>,
+    pub objects: Vec<ObjectDecl>,
+    pub predicates: Vec<Predicate>,
+    pub kinds: Vec<RobotKind>,
+    pub robots: Vec<Robot>,
+    pub(crate) indexer: Arc<AtomIndexer>,
+}
+
+impl Domain {
+    /// An empty set over this domain's atoms.
+    pub fn empty_set(&self) -> AtomSet {
+        AtomSet::new(self.indexer.clone())
+    }
+
+    pub fn atom_index(&self, atom: &Atom) -> usize {
+        self.indexer.index(atom)
+    }
+
+    pub fn object(&self, name: &str) -> Option<ObjId> {
+        self.objects
+            .iter()
+            .position(|o| o.name == name)
+            .map(|i| ObjId(i as u16))
+    }
+
+    pub fn predicate(&self, name: &str) -> Option<PredId> {
+        self.predicates
+            .iter()
+            .position(|p| p.name == name)
+            .map(|i| PredId(i as u16))
+    }
+
+    pub fn type_id(&self, name: &str) -> Option<TypeId> {
+        self.types
+            .iter()
+            .position(|t| t == name)
+            .map(|i| TypeId(i as u8))
+    }
+
+    pub fn robot(&self, name: &str) -> Option<RobotIdx> {
+        self.robots
+            .iter()
+            .position(|r| r.name == name)
+            .map(|i| RobotIdx(i as u16))
+    }
+
+    pub fn robot_of_object(&self, obj: ObjId) -> Option<RobotIdx> {
+        self.robots
+            .iter()
+            .position(|r| r.object == obj)
+            .map(|i| RobotIdx(i as u16))
+    }
+
+    pub fn has_type(&self, obj: ObjId, ty: TypeId) -> bool {
+        self.objects[obj.0 as usize].types & (1u64 << ty.0) != 0
+    }
+
+    /// The objects of a type, in declaration order.
+    pub fn objects_of(&self, ty: TypeId) -> impl Iterator<Item = ObjId> + '_ {
+        (0..self.objects.len() as u16)
+            .map(ObjId)
+            .filter(move |o| self.has_type(*o, ty))
+    }
+
+    pub fn is_static(&self, pred: PredId) -> bool {
+        self.predicates[pred.0 as usize].is_static
+    }
+
+    pub fn robot_kind(&self, robot: RobotIdx) -> &RobotKind {
+        &self.kinds[self.robots[robot.index()].kind]
+    }
+
+    pub fn schema(&self, action: &GroundAction) -> &ActionSchema {
+        &self.robot_kind(action.robot).actions[action.schema as usize]
+    }
+
+    pub fn obj_name(&self, o: ObjId) -> &str {
+        self.objects
+            .get(o.0 as usize)
+            .map(|d| d.name.as_str())
+            .unwrap_or("?")
+    }
+
+    /// `on(bottle, counter)`.
+    pub fn fmt_atom(&self, a: &Atom) -> String {
+        let p = &self.predicates[a.pred.0 as usize];
+        let args: Vec<&str> = a.args[..p.params.len()]
+            .iter()
+            .map(|o| self.obj_name(*o))
+            .collect();
+        format!("{}({})", p.name, args.join(", "))
+    }
+
+    /// `on(bottle, counter)` or `not closed(fridge)`.
+    pub fn fmt_lit(&self, l: &Literal) -> String {
+        if l.positive {
+            self.fmt_atom(&l.atom)
+        } else {
+            format!("not {}", self.fmt_atom(&l.atom))
+        }
+    }
+
+    /// `quad.Grab(bottle, human)`.
+    pub fn fmt_action(&self, a: &GroundAction) -> String {
+        let schema = self.schema(a);
+        let args: Vec<&str> = a.args[1..].iter().map(|o| self.obj_name(*o)).collect();
+        format!(
+            "{}.{}({})",
+            self.robots[a.robot.index()].name,
+            schema.name,
+            args.join(", ")
+        )
+    }
+
+    /// A comma-separated list of names, for "valid names are ..." messages.
+    pub fn list_names<'a>(names: impl Iterator<Item = &'a str>) -> String {
+        let v: Vec<&str> = names.collect();
+        v.join(", ")
+    }
+}

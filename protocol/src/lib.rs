@@ -1,0 +1,29 @@
+//! The shared language of hbt: the domain model (objects, predicates, atoms,
+//! action schemas), the behavior tree as data, tree patches, wire messages and
+//! their codec, and the relaxed-planning estimates that the agent and Alex both
+//! use. Pure: no I/O beyond reading the files it is asked to load.
+
+pub mod action;
+pub mod atom;
+pub mod belief;
+pub mod codec;
+pub mod domain;
+pub mod load;
+pub mod message;
+pub mod patch;
+pub mod planning;
+pub mod render;
+pub mod scenario;
+pub mod state;
+pub mod symbols;
+pub mod tree;
+
+pub use action::{ActionSchema, GroundAction};
+pub use atom::{Atom, Literal};
+pub use domain::Domain;
+pub use scenario::Scenario;
+pub use state::AtomSet;
+pub use symbols::{ObjId, PredId, RobotIdx, TypeId};
+pub use message::Status;
+pub use patch::{Patch, PatchError, PatchId, PatchOp};
+pub use tree::{NodeId, NodeKind, Subtree, Tree};

@@ -1,0 +1,150 @@
+//! The TOML shapes of robot kind files and scenario files, as written.
+
+use serde::Deserialize;
+use toml::Spanned;
+
+pub(crate) type S = Spanned<String>;
+
+/// A robot kind file (`deploy/robots/<kind>.toml`).
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(crate) struct RawKind {
+    pub kind: S,
+    #[serde(default)]
+    #[allow(dead_code)]
+    pub description: String,
+    #[serde(default)]
+    pub types: Vec<S>,
+    #[serde(default)]
+    pub predicates: Vec<S>,
+    #[serde(default, rename = "action")]
+    pub actions: Vec<RawAction>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(crate) struct RawAction {
+    pub name: S,
+    #[serde(default)]
+    pub params: Vec<S>,
+    #[serde(default)]
+    pub pre: Vec<S>,
+    #[serde(default)]
+    pub add: Vec<S>,
+    #[serde(default)]
+    pub del: Vec<S>,
+    #[serde(default)]
+    pub when: Vec<RawWhen>,
+    #[serde(default = "one")]
+    pub duration: Spanned<u32>,
+    /// Free text: where the action comes from, fixes to the source, and so on.
+    #[serde(default)]
+    #[allow(dead_code)]
+    pub note: String,
+}
+
+fn one() -> Spanned<u32> {
+    Spanned::new(0..0, 1)
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(crate) struct RawWhen {
+    #[serde(default)]
+    pub forall: Vec<S>,
+    #[serde(default, rename = "if")]
+    pub cond: Vec<S>,
+    #[serde(default)]
+    pub add: Vec<S>,
+    #[serde(default)]
+    pub del: Vec<S>,
+}
+
+/// A scenario file (`deploy/scenarios/<name>.toml`).
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(crate) struct RawScenario {
+    pub name: String,
+    #[serde(default)]
+    pub description: String,
+    #[serde(default)]
+    pub robot_dir: Option<String>,
+    #[serde(default = "default_max_ticks")]
+    pub max_ticks: u32,
+    #[serde(default = "zero")]
+    pub action_failure_p: Spanned<f64>,
+    #[serde(default)]
+    pub types: Vec<S>,
+    #[serde(default)]
+    pub predicates: Vec<S>,
+    #[serde(default)]
+    pub objects: Vec<S>,
+    #[serde(default)]
+    pub init: Vec<S>,
+    pub goal: Vec<S>,
+    #[serde(rename = "robot")]
+    pub robots: Vec<RawRobot>,
+    #[serde(default)]
+    pub randomize: Vec<RawRandomize>,
+    #[serde(default, rename = "disturbance")]
+    pub disturbances: Vec<RawDisturbance>,
+    #[serde(default)]
+    pub observation: Option<RawObservation>,
+}
+
+fn zero() -> Spanned<f64> {
+    Spanned::new(0..0, 0.0)
+}
+
+fn default_max_ticks() -> u32 {
+    200
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(crate) struct RawRobot {
+    pub name: S,
+    pub kind: S,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(crate) struct RawRandomize {
+    pub atom: S,
+    pub choices: Vec<S>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(crate) struct RawDisturbance {
+    #[serde(default)]
+    pub at_tick: Option<u32>,
+    #[serde(default)]
+    pub when: Vec<S>,
+    #[serde(default)]
+    pub set: Vec<S>,
+    #[serde(default)]
+    pub clear: Vec<S>,
+    #[serde(default)]
+    pub fail_action: Option<RawFailAction>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(crate) struct RawFailAction {
+    pub robot: S,
+    pub nth: u32,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(crate) struct RawObservation {
+    pub hide_inside: Option<RawHideInside>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(crate) struct RawHideInside {
+    pub located: S,
+    pub closed: S,
+}

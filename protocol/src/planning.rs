@@ -1,0 +1,343 @@
+//! Relaxed planning over the team's ground actions: the estimates that a robot
+//! uses to ground and order an extension, and that Alex's symbolic reasoner uses
+//! to pick a helper.
+//!
+//! [`Planner::new`] grounds every action of every robot once per mission,
+//! dropping groundings whose static preconditions fail. Each grounding (and
+//! each conditional effect of it, with its condition added to the
+//! preconditions) becomes a relaxed operator over literals. [`Planner::h_add`]
+//! computes the additive heuristic (Bonet & Geffner's h_add) of every literal
+//! from a state: the cost of a literal is 0 when it holds, else the cheapest
+//! operator adding it plus the sum of its preconditions' costs.
+
+use crate::action::{holds, for_each_binding, GroundAction, LitTemplate};
+use crate::atom::{Atom, Literal};
+use crate::domain::Domain;
+use crate::state::AtomSet;
+use crate::symbols::{ObjId, RobotIdx};
+use std::collections::HashMap;
+use std::sync::Arc;
+
+/// "Unreachable" cost.
+pub const INF: u32 = u32::MAX / 4;
+
+/// The most ground operators a mission may have.
+const MAX_OPS: usize = 2_000_000;
+
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum PlanningError {
+    #[error("grounding the team's actions gives more than {limit} operators (at {schema}); use fewer objects or narrower parameter types")]
+    TooLarge { limit: usize, schema: String },
+}
+
+/// One relaxed operator: a ground action, or one of its conditional effects.
+#[derive(Clone, Debug)]
+pub struct Operator {
+    pub action: GroundAction,
+    /// Non-static preconditions (with the effect's condition for a conditional
+    /// effect), in the schema's order.
+    pub pre: Vec<Literal>,
+    /// Literals made true: added atoms positive, deleted atoms negative.
+    pub effects: Vec<Literal>,
+    pub duration: u32,
+    pre_ids: Vec<u32>,
+    eff_ids: Vec<u32>,
+}
+
+/// The team's ground actions and their relaxed estimates.
+#[derive(Debug)]
+pub struct Planner {
+    domain: Arc<Domain>,
+    statics: AtomSet,
+    ops: Vec<Operator>,
+    lit_ids: HashMap<Literal, u32>,
+    lits: Vec<Literal>,
+    /// For each literal id, the operators that make it true.
+    achievers: Vec<Vec<u32>>,
+}
+
+/// h_add of every relevant literal from one state.
+#[derive(Clone, Debug)]
+pub struct Costs {
+    cost: Vec<u32>,
+}
+
+impl Planner {
+    /// Grounds the team's actions. `statics` holds the static facts.
+    pub fn new(domain: Arc<Domain>, statics: AtomSet) -> Result<Planner, PlanningError> {
+        let mut p = Planner {
+            domain: domain.clone(),
+            statics,
+            ops: Vec::new(),
+            lit_ids: HashMap::new(),
+            lits: Vec::new(),
+            achievers: Vec::new(),
+        };
+        for (ri, robot) in domain.robots.iter().enumerate() {
+            let kind = &domain.kinds[robot.kind];
+            for (si, schema) in kind.actions.iter().enumerate() {
+                let mut binding = vec![ObjId::NONE; schema.params.len()];
+                binding[0] = robot.object;
+                let mut found: Vec<Vec<ObjId>> = Vec::new();
+                p.ground_params(&schema.pre, &schema.params[..], 1, &mut binding, &mut found, schema.name.as_str())?;
+                for args in found {
+                    let action = GroundAction {
+                        robot: RobotIdx(ri as u16),
+                        schema: si as u16,
+                        args,
+                    };
+                    p.add_operators(action)?;
+                }
+            }
+        }
+        Ok(p)
+    }
+
+    fn static_ok(&self, lit: &Literal) -> bool {
+        !self.domain.is_static(lit.atom.pred) || holds(&self.statics, lit)
+    }
+
+    /// Backtracking over parameter `i..`, pruning as soon as a static
+    /// precondition whose parameters are all bound fails.
+    fn ground_params(
+        &self,
+        pre: &[LitTemplate],
+        params: &[crate::action::Param],
+        i: usize,
+        binding: &mut Vec<ObjId>,
+        out: &mut Vec<Vec<ObjId>>,
+        schema: &str,
+    ) -> Result<(), PlanningError> {
+        // The highest parameter a template mentions (None for constants only).
+        let last = |t: &LitTemplate| {
+            t.atom
+                .args
+                .iter()
+                .filter_map(|a| match a {
+                    crate::action::Term::Param(k) => Some(*k as usize),
+                    crate::action::Term::Const(_) => None,
+                })
+                .max()
+        };
+        // Check the static preconditions that the latest parameter completed.
+        for t in pre.iter().filter(|t| self.domain.is_static(t.atom.pred)) {
+            let just_bound = match last(t) {
+                Some(k) => k + 1 == i,
+                None => i == 1,
+            };
+            if just_bound && !self.static_ok(&t.ground(binding)) {
+                return Ok(());
+            }
+        }
+        if i == params.len() {
+            if out.len() + self.ops.len() >= MAX_OPS {
+                return Err(PlanningError::TooLarge {
+                    limit: MAX_OPS,
+                    schema: schema.to_string(),
+                });
+            }
+            out.push(binding.clone());
+            return Ok(());
+        }
+        let objs: Vec<ObjId> = self.domain.objects_of(params[i].ty).collect();
+        for o in objs {
+            binding[i] = o;
+            self.ground_params(pre, params, i + 1, binding, out, schema)?;
+        }
+        binding[i] = ObjId::NONE;
+        Ok(())
+    }
+
+    fn lit_id(&mut self, l: Literal) -> u32 {
+        if let Some(&i) = self.lit_ids.get(&l) {
+            return i;
+        }
+        let i = self.lits.len() as u32;
+        self.lits.push(l);
+        self.lit_ids.insert(l, i);
+        self.achievers.push(Vec::new());
+        i
+    }
+
+    fn push_op(&mut self, action: GroundAction, pre: Vec<Literal>, effects: Vec<Literal>) {
+        if effects.is_empty() {
+            return;
+        }
+        let duration = self.domain.schema(&action).duration;
+        let pre_ids = pre.iter().map(|l| self.lit_id(*l)).collect();
+        let eff_ids: Vec<u32> = effects.iter().map(|l| self.lit_id(*l)).collect();
+        let idx = self.ops.len() as u32;
+        for e in &eff_ids {
+            self.achievers[*e as usize].push(idx);
+        }
+        self.ops.push(Operator {
+            action,
+            pre,
+            effects,
+            duration,
+            pre_ids,
+            eff_ids,
+        });
+    }
+
+    fn add_operators(&mut self, action: GroundAction) -> Result<(), PlanningError> {
+        let domain = self.domain.clone();
+        let schema = domain.schema(&action);
+        let pre: Vec<Literal> = schema
+            .pre
+            .iter()
+            .map(|t| t.ground(&action.args))
+            .filter(|l| !self.domain.is_static(l.atom.pred))
+            .collect();
+        let mut effects: Vec<Literal> = schema.add.iter().map(|t| Literal::pos(t.ground(&action.args))).collect();
+        effects.extend(schema.del.iter().map(|t| Literal::neg(t.ground(&action.args))));
+        self.push_op(action.clone(), pre.clone(), effects);
+        for w in &schema.when {
+            let mut binding = action.args.clone();
+            let mut groundings: Vec<Vec<ObjId>> = Vec::new();
+            for_each_binding(&domain, &w.forall, &mut binding, &mut |b| groundings.push(b.to_vec()));
+            for b in groundings {
+                let cond: Vec<Literal> = w.cond.iter().map(|c| c.ground(&b)).collect();
+                if !cond.iter().all(|l| self.static_ok(l)) {
+                    continue;
+                }
+                let mut p = pre.clone();
+                p.extend(cond.into_iter().filter(|l| !self.domain.is_static(l.atom.pred) && !pre.contains(l)));
+                let mut eff: Vec<Literal> = w.add.iter().map(|t| Literal::pos(t.ground(&b))).collect();
+                eff.extend(w.del.iter().map(|t| Literal::neg(t.ground(&b))));
+                self.push_op(action.clone(), p, eff);
+                if self.ops.len() >= MAX_OPS {
+                    return Err(PlanningError::TooLarge {
+                        limit: MAX_OPS,
+                        schema: schema.name.clone(),
+                    });
+                }
+            }
+        }
+        Ok(())
+    }
+
+    pub fn domain(&self) -> &Arc<Domain> {
+        &self.domain
+    }
+
+    pub fn statics(&self) -> &AtomSet {
+        &self.statics
+    }
+
+    pub fn operators(&self) -> &[Operator] {
+        &self.ops
+    }
+
+    /// The operators that make `lit` true.
+    pub fn achievers(&self, lit: &Literal) -> impl Iterator<Item = &Operator> + '_ {
+        let ids: &[u32] = match self.lit_ids.get(lit) {
+            Some(&i) => &self.achievers[i as usize],
+            None => &[],
+        };
+        ids.iter().map(move |&o| &self.ops[o as usize])
+    }
+
+    /// h_add of every relevant literal from `state`.
+    pub fn h_add(&self, state: &AtomSet) -> Costs {
+        let mut cost: Vec<u32> = self
+            .lits
+            .iter()
+            .map(|l| if holds(state, l) { 0 } else { INF })
+            .collect();
+        // Bellman-Ford style passes until nothing improves; each pass can only
+        // lower a cost, and a literal's cost is final after |lits| passes.
+        for _ in 0..=self.lits.len() {
+            let mut changed = false;
+            for op in &self.ops {
+                let mut sum = op.duration;
+                for &p in &op.pre_ids {
+                    sum = sum.saturating_add(cost[p as usize]);
+                    if sum >= INF {
+                        break;
+                    }
+                }
+                if sum >= INF {
+                    continue;
+                }
+                for &e in &op.eff_ids {
+                    if sum < cost[e as usize] {
+                        cost[e as usize] = sum;
+                        changed = true;
+                    }
+                }
+            }
+            if !changed {
+                break;
+            }
+        }
+        Costs { cost }
+    }
+
+    /// The estimated cost of making `lit` true, given costs from [`Planner::h_add`]
+    /// over `state`.
+    pub fn cost(&self, costs: &Costs, state: &AtomSet, lit: &Literal) -> u32 {
+        if self.domain.is_static(lit.atom.pred) {
+            return if holds(&self.statics, lit) { 0 } else { INF };
+        }
+        match self.lit_ids.get(lit) {
+            Some(&i) => costs.cost[i as usize],
+            None if holds(state, lit) => 0,
+            None => INF,
+        }
+    }
+
+    /// The best operator of `robot` that makes `lit` true: least duration plus
+    /// h_add of its preconditions, skipping operators with an unmet
+    /// precondition among `exclude` (the conditions being achieved above, which
+    /// would make a cycle). Ties go to the earlier operator (file order).
+    pub fn best_achiever(
+        &self,
+        robot: RobotIdx,
+        lit: &Literal,
+        state: &AtomSet,
+        costs: &Costs,
+        exclude: &[Literal],
+    ) -> Option<(&Operator, u32)> {
+        let mut best: Option<(&Operator, u32)> = None;
+        for op in self.achievers(lit).filter(|o| o.action.robot == robot) {
+            if op.pre.iter().any(|p| exclude.contains(p) && !holds(state, p)) {
+                continue;
+            }
+            let c = op
+                .pre
+                .iter()
+                .fold(op.duration, |s, p| s.saturating_add(self.cost(costs, state, p)));
+            if c >= INF {
+                continue;
+            }
+            if best.is_none_or(|(_, b)| c < b) {
+                best = Some((op, c));
+            }
+        }
+        best
+    }
+
+    /// The preconditions of `op` in the order to achieve them: the costliest
+    /// first (it is the likeliest to undo cheaper ones on its way), those that
+    /// already hold last, the schema's order among equals.
+    pub fn ordered_pre(&self, op: &Operator, state: &AtomSet, costs: &Costs) -> Vec<Literal> {
+        let mut pre: Vec<(u32, usize, Literal)> = op
+            .pre
+            .iter()
+            .enumerate()
+            .map(|(i, l)| (self.cost(costs, state, l), i, *l))
+            .collect();
+        pre.sort_by(|a, b| b.0.cmp(&a.0).then(a.1.cmp(&b.1)));
+        pre.into_iter().map(|(_, _, l)| l).collect()
+    }
+
+    /// A set holding the static facts and `atoms`.
+    pub fn state_with(&self, atoms: impl IntoIterator<Item = Atom>) -> AtomSet {
+        let mut s = self.statics.clone();
+        for a in atoms {
+            s.insert(&a);
+        }
+        s
+    }
+}

@@ -1,0 +1,283 @@
+//! The symbolic world: its state, the actions in progress, the clock, and the
+//! scripted disturbances. The sim role (`Sim`) is a sans-IO state machine: the
+//! driver feeds it commands and asks it for observations and statuses.
+
+use crate::rng::SplitMix64;
+use hbt_protocol::message::{
+    ActionCommand, ActionHandle, ActionState, ActionStatus, Observation, TickMsg,
+};
+use hbt_protocol::scenario::{DisturbanceEffect, Trigger};
+use hbt_protocol::{action::holds, Atom, AtomSet, Domain, GroundAction, ObjId, RobotIdx, Scenario};
+use std::sync::Arc;
+
+/// Something the world did, for the run's log.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub enum SimEvent {
+    ActionStarted { robot: RobotIdx, action: GroundAction },
+    ActionFinished { robot: RobotIdx, action: GroundAction, ok: bool, reason: Option<String> },
+    Disturbance { tick: u64, description: String },
+}
+
+#[derive(Clone, Debug)]
+struct Running {
+    handle: ActionHandle,
+    action: GroundAction,
+    remaining: u32,
+    /// A scripted disturbance makes this run fail when it completes.
+    doomed: bool,
+}
+
+/// The sim role.
+#[derive(Clone, Debug)]
+pub struct Sim {
+    scenario: Arc<Scenario>,
+    domain: Arc<Domain>,
+    state: AtomSet,
+    tick: u64,
+    running: Vec<Option<Running>>,
+    started: Vec<u32>,
+    statuses: Vec<Vec<ActionStatus>>,
+    fired: Vec<bool>,
+    rng: SplitMix64,
+    actions_completed: u64,
+    actions_failed: u64,
+}
+
+impl Sim {
+    /// The world of `scenario`, with initial positions drawn from `seed`.
+    pub fn new(scenario: Arc<Scenario>, seed: u64) -> Sim {
+        let domain = scenario.domain.clone();
+        let mut state = domain.empty_set();
+        for a in &scenario.init {
+            state.insert(a);
+        }
+        let mut rng = SplitMix64::new(seed);
+        for r in &scenario.randomize {
+            // Drop the atoms this draw replaces: same predicate, same other arguments.
+            let same_shape = |a: &Atom| {
+                a.pred == r.template.pred
+                    && (0..a.args.len()).all(|i| i == r.slot || a.args[i] == r.template.args[i])
+            };
+            let old: Vec<Atom> = state.iter().filter(same_shape).collect();
+            for a in &old {
+                state.remove(a);
+            }
+            let mut a = r.template;
+            a.args[r.slot] = r.choices[rng.below(r.choices.len() as u64) as usize];
+            state.insert(&a);
+        }
+        let n = domain.robots.len();
+        Sim {
+            fired: vec![false; scenario.disturbances.len()],
+            scenario,
+            domain,
+            state,
+            tick: 0,
+            running: vec![None; n],
+            started: vec![0; n],
+            statuses: vec![Vec::new(); n],
+            rng,
+            actions_completed: 0,
+            actions_failed: 0,
+        }
+    }
+
+    pub fn tick(&self) -> u64 {
+        self.tick
+    }
+
+    pub fn state(&self) -> &AtomSet {
+        &self.state
+    }
+
+    pub fn actions_completed(&self) -> u64 {
+        self.actions_completed
+    }
+
+    pub fn actions_failed(&self) -> u64 {
+        self.actions_failed
+    }
+
+    pub fn goal_holds(&self) -> bool {
+        self.scenario.goal.iter().all(|g| holds(&self.state, g))
+    }
+
+    /// Fires the disturbances due at the start of this tick.
+    pub fn begin_tick(&mut self) -> Vec<SimEvent> {
+        let mut events = Vec::new();
+        for (i, d) in self.scenario.disturbances.iter().enumerate() {
+            if self.fired[i] {
+                continue;
+            }
+            let due = match &d.trigger {
+                Trigger::AtTick(t) => *t as u64 == self.tick,
+                Trigger::When(lits) => lits.iter().all(|l| holds(&self.state, l)),
+            };
+            if !due {
+                continue;
+            }
+            self.fired[i] = true;
+            let description = match &d.effect {
+                DisturbanceEffect::Change { set, clear } => {
+                    for a in clear {
+                        self.state.remove(a);
+                    }
+                    for a in set {
+                        self.state.insert(a);
+                    }
+                    let f = |v: &[Atom]| v.iter().map(|a| self.domain.fmt_atom(a)).collect::<Vec<_>>().join(", ");
+                    format!("set [{}], cleared [{}]", f(set), f(clear))
+                }
+                DisturbanceEffect::FailAction { robot, nth } => {
+                    format!("the {} action of {} will fail", ordinal(*nth), self.domain.robots[robot.index()].name)
+                }
+            };
+            events.push(SimEvent::Disturbance { tick: self.tick, description });
+        }
+        events
+    }
+
+    /// Objects hidden from every robot: inside a closed container, transitively.
+    fn hidden(&self) -> Vec<bool> {
+        let mut hidden = vec![false; self.domain.objects.len()];
+        let Some(h) = &self.scenario.visibility.hide_inside else {
+            return hidden;
+        };
+        // Repeat until stable: an object in a hidden container is hidden too.
+        loop {
+            let mut changed = false;
+            for a in self.state.iter().filter(|a| a.pred == h.located) {
+                let (o, c) = (a.args[0], a.args[1]);
+                let c_closed = self.state.contains(&Atom::new(h.closed, &[c]));
+                if !hidden[o.0 as usize] && (c_closed || hidden[c.0 as usize]) {
+                    hidden[o.0 as usize] = true;
+                    changed = true;
+                }
+            }
+            if !changed {
+                return hidden;
+            }
+        }
+    }
+
+    /// What `robot` sees now: every object not hidden, and the dynamic atoms
+    /// among them.
+    pub fn observe(&self, robot: RobotIdx) -> Observation {
+        let hidden = self.hidden();
+        let visible: Vec<ObjId> = (0..self.domain.objects.len() as u16)
+            .map(ObjId)
+            .filter(|o| !hidden[o.0 as usize])
+            .collect();
+        let atoms = self
+            .state
+            .iter()
+            .filter(|a| !self.domain.is_static(a.pred) && a.used_args().all(|o| !hidden[o.0 as usize]))
+            .collect();
+        Observation { robot, tick: self.tick, visible, atoms }
+    }
+
+    /// The clock message for `robot`: its observation and its action statuses
+    /// since the last one.
+    pub fn tick_msg(&mut self, robot: RobotIdx) -> TickMsg {
+        TickMsg {
+            tick: self.tick,
+            observation: self.observe(robot),
+            statuses: std::mem::take(&mut self.statuses[robot.index()]),
+        }
+    }
+
+    fn status(&mut self, robot: RobotIdx, handle: ActionHandle, state: ActionState, reason: Option<String>) {
+        self.statuses[robot.index()].push(ActionStatus { robot, handle, state, reason });
+    }
+
+    /// Takes a command. A start is checked against the preconditions now; a
+    /// robot runs one action at a time.
+    pub fn on_command(&mut self, cmd: ActionCommand) -> Vec<SimEvent> {
+        match cmd {
+            ActionCommand::Halt { robot, handle } => {
+                let slot = &mut self.running[robot.index()];
+                if slot.as_ref().is_some_and(|r| r.handle == handle) {
+                    *slot = None;
+                }
+                Vec::new()
+            }
+            ActionCommand::Start { robot, handle, action } => {
+                if action.robot != robot {
+                    self.status(robot, handle, ActionState::Failure, Some("the action belongs to another robot".into()));
+                    return Vec::new();
+                }
+                if let Some(r) = &self.running[robot.index()] {
+                    let busy = format!("busy with {}", self.domain.fmt_action(&r.action));
+                    self.status(robot, handle, ActionState::Failure, Some(busy));
+                    return Vec::new();
+                }
+                if let Some(l) = action.unmet_pre(&self.domain, &self.state) {
+                    let reason = format!("precondition {} does not hold", self.domain.fmt_lit(&l));
+                    self.actions_failed += 1;
+                    self.status(robot, handle, ActionState::Failure, Some(reason.clone()));
+                    return vec![SimEvent::ActionFinished { robot, action, ok: false, reason: Some(reason) }];
+                }
+                self.started[robot.index()] += 1;
+                let n = self.started[robot.index()];
+                // A fail_action disturbance dooms the robot's nth start once it has fired.
+                let doomed = self.scenario.disturbances.iter().enumerate().any(|(i, d)| {
+                    self.fired[i]
+                        && matches!(d.effect, DisturbanceEffect::FailAction { robot: r, nth } if r == robot && nth == n)
+                });
+                let remaining = self.domain.schema(&action).duration;
+                self.running[robot.index()] = Some(Running { handle, action: action.clone(), remaining, doomed });
+                vec![SimEvent::ActionStarted { robot, action }]
+            }
+        }
+    }
+
+    /// Advances every running action by one tick; those that complete are
+    /// checked again (another robot may have changed the world meanwhile) and
+    /// apply their effects, in robot order. Then the clock moves on.
+    pub fn end_tick(&mut self) -> Vec<SimEvent> {
+        let mut events = Vec::new();
+        for i in 0..self.running.len() {
+            let Some(r) = self.running[i].as_mut() else { continue };
+            r.remaining -= 1;
+            if r.remaining > 0 {
+                continue;
+            }
+            let r = self.running[i].take().expect("running");
+            let robot = RobotIdx(i as u16);
+            let p = self.scenario.action_failure_p;
+            let failure = if r.doomed {
+                Some("failed (scripted disturbance)".to_string())
+            } else if let Some(l) = r.action.unmet_pre(&self.domain, &self.state) {
+                Some(format!("precondition {} no longer holds", self.domain.fmt_lit(&l)))
+            } else if p > 0.0 && self.rng.unit() < p {
+                Some(format!("failed (random, p = {p})"))
+            } else {
+                None
+            };
+            match failure {
+                None => {
+                    r.action.apply(&self.domain, &mut self.state);
+                    self.actions_completed += 1;
+                    self.status(robot, r.handle, ActionState::Success, None);
+                    events.push(SimEvent::ActionFinished { robot, action: r.action, ok: true, reason: None });
+                }
+                Some(reason) => {
+                    self.actions_failed += 1;
+                    self.status(robot, r.handle, ActionState::Failure, Some(reason.clone()));
+                    events.push(SimEvent::ActionFinished { robot, action: r.action, ok: false, reason: Some(reason) });
+                }
+            }
+        }
+        self.tick += 1;
+        events
+    }
+}
+
+fn ordinal(n: u32) -> String {
+    match n {
+        1 => "1st".into(),
+        2 => "2nd".into(),
+        3 => "3rd".into(),
+        n => format!("{n}th"),
+    }
+}
