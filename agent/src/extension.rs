@@ -21,6 +21,12 @@ pub fn ancestor_conditions(tree: &Tree, s: u32) -> Vec<Literal> {
 
 /// The local extension of the failed condition at slot `s`, if the robot's own
 /// library achieves it without a cycle: the patch and the chosen action.
+///
+/// An action qualifies when every precondition it needs can be achieved by
+/// someone on the team (finite h_add over all robots' actions): the robot takes
+/// on what it can do itself and leaves the rest to later failure nodes, which
+/// may become calls for help. When no action of its own qualifies, the robot
+/// asks for help with the condition itself.
 pub fn extend_locally(
     planner: &Planner,
     robot: RobotIdx,

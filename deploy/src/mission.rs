@@ -245,16 +245,17 @@ fn deliver(
     }
 }
 
+/// Each failure node, followed by what the robot did about it.
 fn emit_report(rep: &TickReport, on_event: &mut dyn FnMut(&Event)) {
     let (tick, robot) = (rep.tick, rep.robot);
     for f in &rep.failures {
         on_event(&Event::FailureNode { tick, robot, condition: f.condition });
-    }
-    for l in &rep.local {
-        on_event(&Event::LocalExtension { tick, robot, condition: l.condition, action: l.action.clone() });
-    }
-    for h in &rep.call_help {
-        on_event(&Event::CallHelp { tick, robot, condition: h.condition });
+        if let Some(l) = rep.local.iter().find(|l| l.node == f.node) {
+            on_event(&Event::LocalExtension { tick, robot, condition: l.condition, action: l.action.clone() });
+        }
+        if let Some(h) = rep.call_help.iter().find(|h| h.node == f.node) {
+            on_event(&Event::CallHelp { tick, robot, condition: h.condition });
+        }
     }
 }
 

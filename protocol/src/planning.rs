@@ -321,10 +321,15 @@ impl Planner {
     /// The preconditions of `op` in the order to achieve them: the costliest
     /// first (it is the likeliest to undo cheaper ones on its way), those that
     /// already hold last, the schema's order among equals.
+    ///
+    /// A precondition that holds and that no action of the team can undo (say
+    /// `not closed(counter)` for a counter that is no container) is left out,
+    /// like a static fact: only a disturbance could change it.
     pub fn ordered_pre(&self, op: &Operator, state: &AtomSet, costs: &Costs) -> Vec<Literal> {
         let mut pre: Vec<(u32, usize, Literal)> = op
             .pre
             .iter()
+            .filter(|l| !(holds(state, l) && self.achievers(&l.negated()).next().is_none()))
             .enumerate()
             .map(|(i, l)| (self.cost(costs, state, l), i, *l))
             .collect();

@@ -378,6 +378,8 @@ impl Tree {
         }
         let mut gone: HashSet<NodeId> = HashSet::new();
         let mut new_ids: HashSet<NodeId> = HashSet::new();
+        // Children gained (+) or lost (-) by earlier ops of this patch, per parent slot.
+        let mut grown: HashMap<u32, isize> = HashMap::new();
         let live = |id: NodeId, gone: &HashSet<NodeId>| -> Result<u32, PatchError> {
             match self.index.get(&id) {
                 Some(s) if !gone.contains(&id) => Ok(*s),
@@ -414,14 +416,16 @@ impl Tree {
                     if !p.kind.is_composite() {
                         return Err(PatchError::NotComposite(*parent));
                     }
-                    if *index as usize > p.children.len() {
+                    let len = (p.children.len() as isize + grown.get(&s).copied().unwrap_or(0)) as u32;
+                    if *index > len {
                         return Err(PatchError::IndexOutOfRange {
                             parent: *parent,
                             index: *index,
-                            len: p.children.len() as u32,
+                            len,
                         });
                     }
                     check_new(subtree, &mut new_ids)?;
+                    *grown.entry(s).or_insert(0) += 1;
                 }
                 PatchOp::Remove { target } => {
                     let s = live(*target, &gone)?;
@@ -429,6 +433,7 @@ impl Tree {
                         return Err(PatchError::RootImmutable);
                     }
                     self.collect_ids(s, &mut gone);
+                    *grown.entry(self.slots[s as usize].parent).or_insert(0) -= 1;
                 }
             }
         }

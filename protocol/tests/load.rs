@@ -1,0 +1,81 @@
+//! Scenario and robot-file loading: good files load, bad ones give a message
+//! with the file, the line and the offending name.
+
+mod common;
+use common::{scenario, BASIC};
+
+fn err(text: &str) -> String {
+    scenario(text).expect_err("should not load").to_string()
+}
+
+#[test]
+fn basic_scenario_loads_with_static_detection() {
+    let s = scenario(BASIC).unwrap();
+    let d = &s.domain;
+    assert_eq!(d.robots.len(), 1);
+    assert_eq!(d.objects.len(), 5, "the robot is an object too");
+    assert!(!d.is_static(d.predicate("at").unwrap()));
+    assert_eq!(s.goal.len(), 1);
+    assert_eq!(d.fmt_lit(&s.goal[0]), "holding(r1, box)");
+}
+
+#[test]
+fn unknown_predicate_names_line_and_valid_names() {
+    let e = err(&BASIC.replace("\"on(box, b)\"", "\"onn(box, b)\""));
+    assert!(e.starts_with("test.toml:4:"), "{e}");
+    assert!(e.contains("unknown predicate `onn`"), "{e}");
+    assert!(e.contains("at, on, holding, handempty"), "{e}");
+}
+
+#[test]
+fn unknown_object_and_wrong_type() {
+    let e = err(&BASIC.replace("holding(r1, box)", "holding(r1, boxx)"));
+    assert!(e.contains("test.toml:5:") && e.contains("unknown object `boxx`"), "{e}");
+    assert!(e.contains("objects: r1, a, b, c, box"), "{e}");
+    let e = err(&BASIC.replace("holding(r1, box)", "holding(r1, a)"));
+    assert!(e.contains("must be of type `item`") && e.contains("objects of that type: box"), "{e}");
+}
+
+#[test]
+fn unknown_robot_kind_lists_kinds() {
+    let e = err(&BASIC.replace("kind = \"mover\"", "kind = \"flyer\""));
+    assert!(e.contains("test.toml:9:"), "{e}");
+    assert!(e.contains("unknown robot kind `flyer`") && e.contains("known kinds: mover"), "{e}");
+}
+
+#[test]
+fn malformed_toml_gives_position() {
+    let e = err("name = \"x\"\ngoal = [\n");
+    assert!(e.starts_with("test.toml:"), "{e}");
+    let e = err(&BASIC.replace("max_ticks", "x").replace("name = \"basic\"", "name = \"basic\"\nmax_tick = 3"));
+    assert!(e.contains("unknown field `max_tick`"), "{e}");
+}
+
+#[test]
+fn wrong_arity_and_bad_literal() {
+    let e = err(&BASIC.replace("\"at(r1, a)\"", "\"at(r1)\""));
+    assert!(e.contains("takes 2 arguments"), "{e}");
+    let e = err(&BASIC.replace("\"at(r1, a)\"", "\"at r1 a\""));
+    assert!(e.contains("not of the form"), "{e}");
+}
+
+#[test]
+fn empty_goal_is_an_error() {
+    let e = err(&BASIC.replace("goal = [\"holding(r1, box)\"]", "goal = []"));
+    assert!(e.contains("goal is empty"), "{e}");
+}
+
+#[test]
+fn kind_file_errors_name_the_kind_file() {
+    use hbt_protocol::load::{load_scenario_text, LoadOptions};
+    let bad = common::MOVER.replace("\"at(?self, ?to)\"", "\"at(?self, ?too)\"");
+    let e = load_scenario_text(
+        "test.toml".into(),
+        BASIC.to_string(),
+        LoadOptions { builtin_kinds: &[("mover", &bad)] },
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(e.starts_with("<built-in>/robots/mover.toml:"), "{e}");
+    assert!(e.contains("unknown parameter `?too`") && e.contains("?self, ?from, ?to"), "{e}");
+}

@@ -1,0 +1,105 @@
+//! Grounding, h_add, achiever choice, and conditional/quantified effects.
+
+mod common;
+use hbt_protocol::load::{load_scenario_text, LoadOptions};
+use hbt_protocol::planning::{Planner, INF};
+use hbt_protocol::{action::holds, Atom, Literal, RobotIdx};
+use std::sync::Arc;
+
+fn planner(text: &str, kinds: &[(&str, &str)]) -> (Planner, hbt_protocol::Scenario) {
+    let s = load_scenario_text("t.toml".into(), text.into(), LoadOptions { builtin_kinds: kinds }).unwrap();
+    let d = s.domain.clone();
+    let mut statics = d.empty_set();
+    for a in s.init.iter().filter(|a| d.is_static(a.pred)) {
+        statics.insert(a);
+    }
+    (Planner::new(Arc::new((*d).clone()), statics).unwrap(), s)
+}
+
+fn lit(s: &hbt_protocol::Scenario, text: &str) -> Literal {
+    let d = &s.domain;
+    let (name, rest) = text.split_once('(').unwrap();
+    let args: Vec<_> = rest.trim_end_matches(')').split(", ").map(|a| d.object(a).unwrap()).collect();
+    Literal::pos(Atom::new(d.predicate(name).unwrap(), &args))
+}
+
+#[test]
+fn h_add_counts_the_relaxed_chain() {
+    let (p, s) = planner(common::BASIC, &[("mover", common::MOVER)]);
+    let state = p.state_with(s.init.iter().copied());
+    let costs = p.h_add(&state);
+    // holding(r1, box) needs at(r1, b) (one Move) and Grab: 2.
+    assert_eq!(p.cost(&costs, &state, &lit(&s, "holding(r1, box)")), 2);
+    assert_eq!(p.cost(&costs, &state, &lit(&s, "at(r1, a)")), 0);
+    let (op, c) = p
+        .best_achiever(RobotIdx(0), &lit(&s, "holding(r1, box)"), &state, &costs, &[])
+        .expect("an achiever");
+    assert_eq!(s.domain.fmt_action(&op.action), "r1.Grab(box, b)");
+    assert_eq!(c, 2);
+    // The unmet precondition comes first in the expansion's order.
+    let pre = p.ordered_pre(op, &state, &costs);
+    assert_eq!(s.domain.fmt_lit(&pre[0]), "at(r1, b)");
+    // Excluding the unmet precondition (a cycle) leaves no achiever.
+    let ex = [lit(&s, "at(r1, b)")];
+    assert!(p.best_achiever(RobotIdx(0), &lit(&s, "holding(r1, box)"), &state, &costs, &ex).is_none());
+}
+
+const REACHER: &str = r#"
+kind = "reacher"
+types = ["robot", "place", "item"]
+predicates = ["at(robot, place)", "on(item, place)", "near(robot, item)", "door(place)"]
+
+[[action]]
+name = "MoveTowards"
+params = ["?from - place", "?to - place"]
+pre = ["at(?self, ?from)", "door(?to)"]
+add = ["at(?self, ?to)"]
+del = ["at(?self, ?from)"]
+  [[action.when]]
+  forall = ["?o - item"]
+  if = ["on(?o, ?to)"]
+  add = ["near(?self, ?o)"]
+  [[action.when]]
+  forall = ["?o - item"]
+  if = ["on(?o, ?from)"]
+  del = ["near(?self, ?o)"]
+"#;
+
+const ROOMS: &str = r#"
+name = "rooms"
+objects = ["a b c - place", "cup plate - item"]
+init = ["at(r, a)", "on(cup, b)", "on(plate, b)", "door(b)", "door(a)"]
+goal = ["near(r, plate)"]
+
+[[robot]]
+name = "r"
+kind = "reacher"
+"#;
+
+#[test]
+fn forall_when_effects_apply_and_count_as_achievers() {
+    let (p, s) = planner(ROOMS, &[("reacher", REACHER)]);
+    let d = &s.domain;
+    // door(c) is false and static: moving to c is never grounded.
+    assert!(p.operators().iter().all(|o| d.fmt_action(&o.action) != "r.MoveTowards(a, c)"));
+    let mut state = p.state_with(s.init.iter().copied());
+    let costs = p.h_add(&state);
+    assert_eq!(p.cost(&costs, &state, &lit(&s, "near(r, plate)")), 1);
+    let (op, _) = p.best_achiever(RobotIdx(0), &lit(&s, "near(r, plate)"), &state, &costs, &[]).unwrap();
+    assert_eq!(d.fmt_action(&op.action), "r.MoveTowards(a, b)");
+    // Applying it brings everything on b within reach.
+    op.action.clone().apply(d, &mut state);
+    assert!(holds(&state, &lit(&s, "near(r, cup)")));
+    assert!(holds(&state, &lit(&s, "near(r, plate)")));
+    // Moving away takes it out of reach again.
+    let back = p
+        .operators()
+        .iter()
+        .find(|o| d.fmt_action(&o.action) == "r.MoveTowards(b, a)")
+        .unwrap()
+        .action
+        .clone();
+    back.apply(d, &mut state);
+    assert!(!holds(&state, &lit(&s, "near(r, cup)")));
+    assert_eq!(p.cost(&p.h_add(&state), &state, &lit(&s, "at(r, c)")), INF);
+}
