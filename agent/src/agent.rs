@@ -6,7 +6,9 @@ use crate::adapter::RobotAdapter;
 use crate::engine::Engine;
 use crate::extension::{ancestor_conditions, extend_locally};
 use hbt_protocol::belief::Belief;
-use hbt_protocol::message::{CallHelp, FailureNode, Join, LocalExtension, PatchAck, PatchMsg, TickMsg, TickReport};
+use hbt_protocol::message::{
+    CallHelp, FailureNode, Join, LocalExtension, PatchAck, PatchMsg, TickMsg, TickReport,
+};
 use hbt_protocol::planning::Planner;
 use hbt_protocol::tree::{DelegationId, IdAllocator};
 use hbt_protocol::{NodeId, NodeKind, PatchError, PatchOp, RobotIdx, Status, Subtree, Tree};
@@ -84,7 +86,10 @@ impl<A: RobotAdapter> Agent<A> {
         if let NodeKind::Action(a) = &sub.kind {
             let kind = self.planner.domain().robot_kind(self.robot);
             if a.robot != self.robot
-                || kind.actions.get(a.schema as usize).is_none_or(|s| s.params.len() != a.args.len())
+                || kind
+                    .actions
+                    .get(a.schema as usize)
+                    .is_none_or(|s| s.params.len() != a.args.len())
                 || a.args.first() != Some(&self.planner.domain().robots[self.robot.index()].object)
             {
                 return Err(PatchError::ForeignAction {
@@ -137,7 +142,9 @@ impl<A: RobotAdapter> Agent<A> {
         };
         let mut costs = None;
         for round in 0..=MAX_EXTENSIONS_PER_TICK {
-            let out = self.engine.tick(&self.tree, self.belief.state(), &mut self.adapter);
+            let out = self
+                .engine
+                .tick(&self.tree, self.belief.state(), &mut self.adapter);
             self.last_visited = out.visited;
             report.status = out.status.unwrap_or(Status::Failure);
             for d in out.served {
@@ -148,17 +155,35 @@ impl<A: RobotAdapter> Agent<A> {
             report.started.extend(out.started.into_iter().map(|(_, a)| a));
             let Some(s) = out.failure else { break };
             let node = self.tree.slot(s).id;
-            let NodeKind::Condition(condition) = self.tree.slot(s).kind else { break };
+            let NodeKind::Condition(condition) = self.tree.slot(s).kind else {
+                break;
+            };
             if self.helped.contains(&node) || round == MAX_EXTENSIONS_PER_TICK {
                 break;
             }
             report.failures.push(FailureNode { node, condition });
             let costs = costs.get_or_insert_with(|| self.planner.h_add(self.belief.state()));
-            match extend_locally(&self.planner, self.robot, &self.tree, s, self.belief.state(), costs, &mut self.ids) {
+            match extend_locally(
+                &self.planner,
+                self.robot,
+                &self.tree,
+                s,
+                self.belief.state(),
+                costs,
+                &mut self.ids,
+            ) {
                 Some((patch, action)) => {
-                    let applied = self.tree.apply(&patch).expect("a local patch of the current version applies");
+                    let applied = self
+                        .tree
+                        .apply(&patch)
+                        .expect("a local patch of the current version applies");
                     self.engine.forget(&applied.removed, &mut self.adapter);
-                    report.local.push(LocalExtension { node, condition, action, patch });
+                    report.local.push(LocalExtension {
+                        node,
+                        condition,
+                        action,
+                        patch,
+                    });
                 }
                 None => {
                     self.helped.insert(node);

@@ -165,7 +165,12 @@ impl Engine {
             }
             NodeKind::Action(action) => {
                 let id = node.id;
-                let state = match self.running.get(&id).copied().or_else(|| self.now_running.get(&id).copied()) {
+                let state = match self
+                    .running
+                    .get(&id)
+                    .copied()
+                    .or_else(|| self.now_running.get(&id).copied())
+                {
                     Some(h) => {
                         let st = cx.adapter.poll(h);
                         if st == ActionState::Running {

@@ -2,7 +2,7 @@
 //! library can achieve is replaced by `Fallback(c, Sequence(pre(a)..., a))`.
 
 use hbt_protocol::planning::{Costs, Planner};
-use hbt_protocol::tree::{expansion_subtree, ExpandedBy, IdAllocator, NodeTag};
+use hbt_protocol::tree::{ExpandedBy, IdAllocator, NodeTag, expansion_subtree};
 use hbt_protocol::{AtomSet, GroundAction, Literal, NodeKind, Patch, PatchOp, RobotIdx, Tree};
 
 /// The conditions that the expansions above slot `s` achieve, nearest first:

@@ -4,7 +4,9 @@
 use hbt_agent::{Engine, RobotAdapter};
 use hbt_protocol::message::{ActionHandle, ActionState};
 use hbt_protocol::tree::NodeTag;
-use hbt_protocol::{Atom, AtomSet, GroundAction, Literal, NodeId, NodeKind, ObjId, PredId, RobotIdx, Status, Subtree, Tree};
+use hbt_protocol::{
+    Atom, AtomSet, GroundAction, Literal, NodeId, NodeKind, ObjId, PredId, RobotIdx, Status, Subtree, Tree,
+};
 use std::collections::HashMap;
 use std::sync::Arc;
 
@@ -49,11 +51,23 @@ fn c(id: u64, k: u16) -> Subtree {
 }
 
 fn act(id: u64) -> Subtree {
-    Subtree::leaf(NodeId(id), NodeKind::Action(GroundAction { robot: RobotIdx(0), schema: 0, args: vec![ObjId(id as u16)] }))
+    Subtree::leaf(
+        NodeId(id),
+        NodeKind::Action(GroundAction {
+            robot: RobotIdx(0),
+            schema: 0,
+            args: vec![ObjId(id as u16)],
+        }),
+    )
 }
 
 fn node(id: u64, kind: NodeKind, children: Vec<Subtree>) -> Subtree {
-    Subtree { id: NodeId(id), kind, tag: NodeTag::None, children }
+    Subtree {
+        id: NodeId(id),
+        kind,
+        tag: NodeTag::None,
+        children,
+    }
 }
 
 fn tree(children: Vec<Subtree>) -> Tree {
@@ -62,15 +76,25 @@ fn tree(children: Vec<Subtree>) -> Tree {
 
 fn tick(t: &Tree, s: &AtomSet, a: &mut Recorder, e: &mut Engine) -> (Status, Option<NodeId>, u32) {
     let out = e.tick(t, s, a);
-    (out.status.unwrap(), out.failure.map(|f| t.slot(f).id), out.visited)
+    (
+        out.status.unwrap(),
+        out.failure.map(|f| t.slot(f).id),
+        out.visited,
+    )
 }
 
 #[test]
 fn sequence_fails_at_first_failure_and_skips_the_rest() {
     let t = tree(vec![c(1, 1), c(2, 2), c(3, 3)]);
     let (mut a, mut e) = (Recorder::default(), Engine::new(0));
-    assert_eq!(tick(&t, &set(&[1, 2, 3]), &mut a, &mut e), (Status::Success, None, 4));
-    assert_eq!(tick(&t, &set(&[1, 3]), &mut a, &mut e), (Status::Failure, Some(NodeId(2)), 3));
+    assert_eq!(
+        tick(&t, &set(&[1, 2, 3]), &mut a, &mut e),
+        (Status::Success, None, 4)
+    );
+    assert_eq!(
+        tick(&t, &set(&[1, 3]), &mut a, &mut e),
+        (Status::Failure, Some(NodeId(2)), 3)
+    );
     // An empty root Sequence succeeds.
     assert_eq!(tick(&tree(vec![]), &set(&[]), &mut a, &mut e).0, Status::Success);
 }
@@ -86,18 +110,31 @@ fn sequence_runs_with_a_running_child() {
 
 #[test]
 fn fallback_succeeds_on_first_success_and_reports_the_last_cause() {
-    let t = tree(vec![node(10, NodeKind::Fallback, vec![c(1, 1), node(11, NodeKind::Sequence, vec![c(2, 2), act(3)])])]);
+    let t = tree(vec![node(
+        10,
+        NodeKind::Fallback,
+        vec![c(1, 1), node(11, NodeKind::Sequence, vec![c(2, 2), act(3)])],
+    )]);
     let (mut a, mut e) = (Recorder::default(), Engine::new(0));
     assert_eq!(tick(&t, &set(&[1]), &mut a, &mut e).0, Status::Success);
     // c1 fails, the sequence fails at c2: the failure node is c2 (the one to extend).
-    assert_eq!(tick(&t, &set(&[]), &mut a, &mut e), (Status::Failure, Some(NodeId(2)), 5));
+    assert_eq!(
+        tick(&t, &set(&[]), &mut a, &mut e),
+        (Status::Failure, Some(NodeId(2)), 5)
+    );
     // c2 holds: the action runs.
     assert_eq!(tick(&t, &set(&[2]), &mut a, &mut e).0, Status::Running);
 }
 
 #[test]
 fn parallel_threshold() {
-    let par = |k| tree(vec![node(10, NodeKind::Parallel { success_threshold: k }, vec![c(1, 1), c(2, 2), act(3)])]);
+    let par = |k| {
+        tree(vec![node(
+            10,
+            NodeKind::Parallel { success_threshold: k },
+            vec![c(1, 1), c(2, 2), act(3)],
+        )])
+    };
     let (mut a, mut e) = (Recorder::default(), Engine::new(0));
     // 2 of 3 needed: c1 and c2 hold -> Success, and the running action is halted.
     assert_eq!(tick(&par(2), &set(&[1, 2]), &mut a, &mut e).0, Status::Success);
@@ -150,7 +187,10 @@ fn conditions_are_reevaluated_every_tick() {
     let (mut a, mut e) = (Recorder::default(), Engine::new(0));
     assert_eq!(tick(&t, &set(&[1]), &mut a, &mut e).0, Status::Running);
     // c1 was disturbed: the sequence fails there and halts the action.
-    assert_eq!(tick(&t, &set(&[]), &mut a, &mut e), (Status::Failure, Some(NodeId(1)), 2));
+    assert_eq!(
+        tick(&t, &set(&[]), &mut a, &mut e),
+        (Status::Failure, Some(NodeId(1)), 2)
+    );
     assert_eq!(a.halted.len(), 1);
 }
 
@@ -158,7 +198,11 @@ fn conditions_are_reevaluated_every_tick() {
 fn wait_runs_until_its_condition_holds() {
     let w = Subtree::leaf(
         NodeId(1),
-        NodeKind::Wait { condition: Literal::pos(atom(1)), delegation: hbt_protocol::tree::DelegationId(1), helper: RobotIdx(1) },
+        NodeKind::Wait {
+            condition: Literal::pos(atom(1)),
+            delegation: hbt_protocol::tree::DelegationId(1),
+            helper: RobotIdx(1),
+        },
     );
     let t = tree(vec![w, c(2, 2)]);
     let (mut a, mut e) = (Recorder::default(), Engine::new(0));
@@ -173,7 +217,11 @@ fn patch_removing_a_running_action_halts_it() {
     let (mut a, mut e) = (Recorder::default(), Engine::new(0));
     tick(&t, &set(&[]), &mut a, &mut e);
     let applied = t
-        .apply(&Patch { id: PatchId(9), base_version: 1, ops: vec![PatchOp::Remove { target: NodeId(1) }] })
+        .apply(&Patch {
+            id: PatchId(9),
+            base_version: 1,
+            ops: vec![PatchOp::Remove { target: NodeId(1) }],
+        })
         .unwrap();
     e.forget(&applied.removed, &mut a);
     assert_eq!(a.halted, a.started);

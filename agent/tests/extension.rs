@@ -3,11 +3,13 @@
 //! reported once, and what it cannot do becomes a call for help.
 
 use hbt_agent::{Agent, SimAdapter};
-use hbt_protocol::load::{load_scenario_text, LoadOptions};
+use hbt_protocol::load::{LoadOptions, load_scenario_text};
 use hbt_protocol::message::{Observation, PatchMsg, TickMsg};
 use hbt_protocol::planning::Planner;
 use hbt_protocol::tree::NodeTag;
-use hbt_protocol::{NodeId, NodeKind, Patch, PatchError, PatchId, PatchOp, RobotIdx, Scenario, Status, Subtree};
+use hbt_protocol::{
+    NodeId, NodeKind, Patch, PatchError, PatchId, PatchOp, RobotIdx, Scenario, Status, Subtree,
+};
 use std::sync::Arc;
 
 const MOVER: &str = r#"
@@ -41,7 +43,14 @@ kind = "mover"
 "#;
 
 fn setup() -> (Scenario, Agent<SimAdapter>) {
-    let s = load_scenario_text("t.toml".into(), SCN.into(), LoadOptions { builtin_kinds: &[("mover", MOVER)] }).unwrap();
+    let s = load_scenario_text(
+        "t.toml".into(),
+        SCN.into(),
+        LoadOptions {
+            builtin_kinds: &[("mover", MOVER)],
+        },
+    )
+    .unwrap();
     let planner = Arc::new(Planner::new(s.domain.clone(), s.domain.empty_set()).unwrap());
     let agent = Agent::new(RobotIdx(0), planner, SimAdapter::new(RobotIdx(0)));
     (s, agent)
@@ -53,13 +62,22 @@ fn tick_msg(s: &Scenario, tick: u64, atoms: &[&str]) -> TickMsg {
         .iter()
         .map(|t| {
             let (p, rest) = t.split_once('(').unwrap();
-            let args: Vec<_> = rest.trim_end_matches(')').split(", ").map(|a| d.object(a).unwrap()).collect();
+            let args: Vec<_> = rest
+                .trim_end_matches(')')
+                .split(", ")
+                .map(|a| d.object(a).unwrap())
+                .collect();
             hbt_protocol::Atom::new(d.predicate(p).unwrap(), &args)
         })
         .collect();
     TickMsg {
         tick,
-        observation: Observation { robot: RobotIdx(0), tick, visible: (0..d.objects.len() as u16).map(hbt_protocol::ObjId).collect(), atoms },
+        observation: Observation {
+            robot: RobotIdx(0),
+            tick,
+            visible: (0..d.objects.len() as u16).map(hbt_protocol::ObjId).collect(),
+            atoms,
+        },
         statuses: vec![],
     }
 }
@@ -75,7 +93,12 @@ fn goal_patch(s: &Scenario, goal: &str) -> PatchMsg {
             ops: vec![PatchOp::Insert {
                 parent: NodeId::ROOT,
                 index: 0,
-                subtree: Subtree { id: NodeId(1), kind: NodeKind::Condition(g), tag: NodeTag::Goal, children: vec![] },
+                subtree: Subtree {
+                    id: NodeId(1),
+                    kind: NodeKind::Condition(g),
+                    tag: NodeTag::Goal,
+                    children: vec![],
+                },
             }],
         },
     }
@@ -100,7 +123,11 @@ fn extends_locally_until_an_action_runs() {
     // Same world next tick: nothing new to report (each failure node once).
     let rep = agent.on_tick(&tick_msg(&s, 1, &["at(r1, a)", "on(box, b)", "handempty(r1)"]));
     assert!(rep.failures.is_empty() && rep.local.is_empty());
-    assert_eq!(agent.adapter_mut().take_commands().len(), 1, "one start, no restart");
+    assert_eq!(
+        agent.adapter_mut().take_commands().len(),
+        1,
+        "one start, no restart"
+    );
 }
 
 #[test]
@@ -134,14 +161,24 @@ fn refuses_foreign_actions_and_stale_patches() {
                 index: 0,
                 subtree: Subtree::leaf(
                     NodeId(7),
-                    NodeKind::Action(hbt_protocol::GroundAction { robot: RobotIdx(0), schema: 9, args: vec![] }),
+                    NodeKind::Action(hbt_protocol::GroundAction {
+                        robot: RobotIdx(0),
+                        schema: 9,
+                        args: vec![],
+                    }),
                 ),
             }],
         },
     };
-    assert!(matches!(agent.on_patch(&bad).result, Err(PatchError::ForeignAction { .. })));
+    assert!(matches!(
+        agent.on_patch(&bad).result,
+        Err(PatchError::ForeignAction { .. })
+    ));
     assert_eq!(agent.tree().version(), 0);
     let mut stale = goal_patch(&s, "");
     stale.patch.base_version = 3;
-    assert!(matches!(agent.on_patch(&stale).result, Err(PatchError::Stale { .. })));
+    assert!(matches!(
+        agent.on_patch(&stale).result,
+        Err(PatchError::Stale { .. })
+    ));
 }

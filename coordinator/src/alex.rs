@@ -7,8 +7,10 @@ use hbt_protocol::action::holds;
 use hbt_protocol::belief::Belief;
 use hbt_protocol::message::{CallHelp, Join, PatchAck, PatchMsg, TickReport};
 use hbt_protocol::planning::Planner;
-use hbt_protocol::tree::{expansion_subtree, DelegationId, ExpandedBy, IdAllocator, NodeTag};
-use hbt_protocol::{GroundAction, Literal, NodeId, NodeKind, Patch, PatchError, PatchOp, RobotIdx, Subtree, Tree};
+use hbt_protocol::tree::{DelegationId, ExpandedBy, IdAllocator, NodeTag, expansion_subtree};
+use hbt_protocol::{
+    GroundAction, Literal, NodeId, NodeKind, Patch, PatchError, PatchOp, RobotIdx, Subtree, Tree,
+};
 use std::collections::{BTreeMap, HashMap, VecDeque};
 use std::sync::Arc;
 
@@ -22,7 +24,10 @@ pub const MAX_STATE_RETURNS: u32 = 3;
 /// Something Alex decided, for the run's log.
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub enum Decision {
-    Initialized { robot: RobotIdx, goals: Vec<Literal> },
+    Initialized {
+        robot: RobotIdx,
+        goals: Vec<Literal>,
+    },
     Delegated {
         delegation: DelegationId,
         requester: RobotIdx,
@@ -31,8 +36,16 @@ pub enum Decision {
         action: GroundAction,
         reason: String,
     },
-    Retired { delegation: DelegationId, helper: RobotIdx, requester: RobotIdx, condition: Literal },
-    PatchRefused { robot: RobotIdx, error: PatchError },
+    Retired {
+        delegation: DelegationId,
+        helper: RobotIdx,
+        requester: RobotIdx,
+        condition: Literal,
+    },
+    PatchRefused {
+        robot: RobotIdx,
+        error: PatchError,
+    },
 }
 
 /// Why the mission cannot be completed.
@@ -152,7 +165,9 @@ impl Alex {
             base_version: mirror.version(),
             ops,
         };
-        mirror.apply(&patch).expect("Alex's patches are built against its mirror");
+        mirror
+            .apply(&patch)
+            .expect("Alex's patches are built against its mirror");
         self.stats.patches_sent += 1;
         self.outbox.push(PatchMsg { robot, patch });
     }
@@ -175,7 +190,11 @@ impl Alex {
             };
             self.stats.reasoner_calls += 1;
             let a = self.reasoner.assign(&req).map_err(|e| MissionFailure {
-                reason: format!("this task cannot be completed: goal {} cannot be achieved: {}", d.fmt_lit(&g), e.why),
+                reason: format!(
+                    "this task cannot be completed: goal {} cannot be achieved: {}",
+                    d.fmt_lit(&g),
+                    e.why
+                ),
             })?;
             per_robot[a.robot.index()].push(g);
         }
@@ -216,7 +235,10 @@ impl Alex {
             self.stats.local_extensions += 1;
             if let Err(error) = self.mirrors[r].apply(&ext.patch) {
                 self.stats.patches_refused += 1;
-                self.decisions.push(Decision::PatchRefused { robot: rep.robot, error });
+                self.decisions.push(Decision::PatchRefused {
+                    robot: rep.robot,
+                    error,
+                });
             }
         }
         for d in &rep.served {
@@ -232,7 +254,10 @@ impl Alex {
     pub fn on_ack(&mut self, ack: &PatchAck) {
         if let Err(error) = &ack.result {
             self.stats.patches_refused += 1;
-            self.decisions.push(Decision::PatchRefused { robot: ack.robot, error: error.clone() });
+            self.decisions.push(Decision::PatchRefused {
+                robot: ack.robot,
+                error: error.clone(),
+            });
         }
     }
 
@@ -261,8 +286,9 @@ impl Alex {
                     .collect();
                 return Err(MissionFailure {
                     reason: format!(
-                        "livelock: the world came back to the same state {} times while {} stayed unmet (expansions undo each other)",
-                        *n, unmet.join(", ")
+                        "livelock: the world came back to the same state {} times without the goal holding (unmet now: {}); the robots' extensions keep undoing each other",
+                        *n,
+                        unmet.join(", ")
                     ),
                 });
             }
@@ -272,7 +298,9 @@ impl Alex {
     }
 
     fn retire(&mut self, id: DelegationId) {
-        let Some(del) = self.active.remove(&id) else { return };
+        let Some(del) = self.active.remove(&id) else {
+            return;
+        };
         if self.mirrors[del.helper.index()].contains(del.subtree) {
             self.send(del.helper, vec![PatchOp::Remove { target: del.subtree }]);
         }
@@ -280,7 +308,13 @@ impl Alex {
             // The requester checks the condition itself again, so a later
             // disturbance becomes a new failure node and a new delegation.
             let subtree = Subtree::leaf(self.ids.node(), NodeKind::Condition(del.condition));
-            self.send(del.requester, vec![PatchOp::Replace { target: del.wait, subtree }]);
+            self.send(
+                del.requester,
+                vec![PatchOp::Replace {
+                    target: del.wait,
+                    subtree,
+                }],
+            );
         }
         self.stats.retired += 1;
         self.decisions.push(Decision::Retired {
@@ -326,14 +360,30 @@ impl Alex {
         })?;
         let delegation = DelegationId(self.next_delegation);
         self.next_delegation += 1;
-        let by = ExpandedBy::Delegated { delegation, requester };
+        let by = ExpandedBy::Delegated {
+            delegation,
+            requester,
+        };
         let subtree = expansion_subtree(help.condition, &a.pre, &a.action, by, &mut self.ids);
         let root = subtree.id;
         if a.robot == requester {
             // The requester itself after all (e.g. once it is less busy): extend in place.
-            self.send(requester, vec![PatchOp::Replace { target: help.node, subtree }]);
+            self.send(
+                requester,
+                vec![PatchOp::Replace {
+                    target: help.node,
+                    subtree,
+                }],
+            );
         } else {
-            self.send(a.robot, vec![PatchOp::Insert { parent: NodeId::ROOT, index: 0, subtree }]);
+            self.send(
+                a.robot,
+                vec![PatchOp::Insert {
+                    parent: NodeId::ROOT,
+                    index: 0,
+                    subtree,
+                }],
+            );
             let wait = self.ids.node();
             let w = Subtree::leaf(
                 wait,
@@ -343,7 +393,13 @@ impl Alex {
                     helper: a.robot,
                 },
             );
-            self.send(requester, vec![PatchOp::Replace { target: help.node, subtree: w }]);
+            self.send(
+                requester,
+                vec![PatchOp::Replace {
+                    target: help.node,
+                    subtree: w,
+                }],
+            );
             self.active.insert(
                 delegation,
                 Delegation {
@@ -372,4 +428,3 @@ impl Alex {
         std::mem::take(&mut self.decisions)
     }
 }
-

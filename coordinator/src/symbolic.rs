@@ -5,8 +5,8 @@
 //! earlier action in its file.
 
 use crate::reasoner::{AssignRequest, Assignment, NoAchiever, Reasoner};
-use hbt_protocol::planning::{Planner, INF};
 use hbt_protocol::RobotIdx;
+use hbt_protocol::planning::{INF, Planner};
 use std::sync::Arc;
 
 /// Cost added per delegation a robot already serves: roughly one action, so a
@@ -52,16 +52,88 @@ impl Reasoner for SymbolicReasoner {
                         "{} makes {} true at estimated cost {c}{}",
                         d.fmt_action(&op.action),
                         d.fmt_lit(&req.condition),
-                        if busy > 0 { format!(" (+{} busy)", BUSY_PENALTY * busy) } else { String::new() }
+                        if busy > 0 {
+                            format!(" (+{} busy)", BUSY_PENALTY * busy)
+                        } else {
+                            String::new()
+                        }
                     ),
                 });
             }
         }
-        best.ok_or_else(|| NoAchiever { why: self.explain(req) })
+        best.ok_or_else(|| NoAchiever {
+            why: self.explain(req),
+        })
     }
 }
 
 impl SymbolicReasoner {
+    /// No ground action has the condition among its effects: either no library
+    /// has such an action at all, or the scenario's static facts rule out every
+    /// grounding (say `reaches(arm, shelf)` is not among them).
+    fn explain_unreachable_schema(&self, req: &AssignRequest<'_>) -> String {
+        use hbt_protocol::ObjId;
+        use hbt_protocol::action::holds;
+        let d = self.planner.domain();
+        let c = d.fmt_lit(&req.condition);
+        let mut candidate: Option<String> = None;
+        for robot in &d.robots {
+            let kind = &d.kinds[robot.kind];
+            for schema in &kind.actions {
+                let effects = if req.condition.positive {
+                    &schema.add
+                } else {
+                    &schema.del
+                };
+                for e in effects {
+                    let mut b = vec![ObjId::NONE; schema.params.len()];
+                    b[0] = robot.object;
+                    let typed = |b: &[ObjId]| {
+                        b.iter()
+                            .zip(&schema.params)
+                            .all(|(o, p)| *o == ObjId::NONE || d.has_type(*o, p.ty))
+                    };
+                    if !e.unify(&req.condition.atom, &mut b) || !typed(&b) {
+                        continue;
+                    }
+                    candidate.get_or_insert_with(|| format!("{}.{}", robot.name, schema.name));
+                    // Static preconditions that fail with what the condition binds.
+                    let failing: Vec<String> = schema
+                        .pre
+                        .iter()
+                        .filter(|t| d.is_static(t.atom.pred))
+                        .filter(|t| t.atom.args.iter().all(|a| !matches!(a, hbt_protocol::action::Term::Param(i) if b[*i as usize] == ObjId::NONE)))
+                        .map(|t| t.ground(&b))
+                        .filter(|l| !holds(self.planner.statics(), l))
+                        .map(|l| d.fmt_lit(&l))
+                        .collect();
+                    if !failing.is_empty() {
+                        return format!(
+                            "{c} could only come from {}.{}, which needs {} (a fixed fact of the scenario that does not hold)",
+                            robot.name,
+                            schema.name,
+                            failing.join(" and ")
+                        );
+                    }
+                }
+            }
+        }
+        if let Some(a) = candidate {
+            return format!(
+                "{c} could only come from actions such as {a}, and the scenario's fixed facts rule out every way to ground them"
+            );
+        }
+        let kinds: Vec<String> = d
+            .kinds
+            .iter()
+            .map(|k| format!("{} ({})", k.name, k.source.display()))
+            .collect();
+        format!(
+            "no action of any robot has {c} among its effects (libraries: {})",
+            kinds.join(", ")
+        )
+    }
+
     /// Why nobody can achieve the condition.
     fn explain(&self, req: &AssignRequest<'_>) -> String {
         let p = &self.planner;
@@ -69,11 +141,7 @@ impl SymbolicReasoner {
         let c = d.fmt_lit(&req.condition);
         let ops: Vec<_> = p.achievers(&req.condition).collect();
         if ops.is_empty() {
-            let kinds: Vec<String> = d.kinds.iter().map(|k| format!("{} ({})", k.name, k.source.display())).collect();
-            return format!(
-                "no action of any robot has {c} among its effects (libraries: {})",
-                kinds.join(", ")
-            );
+            return self.explain_unreachable_schema(req);
         }
         let costs = p.h_add(req.view);
         let op = ops[0];
@@ -89,9 +157,16 @@ impl SymbolicReasoner {
             .filter(|l| req.ancestors.contains(l) || **l == req.condition)
             .map(|l| d.fmt_lit(l))
             .collect();
-        let mut why = format!("{c} is made true only by {} action(s) such as {}", ops.len(), d.fmt_action(&op.action));
+        let mut why = format!(
+            "{c} is made true only by {} action(s) such as {}",
+            ops.len(),
+            d.fmt_action(&op.action)
+        );
         if !blocked.is_empty() {
-            why += &format!(", which needs {} that no robot can achieve", blocked.join(" and "));
+            why += &format!(
+                ", which needs {} that no robot can achieve",
+                blocked.join(" and ")
+            );
         } else if !cyclic.is_empty() {
             why += &format!(", which needs {} undone (a cycle)", cyclic.join(" and "));
         }

@@ -2,8 +2,8 @@
 //! works from any directory. The files under `deploy/robots` and
 //! `deploy/scenarios` are the sources; a file on disk always wins.
 
-use hbt_protocol::load::{load_scenario, load_scenario_text, LoadError, LoadOptions};
 use hbt_protocol::Scenario;
+use hbt_protocol::load::{LoadError, LoadOptions, load_scenario, load_scenario_text};
 use std::path::{Path, PathBuf};
 
 pub const KINDS: &[(&str, &str)] = &[

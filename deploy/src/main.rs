@@ -2,12 +2,16 @@
 
 use anyhow::Context;
 use clap::{Parser, Subcommand};
-use hbt::mission::{run_in_process, MissionOptions};
+use hbt::mission::{MissionOptions, run_in_process};
 use std::process::ExitCode;
 use std::sync::Arc;
 
 #[derive(Parser)]
-#[command(name = "hbt", version, about = "Behavior trees that grow at run time, for teams of different robots")]
+#[command(
+    name = "hbt",
+    version,
+    about = "Behavior trees that grow at run time, for teams of different robots"
+)]
 struct Cli {
     #[command(subcommand)]
     command: Command,
@@ -42,7 +46,14 @@ enum Command {
 fn main() -> ExitCode {
     let cli = Cli::parse();
     match cli.command {
-        Command::Run { scenario, in_process: _, seed, max_ticks, json, quiet } => {
+        Command::Run {
+            scenario,
+            in_process: _,
+            seed,
+            max_ticks,
+            json,
+            quiet,
+        } => {
             let scn = match hbt::builtin::load(&scenario) {
                 Ok(s) => Arc::new(s),
                 Err(e) => {
@@ -62,11 +73,21 @@ fn main() -> ExitCode {
     }
 }
 
-fn run(scn: Arc<hbt_protocol::Scenario>, seed: u64, max_ticks: Option<u32>, json: bool, quiet: bool) -> anyhow::Result<bool> {
+fn run(
+    scn: Arc<hbt_protocol::Scenario>,
+    seed: u64,
+    max_ticks: Option<u32>,
+    json: bool,
+    quiet: bool,
+) -> anyhow::Result<bool> {
     let d = scn.domain.clone();
     if !quiet {
         println!("hbt: scenario {} (seed {seed}): {}", scn.name, scn.description);
-        let robots: Vec<String> = d.robots.iter().map(|r| format!("{} ({})", r.name, d.kinds[r.kind].name)).collect();
+        let robots: Vec<String> = d
+            .robots
+            .iter()
+            .map(|r| format!("{} ({})", r.name, d.kinds[r.kind].name))
+            .collect();
         println!("robots: {}", robots.join(", "));
         let goal: Vec<String> = scn.goal.iter().map(|g| d.fmt_lit(g)).collect();
         println!("goal: {}", goal.join(", "));

@@ -28,16 +28,59 @@ pub struct MissionOptions {
 /// Something that happened during a run, in order.
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub enum Event {
-    Initialized { robot: RobotIdx, goals: Vec<Literal> },
-    Disturbance { tick: u64, description: String },
-    FailureNode { tick: u64, robot: RobotIdx, condition: Literal },
-    LocalExtension { tick: u64, robot: RobotIdx, condition: Literal, action: GroundAction },
-    CallHelp { tick: u64, robot: RobotIdx, condition: Literal },
-    Delegated { tick: u64, requester: RobotIdx, helper: RobotIdx, condition: Literal, action: GroundAction, reason: String },
-    Retired { tick: u64, helper: RobotIdx, requester: RobotIdx, condition: Literal },
-    ActionStarted { tick: u64, action: GroundAction },
-    ActionFinished { tick: u64, action: GroundAction, ok: bool, reason: Option<String> },
-    PatchRefused { tick: u64, robot: RobotIdx, error: String },
+    Initialized {
+        robot: RobotIdx,
+        goals: Vec<Literal>,
+    },
+    Disturbance {
+        tick: u64,
+        description: String,
+    },
+    FailureNode {
+        tick: u64,
+        robot: RobotIdx,
+        condition: Literal,
+    },
+    LocalExtension {
+        tick: u64,
+        robot: RobotIdx,
+        condition: Literal,
+        action: GroundAction,
+    },
+    CallHelp {
+        tick: u64,
+        robot: RobotIdx,
+        condition: Literal,
+    },
+    Delegated {
+        tick: u64,
+        requester: RobotIdx,
+        helper: RobotIdx,
+        condition: Literal,
+        action: GroundAction,
+        reason: String,
+    },
+    Retired {
+        tick: u64,
+        helper: RobotIdx,
+        requester: RobotIdx,
+        condition: Literal,
+    },
+    ActionStarted {
+        tick: u64,
+        action: GroundAction,
+    },
+    ActionFinished {
+        tick: u64,
+        action: GroundAction,
+        ok: bool,
+        reason: Option<String>,
+    },
+    PatchRefused {
+        tick: u64,
+        robot: RobotIdx,
+        error: String,
+    },
 }
 
 impl Event {
@@ -50,40 +93,82 @@ impl Event {
                 name(robot),
                 goals.iter().map(|g| d.fmt_lit(g)).collect::<Vec<_>>().join(", ")
             ),
-            Event::Disturbance { tick, description } => format!("[t={tick}] world: disturbance: {description}"),
-            Event::FailureNode { tick, robot, condition } => {
-                format!("[t={tick}] {}: failure node {}", name(robot), d.fmt_lit(condition))
+            Event::Disturbance { tick, description } => {
+                format!("[t={tick}] world: disturbance: {description}")
             }
-            Event::LocalExtension { tick, robot, condition, action } => format!(
+            Event::FailureNode {
+                tick,
+                robot,
+                condition,
+            } => {
+                format!(
+                    "[t={tick}] {}: failure node {}",
+                    name(robot),
+                    d.fmt_lit(condition)
+                )
+            }
+            Event::LocalExtension {
+                tick,
+                robot,
+                condition,
+                action,
+            } => format!(
                 "[t={tick}] {}: local extension {} <- {}",
                 name(robot),
                 d.fmt_lit(condition),
                 d.fmt_action(action)
             ),
-            Event::CallHelp { tick, robot, condition } => {
+            Event::CallHelp {
+                tick,
+                robot,
+                condition,
+            } => {
                 format!("[t={tick}] {}: call_help {}", name(robot), d.fmt_lit(condition))
             }
-            Event::Delegated { tick, requester, helper, condition, action, reason } => format!(
+            Event::Delegated {
+                tick,
+                requester,
+                helper,
+                condition,
+                action,
+                reason,
+            } => format!(
                 "[t={tick}] alex: delegated {} from {} to {}: {} ({reason})",
                 d.fmt_lit(condition),
                 name(requester),
                 name(helper),
                 d.fmt_action(action)
             ),
-            Event::Retired { tick, helper, requester, condition } => format!(
+            Event::Retired {
+                tick,
+                helper,
+                requester,
+                condition,
+            } => format!(
                 "[t={tick}] alex: {} holds; retired {}'s subtree, {} checks it again",
                 d.fmt_lit(condition),
                 name(helper),
                 name(requester)
             ),
-            Event::ActionStarted { tick, action } => format!("[t={tick}] sim: start {}", d.fmt_action(action)),
-            Event::ActionFinished { tick, action, ok: true, .. } => format!("[t={tick}] sim: done {}", d.fmt_action(action)),
-            Event::ActionFinished { tick, action, reason, .. } => format!(
+            Event::ActionStarted { tick, action } => {
+                format!("[t={tick}] sim: start {}", d.fmt_action(action))
+            }
+            Event::ActionFinished {
+                tick,
+                action,
+                ok: true,
+                ..
+            } => format!("[t={tick}] sim: done {}", d.fmt_action(action)),
+            Event::ActionFinished {
+                tick, action, reason, ..
+            } => format!(
                 "[t={tick}] sim: FAILED {}: {}",
                 d.fmt_action(action),
                 reason.as_deref().unwrap_or("failed")
             ),
-            Event::PatchRefused { tick, robot, error } => format!("[t={tick}] {}: patch refused: {error}", name(robot)),
+            Event::PatchRefused { tick, robot, error } => {
+                format!("[t={tick}] {}: patch refused: {error}", name(robot))
+            }
         }
     }
 }
@@ -139,8 +224,10 @@ pub fn run_in_process(
     let mut sim = Sim::new(scenario.clone(), opts.seed);
     let planner = Arc::new(Planner::new(d.clone(), statics(&sim, &d))?);
     let robots: Vec<RobotIdx> = (0..d.robots.len() as u16).map(RobotIdx).collect();
-    let mut agents: Vec<Agent<SimAdapter>> =
-        robots.iter().map(|&r| Agent::new(r, planner.clone(), SimAdapter::new(r))).collect();
+    let mut agents: Vec<Agent<SimAdapter>> = robots
+        .iter()
+        .map(|&r| Agent::new(r, planner.clone(), SimAdapter::new(r)))
+        .collect();
     let reasoner = Box::new(SymbolicReasoner::new(planner.clone()));
     let mut alex = Alex::new(planner.clone(), reasoner, scenario.goal.clone());
     let max_ticks = opts.max_ticks.unwrap_or(scenario.max_ticks) as u64;
@@ -166,7 +253,10 @@ pub fn run_in_process(
             break;
         }
         if tick >= max_ticks {
-            outcome = Some((false, format!("the tick bound ({max_ticks}) was reached before the goal held")));
+            outcome = Some((
+                false,
+                format!("the tick bound ({max_ticks}) was reached before the goal held"),
+            ));
             break;
         }
         for (r, agent) in robots.iter().zip(agents.iter_mut()) {
@@ -239,7 +329,11 @@ fn deliver(
     for p in patches {
         let ack = agents[p.robot.index()].on_patch(p);
         if let Err(e) = &ack.result {
-            on_event(&Event::PatchRefused { tick, robot: p.robot, error: e.to_string() });
+            on_event(&Event::PatchRefused {
+                tick,
+                robot: p.robot,
+                error: e.to_string(),
+            });
         }
         alex.on_ack(&ack);
     }
@@ -249,12 +343,25 @@ fn deliver(
 fn emit_report(rep: &TickReport, on_event: &mut dyn FnMut(&Event)) {
     let (tick, robot) = (rep.tick, rep.robot);
     for f in &rep.failures {
-        on_event(&Event::FailureNode { tick, robot, condition: f.condition });
+        on_event(&Event::FailureNode {
+            tick,
+            robot,
+            condition: f.condition,
+        });
         if let Some(l) = rep.local.iter().find(|l| l.node == f.node) {
-            on_event(&Event::LocalExtension { tick, robot, condition: l.condition, action: l.action.clone() });
+            on_event(&Event::LocalExtension {
+                tick,
+                robot,
+                condition: l.condition,
+                action: l.action.clone(),
+            });
         }
         if let Some(h) = rep.call_help.iter().find(|h| h.node == f.node) {
-            on_event(&Event::CallHelp { tick, robot, condition: h.condition });
+            on_event(&Event::CallHelp {
+                tick,
+                robot,
+                condition: h.condition,
+            });
         }
     }
 }
@@ -263,11 +370,37 @@ fn emit_decisions(alex: &mut Alex, tick: u64, on_event: &mut dyn FnMut(&Event)) 
     for d in alex.take_decisions() {
         let e = match d {
             Decision::Initialized { robot, goals } => Event::Initialized { robot, goals },
-            Decision::Delegated { requester, helper, condition, action, reason, .. } => {
-                Event::Delegated { tick, requester, helper, condition, action, reason }
-            }
-            Decision::Retired { helper, requester, condition, .. } => Event::Retired { tick, helper, requester, condition },
-            Decision::PatchRefused { robot, error } => Event::PatchRefused { tick, robot, error: error.to_string() },
+            Decision::Delegated {
+                requester,
+                helper,
+                condition,
+                action,
+                reason,
+                ..
+            } => Event::Delegated {
+                tick,
+                requester,
+                helper,
+                condition,
+                action,
+                reason,
+            },
+            Decision::Retired {
+                helper,
+                requester,
+                condition,
+                ..
+            } => Event::Retired {
+                tick,
+                helper,
+                requester,
+                condition,
+            },
+            Decision::PatchRefused { robot, error } => Event::PatchRefused {
+                tick,
+                robot,
+                error: error.to_string(),
+            },
         };
         on_event(&e);
     }
@@ -276,7 +409,14 @@ fn emit_decisions(alex: &mut Alex, tick: u64, on_event: &mut dyn FnMut(&Event)) 
 fn emit_sim(e: SimEvent, tick: u64, on_event: &mut dyn FnMut(&Event)) {
     let e = match e {
         SimEvent::ActionStarted { action, .. } => Event::ActionStarted { tick, action },
-        SimEvent::ActionFinished { action, ok, reason, .. } => Event::ActionFinished { tick, action, ok, reason },
+        SimEvent::ActionFinished {
+            action, ok, reason, ..
+        } => Event::ActionFinished {
+            tick,
+            action,
+            ok,
+            reason,
+        },
         SimEvent::Disturbance { tick, description } => Event::Disturbance { tick, description },
     };
     on_event(&e);

@@ -1,8 +1,8 @@
 //! What `hbt run` prints at the end: every robot's final tree and a summary.
 
 use crate::mission::MissionResult;
-use hbt_protocol::render::tree_text;
 use hbt_protocol::Domain;
+use hbt_protocol::render::tree_text;
 use std::fmt::Write;
 
 pub fn final_report(r: &MissionResult, d: &Domain) -> String {

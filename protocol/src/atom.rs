@@ -40,10 +40,7 @@ pub struct Literal {
 
 impl Literal {
     pub fn pos(atom: Atom) -> Literal {
-        Literal {
-            atom,
-            positive: true,
-        }
+        Literal { atom, positive: true }
     }
     pub fn neg(atom: Atom) -> Literal {
         Literal {

@@ -28,7 +28,10 @@ impl Belief {
                 *v = true;
             }
         }
-        let seen = |a: &Atom| a.used_args().all(|o| visible.get(o.0 as usize).copied().unwrap_or(false));
+        let seen = |a: &Atom| {
+            a.used_args()
+                .all(|o| visible.get(o.0 as usize).copied().unwrap_or(false))
+        };
         let stale: Vec<Atom> = self
             .known
             .iter()

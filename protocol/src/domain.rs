@@ -76,10 +76,7 @@ impl Domain {
     }
 
     pub fn type_id(&self, name: &str) -> Option<TypeId> {
-        self.types
-            .iter()
-            .position(|t| t == name)
-            .map(|i| TypeId(i as u8))
+        self.types.iter().position(|t| t == name).map(|i| TypeId(i as u8))
     }
 
     pub fn robot(&self, name: &str) -> Option<RobotIdx> {

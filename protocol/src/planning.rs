@@ -10,7 +10,7 @@
 //! from a state: the cost of a literal is 0 when it holds, else the cheapest
 //! operator adding it plus the sum of its preconditions' costs.
 
-use crate::action::{holds, for_each_binding, GroundAction, LitTemplate};
+use crate::action::{GroundAction, LitTemplate, for_each_binding, holds};
 use crate::atom::{Atom, Literal};
 use crate::domain::Domain;
 use crate::state::AtomSet;
@@ -26,7 +26,9 @@ const MAX_OPS: usize = 2_000_000;
 
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
 pub enum PlanningError {
-    #[error("grounding the team's actions gives more than {limit} operators (at {schema}); use fewer objects or narrower parameter types")]
+    #[error(
+        "grounding the team's actions gives more than {limit} operators (at {schema}); use fewer objects or narrower parameter types"
+    )]
     TooLarge { limit: usize, schema: String },
 }
 
@@ -79,7 +81,14 @@ impl Planner {
                 let mut binding = vec![ObjId::NONE; schema.params.len()];
                 binding[0] = robot.object;
                 let mut found: Vec<Vec<ObjId>> = Vec::new();
-                p.ground_params(&schema.pre, &schema.params[..], 1, &mut binding, &mut found, schema.name.as_str())?;
+                p.ground_params(
+                    &schema.pre,
+                    &schema.params[..],
+                    1,
+                    &mut binding,
+                    &mut found,
+                    schema.name.as_str(),
+                )?;
                 for args in found {
                     let action = GroundAction {
                         robot: RobotIdx(ri as u16),
@@ -189,20 +198,29 @@ impl Planner {
             .map(|t| t.ground(&action.args))
             .filter(|l| !self.domain.is_static(l.atom.pred))
             .collect();
-        let mut effects: Vec<Literal> = schema.add.iter().map(|t| Literal::pos(t.ground(&action.args))).collect();
+        let mut effects: Vec<Literal> = schema
+            .add
+            .iter()
+            .map(|t| Literal::pos(t.ground(&action.args)))
+            .collect();
         effects.extend(schema.del.iter().map(|t| Literal::neg(t.ground(&action.args))));
         self.push_op(action.clone(), pre.clone(), effects);
         for w in &schema.when {
             let mut binding = action.args.clone();
             let mut groundings: Vec<Vec<ObjId>> = Vec::new();
-            for_each_binding(&domain, &w.forall, &mut binding, &mut |b| groundings.push(b.to_vec()));
+            for_each_binding(&domain, &w.forall, &mut binding, &mut |b| {
+                groundings.push(b.to_vec())
+            });
             for b in groundings {
                 let cond: Vec<Literal> = w.cond.iter().map(|c| c.ground(&b)).collect();
                 if !cond.iter().all(|l| self.static_ok(l)) {
                     continue;
                 }
                 let mut p = pre.clone();
-                p.extend(cond.into_iter().filter(|l| !self.domain.is_static(l.atom.pred) && !pre.contains(l)));
+                p.extend(
+                    cond.into_iter()
+                        .filter(|l| !self.domain.is_static(l.atom.pred) && !pre.contains(l)),
+                );
                 let mut eff: Vec<Literal> = w.add.iter().map(|t| Literal::pos(t.ground(&b))).collect();
                 eff.extend(w.del.iter().map(|t| Literal::neg(t.ground(&b))));
                 self.push_op(action.clone(), p, eff);

@@ -34,7 +34,11 @@ pub fn node_label(n: &Subtree, domain: &Domain) -> String {
         } => format!(
             "Wait {} (by {}, {delegation})",
             domain.fmt_lit(condition),
-            domain.robots.get(helper.index()).map(|r| r.name.as_str()).unwrap_or("?")
+            domain
+                .robots
+                .get(helper.index())
+                .map(|r| r.name.as_str())
+                .unwrap_or("?")
         ),
     };
     let tag = match &n.tag {
@@ -42,9 +46,16 @@ pub fn node_label(n: &Subtree, domain: &Domain) -> String {
         NodeTag::Goal => "  [goal]".to_string(),
         NodeTag::Expansion { condition, by } => match by {
             ExpandedBy::Local => format!("  [local extension of {}]", domain.fmt_lit(condition)),
-            ExpandedBy::Delegated { delegation, requester } => format!(
+            ExpandedBy::Delegated {
+                delegation,
+                requester,
+            } => format!(
                 "  [delegated {delegation} from {}: {}]",
-                domain.robots.get(requester.index()).map(|r| r.name.as_str()).unwrap_or("?"),
+                domain
+                    .robots
+                    .get(requester.index())
+                    .map(|r| r.name.as_str())
+                    .unwrap_or("?"),
                 domain.fmt_lit(condition)
             ),
         },

@@ -122,7 +122,10 @@ pub enum NodeTag {
     /// A goal condition placed by task initialization.
     Goal,
     /// `Fallback(c, Sequence(pre..., a))` built by an extension.
-    Expansion { condition: Literal, by: ExpandedBy },
+    Expansion {
+        condition: Literal,
+        by: ExpandedBy,
+    },
 }
 
 #[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
@@ -534,4 +537,3 @@ pub fn expansion_subtree(
         ],
     }
 }
-

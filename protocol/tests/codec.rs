@@ -1,6 +1,6 @@
 //! The wire codec: round trips, and every kind of bad input is a typed error.
 
-use hbt_protocol::codec::{decode, encode, CodecError, FORMAT_VERSION, MAX_MESSAGE_BYTES};
+use hbt_protocol::codec::{CodecError, FORMAT_VERSION, MAX_MESSAGE_BYTES, decode, encode};
 use hbt_protocol::message::{Message, Observation, TickMsg};
 use hbt_protocol::{Atom, ObjId, PredId, RobotIdx};
 
@@ -11,7 +11,9 @@ fn tick_msg(atoms: usize) -> Message {
             robot: RobotIdx(1),
             tick: 7,
             visible: vec![ObjId(0), ObjId(1)],
-            atoms: (0..atoms).map(|i| Atom::new(PredId(1), &[ObjId(i as u16), ObjId(2)])).collect(),
+            atoms: (0..atoms)
+                .map(|i| Atom::new(PredId(1), &[ObjId(i as u16), ObjId(2)]))
+                .collect(),
         },
         statuses: vec![],
     })
@@ -28,8 +30,14 @@ fn round_trip() {
 #[test]
 fn bad_input_is_an_error() {
     assert_eq!(decode(&[]).unwrap_err(), CodecError::Empty);
-    assert!(matches!(decode(&[FORMAT_VERSION + 1, 0]).unwrap_err(), CodecError::Version { .. }));
-    assert!(matches!(decode(&[FORMAT_VERSION, 0xff, 0xff, 0xff]).unwrap_err(), CodecError::Malformed(_)));
+    assert!(matches!(
+        decode(&[FORMAT_VERSION + 1, 0]).unwrap_err(),
+        CodecError::Version { .. }
+    ));
+    assert!(matches!(
+        decode(&[FORMAT_VERSION, 0xff, 0xff, 0xff]).unwrap_err(),
+        CodecError::Malformed(_)
+    ));
     let mut bytes = encode(&tick_msg(3)).unwrap();
     bytes.truncate(bytes.len() - 2);
     assert!(matches!(decode(&bytes).unwrap_err(), CodecError::Malformed(_)));
@@ -42,7 +50,10 @@ fn bad_input_is_an_error() {
 
 #[test]
 fn oversized_messages_are_not_encoded() {
-    assert!(matches!(encode(&tick_msg(20_000)).unwrap_err(), CodecError::TooLarge { .. }));
+    assert!(matches!(
+        encode(&tick_msg(20_000)).unwrap_err(),
+        CodecError::TooLarge { .. }
+    ));
 }
 
 #[test]

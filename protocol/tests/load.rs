@@ -2,7 +2,7 @@
 //! with the file, the line and the offending name.
 
 mod common;
-use common::{scenario, BASIC};
+use common::{BASIC, scenario};
 
 fn err(text: &str) -> String {
     scenario(text).expect_err("should not load").to_string()
@@ -30,24 +30,35 @@ fn unknown_predicate_names_line_and_valid_names() {
 #[test]
 fn unknown_object_and_wrong_type() {
     let e = err(&BASIC.replace("holding(r1, box)", "holding(r1, boxx)"));
-    assert!(e.contains("test.toml:5:") && e.contains("unknown object `boxx`"), "{e}");
+    assert!(
+        e.contains("test.toml:5:") && e.contains("unknown object `boxx`"),
+        "{e}"
+    );
     assert!(e.contains("objects: r1, a, b, c, box"), "{e}");
     let e = err(&BASIC.replace("holding(r1, box)", "holding(r1, a)"));
-    assert!(e.contains("must be of type `item`") && e.contains("objects of that type: box"), "{e}");
+    assert!(
+        e.contains("must be of type `item`") && e.contains("objects of that type: box"),
+        "{e}"
+    );
 }
 
 #[test]
 fn unknown_robot_kind_lists_kinds() {
     let e = err(&BASIC.replace("kind = \"mover\"", "kind = \"flyer\""));
     assert!(e.contains("test.toml:9:"), "{e}");
-    assert!(e.contains("unknown robot kind `flyer`") && e.contains("known kinds: mover"), "{e}");
+    assert!(
+        e.contains("unknown robot kind `flyer`") && e.contains("known kinds: mover"),
+        "{e}"
+    );
 }
 
 #[test]
 fn malformed_toml_gives_position() {
     let e = err("name = \"x\"\ngoal = [\n");
     assert!(e.starts_with("test.toml:"), "{e}");
-    let e = err(&BASIC.replace("max_ticks", "x").replace("name = \"basic\"", "name = \"basic\"\nmax_tick = 3"));
+    let e = err(&BASIC
+        .replace("max_ticks", "x")
+        .replace("name = \"basic\"", "name = \"basic\"\nmax_tick = 3"));
     assert!(e.contains("unknown field `max_tick`"), "{e}");
 }
 
@@ -67,15 +78,20 @@ fn empty_goal_is_an_error() {
 
 #[test]
 fn kind_file_errors_name_the_kind_file() {
-    use hbt_protocol::load::{load_scenario_text, LoadOptions};
+    use hbt_protocol::load::{LoadOptions, load_scenario_text};
     let bad = common::MOVER.replace("\"at(?self, ?to)\"", "\"at(?self, ?too)\"");
     let e = load_scenario_text(
         "test.toml".into(),
         BASIC.to_string(),
-        LoadOptions { builtin_kinds: &[("mover", &bad)] },
+        LoadOptions {
+            builtin_kinds: &[("mover", &bad)],
+        },
     )
     .unwrap_err()
     .to_string();
     assert!(e.starts_with("<built-in>/robots/mover.toml:"), "{e}");
-    assert!(e.contains("unknown parameter `?too`") && e.contains("?self, ?from, ?to"), "{e}");
+    assert!(
+        e.contains("unknown parameter `?too`") && e.contains("?self, ?from, ?to"),
+        "{e}"
+    );
 }

@@ -1,9 +1,9 @@
 //! Grounding, h_add, achiever choice, and conditional/quantified effects.
 
 mod common;
-use hbt_protocol::load::{load_scenario_text, LoadOptions};
-use hbt_protocol::planning::{Planner, INF};
-use hbt_protocol::{action::holds, Atom, Literal, RobotIdx};
+use hbt_protocol::load::{LoadOptions, load_scenario_text};
+use hbt_protocol::planning::{INF, Planner};
+use hbt_protocol::{Atom, Literal, RobotIdx, action::holds};
 use std::sync::Arc;
 
 fn planner(text: &str, kinds: &[(&str, &str)]) -> (Planner, hbt_protocol::Scenario) {
@@ -19,7 +19,11 @@ fn planner(text: &str, kinds: &[(&str, &str)]) -> (Planner, hbt_protocol::Scenar
 fn lit(s: &hbt_protocol::Scenario, text: &str) -> Literal {
     let d = &s.domain;
     let (name, rest) = text.split_once('(').unwrap();
-    let args: Vec<_> = rest.trim_end_matches(')').split(", ").map(|a| d.object(a).unwrap()).collect();
+    let args: Vec<_> = rest
+        .trim_end_matches(')')
+        .split(", ")
+        .map(|a| d.object(a).unwrap())
+        .collect();
     Literal::pos(Atom::new(d.predicate(name).unwrap(), &args))
 }
 
@@ -41,7 +45,10 @@ fn h_add_counts_the_relaxed_chain() {
     assert_eq!(s.domain.fmt_lit(&pre[0]), "at(r1, b)");
     // Excluding the unmet precondition (a cycle) leaves no achiever.
     let ex = [lit(&s, "at(r1, b)")];
-    assert!(p.best_achiever(RobotIdx(0), &lit(&s, "holding(r1, box)"), &state, &costs, &ex).is_none());
+    assert!(
+        p.best_achiever(RobotIdx(0), &lit(&s, "holding(r1, box)"), &state, &costs, &ex)
+            .is_none()
+    );
 }
 
 const REACHER: &str = r#"
@@ -81,11 +88,17 @@ fn forall_when_effects_apply_and_count_as_achievers() {
     let (p, s) = planner(ROOMS, &[("reacher", REACHER)]);
     let d = &s.domain;
     // door(c) is false and static: moving to c is never grounded.
-    assert!(p.operators().iter().all(|o| d.fmt_action(&o.action) != "r.MoveTowards(a, c)"));
+    assert!(
+        p.operators()
+            .iter()
+            .all(|o| d.fmt_action(&o.action) != "r.MoveTowards(a, c)")
+    );
     let mut state = p.state_with(s.init.iter().copied());
     let costs = p.h_add(&state);
     assert_eq!(p.cost(&costs, &state, &lit(&s, "near(r, plate)")), 1);
-    let (op, _) = p.best_achiever(RobotIdx(0), &lit(&s, "near(r, plate)"), &state, &costs, &[]).unwrap();
+    let (op, _) = p
+        .best_achiever(RobotIdx(0), &lit(&s, "near(r, plate)"), &state, &costs, &[])
+        .unwrap();
     assert_eq!(d.fmt_action(&op.action), "r.MoveTowards(a, b)");
     // Applying it brings everything on b within reach.
     op.action.clone().apply(d, &mut state);

@@ -2,16 +2,25 @@
 //! duplicate patches and duplicate node ids are refused and change nothing.
 
 mod common;
-use hbt_protocol::tree::{IdAllocator, NodeTag};
-use hbt_protocol::{Atom, Literal, NodeId, NodeKind, Patch, PatchError, PatchId, PatchOp, PredId, Subtree, Tree};
 use hbt_protocol::ObjId;
+use hbt_protocol::tree::{IdAllocator, NodeTag};
+use hbt_protocol::{
+    Atom, Literal, NodeId, NodeKind, Patch, PatchError, PatchId, PatchOp, PredId, Subtree, Tree,
+};
 
 fn cond(id: u64, n: u16) -> Subtree {
-    Subtree::leaf(NodeId(id), NodeKind::Condition(Literal::pos(Atom::new(PredId(0), &[ObjId(n), ObjId(0)]))))
+    Subtree::leaf(
+        NodeId(id),
+        NodeKind::Condition(Literal::pos(Atom::new(PredId(0), &[ObjId(n), ObjId(0)]))),
+    )
 }
 
 fn patch(id: u64, base: u64, ops: Vec<PatchOp>) -> Patch {
-    Patch { id: PatchId(id), base_version: base, ops }
+    Patch {
+        id: PatchId(id),
+        base_version: base,
+        ops,
+    }
 }
 
 fn tree_with_two() -> Tree {
@@ -20,8 +29,16 @@ fn tree_with_two() -> Tree {
         1,
         0,
         vec![
-            PatchOp::Insert { parent: NodeId::ROOT, index: 0, subtree: cond(10, 1) },
-            PatchOp::Insert { parent: NodeId::ROOT, index: 1, subtree: cond(11, 2) },
+            PatchOp::Insert {
+                parent: NodeId::ROOT,
+                index: 0,
+                subtree: cond(10, 1),
+            },
+            PatchOp::Insert {
+                parent: NodeId::ROOT,
+                index: 1,
+                subtree: cond(11, 2),
+            },
         ],
     ))
     .unwrap();
@@ -43,10 +60,21 @@ fn insert_replace_remove() {
         tag: NodeTag::None,
         children: vec![cond(21, 3), cond(22, 4)],
     };
-    let applied = t.apply(&patch(2, 1, vec![PatchOp::Replace { target: NodeId(10), subtree: sub }])).unwrap();
+    let applied = t
+        .apply(&patch(
+            2,
+            1,
+            vec![PatchOp::Replace {
+                target: NodeId(10),
+                subtree: sub,
+            }],
+        ))
+        .unwrap();
     assert_eq!(applied.removed, vec![NodeId(10)]);
     assert_eq!(ids(&t), vec![0, 20, 21, 22, 11]);
-    let applied = t.apply(&patch(3, 2, vec![PatchOp::Remove { target: NodeId(20) }])).unwrap();
+    let applied = t
+        .apply(&patch(3, 2, vec![PatchOp::Remove { target: NodeId(20) }]))
+        .unwrap();
     assert_eq!(applied.removed.len(), 3);
     assert_eq!(ids(&t), vec![0, 11]);
     assert_eq!(t.version(), 3);
@@ -60,8 +88,17 @@ fn insert_replace_remove() {
 fn stale_version_is_refused_and_changes_nothing() {
     let mut t = tree_with_two();
     let before = t.snapshot();
-    let e = t.apply(&patch(2, 0, vec![PatchOp::Remove { target: NodeId(10) }])).unwrap_err();
-    assert_eq!(e, PatchError::Stale { patch: PatchId(2), base: 0, current: 1 });
+    let e = t
+        .apply(&patch(2, 0, vec![PatchOp::Remove { target: NodeId(10) }]))
+        .unwrap_err();
+    assert_eq!(
+        e,
+        PatchError::Stale {
+            patch: PatchId(2),
+            base: 0,
+            current: 1
+        }
+    );
     assert_eq!(t.snapshot(), before);
     assert_eq!(t.version(), 1);
 }
@@ -75,7 +112,10 @@ fn unknown_node_is_refused_atomically() {
         .apply(&patch(
             2,
             1,
-            vec![PatchOp::Remove { target: NodeId(10) }, PatchOp::Remove { target: NodeId(99) }],
+            vec![
+                PatchOp::Remove { target: NodeId(10) },
+                PatchOp::Remove { target: NodeId(99) },
+            ],
         ))
         .unwrap_err();
     assert_eq!(e, PatchError::UnknownNode(NodeId(99)));
@@ -85,10 +125,21 @@ fn unknown_node_is_refused_atomically() {
 #[test]
 fn duplicate_patch_changes_nothing() {
     let mut t = tree_with_two();
-    let p = patch(2, 1, vec![PatchOp::Insert { parent: NodeId::ROOT, index: 0, subtree: cond(30, 5) }]);
+    let p = patch(
+        2,
+        1,
+        vec![PatchOp::Insert {
+            parent: NodeId::ROOT,
+            index: 0,
+            subtree: cond(30, 5),
+        }],
+    );
     t.apply(&p).unwrap();
     let after = t.snapshot();
-    let again = Patch { base_version: t.version(), ..p.clone() };
+    let again = Patch {
+        base_version: t.version(),
+        ..p.clone()
+    };
     assert_eq!(t.apply(&p).unwrap_err(), PatchError::Duplicate(PatchId(2)));
     assert_eq!(t.apply(&again).unwrap_err(), PatchError::Duplicate(PatchId(2)));
     assert_eq!(t.snapshot(), after);
@@ -98,12 +149,39 @@ fn duplicate_patch_changes_nothing() {
 #[test]
 fn duplicate_node_id_and_bad_targets() {
     let mut t = tree_with_two();
-    let e = t.apply(&patch(2, 1, vec![PatchOp::Insert { parent: NodeId::ROOT, index: 0, subtree: cond(11, 5) }]));
+    let e = t.apply(&patch(
+        2,
+        1,
+        vec![PatchOp::Insert {
+            parent: NodeId::ROOT,
+            index: 0,
+            subtree: cond(11, 5),
+        }],
+    ));
     assert_eq!(e.unwrap_err(), PatchError::DuplicateNodeId(NodeId(11)));
-    let e = t.apply(&patch(3, 1, vec![PatchOp::Insert { parent: NodeId(10), index: 0, subtree: cond(40, 5) }]));
+    let e = t.apply(&patch(
+        3,
+        1,
+        vec![PatchOp::Insert {
+            parent: NodeId(10),
+            index: 0,
+            subtree: cond(40, 5),
+        }],
+    ));
     assert_eq!(e.unwrap_err(), PatchError::NotComposite(NodeId(10)));
-    let e = t.apply(&patch(4, 1, vec![PatchOp::Insert { parent: NodeId::ROOT, index: 7, subtree: cond(40, 5) }]));
-    assert!(matches!(e.unwrap_err(), PatchError::IndexOutOfRange { index: 7, len: 2, .. }));
+    let e = t.apply(&patch(
+        4,
+        1,
+        vec![PatchOp::Insert {
+            parent: NodeId::ROOT,
+            index: 7,
+            subtree: cond(40, 5),
+        }],
+    ));
+    assert!(matches!(
+        e.unwrap_err(),
+        PatchError::IndexOutOfRange { index: 7, len: 2, .. }
+    ));
     let e = t.apply(&patch(5, 1, vec![PatchOp::Remove { target: NodeId::ROOT }]));
     assert_eq!(e.unwrap_err(), PatchError::RootImmutable);
     assert_eq!(t.version(), 1);

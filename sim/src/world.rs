@@ -3,19 +3,28 @@
 //! driver feeds it commands and asks it for observations and statuses.
 
 use crate::rng::SplitMix64;
-use hbt_protocol::message::{
-    ActionCommand, ActionHandle, ActionState, ActionStatus, Observation, TickMsg,
-};
+use hbt_protocol::message::{ActionCommand, ActionHandle, ActionState, ActionStatus, Observation, TickMsg};
 use hbt_protocol::scenario::{DisturbanceEffect, Trigger};
-use hbt_protocol::{action::holds, Atom, AtomSet, Domain, GroundAction, ObjId, RobotIdx, Scenario};
+use hbt_protocol::{Atom, AtomSet, Domain, GroundAction, ObjId, RobotIdx, Scenario, action::holds};
 use std::sync::Arc;
 
 /// Something the world did, for the run's log.
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub enum SimEvent {
-    ActionStarted { robot: RobotIdx, action: GroundAction },
-    ActionFinished { robot: RobotIdx, action: GroundAction, ok: bool, reason: Option<String> },
-    Disturbance { tick: u64, description: String },
+    ActionStarted {
+        robot: RobotIdx,
+        action: GroundAction,
+    },
+    ActionFinished {
+        robot: RobotIdx,
+        action: GroundAction,
+        ok: bool,
+        reason: Option<String>,
+    },
+    Disturbance {
+        tick: u64,
+        description: String,
+    },
 }
 
 #[derive(Clone, Debug)]
@@ -125,14 +134,26 @@ impl Sim {
                     for a in set {
                         self.state.insert(a);
                     }
-                    let f = |v: &[Atom]| v.iter().map(|a| self.domain.fmt_atom(a)).collect::<Vec<_>>().join(", ");
+                    let f = |v: &[Atom]| {
+                        v.iter()
+                            .map(|a| self.domain.fmt_atom(a))
+                            .collect::<Vec<_>>()
+                            .join(", ")
+                    };
                     format!("set [{}], cleared [{}]", f(set), f(clear))
                 }
                 DisturbanceEffect::FailAction { robot, nth } => {
-                    format!("the {} action of {} will fail", ordinal(*nth), self.domain.robots[robot.index()].name)
+                    format!(
+                        "the {} action of {} will fail",
+                        ordinal(*nth),
+                        self.domain.robots[robot.index()].name
+                    )
                 }
             };
-            events.push(SimEvent::Disturbance { tick: self.tick, description });
+            events.push(SimEvent::Disturbance {
+                tick: self.tick,
+                description,
+            });
         }
         events
     }
@@ -173,7 +194,12 @@ impl Sim {
             .iter()
             .filter(|a| !self.domain.is_static(a.pred) && a.used_args().all(|o| !hidden[o.0 as usize]))
             .collect();
-        Observation { robot, tick: self.tick, visible, atoms }
+        Observation {
+            robot,
+            tick: self.tick,
+            visible,
+            atoms,
+        }
     }
 
     /// The clock message for `robot`: its observation and its action statuses
@@ -187,7 +213,12 @@ impl Sim {
     }
 
     fn status(&mut self, robot: RobotIdx, handle: ActionHandle, state: ActionState, reason: Option<String>) {
-        self.statuses[robot.index()].push(ActionStatus { robot, handle, state, reason });
+        self.statuses[robot.index()].push(ActionStatus {
+            robot,
+            handle,
+            state,
+            reason,
+        });
     }
 
     /// Takes a command. A start is checked against the preconditions now; a
@@ -201,9 +232,18 @@ impl Sim {
                 }
                 Vec::new()
             }
-            ActionCommand::Start { robot, handle, action } => {
+            ActionCommand::Start {
+                robot,
+                handle,
+                action,
+            } => {
                 if action.robot != robot {
-                    self.status(robot, handle, ActionState::Failure, Some("the action belongs to another robot".into()));
+                    self.status(
+                        robot,
+                        handle,
+                        ActionState::Failure,
+                        Some("the action belongs to another robot".into()),
+                    );
                     return Vec::new();
                 }
                 if let Some(r) = &self.running[robot.index()] {
@@ -215,7 +255,12 @@ impl Sim {
                     let reason = format!("precondition {} does not hold", self.domain.fmt_lit(&l));
                     self.actions_failed += 1;
                     self.status(robot, handle, ActionState::Failure, Some(reason.clone()));
-                    return vec![SimEvent::ActionFinished { robot, action, ok: false, reason: Some(reason) }];
+                    return vec![SimEvent::ActionFinished {
+                        robot,
+                        action,
+                        ok: false,
+                        reason: Some(reason),
+                    }];
                 }
                 self.started[robot.index()] += 1;
                 let n = self.started[robot.index()];
@@ -225,7 +270,12 @@ impl Sim {
                         && matches!(d.effect, DisturbanceEffect::FailAction { robot: r, nth } if r == robot && nth == n)
                 });
                 let remaining = self.domain.schema(&action).duration;
-                self.running[robot.index()] = Some(Running { handle, action: action.clone(), remaining, doomed });
+                self.running[robot.index()] = Some(Running {
+                    handle,
+                    action: action.clone(),
+                    remaining,
+                    doomed,
+                });
                 vec![SimEvent::ActionStarted { robot, action }]
             }
         }
@@ -237,7 +287,9 @@ impl Sim {
     pub fn end_tick(&mut self) -> Vec<SimEvent> {
         let mut events = Vec::new();
         for i in 0..self.running.len() {
-            let Some(r) = self.running[i].as_mut() else { continue };
+            let Some(r) = self.running[i].as_mut() else {
+                continue;
+            };
             r.remaining -= 1;
             if r.remaining > 0 {
                 continue;
@@ -248,7 +300,10 @@ impl Sim {
             let failure = if r.doomed {
                 Some("failed (scripted disturbance)".to_string())
             } else if let Some(l) = r.action.unmet_pre(&self.domain, &self.state) {
-                Some(format!("precondition {} no longer holds", self.domain.fmt_lit(&l)))
+                Some(format!(
+                    "precondition {} no longer holds",
+                    self.domain.fmt_lit(&l)
+                ))
             } else if p > 0.0 && self.rng.unit() < p {
                 Some(format!("failed (random, p = {p})"))
             } else {
@@ -259,12 +314,22 @@ impl Sim {
                     r.action.apply(&self.domain, &mut self.state);
                     self.actions_completed += 1;
                     self.status(robot, r.handle, ActionState::Success, None);
-                    events.push(SimEvent::ActionFinished { robot, action: r.action, ok: true, reason: None });
+                    events.push(SimEvent::ActionFinished {
+                        robot,
+                        action: r.action,
+                        ok: true,
+                        reason: None,
+                    });
                 }
                 Some(reason) => {
                     self.actions_failed += 1;
                     self.status(robot, r.handle, ActionState::Failure, Some(reason.clone()));
-                    events.push(SimEvent::ActionFinished { robot, action: r.action, ok: false, reason: Some(reason) });
+                    events.push(SimEvent::ActionFinished {
+                        robot,
+                        action: r.action,
+                        ok: false,
+                        reason: Some(reason),
+                    });
                 }
             }
         }

@@ -45,11 +45,7 @@ pub fn load_scenario(path: &Path, opts: LoadOptions<'_>) -> Result<Scenario, Loa
 }
 
 /// Loads a scenario from text; `path` names it in messages and anchors `robot_dir`.
-pub fn load_scenario_text(
-    path: PathBuf,
-    text: String,
-    opts: LoadOptions<'_>,
-) -> Result<Scenario, LoadError> {
+pub fn load_scenario_text(path: PathBuf, text: String, opts: LoadOptions<'_>) -> Result<Scenario, LoadError> {
     let file = SourceFile { path, text };
     let raw: RawScenario = file.parse()?;
     let kinds = load_kinds(&file, &raw, opts)?;
@@ -75,10 +71,7 @@ fn load_kinds(
         }
         let on_disk = dir.join(format!("{name}.toml"));
         let src = if let Ok(text) = std::fs::read_to_string(&on_disk) {
-            SourceFile {
-                path: on_disk,
-                text,
-            }
+            SourceFile { path: on_disk, text }
         } else if let Some((_, text)) = opts.builtin_kinds.iter().find(|(k, _)| k == name) {
             SourceFile {
                 path: PathBuf::from(format!("<built-in>/robots/{name}.toml")),
@@ -190,7 +183,10 @@ impl<'a> Builder<'a> {
             .ok_or_else(|| {
                 f.err_at(
                     span,
-                    format!("unknown type `{name}` (declared types: {})", self.types.join(", ")),
+                    format!(
+                        "unknown type `{name}` (declared types: {})",
+                        self.types.join(", ")
+                    ),
                 )
             })
     }
@@ -203,7 +199,11 @@ impl<'a> Builder<'a> {
         let scenario_idx = self.kinds.len();
         decls.extend(self.raw.predicates.iter().map(|p| (scenario_idx, p.clone())));
         for (i, decl) in decls {
-            let f = if i == scenario_idx { self.file } else { &self.kinds[i].0 };
+            let f = if i == scenario_idx {
+                self.file
+            } else {
+                &self.kinds[i].0
+            };
             let syn = syntax::parse_literal(decl.get_ref()).map_err(|m| f.err_at(decl.span(), m))?;
             if !syn.positive {
                 return Err(f.err_at(decl.span(), "a predicate declaration cannot be negated"));
@@ -211,7 +211,11 @@ impl<'a> Builder<'a> {
             if syn.args.len() > MAX_ARITY {
                 return Err(f.err_at(
                     decl.span(),
-                    format!("predicate `{}` has {} parameters; at most {MAX_ARITY} are supported", syn.name, syn.args.len()),
+                    format!(
+                        "predicate `{}` has {} parameters; at most {MAX_ARITY} are supported",
+                        syn.name,
+                        syn.args.len()
+                    ),
                 ));
             }
             let params = syn
@@ -244,12 +248,15 @@ impl<'a> Builder<'a> {
 
     fn add_object(&mut self, name: &str, types: u64, span: std::ops::Range<usize>) -> Result<(), LoadError> {
         if self.obj_index.contains_key(name) {
-            return Err(self.file.err_at(span, format!("object `{name}` is declared twice")));
+            return Err(self
+                .file
+                .err_at(span, format!("object `{name}` is declared twice")));
         }
         if self.objects.len() >= u16::MAX as usize - 1 {
             return Err(self.file.err_at(span, "too many objects"));
         }
-        self.obj_index.insert(name.to_string(), ObjId(self.objects.len() as u16));
+        self.obj_index
+            .insert(name.to_string(), ObjId(self.objects.len() as u16));
         self.objects.push(ObjectDecl {
             name: name.to_string(),
             types,
@@ -264,13 +271,16 @@ impl<'a> Builder<'a> {
         }
         for r in robots {
             if !syntax::is_ident(r.get_ref()) {
-                return Err(self.file.err_at(r.span(), format!("`{}` is not a valid robot name", r.get_ref())));
+                return Err(self
+                    .file
+                    .err_at(r.span(), format!("`{}` is not a valid robot name", r.get_ref())));
             }
             self.add_object(r.get_ref(), 1, r.span())?;
         }
         let decls = self.raw.objects.clone();
         for d in decls {
-            let (names, types) = syntax::parse_objects(d.get_ref()).map_err(|m| self.file.err_at(d.span(), m))?;
+            let (names, types) =
+                syntax::parse_objects(d.get_ref()).map_err(|m| self.file.err_at(d.span(), m))?;
             let mut mask = 0u64;
             for t in types {
                 mask |= 1 << self.type_id(self.file, t, d.span())?.0;
@@ -299,14 +309,23 @@ impl<'a> Builder<'a> {
             .map(|i| PredId(i as u16))
             .ok_or_else(|| {
                 let names: Vec<&str> = self.predicates.iter().map(|p| p.name.as_str()).collect();
-                f.err_at(span, format!("unknown predicate `{name}` (declared predicates: {})", names.join(", ")))
+                f.err_at(
+                    span,
+                    format!(
+                        "unknown predicate `{name}` (declared predicates: {})",
+                        names.join(", ")
+                    ),
+                )
             })
     }
 
     fn object(&self, f: &SourceFile, name: &str, span: std::ops::Range<usize>) -> Result<ObjId, LoadError> {
         self.obj_index.get(name).copied().ok_or_else(|| {
             let names: Vec<&str> = self.objects.iter().map(|o| o.name.as_str()).collect();
-            f.err_at(span, format!("unknown object `{name}` (objects: {})", names.join(", ")))
+            f.err_at(
+                span,
+                format!("unknown object `{name}` (objects: {})", names.join(", ")),
+            )
         })
     }
 
@@ -318,7 +337,12 @@ impl<'a> Builder<'a> {
         if syn.args.len() != arity {
             return Err(f.err_at(
                 s.span(),
-                format!("`{}` takes {arity} arguments, `{}` gives {}", syn.name, s.get_ref(), syn.args.len()),
+                format!(
+                    "`{}` takes {arity} arguments, `{}` gives {}",
+                    syn.name,
+                    s.get_ref(),
+                    syn.args.len()
+                ),
             ));
         }
         let mut args = Vec::with_capacity(arity);
@@ -330,7 +354,11 @@ impl<'a> Builder<'a> {
                         let names: Vec<String> = params.iter().map(|q| format!("?{}", q.name)).collect();
                         return Err(f.err_at(
                             s.span(),
-                            format!("unknown parameter `?{p}` in `{}` (parameters in scope: {})", s.get_ref(), names.join(", ")),
+                            format!(
+                                "unknown parameter `?{p}` in `{}` (parameters in scope: {})",
+                                s.get_ref(),
+                                names.join(", ")
+                            ),
                         ));
                     }
                 }
@@ -348,7 +376,10 @@ impl<'a> Builder<'a> {
     fn atom_template(&self, f: &SourceFile, s: &S, params: &[Param]) -> Result<AtomTemplate, LoadError> {
         let l = self.lit_template(f, s, params)?;
         if !l.positive {
-            return Err(f.err_at(s.span(), "effects are atoms: write deletions under `del`, not as `not ...`"));
+            return Err(f.err_at(
+                s.span(),
+                "effects are atoms: write deletions under `del`, not as `not ...`",
+            ));
         }
         Ok(l.atom)
     }
@@ -376,8 +407,16 @@ impl<'a> Builder<'a> {
             ty: TypeId(0),
         }];
         self.params(f, &a.params, &mut params)?;
-        let lits = |list: &[S], ps: &[Param]| list.iter().map(|s| self.lit_template(f, s, ps)).collect::<Result<Vec<_>, _>>();
-        let atoms = |list: &[S], ps: &[Param]| list.iter().map(|s| self.atom_template(f, s, ps)).collect::<Result<Vec<_>, _>>();
+        let lits = |list: &[S], ps: &[Param]| {
+            list.iter()
+                .map(|s| self.lit_template(f, s, ps))
+                .collect::<Result<Vec<_>, _>>()
+        };
+        let atoms = |list: &[S], ps: &[Param]| {
+            list.iter()
+                .map(|s| self.atom_template(f, s, ps))
+                .collect::<Result<Vec<_>, _>>()
+        };
         let mut when = Vec::new();
         for w in &a.when {
             let mut scope = params.clone();
@@ -412,7 +451,13 @@ impl<'a> Builder<'a> {
         if syn.args.len() != decl.params.len() {
             return Err(f.err_at(
                 s.span(),
-                format!("`{}` takes {} arguments, `{}` gives {}", syn.name, decl.params.len(), s.get_ref(), syn.args.len()),
+                format!(
+                    "`{}` takes {} arguments, `{}` gives {}",
+                    syn.name,
+                    decl.params.len(),
+                    s.get_ref(),
+                    syn.args.len()
+                ),
             ));
         }
         let mut args = [ObjId::NONE; MAX_ARITY];
@@ -423,7 +468,10 @@ impl<'a> Builder<'a> {
                 continue;
             }
             if a.starts_with('?') {
-                return Err(f.err_at(s.span(), format!("`{a}`: a ground atom names objects, not parameters")));
+                return Err(f.err_at(
+                    s.span(),
+                    format!("`{a}`: a ground atom names objects, not parameters"),
+                ));
             }
             let o = self.object(f, a, s.span())?;
             let ty = decl.params[i];
@@ -442,7 +490,10 @@ impl<'a> Builder<'a> {
             args[i] = o;
         }
         if allow_slot && slot.is_none() {
-            return Err(f.err_at(s.span(), "a randomized atom needs one `?` slot, e.g. `at(quad, ?)`"));
+            return Err(f.err_at(
+                s.span(),
+                "a randomized atom needs one `?` slot, e.g. `at(quad, ?)`",
+            ));
         }
         Ok((
             Literal {
@@ -458,7 +509,9 @@ impl<'a> Builder<'a> {
             .map(|s| {
                 let (l, _) = self.ground_lit(s, false)?;
                 if !l.positive {
-                    return Err(self.file.err_at(s.span(), "list the atoms that are true; `not` has no place here"));
+                    return Err(self
+                        .file
+                        .err_at(s.span(), "list the atoms that are true; `not` has no place here"));
                 }
                 Ok(l.atom)
             })
@@ -476,7 +529,10 @@ impl<'a> Builder<'a> {
             let mut actions = Vec::new();
             for a in &k.actions {
                 if actions.iter().any(|x: &ActionSchema| &x.name == a.name.get_ref()) {
-                    return Err(f.err_at(a.name.span(), format!("action `{}` is declared twice", a.name.get_ref())));
+                    return Err(f.err_at(
+                        a.name.span(),
+                        format!("action `{}` is declared twice", a.name.get_ref()),
+                    ));
                 }
                 actions.push(self.action(f, a)?);
             }
@@ -493,7 +549,10 @@ impl<'a> Builder<'a> {
             .enumerate()
             .map(|(i, r)| Robot {
                 name: r.name.get_ref().clone(),
-                kind: kinds.iter().position(|k| &k.name == r.kind.get_ref()).expect("kind loaded"),
+                kind: kinds
+                    .iter()
+                    .position(|k| &k.name == r.kind.get_ref())
+                    .expect("kind loaded"),
                 object: ObjId(i as u16),
             })
             .collect();
@@ -501,7 +560,11 @@ impl<'a> Builder<'a> {
         let mut predicates = self.predicates.clone();
         for k in &kinds {
             for a in &k.actions {
-                let changed = a.add.iter().chain(&a.del).chain(a.when.iter().flat_map(|w| w.add.iter().chain(&w.del)));
+                let changed = a
+                    .add
+                    .iter()
+                    .chain(&a.del)
+                    .chain(a.when.iter().flat_map(|w| w.add.iter().chain(&w.del)));
                 for t in changed {
                     predicates[t.pred.0 as usize].is_static = false;
                 }
@@ -517,14 +580,18 @@ impl<'a> Builder<'a> {
         let init = self.ground_atoms(&self.raw.init)?;
         let goal = self.ground_lits(&self.raw.goal)?;
         if goal.is_empty() {
-            return Err(self.file.err("the goal is empty: list at least one atom under `goal`"));
+            return Err(self
+                .file
+                .err("the goal is empty: list at least one atom under `goal`"));
         }
         let mut randomize = Vec::new();
         for r in &self.raw.randomize {
             let (lit, slot) = self.ground_lit(&r.atom, true)?;
             let slot = slot.expect("checked");
             if r.choices.is_empty() {
-                return Err(self.file.err_at(r.atom.span(), "a randomization needs at least one choice"));
+                return Err(self
+                    .file
+                    .err_at(r.atom.span(), "a randomization needs at least one choice"));
             }
             let ty = self.predicates[lit.atom.pred.0 as usize].params[slot];
             let mut choices = Vec::new();
@@ -533,7 +600,12 @@ impl<'a> Builder<'a> {
                 if self.objects[o.0 as usize].types & (1 << ty.0) == 0 {
                     return Err(self.file.err_at(
                         c.span(),
-                        format!("choice `{}` is not of type `{}` (objects of that type: {})", c.get_ref(), self.types[ty.0 as usize], self.object_names_of(ty)),
+                        format!(
+                            "choice `{}` is not of type `{}` (objects of that type: {})",
+                            c.get_ref(),
+                            self.types[ty.0 as usize],
+                            self.object_names_of(ty)
+                        ),
                     ));
                 }
                 choices.push(o);
@@ -545,10 +617,17 @@ impl<'a> Builder<'a> {
             });
         }
         let robot_idx = |s: &S| -> Result<RobotIdx, LoadError> {
-            robots.iter().position(|r| &r.name == s.get_ref()).map(|i| RobotIdx(i as u16)).ok_or_else(|| {
-                let names: Vec<&str> = robots.iter().map(|r| r.name.as_str()).collect();
-                self.file.err_at(s.span(), format!("unknown robot `{}` (robots: {})", s.get_ref(), names.join(", ")))
-            })
+            robots
+                .iter()
+                .position(|r| &r.name == s.get_ref())
+                .map(|i| RobotIdx(i as u16))
+                .ok_or_else(|| {
+                    let names: Vec<&str> = robots.iter().map(|r| r.name.as_str()).collect();
+                    self.file.err_at(
+                        s.span(),
+                        format!("unknown robot `{}` (robots: {})", s.get_ref(), names.join(", ")),
+                    )
+                })
         };
         let mut disturbances = Vec::new();
         for d in &self.raw.disturbances {
@@ -556,7 +635,9 @@ impl<'a> Builder<'a> {
                 (Some(t), true) => Trigger::AtTick(t),
                 (None, false) => Trigger::When(self.ground_lits(&d.when)?),
                 _ => {
-                    return Err(self.file.err("each [[disturbance]] needs exactly one of `at_tick` or `when`"));
+                    return Err(self
+                        .file
+                        .err("each [[disturbance]] needs exactly one of `at_tick` or `when`"));
                 }
             };
             let effect = match &d.fail_action {
@@ -565,7 +646,10 @@ impl<'a> Builder<'a> {
                     nth: fa.nth.max(1),
                 },
                 Some(fa) => {
-                    return Err(self.file.err_at(fa.robot.span(), "a disturbance either fails an action or sets/clears atoms, not both"));
+                    return Err(self.file.err_at(
+                        fa.robot.span(),
+                        "a disturbance either fails an action or sets/clears atoms, not both",
+                    ));
                 }
                 None => DisturbanceEffect::Change {
                     set: self.ground_atoms(&d.set)?,
@@ -583,7 +667,10 @@ impl<'a> Builder<'a> {
         }
         let p = *self.raw.action_failure_p.get_ref();
         if !(0.0..=1.0).contains(&p) {
-            return Err(self.file.err_at(self.raw.action_failure_p.span(), "action_failure_p must be between 0 and 1"));
+            return Err(self.file.err_at(
+                self.raw.action_failure_p.span(),
+                "action_failure_p must be between 0 and 1",
+            ));
         }
         let domain = Domain {
             types: self.types,

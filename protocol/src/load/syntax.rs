@@ -38,11 +38,7 @@ pub(crate) fn parse_literal(s: &str) -> Result<LitSyntax<'_>, String> {
             return Err(format!("`{a}` is not a valid argument in `{s}`"));
         }
     }
-    Ok(LitSyntax {
-        positive,
-        name,
-        args,
-    })
+    Ok(LitSyntax { positive, name, args })
 }
 
 /// `?from - place` -> (`from`, `place`).

@@ -1,6 +1,6 @@
 // Shared by this crate's tests: a small domain loaded from inline files.
-use hbt_protocol::load::{load_scenario_text, LoadOptions};
 use hbt_protocol::Scenario;
+use hbt_protocol::load::{LoadOptions, load_scenario_text};
 use std::path::PathBuf;
 
 pub const MOVER: &str = r#"
@@ -28,7 +28,9 @@ pub fn scenario(text: &str) -> Result<Scenario, hbt_protocol::load::LoadError> {
     load_scenario_text(
         PathBuf::from("test.toml"),
         text.to_string(),
-        LoadOptions { builtin_kinds: &[("mover", MOVER)] },
+        LoadOptions {
+            builtin_kinds: &[("mover", MOVER)],
+        },
     )
 }
 

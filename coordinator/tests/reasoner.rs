@@ -1,0 +1,140 @@
+//! The symbolic reasoner's choice on the shipped robot files: the right robot
+//! and action, the busy penalty, and a clear reason when nobody can.
+
+use hbt_coordinator::{AssignRequest, Reasoner, SymbolicReasoner};
+use hbt_protocol::load::{LoadOptions, load_scenario_text};
+use hbt_protocol::planning::Planner;
+use hbt_protocol::{Atom, Literal, Scenario};
+use std::path::PathBuf;
+use std::sync::Arc;
+
+fn load(text: String) -> Scenario {
+    // Anchored in deploy/scenarios so the shipped robot files are found on disk.
+    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../deploy/scenarios/test.toml");
+    load_scenario_text(path, text, LoadOptions::default()).unwrap()
+}
+
+fn cafe() -> String {
+    std::fs::read_to_string(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../deploy/scenarios/cafe.toml"
+    ))
+    .unwrap()
+}
+
+fn lit(s: &Scenario, text: &str) -> Literal {
+    let d = &s.domain;
+    let (name, rest) = text.split_once('(').unwrap();
+    let args: Vec<_> = rest
+        .trim_end_matches(')')
+        .split(", ")
+        .map(|a| d.object(a).unwrap())
+        .collect();
+    Literal::pos(Atom::new(d.predicate(name).unwrap(), &args))
+}
+
+fn setup(s: &Scenario) -> (SymbolicReasoner, hbt_protocol::AtomSet) {
+    let d = s.domain.clone();
+    let mut statics = d.empty_set();
+    let mut state = d.empty_set();
+    for a in &s.init {
+        state.insert(a);
+        if d.is_static(a.pred) {
+            statics.insert(a);
+        }
+    }
+    let planner = Arc::new(Planner::new(d, statics).unwrap());
+    (SymbolicReasoner::new(planner), state)
+}
+
+#[test]
+fn cafe_hand_over_goes_to_the_rover() {
+    let s = load(cafe());
+    let (mut r, view) = setup(&s);
+    let anc = [
+        lit(&s, "holding(arm, bottle)"),
+        lit(&s, "on(bottle, counter_spot)"),
+    ];
+    let req = AssignRequest {
+        condition: lit(&s, "on(bottle, counter)"),
+        requester: s.domain.robot("arm"),
+        ancestors: &anc,
+        view: &view,
+        busy: &[0, 0],
+    };
+    let a = r.assign(&req).unwrap();
+    assert_eq!(s.domain.fmt_action(&a.action), "rover.PutOn(bottle, counter)");
+    // Grab, move with the bottle, put on; the move to the human first: 4 actions.
+    assert_eq!(a.cost, 4);
+    assert_eq!(s.domain.fmt_lit(&a.pre[0]), "holding(rover, bottle)");
+    // The goal itself is the arm's: only it reaches the spot.
+    let req = AssignRequest {
+        condition: lit(&s, "on(bottle, counter_spot)"),
+        requester: None,
+        ancestors: &[],
+        ..req
+    };
+    assert_eq!(s.domain.robots[r.assign(&req).unwrap().robot.index()].name, "arm");
+}
+
+#[test]
+fn a_busy_robot_is_passed_over() {
+    let text = cafe()
+        .replace(
+            "\"at(rover, dock)\",",
+            "\"at(rover, dock)\", \"at(rover2, dock)\", \"handempty(rover2)\",",
+        )
+        .replace(
+            "[[randomize]]",
+            "[[robot]]\nname = \"rover2\"\nkind = \"quadruped\"\n\n[[randomize]]",
+        );
+    let s = load(text);
+    let (mut r, view) = setup(&s);
+    let anc = [lit(&s, "holding(arm, bottle)")];
+    let mut req = AssignRequest {
+        condition: lit(&s, "on(bottle, counter)"),
+        requester: s.domain.robot("arm"),
+        ancestors: &anc,
+        view: &view,
+        busy: &[0, 0, 0],
+    };
+    // Equal cost: the earlier robot.
+    assert_eq!(
+        s.domain.robots[r.assign(&req).unwrap().robot.index()].name,
+        "rover"
+    );
+    req.busy = &[0, 1, 0];
+    assert_eq!(
+        s.domain.robots[r.assign(&req).unwrap().robot.index()].name,
+        "rover2"
+    );
+}
+
+#[test]
+fn nobody_can_gives_the_reason() {
+    let s = load(cafe().replace("\"reaches(arm, counter_spot)\",", ""));
+    let (mut r, view) = setup(&s);
+    let req = AssignRequest {
+        condition: lit(&s, "on(bottle, counter_spot)"),
+        requester: None,
+        ancestors: &[],
+        view: &view,
+        busy: &[0, 0],
+    };
+    let e = r.assign(&req).unwrap_err().to_string();
+    assert!(
+        e.contains("on(bottle, counter_spot) could only come from arm.PutOn"),
+        "{e}"
+    );
+    assert!(e.contains("reaches(arm, counter_spot)"), "{e}");
+    // A predicate no action changes at all.
+    let req = AssignRequest {
+        condition: lit(&s, "reaches(arm, human)"),
+        ..req
+    };
+    let e = r.assign(&req).unwrap_err().to_string();
+    assert!(
+        e.contains("no action of any robot has reaches(arm, human) among its effects"),
+        "{e}"
+    );
+}

@@ -1,0 +1,106 @@
+//! The `hbt` binary as a user runs it: exit codes, `--json`, and messages for
+//! bad input that name the file, the line and the offending name.
+
+use std::process::{Command, Output};
+
+fn hbt(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_hbt"))
+        .args(args)
+        .output()
+        .expect("run hbt")
+}
+
+fn stdout(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stdout).into_owned()
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+#[test]
+fn cafe_succeeds_and_prints_json_last() {
+    let o = hbt(&["run", "cafe", "--in-process", "--seed", "1", "--json"]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let out = stdout(&o);
+    assert!(
+        out.contains("alex: delegated on(bottle, counter) from arm to rover"),
+        "{out}"
+    );
+    assert!(out.contains("== final trees =="), "{out}");
+    let last = out.lines().last().unwrap();
+    let v: serde_json::Value = serde_json::from_str(last).unwrap();
+    for key in [
+        "scenario",
+        "seed",
+        "success",
+        "reason",
+        "ticks",
+        "actions",
+        "local_extensions",
+        "delegations",
+        "reasoner_calls",
+        "tree_nodes",
+    ] {
+        assert!(v.get(key).is_some(), "missing {key} in {last}");
+    }
+    assert_eq!(v["scenario"], "cafe");
+    assert_eq!(v["seed"], 1);
+    assert_eq!(v["success"], true);
+    assert_eq!(v["delegations"], 1);
+    assert!(v["tree_nodes"]["arm"].as_u64().unwrap() > 1);
+}
+
+#[test]
+fn a_scenario_file_path_works_too() {
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/scenarios/rooftop_parcel.toml");
+    let o = hbt(&["run", path, "-q"]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+}
+
+#[test]
+fn failed_mission_exits_1() {
+    let o = hbt(&["run", "cafe", "--max-ticks", "2", "--json"]);
+    assert_eq!(o.status.code(), Some(1));
+    let v: serde_json::Value = serde_json::from_str(stdout(&o).lines().last().unwrap()).unwrap();
+    assert_eq!(v["success"], false);
+    assert!(v["reason"].as_str().unwrap().contains("tick bound"));
+}
+
+#[test]
+fn bad_input_exits_2_naming_file_line_and_name() {
+    let dir = tempfile::tempdir().unwrap();
+    let robots = concat!(env!("CARGO_MANIFEST_DIR"), "/robots");
+    let cafe = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/scenarios/cafe.toml")).unwrap();
+    let file = dir.path().join("bad.toml");
+    let bad = format!(
+        "robot_dir = {robots:?}\n{}",
+        cafe.replace("on(bottle, counter_spot)", "on(bottel, counter_spot)")
+    );
+    std::fs::write(&file, &bad).unwrap();
+    let line = bad.lines().position(|l| l.contains("bottel")).unwrap() + 1;
+    let o = hbt(&["run", file.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(2));
+    let err = stderr(&o);
+    assert!(err.contains(&format!("bad.toml:{line}:")), "{err}");
+    assert!(
+        err.contains("unknown object `bottel`") && err.contains("bottle"),
+        "{err}"
+    );
+    assert!(!err.contains("panicked"), "{err}");
+
+    // Malformed TOML.
+    std::fs::write(&file, "name = \"x\"\n[[robot]\n").unwrap();
+    let o = hbt(&["run", file.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("bad.toml:2:"), "{}", stderr(&o));
+
+    // An unknown scenario name lists the built-in ones.
+    let o = hbt(&["run", "kafe"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(
+        stderr(&o).contains("built-in: cafe, apple_handover, rooftop_parcel"),
+        "{}",
+        stderr(&o)
+    );
+}

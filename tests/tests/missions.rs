@@ -1,0 +1,154 @@
+//! End-to-end missions through the in-process driver: the café's delegation,
+//! the paper's scenario 3, the drone scenario, a disturbance recovered, an
+//! impossible goal, a livelock and the tick bound, each ending with a clear outcome.
+
+use hbt::mission::Event;
+use hbt_tests::{load_variant, run, run_shipped, shipped};
+
+#[test]
+fn cafe_succeeds_with_a_delegation_to_the_rover() {
+    for seed in 0..4 {
+        let run = run_shipped("cafe", seed);
+        let r = &run.result;
+        assert!(r.success, "seed {seed}: {}", r.reason);
+        assert_eq!(run.helpers(), vec!["rover"]);
+        assert!(
+            run.events.iter().any(|e| matches!(e, Event::Retired { .. })),
+            "the delegated subtree is retired"
+        );
+        // The rover brings the bottle (move, grab, move, put), the arm places it.
+        let done = run.completed();
+        assert_eq!(done.len(), 6, "{done:?}");
+        assert_eq!(done[3], "rover.PutOn(bottle, counter)");
+        assert_eq!(
+            &done[4..],
+            ["arm.Grab(bottle, counter)", "arm.PutOn(bottle, counter_spot)"]
+        );
+        assert!(r.ticks <= 8, "seed {seed}: {} ticks", r.ticks);
+        // The rover's delegated subtree is gone again; the arm kept its own.
+        assert_eq!(r.tree_nodes["rover"], 1);
+        assert!(r.tree_nodes["arm"] > 5);
+    }
+}
+
+#[test]
+fn same_seed_same_run() {
+    let (a, b) = (run_shipped("apple_handover", 3), run_shipped("apple_handover", 3));
+    assert_eq!(a.events, b.events);
+    assert_eq!(a.result.ticks, b.result.ticks);
+}
+
+#[test]
+fn scenario3_arm_grasps_the_apple_the_quadruped_brought() {
+    for seed in 0..4 {
+        let run = run_shipped("apple_handover", seed);
+        assert!(run.result.success, "seed {seed}: {}", run.result.reason);
+        assert_eq!(run.helpers(), vec!["dog"]);
+        let done = run.completed();
+        assert!(
+            done.contains(&"dog.PutOn(apple, counter)".to_string()),
+            "{done:?}"
+        );
+        assert_eq!(done.last().unwrap(), "arm.Grab(apple, counter)");
+    }
+}
+
+#[test]
+fn rooftop_parcel_needs_the_drone() {
+    let run = run_shipped("rooftop_parcel", 0);
+    assert!(run.result.success, "{}", run.result.reason);
+    assert_eq!(run.helpers(), vec!["drone"]);
+    let done = run.completed();
+    assert!(
+        done.iter()
+            .any(|a| a.starts_with("drone.LandOnWithObject(parcel, ")),
+        "{done:?}"
+    );
+    assert_eq!(done.last().unwrap(), "dog.PutOn(parcel, kitchen_table)");
+}
+
+#[test]
+fn bottle_moved_away_after_delivery_is_recovered() {
+    let text = shipped("cafe")
+        + r#"
+[[disturbance]]
+when = ["on(bottle, counter)"]
+set = ["on(bottle, human)"]
+clear = ["on(bottle, counter)"]
+"#;
+    let (_dir, s) = load_variant(&text);
+    let run = run(s.unwrap(), 0);
+    assert!(run.result.success, "{}", run.result.reason);
+    assert!(run.events.iter().any(|e| matches!(e, Event::Disturbance { .. })));
+    let puts = run
+        .completed()
+        .iter()
+        .filter(|a| *a == "rover.PutOn(bottle, counter)")
+        .count();
+    assert_eq!(puts, 2, "the rover brings the bottle again after the disturbance");
+}
+
+#[test]
+fn failing_action_is_retried() {
+    let text =
+        shipped("cafe") + "\n[[disturbance]]\nat_tick = 0\nfail_action = { robot = \"rover\", nth = 2 }\n";
+    let (_dir, s) = load_variant(&text);
+    let run = run(s.unwrap(), 0);
+    assert!(run.result.success, "{}", run.result.reason);
+    assert_eq!(run.result.actions_failed, 1);
+}
+
+#[test]
+fn impossible_goal_ends_with_the_reason() {
+    // Nobody reaches the counter spot without this fact.
+    let (_dir, s) = load_variant(&shipped("cafe").replace("\"reaches(arm, counter_spot)\",", ""));
+    let r = run(s.unwrap(), 0).result;
+    assert!(!r.success);
+    assert!(
+        r.reason.starts_with("this task cannot be completed"),
+        "{}",
+        r.reason
+    );
+    assert!(
+        r.reason.contains("on(bottle, counter_spot)") && r.reason.contains("reaches(arm, counter_spot)"),
+        "{}",
+        r.reason
+    );
+    assert_eq!(r.ticks, 0);
+}
+
+#[test]
+fn unreachable_helper_step_ends_with_the_reason() {
+    // The human is out of the rover's way: nobody can bring the bottle.
+    let (_dir, s) = load_variant(&shipped("cafe").replace(
+        "\"high(counter_spot)\",",
+        "\"high(counter_spot)\", \"blocked(human)\",",
+    ));
+    let r = run(s.unwrap(), 0).result;
+    assert!(!r.success);
+    assert!(r.reason.contains("cannot be completed"), "{}", r.reason);
+}
+
+#[test]
+fn conflicting_goals_are_reported_as_livelock() {
+    // The bottle cannot be on the counter and by the dock at once: the rover
+    // would carry it back and forth for ever.
+    let text = shipped("cafe").replace(
+        "goal = [\"on(bottle, counter_spot)\"]",
+        "goal = [\"on(bottle, counter)\", \"on(bottle, dock)\"]",
+    );
+    let (_dir, s) = load_variant(&text);
+    let r = run(s.unwrap(), 0).result;
+    assert!(!r.success);
+    assert!(r.reason.starts_with("livelock"), "{}", r.reason);
+    assert!(r.ticks < 60, "detected before the tick bound");
+}
+
+#[test]
+fn tick_bound_gives_a_reason() {
+    let (_dir, s) = load_variant(&shipped("cafe").replace("max_ticks = 60", "max_ticks = 3"));
+    let r = run(s.unwrap(), 0).result;
+    assert!(!r.success);
+    assert!(r.reason.contains("tick bound (3)"), "{}", r.reason);
+    assert_eq!(r.ticks, 3);
+}
