@@ -58,18 +58,27 @@ pub struct Disturbance {
     pub effect: DisturbanceEffect,
 }
 
-/// What each robot can see. By default everything; with `hide_inside`, objects
-/// located in a closed container (transitively) are hidden, and so are the atoms
-/// that mention them.
+/// What each robot can see.
+///
+/// Objects form a "where is it" graph: `located` predicates `p(x, y)` say x is
+/// at or in y (`on(cup, table)`, `at(dog, hall)`), `carried` predicates
+/// `p(r, x)` say r carries x (`holding(dog, cup)`). A robot sees its sight
+/// roots and, transitively, whatever is located at or carried by something it
+/// sees, except what lies in something `closed`. The roots are the robot
+/// itself and, with `room` set (`room(place, room)`), the places of the room
+/// it is in and that room; without `room`, every object that is located
+/// nowhere (the places). With no `[observation]` table a robot sees everything.
 #[derive(Clone, Debug, Default, PartialEq, Eq)]
 pub struct Visibility {
-    pub hide_inside: Option<HideInside>,
+    pub located: Vec<PredId>,
+    pub carried: Vec<PredId>,
+    pub closed: Option<PredId>,
+    pub room: Option<PredId>,
 }
 
-#[derive(Clone, Debug, PartialEq, Eq)]
-pub struct HideInside {
-    /// `located(object, container)`, e.g. `on`.
-    pub located: PredId,
-    /// `closed(container)`.
-    pub closed: PredId,
+impl Visibility {
+    /// Whether the scenario restricts sight at all.
+    pub fn is_full(&self) -> bool {
+        self.located.is_empty() && self.carried.is_empty()
+    }
 }

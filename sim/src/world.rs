@@ -158,41 +158,19 @@ impl Sim {
         events
     }
 
-    /// Objects hidden from every robot: inside a closed container, transitively.
-    fn hidden(&self) -> Vec<bool> {
-        let mut hidden = vec![false; self.domain.objects.len()];
-        let Some(h) = &self.scenario.visibility.hide_inside else {
-            return hidden;
-        };
-        // Repeat until stable: an object in a hidden container is hidden too.
-        loop {
-            let mut changed = false;
-            for a in self.state.iter().filter(|a| a.pred == h.located) {
-                let (o, c) = (a.args[0], a.args[1]);
-                let c_closed = self.state.contains(&Atom::new(h.closed, &[c]));
-                if !hidden[o.0 as usize] && (c_closed || hidden[c.0 as usize]) {
-                    hidden[o.0 as usize] = true;
-                    changed = true;
-                }
-            }
-            if !changed {
-                return hidden;
-            }
-        }
-    }
-
-    /// What `robot` sees now: every object not hidden, and the dynamic atoms
+    /// What `robot` sees now: the objects in its sight, and the dynamic atoms
     /// among them.
     pub fn observe(&self, robot: RobotIdx) -> Observation {
-        let hidden = self.hidden();
+        let seen =
+            crate::observation::visible_objects(&self.domain, &self.scenario.visibility, &self.state, robot);
         let visible: Vec<ObjId> = (0..self.domain.objects.len() as u16)
             .map(ObjId)
-            .filter(|o| !hidden[o.0 as usize])
+            .filter(|o| seen[o.0 as usize])
             .collect();
         let atoms = self
             .state
             .iter()
-            .filter(|a| !self.domain.is_static(a.pred) && a.used_args().all(|o| !hidden[o.0 as usize]))
+            .filter(|a| !self.domain.is_static(a.pred) && a.used_args().all(|o| seen[o.0 as usize]))
             .collect();
         Observation {
             robot,

@@ -152,3 +152,50 @@ fn tick_bound_gives_a_reason() {
     assert!(r.reason.contains("tick bound (3)"), "{}", r.reason);
     assert_eq!(r.ticks, 3);
 }
+
+/// Two rooms; only the robot in the kitchen sees the apple. The robot in the
+/// hall must fetch it: it cannot ground the grab from what it sees, asks for
+/// help, and Alex (whose view merges both robots' observations) hands the
+/// grab back to it, ordered so that it walks over first and then sees the apple.
+const TWO_ROOMS: &str = r#"
+name = "two_rooms"
+max_ticks = 20
+types = ["room"]
+predicates = ["in_room(place, room)"]
+objects = ["kitchen hall - room", "table - place", "sofa - place", "apple - item"]
+init = ["on(apple, table)", "at(cook, table)", "at(fetcher, sofa)", "handempty(cook)", "handempty(fetcher)",
+        "in_room(table, kitchen)", "in_room(sofa, hall)"]
+goal = ["holding(fetcher, apple)"]
+
+[[robot]]
+name = "cook"
+kind = "quadruped"
+
+[[robot]]
+name = "fetcher"
+kind = "quadruped"
+
+[observation]
+located = ["on", "at"]
+carried = ["holding"]
+closed = "closed"
+room = "in_room"
+"#;
+
+#[test]
+fn partial_observation_is_merged_by_alex() {
+    let (_dir, s) = load_variant(TWO_ROOMS);
+    let run = run(s.unwrap(), 0);
+    assert!(run.result.success, "{}", run.result.reason);
+    let asked: Vec<&Event> = run
+        .events
+        .iter()
+        .filter(|e| matches!(e, Event::CallHelp { .. }))
+        .collect();
+    assert_eq!(asked.len(), 1, "the fetcher asks once: {asked:?}");
+    assert_eq!(run.helpers(), vec!["fetcher"], "and is told to do it itself");
+    assert_eq!(
+        run.completed(),
+        vec!["fetcher.MoveToNoObject(table)", "fetcher.Grab(apple, table)"]
+    );
+}

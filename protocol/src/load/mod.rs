@@ -13,9 +13,7 @@ pub use error::LoadError;
 use crate::action::{ActionSchema, AtomTemplate, CondEffect, LitTemplate, Param, Term};
 use crate::atom::{Atom, Literal, MAX_ARITY};
 use crate::domain::{Domain, ObjectDecl, Predicate, Robot, RobotKind};
-use crate::scenario::{
-    Disturbance, DisturbanceEffect, HideInside, Randomization, Scenario, Trigger, Visibility,
-};
+use crate::scenario::{Disturbance, DisturbanceEffect, Randomization, Scenario, Trigger, Visibility};
 use crate::state::AtomIndexer;
 use crate::symbols::{ObjId, PredId, RobotIdx, TypeId};
 use error::SourceFile;
@@ -659,11 +657,38 @@ impl<'a> Builder<'a> {
             disturbances.push(Disturbance { trigger, effect });
         }
         let mut visibility = Visibility::default();
-        if let Some(h) = self.raw.observation.as_ref().and_then(|o| o.hide_inside.as_ref()) {
-            visibility.hide_inside = Some(HideInside {
-                located: self.pred(self.file, h.located.get_ref(), h.located.span())?,
-                closed: self.pred(self.file, h.closed.get_ref(), h.closed.span())?,
-            });
+        if let Some(o) = &self.raw.observation {
+            let binary = |name: &S| -> Result<PredId, LoadError> {
+                let p = self.pred(self.file, name.get_ref(), name.span())?;
+                if self.predicates[p.0 as usize].params.len() != 2 {
+                    return Err(self.file.err_at(
+                        name.span(),
+                        format!("`{}` must be a predicate of two arguments here", name.get_ref()),
+                    ));
+                }
+                Ok(p)
+            };
+            visibility.located = o.located.iter().map(binary).collect::<Result<_, _>>()?;
+            visibility.carried = o.carried.iter().map(binary).collect::<Result<_, _>>()?;
+            visibility.room = o.room.as_ref().map(binary).transpose()?;
+            visibility.closed = match &o.closed {
+                Some(c) => {
+                    let p = self.pred(self.file, c.get_ref(), c.span())?;
+                    if self.predicates[p.0 as usize].params.len() != 1 {
+                        return Err(self.file.err_at(
+                            c.span(),
+                            format!("`{}` must be a predicate of one argument", c.get_ref()),
+                        ));
+                    }
+                    Some(p)
+                }
+                None => None,
+            };
+            if visibility.located.is_empty() {
+                return Err(self
+                    .file
+                    .err("[observation] needs `located`: the predicates that say where things are"));
+            }
         }
         let p = *self.raw.action_failure_p.get_ref();
         if !(0.0..=1.0).contains(&p) {

@@ -139,12 +139,12 @@ pub(crate) struct RawFailAction {
 #[derive(Deserialize)]
 #[serde(deny_unknown_fields)]
 pub(crate) struct RawObservation {
-    pub hide_inside: Option<RawHideInside>,
-}
-
-#[derive(Deserialize)]
-#[serde(deny_unknown_fields)]
-pub(crate) struct RawHideInside {
-    pub located: S,
-    pub closed: S,
+    #[serde(default)]
+    pub located: Vec<S>,
+    #[serde(default)]
+    pub carried: Vec<S>,
+    #[serde(default)]
+    pub closed: Option<S>,
+    #[serde(default)]
+    pub room: Option<S>,
 }
