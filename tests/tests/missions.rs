@@ -199,3 +199,18 @@ fn partial_observation_is_merged_by_alex() {
         vec!["fetcher.MoveToNoObject(table)", "fetcher.Grab(apple, table)"]
     );
 }
+
+#[test]
+fn random_action_failures_are_seeded_and_survived() {
+    let (_dir, s) =
+        load_variant(&shipped("cafe").replace("max_ticks = 60", "max_ticks = 60\naction_failure_p = 0.3"));
+    let s = s.unwrap();
+    let mut failed = 0;
+    for seed in 0..8 {
+        let a = run(s.clone(), seed);
+        assert!(a.result.success, "seed {seed}: {}", a.result.reason);
+        assert_eq!(a.events, run(s.clone(), seed).events, "seed {seed} repeats");
+        failed += a.result.actions_failed;
+    }
+    assert!(failed > 0, "p = 0.3 over 8 runs fails some action");
+}
