@@ -71,12 +71,13 @@ impl<A: RobotAdapter> Agent<A> {
         self.last_visited
     }
 
-    /// The first message of a robot: what it sees.
-    pub fn join(&mut self, msg: &TickMsg) -> Join {
+    /// The sim's first message: what the robot sees. Returned as the robot's
+    /// own join for Alex.
+    pub fn join(&mut self, msg: &Join) -> Join {
         self.belief.update(self.planner.domain(), &msg.observation);
         Join {
             robot: self.robot,
-            observation: msg.observation.clone(),
+            ..msg.clone()
         }
     }
 
@@ -102,6 +103,7 @@ impl<A: RobotAdapter> Agent<A> {
 
     /// Applies a patch from Alex between ticks, halting any running action it removes.
     pub fn on_patch(&mut self, msg: &PatchMsg) -> PatchAck {
+        let mut halted = false;
         let result = (|| {
             for op in &msg.patch.ops {
                 if let PatchOp::Replace { subtree, .. } | PatchOp::Insert { subtree, .. } = op {
@@ -109,7 +111,7 @@ impl<A: RobotAdapter> Agent<A> {
                 }
             }
             let applied = self.tree.apply(&msg.patch)?;
-            self.engine.forget(&applied.removed, &mut self.adapter);
+            halted = self.engine.forget(&applied.removed, &mut self.adapter);
             self.helped.retain(|id| !applied.removed.contains(id));
             Ok(applied.version)
         })();
@@ -117,6 +119,7 @@ impl<A: RobotAdapter> Agent<A> {
             robot: self.robot,
             patch: msg.patch.id,
             result,
+            halted,
         }
     }
 

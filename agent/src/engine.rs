@@ -84,13 +84,17 @@ impl Engine {
         self.running.keys().copied()
     }
 
-    /// Halts the actions among `removed` (nodes a patch took out).
-    pub fn forget(&mut self, removed: &[NodeId], adapter: &mut dyn RobotAdapter) {
+    /// Halts the actions among `removed` (nodes a patch took out); true when
+    /// there was one.
+    pub fn forget(&mut self, removed: &[NodeId], adapter: &mut dyn RobotAdapter) -> bool {
+        let mut any = false;
         for id in removed {
             if let Some(h) = self.running.remove(id) {
                 adapter.halt(h);
+                any = true;
             }
         }
+        any
     }
 
     fn tick_node(&mut self, cx: &mut Ctx<'_>, s: u32) -> (Status, Option<u32>) {

@@ -202,15 +202,19 @@ pub struct MissionResult {
     pub tree_nodes: std::collections::BTreeMap<String, usize>,
     #[serde(skip)]
     pub final_trees: Vec<FinalTree>,
+    /// Completed actions with their tick, in order.
+    #[serde(skip)]
+    pub completed: Vec<(u64, GroundAction)>,
 }
 
-/// The static facts of the world as the sim drew it.
-fn statics(sim: &Sim, d: &Domain) -> hbt_protocol::AtomSet {
+/// The team's planner over the fixed facts a `Join` carries (atoms of
+/// predicates that are not static, or unknown, are ignored).
+pub fn planner_for(d: &Arc<Domain>, statics: &[hbt_protocol::Atom]) -> Result<Planner, PlanningError> {
     let mut s = d.empty_set();
-    for a in sim.state().iter().filter(|a| d.is_static(a.pred)) {
-        s.insert(&a);
+    for a in statics.iter().filter(|a| d.is_valid_atom(a) && d.is_static(a.pred)) {
+        s.insert(a);
     }
-    s
+    Planner::new(d.clone(), s)
 }
 
 /// Runs a mission to its end: the goal holds, Alex says why it cannot, or
@@ -222,7 +226,7 @@ pub fn run_in_process(
 ) -> Result<MissionResult, PlanningError> {
     let d = scenario.domain.clone();
     let mut sim = Sim::new(scenario.clone(), opts.seed);
-    let planner = Arc::new(Planner::new(d.clone(), statics(&sim, &d))?);
+    let planner = Arc::new(planner_for(&d, &sim.statics())?);
     let robots: Vec<RobotIdx> = (0..d.robots.len() as u16).map(RobotIdx).collect();
     let mut agents: Vec<Agent<SimAdapter>> = robots
         .iter()
@@ -233,8 +237,7 @@ pub fn run_in_process(
     let max_ticks = opts.max_ticks.unwrap_or(scenario.max_ticks) as u64;
 
     for (r, agent) in robots.iter().zip(agents.iter_mut()) {
-        let msg = sim.tick_msg(*r);
-        alex.on_join(&agent.join(&msg));
+        alex.on_join(&agent.join(&sim.join_msg(*r)));
     }
     let mut outcome: Option<(bool, String)> = None;
     match alex.initialize() {
@@ -316,6 +319,7 @@ pub fn run_in_process(
         reasoner: alex.reasoner_name().to_string(),
         tree_nodes: final_trees.iter().map(|t| (t.robot.clone(), t.nodes)).collect(),
         final_trees,
+        completed: sim.completed().to_vec(),
     })
 }
 

@@ -41,7 +41,7 @@ impl Belief {
             self.known.remove(a);
         }
         for a in &obs.atoms {
-            if (a.pred.0 as usize) < domain.predicates.len() && !domain.is_static(a.pred) {
+            if domain.is_valid_atom(a) && !domain.is_static(a.pred) {
                 self.known.insert(a);
             }
         }

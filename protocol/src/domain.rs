@@ -61,6 +61,38 @@ impl Domain {
         self.indexer.index(atom)
     }
 
+    /// Whether an atom that came from outside (a message) fits this domain:
+    /// a known predicate, that many arguments, known objects. Anything else
+    /// would index past the atom space.
+    pub fn is_valid_atom(&self, a: &Atom) -> bool {
+        let Some(p) = self.predicates.get(a.pred.0 as usize) else {
+            return false;
+        };
+        let n = p.params.len();
+        a.args[..n].iter().all(|o| (o.0 as usize) < self.objects.len())
+            && a.args[n..].iter().all(|o| *o == ObjId::NONE)
+    }
+
+    /// Whether a ground action from outside fits this domain: a known robot, one
+    /// of its kind's actions, one object per parameter of the right type,
+    /// `?self` bound to the robot.
+    pub fn check_action(&self, a: &GroundAction) -> Result<(), String> {
+        let robot = self.robots.get(a.robot.index()).ok_or_else(|| format!("no robot #{}", a.robot.0))?;
+        let schema = self.kinds[robot.kind]
+            .actions
+            .get(a.schema as usize)
+            .ok_or_else(|| format!("{} has no action #{}", robot.name, a.schema))?;
+        if a.args.len() != schema.params.len() || a.args[0] != robot.object {
+            return Err(format!("{}.{} takes {} arguments", robot.name, schema.name, schema.params.len() - 1));
+        }
+        for (o, p) in a.args.iter().zip(&schema.params).skip(1) {
+            if (o.0 as usize) >= self.objects.len() || !self.has_type(*o, p.ty) {
+                return Err(format!("{}.{}: ?{} must be a {}", robot.name, schema.name, p.name, self.types[p.ty.0 as usize]));
+            }
+        }
+        Ok(())
+    }
+
     pub fn object(&self, name: &str) -> Option<ObjId> {
         self.objects
             .iter()

@@ -119,11 +119,62 @@ pub struct TickReport {
     pub started: Vec<GroundAction>,
 }
 
-/// Agent -> Alex on start: here I am, and this is what I see.
+/// Sim -> agent, then agent -> Alex, before the first tick: what the robot
+/// sees, and the fixed (static) facts of the world as the sim drew them.
 #[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
 pub struct Join {
     pub robot: RobotIdx,
     pub observation: Observation,
+    pub statics: Vec<Atom>,
+}
+
+/// Agent -> sim: the commands of one tick (`after_patch` false, sent once a
+/// tick, possibly empty), or the halts a patch caused (`after_patch` true).
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Commands {
+    pub robot: RobotIdx,
+    pub tick: u64,
+    pub after_patch: bool,
+    pub cmds: Vec<ActionCommand>,
+}
+
+/// Alex -> sim: Alex has answered every report of `tick` (`None`: task
+/// initialization) and every patch is acknowledged. `halts` lists, per robot,
+/// how many `Commands { after_patch: true }` the sim must wait for.
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct AlexDone {
+    pub tick: Option<u64>,
+    pub failure: Option<String>,
+    pub halts: Vec<(RobotIdx, u32)>,
+}
+
+/// Sim -> all: the mission is over.
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct MissionEnd {
+    pub success: bool,
+    pub reason: String,
+    pub ticks: u64,
+    pub actions: u64,
+    pub actions_failed: u64,
+    /// Completed actions with the tick they completed at, in order.
+    pub completed: Vec<(u64, GroundAction)>,
+}
+
+/// Agent -> launcher when the mission ends.
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct FinalTree {
+    pub robot: RobotIdx,
+    pub version: u64,
+    pub tree: crate::tree::Subtree,
+}
+
+/// Alex -> launcher when the mission ends.
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct AlexSummary {
+    pub reasoner: String,
+    pub reasoner_calls: u64,
+    pub delegations: u64,
+    pub local_extensions: u64,
 }
 
 /// Alex -> agent.
@@ -139,6 +190,9 @@ pub struct PatchAck {
     pub robot: RobotIdx,
     pub patch: PatchId,
     pub result: Result<u64, PatchError>,
+    /// The patch halted a running action: a `Commands { after_patch: true }`
+    /// went to the sim before this ack.
+    pub halted: bool,
 }
 
 /// Every message of the protocol.
@@ -150,4 +204,9 @@ pub enum Message {
     Join(Join),
     Patch(PatchMsg),
     Ack(PatchAck),
+    Commands(Commands),
+    AlexDone(AlexDone),
+    End(MissionEnd),
+    FinalTree(FinalTree),
+    AlexSummary(AlexSummary),
 }

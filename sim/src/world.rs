@@ -3,7 +3,7 @@
 //! driver feeds it commands and asks it for observations and statuses.
 
 use crate::rng::SplitMix64;
-use hbt_protocol::message::{ActionCommand, ActionHandle, ActionState, ActionStatus, Observation, TickMsg};
+use hbt_protocol::message::{ActionCommand, ActionHandle, ActionState, ActionStatus, Join, Observation, TickMsg};
 use hbt_protocol::scenario::{DisturbanceEffect, Trigger};
 use hbt_protocol::{Atom, AtomSet, Domain, GroundAction, ObjId, RobotIdx, Scenario, action::holds};
 use std::sync::Arc;
@@ -50,6 +50,7 @@ pub struct Sim {
     rng: SplitMix64,
     actions_completed: u64,
     actions_failed: u64,
+    completed: Vec<(u64, GroundAction)>,
 }
 
 impl Sim {
@@ -88,6 +89,7 @@ impl Sim {
             rng,
             actions_completed: 0,
             actions_failed: 0,
+            completed: Vec::new(),
         }
     }
 
@@ -101,6 +103,11 @@ impl Sim {
 
     pub fn actions_completed(&self) -> u64 {
         self.actions_completed
+    }
+
+    /// Completed actions with the tick they completed at, in order.
+    pub fn completed(&self) -> &[(u64, GroundAction)] {
+        &self.completed
     }
 
     pub fn actions_failed(&self) -> u64 {
@@ -180,6 +187,16 @@ impl Sim {
         }
     }
 
+    /// The fixed facts of the world as drawn for this run.
+    pub fn statics(&self) -> Vec<Atom> {
+        self.state.iter().filter(|a| self.domain.is_static(a.pred)).collect()
+    }
+
+    /// The first message for `robot`: what it sees and the fixed facts.
+    pub fn join_msg(&self, robot: RobotIdx) -> Join {
+        Join { robot, observation: self.observe(robot), statics: self.statics() }
+    }
+
     /// The clock message for `robot`: its observation and its action statuses
     /// since the last one.
     pub fn tick_msg(&mut self, robot: RobotIdx) -> TickMsg {
@@ -203,6 +220,11 @@ impl Sim {
     /// robot runs one action at a time.
     pub fn on_command(&mut self, cmd: ActionCommand) -> Vec<SimEvent> {
         match cmd {
+            ActionCommand::Halt { robot, .. } | ActionCommand::Start { robot, .. }
+                if robot.index() >= self.running.len() =>
+            {
+                Vec::new() // No such robot: nothing to do (the network driver counts it).
+            }
             ActionCommand::Halt { robot, handle } => {
                 let slot = &mut self.running[robot.index()];
                 if slot.as_ref().is_some_and(|r| r.handle == handle) {
@@ -291,6 +313,7 @@ impl Sim {
                 None => {
                     r.action.apply(&self.domain, &mut self.state);
                     self.actions_completed += 1;
+                    self.completed.push((self.tick, r.action.clone()));
                     self.status(robot, r.handle, ActionState::Success, None);
                     events.push(SimEvent::ActionFinished {
                         robot,
