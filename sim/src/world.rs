@@ -246,6 +246,11 @@ impl Sim {
                     );
                     return Vec::new();
                 }
+                if let Err(e) = self.domain.check_action(&action) {
+                    let reason = format!("not an action of this mission: {e}");
+                    self.status(robot, handle, ActionState::Failure, Some(reason));
+                    return Vec::new();
+                }
                 if let Some(r) = &self.running[robot.index()] {
                     let busy = format!("busy with {}", self.domain.fmt_action(&r.action));
                     self.status(robot, handle, ActionState::Failure, Some(busy));
