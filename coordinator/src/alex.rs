@@ -125,6 +125,16 @@ impl Alex {
         &self.stats
     }
 
+    /// The robots' names, by index.
+    pub fn robot_names(&self) -> Vec<String> {
+        self.planner
+            .domain()
+            .robots
+            .iter()
+            .map(|r| r.name.clone())
+            .collect()
+    }
+
     pub fn reasoner_name(&self) -> &str {
         self.reasoner.name()
     }

@@ -4,4 +4,5 @@
 
 pub mod builtin;
 pub mod mission;
+pub mod net;
 pub mod report;

@@ -1,10 +1,14 @@
 //! The `hbt` command.
 
 use anyhow::Context;
-use clap::{Parser, Subcommand};
-use hbt::mission::{MissionOptions, run_in_process};
+use clap::{Args, Parser, Subcommand};
+use hbt::mission::{MissionOptions, MissionResult, run_in_process};
+use hbt::net::{Bus, LaunchOptions, NetOptions};
+use hbt_protocol::Scenario;
+use std::path::PathBuf;
 use std::process::ExitCode;
 use std::sync::Arc;
+use std::time::Duration;
 
 #[derive(Parser)]
 #[command(
@@ -17,14 +21,48 @@ struct Cli {
     command: Command,
 }
 
+/// What every role needs: the scenario, the mission, the network.
+#[derive(Args, Clone)]
+struct RoleArgs {
+    /// A scenario file, or a built-in scenario (cafe, apple_handover, rooftop_parcel).
+    scenario: String,
+    /// Keeps missions on one network apart (a key-expression chunk).
+    #[arg(long, default_value = "default")]
+    mission: String,
+    /// Seed of the randomized initial positions and failures (the sim's).
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Override the scenario's tick bound (the sim's).
+    #[arg(long)]
+    max_ticks: Option<u32>,
+    /// A Zenoh JSON5 configuration file (see deploy/config/).
+    #[arg(long)]
+    zenoh_config: Option<PathBuf>,
+    /// Zenoh endpoint to dial, e.g. tcp/10.0.0.5:7447 (repeatable).
+    #[arg(long)]
+    connect: Vec<String>,
+    /// Zenoh endpoint to listen on, e.g. tcp/0.0.0.0:7447 (repeatable).
+    #[arg(long)]
+    listen: Vec<String>,
+    /// Zenoh mode: client, peer or router.
+    #[arg(long)]
+    mode: Option<String>,
+    /// How long to wait for another process before that is an error.
+    #[arg(long, default_value_t = 10_000)]
+    timeout_ms: u64,
+    /// Exit when standard input closes (set by `hbt run` for its children, so
+    /// none outlives it).
+    #[arg(long, hide = true)]
+    stdin_lifeline: bool,
+}
+
 #[derive(Subcommand)]
 enum Command {
-    /// Run a mission: the sim, Alex and one agent per robot.
+    /// Run a mission: the sim, Alex and one agent per robot, each its own process.
     Run {
         /// A scenario file, or a built-in scenario (cafe, apple_handover, rooftop_parcel).
         scenario: String,
-        /// Run every role in this process (today the only mode; the default
-        /// becomes one process per role with the distributed runtime).
+        /// Run every role in this process instead, messages passed in memory.
         #[arg(long)]
         in_process: bool,
         /// Seed of the randomized initial positions and failures.
@@ -39,50 +77,143 @@ enum Command {
         /// Print only the final report (and the JSON line).
         #[arg(long, short)]
         quiet: bool,
+        /// How long a process may stay silent before that is an error.
+        #[arg(long, default_value_t = 10_000)]
+        timeout_ms: u64,
+    },
+    /// Run the simulated world (the mission's clock) as its own process.
+    Sim(RoleArgs),
+    /// Run Alex, the coordinator, as its own process.
+    Coordinator(RoleArgs),
+    /// Run one robot as its own process.
+    Agent {
+        /// The robot's name in the scenario.
+        #[arg(long)]
+        robot: String,
+        #[command(flatten)]
+        role: RoleArgs,
     },
 }
 
-/// Exit codes: 0 the mission succeeded, 1 it failed, 2 bad input.
+fn load(arg: &str) -> Result<Arc<Scenario>, ExitCode> {
+    hbt::builtin::load(arg).map(Arc::new).map_err(|e| {
+        eprintln!("hbt: error: {e}");
+        ExitCode::from(2)
+    })
+}
+
+/// Exit codes: 0 the mission succeeded, 1 it failed, 2 bad input or a
+/// process that could not do its part.
 fn main() -> ExitCode {
     let cli = Cli::parse();
-    match cli.command {
+    let rt = match tokio::runtime::Runtime::new() {
+        Ok(rt) => rt,
+        Err(e) => {
+            eprintln!("hbt: error: cannot start the async runtime: {e}");
+            return ExitCode::from(2);
+        }
+    };
+    let outcome = match cli.command {
         Command::Run {
             scenario,
-            in_process: _,
+            in_process,
             seed,
             max_ticks,
             json,
             quiet,
+            timeout_ms,
         } => {
-            let scn = match hbt::builtin::load(&scenario) {
-                Ok(s) => Arc::new(s),
-                Err(e) => {
-                    eprintln!("hbt: error: {e}");
-                    return ExitCode::from(2);
-                }
+            let scn = match load(&scenario) {
+                Ok(s) => s,
+                Err(code) => return code,
             };
-            match run(scn, seed, max_ticks, json, quiet) {
-                Ok(true) => ExitCode::SUCCESS,
-                Ok(false) => ExitCode::from(1),
-                Err(e) => {
-                    eprintln!("hbt: error: {e:#}");
-                    ExitCode::from(2)
-                }
-            }
+            let launch = LaunchOptions {
+                scenario_arg: scenario,
+                seed,
+                max_ticks,
+                verbose: !quiet,
+                timeout: Duration::from_millis(timeout_ms),
+            };
+            rt.block_on(run(scn, in_process, &launch, json, quiet))
+        }
+        Command::Sim(a) => role(&rt, &a, "sim", |bus, scn, print| {
+            Box::pin(async move {
+                hbt::net::run_sim(bus, scn, a.seed, a.max_ticks, print)
+                    .await
+                    .map(|e| e.success)
+            })
+        }),
+        Command::Coordinator(a) => role(&rt, &a, "alex", |bus, scn, print| {
+            Box::pin(async move { hbt::net::run_alex(bus, scn, print).await.map(|_| true) })
+        }),
+        Command::Agent { robot, role: a } => {
+            let name = robot.clone();
+            role(&rt, &a, &robot, move |bus, scn, print| {
+                Box::pin(async move { hbt::net::run_agent(bus, scn, &name, print).await.map(|_| true) })
+            })
+        }
+    };
+    match outcome {
+        Ok(true) => ExitCode::SUCCESS,
+        Ok(false) => ExitCode::from(1),
+        Err(e) => {
+            eprintln!("hbt: error: {e:#}");
+            ExitCode::from(2)
         }
     }
 }
 
-fn run(
-    scn: Arc<hbt_protocol::Scenario>,
-    seed: u64,
-    max_ticks: Option<u32>,
+type RoleFuture<'a> = std::pin::Pin<Box<dyn std::future::Future<Output = anyhow::Result<bool>> + 'a>>;
+
+/// Runs one role in this process: opens the session, runs, closes.
+fn role(
+    rt: &tokio::runtime::Runtime,
+    a: &RoleArgs,
+    label: &str,
+    body: impl for<'a> FnOnce(
+        &'a mut Bus,
+        Arc<Scenario>,
+        &'a mut dyn FnMut(&hbt::mission::Event),
+    ) -> RoleFuture<'a>,
+) -> anyhow::Result<bool> {
+    let scn = load(&a.scenario).map_err(|_| anyhow::anyhow!("cannot load {}", a.scenario))?;
+    if a.stdin_lifeline {
+        std::thread::spawn(|| {
+            let _ = std::io::copy(&mut std::io::stdin(), &mut std::io::sink());
+            std::process::exit(3);
+        });
+    }
+    let net = NetOptions {
+        mission: a.mission.clone(),
+        zenoh_config: a.zenoh_config.clone(),
+        connect: a.connect.clone(),
+        listen: a.listen.clone(),
+        mode: a.mode.clone(),
+        timeout: Duration::from_millis(a.timeout_ms),
+    };
+    let d = scn.domain.clone();
+    rt.block_on(async {
+        let mut bus = Bus::open(&net, label).await?;
+        let mut print = |e: &hbt::mission::Event| println!("{}", e.describe(&d));
+        let r = body(&mut bus, scn, &mut print).await;
+        bus.close().await;
+        r
+    })
+}
+
+async fn run(
+    scn: Arc<Scenario>,
+    in_process: bool,
+    launch: &LaunchOptions,
     json: bool,
     quiet: bool,
 ) -> anyhow::Result<bool> {
     let d = scn.domain.clone();
     if !quiet {
-        println!("hbt: scenario {} (seed {seed}): {}", scn.name, scn.description);
+        println!(
+            "hbt: scenario {} (seed {}): {}",
+            scn.name, launch.seed, scn.description
+        );
         let robots: Vec<String> = d
             .robots
             .iter()
@@ -91,14 +222,29 @@ fn run(
         println!("robots: {}", robots.join(", "));
         let goal: Vec<String> = scn.goal.iter().map(|g| d.fmt_lit(g)).collect();
         println!("goal: {}", goal.join(", "));
+        println!(
+            "mode: {}",
+            if in_process {
+                "in-process"
+            } else {
+                "one process per role over Zenoh"
+            }
+        );
     }
-    let opts = MissionOptions { seed, max_ticks };
-    let result = run_in_process(scn.clone(), &opts, &mut |e| {
-        if !quiet {
-            println!("{}", e.describe(&d));
-        }
-    })
-    .with_context(|| format!("cannot plan for {}", scn.source.display()))?;
+    let result: MissionResult = if in_process {
+        let opts = MissionOptions {
+            seed: launch.seed,
+            max_ticks: launch.max_ticks,
+        };
+        run_in_process(scn.clone(), &opts, &mut |e| {
+            if !quiet {
+                println!("{}", e.describe(&d));
+            }
+        })
+        .with_context(|| format!("cannot plan for {}", scn.source.display()))?
+    } else {
+        hbt::net::run_distributed(scn.clone(), launch).await?
+    };
     print!("{}", hbt::report::final_report(&result, &d));
     if json {
         println!("{}", serde_json::to_string(&result)?);

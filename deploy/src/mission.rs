@@ -211,7 +211,10 @@ pub struct MissionResult {
 /// predicates that are not static, or unknown, are ignored).
 pub fn planner_for(d: &Arc<Domain>, statics: &[hbt_protocol::Atom]) -> Result<Planner, PlanningError> {
     let mut s = d.empty_set();
-    for a in statics.iter().filter(|a| d.is_valid_atom(a) && d.is_static(a.pred)) {
+    for a in statics
+        .iter()
+        .filter(|a| d.is_valid_atom(a) && d.is_static(a.pred))
+    {
         s.insert(a);
     }
     Planner::new(d.clone(), s)
@@ -344,7 +347,7 @@ fn deliver(
 }
 
 /// Each failure node, followed by what the robot did about it.
-fn emit_report(rep: &TickReport, on_event: &mut dyn FnMut(&Event)) {
+pub fn emit_report(rep: &TickReport, on_event: &mut dyn FnMut(&Event)) {
     let (tick, robot) = (rep.tick, rep.robot);
     for f in &rep.failures {
         on_event(&Event::FailureNode {
@@ -370,7 +373,7 @@ fn emit_report(rep: &TickReport, on_event: &mut dyn FnMut(&Event)) {
     }
 }
 
-fn emit_decisions(alex: &mut Alex, tick: u64, on_event: &mut dyn FnMut(&Event)) {
+pub fn emit_decisions(alex: &mut Alex, tick: u64, on_event: &mut dyn FnMut(&Event)) {
     for d in alex.take_decisions() {
         let e = match d {
             Decision::Initialized { robot, goals } => Event::Initialized { robot, goals },
@@ -410,7 +413,7 @@ fn emit_decisions(alex: &mut Alex, tick: u64, on_event: &mut dyn FnMut(&Event)) 
     }
 }
 
-fn emit_sim(e: SimEvent, tick: u64, on_event: &mut dyn FnMut(&Event)) {
+pub fn emit_sim(e: SimEvent, tick: u64, on_event: &mut dyn FnMut(&Event)) {
     let e = match e {
         SimEvent::ActionStarted { action, .. } => Event::ActionStarted { tick, action },
         SimEvent::ActionFinished {

@@ -77,17 +77,28 @@ impl Domain {
     /// of its kind's actions, one object per parameter of the right type,
     /// `?self` bound to the robot.
     pub fn check_action(&self, a: &GroundAction) -> Result<(), String> {
-        let robot = self.robots.get(a.robot.index()).ok_or_else(|| format!("no robot #{}", a.robot.0))?;
+        let robot = self
+            .robots
+            .get(a.robot.index())
+            .ok_or_else(|| format!("no robot #{}", a.robot.0))?;
         let schema = self.kinds[robot.kind]
             .actions
             .get(a.schema as usize)
             .ok_or_else(|| format!("{} has no action #{}", robot.name, a.schema))?;
         if a.args.len() != schema.params.len() || a.args[0] != robot.object {
-            return Err(format!("{}.{} takes {} arguments", robot.name, schema.name, schema.params.len() - 1));
+            return Err(format!(
+                "{}.{} takes {} arguments",
+                robot.name,
+                schema.name,
+                schema.params.len() - 1
+            ));
         }
         for (o, p) in a.args.iter().zip(&schema.params).skip(1) {
             if (o.0 as usize) >= self.objects.len() || !self.has_type(*o, p.ty) {
-                return Err(format!("{}.{}: ?{} must be a {}", robot.name, schema.name, p.name, self.types[p.ty.0 as usize]));
+                return Err(format!(
+                    "{}.{}: ?{} must be a {}",
+                    robot.name, schema.name, p.name, self.types[p.ty.0 as usize]
+                ));
             }
         }
         Ok(())

@@ -3,7 +3,9 @@
 //! driver feeds it commands and asks it for observations and statuses.
 
 use crate::rng::SplitMix64;
-use hbt_protocol::message::{ActionCommand, ActionHandle, ActionState, ActionStatus, Join, Observation, TickMsg};
+use hbt_protocol::message::{
+    ActionCommand, ActionHandle, ActionState, ActionStatus, Join, Observation, TickMsg,
+};
 use hbt_protocol::scenario::{DisturbanceEffect, Trigger};
 use hbt_protocol::{Atom, AtomSet, Domain, GroundAction, ObjId, RobotIdx, Scenario, action::holds};
 use std::sync::Arc;
@@ -189,12 +191,19 @@ impl Sim {
 
     /// The fixed facts of the world as drawn for this run.
     pub fn statics(&self) -> Vec<Atom> {
-        self.state.iter().filter(|a| self.domain.is_static(a.pred)).collect()
+        self.state
+            .iter()
+            .filter(|a| self.domain.is_static(a.pred))
+            .collect()
     }
 
     /// The first message for `robot`: what it sees and the fixed facts.
     pub fn join_msg(&self, robot: RobotIdx) -> Join {
-        Join { robot, observation: self.observe(robot), statics: self.statics() }
+        Join {
+            robot,
+            observation: self.observe(robot),
+            statics: self.statics(),
+        }
     }
 
     /// The clock message for `robot`: its observation and its action statuses

@@ -1,0 +1,181 @@
+//! `hbt coordinator`: Alex as its own process.
+
+use super::bus::{Bus, Incoming, recv};
+use super::sim_node::key_robot_is;
+use crate::mission::{Event, emit_decisions, planner_for};
+use hbt_coordinator::{Alex, SymbolicReasoner};
+use hbt_protocol::message::{AlexDone, AlexSummary, Join, Message, PatchMsg, TickReport};
+use hbt_protocol::{RobotIdx, Scenario};
+use std::sync::Arc;
+use tokio::sync::mpsc::UnboundedReceiver;
+
+/// Runs Alex until the sim announces the end; then publishes a summary.
+pub async fn run_alex(
+    bus: &mut Bus,
+    scn: Arc<Scenario>,
+    print: &mut dyn FnMut(&Event),
+) -> anyhow::Result<()> {
+    let d = scn.domain.clone();
+    let n = d.robots.len();
+    let mut rx = bus
+        .subscribe(&[
+            bus.keys.all_robots("report"),
+            bus.keys.all_robots("ack"),
+            bus.keys.sim_end(),
+        ])
+        .await?;
+    let _token = bus.alive(&bus.keys.alive("alex")).await?;
+    let idle = bus.timeout * 3;
+
+    // Every robot's join, then task initialization.
+    let mut joins: Vec<Option<Join>> = vec![None; n];
+    while joins.iter().any(Option::is_none) {
+        let deadline = tokio::time::Instant::now() + idle;
+        let inc = recv(&mut rx, deadline, || missing(bus, &d, &joins, "report")).await?;
+        match &inc.msg {
+            Message::Join(j) if key_robot_is(bus, &inc.key, &d, j.robot) => {
+                joins[j.robot.index()] = Some(j.clone())
+            }
+            Message::End(_) if inc.key == bus.keys.sim_end() => return Ok(()),
+            _ => bus.reject(&inc, "not expected by Alex before initialization"),
+        }
+    }
+    let joins: Vec<Join> = joins.into_iter().flatten().collect();
+    let planner = Arc::new(planner_for(&d, &joins[0].statics)?);
+    let reasoner = Box::new(SymbolicReasoner::new(planner.clone()));
+    let mut alex = Alex::new(planner, reasoner, scn.goal.clone());
+    for j in &joins {
+        alex.on_join(j);
+    }
+    let init = alex.initialize();
+    emit_decisions(&mut alex, 0, print);
+    let done = match init {
+        Ok(patches) => {
+            let halts = send_patches(bus, &mut rx, &mut alex, &patches).await?;
+            AlexDone {
+                tick: None,
+                failure: None,
+                halts,
+            }
+        }
+        Err(f) => AlexDone {
+            tick: None,
+            failure: Some(f.reason),
+            halts: vec![],
+        },
+    };
+    bus.put(&bus.keys.alex("done"), &Message::AlexDone(done)).await?;
+
+    loop {
+        // Every robot's report of one tick, taken in robot order.
+        let mut reports: Vec<Option<TickReport>> = vec![None; n];
+        let mut tick = None;
+        while reports.iter().any(Option::is_none) {
+            let deadline = tokio::time::Instant::now() + idle;
+            let inc = recv(&mut rx, deadline, || missing(bus, &d, &reports, "report")).await?;
+            match &inc.msg {
+                Message::Report(r)
+                    if key_robot_is(bus, &inc.key, &d, r.robot) && tick.is_none_or(|t| t == r.tick) =>
+                {
+                    tick = Some(r.tick);
+                    reports[r.robot.index()] = Some(r.clone());
+                }
+                Message::End(_) if inc.key == bus.keys.sim_end() => {
+                    let s = alex.stats();
+                    let summary = AlexSummary {
+                        reasoner: alex.reasoner_name().to_string(),
+                        reasoner_calls: s.reasoner_calls,
+                        delegations: s.delegations,
+                        local_extensions: s.local_extensions,
+                    };
+                    bus.put(&bus.keys.alex("summary"), &Message::AlexSummary(summary))
+                        .await?;
+                    return Ok(());
+                }
+                _ => bus.reject(&inc, "not expected by Alex while it collects reports"),
+            }
+        }
+        let tick = tick.expect("reports carry their tick");
+        for r in reports.iter().flatten() {
+            alex.on_report(r);
+        }
+        let result = alex.end_tick();
+        emit_decisions(&mut alex, tick, print);
+        let done = match result {
+            Ok(patches) => {
+                let halts = send_patches(bus, &mut rx, &mut alex, &patches).await?;
+                AlexDone {
+                    tick: Some(tick),
+                    failure: None,
+                    halts,
+                }
+            }
+            Err(f) => AlexDone {
+                tick: Some(tick),
+                failure: Some(f.reason),
+                halts: vec![],
+            },
+        };
+        bus.put(&bus.keys.alex("done"), &Message::AlexDone(done)).await?;
+    }
+}
+
+/// "hbt/m/robot/a/report, ..." for the robots whose slot is still empty.
+fn missing<T>(bus: &Bus, d: &hbt_protocol::Domain, slots: &[Option<T>], leaf: &str) -> String {
+    let keys: Vec<String> = d
+        .robots
+        .iter()
+        .zip(slots)
+        .filter(|(_, s)| s.is_none())
+        .map(|(r, _)| bus.keys.robot(&r.name, leaf))
+        .collect();
+    format!("a message on {}", keys.join(", "))
+}
+
+/// Publishes the patches and waits for every ack; returns, per robot, how
+/// many of its acks said it sent halts to the sim.
+async fn send_patches(
+    bus: &Bus,
+    rx: &mut UnboundedReceiver<Incoming>,
+    alex: &mut Alex,
+    patches: &[PatchMsg],
+) -> anyhow::Result<Vec<(RobotIdx, u32)>> {
+    let d: Vec<String> = alex.robot_names();
+    for p in patches {
+        bus.put(
+            &bus.keys.robot(&d[p.robot.index()], "patch"),
+            &Message::Patch(p.clone()),
+        )
+        .await?;
+    }
+    let mut waiting: Vec<_> = patches.iter().map(|p| (p.robot, p.patch.id)).collect();
+    let mut halts: Vec<(RobotIdx, u32)> = Vec::new();
+    let deadline = tokio::time::Instant::now() + bus.timeout;
+    while !waiting.is_empty() {
+        let inc = recv(rx, deadline, || {
+            let keys: Vec<String> = waiting
+                .iter()
+                .map(|(r, _)| bus.keys.robot(&d[r.index()], "ack"))
+                .collect();
+            format!("acks on {}", keys.join(", "))
+        })
+        .await?;
+        match &inc.msg {
+            Message::Ack(a)
+                if waiting.contains(&(a.robot, a.patch))
+                    && bus.keys.robot_of(&inc.key) == Some(d[a.robot.index()].as_str()) =>
+            {
+                waiting.retain(|w| *w != (a.robot, a.patch));
+                alex.on_ack(a);
+                if a.halted {
+                    match halts.iter_mut().find(|(r, _)| *r == a.robot) {
+                        Some((_, k)) => *k += 1,
+                        None => halts.push((a.robot, 1)),
+                    }
+                }
+            }
+            _ => bus.reject(&inc, "not expected by Alex while it waits for acks"),
+        }
+    }
+    Ok(halts)
+}

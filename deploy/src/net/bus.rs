@@ -1,0 +1,229 @@
+//! A Zenoh session with the mission's keys: open it from the command line's
+//! options, publish messages, and receive them decoded on one channel.
+
+use anyhow::{Context, anyhow};
+use hbt_protocol::codec::{decode, encode};
+use hbt_protocol::keys::Keys;
+use hbt_protocol::message::Message;
+use std::path::PathBuf;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::time::Duration;
+use tokio::sync::mpsc;
+
+/// How a process joins the network.
+#[derive(Clone, Debug, Default)]
+pub struct NetOptions {
+    pub mission: String,
+    /// A Zenoh JSON5 config file; `connect`/`listen`/`mode` override it.
+    pub zenoh_config: Option<PathBuf>,
+    pub connect: Vec<String>,
+    pub listen: Vec<String>,
+    /// `client`, `peer` or `router`; by default `client` when only
+    /// connecting, else `peer`.
+    pub mode: Option<String>,
+    /// The longest wait for another process before it is an error.
+    pub timeout: Duration,
+}
+
+/// A decoded message and the key it came on.
+#[derive(Debug)]
+pub struct Incoming {
+    pub key: String,
+    pub msg: Message,
+}
+
+/// The session, the mission's keys, and the count of dropped payloads.
+pub struct Bus {
+    pub session: zenoh::Session,
+    pub keys: Keys,
+    pub timeout: Duration,
+    role: String,
+    dropped: Arc<AtomicU64>,
+    subscribers: Vec<zenoh::pubsub::Subscriber<()>>,
+}
+
+fn zerr(e: zenoh::Error) -> anyhow::Error {
+    anyhow!("{e}")
+}
+
+impl Bus {
+    /// Opens the session. Multicast scouting is always off: endpoints are
+    /// dialled explicitly (dora-rs found gossip racy in tests).
+    pub async fn open(opts: &NetOptions, role: &str) -> anyhow::Result<Bus> {
+        let keys = Keys::new(&opts.mission).map_err(|e| anyhow!(e))?;
+        let mut config = match &opts.zenoh_config {
+            Some(p) => zenoh::Config::from_file(p).map_err(|e| anyhow!("{}: {e}", p.display()))?,
+            None => zenoh::Config::default(),
+        };
+        let mode = opts.mode.clone().unwrap_or_else(|| {
+            if opts.listen.is_empty() && !opts.connect.is_empty() {
+                "client".into()
+            } else {
+                "peer".into()
+            }
+        });
+        let set = |c: &mut zenoh::Config, k: &str, v: String| {
+            c.insert_json5(k, &v)
+                .map_err(|e| anyhow!("zenoh config {k} = {v}: {e}"))
+        };
+        if opts.zenoh_config.is_none() || opts.mode.is_some() {
+            set(&mut config, "mode", format!("{mode:?}"))?;
+        }
+        if !opts.connect.is_empty() {
+            set(
+                &mut config,
+                "connect/endpoints",
+                serde_json::to_string(&opts.connect)?,
+            )?;
+        }
+        if !opts.listen.is_empty() {
+            set(
+                &mut config,
+                "listen/endpoints",
+                serde_json::to_string(&opts.listen)?,
+            )?;
+        }
+        set(&mut config, "scouting/multicast/enabled", "false".into())?;
+        let session = zenoh::open(config).await.map_err(zerr).with_context(|| {
+            format!(
+                "cannot open a Zenoh session (connect {:?}, listen {:?})",
+                opts.connect, opts.listen
+            )
+        })?;
+        Ok(Bus {
+            session,
+            keys,
+            timeout: opts.timeout,
+            role: role.to_string(),
+            dropped: Arc::new(AtomicU64::new(0)),
+            subscribers: Vec::new(),
+        })
+    }
+
+    /// Publishes one message.
+    pub async fn put(&self, key: &str, msg: &Message) -> anyhow::Result<()> {
+        let bytes = encode(msg).with_context(|| format!("encoding for {key}"))?;
+        self.session
+            .put(key, bytes)
+            .await
+            .map_err(zerr)
+            .with_context(|| format!("publishing on {key}"))
+    }
+
+    /// Subscribes to `keys`; every payload that decodes arrives on the
+    /// returned channel. One that does not is logged with its key and size,
+    /// counted and dropped.
+    pub async fn subscribe(&mut self, keys: &[String]) -> anyhow::Result<mpsc::UnboundedReceiver<Incoming>> {
+        let (tx, rx) = mpsc::unbounded_channel();
+        for key in keys {
+            let tx = tx.clone();
+            let dropped = self.dropped.clone();
+            let role = self.role.clone();
+            let sub = self
+                .session
+                .declare_subscriber(key.as_str())
+                .callback(move |sample| {
+                    let key = sample.key_expr().as_str().to_string();
+                    let bytes = sample.payload().to_bytes();
+                    match decode(&bytes) {
+                        Ok(msg) => {
+                            let _ = tx.send(Incoming { key, msg });
+                        }
+                        Err(e) => {
+                            let n = dropped.fetch_add(1, Ordering::Relaxed) + 1;
+                            eprintln!(
+                                "{role}: dropped {} bytes on {key}: {e} ({n} dropped so far)",
+                                bytes.len()
+                            );
+                        }
+                    }
+                })
+                .await
+                .map_err(zerr)
+                .with_context(|| format!("subscribing to {key}"))?;
+            self.subscribers.push(sub);
+        }
+        Ok(rx)
+    }
+
+    /// A message that decoded but has no place where it came (wrong key, wrong
+    /// robot, wrong tick): logged, counted, dropped.
+    pub fn reject(&self, inc: &Incoming, why: &str) {
+        let n = self.dropped.fetch_add(1, Ordering::Relaxed) + 1;
+        eprintln!(
+            "{}: dropped a message on {}: {why} ({n} dropped so far)",
+            self.role, inc.key
+        );
+    }
+
+    pub fn dropped(&self) -> u64 {
+        self.dropped.load(Ordering::Relaxed)
+    }
+
+    /// Declares this process's liveliness token.
+    pub async fn alive(&self, key: &str) -> anyhow::Result<zenoh::liveliness::LivelinessToken> {
+        self.session.liveliness().declare_token(key).await.map_err(zerr)
+    }
+
+    /// Waits until every key in `expected` has a live token, or says which
+    /// are missing after the timeout.
+    pub async fn wait_alive(&self, expected: &[String]) -> anyhow::Result<()> {
+        let sub = self
+            .session
+            .liveliness()
+            .declare_subscriber(self.keys.all_alive())
+            .history(true)
+            .await
+            .map_err(zerr)?;
+        let mut seen: Vec<bool> = vec![false; expected.len()];
+        let deadline = tokio::time::Instant::now() + self.timeout;
+        while !seen.iter().all(|s| *s) {
+            match tokio::time::timeout_at(deadline, sub.recv_async()).await {
+                Ok(Ok(sample)) => {
+                    let k = sample.key_expr().as_str();
+                    let put = sample.kind() == zenoh::sample::SampleKind::Put;
+                    for (i, e) in expected.iter().enumerate() {
+                        if e == k {
+                            seen[i] = put;
+                        }
+                    }
+                }
+                Ok(Err(e)) => return Err(anyhow!("liveliness subscriber closed: {e}")),
+                Err(_) => {
+                    let missing: Vec<&str> = expected
+                        .iter()
+                        .zip(&seen)
+                        .filter(|(_, s)| !**s)
+                        .map(|(e, _)| e.as_str())
+                        .collect();
+                    return Err(anyhow!(
+                        "{}: after {:?} these processes are still missing (no liveliness token): {}",
+                        self.role,
+                        self.timeout,
+                        missing.join(", ")
+                    ));
+                }
+            }
+        }
+        Ok(())
+    }
+
+    pub async fn close(self) {
+        drop(self.subscribers);
+        let _ = self.session.close().await;
+    }
+}
+
+/// Receives the next message, or fails naming what was awaited.
+pub async fn recv(
+    rx: &mut mpsc::UnboundedReceiver<Incoming>,
+    deadline: tokio::time::Instant,
+    what: impl FnOnce() -> String,
+) -> anyhow::Result<Incoming> {
+    match tokio::time::timeout_at(deadline, rx.recv()).await {
+        Ok(Some(inc)) => Ok(inc),
+        Ok(None) => Err(anyhow!("the Zenoh session closed while waiting for {}", what())),
+        Err(_) => Err(anyhow!("timed out waiting for {}", what())),
+    }
+}

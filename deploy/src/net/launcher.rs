@@ -1,0 +1,229 @@
+//! `hbt run` (distributed, the default): the sim, Alex and one agent per
+//! robot as child processes of this one, connected through a Zenoh router
+//! embedded here on a free loopback port (multicast scouting off, endpoints
+//! dialled explicitly). Their output is shown as one stream prefixed by role;
+//! they are ended when the mission ends, on Ctrl-C, and when this process dies
+//! (each child watches its stdin, a pipe from here: EOF means we are gone).
+
+use super::bus::{Bus, NetOptions};
+use crate::mission::{FinalTree as FinalTreeReport, MissionResult};
+use anyhow::{Context, anyhow, bail};
+use hbt_protocol::Scenario;
+use hbt_protocol::message::{AlexSummary, FinalTree, Message, MissionEnd};
+use std::process::Stdio;
+use std::sync::Arc;
+use std::time::Duration;
+use tokio::io::{AsyncBufReadExt, BufReader};
+use tokio::process::{Child, Command};
+
+/// How to launch the processes of one mission.
+#[derive(Clone, Debug)]
+pub struct LaunchOptions {
+    /// How the children find the scenario: the argument `hbt run` was given.
+    pub scenario_arg: String,
+    pub seed: u64,
+    pub max_ticks: Option<u32>,
+    /// Show the children's progress lines.
+    pub verbose: bool,
+    pub timeout: Duration,
+}
+
+struct Proc {
+    label: String,
+    child: Child,
+}
+
+/// A free TCP port on 127.0.0.1 (the OS picks it; we release it for the router).
+fn free_port() -> anyhow::Result<u16> {
+    let l = std::net::TcpListener::bind("127.0.0.1:0").context("no free loopback port")?;
+    Ok(l.local_addr()?.port())
+}
+
+fn spawn(label: &str, args: &[String], verbose: bool) -> anyhow::Result<Proc> {
+    let exe = std::env::current_exe().context("cannot find the hbt executable")?;
+    let mut child = Command::new(&exe)
+        .args(args)
+        .stdin(Stdio::piped())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .kill_on_drop(true)
+        .spawn()
+        .with_context(|| format!("cannot start {} {}", exe.display(), args.join(" ")))?;
+    let out = child.stdout.take().expect("piped");
+    let err = child.stderr.take().expect("piped");
+    let l = label.to_string();
+    tokio::spawn(async move {
+        let mut lines = BufReader::new(out).lines();
+        while let Ok(Some(line)) = lines.next_line().await {
+            if verbose {
+                println!("{l:>8} | {line}");
+            }
+        }
+    });
+    let l = label.to_string();
+    tokio::spawn(async move {
+        let mut lines = BufReader::new(err).lines();
+        while let Ok(Some(line)) = lines.next_line().await {
+            eprintln!("{l:>8} ! {line}");
+        }
+    });
+    Ok(Proc {
+        label: label.to_string(),
+        child,
+    })
+}
+
+async fn end_all(procs: &mut [Proc], grace: Duration) {
+    let deadline = tokio::time::Instant::now() + grace;
+    for p in procs.iter_mut() {
+        match tokio::time::timeout_at(deadline, p.child.wait()).await {
+            Ok(_) => {}
+            Err(_) => {
+                let _ = p.child.kill().await;
+            }
+        }
+    }
+}
+
+/// Runs a mission as separate processes and gathers the same result the
+/// in-process driver gives.
+pub async fn run_distributed(scn: Arc<Scenario>, opts: &LaunchOptions) -> anyhow::Result<MissionResult> {
+    let d = scn.domain.clone();
+    let mission = uuid::Uuid::new_v4().simple().to_string();
+    let port = free_port()?;
+    let endpoint = format!("tcp/127.0.0.1:{port}");
+    let net = NetOptions {
+        mission: mission.clone(),
+        listen: vec![endpoint.clone()],
+        mode: Some("router".into()),
+        timeout: opts.timeout,
+        ..NetOptions::default()
+    };
+    let mut bus = Bus::open(&net, "launcher").await?;
+    let keys = bus.keys.clone();
+    let mut rx = bus
+        .subscribe(&[keys.sim_end(), keys.all_robots("final"), keys.alex("summary")])
+        .await?;
+
+    let mut common = vec![
+        opts.scenario_arg.clone(),
+        "--mission".into(),
+        mission,
+        "--connect".into(),
+        endpoint,
+        "--seed".into(),
+        opts.seed.to_string(),
+        "--timeout-ms".into(),
+        opts.timeout.as_millis().to_string(),
+        "--stdin-lifeline".into(),
+    ];
+    if let Some(m) = opts.max_ticks {
+        common.extend(["--max-ticks".into(), m.to_string()]);
+    }
+    let with =
+        |role: &[&str]| -> Vec<String> { role.iter().map(|s| s.to_string()).chain(common.clone()).collect() };
+    let mut procs = vec![spawn("alex", &with(&["coordinator"]), opts.verbose)?];
+    for r in &d.robots {
+        procs.push(spawn(
+            &r.name,
+            &with(&["agent", "--robot", &r.name]),
+            opts.verbose,
+        )?);
+    }
+    procs.push(spawn("sim", &with(&["sim"]), opts.verbose)?);
+
+    let result = gather(&mut rx, &keys, &d, &mut procs, opts).await;
+    end_all(&mut procs, Duration::from_secs(5)).await;
+    bus.close().await;
+    let (end, finals, summary) = result?;
+    let final_trees: Vec<FinalTreeReport> = finals
+        .into_iter()
+        .map(|f| FinalTreeReport {
+            robot: d.robots[f.robot.index()].name.clone(),
+            version: f.version,
+            nodes: f.tree.len(),
+            tree: f.tree,
+        })
+        .collect();
+    Ok(MissionResult {
+        scenario: scn.name.clone(),
+        seed: opts.seed,
+        success: end.success,
+        reason: end.reason,
+        ticks: end.ticks,
+        actions: end.actions,
+        actions_failed: end.actions_failed,
+        local_extensions: summary.local_extensions,
+        delegations: summary.delegations,
+        reasoner_calls: summary.reasoner_calls,
+        reasoner: summary.reasoner,
+        tree_nodes: final_trees.iter().map(|t| (t.robot.clone(), t.nodes)).collect(),
+        final_trees,
+        completed: end.completed,
+    })
+}
+
+type Gathered = (MissionEnd, Vec<FinalTree>, AlexSummary);
+
+/// Waits for the end, every final tree and Alex's summary, while watching the
+/// children and Ctrl-C.
+async fn gather(
+    rx: &mut tokio::sync::mpsc::UnboundedReceiver<super::Incoming>,
+    keys: &hbt_protocol::keys::Keys,
+    d: &hbt_protocol::Domain,
+    procs: &mut [Proc],
+    opts: &LaunchOptions,
+) -> anyhow::Result<Gathered> {
+    let n = d.robots.len();
+    let mut end: Option<MissionEnd> = None;
+    let mut finals: Vec<Option<FinalTree>> = vec![None; n];
+    let mut summary: Option<AlexSummary> = None;
+    // A mission lasts at most its tick bound; each tick waits at most the timeout.
+    let ticks = opts.max_ticks.map(u64::from).unwrap_or(10_000).min(10_000) as u32;
+    let mut deadline = tokio::time::Instant::now() + opts.timeout * (ticks + 5);
+    let mut poll = tokio::time::interval(Duration::from_millis(100));
+    loop {
+        if let (Some(e), Some(s)) = (&end, &summary)
+            && finals.iter().all(Option::is_some)
+        {
+            return Ok((e.clone(), finals.into_iter().flatten().collect(), s.clone()));
+        }
+        tokio::select! {
+            inc = rx.recv() => {
+                let inc = inc.ok_or_else(|| anyhow!("the launcher's Zenoh session closed"))?;
+                match inc.msg {
+                    Message::End(e) if inc.key == keys.sim_end() => {
+                        end = Some(e);
+                        // The rest follows at once; allow one timeout for it.
+                        deadline = tokio::time::Instant::now() + opts.timeout;
+                    }
+                    Message::FinalTree(f) if f.robot.index() < n && keys.robot_of(&inc.key) == Some(d.robots[f.robot.index()].name.as_str()) => {
+                        let i = f.robot.index();
+                        finals[i] = Some(f);
+                    }
+                    Message::AlexSummary(s) if inc.key == keys.alex("summary") => summary = Some(s),
+                    _ => eprintln!("launcher: dropped an unexpected message on {}", inc.key),
+                }
+            }
+            _ = poll.tick() => {
+                for p in procs.iter_mut() {
+                    if let Some(status) = p.child.try_wait()?
+                        && !status.success()
+                    {
+                        bail!("{} exited with {status} before the mission ended", p.label);
+                    }
+                }
+            }
+            _ = tokio::signal::ctrl_c() => bail!("interrupted: ending every process of the mission"),
+            _ = tokio::time::sleep_until(deadline) => {
+                let mut missing: Vec<String> = Vec::new();
+                if end.is_none() { missing.push(keys.sim_end()); }
+                if summary.is_none() { missing.push(keys.alex("summary")); }
+                for (r, f) in d.robots.iter().zip(&finals) {
+                    if f.is_none() { missing.push(keys.robot(&r.name, "final")); }
+                }
+                bail!("timed out waiting for {}", missing.join(", "));
+            }
+        }
+    }
+}

@@ -1,0 +1,23 @@
+//! The Zenoh driver: each role in its own process, messages on the key
+//! expressions of `hbt_protocol::keys`, in lock-step with the sim's clock.
+//!
+//! One tick over the network, the same order as the in-process driver: the sim
+//! sends every robot its `Tick`; each agent ticks, sends its `Commands` to the
+//! sim and its `Report` to Alex; once Alex has every robot's report it ends
+//! its tick (reports taken in robot order), sends the patches, waits for every
+//! ack and sends `AlexDone`; once the sim has every robot's commands, the halts
+//! the patches caused and `AlexDone`, it applies the commands in robot order
+//! and advances the world. So a distributed run gives the same ticks, actions
+//! and trees as an in-process one.
+
+mod agent_node;
+mod alex_node;
+mod bus;
+mod launcher;
+mod sim_node;
+
+pub use agent_node::run_agent;
+pub use alex_node::run_alex;
+pub use bus::{Bus, Incoming, NetOptions};
+pub use launcher::{LaunchOptions, run_distributed};
+pub use sim_node::run_sim;
