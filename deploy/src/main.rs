@@ -133,6 +133,7 @@ fn main() -> ExitCode {
                 max_ticks,
                 verbose: !quiet,
                 timeout: Duration::from_millis(timeout_ms),
+                exe: None,
             };
             rt.block_on(run(scn, in_process, &launch, json, quiet))
         }
@@ -147,6 +148,20 @@ fn main() -> ExitCode {
             Box::pin(async move { hbt::net::run_alex(bus, scn, print).await.map(|_| true) })
         }),
         Command::Agent { robot, role: a } => {
+            // A wrong robot name is bad input: say so before touching the network.
+            let scn = match load(&a.scenario) {
+                Ok(s) => s,
+                Err(code) => return code,
+            };
+            if scn.domain.robot(&robot).is_none() {
+                let names: Vec<&str> = scn.domain.robots.iter().map(|r| r.name.as_str()).collect();
+                eprintln!(
+                    "hbt: error: no robot `{robot}` in {} (robots: {})",
+                    scn.source.display(),
+                    names.join(", ")
+                );
+                return ExitCode::from(2);
+            }
             let name = robot.clone();
             role(&rt, &a, &robot, move |bus, scn, print| {
                 Box::pin(async move { hbt::net::run_agent(bus, scn, &name, print).await.map(|_| true) })

@@ -91,3 +91,123 @@ pub fn run_shipped(name: &str, seed: u64) -> Run {
         seed,
     )
 }
+
+/// The `hbt` binary of this build (`target/<profile>/hbt`, beside the test's
+/// own `deps/` folder). `cargo nextest run --workspace` builds it.
+pub fn hbt_binary() -> PathBuf {
+    let exe = std::env::current_exe().expect("test executable");
+    let bin = exe
+        .parent()
+        .and_then(Path::parent)
+        .expect("target/<profile>")
+        .join("hbt");
+    assert!(
+        bin.exists(),
+        "{} is not built: run `cargo build -p hbt` first",
+        bin.display()
+    );
+    bin
+}
+
+/// A free TCP port on 127.0.0.1, so that tests can run in parallel.
+pub fn free_port() -> u16 {
+    std::net::TcpListener::bind("127.0.0.1:0")
+        .unwrap()
+        .local_addr()
+        .unwrap()
+        .port()
+}
+
+/// What one process of a mission did.
+#[derive(Debug)]
+pub struct Finished {
+    pub label: String,
+    pub code: Option<i32>,
+    pub stdout: String,
+    pub stderr: String,
+}
+
+/// Processes started from the built binary, their output in files. Every
+/// process is killed when this is dropped, whatever happened in the test.
+pub struct Processes {
+    dir: tempfile::TempDir,
+    children: Vec<(String, std::process::Child)>,
+}
+
+impl Processes {
+    pub fn new() -> Processes {
+        Processes {
+            dir: tempfile::tempdir().expect("temp dir"),
+            children: Vec::new(),
+        }
+    }
+
+    /// Starts `hbt <args>`; its output goes to files named after `label`.
+    pub fn spawn(&mut self, label: &str, args: &[&str]) {
+        let out = std::fs::File::create(self.dir.path().join(format!("{label}.out"))).unwrap();
+        let err = std::fs::File::create(self.dir.path().join(format!("{label}.err"))).unwrap();
+        let child = std::process::Command::new(hbt_binary())
+            .args(args)
+            .stdin(std::process::Stdio::null())
+            .stdout(out)
+            .stderr(err)
+            .spawn()
+            .expect("start hbt");
+        self.children.push((label.to_string(), child));
+    }
+
+    /// Waits (polling, bounded by `timeout`) until every process has exited;
+    /// on timeout kills them all and panics naming the ones still running.
+    pub fn wait(mut self, timeout: std::time::Duration) -> Vec<Finished> {
+        let deadline = std::time::Instant::now() + timeout;
+        let mut codes: Vec<Option<Option<i32>>> = vec![None; self.children.len()];
+        while codes.iter().any(Option::is_none) {
+            for (i, (_, c)) in self.children.iter_mut().enumerate() {
+                if codes[i].is_none()
+                    && let Some(st) = c.try_wait().expect("try_wait")
+                {
+                    codes[i] = Some(st.code());
+                }
+            }
+            if std::time::Instant::now() > deadline {
+                let running: Vec<&str> = self
+                    .children
+                    .iter()
+                    .zip(&codes)
+                    .filter(|(_, c)| c.is_none())
+                    .map(|((l, _), _)| l.as_str())
+                    .collect();
+                panic!("still running after {timeout:?}: {running:?} (all killed)");
+            }
+            std::thread::sleep(std::time::Duration::from_millis(20));
+        }
+        let read = |l: &str, ext: &str| {
+            std::fs::read_to_string(self.dir.path().join(format!("{l}.{ext}"))).unwrap_or_default()
+        };
+        self.children
+            .iter()
+            .zip(codes)
+            .map(|((label, _), code)| Finished {
+                label: label.clone(),
+                code: code.flatten(),
+                stdout: read(label, "out"),
+                stderr: read(label, "err"),
+            })
+            .collect()
+    }
+}
+
+impl Default for Processes {
+    fn default() -> Self {
+        Processes::new()
+    }
+}
+
+impl Drop for Processes {
+    fn drop(&mut self) {
+        for (_, c) in &mut self.children {
+            let _ = c.kill();
+            let _ = c.wait();
+        }
+    }
+}

@@ -85,12 +85,23 @@ impl Bus {
             )?;
         }
         set(&mut config, "scouting/multicast/enabled", "false".into())?;
-        let session = zenoh::open(config).await.map_err(zerr).with_context(|| {
-            format!(
-                "cannot open a Zenoh session (connect {:?}, listen {:?})",
-                opts.connect, opts.listen
-            )
-        })?;
+        // Processes start in any order: a client whose router is not up yet
+        // tries again until the timeout, then says what it could not reach.
+        let deadline = tokio::time::Instant::now() + opts.timeout;
+        let session = loop {
+            match zenoh::open(config.clone()).await {
+                Ok(s) => break s,
+                Err(e) if tokio::time::Instant::now() >= deadline => {
+                    return Err(zerr(e)).with_context(|| {
+                        format!(
+                            "cannot open a Zenoh session within {:?} (connect {:?}, listen {:?})",
+                            opts.timeout, opts.connect, opts.listen
+                        )
+                    });
+                }
+                Err(_) => tokio::time::sleep(Duration::from_millis(100)).await,
+            }
+        };
         Ok(Bus {
             session,
             keys,

@@ -26,6 +26,8 @@ pub struct LaunchOptions {
     /// Show the children's progress lines.
     pub verbose: bool,
     pub timeout: Duration,
+    /// The hbt executable to start the roles with; this one by default.
+    pub exe: Option<std::path::PathBuf>,
 }
 
 struct Proc {
@@ -39,9 +41,8 @@ fn free_port() -> anyhow::Result<u16> {
     Ok(l.local_addr()?.port())
 }
 
-fn spawn(label: &str, args: &[String], verbose: bool) -> anyhow::Result<Proc> {
-    let exe = std::env::current_exe().context("cannot find the hbt executable")?;
-    let mut child = Command::new(&exe)
+fn spawn(exe: &std::path::Path, label: &str, args: &[String], verbose: bool) -> anyhow::Result<Proc> {
+    let mut child = Command::new(exe)
         .args(args)
         .stdin(Stdio::piped())
         .stdout(Stdio::piped())
@@ -122,15 +123,20 @@ pub async fn run_distributed(scn: Arc<Scenario>, opts: &LaunchOptions) -> anyhow
     }
     let with =
         |role: &[&str]| -> Vec<String> { role.iter().map(|s| s.to_string()).chain(common.clone()).collect() };
-    let mut procs = vec![spawn("alex", &with(&["coordinator"]), opts.verbose)?];
+    let exe = match &opts.exe {
+        Some(e) => e.clone(),
+        None => std::env::current_exe().context("cannot find the hbt executable")?,
+    };
+    let mut procs = vec![spawn(&exe, "alex", &with(&["coordinator"]), opts.verbose)?];
     for r in &d.robots {
         procs.push(spawn(
+            &exe,
             &r.name,
             &with(&["agent", "--robot", &r.name]),
             opts.verbose,
         )?);
     }
-    procs.push(spawn("sim", &with(&["sim"]), opts.verbose)?);
+    procs.push(spawn(&exe, "sim", &with(&["sim"]), opts.verbose)?);
 
     let result = gather(&mut rx, &keys, &d, &mut procs, opts).await;
     end_all(&mut procs, Duration::from_secs(5)).await;

@@ -1,0 +1,434 @@
+//! The distributed runtime: every role its own process over Zenoh on loopback.
+//! Lock-step runs match in-process runs exactly; missing processes, garbage on
+//! the wire and a dying launcher end in clear errors or are survived.
+
+use hbt::mission::{MissionOptions, MissionResult, run_in_process};
+use hbt::net::{LaunchOptions, run_distributed};
+use hbt_tests::{Processes, free_port, hbt_binary, scenarios_dir};
+use std::sync::Arc;
+use std::time::Duration;
+
+fn distributed(name: &str, seed: u64) -> MissionResult {
+    let path = scenarios_dir().join(format!("{name}.toml"));
+    let scn = Arc::new(hbt::builtin::load(path.to_str().unwrap()).unwrap());
+    let opts = LaunchOptions {
+        scenario_arg: path.to_str().unwrap().to_string(),
+        seed,
+        max_ticks: None,
+        verbose: false,
+        timeout: Duration::from_secs(10),
+        exe: Some(hbt_binary()),
+    };
+    let rt = tokio::runtime::Runtime::new().unwrap();
+    rt.block_on(run_distributed(scn, &opts)).expect("distributed run")
+}
+
+fn in_process(name: &str, seed: u64) -> MissionResult {
+    let path = scenarios_dir().join(format!("{name}.toml"));
+    let scn = Arc::new(hbt::builtin::load(path.to_str().unwrap()).unwrap());
+    run_in_process(
+        scn,
+        &MissionOptions {
+            seed,
+            max_ticks: None,
+        },
+        &mut |_| {},
+    )
+    .unwrap()
+}
+
+#[test]
+fn lockstep_runs_match_in_process_runs() {
+    for name in ["cafe", "apple_handover", "rooftop_parcel"] {
+        for seed in 0..3 {
+            let (a, b) = (in_process(name, seed), distributed(name, seed));
+            let what = format!("{name} seed {seed}");
+            assert!(a.success && b.success, "{what}: {} / {}", a.reason, b.reason);
+            assert_eq!(
+                (a.ticks, a.actions, &a.reason),
+                (b.ticks, b.actions, &b.reason),
+                "{what}"
+            );
+            assert_eq!(
+                a.completed, b.completed,
+                "{what}: the same actions at the same ticks"
+            );
+            assert_eq!(
+                (a.local_extensions, a.delegations, a.reasoner_calls),
+                (b.local_extensions, b.delegations, b.reasoner_calls),
+                "{what}"
+            );
+            let trees = |r: &MissionResult| {
+                r.final_trees
+                    .iter()
+                    .map(|t| (t.robot.clone(), t.version, t.tree.clone()))
+                    .collect::<Vec<_>>()
+            };
+            assert_eq!(trees(&a), trees(&b), "{what}: the same final trees");
+        }
+    }
+}
+
+fn cafe_path() -> String {
+    scenarios_dir().join("cafe.toml").to_str().unwrap().to_string()
+}
+
+#[test]
+fn a_missing_process_is_named_after_a_bounded_wait() {
+    let port = free_port();
+    let listen = format!("tcp/127.0.0.1:{port}");
+    let cafe = cafe_path();
+    let mut p = Processes::new();
+    p.spawn(
+        "sim",
+        &[
+            "sim",
+            &cafe,
+            "--mission",
+            "lonely",
+            "--mode",
+            "router",
+            "--listen",
+            &listen,
+            "--timeout-ms",
+            "700",
+        ],
+    );
+    let out = p.wait(Duration::from_secs(20));
+    assert_eq!(out[0].code, Some(2), "{out:?}");
+    let err = &out[0].stderr;
+    assert!(err.contains("still missing"), "{err}");
+    for key in [
+        "hbt/lonely/alive/alex",
+        "hbt/lonely/alive/robot/arm",
+        "hbt/lonely/alive/robot/rover",
+    ] {
+        assert!(err.contains(key), "{key} in {err}");
+    }
+}
+
+#[test]
+fn an_agent_without_a_sim_says_so() {
+    let listen = format!("tcp/127.0.0.1:{}", free_port());
+    let cafe = cafe_path();
+    let mut p = Processes::new();
+    p.spawn(
+        "arm",
+        &[
+            "agent",
+            "--robot",
+            "arm",
+            &cafe,
+            "--mission",
+            "m",
+            "--listen",
+            &listen,
+            "--timeout-ms",
+            "200",
+        ],
+    );
+    p.spawn(
+        "ghost",
+        &[
+            "agent",
+            "--robot",
+            "ghost",
+            &cafe,
+            "--mission",
+            "m",
+            "--listen",
+            &listen,
+            "--timeout-ms",
+            "200",
+        ],
+    );
+    let out = p.wait(Duration::from_secs(20));
+    assert_eq!(out[0].code, Some(2));
+    assert!(
+        out[0]
+            .stderr
+            .contains("timed out waiting for the sim on hbt/m/robot/arm/tick"),
+        "{}",
+        out[0].stderr
+    );
+    assert_eq!(out[1].code, Some(2));
+    assert!(
+        out[1].stderr.contains("no robot `ghost`") && out[1].stderr.contains("robots: arm, rover"),
+        "{}",
+        out[1].stderr
+    );
+}
+
+/// Starts the café's processes by hand: the sim as the router, the rest as clients.
+fn start_cafe(p: &mut Processes, mission: &str, port: u16) {
+    let listen = format!("tcp/127.0.0.1:{port}");
+    let cafe = cafe_path();
+    let common = [
+        "--mission",
+        mission,
+        "--connect",
+        &listen,
+        "--timeout-ms",
+        "10000",
+    ];
+    p.spawn(
+        "sim",
+        &[
+            &[
+                "sim",
+                &cafe,
+                "--mode",
+                "router",
+                "--listen",
+                &listen,
+                "--mission",
+                mission,
+            ][..],
+            &["--timeout-ms", "10000"],
+        ]
+        .concat(),
+    );
+    p.spawn("alex", &[&["coordinator", &cafe][..], &common].concat());
+    p.spawn(
+        "arm",
+        &[&["agent", "--robot", "arm", &cafe][..], &common].concat(),
+    );
+    p.spawn(
+        "rover",
+        &[&["agent", "--robot", "rover", &cafe][..], &common].concat(),
+    );
+}
+
+#[test]
+fn processes_started_by_hand_complete_the_mission() {
+    let mut p = Processes::new();
+    start_cafe(&mut p, "byhand", free_port());
+    let out = p.wait(Duration::from_secs(60));
+    for f in &out {
+        assert_eq!(f.code, Some(0), "{}: {}", f.label, f.stderr);
+    }
+    assert!(
+        out[0]
+            .stdout
+            .contains("sim: done arm.PutOn(bottle, counter_spot)"),
+        "{}",
+        out[0].stdout
+    );
+    assert!(
+        out[1]
+            .stdout
+            .contains("alex: delegated on(bottle, counter) from arm to rover"),
+        "{}",
+        out[1].stdout
+    );
+}
+
+#[test]
+fn garbage_on_every_key_is_dropped_and_the_mission_succeeds() {
+    let port = free_port();
+    let mission = "noisy";
+    let mut p = Processes::new();
+    start_cafe(&mut p, mission, port);
+    // A peer that publishes junk on every key of the mission, for a bounded
+    // number of rounds, while the mission runs.
+    let rt = tokio::runtime::Runtime::new().unwrap();
+    let sent = rt.block_on(async {
+        let mut config = zenoh::Config::default();
+        config.insert_json5("mode", "\"client\"").unwrap();
+        config
+            .insert_json5("connect/endpoints", &format!("[\"tcp/127.0.0.1:{port}\"]"))
+            .unwrap();
+        config
+            .insert_json5("scouting/multicast/enabled", "false")
+            .unwrap();
+        let mut session = None;
+        for _ in 0..100 {
+            match zenoh::open(config.clone()).await {
+                Ok(s) => {
+                    session = Some(s);
+                    break;
+                }
+                Err(_) => tokio::time::sleep(Duration::from_millis(50)).await,
+            }
+        }
+        let session = session.expect("the sim's router accepts us");
+        let mut keys = vec![
+            format!("hbt/{mission}/alex/done"),
+            format!("hbt/{mission}/sim/end"),
+        ];
+        for r in ["arm", "rover"] {
+            for leaf in ["tick", "cmd", "report", "patch", "ack"] {
+                keys.push(format!("hbt/{mission}/robot/{r}/{leaf}"));
+            }
+        }
+        // Junk of every shape: random bytes, a wrong format version, an
+        // oversized payload, a valid message on a key where it has no place.
+        let mut x: u64 = 0x9e37_79b9_7f4a_7c15;
+        let wrong_place = hbt_protocol::codec::encode(&hbt_protocol::message::Message::AlexDone(
+            hbt_protocol::message::AlexDone {
+                tick: Some(999),
+                failure: None,
+                halts: vec![],
+            },
+        ))
+        .unwrap();
+        let mut sent = 0;
+        for round in 0..150 {
+            for k in &keys {
+                let payload: Vec<u8> = match round % 4 {
+                    0 => (0..(x % 64))
+                        .map(|i| {
+                            x ^= x << 13;
+                            x ^= x >> 7;
+                            x ^= x << 17;
+                            (x >> (i % 8)) as u8
+                        })
+                        .collect(),
+                    1 => vec![99, 1, 2, 3],
+                    2 => vec![1; 70 * 1024],
+                    _ => wrong_place.clone(),
+                };
+                if k.ends_with("alex/done") && round % 4 == 3 {
+                    continue; // a well-formed AlexDone for a tick far ahead is ignored too, but keep the count simple
+                }
+                session.put(k.as_str(), payload).await.unwrap();
+                sent += 1;
+            }
+            tokio::time::sleep(Duration::from_millis(5)).await;
+        }
+        session.close().await.unwrap();
+        sent
+    });
+    assert!(sent > 1000);
+    let out = p.wait(Duration::from_secs(60));
+    for f in &out {
+        assert_eq!(f.code, Some(0), "{}: {}", f.label, f.stderr);
+    }
+    let dropped: usize = out.iter().map(|f| f.stderr.matches("dropped").count()).sum();
+    assert!(dropped > 0, "junk was logged as dropped");
+    assert!(
+        out.iter().any(|f| f.stderr.contains("bytes on hbt/noisy/robot/")),
+        "logged with key and size"
+    );
+}
+
+/// Processes whose command line mentions `needle` (from /proc).
+fn processes_mentioning(needle: &str) -> Vec<u32> {
+    let mut pids = Vec::new();
+    for e in std::fs::read_dir("/proc").unwrap().flatten() {
+        let Ok(pid) = e.file_name().to_string_lossy().parse::<u32>() else {
+            continue;
+        };
+        if let Ok(cmd) = std::fs::read(e.path().join("cmdline"))
+            && String::from_utf8_lossy(&cmd).contains(needle)
+        {
+            pids.push(pid);
+        }
+    }
+    pids
+}
+
+fn wait_until(timeout: Duration, mut f: impl FnMut() -> bool) -> bool {
+    let deadline = std::time::Instant::now() + timeout;
+    while std::time::Instant::now() < deadline {
+        if f() {
+            return true;
+        }
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    f()
+}
+
+#[test]
+fn no_child_outlives_the_launcher() {
+    // A café whose rover moves for ever (each move takes 100000 ticks), in a
+    // folder of its own so its processes can be found by path.
+    let dir = tempfile::tempdir().unwrap();
+    let robots = dir.path().join("robots");
+    let scenarios = dir.path().join("scenarios");
+    std::fs::create_dir_all(&robots).unwrap();
+    std::fs::create_dir_all(&scenarios).unwrap();
+    let src = scenarios_dir().join("../robots");
+    for k in ["arm", "quadruped"] {
+        let mut text = std::fs::read_to_string(src.join(format!("{k}.toml"))).unwrap();
+        if k == "quadruped" {
+            text = text.replace(
+                "add = [\"at(?self, ?to)\"]",
+                "add = [\"at(?self, ?to)\"]\nduration = 100000",
+            );
+        }
+        std::fs::write(robots.join(format!("{k}.toml")), text).unwrap();
+    }
+    let cafe = std::fs::read_to_string(scenarios_dir().join("cafe.toml"))
+        .unwrap()
+        .replace("max_ticks = 60", "max_ticks = 1000000");
+    let file = scenarios.join("slow_cafe.toml");
+    std::fs::write(&file, cafe).unwrap();
+    let path = file.to_str().unwrap().to_string();
+
+    let log = dir.path().join("launcher.out");
+    let mut launcher = std::process::Command::new(hbt_binary())
+        .args(["run", &path, "--timeout-ms", "5000"])
+        .stdout(std::fs::File::create(&log).unwrap())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    let started = wait_until(Duration::from_secs(30), || {
+        std::fs::read_to_string(&log)
+            .unwrap_or_default()
+            .contains("sim: start rover.MoveToNoObject")
+    });
+    let children = processes_mentioning(&path).len();
+    launcher.kill().unwrap();
+    launcher.wait().unwrap();
+    assert!(
+        started,
+        "the mission got going: {}",
+        std::fs::read_to_string(&log).unwrap_or_default()
+    );
+    assert!(
+        children >= 5,
+        "launcher + sim + alex + 2 agents were running ({children})"
+    );
+    let gone = wait_until(Duration::from_secs(10), || processes_mentioning(&path).is_empty());
+    let left = processes_mentioning(&path);
+    for pid in &left {
+        let _ = std::process::Command::new("kill")
+            .args(["-9", &pid.to_string()])
+            .status();
+    }
+    assert!(gone, "children outlived the launcher: {left:?}");
+}
+
+#[test]
+fn a_finished_run_leaves_no_process_behind() {
+    let dir = tempfile::tempdir().unwrap();
+    let file = dir.path().join("cafe_copy.toml");
+    let robots = scenarios_dir().join("../robots").canonicalize().unwrap();
+    let text = format!(
+        "robot_dir = {:?}\n{}",
+        robots.to_str().unwrap(),
+        std::fs::read_to_string(scenarios_dir().join("cafe.toml")).unwrap()
+    );
+    std::fs::write(&file, text).unwrap();
+    let path = file.to_str().unwrap().to_string();
+    let out = std::process::Command::new(hbt_binary())
+        .args(["run", &path, "-q", "--json"])
+        .output()
+        .unwrap();
+    assert_eq!(
+        out.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let last = String::from_utf8_lossy(&out.stdout)
+        .lines()
+        .last()
+        .unwrap()
+        .to_string();
+    let v: serde_json::Value = serde_json::from_str(&last).unwrap();
+    assert_eq!(v["success"], true);
+    assert_eq!(v["delegations"], 1);
+    assert!(processes_mentioning(&path).is_empty());
+}
