@@ -2,6 +2,8 @@
 //! of them written to a temporary directory beside the shipped robot files)
 //! and run them through the same driver `hbt run` uses.
 
+pub mod netns;
+
 use hbt::mission::{Event, MissionOptions, MissionResult, run_in_process};
 use hbt_protocol::{Domain, Scenario};
 use std::path::{Path, PathBuf};
@@ -144,10 +146,22 @@ impl Processes {
 
     /// Starts `hbt <args>`; its output goes to files named after `label`.
     pub fn spawn(&mut self, label: &str, args: &[&str]) {
+        self.spawn_cmd(label, std::process::Command::new(hbt_binary()).args(args));
+    }
+
+    /// Starts `hbt <args>` inside a network namespace (`ip netns exec`,
+    /// which execs hbt itself, so killing the child kills hbt).
+    pub fn spawn_in(&mut self, ns: &str, label: &str, args: &[&str]) {
+        let bin = hbt_binary();
+        let mut cmd = std::process::Command::new("ip");
+        cmd.args(["netns", "exec", ns]).arg(bin).args(args);
+        self.spawn_cmd(label, &mut cmd);
+    }
+
+    fn spawn_cmd(&mut self, label: &str, cmd: &mut std::process::Command) {
         let out = std::fs::File::create(self.dir.path().join(format!("{label}.out"))).unwrap();
         let err = std::fs::File::create(self.dir.path().join(format!("{label}.err"))).unwrap();
-        let child = std::process::Command::new(hbt_binary())
-            .args(args)
+        let child = cmd
             .stdin(std::process::Stdio::null())
             .stdout(out)
             .stderr(err)
