@@ -81,3 +81,88 @@ impl RobotAdapter for SimAdapter {
         }
     }
 }
+
+/// An adapter whose actions end up as commands for the sim (the sim adapter,
+/// and decorators around it).
+pub trait SimCommands {
+    /// The commands for the sim since the last call.
+    fn take_commands(&mut self) -> Vec<ActionCommand>;
+}
+
+impl SimCommands for SimAdapter {
+    fn take_commands(&mut self) -> Vec<ActionCommand> {
+        SimAdapter::take_commands(self)
+    }
+}
+
+/// The worked example of a robot adapter (`hbt agent --adapter logging`):
+/// it wraps another adapter and writes one line per call to stderr, with the
+/// time since the robot started, the way a real robot's adapter would log
+/// the goals it sends to its own stack. Everything else it passes through.
+pub struct LoggingAdapter<A> {
+    inner: A,
+    name: String,
+    domain: std::sync::Arc<hbt_protocol::Domain>,
+    started: std::time::Instant,
+    last: HashMap<ActionHandle, ActionState>,
+}
+
+impl<A> LoggingAdapter<A> {
+    pub fn new(inner: A, name: &str, domain: std::sync::Arc<hbt_protocol::Domain>) -> LoggingAdapter<A> {
+        LoggingAdapter {
+            inner,
+            name: name.to_string(),
+            domain,
+            started: std::time::Instant::now(),
+            last: HashMap::new(),
+        }
+    }
+
+    fn log(&self, what: std::fmt::Arguments<'_>) {
+        eprintln!(
+            "[{:>9.3}s] {} adapter: {what}",
+            self.started.elapsed().as_secs_f64(),
+            self.name
+        );
+    }
+}
+
+impl<A: RobotAdapter> RobotAdapter for LoggingAdapter<A> {
+    fn start(&mut self, handle: ActionHandle, action: &GroundAction) {
+        let what = if self.domain.check_action(action).is_ok() {
+            self.domain.fmt_action(action)
+        } else {
+            format!("{action:?}")
+        };
+        self.log(format_args!("start #{} {what}", handle.0));
+        self.inner.start(handle, action);
+    }
+
+    fn poll(&mut self, handle: ActionHandle) -> ActionState {
+        let s = self.inner.poll(handle);
+        // Log changes only: a poll every tick would drown the log.
+        if self.last.insert(handle, s) != Some(s) {
+            self.log(format_args!("#{} is {s:?}", handle.0));
+        }
+        if s != ActionState::Running {
+            self.last.remove(&handle);
+        }
+        s
+    }
+
+    fn halt(&mut self, handle: ActionHandle) {
+        self.log(format_args!("halt #{}", handle.0));
+        self.last.remove(&handle);
+        self.inner.halt(handle);
+    }
+
+    fn on_status(&mut self, status: &ActionStatus) {
+        self.inner.on_status(status);
+    }
+}
+
+impl<A: SimCommands> SimCommands for LoggingAdapter<A> {
+    fn take_commands(&mut self) -> Vec<ActionCommand> {
+        self.inner.take_commands()
+    }
+}

@@ -6,6 +6,6 @@ pub mod agent;
 pub mod engine;
 pub mod extension;
 
-pub use adapter::{RobotAdapter, SimAdapter};
+pub use adapter::{LoggingAdapter, RobotAdapter, SimAdapter, SimCommands};
 pub use agent::Agent;
 pub use engine::{Engine, TickOutcome};

@@ -90,6 +90,10 @@ enum Command {
         /// The robot's name in the scenario.
         #[arg(long)]
         robot: String,
+        /// How actions run: `sim` (commands to the sim) or `logging` (the
+        /// same, with a line per adapter call on stderr: the worked example).
+        #[arg(long, default_value = "sim")]
+        adapter: String,
         #[command(flatten)]
         role: RoleArgs,
     },
@@ -147,7 +151,19 @@ fn main() -> ExitCode {
         Command::Coordinator(a) => role(&rt, &a, "alex", |bus, scn, print| {
             Box::pin(async move { hbt::net::run_alex(bus, scn, print).await.map(|_| true) })
         }),
-        Command::Agent { robot, role: a } => {
+        Command::Agent {
+            robot,
+            adapter,
+            role: a,
+        } => {
+            let adapter = match adapter.as_str() {
+                "sim" => hbt::net::AdapterKind::Sim,
+                "logging" => hbt::net::AdapterKind::Logging,
+                other => {
+                    eprintln!("hbt: error: unknown adapter `{other}` (adapters: sim, logging)");
+                    return ExitCode::from(2);
+                }
+            };
             // A wrong robot name is bad input: say so before touching the network.
             let scn = match load(&a.scenario) {
                 Ok(s) => s,
@@ -164,7 +180,11 @@ fn main() -> ExitCode {
             }
             let name = robot.clone();
             role(&rt, &a, &robot, move |bus, scn, print| {
-                Box::pin(async move { hbt::net::run_agent(bus, scn, &name, print).await.map(|_| true) })
+                Box::pin(async move {
+                    hbt::net::run_agent(bus, scn, &name, adapter, print)
+                        .await
+                        .map(|_| true)
+                })
             })
         }
     };

@@ -4,10 +4,20 @@ use super::bus::{Bus, recv};
 use super::sim_node::key_robot_is;
 use crate::mission::{Event, emit_report, planner_for};
 use anyhow::anyhow;
-use hbt_agent::{Agent, SimAdapter};
+use hbt_agent::{Agent, LoggingAdapter, RobotAdapter, SimAdapter, SimCommands};
 use hbt_protocol::Scenario;
 use hbt_protocol::message::{Commands, FinalTree, Message};
 use std::sync::Arc;
+
+/// Which robot adapter an agent process runs its actions through.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum AdapterKind {
+    /// Commands to the sim.
+    #[default]
+    Sim,
+    /// The same, with a log line per adapter call (the worked example).
+    Logging,
+}
 
 /// Runs the robot until the sim announces the end of the mission; then
 /// publishes its final tree.
@@ -15,6 +25,24 @@ pub async fn run_agent(
     bus: &mut Bus,
     scn: Arc<Scenario>,
     robot_name: &str,
+    adapter: AdapterKind,
+    print: &mut dyn FnMut(&Event),
+) -> anyhow::Result<()> {
+    match adapter {
+        AdapterKind::Sim => run_agent_with(bus, scn, robot_name, SimAdapter::new, print).await,
+        AdapterKind::Logging => {
+            let d = scn.domain.clone();
+            let make = |r| LoggingAdapter::new(SimAdapter::new(r), robot_name, d.clone());
+            run_agent_with(bus, scn, robot_name, make, print).await
+        }
+    }
+}
+
+async fn run_agent_with<A: RobotAdapter + SimCommands>(
+    bus: &mut Bus,
+    scn: Arc<Scenario>,
+    robot_name: &str,
+    make_adapter: impl Fn(hbt_protocol::RobotIdx) -> A,
     print: &mut dyn FnMut(&Event),
 ) -> anyhow::Result<()> {
     let d = scn.domain.clone();
@@ -34,7 +62,7 @@ pub async fn run_agent(
         .subscribe(&[tick_key.clone(), patch_key.clone(), bus.keys.sim_end()])
         .await?;
     let _token = bus.alive(&bus.keys.alive_robot(robot_name)).await?;
-    let mut agent: Option<Agent<SimAdapter>> = None;
+    let mut agent: Option<Agent<A>> = None;
     let mut tick = 0u64;
     // The sim waits up to the timeout for each process, so a silent stretch
     // of three timeouts means the sim itself is gone.
@@ -48,7 +76,7 @@ pub async fn run_agent(
         match (&inc.msg, agent.as_mut()) {
             (Message::Join(j), None) if j.robot == robot && inc.key == tick_key => {
                 let planner = Arc::new(planner_for(&d, &j.statics)?);
-                let a = agent.insert(Agent::new(robot, planner, SimAdapter::new(robot)));
+                let a = agent.insert(Agent::new(robot, planner, make_adapter(robot)));
                 let join = a.join(j);
                 bus.put(&report_key, &Message::Join(join)).await?;
             }

@@ -16,7 +16,7 @@ mod bus;
 mod launcher;
 mod sim_node;
 
-pub use agent_node::run_agent;
+pub use agent_node::{AdapterKind, run_agent};
 pub use alex_node::run_alex;
 pub use bus::{Bus, Incoming, NetOptions};
 pub use launcher::{LaunchOptions, run_distributed};
