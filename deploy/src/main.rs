@@ -231,6 +231,7 @@ fn role(
         let mut bus = Bus::open(&net, label).await?;
         let mut print = |e: &hbt::mission::Event| println!("{}", e.describe(&d));
         let r = body(&mut bus, scn, &mut print).await;
+        println!("{}", bus.traffic());
         bus.close().await;
         r
     })

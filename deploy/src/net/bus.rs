@@ -40,6 +40,8 @@ pub struct Bus {
     pub timeout: Duration,
     role: String,
     dropped: Arc<AtomicU64>,
+    sent_messages: AtomicU64,
+    sent_bytes: AtomicU64,
     subscribers: Vec<zenoh::pubsub::Subscriber<()>>,
 }
 
@@ -108,6 +110,8 @@ impl Bus {
             timeout: opts.timeout,
             role: role.to_string(),
             dropped: Arc::new(AtomicU64::new(0)),
+            sent_messages: AtomicU64::new(0),
+            sent_bytes: AtomicU64::new(0),
             subscribers: Vec::new(),
         })
     }
@@ -115,6 +119,8 @@ impl Bus {
     /// Publishes one message.
     pub async fn put(&self, key: &str, msg: &Message) -> anyhow::Result<()> {
         let bytes = encode(msg).with_context(|| format!("encoding for {key}"))?;
+        self.sent_messages.fetch_add(1, Ordering::Relaxed);
+        self.sent_bytes.fetch_add(bytes.len() as u64, Ordering::Relaxed);
         self.session
             .put(key, bytes)
             .await
@@ -170,6 +176,17 @@ impl Bus {
 
     pub fn dropped(&self) -> u64 {
         self.dropped.load(Ordering::Relaxed)
+    }
+
+    /// One line for the end of a run: what this process sent and dropped.
+    pub fn traffic(&self) -> String {
+        format!(
+            "{}: sent {} messages ({} bytes), dropped {}",
+            self.role,
+            self.sent_messages.load(Ordering::Relaxed),
+            self.sent_bytes.load(Ordering::Relaxed),
+            self.dropped()
+        )
     }
 
     /// Declares this process's liveliness token.

@@ -20,7 +20,17 @@ pub async fn run_sim(
 ) -> anyhow::Result<MissionEnd> {
     let _token = bus.alive(&bus.keys.alive("sim")).await?;
     let mut sim = Sim::new(scn.clone(), seed);
-    let result = lockstep(bus, &scn, &mut sim, max_ticks, print).await;
+    let mut clock = None;
+    let result = lockstep(bus, &scn, &mut sim, max_ticks, &mut clock, print).await;
+    if let Some(t0) = clock {
+        let secs = t0.elapsed().as_secs_f64();
+        println!(
+            "sim: {} ticks in {:.1} ms ({:.0} ticks/s)",
+            sim.tick(),
+            secs * 1e3,
+            sim.tick() as f64 / secs
+        );
+    }
     let (success, reason) = match &result {
         Ok(outcome) => outcome.clone(),
         Err(e) => (false, format!("the sim stopped the mission: {e:#}")),
@@ -42,6 +52,7 @@ async fn lockstep(
     scn: &Scenario,
     sim: &mut Sim,
     max_ticks: Option<u32>,
+    clock: &mut Option<std::time::Instant>,
     print: &mut dyn FnMut(&Event),
 ) -> anyhow::Result<(bool, String)> {
     let d = scn.domain.clone();
@@ -62,6 +73,8 @@ async fn lockstep(
         return Ok((false, f));
     }
     let max_ticks = max_ticks.unwrap_or(scn.max_ticks) as u64;
+    // The tick rate counts from the first tick: startup and joins are not ticks.
+    *clock = Some(std::time::Instant::now());
     loop {
         let tick = sim.tick();
         for e in sim.begin_tick() {

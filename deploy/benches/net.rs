@@ -1,0 +1,193 @@
+//! Network benchmarks (`cargo bench -p hbt --bench net`).
+//!
+//! 1. Failure report -> patch applied, over Zenoh on loopback: an "agent"
+//!    session publishes the café arm's real tick-0 report (a call for help);
+//!    an "Alex" session, a client of the same router, decodes it, runs Alex
+//!    (report, reasoner, patches) and publishes the patches; the agent session
+//!    receives the arm's patch and applies it to its tree. p50 and p99 over
+//!    2000 rounds, and the bytes of each patch. Anchor: Zenoh's own loopback
+//!    latency is tens of microseconds. Goal: p99 under 1 ms.
+//! 2. Lock-step ticks per second of a full 3-robot mission, every role its own
+//!    process: the paper's scenario 3 with moves that take 3000 ticks, so the
+//!    mission runs ~6000 ticks; the sim reports the rate. Goal: at least 1000.
+//!    Also the messages and bytes each process sent.
+
+use hbt::mission::planner_for;
+use hbt_agent::{Agent, SimAdapter};
+use hbt_coordinator::{Alex, SymbolicReasoner};
+use hbt_protocol::codec::{decode, encode};
+use hbt_protocol::message::{Message, TickReport};
+use hbt_protocol::{RobotIdx, Scenario, Tree};
+use hbt_sim::Sim;
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+fn config(mode: &str, ep: &str) -> zenoh::Config {
+    let mut c = zenoh::Config::default();
+    c.insert_json5("mode", &format!("{mode:?}")).unwrap();
+    let key = if mode == "router" {
+        "listen/endpoints"
+    } else {
+        "connect/endpoints"
+    };
+    c.insert_json5(key, &format!("[{ep:?}]")).unwrap();
+    c.insert_json5("scouting/multicast/enabled", "false").unwrap();
+    c
+}
+
+/// The café after initialization: a fresh Alex, the arm's tree, and the arm's
+/// first report (which calls for help with on(bottle, counter)).
+fn cafe_state(scn: &Arc<Scenario>) -> (Alex, Tree, TickReport) {
+    let d = scn.domain.clone();
+    let mut sim = Sim::new(scn.clone(), 0);
+    let planner = Arc::new(planner_for(&d, &sim.statics()).unwrap());
+    let mut agents: Vec<Agent<SimAdapter>> = (0..2)
+        .map(|i| Agent::new(RobotIdx(i), planner.clone(), SimAdapter::new(RobotIdx(i))))
+        .collect();
+    let mut alex = Alex::new(
+        planner.clone(),
+        Box::new(SymbolicReasoner::new(planner)),
+        scn.goal.clone(),
+    );
+    for (i, a) in agents.iter_mut().enumerate() {
+        alex.on_join(&a.join(&sim.join_msg(RobotIdx(i as u16))));
+    }
+    for p in alex.initialize().unwrap() {
+        agents[p.robot.index()].on_patch(&p);
+    }
+    let report = agents[0].on_tick(&sim.tick_msg(RobotIdx(0)));
+    assert_eq!(report.call_help.len(), 1, "the arm asks for help");
+    (alex, agents[0].tree().clone(), report)
+}
+
+async fn report_to_patch(scn: Arc<Scenario>) {
+    let port = std::net::TcpListener::bind("127.0.0.1:0")
+        .unwrap()
+        .local_addr()
+        .unwrap()
+        .port();
+    let ep = format!("tcp/127.0.0.1:{port}");
+    let _router = zenoh::open(config("router", &ep)).await.unwrap();
+    let agent = zenoh::open(config("client", &ep)).await.unwrap();
+    let alex_s = zenoh::open(config("client", &ep)).await.unwrap();
+    let report_key = "hbt/bench/robot/arm/report";
+    let alex_sub = alex_s.declare_subscriber(report_key).await.unwrap();
+    let patch_sub = agent
+        .declare_subscriber("hbt/bench/robot/arm/patch")
+        .await
+        .unwrap();
+    let rover_sub = agent
+        .declare_subscriber("hbt/bench/robot/rover/patch")
+        .await
+        .unwrap();
+    let report_pub = agent.declare_publisher(report_key).await.unwrap();
+    let arm_pub = alex_s
+        .declare_publisher("hbt/bench/robot/arm/patch")
+        .await
+        .unwrap();
+    let rover_pub = alex_s
+        .declare_publisher("hbt/bench/robot/rover/patch")
+        .await
+        .unwrap();
+    tokio::time::sleep(Duration::from_millis(300)).await; // declarations propagate
+
+    let rounds = 2000;
+    let mut lat = Vec::with_capacity(rounds);
+    let mut patch_bytes = Vec::new();
+    for i in 0..rounds + 100 {
+        let (mut alex, mut tree, report) = cafe_state(&scn);
+        let bytes = encode(&Message::Report(report)).unwrap();
+        let t0 = Instant::now();
+        report_pub.put(bytes).await.unwrap();
+        let sample = alex_sub.recv_async().await.unwrap();
+        let Message::Report(rep) = decode(&sample.payload().to_bytes()).unwrap() else {
+            panic!("a report")
+        };
+        alex.on_report(&rep);
+        let patches = alex.end_tick().unwrap();
+        for p in &patches {
+            let b = encode(&Message::Patch(p.clone())).unwrap();
+            if i == 0 {
+                patch_bytes.push(b.len());
+            }
+            if p.robot.0 == 0 {
+                arm_pub.put(b).await.unwrap()
+            } else {
+                rover_pub.put(b).await.unwrap()
+            }
+        }
+        let sample = patch_sub.recv_async().await.unwrap();
+        let Message::Patch(p) = decode(&sample.payload().to_bytes()).unwrap() else {
+            panic!("a patch")
+        };
+        tree.apply(&p.patch).unwrap();
+        let dt = t0.elapsed();
+        let _ = rover_sub.recv_async().await.unwrap();
+        if i >= 100 {
+            lat.push(dt.as_nanos() as f64 / 1000.0); // warm-up rounds dropped
+        }
+    }
+    lat.sort_by(|a, b| a.partial_cmp(b).unwrap());
+    let q = |p: f64| lat[((lat.len() as f64 - 1.0) * p) as usize];
+    println!(
+        "failure report -> patch applied over Zenoh (loopback, via a router), {rounds} rounds: p50 {:.0} us, p99 {:.0} us, max {:.0} us",
+        q(0.5),
+        q(0.99),
+        q(1.0)
+    );
+    println!("patch sizes on the wire (helper, requester): {patch_bytes:?} bytes");
+}
+
+fn ticks_per_second() {
+    let dir = tempfile::tempdir().unwrap();
+    let robots = dir.path().join("robots");
+    let scenarios = dir.path().join("scenarios");
+    std::fs::create_dir_all(&robots).unwrap();
+    std::fs::create_dir_all(&scenarios).unwrap();
+    let src = concat!(env!("CARGO_MANIFEST_DIR"), "/robots");
+    for k in ["arm", "quadruped", "drone"] {
+        let mut t = std::fs::read_to_string(format!("{src}/{k}.toml")).unwrap();
+        if k == "quadruped" {
+            t = t.replace(
+                "add = [\"at(?self, ?to)\"]",
+                "add = [\"at(?self, ?to)\"]\nduration = 3000",
+            );
+        }
+        std::fs::write(robots.join(format!("{k}.toml")), t).unwrap();
+    }
+    let s = std::fs::read_to_string(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/scenarios/apple_handover.toml"
+    ))
+    .unwrap()
+    .replace("max_ticks = 80", "max_ticks = 20000");
+    let file = scenarios.join("slow_apple.toml");
+    std::fs::write(&file, s).unwrap();
+    for round in 0..3 {
+        let out = std::process::Command::new(env!("CARGO_BIN_EXE_hbt"))
+            .args(["run", file.to_str().unwrap(), "--seed", &round.to_string()])
+            .output()
+            .unwrap();
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        let text = String::from_utf8_lossy(&out.stdout);
+        for line in text
+            .lines()
+            .filter(|l| l.contains("ticks in") || l.contains(": sent "))
+        {
+            println!("round {round}: {}", line.trim());
+        }
+    }
+}
+
+fn main() {
+    if std::env::args().any(|a| a == "--list") {
+        return;
+    }
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/scenarios/cafe.toml");
+    let scn = Arc::new(
+        hbt_protocol::load::load_scenario(std::path::Path::new(path), hbt::builtin::options()).unwrap(),
+    );
+    let rt = tokio::runtime::Runtime::new().unwrap();
+    rt.block_on(report_to_patch(scn));
+    ticks_per_second();
+}
