@@ -118,6 +118,8 @@ impl<A: RobotAdapter> Agent<A> {
         PatchAck {
             robot: self.robot,
             patch: msg.patch.id,
+            snapshot: matches!(result, Err(PatchError::Stale { .. }))
+                .then(|| (self.tree.version(), self.tree.snapshot())),
             result,
             halted,
         }

@@ -9,7 +9,7 @@ use hbt_protocol::message::{CallHelp, Join, PatchAck, PatchMsg, TickReport};
 use hbt_protocol::planning::Planner;
 use hbt_protocol::tree::{DelegationId, ExpandedBy, IdAllocator, NodeTag, expansion_subtree};
 use hbt_protocol::{
-    GroundAction, Literal, NodeId, NodeKind, Patch, PatchError, PatchOp, RobotIdx, Subtree, Tree,
+    GroundAction, Literal, NodeId, NodeKind, Patch, PatchError, PatchId, PatchOp, RobotIdx, Subtree, Tree,
 };
 use std::collections::{BTreeMap, HashMap, VecDeque};
 use std::sync::Arc;
@@ -93,6 +93,9 @@ pub struct Alex {
     seen_states: HashMap<u64, u32>,
     last_state: Option<u64>,
     outbox: Vec<PatchMsg>,
+    /// The ops of every patch sent and not yet acknowledged, to send again
+    /// after a resync.
+    unacked: HashMap<PatchId, (RobotIdx, Vec<PatchOp>)>,
     decisions: Vec<Decision>,
     stats: AlexStats,
 }
@@ -116,6 +119,7 @@ impl Alex {
             seen_states: HashMap::new(),
             last_state: None,
             outbox: Vec::new(),
+            unacked: HashMap::new(),
             decisions: Vec::new(),
             stats: AlexStats::default(),
         }
@@ -179,7 +183,45 @@ impl Alex {
             .apply(&patch)
             .expect("Alex's patches are built against its mirror");
         self.stats.patches_sent += 1;
+        self.unacked.insert(patch.id, (robot, patch.ops.clone()));
         self.outbox.push(PatchMsg { robot, patch });
+    }
+
+    /// A robot refused a patch as stale and sent its tree: take the tree as
+    /// the mirror and send the refused ops again, those whose nodes still
+    /// exist, against the robot's version. (In lock-step this never happens;
+    /// free-running, a robot may extend its tree while a patch is on its way.)
+    pub fn resync(
+        &mut self,
+        robot: RobotIdx,
+        version: u64,
+        snapshot: &Subtree,
+        refused: PatchId,
+    ) -> Vec<PatchMsg> {
+        let Some(mirror) = self.mirrors.get_mut(robot.index()) else {
+            return Vec::new();
+        };
+        let Ok(tree) = Tree::from_snapshot(version, snapshot) else {
+            return Vec::new();
+        };
+        *mirror = tree;
+        let Some((_, ops)) = self.unacked.remove(&refused) else {
+            return Vec::new();
+        };
+        let mirror = &self.mirrors[robot.index()];
+        let still: Vec<PatchOp> = ops
+            .into_iter()
+            .filter(|op| match op {
+                PatchOp::Replace { target, .. } | PatchOp::Remove { target } => {
+                    mirror.contains(target.to_owned())
+                }
+                PatchOp::Insert { parent, .. } => mirror.contains(parent.to_owned()),
+            })
+            .collect();
+        if !still.is_empty() {
+            self.send(robot, still);
+        }
+        std::mem::take(&mut self.outbox)
     }
 
     /// Task initialization: each goal condition goes to the robot that can
@@ -262,6 +304,9 @@ impl Alex {
     }
 
     pub fn on_ack(&mut self, ack: &PatchAck) {
+        if ack.result.is_ok() {
+            self.unacked.remove(&ack.patch);
+        }
         if let Err(error) = &ack.result {
             self.stats.patches_refused += 1;
             self.decisions.push(Decision::PatchRefused {

@@ -50,6 +50,13 @@ struct RoleArgs {
     /// How long to wait for another process before that is an error.
     #[arg(long, default_value_t = 10_000)]
     timeout_ms: u64,
+    /// Free-running clock for real robots: the sim ticks every `--tick-ms`
+    /// and waits for nobody; Alex answers each report as it comes.
+    #[arg(long)]
+    realtime: bool,
+    /// The tick period with `--realtime`.
+    #[arg(long, default_value_t = 100)]
+    tick_ms: u64,
     /// Exit when standard input closes (set by `hbt run` for its children, so
     /// none outlives it).
     #[arg(long, hide = true)]
@@ -80,6 +87,12 @@ enum Command {
         /// How long a process may stay silent before that is an error.
         #[arg(long, default_value_t = 10_000)]
         timeout_ms: u64,
+        /// Free-running clock (for real robots): tick every `--tick-ms`, wait for nobody.
+        #[arg(long, conflicts_with = "in_process")]
+        realtime: bool,
+        /// The tick period with `--realtime`.
+        #[arg(long, default_value_t = 100)]
+        tick_ms: u64,
     },
     /// Run the simulated world (the mission's clock) as its own process.
     Sim(RoleArgs),
@@ -126,6 +139,8 @@ fn main() -> ExitCode {
             json,
             quiet,
             timeout_ms,
+            realtime,
+            tick_ms,
         } => {
             let scn = match load(&scenario) {
                 Ok(s) => s,
@@ -138,18 +153,30 @@ fn main() -> ExitCode {
                 verbose: !quiet,
                 timeout: Duration::from_millis(timeout_ms),
                 exe: None,
+                realtime: realtime.then(|| Duration::from_millis(tick_ms)),
             };
             rt.block_on(run(scn, in_process, &launch, json, quiet))
         }
         Command::Sim(a) => role(&rt, &a, "sim", |bus, scn, print| {
             Box::pin(async move {
-                hbt::net::run_sim(bus, scn, a.seed, a.max_ticks, print)
-                    .await
-                    .map(|e| e.success)
+                hbt::net::run_sim(
+                    bus,
+                    scn,
+                    a.seed,
+                    a.max_ticks,
+                    a.realtime.then(|| Duration::from_millis(a.tick_ms)),
+                    print,
+                )
+                .await
+                .map(|e| e.success)
             })
         }),
         Command::Coordinator(a) => role(&rt, &a, "alex", |bus, scn, print| {
-            Box::pin(async move { hbt::net::run_alex(bus, scn, print).await.map(|_| true) })
+            Box::pin(async move {
+                hbt::net::run_alex(bus, scn, a.realtime, print)
+                    .await
+                    .map(|_| true)
+            })
         }),
         Command::Agent {
             robot,

@@ -193,6 +193,9 @@ pub struct PatchAck {
     /// The patch halted a running action: a `Commands { after_patch: true }`
     /// went to the sim before this ack.
     pub halted: bool,
+    /// With a refusal for a stale version: the robot's tree as it is (version
+    /// and snapshot), so that Alex can resync its mirror and send again.
+    pub snapshot: Option<(u64, crate::tree::Subtree)>,
 }
 
 /// Every message of the protocol.

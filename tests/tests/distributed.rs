@@ -18,6 +18,7 @@ fn distributed(name: &str, seed: u64) -> MissionResult {
         verbose: false,
         timeout: Duration::from_secs(10),
         exe: Some(hbt_binary()),
+        realtime: None,
     };
     let rt = tokio::runtime::Runtime::new().unwrap();
     rt.block_on(run_distributed(scn, &opts)).expect("distributed run")
@@ -431,4 +432,91 @@ fn a_finished_run_leaves_no_process_behind() {
     assert_eq!(v["success"], true);
     assert_eq!(v["delegations"], 1);
     assert!(processes_mentioning(&path).is_empty());
+}
+
+#[test]
+fn free_running_clock_completes_the_mission() {
+    for (name, tick_ms) in [("cafe", 20), ("apple_handover", 5)] {
+        let path = scenarios_dir().join(format!("{name}.toml"));
+        let out = std::process::Command::new(hbt_binary())
+            .args([
+                "run",
+                path.to_str().unwrap(),
+                "--realtime",
+                "--tick-ms",
+                &tick_ms.to_string(),
+                "-q",
+                "--json",
+            ])
+            .output()
+            .unwrap();
+        assert_eq!(
+            out.status.code(),
+            Some(0),
+            "{name}: {}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let last = String::from_utf8_lossy(&out.stdout)
+            .lines()
+            .last()
+            .unwrap()
+            .to_string();
+        let v: serde_json::Value = serde_json::from_str(&last).unwrap();
+        assert_eq!(v["success"], true, "{name}");
+    }
+}
+
+#[test]
+fn two_missions_on_one_router_stay_apart() {
+    let port = free_port();
+    let ep = format!("tcp/127.0.0.1:{port}");
+    let cafe = cafe_path();
+    let apple = scenarios_dir()
+        .join("apple_handover.toml")
+        .to_str()
+        .unwrap()
+        .to_string();
+    let mut p = Processes::new();
+    // Mission "one" (the café) owns the router; mission "two" (scenario 3) uses it too.
+    p.spawn(
+        "sim1",
+        &[
+            "sim",
+            &cafe,
+            "--mission",
+            "one",
+            "--mode",
+            "router",
+            "--listen",
+            &ep,
+        ],
+    );
+    p.spawn("sim2", &["sim", &apple, "--mission", "two", "--connect", &ep]);
+    for (m, scn, robots) in [
+        ("one", &cafe, &["arm", "rover"][..]),
+        ("two", &apple, &["arm", "dog", "drone"][..]),
+    ] {
+        p.spawn(
+            &format!("alex-{m}"),
+            &["coordinator", scn, "--mission", m, "--connect", &ep],
+        );
+        for r in robots {
+            p.spawn(
+                &format!("{r}-{m}"),
+                &["agent", "--robot", r, scn, "--mission", m, "--connect", &ep],
+            );
+        }
+    }
+    let out = p.wait(Duration::from_secs(60));
+    for f in &out {
+        assert_eq!(f.code, Some(0), "{}: {}", f.label, f.stderr);
+        assert!(
+            f.stdout.contains("dropped 0"),
+            "{}: nothing crossed between missions: {}",
+            f.label,
+            f.stdout
+        );
+    }
+    assert!(out[0].stdout.contains("arm.PutOn(bottle, counter_spot)"));
+    assert!(out[1].stdout.contains("arm.Grab(apple, counter)"));
 }

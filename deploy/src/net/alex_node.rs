@@ -10,9 +10,15 @@ use std::sync::Arc;
 use tokio::sync::mpsc::UnboundedReceiver;
 
 /// Runs Alex until the sim announces the end; then publishes a summary.
+///
+/// In lock-step, Alex answers a tick once every robot has reported it, and
+/// tells the sim when every patch is acknowledged. Free-running (`realtime`),
+/// it answers each report as it comes and waits for no ack; a patch refused
+/// as stale comes back with the robot's tree, and Alex resyncs and resends.
 pub async fn run_alex(
     bus: &mut Bus,
     scn: Arc<Scenario>,
+    realtime: bool,
     print: &mut dyn FnMut(&Event),
 ) -> anyhow::Result<()> {
     let d = scn.domain.clone();
@@ -65,6 +71,9 @@ pub async fn run_alex(
         },
     };
     bus.put(&bus.keys.alex("done"), &Message::AlexDone(done)).await?;
+    if realtime {
+        return free_running(bus, &mut rx, &mut alex, idle, print).await;
+    }
 
     loop {
         // Every robot's report of one tick, taken in robot order.
@@ -80,18 +89,7 @@ pub async fn run_alex(
                     tick = Some(r.tick);
                     reports[r.robot.index()] = Some(r.clone());
                 }
-                Message::End(_) if inc.key == bus.keys.sim_end() => {
-                    let s = alex.stats();
-                    let summary = AlexSummary {
-                        reasoner: alex.reasoner_name().to_string(),
-                        reasoner_calls: s.reasoner_calls,
-                        delegations: s.delegations,
-                        local_extensions: s.local_extensions,
-                    };
-                    bus.put(&bus.keys.alex("summary"), &Message::AlexSummary(summary))
-                        .await?;
-                    return Ok(());
-                }
+                Message::End(_) if inc.key == bus.keys.sim_end() => return summarize(bus, &alex).await,
                 _ => bus.reject(&inc, "not expected by Alex while it collects reports"),
             }
         }
@@ -118,6 +116,77 @@ pub async fn run_alex(
         };
         bus.put(&bus.keys.alex("done"), &Message::AlexDone(done)).await?;
     }
+}
+
+async fn summarize(bus: &Bus, alex: &Alex) -> anyhow::Result<()> {
+    let s = alex.stats();
+    let summary = AlexSummary {
+        reasoner: alex.reasoner_name().to_string(),
+        reasoner_calls: s.reasoner_calls,
+        delegations: s.delegations,
+        local_extensions: s.local_extensions,
+    };
+    bus.put(&bus.keys.alex("summary"), &Message::AlexSummary(summary))
+        .await
+}
+
+async fn free_running(
+    bus: &Bus,
+    rx: &mut UnboundedReceiver<Incoming>,
+    alex: &mut Alex,
+    idle: std::time::Duration,
+    print: &mut dyn FnMut(&Event),
+) -> anyhow::Result<()> {
+    let names = alex.robot_names();
+    loop {
+        let deadline = tokio::time::Instant::now() + idle;
+        let inc = recv(rx, deadline, || {
+            format!("a report on {}", bus.keys.all_robots("report"))
+        })
+        .await?;
+        match &inc.msg {
+            Message::Report(r)
+                if bus.keys.robot_of(&inc.key) == names.get(r.robot.index()).map(String::as_str) =>
+            {
+                alex.on_report(r);
+                let result = alex.end_tick();
+                emit_decisions(alex, r.tick, print);
+                match result {
+                    Ok(patches) => publish(bus, &names, &patches).await?,
+                    Err(f) => {
+                        let done = AlexDone {
+                            tick: Some(r.tick),
+                            failure: Some(f.reason),
+                            halts: vec![],
+                        };
+                        bus.put(&bus.keys.alex("done"), &Message::AlexDone(done)).await?;
+                    }
+                }
+            }
+            Message::Ack(a)
+                if bus.keys.robot_of(&inc.key) == names.get(a.robot.index()).map(String::as_str) =>
+            {
+                alex.on_ack(a);
+                if let Some((version, tree)) = &a.snapshot {
+                    let again = alex.resync(a.robot, *version, tree, a.patch);
+                    publish(bus, &names, &again).await?;
+                }
+            }
+            Message::End(_) if inc.key == bus.keys.sim_end() => return summarize(bus, alex).await,
+            _ => bus.reject(&inc, "not expected by Alex"),
+        }
+    }
+}
+
+async fn publish(bus: &Bus, names: &[String], patches: &[PatchMsg]) -> anyhow::Result<()> {
+    for p in patches {
+        bus.put(
+            &bus.keys.robot(&names[p.robot.index()], "patch"),
+            &Message::Patch(p.clone()),
+        )
+        .await?;
+    }
+    Ok(())
 }
 
 /// "hbt/m/robot/a/report, ..." for the robots whose slot is still empty.

@@ -28,6 +28,8 @@ pub struct LaunchOptions {
     pub timeout: Duration,
     /// The hbt executable to start the roles with; this one by default.
     pub exe: Option<std::path::PathBuf>,
+    /// Free-running with this tick period instead of lock-step.
+    pub realtime: Option<Duration>,
 }
 
 struct Proc {
@@ -120,6 +122,9 @@ pub async fn run_distributed(scn: Arc<Scenario>, opts: &LaunchOptions) -> anyhow
     ];
     if let Some(m) = opts.max_ticks {
         common.extend(["--max-ticks".into(), m.to_string()]);
+    }
+    if let Some(p) = opts.realtime {
+        common.extend(["--realtime".into(), "--tick-ms".into(), p.as_millis().to_string()]);
     }
     let with =
         |role: &[&str]| -> Vec<String> { role.iter().map(|s| s.to_string()).chain(common.clone()).collect() };

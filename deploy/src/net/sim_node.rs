@@ -11,17 +11,21 @@ use std::sync::Arc;
 /// Runs the world until the mission ends, and announces the end on `sim/end`.
 /// A process that stays silent past the timeout ends the mission with an error
 /// naming it; the end is announced then too, so every process stops.
+///
+/// With `realtime`, the clock does not wait for anyone: every tick lasts that
+/// long, commands are applied as they arrive, Alex's answers are not awaited.
 pub async fn run_sim(
     bus: &mut Bus,
     scn: Arc<Scenario>,
     seed: u64,
     max_ticks: Option<u32>,
+    realtime: Option<std::time::Duration>,
     print: &mut dyn FnMut(&Event),
 ) -> anyhow::Result<MissionEnd> {
     let _token = bus.alive(&bus.keys.alive("sim")).await?;
     let mut sim = Sim::new(scn.clone(), seed);
     let mut clock = None;
-    let result = lockstep(bus, &scn, &mut sim, max_ticks, &mut clock, print).await;
+    let result = lockstep(bus, &scn, &mut sim, max_ticks, realtime, &mut clock, print).await;
     if let Some(t0) = clock {
         let secs = t0.elapsed().as_secs_f64();
         println!(
@@ -52,6 +56,7 @@ async fn lockstep(
     scn: &Scenario,
     sim: &mut Sim,
     max_ticks: Option<u32>,
+    realtime: Option<std::time::Duration>,
     clock: &mut Option<std::time::Instant>,
     print: &mut dyn FnMut(&Event),
 ) -> anyhow::Result<(bool, String)> {
@@ -92,6 +97,15 @@ async fn lockstep(
         for (i, r) in d.robots.iter().enumerate() {
             let msg = Message::Tick(sim.tick_msg(RobotIdx(i as u16)));
             bus.put(&bus.keys.robot(&r.name, "tick"), &msg).await?;
+        }
+        if let Some(period) = realtime {
+            if let Some(f) = free_running_tick(bus, &d, &mut rx, sim, tick, period, print).await {
+                return Ok((false, f));
+            }
+            for e in sim.end_tick() {
+                emit_sim(e, tick, print);
+            }
+            continue;
         }
         // Every robot's commands, the halts the patches caused, and Alex's answer.
         let mut cmds: Vec<Option<Vec<ActionCommand>>> = vec![None; n];
@@ -152,6 +166,39 @@ async fn lockstep(
             emit_sim(e, tick, print);
         }
     }
+}
+
+/// One free-running tick: for `period`, apply every robot's commands as they
+/// come (any tick's: a late robot acts late). Returns Alex's failure, if it
+/// reports one.
+async fn free_running_tick(
+    bus: &Bus,
+    d: &hbt_protocol::Domain,
+    rx: &mut tokio::sync::mpsc::UnboundedReceiver<super::Incoming>,
+    sim: &mut Sim,
+    tick: u64,
+    period: std::time::Duration,
+    print: &mut dyn FnMut(&Event),
+) -> Option<String> {
+    let deadline = tokio::time::Instant::now() + period;
+    while let Ok(Some(inc)) = tokio::time::timeout_at(deadline, rx.recv()).await {
+        match &inc.msg {
+            Message::Commands(c) if key_robot_is(bus, &inc.key, d, c.robot) => {
+                for cmd in c.cmds.iter().cloned() {
+                    for e in sim.on_command(cmd) {
+                        emit_sim(e, tick, print);
+                    }
+                }
+            }
+            Message::AlexDone(a) if inc.key == bus.keys.alex("done") => {
+                if let Some(f) = &a.failure {
+                    return Some(f.clone());
+                }
+            }
+            _ => bus.reject(&inc, "not expected by the sim"),
+        }
+    }
+    None
 }
 
 /// Whether `key` is `robot/<name>/...` of the robot the message claims.

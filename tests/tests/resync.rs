@@ -1,0 +1,98 @@
+//! A patch that meets a tree that moved on is refused as stale, comes back
+//! with the robot's tree, and Alex resyncs its mirror and sends it again:
+//! nothing is lost and nothing is applied twice.
+
+use hbt::mission::planner_for;
+use hbt_agent::{Agent, SimAdapter};
+use hbt_coordinator::{Alex, SymbolicReasoner};
+use hbt_protocol::message::PatchMsg;
+use hbt_protocol::tree::{IdAllocator, NodeTag};
+use hbt_protocol::{NodeId, NodeKind, Patch, PatchError, PatchOp, RobotIdx, Subtree};
+use hbt_sim::Sim;
+use hbt_tests::scenarios_dir;
+use std::sync::Arc;
+
+#[test]
+fn stale_patch_is_resynced_and_resent() {
+    let scn = Arc::new(hbt::builtin::load(scenarios_dir().join("cafe.toml").to_str().unwrap()).unwrap());
+    let d = scn.domain.clone();
+    let mut sim = Sim::new(scn.clone(), 0);
+    let planner = Arc::new(planner_for(&d, &sim.statics()).unwrap());
+    let mut agents: Vec<Agent<SimAdapter>> = (0..2)
+        .map(|i| Agent::new(RobotIdx(i), planner.clone(), SimAdapter::new(RobotIdx(i))))
+        .collect();
+    let mut alex = Alex::new(
+        planner.clone(),
+        Box::new(SymbolicReasoner::new(planner)),
+        scn.goal.clone(),
+    );
+    for (i, a) in agents.iter_mut().enumerate() {
+        alex.on_join(&a.join(&sim.join_msg(RobotIdx(i as u16))));
+    }
+    for p in alex.initialize().unwrap() {
+        assert!(agents[p.robot.index()].on_patch(&p).result.is_ok());
+    }
+    let report = agents[0].on_tick(&sim.tick_msg(RobotIdx(0)));
+    alex.on_report(&report);
+    let patches = alex.end_tick().unwrap();
+    let to_rover: &PatchMsg = patches.iter().find(|p| p.robot == RobotIdx(1)).unwrap();
+
+    // Meanwhile the rover's tree moved on (as if it had extended itself).
+    let mut ids = IdAllocator::robot(RobotIdx(1));
+    let rover = &mut agents[1];
+    let own = Patch {
+        id: ids.patch(),
+        base_version: rover.tree().version(),
+        ops: vec![PatchOp::Insert {
+            parent: NodeId::ROOT,
+            index: 0,
+            subtree: Subtree {
+                id: ids.node(),
+                kind: NodeKind::Sequence,
+                tag: NodeTag::None,
+                children: vec![],
+            },
+        }],
+    };
+    assert!(
+        rover
+            .on_patch(&PatchMsg {
+                robot: RobotIdx(1),
+                patch: own
+            })
+            .result
+            .is_ok()
+    );
+    let before = rover.tree().len();
+
+    let ack = rover.on_patch(to_rover);
+    assert!(
+        matches!(ack.result, Err(PatchError::Stale { .. })),
+        "{:?}",
+        ack.result
+    );
+    assert_eq!(rover.tree().len(), before, "a refused patch changes nothing");
+    let (version, tree) = ack.snapshot.clone().expect("a stale refusal carries the tree");
+    alex.on_ack(&ack);
+    let again = alex.resync(RobotIdx(1), version, &tree, ack.patch);
+    assert_eq!(again.len(), 1);
+    assert_eq!(again[0].patch.base_version, version);
+    assert_ne!(again[0].patch.id, to_rover.patch.id);
+    let ack = rover.on_patch(&again[0]);
+    assert!(ack.result.is_ok(), "{:?}", ack.result);
+    alex.on_ack(&ack);
+    // The delegated subtree is in the rover's tree once, and Alex's mirror agrees.
+    let n = rover
+        .tree()
+        .preorder()
+        .iter()
+        .filter(|s| matches!(rover.tree().slot(**s).tag, NodeTag::Expansion { .. }))
+        .count();
+    assert_eq!(n, 1);
+    assert_eq!(alex.mirror(RobotIdx(1)).snapshot(), rover.tree().snapshot());
+    // The same refused patch once more is not sent twice.
+    assert!(
+        alex.resync(RobotIdx(1), version, &tree, to_rover.patch.id)
+            .is_empty()
+    );
+}
