@@ -258,6 +258,16 @@ impl Planner {
 
     /// h_add of every relevant literal from `state`.
     pub fn h_add(&self, state: &AtomSet) -> Costs {
+        self.relaxed(state, |a, b| a.saturating_add(b))
+    }
+
+    /// h_max of every relevant literal from `state`: like h_add, but an
+    /// operator costs its costliest precondition, not their sum. Admissible.
+    pub fn h_max(&self, state: &AtomSet) -> Costs {
+        self.relaxed(state, |a, b| a.max(b))
+    }
+
+    fn relaxed(&self, state: &AtomSet, combine: impl Fn(u32, u32) -> u32) -> Costs {
         let mut cost: Vec<u32> = self
             .lits
             .iter()
@@ -268,16 +278,17 @@ impl Planner {
         for _ in 0..=self.lits.len() {
             let mut changed = false;
             for op in &self.ops {
-                let mut sum = op.duration;
+                let mut pre = 0u32;
                 for &p in &op.pre_ids {
-                    sum = sum.saturating_add(cost[p as usize]);
-                    if sum >= INF {
+                    pre = combine(pre, cost[p as usize]);
+                    if pre >= INF {
                         break;
                     }
                 }
-                if sum >= INF {
+                if pre >= INF {
                     continue;
                 }
+                let sum = pre.saturating_add(op.duration);
                 for &e in &op.eff_ids {
                     if sum < cost[e as usize] {
                         cost[e as usize] = sum;

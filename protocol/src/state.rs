@@ -80,7 +80,8 @@ impl AtomIndexer {
     }
 }
 
-/// A set of ground atoms.
+/// A set of ground atoms. Equal sets hash equally (the words alone are
+/// hashed: sets of one domain share the indexer).
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub struct AtomSet {
     indexer: Arc<AtomIndexer>,
@@ -153,5 +154,11 @@ impl AtomSet {
 
     pub fn indexer(&self) -> &Arc<AtomIndexer> {
         &self.indexer
+    }
+}
+
+impl std::hash::Hash for AtomSet {
+    fn hash<H: std::hash::Hasher>(&self, h: &mut H) {
+        self.words.hash(h)
     }
 }

@@ -1,0 +1,11 @@
+//! What hbt is measured against, on the same symbolic world: exhaustive
+//! optimal search (the lower bound for actions and ticks) and Monte Carlo tree
+//! search over the team's joint actions (the paper's baseline).
+
+pub mod mcts;
+pub mod model;
+pub mod optimal;
+
+pub use mcts::{MctsConfig, MctsOutcome, run_mcts};
+pub use model::Model;
+pub use optimal::{Optimum, optimal_actions, optimal_ticks};
