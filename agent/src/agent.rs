@@ -4,7 +4,7 @@
 
 use crate::adapter::RobotAdapter;
 use crate::engine::Engine;
-use crate::extension::{ancestor_conditions, extend_locally};
+use crate::extension::{ancestor_conditions, extend_locally, resolve_conflict};
 use hbt_protocol::belief::Belief;
 use hbt_protocol::message::{
     CallHelp, FailureNode, Join, LocalExtension, PatchAck, PatchMsg, TickMsg, TickReport,
@@ -183,11 +183,32 @@ impl<A: RobotAdapter> Agent<A> {
                         .apply(&patch)
                         .expect("a local patch of the current version applies");
                     self.engine.forget(&applied.removed, &mut self.adapter);
+                    let root = match &patch.ops[0] {
+                        PatchOp::Replace { subtree, .. } => subtree.id,
+                        _ => unreachable!("a local extension replaces the failed condition"),
+                    };
+                    let mut patches = vec![patch];
+                    let mut moved_before = None;
+                    if let Some((mv, before)) = resolve_conflict(
+                        &self.planner,
+                        &self.tree,
+                        root,
+                        &action,
+                        self.belief.state(),
+                        &mut self.ids,
+                    ) {
+                        self.tree
+                            .apply(&mv)
+                            .expect("a move of the current version applies");
+                        patches.push(mv);
+                        moved_before = Some(before);
+                    }
                     report.local.push(LocalExtension {
                         node,
                         condition,
                         action,
-                        patch,
+                        patches,
+                        moved_before,
                     });
                 }
                 None => {

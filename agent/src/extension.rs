@@ -54,3 +54,64 @@ pub fn extend_locally(
     };
     Some((patch, op.action.clone()))
 }
+
+/// The condition a node checks: a condition or wait node's literal, or the
+/// condition an expansion achieves.
+fn checked_condition(tree: &Tree, s: u32) -> Option<Literal> {
+    let n = tree.slot(s);
+    match (&n.kind, &n.tag) {
+        (NodeKind::Condition(l), _) | (NodeKind::Wait { condition: l, .. }, _) => Some(*l),
+        (_, NodeTag::Expansion { condition, .. }) => Some(*condition),
+        _ => None,
+    }
+}
+
+/// PA-BT's conflict rule. The expansion rooted at `node` runs `action`; if
+/// the action would undo a condition that an enclosing Sequence checks before
+/// the branch holding `node` (and that holds now), the branch moves just
+/// before that condition, so it is achieved first. Returns the move as a
+/// patch for the tree's current version, and the condition it moved before.
+pub fn resolve_conflict(
+    planner: &Planner,
+    tree: &Tree,
+    node: hbt_protocol::NodeId,
+    action: &GroundAction,
+    belief: &AtomSet,
+    ids: &mut IdAllocator,
+) -> Option<(Patch, Literal)> {
+    let d = planner.domain();
+    let (add, del) = action.effects(d, belief);
+    let undone = |l: &Literal| {
+        if l.positive {
+            del.contains(&l.atom) && !add.contains(&l.atom)
+        } else {
+            add.contains(&l.atom)
+        }
+    };
+    let mut child = tree.find(node)?;
+    while let Some(p) = tree.parent(child) {
+        let seq = tree.slot(p);
+        if seq.kind == NodeKind::Sequence {
+            let pos = seq.children.iter().position(|c| *c == child)?;
+            for (j, &sib) in seq.children[..pos].iter().enumerate() {
+                if let Some(l) = checked_condition(tree, sib)
+                    && hbt_protocol::action::holds(belief, &l)
+                    && undone(&l)
+                {
+                    let patch = Patch {
+                        id: ids.patch(),
+                        base_version: tree.version(),
+                        ops: vec![PatchOp::Move {
+                            target: tree.slot(child).id,
+                            parent: seq.id,
+                            index: j as u32,
+                        }],
+                    };
+                    return Some((patch, l));
+                }
+            }
+        }
+        child = p;
+    }
+    None
+}

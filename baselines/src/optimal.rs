@@ -8,8 +8,9 @@ use hbt_protocol::AtomSet;
 use std::cmp::Reverse;
 use std::collections::{BinaryHeap, HashMap};
 
-/// States A* may expand before it gives up and says so.
-pub const MAX_EXPANSIONS: usize = 200_000;
+/// States A* may expand before it gives up and says so (the joint search of
+/// three robots branches by the product of their choices).
+pub const MAX_EXPANSIONS: usize = 20_000;
 
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub enum Optimum {
@@ -17,8 +18,9 @@ pub enum Optimum {
     Found { cost: u32, expanded: usize },
     /// The goal cannot be reached from here.
     Unreachable { expanded: usize },
-    /// The search stopped at [`MAX_EXPANSIONS`].
-    Budget,
+    /// The search stopped at [`MAX_EXPANSIONS`]; `bound` is the best lower
+    /// bound it proved (the least f of the open states).
+    Budget { bound: u32 },
 }
 
 impl Optimum {
@@ -26,6 +28,15 @@ impl Optimum {
         match self {
             Optimum::Found { cost, .. } => Some(*cost),
             _ => None,
+        }
+    }
+
+    /// The optimum, or the lower bound proved when the budget ran out.
+    pub fn lower_bound(&self) -> Option<u32> {
+        match self {
+            Optimum::Found { cost, .. } => Some(*cost),
+            Optimum::Budget { bound } => Some(*bound),
+            Optimum::Unreachable { .. } => None,
         }
     }
 }
@@ -37,7 +48,7 @@ fn astar(model: &Model, init: &AtomSet, successors: impl Fn(&AtomSet) -> Vec<Ato
     best.insert(init.clone(), 0);
     open.push((Reverse(model.h_max(init)), Reverse(0u32), 0usize));
     let mut expanded = 0;
-    while let Some((_, Reverse(g), i)) = open.pop() {
+    while let Some((Reverse(f), Reverse(g), i)) = open.pop() {
         let s = states[i].clone();
         if best.get(&s).is_some_and(|b| *b < g) {
             continue; // A stale queue entry.
@@ -47,7 +58,8 @@ fn astar(model: &Model, init: &AtomSet, successors: impl Fn(&AtomSet) -> Vec<Ato
         }
         expanded += 1;
         if expanded > MAX_EXPANSIONS {
-            return Optimum::Budget;
+            // With a consistent heuristic the popped f is a lower bound.
+            return Optimum::Budget { bound: f };
         }
         for n in successors(&s) {
             let g2 = g + 1;
@@ -81,18 +93,110 @@ pub fn optimal_actions(model: &Model, init: &AtomSet) -> Optimum {
 
 /// The fewest ticks that reach the goal, every robot starting at most one
 /// (one-tick) action per tick.
+///
+/// Searching joint actions directly branches by the product of the robots'
+/// choices; instead a tick is built robot by robot, in robot order (so each
+/// set of actions is built once): an action of robot `r` costs nothing within
+/// the open tick, must be applicable in the state the tick started from (the
+/// sim checks starts against it) and in the state so far (the sim checks
+/// again at completion, in robot order). Opening a tick costs one.
 pub fn optimal_ticks(model: &Model, init: &AtomSet) -> Optimum {
-    astar(model, init, |s| {
-        let options = model.applicable_all(s);
-        let mut out = Vec::new();
-        let mut joint: Vec<Option<&hbt_protocol::GroundAction>> = vec![None; options.len()];
-        product(&options, 0, &mut joint, &mut |j| {
-            if j.iter().any(Option::is_some) {
-                out.push(model.step(s, j).0);
+    #[derive(Clone, PartialEq, Eq, Hash)]
+    struct Node {
+        cur: AtomSet,
+        /// The state the open tick started from; `None`: no tick is open.
+        start: Option<AtomSet>,
+        next_robot: usize,
+    }
+    let n_robots = model.per_robot.len();
+    let d = model.planner.domain().clone();
+    // Many nodes share a state (at different points of a tick): h_max once per state.
+    let cache: std::cell::RefCell<HashMap<AtomSet, u32>> = Default::default();
+    let h = |n: &Node| {
+        let hm = *cache
+            .borrow_mut()
+            .entry(n.cur.clone())
+            .or_insert_with(|| model.h_max(&n.cur));
+        if n.start.is_some() && n.next_robot < n_robots {
+            hm.saturating_sub(1)
+        } else {
+            hm
+        }
+    };
+    let root = Node {
+        cur: init.clone(),
+        start: None,
+        next_robot: 0,
+    };
+    let mut best: HashMap<Node, u32> = HashMap::new();
+    let mut nodes = vec![root.clone()];
+    let mut open = BinaryHeap::new();
+    best.insert(root.clone(), 0);
+    open.push((Reverse(h(&root)), Reverse(0u32), 0usize));
+    let mut expanded = 0;
+    while let Some((Reverse(f), Reverse(g), i)) = open.pop() {
+        let node = nodes[i].clone();
+        if best.get(&node).is_some_and(|b| *b < g) {
+            continue;
+        }
+        if model.goal_holds(&node.cur) {
+            return Optimum::Found { cost: g, expanded };
+        }
+        expanded += 1;
+        if expanded > MAX_EXPANSIONS {
+            return Optimum::Budget { bound: f };
+        }
+        let mut succ: Vec<(Node, u32)> = Vec::new();
+        let start = node.start.clone().unwrap_or_else(|| node.cur.clone());
+        let open_cost = if node.start.is_some() { 0 } else { 1 };
+        for r in node.next_robot..n_robots {
+            for a in model.applicable(&start, r) {
+                if a.unmet_pre(&d, &node.cur).is_none() {
+                    let mut cur = node.cur.clone();
+                    a.apply(&d, &mut cur);
+                    let next = if r + 1 < n_robots {
+                        Node {
+                            cur,
+                            start: Some(start.clone()),
+                            next_robot: r + 1,
+                        }
+                    } else {
+                        Node {
+                            cur,
+                            start: None,
+                            next_robot: 0,
+                        }
+                    };
+                    succ.push((next, open_cost));
+                }
             }
-        });
-        out
-    })
+        }
+        if node.start.is_some() {
+            // Close the tick: the rest of the robots idle.
+            succ.push((
+                Node {
+                    cur: node.cur.clone(),
+                    start: None,
+                    next_robot: 0,
+                },
+                0,
+            ));
+        }
+        for (nx, c) in succ {
+            let g2 = g + c;
+            if best.get(&nx).is_some_and(|b| *b <= g2) {
+                continue;
+            }
+            let hx = h(&nx);
+            if hx >= hbt_protocol::planning::INF {
+                continue;
+            }
+            best.insert(nx.clone(), g2);
+            nodes.push(nx);
+            open.push((Reverse(g2 + hx), Reverse(g2), nodes.len() - 1));
+        }
+    }
+    Optimum::Unreachable { expanded }
 }
 
 /// Calls `f` with every joint choice (each robot: idle or one of its options).

@@ -216,6 +216,9 @@ impl Alex {
                     mirror.contains(target.to_owned())
                 }
                 PatchOp::Insert { parent, .. } => mirror.contains(parent.to_owned()),
+                PatchOp::Move { target, parent, .. } => {
+                    mirror.contains(target.to_owned()) && mirror.contains(parent.to_owned())
+                }
             })
             .collect();
         if !still.is_empty() {
@@ -285,12 +288,14 @@ impl Alex {
         self.view.update(self.planner.domain(), &rep.observation);
         for ext in &rep.local {
             self.stats.local_extensions += 1;
-            if let Err(error) = self.mirrors[r].apply(&ext.patch) {
-                self.stats.patches_refused += 1;
-                self.decisions.push(Decision::PatchRefused {
-                    robot: rep.robot,
-                    error,
-                });
+            for patch in &ext.patches {
+                if let Err(error) = self.mirrors[r].apply(patch) {
+                    self.stats.patches_refused += 1;
+                    self.decisions.push(Decision::PatchRefused {
+                        robot: rep.robot,
+                        error,
+                    });
+                }
             }
         }
         for d in &rep.served {

@@ -18,6 +18,27 @@ pub const SCENARIOS: &[(&str, &str)] = &[
     ("rooftop_parcel", include_str!("../scenarios/rooftop_parcel.toml")),
 ];
 
+/// The paper benchmark's suites (`hbt bench paper`).
+pub const PAPER_SUITES: &[(&str, &str)] = &[
+    ("s1", include_str!("../bench/paper/s1.toml")),
+    ("s2", include_str!("../bench/paper/s2.toml")),
+    ("s3", include_str!("../bench/paper/s3.toml")),
+];
+
+/// Loads the built-in paper suites.
+pub fn paper_suites() -> Result<Vec<Vec<Scenario>>, LoadError> {
+    PAPER_SUITES
+        .iter()
+        .map(|(name, text)| {
+            hbt_protocol::load::load_suite_text(
+                PathBuf::from(format!("<built-in>/bench/paper/{name}.toml")),
+                text.to_string(),
+                options(),
+            )
+        })
+        .collect()
+}
+
 pub fn options() -> LoadOptions<'static> {
     LoadOptions { builtin_kinds: KINDS }
 }

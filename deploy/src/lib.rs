@@ -2,6 +2,7 @@
 //! the run's printed report. The binary (`main.rs`) parses arguments and calls
 //! into here; the end-to-end tests call the same functions.
 
+pub mod bench;
 pub mod builtin;
 pub mod mission;
 pub mod net;

@@ -21,6 +21,37 @@ struct Cli {
     command: Command,
 }
 
+#[derive(Subcommand)]
+enum BenchCommand {
+    /// The paper's experiment: S1-S3, 20 tasks each, seeded trials, per method.
+    Paper {
+        /// Comma-separated: hbt, optimal, mcts, llm-mcts, hbt-llm.
+        #[arg(long, default_value = "hbt,optimal,mcts,llm-mcts,hbt-llm")]
+        methods: String,
+        #[arg(long, default_value_t = 5)]
+        trials: u32,
+        /// Only these tasks (e.g. T1,T7), in every scenario.
+        #[arg(long, value_delimiter = ',')]
+        tasks: Vec<String>,
+        /// Suite files instead of the built-in S1-S3 (repeatable).
+        #[arg(long)]
+        suite: Vec<PathBuf>,
+        /// Write records.json, summary.json, records.csv and chart.svg here.
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Add scripted disturbances (hbt only): a placed object moved back, a
+        /// container closed again, actions failing with p = 0.1.
+        #[arg(long)]
+        disturb: bool,
+        /// MCTS rollouts per decision step.
+        #[arg(long, default_value_t = 500)]
+        rollouts: u32,
+        /// MCTS maximum search depth.
+        #[arg(long, default_value_t = 20)]
+        depth: u32,
+    },
+}
+
 /// What every role needs: the scenario, the mission, the network.
 #[derive(Args, Clone)]
 struct RoleArgs {
@@ -94,6 +125,11 @@ enum Command {
         #[arg(long, default_value_t = 100)]
         tick_ms: u64,
     },
+    /// Benchmarks.
+    Bench {
+        #[command(subcommand)]
+        what: BenchCommand,
+    },
     /// Run the simulated world (the mission's clock) as its own process.
     Sim(RoleArgs),
     /// Run Alex, the coordinator, as its own process.
@@ -157,6 +193,7 @@ fn main() -> ExitCode {
             };
             rt.block_on(run(scn, in_process, &launch, json, quiet))
         }
+        Command::Bench { what } => bench(what),
         Command::Sim(a) => role(&rt, &a, "sim", |bus, scn, print| {
             Box::pin(async move {
                 hbt::net::run_sim(
@@ -313,4 +350,78 @@ async fn run(
         println!("{}", serde_json::to_string(&result)?);
     }
     Ok(result.success)
+}
+
+fn bench(what: BenchCommand) -> anyhow::Result<bool> {
+    use hbt::bench::{BenchOptions, Method, output, run_paper};
+    use std::io::Write;
+    let BenchCommand::Paper {
+        methods,
+        trials,
+        tasks,
+        suite,
+        out,
+        disturb,
+        rollouts,
+        depth,
+    } = what;
+    let methods = methods
+        .split(',')
+        .map(|m| Method::parse(m.trim()))
+        .collect::<Result<Vec<_>, _>>()
+        .map_err(anyhow::Error::msg)?;
+    let suites = if suite.is_empty() {
+        hbt::builtin::paper_suites()?
+    } else {
+        suite
+            .iter()
+            .map(|p| hbt_protocol::load::load_suite(p, hbt::builtin::options()))
+            .collect::<Result<Vec<_>, _>>()?
+    };
+    let opts = BenchOptions {
+        methods,
+        trials,
+        mcts: hbt_baselines::MctsConfig {
+            rollouts,
+            depth,
+            ..Default::default()
+        },
+        disturb,
+        tasks,
+    };
+    let t0 = std::time::Instant::now();
+    let records = run_paper(&suites, &opts, &mut |done, total, r| {
+        let width = 30;
+        let filled = done * width / total.max(1);
+        eprint!(
+            "\r[{}{}] {done}/{total} {}/{} trial {} {:<8}",
+            "#".repeat(filled),
+            " ".repeat(width - filled),
+            r.scenario,
+            r.task,
+            r.trial,
+            r.method.name()
+        );
+        let _ = std::io::stderr().flush();
+    });
+    eprintln!("\n{} runs in {:.1} s", records.len(), t0.elapsed().as_secs_f64());
+    let summary = output::summarize(&records);
+    println!("{}", output::table_iv(&records));
+    println!("{}", output::table_iii(&summary));
+    if let Some(dir) = out {
+        std::fs::create_dir_all(&dir).with_context(|| format!("cannot create {}", dir.display()))?;
+        let write = |name: &str, text: String| {
+            std::fs::write(dir.join(name), text)
+                .with_context(|| format!("cannot write {}", dir.join(name).display()))
+        };
+        write("records.json", serde_json::to_string_pretty(&records)?)?;
+        write("summary.json", serde_json::to_string_pretty(&summary)?)?;
+        write("records.csv", output::csv(&records))?;
+        write("chart.svg", output::svg(&summary))?;
+        println!(
+            "wrote records.json, summary.json, records.csv and chart.svg to {}",
+            dir.display()
+        );
+    }
+    Ok(true)
 }

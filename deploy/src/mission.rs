@@ -46,6 +46,8 @@ pub enum Event {
         robot: RobotIdx,
         condition: Literal,
         action: GroundAction,
+        /// The condition the new branch was moved before (PA-BT's conflict rule).
+        moved_before: Option<Literal>,
     },
     CallHelp {
         tick: u64,
@@ -112,11 +114,15 @@ impl Event {
                 robot,
                 condition,
                 action,
+                moved_before,
             } => format!(
-                "[t={tick}] {}: local extension {} <- {}",
+                "[t={tick}] {}: local extension {} <- {}{}",
                 name(robot),
                 d.fmt_lit(condition),
-                d.fmt_action(action)
+                d.fmt_action(action),
+                moved_before
+                    .map(|l| format!(" (it would undo {}: moved before it)", d.fmt_lit(&l)))
+                    .unwrap_or_default()
             ),
             Event::CallHelp {
                 tick,
@@ -361,6 +367,7 @@ pub fn emit_report(rep: &TickReport, on_event: &mut dyn FnMut(&Event)) {
                 robot,
                 condition: l.condition,
                 action: l.action.clone(),
+                moved_before: l.moved_before,
             });
         }
         if let Some(h) = rep.call_help.iter().find(|h| h.node == f.node) {

@@ -91,13 +91,17 @@ pub struct CallHelp {
 }
 
 /// A robot extended its own tree: it replaced `node` (a failed `condition`) by
-/// `Fallback(condition, Sequence(pre..., action))`, as `patch`.
+/// `Fallback(condition, Sequence(pre..., action))`, and, when the action would
+/// undo a condition checked before it, moved the new branch before that
+/// condition (PA-BT's conflict rule): `patches`, applied in order.
 #[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
 pub struct LocalExtension {
     pub node: NodeId,
     pub condition: Literal,
     pub action: GroundAction,
-    pub patch: Patch,
+    pub patches: Vec<Patch>,
+    /// The condition the branch was moved before, if it was.
+    pub moved_before: Option<Literal>,
 }
 
 /// Agent -> Alex, once per tick: what happened in the robot's tree.

@@ -27,6 +27,15 @@ pub enum PatchOp {
     },
     /// Take `target` and its descendants out.
     Remove { target: NodeId },
+    /// Move `target` (with its descendants, ids unchanged, a running action
+    /// still running) to be child number `index` of `parent`, counted after
+    /// `target` left its place. PA-BT's conflict resolution moves a subtree
+    /// left of the condition it would undo.
+    Move {
+        target: NodeId,
+        parent: NodeId,
+        index: u32,
+    },
 }
 
 /// A set of ops applied atomically to the tree of version `base_version`,
@@ -55,6 +64,8 @@ pub enum PatchError {
     IndexOutOfRange { parent: NodeId, index: u32, len: u32 },
     #[error("the root cannot be replaced or removed")]
     RootImmutable,
+    #[error("node {0} cannot move into its own subtree")]
+    MoveIntoItself(NodeId),
     #[error("action {action} is not in this robot's library")]
     ForeignAction { action: String },
 }

@@ -56,12 +56,20 @@ pub struct Planner {
     lits: Vec<Literal>,
     /// For each literal id, the operators that make it true.
     achievers: Vec<Vec<u32>>,
+    /// The operators the relaxed fixpoint runs over: those with an effect
+    /// that some operator needs. (Moving deletes the robot's old place for
+    /// every place, and nothing needs "not at": those operators only slow the
+    /// fixpoint down. A literal no operator needs gets its cost from its
+    /// achievers in one step, see `cost`.)
+    relevant_ops: Vec<u32>,
+    op_relevant: Vec<bool>,
 }
 
 /// h_add of every relevant literal from one state.
 #[derive(Clone, Debug)]
 pub struct Costs {
     cost: Vec<u32>,
+    max: bool,
 }
 
 impl Planner {
@@ -74,6 +82,8 @@ impl Planner {
             lit_ids: HashMap::new(),
             lits: Vec::new(),
             achievers: Vec::new(),
+            relevant_ops: Vec::new(),
+            op_relevant: Vec::new(),
         };
         for (ri, robot) in domain.robots.iter().enumerate() {
             let kind = &domain.kinds[robot.kind];
@@ -98,6 +108,19 @@ impl Planner {
                     p.add_operators(action)?;
                 }
             }
+        }
+        let mut needed = vec![false; p.lits.len()];
+        for op in &p.ops {
+            for &l in &op.pre_ids {
+                needed[l as usize] = true;
+            }
+        }
+        p.relevant_ops = (0..p.ops.len() as u32)
+            .filter(|&i| p.ops[i as usize].eff_ids.iter().any(|&e| needed[e as usize]))
+            .collect();
+        p.op_relevant = vec![false; p.ops.len()];
+        for &o in &p.relevant_ops {
+            p.op_relevant[o as usize] = true;
         }
         Ok(p)
     }
@@ -258,16 +281,17 @@ impl Planner {
 
     /// h_add of every relevant literal from `state`.
     pub fn h_add(&self, state: &AtomSet) -> Costs {
-        self.relaxed(state, |a, b| a.saturating_add(b))
+        self.relaxed(state, false)
     }
 
     /// h_max of every relevant literal from `state`: like h_add, but an
     /// operator costs its costliest precondition, not their sum. Admissible.
     pub fn h_max(&self, state: &AtomSet) -> Costs {
-        self.relaxed(state, |a, b| a.max(b))
+        self.relaxed(state, true)
     }
 
-    fn relaxed(&self, state: &AtomSet, combine: impl Fn(u32, u32) -> u32) -> Costs {
+    fn relaxed(&self, state: &AtomSet, max: bool) -> Costs {
+        let combine = |a: u32, b: u32| if max { a.max(b) } else { a.saturating_add(b) };
         let mut cost: Vec<u32> = self
             .lits
             .iter()
@@ -277,7 +301,8 @@ impl Planner {
         // lower a cost, and a literal's cost is final after |lits| passes.
         for _ in 0..=self.lits.len() {
             let mut changed = false;
-            for op in &self.ops {
+            for &o in &self.relevant_ops {
+                let op = &self.ops[o as usize];
                 let mut pre = 0u32;
                 for &p in &op.pre_ids {
                     pre = combine(pre, cost[p as usize]);
@@ -300,7 +325,7 @@ impl Planner {
                 break;
             }
         }
-        Costs { cost }
+        Costs { cost, max }
     }
 
     /// The estimated cost of making `lit` true, given costs from [`Planner::h_add`]
@@ -309,11 +334,35 @@ impl Planner {
         if self.domain.is_static(lit.atom.pred) {
             return if holds(&self.statics, lit) { 0 } else { INF };
         }
-        match self.lit_ids.get(lit) {
-            Some(&i) => costs.cost[i as usize],
-            None if holds(state, lit) => 0,
-            None => INF,
+        let Some(&i) = self.lit_ids.get(lit) else {
+            return if holds(state, lit) { 0 } else { INF };
+        };
+        let c = costs.cost[i as usize];
+        if c == 0
+            || self.achievers[i as usize]
+                .iter()
+                .all(|o| self.op_relevant[*o as usize])
+        {
+            return c;
         }
+        // Achieved by operators the fixpoint skipped: one step from theirs.
+        let mut best = c;
+        for &o in &self.achievers[i as usize] {
+            let op = &self.ops[o as usize];
+            let mut pre = 0u32;
+            for &p in &op.pre_ids {
+                let pc = costs.cost[p as usize];
+                pre = if costs.max {
+                    pre.max(pc)
+                } else {
+                    pre.saturating_add(pc)
+                };
+            }
+            if pre < INF {
+                best = best.min(pre.saturating_add(op.duration));
+            }
+        }
+        best
     }
 
     /// The best operator of `robot` that makes `lit` true: least duration plus

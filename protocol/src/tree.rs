@@ -438,6 +438,36 @@ impl Tree {
                     self.collect_ids(s, &mut gone);
                     *grown.entry(self.slots[s as usize].parent).or_insert(0) -= 1;
                 }
+                PatchOp::Move {
+                    target,
+                    parent,
+                    index,
+                } => {
+                    let s = live(*target, &gone)?;
+                    let p = live(*parent, &gone)?;
+                    if s == Self::ROOT_SLOT {
+                        return Err(PatchError::RootImmutable);
+                    }
+                    if !self.slots[p as usize].kind.is_composite() {
+                        return Err(PatchError::NotComposite(*parent));
+                    }
+                    let mut inside = HashSet::new();
+                    self.collect_ids(s, &mut inside);
+                    if inside.contains(parent) {
+                        return Err(PatchError::MoveIntoItself(*target));
+                    }
+                    *grown.entry(self.slots[s as usize].parent).or_insert(0) -= 1;
+                    let len = (self.slots[p as usize].children.len() as isize
+                        + grown.get(&p).copied().unwrap_or(0)) as u32;
+                    if *index > len {
+                        return Err(PatchError::IndexOutOfRange {
+                            parent: *parent,
+                            index: *index,
+                            len,
+                        });
+                    }
+                    *grown.entry(p).or_insert(0) += 1;
+                }
             }
         }
         Ok(())
@@ -488,6 +518,18 @@ impl Tree {
                     let parent = self.slots[s as usize].parent;
                     self.slots[parent as usize].children.retain(|c| *c != s);
                     self.free_subtree(s, &mut removed);
+                }
+                PatchOp::Move {
+                    target,
+                    parent,
+                    index,
+                } => {
+                    let s = self.index[target];
+                    let old = self.slots[s as usize].parent;
+                    self.slots[old as usize].children.retain(|c| *c != s);
+                    let p = self.index[parent];
+                    self.slots[p as usize].children.insert(*index as usize, s);
+                    self.slots[s as usize].parent = p;
                 }
             }
         }

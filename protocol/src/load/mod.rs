@@ -46,8 +46,71 @@ pub fn load_scenario(path: &Path, opts: LoadOptions<'_>) -> Result<Scenario, Loa
 pub fn load_scenario_text(path: PathBuf, text: String, opts: LoadOptions<'_>) -> Result<Scenario, LoadError> {
     let file = SourceFile { path, text };
     let raw: RawScenario = file.parse()?;
+    if !raw.tasks.is_empty() {
+        return Err(
+            file.err("this file is a suite ([[task]] entries): load it with `hbt bench` (load_suite)")
+        );
+    }
     let kinds = load_kinds(&file, &raw, opts)?;
     Builder::new(&file, raw, kinds)?.build()
+}
+
+/// Loads a suite: a scenario file whose `[[task]]` entries each give a name, a
+/// goal and atoms to add to the world's `init`. Every task becomes a scenario
+/// named `<suite>/<task>`; an error names the file and the task's line.
+pub fn load_suite(path: &Path, opts: LoadOptions<'_>) -> Result<Vec<Scenario>, LoadError> {
+    let text = std::fs::read_to_string(path).map_err(|source| LoadError::Io {
+        file: path.to_path_buf(),
+        source,
+    })?;
+    load_suite_text(path.to_path_buf(), text, opts)
+}
+
+pub fn load_suite_text(
+    path: PathBuf,
+    text: String,
+    opts: LoadOptions<'_>,
+) -> Result<Vec<Scenario>, LoadError> {
+    let file = SourceFile { path, text };
+    let raw: RawScenario = file.parse()?;
+    if raw.tasks.is_empty() {
+        return Err(file.err("a suite needs at least one [[task]]"));
+    }
+    let kinds = load_kinds(&file, &raw, opts)?;
+    let mut out = Vec::new();
+    for t in &raw.tasks {
+        let mut one = raw.clone();
+        one.tasks.clear();
+        one.name = format!("{}/{}", raw.name, t.name.get_ref());
+        if !t.description.is_empty() {
+            one.description = t.description.clone();
+        }
+        one.goal = t.goal.clone();
+        one.init.extend(t.init.iter().cloned());
+        if one.goal.is_empty() {
+            return Err(file.err_at(t.name.span(), format!("task `{}` has no goal", t.name.get_ref())));
+        }
+        out.push(
+            Builder::new(
+                &file,
+                one,
+                kinds
+                    .iter()
+                    .map(|(f, k)| {
+                        (
+                            SourceFile {
+                                path: f.path.clone(),
+                                text: f.text.clone(),
+                            },
+                            k.clone(),
+                        )
+                    })
+                    .collect(),
+            )?
+            .build()?,
+        );
+    }
+    Ok(out)
 }
 
 /// Reads every distinct kind the scenario's robots name, in first-use order.

@@ -6,7 +6,7 @@ use toml::Spanned;
 pub(crate) type S = Spanned<String>;
 
 /// A robot kind file (`deploy/robots/<kind>.toml`).
-#[derive(Deserialize)]
+#[derive(Deserialize, Clone)]
 #[serde(deny_unknown_fields)]
 pub(crate) struct RawKind {
     pub kind: S,
@@ -21,7 +21,7 @@ pub(crate) struct RawKind {
     pub actions: Vec<RawAction>,
 }
 
-#[derive(Deserialize)]
+#[derive(Deserialize, Clone)]
 #[serde(deny_unknown_fields)]
 pub(crate) struct RawAction {
     pub name: S,
@@ -47,7 +47,7 @@ fn one() -> Spanned<u32> {
     Spanned::new(0..0, 1)
 }
 
-#[derive(Deserialize)]
+#[derive(Deserialize, Clone)]
 #[serde(deny_unknown_fields)]
 pub(crate) struct RawWhen {
     #[serde(default)]
@@ -61,7 +61,7 @@ pub(crate) struct RawWhen {
 }
 
 /// A scenario file (`deploy/scenarios/<name>.toml`).
-#[derive(Deserialize)]
+#[derive(Deserialize, Clone)]
 #[serde(deny_unknown_fields)]
 pub(crate) struct RawScenario {
     pub name: String,
@@ -81,7 +81,11 @@ pub(crate) struct RawScenario {
     pub objects: Vec<S>,
     #[serde(default)]
     pub init: Vec<S>,
+    #[serde(default)]
     pub goal: Vec<S>,
+    /// A suite: one world, many tasks (see `load_suite`).
+    #[serde(default, rename = "task")]
+    pub tasks: Vec<RawTask>,
     #[serde(rename = "robot")]
     pub robots: Vec<RawRobot>,
     #[serde(default)]
@@ -100,21 +104,21 @@ fn default_max_ticks() -> u32 {
     200
 }
 
-#[derive(Deserialize)]
+#[derive(Deserialize, Clone)]
 #[serde(deny_unknown_fields)]
 pub(crate) struct RawRobot {
     pub name: S,
     pub kind: S,
 }
 
-#[derive(Deserialize)]
+#[derive(Deserialize, Clone)]
 #[serde(deny_unknown_fields)]
 pub(crate) struct RawRandomize {
     pub atom: S,
     pub choices: Vec<S>,
 }
 
-#[derive(Deserialize)]
+#[derive(Deserialize, Clone)]
 #[serde(deny_unknown_fields)]
 pub(crate) struct RawDisturbance {
     #[serde(default)]
@@ -129,14 +133,14 @@ pub(crate) struct RawDisturbance {
     pub fail_action: Option<RawFailAction>,
 }
 
-#[derive(Deserialize)]
+#[derive(Deserialize, Clone)]
 #[serde(deny_unknown_fields)]
 pub(crate) struct RawFailAction {
     pub robot: S,
     pub nth: u32,
 }
 
-#[derive(Deserialize)]
+#[derive(Deserialize, Clone)]
 #[serde(deny_unknown_fields)]
 pub(crate) struct RawObservation {
     #[serde(default)]
@@ -147,4 +151,21 @@ pub(crate) struct RawObservation {
     pub closed: Option<S>,
     #[serde(default)]
     pub room: Option<S>,
+}
+
+/// One task of a suite: a name, its goal, and atoms added to the world's init.
+#[derive(Deserialize, Clone)]
+#[serde(deny_unknown_fields)]
+pub(crate) struct RawTask {
+    pub name: S,
+    #[serde(default)]
+    pub description: String,
+    pub goal: Vec<S>,
+    #[serde(default)]
+    pub init: Vec<S>,
+    /// The robot kinds the task cannot be done without (documentation, checked
+    /// by the suite tests).
+    #[serde(default)]
+    #[allow(dead_code)]
+    pub needs: Vec<S>,
 }

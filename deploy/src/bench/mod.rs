@@ -1,0 +1,8 @@
+//! `hbt bench paper`: the paper's experiment (three scenarios of 20 tasks,
+//! 5 seeded trials each) for hbt, the optimum and MCTS, with the paper's
+//! tables, JSON, CSV and an SVG chart.
+
+pub mod output;
+pub mod paper;
+
+pub use paper::{BenchOptions, Method, Record, run_paper};

@@ -1,0 +1,319 @@
+//! The benchmark's outputs: the paper's Table IV (per task) and Table III
+//! (per scenario) as text, CSV and JSON of every run, and an SVG chart.
+
+use super::paper::{Method, Record};
+use serde::Serialize;
+use std::collections::BTreeMap;
+use std::fmt::Write;
+
+/// SR and AS of one method on one scenario.
+#[derive(Clone, Debug, Serialize)]
+pub struct Summary {
+    pub scenario: String,
+    pub method: Method,
+    pub runs: usize,
+    pub sr_percent: f64,
+    /// Mean ticks of the successful runs.
+    pub avg_steps: Option<f64>,
+    /// Mean actions of the successful runs.
+    pub avg_actions: Option<f64>,
+    /// Ticks over the optimum's, on the runs both solved.
+    pub ticks_vs_optimal: Option<f64>,
+    pub planning_ms_total: f64,
+    pub skipped: Option<String>,
+}
+
+fn scenarios(records: &[Record]) -> Vec<String> {
+    let mut v: Vec<String> = Vec::new();
+    for r in records {
+        if !v.contains(&r.scenario) {
+            v.push(r.scenario.clone());
+        }
+    }
+    v
+}
+
+fn methods(records: &[Record]) -> Vec<Method> {
+    let mut v: Vec<Method> = Vec::new();
+    for r in records {
+        if !v.contains(&r.method) {
+            v.push(r.method);
+        }
+    }
+    v
+}
+
+fn mean(v: impl Iterator<Item = f64>) -> Option<f64> {
+    let v: Vec<f64> = v.collect();
+    (!v.is_empty()).then(|| v.iter().sum::<f64>() / v.len() as f64)
+}
+
+pub fn summarize(records: &[Record]) -> Vec<Summary> {
+    let mut out = Vec::new();
+    for s in scenarios(records) {
+        for m in methods(records) {
+            let runs: Vec<&Record> = records
+                .iter()
+                .filter(|r| r.scenario == s && r.method == m)
+                .collect();
+            let skipped = runs
+                .first()
+                .and_then(|r| r.note.strip_prefix("skipped: ").map(String::from));
+            let ok: Vec<&&Record> = runs.iter().filter(|r| r.success).collect();
+            let paired = mean(ok.iter().filter_map(|r| {
+                let opt = records.iter().find(|o| {
+                    o.method == Method::Optimal
+                        && o.scenario == r.scenario
+                        && o.task == r.task
+                        && o.trial == r.trial
+                        && o.success
+                })?;
+                Some(r.ticks? as f64 / opt.ticks?.max(1) as f64)
+            }));
+            out.push(Summary {
+                scenario: s.clone(),
+                method: m,
+                runs: runs.len(),
+                sr_percent: if runs.is_empty() {
+                    0.0
+                } else {
+                    100.0 * ok.len() as f64 / runs.len() as f64
+                },
+                avg_steps: mean(ok.iter().filter_map(|r| r.ticks.map(|t| t as f64))),
+                avg_actions: mean(ok.iter().filter_map(|r| r.actions.map(|t| t as f64))),
+                ticks_vs_optimal: if m == Method::Optimal { None } else { paired },
+                planning_ms_total: runs.iter().map(|r| r.planning_ms).sum(),
+                skipped,
+            });
+        }
+    }
+    out
+}
+
+/// Table IV: one block per scenario, a row per method, a cell per task: the
+/// mean ticks over the trials, `x` when no trial succeeded, and the success
+/// count when only some did.
+pub fn table_iv(records: &[Record]) -> String {
+    let mut out = String::new();
+    for s in scenarios(records) {
+        let mut tasks: Vec<String> = Vec::new();
+        for r in records.iter().filter(|r| r.scenario == s) {
+            if !tasks.contains(&r.task) {
+                tasks.push(r.task.clone());
+            }
+        }
+        let _ = write!(out, "{s:<9}");
+        for t in &tasks {
+            let _ = write!(out, " {t:>6}");
+        }
+        out.push('\n');
+        for m in methods(records) {
+            let _ = write!(out, "{:<9}", m.name());
+            for t in &tasks {
+                let runs: Vec<&Record> = records
+                    .iter()
+                    .filter(|r| r.scenario == s && &r.task == t && r.method == m)
+                    .collect();
+                let ok: Vec<f64> = runs
+                    .iter()
+                    .filter(|r| r.success)
+                    .filter_map(|r| r.ticks.map(|x| x as f64))
+                    .collect();
+                let cell = if runs.first().is_some_and(|r| r.note.starts_with("skipped")) {
+                    "-".to_string()
+                } else if ok.is_empty() {
+                    "x".to_string()
+                } else {
+                    let avg = ok.iter().sum::<f64>() / ok.len() as f64;
+                    if ok.len() == runs.len() {
+                        format!("{avg:.1}")
+                    } else {
+                        format!("{avg:.1}*{}", ok.len())
+                    }
+                };
+                let _ = write!(out, " {cell:>6}");
+            }
+            out.push('\n');
+        }
+        out.push('\n');
+    }
+    out.push_str("cells: mean ticks over the trials; x: no trial succeeded; 5.0*3: only 3 trials succeeded; -: skipped\n");
+    out
+}
+
+/// Table III: SR and AS per scenario and method, with the ratio to the optimum.
+pub fn table_iii(summary: &[Summary]) -> String {
+    let mut out = String::new();
+    let scen: Vec<String> = {
+        let mut v: Vec<String> = Vec::new();
+        for s in summary {
+            if !v.contains(&s.scenario) {
+                v.push(s.scenario.clone());
+            }
+        }
+        v
+    };
+    let _ = write!(out, "{:<9}", "method");
+    for s in &scen {
+        let _ = write!(out, " | {s:>5} SR%   AS  /opt");
+    }
+    out.push('\n');
+    let mut ms: Vec<Method> = Vec::new();
+    for s in summary {
+        if !ms.contains(&s.method) {
+            ms.push(s.method);
+        }
+    }
+    for m in ms {
+        let _ = write!(out, "{:<9}", m.name());
+        for sc in &scen {
+            let Some(x) = summary.iter().find(|x| x.method == m && &x.scenario == sc) else {
+                continue;
+            };
+            if x.skipped.is_some() {
+                let _ = write!(out, " | {:>22}", "skipped");
+                continue;
+            }
+            let f = |v: Option<f64>, p: usize| v.map(|v| format!("{v:.p$}")).unwrap_or_else(|| "-".into());
+            let _ = write!(
+                out,
+                " | {:>9.0} {:>5} {:>5}",
+                x.sr_percent,
+                f(x.avg_steps, 2),
+                f(x.ticks_vs_optimal, 2)
+            );
+        }
+        out.push('\n');
+    }
+    for s in summary
+        .iter()
+        .filter_map(|s| s.skipped.as_ref().map(|w| (s.method, w)))
+        .collect::<BTreeMap<_, _>>()
+        .iter()
+        .map(|(m, w)| format!("{}: skipped, {w}", m.name()))
+    {
+        let _ = writeln!(out, "{s}");
+    }
+    out
+}
+
+pub fn csv(records: &[Record]) -> String {
+    let mut out = String::from(
+        "scenario,task,trial,seed,method,success,ticks,actions,extensions,delegations,reasoner_calls,planning_ms,tree_nodes,note\n",
+    );
+    let o = |v: Option<u64>| v.map(|v| v.to_string()).unwrap_or_default();
+    for r in records {
+        let _ = writeln!(
+            out,
+            "{},{},{},{},{},{},{},{},{},{},{},{:.3},{},\"{}\"",
+            r.scenario,
+            r.task,
+            r.trial,
+            r.seed,
+            r.method.name(),
+            r.success,
+            o(r.ticks),
+            o(r.actions),
+            r.extensions,
+            r.delegations,
+            r.reasoner_calls,
+            r.planning_ms,
+            r.tree_nodes,
+            r.note.replace('"', "'")
+        );
+    }
+    out
+}
+
+/// Two grouped bar charts side by side: SR (%) and AS (ticks) per scenario,
+/// one bar per method.
+pub fn svg(summary: &[Summary]) -> String {
+    let colors = ["#4e79a7", "#f28e2b", "#59a14f", "#e15759", "#76b7b2"];
+    let mut scen: Vec<&str> = Vec::new();
+    let mut ms: Vec<Method> = Vec::new();
+    for s in summary {
+        if !scen.contains(&s.scenario.as_str()) {
+            scen.push(&s.scenario);
+        }
+        if s.skipped.is_none() && !ms.contains(&s.method) {
+            ms.push(s.method);
+        }
+    }
+    let (w, h, pad) = (360.0, 220.0, 40.0);
+    let max_as = summary.iter().filter_map(|s| s.avg_steps).fold(1.0f64, f64::max);
+    let mut out = format!(
+        r#"<svg xmlns="http://www.w3.org/2000/svg" width="{}" height="{}" font-family="sans-serif" font-size="11">"#,
+        2.0 * w + 3.0 * pad,
+        h + 3.0 * pad
+    );
+    for (panel, (title, maxv)) in [
+        ("Success rate (%)", 100.0),
+        ("Average steps (ticks)", max_as * 1.1),
+    ]
+    .iter()
+    .enumerate()
+    {
+        let x0 = pad + panel as f64 * (w + pad);
+        let _ = write!(out, r#"<text x="{}" y="20" font-size="13">{title}</text>"#, x0);
+        let _ = write!(
+            out,
+            r#"<line x1="{x0}" y1="{}" x2="{}" y2="{}" stroke="black"/>"#,
+            pad + h,
+            x0 + w,
+            pad + h
+        );
+        let group = w / scen.len().max(1) as f64;
+        let bar = group * 0.8 / ms.len().max(1) as f64;
+        for (i, sc) in scen.iter().enumerate() {
+            let gx = x0 + i as f64 * group + group * 0.1;
+            let _ = write!(
+                out,
+                r#"<text x="{}" y="{}" text-anchor="middle">{sc}</text>"#,
+                gx + group * 0.4,
+                pad + h + 15.0
+            );
+            for (j, m) in ms.iter().enumerate() {
+                let Some(s) = summary.iter().find(|s| s.scenario == *sc && s.method == *m) else {
+                    continue;
+                };
+                let v = if panel == 0 {
+                    Some(s.sr_percent)
+                } else {
+                    s.avg_steps
+                };
+                let Some(v) = v else { continue };
+                let bh = h * v / maxv;
+                let bx = gx + j as f64 * bar;
+                let _ = write!(
+                    out,
+                    r#"<rect x="{bx:.1}" y="{:.1}" width="{:.1}" height="{bh:.1}" fill="{}"><title>{} {sc}: {v:.2}</title></rect>"#,
+                    pad + h - bh,
+                    bar * 0.9,
+                    colors[j % colors.len()],
+                    m.name()
+                );
+                let _ = write!(
+                    out,
+                    r#"<text x="{:.1}" y="{:.1}" text-anchor="middle" font-size="9">{v:.1}</text>"#,
+                    bx + bar * 0.45,
+                    pad + h - bh - 3.0
+                );
+            }
+        }
+    }
+    for (j, m) in ms.iter().enumerate() {
+        let y = 2.0 * pad + h + 5.0;
+        let x = pad + j as f64 * 90.0;
+        let _ = write!(
+            out,
+            r#"<rect x="{x}" y="{}" width="10" height="10" fill="{}"/><text x="{}" y="{}">{}</text>"#,
+            y - 9.0,
+            colors[j % colors.len()],
+            x + 14.0,
+            y,
+            m.name()
+        );
+    }
+    out.push_str("</svg>\n");
+    out
+}

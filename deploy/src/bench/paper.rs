@@ -1,0 +1,256 @@
+//! Running the benchmark: every suite x task x trial x method.
+
+use crate::mission::{MissionOptions, planner_for, run_in_process};
+use hbt_baselines::{MctsConfig, Model, Optimum, optimal_actions, optimal_ticks, run_mcts};
+use hbt_protocol::Scenario;
+use hbt_protocol::scenario::{Disturbance, DisturbanceEffect, Trigger};
+use hbt_sim::Sim;
+use serde::Serialize;
+use std::sync::Arc;
+use std::time::Instant;
+
+/// A method of the benchmark.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Method {
+    Hbt,
+    Optimal,
+    Mcts,
+    LlmMcts,
+    HbtLlm,
+}
+
+impl Method {
+    pub fn parse(s: &str) -> Result<Method, String> {
+        Ok(match s {
+            "hbt" => Method::Hbt,
+            "optimal" => Method::Optimal,
+            "mcts" => Method::Mcts,
+            "llm-mcts" => Method::LlmMcts,
+            "hbt-llm" => Method::HbtLlm,
+            other => {
+                return Err(format!(
+                    "unknown method `{other}` (methods: hbt, optimal, mcts, llm-mcts, hbt-llm)"
+                ));
+            }
+        })
+    }
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Method::Hbt => "hbt",
+            Method::Optimal => "optimal",
+            Method::Mcts => "mcts",
+            Method::LlmMcts => "llm-mcts",
+            Method::HbtLlm => "hbt-llm",
+        }
+    }
+
+    /// Why a method does not run here, if it does not.
+    pub fn skipped(self) -> Option<&'static str> {
+        match self {
+            Method::LlmMcts | Method::HbtLlm => {
+                Some("no LLM is configured (the LLM reasoner is not built yet)")
+            }
+            _ => None,
+        }
+    }
+}
+
+#[derive(Clone, Debug)]
+pub struct BenchOptions {
+    pub methods: Vec<Method>,
+    pub trials: u32,
+    pub mcts: MctsConfig,
+    /// Add scripted disturbances to every task (hbt only; see `disturbed`).
+    pub disturb: bool,
+    /// Only the tasks with these names (e.g. `T1`), all when empty.
+    pub tasks: Vec<String>,
+}
+
+/// One run: a task, a trial, a method.
+#[derive(Clone, Debug, Serialize)]
+pub struct Record {
+    pub scenario: String,
+    pub task: String,
+    pub trial: u32,
+    pub seed: u64,
+    pub method: Method,
+    pub success: bool,
+    /// Ticks until the goal held (the paper's AS), for successful runs.
+    pub ticks: Option<u64>,
+    pub actions: Option<u64>,
+    pub extensions: u64,
+    pub delegations: u64,
+    pub reasoner_calls: u64,
+    pub planning_ms: f64,
+    pub tree_nodes: usize,
+    pub note: String,
+}
+
+/// The same task with the disturbances: the first goal object moved
+/// back where it was once it is placed, a container closed again at tick 3,
+/// and every action failing with p = 0.1.
+pub fn disturbed(s: &Scenario) -> Scenario {
+    let mut s = s.clone();
+    let d = s.domain.clone();
+    s.action_failure_p = 0.1;
+    if let (Some(on), Some(first)) = (
+        d.predicate("on"),
+        s.goal
+            .iter()
+            .find(|g| g.positive && d.predicate("on") == Some(g.atom.pred)),
+    ) && let Some(from) = s
+        .init
+        .iter()
+        .find(|a| a.pred == on && a.args[0] == first.atom.args[0])
+    {
+        s.disturbances.push(Disturbance {
+            trigger: Trigger::When(vec![*first]),
+            effect: DisturbanceEffect::Change {
+                set: vec![*from],
+                clear: vec![first.atom],
+            },
+        });
+    }
+    if let Some(closed) = d.predicate("closed")
+        && let Some(c) = d.type_id("container").and_then(|t| d.objects_of(t).next())
+    {
+        let a = hbt_protocol::Atom::new(closed, &[c]);
+        s.disturbances.push(Disturbance {
+            trigger: Trigger::AtTick(3),
+            effect: DisturbanceEffect::Change {
+                set: vec![a],
+                clear: vec![],
+            },
+        });
+    }
+    s
+}
+
+fn model_for(s: &Arc<Scenario>, seed: u64) -> (Model, hbt_protocol::AtomSet) {
+    let sim = Sim::new(s.clone(), seed);
+    let planner = Arc::new(planner_for(&s.domain, &sim.statics()).expect("plannable"));
+    (Model::new(planner, s), sim.state().clone())
+}
+
+fn task_name(s: &Scenario) -> (String, String) {
+    match s.name.split_once('/') {
+        Some((a, b)) => (a.to_string(), b.to_string()),
+        None => (s.name.clone(), s.name.clone()),
+    }
+}
+
+/// Runs one method on one task and trial.
+pub fn run_one(s: &Arc<Scenario>, trial: u32, method: Method, opts: &BenchOptions) -> Record {
+    let (scenario, task) = task_name(s);
+    let seed = trial as u64;
+    let mut rec = Record {
+        scenario,
+        task,
+        trial,
+        seed,
+        method,
+        success: false,
+        ticks: None,
+        actions: None,
+        extensions: 0,
+        delegations: 0,
+        reasoner_calls: 0,
+        planning_ms: 0.0,
+        tree_nodes: 0,
+        note: String::new(),
+    };
+    if let Some(why) = method.skipped() {
+        rec.note = format!("skipped: {why}");
+        return rec;
+    }
+    let t0 = Instant::now();
+    match method {
+        Method::Hbt => {
+            let s = if opts.disturb {
+                Arc::new(disturbed(s))
+            } else {
+                s.clone()
+            };
+            match run_in_process(
+                s,
+                &MissionOptions {
+                    seed,
+                    max_ticks: None,
+                },
+                &mut |_| {},
+            ) {
+                Ok(r) => {
+                    rec.success = r.success;
+                    rec.ticks = r.success.then_some(r.ticks);
+                    rec.actions = r.success.then_some(r.actions);
+                    rec.extensions = r.local_extensions + r.delegations;
+                    rec.delegations = r.delegations;
+                    rec.reasoner_calls = r.reasoner_calls;
+                    rec.tree_nodes = r.tree_nodes.values().sum();
+                    if !r.success {
+                        rec.note = r.reason;
+                    }
+                }
+                Err(e) => rec.note = e.to_string(),
+            }
+        }
+        Method::Optimal => {
+            let (m, init) = model_for(s, seed);
+            let a = optimal_actions(&m, &init);
+            let t = optimal_ticks(&m, &init);
+            rec.success = a.lower_bound().is_some() && t.lower_bound().is_some();
+            rec.ticks = t.lower_bound().map(u64::from);
+            rec.actions = a.lower_bound().map(u64::from);
+            let mut notes = Vec::new();
+            if let Optimum::Budget { .. } = a {
+                notes.push("actions: a lower bound (search budget reached)");
+            }
+            if let Optimum::Budget { .. } = t {
+                notes.push("ticks: a lower bound (search budget reached)");
+            }
+            rec.note = notes.join("; ");
+        }
+        Method::Mcts => {
+            let (m, init) = model_for(s, seed);
+            let o = run_mcts(&m, &init, &opts.mcts, seed);
+            rec.success = o.success;
+            rec.ticks = o.success.then_some(o.ticks as u64);
+            rec.actions = o.success.then_some(o.actions as u64);
+            if !o.success {
+                rec.note = format!("no goal after {} decision steps", o.ticks);
+            }
+        }
+        Method::LlmMcts | Method::HbtLlm => unreachable!("skipped above"),
+    }
+    rec.planning_ms = t0.elapsed().as_secs_f64() * 1e3;
+    rec
+}
+
+/// Runs every task of every suite, calling `progress(done, total, record)`.
+pub fn run_paper(
+    suites: &[Vec<Scenario>],
+    opts: &BenchOptions,
+    progress: &mut dyn FnMut(usize, usize, &Record),
+) -> Vec<Record> {
+    let tasks: Vec<Arc<Scenario>> = suites
+        .iter()
+        .flatten()
+        .filter(|s| opts.tasks.is_empty() || opts.tasks.contains(&task_name(s).1))
+        .cloned()
+        .map(Arc::new)
+        .collect();
+    let total = tasks.len() * opts.trials as usize * opts.methods.len();
+    let mut out = Vec::with_capacity(total);
+    for s in &tasks {
+        for trial in 0..opts.trials {
+            for &m in &opts.methods {
+                let r = run_one(s, trial, m, opts);
+                progress(out.len() + 1, total, &r);
+                out.push(r);
+            }
+        }
+    }
+    out
+}

@@ -1,0 +1,115 @@
+//! A small subset of the paper benchmark: one task per scenario. hbt succeeds,
+//! the optimum is never above hbt, MCTS repeats itself for a seed.
+
+use hbt::bench::{BenchOptions, Method, paper::run_one};
+use hbt_baselines::MctsConfig;
+use std::sync::Arc;
+
+fn task(suite: usize, name: &str) -> Arc<hbt_protocol::Scenario> {
+    let suites = hbt::builtin::paper_suites().expect("the built-in suites load");
+    assert_eq!(suites.len(), 3);
+    for s in &suites {
+        assert_eq!(s.len(), 20, "20 tasks per scenario");
+    }
+    Arc::new(
+        suites[suite]
+            .iter()
+            .find(|s| s.name.ends_with(&format!("/{name}")))
+            .expect("task")
+            .clone(),
+    )
+}
+
+fn opts() -> BenchOptions {
+    BenchOptions {
+        methods: vec![],
+        trials: 1,
+        mcts: MctsConfig {
+            rollouts: 100,
+            ..MctsConfig::default()
+        },
+        disturb: false,
+        tasks: vec![],
+    }
+}
+
+#[test]
+fn one_task_per_scenario() {
+    for (suite, name) in [(0, "T4"), (1, "T3"), (2, "T2")] {
+        let s = task(suite, name);
+        for trial in 0..1 {
+            let hbt = run_one(&s, trial, Method::Hbt, &opts());
+            let opt = run_one(&s, trial, Method::Optimal, &opts());
+            assert!(hbt.success, "{}: {}", s.name, hbt.note);
+            assert!(
+                opt.success && opt.note.is_empty(),
+                "{}: the optimum is exact here: {}",
+                s.name,
+                opt.note
+            );
+            assert!(
+                opt.ticks <= hbt.ticks,
+                "{}: optimal {:?} ticks, hbt {:?}",
+                s.name,
+                opt.ticks,
+                hbt.ticks
+            );
+            assert!(
+                opt.actions <= hbt.actions,
+                "{}: optimal {:?} actions, hbt {:?}",
+                s.name,
+                opt.actions,
+                hbt.actions
+            );
+            let m1 = run_one(&s, trial, Method::Mcts, &opts());
+            let m2 = run_one(&s, trial, Method::Mcts, &opts());
+            assert_eq!(
+                (m1.success, m1.ticks, m1.actions),
+                (m2.success, m2.ticks, m2.actions),
+                "{}: MCTS is seeded",
+                s.name
+            );
+            if m1.success {
+                assert!(opt.ticks <= m1.ticks);
+            }
+        }
+    }
+}
+
+#[test]
+fn llm_methods_are_listed_as_skipped() {
+    let r = run_one(&task(0, "T1"), 0, Method::HbtLlm, &opts());
+    assert!(!r.success);
+    assert!(r.note.starts_with("skipped: no LLM"), "{}", r.note);
+}
+
+#[test]
+fn the_paper_suites_need_their_robot_kinds() {
+    // Tasks marked as needing the drone cannot be done without it: removing
+    // the drone's basket load makes them impossible for the rest of the team.
+    let s = task(1, "T9");
+    let d = &s.domain;
+    assert!(s.goal.iter().any(|g| d.fmt_lit(g) == "on(parcel, kitchen_table)"));
+    let r = run_one(&s, 0, Method::Hbt, &opts());
+    assert!(r.delegations >= 1, "the drone is asked for help: {r:?}");
+}
+
+#[test]
+fn conflicting_extension_moves_left_and_succeeds() {
+    // S1/T12: the apple into the closed cabinet. Opening needs an empty hand,
+    // which would undo holding the apple: PA-BT's rule moves the opening first.
+    let s = task(0, "T12");
+    let mut moved = false;
+    let r = hbt::mission::run_in_process(s, &hbt::mission::MissionOptions::default(), &mut |e| {
+        if let hbt::mission::Event::LocalExtension {
+            moved_before: Some(_),
+            ..
+        } = e
+        {
+            moved = true;
+        }
+    })
+    .unwrap();
+    assert!(r.success, "{}", r.reason);
+    assert!(moved, "the conflict rule moved a branch");
+}
