@@ -130,7 +130,7 @@ fn unreachable_helper_step_ends_with_the_reason() {
 }
 
 #[test]
-fn conflicting_goals_are_reported_as_livelock() {
+fn conflicting_goals_end_with_a_reason() {
     // The bottle cannot be on the counter and by the dock at once: the rover
     // would carry it back and forth for ever.
     let text = shipped("cafe").replace(
@@ -140,7 +140,13 @@ fn conflicting_goals_are_reported_as_livelock() {
     let (_dir, s) = load_variant(&text);
     let r = run(s.unwrap(), 0).result;
     assert!(!r.success);
-    assert!(r.reason.starts_with("livelock"), "{}", r.reason);
+    // With PA-BT's conflict rule the rover reorders its goals until one
+    // needs the other undone: a cycle, or (without the rule) a livelock.
+    assert!(
+        r.reason.starts_with("livelock") || r.reason.contains("(a cycle)"),
+        "{}",
+        r.reason
+    );
     assert!(r.ticks < 60, "detected before the tick bound");
 }
 

@@ -96,3 +96,53 @@ fn stale_patch_is_resynced_and_resent() {
             .is_empty()
     );
 }
+
+#[test]
+fn a_world_that_keeps_coming_back_is_called_a_livelock() {
+    let scn = Arc::new(hbt::builtin::load(scenarios_dir().join("cafe.toml").to_str().unwrap()).unwrap());
+    let d = scn.domain.clone();
+    let mut sim = Sim::new(scn.clone(), 0);
+    let planner = Arc::new(planner_for(&d, &sim.statics()).unwrap());
+    let mut arm = Agent::new(RobotIdx(0), planner.clone(), SimAdapter::new(RobotIdx(0)));
+    let mut alex = Alex::new(
+        planner.clone(),
+        Box::new(SymbolicReasoner::new(planner)),
+        scn.goal.clone(),
+    );
+    alex.on_join(&arm.join(&sim.join_msg(RobotIdx(0))));
+    alex.on_join(&sim.join_msg(RobotIdx(1)));
+    alex.initialize().unwrap();
+    let base = arm.on_tick(&sim.tick_msg(RobotIdx(0)));
+    // The bottle goes back and forth between the human and the counter.
+    let on = d.predicate("on").unwrap();
+    let (bottle, human, counter) = (
+        d.object("bottle").unwrap(),
+        d.object("human").unwrap(),
+        d.object("counter").unwrap(),
+    );
+    let mut outcome = Ok(Vec::new());
+    for i in 0..12 {
+        let mut rep = base.clone();
+        rep.local.clear();
+        rep.call_help.clear();
+        rep.tick = i;
+        rep.observation.atoms.retain(|a| a.pred != on);
+        let place = if i % 2 == 0 { human } else { counter };
+        rep.observation
+            .atoms
+            .push(hbt_protocol::Atom::new(on, &[bottle, place]));
+        alex.on_report(&rep);
+        outcome = alex.end_tick();
+        if outcome.is_err() {
+            break;
+        }
+    }
+    let e = outcome.expect_err("a livelock");
+    assert!(
+        e.reason
+            .starts_with("livelock: the world came back to the same state"),
+        "{}",
+        e.reason
+    );
+    assert!(e.reason.contains("on(bottle, counter_spot)"), "{}", e.reason);
+}
