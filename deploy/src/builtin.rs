@@ -43,8 +43,46 @@ pub fn options() -> LoadOptions<'static> {
     LoadOptions { builtin_kinds: KINDS }
 }
 
-/// Loads `arg`: a scenario file, or the name of a built-in scenario.
+/// How a process names one task of a suite: `SUITE#TASK`, where SUITE is a
+/// suite file or a built-in suite (`s1`, `s2`, `s3`).
+pub fn task_arg(s: &Scenario) -> Option<String> {
+    let (_, task) = s.name.split_once('/')?;
+    let src = s.source.to_string_lossy();
+    let suite = match src.strip_prefix("<built-in>/bench/paper/") {
+        Some(f) => f.trim_end_matches(".toml").to_string(),
+        None => src.into_owned(),
+    };
+    Some(format!("{suite}#{task}"))
+}
+
+fn load_task(suite: &str, task: &str) -> Result<Scenario, LoadError> {
+    let tasks = match PAPER_SUITES.iter().find(|(n, _)| *n == suite) {
+        Some((name, text)) if !Path::new(suite).exists() => hbt_protocol::load::load_suite_text(
+            PathBuf::from(format!("<built-in>/bench/paper/{name}.toml")),
+            text.to_string(),
+            options(),
+        )?,
+        _ => hbt_protocol::load::load_suite(Path::new(suite), options())?,
+    };
+    let names: Vec<String> = tasks
+        .iter()
+        .filter_map(|t| t.name.split_once('/').map(|(_, n)| n.to_string()))
+        .collect();
+    tasks
+        .into_iter()
+        .find(|t| t.name.split_once('/').is_some_and(|(_, n)| n == task))
+        .ok_or_else(|| LoadError::File {
+            file: PathBuf::from(suite),
+            message: format!("no task `{task}` (tasks: {})", names.join(", ")),
+        })
+}
+
+/// Loads `arg`: a scenario file, the name of a built-in scenario, or one task
+/// of a suite as `SUITE#TASK` (`s2#T9`, `my_suite.toml#T1`).
 pub fn load(arg: &str) -> Result<Scenario, LoadError> {
+    if let Some((suite, task)) = arg.split_once('#') {
+        return load_task(suite, task);
+    }
     let path = Path::new(arg);
     if path.exists() || arg.ends_with(".toml") || arg.contains('/') {
         return load_scenario(path, options());

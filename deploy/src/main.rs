@@ -49,6 +49,9 @@ enum BenchCommand {
         /// MCTS maximum search depth.
         #[arg(long, default_value_t = 20)]
         depth: u32,
+        /// Run hbt's tasks as `hbt run` does by default, every role its own process.
+        #[arg(long)]
+        distributed: bool,
     },
 }
 
@@ -364,6 +367,7 @@ fn bench(what: BenchCommand) -> anyhow::Result<bool> {
         disturb,
         rollouts,
         depth,
+        distributed,
     } = what;
     let methods = methods
         .split(',')
@@ -388,6 +392,11 @@ fn bench(what: BenchCommand) -> anyhow::Result<bool> {
         },
         disturb,
         tasks,
+        distributed: if distributed {
+            Some(std::env::current_exe()?)
+        } else {
+            None
+        },
     };
     let t0 = std::time::Instant::now();
     let records = run_paper(&suites, &opts, &mut |done, total, r| {

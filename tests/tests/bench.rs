@@ -30,6 +30,7 @@ fn opts() -> BenchOptions {
         },
         disturb: false,
         tasks: vec![],
+        distributed: None,
     }
 }
 
@@ -112,4 +113,24 @@ fn conflicting_extension_moves_left_and_succeeds() {
     .unwrap();
     assert!(r.success, "{}", r.reason);
     assert!(moved, "the conflict rule moved a branch");
+}
+
+#[test]
+fn distributed_hbt_gives_the_in_process_result() {
+    let s = task(2, "T10");
+    let inproc = run_one(&s, 1, Method::Hbt, &opts());
+    let dist = run_one(
+        &s,
+        1,
+        Method::Hbt,
+        &BenchOptions {
+            distributed: Some(hbt_tests::hbt_binary()),
+            ..opts()
+        },
+    );
+    assert!(inproc.success && dist.success, "{} / {}", inproc.note, dist.note);
+    assert_eq!(
+        (inproc.ticks, inproc.actions, inproc.delegations),
+        (dist.ticks, dist.actions, dist.delegations)
+    );
 }

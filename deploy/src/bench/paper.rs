@@ -66,6 +66,9 @@ pub struct BenchOptions {
     pub disturb: bool,
     /// Only the tasks with these names (e.g. `T1`), all when empty.
     pub tasks: Vec<String>,
+    /// Run hbt as `hbt run` does by default: every role its own process over
+    /// Zenoh, started from this executable. In process when `None`.
+    pub distributed: Option<std::path::PathBuf>,
 }
 
 /// One run: a task, a trial, a method.
@@ -173,14 +176,35 @@ pub fn run_one(s: &Arc<Scenario>, trial: u32, method: Method, opts: &BenchOption
             } else {
                 s.clone()
             };
-            match run_in_process(
-                s,
-                &MissionOptions {
-                    seed,
-                    max_ticks: None,
-                },
-                &mut |_| {},
-            ) {
+            let result = match (&opts.distributed, crate::builtin::task_arg(&s)) {
+                (Some(exe), Some(arg)) if !opts.disturb => {
+                    let launch = crate::net::LaunchOptions {
+                        scenario_arg: arg,
+                        seed,
+                        max_ticks: None,
+                        verbose: false,
+                        timeout: std::time::Duration::from_secs(10),
+                        exe: Some(exe.clone()),
+                        realtime: None,
+                    };
+                    tokio::runtime::Runtime::new()
+                        .map_err(|e| e.to_string())
+                        .and_then(|rt| {
+                            rt.block_on(crate::net::run_distributed(s.clone(), &launch))
+                                .map_err(|e| format!("{e:#}"))
+                        })
+                }
+                _ => run_in_process(
+                    s,
+                    &MissionOptions {
+                        seed,
+                        max_ticks: None,
+                    },
+                    &mut |_| {},
+                )
+                .map_err(|e| e.to_string()),
+            };
+            match result {
                 Ok(r) => {
                     rec.success = r.success;
                     rec.ticks = r.success.then_some(r.ticks);
@@ -193,7 +217,7 @@ pub fn run_one(s: &Arc<Scenario>, trial: u32, method: Method, opts: &BenchOption
                         rec.note = r.reason;
                     }
                 }
-                Err(e) => rec.note = e.to_string(),
+                Err(e) => rec.note = e,
             }
         }
         Method::Optimal => {
