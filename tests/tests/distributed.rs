@@ -436,6 +436,8 @@ fn a_finished_run_leaves_no_process_behind() {
 
 #[test]
 fn free_running_clock_completes_the_mission() {
+    // A free-running clock depends on the machine's speed: a loaded machine
+    // takes more ticks, so the bound is generous; the test checks the outcome.
     for (name, tick_ms) in [("cafe", 20), ("apple_handover", 5)] {
         let path = scenarios_dir().join(format!("{name}.toml"));
         let out = std::process::Command::new(hbt_binary())
@@ -445,6 +447,8 @@ fn free_running_clock_completes_the_mission() {
                 "--realtime",
                 "--tick-ms",
                 &tick_ms.to_string(),
+                "--max-ticks",
+                "5000",
                 "-q",
                 "--json",
             ])
