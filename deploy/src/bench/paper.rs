@@ -252,11 +252,13 @@ pub fn run_one(s: &Arc<Scenario>, trial: u32, method: Method, opts: &BenchOption
     rec
 }
 
-/// Runs every task of every suite, calling `progress(done, total, record)`.
+/// Runs every task of every suite on every core (runs are independent and
+/// seeded, so the records do not depend on the scheduling), in a fixed order,
+/// calling `progress(done, total, record)` as runs finish.
 pub fn run_paper(
     suites: &[Vec<Scenario>],
     opts: &BenchOptions,
-    progress: &mut dyn FnMut(usize, usize, &Record),
+    progress: &mut (dyn FnMut(usize, usize, &Record) + Send),
 ) -> Vec<Record> {
     let tasks: Vec<Arc<Scenario>> = suites
         .iter()
@@ -265,16 +267,46 @@ pub fn run_paper(
         .cloned()
         .map(Arc::new)
         .collect();
-    let total = tasks.len() * opts.trials as usize * opts.methods.len();
-    let mut out = Vec::with_capacity(total);
-    for s in &tasks {
+    let mut jobs: Vec<(usize, u32, Method)> = Vec::new();
+    for t in 0..tasks.len() {
         for trial in 0..opts.trials {
             for &m in &opts.methods {
-                let r = run_one(s, trial, m, opts);
-                progress(out.len() + 1, total, &r);
-                out.push(r);
+                jobs.push((t, trial, m));
             }
         }
     }
-    out
+    let total = jobs.len();
+    let next = std::sync::atomic::AtomicUsize::new(0);
+    let results: std::sync::Mutex<Vec<Option<Record>>> = std::sync::Mutex::new(vec![None; total]);
+    let progress = std::sync::Mutex::new((0usize, progress));
+    // Distributed runs use the machine's cores for their own processes.
+    let workers = if opts.distributed.is_some() {
+        1
+    } else {
+        std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1)
+    };
+    std::thread::scope(|scope| {
+        for _ in 0..workers {
+            scope.spawn(|| {
+                loop {
+                    let i = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+                    let Some(&(t, trial, m)) = jobs.get(i) else { break };
+                    let r = run_one(&tasks[t], trial, m, opts);
+                    {
+                        let mut p = progress.lock().expect("progress lock");
+                        p.0 += 1;
+                        let done = p.0;
+                        (p.1)(done, total, &r);
+                    }
+                    results.lock().expect("results lock")[i] = Some(r);
+                }
+            });
+        }
+    });
+    results
+        .into_inner()
+        .expect("results")
+        .into_iter()
+        .flatten()
+        .collect()
 }
