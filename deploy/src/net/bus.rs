@@ -121,8 +121,12 @@ impl Bus {
         let bytes = encode(msg).with_context(|| format!("encoding for {key}"))?;
         self.sent_messages.fetch_add(1, Ordering::Relaxed);
         self.sent_bytes.fetch_add(bytes.len() as u64, Ordering::Relaxed);
+        // Block, never drop, when the link is congested (Zenoh's default drops):
+        // the lock-step protocol cannot lose a message, and a flood of junk
+        // from another peer must not push ours out.
         self.session
             .put(key, bytes)
+            .congestion_control(zenoh::qos::CongestionControl::Block)
             .await
             .map_err(zerr)
             .with_context(|| format!("publishing on {key}"))
