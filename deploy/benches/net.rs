@@ -12,13 +12,11 @@
 //!    mission runs ~6000 ticks; the sim reports the rate. Goal: at least 1000.
 //!    Also the messages and bytes each process sent.
 
-use hbt::mission::planner_for;
-use hbt_agent::{Agent, SimAdapter};
-use hbt_coordinator::{Alex, SymbolicReasoner};
+use hbt::mission::Team;
+use hbt_coordinator::Alex;
 use hbt_protocol::codec::{decode, encode};
 use hbt_protocol::message::{Message, TickReport};
 use hbt_protocol::{RobotIdx, Scenario, Tree};
-use hbt_sim::Sim;
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
@@ -38,20 +36,12 @@ fn config(mode: &str, ep: &str) -> zenoh::Config {
 /// The café after initialization: a fresh Alex, the arm's tree, and the arm's
 /// first report (which calls for help with on(bottle, counter)).
 fn cafe_state(scn: &Arc<Scenario>) -> (Alex, Tree, TickReport) {
-    let d = scn.domain.clone();
-    let mut sim = Sim::new(scn.clone(), 0);
-    let planner = Arc::new(planner_for(&d, &sim.statics()).unwrap());
-    let mut agents: Vec<Agent<SimAdapter>> = (0..2)
-        .map(|i| Agent::new(RobotIdx(i), planner.clone(), SimAdapter::new(RobotIdx(i))))
-        .collect();
-    let mut alex = Alex::new(
-        planner.clone(),
-        Box::new(SymbolicReasoner::new(planner)),
-        scn.goal.clone(),
-    );
-    for (i, a) in agents.iter_mut().enumerate() {
-        alex.on_join(&a.join(&sim.join_msg(RobotIdx(i as u16))));
-    }
+    let Team {
+        mut sim,
+        mut agents,
+        mut alex,
+        ..
+    } = Team::assemble(scn, 0).unwrap();
     for p in alex.initialize().unwrap() {
         agents[p.robot.index()].on_patch(&p);
     }

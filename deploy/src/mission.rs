@@ -226,6 +226,41 @@ pub fn planner_for(d: &Arc<Domain>, statics: &[hbt_protocol::Atom]) -> Result<Pl
     Planner::new(d.clone(), s)
 }
 
+/// Every role of a mission in one process, joined: the sim (initial state
+/// drawn for the seed), one agent per robot on the sim adapter, and Alex with
+/// the symbolic reasoner, who has every robot's join. The in-process driver
+/// starts from here, and so do tests and benchmarks that drive roles by hand.
+pub struct Team {
+    pub sim: Sim,
+    pub robots: Vec<RobotIdx>,
+    pub agents: Vec<Agent<SimAdapter>>,
+    pub alex: Alex,
+}
+
+impl Team {
+    pub fn assemble(scenario: &Arc<Scenario>, seed: u64) -> Result<Team, PlanningError> {
+        let d = scenario.domain.clone();
+        let sim = Sim::new(scenario.clone(), seed);
+        let planner = Arc::new(planner_for(&d, &sim.statics())?);
+        let robots: Vec<RobotIdx> = (0..d.robots.len() as u16).map(RobotIdx).collect();
+        let mut agents: Vec<Agent<SimAdapter>> = robots
+            .iter()
+            .map(|&r| Agent::new(r, planner.clone(), SimAdapter::new(r)))
+            .collect();
+        let reasoner = Box::new(SymbolicReasoner::new(planner.clone()));
+        let mut alex = Alex::new(planner, reasoner, scenario.goal.clone());
+        for (r, agent) in robots.iter().zip(agents.iter_mut()) {
+            alex.on_join(&agent.join(&sim.join_msg(*r)));
+        }
+        Ok(Team {
+            sim,
+            robots,
+            agents,
+            alex,
+        })
+    }
+}
+
 /// Runs a mission to its end: the goal holds, Alex says why it cannot, or
 /// the tick bound is reached.
 pub fn run_in_process(
@@ -234,20 +269,13 @@ pub fn run_in_process(
     on_event: &mut dyn FnMut(&Event),
 ) -> Result<MissionResult, PlanningError> {
     let d = scenario.domain.clone();
-    let mut sim = Sim::new(scenario.clone(), opts.seed);
-    let planner = Arc::new(planner_for(&d, &sim.statics())?);
-    let robots: Vec<RobotIdx> = (0..d.robots.len() as u16).map(RobotIdx).collect();
-    let mut agents: Vec<Agent<SimAdapter>> = robots
-        .iter()
-        .map(|&r| Agent::new(r, planner.clone(), SimAdapter::new(r)))
-        .collect();
-    let reasoner = Box::new(SymbolicReasoner::new(planner.clone()));
-    let mut alex = Alex::new(planner.clone(), reasoner, scenario.goal.clone());
+    let Team {
+        mut sim,
+        robots,
+        mut agents,
+        mut alex,
+    } = Team::assemble(&scenario, opts.seed)?;
     let max_ticks = opts.max_ticks.unwrap_or(scenario.max_ticks) as u64;
-
-    for (r, agent) in robots.iter().zip(agents.iter_mut()) {
-        alex.on_join(&agent.join(&sim.join_msg(*r)));
-    }
     let mut outcome: Option<(bool, String)> = None;
     match alex.initialize() {
         Ok(patches) => deliver(&patches, &mut agents, &mut alex, 0, on_event),

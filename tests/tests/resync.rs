@@ -2,33 +2,22 @@
 //! with the robot's tree, and Alex resyncs its mirror and sends it again:
 //! nothing is lost and nothing is applied twice.
 
-use hbt::mission::planner_for;
-use hbt_agent::{Agent, SimAdapter};
-use hbt_coordinator::{Alex, SymbolicReasoner};
+use hbt::mission::Team;
 use hbt_protocol::message::PatchMsg;
 use hbt_protocol::tree::{IdAllocator, NodeTag};
 use hbt_protocol::{NodeId, NodeKind, Patch, PatchError, PatchOp, RobotIdx, Subtree};
-use hbt_sim::Sim;
 use hbt_tests::scenarios_dir;
 use std::sync::Arc;
 
 #[test]
 fn stale_patch_is_resynced_and_resent() {
     let scn = Arc::new(hbt::builtin::load(scenarios_dir().join("cafe.toml").to_str().unwrap()).unwrap());
-    let d = scn.domain.clone();
-    let mut sim = Sim::new(scn.clone(), 0);
-    let planner = Arc::new(planner_for(&d, &sim.statics()).unwrap());
-    let mut agents: Vec<Agent<SimAdapter>> = (0..2)
-        .map(|i| Agent::new(RobotIdx(i), planner.clone(), SimAdapter::new(RobotIdx(i))))
-        .collect();
-    let mut alex = Alex::new(
-        planner.clone(),
-        Box::new(SymbolicReasoner::new(planner)),
-        scn.goal.clone(),
-    );
-    for (i, a) in agents.iter_mut().enumerate() {
-        alex.on_join(&a.join(&sim.join_msg(RobotIdx(i as u16))));
-    }
+    let Team {
+        mut sim,
+        mut agents,
+        mut alex,
+        ..
+    } = Team::assemble(&scn, 0).unwrap();
     for p in alex.initialize().unwrap() {
         assert!(agents[p.robot.index()].on_patch(&p).result.is_ok());
     }
@@ -101,16 +90,13 @@ fn stale_patch_is_resynced_and_resent() {
 fn a_world_that_keeps_coming_back_is_called_a_livelock() {
     let scn = Arc::new(hbt::builtin::load(scenarios_dir().join("cafe.toml").to_str().unwrap()).unwrap());
     let d = scn.domain.clone();
-    let mut sim = Sim::new(scn.clone(), 0);
-    let planner = Arc::new(planner_for(&d, &sim.statics()).unwrap());
-    let mut arm = Agent::new(RobotIdx(0), planner.clone(), SimAdapter::new(RobotIdx(0)));
-    let mut alex = Alex::new(
-        planner.clone(),
-        Box::new(SymbolicReasoner::new(planner)),
-        scn.goal.clone(),
-    );
-    alex.on_join(&arm.join(&sim.join_msg(RobotIdx(0))));
-    alex.on_join(&sim.join_msg(RobotIdx(1)));
+    let Team {
+        mut sim,
+        mut agents,
+        mut alex,
+        ..
+    } = Team::assemble(&scn, 0).unwrap();
+    let arm = &mut agents[0];
     alex.initialize().unwrap();
     let base = arm.on_tick(&sim.tick_msg(RobotIdx(0)));
     // The bottle goes back and forth between the human and the counter.
