@@ -46,9 +46,9 @@ fn astar(model: &Model, init: &AtomSet, successors: impl Fn(&AtomSet) -> Vec<Ato
     let mut open = BinaryHeap::new();
     let mut states: Vec<AtomSet> = vec![init.clone()];
     best.insert(init.clone(), 0);
-    open.push((Reverse(model.h_max(init)), Reverse(0u32), 0usize));
+    open.push((Reverse(model.h_max(init)), 0u32, 0usize));
     let mut expanded = 0;
-    while let Some((Reverse(f), Reverse(g), i)) = open.pop() {
+    while let Some((Reverse(f), g, i)) = open.pop() {
         let s = states[i].clone();
         if best.get(&s).is_some_and(|b| *b < g) {
             continue; // A stale queue entry.
@@ -72,7 +72,7 @@ fn astar(model: &Model, init: &AtomSet, successors: impl Fn(&AtomSet) -> Vec<Ato
             }
             best.insert(n.clone(), g2);
             states.push(n);
-            open.push((Reverse(g2 + h), Reverse(g2), states.len() - 1));
+            open.push((Reverse(g2 + h), g2, states.len() - 1));
         }
     }
     Optimum::Unreachable { expanded }
@@ -132,9 +132,10 @@ pub fn optimal_ticks(model: &Model, init: &AtomSet) -> Optimum {
     let mut nodes = vec![root.clone()];
     let mut open = BinaryHeap::new();
     best.insert(root.clone(), 0);
-    open.push((Reverse(h(&root)), Reverse(0u32), 0usize));
+    open.push((Reverse(h(&root)), 0u32, 0usize));
     let mut expanded = 0;
-    while let Some((Reverse(f), Reverse(g), i)) = open.pop() {
+    while let Some((Reverse(f), g, i)) = open.pop() {
+        // Among equal f, the deepest node first (ties broken toward the goal).
         let node = nodes[i].clone();
         if best.get(&node).is_some_and(|b| *b < g) {
             continue;
@@ -193,7 +194,7 @@ pub fn optimal_ticks(model: &Model, init: &AtomSet) -> Optimum {
             }
             best.insert(nx.clone(), g2);
             nodes.push(nx);
-            open.push((Reverse(g2 + hx), Reverse(g2), nodes.len() - 1));
+            open.push((Reverse(g2 + hx), g2, nodes.len() - 1));
         }
     }
     Optimum::Unreachable { expanded }
