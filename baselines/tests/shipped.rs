@@ -12,12 +12,7 @@ fn setup(name: &str, seed: u64) -> (Scenario, Model, AtomSet) {
     let path = format!("{}/../deploy/scenarios/{name}.toml", env!("CARGO_MANIFEST_DIR"));
     let s = load_scenario(std::path::Path::new(&path), LoadOptions::default()).unwrap();
     let sim = Sim::new(Arc::new(s.clone()), seed);
-    let d = s.domain.clone();
-    let mut statics = d.empty_set();
-    for a in sim.statics() {
-        statics.insert(&a);
-    }
-    let planner = Arc::new(Planner::new(d, statics).unwrap());
+    let planner = Arc::new(Planner::with_statics(s.domain.clone(), &sim.statics()).unwrap());
     let model = Model::new(planner, &s);
     (s, model, sim.state().clone())
 }

@@ -4,7 +4,7 @@
 use hbt_coordinator::{AssignRequest, Reasoner, SymbolicReasoner};
 use hbt_protocol::load::{LoadOptions, load_scenario_text};
 use hbt_protocol::planning::Planner;
-use hbt_protocol::{Atom, Literal, Scenario};
+use hbt_protocol::{Literal, Scenario};
 use std::path::PathBuf;
 use std::sync::Arc;
 
@@ -23,27 +23,15 @@ fn cafe() -> String {
 }
 
 fn lit(s: &Scenario, text: &str) -> Literal {
-    let d = &s.domain;
-    let (name, rest) = text.split_once('(').unwrap();
-    let args: Vec<_> = rest
-        .trim_end_matches(')')
-        .split(", ")
-        .map(|a| d.object(a).unwrap())
-        .collect();
-    Literal::pos(Atom::new(d.predicate(name).unwrap(), &args))
+    s.domain.parse_literal(text).unwrap()
 }
 
 fn setup(s: &Scenario) -> (SymbolicReasoner, hbt_protocol::AtomSet) {
-    let d = s.domain.clone();
-    let mut statics = d.empty_set();
-    let mut state = d.empty_set();
+    let mut state = s.domain.empty_set();
     for a in &s.init {
         state.insert(a);
-        if d.is_static(a.pred) {
-            statics.insert(a);
-        }
     }
-    let planner = Arc::new(Planner::new(d, statics).unwrap());
+    let planner = Arc::new(Planner::with_statics(s.domain.clone(), &s.init).unwrap());
     (SymbolicReasoner::new(planner), state)
 }
 

@@ -194,15 +194,11 @@ fn bench_assign() {
     let path = concat!(env!("CARGO_MANIFEST_DIR"), "/scenarios/cafe.toml");
     let s = hbt_protocol::load::load_scenario(std::path::Path::new(path), hbt::builtin::options()).unwrap();
     let d = s.domain.clone();
-    let mut statics = d.empty_set();
     let mut view = d.empty_set();
     for a in &s.init {
         view.insert(a);
-        if d.is_static(a.pred) {
-            statics.insert(a);
-        }
     }
-    let planner = Arc::new(Planner::new(d.clone(), statics).unwrap());
+    let planner = Arc::new(Planner::with_statics(d.clone(), &s.init).unwrap());
     let mut reasoner = SymbolicReasoner::new(planner.clone());
     let lit = |p: &str, a: &[&str]| {
         Literal::pos(Atom::new(

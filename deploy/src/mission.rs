@@ -213,17 +213,9 @@ pub struct MissionResult {
     pub completed: Vec<(u64, GroundAction)>,
 }
 
-/// The team's planner over the fixed facts a `Join` carries (atoms of
-/// predicates that are not static, or unknown, are ignored).
+/// The team's planner over the fixed facts a `Join` carries.
 pub fn planner_for(d: &Arc<Domain>, statics: &[hbt_protocol::Atom]) -> Result<Planner, PlanningError> {
-    let mut s = d.empty_set();
-    for a in statics
-        .iter()
-        .filter(|a| d.is_valid_atom(a) && d.is_static(a.pred))
-    {
-        s.insert(a);
-    }
-    Planner::new(d.clone(), s)
+    Planner::with_statics(d.clone(), statics)
 }
 
 /// Every role of a mission in one process, joined: the sim (initial state

@@ -104,6 +104,47 @@ impl Domain {
         Ok(())
     }
 
+    /// A ground literal from text, `on(bottle, counter)` or `not closed(fridge)`,
+    /// checked against this domain (for goals typed by people or models).
+    pub fn parse_literal(&self, text: &str) -> Result<Literal, String> {
+        let syn = crate::load::parse_literal_syntax(text)?;
+        let pred = self.predicate(syn.name).ok_or_else(|| {
+            format!(
+                "unknown predicate `{}` (predicates: {})",
+                syn.name,
+                Domain::list_names(self.predicates.iter().map(|p| p.name.as_str()))
+            )
+        })?;
+        let decl = &self.predicates[pred.0 as usize];
+        if syn.args.len() != decl.params.len() {
+            return Err(format!(
+                "`{}` takes {} arguments, `{text}` gives {}",
+                syn.name,
+                decl.params.len(),
+                syn.args.len()
+            ));
+        }
+        let mut args = Vec::with_capacity(syn.args.len());
+        for (a, ty) in syn.args.iter().zip(&decl.params) {
+            let o = self.object(a).ok_or_else(|| {
+                format!(
+                    "unknown object `{a}` (objects: {})",
+                    Domain::list_names(self.objects.iter().map(|o| o.name.as_str()))
+                )
+            })?;
+            if !self.has_type(o, *ty) {
+                return Err(format!("`{a}` is not a {}", self.types[ty.0 as usize]));
+            }
+            args.push(o);
+        }
+        let atom = Atom::new(pred, &args);
+        Ok(if syn.positive {
+            Literal::pos(atom)
+        } else {
+            Literal::neg(atom)
+        })
+    }
+
     pub fn object(&self, name: &str) -> Option<ObjId> {
         self.objects
             .iter()

@@ -73,6 +73,20 @@ pub struct Costs {
 }
 
 impl Planner {
+    /// The team's planner over fixed facts given as atoms (a `Join` carries
+    /// them; a scenario's `init` holds them). Atoms of predicates that are not
+    /// static, or that do not fit the domain, are ignored.
+    pub fn with_statics(domain: Arc<Domain>, atoms: &[Atom]) -> Result<Planner, PlanningError> {
+        let mut s = domain.empty_set();
+        for a in atoms
+            .iter()
+            .filter(|a| domain.is_valid_atom(a) && domain.is_static(a.pred))
+        {
+            s.insert(a);
+        }
+        Planner::new(domain, s)
+    }
+
     /// Grounds the team's actions. `statics` holds the static facts.
     pub fn new(domain: Arc<Domain>, statics: AtomSet) -> Result<Planner, PlanningError> {
         let mut p = Planner {

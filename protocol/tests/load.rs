@@ -95,3 +95,33 @@ fn kind_file_errors_name_the_kind_file() {
         "{e}"
     );
 }
+
+#[test]
+fn ground_literals_parse_against_the_domain() {
+    let s = scenario(BASIC).unwrap();
+    let d = &s.domain;
+    assert_eq!(
+        d.fmt_lit(&d.parse_literal("not on(box, b)").unwrap()),
+        "not on(box, b)"
+    );
+    assert!(
+        d.parse_literal("onn(box, b)")
+            .unwrap_err()
+            .contains("unknown predicate `onn`")
+    );
+    assert!(
+        d.parse_literal("on(boxx, b)")
+            .unwrap_err()
+            .contains("unknown object `boxx`")
+    );
+    assert!(
+        d.parse_literal("on(a, b)")
+            .unwrap_err()
+            .contains("`a` is not a item")
+    );
+    assert!(
+        d.parse_literal("on(box)")
+            .unwrap_err()
+            .contains("takes 2 arguments")
+    );
+}

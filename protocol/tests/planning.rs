@@ -3,28 +3,15 @@
 mod common;
 use hbt_protocol::load::{LoadOptions, load_scenario_text};
 use hbt_protocol::planning::{INF, Planner};
-use hbt_protocol::{Atom, Literal, RobotIdx, action::holds};
-use std::sync::Arc;
+use hbt_protocol::{Literal, RobotIdx, action::holds};
 
 fn planner(text: &str, kinds: &[(&str, &str)]) -> (Planner, hbt_protocol::Scenario) {
     let s = load_scenario_text("t.toml".into(), text.into(), LoadOptions { builtin_kinds: kinds }).unwrap();
-    let d = s.domain.clone();
-    let mut statics = d.empty_set();
-    for a in s.init.iter().filter(|a| d.is_static(a.pred)) {
-        statics.insert(a);
-    }
-    (Planner::new(Arc::new((*d).clone()), statics).unwrap(), s)
+    (Planner::with_statics(s.domain.clone(), &s.init).unwrap(), s)
 }
 
 fn lit(s: &hbt_protocol::Scenario, text: &str) -> Literal {
-    let d = &s.domain;
-    let (name, rest) = text.split_once('(').unwrap();
-    let args: Vec<_> = rest
-        .trim_end_matches(')')
-        .split(", ")
-        .map(|a| d.object(a).unwrap())
-        .collect();
-    Literal::pos(Atom::new(d.predicate(name).unwrap(), &args))
+    s.domain.parse_literal(text).unwrap()
 }
 
 #[test]

@@ -10,6 +10,11 @@ mod syntax;
 
 pub use error::LoadError;
 
+/// The literal syntax `not name(arg, ...)`, for `Domain::parse_literal`.
+pub(crate) fn parse_literal_syntax(s: &str) -> Result<syntax::LitSyntax<'_>, String> {
+    syntax::parse_literal(s)
+}
+
 use crate::action::{ActionSchema, AtomTemplate, CondEffect, LitTemplate, Param, Term};
 use crate::atom::{Atom, Literal, MAX_ARITY};
 use crate::domain::{Domain, ObjectDecl, Predicate, Robot, RobotKind};
