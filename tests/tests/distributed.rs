@@ -340,10 +340,10 @@ fn wait_until(timeout: Duration, mut f: impl FnMut() -> bool) -> bool {
     f()
 }
 
-#[test]
-fn no_child_outlives_the_launcher() {
-    // A café whose rover moves for ever (each move takes 100000 ticks), in a
-    // folder of its own so its processes can be found by path.
+/// A café whose rover moves for ever (each move takes 100000 ticks), in a
+/// folder of its own so its processes can be found by path. Returns the
+/// folder (kept alive by the caller) and the scenario path.
+fn slow_cafe() -> (tempfile::TempDir, String) {
     let dir = tempfile::tempdir().unwrap();
     let robots = dir.path().join("robots");
     let scenarios = dir.path().join("scenarios");
@@ -366,10 +366,14 @@ fn no_child_outlives_the_launcher() {
     let file = scenarios.join("slow_cafe.toml");
     std::fs::write(&file, cafe).unwrap();
     let path = file.to_str().unwrap().to_string();
+    (dir, path)
+}
 
+/// Starts `hbt run` on the slow café and waits until the rover is moving.
+fn launch_slow(dir: &tempfile::TempDir, path: &str) -> std::process::Child {
     let log = dir.path().join("launcher.out");
-    let mut launcher = std::process::Command::new(hbt_binary())
-        .args(["run", &path, "--timeout-ms", "5000"])
+    let launcher = std::process::Command::new(hbt_binary())
+        .args(["run", path, "--timeout-ms", "5000"])
         .stdout(std::fs::File::create(&log).unwrap())
         .stderr(std::process::Stdio::null())
         .spawn()
@@ -379,26 +383,53 @@ fn no_child_outlives_the_launcher() {
             .unwrap_or_default()
             .contains("sim: start rover.MoveToNoObject")
     });
-    let children = processes_mentioning(&path).len();
-    launcher.kill().unwrap();
-    launcher.wait().unwrap();
     assert!(
         started,
         "the mission got going: {}",
         std::fs::read_to_string(&log).unwrap_or_default()
     );
     assert!(
-        children >= 5,
-        "launcher + sim + alex + 2 agents were running ({children})"
+        processes_mentioning(path).len() >= 5,
+        "launcher + sim + alex + 2 agents are running"
     );
-    let gone = wait_until(Duration::from_secs(10), || processes_mentioning(&path).is_empty());
-    let left = processes_mentioning(&path);
+    launcher
+}
+
+fn assert_all_gone(path: &str) {
+    let gone = wait_until(Duration::from_secs(10), || processes_mentioning(path).is_empty());
+    let left = processes_mentioning(path);
     for pid in &left {
         let _ = std::process::Command::new("kill")
             .args(["-9", &pid.to_string()])
             .status();
     }
     assert!(gone, "children outlived the launcher: {left:?}");
+}
+
+#[test]
+fn no_child_outlives_the_launcher() {
+    let (dir, path) = slow_cafe();
+    let mut launcher = launch_slow(&dir, &path);
+    launcher.kill().unwrap(); // SIGKILL: no chance to clean up.
+    launcher.wait().unwrap();
+    assert_all_gone(&path);
+}
+
+#[test]
+fn ctrl_c_ends_every_process() {
+    let (dir, path) = slow_cafe();
+    let mut launcher = launch_slow(&dir, &path);
+    let pid = launcher.id().to_string();
+    assert!(
+        std::process::Command::new("kill")
+            .args(["-INT", &pid])
+            .status()
+            .unwrap()
+            .success()
+    );
+    let status = launcher.wait().unwrap();
+    assert_eq!(status.code(), Some(2), "interrupted is an error exit");
+    assert_all_gone(&path);
 }
 
 #[test]
