@@ -22,6 +22,21 @@ struct Cli {
 }
 
 #[derive(Subcommand)]
+enum TreeCommand {
+    /// Read a BT.CPP v4 XML file and show or convert its trees.
+    Show {
+        /// The XML file.
+        file: PathBuf,
+        /// The scenario the trees belong to (its names).
+        #[arg(long)]
+        scenario: String,
+        /// text, xml, dot or mermaid.
+        #[arg(long, default_value = "text")]
+        format: String,
+    },
+}
+
+#[derive(Subcommand)]
 enum BenchCommand {
     /// The paper's experiment: S1-S3, 20 tasks each, seeded trials, per method.
     Paper {
@@ -127,6 +142,15 @@ enum Command {
         /// The tick period with `--realtime`.
         #[arg(long, default_value_t = 100)]
         tick_ms: u64,
+        /// Write the final trees here: trees.xml (BehaviorTree.CPP v4, every
+        /// robot), and <robot>.dot and <robot>.mmd (Graphviz, Mermaid).
+        #[arg(long)]
+        export: Option<PathBuf>,
+    },
+    /// Trees saved as BehaviorTree.CPP XML (`hbt run --export`).
+    Tree {
+        #[command(subcommand)]
+        what: TreeCommand,
     },
     /// Benchmarks.
     Bench {
@@ -180,6 +204,7 @@ fn main() -> ExitCode {
             timeout_ms,
             realtime,
             tick_ms,
+            export,
         } => {
             let scn = match load(&scenario) {
                 Ok(s) => s,
@@ -194,9 +219,10 @@ fn main() -> ExitCode {
                 exe: None,
                 realtime: realtime.then(|| Duration::from_millis(tick_ms)),
             };
-            rt.block_on(run(scn, in_process, &launch, json, quiet))
+            rt.block_on(run(scn, in_process, &launch, json, quiet, export))
         }
         Command::Bench { what } => bench(what),
+        Command::Tree { what } => tree(what),
         Command::Sim(a) => role(&rt, &a, "sim", |bus, scn, print| {
             Box::pin(async move {
                 hbt::net::run_sim(
@@ -310,6 +336,7 @@ async fn run(
     launch: &LaunchOptions,
     json: bool,
     quiet: bool,
+    export: Option<PathBuf>,
 ) -> anyhow::Result<bool> {
     let d = scn.domain.clone();
     if !quiet {
@@ -349,6 +376,28 @@ async fn run(
         hbt::net::run_distributed(scn.clone(), launch).await?
     };
     print!("{}", hbt::report::final_report(&result, &d));
+    if let Some(dir) = export {
+        use hbt_protocol::interchange::{to_btcpp_xml, to_dot, to_mermaid};
+        std::fs::create_dir_all(&dir).with_context(|| format!("cannot create {}", dir.display()))?;
+        let trees: Vec<(&str, &hbt_protocol::Subtree)> = result
+            .final_trees
+            .iter()
+            .map(|t| (t.robot.as_str(), &t.tree))
+            .collect();
+        let write = |name: String, text: String| {
+            std::fs::write(dir.join(&name), text)
+                .with_context(|| format!("cannot write {}", dir.join(&name).display()))
+        };
+        write("trees.xml".into(), to_btcpp_xml(&trees, &d))?;
+        for (robot, t) in &trees {
+            write(format!("{robot}.dot"), to_dot(robot, t, &d))?;
+            write(format!("{robot}.mmd"), to_mermaid(t, &d))?;
+        }
+        println!(
+            "wrote trees.xml and a .dot and .mmd per robot to {}",
+            dir.display()
+        );
+    }
     if json {
         println!("{}", serde_json::to_string(&result)?);
     }
@@ -431,6 +480,36 @@ fn bench(what: BenchCommand) -> anyhow::Result<bool> {
             "wrote records.json, summary.json, records.csv and chart.svg to {}",
             dir.display()
         );
+    }
+    Ok(true)
+}
+
+fn tree(what: TreeCommand) -> anyhow::Result<bool> {
+    use hbt_protocol::interchange::{from_btcpp_xml, to_btcpp_xml, to_dot, to_mermaid};
+    let TreeCommand::Show {
+        file,
+        scenario,
+        format,
+    } = what;
+    let scn = hbt::builtin::load(&scenario)?;
+    let d = &scn.domain;
+    let text = std::fs::read_to_string(&file).with_context(|| format!("cannot read {}", file.display()))?;
+    let trees = from_btcpp_xml(&text, d).map_err(|e| anyhow::anyhow!("{}:{e}", file.display()))?;
+    match format.as_str() {
+        "text" => {
+            for (robot, t) in &trees {
+                println!("{robot} ({} nodes):", t.len());
+                print!("{}", hbt_protocol::render::tree_text(t, d));
+            }
+        }
+        "xml" => {
+            let refs: Vec<(&str, &hbt_protocol::Subtree)> =
+                trees.iter().map(|(r, t)| (r.as_str(), t)).collect();
+            print!("{}", to_btcpp_xml(&refs, d));
+        }
+        "dot" => trees.iter().for_each(|(r, t)| print!("{}", to_dot(r, t, d))),
+        "mermaid" => trees.iter().for_each(|(_, t)| print!("{}", to_mermaid(t, d))),
+        other => anyhow::bail!("unknown format `{other}` (formats: text, xml, dot, mermaid)"),
     }
     Ok(true)
 }

@@ -104,3 +104,58 @@ fn bad_input_exits_2_naming_file_line_and_name() {
         stderr(&o)
     );
 }
+
+#[test]
+fn export_writes_trees_that_tree_show_reads_back() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("trees");
+    let o = hbt(&[
+        "run",
+        "cafe",
+        "--in-process",
+        "-q",
+        "--export",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    for f in ["trees.xml", "arm.dot", "arm.mmd", "rover.dot", "rover.mmd"] {
+        assert!(out.join(f).exists(), "{f}");
+    }
+    let xml = out.join("trees.xml");
+    let o = hbt(&["tree", "show", xml.to_str().unwrap(), "--scenario", "cafe"]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    assert!(
+        stdout(&o).contains("arm (11 nodes):")
+            && stdout(&o).contains("Action arm.PutOn(bottle, counter_spot)"),
+        "{}",
+        stdout(&o)
+    );
+    let o = hbt(&[
+        "tree",
+        "show",
+        xml.to_str().unwrap(),
+        "--scenario",
+        "cafe",
+        "--format",
+        "xml",
+    ]);
+    assert_eq!(
+        stdout(&o),
+        std::fs::read_to_string(&xml).unwrap(),
+        "xml -> tree -> xml is the same text"
+    );
+    // The wrong scenario: a clear error with the file and line.
+    let o = hbt(&[
+        "tree",
+        "show",
+        xml.to_str().unwrap(),
+        "--scenario",
+        "apple_handover",
+    ]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(
+        stderr(&o).contains("trees.xml:line ") && stderr(&o).contains("unknown object `bottle`"),
+        "{}",
+        stderr(&o)
+    );
+}

@@ -1,0 +1,132 @@
+//! BehaviorTree.CPP XML, DOT and Mermaid: what we export reads back as the
+//! same tree (ids, kinds, provenance), and foreign or broken XML gives the line.
+
+use hbt::mission::Team;
+use hbt_protocol::interchange::{from_btcpp_xml, to_btcpp_xml, to_dot, to_mermaid};
+use hbt_protocol::{NodeKind, RobotIdx, Subtree};
+use hbt_tests::scenarios_dir;
+use std::sync::Arc;
+
+fn count(t: &Subtree, f: &dyn Fn(&Subtree) -> bool) -> usize {
+    f(t) as usize + t.children.iter().map(|c| count(c, f)).sum::<usize>()
+}
+
+/// The café right after Alex delegated: the arm waits, the rover has the
+/// delegated subtree.
+fn cafe_mid_run() -> (Arc<hbt_protocol::Scenario>, Vec<(String, Subtree)>) {
+    let scn = Arc::new(hbt::builtin::load(scenarios_dir().join("cafe.toml").to_str().unwrap()).unwrap());
+    let Team {
+        mut sim,
+        mut agents,
+        mut alex,
+        ..
+    } = Team::assemble(&scn, 0).unwrap();
+    for p in alex.initialize().unwrap() {
+        agents[p.robot.index()].on_patch(&p);
+    }
+    for (i, a) in agents.iter_mut().enumerate() {
+        let rep = a.on_tick(&sim.tick_msg(RobotIdx(i as u16)));
+        alex.on_report(&rep);
+    }
+    for p in alex.end_tick().unwrap() {
+        assert!(agents[p.robot.index()].on_patch(&p).result.is_ok());
+    }
+    let trees = agents
+        .iter()
+        .map(|a| {
+            (
+                scn.domain.robots[a.robot().index()].name.clone(),
+                a.tree().snapshot(),
+            )
+        })
+        .collect();
+    (scn, trees)
+}
+
+#[test]
+fn exported_xml_reads_back_as_the_same_trees() {
+    let (scn, trees) = cafe_mid_run();
+    let d = &scn.domain;
+    assert_eq!(
+        count(&trees[0].1, &|n| matches!(n.kind, NodeKind::Wait { .. })),
+        1,
+        "the arm waits"
+    );
+    let refs: Vec<(&str, &Subtree)> = trees.iter().map(|(n, t)| (n.as_str(), t)).collect();
+    let xml = to_btcpp_xml(&refs, d);
+    assert!(xml.contains("<root BTCPP_format=\"4\""), "{xml}");
+    assert!(xml.contains("<BehaviorTree ID=\"arm\">") && xml.contains("<BehaviorTree ID=\"rover\">"));
+    assert!(
+        xml.contains("<WaitFor name=") && xml.contains("helper=\"rover\""),
+        "{xml}"
+    );
+    assert!(
+        xml.contains("delegated d1 from arm: on(bottle, counter)"),
+        "the delegated subtree is marked: {xml}"
+    );
+    assert!(
+        xml.contains("<TreeNodesModel>")
+            && xml.contains("<Action ID=\"PutOn\"><input_port name=\"robot\"/><input_port name=\"o\"/>"),
+        "{xml}"
+    );
+    let back = from_btcpp_xml(&xml, d).unwrap();
+    assert_eq!(back, trees);
+}
+
+#[test]
+fn negative_conditions_and_empty_roots_round_trip() {
+    // S1/T12 ends with `not closed(cabinet)` in the tree (under an Inverter).
+    let suites = hbt::builtin::paper_suites().unwrap();
+    let s = Arc::new(suites[0].iter().find(|s| s.name == "S1/T12").unwrap().clone());
+    let r = hbt::mission::run_in_process(s.clone(), &Default::default(), &mut |_| {}).unwrap();
+    let t = &r.final_trees[0].tree;
+    assert!(count(t, &|n| matches!(&n.kind, NodeKind::Condition(l) if !l.positive)) > 0);
+    let xml = to_btcpp_xml(&[("dog", t)], &s.domain);
+    assert!(xml.contains("<Inverter"), "{xml}");
+    assert_eq!(from_btcpp_xml(&xml, &s.domain).unwrap()[0].1, *t);
+    let empty = hbt_protocol::Tree::new().snapshot();
+    let xml = to_btcpp_xml(&[("dog", &empty)], &s.domain);
+    assert!(xml.contains("<AlwaysSuccess name=\"empty\"/>"));
+    assert_eq!(from_btcpp_xml(&xml, &s.domain).unwrap()[0].1, empty);
+}
+
+#[test]
+fn bad_xml_names_the_line() {
+    let (scn, _) = cafe_mid_run();
+    let d = &scn.domain;
+    let xml = "<root BTCPP_format=\"4\">\n  <BehaviorTree ID=\"arm\">\n    <Sequence>\n      <Teleport/>\n    </Sequence>\n  </BehaviorTree>\n</root>\n";
+    let e = from_btcpp_xml(xml, d).unwrap_err();
+    assert_eq!(e.line, 4, "{e}");
+    assert!(e.message.contains("unknown node type <Teleport>"), "{e}");
+    let e = from_btcpp_xml(
+        "<root BTCPP_format=\"4\"><BehaviorTree ID=\"ghost\"><Sequence/></BehaviorTree></root>",
+        d,
+    )
+    .unwrap_err();
+    assert!(
+        e.message.contains("names no robot") && e.message.contains("arm, rover"),
+        "{e}"
+    );
+    assert!(from_btcpp_xml("<root BTCPP_format=\"4\"><BehaviorTree", d).is_err());
+    // A foreign tree without our names still reads, with fresh ids.
+    let t = from_btcpp_xml("<root BTCPP_format=\"4\"><BehaviorTree ID=\"arm\"><Sequence><handempty a1=\"arm\"/></Sequence></BehaviorTree></root>", d).unwrap();
+    assert_eq!(t[0].1.children.len(), 1);
+}
+
+#[test]
+fn dot_and_mermaid_draw_every_node() {
+    let (scn, trees) = cafe_mid_run();
+    let d = &scn.domain;
+    for (name, t) in &trees {
+        let dot = to_dot(name, t, d);
+        assert!(dot.starts_with("digraph") && dot.trim_end().ends_with('}'));
+        assert_eq!(dot.matches(" -> ").count(), t.len() - 1, "one edge per child");
+        let mm = to_mermaid(t, d);
+        assert!(mm.starts_with("flowchart TD"));
+        assert_eq!(mm.matches(" --> ").count(), t.len() - 1);
+    }
+    assert!(
+        to_dot("rover", &trees[1].1, d).contains("#f6c28b"),
+        "the delegated subtree is filled"
+    );
+}
