@@ -23,7 +23,9 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum TreeCommand {
-    /// Read a BT.CPP v4 XML file and show or convert its trees.
+    /// Read a BT.CPP v4 XML file and show or convert its trees
+    /// (`hbt tree export` is the same, for converting).
+    #[command(alias = "export")]
     Show {
         /// The XML file.
         file: PathBuf,
