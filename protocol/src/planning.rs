@@ -342,6 +342,38 @@ impl Planner {
         Costs { cost, max }
     }
 
+    /// Whether `goal` is reachable from `state` in the relaxed sense (delete
+    /// effects ignored) using only the actions of robots not in `without`.
+    /// "No" is exact: then no plan without those robots exists.
+    pub fn relaxed_reachable_without(&self, state: &AtomSet, goal: &[Literal], without: &[RobotIdx]) -> bool {
+        let mut reached: Vec<bool> = self.lits.iter().map(|l| holds(state, l)).collect();
+        loop {
+            let mut changed = false;
+            for op in self.ops.iter().filter(|o| !without.contains(&o.action.robot)) {
+                if op.pre_ids.iter().all(|p| reached[*p as usize]) {
+                    for &e in &op.eff_ids {
+                        if !reached[e as usize] {
+                            reached[e as usize] = true;
+                            changed = true;
+                        }
+                    }
+                }
+            }
+            if !changed {
+                break;
+            }
+        }
+        goal.iter().all(|g| {
+            if self.domain.is_static(g.atom.pred) {
+                return holds(&self.statics, g);
+            }
+            match self.lit_ids.get(g) {
+                Some(&i) => reached[i as usize],
+                None => holds(state, g),
+            }
+        })
+    }
+
     /// The estimated cost of making `lit` true, given costs from [`Planner::h_add`]
     /// over `state`.
     pub fn cost(&self, costs: &Costs, state: &AtomSet, lit: &Literal) -> u32 {

@@ -22,6 +22,8 @@ pub struct Scenario {
     pub max_ticks: u32,
     /// Probability that an action fails when it completes (seeded).
     pub action_failure_p: f64,
+    /// For a suite's task: the robot kinds it cannot be done without.
+    pub needs: Vec<String>,
 }
 
 /// "Replace `atom` by the same atom with slot `slot` set to one of `choices`":

@@ -134,3 +134,38 @@ fn distributed_hbt_gives_the_in_process_result() {
         (dist.ticks, dist.actions, dist.delegations)
     );
 }
+
+#[test]
+fn tasks_really_need_the_kinds_they_name() {
+    let suites = hbt::builtin::paper_suites().unwrap();
+    let mut needing = [0usize; 3];
+    for (i, suite) in suites.iter().enumerate() {
+        for s in suite {
+            let d = &s.domain;
+            let sim = hbt_sim::Sim::new(Arc::new(s.clone()), 0);
+            let planner = hbt_protocol::planning::Planner::with_statics(d.clone(), &sim.statics()).unwrap();
+            assert!(
+                planner.relaxed_reachable_without(sim.state(), &s.goal, &[]),
+                "{} is solvable",
+                s.name
+            );
+            for kind in &s.needs {
+                let without: Vec<hbt_protocol::RobotIdx> = (0..d.robots.len() as u16)
+                    .map(hbt_protocol::RobotIdx)
+                    .filter(|r| &d.kinds[d.robots[r.index()].kind].name == kind)
+                    .collect();
+                assert!(
+                    !planner.relaxed_reachable_without(sim.state(), &s.goal, &without),
+                    "{} says it needs the {kind}, but the others can do it",
+                    s.name
+                );
+            }
+            needing[i] += !s.needs.is_empty() as usize;
+        }
+    }
+    assert_eq!(needing[0], 0);
+    assert!(
+        needing[1] >= 10 && needing[2] >= 10,
+        "a good share needs the extra kinds: {needing:?}"
+    );
+}

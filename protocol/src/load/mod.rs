@@ -95,25 +95,37 @@ pub fn load_suite_text(
         if one.goal.is_empty() {
             return Err(file.err_at(t.name.span(), format!("task `{}` has no goal", t.name.get_ref())));
         }
-        out.push(
-            Builder::new(
-                &file,
-                one,
-                kinds
-                    .iter()
-                    .map(|(f, k)| {
-                        (
-                            SourceFile {
-                                path: f.path.clone(),
-                                text: f.text.clone(),
-                            },
-                            k.clone(),
-                        )
-                    })
-                    .collect(),
-            )?
-            .build()?,
-        );
+        let needs: Vec<String> = t.needs.iter().map(|n| n.get_ref().clone()).collect();
+        for (n, raw) in needs.iter().zip(&t.needs) {
+            if !kinds.iter().any(|(_, k)| k.kind.get_ref() == n) {
+                let known: Vec<&str> = kinds.iter().map(|(_, k)| k.kind.get_ref().as_str()).collect();
+                let msg = format!(
+                    "task `{}` needs kind `{n}`, which no robot has (kinds: {})",
+                    t.name.get_ref(),
+                    known.join(", ")
+                );
+                return Err(file.err_at(raw.span(), msg));
+            }
+        }
+        let mut task = Builder::new(
+            &file,
+            one,
+            kinds
+                .iter()
+                .map(|(f, k)| {
+                    (
+                        SourceFile {
+                            path: f.path.clone(),
+                            text: f.text.clone(),
+                        },
+                        k.clone(),
+                    )
+                })
+                .collect(),
+        )?
+        .build()?;
+        task.needs = needs;
+        out.push(task);
     }
     Ok(out)
 }
@@ -785,6 +797,7 @@ impl<'a> Builder<'a> {
             visibility,
             max_ticks: self.raw.max_ticks,
             action_failure_p: p,
+            needs: Vec::new(),
         })
     }
 }

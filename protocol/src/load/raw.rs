@@ -163,9 +163,8 @@ pub(crate) struct RawTask {
     pub goal: Vec<S>,
     #[serde(default)]
     pub init: Vec<S>,
-    /// The robot kinds the task cannot be done without (documentation, checked
-    /// by the suite tests).
+    /// The robot kinds the task cannot be done without (the suite tests check
+    /// that it cannot be done without them).
     #[serde(default)]
-    #[allow(dead_code)]
     pub needs: Vec<S>,
 }
