@@ -148,6 +148,15 @@ enum Command {
         /// robot), and <robot>.dot and <robot>.mmd (Graphviz, Mermaid).
         #[arg(long)]
         export: Option<PathBuf>,
+        /// Save a record of the run here (record.jsonl: every message with its
+        /// tick, every tree version, every event); with --in-process.
+        #[arg(long, requires = "in_process")]
+        record: Option<PathBuf>,
+    },
+    /// Show a recorded run again (`hbt run --record DIR`), running nothing.
+    Replay {
+        /// The record's folder.
+        dir: PathBuf,
     },
     /// Trees saved as BehaviorTree.CPP XML (`hbt run --export`).
     Tree {
@@ -207,6 +216,7 @@ fn main() -> ExitCode {
             realtime,
             tick_ms,
             export,
+            record,
         } => {
             let scn = match load(&scenario) {
                 Ok(s) => s,
@@ -221,10 +231,11 @@ fn main() -> ExitCode {
                 exe: None,
                 realtime: realtime.then(|| Duration::from_millis(tick_ms)),
             };
-            rt.block_on(run(scn, in_process, &launch, json, quiet, export))
+            rt.block_on(run(scn, in_process, &launch, json, quiet, export, record))
         }
         Command::Bench { what } => bench(what),
         Command::Tree { what } => tree(what),
+        Command::Replay { dir } => replay(&dir),
         Command::Sim(a) => role(&rt, &a, "sim", |bus, scn, print| {
             Box::pin(async move {
                 hbt::net::run_sim(
@@ -339,6 +350,7 @@ async fn run(
     json: bool,
     quiet: bool,
     export: Option<PathBuf>,
+    record: Option<PathBuf>,
 ) -> anyhow::Result<bool> {
     let d = scn.domain.clone();
     if !quiet {
@@ -367,6 +379,7 @@ async fn run(
         let opts = MissionOptions {
             seed: launch.seed,
             max_ticks: launch.max_ticks,
+            record: record.is_some(),
         };
         run_in_process(scn.clone(), &opts, &mut |e| {
             if !quiet {
@@ -378,6 +391,22 @@ async fn run(
         hbt::net::run_distributed(scn.clone(), launch).await?
     };
     print!("{}", hbt::report::final_report(&result, &d));
+    if let Some(dir) = record {
+        std::fs::create_dir_all(&dir).with_context(|| format!("cannot create {}", dir.display()))?;
+        let mut out = serde_json::to_string(
+            &serde_json::json!({ "scenario": launch.scenario_arg, "seed": launch.seed }),
+        )?;
+        out.push('\n');
+        for e in &result.record {
+            out.push_str(&serde_json::to_string(e)?);
+            out.push('\n');
+        }
+        out.push_str(&serde_json::to_string(&serde_json::json!({ "result": &result }))?);
+        out.push('\n');
+        let file = dir.join("record.jsonl");
+        std::fs::write(&file, out).with_context(|| format!("cannot write {}", file.display()))?;
+        println!("recorded {} entries in {}", result.record.len(), file.display());
+    }
     if let Some(dir) = export {
         use hbt_protocol::interchange::{to_btcpp_xml, to_dot, to_mermaid};
         std::fs::create_dir_all(&dir).with_context(|| format!("cannot create {}", dir.display()))?;
@@ -514,4 +543,71 @@ fn tree(what: TreeCommand) -> anyhow::Result<bool> {
         other => anyhow::bail!("unknown format `{other}` (formats: text, xml, dot, mermaid)"),
     }
     Ok(true)
+}
+
+/// Reads `DIR/record.jsonl` and prints the run again: its events in order,
+/// every robot's last tree, the summary.
+fn replay(dir: &std::path::Path) -> anyhow::Result<bool> {
+    use hbt::mission::RecordEntry;
+    let file = dir.join("record.jsonl");
+    let text = std::fs::read_to_string(&file).with_context(|| format!("cannot read {}", file.display()))?;
+    let mut lines = text.lines().enumerate();
+    let (_, head) = lines
+        .next()
+        .ok_or_else(|| anyhow::anyhow!("{}: empty record", file.display()))?;
+    let head: serde_json::Value =
+        serde_json::from_str(head).with_context(|| format!("{}:1: not a record header", file.display()))?;
+    let scenario = head["scenario"]
+        .as_str()
+        .ok_or_else(|| anyhow::anyhow!("{}:1: no scenario", file.display()))?;
+    let scn = hbt::builtin::load(scenario)?;
+    let d = &scn.domain;
+    println!("replay of {} (seed {})", scn.name, head["seed"]);
+    let mut trees: std::collections::BTreeMap<String, (u64, hbt_protocol::Subtree)> = Default::default();
+    let mut result: Option<serde_json::Value> = None;
+    let (mut messages, mut versions) = (0, 0);
+    for (i, line) in lines {
+        let v: serde_json::Value =
+            serde_json::from_str(line).with_context(|| format!("{}:{}: not JSON", file.display(), i + 1))?;
+        if let Some(r) = v.get("result") {
+            result = Some(r.clone());
+            continue;
+        }
+        let e: RecordEntry = serde_json::from_value(v)
+            .with_context(|| format!("{}:{}: not a record entry", file.display(), i + 1))?;
+        match e {
+            RecordEntry::Event { event } => println!("{}", event.describe(d)),
+            RecordEntry::Tree {
+                robot, version, tree, ..
+            } => {
+                versions += 1;
+                trees.insert(robot, (version, tree));
+            }
+            RecordEntry::Message { .. } => messages += 1,
+        }
+    }
+    println!("\n== final trees ==");
+    for r in &d.robots {
+        let (version, tree) = trees
+            .get(&r.name)
+            .cloned()
+            .unwrap_or((0, hbt_protocol::Tree::new().snapshot()));
+        println!("{} (version {version}, {} nodes):", r.name, tree.len());
+        for line in hbt_protocol::render::tree_text(&tree, d).lines() {
+            println!("  {line}");
+        }
+    }
+    let result = result
+        .ok_or_else(|| anyhow::anyhow!("{}: the record has no result line (cut short?)", file.display()))?;
+    println!(
+        "\n== summary ==\n{}: {}",
+        if result["success"] == true {
+            "SUCCESS"
+        } else {
+            "FAILURE"
+        },
+        result["reason"].as_str().unwrap_or("")
+    );
+    println!("{messages} messages and {versions} tree versions recorded");
+    Ok(result["success"] == true)
 }

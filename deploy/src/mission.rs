@@ -23,10 +23,76 @@ pub struct MissionOptions {
     pub seed: u64,
     /// Overrides the scenario's `max_ticks`.
     pub max_ticks: Option<u32>,
+    /// Keep every message, tree version and event in `MissionResult::record`.
+    pub record: bool,
+}
+
+/// One line of a run record (`hbt run --record DIR`, `hbt replay DIR`).
+#[derive(Clone, Debug, Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum RecordEntry {
+    /// A message between roles, in the order the driver passed it.
+    Message {
+        tick: u64,
+        from: String,
+        to: String,
+        message: hbt_protocol::message::Message,
+    },
+    /// A robot's tree after it changed.
+    Tree {
+        tick: u64,
+        robot: String,
+        version: u64,
+        tree: Subtree,
+    },
+    /// What the run printed.
+    Event { event: Event },
+}
+
+/// Collects the record when asked to; costs nothing otherwise.
+struct Recorder {
+    entries: Option<Vec<RecordEntry>>,
+    versions: Vec<u64>,
+}
+
+impl Recorder {
+    fn msg(
+        &mut self,
+        tick: u64,
+        from: &str,
+        to: &str,
+        message: impl FnOnce() -> hbt_protocol::message::Message,
+    ) {
+        if let Some(e) = &mut self.entries {
+            e.push(RecordEntry::Message {
+                tick,
+                from: from.into(),
+                to: to.into(),
+                message: message(),
+            });
+        }
+    }
+
+    fn trees(&mut self, tick: u64, d: &Domain, agents: &[Agent<SimAdapter>]) {
+        let Some(e) = &mut self.entries else { return };
+        for a in agents {
+            let i = a.robot().index();
+            if self.versions[i] != a.tree().version() {
+                self.versions[i] = a.tree().version();
+                let robot = d.robots[i].name.clone();
+                e.push(RecordEntry::Tree {
+                    tick,
+                    robot,
+                    version: a.tree().version(),
+                    tree: a.tree().snapshot(),
+                });
+            }
+        }
+    }
 }
 
 /// Something that happened during a run, in order.
-#[derive(Clone, Debug, PartialEq, Eq)]
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, serde::Deserialize)]
 pub enum Event {
     Initialized {
         robot: RobotIdx,
@@ -211,6 +277,9 @@ pub struct MissionResult {
     /// Completed actions with their tick, in order.
     #[serde(skip)]
     pub completed: Vec<(u64, GroundAction)>,
+    /// With `MissionOptions::record`: every message, tree version and event.
+    #[serde(skip)]
+    pub record: Vec<RecordEntry>,
 }
 
 /// The team's planner over the fixed facts a `Join` carries.
@@ -261,6 +330,19 @@ pub fn run_in_process(
     on_event: &mut dyn FnMut(&Event),
 ) -> Result<MissionResult, PlanningError> {
     let d = scenario.domain.clone();
+    let mut rec = Recorder {
+        entries: opts.record.then(Vec::new),
+        versions: vec![0; d.robots.len()],
+    };
+    let recording = opts.record;
+    let mut events: Vec<Event> = Vec::new();
+    let mut on_event = |e: &Event| {
+        if recording {
+            events.push(e.clone());
+        }
+        on_event(e)
+    };
+    let on_event: &mut dyn FnMut(&Event) = &mut on_event;
     let Team {
         mut sim,
         robots,
@@ -268,9 +350,15 @@ pub fn run_in_process(
         mut alex,
     } = Team::assemble(&scenario, opts.seed)?;
     let max_ticks = opts.max_ticks.unwrap_or(scenario.max_ticks) as u64;
+    let name = |r: RobotIdx| d.robots[r.index()].name.clone();
+    for &r in &robots {
+        rec.msg(0, "sim", &name(r), || {
+            hbt_protocol::message::Message::Join(sim.join_msg(r))
+        });
+    }
     let mut outcome: Option<(bool, String)> = None;
     match alex.initialize() {
-        Ok(patches) => deliver(&patches, &mut agents, &mut alex, 0, on_event),
+        Ok(patches) => deliver(&patches, &mut agents, &mut alex, 0, on_event, &mut rec, &d),
         Err(f) => outcome = Some((false, f.reason)),
     }
     emit_decisions(&mut alex, 0, on_event);
@@ -293,25 +381,54 @@ pub fn run_in_process(
         }
         for (r, agent) in robots.iter().zip(agents.iter_mut()) {
             let msg = sim.tick_msg(*r);
+            rec.msg(tick, "sim", &name(*r), || {
+                hbt_protocol::message::Message::Tick(msg.clone())
+            });
             let rep = agent.on_tick(&msg);
             emit_report(&rep, on_event);
-            for cmd in agent.adapter_mut().take_commands() {
+            let cmds = agent.adapter_mut().take_commands();
+            rec.msg(tick, &name(*r), "sim", || {
+                hbt_protocol::message::Message::Commands(hbt_protocol::message::Commands {
+                    robot: *r,
+                    tick,
+                    after_patch: false,
+                    cmds: cmds.clone(),
+                })
+            });
+            for cmd in cmds {
                 for e in sim.on_command(cmd) {
                     emit_sim(e, tick, on_event);
                 }
             }
+            rec.msg(tick, &name(*r), "alex", || {
+                hbt_protocol::message::Message::Report(rep.clone())
+            });
             alex.on_report(&rep);
         }
+        rec.trees(tick, &d, &agents);
         match alex.end_tick() {
             Ok(patches) => {
                 emit_decisions(&mut alex, tick, on_event);
-                deliver(&patches, &mut agents, &mut alex, tick, on_event);
+                deliver(&patches, &mut agents, &mut alex, tick, on_event, &mut rec, &d);
                 // Halts caused by patches go to the sim before it advances.
                 for agent in agents.iter_mut() {
-                    for cmd in agent.adapter_mut().take_commands() {
+                    let cmds = agent.adapter_mut().take_commands();
+                    if !cmds.is_empty() {
+                        let robot = agent.robot();
+                        rec.msg(tick, &name(robot), "sim", || {
+                            hbt_protocol::message::Message::Commands(hbt_protocol::message::Commands {
+                                robot,
+                                tick,
+                                after_patch: true,
+                                cmds: cmds.clone(),
+                            })
+                        });
+                    }
+                    for cmd in cmds {
                         sim.on_command(cmd);
                     }
                 }
+                rec.trees(tick, &d, &agents);
             }
             Err(f) => {
                 emit_decisions(&mut alex, tick, on_event);
@@ -349,6 +466,13 @@ pub fn run_in_process(
         tree_nodes: final_trees.iter().map(|t| (t.robot.clone(), t.nodes)).collect(),
         final_trees,
         completed: sim.completed().to_vec(),
+        record: rec
+            .entries
+            .map(|mut e| {
+                e.extend(events.into_iter().map(|event| RecordEntry::Event { event }));
+                e
+            })
+            .unwrap_or_default(),
     })
 }
 
@@ -358,9 +482,18 @@ fn deliver(
     alex: &mut Alex,
     tick: u64,
     on_event: &mut dyn FnMut(&Event),
+    rec: &mut Recorder,
+    d: &Domain,
 ) {
     for p in patches {
+        let robot = d.robots[p.robot.index()].name.clone();
+        rec.msg(tick, "alex", &robot, || {
+            hbt_protocol::message::Message::Patch(p.clone())
+        });
         let ack = agents[p.robot.index()].on_patch(p);
+        rec.msg(tick, &robot, "alex", || {
+            hbt_protocol::message::Message::Ack(ack.clone())
+        });
         if let Err(e) = &ack.result {
             on_event(&Event::PatchRefused {
                 tick,

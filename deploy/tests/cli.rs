@@ -159,3 +159,49 @@ fn export_writes_trees_that_tree_show_reads_back() {
         stderr(&o)
     );
 }
+
+#[test]
+fn a_recorded_run_replays_without_running() {
+    let dir = tempfile::tempdir().unwrap();
+    let rec = dir.path().join("rec");
+    let o = hbt(&["run", "cafe", "--in-process", "--record", rec.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let live = stdout(&o);
+    let text = std::fs::read_to_string(rec.join("record.jsonl")).unwrap();
+    assert!(text.lines().count() > 50);
+    for kind in [
+        "\"message\"",
+        "\"tree\"",
+        "\"event\"",
+        "\"Patch\"",
+        "\"Report\"",
+        "\"Tick\"",
+        "\"Ack\"",
+        "\"result\"",
+    ] {
+        assert!(text.contains(kind), "{kind} in the record");
+    }
+    let o = hbt(&["replay", rec.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let replay = stdout(&o);
+    // The same event lines, and the same final trees, as the live run.
+    let events = |s: &str| {
+        s.lines()
+            .filter(|l| l.starts_with("[t=") || l.starts_with("[init]"))
+            .map(String::from)
+            .collect::<Vec<_>>()
+    };
+    assert_eq!(events(&replay), events(&live));
+    let trees =
+        |s: &str| s[s.find("== final trees ==").unwrap()..s.find("== summary ==").unwrap()].to_string();
+    assert_eq!(trees(&replay), trees(&live));
+    // A broken record names the line.
+    std::fs::write(
+        rec.join("record.jsonl"),
+        text.lines().take(3).collect::<Vec<_>>().join("\n") + "\n{oops\n",
+    )
+    .unwrap();
+    let o = hbt(&["replay", rec.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("record.jsonl:4: not JSON"), "{}", stderr(&o));
+}

@@ -75,6 +75,7 @@ pub fn run(s: Scenario, seed: u64) -> Run {
         &MissionOptions {
             seed,
             max_ticks: None,
+            record: false,
         },
         &mut |e| events.push(e.clone()),
     )

@@ -32,6 +32,7 @@ fn in_process(name: &str, seed: u64) -> MissionResult {
         &MissionOptions {
             seed,
             max_ticks: None,
+            record: false,
         },
         &mut |_| {},
     )

@@ -199,6 +199,7 @@ pub fn run_one(s: &Arc<Scenario>, trial: u32, method: Method, opts: &BenchOption
                     &MissionOptions {
                         seed,
                         max_ticks: None,
+                        record: false,
                     },
                     &mut |_| {},
                 )
