@@ -196,6 +196,15 @@ fn load(arg: &str) -> Result<Arc<Scenario>, ExitCode> {
 /// Exit codes: 0 the mission succeeded, 1 it failed, 2 bad input or a
 /// process that could not do its part.
 fn main() -> ExitCode {
+    // Rust ignores SIGPIPE, so `hbt replay DIR | head` would panic on the
+    // closed pipe; the default action ends the process quietly, as a Unix
+    // tool should (and a child whose launcher is gone ends too).
+    #[cfg(unix)]
+    // SAFETY: setting a signal's disposition to its default before any other
+    // thread exists has no preconditions.
+    unsafe {
+        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
+    }
     let cli = Cli::parse();
     let rt = match tokio::runtime::Runtime::new() {
         Ok(rt) => rt,
