@@ -22,6 +22,15 @@ pub fn shipped(name: &str) -> String {
 /// Writes `text` as a scenario file in a fresh temporary directory whose
 /// `robots` link points at the shipped robot files, and loads it.
 pub fn load_variant(text: &str) -> (tempfile::TempDir, Result<Scenario, hbt_protocol::load::LoadError>) {
+    let (dir, file) = write_variant(text);
+    let s = hbt_protocol::load::load_scenario(&file, hbt::builtin::options());
+    (dir, s)
+}
+
+/// Writes `text` as `variant.toml` in a fresh temporary directory, with
+/// `robot_dir` pointing at the shipped robot files; returns the directory
+/// (removed on drop) and the file.
+pub fn write_variant(text: &str) -> (tempfile::TempDir, PathBuf) {
     let dir = tempfile::tempdir().expect("temp dir");
     let robots = Path::new(env!("CARGO_MANIFEST_DIR")).join("../deploy/robots");
     let file = dir.path().join("variant.toml");
@@ -30,8 +39,35 @@ pub fn load_variant(text: &str) -> (tempfile::TempDir, Result<Scenario, hbt_prot
         robots.canonicalize().expect("robots dir").display().to_string()
     );
     std::fs::write(&file, text).expect("write scenario");
-    let s = hbt_protocol::load::load_scenario(&file, hbt::builtin::options());
-    (dir, s)
+    (dir, file)
+}
+
+/// Runs `hbt <args>` (which must include `--json`), asserts it exits 0, and
+/// returns the JSON summary on the last line of its stdout.
+pub fn run_json(args: &[&str]) -> serde_json::Value {
+    let out = std::process::Command::new(hbt_binary())
+        .args(args)
+        .output()
+        .expect("run hbt");
+    assert_eq!(
+        out.status.code(),
+        Some(0),
+        "hbt {}: {}",
+        args.join(" "),
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    serde_json::from_str(stdout.lines().last().expect("a last line")).expect("JSON on the last line")
+}
+
+/// The café with every role joined and Alex's initial patches applied.
+pub fn cafe_initialized() -> (Arc<Scenario>, hbt::mission::Team) {
+    let scn = Arc::new(hbt::builtin::load(scenarios_dir().join("cafe.toml").to_str().unwrap()).unwrap());
+    let mut team = hbt::mission::Team::assemble(&scn, 0).expect("plannable");
+    for p in team.alex.initialize().expect("the café initializes") {
+        assert!(team.agents[p.robot.index()].on_patch(&p).result.is_ok());
+    }
+    (scn, team)
 }
 
 /// What a run gave: the result, every event in order, and the domain to

@@ -4,7 +4,7 @@
 
 use hbt::mission::{MissionOptions, MissionResult, run_in_process};
 use hbt::net::{LaunchOptions, run_distributed};
-use hbt_tests::{Processes, free_port, hbt_binary, scenarios_dir};
+use hbt_tests::{Processes, free_port, hbt_binary, run_json, scenarios_dir, write_variant};
 use std::sync::Arc;
 use std::time::Duration;
 
@@ -435,32 +435,9 @@ fn ctrl_c_ends_every_process() {
 
 #[test]
 fn a_finished_run_leaves_no_process_behind() {
-    let dir = tempfile::tempdir().unwrap();
-    let file = dir.path().join("cafe_copy.toml");
-    let robots = scenarios_dir().join("../robots").canonicalize().unwrap();
-    let text = format!(
-        "robot_dir = {:?}\n{}",
-        robots.to_str().unwrap(),
-        std::fs::read_to_string(scenarios_dir().join("cafe.toml")).unwrap()
-    );
-    std::fs::write(&file, text).unwrap();
+    let (_dir, file) = write_variant(&std::fs::read_to_string(scenarios_dir().join("cafe.toml")).unwrap());
     let path = file.to_str().unwrap().to_string();
-    let out = std::process::Command::new(hbt_binary())
-        .args(["run", &path, "-q", "--json"])
-        .output()
-        .unwrap();
-    assert_eq!(
-        out.status.code(),
-        Some(0),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let last = String::from_utf8_lossy(&out.stdout)
-        .lines()
-        .last()
-        .unwrap()
-        .to_string();
-    let v: serde_json::Value = serde_json::from_str(&last).unwrap();
+    let v = run_json(&["run", &path, "-q", "--json"]);
     assert_eq!(v["success"], true);
     assert_eq!(v["delegations"], 1);
     assert!(processes_mentioning(&path).is_empty());
@@ -472,32 +449,18 @@ fn free_running_clock_completes_the_mission() {
     // takes more ticks, so the bound is generous; the test checks the outcome.
     for (name, tick_ms) in [("cafe", 20), ("apple_handover", 5)] {
         let path = scenarios_dir().join(format!("{name}.toml"));
-        let out = std::process::Command::new(hbt_binary())
-            .args([
-                "run",
-                path.to_str().unwrap(),
-                "--realtime",
-                "--tick-ms",
-                &tick_ms.to_string(),
-                "--max-ticks",
-                "5000",
-                "-q",
-                "--json",
-            ])
-            .output()
-            .unwrap();
-        assert_eq!(
-            out.status.code(),
-            Some(0),
-            "{name}: {}",
-            String::from_utf8_lossy(&out.stderr)
-        );
-        let last = String::from_utf8_lossy(&out.stdout)
-            .lines()
-            .last()
-            .unwrap()
-            .to_string();
-        let v: serde_json::Value = serde_json::from_str(&last).unwrap();
+        let t = tick_ms.to_string();
+        let v = run_json(&[
+            "run",
+            path.to_str().unwrap(),
+            "--realtime",
+            "--tick-ms",
+            &t,
+            "--max-ticks",
+            "5000",
+            "-q",
+            "--json",
+        ]);
         assert_eq!(v["success"], true, "{name}");
     }
 }

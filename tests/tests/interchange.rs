@@ -4,7 +4,7 @@
 use hbt::mission::Team;
 use hbt_protocol::interchange::{from_btcpp_xml, to_btcpp_xml, to_dot, to_mermaid};
 use hbt_protocol::{NodeKind, RobotIdx, Subtree};
-use hbt_tests::scenarios_dir;
+use hbt_tests::cafe_initialized;
 use std::sync::Arc;
 
 fn count(t: &Subtree, f: &dyn Fn(&Subtree) -> bool) -> usize {
@@ -14,16 +14,15 @@ fn count(t: &Subtree, f: &dyn Fn(&Subtree) -> bool) -> usize {
 /// The café right after Alex delegated: the arm waits, the rover has the
 /// delegated subtree.
 fn cafe_mid_run() -> (Arc<hbt_protocol::Scenario>, Vec<(String, Subtree)>) {
-    let scn = Arc::new(hbt::builtin::load(scenarios_dir().join("cafe.toml").to_str().unwrap()).unwrap());
-    let Team {
-        mut sim,
-        mut agents,
-        mut alex,
-        ..
-    } = Team::assemble(&scn, 0).unwrap();
-    for p in alex.initialize().unwrap() {
-        agents[p.robot.index()].on_patch(&p);
-    }
+    let (
+        scn,
+        Team {
+            mut sim,
+            mut agents,
+            mut alex,
+            ..
+        },
+    ) = cafe_initialized();
     for (i, a) in agents.iter_mut().enumerate() {
         let rep = a.on_tick(&sim.tick_msg(RobotIdx(i as u16)));
         alex.on_report(&rep);

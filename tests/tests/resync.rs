@@ -6,21 +6,20 @@ use hbt::mission::Team;
 use hbt_protocol::message::PatchMsg;
 use hbt_protocol::tree::{IdAllocator, NodeTag};
 use hbt_protocol::{NodeId, NodeKind, Patch, PatchError, PatchOp, RobotIdx, Subtree};
-use hbt_tests::scenarios_dir;
+use hbt_tests::{cafe_initialized, scenarios_dir};
 use std::sync::Arc;
 
 #[test]
 fn stale_patch_is_resynced_and_resent() {
-    let scn = Arc::new(hbt::builtin::load(scenarios_dir().join("cafe.toml").to_str().unwrap()).unwrap());
-    let Team {
-        mut sim,
-        mut agents,
-        mut alex,
-        ..
-    } = Team::assemble(&scn, 0).unwrap();
-    for p in alex.initialize().unwrap() {
-        assert!(agents[p.robot.index()].on_patch(&p).result.is_ok());
-    }
+    let (
+        _,
+        Team {
+            mut sim,
+            mut agents,
+            mut alex,
+            ..
+        },
+    ) = cafe_initialized();
     let report = agents[0].on_tick(&sim.tick_msg(RobotIdx(0)));
     alex.on_report(&report);
     let patches = alex.end_tick().unwrap();
