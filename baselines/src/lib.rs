@@ -8,4 +8,4 @@ pub mod optimal;
 
 pub use mcts::{MctsConfig, MctsOutcome, run_mcts};
 pub use model::Model;
-pub use optimal::{Optimum, optimal_actions, optimal_ticks};
+pub use optimal::{Optimum, optimal_action_plan, optimal_actions, optimal_actions_within, optimal_ticks};

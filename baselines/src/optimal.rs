@@ -41,27 +41,42 @@ impl Optimum {
     }
 }
 
-fn astar(model: &Model, init: &AtomSet, successors: impl Fn(&AtomSet) -> Vec<AtomSet>) -> Optimum {
+/// A* over states; `successors` gives each next state with the action that
+/// leads there. Returns the optimum and, when found, one optimal plan.
+fn astar<L: Clone>(
+    model: &Model,
+    init: &AtomSet,
+    budget: usize,
+    successors: impl Fn(&AtomSet) -> Vec<(AtomSet, L)>,
+) -> (Optimum, Vec<L>) {
     let mut best: HashMap<AtomSet, u32> = HashMap::new();
     let mut open = BinaryHeap::new();
-    let mut states: Vec<AtomSet> = vec![init.clone()];
+    // Every state pushed, with its parent and the action from there.
+    let mut states: Vec<(AtomSet, Option<(usize, L)>)> = vec![(init.clone(), None)];
     best.insert(init.clone(), 0);
     open.push((Reverse(model.h_max(init)), 0u32, 0usize));
     let mut expanded = 0;
     while let Some((Reverse(f), g, i)) = open.pop() {
-        let s = states[i].clone();
+        let s = states[i].0.clone();
         if best.get(&s).is_some_and(|b| *b < g) {
             continue; // A stale queue entry.
         }
         if model.goal_holds(&s) {
-            return Optimum::Found { cost: g, expanded };
+            let mut plan = Vec::new();
+            let mut at = i;
+            while let Some((p, l)) = &states[at].1 {
+                plan.push(l.clone());
+                at = *p;
+            }
+            plan.reverse();
+            return (Optimum::Found { cost: g, expanded }, plan);
         }
         expanded += 1;
-        if expanded > MAX_EXPANSIONS {
+        if expanded > budget {
             // With a consistent heuristic the popped f is a lower bound.
-            return Optimum::Budget { bound: f };
+            return (Optimum::Budget { bound: f }, Vec::new());
         }
-        for n in successors(&s) {
+        for (n, label) in successors(&s) {
             let g2 = g + 1;
             if best.get(&n).is_some_and(|b| *b <= g2) {
                 continue;
@@ -71,20 +86,34 @@ fn astar(model: &Model, init: &AtomSet, successors: impl Fn(&AtomSet) -> Vec<Ato
                 continue;
             }
             best.insert(n.clone(), g2);
-            states.push(n);
+            states.push((n, Some((i, label))));
             open.push((Reverse(g2 + h), g2, states.len() - 1));
         }
     }
-    Optimum::Unreachable { expanded }
+    (Optimum::Unreachable { expanded }, Vec::new())
 }
 
 /// The fewest actions that reach the goal (one action a step).
 pub fn optimal_actions(model: &Model, init: &AtomSet) -> Optimum {
-    astar(model, init, |s| {
+    optimal_actions_within(model, init, MAX_EXPANSIONS)
+}
+
+/// [`optimal_actions`] with a budget of `budget` expanded states.
+pub fn optimal_actions_within(model: &Model, init: &AtomSet, budget: usize) -> Optimum {
+    optimal_action_plan(model, init, budget).0
+}
+
+/// The fewest actions and one plan that achieves them (empty unless found).
+pub fn optimal_action_plan(
+    model: &Model,
+    init: &AtomSet,
+    budget: usize,
+) -> (Optimum, Vec<hbt_protocol::GroundAction>) {
+    astar(model, init, budget, |s| {
         let mut out = Vec::new();
         for r in 0..model.per_robot.len() {
             for a in model.applicable(s, r) {
-                out.push(model.step(s, &[Some(a)]).0);
+                out.push((model.step(s, &[Some(a)]).0, a.clone()));
             }
         }
         out

@@ -4,6 +4,7 @@
 
 pub mod bench;
 pub mod builtin;
+pub mod coherent;
 pub mod mission;
 pub mod net;
 pub mod report;

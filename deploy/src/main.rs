@@ -70,6 +70,40 @@ enum BenchCommand {
         #[arg(long)]
         distributed: bool,
     },
+    /// COHERENT's tasks (a task file such as ../shared/coherent/env0.json):
+    /// hbt and the optimum against each task's ground truth.
+    Coherent {
+        /// COHERENT task files (JSON).
+        #[arg(required = true)]
+        files: Vec<PathBuf>,
+        /// Comma-separated: hbt, optimal.
+        #[arg(long, default_value = "hbt,optimal")]
+        methods: String,
+        /// Only these task ids.
+        #[arg(long, value_delimiter = ',')]
+        tasks: Vec<u32>,
+        /// States the optimal search may expand per task.
+        #[arg(long, default_value_t = hbt::bench::coherent::OPTIMAL_BUDGET)]
+        optimal_budget: usize,
+        /// Write records.json and summary.json here.
+        #[arg(long)]
+        out: Option<PathBuf>,
+    },
+}
+
+#[derive(Subcommand)]
+enum ImportCommand {
+    /// COHERENT task files -> hbt scenario files (+ the COHERENT robot kinds).
+    Coherent {
+        /// A COHERENT task file (JSON).
+        file: PathBuf,
+        /// Only these task ids (repeatable or comma-separated).
+        #[arg(long, value_delimiter = ',')]
+        task: Vec<u32>,
+        /// The folder to write to.
+        #[arg(long)]
+        out: PathBuf,
+    },
 }
 
 /// What every role needs: the scenario, the mission, the network.
@@ -163,6 +197,11 @@ enum Command {
         #[command(subcommand)]
         what: TreeCommand,
     },
+    /// Convert another benchmark's tasks to hbt scenarios.
+    Import {
+        #[command(subcommand)]
+        what: ImportCommand,
+    },
     /// Benchmarks.
     Bench {
         #[command(subcommand)]
@@ -243,6 +282,7 @@ fn main() -> ExitCode {
             rt.block_on(run(scn, in_process, &launch, json, quiet, export, record))
         }
         Command::Bench { what } => bench(what),
+        Command::Import { what } => import(what),
         Command::Tree { what } => tree(what),
         Command::Replay { dir } => replay(&dir),
         Command::Sim(a) => role(&rt, &a, "sim", |bus, scn, print| {
@@ -447,17 +487,36 @@ async fn run(
 fn bench(what: BenchCommand) -> anyhow::Result<bool> {
     use hbt::bench::{BenchOptions, Method, output, run_paper};
     use std::io::Write;
-    let BenchCommand::Paper {
-        methods,
-        trials,
-        tasks,
-        suite,
-        out,
-        disturb,
-        rollouts,
-        depth,
-        distributed,
-    } = what;
+    let (methods, trials, tasks, suite, out, disturb, rollouts, depth, distributed) = match what {
+        BenchCommand::Paper {
+            methods,
+            trials,
+            tasks,
+            suite,
+            out,
+            disturb,
+            rollouts,
+            depth,
+            distributed,
+        } => (
+            methods,
+            trials,
+            tasks,
+            suite,
+            out,
+            disturb,
+            rollouts,
+            depth,
+            distributed,
+        ),
+        BenchCommand::Coherent {
+            files,
+            methods,
+            tasks,
+            optimal_budget,
+            out,
+        } => return bench_coherent(files, &methods, tasks, optimal_budget, out),
+    };
     let methods = methods
         .split(',')
         .map(|m| Method::parse(m.trim()))
@@ -522,6 +581,63 @@ fn bench(what: BenchCommand) -> anyhow::Result<bool> {
         );
     }
     Ok(true)
+}
+
+fn bench_coherent(
+    files: Vec<PathBuf>,
+    methods: &str,
+    tasks: Vec<u32>,
+    optimal_budget: usize,
+    out: Option<PathBuf>,
+) -> anyhow::Result<bool> {
+    use hbt::bench::coherent::{CoherentOptions, run_files, summarize, table};
+    use std::io::Write;
+    let mut opts = CoherentOptions {
+        run_hbt: false,
+        run_optimal: false,
+        tasks,
+        optimal_budget,
+    };
+    for m in methods.split(',').map(str::trim) {
+        match m {
+            "hbt" => opts.run_hbt = true,
+            "optimal" => opts.run_optimal = true,
+            other => anyhow::bail!("unknown method `{other}` for COHERENT (methods: hbt, optimal)"),
+        }
+    }
+    let files = files
+        .iter()
+        .map(|f| Ok((hbt::coherent::file_stem(f), hbt::coherent::read_tasks(f)?)))
+        .collect::<anyhow::Result<Vec<_>>>()?;
+    let t0 = std::time::Instant::now();
+    let records = run_files(&files, &opts, &mut |done, total, r| {
+        eprint!("\r{done}/{total} {} task {:<4}", r.file, r.task_id);
+        let _ = std::io::stderr().flush();
+    });
+    eprintln!("\n{} tasks in {:.1} s", records.len(), t0.elapsed().as_secs_f64());
+    print!("{}", table(&records));
+    if let Some(dir) = out {
+        std::fs::create_dir_all(&dir).with_context(|| format!("cannot create {}", dir.display()))?;
+        std::fs::write(dir.join("records.json"), serde_json::to_string_pretty(&records)?)?;
+        std::fs::write(
+            dir.join("summary.json"),
+            serde_json::to_string_pretty(&summarize(&records))?,
+        )?;
+        println!("wrote records.json and summary.json to {}", dir.display());
+    }
+    Ok(true)
+}
+
+fn import(what: ImportCommand) -> anyhow::Result<bool> {
+    let ImportCommand::Coherent { file, task, out } = what;
+    let hbt::coherent::Imported { written, failed } = hbt::coherent::import(&file, &task, &out)?;
+    for f in &written {
+        println!("wrote {}", f.display());
+    }
+    for (_, e) in &failed {
+        eprintln!("hbt: not converted: {e}");
+    }
+    Ok(failed.is_empty())
 }
 
 fn tree(what: TreeCommand) -> anyhow::Result<bool> {

@@ -2,6 +2,7 @@
 //! 5 seeded trials each) for hbt, the optimum and MCTS, with the paper's
 //! tables, JSON, CSV and an SVG chart.
 
+pub mod coherent;
 pub mod output;
 pub mod paper;
 
