@@ -4,7 +4,7 @@
 
 use crate::adapter::RobotAdapter;
 use crate::engine::Engine;
-use crate::extension::{ancestor_conditions, extend_locally, resolve_conflict};
+use crate::extension::{ancestor_conditions, extend_locally, reground, resolve_conflict};
 use hbt_protocol::belief::Belief;
 use hbt_protocol::message::{
     CallHelp, FailureNode, Join, LocalExtension, PatchAck, PatchMsg, TickMsg, TickReport,
@@ -125,6 +125,26 @@ impl<A: RobotAdapter> Agent<A> {
         }
     }
 
+    /// The conditions this robot achieved for others and must keep: those of
+    /// the delegated expansions in its tree that hold now. Alex removes such
+    /// an expansion once the requester no longer needs the condition (its own
+    /// step that needed it is done); until then the robot starts no action
+    /// that would undo it (it waits instead), so the helper's own work cannot
+    /// take away what the requester is about to use.
+    fn protected(&self) -> Vec<hbt_protocol::Literal> {
+        self.tree
+            .preorder()
+            .into_iter()
+            .filter_map(|s| match &self.tree.slot(s).tag {
+                hbt_protocol::tree::NodeTag::Expansion {
+                    condition,
+                    by: hbt_protocol::tree::ExpandedBy::Delegated { .. },
+                } if hbt_protocol::action::holds(self.belief.state(), condition) => Some(*condition),
+                _ => None,
+            })
+            .collect()
+    }
+
     /// One tick: update the belief, tick the tree, extend it locally while the
     /// robot can, and report failure nodes it cannot fix as calls for help.
     pub fn on_tick(&mut self, msg: &TickMsg) -> TickReport {
@@ -147,9 +167,24 @@ impl<A: RobotAdapter> Agent<A> {
         };
         let mut costs = None;
         for round in 0..=MAX_EXTENSIONS_PER_TICK {
+            let protected = self.protected();
+            let domain = self.planner.domain().clone();
+            let belief = self.belief.state().clone();
+            let may_start = |a: &hbt_protocol::GroundAction| {
+                protected.is_empty() || {
+                    let (add, del) = a.effects(&domain, &belief);
+                    !protected.iter().any(|l| {
+                        if l.positive {
+                            del.contains(&l.atom) && !add.contains(&l.atom)
+                        } else {
+                            add.contains(&l.atom)
+                        }
+                    })
+                }
+            };
             let out = self
                 .engine
-                .tick(&self.tree, self.belief.state(), &mut self.adapter);
+                .tick_with(&self.tree, self.belief.state(), &mut self.adapter, &may_start);
             self.last_visited = out.visited;
             report.status = out.status.unwrap_or(Status::Failure);
             for d in out.served {
@@ -168,7 +203,7 @@ impl<A: RobotAdapter> Agent<A> {
             }
             report.failures.push(FailureNode { node, condition });
             let costs = costs.get_or_insert_with(|| self.planner.h_add(self.belief.state()));
-            match extend_locally(
+            let extension = reground(
                 &self.planner,
                 self.robot,
                 &self.tree,
@@ -176,8 +211,21 @@ impl<A: RobotAdapter> Agent<A> {
                 self.belief.state(),
                 costs,
                 &mut self.ids,
-            ) {
-                Some((patch, action)) => {
+            )
+            .or_else(|| {
+                extend_locally(
+                    &self.planner,
+                    self.robot,
+                    &self.tree,
+                    s,
+                    self.belief.state(),
+                    costs,
+                    &mut self.ids,
+                )
+                .map(|(p, a)| (p, a, condition))
+            });
+            match extension {
+                Some((patch, action, extended)) => {
                     let applied = self
                         .tree
                         .apply(&patch)
@@ -205,7 +253,7 @@ impl<A: RobotAdapter> Agent<A> {
                     }
                     report.local.push(LocalExtension {
                         node,
-                        condition,
+                        condition: extended,
                         action,
                         patches,
                         moved_before,

@@ -26,6 +26,8 @@ pub struct TickOutcome {
     pub started: Vec<(NodeId, GroundAction)>,
     /// Actions that reported failure this tick.
     pub action_failures: Vec<NodeId>,
+    /// Actions reached but not started: `may_start` refused them.
+    pub held: Vec<NodeId>,
     /// Nodes visited.
     pub visited: u32,
 }
@@ -43,6 +45,7 @@ struct Ctx<'a> {
     tree: &'a Tree,
     belief: &'a AtomSet,
     adapter: &'a mut dyn RobotAdapter,
+    may_start: &'a dyn Fn(&GroundAction) -> bool,
     out: TickOutcome,
 }
 
@@ -57,11 +60,25 @@ impl Engine {
 
     /// Ticks the tree once from the root.
     pub fn tick(&mut self, tree: &Tree, belief: &AtomSet, adapter: &mut dyn RobotAdapter) -> TickOutcome {
+        self.tick_with(tree, belief, adapter, &|_| true)
+    }
+
+    /// Ticks the tree once; an action that `may_start` refuses is not started
+    /// this tick and counts as Running (it waits, see `Agent`'s protected
+    /// conditions). Actions already running are not affected.
+    pub fn tick_with(
+        &mut self,
+        tree: &Tree,
+        belief: &AtomSet,
+        adapter: &mut dyn RobotAdapter,
+        may_start: &dyn Fn(&GroundAction) -> bool,
+    ) -> TickOutcome {
         self.now_running.clear();
         let mut cx = Ctx {
             tree,
             belief,
             adapter,
+            may_start,
             out: TickOutcome::default(),
         };
         let (status, cause) = self.tick_node(&mut cx, Tree::ROOT_SLOT);
@@ -184,6 +201,10 @@ impl Engine {
                             self.now_running.remove(&id);
                         }
                         st
+                    }
+                    None if !(cx.may_start)(action) => {
+                        cx.out.held.push(id);
+                        ActionState::Running
                     }
                     None => {
                         let h = ActionHandle(self.handle_base | self.next_handle);

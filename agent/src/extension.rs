@@ -55,6 +55,66 @@ pub fn extend_locally(
     Some((patch, op.action.clone()))
 }
 
+/// Re-grounding a stale extension. The failed condition at slot `s` is a
+/// precondition of the local extension `E` of some condition `c` right above
+/// it, grounded when the world was different (`takeoff_from(floor)` for
+/// `flying`, while the drone has since landed on a table). When another
+/// action of the robot now achieves `c` more cheaply (h_add from the belief)
+/// than `E`'s action with its failed precondition, `E` is replaced by the
+/// extension of `c` with that action, instead of extending the precondition.
+pub fn reground(
+    planner: &Planner,
+    robot: RobotIdx,
+    tree: &Tree,
+    s: u32,
+    belief: &AtomSet,
+    costs: &Costs,
+    ids: &mut IdAllocator,
+) -> Option<(Patch, GroundAction, Literal)> {
+    let seq = tree.parent(s)?;
+    let e = tree.parent(seq)?;
+    let NodeTag::Expansion {
+        condition,
+        by: ExpandedBy::Local,
+    } = tree.slot(e).tag
+    else {
+        return None;
+    };
+    let NodeKind::Action(old) = &tree.slot(*tree.slot(seq).children.last()?).kind else {
+        return None;
+    };
+    let mut exclude = ancestor_conditions(tree, e);
+    exclude.push(condition);
+    let (op, cost) = planner.best_achiever(robot, &condition, belief, costs, &exclude)?;
+    if op.action == *old {
+        return None;
+    }
+    let old_cost = planner
+        .achievers(&condition)
+        .filter(|o| o.action == *old)
+        .map(|o| {
+            o.pre.iter().fold(o.duration, |acc, p| {
+                acc.saturating_add(planner.cost(costs, belief, p))
+            })
+        })
+        .min()
+        .unwrap_or(u32::MAX);
+    if cost >= old_cost {
+        return None;
+    }
+    let pre = planner.ordered_pre(op, belief, costs);
+    let subtree = expansion_subtree(condition, &pre, &op.action, ExpandedBy::Local, ids);
+    let patch = Patch {
+        id: ids.patch(),
+        base_version: tree.version(),
+        ops: vec![PatchOp::Replace {
+            target: tree.slot(e).id,
+            subtree,
+        }],
+    };
+    Some((patch, op.action.clone(), condition))
+}
+
 /// The condition a node checks: a condition or wait node's literal, or the
 /// condition an expansion achieves.
 fn checked_condition(tree: &Tree, s: u32) -> Option<Literal> {

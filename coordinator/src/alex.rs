@@ -326,8 +326,15 @@ impl Alex {
     /// to send, or why the mission cannot be completed.
     pub fn end_tick(&mut self) -> Result<Vec<PatchMsg>, MissionFailure> {
         let d = self.planner.domain().clone();
+        // A served delegation stays until the requester no longer needs its
+        // condition (the helper keeps it true meanwhile, see the agent's
+        // protected conditions).
         for id in std::mem::take(&mut self.to_retire) {
-            self.retire(id);
+            if self.still_needed(id) {
+                self.to_retire.push(id);
+            } else {
+                self.retire(id);
+            }
         }
         while let Some((requester, help)) = self.queue.pop_front() {
             self.delegate(requester, help)?;
@@ -355,6 +362,27 @@ impl Alex {
             self.last_state = Some(fp);
         }
         Ok(std::mem::take(&mut self.outbox))
+    }
+
+    /// Whether the requester of a delegation still needs its condition: its
+    /// Wait node is in its tree and the nearest extension above it (the step
+    /// that needed the condition) is not achieved yet. A Wait with no
+    /// extension above it is needed no longer once served.
+    fn still_needed(&self, id: DelegationId) -> bool {
+        let Some(del) = self.active.get(&id) else {
+            return false;
+        };
+        let tree = &self.mirrors[del.requester.index()];
+        let Some(mut s) = tree.find(del.wait) else {
+            return false;
+        };
+        while let Some(p) = tree.parent(s) {
+            if let hbt_protocol::tree::NodeTag::Expansion { condition, .. } = &tree.slot(p).tag {
+                return !holds(self.view.state(), condition);
+            }
+            s = p;
+        }
+        false
     }
 
     fn retire(&mut self, id: DelegationId) {
