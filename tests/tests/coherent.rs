@@ -2,9 +2,11 @@
 //! (`tests/fixtures/coherent/two_rooms.json`: two rooms, a closed fridge, a
 //! closed cabinet that is also a surface, a dog, a drone with its basket, an
 //! arm on a high table). The importer's files load; the optimal search finds
-//! the fixture's hand-counted optimum; hbt solves both tasks, never with
-//! fewer actions than the optimum; the task hbt cannot express is named with
-//! the reason.
+//! the fixture's hand-counted optimum; hbt solves every task, never with
+//! fewer actions than the optimum (task 3 needs the drone to stay on the
+//! arm's table until the arm has filled its basket: the helper keeps a
+//! delegated condition until the requester is done with it); the task hbt
+//! cannot express is named with the reason.
 
 use hbt::bench::coherent::{CoherentOptions, run_task};
 use hbt::coherent;
@@ -54,14 +56,14 @@ fn import_writes_loadable_scenarios_and_names_what_it_cannot_express() {
         .output()
         .unwrap();
     assert_eq!(only.status.code(), Some(2));
-    assert!(String::from_utf8_lossy(&only.stderr).contains("no task 7 (tasks: 0, 1, 2)"));
+    assert!(String::from_utf8_lossy(&only.stderr).contains("no task 7 (tasks: 0, 1, 2, 3)"));
 }
 
 #[test]
-fn optimal_matches_the_hand_count_and_hbt_solves_both_tasks() {
+fn optimal_matches_the_hand_count_and_hbt_solves_every_task() {
     let tasks = coherent::read_tasks(&fixture()).unwrap();
     let opts = CoherentOptions::default();
-    for t in &tasks[..2] {
+    for t in tasks.iter().filter(|t| t.task_id != 2) {
         let r = run_task("two_rooms", t, &opts);
         assert!(r.import_error.is_none(), "{r:?}");
         assert_eq!(
