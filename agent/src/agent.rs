@@ -19,6 +19,11 @@ use std::sync::Arc;
 /// reports (a bound on work per tick, not on the mission).
 pub const MAX_EXTENSIONS_PER_TICK: usize = 64;
 
+/// Ticks a robot waits for the conditions others rely on (`TickMsg::protect`
+/// and its own delegated ones) before it acts anyway: two robots that each
+/// wait for the other would otherwise wait forever.
+pub const MAX_HOLD_TICKS: u32 = 20;
+
 pub struct Agent<A: RobotAdapter> {
     robot: RobotIdx,
     planner: Arc<Planner>,
@@ -32,6 +37,8 @@ pub struct Agent<A: RobotAdapter> {
     /// Delegations already reported as served.
     served: HashSet<DelegationId>,
     last_visited: u32,
+    /// Consecutive ticks in which the robot held back an action.
+    held_for: u32,
 }
 
 impl<A: RobotAdapter> Agent<A> {
@@ -47,6 +54,7 @@ impl<A: RobotAdapter> Agent<A> {
             helped: HashSet::new(),
             served: HashSet::new(),
             last_visited: 0,
+            held_for: 0,
         }
     }
 
@@ -125,7 +133,8 @@ impl<A: RobotAdapter> Agent<A> {
         }
     }
 
-    /// The conditions this robot achieved for others and must keep: those of
+    /// The conditions this robot achieved for others and must keep (besides
+    /// those Alex sends with each tick, what the others' trees rely on): those of
     /// the delegated expansions in its tree that hold now. Alex removes such
     /// an expansion once the requester no longer needs the condition (its own
     /// step that needed it is done); until then the robot starts no action
@@ -166,8 +175,13 @@ impl<A: RobotAdapter> Agent<A> {
             started: Vec::new(),
         };
         let mut costs = None;
+        let mut held = false;
         for round in 0..=MAX_EXTENSIONS_PER_TICK {
-            let protected = self.protected();
+            let mut protected = Vec::new();
+            if self.held_for < MAX_HOLD_TICKS {
+                protected = self.protected();
+                protected.extend(msg.protect.iter().copied());
+            }
             let domain = self.planner.domain().clone();
             let belief = self.belief.state().clone();
             let may_start = |a: &hbt_protocol::GroundAction| {
@@ -186,6 +200,7 @@ impl<A: RobotAdapter> Agent<A> {
                 .engine
                 .tick_with(&self.tree, self.belief.state(), &mut self.adapter, &may_start);
             self.last_visited = out.visited;
+            held |= !out.held.is_empty();
             report.status = out.status.unwrap_or(Status::Failure);
             for d in out.served {
                 if self.served.insert(d) {
@@ -270,6 +285,7 @@ impl<A: RobotAdapter> Agent<A> {
                 }
             }
         }
+        self.held_for = if held { self.held_for + 1 } else { 0 };
         report.tree_version = self.tree.version();
         report
     }

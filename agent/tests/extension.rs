@@ -79,6 +79,7 @@ fn tick_msg(s: &Scenario, tick: u64, atoms: &[&str]) -> TickMsg {
             atoms,
         },
         statuses: vec![],
+        protect: vec![],
     }
 }
 

@@ -98,6 +98,8 @@ pub struct Alex {
     unacked: HashMap<PatchId, (RobotIdx, Vec<PatchOp>)>,
     decisions: Vec<Decision>,
     stats: AlexStats,
+    /// Per robot, what the others' trees rely on (after the last `end_tick`).
+    protect: Vec<(RobotIdx, Vec<Literal>)>,
 }
 
 impl Alex {
@@ -122,6 +124,7 @@ impl Alex {
             unacked: HashMap::new(),
             decisions: Vec::new(),
             stats: AlexStats::default(),
+            protect: Vec::new(),
         }
     }
 
@@ -361,7 +364,41 @@ impl Alex {
             }
             self.last_state = Some(fp);
         }
+        self.update_protections();
         Ok(std::mem::take(&mut self.outbox))
+    }
+
+    /// Per robot, the conditions the other robots' trees rely on now (see
+    /// [`crate::protection`]); the sim sends each robot its list with the
+    /// next tick. Robots that do not move for each other would wait forever:
+    /// an agent ignores these after `MAX_HOLD_TICKS` ticks of waiting.
+    pub fn protections(&self) -> &[(RobotIdx, Vec<Literal>)] {
+        &self.protect
+    }
+
+    fn update_protections(&mut self) {
+        let state = self.view.state();
+        let uses: Vec<Vec<Literal>> = self
+            .mirrors
+            .iter()
+            .map(|t| crate::protection::in_use(t, state))
+            .collect();
+        self.protect = (0..uses.len())
+            .map(|r| {
+                let mut lits: Vec<Literal> = Vec::new();
+                for (s, u) in uses.iter().enumerate() {
+                    if s != r {
+                        for l in u {
+                            if !lits.contains(l) {
+                                lits.push(*l);
+                            }
+                        }
+                    }
+                }
+                (RobotIdx(r as u16), lits)
+            })
+            .filter(|(_, l)| !l.is_empty())
+            .collect();
     }
 
     /// Whether the requester of a delegation still needs its condition: its

@@ -409,6 +409,7 @@ pub fn run_in_process(
         match alex.end_tick() {
             Ok(patches) => {
                 emit_decisions(&mut alex, tick, on_event);
+                sim.set_protections(alex.protections());
                 deliver(&patches, &mut agents, &mut alex, tick, on_event, &mut rec, &d);
                 // Halts caused by patches go to the sim before it advances.
                 for agent in agents.iter_mut() {

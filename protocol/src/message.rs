@@ -71,6 +71,10 @@ pub struct TickMsg {
     pub tick: u64,
     pub observation: Observation,
     pub statuses: Vec<ActionStatus>,
+    /// Conditions other robots' trees rely on right now (as Alex saw them
+    /// at the end of the last tick): the robot starts no action that undoes
+    /// one, and waits instead (see `Alex::protections`).
+    pub protect: Vec<Literal>,
 }
 
 /// A failure node: a condition whose failure made the robot's tree fail.
@@ -150,6 +154,8 @@ pub struct AlexDone {
     pub tick: Option<u64>,
     pub failure: Option<String>,
     pub halts: Vec<(RobotIdx, u32)>,
+    /// Per robot, the conditions the others rely on, for its next tick message.
+    pub protect: Vec<(RobotIdx, Vec<Literal>)>,
 }
 
 /// Sim -> all: the mission is over.

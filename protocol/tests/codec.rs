@@ -16,6 +16,7 @@ fn tick_msg(atoms: usize) -> Message {
                 .collect(),
         },
         statuses: vec![],
+        protect: vec![],
     })
 }
 

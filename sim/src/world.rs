@@ -48,6 +48,8 @@ pub struct Sim {
     running: Vec<Option<Running>>,
     started: Vec<u32>,
     statuses: Vec<Vec<ActionStatus>>,
+    /// Per robot, what Alex last said the others rely on (sent with its ticks).
+    protect: Vec<Vec<hbt_protocol::Literal>>,
     fired: Vec<bool>,
     rng: SplitMix64,
     actions_completed: u64,
@@ -88,6 +90,7 @@ impl Sim {
             running: vec![None; n],
             started: vec![0; n],
             statuses: vec![Vec::new(); n],
+            protect: vec![Vec::new(); n],
             rng,
             actions_completed: 0,
             actions_failed: 0,
@@ -213,6 +216,19 @@ impl Sim {
             tick: self.tick,
             observation: self.observe(robot),
             statuses: std::mem::take(&mut self.statuses[robot.index()]),
+            protect: self.protect[robot.index()].clone(),
+        }
+    }
+
+    /// Alex's protections from its `AlexDone` (robots it does not name: none).
+    pub fn set_protections(&mut self, protect: &[(RobotIdx, Vec<hbt_protocol::Literal>)]) {
+        for p in &mut self.protect {
+            p.clear();
+        }
+        for (r, lits) in protect {
+            if let Some(p) = self.protect.get_mut(r.index()) {
+                p.clone_from(lits);
+            }
         }
     }
 

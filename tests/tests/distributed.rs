@@ -271,6 +271,7 @@ fn garbage_on_every_key_is_dropped_and_the_mission_succeeds() {
                 tick: Some(999),
                 failure: None,
                 halts: vec![],
+                protect: vec![],
             },
         ))
         .unwrap();

@@ -62,12 +62,14 @@ pub async fn run_alex(
                 tick: None,
                 failure: None,
                 halts,
+                protect: alex.protections().to_vec(),
             }
         }
         Err(f) => AlexDone {
             tick: None,
             failure: Some(f.reason),
             halts: vec![],
+            protect: vec![],
         },
     };
     bus.put(&bus.keys.alex("done"), &Message::AlexDone(done)).await?;
@@ -106,12 +108,14 @@ pub async fn run_alex(
                     tick: Some(tick),
                     failure: None,
                     halts,
+                    protect: alex.protections().to_vec(),
                 }
             }
             Err(f) => AlexDone {
                 tick: Some(tick),
                 failure: Some(f.reason),
                 halts: vec![],
+                protect: vec![],
             },
         };
         bus.put(&bus.keys.alex("done"), &Message::AlexDone(done)).await?;
@@ -158,6 +162,7 @@ async fn free_running(
                             tick: Some(r.tick),
                             failure: Some(f.reason),
                             halts: vec![],
+                            protect: vec![],
                         };
                         bus.put(&bus.keys.alex("done"), &Message::AlexDone(done)).await?;
                     }

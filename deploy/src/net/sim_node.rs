@@ -159,6 +159,9 @@ async fn lockstep(
                 }
             }
         }
+        if let Some(a) = &done {
+            sim.set_protections(&a.protect);
+        }
         if let Some(f) = done.and_then(|a| a.failure) {
             return Ok((false, f));
         }

@@ -1,0 +1,105 @@
+//! What each robot's tree relies on right now, so that the others leave it
+//! alone: PA-BT's conflict rule across robots.
+//!
+//! A robot's tree is walked as the engine would tick it, over Alex's view:
+//! every Sequence on the active path (the path to the node that runs or
+//! fails next) needs all of its checked conditions that hold now, those
+//! before the active child (achieved, still needed by the step they lead to)
+//! and those after it (true already, needed once the active child is done:
+//! the dog fetching the knife needs the basket to stay low). Another robot
+//! that would undo one of them waits instead (`TickMsg::protect`).
+
+use hbt_protocol::action::holds;
+use hbt_protocol::tree::NodeTag;
+use hbt_protocol::{AtomSet, Literal, NodeKind, Tree};
+
+/// How a node would come out of a tick, as far as conditions tell (an action
+/// counts as running).
+#[derive(Clone, Copy, PartialEq, Eq)]
+enum Outcome {
+    Success,
+    Failure,
+    Running,
+}
+
+/// The condition a child of a Sequence checks: a condition or wait's literal,
+/// or the condition an expansion achieves.
+fn checked(tree: &Tree, s: u32) -> Option<Literal> {
+    let n = tree.slot(s);
+    match (&n.kind, &n.tag) {
+        (NodeKind::Condition(l), _) | (NodeKind::Wait { condition: l, .. }, _) => Some(*l),
+        (_, NodeTag::Expansion { condition, .. }) => Some(*condition),
+        _ => None,
+    }
+}
+
+fn walk(tree: &Tree, s: u32, state: &AtomSet, out: &mut Vec<Literal>) -> Outcome {
+    let n = tree.slot(s);
+    match &n.kind {
+        NodeKind::Condition(l) => {
+            if holds(state, l) {
+                Outcome::Success
+            } else {
+                Outcome::Failure
+            }
+        }
+        NodeKind::Wait { condition, .. } => {
+            if holds(state, condition) {
+                Outcome::Success
+            } else {
+                Outcome::Running
+            }
+        }
+        NodeKind::Action(_) => Outcome::Running,
+        NodeKind::Sequence => {
+            let mut active = None;
+            for &c in &n.children {
+                if let Some(l) = checked(tree, c)
+                    && holds(state, &l)
+                    && !out.contains(&l)
+                {
+                    out.push(l);
+                }
+            }
+            for &c in &n.children {
+                let o = walk(tree, c, state, out);
+                if o != Outcome::Success {
+                    active = Some(o);
+                    break;
+                }
+            }
+            active.unwrap_or(Outcome::Success)
+        }
+        NodeKind::Fallback => {
+            for &c in &n.children {
+                let o = walk(tree, c, state, out);
+                if o != Outcome::Failure {
+                    return o;
+                }
+            }
+            Outcome::Failure
+        }
+        // Parallel children run together: each one's needs count.
+        NodeKind::Parallel { .. } => {
+            let mut any_running = false;
+            for &c in &n.children {
+                any_running |= walk(tree, c, state, out) == Outcome::Running;
+            }
+            if any_running {
+                Outcome::Running
+            } else {
+                Outcome::Success
+            }
+        }
+    }
+}
+
+/// The conditions `tree` relies on in `state` (see the module doc); nothing
+/// once the whole tree succeeds.
+pub fn in_use(tree: &Tree, state: &AtomSet) -> Vec<Literal> {
+    let mut out = Vec::new();
+    if walk(tree, Tree::ROOT_SLOT, state, &mut out) == Outcome::Success {
+        out.clear();
+    }
+    out
+}
