@@ -225,6 +225,7 @@ impl<A: RobotAdapter> Agent<A> {
                 s,
                 self.belief.state(),
                 costs,
+                &[],
                 &mut self.ids,
             )
             .or_else(|| {
@@ -235,6 +236,7 @@ impl<A: RobotAdapter> Agent<A> {
                     s,
                     self.belief.state(),
                     costs,
+                    &[],
                     &mut self.ids,
                 )
                 .map(|(p, a)| (p, a, condition))

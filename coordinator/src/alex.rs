@@ -245,6 +245,7 @@ impl Alex {
                 ancestors: &[],
                 view: self.view.state(),
                 busy: &busy,
+                protected: &[],
             };
             self.stats.reasoner_calls += 1;
             let a = self.reasoner.assign(&req).map_err(|e| MissionFailure {
@@ -278,6 +279,7 @@ impl Alex {
             self.send(robot, ops);
             self.decisions.push(Decision::Initialized { robot, goals });
         }
+        self.update_protections();
         Ok(std::mem::take(&mut self.outbox))
     }
 
@@ -376,13 +378,22 @@ impl Alex {
         &self.protect
     }
 
-    fn update_protections(&mut self) {
+    /// Per robot, what its tree relies on now (see [`crate::protection`]).
+    fn in_use(&self) -> Vec<Vec<Literal>> {
         let state = self.view.state();
-        let uses: Vec<Vec<Literal>> = self
-            .mirrors
+        let mut costs = None;
+        let mut needs = |l: &Literal| {
+            let c = costs.get_or_insert_with(|| self.planner.h_add(state));
+            self.planner.relaxed_needs(l, state, c)
+        };
+        self.mirrors
             .iter()
-            .map(|t| crate::protection::in_use(t, state))
-            .collect();
+            .map(|t| crate::protection::in_use(t, state, &mut needs))
+            .collect()
+    }
+
+    fn update_protections(&mut self) {
+        let uses = self.in_use();
         self.protect = (0..uses.len())
             .map(|r| {
                 let mut lits: Vec<Literal> = Vec::new();
@@ -467,12 +478,26 @@ impl Alex {
             });
         }
         let busy = self.busy();
+        // What the robots rely on, less what achieving this condition will
+        // consume (grabbing the apple takes it off the table: that is the point).
+        let consumed = {
+            let state = self.view.state();
+            self.planner
+                .relaxed_needs(&help.condition, state, &self.planner.h_add(state))
+        };
+        let protected: Vec<Literal> = self
+            .in_use()
+            .into_iter()
+            .flatten()
+            .filter(|l| !consumed.contains(l))
+            .collect();
         let req = AssignRequest {
             condition: help.condition,
             requester: Some(requester),
             ancestors: &help.ancestors,
             view: self.view.state(),
             busy: &busy,
+            protected: &protected,
         };
         self.stats.reasoner_calls += 1;
         let a = self.reasoner.assign(&req).map_err(|e| MissionFailure {

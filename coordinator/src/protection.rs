@@ -33,7 +33,9 @@ fn checked(tree: &Tree, s: u32) -> Option<Literal> {
     }
 }
 
-fn walk(tree: &Tree, s: u32, state: &AtomSet, out: &mut Vec<Literal>) -> Outcome {
+pub type Needs<'a> = dyn FnMut(&Literal) -> Vec<Literal> + 'a;
+
+fn walk(tree: &Tree, s: u32, state: &AtomSet, needs: &mut Needs<'_>, out: &mut Vec<Literal>) -> Outcome {
     let n = tree.slot(s);
     match &n.kind {
         NodeKind::Condition(l) => {
@@ -62,8 +64,19 @@ fn walk(tree: &Tree, s: u32, state: &AtomSet, out: &mut Vec<Literal>) -> Outcome
                 }
             }
             for &c in &n.children {
-                let o = walk(tree, c, state, out);
+                let o = walk(tree, c, state, needs, out);
                 if o != Outcome::Success {
+                    // A failed condition nobody has extended yet: what its
+                    // relaxed plan will rely on.
+                    if o == Outcome::Failure
+                        && let NodeKind::Condition(l) = &tree.slot(c).kind
+                    {
+                        for x in needs(l) {
+                            if !out.contains(&x) {
+                                out.push(x);
+                            }
+                        }
+                    }
                     active = Some(o);
                     break;
                 }
@@ -72,7 +85,7 @@ fn walk(tree: &Tree, s: u32, state: &AtomSet, out: &mut Vec<Literal>) -> Outcome
         }
         NodeKind::Fallback => {
             for &c in &n.children {
-                let o = walk(tree, c, state, out);
+                let o = walk(tree, c, state, needs, out);
                 if o != Outcome::Failure {
                     return o;
                 }
@@ -83,7 +96,7 @@ fn walk(tree: &Tree, s: u32, state: &AtomSet, out: &mut Vec<Literal>) -> Outcome
         NodeKind::Parallel { .. } => {
             let mut any_running = false;
             for &c in &n.children {
-                any_running |= walk(tree, c, state, out) == Outcome::Running;
+                any_running |= walk(tree, c, state, needs, out) == Outcome::Running;
             }
             if any_running {
                 Outcome::Running
@@ -95,10 +108,11 @@ fn walk(tree: &Tree, s: u32, state: &AtomSet, out: &mut Vec<Literal>) -> Outcome
 }
 
 /// The conditions `tree` relies on in `state` (see the module doc); nothing
-/// once the whole tree succeeds.
-pub fn in_use(tree: &Tree, state: &AtomSet) -> Vec<Literal> {
+/// once the whole tree succeeds. `needs(c)` gives what achieving a failed,
+/// not yet extended condition `c` will rely on (a relaxed plan's).
+pub fn in_use(tree: &Tree, state: &AtomSet, needs: &mut Needs<'_>) -> Vec<Literal> {
     let mut out = Vec::new();
-    if walk(tree, Tree::ROOT_SLOT, state, &mut out) == Outcome::Success {
+    if walk(tree, Tree::ROOT_SLOT, state, needs, &mut out) == Outcome::Success {
         out.clear();
     }
     out

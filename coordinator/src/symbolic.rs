@@ -1,7 +1,8 @@
 //! The symbolic reasoner: among every robot's ground actions that make the
 //! condition true, the one with the least estimated cost: its duration plus
 //! h_add of its preconditions from Alex's view, plus a penalty per delegation
-//! the robot is already serving. Ties go to the earlier robot, then the
+//! the robot is already serving and per condition the robots rely on that it
+//! may undo. Ties go to the earlier robot, then the
 //! earlier action in its file.
 
 use crate::reasoner::{AssignRequest, Assignment, NoAchiever, Reasoner};
@@ -12,6 +13,11 @@ use std::sync::Arc;
 /// Cost added per delegation a robot already serves: roughly one action, so a
 /// busy robot is passed over for an idle one that is not much farther.
 pub const BUSY_PENALTY: u32 = 2;
+
+/// Cost added per condition the robots rely on that an achiever may undo:
+/// more than a detour of a few actions, so that the drone lands where the dog
+/// waits rather than in the next room.
+pub const PROTECT_PENALTY: u32 = 10;
 
 pub struct SymbolicReasoner {
     planner: Arc<Planner>,
@@ -37,7 +43,16 @@ impl Reasoner for SymbolicReasoner {
         let mut best: Option<Assignment> = None;
         for r in 0..d.robots.len() {
             let robot = RobotIdx(r as u16);
-            let Some((op, c)) = p.best_achiever(robot, &req.condition, req.view, &costs, &exclude) else {
+            let undoes = |op: &hbt_protocol::planning::Operator| {
+                req.protected
+                    .iter()
+                    .filter(|l| hbt_protocol::action::holds(req.view, l) && p.may_undo(&op.action, l))
+                    .count() as u32
+                    * PROTECT_PENALTY
+            };
+            let Some((op, c)) =
+                p.best_achiever_penalized(robot, &req.condition, req.view, &costs, &exclude, &undoes)
+            else {
                 continue;
             };
             let busy = req.busy.get(r).copied().unwrap_or(0);

@@ -49,6 +49,7 @@ fn cafe_hand_over_goes_to_the_rover() {
         ancestors: &anc,
         view: &view,
         busy: &[0, 0],
+        protected: &[],
     };
     let a = r.assign(&req).unwrap();
     assert_eq!(s.domain.fmt_action(&a.action), "rover.PutOn(bottle, counter)");
@@ -85,6 +86,7 @@ fn a_busy_robot_is_passed_over() {
         ancestors: &anc,
         view: &view,
         busy: &[0, 0, 0],
+        protected: &[],
     };
     // Equal cost: the earlier robot.
     assert_eq!(
@@ -108,6 +110,7 @@ fn nobody_can_gives_the_reason() {
         ancestors: &[],
         view: &view,
         busy: &[0, 0],
+        protected: &[],
     };
     let e = r.assign(&req).unwrap_err().to_string();
     assert!(

@@ -216,6 +216,7 @@ fn bench_assign() {
         ancestors: &anc,
         view: &view,
         busy: &[0, 0],
+        protected: &[],
     };
     let ns = measure(|n| {
         for _ in 0..n {

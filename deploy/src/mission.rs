@@ -358,7 +358,10 @@ pub fn run_in_process(
     }
     let mut outcome: Option<(bool, String)> = None;
     match alex.initialize() {
-        Ok(patches) => deliver(&patches, &mut agents, &mut alex, 0, on_event, &mut rec, &d),
+        Ok(patches) => {
+            sim.set_protections(alex.protections());
+            deliver(&patches, &mut agents, &mut alex, 0, on_event, &mut rec, &d)
+        }
         Err(f) => outcome = Some((false, f.reason)),
     }
     emit_decisions(&mut alex, 0, on_event);

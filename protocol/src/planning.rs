@@ -63,6 +63,9 @@ pub struct Planner {
     /// achievers in one step, see `cost`.)
     relevant_ops: Vec<u32>,
     op_relevant: Vec<bool>,
+    /// For each ground action, its operators (the action's own and one per
+    /// conditional effect grounding): `ops[start..end]`.
+    action_ops: HashMap<GroundAction, (u32, u32)>,
 }
 
 /// h_add of every relevant literal from one state.
@@ -98,6 +101,7 @@ impl Planner {
             achievers: Vec::new(),
             relevant_ops: Vec::new(),
             op_relevant: Vec::new(),
+            action_ops: HashMap::new(),
         };
         for (ri, robot) in domain.robots.iter().enumerate() {
             let kind = &domain.kinds[robot.kind];
@@ -227,6 +231,13 @@ impl Planner {
     }
 
     fn add_operators(&mut self, action: GroundAction) -> Result<(), PlanningError> {
+        let start = self.ops.len() as u32;
+        let r = self.add_operators_of(action.clone());
+        self.action_ops.insert(action, (start, self.ops.len() as u32));
+        r
+    }
+
+    fn add_operators_of(&mut self, action: GroundAction) -> Result<(), PlanningError> {
         let domain = self.domain.clone();
         let schema = domain.schema(&action);
         let pre: Vec<Literal> = schema
@@ -411,6 +422,55 @@ impl Planner {
         best
     }
 
+    /// Whether `action` may make `lit` false: some operator of it (its own
+    /// effects, or a conditional effect whatever the condition) deletes the
+    /// atom of a positive literal or adds that of a negative one.
+    pub fn may_undo(&self, action: &GroundAction, lit: &Literal) -> bool {
+        let (a, b) = self.action_ops.get(action).copied().unwrap_or((0, 0));
+        let undoing = lit.negated();
+        self.ops[a as usize..b as usize]
+            .iter()
+            .any(|o| o.effects.contains(&undoing))
+    }
+
+    /// The preconditions that hold in `state` along the relaxed plan for
+    /// `lit` (its cheapest achiever, any robot, and recursively those of the
+    /// unmet preconditions, a few levels deep): what achieving `lit` will
+    /// rely on, before anyone has extended it.
+    pub fn relaxed_needs(&self, lit: &Literal, state: &AtomSet, costs: &Costs) -> Vec<Literal> {
+        const DEPTH: usize = 6;
+        let mut out: Vec<Literal> = Vec::new();
+        let mut seen: Vec<Literal> = Vec::new();
+        let mut stack = vec![(*lit, 0usize)];
+        while let Some((l, depth)) = stack.pop() {
+            if holds(state, &l) {
+                if l != *lit && !self.domain.is_static(l.atom.pred) && !out.contains(&l) {
+                    out.push(l);
+                }
+                continue;
+            }
+            if seen.contains(&l) || depth > DEPTH {
+                continue;
+            }
+            seen.push(l);
+            let best = self
+                .achievers(&l)
+                .map(|op| {
+                    let c = op
+                        .pre
+                        .iter()
+                        .fold(op.duration, |s, p| s.saturating_add(self.cost(costs, state, p)));
+                    (c, op)
+                })
+                .filter(|(c, _)| *c < INF)
+                .min_by_key(|(c, _)| *c);
+            if let Some((_, op)) = best {
+                stack.extend(op.pre.iter().map(|p| (*p, depth + 1)));
+            }
+        }
+        out
+    }
+
     /// The best operator of `robot` that makes `lit` true: least duration plus
     /// h_add of its preconditions, skipping operators with an unmet
     /// precondition among `exclude` (the conditions being achieved above, which
@@ -423,6 +483,20 @@ impl Planner {
         costs: &Costs,
         exclude: &[Literal],
     ) -> Option<(&Operator, u32)> {
+        self.best_achiever_penalized(robot, lit, state, costs, exclude, &|_| 0)
+    }
+
+    /// [`Planner::best_achiever`] with `penalty(op)` added to each operator's
+    /// cost (say, for undoing what another robot relies on).
+    pub fn best_achiever_penalized(
+        &self,
+        robot: RobotIdx,
+        lit: &Literal,
+        state: &AtomSet,
+        costs: &Costs,
+        exclude: &[Literal],
+        penalty: &dyn Fn(&Operator) -> u32,
+    ) -> Option<(&Operator, u32)> {
         let mut best: Option<(&Operator, u32)> = None;
         for op in self.achievers(lit).filter(|o| o.action.robot == robot) {
             if op.pre.iter().any(|p| exclude.contains(p) && !holds(state, p)) {
@@ -432,6 +506,10 @@ impl Planner {
                 .pre
                 .iter()
                 .fold(op.duration, |s, p| s.saturating_add(self.cost(costs, state, p)));
+            if c >= INF {
+                continue;
+            }
+            let c = c.saturating_add(penalty(op));
             if c >= INF {
                 continue;
             }

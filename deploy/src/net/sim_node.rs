@@ -77,6 +77,7 @@ async fn lockstep(
     if let Some(f) = init.failure {
         return Ok((false, f));
     }
+    sim.set_protections(&init.protect);
     let max_ticks = max_ticks.unwrap_or(scn.max_ticks) as u64;
     // The tick rate counts from the first tick: startup and joins are not ticks.
     *clock = Some(std::time::Instant::now());
