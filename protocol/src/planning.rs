@@ -536,7 +536,126 @@ impl Planner {
             .map(|(i, l)| (self.cost(costs, state, l), i, *l))
             .collect();
         pre.sort_by(|a, b| b.0.cmp(&a.0).then(a.1.cmp(&b.1)));
-        pre.into_iter().map(|(_, _, l)| l).collect()
+        let mut order: Vec<Literal> = pre.into_iter().map(|(_, _, l)| l).collect();
+        // PA-BT's conflict rule, applied when the extension is built: a
+        // precondition that the relaxed plan of a later one may undo moves
+        // after it (the arm needs the drone on its table *and* the knife in
+        // the basket: the basket is filled first, since the drone must fly
+        // off for that). Mutual conflicts stay as they are; bounded.
+        let plans: Vec<(Literal, Vec<GroundAction>)> = order
+            .iter()
+            .map(|l| (*l, self.relaxed_plan_actions(l, state, costs)))
+            .collect();
+        let undone_by = |p: &Literal, q: &Literal| {
+            plans
+                .iter()
+                .any(|(l, acts)| l == q && acts.iter().any(|a| self.may_undo(a, p)))
+        };
+        for _ in 0..order.len() * order.len() {
+            let mut moved = false;
+            'scan: for i in 0..order.len() {
+                for j in i + 1..order.len() {
+                    let (p, q) = (order[i], order[j]);
+                    if undone_by(&p, &q) && !undone_by(&q, &p) {
+                        let l = order.remove(i);
+                        order.insert(j, l);
+                        moved = true;
+                        break 'scan;
+                    }
+                }
+            }
+            if !moved {
+                break;
+            }
+        }
+        // Hoisting: a later precondition's relaxed plan may need a fact that
+        // holds now and that an earlier one's plan destroys (opening the
+        // bedroom door needs empty hands; grabbing the hat first fills
+        // them). The literal that step achieves (the door open) goes first,
+        // when nothing in these plans undoes it again. Only negative literals
+        // (an obstacle removed: a door or container no longer closed) are
+        // hoisted: positions (where a robot is, what it is near) change with
+        // every move, and one hoisted early would be lost again later.
+        let all_actions: Vec<&GroundAction> = plans.iter().flat_map(|(_, a)| a.iter()).collect();
+        let mut hoisted: Vec<Literal> = Vec::new();
+        for (i, p) in order.iter().enumerate() {
+            let p_actions = &plans.iter().find(|(l, _)| l == p).expect("planned").1;
+            for q in &order[i + 1..] {
+                for (x, y) in self.relaxed_plan_steps(q, state, costs) {
+                    if holds(state, &x)
+                        && !y.positive
+                        && !holds(state, &y)
+                        && y != *q
+                        && !order.contains(&y)
+                        && !hoisted.contains(&y)
+                        && p_actions.iter().any(|a| self.may_undo(a, &x))
+                        && !all_actions.iter().any(|a| self.may_undo(a, &y))
+                    {
+                        hoisted.push(y);
+                    }
+                }
+            }
+        }
+        hoisted.extend(order);
+        hoisted
+    }
+
+    /// The steps of the relaxed plan for `lit`: (a precondition of the
+    /// step's action, the literal the step achieves), for every step.
+    fn relaxed_plan_steps(&self, lit: &Literal, state: &AtomSet, costs: &Costs) -> Vec<(Literal, Literal)> {
+        let mut out = Vec::new();
+        self.walk_relaxed_plan(lit, state, costs, &mut |l, op| {
+            out.extend(op.pre.iter().map(|p| (*p, l)));
+        });
+        out
+    }
+
+    /// Calls `f(literal, achiever)` for each step of the relaxed plan for
+    /// `lit`: its cheapest achiever (any robot) and, recursively, those of
+    /// the unmet preconditions, a few levels deep.
+    fn walk_relaxed_plan(
+        &self,
+        lit: &Literal,
+        state: &AtomSet,
+        costs: &Costs,
+        f: &mut dyn FnMut(Literal, &Operator),
+    ) {
+        const DEPTH: usize = 6;
+        let mut seen: Vec<Literal> = Vec::new();
+        let mut stack = vec![(*lit, 0usize)];
+        while let Some((l, depth)) = stack.pop() {
+            if holds(state, &l) || seen.contains(&l) || depth > DEPTH {
+                continue;
+            }
+            seen.push(l);
+            let best = self
+                .achievers(&l)
+                .map(|op| {
+                    let c = op
+                        .pre
+                        .iter()
+                        .fold(op.duration, |s, p| s.saturating_add(self.cost(costs, state, p)));
+                    (c, op)
+                })
+                .filter(|(c, _)| *c < INF)
+                .min_by_key(|(c, _)| *c);
+            if let Some((_, op)) = best {
+                f(l, op);
+                stack.extend(op.pre.iter().map(|p| (*p, depth + 1)));
+            }
+        }
+    }
+
+    /// The actions of the relaxed plan for `lit` from `state` (see
+    /// `walk_relaxed_plan`).
+    pub fn relaxed_plan_actions(&self, lit: &Literal, state: &AtomSet, costs: &Costs) -> Vec<GroundAction> {
+        let mut out: Vec<GroundAction> = Vec::new();
+        self.walk_relaxed_plan(lit, state, costs, &mut |_, op| {
+            if !out.contains(&op.action) {
+                out.push(op.action.clone());
+            }
+        });
+        out
     }
 
     /// A set holding the static facts and `atoms`.
