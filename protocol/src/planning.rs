@@ -551,6 +551,23 @@ impl Planner {
                 .iter()
                 .any(|(l, acts)| l == q && acts.iter().any(|a| self.may_undo(a, p)))
         };
+        // And a later precondition whose plan needs a fact that holds now and
+        // that an earlier one's plan destroys goes first, when the earlier
+        // one's plan does not undo it in turn (the dog fills the basket
+        // while it is low, before the drone takes it up to the arm).
+        let steps: Vec<(Literal, Vec<(Literal, Literal)>)> = order
+            .iter()
+            .map(|l| (*l, self.relaxed_plan_steps(l, state, costs)))
+            .collect();
+        let spoils = |p: &Literal, q: &Literal| {
+            let p_acts = &plans.iter().find(|(l, _)| l == p).expect("planned").1;
+            steps.iter().any(|(l, st)| {
+                l == q
+                    && st
+                        .iter()
+                        .any(|(x, _)| holds(state, x) && p_acts.iter().any(|a| self.may_undo(a, x)))
+            })
+        };
         for _ in 0..order.len() * order.len() {
             let mut moved = false;
             'scan: for i in 0..order.len() {
@@ -559,6 +576,12 @@ impl Planner {
                     if undone_by(&p, &q) && !undone_by(&q, &p) {
                         let l = order.remove(i);
                         order.insert(j, l);
+                        moved = true;
+                        break 'scan;
+                    }
+                    if spoils(&p, &q) && !undone_by(&q, &p) && !spoils(&q, &p) {
+                        let l = order.remove(j);
+                        order.insert(i, l);
                         moved = true;
                         break 'scan;
                     }
