@@ -96,10 +96,13 @@ fn the_paper_suites_need_their_robot_kinds() {
 }
 
 #[test]
-fn conflicting_extension_moves_left_and_succeeds() {
+fn conflicting_preconditions_are_ordered_when_the_extension_is_built() {
     // S1/T12: the apple into the closed cabinet. Opening needs an empty hand,
-    // which would undo holding the apple: PA-BT's rule moves the opening first.
+    // which holding the apple would take: the extension opens the cabinet
+    // first (the obstacle is hoisted), so nothing has to be moved at run
+    // time and the dog needs the optimal 6 actions.
     let s = task(0, "T12");
+    let d = s.domain.clone();
     let mut moved = false;
     let r = hbt::mission::run_in_process(s, &hbt::mission::MissionOptions::default(), &mut |e| {
         if let hbt::mission::Event::LocalExtension {
@@ -112,7 +115,11 @@ fn conflicting_extension_moves_left_and_succeeds() {
     })
     .unwrap();
     assert!(r.success, "{}", r.reason);
-    assert!(moved, "the conflict rule moved a branch");
+    assert!(!moved, "no branch had to move");
+    let order: Vec<String> = r.completed.iter().map(|(_, a)| d.fmt_action(a)).collect();
+    assert_eq!(r.actions, 6, "{order:?}");
+    let at = |name: &str| order.iter().position(|a| a.contains(name)).unwrap();
+    assert!(at("Open(cabinet)") < at("Grab(apple"), "{order:?}");
 }
 
 #[test]

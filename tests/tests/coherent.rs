@@ -77,6 +77,22 @@ fn optimal_matches_the_hand_count_and_hbt_solves_every_task() {
         assert!(r.hbt_success, "task {}: {}", t.task_id, r.hbt_note);
         assert!(r.hbt_actions.unwrap() >= u64::from(r.optimal_actions.unwrap()));
     }
+    // Task 3: the drone, done on the arm's table, takes off for its own goal;
+    // the run-time conflict rule (PA-BT's move) puts that branch before the
+    // delegated landing it would undo.
+    let scn = std::sync::Arc::new(coherent::scenario("two_rooms", &tasks[3]).unwrap());
+    let mut moved = 0;
+    let run = hbt::mission::run_in_process(scn, &Default::default(), &mut |e| {
+        if let hbt::mission::Event::LocalExtension {
+            moved_before: Some(_),
+            ..
+        } = e
+        {
+            moved += 1;
+        }
+    })
+    .unwrap();
+    assert!(run.success && moved == 1, "{} moves: {moved}", run.reason);
     // The cabinet is closed and also a surface: "into" must mean inside, so
     // the plan opens it (putting the book on top would save two actions).
     let r = run_task("two_rooms", &tasks[1], &opts);
