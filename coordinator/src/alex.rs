@@ -257,10 +257,16 @@ impl Alex {
             })?;
             per_robot[a.robot.index()].push(g);
         }
+        let costs = self.planner.h_add(self.view.state());
         for (r, goals) in per_robot.into_iter().enumerate() {
             if goals.is_empty() {
                 continue;
             }
+            // A robot's goals in an order where achieving one does not spoil
+            // the next (the plate goes into the sink after the fruit is out).
+            let goals = self
+                .planner
+                .order_by_conflicts(goals, self.view.state(), &costs, false);
             let robot = RobotIdx(r as u16);
             let ops = goals
                 .iter()

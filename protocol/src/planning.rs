@@ -536,7 +536,21 @@ impl Planner {
             .map(|(i, l)| (self.cost(costs, state, l), i, *l))
             .collect();
         pre.sort_by(|a, b| b.0.cmp(&a.0).then(a.1.cmp(&b.1)));
-        let mut order: Vec<Literal> = pre.into_iter().map(|(_, _, l)| l).collect();
+        let order: Vec<Literal> = pre.into_iter().map(|(_, _, l)| l).collect();
+        self.order_by_conflicts(order, state, costs, true)
+    }
+
+    /// Orders conditions to be achieved one after the other (an extension's
+    /// preconditions, a robot's goals) so that achieving one does not spoil
+    /// another (see the rules below); with `hoist`, obstacles that a later
+    /// one must remove first come in front.
+    pub fn order_by_conflicts(
+        &self,
+        mut order: Vec<Literal>,
+        state: &AtomSet,
+        costs: &Costs,
+        hoist: bool,
+    ) -> Vec<Literal> {
         // PA-BT's conflict rule, applied when the extension is built: a
         // precondition that the relaxed plan of a later one may undo moves
         // after it (the arm needs the drone on its table *and* the knife in
@@ -546,6 +560,11 @@ impl Planner {
             .iter()
             .map(|l| (*l, self.relaxed_plan_actions(l, state, costs)))
             .collect();
+        // Lost for good: some action of the plan may undo it and none puts it
+        // back (a grab empties the hand, the put that follows fills it).
+        let lost = |acts: &[GroundAction], x: &Literal| {
+            acts.iter().any(|a| self.may_undo(a, x)) && !acts.iter().any(|a| self.may_undo(a, &x.negated()))
+        };
         let undone_by = |p: &Literal, q: &Literal| {
             plans
                 .iter()
@@ -561,12 +580,9 @@ impl Planner {
             .collect();
         let spoils = |p: &Literal, q: &Literal| {
             let p_acts = &plans.iter().find(|(l, _)| l == p).expect("planned").1;
-            steps.iter().any(|(l, st)| {
-                l == q
-                    && st
-                        .iter()
-                        .any(|(x, _)| holds(state, x) && p_acts.iter().any(|a| self.may_undo(a, x)))
-            })
+            steps
+                .iter()
+                .any(|(l, st)| l == q && st.iter().any(|(x, _)| holds(state, x) && lost(p_acts, x)))
         };
         for _ in 0..order.len() * order.len() {
             let mut moved = false;
@@ -599,6 +615,9 @@ impl Planner {
         // (an obstacle removed: a door or container no longer closed) are
         // hoisted: positions (where a robot is, what it is near) change with
         // every move, and one hoisted early would be lost again later.
+        if !hoist {
+            return order;
+        }
         let all_actions: Vec<&GroundAction> = plans.iter().flat_map(|(_, a)| a.iter()).collect();
         let mut hoisted: Vec<Literal> = Vec::new();
         for (i, p) in order.iter().enumerate() {
