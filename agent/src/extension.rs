@@ -139,7 +139,7 @@ fn protect_penalty<'a>(
     move |op| {
         protect
             .iter()
-            .filter(|l| hbt_protocol::action::holds(belief, l) && planner.may_undo(&op.action, l))
+            .filter(|l| hbt_protocol::action::holds(belief, l) && planner.may_undo(&op.action, l, belief))
             .count() as u32
             * PROTECT_PENALTY
     }

@@ -46,7 +46,9 @@ impl Reasoner for SymbolicReasoner {
             let undoes = |op: &hbt_protocol::planning::Operator| {
                 req.protected
                     .iter()
-                    .filter(|l| hbt_protocol::action::holds(req.view, l) && p.may_undo(&op.action, l))
+                    .filter(|l| {
+                        hbt_protocol::action::holds(req.view, l) && p.may_undo(&op.action, l, req.view)
+                    })
                     .count() as u32
                     * PROTECT_PENALTY
             };

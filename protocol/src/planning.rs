@@ -422,15 +422,21 @@ impl Planner {
         best
     }
 
-    /// Whether `action` may make `lit` false: some operator of it (its own
-    /// effects, or a conditional effect whatever the condition) deletes the
-    /// atom of a positive literal or adds that of a negative one.
-    pub fn may_undo(&self, action: &GroundAction, lit: &Literal) -> bool {
+    /// Whether `action` may make `lit` false from states like `state`: some
+    /// operator of it (its own effects, or a conditional effect) deletes the
+    /// atom of a positive literal or adds that of a negative one, unless the
+    /// operator needs a literal that is false in `state` and that no action
+    /// can make true (a conditional effect that can never fire).
+    pub fn may_undo(&self, action: &GroundAction, lit: &Literal, state: &AtomSet) -> bool {
         let (a, b) = self.action_ops.get(action).copied().unwrap_or((0, 0));
         let undoing = lit.negated();
-        self.ops[a as usize..b as usize]
-            .iter()
-            .any(|o| o.effects.contains(&undoing))
+        self.ops[a as usize..b as usize].iter().any(|o| {
+            o.effects.contains(&undoing)
+                && !o
+                    .pre
+                    .iter()
+                    .any(|p| !holds(state, p) && self.achievers(p).next().is_none())
+        })
     }
 
     /// The preconditions that hold in `state` along the relaxed plan for
@@ -563,12 +569,13 @@ impl Planner {
         // Lost for good: some action of the plan may undo it and none puts it
         // back (a grab empties the hand, the put that follows fills it).
         let lost = |acts: &[GroundAction], x: &Literal| {
-            acts.iter().any(|a| self.may_undo(a, x)) && !acts.iter().any(|a| self.may_undo(a, &x.negated()))
+            acts.iter().any(|a| self.may_undo(a, x, state))
+                && !acts.iter().any(|a| self.may_undo(a, &x.negated(), state))
         };
         let undone_by = |p: &Literal, q: &Literal| {
             plans
                 .iter()
-                .any(|(l, acts)| l == q && acts.iter().any(|a| self.may_undo(a, p)))
+                .any(|(l, acts)| l == q && acts.iter().any(|a| self.may_undo(a, p, state)))
         };
         // And a later precondition whose plan needs a fact that holds now and
         // that an earlier one's plan destroys goes first, when the earlier
@@ -630,8 +637,8 @@ impl Planner {
                         && y != *q
                         && !order.contains(&y)
                         && !hoisted.contains(&y)
-                        && p_actions.iter().any(|a| self.may_undo(a, &x))
-                        && !all_actions.iter().any(|a| self.may_undo(a, &y))
+                        && p_actions.iter().any(|a| self.may_undo(a, &x, state))
+                        && !all_actions.iter().any(|a| self.may_undo(a, &y, state))
                     {
                         hoisted.push(y);
                     }
