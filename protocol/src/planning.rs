@@ -585,11 +585,16 @@ impl Planner {
             .iter()
             .map(|l| (*l, self.relaxed_plan_steps(l, state, costs)))
             .collect();
+        // (A fact that both plans use up is no conflict between them.)
+        let acts_of = |l: &Literal| &plans.iter().find(|(x, _)| x == l).expect("planned").1;
         let spoils = |p: &Literal, q: &Literal| {
-            let p_acts = &plans.iter().find(|(l, _)| l == p).expect("planned").1;
-            steps
-                .iter()
-                .any(|(l, st)| l == q && st.iter().any(|(x, _)| holds(state, x) && lost(p_acts, x)))
+            let (p_acts, q_acts) = (acts_of(p), acts_of(q));
+            steps.iter().any(|(l, st)| {
+                l == q
+                    && st
+                        .iter()
+                        .any(|(x, _)| holds(state, x) && lost(p_acts, x) && !lost(q_acts, x))
+            })
         };
         for _ in 0..order.len() * order.len() {
             let mut moved = false;
