@@ -585,15 +585,18 @@ impl Planner {
             .iter()
             .map(|l| (*l, self.relaxed_plan_steps(l, state, costs)))
             .collect();
-        // (A fact that both plans use up is no conflict between them.)
+        // (A fact that both plans use up is no conflict between them, nor is
+        // one needed for a step both plans share: the door both must open.)
         let acts_of = |l: &Literal| &plans.iter().find(|(x, _)| x == l).expect("planned").1;
+        let steps_of = |l: &Literal| &steps.iter().find(|(x, _)| x == l).expect("planned").1;
         let spoils = |p: &Literal, q: &Literal| {
             let (p_acts, q_acts) = (acts_of(p), acts_of(q));
-            steps.iter().any(|(l, st)| {
-                l == q
-                    && st
-                        .iter()
-                        .any(|(x, _)| holds(state, x) && lost(p_acts, x) && !lost(q_acts, x))
+            let p_steps = steps_of(p);
+            steps_of(q).iter().any(|(x, y)| {
+                holds(state, x)
+                    && lost(p_acts, x)
+                    && !lost(q_acts, x)
+                    && !p_steps.iter().any(|(_, py)| py == y)
             })
         };
         for _ in 0..order.len() * order.len() {
