@@ -142,6 +142,11 @@ impl Alex {
             .collect()
     }
 
+    /// The reasoner's LLM counters, when it uses an LLM.
+    pub fn llm_stats(&self) -> Option<crate::llm::LlmStats> {
+        self.reasoner.llm_stats()
+    }
+
     pub fn reasoner_name(&self) -> &str {
         self.reasoner.name()
     }

@@ -43,4 +43,8 @@ pub struct NoAchiever {
 pub trait Reasoner {
     fn name(&self) -> &str;
     fn assign(&mut self, req: &AssignRequest<'_>) -> Result<Assignment, NoAchiever>;
+    /// The LLM's counters, for reasoners that use one.
+    fn llm_stats(&self) -> Option<crate::llm::LlmStats> {
+        None
+    }
 }

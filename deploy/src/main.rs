@@ -106,6 +106,60 @@ enum ImportCommand {
     },
 }
 
+/// Alex on an OpenAI-compatible LLM (`--in-process` for now).
+#[derive(Args, Clone, Default)]
+struct LlmArgs {
+    /// The server's base URL, e.g. http://127.0.0.1:11434/v1 (Ollama).
+    #[arg(long, requires_all = ["llm_model", "in_process"])]
+    llm: Option<String>,
+    /// The model to ask.
+    #[arg(long)]
+    llm_model: Option<String>,
+    /// The environment variable holding the API key (never a flag or a file).
+    #[arg(long)]
+    llm_key_env: Option<String>,
+    /// How long one request may take.
+    #[arg(long, default_value_t = 60_000)]
+    llm_timeout_ms: u64,
+    /// Write every exchange with the model here (JSONL).
+    #[arg(long)]
+    llm_record: Option<PathBuf>,
+    /// Answer from a recorded transcript instead of a server.
+    #[arg(long, conflicts_with = "llm", requires = "in_process")]
+    llm_replay: Option<PathBuf>,
+    /// When the model gives no valid answer: `symbolic` decides, or the mission `fail`s.
+    #[arg(long, default_value = "symbolic")]
+    llm_fallback: String,
+    /// A prompt template instead of the built-in coordinator/prompts/assign.v1.md.
+    #[arg(long)]
+    llm_prompt: Option<PathBuf>,
+}
+
+impl LlmArgs {
+    fn options(&self) -> anyhow::Result<Option<hbt::mission::LlmOptions>> {
+        use hbt_coordinator::llm::{Fallback, LlmConfig};
+        let fallback = match self.llm_fallback.as_str() {
+            "symbolic" => Fallback::Symbolic,
+            "fail" => Fallback::Fail,
+            other => anyhow::bail!("--llm-fallback `{other}`: expected symbolic or fail"),
+        };
+        let mut config = match (&self.llm, &self.llm_replay) {
+            (Some(url), _) => LlmConfig::new(url, self.llm_model.as_deref().unwrap_or_default()),
+            (None, Some(_)) => LlmConfig::new("replay", self.llm_model.as_deref().unwrap_or("replay")),
+            (None, None) => return Ok(None),
+        };
+        config.api_key_env = self.llm_key_env.clone();
+        config.timeout = Duration::from_millis(self.llm_timeout_ms);
+        Ok(Some(hbt::mission::LlmOptions {
+            config,
+            record: self.llm_record.clone(),
+            replay: self.llm_replay.clone(),
+            fallback,
+            prompt: self.llm_prompt.clone(),
+        }))
+    }
+}
+
 /// What every role needs: the scenario, the mission, the network.
 #[derive(Args, Clone)]
 struct RoleArgs {
@@ -186,6 +240,8 @@ enum Command {
         /// tick, every tree version, every event); with --in-process.
         #[arg(long, requires = "in_process")]
         record: Option<PathBuf>,
+        #[command(flatten)]
+        llm: LlmArgs,
     },
     /// Show a recorded run again (`hbt run --record DIR`), running nothing.
     Replay {
@@ -265,7 +321,15 @@ fn main() -> ExitCode {
             tick_ms,
             export,
             record,
+            llm,
         } => {
+            let llm = match llm.options() {
+                Ok(o) => o,
+                Err(e) => {
+                    eprintln!("hbt: error: {e}");
+                    return ExitCode::from(2);
+                }
+            };
             let scn = match load(&scenario) {
                 Ok(s) => s,
                 Err(code) => return code,
@@ -279,7 +343,18 @@ fn main() -> ExitCode {
                 exe: None,
                 realtime: realtime.then(|| Duration::from_millis(tick_ms)),
             };
-            rt.block_on(run(scn, in_process, &launch, json, quiet, export, record))
+            rt.block_on(run(
+                scn,
+                &launch,
+                RunOutput {
+                    in_process,
+                    json,
+                    quiet,
+                    export,
+                    record,
+                    llm,
+                },
+            ))
         }
         Command::Bench { what } => bench(what),
         Command::Import { what } => import(what),
@@ -392,15 +467,25 @@ fn role(
     })
 }
 
-async fn run(
-    scn: Arc<Scenario>,
+/// What `hbt run` does with a mission besides running it.
+struct RunOutput {
     in_process: bool,
-    launch: &LaunchOptions,
     json: bool,
     quiet: bool,
     export: Option<PathBuf>,
     record: Option<PathBuf>,
-) -> anyhow::Result<bool> {
+    llm: Option<hbt::mission::LlmOptions>,
+}
+
+async fn run(scn: Arc<Scenario>, launch: &LaunchOptions, out: RunOutput) -> anyhow::Result<bool> {
+    let RunOutput {
+        in_process,
+        json,
+        quiet,
+        export,
+        record,
+        llm,
+    } = out;
     let d = scn.domain.clone();
     if !quiet {
         println!(
@@ -429,13 +514,14 @@ async fn run(
             seed: launch.seed,
             max_ticks: launch.max_ticks,
             record: record.is_some(),
+            llm,
         };
         run_in_process(scn.clone(), &opts, &mut |e| {
             if !quiet {
                 println!("{}", e.describe(&d));
             }
         })
-        .with_context(|| format!("cannot plan for {}", scn.source.display()))?
+        .with_context(|| format!("cannot run {}", scn.source.display()))?
     } else {
         hbt::net::run_distributed(scn.clone(), launch).await?
     };

@@ -25,6 +25,56 @@ pub struct MissionOptions {
     pub max_ticks: Option<u32>,
     /// Keep every message, tree version and event in `MissionResult::record`.
     pub record: bool,
+    /// Alex asks this LLM instead of using the symbolic reasoner alone.
+    pub llm: Option<LlmOptions>,
+}
+
+/// The LLM reasoner's setup (`hbt run --llm URL --llm-model M ...`).
+#[derive(Clone, Debug)]
+pub struct LlmOptions {
+    pub config: hbt_coordinator::llm::LlmConfig,
+    /// Write every exchange here (JSONL).
+    pub record: Option<std::path::PathBuf>,
+    /// Answer from this transcript instead of a server (offline, CI).
+    pub replay: Option<std::path::PathBuf>,
+    pub fallback: hbt_coordinator::llm::Fallback,
+    /// A prompt template instead of the built-in `assign.v1`.
+    pub prompt: Option<std::path::PathBuf>,
+}
+
+impl LlmOptions {
+    /// The reasoner: the replay, or the HTTP client after its start-up check
+    /// (`GET /models` lists the model), with recording if asked.
+    pub fn reasoner(&self, planner: Arc<Planner>) -> Result<hbt_coordinator::llm::LlmReasoner, MissionError> {
+        use hbt_coordinator::llm::{ChatBackend, HttpBackend, LlmError, LlmReasoner, Recording, Replay};
+        let backend: Box<dyn ChatBackend> = match &self.replay {
+            Some(f) => Box::new(Replay::open(f)?),
+            None => {
+                let http = HttpBackend::new(self.config.clone())?;
+                http.check(&self.config.model, &self.config.base_url)?;
+                match &self.record {
+                    Some(f) => Box::new(Recording::new(http, f)?),
+                    None => Box::new(http),
+                }
+            }
+        };
+        let mut r = LlmReasoner::new(planner, backend, self.fallback);
+        if let Some(p) = &self.prompt {
+            let text = std::fs::read_to_string(p)
+                .map_err(|e| LlmError::Transcript(format!("cannot read the prompt {}: {e}", p.display())))?;
+            r = r.with_template(text);
+        }
+        Ok(r)
+    }
+}
+
+/// Why a mission could not start.
+#[derive(Debug, thiserror::Error)]
+pub enum MissionError {
+    #[error(transparent)]
+    Planning(#[from] PlanningError),
+    #[error(transparent)]
+    Llm(#[from] hbt_coordinator::llm::LlmError),
 }
 
 /// One line of a run record (`hbt run --record DIR`, `hbt replay DIR`).
@@ -270,6 +320,9 @@ pub struct MissionResult {
     pub delegations: u64,
     pub reasoner_calls: u64,
     pub reasoner: String,
+    /// The LLM's counters, with `--llm`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub llm: Option<hbt_coordinator::llm::LlmStats>,
     /// Nodes per robot in the final trees.
     pub tree_nodes: std::collections::BTreeMap<String, usize>,
     #[serde(skip)]
@@ -300,6 +353,19 @@ pub struct Team {
 
 impl Team {
     pub fn assemble(scenario: &Arc<Scenario>, seed: u64) -> Result<Team, PlanningError> {
+        match Team::assemble_with(scenario, seed, None) {
+            Ok(t) => Ok(t),
+            Err(MissionError::Planning(e)) => Err(e),
+            Err(MissionError::Llm(_)) => unreachable!("no LLM asked for"),
+        }
+    }
+
+    /// [`Team::assemble`] with Alex on the LLM reasoner when `llm` is given.
+    pub fn assemble_with(
+        scenario: &Arc<Scenario>,
+        seed: u64,
+        llm: Option<&LlmOptions>,
+    ) -> Result<Team, MissionError> {
         let d = scenario.domain.clone();
         let sim = Sim::new(scenario.clone(), seed);
         let planner = Arc::new(planner_for(&d, &sim.statics())?);
@@ -308,7 +374,10 @@ impl Team {
             .iter()
             .map(|&r| Agent::new(r, planner.clone(), SimAdapter::new(r)))
             .collect();
-        let reasoner = Box::new(SymbolicReasoner::new(planner.clone()));
+        let reasoner: Box<dyn hbt_coordinator::Reasoner> = match llm {
+            Some(o) => Box::new(o.reasoner(planner.clone())?),
+            None => Box::new(SymbolicReasoner::new(planner.clone())),
+        };
         let mut alex = Alex::new(planner, reasoner, scenario.goal.clone());
         for (r, agent) in robots.iter().zip(agents.iter_mut()) {
             alex.on_join(&agent.join(&sim.join_msg(*r)));
@@ -328,7 +397,7 @@ pub fn run_in_process(
     scenario: Arc<Scenario>,
     opts: &MissionOptions,
     on_event: &mut dyn FnMut(&Event),
-) -> Result<MissionResult, PlanningError> {
+) -> Result<MissionResult, MissionError> {
     let d = scenario.domain.clone();
     let mut rec = Recorder {
         entries: opts.record.then(Vec::new),
@@ -348,7 +417,7 @@ pub fn run_in_process(
         robots,
         mut agents,
         mut alex,
-    } = Team::assemble(&scenario, opts.seed)?;
+    } = Team::assemble_with(&scenario, opts.seed, opts.llm.as_ref())?;
     let max_ticks = opts.max_ticks.unwrap_or(scenario.max_ticks) as u64;
     let name = |r: RobotIdx| d.robots[r.index()].name.clone();
     for &r in &robots {
@@ -467,6 +536,7 @@ pub fn run_in_process(
         delegations: stats.delegations,
         reasoner_calls: stats.reasoner_calls,
         reasoner: alex.reasoner_name().to_string(),
+        llm: alex.llm_stats(),
         tree_nodes: final_trees.iter().map(|t| (t.robot.clone(), t.nodes)).collect(),
         final_trees,
         completed: sim.completed().to_vec(),

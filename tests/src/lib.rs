@@ -6,6 +6,8 @@ pub mod netns;
 
 use hbt::mission::{Event, MissionOptions, MissionResult, run_in_process};
 use hbt_protocol::{Domain, Scenario};
+pub mod mock_llm;
+
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
@@ -112,6 +114,7 @@ pub fn run(s: Scenario, seed: u64) -> Run {
             seed,
             max_ticks: None,
             record: false,
+            llm: None,
         },
         &mut |e| events.push(e.clone()),
     )

@@ -33,6 +33,7 @@ fn in_process(name: &str, seed: u64) -> MissionResult {
             seed,
             max_ticks: None,
             record: false,
+            llm: None,
         },
         &mut |_| {},
     )

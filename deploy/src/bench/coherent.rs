@@ -91,6 +91,7 @@ pub fn run_task(file_stem: &str, task: &Task, opts: &CoherentOptions) -> Coheren
                 seed: 0,
                 max_ticks: None,
                 record: false,
+                llm: None,
             },
             &mut |_| {},
         ) {

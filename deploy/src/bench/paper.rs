@@ -200,6 +200,7 @@ pub fn run_one(s: &Arc<Scenario>, trial: u32, method: Method, opts: &BenchOption
                         seed,
                         max_ticks: None,
                         record: false,
+                        llm: None,
                     },
                     &mut |_| {},
                 )

@@ -168,6 +168,7 @@ pub async fn run_distributed(scn: Arc<Scenario>, opts: &LaunchOptions) -> anyhow
         delegations: summary.delegations,
         reasoner_calls: summary.reasoner_calls,
         reasoner: summary.reasoner,
+        llm: None,
         tree_nodes: final_trees.iter().map(|t| (t.robot.clone(), t.nodes)).collect(),
         final_trees,
         completed: end.completed,

@@ -1,0 +1,400 @@
+//! [`LlmReasoner`]: the prompt, validation of every answer, retries with the
+//! error, a bounded cache, the symbolic fallback, the counters.
+
+use super::client::{ChatBackend, ChatMessage, first_json_object};
+use super::{ASSIGN_PROMPT_V1, LlmStats};
+use crate::reasoner::{AssignRequest, Assignment, NoAchiever, Reasoner};
+use crate::symbolic::SymbolicReasoner;
+use hbt_protocol::action::{LitTemplate, Term, holds};
+use hbt_protocol::planning::{INF, Planner};
+use hbt_protocol::{GroundAction, Literal, ObjId, RobotIdx};
+use std::collections::VecDeque;
+use std::sync::Arc;
+
+/// What happens when the model gives no valid answer.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Fallback {
+    /// The symbolic reasoner decides (counted in `LlmStats::fallbacks`).
+    Symbolic,
+    /// The question stays unanswered: the mission ends with the reason.
+    Fail,
+}
+
+/// Questions the cache remembers (oldest dropped first).
+pub const CACHE_CAPACITY: usize = 256;
+
+/// Invalid answers sent back to the model, with the error, before the fallback.
+pub const MAX_INVALID: u32 = 2;
+
+/// The most ground candidates the prompt lists.
+const MAX_CANDIDATES: usize = 24;
+
+pub struct LlmReasoner {
+    planner: Arc<Planner>,
+    backend: Box<dyn ChatBackend>,
+    symbolic: SymbolicReasoner,
+    fallback: Fallback,
+    template: String,
+    cache: VecDeque<(CacheKey, Assignment)>,
+    stats: LlmStats,
+}
+
+#[derive(Clone, PartialEq, Eq)]
+struct CacheKey {
+    condition: Literal,
+    requester: Option<RobotIdx>,
+    ancestors: Vec<Literal>,
+    view: u64,
+}
+
+impl LlmReasoner {
+    pub fn new(planner: Arc<Planner>, backend: Box<dyn ChatBackend>, fallback: Fallback) -> LlmReasoner {
+        LlmReasoner {
+            symbolic: SymbolicReasoner::new(planner.clone()),
+            planner,
+            backend,
+            fallback,
+            template: ASSIGN_PROMPT_V1.to_string(),
+            cache: VecDeque::new(),
+            stats: LlmStats::default(),
+        }
+    }
+
+    /// A user's prompt template instead of the built-in one.
+    pub fn with_template(mut self, template: String) -> LlmReasoner {
+        self.template = template;
+        self
+    }
+
+    pub fn stats(&self) -> &LlmStats {
+        &self.stats
+    }
+
+    fn fmt_template(&self, t: &LitTemplate, params: &[String]) -> String {
+        let d = self.planner.domain();
+        let args: Vec<String> = t
+            .atom
+            .args
+            .iter()
+            .map(|a| match a {
+                Term::Param(i) => format!("?{}", params.get(*i as usize).map(String::as_str).unwrap_or("?")),
+                Term::Const(o) => d.objects[o.0 as usize].name.clone(),
+            })
+            .collect();
+        let atom = format!(
+            "{}({})",
+            d.predicates[t.atom.pred.0 as usize].name,
+            args.join(", ")
+        );
+        if t.positive { atom } else { format!("not {atom}") }
+    }
+
+    fn libraries(&self) -> String {
+        let d = self.planner.domain();
+        let mut out = String::new();
+        for r in &d.robots {
+            let kind = &d.kinds[r.kind];
+            out.push_str(&format!("## {} ({})\n", r.name, kind.name));
+            for a in &kind.actions {
+                let params: Vec<String> = a.params.iter().map(|p| p.name.clone()).collect();
+                let sig: Vec<String> = a
+                    .params
+                    .iter()
+                    .skip(1)
+                    .map(|p| format!("?{} - {}", p.name, d.types[p.ty.0 as usize]))
+                    .collect();
+                let pre: Vec<String> = a.pre.iter().map(|l| self.fmt_template(l, &params)).collect();
+                let add: Vec<String> = a
+                    .add
+                    .iter()
+                    .map(|t| {
+                        self.fmt_template(
+                            &LitTemplate {
+                                atom: t.clone(),
+                                positive: true,
+                            },
+                            &params,
+                        )
+                    })
+                    .collect();
+                let del: Vec<String> = a
+                    .del
+                    .iter()
+                    .map(|t| {
+                        self.fmt_template(
+                            &LitTemplate {
+                                atom: t.clone(),
+                                positive: false,
+                            },
+                            &params,
+                        )
+                    })
+                    .collect();
+                out.push_str(&format!(
+                    "- {}({}): needs {}; makes {}\n",
+                    a.name,
+                    sig.join(", "),
+                    if pre.is_empty() {
+                        "nothing".into()
+                    } else {
+                        pre.join(", ")
+                    },
+                    add.into_iter().chain(del).collect::<Vec<_>>().join(", ")
+                ));
+            }
+        }
+        out
+    }
+
+    fn prompt(&self, req: &AssignRequest<'_>) -> String {
+        let d = self.planner.domain();
+        let state: Vec<String> = req
+            .view
+            .iter()
+            .filter(|a| !d.is_static(a.pred))
+            .map(|a| d.fmt_atom(&a))
+            .collect();
+        let costs = self.planner.h_add(req.view);
+        let mut candidates: Vec<(u32, String)> = Vec::new();
+        for op in self.planner.achievers(&req.condition) {
+            let c = op.pre.iter().fold(op.duration, |s, p| {
+                s.saturating_add(self.planner.cost(&costs, req.view, p))
+            });
+            let line = format!(
+                "- {} (estimated cost {})",
+                d.fmt_action(&op.action),
+                if c >= INF {
+                    "unreachable".into()
+                } else {
+                    c.to_string()
+                }
+            );
+            if !candidates.iter().any(|(_, l)| *l == line) {
+                candidates.push((c, line));
+            }
+        }
+        candidates.sort();
+        candidates.truncate(MAX_CANDIDATES);
+        let requester = req
+            .requester
+            .map(|r| d.robots[r.index()].name.clone())
+            .unwrap_or_else(|| "the task".into());
+        let ancestors: Vec<String> = req.ancestors.iter().map(|l| d.fmt_lit(l)).collect();
+        self.template
+            .replace("{{libraries}}", self.libraries().trim_end())
+            .replace("{{state}}", &state.join(", "))
+            .replace("{{requester}}", &requester)
+            .replace("{{condition}}", &d.fmt_lit(&req.condition))
+            .replace(
+                "{{ancestors}}",
+                &if ancestors.is_empty() {
+                    "the goal".into()
+                } else {
+                    ancestors.join(" <- ")
+                },
+            )
+            .replace(
+                "{{candidates}}",
+                &candidates
+                    .into_iter()
+                    .map(|(_, l)| l)
+                    .collect::<Vec<_>>()
+                    .join("\n"),
+            )
+    }
+
+    /// Checks an answer against the domain: the robot exists, the action is
+    /// in its library, the arguments are known objects of the right types,
+    /// the ground action makes the condition true, needs nothing the
+    /// requester is achieving undone, and its preconditions can be achieved.
+    pub fn validate(
+        &self,
+        answer: &serde_json::Value,
+        req: &AssignRequest<'_>,
+    ) -> Result<Assignment, String> {
+        let d = self.planner.domain();
+        let text = |k: &str| answer.get(k).and_then(|v| v.as_str());
+        let robot_name = text("robot").ok_or("the answer has no \"robot\" string")?;
+        let Some(ri) = d.robots.iter().position(|r| r.name == robot_name) else {
+            let names: Vec<&str> = d.robots.iter().map(|r| r.name.as_str()).collect();
+            return Err(format!(
+                "there is no robot `{robot_name}` (robots: {})",
+                names.join(", ")
+            ));
+        };
+        let robot = &d.robots[ri];
+        let kind = &d.kinds[robot.kind];
+        let action_name = text("action").ok_or("the answer has no \"action\" string")?;
+        let Some(si) = kind.actions.iter().position(|a| a.name == action_name) else {
+            let names: Vec<&str> = kind.actions.iter().map(|a| a.name.as_str()).collect();
+            return Err(format!(
+                "robot `{robot_name}` has no action `{action_name}` (its actions: {})",
+                names.join(", ")
+            ));
+        };
+        let schema = &kind.actions[si];
+        let args: Vec<&str> = answer
+            .get("args")
+            .and_then(|v| v.as_array())
+            .ok_or("the answer has no \"args\" list")?
+            .iter()
+            .map(|v| v.as_str().ok_or("every argument must be an object's name"))
+            .collect::<Result<_, _>>()?;
+        if args.len() + 1 != schema.params.len() {
+            return Err(format!(
+                "`{action_name}` takes {} arguments after ?self, the answer gives {}",
+                schema.params.len() - 1,
+                args.len()
+            ));
+        }
+        let mut objs = vec![robot.object];
+        for (a, p) in args.iter().zip(&schema.params[1..]) {
+            let o: ObjId = d.object(a).ok_or_else(|| format!("there is no object `{a}`"))?;
+            if !d.has_type(o, p.ty) {
+                return Err(format!(
+                    "`{a}` is not a {} (parameter ?{})",
+                    d.types[p.ty.0 as usize], p.name
+                ));
+            }
+            objs.push(o);
+        }
+        let action = GroundAction {
+            robot: RobotIdx(ri as u16),
+            schema: si as u16,
+            args: objs,
+        };
+        let cond = d.fmt_lit(&req.condition);
+        let Some(op) = self
+            .planner
+            .achievers(&req.condition)
+            .find(|op| op.action == action)
+        else {
+            return Err(format!(
+                "{} does not make {cond} true (or its fixed preconditions do not hold)",
+                d.fmt_action(&action)
+            ));
+        };
+        if let Some(l) = op
+            .pre
+            .iter()
+            .find(|p| req.ancestors.contains(p) && !holds(req.view, p))
+        {
+            return Err(format!(
+                "{} needs {} first, which {cond} is needed for (a cycle)",
+                d.fmt_action(&action),
+                d.fmt_lit(l)
+            ));
+        }
+        let costs = self.planner.h_add(req.view);
+        let cost = op.pre.iter().fold(op.duration, |s, p| {
+            s.saturating_add(self.planner.cost(&costs, req.view, p))
+        });
+        if cost >= INF {
+            return Err(format!(
+                "no robot can achieve the preconditions of {}",
+                d.fmt_action(&action)
+            ));
+        }
+        let why = text("reason").unwrap_or("no reason given");
+        Ok(Assignment {
+            robot: action.robot,
+            pre: self.planner.ordered_pre(op, req.view, &costs),
+            cost,
+            reason: format!("LLM: {why}"),
+            action,
+        })
+    }
+
+    fn ask(&mut self, req: &AssignRequest<'_>) -> Result<Assignment, String> {
+        let schema = serde_json::json!({
+            "type": "object",
+            "properties": {
+                "robot": {"type": "string"},
+                "action": {"type": "string"},
+                "args": {"type": "array", "items": {"type": "string"}},
+                "reason": {"type": "string"}
+            },
+            "required": ["robot", "action", "args", "reason"],
+            "additionalProperties": false
+        });
+        let mut messages = vec![ChatMessage::user(&self.prompt(req))];
+        let mut last = String::new();
+        for _ in 0..=MAX_INVALID {
+            let reply = match self.backend.chat(&messages, Some(&schema)) {
+                Ok(r) => r,
+                Err(e) => {
+                    self.stats.errors += 1;
+                    return Err(e.to_string());
+                }
+            };
+            self.stats.calls += 1;
+            self.stats.prompt_tokens += reply.prompt_tokens;
+            self.stats.completion_tokens += reply.completion_tokens;
+            self.stats.latency_ms += reply.latency_ms;
+            let verdict = match first_json_object(&reply.content) {
+                None => Err("the answer holds no JSON object".to_string()),
+                Some(v) => self.validate(&v, req),
+            };
+            match verdict {
+                Ok(a) => return Ok(a),
+                Err(e) => {
+                    self.stats.invalid_answers += 1;
+                    messages.push(ChatMessage::assistant(&reply.content));
+                    messages.push(ChatMessage::user(&format!(
+                        "That answer is invalid: {e}. Answer again with one JSON object."
+                    )));
+                    last = e;
+                }
+            }
+        }
+        Err(format!("{} invalid answers, the last: {last}", MAX_INVALID + 1))
+    }
+}
+
+impl Reasoner for LlmReasoner {
+    fn name(&self) -> &str {
+        "llm"
+    }
+
+    fn assign(&mut self, req: &AssignRequest<'_>) -> Result<Assignment, NoAchiever> {
+        // Whether anyone can at all is the symbolic reasoner's to say (and
+        // why not); the model is asked only when there is a choice to make.
+        let symbolic = self.symbolic.assign(req)?;
+        let key = CacheKey {
+            condition: req.condition,
+            requester: req.requester,
+            ancestors: req.ancestors.to_vec(),
+            view: req.view.fingerprint(),
+        };
+        if let Some((_, a)) = self.cache.iter().find(|(k, _)| *k == key) {
+            self.stats.cache_hits += 1;
+            return Ok(a.clone());
+        }
+        let answer = match self.ask(req) {
+            Ok(a) => a,
+            Err(why) => match self.fallback {
+                Fallback::Symbolic => {
+                    self.stats.fallbacks += 1;
+                    Assignment {
+                        reason: format!("symbolic fallback ({why}): {}", symbolic.reason),
+                        ..symbolic
+                    }
+                }
+                Fallback::Fail => {
+                    return Err(NoAchiever {
+                        why: format!("the LLM gave no valid answer ({why})"),
+                    });
+                }
+            },
+        };
+        if self.cache.len() >= CACHE_CAPACITY {
+            self.cache.pop_front();
+        }
+        self.cache.push_back((key, answer.clone()));
+        Ok(answer)
+    }
+
+    fn llm_stats(&self) -> Option<LlmStats> {
+        Some(self.stats.clone())
+    }
+}

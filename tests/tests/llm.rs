@@ -1,0 +1,221 @@
+//! Alex on an LLM, against a chat-completions server in the test
+//! (`hbt_tests::mock_llm`, 127.0.0.1, the OpenAI wire format): good answers
+//! are used, hallucinated robots and actions and malformed JSON are sent back
+//! with the error and then left to the symbolic reasoner, HTTP 500s are
+//! retried, slow replies time out, a missing model stops the start, and a
+//! recorded run replays offline with the same result.
+
+use hbt::mission::{Event, LlmOptions, MissionOptions, MissionResult, run_in_process};
+use hbt_coordinator::llm::{Fallback, LlmConfig};
+use hbt_tests::mock_llm::{MockLlm, Reply};
+use std::time::Duration;
+
+const GOOD: &str = r#"{"robot": "rover", "action": "PutOn", "args": ["bottle", "counter"], "reason": "the rover reaches both"}"#;
+
+/// Task initialization asks who achieves the goal first: the arm.
+const GOAL: &str = r#"{"robot": "arm", "action": "PutOn", "args": ["bottle", "counter_spot"], "reason": "only the arm reaches the spot"}"#;
+
+/// The goal's answer for the goal's question, `helper` for the rest.
+fn answers(helper: &str) -> Reply {
+    Reply::ByPrompt(vec![
+        ("needs: on(bottle, counter_spot)".into(), GOAL.into()),
+        ("".into(), helper.into()),
+    ])
+}
+
+fn options(url: &str) -> LlmOptions {
+    let mut config = LlmConfig::new(url, "mock");
+    config.timeout = Duration::from_millis(1500);
+    config.backoff = Duration::from_millis(10);
+    LlmOptions {
+        config,
+        record: None,
+        replay: None,
+        fallback: Fallback::Symbolic,
+        prompt: None,
+    }
+}
+
+fn cafe(llm: LlmOptions) -> (Result<MissionResult, hbt::mission::MissionError>, Vec<String>) {
+    let s = std::sync::Arc::new(hbt::builtin::load("cafe").unwrap());
+    let d = s.domain.clone();
+    let mut lines = Vec::new();
+    let r = run_in_process(
+        s,
+        &MissionOptions {
+            llm: Some(llm),
+            ..Default::default()
+        },
+        &mut |e: &Event| lines.push(e.describe(&d)),
+    );
+    (r, lines)
+}
+
+#[test]
+fn a_good_answer_is_used_and_the_request_is_well_formed() {
+    let server = MockLlm::start(&["mock"], vec![answers(GOOD)]);
+    let (r, lines) = cafe(options(&server.url));
+    let r = r.unwrap();
+    assert!(r.success, "{}", r.reason);
+    let llm = r.llm.clone().unwrap();
+    assert_eq!(
+        (llm.calls, llm.invalid_answers, llm.fallbacks),
+        (2, 0, 0),
+        "{llm:?}"
+    );
+    assert_eq!((llm.prompt_tokens, llm.completion_tokens), (200, 40));
+    assert!(
+        lines
+            .iter()
+            .any(|l| l.contains("delegated") && l.contains("LLM: the rover reaches both")),
+        "{lines:#?}"
+    );
+    let req = &server.chat_requests()[1];
+    assert_eq!(req["model"], "mock");
+    assert_eq!(req["temperature"], 0);
+    assert_eq!(req["response_format"]["type"], "json_schema");
+    let prompt = req["messages"][0]["content"].as_str().unwrap();
+    assert!(
+        prompt.contains("arm needs: on(bottle, counter)") && prompt.contains("rover.PutOn(bottle, counter)"),
+        "{prompt}"
+    );
+}
+
+#[test]
+fn a_hallucinated_robot_is_sent_back_with_the_error() {
+    let wrong = r#"{"robot": "drone9", "action": "PutOn", "args": ["bottle", "counter"], "reason": "x"}"#;
+    let server = MockLlm::start(
+        &["mock"],
+        vec![
+            Reply::Content(GOAL.into()),
+            Reply::Content(wrong.into()),
+            Reply::Content(GOOD.into()),
+        ],
+    );
+    let (r, _) = cafe(options(&server.url));
+    let r = r.unwrap();
+    assert!(r.success, "{}", r.reason);
+    let llm = r.llm.unwrap();
+    assert_eq!((llm.calls, llm.invalid_answers, llm.fallbacks), (3, 1, 0));
+    let second = &server.chat_requests()[2]["messages"];
+    let feedback = second[2]["content"].as_str().unwrap();
+    assert!(
+        feedback.contains("there is no robot `drone9` (robots: arm, rover)"),
+        "{feedback}"
+    );
+}
+
+#[test]
+fn wrong_actions_and_prose_end_in_the_symbolic_fallback() {
+    for bad in [
+        r#"{"robot": "rover", "action": "Fly", "args": [], "reason": "x"}"#,
+        r#"{"robot": "arm", "action": "Grab", "args": ["bottle", "human"], "reason": "x"}"#,
+        r#"{"robot": "rover", "action": "PutOn", "args": ["bottle"], "reason": "x"}"#,
+        "Sure! The rover should put the bottle on the counter.",
+    ] {
+        let server = MockLlm::start(&["mock"], vec![answers(bad)]);
+        let (r, lines) = cafe(options(&server.url));
+        let r = r.unwrap();
+        assert!(r.success, "{bad}: {}", r.reason);
+        let llm = r.llm.unwrap();
+        assert_eq!(
+            (llm.calls, llm.invalid_answers, llm.fallbacks),
+            (4, 3, 1),
+            "{bad}"
+        );
+        assert!(
+            lines.iter().any(|l| l.contains("symbolic fallback")),
+            "{bad}: {lines:#?}"
+        );
+    }
+    // An answer wrapped in prose and a code fence is still found.
+    let fenced = format!("Here you go:\n```json\n{GOOD}\n```");
+    let server = MockLlm::start(&["mock"], vec![answers(&fenced)]);
+    let r = cafe(options(&server.url)).0.unwrap();
+    assert_eq!(r.llm.unwrap().invalid_answers, 0);
+}
+
+#[test]
+fn server_errors_are_retried_then_fall_back() {
+    let server = MockLlm::start(
+        &["mock"],
+        vec![
+            Reply::Status(500, "busy".into()),
+            Reply::Status(503, "busy".into()),
+            answers(GOOD),
+        ],
+    );
+    let r = cafe(options(&server.url)).0.unwrap();
+    let llm = r.llm.unwrap();
+    assert_eq!(
+        (llm.calls, llm.errors, llm.fallbacks),
+        (2, 0, 0),
+        "two retries, then the answers"
+    );
+    assert_eq!(server.chat_requests().len(), 4);
+
+    let server = MockLlm::start(&["mock"], vec![Reply::Status(500, "down".into())]);
+    let r = cafe(options(&server.url)).0.unwrap();
+    assert!(r.success);
+    let llm = r.llm.unwrap();
+    assert_eq!(
+        (llm.calls, llm.errors, llm.fallbacks),
+        (0, 2, 2),
+        "both questions fell back"
+    );
+}
+
+#[test]
+fn a_slow_reply_times_out_and_fail_mode_says_so() {
+    let server = MockLlm::start(
+        &["mock"],
+        vec![Reply::Slow(Duration::from_millis(2500), GOOD.into())],
+    );
+    let mut o = options(&server.url);
+    o.config.retries = 0;
+    o.fallback = Fallback::Fail;
+    let r = cafe(o).0.unwrap();
+    assert!(!r.success);
+    assert!(r.reason.contains("did not answer within 1500 ms"), "{}", r.reason);
+}
+
+#[test]
+fn the_start_up_check_names_a_missing_model_or_server() {
+    let server = MockLlm::start(&["llama3", "qwen2"], vec![Reply::Content(GOOD.into())]);
+    let err = cafe(options(&server.url)).0.unwrap_err().to_string();
+    assert!(
+        err.contains("model `mock` is not served") && err.contains("llama3, qwen2"),
+        "{err}"
+    );
+    let port = hbt_tests::free_port();
+    let err = cafe(options(&format!("http://127.0.0.1:{port}/v1")))
+        .0
+        .unwrap_err()
+        .to_string();
+    assert!(err.contains("cannot reach the LLM server"), "{err}");
+}
+
+#[test]
+fn a_recorded_run_replays_offline() {
+    let dir = tempfile::tempdir().unwrap();
+    let file = dir.path().join("llm.jsonl");
+    let server = MockLlm::start(&["mock"], vec![answers(GOOD)]);
+    let mut o = options(&server.url);
+    o.record = Some(file.clone());
+    let (live, live_lines) = cafe(o);
+    drop(server);
+    let mut o = options("http://127.0.0.1:9/v1");
+    o.replay = Some(file.clone());
+    let (again, again_lines) = cafe(o);
+    let (live, again) = (live.unwrap(), again.unwrap());
+    assert!(live.success && again.success);
+    assert_eq!(live_lines, again_lines);
+    assert_eq!(again.llm.unwrap().calls, 2);
+    // A transcript that lacks the question: a clear error, not a guess.
+    std::fs::write(&file, "").unwrap();
+    let mut o = options("http://127.0.0.1:9/v1");
+    o.replay = Some(file);
+    o.fallback = Fallback::Fail;
+    let r = cafe(o).0.unwrap();
+    assert!(r.reason.contains("no recorded answer"), "{}", r.reason);
+}
