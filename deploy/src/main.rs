@@ -133,6 +133,10 @@ struct LlmArgs {
     /// A prompt template instead of the built-in coordinator/prompts/assign.v1.md.
     #[arg(long)]
     llm_prompt: Option<PathBuf>,
+    /// The task as a sentence: the LLM turns it into goal conditions (checked
+    /// against the scenario's predicates and objects), replacing its goal.
+    #[arg(long)]
+    instruction: Option<String>,
 }
 
 impl LlmArgs {
@@ -146,6 +150,11 @@ impl LlmArgs {
         let mut config = match (&self.llm, &self.llm_replay) {
             (Some(url), _) => LlmConfig::new(url, self.llm_model.as_deref().unwrap_or_default()),
             (None, Some(_)) => LlmConfig::new("replay", self.llm_model.as_deref().unwrap_or("replay")),
+            (None, None) if self.instruction.is_some() => {
+                anyhow::bail!(
+                    "--instruction needs an LLM: give --llm URL --llm-model M (or --llm-replay FILE)"
+                )
+            }
             (None, None) => return Ok(None),
         };
         config.api_key_env = self.llm_key_env.clone();
@@ -156,6 +165,7 @@ impl LlmArgs {
             replay: self.llm_replay.clone(),
             fallback,
             prompt: self.llm_prompt.clone(),
+            instruction: self.instruction.clone(),
         }))
     }
 }

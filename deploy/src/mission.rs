@@ -40,6 +40,9 @@ pub struct LlmOptions {
     pub fallback: hbt_coordinator::llm::Fallback,
     /// A prompt template instead of the built-in `assign.v1`.
     pub prompt: Option<std::path::PathBuf>,
+    /// Task initialization from this sentence: the model names the goal
+    /// conditions, which replace the scenario's goal.
+    pub instruction: Option<String>,
 }
 
 impl LlmOptions {
@@ -75,6 +78,8 @@ pub enum MissionError {
     Planning(#[from] PlanningError),
     #[error(transparent)]
     Llm(#[from] hbt_coordinator::llm::LlmError),
+    #[error("the instruction gave no goal: {0}")]
+    Instruction(String),
 }
 
 /// One line of a run record (`hbt run --record DIR`, `hbt replay DIR`).
@@ -323,6 +328,8 @@ pub struct MissionResult {
     /// The LLM's counters, with `--llm`.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub llm: Option<hbt_coordinator::llm::LlmStats>,
+    /// The goal conditions the mission pursued.
+    pub goal: Vec<String>,
     /// Nodes per robot in the final trees.
     pub tree_nodes: std::collections::BTreeMap<String, usize>,
     #[serde(skip)]
@@ -349,6 +356,8 @@ pub struct Team {
     pub robots: Vec<RobotIdx>,
     pub agents: Vec<Agent<SimAdapter>>,
     pub alex: Alex,
+    /// The scenario the team runs (its goal from the instruction, if one was given).
+    pub scenario: Arc<Scenario>,
 }
 
 impl Team {
@@ -356,7 +365,7 @@ impl Team {
         match Team::assemble_with(scenario, seed, None) {
             Ok(t) => Ok(t),
             Err(MissionError::Planning(e)) => Err(e),
-            Err(MissionError::Llm(_)) => unreachable!("no LLM asked for"),
+            Err(MissionError::Llm(_) | MissionError::Instruction(_)) => unreachable!("no LLM asked for"),
         }
     }
 
@@ -374,9 +383,27 @@ impl Team {
             .iter()
             .map(|&r| Agent::new(r, planner.clone(), SimAdapter::new(r)))
             .collect();
-        let reasoner: Box<dyn hbt_coordinator::Reasoner> = match llm {
-            Some(o) => Box::new(o.reasoner(planner.clone())?),
-            None => Box::new(SymbolicReasoner::new(planner.clone())),
+        let (reasoner, scenario, sim): (Box<dyn hbt_coordinator::Reasoner>, Arc<Scenario>, Sim) = match llm {
+            Some(o) => {
+                let mut r = o.reasoner(planner.clone())?;
+                match &o.instruction {
+                    Some(text) => {
+                        let goal = r
+                            .goals_from_instruction(sim.state(), text)
+                            .map_err(MissionError::Instruction)?;
+                        let mut s = (**scenario).clone();
+                        s.goal = goal;
+                        let s = Arc::new(s);
+                        (Box::new(r), s.clone(), Sim::new(s, seed))
+                    }
+                    None => (Box::new(r), scenario.clone(), sim),
+                }
+            }
+            None => (
+                Box::new(SymbolicReasoner::new(planner.clone())),
+                scenario.clone(),
+                sim,
+            ),
         };
         let mut alex = Alex::new(planner, reasoner, scenario.goal.clone());
         for (r, agent) in robots.iter().zip(agents.iter_mut()) {
@@ -387,6 +414,7 @@ impl Team {
             robots,
             agents,
             alex,
+            scenario,
         })
     }
 }
@@ -417,6 +445,7 @@ pub fn run_in_process(
         robots,
         mut agents,
         mut alex,
+        scenario,
     } = Team::assemble_with(&scenario, opts.seed, opts.llm.as_ref())?;
     let max_ticks = opts.max_ticks.unwrap_or(scenario.max_ticks) as u64;
     let name = |r: RobotIdx| d.robots[r.index()].name.clone();
@@ -537,6 +566,7 @@ pub fn run_in_process(
         reasoner_calls: stats.reasoner_calls,
         reasoner: alex.reasoner_name().to_string(),
         llm: alex.llm_stats(),
+        goal: scenario.goal.iter().map(|g| d.fmt_lit(g)).collect(),
         tree_nodes: final_trees.iter().map(|t| (t.robot.clone(), t.nodes)).collect(),
         final_trees,
         completed: sim.completed().to_vec(),

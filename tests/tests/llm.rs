@@ -33,6 +33,7 @@ fn options(url: &str) -> LlmOptions {
         replay: None,
         fallback: Fallback::Symbolic,
         prompt: None,
+        instruction: None,
     }
 }
 
@@ -218,4 +219,49 @@ fn a_recorded_run_replays_offline() {
     o.fallback = Fallback::Fail;
     let r = cafe(o).0.unwrap();
     assert!(r.reason.contains("no recorded answer"), "{}", r.reason);
+}
+
+#[test]
+fn an_instruction_becomes_checked_goal_conditions() {
+    let goal = |g: &str| format!(r#"{{"goal": ["{g}"], "reason": "r"}}"#);
+    let server = MockLlm::start(
+        &["mock"],
+        vec![
+            // First an object that does not exist, then the right goal.
+            Reply::Content(goal("on(bottle, counter_top)")),
+            Reply::Content(goal("on(bottle, counter_spot)")),
+            answers(GOOD),
+        ],
+    );
+    let mut o = options(&server.url);
+    o.instruction = Some("put the bottle on the counter spot".into());
+    let r = cafe(o).0.unwrap();
+    assert!(r.success, "{}", r.reason);
+    assert_eq!(r.goal, vec!["on(bottle, counter_spot)".to_string()]);
+    let llm = r.llm.unwrap();
+    assert_eq!(llm.invalid_answers, 1);
+    let feedback = server.chat_requests()[1]["messages"][2]["content"]
+        .as_str()
+        .unwrap()
+        .to_string();
+    assert!(feedback.contains("`on(bottle, counter_top)`"), "{feedback}");
+    let prompt = server.chat_requests()[0]["messages"][0]["content"]
+        .as_str()
+        .unwrap()
+        .to_string();
+    assert!(
+        prompt.contains("put the bottle on the counter spot") && prompt.contains("- on(item, place)"),
+        "{prompt}"
+    );
+
+    // Nothing valid: the mission does not start, and says why.
+    let server = MockLlm::start(&["mock"], vec![Reply::Content(goal("flying(bottle)"))]);
+    let mut o = options(&server.url);
+    o.instruction = Some("make the bottle fly".into());
+    let err = cafe(o).0.unwrap_err().to_string();
+    assert!(
+        err.starts_with("the instruction gave no goal: 3 invalid answers")
+            && err.contains("unknown predicate `flying`"),
+        "{err}"
+    );
 }

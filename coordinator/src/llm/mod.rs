@@ -23,6 +23,9 @@ use serde::Serialize;
 /// The built-in prompt for choosing a helper (`{{...}}` are filled in).
 pub const ASSIGN_PROMPT_V1: &str = include_str!("../../prompts/assign.v1.md");
 
+/// The built-in prompt for turning an instruction into goal conditions.
+pub const GOAL_PROMPT_V1: &str = include_str!("../../prompts/goal.v1.md");
+
 /// What the LLM reasoner did over a mission.
 #[derive(Clone, Debug, Default, PartialEq, Serialize)]
 pub struct LlmStats {

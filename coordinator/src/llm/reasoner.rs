@@ -2,7 +2,7 @@
 //! error, a bounded cache, the symbolic fallback, the counters.
 
 use super::client::{ChatBackend, ChatMessage, first_json_object};
-use super::{ASSIGN_PROMPT_V1, LlmStats};
+use super::{ASSIGN_PROMPT_V1, GOAL_PROMPT_V1, LlmStats};
 use crate::reasoner::{AssignRequest, Assignment, NoAchiever, Reasoner};
 use crate::symbolic::SymbolicReasoner;
 use hbt_protocol::action::{LitTemplate, Term, holds};
@@ -337,6 +337,101 @@ impl LlmReasoner {
             };
             match verdict {
                 Ok(a) => return Ok(a),
+                Err(e) => {
+                    self.stats.invalid_answers += 1;
+                    messages.push(ChatMessage::assistant(&reply.content));
+                    messages.push(ChatMessage::user(&format!(
+                        "That answer is invalid: {e}. Answer again with one JSON object."
+                    )));
+                    last = e;
+                }
+            }
+        }
+        Err(format!("{} invalid answers, the last: {last}", MAX_INVALID + 1))
+    }
+}
+
+impl LlmReasoner {
+    /// Task initialization from a sentence: the model names the goal
+    /// conditions; each must parse in the domain (known predicate, objects of
+    /// the right types). An invalid answer goes back with the error at most
+    /// [`MAX_INVALID`] times; then the error is returned (there is no
+    /// symbolic way to read a sentence).
+    pub fn goals_from_instruction(
+        &mut self,
+        state: &hbt_protocol::AtomSet,
+        instruction: &str,
+    ) -> Result<Vec<Literal>, String> {
+        let d = self.planner.domain().clone();
+        let predicates: Vec<String> = d
+            .predicates
+            .iter()
+            .map(|p| {
+                let args: Vec<&str> = p.params.iter().map(|t| d.types[t.0 as usize].as_str()).collect();
+                format!("- {}({})", p.name, args.join(", "))
+            })
+            .collect();
+        let objects: Vec<String> = d
+            .objects
+            .iter()
+            .map(|o| {
+                let types: Vec<&str> = (0..d.types.len())
+                    .filter(|t| o.types & (1 << t) != 0)
+                    .map(|t| d.types[t].as_str())
+                    .collect();
+                format!("{} ({})", o.name, types.join(" "))
+            })
+            .collect();
+        let facts: Vec<String> = state
+            .iter()
+            .filter(|a| !d.is_static(a.pred))
+            .map(|a| d.fmt_atom(&a))
+            .collect();
+        let prompt = GOAL_PROMPT_V1
+            .replace("{{predicates}}", &predicates.join("\n"))
+            .replace("{{objects}}", &objects.join(", "))
+            .replace("{{state}}", &facts.join(", "))
+            .replace("{{instruction}}", instruction);
+        let schema = serde_json::json!({
+            "type": "object",
+            "properties": {
+                "goal": {"type": "array", "items": {"type": "string"}},
+                "reason": {"type": "string"}
+            },
+            "required": ["goal", "reason"],
+            "additionalProperties": false
+        });
+        let mut messages = vec![ChatMessage::user(&prompt)];
+        let mut last = String::new();
+        for _ in 0..=MAX_INVALID {
+            let reply = self.backend.chat(&messages, Some(&schema)).map_err(|e| {
+                self.stats.errors += 1;
+                e.to_string()
+            })?;
+            self.stats.calls += 1;
+            self.stats.prompt_tokens += reply.prompt_tokens;
+            self.stats.completion_tokens += reply.completion_tokens;
+            self.stats.latency_ms += reply.latency_ms;
+            let parsed = first_json_object(&reply.content)
+                .ok_or_else(|| "the answer holds no JSON object".to_string())
+                .and_then(|v| {
+                    let goals = v
+                        .get("goal")
+                        .and_then(|g| g.as_array())
+                        .ok_or("the answer has no \"goal\" list")?;
+                    if goals.is_empty() {
+                        return Err("the goal list is empty".to_string());
+                    }
+                    goals
+                        .iter()
+                        .map(|g| {
+                            let s = g.as_str().ok_or("every goal must be a string")?;
+                            d.parse_literal(s).map_err(|e| format!("`{s}`: {e}"))
+                        })
+                        .collect::<Result<Vec<Literal>, String>>()
+                });
+            match parsed {
+                Ok(g) => return Ok(g),
                 Err(e) => {
                     self.stats.invalid_answers += 1;
                     messages.push(ChatMessage::assistant(&reply.content));

@@ -169,6 +169,7 @@ pub async fn run_distributed(scn: Arc<Scenario>, opts: &LaunchOptions) -> anyhow
         reasoner_calls: summary.reasoner_calls,
         reasoner: summary.reasoner,
         llm: None,
+        goal: scn.goal.iter().map(|g| scn.domain.fmt_lit(g)).collect(),
         tree_nodes: final_trees.iter().map(|t| (t.robot.clone(), t.nodes)).collect(),
         final_trees,
         completed: end.completed,
