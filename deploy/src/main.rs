@@ -69,6 +69,8 @@ enum BenchCommand {
         /// Run hbt's tasks as `hbt run` does by default, every role its own process.
         #[arg(long)]
         distributed: bool,
+        #[command(flatten)]
+        llm: BenchLlmArgs,
     },
     /// COHERENT's tasks (a task file such as ../shared/coherent/env0.json):
     /// hbt and the optimum against each task's ground truth.
@@ -104,6 +106,51 @@ enum ImportCommand {
         #[arg(long)]
         out: PathBuf,
     },
+}
+
+/// The `hbt-llm` method's model.
+#[derive(Args, Clone, Default)]
+struct BenchLlmArgs {
+    /// The server's base URL, e.g. http://127.0.0.1:11434/v1.
+    #[arg(long, requires = "llm_model")]
+    llm: Option<String>,
+    #[arg(long)]
+    llm_model: Option<String>,
+    /// The environment variable holding the API key.
+    #[arg(long)]
+    llm_key_env: Option<String>,
+    #[arg(long, default_value_t = 60_000)]
+    llm_timeout_ms: u64,
+    /// A folder for one transcript per run.
+    #[arg(long)]
+    llm_record: Option<PathBuf>,
+    /// A folder of transcripts (from --llm-record) to answer from.
+    #[arg(long, conflicts_with = "llm")]
+    llm_replay: Option<PathBuf>,
+}
+
+impl BenchLlmArgs {
+    fn options(&self) -> anyhow::Result<Option<hbt::mission::LlmOptions>> {
+        use hbt_coordinator::llm::{Fallback, LlmConfig};
+        let mut config = match (&self.llm, &self.llm_replay) {
+            (Some(url), _) => LlmConfig::new(url, self.llm_model.as_deref().unwrap_or_default()),
+            (None, Some(_)) => LlmConfig::new("replay", "replay"),
+            (None, None) => return Ok(None),
+        };
+        config.api_key_env = self.llm_key_env.clone();
+        config.timeout = Duration::from_millis(self.llm_timeout_ms);
+        if let Some(d) = &self.llm_record {
+            std::fs::create_dir_all(d).with_context(|| format!("cannot create {}", d.display()))?;
+        }
+        Ok(Some(hbt::mission::LlmOptions {
+            config,
+            record: self.llm_record.clone(),
+            replay: self.llm_replay.clone(),
+            fallback: Fallback::Symbolic,
+            prompt: None,
+            instruction: None,
+        }))
+    }
 }
 
 /// Alex on an OpenAI-compatible LLM (`--in-process` for now).
@@ -583,7 +630,7 @@ async fn run(scn: Arc<Scenario>, launch: &LaunchOptions, out: RunOutput) -> anyh
 fn bench(what: BenchCommand) -> anyhow::Result<bool> {
     use hbt::bench::{BenchOptions, Method, output, run_paper};
     use std::io::Write;
-    let (methods, trials, tasks, suite, out, disturb, rollouts, depth, distributed) = match what {
+    let (methods, trials, tasks, suite, out, disturb, rollouts, depth, distributed, llm) = match what {
         BenchCommand::Paper {
             methods,
             trials,
@@ -594,6 +641,7 @@ fn bench(what: BenchCommand) -> anyhow::Result<bool> {
             rollouts,
             depth,
             distributed,
+            llm,
         } => (
             methods,
             trials,
@@ -604,6 +652,7 @@ fn bench(what: BenchCommand) -> anyhow::Result<bool> {
             rollouts,
             depth,
             distributed,
+            llm,
         ),
         BenchCommand::Coherent {
             files,
@@ -641,6 +690,7 @@ fn bench(what: BenchCommand) -> anyhow::Result<bool> {
         } else {
             None
         },
+        llm: llm.options()?,
     };
     let t0 = std::time::Instant::now();
     let records = run_paper(&suites, &opts, &mut |done, total, r| {

@@ -31,6 +31,7 @@ fn opts() -> BenchOptions {
         disturb: false,
         tasks: vec![],
         distributed: None,
+        llm: None,
     }
 }
 

@@ -265,3 +265,47 @@ fn an_instruction_becomes_checked_goal_conditions() {
         "{err}"
     );
 }
+
+#[test]
+fn the_benchmark_runs_hbt_llm_and_records_each_run() {
+    use hbt::bench::{BenchOptions, Method, paper::run_one};
+    let suites = hbt::builtin::paper_suites().unwrap();
+    let task = std::sync::Arc::new(
+        suites[2]
+            .iter()
+            .find(|s| s.name.ends_with("/T2"))
+            .unwrap()
+            .clone(),
+    );
+    let mut opts = BenchOptions {
+        methods: vec![],
+        trials: 1,
+        mcts: Default::default(),
+        disturb: false,
+        tasks: vec![],
+        distributed: None,
+        llm: None,
+    };
+    let r = run_one(&task, 0, Method::HbtLlm, &opts);
+    assert!(r.note.starts_with("skipped: no LLM is configured"), "{}", r.note);
+    // The model only says nonsense: every question falls back, the run succeeds.
+    let server = MockLlm::start(&["mock"], vec![Reply::Content("no idea".into())]);
+    let dir = tempfile::tempdir().unwrap();
+    let mut o = options(&server.url);
+    o.record = Some(dir.path().to_path_buf());
+    opts.llm = Some(o);
+    let r = run_one(&task, 0, Method::HbtLlm, &opts);
+    assert!(r.success, "{}", r.note);
+    let llm = r.llm.unwrap();
+    assert!(
+        llm.fallbacks >= 1 && llm.invalid_answers == 3 * llm.fallbacks,
+        "{llm:?}"
+    );
+    assert!(
+        dir.path()
+            .join(format!("{}_{}_t0.jsonl", r.scenario, r.task))
+            .exists()
+    );
+    let skipped = run_one(&task, 0, Method::LlmMcts, &opts);
+    assert!(skipped.note.contains("LLM-MCTS"), "{}", skipped.note);
+}

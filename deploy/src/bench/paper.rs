@@ -47,11 +47,12 @@ impl Method {
     }
 
     /// Why a method does not run here, if it does not.
-    pub fn skipped(self) -> Option<&'static str> {
+    pub fn skipped(self, opts: &BenchOptions) -> Option<&'static str> {
         match self {
-            Method::LlmMcts | Method::HbtLlm => {
-                Some("no LLM is configured (the LLM reasoner is not built yet)")
+            Method::HbtLlm if opts.llm.is_none() => {
+                Some("no LLM is configured (--llm URL --llm-model M, or --llm-replay DIR)")
             }
+            Method::LlmMcts => Some("LLM-MCTS (the model as the rollout prior) is not built yet"),
             _ => None,
         }
     }
@@ -69,6 +70,9 @@ pub struct BenchOptions {
     /// Run hbt as `hbt run` does by default: every role its own process over
     /// Zenoh, started from this executable. In process when `None`.
     pub distributed: Option<std::path::PathBuf>,
+    /// The LLM for `hbt-llm`; its `record`/`replay` are folders holding one
+    /// transcript per run (`<scenario>_<task>_t<trial>.jsonl`).
+    pub llm: Option<crate::mission::LlmOptions>,
 }
 
 /// One run: a task, a trial, a method.
@@ -88,6 +92,9 @@ pub struct Record {
     pub reasoner_calls: u64,
     pub planning_ms: f64,
     pub tree_nodes: usize,
+    /// hbt-llm: the LLM's counters for the run.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub llm: Option<hbt_coordinator::llm::LlmStats>,
     pub note: String,
 }
 
@@ -162,22 +169,30 @@ pub fn run_one(s: &Arc<Scenario>, trial: u32, method: Method, opts: &BenchOption
         reasoner_calls: 0,
         planning_ms: 0.0,
         tree_nodes: 0,
+        llm: None,
         note: String::new(),
     };
-    if let Some(why) = method.skipped() {
+    if let Some(why) = method.skipped(opts) {
         rec.note = format!("skipped: {why}");
         return rec;
     }
     let t0 = Instant::now();
     match method {
-        Method::Hbt => {
+        Method::Hbt | Method::HbtLlm => {
+            let llm = (method == Method::HbtLlm).then(|| {
+                let mut o = opts.llm.clone().expect("hbt-llm runs with an LLM");
+                let file = format!("{}_{}_t{trial}.jsonl", rec.scenario, rec.task);
+                o.record = o.record.map(|d| d.join(&file));
+                o.replay = o.replay.map(|d| d.join(&file));
+                o
+            });
             let s = if opts.disturb {
                 Arc::new(disturbed(s))
             } else {
                 s.clone()
             };
             let result = match (&opts.distributed, crate::builtin::task_arg(&s)) {
-                (Some(exe), Some(arg)) if !opts.disturb => {
+                (Some(exe), Some(arg)) if !opts.disturb && llm.is_none() => {
                     let launch = crate::net::LaunchOptions {
                         scenario_arg: arg,
                         seed,
@@ -200,7 +215,7 @@ pub fn run_one(s: &Arc<Scenario>, trial: u32, method: Method, opts: &BenchOption
                         seed,
                         max_ticks: None,
                         record: false,
-                        llm: None,
+                        llm,
                     },
                     &mut |_| {},
                 )
@@ -215,6 +230,7 @@ pub fn run_one(s: &Arc<Scenario>, trial: u32, method: Method, opts: &BenchOption
                     rec.delegations = r.delegations;
                     rec.reasoner_calls = r.reasoner_calls;
                     rec.tree_nodes = r.tree_nodes.values().sum();
+                    rec.llm = r.llm;
                     if !r.success {
                         rec.note = r.reason;
                     }
@@ -248,7 +264,7 @@ pub fn run_one(s: &Arc<Scenario>, trial: u32, method: Method, opts: &BenchOption
                 rec.note = format!("no goal after {} decision steps", o.ticks);
             }
         }
-        Method::LlmMcts | Method::HbtLlm => unreachable!("skipped above"),
+        Method::LlmMcts => unreachable!("skipped above"),
     }
     rec.planning_ms = t0.elapsed().as_secs_f64() * 1e3;
     rec
