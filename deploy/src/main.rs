@@ -153,11 +153,11 @@ impl BenchLlmArgs {
     }
 }
 
-/// Alex on an OpenAI-compatible LLM (`--in-process` for now).
+/// Alex on an OpenAI-compatible LLM.
 #[derive(Args, Clone, Default)]
 struct LlmArgs {
     /// The server's base URL, e.g. http://127.0.0.1:11434/v1 (Ollama).
-    #[arg(long, requires_all = ["llm_model", "in_process"])]
+    #[arg(long, requires = "llm_model")]
     llm: Option<String>,
     /// The model to ask.
     #[arg(long)]
@@ -172,7 +172,7 @@ struct LlmArgs {
     #[arg(long)]
     llm_record: Option<PathBuf>,
     /// Answer from a recorded transcript instead of a server.
-    #[arg(long, conflicts_with = "llm", requires = "in_process")]
+    #[arg(long, conflicts_with = "llm")]
     llm_replay: Option<PathBuf>,
     /// When the model gives no valid answer: `symbolic` decides, or the mission `fail`s.
     #[arg(long, default_value = "symbolic")]
@@ -180,14 +180,39 @@ struct LlmArgs {
     /// A prompt template instead of the built-in coordinator/prompts/assign.v1.md.
     #[arg(long)]
     llm_prompt: Option<PathBuf>,
-    /// The task as a sentence: the LLM turns it into goal conditions (checked
-    /// against the scenario's predicates and objects), replacing its goal.
-    #[arg(long)]
-    instruction: Option<String>,
 }
 
 impl LlmArgs {
-    fn options(&self) -> anyhow::Result<Option<hbt::mission::LlmOptions>> {
+    /// The same flags for the coordinator process `hbt run` starts.
+    fn child_args(&self) -> Vec<String> {
+        let mut out = Vec::new();
+        let mut put = |k: &str, v: Option<String>| {
+            if let Some(v) = v {
+                out.push(k.to_string());
+                out.push(v);
+            }
+        };
+        put("--llm", self.llm.clone());
+        put("--llm-model", self.llm_model.clone());
+        put("--llm-key-env", self.llm_key_env.clone());
+        put("--llm-timeout-ms", Some(self.llm_timeout_ms.to_string()));
+        put(
+            "--llm-record",
+            self.llm_record.as_ref().map(|p| p.display().to_string()),
+        );
+        put(
+            "--llm-replay",
+            self.llm_replay.as_ref().map(|p| p.display().to_string()),
+        );
+        put("--llm-fallback", Some(self.llm_fallback.clone()));
+        put(
+            "--llm-prompt",
+            self.llm_prompt.as_ref().map(|p| p.display().to_string()),
+        );
+        out
+    }
+
+    fn options(&self, instruction: Option<&String>) -> anyhow::Result<Option<hbt::mission::LlmOptions>> {
         use hbt_coordinator::llm::{Fallback, LlmConfig};
         let fallback = match self.llm_fallback.as_str() {
             "symbolic" => Fallback::Symbolic,
@@ -197,7 +222,7 @@ impl LlmArgs {
         let mut config = match (&self.llm, &self.llm_replay) {
             (Some(url), _) => LlmConfig::new(url, self.llm_model.as_deref().unwrap_or_default()),
             (None, Some(_)) => LlmConfig::new("replay", self.llm_model.as_deref().unwrap_or("replay")),
-            (None, None) if self.instruction.is_some() => {
+            (None, None) if instruction.is_some() => {
                 anyhow::bail!(
                     "--instruction needs an LLM: give --llm URL --llm-model M (or --llm-replay FILE)"
                 )
@@ -212,7 +237,7 @@ impl LlmArgs {
             replay: self.llm_replay.clone(),
             fallback,
             prompt: self.llm_prompt.clone(),
-            instruction: self.instruction.clone(),
+            instruction: instruction.cloned(),
         }))
     }
 }
@@ -299,6 +324,11 @@ enum Command {
         record: Option<PathBuf>,
         #[command(flatten)]
         llm: LlmArgs,
+        /// The task as a sentence: the LLM turns it into goal conditions
+        /// (checked against the scenario's predicates and objects), which
+        /// replace the scenario's goal.
+        #[arg(long, requires = "in_process")]
+        instruction: Option<String>,
     },
     /// Show a recorded run again (`hbt run --record DIR`), running nothing.
     Replay {
@@ -323,7 +353,12 @@ enum Command {
     /// Run the simulated world (the mission's clock) as its own process.
     Sim(RoleArgs),
     /// Run Alex, the coordinator, as its own process.
-    Coordinator(RoleArgs),
+    Coordinator {
+        #[command(flatten)]
+        role: RoleArgs,
+        #[command(flatten)]
+        llm: LlmArgs,
+    },
     /// Run one robot as its own process.
     Agent {
         /// The robot's name in the scenario.
@@ -378,9 +413,10 @@ fn main() -> ExitCode {
             tick_ms,
             export,
             record,
-            llm,
+            llm: llm_args,
+            instruction,
         } => {
-            let llm = match llm.options() {
+            let llm = match llm_args.options(instruction.as_ref()) {
                 Ok(o) => o,
                 Err(e) => {
                     eprintln!("hbt: error: {e}");
@@ -399,6 +435,7 @@ fn main() -> ExitCode {
                 timeout: Duration::from_millis(timeout_ms),
                 exe: None,
                 realtime: realtime.then(|| Duration::from_millis(tick_ms)),
+                coordinator_args: llm_args.child_args(),
             };
             rt.block_on(run(
                 scn,
@@ -431,13 +468,22 @@ fn main() -> ExitCode {
                 .map(|e| e.success)
             })
         }),
-        Command::Coordinator(a) => role(&rt, &a, "alex", |bus, scn, print| {
-            Box::pin(async move {
-                hbt::net::run_alex(bus, scn, a.realtime, print)
-                    .await
-                    .map(|_| true)
+        Command::Coordinator { role: a, llm } => {
+            let llm = match llm.options(None) {
+                Ok(o) => o,
+                Err(e) => {
+                    eprintln!("hbt: error: {e}");
+                    return ExitCode::from(2);
+                }
+            };
+            role(&rt, &a, "alex", |bus, scn, print| {
+                Box::pin(async move {
+                    hbt::net::run_alex(bus, scn, a.realtime, llm, print)
+                        .await
+                        .map(|_| true)
+                })
             })
-        }),
+        }
         Command::Agent {
             robot,
             adapter,

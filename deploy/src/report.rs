@@ -28,5 +28,19 @@ pub fn final_report(r: &MissionResult, d: &Domain) -> String {
         r.reasoner_calls,
         r.reasoner
     );
+    if let Some(l) = &r.llm {
+        let _ = writeln!(
+            out,
+            "LLM: {} calls ({} answered from the cache), {} prompt + {} completion tokens, {:.0} ms, {} invalid answers, {} errors, {} fallbacks to the symbolic reasoner",
+            l.calls,
+            l.cache_hits,
+            l.prompt_tokens,
+            l.completion_tokens,
+            l.latency_ms,
+            l.invalid_answers,
+            l.errors,
+            l.fallbacks
+        );
+    }
     out
 }

@@ -19,6 +19,7 @@ fn distributed(name: &str, seed: u64) -> MissionResult {
         timeout: Duration::from_secs(10),
         exe: Some(hbt_binary()),
         realtime: None,
+        coordinator_args: vec![],
     };
     let rt = tokio::runtime::Runtime::new().unwrap();
     rt.block_on(run_distributed(scn, &opts)).expect("distributed run")

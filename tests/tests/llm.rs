@@ -309,3 +309,32 @@ fn the_benchmark_runs_hbt_llm_and_records_each_run() {
     let skipped = run_one(&task, 0, Method::LlmMcts, &opts);
     assert!(skipped.note.contains("LLM-MCTS"), "{}", skipped.note);
 }
+
+#[test]
+fn the_distributed_run_passes_the_llm_to_the_coordinator_process() {
+    let server = MockLlm::start(&["mock"], vec![answers(GOOD)]);
+    let out = std::process::Command::new(hbt_tests::hbt_binary())
+        .args([
+            "run",
+            "cafe",
+            "--json",
+            "-q",
+            "--llm",
+            &server.url,
+            "--llm-model",
+            "mock",
+        ])
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{stdout}\n{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert_eq!(
+        server.chat_requests().len(),
+        2,
+        "the goal's question and the rover's"
+    );
+}

@@ -201,6 +201,7 @@ pub fn run_one(s: &Arc<Scenario>, trial: u32, method: Method, opts: &BenchOption
                         timeout: std::time::Duration::from_secs(10),
                         exe: Some(exe.clone()),
                         realtime: None,
+                        coordinator_args: vec![],
                     };
                     tokio::runtime::Runtime::new()
                         .map_err(|e| e.to_string())

@@ -19,6 +19,7 @@ pub async fn run_alex(
     bus: &mut Bus,
     scn: Arc<Scenario>,
     realtime: bool,
+    llm: Option<crate::mission::LlmOptions>,
     print: &mut dyn FnMut(&Event),
 ) -> anyhow::Result<()> {
     let d = scn.domain.clone();
@@ -48,7 +49,10 @@ pub async fn run_alex(
     }
     let joins: Vec<Join> = joins.into_iter().flatten().collect();
     let planner = Arc::new(planner_for(&d, &joins[0].statics)?);
-    let reasoner = Box::new(SymbolicReasoner::new(planner.clone()));
+    let reasoner: Box<dyn hbt_coordinator::Reasoner> = match &llm {
+        Some(o) => Box::new(o.reasoner(planner.clone())?),
+        None => Box::new(SymbolicReasoner::new(planner.clone())),
+    };
     let mut alex = Alex::new(planner, reasoner, scn.goal.clone());
     for j in &joins {
         alex.on_join(j);

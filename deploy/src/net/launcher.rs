@@ -30,6 +30,8 @@ pub struct LaunchOptions {
     pub exe: Option<std::path::PathBuf>,
     /// Free-running with this tick period instead of lock-step.
     pub realtime: Option<Duration>,
+    /// Extra arguments for the coordinator (the LLM flags).
+    pub coordinator_args: Vec<String>,
 }
 
 struct Proc {
@@ -132,7 +134,9 @@ pub async fn run_distributed(scn: Arc<Scenario>, opts: &LaunchOptions) -> anyhow
         Some(e) => e.clone(),
         None => std::env::current_exe().context("cannot find the hbt executable")?,
     };
-    let mut procs = vec![spawn(&exe, "alex", &with(&["coordinator"]), opts.verbose)?];
+    let mut alex_args = vec!["coordinator"];
+    alex_args.extend(opts.coordinator_args.iter().map(String::as_str));
+    let mut procs = vec![spawn(&exe, "alex", &with(&alex_args), opts.verbose)?];
     for r in &d.robots {
         procs.push(spawn(
             &exe,
