@@ -225,7 +225,6 @@ impl<A: RobotAdapter> Agent<A> {
                 s,
                 self.belief.state(),
                 costs,
-                &[],
                 &mut self.ids,
             )
             .or_else(|| {
@@ -236,7 +235,6 @@ impl<A: RobotAdapter> Agent<A> {
                     s,
                     self.belief.state(),
                     costs,
-                    &[],
                     &mut self.ids,
                 )
                 .map(|(p, a)| (p, a, condition))

@@ -27,7 +27,6 @@ pub fn ancestor_conditions(tree: &Tree, s: u32) -> Vec<Literal> {
 /// on what it can do itself and leaves the rest to later failure nodes, which
 /// may become calls for help. When no action of its own qualifies, the robot
 /// asks for help with the condition itself.
-#[allow(clippy::too_many_arguments)]
 pub fn extend_locally(
     planner: &Planner,
     robot: RobotIdx,
@@ -35,7 +34,6 @@ pub fn extend_locally(
     s: u32,
     belief: &AtomSet,
     costs: &Costs,
-    protect: &[Literal],
     ids: &mut IdAllocator,
 ) -> Option<(Patch, GroundAction)> {
     let NodeKind::Condition(condition) = tree.slot(s).kind else {
@@ -43,14 +41,7 @@ pub fn extend_locally(
     };
     let mut exclude = ancestor_conditions(tree, s);
     exclude.push(condition);
-    let (op, _) = planner.best_achiever_penalized(
-        robot,
-        &condition,
-        belief,
-        costs,
-        &exclude,
-        &protect_penalty(planner, belief, protect),
-    )?;
+    let (op, _) = planner.best_achiever(robot, &condition, belief, costs, &exclude)?;
     let pre = planner.ordered_pre(op, belief, costs);
     let subtree = expansion_subtree(condition, &pre, &op.action, ExpandedBy::Local, ids);
     let patch = Patch {
@@ -71,7 +62,6 @@ pub fn extend_locally(
 /// action of the robot now achieves `c` more cheaply (h_add from the belief)
 /// than `E`'s action with its failed precondition, `E` is replaced by the
 /// extension of `c` with that action, instead of extending the precondition.
-#[allow(clippy::too_many_arguments)]
 pub fn reground(
     planner: &Planner,
     robot: RobotIdx,
@@ -79,7 +69,6 @@ pub fn reground(
     s: u32,
     belief: &AtomSet,
     costs: &Costs,
-    protect: &[Literal],
     ids: &mut IdAllocator,
 ) -> Option<(Patch, GroundAction, Literal)> {
     let seq = tree.parent(s)?;
@@ -96,8 +85,7 @@ pub fn reground(
     };
     let mut exclude = ancestor_conditions(tree, e);
     exclude.push(condition);
-    let penalty = protect_penalty(planner, belief, protect);
-    let (op, cost) = planner.best_achiever_penalized(robot, &condition, belief, costs, &exclude, &penalty)?;
+    let (op, cost) = planner.best_achiever(robot, &condition, belief, costs, &exclude)?;
     if op.action == *old {
         return None;
     }
@@ -105,7 +93,7 @@ pub fn reground(
         .achievers(&condition)
         .filter(|o| o.action == *old)
         .map(|o| {
-            o.pre.iter().fold(o.duration + penalty(o), |acc, p| {
+            o.pre.iter().fold(o.duration, |acc, p| {
                 acc.saturating_add(planner.cost(costs, belief, p))
             })
         })
@@ -125,24 +113,6 @@ pub fn reground(
         }],
     };
     Some((patch, op.action.clone(), condition))
-}
-
-/// Cost added to an achiever per condition in `protect` (what the other
-/// robots rely on, from the tick message) that holds and that it may undo.
-pub const PROTECT_PENALTY: u32 = 10;
-
-fn protect_penalty<'a>(
-    planner: &'a Planner,
-    belief: &'a AtomSet,
-    protect: &'a [Literal],
-) -> impl Fn(&hbt_protocol::planning::Operator) -> u32 + 'a {
-    move |op| {
-        protect
-            .iter()
-            .filter(|l| hbt_protocol::action::holds(belief, l) && planner.may_undo(&op.action, l, belief))
-            .count() as u32
-            * PROTECT_PENALTY
-    }
 }
 
 /// The condition a node checks: a condition or wait node's literal, or the
