@@ -115,17 +115,6 @@ pub fn reground(
     Some((patch, op.action.clone(), condition))
 }
 
-/// The condition a node checks: a condition or wait node's literal, or the
-/// condition an expansion achieves.
-fn checked_condition(tree: &Tree, s: u32) -> Option<Literal> {
-    let n = tree.slot(s);
-    match (&n.kind, &n.tag) {
-        (NodeKind::Condition(l), _) | (NodeKind::Wait { condition: l, .. }, _) => Some(*l),
-        (_, NodeTag::Expansion { condition, .. }) => Some(*condition),
-        _ => None,
-    }
-}
-
 /// PA-BT's conflict rule. The expansion rooted at `node` runs `action`; if
 /// the action would undo a condition that an enclosing Sequence checks before
 /// the branch holding `node` (and that holds now), the branch moves just
@@ -154,7 +143,7 @@ pub fn resolve_conflict(
         if seq.kind == NodeKind::Sequence {
             let pos = seq.children.iter().position(|c| *c == child)?;
             for (j, &sib) in seq.children[..pos].iter().enumerate() {
-                if let Some(l) = checked_condition(tree, sib)
+                if let Some(l) = tree.checked_condition(sib)
                     && hbt_protocol::action::holds(belief, &l)
                     && undone(&l)
                 {

@@ -10,7 +10,6 @@
 //! that would undo one of them waits instead (`TickMsg::protect`).
 
 use hbt_protocol::action::holds;
-use hbt_protocol::tree::NodeTag;
 use hbt_protocol::{AtomSet, Literal, NodeKind, Tree};
 
 /// How a node would come out of a tick, as far as conditions tell (an action
@@ -20,17 +19,6 @@ enum Outcome {
     Success,
     Failure,
     Running,
-}
-
-/// The condition a child of a Sequence checks: a condition or wait's literal,
-/// or the condition an expansion achieves.
-fn checked(tree: &Tree, s: u32) -> Option<Literal> {
-    let n = tree.slot(s);
-    match (&n.kind, &n.tag) {
-        (NodeKind::Condition(l), _) | (NodeKind::Wait { condition: l, .. }, _) => Some(*l),
-        (_, NodeTag::Expansion { condition, .. }) => Some(*condition),
-        _ => None,
-    }
 }
 
 pub type Needs<'a> = dyn FnMut(&Literal) -> Vec<Literal> + 'a;
@@ -56,7 +44,7 @@ fn walk(tree: &Tree, s: u32, state: &AtomSet, needs: &mut Needs<'_>, out: &mut V
         NodeKind::Sequence => {
             let mut active = None;
             for &c in &n.children {
-                if let Some(l) = checked(tree, c)
+                if let Some(l) = tree.checked_condition(c)
                     && holds(state, &l)
                     && !out.contains(&l)
                 {

@@ -444,36 +444,14 @@ impl Planner {
     /// unmet preconditions, a few levels deep): what achieving `lit` will
     /// rely on, before anyone has extended it.
     pub fn relaxed_needs(&self, lit: &Literal, state: &AtomSet, costs: &Costs) -> Vec<Literal> {
-        const DEPTH: usize = 6;
         let mut out: Vec<Literal> = Vec::new();
-        let mut seen: Vec<Literal> = Vec::new();
-        let mut stack = vec![(*lit, 0usize)];
-        while let Some((l, depth)) = stack.pop() {
-            if holds(state, &l) {
-                if l != *lit && !self.domain.is_static(l.atom.pred) && !out.contains(&l) {
-                    out.push(l);
+        self.walk_relaxed_plan(lit, state, costs, &mut |_, op| {
+            for p in &op.pre {
+                if holds(state, p) && *p != *lit && !self.domain.is_static(p.atom.pred) && !out.contains(p) {
+                    out.push(*p);
                 }
-                continue;
             }
-            if seen.contains(&l) || depth > DEPTH {
-                continue;
-            }
-            seen.push(l);
-            let best = self
-                .achievers(&l)
-                .map(|op| {
-                    let c = op
-                        .pre
-                        .iter()
-                        .fold(op.duration, |s, p| s.saturating_add(self.cost(costs, state, p)));
-                    (c, op)
-                })
-                .filter(|(c, _)| *c < INF)
-                .min_by_key(|(c, _)| *c);
-            if let Some((_, op)) = best {
-                stack.extend(op.pre.iter().map(|p| (*p, depth + 1)));
-            }
-        }
+        });
         out
     }
 

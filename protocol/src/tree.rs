@@ -286,6 +286,17 @@ impl Tree {
         self.applied.contains(&id)
     }
 
+    /// The condition slot `s` checks: a condition's or wait's literal, or the
+    /// condition an expansion achieves (what a Sequence relies on there).
+    pub fn checked_condition(&self, s: u32) -> Option<Literal> {
+        let n = self.slot(s);
+        match (&n.kind, &n.tag) {
+            (NodeKind::Condition(l), _) | (NodeKind::Wait { condition: l, .. }, _) => Some(*l),
+            (_, NodeTag::Expansion { condition, .. }) => Some(*condition),
+            _ => None,
+        }
+    }
+
     /// The parent's slot, `None` for the root.
     pub fn parent(&self, s: u32) -> Option<u32> {
         let p = self.slots[s as usize].parent;

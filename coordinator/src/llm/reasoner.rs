@@ -317,10 +317,23 @@ impl LlmReasoner {
             "required": ["robot", "action", "args", "reason"],
             "additionalProperties": false
         });
-        let mut messages = vec![ChatMessage::user(&self.prompt(req))];
+        let prompt = self.prompt(req);
+        self.converse(&prompt, &schema, |me, v| me.validate(v, req))
+    }
+
+    /// Asks, reads the first JSON object of the reply and checks it with
+    /// `check`; an invalid answer goes back with the error, [`MAX_INVALID`]
+    /// times at most. Counts every call, its tokens and latency.
+    fn converse<T>(
+        &mut self,
+        prompt: &str,
+        schema: &serde_json::Value,
+        check: impl Fn(&Self, &serde_json::Value) -> Result<T, String>,
+    ) -> Result<T, String> {
+        let mut messages = vec![ChatMessage::user(prompt)];
         let mut last = String::new();
         for _ in 0..=MAX_INVALID {
-            let reply = match self.backend.chat(&messages, Some(&schema)) {
+            let reply = match self.backend.chat(&messages, Some(schema)) {
                 Ok(r) => r,
                 Err(e) => {
                     self.stats.errors += 1;
@@ -333,7 +346,7 @@ impl LlmReasoner {
             self.stats.latency_ms += reply.latency_ms;
             let verdict = match first_json_object(&reply.content) {
                 None => Err("the answer holds no JSON object".to_string()),
-                Some(v) => self.validate(&v, req),
+                Some(v) => check(self, &v),
             };
             match verdict {
                 Ok(a) => return Ok(a),
@@ -401,48 +414,22 @@ impl LlmReasoner {
             "required": ["goal", "reason"],
             "additionalProperties": false
         });
-        let mut messages = vec![ChatMessage::user(&prompt)];
-        let mut last = String::new();
-        for _ in 0..=MAX_INVALID {
-            let reply = self.backend.chat(&messages, Some(&schema)).map_err(|e| {
-                self.stats.errors += 1;
-                e.to_string()
-            })?;
-            self.stats.calls += 1;
-            self.stats.prompt_tokens += reply.prompt_tokens;
-            self.stats.completion_tokens += reply.completion_tokens;
-            self.stats.latency_ms += reply.latency_ms;
-            let parsed = first_json_object(&reply.content)
-                .ok_or_else(|| "the answer holds no JSON object".to_string())
-                .and_then(|v| {
-                    let goals = v
-                        .get("goal")
-                        .and_then(|g| g.as_array())
-                        .ok_or("the answer has no \"goal\" list")?;
-                    if goals.is_empty() {
-                        return Err("the goal list is empty".to_string());
-                    }
-                    goals
-                        .iter()
-                        .map(|g| {
-                            let s = g.as_str().ok_or("every goal must be a string")?;
-                            d.parse_literal(s).map_err(|e| format!("`{s}`: {e}"))
-                        })
-                        .collect::<Result<Vec<Literal>, String>>()
-                });
-            match parsed {
-                Ok(g) => return Ok(g),
-                Err(e) => {
-                    self.stats.invalid_answers += 1;
-                    messages.push(ChatMessage::assistant(&reply.content));
-                    messages.push(ChatMessage::user(&format!(
-                        "That answer is invalid: {e}. Answer again with one JSON object."
-                    )));
-                    last = e;
-                }
+        self.converse(&prompt, &schema, |_, v| {
+            let goals = v
+                .get("goal")
+                .and_then(|g| g.as_array())
+                .ok_or("the answer has no \"goal\" list")?;
+            if goals.is_empty() {
+                return Err("the goal list is empty".to_string());
             }
-        }
-        Err(format!("{} invalid answers, the last: {last}", MAX_INVALID + 1))
+            goals
+                .iter()
+                .map(|g| {
+                    let s = g.as_str().ok_or("every goal must be a string")?;
+                    d.parse_literal(s).map_err(|e| format!("`{s}`: {e}"))
+                })
+                .collect::<Result<Vec<Literal>, String>>()
+        })
     }
 }
 

@@ -145,35 +145,12 @@ pub fn run_files(
         .flat_map(|(stem, tasks)| tasks.iter().map(move |t| (stem.as_str(), t)))
         .filter(|(_, t)| opts.tasks.is_empty() || opts.tasks.contains(&t.task_id))
         .collect();
-    let total = jobs.len();
-    let next = std::sync::atomic::AtomicUsize::new(0);
-    let results = std::sync::Mutex::new(vec![None; total]);
-    let progress = std::sync::Mutex::new((0usize, progress));
-    let workers = std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1);
-    std::thread::scope(|scope| {
-        for _ in 0..workers {
-            scope.spawn(|| {
-                loop {
-                    let i = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
-                    let Some(&(stem, task)) = jobs.get(i) else { break };
-                    let r = run_task(stem, task, opts);
-                    {
-                        let mut p = progress.lock().expect("progress lock");
-                        p.0 += 1;
-                        let done = p.0;
-                        (p.1)(done, total, &r);
-                    }
-                    results.lock().expect("results lock")[i] = Some(r);
-                }
-            });
-        }
-    });
-    results
-        .into_inner()
-        .expect("results")
-        .into_iter()
-        .flatten()
-        .collect()
+    super::parallel::run_parallel(
+        &jobs,
+        super::parallel::cores(),
+        |&(stem, task)| run_task(stem, task, opts),
+        progress,
+    )
 }
 
 /// Totals over a set of records.

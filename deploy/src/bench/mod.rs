@@ -5,5 +5,6 @@
 pub mod coherent;
 pub mod output;
 pub mod paper;
+pub mod parallel;
 
 pub use paper::{BenchOptions, Method, Record, run_paper};

@@ -294,38 +294,16 @@ pub fn run_paper(
             }
         }
     }
-    let total = jobs.len();
-    let next = std::sync::atomic::AtomicUsize::new(0);
-    let results: std::sync::Mutex<Vec<Option<Record>>> = std::sync::Mutex::new(vec![None; total]);
-    let progress = std::sync::Mutex::new((0usize, progress));
     // Distributed runs use the machine's cores for their own processes.
     let workers = if opts.distributed.is_some() {
         1
     } else {
-        std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1)
+        super::parallel::cores()
     };
-    std::thread::scope(|scope| {
-        for _ in 0..workers {
-            scope.spawn(|| {
-                loop {
-                    let i = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
-                    let Some(&(t, trial, m)) = jobs.get(i) else { break };
-                    let r = run_one(&tasks[t], trial, m, opts);
-                    {
-                        let mut p = progress.lock().expect("progress lock");
-                        p.0 += 1;
-                        let done = p.0;
-                        (p.1)(done, total, &r);
-                    }
-                    results.lock().expect("results lock")[i] = Some(r);
-                }
-            });
-        }
-    });
-    results
-        .into_inner()
-        .expect("results")
-        .into_iter()
-        .flatten()
-        .collect()
+    super::parallel::run_parallel(
+        &jobs,
+        workers,
+        |&(t, trial, m)| run_one(&tasks[t], trial, m, opts),
+        progress,
+    )
 }
