@@ -6,6 +6,6 @@ pub mod mcts;
 pub mod model;
 pub mod optimal;
 
-pub use mcts::{MctsConfig, MctsOutcome, run_mcts};
+pub use mcts::{Joint, MctsConfig, MctsOutcome, Prior, run_mcts, run_mcts_with};
 pub use model::Model;
 pub use optimal::{Optimum, optimal_action_plan, optimal_actions, optimal_actions_within, optimal_ticks};

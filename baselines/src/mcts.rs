@@ -14,6 +14,12 @@
 //!   they count toward the depth like any other.
 //! - The episode ends when the goal holds (success) or after `max_steps`
 //!   decision steps (failure).
+//!
+//! LLM-MCTS (Zhao et al. 2023) is the same search with a [`Prior`] over the
+//! root's joint actions (from a language model): the root expands its
+//! candidates in the prior's order and selects with PUCT,
+//! `Q + c P sqrt(N) / (1 + n)`; deeper nodes keep UCT. One prior question
+//! per decision step.
 
 use crate::model::Model;
 use hbt_protocol::action::holds;
@@ -51,7 +57,14 @@ pub struct MctsOutcome {
     pub rollouts: u64,
 }
 
-type Joint = Vec<Option<GroundAction>>;
+/// One action or none per robot, in robot order.
+pub type Joint = Vec<Option<GroundAction>>;
+
+/// Weights over a decision step's candidate joint actions (one per option,
+/// any non-negative scale), or `None` to search without a prior.
+pub trait Prior {
+    fn weights(&mut self, state: &AtomSet, options: &[Joint]) -> Option<Vec<f64>>;
+}
 
 struct Node {
     state: AtomSet,
@@ -59,6 +72,8 @@ struct Node {
     children: Vec<(Joint, usize)>,
     visits: f64,
     value: f64,
+    /// The prior of the move into this node (root children with a prior).
+    prior: f64,
 }
 
 fn random_joint(model: &Model, s: &AtomSet, rng: &mut SplitMix64) -> Joint {
@@ -102,6 +117,17 @@ fn reward(model: &Model, s: &AtomSet, depth: u32, limit: u32) -> f64 {
 /// Plans and executes until the goal holds or the step limit; deterministic
 /// for a seed.
 pub fn run_mcts(model: &Model, init: &AtomSet, cfg: &MctsConfig, seed: u64) -> MctsOutcome {
+    run_mcts_with(model, init, cfg, seed, None)
+}
+
+/// [`run_mcts`] with a prior over each decision step's candidates (LLM-MCTS).
+pub fn run_mcts_with(
+    model: &Model,
+    init: &AtomSet,
+    cfg: &MctsConfig,
+    seed: u64,
+    mut prior: Option<&mut dyn Prior>,
+) -> MctsOutcome {
     let mut rng = SplitMix64::new(seed ^ 0x6d63_7473);
     let mut s = init.clone();
     let mut out = MctsOutcome {
@@ -115,7 +141,11 @@ pub fn run_mcts(model: &Model, init: &AtomSet, cfg: &MctsConfig, seed: u64) -> M
             out.success = true;
             return out;
         }
-        let j = decide(model, &s, cfg, &mut rng, &mut out.rollouts);
+        let p: Option<&mut dyn Prior> = match prior {
+            Some(ref mut x) => Some(&mut **x),
+            None => None,
+        };
+        let j = decide(model, &s, cfg, &mut rng, &mut out.rollouts, p);
         let Some(j) = j else { return out }; // Nothing applicable: stuck.
         let (n, done) = step(model, &s, &j);
         s = n;
@@ -132,6 +162,7 @@ fn decide(
     cfg: &MctsConfig,
     rng: &mut SplitMix64,
     count: &mut u64,
+    prior: Option<&mut dyn Prior>,
 ) -> Option<Joint> {
     let mut nodes = vec![Node {
         state: root.clone(),
@@ -139,10 +170,33 @@ fn decide(
         children: vec![],
         visits: 0.0,
         value: 0.0,
+        prior: 1.0,
     }];
     if nodes[0].untried.is_empty() {
         return None;
     }
+    // The root's candidates with their prior, best last (expanded first).
+    let mut root_prior: Vec<(Joint, f64)> = Vec::new();
+    if let Some(p) = prior
+        && let Some(w) = p.weights(root, &nodes[0].untried)
+        && w.len() == nodes[0].untried.len()
+    {
+        let sum: f64 = w.iter().filter(|x| x.is_finite() && **x > 0.0).sum();
+        if sum > 0.0 {
+            root_prior = nodes[0]
+                .untried
+                .iter()
+                .cloned()
+                .zip(
+                    w.iter()
+                        .map(|x| if x.is_finite() && *x > 0.0 { x / sum } else { 0.0 }),
+                )
+                .collect();
+            root_prior.sort_by(|a, b| a.1.total_cmp(&b.1));
+            nodes[0].untried = root_prior.iter().map(|(j, _)| j.clone()).collect();
+        }
+    }
+    let prior_of = |j: &Joint| root_prior.iter().find(|(x, _)| x == j).map(|(_, p)| *p);
     for _ in 0..cfg.rollouts {
         *count += 1;
         // Selection.
@@ -158,13 +212,19 @@ fn decide(
                 break;
             }
             let ln = nodes[n].visits.max(1.0).ln();
+            let puct = n == 0 && !root_prior.is_empty();
+            let big_n = nodes[n].visits.max(1.0).sqrt();
             let (_, c) = nodes[n]
                 .children
                 .iter()
                 .map(|(_, c)| {
                     let ch = &nodes[*c];
-                    let u = ch.value / ch.visits.max(1e-9)
-                        + std::f64::consts::SQRT_2 * (ln / ch.visits.max(1e-9)).sqrt();
+                    let q = ch.value / ch.visits.max(1e-9);
+                    let u = if puct {
+                        q + std::f64::consts::SQRT_2 * ch.prior * big_n / (1.0 + ch.visits)
+                    } else {
+                        q + std::f64::consts::SQRT_2 * (ln / ch.visits.max(1e-9)).sqrt()
+                    };
                     (u, *c)
                 })
                 .fold((f64::NEG_INFINITY, 0), |a, b| if b.0 > a.0 { b } else { a });
@@ -174,16 +234,22 @@ fn decide(
         // Expansion.
         let n = *path.last().expect("root");
         if depth < cfg.depth && !nodes[n].untried.is_empty() && !model.goal_holds(&nodes[n].state) {
-            let k = rng.below(nodes[n].untried.len() as u64) as usize;
-            let j = nodes[n].untried.swap_remove(k);
+            let j = if n == 0 && !root_prior.is_empty() {
+                nodes[n].untried.pop().expect("untried")
+            } else {
+                let k = rng.below(nodes[n].untried.len() as u64) as usize;
+                nodes[n].untried.swap_remove(k)
+            };
             let (s2, _) = step(model, &nodes[n].state, &j);
             let untried = candidates(model, &s2, rng);
+            let p = if n == 0 { prior_of(&j).unwrap_or(1.0) } else { 1.0 };
             nodes.push(Node {
                 state: s2,
                 untried,
                 children: vec![],
                 visits: 0.0,
                 value: 0.0,
+                prior: p,
             });
             let c = nodes.len() - 1;
             nodes[n].children.push((j, c));

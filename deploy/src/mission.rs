@@ -49,7 +49,21 @@ impl LlmOptions {
     /// The reasoner: the replay, or the HTTP client after its start-up check
     /// (`GET /models` lists the model), with recording if asked.
     pub fn reasoner(&self, planner: Arc<Planner>) -> Result<hbt_coordinator::llm::LlmReasoner, MissionError> {
-        use hbt_coordinator::llm::{ChatBackend, HttpBackend, LlmError, LlmReasoner, Recording, Replay};
+        use hbt_coordinator::llm::{LlmError, LlmReasoner};
+        let backend = self.backend()?;
+        let mut r = LlmReasoner::new(planner, backend, self.fallback);
+        if let Some(p) = &self.prompt {
+            let text = std::fs::read_to_string(p)
+                .map_err(|e| LlmError::Transcript(format!("cannot read the prompt {}: {e}", p.display())))?;
+            r = r.with_template(text);
+        }
+        Ok(r)
+    }
+
+    /// The model's connection: the replay, or the HTTP client after its
+    /// start-up check, recording if asked.
+    pub fn backend(&self) -> Result<Box<dyn hbt_coordinator::llm::ChatBackend>, MissionError> {
+        use hbt_coordinator::llm::{ChatBackend, HttpBackend, Recording, Replay};
         let backend: Box<dyn ChatBackend> = match &self.replay {
             Some(f) => Box::new(Replay::open(f)?),
             None => {
@@ -61,13 +75,7 @@ impl LlmOptions {
                 }
             }
         };
-        let mut r = LlmReasoner::new(planner, backend, self.fallback);
-        if let Some(p) = &self.prompt {
-            let text = std::fs::read_to_string(p)
-                .map_err(|e| LlmError::Transcript(format!("cannot read the prompt {}: {e}", p.display())))?;
-            r = r.with_template(text);
-        }
-        Ok(r)
+        Ok(backend)
     }
 }
 

@@ -306,8 +306,66 @@ fn the_benchmark_runs_hbt_llm_and_records_each_run() {
             .join(format!("{}_{}_t0.jsonl", r.scenario, r.task))
             .exists()
     );
+    // LLM-MCTS with the same nonsense: every decision step is searched
+    // without a prior, each counted as a fallback.
+    opts.mcts.rollouts = 40;
+    let r = run_one(&task, 0, Method::LlmMcts, &opts);
+    let llm = r.llm.unwrap();
+    assert!(
+        llm.fallbacks >= 1 && llm.invalid_answers == 3 * llm.fallbacks,
+        "{llm:?}"
+    );
+    opts.llm = None;
     let skipped = run_one(&task, 0, Method::LlmMcts, &opts);
-    assert!(skipped.note.contains("LLM-MCTS"), "{}", skipped.note);
+    assert!(
+        skipped.note.starts_with("skipped: no LLM is configured"),
+        "{}",
+        skipped.note
+    );
+}
+
+#[test]
+fn llm_mcts_asks_once_per_decision_step_and_follows_the_choice() {
+    use hbt::bench::{BenchOptions, Method, paper::run_one};
+    let suites = hbt::builtin::paper_suites().unwrap();
+    let task = std::sync::Arc::new(
+        suites[0]
+            .iter()
+            .find(|s| s.name.ends_with("/T4"))
+            .unwrap()
+            .clone(),
+    );
+    let server = MockLlm::start(
+        &["mock"],
+        vec![Reply::Content(r#"{"choice": 0, "reason": "first"}"#.into())],
+    );
+    let opts = BenchOptions {
+        methods: vec![],
+        trials: 1,
+        mcts: hbt_baselines::MctsConfig {
+            rollouts: 60,
+            ..Default::default()
+        },
+        disturb: false,
+        tasks: vec![],
+        distributed: None,
+        llm: Some(options(&server.url)),
+    };
+    let a = run_one(&task, 0, Method::LlmMcts, &opts);
+    let llm = a.llm.clone().unwrap();
+    assert_eq!(llm.fallbacks, 0, "{llm:?}");
+    assert_eq!(llm.calls as usize, server.chat_requests().len());
+    let prompt = server.chat_requests()[0]["messages"][0]["content"]
+        .as_str()
+        .unwrap()
+        .to_string();
+    assert!(
+        prompt.contains("# The candidate moves") && prompt.contains("0: "),
+        "{prompt}"
+    );
+    // The same seed and the same answers: the same run.
+    let b = run_one(&task, 0, Method::LlmMcts, &opts);
+    assert_eq!((a.success, a.ticks, a.actions), (b.success, b.ticks, b.actions));
 }
 
 #[test]

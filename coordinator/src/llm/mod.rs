@@ -26,6 +26,9 @@ pub const ASSIGN_PROMPT_V1: &str = include_str!("../../prompts/assign.v1.md");
 /// The built-in prompt for turning an instruction into goal conditions.
 pub const GOAL_PROMPT_V1: &str = include_str!("../../prompts/goal.v1.md");
 
+/// The built-in prompt for LLM-MCTS's prior over a decision step's moves.
+pub const MCTS_PRIOR_PROMPT_V1: &str = include_str!("../../prompts/mcts_prior.v1.md");
+
 /// What the LLM reasoner did over a mission.
 #[derive(Clone, Debug, Default, PartialEq, Serialize)]
 pub struct LlmStats {
@@ -43,4 +46,51 @@ pub struct LlmStats {
     pub errors: u64,
     /// Questions the symbolic reasoner answered instead.
     pub fallbacks: u64,
+}
+
+/// Invalid answers sent back to the model, with the error, before giving up.
+pub const MAX_INVALID: u32 = 2;
+
+/// Asks once, reads the first JSON object of the reply and checks it with
+/// `check`; an invalid answer goes back with the error, [`MAX_INVALID`]
+/// times at most. Counts every call, its tokens and latency, and every
+/// invalid answer and failed request in `stats`.
+pub fn converse<T>(
+    backend: &mut dyn ChatBackend,
+    stats: &mut LlmStats,
+    prompt: &str,
+    schema: &serde_json::Value,
+    check: impl Fn(&serde_json::Value) -> Result<T, String>,
+) -> Result<T, String> {
+    let mut messages = vec![ChatMessage::user(prompt)];
+    let mut last = String::new();
+    for _ in 0..=MAX_INVALID {
+        let reply = match backend.chat(&messages, Some(schema)) {
+            Ok(r) => r,
+            Err(e) => {
+                stats.errors += 1;
+                return Err(e.to_string());
+            }
+        };
+        stats.calls += 1;
+        stats.prompt_tokens += reply.prompt_tokens;
+        stats.completion_tokens += reply.completion_tokens;
+        stats.latency_ms += reply.latency_ms;
+        let verdict = match client::first_json_object(&reply.content) {
+            None => Err("the answer holds no JSON object".to_string()),
+            Some(v) => check(&v),
+        };
+        match verdict {
+            Ok(a) => return Ok(a),
+            Err(e) => {
+                stats.invalid_answers += 1;
+                messages.push(ChatMessage::assistant(&reply.content));
+                messages.push(ChatMessage::user(&format!(
+                    "That answer is invalid: {e}. Answer again with one JSON object."
+                )));
+                last = e;
+            }
+        }
+    }
+    Err(format!("{} invalid answers, the last: {last}", MAX_INVALID + 1))
 }

@@ -1,7 +1,7 @@
 //! [`LlmReasoner`]: the prompt, validation of every answer, retries with the
 //! error, a bounded cache, the symbolic fallback, the counters.
 
-use super::client::{ChatBackend, ChatMessage, first_json_object};
+use super::client::ChatBackend;
 use super::{ASSIGN_PROMPT_V1, GOAL_PROMPT_V1, LlmStats};
 use crate::reasoner::{AssignRequest, Assignment, NoAchiever, Reasoner};
 use crate::symbolic::SymbolicReasoner;
@@ -22,9 +22,6 @@ pub enum Fallback {
 
 /// Questions the cache remembers (oldest dropped first).
 pub const CACHE_CAPACITY: usize = 256;
-
-/// Invalid answers sent back to the model, with the error, before the fallback.
-pub const MAX_INVALID: u32 = 2;
 
 /// The most ground candidates the prompt lists.
 const MAX_CANDIDATES: usize = 24;
@@ -212,97 +209,7 @@ impl LlmReasoner {
         answer: &serde_json::Value,
         req: &AssignRequest<'_>,
     ) -> Result<Assignment, String> {
-        let d = self.planner.domain();
-        let text = |k: &str| answer.get(k).and_then(|v| v.as_str());
-        let robot_name = text("robot").ok_or("the answer has no \"robot\" string")?;
-        let Some(ri) = d.robots.iter().position(|r| r.name == robot_name) else {
-            let names: Vec<&str> = d.robots.iter().map(|r| r.name.as_str()).collect();
-            return Err(format!(
-                "there is no robot `{robot_name}` (robots: {})",
-                names.join(", ")
-            ));
-        };
-        let robot = &d.robots[ri];
-        let kind = &d.kinds[robot.kind];
-        let action_name = text("action").ok_or("the answer has no \"action\" string")?;
-        let Some(si) = kind.actions.iter().position(|a| a.name == action_name) else {
-            let names: Vec<&str> = kind.actions.iter().map(|a| a.name.as_str()).collect();
-            return Err(format!(
-                "robot `{robot_name}` has no action `{action_name}` (its actions: {})",
-                names.join(", ")
-            ));
-        };
-        let schema = &kind.actions[si];
-        let args: Vec<&str> = answer
-            .get("args")
-            .and_then(|v| v.as_array())
-            .ok_or("the answer has no \"args\" list")?
-            .iter()
-            .map(|v| v.as_str().ok_or("every argument must be an object's name"))
-            .collect::<Result<_, _>>()?;
-        if args.len() + 1 != schema.params.len() {
-            return Err(format!(
-                "`{action_name}` takes {} arguments after ?self, the answer gives {}",
-                schema.params.len() - 1,
-                args.len()
-            ));
-        }
-        let mut objs = vec![robot.object];
-        for (a, p) in args.iter().zip(&schema.params[1..]) {
-            let o: ObjId = d.object(a).ok_or_else(|| format!("there is no object `{a}`"))?;
-            if !d.has_type(o, p.ty) {
-                return Err(format!(
-                    "`{a}` is not a {} (parameter ?{})",
-                    d.types[p.ty.0 as usize], p.name
-                ));
-            }
-            objs.push(o);
-        }
-        let action = GroundAction {
-            robot: RobotIdx(ri as u16),
-            schema: si as u16,
-            args: objs,
-        };
-        let cond = d.fmt_lit(&req.condition);
-        let Some(op) = self
-            .planner
-            .achievers(&req.condition)
-            .find(|op| op.action == action)
-        else {
-            return Err(format!(
-                "{} does not make {cond} true (or its fixed preconditions do not hold)",
-                d.fmt_action(&action)
-            ));
-        };
-        if let Some(l) = op
-            .pre
-            .iter()
-            .find(|p| req.ancestors.contains(p) && !holds(req.view, p))
-        {
-            return Err(format!(
-                "{} needs {} first, which {cond} is needed for (a cycle)",
-                d.fmt_action(&action),
-                d.fmt_lit(l)
-            ));
-        }
-        let costs = self.planner.h_add(req.view);
-        let cost = op.pre.iter().fold(op.duration, |s, p| {
-            s.saturating_add(self.planner.cost(&costs, req.view, p))
-        });
-        if cost >= INF {
-            return Err(format!(
-                "no robot can achieve the preconditions of {}",
-                d.fmt_action(&action)
-            ));
-        }
-        let why = text("reason").unwrap_or("no reason given");
-        Ok(Assignment {
-            robot: action.robot,
-            pre: self.planner.ordered_pre(op, req.view, &costs),
-            cost,
-            reason: format!("LLM: {why}"),
-            action,
-        })
+        validate_answer(&self.planner, answer, req)
     }
 
     fn ask(&mut self, req: &AssignRequest<'_>) -> Result<Assignment, String> {
@@ -318,49 +225,10 @@ impl LlmReasoner {
             "additionalProperties": false
         });
         let prompt = self.prompt(req);
-        self.converse(&prompt, &schema, |me, v| me.validate(v, req))
-    }
-
-    /// Asks, reads the first JSON object of the reply and checks it with
-    /// `check`; an invalid answer goes back with the error, [`MAX_INVALID`]
-    /// times at most. Counts every call, its tokens and latency.
-    fn converse<T>(
-        &mut self,
-        prompt: &str,
-        schema: &serde_json::Value,
-        check: impl Fn(&Self, &serde_json::Value) -> Result<T, String>,
-    ) -> Result<T, String> {
-        let mut messages = vec![ChatMessage::user(prompt)];
-        let mut last = String::new();
-        for _ in 0..=MAX_INVALID {
-            let reply = match self.backend.chat(&messages, Some(schema)) {
-                Ok(r) => r,
-                Err(e) => {
-                    self.stats.errors += 1;
-                    return Err(e.to_string());
-                }
-            };
-            self.stats.calls += 1;
-            self.stats.prompt_tokens += reply.prompt_tokens;
-            self.stats.completion_tokens += reply.completion_tokens;
-            self.stats.latency_ms += reply.latency_ms;
-            let verdict = match first_json_object(&reply.content) {
-                None => Err("the answer holds no JSON object".to_string()),
-                Some(v) => check(self, &v),
-            };
-            match verdict {
-                Ok(a) => return Ok(a),
-                Err(e) => {
-                    self.stats.invalid_answers += 1;
-                    messages.push(ChatMessage::assistant(&reply.content));
-                    messages.push(ChatMessage::user(&format!(
-                        "That answer is invalid: {e}. Answer again with one JSON object."
-                    )));
-                    last = e;
-                }
-            }
-        }
-        Err(format!("{} invalid answers, the last: {last}", MAX_INVALID + 1))
+        let planner = &self.planner;
+        super::converse(&mut *self.backend, &mut self.stats, &prompt, &schema, |v| {
+            validate_answer(planner, v, req)
+        })
     }
 }
 
@@ -368,7 +236,7 @@ impl LlmReasoner {
     /// Task initialization from a sentence: the model names the goal
     /// conditions; each must parse in the domain (known predicate, objects of
     /// the right types). An invalid answer goes back with the error at most
-    /// [`MAX_INVALID`] times; then the error is returned (there is no
+    /// [`super::MAX_INVALID`] times; then the error is returned (there is no
     /// symbolic way to read a sentence).
     pub fn goals_from_instruction(
         &mut self,
@@ -414,7 +282,7 @@ impl LlmReasoner {
             "required": ["goal", "reason"],
             "additionalProperties": false
         });
-        self.converse(&prompt, &schema, |_, v| {
+        super::converse(&mut *self.backend, &mut self.stats, &prompt, &schema, |v| {
             let goals = v
                 .get("goal")
                 .and_then(|g| g.as_array())
@@ -479,4 +347,99 @@ impl Reasoner for LlmReasoner {
     fn llm_stats(&self) -> Option<LlmStats> {
         Some(self.stats.clone())
     }
+}
+
+/// See [`LlmReasoner::validate`].
+fn validate_answer(
+    planner: &Planner,
+    answer: &serde_json::Value,
+    req: &AssignRequest<'_>,
+) -> Result<Assignment, String> {
+    let d = planner.domain();
+    let text = |k: &str| answer.get(k).and_then(|v| v.as_str());
+    let robot_name = text("robot").ok_or("the answer has no \"robot\" string")?;
+    let Some(ri) = d.robots.iter().position(|r| r.name == robot_name) else {
+        let names: Vec<&str> = d.robots.iter().map(|r| r.name.as_str()).collect();
+        return Err(format!(
+            "there is no robot `{robot_name}` (robots: {})",
+            names.join(", ")
+        ));
+    };
+    let robot = &d.robots[ri];
+    let kind = &d.kinds[robot.kind];
+    let action_name = text("action").ok_or("the answer has no \"action\" string")?;
+    let Some(si) = kind.actions.iter().position(|a| a.name == action_name) else {
+        let names: Vec<&str> = kind.actions.iter().map(|a| a.name.as_str()).collect();
+        return Err(format!(
+            "robot `{robot_name}` has no action `{action_name}` (its actions: {})",
+            names.join(", ")
+        ));
+    };
+    let schema = &kind.actions[si];
+    let args: Vec<&str> = answer
+        .get("args")
+        .and_then(|v| v.as_array())
+        .ok_or("the answer has no \"args\" list")?
+        .iter()
+        .map(|v| v.as_str().ok_or("every argument must be an object's name"))
+        .collect::<Result<_, _>>()?;
+    if args.len() + 1 != schema.params.len() {
+        return Err(format!(
+            "`{action_name}` takes {} arguments after ?self, the answer gives {}",
+            schema.params.len() - 1,
+            args.len()
+        ));
+    }
+    let mut objs = vec![robot.object];
+    for (a, p) in args.iter().zip(&schema.params[1..]) {
+        let o: ObjId = d.object(a).ok_or_else(|| format!("there is no object `{a}`"))?;
+        if !d.has_type(o, p.ty) {
+            return Err(format!(
+                "`{a}` is not a {} (parameter ?{})",
+                d.types[p.ty.0 as usize], p.name
+            ));
+        }
+        objs.push(o);
+    }
+    let action = GroundAction {
+        robot: RobotIdx(ri as u16),
+        schema: si as u16,
+        args: objs,
+    };
+    let cond = d.fmt_lit(&req.condition);
+    let Some(op) = planner.achievers(&req.condition).find(|op| op.action == action) else {
+        return Err(format!(
+            "{} does not make {cond} true (or its fixed preconditions do not hold)",
+            d.fmt_action(&action)
+        ));
+    };
+    if let Some(l) = op
+        .pre
+        .iter()
+        .find(|p| req.ancestors.contains(p) && !holds(req.view, p))
+    {
+        return Err(format!(
+            "{} needs {} first, which {cond} is needed for (a cycle)",
+            d.fmt_action(&action),
+            d.fmt_lit(l)
+        ));
+    }
+    let costs = planner.h_add(req.view);
+    let cost = op.pre.iter().fold(op.duration, |s, p| {
+        s.saturating_add(planner.cost(&costs, req.view, p))
+    });
+    if cost >= INF {
+        return Err(format!(
+            "no robot can achieve the preconditions of {}",
+            d.fmt_action(&action)
+        ));
+    }
+    let why = text("reason").unwrap_or("no reason given");
+    Ok(Assignment {
+        robot: action.robot,
+        pre: planner.ordered_pre(op, req.view, &costs),
+        cost,
+        reason: format!("LLM: {why}"),
+        action,
+    })
 }

@@ -3,6 +3,7 @@
 //! tables, JSON, CSV and an SVG chart.
 
 pub mod coherent;
+pub mod llm_mcts;
 pub mod output;
 pub mod paper;
 pub mod parallel;

@@ -52,7 +52,9 @@ impl Method {
             Method::HbtLlm if opts.llm.is_none() => {
                 Some("no LLM is configured (--llm URL --llm-model M, or --llm-replay DIR)")
             }
-            Method::LlmMcts => Some("LLM-MCTS (the model as the rollout prior) is not built yet"),
+            Method::LlmMcts if opts.llm.is_none() => {
+                Some("no LLM is configured (--llm URL --llm-model M, or --llm-replay DIR)")
+            }
             _ => None,
         }
     }
@@ -265,7 +267,27 @@ pub fn run_one(s: &Arc<Scenario>, trial: u32, method: Method, opts: &BenchOption
                 rec.note = format!("no goal after {} decision steps", o.ticks);
             }
         }
-        Method::LlmMcts => unreachable!("skipped above"),
+        Method::LlmMcts => {
+            let (m, init) = model_for(s, seed);
+            let mut o = opts.llm.clone().expect("llm-mcts runs with an LLM");
+            let file = format!("{}_{}_t{trial}_mcts.jsonl", rec.scenario, rec.task);
+            o.record = o.record.map(|d| d.join(&file));
+            o.replay = o.replay.map(|d| d.join(&file));
+            match o.backend() {
+                Ok(backend) => {
+                    let mut prior = super::llm_mcts::LlmPrior::new(backend, s.domain.clone(), s.goal.clone());
+                    let out = hbt_baselines::run_mcts_with(&m, &init, &opts.mcts, seed, Some(&mut prior));
+                    rec.success = out.success;
+                    rec.ticks = out.success.then_some(out.ticks as u64);
+                    rec.actions = out.success.then_some(out.actions as u64);
+                    rec.llm = Some(prior.stats.clone());
+                    if !out.success {
+                        rec.note = format!("no goal after {} decision steps", out.ticks);
+                    }
+                }
+                Err(e) => rec.note = e.to_string(),
+            }
+        }
     }
     rec.planning_ms = t0.elapsed().as_secs_f64() * 1e3;
     rec
