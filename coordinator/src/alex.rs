@@ -250,6 +250,7 @@ impl Alex {
                 ancestors: &[],
                 view: self.view.state(),
                 busy: &busy,
+                alive: &self.joined,
                 protected: &[],
             };
             self.stats.reasoner_calls += 1;
@@ -508,6 +509,7 @@ impl Alex {
             ancestors: &help.ancestors,
             view: self.view.state(),
             busy: &busy,
+            alive: &self.joined,
             protected: &protected,
         };
         self.stats.reasoner_calls += 1;

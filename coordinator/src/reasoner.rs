@@ -16,6 +16,9 @@ pub struct AssignRequest<'a> {
     pub view: &'a AtomSet,
     /// Active delegations per robot: how busy each one is.
     pub busy: &'a [u32],
+    /// Per robot, whether it is there to help (has joined and was not lost);
+    /// empty: every robot is.
+    pub alive: &'a [bool],
     /// Conditions the robots' trees rely on now (`crate::protection`): an
     /// achiever that would undo one is a worse choice.
     pub protected: &'a [Literal],

@@ -42,6 +42,9 @@ impl Reasoner for SymbolicReasoner {
         exclude.push(req.condition);
         let mut best: Option<Assignment> = None;
         for r in 0..d.robots.len() {
+            if req.alive.get(r) == Some(&false) {
+                continue;
+            }
             let robot = RobotIdx(r as u16);
             let undoes = |op: &hbt_protocol::planning::Operator| {
                 req.protected

@@ -48,6 +48,7 @@ fn the_same_question_in_the_same_state_is_asked_once() {
             ancestors: &[],
             view,
             busy: &[0, 0],
+            alive: &[],
             protected: &[],
         })
         .unwrap()
@@ -61,4 +62,41 @@ fn the_same_question_in_the_same_state_is_asked_once() {
     view.insert(&s.domain.parse_literal("at(rover, entrance)").unwrap().atom);
     ask(&mut r, &view);
     assert_eq!(*calls.lock().unwrap(), 2);
+}
+
+#[test]
+fn a_robot_that_is_not_there_is_refused() {
+    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../deploy/scenarios/cafe.toml");
+    let s = load_scenario_text(
+        path.clone(),
+        std::fs::read_to_string(&path).unwrap(),
+        LoadOptions::default(),
+    )
+    .unwrap();
+    let mut view = s.domain.empty_set();
+    for a in &s.init {
+        view.insert(a);
+    }
+    let planner = Arc::new(Planner::with_statics(s.domain.clone(), &s.init).unwrap());
+    let r = LlmReasoner::new(
+        planner,
+        Box::new(Counting(Arc::new(Mutex::new(0)))),
+        Fallback::Symbolic,
+    );
+    let answer: serde_json::Value =
+        serde_json::from_str(r#"{"robot": "rover", "action": "PutOn", "args": ["bottle", "counter"]}"#)
+            .unwrap();
+    let mut req = AssignRequest {
+        condition: s.domain.parse_literal("on(bottle, counter)").unwrap(),
+        requester: s.domain.robot("arm"),
+        ancestors: &[],
+        view: &view,
+        busy: &[0, 0],
+        alive: &[true, true],
+        protected: &[],
+    };
+    assert!(r.validate(&answer, &req).is_ok());
+    req.alive = &[true, false];
+    let e = r.validate(&answer, &req).unwrap_err();
+    assert!(e.contains("robot `rover` is not there to help"), "{e}");
 }

@@ -49,6 +49,7 @@ fn cafe_hand_over_goes_to_the_rover() {
         ancestors: &anc,
         view: &view,
         busy: &[0, 0],
+        alive: &[],
         protected: &[],
     };
     let a = r.assign(&req).unwrap();
@@ -86,6 +87,7 @@ fn a_busy_robot_is_passed_over() {
         ancestors: &anc,
         view: &view,
         busy: &[0, 0, 0],
+        alive: &[],
         protected: &[],
     };
     // Equal cost: the earlier robot.
@@ -110,6 +112,7 @@ fn nobody_can_gives_the_reason() {
         ancestors: &[],
         view: &view,
         busy: &[0, 0],
+        alive: &[],
         protected: &[],
     };
     let e = r.assign(&req).unwrap_err().to_string();

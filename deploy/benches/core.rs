@@ -216,6 +216,7 @@ fn bench_assign() {
         ancestors: &anc,
         view: &view,
         busy: &[0, 0],
+        alive: &[],
         protected: &[],
     };
     let ns = measure(|n| {

@@ -200,7 +200,7 @@ impl LlmReasoner {
             )
     }
 
-    /// Checks an answer against the domain: the robot exists, the action is
+    /// Checks an answer against the domain: the robot exists and is alive, the action is
     /// in its library, the arguments are known objects of the right types,
     /// the ground action makes the condition true, needs nothing the
     /// requester is achieving undone, and its preconditions can be achieved.
@@ -365,6 +365,11 @@ fn validate_answer(
             names.join(", ")
         ));
     };
+    if req.alive.get(ri) == Some(&false) {
+        return Err(format!(
+            "robot `{robot_name}` is not there to help (it has not joined or was lost)"
+        ));
+    }
     let robot = &d.robots[ri];
     let kind = &d.kinds[robot.kind];
     let action_name = text("action").ok_or("the answer has no \"action\" string")?;
