@@ -8,3 +8,4 @@ pub mod coherent;
 pub mod mission;
 pub mod net;
 pub mod report;
+pub mod ui;

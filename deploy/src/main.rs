@@ -2,7 +2,7 @@
 
 use anyhow::Context;
 use clap::{Args, Parser, Subcommand};
-use hbt::mission::{MissionOptions, MissionResult, run_in_process};
+use hbt::mission::{MissionOptions, MissionResult};
 use hbt::net::{Bus, LaunchOptions, NetOptions};
 use hbt_protocol::Scenario;
 use std::path::PathBuf;
@@ -106,6 +106,34 @@ enum ImportCommand {
         #[arg(long)]
         out: PathBuf,
     },
+}
+
+/// The web view.
+#[derive(Args, Clone, Default)]
+struct UiArgs {
+    /// Serve a web page on 127.0.0.1 that shows the trees as they grow.
+    #[arg(long)]
+    ui: bool,
+    /// The page's port (0: any free one; the URL is printed).
+    #[arg(long, default_value_t = 8470)]
+    ui_port: u16,
+    /// Stop serving this long after the run (default: at Ctrl-C).
+    #[arg(long)]
+    ui_for_ms: Option<u64>,
+}
+
+impl UiArgs {
+    /// Keeps the page up once the run is over: until Ctrl-C or `--ui-for-ms`.
+    fn linger(&self, rt: &tokio::runtime::Runtime) {
+        rt.block_on(async {
+            match self.ui_for_ms {
+                Some(ms) => tokio::time::sleep(Duration::from_millis(ms)).await,
+                None => {
+                    let _ = tokio::signal::ctrl_c().await;
+                }
+            }
+        });
+    }
 }
 
 /// The `hbt-llm` method's model.
@@ -329,11 +357,16 @@ enum Command {
         /// replace the scenario's goal.
         #[arg(long, requires = "in_process")]
         instruction: Option<String>,
+        /// The web view (with --in-process; a tick every --tick-ms).
+        #[command(flatten)]
+        ui: UiArgs,
     },
     /// Show a recorded run again (`hbt run --record DIR`), running nothing.
     Replay {
         /// The record's folder.
         dir: PathBuf,
+        #[command(flatten)]
+        ui: UiArgs,
     },
     /// Trees saved as BehaviorTree.CPP XML (`hbt run --export`).
     Tree {
@@ -415,7 +448,14 @@ fn main() -> ExitCode {
             record,
             llm: llm_args,
             instruction,
+            ui,
         } => {
+            if ui.ui && !in_process {
+                eprintln!(
+                    "hbt: error: --ui needs --in-process (the view of a distributed run is not there yet)"
+                );
+                return ExitCode::from(2);
+            }
             let llm = match llm_args.options(instruction.as_ref()) {
                 Ok(o) => o,
                 Err(e) => {
@@ -447,13 +487,15 @@ fn main() -> ExitCode {
                     export,
                     record,
                     llm,
+                    ui,
+                    tick_ms,
                 },
             ))
         }
         Command::Bench { what } => bench(what),
         Command::Import { what } => import(what),
         Command::Tree { what } => tree(what),
-        Command::Replay { dir } => replay(&dir),
+        Command::Replay { dir, ui } => replay(&dir, &ui, &rt),
         Command::Sim(a) => role(&rt, &a, "sim", |bus, scn, print| {
             Box::pin(async move {
                 hbt::net::run_sim(
@@ -578,6 +620,9 @@ struct RunOutput {
     export: Option<PathBuf>,
     record: Option<PathBuf>,
     llm: Option<hbt::mission::LlmOptions>,
+    ui: UiArgs,
+    /// With the view: the pace of the in-process run.
+    tick_ms: u64,
 }
 
 async fn run(scn: Arc<Scenario>, launch: &LaunchOptions, out: RunOutput) -> anyhow::Result<bool> {
@@ -588,6 +633,8 @@ async fn run(scn: Arc<Scenario>, launch: &LaunchOptions, out: RunOutput) -> anyh
         export,
         record,
         llm,
+        ui,
+        tick_ms,
     } = out;
     let d = scn.domain.clone();
     if !quiet {
@@ -612,19 +659,56 @@ async fn run(scn: Arc<Scenario>, launch: &LaunchOptions, out: RunOutput) -> anyh
             }
         );
     }
+    let mut ui_server: Option<hbt::ui::Ui> = None;
     let result: MissionResult = if in_process {
         let opts = MissionOptions {
             seed: launch.seed,
             max_ticks: launch.max_ticks,
-            record: record.is_some(),
+            record: record.is_some() || ui.ui,
             llm,
         };
-        run_in_process(scn.clone(), &opts, &mut |e| {
-            if !quiet {
-                println!("{}", e.describe(&d));
-            }
-        })
-        .with_context(|| format!("cannot run {}", scn.source.display()))?
+        let server = if ui.ui {
+            let s = hbt::ui::Ui::start(hbt::ui::View::new(&scn.name, &d), ui.ui_port)
+                .with_context(|| format!("cannot serve the view on 127.0.0.1:{}", ui.ui_port))?;
+            println!("view: {}", s.url);
+            Some(s)
+        } else {
+            None
+        };
+        let view = server.as_ref().map(|s| s.view.clone());
+        let mut last_tick = 0;
+        let r = hbt::mission::run_in_process_observed(
+            scn.clone(),
+            &opts,
+            &mut |e| {
+                if !quiet {
+                    println!("{}", e.describe(&d));
+                }
+                if let Some(v) = &view {
+                    v.lock().expect("view").add_event(&d, e);
+                }
+            },
+            &mut |e| {
+                if let Some(v) = &view {
+                    v.lock().expect("view").add_entry(&d, e);
+                    if let hbt::mission::RecordEntry::Message { tick, .. } = e
+                        && *tick > last_tick
+                    {
+                        // A watchable pace: one tick every --tick-ms.
+                        last_tick = *tick;
+                        std::thread::sleep(Duration::from_millis(tick_ms));
+                    }
+                }
+            },
+        )
+        .with_context(|| format!("cannot run {}", scn.source.display()))?;
+        if let Some(s) = &server {
+            let mut v = s.view.lock().expect("view");
+            v.done = true;
+            v.result = Some(r.reason.clone());
+        }
+        ui_server = server;
+        r
     } else {
         hbt::net::run_distributed(scn.clone(), launch).await?
     };
@@ -669,6 +753,18 @@ async fn run(scn: Arc<Scenario>, launch: &LaunchOptions, out: RunOutput) -> anyh
     }
     if json {
         println!("{}", serde_json::to_string(&result)?);
+    }
+    if let Some(s) = ui_server {
+        use std::io::Write;
+        let _ = std::io::stdout().flush();
+        match ui.ui_for_ms {
+            Some(ms) => tokio::time::sleep(Duration::from_millis(ms)).await,
+            None => {
+                println!("(the view stays up until Ctrl-C)");
+                let _ = tokio::signal::ctrl_c().await;
+            }
+        }
+        drop(s);
     }
     Ok(result.success)
 }
@@ -864,8 +960,9 @@ fn tree(what: TreeCommand) -> anyhow::Result<bool> {
 
 /// Reads `DIR/record.jsonl` and prints the run again: its events in order,
 /// every robot's last tree, the summary.
-fn replay(dir: &std::path::Path) -> anyhow::Result<bool> {
+fn replay(dir: &std::path::Path, ui: &UiArgs, rt: &tokio::runtime::Runtime) -> anyhow::Result<bool> {
     use hbt::mission::RecordEntry;
+    let mut entries: Vec<RecordEntry> = Vec::new();
     let file = dir.join("record.jsonl");
     let text = std::fs::read_to_string(&file).with_context(|| format!("cannot read {}", file.display()))?;
     let mut lines = text.lines().enumerate();
@@ -892,6 +989,9 @@ fn replay(dir: &std::path::Path) -> anyhow::Result<bool> {
         }
         let e: RecordEntry = serde_json::from_value(v)
             .with_context(|| format!("{}:{}: not a record entry", file.display(), i + 1))?;
+        if ui.ui {
+            entries.push(e.clone());
+        }
         match e {
             RecordEntry::Event { event } => println!("{}", event.describe(d)),
             RecordEntry::Tree {
@@ -926,5 +1026,19 @@ fn replay(dir: &std::path::Path) -> anyhow::Result<bool> {
         result["reason"].as_str().unwrap_or("")
     );
     println!("{messages} messages and {versions} tree versions recorded");
+    if ui.ui {
+        let mut view = hbt::ui::View::new(&scn.name, d);
+        for e in &entries {
+            view.add_entry(d, e);
+        }
+        view.done = true;
+        view.result = result["reason"].as_str().map(String::from);
+        let server = hbt::ui::Ui::start(view, ui.ui_port)
+            .with_context(|| format!("cannot serve the view on 127.0.0.1:{}", ui.ui_port))?;
+        println!("view: {}", server.url);
+        use std::io::Write;
+        let _ = std::io::stdout().flush();
+        ui.linger(rt);
+    }
     Ok(result["success"] == true)
 }

@@ -116,9 +116,20 @@ pub enum RecordEntry {
 struct Recorder {
     entries: Option<Vec<RecordEntry>>,
     versions: Vec<u64>,
+    /// Entries already handed to the observer.
+    sent: usize,
 }
 
 impl Recorder {
+    fn flush(&mut self, on_entry: &mut dyn FnMut(&RecordEntry)) {
+        if let Some(e) = &self.entries {
+            for x in &e[self.sent..] {
+                on_entry(x);
+            }
+            self.sent = e.len();
+        }
+    }
+
     fn msg(
         &mut self,
         tick: u64,
@@ -434,10 +445,23 @@ pub fn run_in_process(
     opts: &MissionOptions,
     on_event: &mut dyn FnMut(&Event),
 ) -> Result<MissionResult, MissionError> {
+    run_in_process_observed(scenario, opts, on_event, &mut |_| {})
+}
+
+/// [`run_in_process`] that also hands each record entry (messages, tree
+/// versions) to `on_entry` as soon as a tick phase ends, for a live view.
+/// Entries are made only with `opts.record`.
+pub fn run_in_process_observed(
+    scenario: Arc<Scenario>,
+    opts: &MissionOptions,
+    on_event: &mut dyn FnMut(&Event),
+    on_entry: &mut dyn FnMut(&RecordEntry),
+) -> Result<MissionResult, MissionError> {
     let d = scenario.domain.clone();
     let mut rec = Recorder {
         entries: opts.record.then(Vec::new),
         versions: vec![0; d.robots.len()],
+        sent: 0,
     };
     let recording = opts.record;
     let mut events: Vec<Event> = Vec::new();
@@ -515,6 +539,7 @@ pub fn run_in_process(
             alex.on_report(&rep);
         }
         rec.trees(tick, &d, &agents);
+        rec.flush(on_entry);
         match alex.end_tick() {
             Ok(patches) => {
                 emit_decisions(&mut alex, tick, on_event);
@@ -539,6 +564,7 @@ pub fn run_in_process(
                     }
                 }
                 rec.trees(tick, &d, &agents);
+                rec.flush(on_entry);
             }
             Err(f) => {
                 emit_decisions(&mut alex, tick, on_event);

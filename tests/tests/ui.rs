@@ -1,0 +1,221 @@
+//! The web view in a real browser: headless Chromium (`/usr/bin/chromium`,
+//! installed by `.ci/run`) loads the page of a recorded run and of a live
+//! one; the page shows every robot's tree, the node count grows over the
+//! run, and the delegated subtree is marked as such. A screenshot is saved
+//! in the test's temp folder. Where Chromium is missing the test says
+//! SKIPPED with the reason.
+
+use hbt_tests::{free_port, hbt_binary};
+use std::io::{Read, Write};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+struct Killed(Child);
+
+impl Drop for Killed {
+    fn drop(&mut self) {
+        let _ = self.0.kill();
+        let _ = self.0.wait();
+    }
+}
+
+fn chromium() -> Option<PathBuf> {
+    ["/usr/bin/chromium", "/usr/bin/chromium-browser"]
+        .iter()
+        .map(PathBuf::from)
+        .find(|p| p.exists())
+}
+
+/// GET `path` from 127.0.0.1:`port`, the body; `None` until it answers.
+fn get(port: u16, path: &str) -> Option<String> {
+    let mut c = std::net::TcpStream::connect(("127.0.0.1", port)).ok()?;
+    c.set_read_timeout(Some(Duration::from_secs(5))).ok()?;
+    write!(c, "GET {path} HTTP/1.1\r\nHost: x\r\nConnection: close\r\n\r\n").ok()?;
+    let mut s = String::new();
+    c.read_to_string(&mut s).ok()?;
+    s.split_once("\r\n\r\n").map(|(_, b)| b.to_string())
+}
+
+fn wait_for(port: u16, what: impl Fn(&str) -> bool) -> String {
+    let t0 = Instant::now();
+    while t0.elapsed() < Duration::from_secs(20) {
+        if let Some(b) = get(port, "/view.json")
+            && what(&b)
+        {
+            return b;
+        }
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    panic!("the view on port {port} did not come up as expected within 20 s");
+}
+
+/// The page's DOM after its script ran, as Chromium prints it.
+fn dom(browser: &Path, url: &str, screenshot: Option<&Path>) -> String {
+    let profile = tempfile::tempdir().unwrap();
+    let mut cmd = Command::new(browser);
+    cmd.args([
+        "--headless",
+        "--no-sandbox",
+        "--disable-gpu",
+        "--disable-dev-shm-usage",
+        "--no-first-run",
+    ])
+    .arg(format!("--user-data-dir={}", profile.path().display()))
+    .arg("--virtual-time-budget=3000");
+    match screenshot {
+        Some(p) => cmd
+            .arg(format!("--screenshot={}", p.display()))
+            .arg("--window-size=1400,1000"),
+        None => cmd.arg("--dump-dom"),
+    };
+    let child = cmd
+        .arg(url)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let mut child = Killed(child);
+    let t0 = Instant::now();
+    loop {
+        if let Some(status) = child.0.try_wait().unwrap() {
+            assert!(status.success(), "chromium failed on {url}");
+            break;
+        }
+        assert!(
+            t0.elapsed() < Duration::from_secs(60),
+            "chromium did not finish on {url}"
+        );
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    let mut out = String::new();
+    child.0.stdout.take().unwrap().read_to_string(&mut out).unwrap();
+    out
+}
+
+fn node_count(dom: &str) -> usize {
+    dom.matches("<div class=\"node").count()
+}
+
+/// The nodes the page shows at `tick` (each robot's last version by then),
+/// from the view's JSON.
+fn nodes_at(view: &str, tick: u64) -> usize {
+    let v: serde_json::Value = serde_json::from_str(view).unwrap();
+    let mut last: std::collections::BTreeMap<String, usize> = Default::default();
+    for f in v["trees"].as_array().unwrap() {
+        if f["tick"].as_u64().unwrap() <= tick {
+            last.insert(
+                f["robot"].as_str().unwrap().to_string(),
+                f["nodes"].as_array().unwrap().len(),
+            );
+        }
+    }
+    last.values().sum()
+}
+
+#[test]
+fn a_recorded_run_in_the_browser() {
+    let Some(browser) = chromium() else {
+        eprintln!("SKIPPED: no chromium at /usr/bin/chromium (.ci/run installs Debian's)");
+        return;
+    };
+    let dir = tempfile::tempdir().unwrap();
+    let rec = dir.path().join("rec");
+    let st = Command::new(hbt_binary())
+        .args(["run", "cafe", "--in-process", "-q", "--record"])
+        .arg(&rec)
+        .output()
+        .unwrap();
+    assert!(st.status.success());
+    let port = free_port();
+    let _server = Killed(
+        Command::new(hbt_binary())
+            .arg("replay")
+            .arg(&rec)
+            .args(["--ui", "--ui-port", &port.to_string(), "--ui-for-ms", "120000"])
+            .stdout(Stdio::null())
+            .spawn()
+            .unwrap(),
+    );
+    let json = wait_for(port, |b| b.contains("\"done\":true"));
+    // The tick where the trees are largest (the delegated subtree is retired
+    // at the end, so the last tick is smaller again).
+    let last = serde_json::from_str::<serde_json::Value>(&json).unwrap()["last_tick"]
+        .as_u64()
+        .unwrap();
+    let peak = (0..=last)
+        .max_by_key(|t| (nodes_at(&json, *t), u64::MAX - t))
+        .unwrap();
+    let start = dom(&browser, &format!("http://127.0.0.1:{port}/?tick=0"), None);
+    let grown = dom(&browser, &format!("http://127.0.0.1:{port}/?tick={peak}"), None);
+    let end = dom(&browser, &format!("http://127.0.0.1:{port}/?tick=end"), None);
+    for r in ["arm", "rover"] {
+        assert!(
+            grown.contains(&format!("data-robot=\"{r}\"")),
+            "{r} is shown: {grown}"
+        );
+    }
+    assert_eq!(
+        node_count(&start),
+        nodes_at(&json, 0),
+        "the page shows tick 0's trees"
+    );
+    assert_eq!(node_count(&grown), nodes_at(&json, peak));
+    assert!(
+        node_count(&grown) > node_count(&start),
+        "the trees grew: {} -> {}",
+        node_count(&start),
+        node_count(&grown)
+    );
+    assert!(
+        grown.contains("node delegated"),
+        "the rover's delegated subtree is marked: {grown}"
+    );
+    assert!(grown.contains("[delegated by arm]"));
+    assert!(grown.contains("node local"));
+    assert!(end.contains("every goal condition holds"), "the result is shown");
+    let shot = dir.path().join("view.png");
+    dom(
+        &browser,
+        &format!("http://127.0.0.1:{port}/?tick=end"),
+        Some(&shot),
+    );
+    assert!(
+        std::fs::metadata(&shot).unwrap().len() > 10_000,
+        "a screenshot at {}",
+        shot.display()
+    );
+    eprintln!("screenshot: {}", shot.display());
+}
+
+#[test]
+fn a_live_run_grows_in_the_browser() {
+    let Some(browser) = chromium() else {
+        eprintln!("SKIPPED: no chromium at /usr/bin/chromium (.ci/run installs Debian's)");
+        return;
+    };
+    let port = free_port();
+    let _run = Killed(
+        Command::new(hbt_binary())
+            .args(["run", "cafe", "--in-process", "-q", "--ui", "--tick-ms", "1500"])
+            .args(["--ui-port", &port.to_string(), "--ui-for-ms", "120000"])
+            .stdout(Stdio::null())
+            .spawn()
+            .unwrap(),
+    );
+    // Early: the first trees are there, the run is not over.
+    let early_json = wait_for(port, |b| b.contains("\"trees\":[{"));
+    let early = dom(&browser, &format!("http://127.0.0.1:{port}/"), None);
+    assert!(early_json.contains("\"done\":false"), "{early_json}");
+    // Later, while the run goes on: more nodes than the page showed early.
+    let shown = node_count(&early);
+    wait_for(port, |b| {
+        let t = serde_json::from_str::<serde_json::Value>(b).unwrap()["last_tick"]
+            .as_u64()
+            .unwrap();
+        nodes_at(b, t) > shown
+    });
+    let late = dom(&browser, &format!("http://127.0.0.1:{port}/"), None);
+    assert!(node_count(&late) > shown, "{shown} -> {}", node_count(&late));
+    assert!(late.contains("node delegated"));
+}
