@@ -727,7 +727,16 @@ async fn run(scn: Arc<Scenario>, launch: &LaunchOptions, out: RunOutput) -> anyh
         out.push('\n');
         let file = dir.join("record.jsonl");
         std::fs::write(&file, out).with_context(|| format!("cannot write {}", file.display()))?;
-        println!("recorded {} entries in {}", result.record.len(), file.display());
+        for t in &result.final_trees {
+            let f = dir.join(format!("{}.svg", t.robot));
+            let svg = hbt_protocol::interchange::to_svg(&format!("{}: final tree", t.robot), &t.tree, &d);
+            std::fs::write(&f, svg).with_context(|| format!("cannot write {}", f.display()))?;
+        }
+        println!(
+            "recorded {} entries in {}, and each robot's final tree as <robot>.svg",
+            result.record.len(),
+            file.display()
+        );
     }
     if let Some(dir) = export {
         use hbt_protocol::interchange::{to_btcpp_xml, to_dot, to_mermaid};
@@ -745,9 +754,13 @@ async fn run(scn: Arc<Scenario>, launch: &LaunchOptions, out: RunOutput) -> anyh
         for (robot, t) in &trees {
             write(format!("{robot}.dot"), to_dot(robot, t, &d))?;
             write(format!("{robot}.mmd"), to_mermaid(t, &d))?;
+            write(
+                format!("{robot}.svg"),
+                hbt_protocol::interchange::to_svg(&format!("{robot}: final tree"), t, &d),
+            )?;
         }
         println!(
-            "wrote trees.xml and a .dot and .mmd per robot to {}",
+            "wrote trees.xml and a .dot, .mmd and .svg per robot to {}",
             dir.display()
         );
     }
@@ -863,8 +876,12 @@ fn bench(what: BenchCommand) -> anyhow::Result<bool> {
         write("summary.json", serde_json::to_string_pretty(&summary)?)?;
         write("records.csv", output::csv(&records))?;
         write("chart.svg", output::svg(&summary))?;
+        write(
+            "index.html",
+            output::html_report(&output::table_iii(&summary), &output::table_iv(&records)),
+        )?;
         println!(
-            "wrote records.json, summary.json, records.csv and chart.svg to {}",
+            "wrote records.json, summary.json, records.csv, chart.svg and index.html to {}",
             dir.display()
         );
     }

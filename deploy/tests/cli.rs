@@ -118,7 +118,15 @@ fn export_writes_trees_that_tree_show_reads_back() {
         out.to_str().unwrap(),
     ]);
     assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
-    for f in ["trees.xml", "arm.dot", "arm.mmd", "rover.dot", "rover.mmd"] {
+    for f in [
+        "trees.xml",
+        "arm.dot",
+        "arm.mmd",
+        "arm.svg",
+        "rover.dot",
+        "rover.mmd",
+        "rover.svg",
+    ] {
         assert!(out.join(f).exists(), "{f}");
     }
     let xml = out.join("trees.xml");
@@ -169,6 +177,10 @@ fn a_recorded_run_replays_without_running() {
     let live = stdout(&o);
     let text = std::fs::read_to_string(rec.join("record.jsonl")).unwrap();
     assert!(text.lines().count() > 50);
+    for r in ["arm", "rover"] {
+        let svg = std::fs::read_to_string(rec.join(format!("{r}.svg"))).unwrap();
+        assert!(svg.starts_with("<svg") && svg.contains(&format!("{r}: final tree")));
+    }
     for kind in [
         "\"message\"",
         "\"tree\"",

@@ -2,7 +2,7 @@
 //! same tree (ids, kinds, provenance), and foreign or broken XML gives the line.
 
 use hbt::mission::Team;
-use hbt_protocol::interchange::{from_btcpp_xml, to_btcpp_xml, to_dot, to_mermaid};
+use hbt_protocol::interchange::{from_btcpp_xml, to_btcpp_xml, to_dot, to_mermaid, to_svg};
 use hbt_protocol::{NodeKind, RobotIdx, Subtree};
 use hbt_tests::cafe_initialized;
 use std::sync::Arc;
@@ -126,6 +126,32 @@ fn dot_and_mermaid_draw_every_node() {
     }
     assert!(
         to_dot("rover", &trees[1].1, d).contains("#f6c28b"),
+        "the delegated subtree is filled"
+    );
+}
+
+#[test]
+fn svg_draws_every_node_as_well_formed_xml() {
+    let (scn, trees) = cafe_mid_run();
+    let d = &scn.domain;
+    for (name, t) in &trees {
+        let svg = to_svg(name, t, d);
+        assert!(svg.starts_with("<svg") && svg.trim_end().ends_with("</svg>"));
+        // A title and one text per node; one connector per child.
+        assert_eq!(svg.matches("<text").count(), t.len() + 1);
+        assert_eq!(svg.matches("<path").count(), t.len() - 1);
+        // Well-formed: an XML reader gets through it.
+        let mut r = quick_xml::Reader::from_str(&svg);
+        loop {
+            match r.read_event() {
+                Ok(quick_xml::events::Event::Eof) => break,
+                Ok(_) => {}
+                Err(e) => panic!("{name}: {e}"),
+            }
+        }
+    }
+    assert!(
+        to_svg("rover", &trees[1].1, d).contains("#f6c28b"),
         "the delegated subtree is filled"
     );
 }

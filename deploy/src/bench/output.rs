@@ -317,3 +317,20 @@ pub fn svg(summary: &[Summary]) -> String {
     out.push_str("</svg>\n");
     out
 }
+
+/// One page for the benchmark's results: the chart, both tables, and links
+/// to the data files written beside it.
+pub fn html_report(table_iii: &str, table_iv: &str) -> String {
+    let esc = |s: &str| s.replace('&', "&amp;").replace('<', "&lt;").replace('>', "&gt;");
+    format!(
+        "<!doctype html>\n<html lang=\"en\"><head><meta charset=\"utf-8\"><title>hbt bench</title>\n\
+<style>body{{font:14px system-ui,sans-serif;margin:1em}} pre{{font-size:12px}}</style></head><body>\n\
+<h1>hbt bench paper</h1>\n<p><img src=\"chart.svg\" alt=\"SR and AS per scenario and method\"></p>\n\
+<h2>Table III: success rate and average steps</h2>\n<pre>{}</pre>\n\
+<h2>Table IV: ticks per task</h2>\n<pre>{}</pre>\n\
+<p>Data: <a href=\"records.json\">records.json</a>, <a href=\"records.csv\">records.csv</a>, \
+<a href=\"summary.json\">summary.json</a>, <a href=\"chart.svg\">chart.svg</a></p>\n</body></html>\n",
+        esc(table_iii),
+        esc(table_iv)
+    )
+}

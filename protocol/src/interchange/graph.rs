@@ -9,7 +9,7 @@ use crate::render::node_label;
 use crate::tree::{ExpandedBy, NodeKind, NodeTag, Subtree};
 use std::fmt::Write;
 
-fn fill(n: &Subtree) -> Option<&'static str> {
+pub(super) fn fill(n: &Subtree) -> Option<&'static str> {
     match &n.tag {
         NodeTag::Expansion {
             by: ExpandedBy::Delegated { .. },

@@ -1,11 +1,13 @@
 //! Trees in other people's formats: BehaviorTree.CPP v4 XML (which Groot2 and
-//! BT.CPP's factory load), Graphviz DOT and Mermaid.
+//! BT.CPP's factory load), Graphviz DOT and Mermaid, and an SVG picture.
 
 mod btcpp;
 mod graph;
+mod svg;
 
 pub use btcpp::{XmlError, from_btcpp_xml, to_btcpp_xml};
 pub use graph::{to_dot, to_mermaid};
+pub use svg::to_svg;
 
 use crate::domain::Domain;
 use crate::tree::{ExpandedBy, NodeTag, Subtree};
