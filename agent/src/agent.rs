@@ -39,6 +39,8 @@ pub struct Agent<A: RobotAdapter> {
     last_visited: u32,
     /// Consecutive ticks in which the robot held back an action.
     held_for: u32,
+    /// With tracing: the nodes the last tick visited and their statuses.
+    last_trace: Vec<(NodeId, Status)>,
 }
 
 impl<A: RobotAdapter> Agent<A> {
@@ -55,6 +57,7 @@ impl<A: RobotAdapter> Agent<A> {
             served: HashSet::new(),
             last_visited: 0,
             held_for: 0,
+            last_trace: Vec::new(),
         }
     }
 
@@ -72,6 +75,17 @@ impl<A: RobotAdapter> Agent<A> {
 
     pub fn belief(&self) -> &Belief {
         &self.belief
+    }
+
+    /// Record which nodes each tick visits and what they returned.
+    pub fn set_tracing(&mut self, on: bool) {
+        self.engine.tracing = on;
+    }
+
+    /// With tracing: the last tick's visited nodes and their statuses (the
+    /// final pass of the tick, after its extensions).
+    pub fn last_trace(&self) -> &[(NodeId, Status)] {
+        &self.last_trace
     }
 
     /// Nodes visited by the last tick (for the engine benchmark and reports).
@@ -200,6 +214,7 @@ impl<A: RobotAdapter> Agent<A> {
                 .engine
                 .tick_with(&self.tree, self.belief.state(), &mut self.adapter, &may_start);
             self.last_visited = out.visited;
+            self.last_trace = out.trace;
             held |= !out.held.is_empty();
             report.status = out.status.unwrap_or(Status::Failure);
             for d in out.served {

@@ -28,6 +28,8 @@ pub struct TickOutcome {
     pub action_failures: Vec<NodeId>,
     /// Actions reached but not started: `may_start` refused them.
     pub held: Vec<NodeId>,
+    /// With tracing on: every node ticked and what it returned, in order.
+    pub trace: Vec<(NodeId, Status)>,
     /// Nodes visited.
     pub visited: u32,
 }
@@ -39,6 +41,9 @@ pub struct Engine {
     now_running: HashMap<NodeId, ActionHandle>,
     next_handle: u64,
     handle_base: u64,
+    /// Record each ticked node's status in `TickOutcome::trace` (for a run
+    /// record and the web view; off by default, it costs a push per node).
+    pub tracing: bool,
 }
 
 struct Ctx<'a> {
@@ -225,6 +230,9 @@ impl Engine {
                 }
             }
         };
+        if self.tracing {
+            cx.out.trace.push((node.id, result.0));
+        }
         if result.0 == Status::Success
             && let NodeTag::Expansion {
                 by: ExpandedBy::Delegated { delegation, .. },

@@ -1018,6 +1018,7 @@ fn replay(dir: &std::path::Path, ui: &UiArgs, rt: &tokio::runtime::Runtime) -> a
                 trees.insert(robot, (version, tree));
             }
             RecordEntry::Message { .. } => messages += 1,
+            RecordEntry::Ticked { .. } => {}
         }
     }
     println!("\n== final trees ==");

@@ -108,6 +108,12 @@ pub enum RecordEntry {
         version: u64,
         tree: Subtree,
     },
+    /// The nodes a robot's tree visited in a tick and what each returned.
+    Ticked {
+        tick: u64,
+        robot: String,
+        statuses: Vec<(hbt_protocol::NodeId, hbt_protocol::Status)>,
+    },
     /// What the run printed.
     Event { event: Event },
 }
@@ -143,6 +149,16 @@ impl Recorder {
                 from: from.into(),
                 to: to.into(),
                 message: message(),
+            });
+        }
+    }
+
+    fn ticked(&mut self, tick: u64, robot: &str, agent: &Agent<SimAdapter>) {
+        if let Some(e) = &mut self.entries {
+            e.push(RecordEntry::Ticked {
+                tick,
+                robot: robot.to_string(),
+                statuses: agent.last_trace().to_vec(),
             });
         }
     }
@@ -479,6 +495,9 @@ pub fn run_in_process_observed(
         mut alex,
         scenario,
     } = Team::assemble_with(&scenario, opts.seed, opts.llm.as_ref())?;
+    for a in agents.iter_mut() {
+        a.set_tracing(opts.record);
+    }
     let max_ticks = opts.max_ticks.unwrap_or(scenario.max_ticks) as u64;
     let name = |r: RobotIdx| d.robots[r.index()].name.clone();
     for &r in &robots {
@@ -518,6 +537,7 @@ pub fn run_in_process_observed(
                 hbt_protocol::message::Message::Tick(msg.clone())
             });
             let rep = agent.on_tick(&msg);
+            rec.ticked(tick, &name(*r), agent);
             emit_report(&rep, on_event);
             let cmds = agent.adapter_mut().take_commands();
             rec.msg(tick, &name(*r), "sim", || {

@@ -1,7 +1,8 @@
 //! The web view in a real browser: headless Chromium (`/usr/bin/chromium`,
 //! installed by `.ci/run`) loads the page of a recorded run and of a live
 //! one; the page shows every robot's tree, the node count grows over the
-//! run, and the delegated subtree is marked as such. A screenshot is saved
+//! run, the delegated subtree is marked as such, and the nodes ticked show
+//! their status. A screenshot is saved
 //! in the test's temp folder. Where Chromium is missing the test says
 //! SKIPPED with the reason.
 
@@ -173,6 +174,11 @@ fn a_recorded_run_in_the_browser() {
     );
     assert!(grown.contains("[delegated by arm]"));
     assert!(grown.contains("node local"));
+    // The nodes ticked at that tick show what they returned.
+    assert!(
+        grown.contains("st-success") && grown.contains("st-running"),
+        "statuses shown: {grown}"
+    );
     assert!(end.contains("every goal condition holds"), "the result is shown");
     let shot = dir.path().join("view.png");
     dom(

@@ -21,6 +21,16 @@ pub struct View {
     pub result: Option<String>,
     pub trees: Vec<TreeFrame>,
     pub events: Vec<EventLine>,
+    /// What each robot's tree returned node by node, per tick.
+    pub ticked: Vec<TickedFrame>,
+}
+
+#[derive(Clone, Debug, Serialize)]
+pub struct TickedFrame {
+    pub tick: u64,
+    pub robot: String,
+    /// Node id (as in `NodeRow::id`) -> `success`, `failure` or `running`.
+    pub status: BTreeMap<String, String>,
 }
 
 #[derive(Clone, Debug, Serialize)]
@@ -88,6 +98,27 @@ impl View {
                 });
             }
             RecordEntry::Message { tick, .. } => self.last_tick = self.last_tick.max(*tick),
+            RecordEntry::Ticked {
+                tick,
+                robot,
+                statuses,
+            } => {
+                self.ticked.push(TickedFrame {
+                    tick: *tick,
+                    robot: robot.clone(),
+                    status: statuses
+                        .iter()
+                        .map(|(id, s)| {
+                            let s = match s {
+                                hbt_protocol::Status::Success => "success",
+                                hbt_protocol::Status::Failure => "failure",
+                                hbt_protocol::Status::Running => "running",
+                            };
+                            (format!("{:x}", id.0), s.to_string())
+                        })
+                        .collect(),
+                });
+            }
             RecordEntry::Event { event } => self.add_event(d, event),
         }
     }
