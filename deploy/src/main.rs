@@ -347,8 +347,9 @@ enum Command {
         #[arg(long)]
         export: Option<PathBuf>,
         /// Save a record of the run here (record.jsonl: every message with its
-        /// tick, every tree version, every event); with --in-process.
-        #[arg(long, requires = "in_process")]
+        /// tick, every tree version, and in-process every event too), and
+        /// each robot's final tree as <robot>.svg.
+        #[arg(long)]
         record: Option<PathBuf>,
         #[command(flatten)]
         llm: LlmArgs,
@@ -476,6 +477,7 @@ fn main() -> ExitCode {
                 exe: None,
                 realtime: realtime.then(|| Duration::from_millis(tick_ms)),
                 coordinator_args: llm_args.child_args(),
+                record: record.is_some(),
             };
             rt.block_on(run(
                 scn,

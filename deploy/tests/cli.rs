@@ -217,3 +217,35 @@ fn a_recorded_run_replays_without_running() {
     assert_eq!(o.status.code(), Some(2));
     assert!(stderr(&o).contains("record.jsonl:4: not JSON"), "{}", stderr(&o));
 }
+
+#[test]
+fn a_distributed_run_is_recorded_too() {
+    let dir = tempfile::tempdir().unwrap();
+    let rec = dir.path().join("rec");
+    let o = hbt(&["run", "cafe", "-q", "--record", rec.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let text = std::fs::read_to_string(rec.join("record.jsonl")).unwrap();
+    for kind in [
+        "\"Tick\"",
+        "\"Report\"",
+        "\"Patch\"",
+        "\"Ack\"",
+        "\"AlexDone\"",
+        "\"tree\"",
+        "\"result\"",
+    ] {
+        assert!(text.contains(kind), "{kind} in the record");
+    }
+    // The trees rebuilt from the messages end as the robots' own final trees.
+    let live = stdout(&o);
+    let o = hbt(&["replay", rec.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let trees = |s: &str| {
+        s.split("== final trees ==")
+            .nth(1)
+            .and_then(|t| t.split("== summary ==").next())
+            .unwrap_or("")
+            .to_string()
+    };
+    assert_eq!(trees(&stdout(&o)), trees(&live));
+}

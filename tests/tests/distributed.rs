@@ -20,6 +20,7 @@ fn distributed(name: &str, seed: u64) -> MissionResult {
         exe: Some(hbt_binary()),
         realtime: None,
         coordinator_args: vec![],
+        record: false,
     };
     let rt = tokio::runtime::Runtime::new().unwrap();
     rt.block_on(run_distributed(scn, &opts)).expect("distributed run")

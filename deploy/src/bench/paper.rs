@@ -204,6 +204,7 @@ pub fn run_one(s: &Arc<Scenario>, trial: u32, method: Method, opts: &BenchOption
                         exe: Some(exe.clone()),
                         realtime: None,
                         coordinator_args: vec![],
+                        record: false,
                     };
                     tokio::runtime::Runtime::new()
                         .map_err(|e| e.to_string())

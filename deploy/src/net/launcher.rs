@@ -32,6 +32,8 @@ pub struct LaunchOptions {
     pub realtime: Option<Duration>,
     /// Extra arguments for the coordinator (the LLM flags).
     pub coordinator_args: Vec<String>,
+    /// Keep a record of every message and tree version (`MissionResult::record`).
+    pub record: bool,
 }
 
 struct Proc {
@@ -106,6 +108,22 @@ pub async fn run_distributed(scn: Arc<Scenario>, opts: &LaunchOptions) -> anyhow
     };
     let mut bus = Bus::open(&net, "launcher").await?;
     let keys = bus.keys.clone();
+    let recorder = opts
+        .record
+        .then(|| std::sync::Arc::new(std::sync::Mutex::new(super::NetRecorder::new(keys.clone(), &d))));
+    let recording = match &recorder {
+        Some(r) => {
+            let wanted = r.lock().expect("recorder").keys();
+            let mut rx = bus.subscribe(&wanted).await?;
+            let r = r.clone();
+            Some(tokio::spawn(async move {
+                while let Some(inc) = rx.recv().await {
+                    r.lock().expect("recorder").on_message(&inc.key, &inc.msg);
+                }
+            }))
+        }
+        None => None,
+    };
     let mut rx = bus
         .subscribe(&[keys.sim_end(), keys.all_robots("final"), keys.alex("summary")])
         .await?;
@@ -150,6 +168,13 @@ pub async fn run_distributed(scn: Arc<Scenario>, opts: &LaunchOptions) -> anyhow
     let result = gather(&mut rx, &keys, &d, &mut procs, opts).await;
     end_all(&mut procs, Duration::from_secs(5)).await;
     bus.close().await;
+    // The session is closed: the recorder's channel ends once drained.
+    if let Some(task) = recording {
+        let _ = tokio::time::timeout(Duration::from_secs(5), task).await;
+    }
+    let record = recorder
+        .map(|r| std::mem::take(&mut r.lock().expect("recorder").entries))
+        .unwrap_or_default();
     let (end, finals, summary) = result?;
     let final_trees: Vec<FinalTreeReport> = finals
         .into_iter()
@@ -177,7 +202,7 @@ pub async fn run_distributed(scn: Arc<Scenario>, opts: &LaunchOptions) -> anyhow
         tree_nodes: final_trees.iter().map(|t| (t.robot.clone(), t.nodes)).collect(),
         final_trees,
         completed: end.completed,
-        record: Vec::new(),
+        record,
     })
 }
 

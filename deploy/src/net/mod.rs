@@ -14,10 +14,12 @@ mod agent_node;
 mod alex_node;
 mod bus;
 mod launcher;
+mod recorder;
 mod sim_node;
 
 pub use agent_node::{AdapterKind, run_agent};
 pub use alex_node::run_alex;
 pub use bus::{Bus, Incoming, NetOptions};
 pub use launcher::{LaunchOptions, run_distributed};
+pub use recorder::NetRecorder;
 pub use sim_node::run_sim;
