@@ -118,10 +118,53 @@ pub enum RecordEntry {
     Event { event: Event },
 }
 
+/// Every robot's tree rebuilt from the patches that messages carry (a
+/// robot's own, in its reports; Alex's), as Alex rebuilds his mirrors: one
+/// tree version per patch. Both drivers record tree versions this way.
+pub struct TreeMirrors {
+    robots: Vec<String>,
+    trees: Vec<hbt_protocol::Tree>,
+}
+
+impl TreeMirrors {
+    pub fn new(d: &Domain) -> TreeMirrors {
+        TreeMirrors {
+            robots: d.robots.iter().map(|r| r.name.clone()).collect(),
+            trees: vec![hbt_protocol::Tree::new(); d.robots.len()],
+        }
+    }
+
+    /// The tree versions `msg` makes: one entry per patch that applies.
+    pub fn versions(&mut self, tick: u64, msg: &hbt_protocol::message::Message) -> Vec<RecordEntry> {
+        use hbt_protocol::message::Message;
+        let (robot, patches): (RobotIdx, Vec<&hbt_protocol::Patch>) = match msg {
+            Message::Report(r) => (r.robot, r.local.iter().flat_map(|l| l.patches.iter()).collect()),
+            Message::Patch(p) => (p.robot, vec![&p.patch]),
+            _ => return Vec::new(),
+        };
+        let Some(tree) = self.trees.get_mut(robot.index()) else {
+            return Vec::new();
+        };
+        let mut out = Vec::new();
+        for p in patches {
+            // A patch the robot refused is refused here too: same rules.
+            if tree.apply(p).is_ok() {
+                out.push(RecordEntry::Tree {
+                    tick,
+                    robot: self.robots[robot.index()].clone(),
+                    version: tree.version(),
+                    tree: tree.snapshot(),
+                });
+            }
+        }
+        out
+    }
+}
+
 /// Collects the record when asked to; costs nothing otherwise.
 struct Recorder {
     entries: Option<Vec<RecordEntry>>,
-    versions: Vec<u64>,
+    mirrors: TreeMirrors,
     /// Entries already handed to the observer.
     sent: usize,
 }
@@ -144,12 +187,15 @@ impl Recorder {
         message: impl FnOnce() -> hbt_protocol::message::Message,
     ) {
         if let Some(e) = &mut self.entries {
+            let message = message();
+            let versions = self.mirrors.versions(tick, &message);
             e.push(RecordEntry::Message {
                 tick,
                 from: from.into(),
                 to: to.into(),
-                message: message(),
+                message,
             });
+            e.extend(versions);
         }
     }
 
@@ -160,23 +206,6 @@ impl Recorder {
                 robot: robot.to_string(),
                 statuses: agent.last_trace().to_vec(),
             });
-        }
-    }
-
-    fn trees(&mut self, tick: u64, d: &Domain, agents: &[Agent<SimAdapter>]) {
-        let Some(e) = &mut self.entries else { return };
-        for a in agents {
-            let i = a.robot().index();
-            if self.versions[i] != a.tree().version() {
-                self.versions[i] = a.tree().version();
-                let robot = d.robots[i].name.clone();
-                e.push(RecordEntry::Tree {
-                    tick,
-                    robot,
-                    version: a.tree().version(),
-                    tree: a.tree().snapshot(),
-                });
-            }
         }
     }
 }
@@ -476,7 +505,7 @@ pub fn run_in_process_observed(
     let d = scenario.domain.clone();
     let mut rec = Recorder {
         entries: opts.record.then(Vec::new),
-        versions: vec![0; d.robots.len()],
+        mirrors: TreeMirrors::new(&d),
         sent: 0,
     };
     let recording = opts.record;
@@ -558,7 +587,6 @@ pub fn run_in_process_observed(
             });
             alex.on_report(&rep);
         }
-        rec.trees(tick, &d, &agents);
         rec.flush(on_entry);
         match alex.end_tick() {
             Ok(patches) => {
@@ -583,7 +611,6 @@ pub fn run_in_process_observed(
                         sim.on_command(cmd);
                     }
                 }
-                rec.trees(tick, &d, &agents);
                 rec.flush(on_entry);
             }
             Err(f) => {

@@ -177,6 +177,24 @@ fn a_recorded_run_replays_without_running() {
     let live = stdout(&o);
     let text = std::fs::read_to_string(rec.join("record.jsonl")).unwrap();
     assert!(text.lines().count() > 50);
+    // Every tree version, each once: 1, 2, ... up to the final one.
+    let mut versions: std::collections::BTreeMap<String, Vec<u64>> = Default::default();
+    for line in text.lines() {
+        let v: serde_json::Value = serde_json::from_str(line).unwrap();
+        if let Some(t) = v.get("tree") {
+            versions
+                .entry(t["robot"].as_str().unwrap().to_string())
+                .or_default()
+                .push(t["version"].as_u64().unwrap());
+        }
+    }
+    for (robot, vs) in &versions {
+        assert_eq!(
+            *vs,
+            (1..=vs.len() as u64).collect::<Vec<_>>(),
+            "{robot}'s versions"
+        );
+    }
     for r in ["arm", "rover"] {
         let svg = std::fs::read_to_string(rec.join(format!("{r}.svg"))).unwrap();
         assert!(svg.starts_with("<svg") && svg.contains(&format!("{r}: final tree")));

@@ -5,15 +5,14 @@
 //! patches from its reports, Alex's patches as they go out). Events are not
 //! in it: each role prints its own.
 
-use crate::mission::RecordEntry;
+use crate::mission::{RecordEntry, TreeMirrors};
+use hbt_protocol::Domain;
 use hbt_protocol::keys::Keys;
 use hbt_protocol::message::Message;
-use hbt_protocol::{Domain, Tree};
 
 pub struct NetRecorder {
     keys: Keys,
-    robots: Vec<String>,
-    trees: Vec<Tree>,
+    mirrors: TreeMirrors,
     tick: u64,
     pub entries: Vec<RecordEntry>,
 }
@@ -22,8 +21,7 @@ impl NetRecorder {
     pub fn new(keys: Keys, d: &Domain) -> NetRecorder {
         NetRecorder {
             keys,
-            robots: d.robots.iter().map(|r| r.name.clone()).collect(),
-            trees: vec![Tree::new(); d.robots.len()],
+            mirrors: TreeMirrors::new(d),
             tick: 0,
             entries: Vec::new(),
         }
@@ -46,9 +44,8 @@ impl NetRecorder {
             Message::Commands(c) => self.tick = self.tick.max(c.tick),
             _ => {}
         }
-        let robot = self.keys.robot_of(key).map(str::to_string);
         let leaf = key.rsplit('/').next().unwrap_or("");
-        let who = robot.clone().unwrap_or_default();
+        let who = self.keys.robot_of(key).unwrap_or_default().to_string();
         let (from, to) = match leaf {
             "tick" => ("sim".to_string(), who.clone()),
             "cmd" => (who.clone(), "sim".to_string()),
@@ -63,26 +60,7 @@ impl NetRecorder {
             to,
             message: msg.clone(),
         });
-        let Some(i) = robot.and_then(|r| self.robots.iter().position(|x| *x == r)) else {
-            return;
-        };
-        let patches: Vec<&hbt_protocol::Patch> = match msg {
-            Message::Report(r) => r.local.iter().flat_map(|l| l.patches.iter()).collect(),
-            Message::Patch(p) => vec![&p.patch],
-            _ => vec![],
-        };
-        let before = self.trees[i].version();
-        for p in patches {
-            // A patch the robot refused is refused here too: same rules.
-            let _ = self.trees[i].apply(p);
-        }
-        if self.trees[i].version() != before {
-            self.entries.push(RecordEntry::Tree {
-                tick: self.tick,
-                robot: self.robots[i].clone(),
-                version: self.trees[i].version(),
-                tree: self.trees[i].snapshot(),
-            });
-        }
+        let versions = self.mirrors.versions(self.tick, msg);
+        self.entries.extend(versions);
     }
 }
