@@ -878,12 +878,25 @@ fn bench(what: BenchCommand) -> anyhow::Result<bool> {
         write("summary.json", serde_json::to_string_pretty(&summary)?)?;
         write("records.csv", output::csv(&records))?;
         write("chart.svg", output::svg(&summary))?;
+        let mut trees = Vec::new();
+        let tree_dir = dir.join("trees");
+        for r in records.iter().filter(|r| !r.tree_svgs.is_empty()) {
+            std::fs::create_dir_all(&tree_dir)
+                .with_context(|| format!("cannot create {}", tree_dir.display()))?;
+            for (robot, svg) in &r.tree_svgs {
+                let name = format!("{}_{}_{}_{robot}.svg", r.scenario, r.task, r.method.name());
+                std::fs::write(tree_dir.join(&name), svg)
+                    .with_context(|| format!("cannot write {}", tree_dir.join(&name).display()))?;
+                trees.push(name);
+            }
+        }
         write(
             "index.html",
-            output::html_report(&output::table_iii(&summary), &output::table_iv(&records)),
+            output::html_report(&output::table_iii(&summary), &output::table_iv(&records), &trees),
         )?;
         println!(
-            "wrote records.json, summary.json, records.csv, chart.svg and index.html to {}",
+            "wrote records.json, summary.json, records.csv, chart.svg, index.html and {} tree pictures to {}",
+            trees.len(),
             dir.display()
         );
     }

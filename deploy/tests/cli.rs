@@ -267,3 +267,38 @@ fn a_distributed_run_is_recorded_too() {
     };
     assert_eq!(trees(&stdout(&o)), trees(&live));
 }
+
+#[test]
+fn bench_out_writes_one_report_with_the_trees() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("bench");
+    let o = hbt(&[
+        "bench",
+        "paper",
+        "--methods",
+        "hbt",
+        "--trials",
+        "1",
+        "--tasks",
+        "T1",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    for f in [
+        "records.json",
+        "summary.json",
+        "records.csv",
+        "chart.svg",
+        "index.html",
+        "trees/S3_T1_hbt_arm.svg",
+    ] {
+        assert!(out.join(f).exists(), "{f}");
+    }
+    let html = std::fs::read_to_string(out.join("index.html")).unwrap();
+    assert!(
+        html.contains("<img src=\"chart.svg\"")
+            && html.contains("Table III")
+            && html.contains("trees/S1_T1_hbt_dog.svg")
+    );
+}

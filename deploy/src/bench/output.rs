@@ -320,7 +320,7 @@ pub fn svg(summary: &[Summary]) -> String {
 
 /// One page for the benchmark's results: the chart, both tables, and links
 /// to the data files written beside it.
-pub fn html_report(table_iii: &str, table_iv: &str) -> String {
+pub fn html_report(table_iii: &str, table_iv: &str, trees: &[String]) -> String {
     let esc = |s: &str| s.replace('&', "&amp;").replace('<', "&lt;").replace('>', "&gt;");
     format!(
         "<!doctype html>\n<html lang=\"en\"><head><meta charset=\"utf-8\"><title>hbt bench</title>\n\
@@ -329,8 +329,14 @@ pub fn html_report(table_iii: &str, table_iv: &str) -> String {
 <h2>Table III: success rate and average steps</h2>\n<pre>{}</pre>\n\
 <h2>Table IV: ticks per task</h2>\n<pre>{}</pre>\n\
 <p>Data: <a href=\"records.json\">records.json</a>, <a href=\"records.csv\">records.csv</a>, \
-<a href=\"summary.json\">summary.json</a>, <a href=\"chart.svg\">chart.svg</a></p>\n</body></html>\n",
+<a href=\"summary.json\">summary.json</a>, <a href=\"chart.svg\">chart.svg</a></p>\n\
+<h2>Final trees (hbt, trial 0)</h2>\n<p>{}</p>\n</body></html>\n",
         esc(table_iii),
-        esc(table_iv)
+        esc(table_iv),
+        trees
+            .iter()
+            .map(|f| format!("<a href=\"trees/{f}\">{}</a>", esc(f.trim_end_matches(".svg"))))
+            .collect::<Vec<_>>()
+            .join(" · ")
     )
 }

@@ -98,6 +98,10 @@ pub struct Record {
     #[serde(skip_serializing_if = "Option::is_none")]
     pub llm: Option<hbt_coordinator::llm::LlmStats>,
     pub note: String,
+    /// hbt, trial 0: each robot's final tree as SVG (robot, picture), for
+    /// the report (`--out`), not the JSON.
+    #[serde(skip)]
+    pub tree_svgs: Vec<(String, String)>,
 }
 
 /// The same task with the disturbances: the first goal object moved
@@ -173,6 +177,7 @@ pub fn run_one(s: &Arc<Scenario>, trial: u32, method: Method, opts: &BenchOption
         tree_nodes: 0,
         llm: None,
         note: String::new(),
+        tree_svgs: Vec::new(),
     };
     if let Some(why) = method.skipped(opts) {
         rec.note = format!("skipped: {why}");
@@ -214,7 +219,7 @@ pub fn run_one(s: &Arc<Scenario>, trial: u32, method: Method, opts: &BenchOption
                         })
                 }
                 _ => run_in_process(
-                    s,
+                    s.clone(),
                     &MissionOptions {
                         seed,
                         max_ticks: None,
@@ -235,6 +240,20 @@ pub fn run_one(s: &Arc<Scenario>, trial: u32, method: Method, opts: &BenchOption
                     rec.reasoner_calls = r.reasoner_calls;
                     rec.tree_nodes = r.tree_nodes.values().sum();
                     rec.llm = r.llm;
+                    if trial == 0 {
+                        rec.tree_svgs = r
+                            .final_trees
+                            .iter()
+                            .map(|f| {
+                                let title =
+                                    format!("{} {} ({}): {}", rec.scenario, rec.task, method.name(), f.robot);
+                                (
+                                    f.robot.clone(),
+                                    hbt_protocol::interchange::to_svg(&title, &f.tree, &s.domain),
+                                )
+                            })
+                            .collect();
+                    }
                     if !r.success {
                         rec.note = r.reason;
                     }
