@@ -358,7 +358,7 @@ enum Command {
         /// replace the scenario's goal.
         #[arg(long, requires = "in_process")]
         instruction: Option<String>,
-        /// The web view (with --in-process; a tick every --tick-ms).
+        /// The web view (in-process: a tick every --tick-ms).
         #[command(flatten)]
         ui: UiArgs,
     },
@@ -451,12 +451,6 @@ fn main() -> ExitCode {
             instruction,
             ui,
         } => {
-            if ui.ui && !in_process {
-                eprintln!(
-                    "hbt: error: --ui needs --in-process (the view of a distributed run is not there yet)"
-                );
-                return ExitCode::from(2);
-            }
             let llm = match llm_args.options(instruction.as_ref()) {
                 Ok(o) => o,
                 Err(e) => {
@@ -478,6 +472,7 @@ fn main() -> ExitCode {
                 realtime: realtime.then(|| Duration::from_millis(tick_ms)),
                 coordinator_args: llm_args.child_args(),
                 record: record.is_some(),
+                view: None,
             };
             rt.block_on(run(
                 scn,
@@ -661,7 +656,14 @@ async fn run(scn: Arc<Scenario>, launch: &LaunchOptions, out: RunOutput) -> anyh
             }
         );
     }
-    let mut ui_server: Option<hbt::ui::Ui> = None;
+    let mut ui_server: Option<hbt::ui::Ui> = if ui.ui {
+        let s = hbt::ui::Ui::start(hbt::ui::View::new(&scn.name, &d), ui.ui_port)
+            .with_context(|| format!("cannot serve the view on 127.0.0.1:{}", ui.ui_port))?;
+        println!("view: {}", s.url);
+        Some(s)
+    } else {
+        None
+    };
     let result: MissionResult = if in_process {
         let opts = MissionOptions {
             seed: launch.seed,
@@ -669,14 +671,7 @@ async fn run(scn: Arc<Scenario>, launch: &LaunchOptions, out: RunOutput) -> anyh
             record: record.is_some() || ui.ui,
             llm,
         };
-        let server = if ui.ui {
-            let s = hbt::ui::Ui::start(hbt::ui::View::new(&scn.name, &d), ui.ui_port)
-                .with_context(|| format!("cannot serve the view on 127.0.0.1:{}", ui.ui_port))?;
-            println!("view: {}", s.url);
-            Some(s)
-        } else {
-            None
-        };
+        let server = ui_server.take();
         let view = server.as_ref().map(|s| s.view.clone());
         let mut last_tick = 0;
         let r = hbt::mission::run_in_process_observed(
@@ -712,7 +707,15 @@ async fn run(scn: Arc<Scenario>, launch: &LaunchOptions, out: RunOutput) -> anyh
         ui_server = server;
         r
     } else {
-        hbt::net::run_distributed(scn.clone(), launch).await?
+        let mut launch = launch.clone();
+        launch.view = ui_server.as_ref().map(|s| s.view.clone());
+        let r = hbt::net::run_distributed(scn.clone(), &launch).await?;
+        if let Some(s) = &ui_server {
+            let mut v = s.view.lock().expect("view");
+            v.done = true;
+            v.result = Some(r.reason.clone());
+        }
+        r
     };
     print!("{}", hbt::report::final_report(&result, &d));
     if let Some(dir) = record {

@@ -21,6 +21,7 @@ fn distributed(name: &str, seed: u64) -> MissionResult {
         realtime: None,
         coordinator_args: vec![],
         record: false,
+        view: None,
     };
     let rt = tokio::runtime::Runtime::new().unwrap();
     rt.block_on(run_distributed(scn, &opts)).expect("distributed run")

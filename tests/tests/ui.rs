@@ -225,3 +225,54 @@ fn a_live_run_grows_in_the_browser() {
     assert!(node_count(&late) > shown, "{shown} -> {}", node_count(&late));
     assert!(late.contains("node delegated"));
 }
+
+#[test]
+fn a_distributed_run_in_the_browser() {
+    let Some(browser) = chromium() else {
+        eprintln!("SKIPPED: no chromium at /usr/bin/chromium (.ci/run installs Debian's)");
+        return;
+    };
+    let port = free_port();
+    // `hbt run` without --in-process: every role its own process, the
+    // launcher feeds the view from the network.
+    let _run = Killed(
+        Command::new(hbt_binary())
+            .args([
+                "run",
+                "cafe",
+                "-q",
+                "--ui",
+                "--ui-port",
+                &port.to_string(),
+                "--ui-for-ms",
+                "120000",
+            ])
+            .stdout(Stdio::null())
+            .spawn()
+            .unwrap(),
+    );
+    let json = wait_for(port, |b| b.contains("\"done\":true"));
+    let last = serde_json::from_str::<serde_json::Value>(&json).unwrap()["last_tick"]
+        .as_u64()
+        .unwrap();
+    let peak = (0..=last)
+        .max_by_key(|t| (nodes_at(&json, *t), u64::MAX - t))
+        .unwrap();
+    let page = dom(&browser, &format!("http://127.0.0.1:{port}/?tick={peak}"), None);
+    for r in ["arm", "rover"] {
+        assert!(page.contains(&format!("data-robot=\"{r}\"")), "{r} is shown");
+    }
+    assert_eq!(
+        node_count(&page),
+        nodes_at(&json, peak),
+        "the page shows the trees of that tick"
+    );
+    assert!(
+        page.contains("node delegated") && page.contains("[delegated by arm]"),
+        "{page}"
+    );
+    assert!(
+        page.contains("arm: failure node on(bottle, counter_spot)"),
+        "the reports' events are shown"
+    );
+}

@@ -210,6 +210,7 @@ pub fn run_one(s: &Arc<Scenario>, trial: u32, method: Method, opts: &BenchOption
                         realtime: None,
                         coordinator_args: vec![],
                         record: false,
+                        view: None,
                     };
                     tokio::runtime::Runtime::new()
                         .map_err(|e| e.to_string())

@@ -34,6 +34,9 @@ pub struct LaunchOptions {
     pub coordinator_args: Vec<String>,
     /// Keep a record of every message and tree version (`MissionResult::record`).
     pub record: bool,
+    /// Feed the web view as messages arrive (trees, ticks, and the failure
+    /// nodes, extensions and calls for help the reports carry).
+    pub view: Option<std::sync::Arc<std::sync::Mutex<crate::ui::View>>>,
 }
 
 struct Proc {
@@ -108,17 +111,29 @@ pub async fn run_distributed(scn: Arc<Scenario>, opts: &LaunchOptions) -> anyhow
     };
     let mut bus = Bus::open(&net, "launcher").await?;
     let keys = bus.keys.clone();
-    let recorder = opts
-        .record
+    let recorder = (opts.record || opts.view.is_some())
         .then(|| std::sync::Arc::new(std::sync::Mutex::new(super::NetRecorder::new(keys.clone(), &d))));
     let recording = match &recorder {
         Some(r) => {
             let wanted = r.lock().expect("recorder").keys();
             let mut rx = bus.subscribe(&wanted).await?;
             let r = r.clone();
+            let view = opts.view.clone();
+            let d = d.clone();
             Some(tokio::spawn(async move {
                 while let Some(inc) = rx.recv().await {
-                    r.lock().expect("recorder").on_message(&inc.key, &inc.msg);
+                    let mut rec = r.lock().expect("recorder");
+                    let from = rec.entries.len();
+                    rec.on_message(&inc.key, &inc.msg);
+                    if let Some(v) = &view {
+                        let mut v = v.lock().expect("view");
+                        for e in &rec.entries[from..] {
+                            v.add_entry(&d, e);
+                        }
+                        if let hbt_protocol::message::Message::Report(rep) = &inc.msg {
+                            crate::mission::emit_report(rep, &mut |e| v.add_event(&d, e));
+                        }
+                    }
                 }
             }))
         }
@@ -173,6 +188,7 @@ pub async fn run_distributed(scn: Arc<Scenario>, opts: &LaunchOptions) -> anyhow
         let _ = tokio::time::timeout(Duration::from_secs(5), task).await;
     }
     let record = recorder
+        .filter(|_| opts.record)
         .map(|r| std::mem::take(&mut r.lock().expect("recorder").entries))
         .unwrap_or_default();
     let (end, finals, summary) = result?;
