@@ -24,8 +24,8 @@ impl ChatBackend for Counting {
     }
 }
 
-#[test]
-fn the_same_question_in_the_same_state_is_asked_once() {
+/// The café from its file: the scenario, its initial state as Alex's view, the planner.
+fn cafe() -> (hbt_protocol::Scenario, hbt_protocol::AtomSet, Arc<Planner>) {
     let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../deploy/scenarios/cafe.toml");
     let s = load_scenario_text(
         path.clone(),
@@ -38,6 +38,12 @@ fn the_same_question_in_the_same_state_is_asked_once() {
         view.insert(a);
     }
     let planner = Arc::new(Planner::with_statics(s.domain.clone(), &s.init).unwrap());
+    (s, view, planner)
+}
+
+#[test]
+fn the_same_question_in_the_same_state_is_asked_once() {
+    let (s, mut view, planner) = cafe();
     let calls = Arc::new(Mutex::new(0));
     let mut r = LlmReasoner::new(planner, Box::new(Counting(calls.clone())), Fallback::Symbolic);
     let condition = s.domain.parse_literal("on(bottle, counter)").unwrap();
@@ -66,18 +72,7 @@ fn the_same_question_in_the_same_state_is_asked_once() {
 
 #[test]
 fn a_robot_that_is_not_there_is_refused() {
-    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../deploy/scenarios/cafe.toml");
-    let s = load_scenario_text(
-        path.clone(),
-        std::fs::read_to_string(&path).unwrap(),
-        LoadOptions::default(),
-    )
-    .unwrap();
-    let mut view = s.domain.empty_set();
-    for a in &s.init {
-        view.insert(a);
-    }
-    let planner = Arc::new(Planner::with_statics(s.domain.clone(), &s.init).unwrap());
+    let (s, view, planner) = cafe();
     let r = LlmReasoner::new(
         planner,
         Box::new(Counting(Arc::new(Mutex::new(0)))),

@@ -157,16 +157,38 @@ struct BenchLlmArgs {
     llm_replay: Option<PathBuf>,
 }
 
+/// The model's connection from the flags both `hbt run` and `hbt bench` take;
+/// `None` when neither a server nor a transcript is given.
+fn llm_config(
+    url: &Option<String>,
+    model: &Option<String>,
+    replay: &Option<PathBuf>,
+    key_env: &Option<String>,
+    timeout_ms: u64,
+) -> Option<hbt_coordinator::llm::LlmConfig> {
+    use hbt_coordinator::llm::LlmConfig;
+    let mut config = match (url, replay) {
+        (Some(url), _) => LlmConfig::new(url, model.as_deref().unwrap_or_default()),
+        (None, Some(_)) => LlmConfig::new("replay", model.as_deref().unwrap_or("replay")),
+        (None, None) => return None,
+    };
+    config.api_key_env = key_env.clone();
+    config.timeout = Duration::from_millis(timeout_ms);
+    Some(config)
+}
+
 impl BenchLlmArgs {
     fn options(&self) -> anyhow::Result<Option<hbt::mission::LlmOptions>> {
-        use hbt_coordinator::llm::{Fallback, LlmConfig};
-        let mut config = match (&self.llm, &self.llm_replay) {
-            (Some(url), _) => LlmConfig::new(url, self.llm_model.as_deref().unwrap_or_default()),
-            (None, Some(_)) => LlmConfig::new("replay", "replay"),
-            (None, None) => return Ok(None),
+        use hbt_coordinator::llm::Fallback;
+        let Some(config) = llm_config(
+            &self.llm,
+            &self.llm_model,
+            &self.llm_replay,
+            &self.llm_key_env,
+            self.llm_timeout_ms,
+        ) else {
+            return Ok(None);
         };
-        config.api_key_env = self.llm_key_env.clone();
-        config.timeout = Duration::from_millis(self.llm_timeout_ms);
         if let Some(d) = &self.llm_record {
             std::fs::create_dir_all(d).with_context(|| format!("cannot create {}", d.display()))?;
         }
@@ -241,24 +263,24 @@ impl LlmArgs {
     }
 
     fn options(&self, instruction: Option<&String>) -> anyhow::Result<Option<hbt::mission::LlmOptions>> {
-        use hbt_coordinator::llm::{Fallback, LlmConfig};
+        use hbt_coordinator::llm::Fallback;
         let fallback = match self.llm_fallback.as_str() {
             "symbolic" => Fallback::Symbolic,
             "fail" => Fallback::Fail,
             other => anyhow::bail!("--llm-fallback `{other}`: expected symbolic or fail"),
         };
-        let mut config = match (&self.llm, &self.llm_replay) {
-            (Some(url), _) => LlmConfig::new(url, self.llm_model.as_deref().unwrap_or_default()),
-            (None, Some(_)) => LlmConfig::new("replay", self.llm_model.as_deref().unwrap_or("replay")),
-            (None, None) if instruction.is_some() => {
-                anyhow::bail!(
-                    "--instruction needs an LLM: give --llm URL --llm-model M (or --llm-replay FILE)"
-                )
-            }
-            (None, None) => return Ok(None),
+        if self.llm.is_none() && self.llm_replay.is_none() && instruction.is_some() {
+            anyhow::bail!("--instruction needs an LLM: give --llm URL --llm-model M (or --llm-replay FILE)")
+        }
+        let Some(config) = llm_config(
+            &self.llm,
+            &self.llm_model,
+            &self.llm_replay,
+            &self.llm_key_env,
+            self.llm_timeout_ms,
+        ) else {
+            return Ok(None);
         };
-        config.api_key_env = self.llm_key_env.clone();
-        config.timeout = Duration::from_millis(self.llm_timeout_ms);
         Ok(Some(hbt::mission::LlmOptions {
             config,
             record: self.llm_record.clone(),
