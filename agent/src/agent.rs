@@ -190,26 +190,19 @@ impl<A: RobotAdapter> Agent<A> {
         };
         let mut costs = None;
         let mut held = false;
+        // What the robot must not undo this tick: its served delegations'
+        // conditions and what the others rely on (neither changes within a
+        // tick: Alex's patches and the next observation come between ticks).
+        let mut protected = Vec::new();
+        if self.held_for < MAX_HOLD_TICKS {
+            protected = self.protected();
+            protected.extend(msg.protect.iter().copied());
+        }
+        let domain = self.planner.domain().clone();
+        let belief = &self.belief;
+        let may_start =
+            |a: &hbt_protocol::GroundAction| !protected.iter().any(|l| a.undoes(&domain, belief.state(), l));
         for round in 0..=MAX_EXTENSIONS_PER_TICK {
-            let mut protected = Vec::new();
-            if self.held_for < MAX_HOLD_TICKS {
-                protected = self.protected();
-                protected.extend(msg.protect.iter().copied());
-            }
-            let domain = self.planner.domain().clone();
-            let belief = self.belief.state().clone();
-            let may_start = |a: &hbt_protocol::GroundAction| {
-                protected.is_empty() || {
-                    let (add, del) = a.effects(&domain, &belief);
-                    !protected.iter().any(|l| {
-                        if l.positive {
-                            del.contains(&l.atom) && !add.contains(&l.atom)
-                        } else {
-                            add.contains(&l.atom)
-                        }
-                    })
-                }
-            };
             let out = self
                 .engine
                 .tick_with(&self.tree, self.belief.state(), &mut self.adapter, &may_start);

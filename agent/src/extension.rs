@@ -42,16 +42,7 @@ pub fn extend_locally(
     let mut exclude = ancestor_conditions(tree, s);
     exclude.push(condition);
     let (op, _) = planner.best_achiever(robot, &condition, belief, costs, &exclude)?;
-    let pre = planner.ordered_pre(op, belief, costs);
-    let subtree = expansion_subtree(condition, &pre, &op.action, ExpandedBy::Local, ids);
-    let patch = Patch {
-        id: ids.patch(),
-        base_version: tree.version(),
-        ops: vec![PatchOp::Replace {
-            target: tree.slot(s).id,
-            subtree,
-        }],
-    };
+    let patch = local_expansion(planner, tree, tree.slot(s).id, condition, op, belief, costs, ids);
     Some((patch, op.action.clone()))
 }
 
@@ -92,27 +83,36 @@ pub fn reground(
     let old_cost = planner
         .achievers(&condition)
         .filter(|o| o.action == *old)
-        .map(|o| {
-            o.pre.iter().fold(o.duration, |acc, p| {
-                acc.saturating_add(planner.cost(costs, belief, p))
-            })
-        })
+        .map(|o| planner.op_cost(o, belief, costs))
         .min()
         .unwrap_or(u32::MAX);
     if cost >= old_cost {
         return None;
     }
+    let patch = local_expansion(planner, tree, tree.slot(e).id, condition, op, belief, costs, ids);
+    Some((patch, op.action.clone(), condition))
+}
+
+/// The patch that replaces node `target` by the local extension of
+/// `condition` with `op`'s action, its preconditions in order.
+#[allow(clippy::too_many_arguments)]
+fn local_expansion(
+    planner: &Planner,
+    tree: &Tree,
+    target: hbt_protocol::NodeId,
+    condition: Literal,
+    op: &hbt_protocol::planning::Operator,
+    belief: &AtomSet,
+    costs: &Costs,
+    ids: &mut IdAllocator,
+) -> Patch {
     let pre = planner.ordered_pre(op, belief, costs);
     let subtree = expansion_subtree(condition, &pre, &op.action, ExpandedBy::Local, ids);
-    let patch = Patch {
+    Patch {
         id: ids.patch(),
         base_version: tree.version(),
-        ops: vec![PatchOp::Replace {
-            target: tree.slot(e).id,
-            subtree,
-        }],
-    };
-    Some((patch, op.action.clone(), condition))
+        ops: vec![PatchOp::Replace { target, subtree }],
+    }
 }
 
 /// PA-BT's conflict rule. The expansion rooted at `node` runs `action`; if
@@ -129,14 +129,7 @@ pub fn resolve_conflict(
     ids: &mut IdAllocator,
 ) -> Option<(Patch, Literal)> {
     let d = planner.domain();
-    let (add, del) = action.effects(d, belief);
-    let undone = |l: &Literal| {
-        if l.positive {
-            del.contains(&l.atom) && !add.contains(&l.atom)
-        } else {
-            add.contains(&l.atom)
-        }
-    };
+    let undone = |l: &Literal| action.undoes(d, belief, l);
     let mut child = tree.find(node)?;
     while let Some(p) = tree.parent(child) {
         let seq = tree.slot(p);

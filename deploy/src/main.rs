@@ -69,8 +69,10 @@ enum BenchCommand {
         /// Run hbt's tasks as `hbt run` does by default, every role its own process.
         #[arg(long)]
         distributed: bool,
+        /// The model of the hbt-llm and llm-mcts methods; `--llm-record` and
+        /// `--llm-replay` name folders, one transcript per run.
         #[command(flatten)]
-        llm: BenchLlmArgs,
+        llm: LlmArgs,
     },
     /// COHERENT's tasks (a task file such as ../shared/coherent/env0.json):
     /// hbt and the optimum against each task's ground truth.
@@ -136,27 +138,6 @@ impl UiArgs {
     }
 }
 
-/// The `hbt-llm` method's model.
-#[derive(Args, Clone, Default)]
-struct BenchLlmArgs {
-    /// The server's base URL, e.g. http://127.0.0.1:11434/v1.
-    #[arg(long, requires = "llm_model")]
-    llm: Option<String>,
-    #[arg(long)]
-    llm_model: Option<String>,
-    /// The environment variable holding the API key.
-    #[arg(long)]
-    llm_key_env: Option<String>,
-    #[arg(long, default_value_t = 60_000)]
-    llm_timeout_ms: u64,
-    /// A folder for one transcript per run.
-    #[arg(long)]
-    llm_record: Option<PathBuf>,
-    /// A folder of transcripts (from --llm-record) to answer from.
-    #[arg(long, conflicts_with = "llm")]
-    llm_replay: Option<PathBuf>,
-}
-
 /// The model's connection from the flags both `hbt run` and `hbt bench` take;
 /// `None` when neither a server nor a transcript is given.
 fn llm_config(
@@ -177,32 +158,6 @@ fn llm_config(
     Some(config)
 }
 
-impl BenchLlmArgs {
-    fn options(&self) -> anyhow::Result<Option<hbt::mission::LlmOptions>> {
-        use hbt_coordinator::llm::Fallback;
-        let Some(config) = llm_config(
-            &self.llm,
-            &self.llm_model,
-            &self.llm_replay,
-            &self.llm_key_env,
-            self.llm_timeout_ms,
-        ) else {
-            return Ok(None);
-        };
-        if let Some(d) = &self.llm_record {
-            std::fs::create_dir_all(d).with_context(|| format!("cannot create {}", d.display()))?;
-        }
-        Ok(Some(hbt::mission::LlmOptions {
-            config,
-            record: self.llm_record.clone(),
-            replay: self.llm_replay.clone(),
-            fallback: Fallback::Symbolic,
-            prompt: None,
-            instruction: None,
-        }))
-    }
-}
-
 /// Alex on an OpenAI-compatible LLM.
 #[derive(Args, Clone, Default)]
 struct LlmArgs {
@@ -218,10 +173,12 @@ struct LlmArgs {
     /// How long one request may take.
     #[arg(long, default_value_t = 60_000)]
     llm_timeout_ms: u64,
-    /// Write every exchange with the model here (JSONL).
+    /// Write every exchange with the model here (JSONL; for `hbt bench`, a
+    /// folder of one transcript per run).
     #[arg(long)]
     llm_record: Option<PathBuf>,
-    /// Answer from a recorded transcript instead of a server.
+    /// Answer from a recorded transcript instead of a server (for `hbt
+    /// bench`, a folder of them).
     #[arg(long, conflicts_with = "llm")]
     llm_replay: Option<PathBuf>,
     /// When the model gives no valid answer: `symbolic` decides, or the mission `fail`s.
@@ -233,6 +190,14 @@ struct LlmArgs {
 }
 
 impl LlmArgs {
+    /// The benchmark's LLM methods: record and replay are folders.
+    fn bench_options(&self) -> anyhow::Result<Option<hbt::mission::LlmOptions>> {
+        if let Some(d) = &self.llm_record {
+            std::fs::create_dir_all(d).with_context(|| format!("cannot create {}", d.display()))?;
+        }
+        self.options(None)
+    }
+
     /// The same flags for the coordinator process `hbt run` starts.
     fn child_args(&self) -> Vec<String> {
         let mut out = Vec::new();
@@ -872,7 +837,7 @@ fn bench(what: BenchCommand) -> anyhow::Result<bool> {
         } else {
             None
         },
-        llm: llm.options()?,
+        llm: llm.bench_options()?,
     };
     let t0 = std::time::Instant::now();
     let records = run_paper(&suites, &opts, &mut |done, total, r| {

@@ -161,6 +161,16 @@ impl GroundAction {
         (add, del)
     }
 
+    /// Whether completing the action in `state` would make `lit` false.
+    pub fn undoes(&self, domain: &crate::Domain, state: &AtomSet, lit: &Literal) -> bool {
+        let (add, del) = self.effects(domain, state);
+        if lit.positive {
+            del.contains(&lit.atom) && !add.contains(&lit.atom)
+        } else {
+            add.contains(&lit.atom)
+        }
+    }
+
     /// Applies the effects to `state`: deletions first, then additions (PDDL's
     /// rule: an atom both added and deleted ends up true).
     pub fn apply(&self, domain: &crate::Domain, state: &mut AtomSet) {

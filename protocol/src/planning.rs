@@ -422,6 +422,14 @@ impl Planner {
         best
     }
 
+    /// What applying `op` costs from `state`: its duration plus the estimated
+    /// cost of each precondition (h_add's sum).
+    pub fn op_cost(&self, op: &Operator, state: &AtomSet, costs: &Costs) -> u32 {
+        op.pre
+            .iter()
+            .fold(op.duration, |s, p| s.saturating_add(self.cost(costs, state, p)))
+    }
+
     /// Whether `action` may make `lit` false from states like `state`: some
     /// operator of it (its own effects, or a conditional effect) deletes the
     /// atom of a positive literal or adds that of a negative one, unless the
@@ -486,10 +494,7 @@ impl Planner {
             if op.pre.iter().any(|p| exclude.contains(p) && !holds(state, p)) {
                 continue;
             }
-            let c = op
-                .pre
-                .iter()
-                .fold(op.duration, |s, p| s.saturating_add(self.cost(costs, state, p)));
+            let c = self.op_cost(op, state, costs);
             if c >= INF {
                 continue;
             }
@@ -665,13 +670,7 @@ impl Planner {
             seen.push(l);
             let best = self
                 .achievers(&l)
-                .map(|op| {
-                    let c = op
-                        .pre
-                        .iter()
-                        .fold(op.duration, |s, p| s.saturating_add(self.cost(costs, state, p)));
-                    (c, op)
-                })
+                .map(|op| (self.op_cost(op, state, costs), op))
                 .filter(|(c, _)| *c < INF)
                 .min_by_key(|(c, _)| *c);
             if let Some((_, op)) = best {

@@ -48,6 +48,17 @@ pub struct LlmStats {
     pub fallbacks: u64,
 }
 
+/// What is true in `state`, for a prompt: every atom that is not a fixed
+/// fact, comma-separated.
+pub fn facts(domain: &hbt_protocol::Domain, state: &hbt_protocol::AtomSet) -> String {
+    state
+        .iter()
+        .filter(|a| !domain.is_static(a.pred))
+        .map(|a| domain.fmt_atom(&a))
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
 /// Invalid answers sent back to the model, with the error, before giving up.
 pub const MAX_INVALID: u32 = 2;
 

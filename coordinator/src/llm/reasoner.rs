@@ -145,18 +145,10 @@ impl LlmReasoner {
 
     fn prompt(&self, req: &AssignRequest<'_>) -> String {
         let d = self.planner.domain();
-        let state: Vec<String> = req
-            .view
-            .iter()
-            .filter(|a| !d.is_static(a.pred))
-            .map(|a| d.fmt_atom(&a))
-            .collect();
         let costs = self.planner.h_add(req.view);
         let mut candidates: Vec<(u32, String)> = Vec::new();
         for op in self.planner.achievers(&req.condition) {
-            let c = op.pre.iter().fold(op.duration, |s, p| {
-                s.saturating_add(self.planner.cost(&costs, req.view, p))
-            });
+            let c = self.planner.op_cost(op, req.view, &costs);
             let line = format!(
                 "- {} (estimated cost {})",
                 d.fmt_action(&op.action),
@@ -179,7 +171,7 @@ impl LlmReasoner {
         let ancestors: Vec<String> = req.ancestors.iter().map(|l| d.fmt_lit(l)).collect();
         self.template
             .replace("{{libraries}}", self.libraries().trim_end())
-            .replace("{{state}}", &state.join(", "))
+            .replace("{{state}}", &super::facts(d, req.view))
             .replace("{{requester}}", &requester)
             .replace("{{condition}}", &d.fmt_lit(&req.condition))
             .replace(
@@ -263,15 +255,10 @@ impl LlmReasoner {
                 format!("{} ({})", o.name, types.join(" "))
             })
             .collect();
-        let facts: Vec<String> = state
-            .iter()
-            .filter(|a| !d.is_static(a.pred))
-            .map(|a| d.fmt_atom(&a))
-            .collect();
         let prompt = GOAL_PROMPT_V1
             .replace("{{predicates}}", &predicates.join("\n"))
             .replace("{{objects}}", &objects.join(", "))
-            .replace("{{state}}", &facts.join(", "))
+            .replace("{{state}}", &super::facts(&d, state))
             .replace("{{instruction}}", instruction);
         let schema = serde_json::json!({
             "type": "object",
@@ -430,9 +417,7 @@ fn validate_answer(
         ));
     }
     let costs = planner.h_add(req.view);
-    let cost = op.pre.iter().fold(op.duration, |s, p| {
-        s.saturating_add(planner.cost(&costs, req.view, p))
-    });
+    let cost = planner.op_cost(op, req.view, &costs);
     if cost >= INF {
         return Err(format!(
             "no robot can achieve the preconditions of {}",

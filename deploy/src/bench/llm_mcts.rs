@@ -45,15 +45,10 @@ impl Prior for LlmPrior {
                 format!("{i}: {}", acts.join(" + "))
             })
             .collect();
-        let facts: Vec<String> = state
-            .iter()
-            .filter(|a| !d.is_static(a.pred))
-            .map(|a| d.fmt_atom(&a))
-            .collect();
         let goal: Vec<String> = self.goal.iter().map(|g| d.fmt_lit(g)).collect();
         let prompt = MCTS_PRIOR_PROMPT_V1
             .replace("{{goal}}", &goal.join(", "))
-            .replace("{{state}}", &facts.join(", "))
+            .replace("{{state}}", &hbt_coordinator::llm::facts(d, state))
             .replace("{{options}}", &lines.join("\n"));
         let schema = serde_json::json!({
             "type": "object",
