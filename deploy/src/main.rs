@@ -38,42 +38,47 @@ enum TreeCommand {
     },
 }
 
+/// `hbt bench paper`'s options.
+#[derive(Args)]
+struct PaperArgs {
+    /// Comma-separated: hbt, optimal, mcts, llm-mcts, hbt-llm.
+    #[arg(long, default_value = "hbt,optimal,mcts,llm-mcts,hbt-llm")]
+    methods: String,
+    #[arg(long, default_value_t = 5)]
+    trials: u32,
+    /// Only these tasks (e.g. T1,T7), in every scenario.
+    #[arg(long, value_delimiter = ',')]
+    tasks: Vec<String>,
+    /// Suite files instead of the built-in S1-S3 (repeatable).
+    #[arg(long)]
+    suite: Vec<PathBuf>,
+    /// Write records.json, summary.json, records.csv, chart.svg, index.html
+    /// and the final trees (trees/*.svg) here.
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// Add scripted disturbances (hbt only): a placed object moved back, a
+    /// container closed again, actions failing with p = 0.1.
+    #[arg(long)]
+    disturb: bool,
+    /// MCTS rollouts per decision step.
+    #[arg(long, default_value_t = 500)]
+    rollouts: u32,
+    /// MCTS maximum search depth.
+    #[arg(long, default_value_t = 20)]
+    depth: u32,
+    /// Run hbt's tasks as `hbt run` does by default, every role its own process.
+    #[arg(long)]
+    distributed: bool,
+    /// The model of the hbt-llm and llm-mcts methods; `--llm-record` and
+    /// `--llm-replay` name folders, one transcript per run.
+    #[command(flatten)]
+    llm: LlmArgs,
+}
+
 #[derive(Subcommand)]
 enum BenchCommand {
     /// The paper's experiment: S1-S3, 20 tasks each, seeded trials, per method.
-    Paper {
-        /// Comma-separated: hbt, optimal, mcts, llm-mcts, hbt-llm.
-        #[arg(long, default_value = "hbt,optimal,mcts,llm-mcts,hbt-llm")]
-        methods: String,
-        #[arg(long, default_value_t = 5)]
-        trials: u32,
-        /// Only these tasks (e.g. T1,T7), in every scenario.
-        #[arg(long, value_delimiter = ',')]
-        tasks: Vec<String>,
-        /// Suite files instead of the built-in S1-S3 (repeatable).
-        #[arg(long)]
-        suite: Vec<PathBuf>,
-        /// Write records.json, summary.json, records.csv and chart.svg here.
-        #[arg(long)]
-        out: Option<PathBuf>,
-        /// Add scripted disturbances (hbt only): a placed object moved back, a
-        /// container closed again, actions failing with p = 0.1.
-        #[arg(long)]
-        disturb: bool,
-        /// MCTS rollouts per decision step.
-        #[arg(long, default_value_t = 500)]
-        rollouts: u32,
-        /// MCTS maximum search depth.
-        #[arg(long, default_value_t = 20)]
-        depth: u32,
-        /// Run hbt's tasks as `hbt run` does by default, every role its own process.
-        #[arg(long)]
-        distributed: bool,
-        /// The model of the hbt-llm and llm-mcts methods; `--llm-record` and
-        /// `--llm-replay` name folders, one transcript per run.
-        #[command(flatten)]
-        llm: LlmArgs,
-    },
+    Paper(PaperArgs),
     /// COHERENT's tasks (a task file such as ../shared/coherent/env0.json):
     /// hbt and the optimum against each task's ground truth.
     Coherent {
@@ -777,30 +782,19 @@ async fn run(scn: Arc<Scenario>, launch: &LaunchOptions, out: RunOutput) -> anyh
 fn bench(what: BenchCommand) -> anyhow::Result<bool> {
     use hbt::bench::{BenchOptions, Method, output, run_paper};
     use std::io::Write;
-    let (methods, trials, tasks, suite, out, disturb, rollouts, depth, distributed, llm) = match what {
-        BenchCommand::Paper {
-            methods,
-            trials,
-            tasks,
-            suite,
-            out,
-            disturb,
-            rollouts,
-            depth,
-            distributed,
-            llm,
-        } => (
-            methods,
-            trials,
-            tasks,
-            suite,
-            out,
-            disturb,
-            rollouts,
-            depth,
-            distributed,
-            llm,
-        ),
+    let PaperArgs {
+        methods,
+        trials,
+        tasks,
+        suite,
+        out,
+        disturb,
+        rollouts,
+        depth,
+        distributed,
+        llm,
+    } = match what {
+        BenchCommand::Paper(a) => a,
         BenchCommand::Coherent {
             files,
             methods,

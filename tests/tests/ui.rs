@@ -114,6 +114,17 @@ fn nodes_at(view: &str, tick: u64) -> usize {
     last.values().sum()
 }
 
+/// The first tick where the page shows the most nodes (the delegated
+/// subtree is retired at the end, so the last tick is smaller again).
+fn peak_tick(view: &str) -> u64 {
+    let last = serde_json::from_str::<serde_json::Value>(view).unwrap()["last_tick"]
+        .as_u64()
+        .unwrap();
+    (0..=last)
+        .max_by_key(|t| (nodes_at(view, *t), u64::MAX - t))
+        .unwrap()
+}
+
 #[test]
 fn a_recorded_run_in_the_browser() {
     let Some(browser) = chromium() else {
@@ -139,14 +150,7 @@ fn a_recorded_run_in_the_browser() {
             .unwrap(),
     );
     let json = wait_for(port, |b| b.contains("\"done\":true"));
-    // The tick where the trees are largest (the delegated subtree is retired
-    // at the end, so the last tick is smaller again).
-    let last = serde_json::from_str::<serde_json::Value>(&json).unwrap()["last_tick"]
-        .as_u64()
-        .unwrap();
-    let peak = (0..=last)
-        .max_by_key(|t| (nodes_at(&json, *t), u64::MAX - t))
-        .unwrap();
+    let peak = peak_tick(&json);
     let start = dom(&browser, &format!("http://127.0.0.1:{port}/?tick=0"), None);
     let grown = dom(&browser, &format!("http://127.0.0.1:{port}/?tick={peak}"), None);
     let end = dom(&browser, &format!("http://127.0.0.1:{port}/?tick=end"), None);
@@ -252,12 +256,7 @@ fn a_distributed_run_in_the_browser() {
             .unwrap(),
     );
     let json = wait_for(port, |b| b.contains("\"done\":true"));
-    let last = serde_json::from_str::<serde_json::Value>(&json).unwrap()["last_tick"]
-        .as_u64()
-        .unwrap();
-    let peak = (0..=last)
-        .max_by_key(|t| (nodes_at(&json, *t), u64::MAX - t))
-        .unwrap();
+    let peak = peak_tick(&json);
     let page = dom(&browser, &format!("http://127.0.0.1:{port}/?tick={peak}"), None);
     for r in ["arm", "rover"] {
         assert!(page.contains(&format!("data-robot=\"{r}\"")), "{r} is shown");
