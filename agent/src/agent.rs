@@ -4,10 +4,10 @@
 
 use crate::adapter::RobotAdapter;
 use crate::engine::Engine;
-use crate::extension::{ancestor_conditions, extend_locally, reground, resolve_conflict};
+use crate::extension::{extend_locally, reground, resolve_conflict};
 use hbt_protocol::belief::Belief;
 use hbt_protocol::message::{
-    CallHelp, FailureNode, Join, LocalExtension, PatchAck, PatchMsg, TickMsg, TickReport,
+    CallHelp, FailureNode, Join, LocalExtension, PatchAck, PatchMsg, TickMsg, TickReport, TreeState,
 };
 use hbt_protocol::planning::Planner;
 use hbt_protocol::tree::{DelegationId, IdAllocator};
@@ -41,6 +41,10 @@ pub struct Agent<A: RobotAdapter> {
     held_for: u32,
     /// With tracing: the nodes the last tick visited and their statuses.
     last_trace: Vec<(NodeId, Status)>,
+    /// Patches that came again (Alex resends one whose ack it did not get):
+    /// the tree knows every id it applied; these are acknowledged again,
+    /// not applied twice.
+    duplicate_patches: u64,
 }
 
 impl<A: RobotAdapter> Agent<A> {
@@ -58,7 +62,29 @@ impl<A: RobotAdapter> Agent<A> {
             last_visited: 0,
             held_for: 0,
             last_trace: Vec::new(),
+            duplicate_patches: 0,
         }
+    }
+
+    /// Patches that came again and were acknowledged without applying them.
+    pub fn duplicate_patches(&self) -> u64 {
+        self.duplicate_patches
+    }
+
+    /// Takes Alex's copy of this robot's tree (`TreeState`, the answer to its
+    /// query when it joins or rejoins) as its own: the tree, its version, and
+    /// the patches it already includes (a copy of one of those that arrives
+    /// later is acknowledged, not applied). Nothing of an earlier life stays:
+    /// no running action, no call for help pending.
+    pub fn restore(&mut self, state: &TreeState) -> Result<(), PatchError> {
+        let mut tree = Tree::from_snapshot(state.version, &state.tree)?;
+        tree.mark_applied(&state.includes);
+        self.ids.resume_after(&tree);
+        self.tree = tree;
+        self.helped.clear();
+        self.served.clear();
+        self.held_for = 0;
+        Ok(())
     }
 
     pub fn robot(&self) -> RobotIdx {
@@ -96,6 +122,12 @@ impl<A: RobotAdapter> Agent<A> {
     /// The sim's first message: what the robot sees. Returned as the robot's
     /// own join for Alex.
     pub fn join(&mut self, msg: &Join) -> Join {
+        if msg.epoch > 0 {
+            // A new life: action handles of its own, none running.
+            let tracing = self.engine.tracing;
+            self.engine = Engine::new(((self.robot.0 as u64) << 40) | ((msg.epoch as u64 & 0xff) << 32));
+            self.engine.tracing = tracing;
+        }
         self.belief.update(self.planner.domain(), &msg.observation);
         Join {
             robot: self.robot,
@@ -125,6 +157,16 @@ impl<A: RobotAdapter> Agent<A> {
 
     /// Applies a patch from Alex between ticks, halting any running action it removes.
     pub fn on_patch(&mut self, msg: &PatchMsg) -> PatchAck {
+        if self.tree.has_applied(msg.patch.id) {
+            self.duplicate_patches += 1;
+            return PatchAck {
+                robot: self.robot,
+                patch: msg.patch.id,
+                result: Ok(self.tree.version()),
+                halted: false,
+                snapshot: None,
+            };
+        }
         let mut halted = false;
         let result = (|| {
             for op in &msg.patch.ops {
@@ -287,7 +329,7 @@ impl<A: RobotAdapter> Agent<A> {
                     report.call_help.push(CallHelp {
                         node,
                         condition,
-                        ancestors: ancestor_conditions(&self.tree, s),
+                        ancestors: self.tree.ancestor_conditions(s),
                     });
                     break;
                 }

@@ -5,20 +5,6 @@ use hbt_protocol::planning::{Costs, Planner};
 use hbt_protocol::tree::{ExpandedBy, IdAllocator, NodeTag, expansion_subtree};
 use hbt_protocol::{AtomSet, GroundAction, Literal, NodeKind, Patch, PatchOp, RobotIdx, Tree};
 
-/// The conditions that the expansions above slot `s` achieve, nearest first:
-/// an achiever for `s` that needs one of them undone would go round in a cycle.
-pub fn ancestor_conditions(tree: &Tree, s: u32) -> Vec<Literal> {
-    let mut out = Vec::new();
-    let mut cur = tree.parent(s);
-    while let Some(p) = cur {
-        if let NodeTag::Expansion { condition, .. } = &tree.slot(p).tag {
-            out.push(*condition);
-        }
-        cur = tree.parent(p);
-    }
-    out
-}
-
 /// The local extension of the failed condition at slot `s`, if the robot's own
 /// library achieves it without a cycle: the patch and the chosen action.
 ///
@@ -39,7 +25,7 @@ pub fn extend_locally(
     let NodeKind::Condition(condition) = tree.slot(s).kind else {
         return None;
     };
-    let mut exclude = ancestor_conditions(tree, s);
+    let mut exclude = tree.ancestor_conditions(s);
     exclude.push(condition);
     let (op, _) = planner.best_achiever(robot, &condition, belief, costs, &exclude)?;
     let patch = local_expansion(planner, tree, tree.slot(s).id, condition, op, belief, costs, ids);
@@ -74,7 +60,7 @@ pub fn reground(
     let NodeKind::Action(old) = &tree.slot(*tree.slot(seq).children.last()?).kind else {
         return None;
     };
-    let mut exclude = ancestor_conditions(tree, e);
+    let mut exclude = tree.ancestor_conditions(e);
     exclude.push(condition);
     let (op, cost) = planner.best_achiever(robot, &condition, belief, costs, &exclude)?;
     if op.action == *old {

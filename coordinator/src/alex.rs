@@ -5,7 +5,7 @@
 use crate::reasoner::{AssignRequest, Reasoner};
 use hbt_protocol::action::holds;
 use hbt_protocol::belief::Belief;
-use hbt_protocol::message::{CallHelp, Join, PatchAck, PatchMsg, TickReport};
+use hbt_protocol::message::{CallHelp, Join, PatchAck, PatchMsg, TickReport, TreeState};
 use hbt_protocol::planning::Planner;
 use hbt_protocol::tree::{DelegationId, ExpandedBy, IdAllocator, NodeTag, expansion_subtree};
 use hbt_protocol::{
@@ -46,6 +46,13 @@ pub enum Decision {
         robot: RobotIdx,
         error: PatchError,
     },
+    /// A robot was lost (gone past the sim's grace period): its goals went
+    /// to `goals_to` and its delegated work back to the failure queue.
+    Lost {
+        robot: RobotIdx,
+        goals_to: Vec<(Literal, RobotIdx)>,
+        redelegated: Vec<Literal>,
+    },
 }
 
 /// Why the mission cannot be completed.
@@ -84,6 +91,11 @@ pub struct Alex {
     mirrors: Vec<Tree>,
     view: Belief,
     joined: Vec<bool>,
+    /// Robots the sim called lost and that have not joined again.
+    lost: Vec<bool>,
+    /// Per robot, the goal conditions it was given (at initialization, or
+    /// when a lost robot's goals were handed on).
+    assigned: Vec<Vec<Literal>>,
     queue: VecDeque<(RobotIdx, CallHelp)>,
     active: BTreeMap<DelegationId, Delegation>,
     to_retire: Vec<DelegationId>,
@@ -112,6 +124,8 @@ impl Alex {
             goals,
             mirrors: vec![Tree::new(); n],
             joined: vec![false; n],
+            lost: vec![false; n],
+            assigned: vec![Vec::new(); n],
             queue: VecDeque::new(),
             active: BTreeMap::new(),
             to_retire: Vec::new(),
@@ -161,15 +175,155 @@ impl Alex {
         self.queue.len()
     }
 
+    /// A robot joined, or joined again after its process restarted or its
+    /// link came back (then it is no longer lost).
     pub fn on_join(&mut self, j: &Join) {
         if let Some(x) = self.joined.get_mut(j.robot.index()) {
             *x = true;
+            self.lost[j.robot.index()] = false;
             self.view.update(self.planner.domain(), &j.observation);
         }
     }
 
     pub fn all_joined(&self) -> bool {
         self.joined.iter().all(|j| *j)
+    }
+
+    /// Per robot, whether it is there to help: joined and not lost.
+    fn alive(&self) -> Vec<bool> {
+        self.joined
+            .iter()
+            .zip(&self.lost)
+            .map(|(j, l)| *j && !*l)
+            .collect()
+    }
+
+    pub fn is_lost(&self, r: RobotIdx) -> bool {
+        self.lost.get(r.index()).copied().unwrap_or(false)
+    }
+
+    /// The answer to a robot's tree query: Alex's copy of its tree, and the
+    /// patches not acknowledged yet that the copy includes (the robot takes
+    /// them as applied; Alex stops waiting for their acks).
+    pub fn tree_state(&mut self, robot: RobotIdx) -> Option<TreeState> {
+        let mirror = self.mirrors.get(robot.index())?;
+        let mut includes: Vec<PatchId> = self
+            .unacked
+            .iter()
+            .filter(|(_, (r, _))| *r == robot)
+            .map(|(id, _)| *id)
+            .collect();
+        includes.sort();
+        for id in &includes {
+            self.unacked.remove(id);
+        }
+        Some(TreeState {
+            robot,
+            version: mirror.version(),
+            tree: mirror.snapshot(),
+            includes,
+        })
+    }
+
+    /// The patches sent to `robot` and not acknowledged, oldest first (to
+    /// send again after a timeout; the robot acknowledges a copy of one it
+    /// applied without applying it twice).
+    pub fn unacked_for(&self, robot: RobotIdx) -> Vec<PatchId> {
+        let mut ids: Vec<PatchId> = self
+            .unacked
+            .iter()
+            .filter(|(_, (r, _))| *r == robot)
+            .map(|(id, _)| *id)
+            .collect();
+        ids.sort();
+        ids
+    }
+
+    /// The sim called a robot lost: nobody can count on it any more. Each
+    /// condition it was achieving for another robot goes back to the failure
+    /// queue (answered at the next `end_tick` by a robot that is there), the
+    /// delegations it asked for are retired, and its goals go to the robots
+    /// left. Its own tree is emptied in Alex's copy (the patches wait for it
+    /// in case it comes back). Fails when nobody left can achieve one of its
+    /// goals.
+    pub fn on_robot_lost(&mut self, robot: RobotIdx) -> Result<(), MissionFailure> {
+        let d = self.planner.domain().clone();
+        let r = robot.index();
+        if r >= self.mirrors.len() || self.lost[r] {
+            return Ok(());
+        }
+        self.lost[r] = true;
+        let mut redelegated = Vec::new();
+        let ids: Vec<DelegationId> = self.active.keys().copied().collect();
+        for id in ids {
+            let del = self.active[&id].clone();
+            if del.helper == robot && del.requester != robot {
+                self.active.remove(&id);
+                self.to_retire.retain(|x| *x != id);
+                let req = &self.mirrors[del.requester.index()];
+                if let Some(s) = req.find(del.wait) {
+                    let help = CallHelp {
+                        node: del.wait,
+                        condition: del.condition,
+                        ancestors: req.ancestor_conditions(s),
+                    };
+                    self.queue.push_back((del.requester, help));
+                    redelegated.push(del.condition);
+                }
+            } else if del.requester == robot {
+                self.retire(id);
+            }
+        }
+        // Its whole tree goes: its goals are handed on below.
+        let mirror = &self.mirrors[r];
+        let gone: Vec<PatchOp> = mirror
+            .slot(Tree::ROOT_SLOT)
+            .children
+            .iter()
+            .map(|c| PatchOp::Remove {
+                target: mirror.slot(*c).id,
+            })
+            .collect();
+        if !gone.is_empty() {
+            self.send(robot, gone);
+        }
+        let busy = self.busy();
+        let mut goals_to = Vec::new();
+        for g in std::mem::take(&mut self.assigned[r]) {
+            let a = self.assign_goal(g, &busy).map_err(|e| MissionFailure {
+                reason: format!(
+                    "robot {} was lost, and no robot left can take over its goal {}: {}",
+                    d.robots[r].name,
+                    d.fmt_lit(&g),
+                    e.why
+                ),
+            })?;
+            let to = &self.mirrors[a.robot.index()];
+            let index = to.slot(Tree::ROOT_SLOT).children.len() as u32;
+            let goal = Subtree {
+                id: self.ids.node(),
+                kind: NodeKind::Condition(g),
+                tag: NodeTag::Goal,
+                children: Vec::new(),
+            };
+            self.send(
+                a.robot,
+                vec![PatchOp::Insert {
+                    parent: NodeId::ROOT,
+                    index,
+                    subtree: goal,
+                }],
+            );
+            self.assigned[a.robot.index()].push(g);
+            goals_to.push((g, a.robot));
+        }
+        self.decisions.push(Decision::Lost {
+            robot,
+            goals_to,
+            redelegated,
+        });
+        self.update_protections();
+        Ok(())
     }
 
     fn busy(&self) -> Vec<u32> {
@@ -235,6 +389,26 @@ impl Alex {
         std::mem::take(&mut self.outbox)
     }
 
+    /// Asks the reasoner which robot that is there takes goal `g`.
+    fn assign_goal(
+        &mut self,
+        g: Literal,
+        busy: &[u32],
+    ) -> Result<crate::reasoner::Assignment, crate::reasoner::NoAchiever> {
+        let alive = self.alive();
+        let req = AssignRequest {
+            condition: g,
+            requester: None,
+            ancestors: &[],
+            view: self.view.state(),
+            busy,
+            alive: &alive,
+            protected: &[],
+        };
+        self.stats.reasoner_calls += 1;
+        self.reasoner.assign(&req)
+    }
+
     /// Task initialization: each goal condition goes to the robot that can
     /// achieve it at the least estimated cost, as a Sequence of goals at the
     /// root of its tree. Goals that do not hold yet enter the failure queue in
@@ -244,17 +418,7 @@ impl Alex {
         let mut per_robot: Vec<Vec<Literal>> = vec![Vec::new(); self.mirrors.len()];
         let busy = vec![0; self.mirrors.len()];
         for g in self.goals.clone() {
-            let req = AssignRequest {
-                condition: g,
-                requester: None,
-                ancestors: &[],
-                view: self.view.state(),
-                busy: &busy,
-                alive: &self.joined,
-                protected: &[],
-            };
-            self.stats.reasoner_calls += 1;
-            let a = self.reasoner.assign(&req).map_err(|e| MissionFailure {
+            let a = self.assign_goal(g, &busy).map_err(|e| MissionFailure {
                 reason: format!(
                     "this task cannot be completed: goal {} cannot be achieved: {}",
                     d.fmt_lit(&g),
@@ -289,6 +453,7 @@ impl Alex {
                 })
                 .collect();
             self.send(robot, ops);
+            self.assigned[r] = goals.clone();
             self.decisions.push(Decision::Initialized { robot, goals });
         }
         self.update_protections();
@@ -475,8 +640,8 @@ impl Alex {
 
     fn delegate(&mut self, requester: RobotIdx, help: CallHelp) -> Result<(), MissionFailure> {
         let d = self.planner.domain().clone();
-        if !self.mirrors[requester.index()].contains(help.node) {
-            return Ok(()); // The node is gone already (patched away): nothing to do.
+        if !self.mirrors[requester.index()].contains(help.node) || self.lost[requester.index()] {
+            return Ok(()); // The node is gone already (patched away), or its robot: nothing to do.
         }
         let n = self.per_condition.entry(help.condition).or_insert(0);
         *n += 1;
@@ -503,23 +668,35 @@ impl Alex {
             .flatten()
             .filter(|l| !consumed.contains(l))
             .collect();
+        let alive = self.alive();
         let req = AssignRequest {
             condition: help.condition,
             requester: Some(requester),
             ancestors: &help.ancestors,
             view: self.view.state(),
             busy: &busy,
-            alive: &self.joined,
+            alive: &alive,
             protected: &protected,
         };
         self.stats.reasoner_calls += 1;
-        let a = self.reasoner.assign(&req).map_err(|e| MissionFailure {
-            reason: format!(
-                "this task cannot be completed: {} needs {}, and {}",
-                d.robots[requester.index()].name,
-                d.fmt_lit(&help.condition),
-                e.why
-            ),
+        let a = self.reasoner.assign(&req).map_err(|e| {
+            let lost: Vec<&str> = (0..self.lost.len())
+                .filter(|i| self.lost[*i])
+                .map(|i| d.robots[i].name.as_str())
+                .collect();
+            let lost = if lost.is_empty() {
+                String::new()
+            } else {
+                format!(" (lost: {})", lost.join(", "))
+            };
+            MissionFailure {
+                reason: format!(
+                    "this task cannot be completed: {} needs {}, and {}{lost}",
+                    d.robots[requester.index()].name,
+                    d.fmt_lit(&help.condition),
+                    e.why
+                ),
+            }
         })?;
         let delegation = DelegationId(self.next_delegation);
         self.next_delegation += 1;

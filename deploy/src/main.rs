@@ -291,6 +291,15 @@ struct RoleArgs {
     /// How long to wait for another process before that is an error.
     #[arg(long, default_value_t = 10_000)]
     timeout_ms: u64,
+    /// How long a process whose liveliness token went may take to come back
+    /// (restart, or its link back): after it a robot is lost (Alex hands its
+    /// work on) and a missing sim ends the mission.
+    #[arg(long, default_value_t = 3_000)]
+    grace_ms: u64,
+    /// Lock-step: each tick lasts at least this long (the sim's; to watch a
+    /// run, or to have time to break things in it).
+    #[arg(long, default_value_t = 0)]
+    pace_ms: u64,
     /// Free-running clock for real robots: the sim ticks every `--tick-ms`
     /// and waits for nobody; Alex answers each report as it comes.
     #[arg(long)]
@@ -491,8 +500,11 @@ fn main() -> ExitCode {
                     bus,
                     scn,
                     a.seed,
-                    a.max_ticks,
-                    a.realtime.then(|| Duration::from_millis(a.tick_ms)),
+                    hbt::net::SimClock {
+                        max_ticks: a.max_ticks,
+                        realtime: a.realtime.then(|| Duration::from_millis(a.tick_ms)),
+                        pace: Duration::from_millis(a.pace_ms),
+                    },
                     print,
                 )
                 .await
@@ -589,6 +601,7 @@ fn role(
         listen: a.listen.clone(),
         mode: a.mode.clone(),
         timeout: Duration::from_millis(a.timeout_ms),
+        grace: Duration::from_millis(a.grace_ms),
     };
     let d = scn.domain.clone();
     rt.block_on(async {

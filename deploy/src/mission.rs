@@ -268,6 +268,13 @@ pub enum Event {
         robot: RobotIdx,
         error: String,
     },
+    /// Alex was told a robot is lost and handed its work on.
+    RobotLost {
+        tick: u64,
+        robot: RobotIdx,
+        goals_to: Vec<(Literal, RobotIdx)>,
+        redelegated: Vec<Literal>,
+    },
 }
 
 impl Event {
@@ -359,6 +366,28 @@ impl Event {
             ),
             Event::PatchRefused { tick, robot, error } => {
                 format!("[t={tick}] {}: patch refused: {error}", name(robot))
+            }
+            Event::RobotLost {
+                tick,
+                robot,
+                goals_to,
+                redelegated,
+            } => {
+                let mut handed: Vec<String> = goals_to
+                    .iter()
+                    .map(|(g, r)| format!("goal {} to {}", d.fmt_lit(g), name(r)))
+                    .collect();
+                handed.extend(
+                    redelegated
+                        .iter()
+                        .map(|c| format!("{} back to the failure queue", d.fmt_lit(c))),
+                );
+                let handed = if handed.is_empty() {
+                    "it had no work to hand on".to_string()
+                } else {
+                    handed.join(", ")
+                };
+                format!("[t={tick}] alex: {} is lost; {handed}", name(robot))
             }
         }
     }
@@ -752,6 +781,16 @@ pub fn emit_decisions(alex: &mut Alex, tick: u64, on_event: &mut dyn FnMut(&Even
                 tick,
                 robot,
                 error: error.to_string(),
+            },
+            Decision::Lost {
+                robot,
+                goals_to,
+                redelegated,
+            } => Event::RobotLost {
+                tick,
+                robot,
+                goals_to,
+                redelegated,
             },
         };
         on_event(&e);

@@ -5,7 +5,7 @@
 use crate::message::Message;
 
 /// Bumped whenever a message's layout changes.
-pub const FORMAT_VERSION: u8 = 2;
+pub const FORMAT_VERSION: u8 = 3;
 
 /// 64 KiB: Zenoh's low-latency path and dora-rs's advice.
 pub const MAX_MESSAGE_BYTES: usize = 64 * 1024;

@@ -8,9 +8,11 @@
 //! | `robot/<name>/report` | agent -> Alex | `Join`, then `Report` each tick |
 //! | `robot/<name>/patch` | Alex -> agent | `Patch` |
 //! | `robot/<name>/ack` | agent -> Alex | `Ack` |
+//! | `robot/<name>/tree` | agent -> Alex (query) | Alex answers `TreeState` (when the robot joins or rejoins) |
 //! | `robot/<name>/final` | agent -> launcher | `FinalTree` (when the mission ends) |
 //! | `alex/done` | Alex -> sim | `AlexDone` (initialization, then each tick answered) |
 //! | `alex/summary` | Alex -> launcher | `AlexSummary` (when the mission ends) |
+//! | `sim/roster` | sim -> Alex | `Roster` (each tick, and when a robot goes) |
 //! | `sim/end` | sim -> all | `End` |
 //! | `alive/<role>[/<name>]` | liveliness tokens: `sim`, `alex`, `robot/<name>`, `launcher` |
 
@@ -52,6 +54,10 @@ impl Keys {
 
     pub fn sim_end(&self) -> String {
         format!("{}/sim/end", self.prefix)
+    }
+
+    pub fn sim_roster(&self) -> String {
+        format!("{}/sim/roster", self.prefix)
     }
 
     pub fn alive(&self, role: &str) -> String {

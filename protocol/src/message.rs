@@ -132,8 +132,38 @@ pub struct TickReport {
 #[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
 pub struct Join {
     pub robot: RobotIdx,
+    /// How many times the sim has joined this robot before (0 the first
+    /// time; more after the robot's process restarted or its link came
+    /// back). The agent makes its action handles unique per epoch, so a
+    /// late status from an earlier life is never taken for a new action.
+    pub epoch: u32,
     pub observation: Observation,
     pub statics: Vec<Atom>,
+}
+
+/// Sim -> Alex on `sim/roster`, before the ticks of `tick` go out, and again
+/// within the tick when a robot goes: which robots will not report this tick
+/// (`absent`: their process or link is gone), and which are newly `lost`
+/// (gone past the sim's grace period; Alex gives their work to others).
+/// The sim is the one authority on presence, so the clock, Alex and the
+/// robots agree on it tick by tick.
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Roster {
+    pub tick: u64,
+    pub absent: Vec<RobotIdx>,
+    pub lost: Vec<RobotIdx>,
+}
+
+/// Alex -> agent, the answer to a query on `robot/<name>/tree`: Alex's copy of
+/// the robot's tree (its version, the tree, and the patches it includes that
+/// the robot has not acknowledged). A robot that (re)joins takes this as its
+/// tree, so a restart loses no patch and applies none twice.
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct TreeState {
+    pub robot: RobotIdx,
+    pub version: u64,
+    pub tree: crate::tree::Subtree,
+    pub includes: Vec<PatchId>,
 }
 
 /// Agent -> sim: the commands of one tick (`after_patch` false, sent once a
@@ -222,4 +252,6 @@ pub enum Message {
     End(MissionEnd),
     FinalTree(FinalTree),
     AlexSummary(AlexSummary),
+    Roster(Roster),
+    TreeState(TreeState),
 }

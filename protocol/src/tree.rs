@@ -81,6 +81,18 @@ impl IdAllocator {
     pub fn patch(&mut self) -> PatchId {
         PatchId(self.next_raw())
     }
+
+    /// Moves the counter past every id of this creator in `tree`, so that a
+    /// restarted robot (whose tree came back from Alex) never hands out an id
+    /// its earlier life already used.
+    pub fn resume_after(&mut self, tree: &Tree) {
+        for s in tree.preorder() {
+            let id = tree.slot(s).id.0;
+            if id >> 48 == self.creator as u64 {
+                self.next = self.next.max((id & ((1 << 48) - 1)) + 1);
+            }
+        }
+    }
 }
 
 /// What a node does when ticked.
@@ -286,6 +298,12 @@ impl Tree {
         self.applied.contains(&id)
     }
 
+    /// Records patches as applied without applying them: a tree rebuilt from
+    /// a snapshot that already includes them (see `TreeState`).
+    pub fn mark_applied(&mut self, ids: &[PatchId]) {
+        self.applied.extend(ids.iter().copied());
+    }
+
     /// The condition slot `s` checks: a condition's or wait's literal, or the
     /// condition an expansion achieves (what a Sequence relies on there).
     pub fn checked_condition(&self, s: u32) -> Option<Literal> {
@@ -323,6 +341,21 @@ impl Tree {
             tag: n.tag.clone(),
             children: n.children.iter().map(|c| self.subtree(*c)).collect(),
         }
+    }
+
+    /// The conditions that the expansions above slot `s` achieve, nearest
+    /// first: an achiever for `s` that needs one of them undone would go round
+    /// in a cycle.
+    pub fn ancestor_conditions(&self, s: u32) -> Vec<crate::Literal> {
+        let mut out = Vec::new();
+        let mut cur = self.parent(s);
+        while let Some(p) = cur {
+            if let NodeTag::Expansion { condition, .. } = &self.slot(p).tag {
+                out.push(*condition);
+            }
+            cur = self.parent(p);
+        }
+        out
     }
 
     pub fn snapshot(&self) -> Subtree {

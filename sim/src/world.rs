@@ -47,6 +47,8 @@ pub struct Sim {
     tick: u64,
     running: Vec<Option<Running>>,
     started: Vec<u32>,
+    /// Per robot, how many times it joined before (see `Join::epoch`).
+    epochs: Vec<u32>,
     statuses: Vec<Vec<ActionStatus>>,
     /// Per robot, what Alex last said the others rely on (sent with its ticks).
     protect: Vec<Vec<hbt_protocol::Literal>>,
@@ -89,6 +91,7 @@ impl Sim {
             tick: 0,
             running: vec![None; n],
             started: vec![0; n],
+            epochs: vec![0; n],
             statuses: vec![Vec::new(); n],
             protect: vec![Vec::new(); n],
             rng,
@@ -204,6 +207,7 @@ impl Sim {
     pub fn join_msg(&self, robot: RobotIdx) -> Join {
         Join {
             robot,
+            epoch: self.epochs.get(robot.index()).copied().unwrap_or(0),
             observation: self.observe(robot),
             statics: self.statics(),
         }
@@ -239,6 +243,37 @@ impl Sim {
             state,
             reason,
         });
+    }
+
+    /// A robot's process or link is gone: its running action stops where it
+    /// is (no effects; the controller that drove it is dead) and its pending
+    /// statuses are dropped. Returns the stopped action, if there was one.
+    pub fn abandon(&mut self, robot: RobotIdx) -> Vec<SimEvent> {
+        let i = robot.index();
+        if i >= self.running.len() {
+            return Vec::new();
+        }
+        self.statuses[i].clear();
+        match self.running[i].take() {
+            Some(r) => {
+                self.actions_failed += 1;
+                vec![SimEvent::ActionFinished {
+                    robot,
+                    action: r.action,
+                    ok: false,
+                    reason: Some("the robot's process or link is gone".into()),
+                }]
+            }
+            None => Vec::new(),
+        }
+    }
+
+    /// The join for a robot coming back after `abandon`: the next epoch.
+    pub fn rejoin_msg(&mut self, robot: RobotIdx) -> Join {
+        if let Some(e) = self.epochs.get_mut(robot.index()) {
+            *e += 1;
+        }
+        self.join_msg(robot)
     }
 
     /// Takes a command. A start is checked against the preconditions now; a

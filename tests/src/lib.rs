@@ -210,6 +210,27 @@ impl Processes {
         self.children.push((label.to_string(), child));
     }
 
+    /// Kills one process with SIGKILL (no chance to clean up) and reaps it.
+    pub fn kill(&mut self, label: &str) {
+        let (_, c) = self
+            .children
+            .iter_mut()
+            .find(|(l, _)| l == label)
+            .unwrap_or_else(|| panic!("no process labelled {label}"));
+        c.kill().expect("SIGKILL");
+        c.wait().expect("reap");
+    }
+
+    /// What a process has written to stdout so far.
+    pub fn stdout(&self, label: &str) -> String {
+        std::fs::read_to_string(self.dir.path().join(format!("{label}.out"))).unwrap_or_default()
+    }
+
+    /// Waits (polling, bounded) until a process's stdout contains `needle`.
+    pub fn wait_for(&self, label: &str, needle: &str, timeout: std::time::Duration) -> bool {
+        wait_until(timeout, || self.stdout(label).contains(needle))
+    }
+
     /// Waits (polling, bounded by `timeout`) until every process has exited;
     /// on timeout kills them all and panics naming the ones still running.
     pub fn wait(mut self, timeout: std::time::Duration) -> Vec<Finished> {
@@ -249,6 +270,18 @@ impl Processes {
             })
             .collect()
     }
+}
+
+/// Polls `f` every 20 ms until it holds or `timeout` has passed.
+pub fn wait_until(timeout: std::time::Duration, mut f: impl FnMut() -> bool) -> bool {
+    let deadline = std::time::Instant::now() + timeout;
+    while std::time::Instant::now() < deadline {
+        if f() {
+            return true;
+        }
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+    f()
 }
 
 impl Default for Processes {

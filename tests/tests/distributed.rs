@@ -4,7 +4,7 @@
 
 use hbt::mission::{MissionOptions, MissionResult, run_in_process};
 use hbt::net::{LaunchOptions, run_distributed};
-use hbt_tests::{Processes, free_port, hbt_binary, run_json, scenarios_dir, write_variant};
+use hbt_tests::{Processes, free_port, hbt_binary, run_json, scenarios_dir, wait_until, write_variant};
 use std::sync::Arc;
 use std::time::Duration;
 
@@ -333,17 +333,6 @@ fn processes_mentioning(needle: &str) -> Vec<u32> {
         }
     }
     pids
-}
-
-fn wait_until(timeout: Duration, mut f: impl FnMut() -> bool) -> bool {
-    let deadline = std::time::Instant::now() + timeout;
-    while std::time::Instant::now() < deadline {
-        if f() {
-            return true;
-        }
-        std::thread::sleep(Duration::from_millis(50));
-    }
-    f()
 }
 
 /// A café whose rover moves for ever (each move takes 100000 ticks), in a

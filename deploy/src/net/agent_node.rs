@@ -1,13 +1,15 @@
 //! `hbt agent --robot <name>`: one robot as its own process.
 
-use super::bus::{Bus, recv};
+use super::bus::Bus;
 use super::sim_node::key_robot_is;
 use crate::mission::{Event, emit_report, planner_for};
 use anyhow::anyhow;
 use hbt_agent::{Agent, LoggingAdapter, RobotAdapter, SimAdapter, SimCommands};
 use hbt_protocol::Scenario;
-use hbt_protocol::message::{Commands, FinalTree, Message};
+use hbt_protocol::codec::decode;
+use hbt_protocol::message::{Commands, FinalTree, Message, TreeState};
 use std::sync::Arc;
+use tokio::time::Instant;
 
 /// Which robot adapter an agent process runs its actions through.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
@@ -61,24 +63,86 @@ async fn run_agent_with<A: RobotAdapter + SimCommands>(
     let mut rx = bus
         .subscribe(&[tick_key.clone(), patch_key.clone(), bus.keys.sim_end()])
         .await?;
+    let mut presence = bus.watch_alive().await?;
     let _token = bus.alive(&bus.keys.alive_robot(robot_name)).await?;
     let mut agent: Option<Agent<A>> = None;
     let mut tick = 0u64;
+    // What Alex last had from this robot: sent again when Alex comes back
+    // (restarted, it may have missed them).
+    let mut last_join: Option<Message> = None;
+    let mut last_report: Option<Message> = None;
+    let (mut sim_seen, mut sim_gone) = (false, None::<Instant>);
+    let mut alex_gone = false;
     // The sim waits up to the timeout for each process, so a silent stretch
     // of three timeouts means the sim itself is gone.
     let idle = bus.timeout * 3;
+    let mut deadline = Instant::now() + idle;
     loop {
-        let deadline = tokio::time::Instant::now() + idle;
-        let inc = recv(&mut rx, deadline, || {
-            format!("the sim on {tick_key} (is `hbt sim` running?)")
-        })
-        .await?;
+        let until = sim_gone.map_or(deadline, |t| deadline.min(t + bus.grace));
+        let inc = tokio::select! {
+            inc = rx.recv() => inc.ok_or_else(|| anyhow!("the Zenoh session closed while waiting on {tick_key}"))?,
+            p = presence.recv() => {
+                let Some(p) = p else { anyhow::bail!("the liveliness subscriber closed") };
+                if p.key == bus.keys.alive("sim") {
+                    if p.up {
+                        sim_seen = true;
+                        if sim_gone.take().is_some() {
+                            println!("{robot_name}: the sim is back");
+                        }
+                    } else if sim_seen && sim_gone.is_none() {
+                        println!("{robot_name}: the sim's liveliness token is gone; waiting up to {:?} for it", bus.grace);
+                        sim_gone = Some(Instant::now());
+                    }
+                } else if p.key == bus.keys.alive("alex") {
+                    if !p.up {
+                        alex_gone = true;
+                    } else if std::mem::take(&mut alex_gone) {
+                        println!("{robot_name}: Alex is back: sending it our join and last report again");
+                        for m in [&last_join, &last_report].into_iter().flatten() {
+                            bus.put(&report_key, m).await?;
+                        }
+                    }
+                }
+                continue;
+            }
+            _ = tokio::time::sleep_until(until) => {
+                if sim_gone.is_some() {
+                    anyhow::bail!(
+                        "the sim has been gone for {:?} (its liveliness token went: the sim died or the link to it broke)",
+                        bus.grace
+                    );
+                }
+                anyhow::bail!("timed out waiting for the sim on {tick_key} (is `hbt sim` running?)");
+            }
+        };
+        deadline = Instant::now() + idle;
         match (&inc.msg, agent.as_mut()) {
-            (Message::Join(j), None) if j.robot == robot && inc.key == tick_key => {
-                let planner = Arc::new(planner_for(&d, &j.statics)?);
-                let a = agent.insert(Agent::new(robot, planner, make_adapter(robot)));
+            (Message::Join(j), a) if j.robot == robot && inc.key == tick_key => {
+                let a = match a {
+                    Some(a) => a,
+                    None => {
+                        let planner = Arc::new(planner_for(&d, &j.statics)?);
+                        agent.insert(Agent::new(robot, planner, make_adapter(robot)))
+                    }
+                };
                 let join = a.join(j);
-                bus.put(&report_key, &Message::Join(join)).await?;
+                // The tree is Alex's copy: empty the first time, as it was
+                // (with every patch sent meanwhile) after a restart.
+                let state = fetch_tree(bus, &k("tree"), robot).await?;
+                a.restore(&state)
+                    .map_err(|e| anyhow!("Alex's tree for {robot_name} does not load: {e}"))?;
+                if j.epoch > 0 {
+                    println!(
+                        "{robot_name}: joined again (epoch {}), tree version {} from Alex ({} nodes)",
+                        j.epoch,
+                        state.version,
+                        a.tree().len()
+                    );
+                }
+                let join = Message::Join(join);
+                bus.put(&report_key, &join).await?;
+                last_join = Some(join);
+                last_report = None;
             }
             (Message::Tick(t), Some(a)) if t.observation.robot == robot && inc.key == tick_key => {
                 tick = t.tick;
@@ -92,10 +156,19 @@ async fn run_agent_with<A: RobotAdapter + SimCommands>(
                     cmds,
                 };
                 bus.put(&cmd_key, &Message::Commands(batch)).await?;
-                bus.put(&report_key, &Message::Report(rep)).await?;
+                let rep = Message::Report(rep);
+                bus.put(&report_key, &rep).await?;
+                last_report = Some(rep);
             }
             (Message::Patch(p), Some(a)) if key_robot_is(bus, &inc.key, &d, p.robot) && p.robot == robot => {
+                let duplicates = a.duplicate_patches();
                 let ack = a.on_patch(p);
+                if a.duplicate_patches() > duplicates {
+                    println!(
+                        "{robot_name}: patch {} came again: acknowledged, not applied twice",
+                        p.patch.id
+                    );
+                }
                 if let Err(e) = &ack.result {
                     print(&Event::PatchRefused {
                         tick,
@@ -129,4 +202,28 @@ async fn run_agent_with<A: RobotAdapter + SimCommands>(
             _ => bus.reject(&inc, "not expected by this agent now"),
         }
     }
+}
+
+/// Asks Alex for this robot's tree (the `robot/<name>/tree` queryable).
+async fn fetch_tree(bus: &Bus, key: &str, robot: hbt_protocol::RobotIdx) -> anyhow::Result<TreeState> {
+    let replies = bus
+        .session
+        .get(key)
+        .timeout(bus.timeout)
+        .await
+        .map_err(|e| anyhow!("querying {key}: {e}"))?;
+    while let Ok(reply) = replies.recv_async().await {
+        match reply.result() {
+            Ok(sample) => match decode(&sample.payload().to_bytes()) {
+                Ok(Message::TreeState(t)) if t.robot == robot => return Ok(t),
+                Ok(other) => eprintln!("dropped an answer on {key} that is no tree of this robot: {other:?}"),
+                Err(e) => eprintln!("dropped an answer on {key}: {e}"),
+            },
+            Err(e) => eprintln!("an error answer on {key}: {e:?}"),
+        }
+    }
+    Err(anyhow!(
+        "Alex did not answer the tree query on {key} within {:?} (is `hbt coordinator` running?)",
+        bus.timeout
+    ))
 }

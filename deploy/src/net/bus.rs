@@ -24,6 +24,16 @@ pub struct NetOptions {
     pub mode: Option<String>,
     /// The longest wait for another process before it is an error.
     pub timeout: Duration,
+    /// How long a process whose liveliness token went may take to come back:
+    /// a robot is lost after it, the sim's absence ends the mission.
+    pub grace: Duration,
+}
+
+/// A liveliness token that appeared (`up`) or went.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Presence {
+    pub key: String,
+    pub up: bool,
 }
 
 /// A decoded message and the key it came on.
@@ -38,11 +48,13 @@ pub struct Bus {
     pub session: zenoh::Session,
     pub keys: Keys,
     pub timeout: Duration,
+    pub grace: Duration,
     role: String,
     dropped: Arc<AtomicU64>,
     sent_messages: AtomicU64,
     sent_bytes: AtomicU64,
     subscribers: Vec<zenoh::pubsub::Subscriber<()>>,
+    liveliness: Vec<zenoh::pubsub::Subscriber<()>>,
 }
 
 fn zerr(e: zenoh::Error) -> anyhow::Error {
@@ -108,11 +120,13 @@ impl Bus {
             session,
             keys,
             timeout: opts.timeout,
+            grace: opts.grace,
             role: role.to_string(),
             dropped: Arc::new(AtomicU64::new(0)),
             sent_messages: AtomicU64::new(0),
             sent_bytes: AtomicU64::new(0),
             subscribers: Vec::new(),
+            liveliness: Vec::new(),
         })
     }
 
@@ -198,6 +212,27 @@ impl Bus {
         self.session.liveliness().declare_token(key).await.map_err(zerr)
     }
 
+    /// Every liveliness token of the mission that appears or goes, from now
+    /// on (the ones already there arrive first, as `up`).
+    pub async fn watch_alive(&mut self) -> anyhow::Result<mpsc::UnboundedReceiver<Presence>> {
+        let (tx, rx) = mpsc::unbounded_channel();
+        let sub = self
+            .session
+            .liveliness()
+            .declare_subscriber(self.keys.all_alive())
+            .history(true)
+            .callback(move |sample| {
+                let _ = tx.send(Presence {
+                    key: sample.key_expr().as_str().to_string(),
+                    up: sample.kind() == zenoh::sample::SampleKind::Put,
+                });
+            })
+            .await
+            .map_err(zerr)?;
+        self.liveliness.push(sub);
+        Ok(rx)
+    }
+
     /// Waits until every key in `expected` has a live token, or says which
     /// are missing after the timeout.
     pub async fn wait_alive(&self, expected: &[String]) -> anyhow::Result<()> {
@@ -243,6 +278,7 @@ impl Bus {
 
     pub async fn close(self) {
         drop(self.subscribers);
+        drop(self.liveliness);
         let _ = self.session.close().await;
     }
 }

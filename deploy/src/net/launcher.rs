@@ -107,6 +107,7 @@ pub async fn run_distributed(scn: Arc<Scenario>, opts: &LaunchOptions) -> anyhow
         listen: vec![endpoint.clone()],
         mode: Some("router".into()),
         timeout: opts.timeout,
+        grace: opts.timeout,
         ..NetOptions::default()
     };
     let mut bus = Bus::open(&net, "launcher").await?;

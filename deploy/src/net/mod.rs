@@ -19,7 +19,7 @@ mod sim_node;
 
 pub use agent_node::{AdapterKind, run_agent};
 pub use alex_node::run_alex;
-pub use bus::{Bus, Incoming, NetOptions};
+pub use bus::{Bus, Incoming, NetOptions, Presence};
 pub use launcher::{LaunchOptions, run_distributed};
 pub use recorder::NetRecorder;
-pub use sim_node::run_sim;
+pub use sim_node::{SimClock, run_sim};

@@ -1,0 +1,293 @@
+//! Faults survived end to end: every role its own `hbt` process over Zenoh
+//! on loopback, processes killed with SIGKILL mid-mission. The lock-step
+//! clock is paced (`--pace-ms`) so that there is a mission left to break,
+//! and every wait is bounded.
+
+use hbt_tests::{Processes, free_port, scenarios_dir, write_variant};
+
+use std::time::Duration;
+
+/// The café with a second wheeled-legged robot at the entrance: either
+/// rover can bring the bottle to the counter.
+const TWO_ROVERS: &str = r#"
+name = "cafe_two_rovers"
+description = "The cafe, with a second rover that can take over."
+max_ticks = 200
+objects = ["bottle - item", "human dock entrance counter - place", "counter_spot - place"]
+init = [
+  "on(bottle, human)", "at(rover, dock)", "at(rover2, entrance)",
+  "handempty(rover)", "handempty(rover2)", "handempty(arm)",
+  "reaches(arm, counter)", "reaches(arm, counter_spot)", "high(counter_spot)",
+]
+goal = ["on(bottle, counter_spot)"]
+
+[[robot]]
+name = "arm"
+kind = "arm"
+
+[[robot]]
+name = "rover"
+kind = "quadruped"
+
+[[robot]]
+name = "rover2"
+kind = "quadruped"
+"#;
+
+/// The arguments of one role of a mission started by hand: the sim is the
+/// router, the rest dial it.
+struct Mission {
+    scenario: String,
+    name: String,
+    endpoint: String,
+    grace_ms: u64,
+}
+
+impl Mission {
+    fn new(scenario: &str, name: &str, grace_ms: u64) -> Mission {
+        Mission {
+            scenario: scenario.to_string(),
+            name: name.to_string(),
+            endpoint: format!("tcp/127.0.0.1:{}", free_port()),
+            grace_ms,
+        }
+    }
+
+    fn common(&self) -> Vec<String> {
+        [
+            self.scenario.as_str(),
+            "--mission",
+            &self.name,
+            "--timeout-ms",
+            "10000",
+            "--grace-ms",
+            &self.grace_ms.to_string(),
+        ]
+        .iter()
+        .map(|s| s.to_string())
+        .collect()
+    }
+
+    fn sim(&self, p: &mut Processes, pace_ms: u64) {
+        let mut args: Vec<String> = vec!["sim".into()];
+        args.extend(self.common());
+        args.extend(
+            [
+                "--mode",
+                "router",
+                "--listen",
+                &self.endpoint,
+                "--pace-ms",
+                &pace_ms.to_string(),
+            ]
+            .map(String::from),
+        );
+        spawn(p, "sim", &args);
+    }
+
+    fn role(&self, p: &mut Processes, label: &str, role: &[&str]) {
+        let mut args: Vec<String> = role.iter().map(|s| s.to_string()).collect();
+        args.extend(self.common());
+        args.extend(["--connect".to_string(), self.endpoint.clone()]);
+        spawn(p, label, &args);
+    }
+
+    fn agent(&self, p: &mut Processes, label: &str, robot: &str) {
+        self.role(p, label, &["agent", "--robot", robot]);
+    }
+
+    /// The sim (a tick every `pace_ms` at least), Alex, and one agent per
+    /// robot, each labelled with its robot's name.
+    fn start(&self, pace_ms: u64, robots: &[&str]) -> Processes {
+        let mut p = Processes::new();
+        self.sim(&mut p, pace_ms);
+        self.role(&mut p, "alex", &["coordinator"]);
+        for r in robots {
+            self.agent(&mut p, r, r);
+        }
+        p
+    }
+}
+
+fn spawn(p: &mut Processes, label: &str, args: &[String]) {
+    let args: Vec<&str> = args.iter().map(String::as_str).collect();
+    p.spawn(label, &args);
+}
+
+fn cafe() -> String {
+    scenarios_dir().join("cafe.toml").display().to_string()
+}
+
+/// Waits for Alex's delegation of the bottle and returns the helper's name.
+fn delegated_helper(p: &Processes) -> String {
+    assert!(
+        p.wait_for(
+            "alex",
+            "delegated on(bottle, counter) from arm to ",
+            Duration::from_secs(30)
+        ),
+        "no delegation: {}",
+        p.stdout("alex")
+    );
+    let out = p.stdout("alex");
+    let line = out
+        .lines()
+        .find(|l| l.contains("delegated on(bottle, counter) from arm to "))
+        .unwrap();
+    let rest = line.split(" from arm to ").nth(1).unwrap();
+    rest.split(':').next().unwrap().to_string()
+}
+
+fn by_label<'a>(out: &'a [hbt_tests::Finished], label: &str) -> &'a hbt_tests::Finished {
+    out.iter().find(|f| f.label == label).unwrap()
+}
+
+#[test]
+fn a_dead_helper_is_lost_and_another_robot_takes_over() {
+    let (_dir, file) = write_variant(TWO_ROVERS);
+    let m = Mission::new(file.to_str().unwrap(), "helperdies", 1000);
+    let mut p = m.start(300, &["arm", "rover", "rover2"]);
+    let helper = delegated_helper(&p);
+    p.kill(&helper);
+    let other = if helper == "rover" { "rover2" } else { "rover" };
+    let out = p.wait(Duration::from_secs(60));
+    let sim = by_label(&out, "sim");
+    assert_eq!(
+        sim.code,
+        Some(0),
+        "the mission succeeds: {}\n{}",
+        sim.stdout,
+        sim.stderr
+    );
+    assert!(
+        sim.stdout
+            .contains(&format!("{helper}'s liveliness token is gone"))
+            && sim
+                .stdout
+                .contains(&format!("{helper} has been gone for 1s: lost")),
+        "{}",
+        sim.stdout
+    );
+    let alex = by_label(&out, "alex");
+    assert!(
+        alex.stdout.contains(&format!(
+            "alex: {helper} is lost; on(bottle, counter) back to the failure queue"
+        )),
+        "{}",
+        alex.stdout
+    );
+    let after_loss = alex.stdout.split(" is lost; ").nth(1).unwrap();
+    assert!(
+        after_loss.contains(&format!("delegated on(bottle, counter) from arm to {other}")),
+        "the work went to {other} after the loss: {}",
+        alex.stdout
+    );
+    assert!(
+        sim.stdout.contains("sim: done arm.PutOn(bottle, counter_spot)"),
+        "{}",
+        sim.stdout
+    );
+    for f in out.iter().filter(|f| f.label != helper) {
+        assert_eq!(f.code, Some(0), "{}: {}", f.label, f.stderr);
+    }
+}
+
+#[test]
+fn a_dead_helper_nobody_can_replace_ends_the_mission_with_the_reason() {
+    let m = Mission::new(&cafe(), "onlyhelper", 1000);
+    let mut p = m.start(300, &["arm", "rover"]);
+    assert_eq!(delegated_helper(&p), "rover");
+    p.kill("rover");
+    let out = p.wait(Duration::from_secs(60));
+    let sim = by_label(&out, "sim");
+    assert_eq!(
+        sim.code,
+        Some(1),
+        "the mission fails: {}\n{}",
+        sim.stdout,
+        sim.stderr
+    );
+    assert!(
+        sim.stdout.contains(
+            "sim: the mission failed: this task cannot be completed: arm needs on(bottle, counter)"
+        ) && sim.stdout.contains("(lost: rover)"),
+        "the reason names the need and the lost robot: {}",
+        sim.stdout
+    );
+    let alex = by_label(&out, "alex");
+    assert!(alex.stdout.contains("alex: rover is lost"), "{}", alex.stdout);
+    assert_eq!(alex.code, Some(0), "{}", alex.stderr);
+    assert_eq!(by_label(&out, "arm").code, Some(0));
+}
+
+#[test]
+fn a_restarted_robot_fetches_its_tree_and_the_mission_completes() {
+    let m = Mission::new(&cafe(), "restart", 5000);
+    let mut p = m.start(300, &["arm", "rover"]);
+    assert_eq!(delegated_helper(&p), "rover");
+    p.kill("rover");
+    m.agent(&mut p, "rover again", "rover");
+    let out = p.wait(Duration::from_secs(60));
+    let sim = by_label(&out, "sim");
+    assert_eq!(
+        sim.code,
+        Some(0),
+        "the mission succeeds: {}\n{}",
+        sim.stdout,
+        sim.stderr
+    );
+    assert!(sim.stdout.contains("sim: tick"), "{}", sim.stdout);
+    assert!(
+        sim.stdout.contains("rover is back: joined again (epoch 1)"),
+        "{}",
+        sim.stdout
+    );
+    assert!(
+        !sim.stdout.contains("lost (Alex"),
+        "back within the grace period: {}",
+        sim.stdout
+    );
+    let again = by_label(&out, "rover again");
+    assert_eq!(again.code, Some(0), "{}", again.stderr);
+    assert!(
+        again
+            .stdout
+            .contains("rover: joined again (epoch 1), tree version"),
+        "{}",
+        again.stdout
+    );
+    // The delegated subtree came back with the tree: the restarted rover did
+    // the work, no patch was refused (none lost, none applied twice).
+    assert!(
+        sim.stdout.contains("sim: done rover.PutOn(bottle, counter)"),
+        "{}",
+        sim.stdout
+    );
+    for f in &out {
+        assert!(!f.stdout.contains("patch refused"), "{}: {}", f.label, f.stdout);
+    }
+}
+
+#[test]
+fn a_dead_sim_is_noticed_within_the_grace_period() {
+    let m = Mission::new(&cafe(), "simdies", 1000);
+    let mut p = m.start(500, &["arm", "rover"]);
+    assert!(
+        p.wait_for("sim", "[t=1]", Duration::from_secs(30)),
+        "{}",
+        p.stdout("sim")
+    );
+    p.kill("sim");
+    // Everyone else says so and stops (bounded: grace 1 s; the wait fails
+    // the test if anyone hangs).
+    let out = p.wait(Duration::from_secs(20));
+    for f in out.iter().filter(|f| f.label != "sim") {
+        assert_eq!(f.code, Some(2), "{}: {}", f.label, f.stderr);
+        assert!(
+            f.stderr.contains("the sim has been gone for 1s"),
+            "{}: {}",
+            f.label,
+            f.stderr
+        );
+    }
+}
