@@ -107,7 +107,7 @@ pub struct Alex {
     outbox: Vec<PatchMsg>,
     /// The ops of every patch sent and not yet acknowledged, to send again
     /// after a resync.
-    unacked: HashMap<PatchId, (RobotIdx, Vec<PatchOp>)>,
+    unacked: BTreeMap<PatchId, PatchMsg>,
     decisions: Vec<Decision>,
     stats: AlexStats,
     /// Per robot, what the others' trees rely on (after the last `end_tick`).
@@ -135,7 +135,7 @@ impl Alex {
             seen_states: HashMap::new(),
             last_state: None,
             outbox: Vec::new(),
-            unacked: HashMap::new(),
+            unacked: BTreeMap::new(),
             decisions: Vec::new(),
             stats: AlexStats::default(),
             protect: Vec::new(),
@@ -207,13 +207,12 @@ impl Alex {
     /// them as applied; Alex stops waiting for their acks).
     pub fn tree_state(&mut self, robot: RobotIdx) -> Option<TreeState> {
         let mirror = self.mirrors.get(robot.index())?;
-        let mut includes: Vec<PatchId> = self
+        let includes: Vec<PatchId> = self
             .unacked
             .iter()
-            .filter(|(_, (r, _))| *r == robot)
+            .filter(|(_, p)| p.robot == robot)
             .map(|(id, _)| *id)
             .collect();
-        includes.sort();
         for id in &includes {
             self.unacked.remove(id);
         }
@@ -225,18 +224,11 @@ impl Alex {
         })
     }
 
-    /// The patches sent to `robot` and not acknowledged, oldest first (to
-    /// send again after a timeout; the robot acknowledges a copy of one it
+    /// Every patch sent and not acknowledged, oldest first (to send again
+    /// after a timeout or a restart; a robot acknowledges a copy of a patch it
     /// applied without applying it twice).
-    pub fn unacked_for(&self, robot: RobotIdx) -> Vec<PatchId> {
-        let mut ids: Vec<PatchId> = self
-            .unacked
-            .iter()
-            .filter(|(_, (r, _))| *r == robot)
-            .map(|(id, _)| *id)
-            .collect();
-        ids.sort();
-        ids
+    pub fn unacked(&self) -> Vec<PatchMsg> {
+        self.unacked.values().cloned().collect()
     }
 
     /// The sim called a robot lost: nobody can count on it any more. Each
@@ -345,8 +337,9 @@ impl Alex {
             .apply(&patch)
             .expect("Alex's patches are built against its mirror");
         self.stats.patches_sent += 1;
-        self.unacked.insert(patch.id, (robot, patch.ops.clone()));
-        self.outbox.push(PatchMsg { robot, patch });
+        let msg = PatchMsg { robot, patch };
+        self.unacked.insert(msg.patch.id, msg.clone());
+        self.outbox.push(msg);
     }
 
     /// A robot refused a patch as stale and sent its tree: take the tree as
@@ -367,11 +360,13 @@ impl Alex {
             return Vec::new();
         };
         *mirror = tree;
-        let Some((_, ops)) = self.unacked.remove(&refused) else {
+        let Some(refused) = self.unacked.remove(&refused) else {
             return Vec::new();
         };
         let mirror = &self.mirrors[robot.index()];
-        let still: Vec<PatchOp> = ops
+        let still: Vec<PatchOp> = refused
+            .patch
+            .ops
             .into_iter()
             .filter(|op| match op {
                 PatchOp::Replace { target, .. } | PatchOp::Remove { target } => {

@@ -8,5 +8,5 @@ pub mod reasoner;
 pub mod symbolic;
 
 pub use alex::{Alex, AlexStats, Decision, MissionFailure};
-pub use reasoner::{AssignRequest, Assignment, NoAchiever, Reasoner};
+pub use reasoner::{Answer, AssignRequest, Assignment, NoAchiever, Reasoner, Recorded};
 pub use symbolic::SymbolicReasoner;

@@ -25,7 +25,7 @@ pub struct AssignRequest<'a> {
 }
 
 /// The answer: a robot and a grounded action whose effects contain the condition.
-#[derive(Clone, Debug, PartialEq, Eq)]
+#[derive(Clone, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 pub struct Assignment {
     pub robot: RobotIdx,
     pub action: GroundAction,
@@ -37,7 +37,7 @@ pub struct Assignment {
 }
 
 /// No robot of the team can achieve the condition; `why` says what is missing.
-#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error, serde::Serialize, serde::Deserialize)]
 #[error("{why}")]
 pub struct NoAchiever {
     pub why: String,
@@ -49,5 +49,56 @@ pub trait Reasoner {
     /// The LLM's counters, for reasoners that use one.
     fn llm_stats(&self) -> Option<crate::llm::LlmStats> {
         None
+    }
+}
+
+/// A reasoner's answer, as a journal keeps it.
+pub type Answer = Result<Assignment, NoAchiever>;
+
+/// Wraps a reasoner so that its answers can be journaled and given back in
+/// the same order after a restart: Alex rebuilt from its journal asks the
+/// same questions in the same order, and must get the same answers even from
+/// an LLM (which might answer differently the second time), so that its
+/// copies of the trees match the robots' trees. Once the recorded answers
+/// are used up, the inner reasoner answers (and those answers are recorded).
+pub struct Recorded {
+    inner: Box<dyn Reasoner>,
+    replay: std::collections::VecDeque<Answer>,
+    fresh: std::sync::Arc<std::sync::Mutex<Vec<Answer>>>,
+}
+
+impl Recorded {
+    /// `replay`: answers from the journal. The returned handle holds the new
+    /// answers, to be drained into the journal.
+    pub fn new(
+        inner: Box<dyn Reasoner>,
+        replay: Vec<Answer>,
+    ) -> (Recorded, std::sync::Arc<std::sync::Mutex<Vec<Answer>>>) {
+        let fresh = std::sync::Arc::new(std::sync::Mutex::new(Vec::new()));
+        let r = Recorded {
+            inner,
+            replay: replay.into(),
+            fresh: fresh.clone(),
+        };
+        (r, fresh)
+    }
+}
+
+impl Reasoner for Recorded {
+    fn name(&self) -> &str {
+        self.inner.name()
+    }
+
+    fn assign(&mut self, req: &AssignRequest<'_>) -> Result<Assignment, NoAchiever> {
+        if let Some(a) = self.replay.pop_front() {
+            return a;
+        }
+        let a = self.inner.assign(req);
+        self.fresh.lock().expect("answers").push(a.clone());
+        a
+    }
+
+    fn llm_stats(&self) -> Option<crate::llm::LlmStats> {
+        self.inner.llm_stats()
     }
 }

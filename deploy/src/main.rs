@@ -393,6 +393,11 @@ enum Command {
         role: RoleArgs,
         #[command(flatten)]
         llm: LlmArgs,
+        /// Journal the mission's state here (alex-<mission>.journal, each
+        /// change synced to disk); started again with the same folder, Alex
+        /// recovers and the mission goes on.
+        #[arg(long)]
+        state_dir: Option<PathBuf>,
     },
     /// Run one robot as its own process.
     Agent {
@@ -511,7 +516,11 @@ fn main() -> ExitCode {
                 .map(|e| e.success)
             })
         }),
-        Command::Coordinator { role: a, llm } => {
+        Command::Coordinator {
+            role: a,
+            llm,
+            state_dir,
+        } => {
             let llm = match llm.options(None) {
                 Ok(o) => o,
                 Err(e) => {
@@ -519,12 +528,13 @@ fn main() -> ExitCode {
                     return ExitCode::from(2);
                 }
             };
+            let opts = hbt::net::AlexOptions {
+                realtime: a.realtime,
+                llm,
+                state_dir,
+            };
             role(&rt, &a, "alex", |bus, scn, print| {
-                Box::pin(async move {
-                    hbt::net::run_alex(bus, scn, a.realtime, llm, print)
-                        .await
-                        .map(|_| true)
-                })
+                Box::pin(async move { hbt::net::run_alex(bus, scn, &opts, print).await.map(|_| true) })
             })
         }
         Command::Agent {

@@ -39,6 +39,11 @@ impl Keys {
         &self.prefix
     }
 
+    /// The mission id.
+    pub fn mission(&self) -> &str {
+        self.prefix.strip_prefix("hbt/").unwrap_or(&self.prefix)
+    }
+
     pub fn robot(&self, name: &str, leaf: &str) -> String {
         format!("{}/robot/{name}/{leaf}", self.prefix)
     }

@@ -138,6 +138,19 @@ fn delegated_helper(p: &Processes) -> String {
     rest.split(':').next().unwrap().to_string()
 }
 
+/// The sim's output, once it says the mission succeeded.
+fn succeeded(out: &[hbt_tests::Finished]) -> &hbt_tests::Finished {
+    let sim = by_label(out, "sim");
+    assert_eq!(
+        sim.code,
+        Some(0),
+        "the mission succeeds: {}\n{}",
+        sim.stdout,
+        sim.stderr
+    );
+    sim
+}
+
 fn by_label<'a>(out: &'a [hbt_tests::Finished], label: &str) -> &'a hbt_tests::Finished {
     out.iter().find(|f| f.label == label).unwrap()
 }
@@ -151,14 +164,7 @@ fn a_dead_helper_is_lost_and_another_robot_takes_over() {
     p.kill(&helper);
     let other = if helper == "rover" { "rover2" } else { "rover" };
     let out = p.wait(Duration::from_secs(60));
-    let sim = by_label(&out, "sim");
-    assert_eq!(
-        sim.code,
-        Some(0),
-        "the mission succeeds: {}\n{}",
-        sim.stdout,
-        sim.stderr
-    );
+    let sim = succeeded(&out);
     assert!(
         sim.stdout
             .contains(&format!("{helper}'s liveliness token is gone"))
@@ -228,14 +234,7 @@ fn a_restarted_robot_fetches_its_tree_and_the_mission_completes() {
     p.kill("rover");
     m.agent(&mut p, "rover again", "rover");
     let out = p.wait(Duration::from_secs(60));
-    let sim = by_label(&out, "sim");
-    assert_eq!(
-        sim.code,
-        Some(0),
-        "the mission succeeds: {}\n{}",
-        sim.stdout,
-        sim.stderr
-    );
+    let sim = succeeded(&out);
     assert!(sim.stdout.contains("sim: tick"), "{}", sim.stdout);
     assert!(
         sim.stdout.contains("rover is back: joined again (epoch 1)"),
@@ -289,5 +288,62 @@ fn a_dead_sim_is_noticed_within_the_grace_period() {
             f.label,
             f.stderr
         );
+    }
+}
+
+/// The sim's start and done lines, without the tick numbers' context.
+fn action_lines(out: &str) -> Vec<String> {
+    out.lines()
+        .filter(|l| l.contains("] sim: start ") || l.contains("] sim: done "))
+        .map(String::from)
+        .collect()
+}
+
+#[test]
+fn a_restarted_alex_recovers_from_its_journal_and_the_mission_ends_as_it_would_have() {
+    let reference = std::process::Command::new(hbt_tests::hbt_binary())
+        .args(["run", "cafe", "--in-process"])
+        .output()
+        .unwrap();
+    assert!(reference.status.success());
+    let reference = action_lines(&String::from_utf8_lossy(&reference.stdout));
+    assert!(reference.len() >= 8, "{reference:?}");
+
+    let state = tempfile::tempdir().unwrap();
+    let state_dir = state.path().to_str().unwrap();
+    let m = Mission::new(&cafe(), "alexdies", 5000);
+    let mut p = Processes::new();
+    m.sim(&mut p, 300);
+    m.role(&mut p, "alex", &["coordinator", "--state-dir", state_dir]);
+    m.agent(&mut p, "arm", "arm");
+    m.agent(&mut p, "rover", "rover");
+    assert_eq!(delegated_helper(&p), "rover");
+    p.kill("alex");
+    let journal = state.path().join("alex-alexdies.journal");
+    assert!(journal.metadata().unwrap().len() > 0, "the journal is on disk");
+    m.role(&mut p, "alex again", &["coordinator", "--state-dir", state_dir]);
+    let out = p.wait(Duration::from_secs(60));
+    let sim = succeeded(&out);
+    assert!(
+        sim.stdout.contains("Alex's liveliness token is gone"),
+        "{}",
+        sim.stdout
+    );
+    assert!(sim.stdout.contains("Alex is back"), "{}", sim.stdout);
+    let again = by_label(&out, "alex again");
+    assert_eq!(again.code, Some(0), "{}", again.stderr);
+    assert!(again.stdout.contains("alex: recovered from "), "{}", again.stdout);
+    assert!(
+        !again.stdout.contains("delegated on(bottle, counter)"),
+        "the delegation is not made twice: {}",
+        again.stdout
+    );
+    assert_eq!(
+        action_lines(&sim.stdout),
+        reference,
+        "the same actions at the same ticks"
+    );
+    for f in &out {
+        assert!(!f.stdout.contains("patch refused"), "{}: {}", f.label, f.stdout);
     }
 }

@@ -97,8 +97,10 @@ async fn run_agent_with<A: RobotAdapter + SimCommands>(
                     if !p.up {
                         alex_gone = true;
                     } else if std::mem::take(&mut alex_gone) {
-                        println!("{robot_name}: Alex is back: sending it our join and last report again");
-                        for m in [&last_join, &last_report].into_iter().flatten() {
+                        // The last report, or the join before the first
+                        // one (a join's observation is stale after that).
+                        if let Some(m) = last_report.as_ref().or(last_join.as_ref()) {
+                            println!("{robot_name}: Alex is back: sending it our last message again");
                             bus.put(&report_key, m).await?;
                         }
                     }

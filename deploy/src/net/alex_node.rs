@@ -1,13 +1,15 @@
 //! `hbt coordinator`: Alex as its own process.
 
 use super::bus::{Bus, Incoming, Presence};
+use super::journal::{Entry, Journal};
 use super::sim_node::key_robot_is;
 use crate::mission::{Event, emit_decisions, planner_for};
 use anyhow::{Context, anyhow, bail};
-use hbt_coordinator::{Alex, SymbolicReasoner};
-use hbt_protocol::message::{AlexDone, AlexSummary, Join, Message, PatchMsg, TickReport, TreeState};
+use hbt_coordinator::{Alex, Answer, Recorded, SymbolicReasoner};
+use hbt_protocol::message::{AlexDone, AlexSummary, Join, Message, PatchMsg, Roster, TickReport, TreeState};
 use hbt_protocol::{PatchId, RobotIdx, Scenario, Tree};
-use std::sync::Arc;
+use std::path::PathBuf;
+use std::sync::{Arc, Mutex};
 use std::time::Duration;
 use tokio::sync::mpsc::UnboundedReceiver;
 use tokio::time::Instant;
@@ -29,10 +31,17 @@ struct Inbox {
     /// Tree queries answered, per robot (since the last `take_served`).
     served: Vec<bool>,
     names: Vec<String>,
+    journal: Option<Journal>,
+    /// The reasoner's answers not journaled yet.
+    answers: Option<Arc<Mutex<Vec<Answer>>>>,
 }
 
 impl Inbox {
-    async fn open(bus: &mut Bus, d: &hbt_protocol::Domain) -> anyhow::Result<Inbox> {
+    async fn open(
+        bus: &mut Bus,
+        d: &hbt_protocol::Domain,
+        journal: Option<Journal>,
+    ) -> anyhow::Result<Inbox> {
         let n = d.robots.len();
         let rx = bus
             .subscribe(&[
@@ -64,7 +73,30 @@ impl Inbox {
             absent: vec![false; n],
             served: vec![false; n],
             names: d.robots.iter().map(|r| r.name.clone()).collect(),
+            journal,
+            answers: None,
         })
+    }
+
+    /// Journals one change (synced) before Alex acts on it, after the
+    /// reasoner's answers that came before it.
+    fn record(&mut self, e: Entry) -> anyhow::Result<()> {
+        self.record_answers()?;
+        if let Some(j) = &mut self.journal {
+            j.append(&e)?;
+        }
+        Ok(())
+    }
+
+    fn record_answers(&mut self) -> anyhow::Result<()> {
+        let (Some(j), Some(a)) = (&mut self.journal, &self.answers) else {
+            return Ok(());
+        };
+        let fresh = std::mem::take(&mut *a.lock().expect("answers"));
+        if !fresh.is_empty() {
+            j.append(&Entry::Answers(fresh))?;
+        }
+        Ok(())
     }
 
     /// The next message for Alex, or a timeout naming `what` it waited for.
@@ -149,7 +181,13 @@ impl Inbox {
             .and_then(|name| self.names.iter().position(|n| n == name))
             .map(|r| RobotIdx(r as u16));
         let state = match (alex, robot) {
-            (Some(a), Some(r)) => a.tree_state(r),
+            (Some(a), Some(r)) => {
+                if let Err(e) = self.record(Entry::Served(r)) {
+                    eprintln!("alex: not answering the tree query on {key}: {e:#}");
+                    return;
+                }
+                a.tree_state(r)
+            }
             // Before initialization every tree is empty.
             (None, Some(robot)) => Some(TreeState {
                 robot,
@@ -182,6 +220,32 @@ impl Inbox {
     }
 }
 
+/// How Alex runs.
+#[derive(Clone, Debug, Default)]
+pub struct AlexOptions {
+    /// Free-running: answer each report as it comes, wait for no ack.
+    pub realtime: bool,
+    pub llm: Option<crate::mission::LlmOptions>,
+    /// Journal the mission here (`alex-<mission>.journal`) and recover from
+    /// it after a restart.
+    pub state_dir: Option<PathBuf>,
+}
+
+/// Where Alex is in the lock-step cycle.
+enum Step {
+    /// Patches are out: wait for their acks (`halts` counted so far), then
+    /// answer `tick` (`None`: task initialization).
+    Acks {
+        tick: Option<u64>,
+        patches: Vec<PatchMsg>,
+        halts: Vec<(RobotIdx, u32)>,
+    },
+    /// The tick cannot go on: answer it with the reason.
+    Failed { tick: Option<u64>, reason: String },
+    /// This answer was given (and journaled); after a restart, give it again.
+    Answered(AlexDone),
+}
+
 /// Runs Alex until the sim announces the end; then publishes a summary.
 ///
 /// In lock-step, Alex answers a tick once every robot the sim's roster
@@ -190,152 +254,349 @@ impl Inbox {
 /// (`realtime`), it answers each report as it comes and waits for no ack; a
 /// patch refused as stale comes back with the robot's tree, and Alex resyncs
 /// and resends.
+///
+/// With a state directory every change is journaled first (see
+/// [`super::journal`]); a restarted Alex replays the journal, sends again
+/// what may not have arrived, and goes on where it was.
 pub async fn run_alex(
     bus: &mut Bus,
     scn: Arc<Scenario>,
-    realtime: bool,
-    llm: Option<crate::mission::LlmOptions>,
+    opts: &AlexOptions,
     print: &mut dyn FnMut(&Event),
 ) -> anyhow::Result<()> {
     let d = scn.domain.clone();
-    let n = d.robots.len();
-    let mut inbox = Inbox::open(bus, &d).await?;
+    let (journal, old) = match &opts.state_dir {
+        Some(dir) => {
+            let (j, old) = Journal::open(dir, bus.keys.mission(), &scn.name)?;
+            (Some(j), old)
+        }
+        None => (None, Vec::new()),
+    };
+    let mut inbox = Inbox::open(bus, &d, journal).await?;
     let _token = bus.alive(&bus.keys.alive("alex")).await?;
     let idle = bus.timeout * 3;
 
-    // Every robot's join, then task initialization.
-    let mut joins: Vec<Option<Join>> = vec![None; n];
-    while joins.iter().any(Option::is_none) {
-        let deadline = Instant::now() + idle;
-        let inc = inbox
-            .next(bus, None, deadline, &|| missing(bus, &d, &joins, "report"))
-            .await?;
-        match &inc.msg {
-            Message::Join(j) if key_robot_is(bus, &inc.key, &d, j.robot) => {
-                joins[j.robot.index()] = Some(j.clone())
+    let recovered = old.iter().find_map(|e| match e {
+        Entry::Joins(j) => Some(j.clone()),
+        _ => None,
+    });
+    let (mut alex, mut step) = match recovered {
+        Some(joins) => {
+            let answers: Vec<Answer> = old
+                .iter()
+                .filter_map(|e| match e {
+                    Entry::Answers(a) => Some(a.clone()),
+                    _ => None,
+                })
+                .flatten()
+                .collect();
+            let (mut alex, handle) = make_alex(&d, &scn, &opts.llm, &joins, answers)?;
+            inbox.answers = Some(handle);
+            let step = replay(&mut alex, &old);
+            println!(
+                "alex: recovered from {} ({} records): {}",
+                inbox
+                    .journal
+                    .as_ref()
+                    .map(|j| j.path().display().to_string())
+                    .unwrap_or_default(),
+                old.len(),
+                match &step {
+                    Some(Step::Answered(a)) =>
+                        format!("tick {:?} answered, sending the answer again", a.tick),
+                    Some(Step::Acks { tick, .. }) =>
+                        format!("tick {tick:?}: sending its unacknowledged patches again"),
+                    Some(Step::Failed { tick, .. }) => format!("tick {tick:?} failed"),
+                    None => "joined, initializing".into(),
+                }
+            );
+            match step {
+                Some(Step::Acks { tick, halts, .. }) => {
+                    // Every patch not acknowledged goes again (copies of
+                    // applied ones are acknowledged, not applied twice).
+                    let patches = alex.unacked();
+                    (alex, Step::Acks { tick, patches, halts })
+                }
+                Some(s) => (alex, s),
+                None => {
+                    let s = initialize(&mut inbox, &mut alex)?;
+                    (alex, s)
+                }
             }
-            Message::End(_) if inc.key == bus.keys.sim_end() => return Ok(()),
-            _ => bus.reject(&inc, "not expected by Alex before initialization"),
         }
-    }
-    let joins: Vec<Join> = joins.into_iter().flatten().collect();
-    let planner = Arc::new(planner_for(&d, &joins[0].statics)?);
-    let reasoner: Box<dyn hbt_coordinator::Reasoner> = match &llm {
-        Some(o) => Box::new(o.reasoner(planner.clone())?),
-        None => Box::new(SymbolicReasoner::new(planner.clone())),
+        None => {
+            let joins = collect_joins(bus, &mut inbox, &d, idle).await?;
+            let Some(joins) = joins else {
+                return Ok(()); // The mission ended before it began.
+            };
+            inbox.record(Entry::Joins(joins.clone()))?;
+            let (mut alex, handle) = make_alex(&d, &scn, &opts.llm, &joins, Vec::new())?;
+            inbox.answers = Some(handle);
+            let s = initialize(&mut inbox, &mut alex)?;
+            (alex, s)
+        }
     };
-    let mut alex = Alex::new(planner, reasoner, scn.goal.clone());
-    for j in &joins {
-        alex.on_join(j);
-    }
-    let init = alex.initialize();
     emit_decisions(&mut alex, 0, print);
-    let done = match init {
-        Ok(patches) => {
-            let halts = send_patches(bus, &mut inbox, &mut alex, &patches, &d).await?;
-            AlexDone {
-                tick: None,
-                failure: None,
-                halts,
-                protect: alex.protections().to_vec(),
-            }
-        }
-        Err(f) => AlexDone {
-            tick: None,
-            failure: Some(f.reason),
-            halts: vec![],
-            protect: vec![],
-        },
-    };
-    bus.put(&bus.keys.alex("done"), &Message::AlexDone(done)).await?;
-    if realtime {
-        return free_running(bus, &mut inbox, &mut alex, idle, print).await;
-    }
 
     let mut last_tick: Option<u64> = None;
     loop {
-        // The roster of the next tick and the report of every robot it
-        // counts present, taken in robot order.
-        let mut reports: Vec<Option<TickReport>> = vec![None; n];
-        let mut tick: Option<u64> = None;
-        let mut roster_in = false;
-        let mut failure = None;
-        loop {
-            let complete = roster_in && (0..n).all(|r| inbox.absent[r] || reports[r].is_some());
-            if complete {
-                break;
-            }
-            let deadline = Instant::now() + idle;
-            let what = || {
-                let mut w = missing(bus, &d, &reports, "report");
-                if !roster_in {
-                    w.push_str(&format!(" and the roster on {}", bus.keys.sim_roster()));
-                }
-                w
-            };
-            let inc = inbox.next(bus, Some(&mut alex), deadline, &what).await?;
-            let fresh = |t: u64| last_tick.is_none_or(|l| t > l) && tick.is_none_or(|x| x == t);
-            match &inc.msg {
-                Message::Roster(r) if inc.key == bus.keys.sim_roster() && fresh(r.tick) => {
-                    tick = Some(r.tick);
-                    roster_in = true;
-                    for lost in &r.lost {
-                        if let Err(f) = alex.on_robot_lost(*lost) {
-                            failure.get_or_insert(f.reason);
-                        }
-                    }
-                    emit_decisions(&mut alex, r.tick, print);
-                }
-                Message::Report(r) if key_robot_is(bus, &inc.key, &d, r.robot) && fresh(r.tick) => {
-                    if reports[r.robot.index()].is_some() {
-                        bus.reject(&inc, "a second report for this tick (a duplicate)");
-                    } else {
-                        tick = Some(r.tick);
-                        reports[r.robot.index()] = Some(r.clone());
-                    }
-                }
-                Message::Report(_) => bus.reject(&inc, "a report for a tick already answered (stale)"),
-                Message::Join(j) if key_robot_is(bus, &inc.key, &d, j.robot) => {
-                    println!(
-                        "alex: {} joined again (epoch {})",
-                        d.robots[j.robot.index()].name,
-                        j.epoch
-                    );
-                    alex.on_join(j);
-                }
-                Message::End(_) if inc.key == bus.keys.sim_end() => return summarize(bus, &alex).await,
-                _ => bus.reject(&inc, "not expected by Alex while it collects reports"),
-            }
-        }
-        let tick = tick.expect("a complete tick has its roster");
-        last_tick = Some(tick);
-        for r in reports.iter().flatten() {
-            alex.on_report(r);
-        }
-        let result = match failure {
-            Some(reason) => Err(hbt_coordinator::MissionFailure { reason }),
-            None => alex.end_tick(),
-        };
-        emit_decisions(&mut alex, tick, print);
-        let done = match result {
-            Ok(patches) => {
-                let halts = send_patches(bus, &mut inbox, &mut alex, &patches, &d).await?;
+        let done = match step {
+            Step::Acks { tick, patches, halts } => {
+                let halts = send_patches(bus, &mut inbox, &mut alex, &patches, halts, &d).await?;
                 AlexDone {
-                    tick: Some(tick),
+                    tick,
                     failure: None,
                     halts,
                     protect: alex.protections().to_vec(),
                 }
             }
-            Err(f) => AlexDone {
-                tick: Some(tick),
-                failure: Some(f.reason),
+            Step::Failed { tick, reason } => AlexDone {
+                tick,
+                failure: Some(reason),
                 halts: vec![],
                 protect: vec![],
             },
+            Step::Answered(done) => done,
         };
-        bus.put(&bus.keys.alex("done"), &Message::AlexDone(done)).await?;
+        inbox.record(Entry::Done(done.clone()))?;
+        bus.put(&bus.keys.alex("done"), &Message::AlexDone(done.clone()))
+            .await?;
+        if done.tick.is_some() {
+            last_tick = done.tick;
+        }
+        if opts.realtime {
+            return free_running(bus, &mut inbox, &mut alex, idle, print).await;
+        }
+        step = match collect_tick(bus, &mut inbox, &mut alex, &d, last_tick, idle, print).await? {
+            Some(s) => s,
+            None => {
+                inbox.record(Entry::Ended)?;
+                return summarize(bus, &alex).await;
+            }
+        };
     }
+}
+
+/// Every robot's first join (`None`: the mission ended first).
+async fn collect_joins(
+    bus: &Bus,
+    inbox: &mut Inbox,
+    d: &hbt_protocol::Domain,
+    idle: Duration,
+) -> anyhow::Result<Option<Vec<Join>>> {
+    let mut joins: Vec<Option<Join>> = vec![None; d.robots.len()];
+    while joins.iter().any(Option::is_none) {
+        let deadline = Instant::now() + idle;
+        let inc = inbox
+            .next(bus, None, deadline, &|| missing(bus, d, &joins, "report"))
+            .await?;
+        match &inc.msg {
+            Message::Join(j) if key_robot_is(bus, &inc.key, d, j.robot) => {
+                joins[j.robot.index()] = Some(j.clone())
+            }
+            Message::End(_) if inc.key == bus.keys.sim_end() => return Ok(None),
+            _ => bus.reject(&inc, "not expected by Alex before initialization"),
+        }
+    }
+    Ok(Some(joins.into_iter().flatten().collect()))
+}
+
+/// Alex for these joins, its reasoner wrapped so that its answers are
+/// journaled (and `replay`'s are given back first).
+fn make_alex(
+    d: &Arc<hbt_protocol::Domain>,
+    scn: &Scenario,
+    llm: &Option<crate::mission::LlmOptions>,
+    joins: &[Join],
+    replay: Vec<Answer>,
+) -> anyhow::Result<(Alex, Arc<Mutex<Vec<Answer>>>)> {
+    let statics = &joins.first().ok_or_else(|| anyhow!("no robot joined"))?.statics;
+    let planner = Arc::new(planner_for(d, statics)?);
+    let reasoner: Box<dyn hbt_coordinator::Reasoner> = match llm {
+        Some(o) => Box::new(o.reasoner(planner.clone())?),
+        None => Box::new(SymbolicReasoner::new(planner.clone())),
+    };
+    let (reasoner, handle) = Recorded::new(reasoner, replay);
+    let mut alex = Alex::new(planner, Box::new(reasoner), scn.goal.clone());
+    for j in joins {
+        alex.on_join(j);
+    }
+    Ok((alex, handle))
+}
+
+fn initialize(inbox: &mut Inbox, alex: &mut Alex) -> anyhow::Result<Step> {
+    inbox.record(Entry::Initialized)?;
+    let step = initialized(alex);
+    inbox.record_answers()?;
+    Ok(step)
+}
+
+fn initialized(alex: &mut Alex) -> Step {
+    match alex.initialize() {
+        Ok(patches) => Step::Acks {
+            tick: None,
+            patches,
+            halts: vec![],
+        },
+        Err(f) => Step::Failed {
+            tick: None,
+            reason: f.reason,
+        },
+    }
+}
+
+/// Hands on the work of the robots a roster calls lost; the first failure, if any.
+fn take_roster(alex: &mut Alex, r: &Roster) -> Option<String> {
+    let mut failure = None;
+    for lost in &r.lost {
+        if let Err(f) = alex.on_robot_lost(*lost) {
+            failure.get_or_insert(f.reason);
+        }
+    }
+    failure
+}
+
+/// Alex's end of a tick whose reports are in.
+fn end_of_tick(alex: &mut Alex, tick: u64, reports: &[TickReport], failure: Option<String>) -> Step {
+    for r in reports {
+        alex.on_report(r);
+    }
+    let result = match failure {
+        Some(reason) => Err(hbt_coordinator::MissionFailure { reason }),
+        None => alex.end_tick(),
+    };
+    match result {
+        Ok(patches) => Step::Acks {
+            tick: Some(tick),
+            patches,
+            halts: vec![],
+        },
+        Err(f) => Step::Failed {
+            tick: Some(tick),
+            reason: f.reason,
+        },
+    }
+}
+
+/// Replays a journal into a fresh Alex (decisions dropped: they were
+/// printed the first time); returns where it stopped (`None`: joined, not
+/// initialized).
+fn replay(alex: &mut Alex, entries: &[Entry]) -> Option<Step> {
+    let mut step = None;
+    let mut failure = None;
+    for e in entries {
+        match e {
+            Entry::Header { .. } | Entry::Joins(_) | Entry::Answers(_) | Entry::Ended => {}
+            Entry::Initialized => step = Some(initialized(alex)),
+            Entry::Rejoined(j) => alex.on_join(j),
+            Entry::Roster(r) => {
+                if let Some(f) = take_roster(alex, r) {
+                    failure.get_or_insert(f);
+                }
+            }
+            Entry::Tick { tick, reports } => step = Some(end_of_tick(alex, *tick, reports, failure.take())),
+            Entry::Acked(a) => {
+                alex.on_ack(a);
+                if let Some(Step::Acks { halts, .. }) = &mut step
+                    && a.halted
+                {
+                    count_halt(halts, a.robot);
+                }
+            }
+            Entry::Served(r) => {
+                alex.tree_state(*r);
+            }
+            Entry::Done(d) => step = Some(Step::Answered(d.clone())),
+        }
+    }
+    alex.take_decisions();
+    step
+}
+
+fn count_halt(halts: &mut Vec<(RobotIdx, u32)>, robot: RobotIdx) {
+    match halts.iter_mut().find(|(r, _)| *r == robot) {
+        Some((_, k)) => *k += 1,
+        None => halts.push((robot, 1)),
+    }
+}
+
+/// The roster of the next tick and the report of every robot it counts
+/// present, taken in robot order; then Alex's end of the tick. `None`: the
+/// mission ended.
+async fn collect_tick(
+    bus: &Bus,
+    inbox: &mut Inbox,
+    alex: &mut Alex,
+    d: &hbt_protocol::Domain,
+    last_tick: Option<u64>,
+    idle: Duration,
+    print: &mut dyn FnMut(&Event),
+) -> anyhow::Result<Option<Step>> {
+    let n = d.robots.len();
+    let mut reports: Vec<Option<TickReport>> = vec![None; n];
+    let mut tick: Option<u64> = None;
+    let mut roster_in = false;
+    let mut failure = None;
+    loop {
+        let complete = roster_in && (0..n).all(|r| inbox.absent[r] || reports[r].is_some());
+        if complete {
+            break;
+        }
+        let deadline = Instant::now() + idle;
+        let what = || {
+            let mut w = missing(bus, d, &reports, "report");
+            if !roster_in {
+                w.push_str(&format!(" and the roster on {}", bus.keys.sim_roster()));
+            }
+            w
+        };
+        let inc = inbox.next(bus, Some(&mut *alex), deadline, &what).await?;
+        let fresh = |t: u64| last_tick.is_none_or(|l| t > l) && tick.is_none_or(|x| x == t);
+        match &inc.msg {
+            Message::Roster(r) if inc.key == bus.keys.sim_roster() && fresh(r.tick) => {
+                tick = Some(r.tick);
+                roster_in = true;
+                if !r.lost.is_empty() {
+                    inbox.record(Entry::Roster(r.clone()))?;
+                    if let Some(f) = take_roster(alex, r) {
+                        failure.get_or_insert(f);
+                    }
+                    inbox.record_answers()?;
+                    emit_decisions(alex, r.tick, print);
+                }
+            }
+            Message::Report(r) if key_robot_is(bus, &inc.key, d, r.robot) && fresh(r.tick) => {
+                if reports[r.robot.index()].is_some() {
+                    bus.reject(&inc, "a second report for this tick (a duplicate)");
+                } else {
+                    tick = Some(r.tick);
+                    reports[r.robot.index()] = Some(r.clone());
+                }
+            }
+            Message::Report(_) => bus.reject(&inc, "a report for a tick already answered (stale)"),
+            Message::Join(j) if key_robot_is(bus, &inc.key, d, j.robot) => {
+                println!(
+                    "alex: {} joined again (epoch {})",
+                    d.robots[j.robot.index()].name,
+                    j.epoch
+                );
+                inbox.record(Entry::Rejoined(j.clone()))?;
+                alex.on_join(j);
+            }
+            Message::End(_) if inc.key == bus.keys.sim_end() => return Ok(None),
+            _ => bus.reject(&inc, "not expected by Alex while it collects reports"),
+        }
+    }
+    let tick = tick.expect("a complete tick has its roster");
+    let reports: Vec<TickReport> = reports.into_iter().flatten().collect();
+    inbox.record(Entry::Tick {
+        tick,
+        reports: reports.clone(),
+    })?;
+    let step = end_of_tick(alex, tick, &reports, failure);
+    inbox.record_answers()?;
+    emit_decisions(alex, tick, print);
+    Ok(Some(step))
 }
 
 async fn summarize(bus: &Bus, alex: &Alex) -> anyhow::Result<()> {
@@ -433,12 +694,12 @@ async fn send_patches(
     inbox: &mut Inbox,
     alex: &mut Alex,
     patches: &[PatchMsg],
+    mut halts: Vec<(RobotIdx, u32)>,
     d: &hbt_protocol::Domain,
 ) -> anyhow::Result<Vec<(RobotIdx, u32)>> {
     let names: Vec<String> = alex.robot_names();
     publish(bus, &names, patches).await?;
     let mut waiting: Vec<(RobotIdx, PatchId)> = patches.iter().map(|p| (p.robot, p.patch.id)).collect();
-    let mut halts: Vec<(RobotIdx, u32)> = Vec::new();
     let deadline = Instant::now() + bus.timeout;
     let mut resend_at = Instant::now() + RESEND_AFTER;
     inbox.take_served();
@@ -480,16 +741,17 @@ async fn send_patches(
                     continue;
                 }
                 waiting.retain(|w| *w != (a.robot, a.patch));
+                inbox.record(Entry::Acked(a.clone()))?;
                 alex.on_ack(a);
                 if a.halted {
-                    match halts.iter_mut().find(|(r, _)| *r == a.robot) {
-                        Some((_, k)) => *k += 1,
-                        None => halts.push((a.robot, 1)),
-                    }
+                    count_halt(&mut halts, a.robot);
                 }
             }
             Message::Roster(_) => {}
-            Message::Join(j) if key_robot_is(bus, &inc.key, d, j.robot) => alex.on_join(j),
+            Message::Join(j) if key_robot_is(bus, &inc.key, d, j.robot) => {
+                inbox.record(Entry::Rejoined(j.clone()))?;
+                alex.on_join(j);
+            }
             _ => bus.reject(&inc, "not expected by Alex while it waits for acks"),
         }
     }

@@ -13,12 +13,13 @@
 mod agent_node;
 mod alex_node;
 mod bus;
+pub mod journal;
 mod launcher;
 mod recorder;
 mod sim_node;
 
 pub use agent_node::{AdapterKind, run_agent};
-pub use alex_node::run_alex;
+pub use alex_node::{AlexOptions, run_alex};
 pub use bus::{Bus, Incoming, NetOptions, Presence};
 pub use launcher::{LaunchOptions, run_distributed};
 pub use recorder::NetRecorder;

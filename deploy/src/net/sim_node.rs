@@ -177,7 +177,19 @@ async fn on_presence(
             "sim: tick {tick}: Alex's liveliness token is gone; the clock waits up to {:?} for Alex to come back",
             bus.grace
         ),
-        Change::AlexBack => println!("sim: tick {tick}: Alex is back"),
+        Change::AlexBack => {
+            // A restarted Alex may have missed this tick's roster.
+            println!("sim: tick {tick}: Alex is back: sending it this tick's roster again");
+            let roster = Roster {
+                tick,
+                absent: roll.absent_list(),
+                lost: (0..roll.lost.len())
+                    .filter(|r| roll.lost[*r])
+                    .map(|r| RobotIdx(r as u16))
+                    .collect(),
+            };
+            bus.put(&bus.keys.sim_roster(), &Message::Roster(roster)).await?;
+        }
         Change::Other => {}
     }
     Ok(change)

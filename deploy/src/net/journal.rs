@@ -1,0 +1,273 @@
+//! Alex's journal: an append-only file of everything that changed Alex's
+//! state, in order, each entry synced to disk before Alex acts on it (the
+//! write-ahead rule). After a restart Alex replays it into a fresh
+//! coordinator and is where it was: the same trees and versions, failure
+//! queue, delegations, unacknowledged patches and ids.
+//!
+//! Decision: the journal keeps Alex's *inputs* (joins, reports, acks, losses,
+//! tree queries answered) and the reasoner's answers, not snapshots of its
+//! state. Alex is a deterministic state machine, so replaying its inputs
+//! rebuilds every part of its state exactly, with no second serialization of
+//! each internal table to keep in step with the code; and the reasoner's
+//! recorded answers make the rebuild exact even with an LLM.
+//!
+//! On disk: a sequence of records, each a little-endian `u32` length and
+//! that many bytes of postcard. A record cut short by a crash mid-write can
+//! only be the last one: it is dropped (and said so) and the file truncated
+//! to the last whole record.
+
+use hbt_coordinator::Answer;
+use hbt_protocol::RobotIdx;
+use hbt_protocol::message::{AlexDone, Join, PatchAck, Roster, TickReport};
+use serde::{Deserialize, Serialize};
+use std::fs::{File, OpenOptions};
+use std::io::{Read, Write};
+use std::path::{Path, PathBuf};
+
+/// One change of Alex's state.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub enum Entry {
+    /// The first record: which mission this journal is of.
+    Header {
+        mission: String,
+        scenario: String,
+    },
+    /// Every robot's first join; Alex initializes the task next.
+    Joins(Vec<Join>),
+    Initialized,
+    /// A robot joined again (restart or link back).
+    Rejoined(Join),
+    /// A tick's roster (its losses are handed on).
+    Roster(Roster),
+    /// A tick's reports, then Alex's end of the tick.
+    Tick {
+        tick: u64,
+        reports: Vec<TickReport>,
+    },
+    Acked(PatchAck),
+    /// A robot's tree query answered (its unacknowledged patches count as delivered).
+    Served(RobotIdx),
+    /// Answers the reasoner gave since the last such entry.
+    Answers(Vec<Answer>),
+    /// Alex's answer for a tick, as sent to the sim.
+    Done(AlexDone),
+    /// The mission is over: a new start begins a new journal.
+    Ended,
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum JournalError {
+    #[error("{path}: {source}")]
+    Io { path: PathBuf, source: std::io::Error },
+    #[error("{path}: record {index} at byte {offset}: {message}")]
+    Bad {
+        path: PathBuf,
+        index: usize,
+        offset: u64,
+        message: String,
+    },
+    #[error("{path} is the journal of mission `{found}`, not `{expected}`")]
+    OtherMission {
+        path: PathBuf,
+        found: String,
+        expected: String,
+    },
+}
+
+/// Records over this size are refused both ways (a journal entry is one
+/// tick's reports at most).
+const MAX_RECORD: usize = 16 << 20;
+
+pub struct Journal {
+    path: PathBuf,
+    file: File,
+    appended: u64,
+}
+
+impl Journal {
+    /// `<dir>/alex-<mission>.journal`: opens it and returns what it holds, or
+    /// starts it (also when the mission it holds has ended).
+    pub fn open(dir: &Path, mission: &str, scenario: &str) -> Result<(Journal, Vec<Entry>), JournalError> {
+        let path = dir.join(format!("alex-{mission}.journal"));
+        let io = |source| JournalError::Io {
+            path: path.clone(),
+            source,
+        };
+        std::fs::create_dir_all(dir).map_err(io)?;
+        let mut entries = Vec::new();
+        if path.exists() {
+            let (read, good_len, torn) = read_all(&path)?;
+            if let Some(Entry::Header { mission: m, .. }) = read.first()
+                && m != mission
+            {
+                return Err(JournalError::OtherMission {
+                    path,
+                    found: m.clone(),
+                    expected: mission.to_string(),
+                });
+            }
+            if torn > 0 {
+                eprintln!(
+                    "alex: {}: dropped a torn last record ({torn} bytes, cut short by a crash)",
+                    path.display()
+                );
+                let f = OpenOptions::new().write(true).open(&path).map_err(io)?;
+                f.set_len(good_len).map_err(io)?;
+                f.sync_all().map_err(io)?;
+            }
+            if !matches!(read.last(), Some(Entry::Ended) | None) {
+                entries = read;
+            }
+        }
+        let fresh = entries.is_empty();
+        let file = OpenOptions::new()
+            .create(true)
+            .append(true)
+            .open(&path)
+            .map_err(io)?;
+        if fresh {
+            file.set_len(0).map_err(io)?;
+        }
+        let mut j = Journal {
+            path,
+            file,
+            appended: 0,
+        };
+        if fresh {
+            j.append(&Entry::Header {
+                mission: mission.to_string(),
+                scenario: scenario.to_string(),
+            })?;
+        }
+        Ok((j, entries))
+    }
+
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+
+    /// Records written by this process.
+    pub fn appended(&self) -> u64 {
+        self.appended
+    }
+
+    /// Appends one entry and syncs it to disk before returning.
+    pub fn append(&mut self, e: &Entry) -> Result<(), JournalError> {
+        let body = postcard::to_allocvec(e).map_err(|err| JournalError::Bad {
+            path: self.path.clone(),
+            index: self.appended as usize,
+            offset: 0,
+            message: err.to_string(),
+        })?;
+        let mut rec = (body.len() as u32).to_le_bytes().to_vec();
+        rec.extend_from_slice(&body);
+        let io = |source| JournalError::Io {
+            path: self.path.clone(),
+            source,
+        };
+        self.file.write_all(&rec).map_err(io)?;
+        self.file.sync_data().map_err(io)?;
+        self.appended += 1;
+        Ok(())
+    }
+}
+
+/// Every whole record, the length of the file up to the last of them, and
+/// how many bytes after it are a torn record.
+fn read_all(path: &Path) -> Result<(Vec<Entry>, u64, u64), JournalError> {
+    let mut bytes = Vec::new();
+    File::open(path)
+        .and_then(|mut f| f.read_to_end(&mut bytes))
+        .map_err(|source| JournalError::Io {
+            path: path.to_path_buf(),
+            source,
+        })?;
+    let mut entries = Vec::new();
+    let mut at = 0usize;
+    while at < bytes.len() {
+        let Some(len) = bytes.get(at..at + 4) else {
+            break; // a torn length
+        };
+        let len = u32::from_le_bytes(len.try_into().expect("4 bytes")) as usize;
+        let bad = |message: String| JournalError::Bad {
+            path: path.to_path_buf(),
+            index: entries.len(),
+            offset: at as u64,
+            message,
+        };
+        if len > MAX_RECORD {
+            return Err(bad(format!(
+                "a record of {len} bytes (the limit is {MAX_RECORD})"
+            )));
+        }
+        let Some(body) = bytes.get(at + 4..at + 4 + len) else {
+            break; // a torn body
+        };
+        let e: Entry = postcard::from_bytes(body).map_err(|e| bad(e.to_string()))?;
+        entries.push(e);
+        at += 4 + len;
+    }
+    Ok((entries, at as u64, (bytes.len() - at) as u64))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn entries_come_back_and_a_torn_tail_is_dropped() {
+        let dir = tempfile::tempdir().unwrap();
+        let (mut j, old) = Journal::open(dir.path(), "m", "cafe").unwrap();
+        assert!(old.is_empty());
+        j.append(&Entry::Initialized).unwrap();
+        j.append(&Entry::Served(RobotIdx(1))).unwrap();
+        drop(j);
+        let path = dir.path().join("alex-m.journal");
+        let mut f = OpenOptions::new().append(true).open(&path).unwrap();
+        f.write_all(&[9, 0, 0, 0, 1, 2]).unwrap(); // a record cut short
+        drop(f);
+        let (_j, back) = Journal::open(dir.path(), "m", "cafe").unwrap();
+        assert_eq!(
+            back,
+            vec![
+                Entry::Header {
+                    mission: "m".into(),
+                    scenario: "cafe".into()
+                },
+                Entry::Initialized,
+                Entry::Served(RobotIdx(1)),
+            ]
+        );
+        let (_, _, torn) = read_all(&path).unwrap();
+        assert_eq!(torn, 0, "the torn record was cut off");
+    }
+
+    #[test]
+    fn an_ended_mission_starts_afresh_and_another_mission_is_refused() {
+        let dir = tempfile::tempdir().unwrap();
+        let (mut j, _) = Journal::open(dir.path(), "m", "cafe").unwrap();
+        j.append(&Entry::Ended).unwrap();
+        drop(j);
+        let (_, back) = Journal::open(dir.path(), "m", "cafe").unwrap();
+        assert!(back.is_empty());
+        std::fs::rename(
+            dir.path().join("alex-m.journal"),
+            dir.path().join("alex-n.journal"),
+        )
+        .unwrap();
+        let e = Journal::open(dir.path(), "n", "cafe").err().unwrap();
+        assert!(
+            e.to_string().contains("is the journal of mission `m`, not `n`"),
+            "{e}"
+        );
+    }
+
+    #[test]
+    fn a_bad_record_names_the_file_and_the_offset() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("alex-m.journal");
+        std::fs::write(&path, [2, 0, 0, 0, 0xff, 0xff]).unwrap();
+        let e = Journal::open(dir.path(), "m", "cafe").err().unwrap().to_string();
+        assert!(e.contains("alex-m.journal: record 0 at byte 0"), "{e}");
+    }
+}
