@@ -347,3 +347,120 @@ fn a_restarted_alex_recovers_from_its_journal_and_the_mission_ends_as_it_would_h
         assert!(!f.stdout.contains("patch refused"), "{}: {}", f.label, f.stdout);
     }
 }
+
+/// Subscribes to every key of `mission` and publishes each message seen a
+/// second time at once (a duplicate) and, every fifth one, a message seen
+/// twenty before (stale), until the sim announces the end or `limit`
+/// copies went out. Returns the number of copies sent.
+async fn replay_everything(endpoint: &str, mission: &str, limit: usize) -> usize {
+    let mut config = zenoh::Config::default();
+    config.insert_json5("mode", "\"client\"").unwrap();
+    config
+        .insert_json5("connect/endpoints", &format!("[\"{endpoint}\"]"))
+        .unwrap();
+    config
+        .insert_json5("scouting/multicast/enabled", "false")
+        .unwrap();
+    let mut session = None;
+    for _ in 0..100 {
+        match zenoh::open(config.clone()).await {
+            Ok(s) => {
+                session = Some(s);
+                break;
+            }
+            Err(_) => tokio::time::sleep(Duration::from_millis(50)).await,
+        }
+    }
+    let session = session.expect("the sim's router accepts us");
+    let sub = session
+        .declare_subscriber(format!("hbt/{mission}/**"))
+        .await
+        .unwrap();
+    let end = format!("hbt/{mission}/sim/end");
+    // Our own copies come back too: each (key, payload) is copied once.
+    let mut seen = std::collections::HashSet::new();
+    let mut history: Vec<(String, Vec<u8>)> = Vec::new();
+    let mut sent = 0;
+    let deadline = tokio::time::Instant::now() + Duration::from_secs(60);
+    while sent < limit {
+        let Ok(Ok(sample)) = tokio::time::timeout_at(deadline, sub.recv_async()).await else {
+            break;
+        };
+        let key = sample.key_expr().as_str().to_string();
+        if key == end {
+            break;
+        }
+        let bytes = sample.payload().to_bytes().to_vec();
+        if !seen.insert((key.clone(), bytes.clone())) {
+            continue;
+        }
+        session.put(key.as_str(), bytes.clone()).await.unwrap();
+        sent += 1;
+        history.push((key, bytes));
+        if history.len().is_multiple_of(5) && history.len() > 20 {
+            let (k, b) = &history[history.len() - 21];
+            session.put(k.as_str(), b.clone()).await.unwrap();
+            sent += 1;
+        }
+    }
+    session.close().await.unwrap();
+    sent
+}
+
+#[test]
+fn replayed_and_duplicate_messages_on_every_key_are_counted_and_dropped() {
+    let reference = std::process::Command::new(hbt_tests::hbt_binary())
+        .args(["run", "cafe", "--in-process"])
+        .output()
+        .unwrap();
+    let reference = action_lines(&String::from_utf8_lossy(&reference.stdout));
+    let m = Mission::new(&cafe(), "replayed", 1000);
+    let p = m.start(100, &["arm", "rover"]);
+    let rt = tokio::runtime::Runtime::new().unwrap();
+    let sent = rt.block_on(replay_everything(&m.endpoint, "replayed", 5000));
+    assert!(sent > 50, "copies sent: {sent}");
+    let out = p.wait(Duration::from_secs(60));
+    let sim = succeeded(&out);
+    assert_eq!(
+        action_lines(&sim.stdout),
+        reference,
+        "the same actions at the same ticks"
+    );
+    // Each role counts what it dropped, per key.
+    let traffic = |label: &str| {
+        let f = by_label(&out, label);
+        assert_eq!(f.code, Some(0), "{label}: {}", f.stderr);
+        f.stdout
+            .lines()
+            .find(|l| l.starts_with(&format!("{label}: sent ")))
+            .unwrap_or_else(|| panic!("{label} printed its traffic: {}", f.stdout))
+            .to_string()
+    };
+    let sim_t = traffic("sim");
+    assert!(
+        sim_t.contains("robot/arm/cmd: ") && sim_t.contains("alex/done: "),
+        "{sim_t}"
+    );
+    let alex_t = traffic("alex");
+    println!("copies sent: {sent}\n{sim_t}\n{alex_t}");
+    assert!(
+        alex_t.contains("robot/arm/report: ") && alex_t.contains("robot/rover/report: "),
+        "{alex_t}"
+    );
+    for r in ["arm", "rover"] {
+        let t = traffic(r);
+        assert!(t.contains(&format!("robot/{r}/tick: ")), "{t}");
+    }
+    // A patch that came twice was acknowledged twice and applied once.
+    let agents: String = ["arm", "rover"]
+        .iter()
+        .map(|r| by_label(&out, r).stdout.clone())
+        .collect();
+    assert!(
+        agents.contains("came again: acknowledged, not applied twice"),
+        "{agents}"
+    );
+    for f in &out {
+        assert!(!f.stdout.contains("patch refused"), "{}: {}", f.label, f.stdout);
+    }
+}

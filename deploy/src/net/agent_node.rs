@@ -67,6 +67,10 @@ async fn run_agent_with<A: RobotAdapter + SimCommands>(
     let _token = bus.alive(&bus.keys.alive_robot(robot_name)).await?;
     let mut agent: Option<Agent<A>> = None;
     let mut tick = 0u64;
+    // The last tick done and the epoch joined: an older or equal one again is
+    // a replay (or a duplicate) and dropped.
+    let mut last_tick: Option<u64> = None;
+    let mut epoch: Option<u32> = None;
     // What Alex last had from this robot: sent again when Alex comes back
     // (restarted, it may have missed them).
     let mut last_join: Option<Message> = None;
@@ -119,7 +123,10 @@ async fn run_agent_with<A: RobotAdapter + SimCommands>(
         };
         deadline = Instant::now() + idle;
         match (&inc.msg, agent.as_mut()) {
-            (Message::Join(j), a) if j.robot == robot && inc.key == tick_key => {
+            (Message::Join(j), a)
+                if j.robot == robot && inc.key == tick_key && epoch.is_none_or(|e| j.epoch > e) =>
+            {
+                epoch = Some(j.epoch);
                 let a = match a {
                     Some(a) => a,
                     None => {
@@ -146,8 +153,13 @@ async fn run_agent_with<A: RobotAdapter + SimCommands>(
                 last_join = Some(join);
                 last_report = None;
             }
-            (Message::Tick(t), Some(a)) if t.observation.robot == robot && inc.key == tick_key => {
+            (Message::Tick(t), Some(a))
+                if t.observation.robot == robot
+                    && inc.key == tick_key
+                    && last_tick.is_none_or(|l| t.tick > l) =>
+            {
                 tick = t.tick;
+                last_tick = Some(t.tick);
                 let rep = a.on_tick(t);
                 emit_report(&rep, print);
                 let cmds = a.adapter_mut().take_commands();
@@ -201,6 +213,8 @@ async fn run_agent_with<A: RobotAdapter + SimCommands>(
                 }
                 return Ok(());
             }
+            (Message::Tick(_), _) => bus.reject(&inc, "a tick already done (stale or a duplicate)"),
+            (Message::Join(_), _) => bus.reject(&inc, "a join of an epoch already joined (a duplicate)"),
             _ => bus.reject(&inc, "not expected by this agent now"),
         }
     }

@@ -32,6 +32,9 @@ struct Inbox {
     served: Vec<bool>,
     names: Vec<String>,
     journal: Option<Journal>,
+    /// Per robot, the epoch it last joined with: a join of that epoch or an
+    /// older one again is a replay (or a duplicate) and dropped.
+    epochs: Vec<Option<u32>>,
     /// The reasoner's answers not journaled yet.
     answers: Option<Arc<Mutex<Vec<Answer>>>>,
 }
@@ -74,6 +77,7 @@ impl Inbox {
             served: vec![false; n],
             names: d.robots.iter().map(|r| r.name.clone()).collect(),
             journal,
+            epochs: vec![None; n],
             answers: None,
         })
     }
@@ -214,6 +218,19 @@ impl Inbox {
         }
     }
 
+    /// Whether `j` is a new join of its robot (then it is taken as the
+    /// robot's epoch).
+    fn new_join(&mut self, j: &Join) -> bool {
+        let Some(e) = self.epochs.get_mut(j.robot.index()) else {
+            return false;
+        };
+        let new = e.is_none_or(|e| j.epoch > e);
+        if new {
+            *e = Some(j.epoch);
+        }
+        new
+    }
+
     fn take_served(&mut self) -> Vec<bool> {
         let n = self.served.len();
         std::mem::replace(&mut self.served, vec![false; n])
@@ -292,6 +309,17 @@ pub async fn run_alex(
                 .collect();
             let (mut alex, handle) = make_alex(&d, &scn, &opts.llm, &joins, answers)?;
             inbox.answers = Some(handle);
+            for e in &old {
+                match e {
+                    Entry::Joins(js) => js.iter().for_each(|j| {
+                        inbox.new_join(j);
+                    }),
+                    Entry::Rejoined(j) => {
+                        inbox.new_join(j);
+                    }
+                    _ => {}
+                }
+            }
             let step = replay(&mut alex, &old);
             println!(
                 "alex: recovered from {} ({} records): {}",
@@ -391,7 +419,7 @@ async fn collect_joins(
             .next(bus, None, deadline, &|| missing(bus, d, &joins, "report"))
             .await?;
         match &inc.msg {
-            Message::Join(j) if key_robot_is(bus, &inc.key, d, j.robot) => {
+            Message::Join(j) if key_robot_is(bus, &inc.key, d, j.robot) && inbox.new_join(j) => {
                 joins[j.robot.index()] = Some(j.clone())
             }
             Message::End(_) if inc.key == bus.keys.sim_end() => return Ok(None),
@@ -536,6 +564,7 @@ async fn collect_tick(
     let mut reports: Vec<Option<TickReport>> = vec![None; n];
     let mut tick: Option<u64> = None;
     let mut roster_in = false;
+    let mut last_roster: Option<Roster> = None;
     let mut failure = None;
     loop {
         let complete = roster_in && (0..n).all(|r| inbox.absent[r] || reports[r].is_some());
@@ -553,7 +582,11 @@ async fn collect_tick(
         let inc = inbox.next(bus, Some(&mut *alex), deadline, &what).await?;
         let fresh = |t: u64| last_tick.is_none_or(|l| t > l) && tick.is_none_or(|x| x == t);
         match &inc.msg {
+            Message::Roster(r) if inc.key == bus.keys.sim_roster() && last_roster.as_ref() == Some(r) => {
+                bus.reject(&inc, "the same roster again (a duplicate)")
+            }
             Message::Roster(r) if inc.key == bus.keys.sim_roster() && fresh(r.tick) => {
+                last_roster = Some(r.clone());
                 tick = Some(r.tick);
                 roster_in = true;
                 if !r.lost.is_empty() {
@@ -574,7 +607,7 @@ async fn collect_tick(
                 }
             }
             Message::Report(_) => bus.reject(&inc, "a report for a tick already answered (stale)"),
-            Message::Join(j) if key_robot_is(bus, &inc.key, d, j.robot) => {
+            Message::Join(j) if key_robot_is(bus, &inc.key, d, j.robot) && inbox.new_join(j) => {
                 println!(
                     "alex: {} joined again (epoch {})",
                     d.robots[j.robot.index()].name,
@@ -748,7 +781,7 @@ async fn send_patches(
                 }
             }
             Message::Roster(_) => {}
-            Message::Join(j) if key_robot_is(bus, &inc.key, d, j.robot) => {
+            Message::Join(j) if key_robot_is(bus, &inc.key, d, j.robot) && inbox.new_join(j) => {
                 inbox.record(Entry::Rejoined(j.clone()))?;
                 alex.on_join(j);
             }

@@ -43,6 +43,26 @@ pub struct Incoming {
     pub msg: Message,
 }
 
+/// Payloads dropped, in all and per key.
+#[derive(Default)]
+struct Dropped {
+    total: AtomicU64,
+    by_key: std::sync::Mutex<std::collections::BTreeMap<String, u64>>,
+}
+
+impl Dropped {
+    /// Counts one drop on `key`; returns the total so far.
+    fn count(&self, key: &str) -> u64 {
+        *self
+            .by_key
+            .lock()
+            .expect("drop counts")
+            .entry(key.to_string())
+            .or_insert(0) += 1;
+        self.total.fetch_add(1, Ordering::Relaxed) + 1
+    }
+}
+
 /// The session, the mission's keys, and the count of dropped payloads.
 pub struct Bus {
     pub session: zenoh::Session,
@@ -50,7 +70,7 @@ pub struct Bus {
     pub timeout: Duration,
     pub grace: Duration,
     role: String,
-    dropped: Arc<AtomicU64>,
+    dropped: Arc<Dropped>,
     sent_messages: AtomicU64,
     sent_bytes: AtomicU64,
     subscribers: Vec<zenoh::pubsub::Subscriber<()>>,
@@ -122,7 +142,7 @@ impl Bus {
             timeout: opts.timeout,
             grace: opts.grace,
             role: role.to_string(),
-            dropped: Arc::new(AtomicU64::new(0)),
+            dropped: Arc::new(Dropped::default()),
             sent_messages: AtomicU64::new(0),
             sent_bytes: AtomicU64::new(0),
             subscribers: Vec::new(),
@@ -166,7 +186,7 @@ impl Bus {
                             let _ = tx.send(Incoming { key, msg });
                         }
                         Err(e) => {
-                            let n = dropped.fetch_add(1, Ordering::Relaxed) + 1;
+                            let n = dropped.count(&key);
                             eprintln!(
                                 "{role}: dropped {} bytes on {key}: {e} ({n} dropped so far)",
                                 bytes.len()
@@ -185,7 +205,7 @@ impl Bus {
     /// A message that decoded but has no place where it came (wrong key, wrong
     /// robot, wrong tick): logged, counted, dropped.
     pub fn reject(&self, inc: &Incoming, why: &str) {
-        let n = self.dropped.fetch_add(1, Ordering::Relaxed) + 1;
+        let n = self.dropped.count(&inc.key);
         eprintln!(
             "{}: dropped a message on {}: {why} ({n} dropped so far)",
             self.role, inc.key
@@ -193,17 +213,41 @@ impl Bus {
     }
 
     pub fn dropped(&self) -> u64 {
-        self.dropped.load(Ordering::Relaxed)
+        self.dropped.total.load(Ordering::Relaxed)
     }
 
-    /// One line for the end of a run: what this process sent and dropped.
+    /// Per key, the payloads dropped there.
+    pub fn dropped_by_key(&self) -> Vec<(String, u64)> {
+        let m = self.dropped.by_key.lock().expect("drop counts");
+        m.iter().map(|(k, n)| (k.clone(), *n)).collect()
+    }
+
+    /// One line for the end of a run: what this process sent and dropped
+    /// (per key, the mission's prefix left out).
     pub fn traffic(&self) -> String {
+        let by_key: Vec<String> = self
+            .dropped_by_key()
+            .into_iter()
+            .map(|(k, n)| {
+                let k = k
+                    .strip_prefix(self.keys.prefix())
+                    .and_then(|k| k.strip_prefix('/'))
+                    .unwrap_or(&k)
+                    .to_string();
+                format!("{k}: {n}")
+            })
+            .collect();
         format!(
-            "{}: sent {} messages ({} bytes), dropped {}",
+            "{}: sent {} messages ({} bytes), dropped {}{}",
             self.role,
             self.sent_messages.load(Ordering::Relaxed),
             self.sent_bytes.load(Ordering::Relaxed),
-            self.dropped()
+            self.dropped(),
+            if by_key.is_empty() {
+                String::new()
+            } else {
+                format!(" ({})", by_key.join(", "))
+            }
         )
     }
 
