@@ -272,6 +272,26 @@ impl Processes {
     }
 }
 
+/// A Zenoh client session dialling `endpoint` (e.g. a mission's router),
+/// tried again for up to 5 s while the router comes up.
+pub async fn zenoh_client(endpoint: &str) -> zenoh::Session {
+    let mut config = zenoh::Config::default();
+    config.insert_json5("mode", "\"client\"").unwrap();
+    config
+        .insert_json5("connect/endpoints", &format!("[\"{endpoint}\"]"))
+        .unwrap();
+    config
+        .insert_json5("scouting/multicast/enabled", "false")
+        .unwrap();
+    for _ in 0..100 {
+        if let Ok(s) = zenoh::open(config.clone()).await {
+            return s;
+        }
+        tokio::time::sleep(std::time::Duration::from_millis(50)).await;
+    }
+    panic!("no Zenoh router answers on {endpoint}");
+}
+
 /// Polls `f` every 20 ms until it holds or `timeout` has passed.
 pub fn wait_until(timeout: std::time::Duration, mut f: impl FnMut() -> bool) -> bool {
     let deadline = std::time::Instant::now() + timeout;

@@ -239,25 +239,7 @@ fn garbage_on_every_key_is_dropped_and_the_mission_succeeds() {
     // number of rounds, while the mission runs.
     let rt = tokio::runtime::Runtime::new().unwrap();
     let sent = rt.block_on(async {
-        let mut config = zenoh::Config::default();
-        config.insert_json5("mode", "\"client\"").unwrap();
-        config
-            .insert_json5("connect/endpoints", &format!("[\"tcp/127.0.0.1:{port}\"]"))
-            .unwrap();
-        config
-            .insert_json5("scouting/multicast/enabled", "false")
-            .unwrap();
-        let mut session = None;
-        for _ in 0..100 {
-            match zenoh::open(config.clone()).await {
-                Ok(s) => {
-                    session = Some(s);
-                    break;
-                }
-                Err(_) => tokio::time::sleep(Duration::from_millis(50)).await,
-            }
-        }
-        let session = session.expect("the sim's router accepts us");
+        let session = hbt_tests::zenoh_client(&format!("tcp/127.0.0.1:{port}")).await;
         let mut keys = vec![
             format!("hbt/{mission}/alex/done"),
             format!("hbt/{mission}/sim/end"),

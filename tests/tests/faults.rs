@@ -353,25 +353,7 @@ fn a_restarted_alex_recovers_from_its_journal_and_the_mission_ends_as_it_would_h
 /// twenty before (stale), until the sim announces the end or `limit`
 /// copies went out. Returns the number of copies sent.
 async fn replay_everything(endpoint: &str, mission: &str, limit: usize) -> usize {
-    let mut config = zenoh::Config::default();
-    config.insert_json5("mode", "\"client\"").unwrap();
-    config
-        .insert_json5("connect/endpoints", &format!("[\"{endpoint}\"]"))
-        .unwrap();
-    config
-        .insert_json5("scouting/multicast/enabled", "false")
-        .unwrap();
-    let mut session = None;
-    for _ in 0..100 {
-        match zenoh::open(config.clone()).await {
-            Ok(s) => {
-                session = Some(s);
-                break;
-            }
-            Err(_) => tokio::time::sleep(Duration::from_millis(50)).await,
-        }
-    }
-    let session = session.expect("the sim's router accepts us");
+    let session = hbt_tests::zenoh_client(endpoint).await;
     let sub = session
         .declare_subscriber(format!("hbt/{mission}/**"))
         .await
