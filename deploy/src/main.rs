@@ -38,6 +38,41 @@ enum TreeCommand {
     },
 }
 
+#[derive(Subcommand)]
+enum SecureCommand {
+    /// Print the sim's Zenoh configuration for a scenario's team: a router
+    /// on TLS only, user/password authentication, and access-control rules
+    /// that give each role only its own keys (see deploy/config/secure/).
+    RouterConfig {
+        /// A scenario file, or a built-in scenario.
+        scenario: String,
+        /// The certificate authority's certificate (PEM).
+        #[arg(long, default_value = "certs/ca.pem")]
+        ca: String,
+        /// The router's certificate (PEM), for the name clients dial.
+        #[arg(long, default_value = "certs/router.pem")]
+        cert: String,
+        /// The router's private key (PEM).
+        #[arg(long, default_value = "certs/router.key")]
+        key: String,
+        /// The `user:password` file, one line per role (alex and each robot).
+        #[arg(long, default_value = "users.txt")]
+        dictionary: String,
+        /// Endpoints to listen on.
+        #[arg(long, default_value = "tls/0.0.0.0:7447")]
+        listen: Vec<String>,
+    },
+    /// Print a role's Zenoh configuration: a client over TLS.
+    ClientConfig {
+        /// The certificate authority's certificate (PEM).
+        #[arg(long, default_value = "certs/ca.pem")]
+        ca: String,
+        /// The router's endpoint.
+        #[arg(long, default_value = "tls/localhost:7447")]
+        connect: Vec<String>,
+    },
+}
+
 /// `hbt bench paper`'s options.
 #[derive(Args)]
 struct PaperArgs {
@@ -288,6 +323,16 @@ struct RoleArgs {
     /// Zenoh mode: client, peer or router.
     #[arg(long)]
     mode: Option<String>,
+    /// A Zenoh configuration override KEY:VALUE, the value in JSON5, e.g.
+    /// 'transport/link/tls/root_ca_certificate:"certs/ca.pem"' (repeatable;
+    /// applied after --zenoh-config).
+    #[arg(long, value_name = "KEY:VALUE")]
+    zenoh_cfg: Vec<String>,
+    /// User name for Zenoh's user/password authentication; the password is
+    /// read from the environment variable HBT_ZENOH_PASSWORD (never from the
+    /// command line, which other users can see).
+    #[arg(long)]
+    zenoh_user: Option<String>,
     /// How long to wait for another process before that is an error.
     #[arg(long, default_value_t = 10_000)]
     timeout_ms: u64,
@@ -380,6 +425,11 @@ enum Command {
         #[command(subcommand)]
         what: ImportCommand,
     },
+    /// Zenoh security: TLS, user/password and access-control configurations.
+    Secure {
+        #[command(subcommand)]
+        what: SecureCommand,
+    },
     /// Benchmarks.
     Bench {
         #[command(subcommand)]
@@ -423,16 +473,25 @@ fn load(arg: &str) -> Result<Arc<Scenario>, ExitCode> {
 /// Exit codes: 0 the mission succeeded, 1 it failed, 2 bad input or a
 /// process that could not do its part.
 fn main() -> ExitCode {
-    // Rust ignores SIGPIPE, so `hbt replay DIR | head` would panic on the
-    // closed pipe; the default action ends the process quietly, as a Unix
-    // tool should (and a child whose launcher is gone ends too).
-    #[cfg(unix)]
-    // SAFETY: setting a signal's disposition to its default before any other
-    // thread exists has no preconditions.
-    unsafe {
-        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
-    }
     let cli = Cli::parse();
+    // Rust ignores SIGPIPE, so `hbt replay DIR | head` would panic on the
+    // closed pipe; for the commands that print for a reader, the default
+    // action ends the process quietly, as a Unix tool should. Not for those
+    // that talk over the network: a peer that closes its connection would
+    // kill the process with SIGPIPE while it writes to the socket (seen with
+    // TLS links on shutdown); those get EPIPE as an error instead.
+    let for_a_reader = matches!(
+        cli.command,
+        Command::Replay { .. } | Command::Tree { .. } | Command::Import { .. } | Command::Secure { .. }
+    );
+    #[cfg(unix)]
+    if for_a_reader {
+        // SAFETY: setting a signal's disposition to its default before any
+        // other thread exists has no preconditions.
+        unsafe {
+            libc::signal(libc::SIGPIPE, libc::SIG_DFL);
+        }
+    }
     let rt = match tokio::runtime::Runtime::new() {
         Ok(rt) => rt,
         Err(e) => {
@@ -498,6 +557,7 @@ fn main() -> ExitCode {
         Command::Bench { what } => bench(what),
         Command::Import { what } => import(what),
         Command::Tree { what } => tree(what),
+        Command::Secure { what } => secure(what),
         Command::Replay { dir, ui } => replay(&dir, &ui, &rt),
         Command::Sim(a) => role(&rt, &a, "sim", |bus, scn, print| {
             Box::pin(async move {
@@ -604,12 +664,32 @@ fn role(
             std::process::exit(3);
         });
     }
+    let cfg = a
+        .zenoh_cfg
+        .iter()
+        .map(|kv| {
+            kv.split_once(':')
+                .map(|(k, v)| (k.to_string(), v.to_string()))
+                .ok_or_else(|| anyhow::anyhow!("--zenoh-cfg {kv}: expected KEY:VALUE"))
+        })
+        .collect::<anyhow::Result<Vec<_>>>()?;
+    let user = match &a.zenoh_user {
+        Some(u) => {
+            let pw = std::env::var("HBT_ZENOH_PASSWORD").map_err(|_| {
+                anyhow::anyhow!("--zenoh-user {u}: the password goes in the environment variable HBT_ZENOH_PASSWORD, which is not set")
+            })?;
+            Some((u.clone(), pw))
+        }
+        None => None,
+    };
     let net = NetOptions {
         mission: a.mission.clone(),
         zenoh_config: a.zenoh_config.clone(),
         connect: a.connect.clone(),
         listen: a.listen.clone(),
         mode: a.mode.clone(),
+        cfg,
+        user,
         timeout: Duration::from_millis(a.timeout_ms),
         grace: Duration::from_millis(a.grace_ms),
     };
@@ -965,6 +1045,32 @@ fn import(what: ImportCommand) -> anyhow::Result<bool> {
         eprintln!("hbt: not converted: {e}");
     }
     Ok(failed.is_empty())
+}
+
+fn secure(what: SecureCommand) -> anyhow::Result<bool> {
+    use hbt::net::secure::{RouterFiles, client_config, router_config};
+    let config = match what {
+        SecureCommand::RouterConfig {
+            scenario,
+            ca,
+            cert,
+            key,
+            dictionary,
+            listen,
+        } => {
+            let scn = hbt::builtin::load(&scenario)?;
+            let files = RouterFiles {
+                ca,
+                certificate: cert,
+                private_key: key,
+                dictionary,
+            };
+            router_config(&scn.domain, &files, &listen)?
+        }
+        SecureCommand::ClientConfig { ca, connect } => client_config(&ca, &connect),
+    };
+    println!("{}", serde_json::to_string_pretty(&config)?);
+    Ok(true)
 }
 
 fn tree(what: TreeCommand) -> anyhow::Result<bool> {

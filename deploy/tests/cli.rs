@@ -302,3 +302,26 @@ fn bench_out_writes_one_report_with_the_trees() {
             && html.contains("trees/S1_T1_hbt_dog.svg")
     );
 }
+
+#[test]
+fn the_shipped_secure_configs_are_what_hbt_secure_prints() {
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("config/secure");
+    for (file, args) in [
+        ("router.json5", &["secure", "router-config", "cafe"][..]),
+        ("client.json5", &["secure", "client-config"][..]),
+    ] {
+        let o = hbt(args);
+        assert!(o.status.success(), "{}", stderr(&o));
+        let shipped = std::fs::read_to_string(dir.join(file)).unwrap();
+        assert_eq!(
+            stdout(&o),
+            shipped,
+            "deploy/config/secure/{file} is out of date: run hbt {}",
+            args.join(" ")
+        );
+    }
+    let o = hbt(&["secure", "router-config", "cafe"]);
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(v["access_control"]["default_permission"], "deny");
+    assert_eq!(v["transport"]["link"]["protocols"][0], "tls");
+}

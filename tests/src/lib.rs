@@ -2,6 +2,7 @@
 //! of them written to a temporary directory beside the shipped robot files)
 //! and run them through the same driver `hbt run` uses.
 
+pub mod certs;
 pub mod netns;
 
 use hbt::mission::{Event, MissionOptions, MissionResult, run_in_process};
@@ -189,6 +190,13 @@ impl Processes {
         self.spawn_cmd(label, std::process::Command::new(hbt_binary()).args(args));
     }
 
+    /// Starts `hbt <args>` with extra environment variables (e.g. a password).
+    pub fn spawn_env(&mut self, label: &str, args: &[&str], env: &[(&str, &str)]) {
+        let mut cmd = std::process::Command::new(hbt_binary());
+        cmd.args(args).envs(env.iter().copied());
+        self.spawn_cmd(label, &mut cmd);
+    }
+
     /// Starts `hbt <args>` inside a network namespace (`ip netns exec`,
     /// which execs hbt itself, so killing the child kills hbt).
     pub fn spawn_in(&mut self, ns: &str, label: &str, args: &[&str]) {
@@ -219,6 +227,14 @@ impl Processes {
             .unwrap_or_else(|| panic!("no process labelled {label}"));
         c.kill().expect("SIGKILL");
         c.wait().expect("reap");
+    }
+
+    /// Whether a process has exited.
+    pub fn exited(&mut self, label: &str) -> bool {
+        self.children
+            .iter_mut()
+            .find(|(l, _)| l == label)
+            .is_some_and(|(_, c)| c.try_wait().ok().flatten().is_some())
     }
 
     /// What a process has written to stdout so far.

@@ -22,6 +22,11 @@ pub struct NetOptions {
     /// `client`, `peer` or `router`; by default `client` when only
     /// connecting, else `peer`.
     pub mode: Option<String>,
+    /// Zenoh configuration overrides, `(key, JSON5 value)`, e.g.
+    /// `("transport/link/tls/root_ca_certificate", "\"ca.pem\"")`.
+    pub cfg: Vec<(String, String)>,
+    /// User and password for Zenoh's user/password authentication.
+    pub user: Option<(String, String)>,
     /// The longest wait for another process before it is an error.
     pub timeout: Duration,
     /// How long a process whose liveliness token went may take to come back:
@@ -119,6 +124,21 @@ impl Bus {
             )?;
         }
         set(&mut config, "scouting/multicast/enabled", "false".into())?;
+        for (k, v) in &opts.cfg {
+            set(&mut config, k, v.clone())?;
+        }
+        if let Some((user, password)) = &opts.user {
+            set(
+                &mut config,
+                "transport/auth/usrpwd/user",
+                serde_json::to_string(user)?,
+            )?;
+            set(
+                &mut config,
+                "transport/auth/usrpwd/password",
+                serde_json::to_string(password)?,
+            )?;
+        }
         // Processes start in any order: a client whose router is not up yet
         // tries again until the timeout, then says what it could not reach.
         let deadline = tokio::time::Instant::now() + opts.timeout;

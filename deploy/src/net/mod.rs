@@ -16,6 +16,7 @@ mod bus;
 pub mod journal;
 mod launcher;
 mod recorder;
+pub mod secure;
 mod sim_node;
 
 pub use agent_node::{AdapterKind, run_agent};

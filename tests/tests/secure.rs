@@ -1,0 +1,404 @@
+//! Security end to end: the café over TLS with user/password authentication
+//! and the access-control rules of `hbt secure router-config` on the sim's
+//! router. Certificates and passwords are made by the test.
+
+use hbt_protocol::codec::encode;
+use hbt_protocol::message::{AlexDone, Message, MissionEnd, PatchMsg, Roster};
+use hbt_protocol::{NodeId, NodeKind, Patch, PatchId, PatchOp, RobotIdx, Subtree};
+use hbt_tests::{Finished, Processes, free_port, scenarios_dir};
+use std::path::PathBuf;
+use std::time::Duration;
+
+/// The files of one secure mission, in a folder of its own.
+struct Secure {
+    dir: tempfile::TempDir,
+    ca: PathBuf,
+    router: PathBuf,
+    client: PathBuf,
+    endpoint: String,
+}
+
+const USERS: [(&str, &str); 3] = [
+    ("alex", "pw-alex-1"),
+    ("arm", "pw-arm-2"),
+    ("rover", "pw-rover-3"),
+];
+
+fn password(user: &str) -> &'static str {
+    USERS.iter().find(|(u, _)| *u == user).unwrap().1
+}
+
+impl Secure {
+    fn new() -> Secure {
+        let dir = tempfile::tempdir().unwrap();
+        let certs = hbt_tests::certs::make(dir.path());
+        let dictionary = dir.path().join("users.txt");
+        let lines: Vec<String> = USERS.iter().map(|(u, p)| format!("{u}:{p}")).collect();
+        std::fs::write(&dictionary, lines.join("\n") + "\n").unwrap();
+        let port = free_port();
+        let endpoint = format!("tls/127.0.0.1:{port}");
+        let hbt = |args: &[&str]| {
+            let out = std::process::Command::new(hbt_tests::hbt_binary())
+                .args(args)
+                .output()
+                .unwrap();
+            assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+            out.stdout
+        };
+        let s = |p: &PathBuf| p.to_str().unwrap().to_string();
+        let router = dir.path().join("router.json5");
+        let text = hbt(&[
+            "secure",
+            "router-config",
+            "cafe",
+            "--ca",
+            &s(&certs.ca),
+            "--cert",
+            &s(&certs.certificate),
+            "--key",
+            &s(&certs.private_key),
+            "--dictionary",
+            &s(&dictionary),
+            "--listen",
+            &endpoint,
+        ]);
+        std::fs::write(&router, text).unwrap();
+        let client = dir.path().join("client.json5");
+        let text = hbt(&[
+            "secure",
+            "client-config",
+            "--ca",
+            &s(&certs.ca),
+            "--connect",
+            &endpoint,
+        ]);
+        std::fs::write(&client, text).unwrap();
+        Secure {
+            ca: certs.ca,
+            router,
+            client,
+            endpoint,
+            dir,
+        }
+    }
+
+    /// The sim as the secure router, paced so that intruders have time.
+    fn sim(&self, p: &mut Processes, mission: &str) {
+        let cafe = scenarios_dir().join("cafe.toml");
+        p.spawn(
+            "sim",
+            &[
+                "sim",
+                cafe.to_str().unwrap(),
+                "--mission",
+                mission,
+                "--zenoh-config",
+                self.router.to_str().unwrap(),
+                "--pace-ms",
+                "300",
+                "--timeout-ms",
+                "20000",
+            ],
+        );
+    }
+
+    /// A role as a TLS client, authenticated as `user` (or not at all).
+    fn role(&self, p: &mut Processes, label: &str, role: &[&str], mission: &str, user: Option<(&str, &str)>) {
+        spawn_role(p, label, role, mission, user, &self.client, "20000");
+    }
+
+    /// The café's roles, each with its own credentials.
+    fn start(&self, mission: &str) -> Processes {
+        let mut p = Processes::new();
+        self.sim(&mut p, mission);
+        self.role(
+            &mut p,
+            "alex",
+            &["coordinator"],
+            mission,
+            Some(("alex", password("alex"))),
+        );
+        for r in ["arm", "rover"] {
+            self.role(
+                &mut p,
+                r,
+                &["agent", "--robot", r],
+                mission,
+                Some((r, password(r))),
+            );
+        }
+        p
+    }
+
+    /// A Zenoh session of the test's own, over TLS as `user`.
+    async fn session(&self, user: &str, pw: &str) -> zenoh::Result<zenoh::Session> {
+        let mut c = zenoh::Config::default();
+        c.insert_json5("mode", "\"client\"").unwrap();
+        c.insert_json5("connect/endpoints", &format!("[\"{}\"]", self.endpoint))
+            .unwrap();
+        c.insert_json5("scouting/multicast/enabled", "false").unwrap();
+        c.insert_json5(
+            "transport/link/tls/root_ca_certificate",
+            &format!("{:?}", self.ca.to_str().unwrap()),
+        )
+        .unwrap();
+        c.insert_json5("transport/auth/usrpwd/user", &format!("{user:?}"))
+            .unwrap();
+        c.insert_json5("transport/auth/usrpwd/password", &format!("{pw:?}"))
+            .unwrap();
+        zenoh::open(c).await
+    }
+}
+
+/// Starts `hbt <role> cafe` with a Zenoh config file and, with `user`, its
+/// credentials (the password in the environment).
+fn spawn_role(
+    p: &mut Processes,
+    label: &str,
+    role: &[&str],
+    mission: &str,
+    user: Option<(&str, &str)>,
+    config: &std::path::Path,
+    timeout_ms: &str,
+) {
+    let cafe = scenarios_dir().join("cafe.toml");
+    let mut args: Vec<&str> = role.to_vec();
+    args.extend([
+        cafe.to_str().unwrap(),
+        "--mission",
+        mission,
+        "--zenoh-config",
+        config.to_str().unwrap(),
+        "--timeout-ms",
+        timeout_ms,
+    ]);
+    let env: Vec<(&str, &str)> = match user {
+        Some((u, pw)) => {
+            args.extend(["--zenoh-user", u]);
+            vec![("HBT_ZENOH_PASSWORD", pw)]
+        }
+        None => vec![],
+    };
+    p.spawn_env(label, &args, &env);
+}
+
+fn by_label<'a>(out: &'a [Finished], label: &str) -> &'a Finished {
+    out.iter().find(|f| f.label == label).unwrap()
+}
+
+fn assert_succeeded(out: &[Finished]) {
+    for f in out {
+        assert_eq!(f.code, Some(0), "{}: {}\n{}", f.label, f.stdout, f.stderr);
+    }
+    let sim = by_label(out, "sim");
+    assert!(
+        sim.stdout.contains("sim: the mission succeeded")
+            && sim.stdout.contains("done arm.PutOn(bottle, counter_spot)"),
+        "{}",
+        sim.stdout
+    );
+}
+
+#[test]
+fn the_cafe_runs_over_tls_with_passwords_and_access_rules() {
+    let s = Secure::new();
+    let p = s.start("secure");
+    let out = p.wait(Duration::from_secs(60));
+    assert_succeeded(&out);
+    let alex = by_label(&out, "alex");
+    assert!(
+        alex.stdout
+            .contains("delegated on(bottle, counter) from arm to rover"),
+        "{}",
+        alex.stdout
+    );
+    drop(s.dir);
+}
+
+#[test]
+fn a_session_without_the_right_credentials_cannot_join() {
+    let s = Secure::new();
+    let mission = "closed";
+    let mut p = Processes::new();
+    s.sim(&mut p, mission);
+    // Each tries for 1.5 s, then gives up.
+    let short = |label: &str, p: &mut Processes, user: Option<(&str, &str)>, config: &PathBuf| {
+        spawn_role(
+            p,
+            label,
+            &["agent", "--robot", "arm"],
+            mission,
+            user,
+            config,
+            "1500",
+        );
+    };
+    short("no user", &mut p, None, &s.client);
+    short("wrong password", &mut p, Some(("arm", "guess")), &s.client);
+    short("unknown user", &mut p, Some(("mallory", "pw-arm-2")), &s.client);
+    // Plain TCP to the TLS port, with the right password.
+    let plain = s.dir.path().join("plain.json5");
+    let port = s.endpoint.rsplit(':').next().unwrap();
+    std::fs::write(
+        &plain,
+        format!("{{ mode: \"client\", connect: {{ endpoints: [\"tcp/127.0.0.1:{port}\"] }} }}"),
+    )
+    .unwrap();
+    short("plain tcp", &mut p, Some(("arm", password("arm"))), &plain);
+    // The intruders give up; then the sim (which waits for the team) is stopped.
+    let intruders = ["no user", "wrong password", "unknown user", "plain tcp"];
+    assert!(
+        hbt_tests::wait_until(Duration::from_secs(20), || {
+            intruders.iter().all(|l| p.exited(l))
+        }),
+        "the intruders end"
+    );
+    p.kill("sim");
+    let out = p.wait(Duration::from_secs(20));
+    for l in intruders {
+        let f = by_label(&out, l);
+        assert_eq!(f.code, Some(2), "{l}: {}", f.stderr);
+        assert!(
+            f.stderr.contains("cannot open a Zenoh session"),
+            "{l}: {}",
+            f.stderr
+        );
+    }
+}
+
+/// A well-formed patch for the rover that inserts one of the arm's actions
+/// at the root of its tree: the rover refuses it (not its own action) if it
+/// ever gets it.
+fn foreign_patch() -> Message {
+    let scn = hbt::builtin::load("cafe").unwrap();
+    let d = &scn.domain;
+    let arm = d.robot("arm").unwrap();
+    let kind = d.robot_kind(arm);
+    let schema = kind.actions.iter().position(|a| a.name == "Grab").unwrap();
+    let bottle = d.object("bottle").unwrap();
+    let counter = d.object("counter").unwrap();
+    let action = hbt_protocol::GroundAction {
+        robot: arm,
+        schema: schema as u16,
+        args: vec![d.robots[arm.index()].object, bottle, counter],
+    };
+    Message::Patch(PatchMsg {
+        robot: d.robot("rover").unwrap(),
+        patch: Patch {
+            id: PatchId(0xdead_0001),
+            base_version: 1,
+            ops: vec![PatchOp::Insert {
+                parent: NodeId::ROOT,
+                index: 0,
+                subtree: Subtree::leaf(NodeId(0xdead_0002), NodeKind::Action(action)),
+            }],
+        },
+    })
+}
+
+#[test]
+fn one_robots_credentials_cannot_patch_another_or_speak_for_alex_or_the_sim() {
+    let s = Secure::new();
+    let mission = "guarded";
+    let p = s.start(mission);
+    let rt = tokio::runtime::Runtime::new().unwrap();
+    let (peeked, alex_saw) = rt.block_on(async {
+        let mallory = {
+            let mut session = None;
+            for _ in 0..100 {
+                if let Ok(x) = s.session("arm", password("arm")).await {
+                    session = Some(x);
+                    break;
+                }
+                tokio::time::sleep(Duration::from_millis(50)).await;
+            }
+            session.expect("arm's credentials open a session")
+        };
+        let k = |rest: &str| format!("hbt/{mission}/{rest}");
+        // Reading another robot's keys (those it does not write itself:
+        // a session gets its own puts): the subscription is refused.
+        let peek = mallory
+            .declare_subscriber(k("robot/rover/{tick,report,cmd}"))
+            .await
+            .unwrap();
+        // For comparison, Alex's credentials may read the reports.
+        let alex = s.session("alex", password("alex")).await.unwrap();
+        let reports = alex.declare_subscriber(k("robot/*/report")).await.unwrap();
+        let patch = encode(&foreign_patch()).unwrap();
+        let end = encode(&Message::End(MissionEnd {
+            success: false,
+            reason: "forged by arm".into(),
+            ticks: 0,
+            actions: 0,
+            actions_failed: 0,
+            completed: vec![],
+        }))
+        .unwrap();
+        let roster = |tick| {
+            encode(&Message::Roster(Roster {
+                tick,
+                absent: vec![RobotIdx(1)],
+                lost: vec![RobotIdx(1)],
+            }))
+            .unwrap()
+        };
+        let done = |tick| {
+            encode(&Message::AlexDone(AlexDone {
+                tick: Some(tick),
+                failure: Some("forged by arm".into()),
+                halts: vec![],
+                protect: vec![],
+            }))
+            .unwrap()
+        };
+        // Every forgery, many times over while the mission runs.
+        for round in 0..20u64 {
+            for tick in 0..10 {
+                mallory.put(k("robot/rover/patch"), patch.clone()).await.unwrap();
+                mallory.put(k("alex/done"), done(tick)).await.unwrap();
+                mallory.put(k("sim/roster"), roster(tick)).await.unwrap();
+            }
+            if round == 19 {
+                mallory.put(k("sim/end"), end.clone()).await.unwrap();
+            }
+            tokio::time::sleep(Duration::from_millis(50)).await;
+        }
+        // Alex's credentials may patch the rover: the rover itself refuses
+        // an action that is not its own (defence in depth).
+        alex.put(k("robot/rover/patch"), patch.clone()).await.unwrap();
+        tokio::time::sleep(Duration::from_millis(300)).await;
+        let mut peeked = 0;
+        while let Ok(Some(_)) = peek.try_recv() {
+            peeked += 1;
+        }
+        let mut alex_saw = 0;
+        while let Ok(Some(_)) = reports.try_recv() {
+            alex_saw += 1;
+        }
+        mallory.close().await.unwrap();
+        alex.close().await.unwrap();
+        (peeked, alex_saw)
+    });
+    let out = p.wait(Duration::from_secs(60));
+    assert_succeeded(&out);
+    assert_eq!(peeked, 0, "arm's credentials read nothing of the rover's keys");
+    assert!(alex_saw > 0, "Alex's credentials do read the reports");
+    let rover = by_label(&out, "rover");
+    let refusals = rover.stdout.matches("patch refused").count();
+    assert_eq!(
+        refusals, 1,
+        "only Alex's copy reached the rover, and it refused it: {}",
+        rover.stdout
+    );
+    assert!(
+        rover.stdout.contains("is not in this robot's library"),
+        "{}",
+        rover.stdout
+    );
+    let alex = by_label(&out, "alex");
+    assert!(
+        !alex.stdout.contains("is lost"),
+        "no forged roster reached Alex: {}",
+        alex.stdout
+    );
+}
