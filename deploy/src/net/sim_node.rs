@@ -73,7 +73,7 @@ struct Roll {
 /// What one presence change meant.
 enum Change {
     RobotWent(RobotIdx),
-    RobotBack,
+    RobotBack(RobotIdx),
     AlexWent,
     AlexBack,
     Other,
@@ -122,7 +122,7 @@ impl Roll {
             }
             (true, true) => {
                 self.back[r] = true;
-                Change::RobotBack
+                Change::RobotBack(RobotIdx(r as u16))
             }
             (true, false) => Change::Other,
         }
@@ -172,7 +172,10 @@ async fn on_presence(
             };
             bus.put(&bus.keys.sim_roster(), &Message::Roster(roster)).await?;
         }
-        Change::RobotBack => println!("sim: tick {tick}: a robot's liveliness token is back"),
+        Change::RobotBack(r) => println!(
+            "sim: tick {tick}: {}'s liveliness token is back; it joins again at the next tick",
+            roll.names[r.index()]
+        ),
         Change::AlexWent => println!(
             "sim: tick {tick}: Alex's liveliness token is gone; the clock waits up to {:?} for Alex to come back",
             bus.grace

@@ -1,0 +1,178 @@
+//! Network partitions: each robot on a test host of its own (a network
+//! namespace with a veth link to the core host, made by the test), the sim
+//! and Alex on the core host. The test takes a robot's link down for a few
+//! seconds (`ip link set down`) mid-mission and brings it back. Runs where
+//! the test can make namespaces (root and `ip`, as in CI); elsewhere it says
+//! why and passes without running.
+
+use hbt_tests::netns::{Hosts, unavailable};
+use hbt_tests::{Finished, Processes, scenarios_dir};
+use std::process::Command;
+use std::time::Duration;
+
+/// The café across hosts; `extra` goes to every role (e.g. a short lease).
+fn start(hosts: &Hosts, mission: &str, grace_ms: &str, extra: &[&str]) -> Processes {
+    let cafe = scenarios_dir().join("cafe.toml");
+    let cafe = cafe.to_str().unwrap();
+    let mut p = Processes::new();
+    let common = [
+        &[
+            "--mission",
+            mission,
+            "--timeout-ms",
+            "20000",
+            "--grace-ms",
+            grace_ms,
+        ][..],
+        extra,
+    ]
+    .concat();
+    p.spawn_in(
+        &hosts.core,
+        "sim",
+        &[
+            &[
+                "sim",
+                cafe,
+                "--mode",
+                "router",
+                "--listen",
+                "tcp/0.0.0.0:7447",
+                "--pace-ms",
+                "400",
+            ][..],
+            &common,
+        ]
+        .concat(),
+    );
+    p.spawn_in(
+        &hosts.core,
+        "alex",
+        &[
+            &["coordinator", cafe, "--connect", "tcp/127.0.0.1:7447"][..],
+            &common,
+        ]
+        .concat(),
+    );
+    for (name, peer) in ["arm", "rover"].iter().zip(&hosts.peers) {
+        let ep = format!("tcp/{}:7447", peer.core_addr);
+        p.spawn_in(
+            &peer.ns,
+            name,
+            &[&["agent", "--robot", name, cafe, "--connect", &ep][..], &common].concat(),
+        );
+    }
+    p
+}
+
+fn link(ns: &str, dev: &str, state: &str) {
+    let out = Command::new("ip")
+        .args(["-n", ns, "link", "set", "dev", dev, state])
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+}
+
+/// Waits for the delegation to the rover, cuts the rover's link for
+/// `down`, and brings it back.
+fn cut_the_rover(p: &Processes, hosts: &Hosts, down: Duration) {
+    assert!(
+        p.wait_for(
+            "alex",
+            "delegated on(bottle, counter) from arm to rover",
+            Duration::from_secs(30)
+        ),
+        "{}",
+        p.stdout("alex")
+    );
+    let rover = &hosts.peers[1];
+    link(&rover.ns, &rover.link, "down");
+    std::thread::sleep(down);
+    link(&rover.ns, &rover.link, "up");
+}
+
+fn assert_succeeded(out: &[Finished]) -> &Finished {
+    for f in out {
+        assert_eq!(
+            f.code,
+            Some(0),
+            "{} exited {:?}: {}\n{}",
+            f.label,
+            f.code,
+            f.stdout,
+            f.stderr
+        );
+    }
+    let sim = &out[0];
+    assert!(
+        sim.stdout.contains("sim: the mission succeeded")
+            && sim.stdout.contains("sim: done arm.PutOn(bottle, counter_spot)"),
+        "{}",
+        sim.stdout
+    );
+    sim
+}
+
+#[test]
+fn a_short_partition_stops_the_clock_and_the_mission_completes() {
+    if let Some(why) = unavailable() {
+        eprintln!("SKIPPED a_short_partition_stops_the_clock_and_the_mission_completes: {why}");
+        return;
+    }
+    let tag = format!("s{}", std::process::id() % 10_000);
+    let hosts = Hosts::new(&tag, &["arm", "rover"]);
+    let p = start(&hosts, "shortcut", "10000", &[]);
+    cut_the_rover(&p, &hosts, Duration::from_secs(3));
+    let out = p.wait(Duration::from_secs(90));
+    let sim = assert_succeeded(&out);
+    // The link was gone for less than Zenoh's lease: nobody was lost, the
+    // clock waited, and said so each second.
+    assert!(
+        sim.stdout.contains("the clock has waited") && sim.stdout.contains("(it stops until they come)"),
+        "{}",
+        sim.stdout
+    );
+    assert!(!sim.stdout.contains("lost (Alex"), "{}", sim.stdout);
+    drop(hosts);
+}
+
+#[test]
+fn a_partition_longer_than_the_lease_rejoins_the_same_robot_process() {
+    if let Some(why) = unavailable() {
+        eprintln!("SKIPPED a_partition_longer_than_the_lease_rejoins_the_same_robot_process: {why}");
+        return;
+    }
+    let tag = format!("l{}", std::process::id() % 10_000);
+    let hosts = Hosts::new(&tag, &["arm", "rover"]);
+    // A one-second lease: Zenoh closes the rover's session during the cut,
+    // its liveliness token goes, and the client dials again after it.
+    let lease = ["--zenoh-cfg", "transport/link/tx/lease:1000"];
+    let p = start(&hosts, "longcut", "15000", &lease);
+    cut_the_rover(&p, &hosts, Duration::from_secs(4));
+    let out = p.wait(Duration::from_secs(90));
+    let sim = assert_succeeded(&out);
+    assert!(
+        sim.stdout.contains("rover's liveliness token is gone"),
+        "{}",
+        sim.stdout
+    );
+    assert!(
+        sim.stdout.contains("rover is back: joined again (epoch 1)"),
+        "{}",
+        sim.stdout
+    );
+    let rover = &out[3];
+    assert!(
+        rover
+            .stdout
+            .contains("rover: joined again (epoch 1), tree version"),
+        "the same process took its tree from Alex: {}",
+        rover.stdout
+    );
+    assert!(
+        sim.stdout.contains("sim: done rover.PutOn(bottle, counter)"),
+        "{}",
+        sim.stdout
+    );
+    drop(hosts);
+}
