@@ -92,3 +92,41 @@ impl Drop for Hosts {
         }
     }
 }
+
+/// The café across hosts: the sim (a router on every link) and Alex on the
+/// core host, `arm` and `rover` on the first two peers. `sim_extra` goes to
+/// the sim, `extra` to every role.
+pub fn start_cafe(hosts: &Hosts, mission: &str, sim_extra: &[&str], extra: &[&str]) -> crate::Processes {
+    let cafe = crate::scenarios_dir().join("cafe.toml");
+    let cafe = cafe.to_str().unwrap();
+    let mut p = crate::Processes::new();
+    let common = [&["--mission", mission, "--timeout-ms", "20000"][..], extra].concat();
+    p.spawn_in(
+        &hosts.core,
+        "sim",
+        &[
+            &["sim", cafe, "--mode", "router", "--listen", "tcp/0.0.0.0:7447"][..],
+            sim_extra,
+            &common,
+        ]
+        .concat(),
+    );
+    p.spawn_in(
+        &hosts.core,
+        "alex",
+        &[
+            &["coordinator", cafe, "--connect", "tcp/127.0.0.1:7447"][..],
+            &common,
+        ]
+        .concat(),
+    );
+    for (name, peer) in ["arm", "rover"].iter().zip(&hosts.peers) {
+        let ep = format!("tcp/{}:7447", peer.core_addr);
+        p.spawn_in(
+            &peer.ns,
+            name,
+            &[&["agent", "--robot", name, cafe, "--connect", &ep][..], &common].concat(),
+        );
+    }
+    p
+}

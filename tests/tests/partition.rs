@@ -5,65 +5,13 @@
 //! the test can make namespaces (root and `ip`, as in CI); elsewhere it says
 //! why and passes without running.
 
-use hbt_tests::netns::{Hosts, unavailable};
-use hbt_tests::{Finished, Processes, scenarios_dir};
+use hbt_tests::netns::{Hosts, start_cafe, unavailable};
+use hbt_tests::{Finished, Processes};
 use std::process::Command;
 use std::time::Duration;
 
-/// The café across hosts; `extra` goes to every role (e.g. a short lease).
-fn start(hosts: &Hosts, mission: &str, grace_ms: &str, extra: &[&str]) -> Processes {
-    let cafe = scenarios_dir().join("cafe.toml");
-    let cafe = cafe.to_str().unwrap();
-    let mut p = Processes::new();
-    let common = [
-        &[
-            "--mission",
-            mission,
-            "--timeout-ms",
-            "20000",
-            "--grace-ms",
-            grace_ms,
-        ][..],
-        extra,
-    ]
-    .concat();
-    p.spawn_in(
-        &hosts.core,
-        "sim",
-        &[
-            &[
-                "sim",
-                cafe,
-                "--mode",
-                "router",
-                "--listen",
-                "tcp/0.0.0.0:7447",
-                "--pace-ms",
-                "400",
-            ][..],
-            &common,
-        ]
-        .concat(),
-    );
-    p.spawn_in(
-        &hosts.core,
-        "alex",
-        &[
-            &["coordinator", cafe, "--connect", "tcp/127.0.0.1:7447"][..],
-            &common,
-        ]
-        .concat(),
-    );
-    for (name, peer) in ["arm", "rover"].iter().zip(&hosts.peers) {
-        let ep = format!("tcp/{}:7447", peer.core_addr);
-        p.spawn_in(
-            &peer.ns,
-            name,
-            &[&["agent", "--robot", name, cafe, "--connect", &ep][..], &common].concat(),
-        );
-    }
-    p
-}
+/// A tick every 400 ms at least: a mission long enough to cut.
+const PACED: [&str; 2] = ["--pace-ms", "400"];
 
 fn link(ns: &str, dev: &str, state: &str) {
     let out = Command::new("ip")
@@ -121,7 +69,7 @@ fn a_short_partition_stops_the_clock_and_the_mission_completes() {
     }
     let tag = format!("s{}", std::process::id() % 10_000);
     let hosts = Hosts::new(&tag, &["arm", "rover"]);
-    let p = start(&hosts, "shortcut", "10000", &[]);
+    let p = start_cafe(&hosts, "shortcut", &PACED, &["--grace-ms", "10000"]);
     cut_the_rover(&p, &hosts, Duration::from_secs(3));
     let out = p.wait(Duration::from_secs(90));
     let sim = assert_succeeded(&out);
@@ -146,8 +94,13 @@ fn a_partition_longer_than_the_lease_rejoins_the_same_robot_process() {
     let hosts = Hosts::new(&tag, &["arm", "rover"]);
     // A one-second lease: Zenoh closes the rover's session during the cut,
     // its liveliness token goes, and the client dials again after it.
-    let lease = ["--zenoh-cfg", "transport/link/tx/lease:1000"];
-    let p = start(&hosts, "longcut", "15000", &lease);
+    let extra = [
+        "--grace-ms",
+        "15000",
+        "--zenoh-cfg",
+        "transport/link/tx/lease:1000",
+    ];
+    let p = start_cafe(&hosts, "longcut", &PACED, &extra);
     cut_the_rover(&p, &hosts, Duration::from_secs(4));
     let out = p.wait(Duration::from_secs(90));
     let sim = assert_succeeded(&out);
