@@ -423,16 +423,34 @@ impl Tree {
                 current: self.version,
             });
         }
-        let mut gone: HashSet<NodeId> = HashSet::new();
-        let mut new_ids: HashSet<NodeId> = HashSet::new();
-        // Children gained (+) or lost (-) by earlier ops of this patch, per parent slot.
+        // The tree as the earlier ops of this patch leave it, without
+        // changing it: slots removed or replaced (with everything under them),
+        // slots moved to a new parent, and children gained (+) or lost (-)
+        // per parent slot. Whether a node is still there is a walk up its
+        // (moved) parents, so a node moved out of a subtree before the subtree
+        // goes stays, and one moved into it goes with it.
+        let mut removed: HashSet<u32> = HashSet::new();
+        let mut moved: HashMap<u32, u32> = HashMap::new();
         let mut grown: HashMap<u32, isize> = HashMap::new();
-        let live = |id: NodeId, gone: &HashSet<NodeId>| -> Result<u32, PatchError> {
-            match self.index.get(&id) {
-                Some(s) if !gone.contains(&id) => Ok(*s),
-                _ => Err(PatchError::UnknownNode(id)),
+        let mut new_ids: HashSet<NodeId> = HashSet::new();
+        let parent_of = |s: u32, moved: &HashMap<u32, u32>| -> Option<u32> {
+            match moved.get(&s) {
+                Some(p) => Some(*p),
+                None => self.parent(s),
             }
         };
+        let live =
+            |id: NodeId, removed: &HashSet<u32>, moved: &HashMap<u32, u32>| -> Result<u32, PatchError> {
+                let s = *self.index.get(&id).ok_or(PatchError::UnknownNode(id))?;
+                let mut cur = Some(s);
+                while let Some(c) = cur {
+                    if removed.contains(&c) {
+                        return Err(PatchError::UnknownNode(id));
+                    }
+                    cur = parent_of(c, moved);
+                }
+                Ok(s)
+            };
         let check_new = |sub: &Subtree, new_ids: &mut HashSet<NodeId>| -> Result<(), PatchError> {
             let mut ids = Vec::new();
             sub.ids(&mut ids);
@@ -443,27 +461,29 @@ impl Tree {
             }
             Ok(())
         };
+        let len_of = |s: u32, grown: &HashMap<u32, isize>| -> u32 {
+            (self.slots[s as usize].children.len() as isize + grown.get(&s).copied().unwrap_or(0)) as u32
+        };
         for op in &patch.ops {
             match op {
                 PatchOp::Replace { target, subtree } => {
-                    let s = live(*target, &gone)?;
+                    let s = live(*target, &removed, &moved)?;
                     if s == Self::ROOT_SLOT {
                         return Err(PatchError::RootImmutable);
                     }
                     check_new(subtree, &mut new_ids)?;
-                    self.collect_ids(s, &mut gone);
+                    removed.insert(s);
                 }
                 PatchOp::Insert {
                     parent,
                     index,
                     subtree,
                 } => {
-                    let s = live(*parent, &gone)?;
-                    let p = &self.slots[s as usize];
-                    if !p.kind.is_composite() {
+                    let s = live(*parent, &removed, &moved)?;
+                    if !self.slots[s as usize].kind.is_composite() {
                         return Err(PatchError::NotComposite(*parent));
                     }
-                    let len = (p.children.len() as isize + grown.get(&s).copied().unwrap_or(0)) as u32;
+                    let len = len_of(s, &grown);
                     if *index > len {
                         return Err(PatchError::IndexOutOfRange {
                             parent: *parent,
@@ -475,34 +495,37 @@ impl Tree {
                     *grown.entry(s).or_insert(0) += 1;
                 }
                 PatchOp::Remove { target } => {
-                    let s = live(*target, &gone)?;
+                    let s = live(*target, &removed, &moved)?;
                     if s == Self::ROOT_SLOT {
                         return Err(PatchError::RootImmutable);
                     }
-                    self.collect_ids(s, &mut gone);
-                    *grown.entry(self.slots[s as usize].parent).or_insert(0) -= 1;
+                    let old = parent_of(s, &moved).expect("a non-root node has a parent");
+                    *grown.entry(old).or_insert(0) -= 1;
+                    removed.insert(s);
                 }
                 PatchOp::Move {
                     target,
                     parent,
                     index,
                 } => {
-                    let s = live(*target, &gone)?;
-                    let p = live(*parent, &gone)?;
+                    let s = live(*target, &removed, &moved)?;
+                    let p = live(*parent, &removed, &moved)?;
                     if s == Self::ROOT_SLOT {
                         return Err(PatchError::RootImmutable);
                     }
                     if !self.slots[p as usize].kind.is_composite() {
                         return Err(PatchError::NotComposite(*parent));
                     }
-                    let mut inside = HashSet::new();
-                    self.collect_ids(s, &mut inside);
-                    if inside.contains(parent) {
-                        return Err(PatchError::MoveIntoItself(*target));
+                    let mut up = Some(p);
+                    while let Some(u) = up {
+                        if u == s {
+                            return Err(PatchError::MoveIntoItself(*target));
+                        }
+                        up = parent_of(u, &moved);
                     }
-                    *grown.entry(self.slots[s as usize].parent).or_insert(0) -= 1;
-                    let len = (self.slots[p as usize].children.len() as isize
-                        + grown.get(&p).copied().unwrap_or(0)) as u32;
+                    let old = parent_of(s, &moved).expect("a non-root node has a parent");
+                    *grown.entry(old).or_insert(0) -= 1;
+                    let len = len_of(p, &grown);
                     if *index > len {
                         return Err(PatchError::IndexOutOfRange {
                             parent: *parent,
@@ -511,18 +534,11 @@ impl Tree {
                         });
                     }
                     *grown.entry(p).or_insert(0) += 1;
+                    moved.insert(s, p);
                 }
             }
         }
         Ok(())
-    }
-
-    fn collect_ids(&self, s: u32, out: &mut HashSet<NodeId>) {
-        let n = &self.slots[s as usize];
-        out.insert(n.id);
-        for c in &n.children {
-            self.collect_ids(*c, out);
-        }
     }
 
     /// Applies a patch atomically: on any error nothing changes. Applying a patch

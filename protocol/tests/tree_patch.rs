@@ -197,3 +197,91 @@ fn id_allocators_do_not_collide() {
     assert_ne!(a, NodeId::ROOT);
     assert_eq!(b.to_string(), "r0.0");
 }
+
+/// Root -> [a: Sequence -> [x], b: Sequence].
+fn tree_with_two_sequences() -> Tree {
+    let seq = |id| Subtree::leaf(NodeId(id), NodeKind::Sequence);
+    let mut a = seq(30);
+    a.children.push(cond(32, 1));
+    let mut t = Tree::new();
+    t.apply(&patch(
+        1,
+        0,
+        vec![
+            PatchOp::Insert {
+                parent: NodeId::ROOT,
+                index: 0,
+                subtree: a,
+            },
+            PatchOp::Insert {
+                parent: NodeId::ROOT,
+                index: 1,
+                subtree: seq(31),
+            },
+        ],
+    ))
+    .unwrap();
+    t
+}
+
+/// Found by `cargo fuzz run apply_patch`: the ops of one patch see the moves
+/// of the ops before them (a node moved into a subtree goes with it, one
+/// moved out stays, child counts follow the move); before, such a patch
+/// passed the check and panicked while being applied.
+#[test]
+fn ops_after_a_move_see_the_moved_tree() {
+    let mv = |target, parent, index| PatchOp::Move {
+        target: NodeId(target),
+        parent: NodeId(parent),
+        index,
+    };
+    let rm = |target| PatchOp::Remove {
+        target: NodeId(target),
+    };
+    let refused = |ops: Vec<PatchOp>, want: PatchError| {
+        let mut t = tree_with_two_sequences();
+        let before = t.snapshot();
+        assert_eq!(t.apply(&patch(2, 1, ops)).unwrap_err(), want);
+        assert_eq!(t.snapshot(), before, "refused whole");
+    };
+    // x moved into b, b removed: x went with it.
+    refused(
+        vec![mv(32, 31, 0), rm(31), rm(32)],
+        PatchError::UnknownNode(NodeId(32)),
+    );
+    // A node moved into itself.
+    refused(
+        vec![mv(32, 31, 0), mv(30, 30, 0)],
+        PatchError::MoveIntoItself(NodeId(30)),
+    );
+    // a gave x to b: it has no child left, so no index 1.
+    refused(
+        vec![
+            mv(32, 31, 0),
+            PatchOp::Insert {
+                parent: NodeId(30),
+                index: 1,
+                subtree: cond(40, 3),
+            },
+        ],
+        PatchError::IndexOutOfRange {
+            parent: NodeId(30),
+            index: 1,
+            len: 0,
+        },
+    );
+    // b moved under a, then a moved under b: a cycle.
+    refused(
+        vec![mv(31, 30, 0), mv(30, 31, 0)],
+        PatchError::MoveIntoItself(NodeId(30)),
+    );
+    // Moved out before its old subtree goes: it stays, and is applied.
+    let mut t = tree_with_two_sequences();
+    t.apply(&patch(
+        2,
+        1,
+        vec![mv(32, 31, 0), rm(30), mv(32, NodeId::ROOT.0, 1)],
+    ))
+    .unwrap();
+    assert_eq!(ids(&t), vec![0, 31, 32]);
+}
