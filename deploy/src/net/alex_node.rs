@@ -28,6 +28,8 @@ struct Inbox {
     sim_seen: bool,
     sim_gone_since: Option<Instant>,
     absent: Vec<bool>,
+    /// The tick of the newest roster.
+    roster_tick: Option<u64>,
     /// Tree queries answered, per robot (since the last `take_served`).
     served: Vec<bool>,
     names: Vec<String>,
@@ -74,6 +76,7 @@ impl Inbox {
             sim_seen: false,
             sim_gone_since: None,
             absent: vec![false; n],
+            roster_tick: None,
             served: vec![false; n],
             names: d.robots.iter().map(|r| r.name.clone()).collect(),
             journal,
@@ -136,9 +139,13 @@ impl Inbox {
             tokio::select! {
                 inc = self.rx.recv() => {
                     let inc = inc.ok_or_else(|| anyhow!("the Zenoh session closed while waiting for {}", what()))?;
+                    // The newest roster says who is absent (an older one
+                    // replayed late must not make Alex skip a robot now).
                     if let Message::Roster(r) = &inc.msg
                         && inc.key == bus.keys.sim_roster()
+                        && self.roster_tick.is_none_or(|t| r.tick >= t)
                     {
+                        self.roster_tick = Some(r.tick);
                         for (i, a) in self.absent.iter_mut().enumerate() {
                             *a = r.absent.iter().any(|x| x.index() == i);
                         }
