@@ -346,19 +346,20 @@ async fn lockstep(
                         _ => {}
                     }
                 }
-                _ = tokio::time::sleep_until(next_note) => {
+                // One timer for both: the note each second, and the deadline.
+                _ = tokio::time::sleep_until(next_note.min(deadline)) => {
+                    if Instant::now() >= deadline {
+                        if roll.alex_gone_since.is_some() {
+                            bail!("tick {tick}: Alex has been gone for {:?} (no liveliness token); waited for {}", bus.grace, awaited());
+                        }
+                        bail!("timed out waiting for tick {tick}: nothing yet on {}", awaited());
+                    }
                     println!(
                         "sim: tick {tick}: the clock has waited {:.1} s for {} (it stops until they come)",
                         tick_start.elapsed().as_secs_f64(),
                         awaited()
                     );
                     next_note += STALL_NOTE;
-                }
-                _ = tokio::time::sleep_until(deadline) => {
-                    if roll.alex_gone_since.is_some() {
-                        bail!("tick {tick}: Alex has been gone for {:?} (no liveliness token); waited for {}", bus.grace, awaited());
-                    }
-                    bail!("timed out waiting for tick {tick}: nothing yet on {}", awaited());
                 }
             }
         }
@@ -381,7 +382,11 @@ async fn lockstep(
         for e in sim.end_tick() {
             emit_sim(e, tick, print);
         }
-        tokio::time::sleep_until(tick_start + pace).await;
+        // Only a pace that has not passed yet sleeps: the timer would cost
+        // up to a millisecond of its resolution even for a past instant.
+        if tick_start.elapsed() < pace {
+            tokio::time::sleep_until(tick_start + pace).await;
+        }
     }
 }
 
