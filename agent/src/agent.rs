@@ -45,6 +45,9 @@ pub struct Agent<A: RobotAdapter> {
     /// the tree knows every id it applied; these are acknowledged again,
     /// not applied twice.
     duplicate_patches: u64,
+    /// Patches whose application halted a running action: a copy's ack says
+    /// so again, so that the sim still waits for the halt.
+    halting: HashSet<hbt_protocol::PatchId>,
 }
 
 impl<A: RobotAdapter> Agent<A> {
@@ -63,6 +66,7 @@ impl<A: RobotAdapter> Agent<A> {
             held_for: 0,
             last_trace: Vec::new(),
             duplicate_patches: 0,
+            halting: HashSet::new(),
         }
     }
 
@@ -163,7 +167,7 @@ impl<A: RobotAdapter> Agent<A> {
                 robot: self.robot,
                 patch: msg.patch.id,
                 result: Ok(self.tree.version()),
-                halted: false,
+                halted: self.halting.contains(&msg.patch.id),
                 snapshot: None,
             };
         }
@@ -176,6 +180,9 @@ impl<A: RobotAdapter> Agent<A> {
             }
             let applied = self.tree.apply(&msg.patch)?;
             halted = self.engine.forget(&applied.removed, &mut self.adapter);
+            if halted {
+                self.halting.insert(msg.patch.id);
+            }
             self.helped.retain(|id| !applied.removed.contains(id));
             Ok(applied.version)
         })();

@@ -458,6 +458,9 @@ enum Command {
         /// same, with a line per adapter call on stderr: the worked example).
         #[arg(long, default_value = "sim")]
         adapter: String,
+        /// Fault injection for tests: do not send the first N acks.
+        #[arg(long, default_value_t = 0, hide = true)]
+        drop_acks: u32,
         #[command(flatten)]
         role: RoleArgs,
     },
@@ -600,6 +603,7 @@ fn main() -> ExitCode {
         Command::Agent {
             robot,
             adapter,
+            drop_acks,
             role: a,
         } => {
             let adapter = match adapter.as_str() {
@@ -627,7 +631,8 @@ fn main() -> ExitCode {
             let name = robot.clone();
             role(&rt, &a, &robot, move |bus, scn, print| {
                 Box::pin(async move {
-                    hbt::net::run_agent(bus, scn, &name, adapter, print)
+                    let opts = hbt::net::AgentOptions { adapter, drop_acks };
+                    hbt::net::run_agent(bus, scn, &name, &opts, print)
                         .await
                         .map(|_| true)
                 })
@@ -658,6 +663,8 @@ fn role(
     ) -> RoleFuture<'a>,
 ) -> anyhow::Result<bool> {
     let scn = load(&a.scenario).map_err(|_| anyhow::anyhow!("cannot load {}", a.scenario))?;
+    // Zenoh's own log on stderr when RUST_LOG asks for it (e.g. RUST_LOG=zenoh=debug).
+    zenoh::try_init_log_from_env();
     if a.stdin_lifeline {
         std::thread::spawn(|| {
             let _ = std::io::copy(&mut std::io::stdin(), &mut std::io::sink());

@@ -41,6 +41,8 @@ struct Mission {
     name: String,
     endpoint: String,
     grace_ms: u64,
+    /// Given to every role (e.g. `--realtime`).
+    extra: Vec<String>,
 }
 
 impl Mission {
@@ -50,6 +52,7 @@ impl Mission {
             name: name.to_string(),
             endpoint: format!("tcp/127.0.0.1:{}", free_port()),
             grace_ms,
+            extra: Vec::new(),
         }
     }
 
@@ -65,6 +68,7 @@ impl Mission {
         ]
         .iter()
         .map(|s| s.to_string())
+        .chain(self.extra.iter().cloned())
         .collect()
     }
 
@@ -155,11 +159,12 @@ fn by_label<'a>(out: &'a [hbt_tests::Finished], label: &str) -> &'a hbt_tests::F
     out.iter().find(|f| f.label == label).unwrap()
 }
 
-#[test]
-fn a_dead_helper_is_lost_and_another_robot_takes_over() {
-    let (_dir, file) = write_variant(TWO_ROVERS);
-    let m = Mission::new(file.to_str().unwrap(), "helperdies", 1000);
-    let mut p = m.start(300, &["arm", "rover", "rover2"]);
+/// Runs the café with two rovers, kills the one Alex gave the bottle to,
+/// and checks that the sim called it lost, the work went to the other rover
+/// after that, and the mission succeeded. Returns the dead helper's name and
+/// every process's output.
+fn the_other_rover_takes_over(m: &Mission, pace_ms: u64) -> (String, Vec<hbt_tests::Finished>) {
+    let mut p = m.start(pace_ms, &["arm", "rover", "rover2"]);
     let helper = delegated_helper(&p);
     p.kill(&helper);
     let other = if helper == "rover" { "rover2" } else { "rover" };
@@ -167,35 +172,46 @@ fn a_dead_helper_is_lost_and_another_robot_takes_over() {
     let sim = succeeded(&out);
     assert!(
         sim.stdout
-            .contains(&format!("{helper}'s liveliness token is gone"))
-            && sim
-                .stdout
-                .contains(&format!("{helper} has been gone for 1s: lost")),
+            .contains(&format!("{helper} has been gone for 1s: lost")),
         "{}",
         sim.stdout
-    );
-    let alex = by_label(&out, "alex");
-    assert!(
-        alex.stdout.contains(&format!(
-            "alex: {helper} is lost; on(bottle, counter) back to the failure queue"
-        )),
-        "{}",
-        alex.stdout
-    );
-    let after_loss = alex.stdout.split(" is lost; ").nth(1).unwrap();
-    assert!(
-        after_loss.contains(&format!("delegated on(bottle, counter) from arm to {other}")),
-        "the work went to {other} after the loss: {}",
-        alex.stdout
     );
     assert!(
         sim.stdout.contains("sim: done arm.PutOn(bottle, counter_spot)"),
         "{}",
         sim.stdout
     );
+    let alex = by_label(&out, "alex");
+    let after_loss = alex
+        .stdout
+        .split(&format!(
+            "alex: {helper} is lost; on(bottle, counter) back to the failure queue"
+        ))
+        .nth(1)
+        .unwrap_or_else(|| panic!("{}", alex.stdout));
+    assert!(
+        after_loss.contains(&format!("delegated on(bottle, counter) from arm to {other}")),
+        "the work went to {other} after the loss: {}",
+        alex.stdout
+    );
     for f in out.iter().filter(|f| f.label != helper) {
         assert_eq!(f.code, Some(0), "{}: {}", f.label, f.stderr);
     }
+    (helper, out)
+}
+
+#[test]
+fn a_dead_helper_is_lost_and_another_robot_takes_over() {
+    let (_dir, file) = write_variant(TWO_ROVERS);
+    let m = Mission::new(file.to_str().unwrap(), "helperdies", 1000);
+    let (helper, out) = the_other_rover_takes_over(&m, 300);
+    let sim = by_label(&out, "sim");
+    assert!(
+        sim.stdout
+            .contains(&format!("{helper}'s liveliness token is gone")),
+        "{}",
+        sim.stdout
+    );
 }
 
 #[test]
@@ -262,9 +278,7 @@ fn a_restarted_robot_fetches_its_tree_and_the_mission_completes() {
         "{}",
         sim.stdout
     );
-    for f in &out {
-        assert!(!f.stdout.contains("patch refused"), "{}: {}", f.label, f.stdout);
-    }
+    assert_no_patch_refused(&out);
 }
 
 #[test]
@@ -291,6 +305,26 @@ fn a_dead_sim_is_noticed_within_the_grace_period() {
     }
 }
 
+/// The café's actions, run in process without faults: what a faulted run
+/// must do too, at the same ticks.
+fn reference_actions() -> Vec<String> {
+    let out = std::process::Command::new(hbt_tests::hbt_binary())
+        .args(["run", "cafe", "--in-process"])
+        .output()
+        .unwrap();
+    assert!(out.status.success());
+    let lines = action_lines(&String::from_utf8_lossy(&out.stdout));
+    assert!(lines.len() >= 8, "{lines:?}");
+    lines
+}
+
+/// No patch was refused anywhere: none lost (stale), none applied twice.
+fn assert_no_patch_refused(out: &[hbt_tests::Finished]) {
+    for f in out {
+        assert!(!f.stdout.contains("patch refused"), "{}: {}", f.label, f.stdout);
+    }
+}
+
 /// The sim's start and done lines, without the tick numbers' context.
 fn action_lines(out: &str) -> Vec<String> {
     out.lines()
@@ -301,13 +335,7 @@ fn action_lines(out: &str) -> Vec<String> {
 
 #[test]
 fn a_restarted_alex_recovers_from_its_journal_and_the_mission_ends_as_it_would_have() {
-    let reference = std::process::Command::new(hbt_tests::hbt_binary())
-        .args(["run", "cafe", "--in-process"])
-        .output()
-        .unwrap();
-    assert!(reference.status.success());
-    let reference = action_lines(&String::from_utf8_lossy(&reference.stdout));
-    assert!(reference.len() >= 8, "{reference:?}");
+    let reference = reference_actions();
 
     let state = tempfile::tempdir().unwrap();
     let state_dir = state.path().to_str().unwrap();
@@ -343,9 +371,7 @@ fn a_restarted_alex_recovers_from_its_journal_and_the_mission_ends_as_it_would_h
         reference,
         "the same actions at the same ticks"
     );
-    for f in &out {
-        assert!(!f.stdout.contains("patch refused"), "{}: {}", f.label, f.stdout);
-    }
+    assert_no_patch_refused(&out);
 }
 
 /// Subscribes to every key of `mission` and publishes each message seen a
@@ -391,11 +417,7 @@ async fn replay_everything(endpoint: &str, mission: &str, limit: usize) -> usize
 
 #[test]
 fn replayed_and_duplicate_messages_on_every_key_are_counted_and_dropped() {
-    let reference = std::process::Command::new(hbt_tests::hbt_binary())
-        .args(["run", "cafe", "--in-process"])
-        .output()
-        .unwrap();
-    let reference = action_lines(&String::from_utf8_lossy(&reference.stdout));
+    let reference = reference_actions();
     let m = Mission::new(&cafe(), "replayed", 1000);
     let p = m.start(100, &["arm", "rover"]);
     let rt = tokio::runtime::Runtime::new().unwrap();
@@ -442,7 +464,52 @@ fn replayed_and_duplicate_messages_on_every_key_are_counted_and_dropped() {
         agents.contains("came again: acknowledged, not applied twice"),
         "{agents}"
     );
-    for f in &out {
-        assert!(!f.stdout.contains("patch refused"), "{}: {}", f.label, f.stdout);
-    }
+    assert_no_patch_refused(&out);
+}
+
+#[test]
+fn late_acks_are_sent_again_and_the_copies_acknowledged_not_applied_twice() {
+    let reference = reference_actions();
+    let m = Mission::new(&cafe(), "lateacks", 1000);
+    let mut p = Processes::new();
+    m.sim(&mut p, 0);
+    m.role(&mut p, "alex", &["coordinator"]);
+    // The arm's first two acks are lost on the way.
+    m.role(&mut p, "arm", &["agent", "--robot", "arm", "--drop-acks", "2"]);
+    m.agent(&mut p, "rover", "rover");
+    let out = p.wait(Duration::from_secs(60));
+    let sim = succeeded(&out);
+    let arm = by_label(&out, "arm");
+    assert_eq!(arm.stdout.matches("(--drop-acks)").count(), 2, "{}", arm.stdout);
+    assert!(
+        arm.stdout.contains("came again: acknowledged, not applied twice"),
+        "{}",
+        arm.stdout
+    );
+    let alex = by_label(&out, "alex");
+    assert!(
+        alex.stdout.contains("acks are late: sending those patches again"),
+        "{}",
+        alex.stdout
+    );
+    assert_eq!(
+        action_lines(&sim.stdout),
+        reference,
+        "the same actions at the same ticks"
+    );
+    assert_no_patch_refused(&out);
+}
+
+#[test]
+fn free_running_a_dead_helper_is_lost_and_another_robot_takes_over() {
+    let (_dir, file) = write_variant(TWO_ROVERS);
+    let mut m = Mission::new(file.to_str().unwrap(), "freerunning", 1000);
+    m.extra = ["--realtime", "--tick-ms", "150"].map(String::from).to_vec();
+    let (_, out) = the_other_rover_takes_over(&m, 0);
+    let sim = by_label(&out, "sim");
+    assert!(
+        !sim.stdout.contains("the clock waits for"),
+        "a free-running clock does not wait: {}",
+        sim.stdout
+    );
 }

@@ -187,6 +187,11 @@ fn by_label<'a>(out: &'a [Finished], label: &str) -> &'a Finished {
 }
 
 fn assert_succeeded(out: &[Finished]) {
+    if out.iter().any(|f| f.code != Some(0)) {
+        for f in out {
+            eprintln!("=== {} {:?}\n{}\n{}", f.label, f.code, f.stdout, f.stderr);
+        }
+    }
     for f in out {
         assert_eq!(f.code, Some(0), "{}: {}\n{}", f.label, f.stdout, f.stderr);
     }
@@ -351,8 +356,28 @@ fn one_robots_credentials_cannot_patch_another_or_speak_for_alex_or_the_sim() {
             }))
             .unwrap()
         };
+        // A tick far ahead: delivered, the rover would take every real tick
+        // after it for an old one.
+        let scn = hbt::builtin::load("cafe").unwrap();
+        let rover = scn.domain.robot("rover").unwrap();
+        let far_tick = encode(&Message::Tick(hbt_protocol::message::TickMsg {
+            tick: 1000,
+            observation: hbt_protocol::message::Observation {
+                robot: rover,
+                tick: 1000,
+                visible: vec![],
+                atoms: vec![],
+            },
+            statuses: vec![],
+            protect: vec![],
+        }))
+        .unwrap();
         // Every forgery, many times over while the mission runs.
         for round in 0..20u64 {
+            mallory
+                .put(k("robot/rover/tick"), far_tick.clone())
+                .await
+                .unwrap();
             for tick in 0..10 {
                 mallory.put(k("robot/rover/patch"), patch.clone()).await.unwrap();
                 mallory.put(k("alex/done"), done(tick)).await.unwrap();

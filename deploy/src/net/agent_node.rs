@@ -21,21 +21,31 @@ pub enum AdapterKind {
     Logging,
 }
 
+/// How an agent process runs.
+#[derive(Clone, Debug, Default)]
+pub struct AgentOptions {
+    pub adapter: AdapterKind,
+    /// Fault injection for tests: the first this many acks are not sent
+    /// (as if lost on the way), so that Alex's resend is exercised.
+    pub drop_acks: u32,
+}
+
 /// Runs the robot until the sim announces the end of the mission; then
 /// publishes its final tree.
 pub async fn run_agent(
     bus: &mut Bus,
     scn: Arc<Scenario>,
     robot_name: &str,
-    adapter: AdapterKind,
+    opts: &AgentOptions,
     print: &mut dyn FnMut(&Event),
 ) -> anyhow::Result<()> {
-    match adapter {
-        AdapterKind::Sim => run_agent_with(bus, scn, robot_name, SimAdapter::new, print).await,
+    let drop_acks = opts.drop_acks;
+    match opts.adapter {
+        AdapterKind::Sim => run_agent_with(bus, scn, robot_name, SimAdapter::new, drop_acks, print).await,
         AdapterKind::Logging => {
             let d = scn.domain.clone();
             let make = |r| LoggingAdapter::new(SimAdapter::new(r), robot_name, d.clone());
-            run_agent_with(bus, scn, robot_name, make, print).await
+            run_agent_with(bus, scn, robot_name, make, drop_acks, print).await
         }
     }
 }
@@ -45,6 +55,7 @@ async fn run_agent_with<A: RobotAdapter + SimCommands>(
     scn: Arc<Scenario>,
     robot_name: &str,
     make_adapter: impl Fn(hbt_protocol::RobotIdx) -> A,
+    mut drop_acks: u32,
     print: &mut dyn FnMut(&Event),
 ) -> anyhow::Result<()> {
     let d = scn.domain.clone();
@@ -200,6 +211,14 @@ async fn run_agent_with<A: RobotAdapter + SimCommands>(
                     };
                     bus.put(&cmd_key, &Message::Commands(batch)).await?;
                 }
+                if drop_acks > 0 {
+                    drop_acks -= 1;
+                    println!(
+                        "{robot_name}: not sending the ack of patch {} (--drop-acks)",
+                        p.patch.id
+                    );
+                    continue;
+                }
                 bus.put(&ack_key, &Message::Ack(ack)).await?;
             }
             (Message::End(_), _) if inc.key == bus.keys.sim_end() => {
@@ -220,26 +239,36 @@ async fn run_agent_with<A: RobotAdapter + SimCommands>(
     }
 }
 
-/// Asks Alex for this robot's tree (the `robot/<name>/tree` queryable).
+/// Asks Alex for this robot's tree (the `robot/<name>/tree` queryable),
+/// again each second until the timeout: a query or its answer can be lost
+/// when a link drops and comes back.
 async fn fetch_tree(bus: &Bus, key: &str, robot: hbt_protocol::RobotIdx) -> anyhow::Result<TreeState> {
-    let replies = bus
-        .session
-        .get(key)
-        .timeout(bus.timeout)
-        .await
-        .map_err(|e| anyhow!("querying {key}: {e}"))?;
-    while let Ok(reply) = replies.recv_async().await {
-        match reply.result() {
-            Ok(sample) => match decode(&sample.payload().to_bytes()) {
-                Ok(Message::TreeState(t)) if t.robot == robot => return Ok(t),
-                Ok(other) => eprintln!("dropped an answer on {key} that is no tree of this robot: {other:?}"),
-                Err(e) => eprintln!("dropped an answer on {key}: {e}"),
-            },
-            Err(e) => eprintln!("an error answer on {key}: {e:?}"),
+    const ASK_EVERY: std::time::Duration = std::time::Duration::from_secs(1);
+    let deadline = Instant::now() + bus.timeout;
+    loop {
+        let replies = bus
+            .session
+            .get(key)
+            .timeout(ASK_EVERY.min(bus.timeout))
+            .await
+            .map_err(|e| anyhow!("querying {key}: {e}"))?;
+        while let Ok(reply) = replies.recv_async().await {
+            match reply.result() {
+                Ok(sample) => match decode(&sample.payload().to_bytes()) {
+                    Ok(Message::TreeState(t)) if t.robot == robot => return Ok(t),
+                    Ok(other) => {
+                        eprintln!("dropped an answer on {key} that is no tree of this robot: {other:?}")
+                    }
+                    Err(e) => eprintln!("dropped an answer on {key}: {e}"),
+                },
+                Err(e) => eprintln!("an error answer on {key}: {e:?}"),
+            }
+        }
+        if Instant::now() >= deadline {
+            return Err(anyhow!(
+                "Alex did not answer the tree query on {key} within {:?} (is `hbt coordinator` running?)",
+                bus.timeout
+            ));
         }
     }
-    Err(anyhow!(
-        "Alex did not answer the tree query on {key} within {:?} (is `hbt coordinator` running?)",
-        bus.timeout
-    ))
 }

@@ -30,6 +30,8 @@ struct Inbox {
     absent: Vec<bool>,
     /// The tick of the newest roster.
     roster_tick: Option<u64>,
+    /// Alex's last answer to the sim, sent again if the sim comes back.
+    last_done: Option<Message>,
     /// Tree queries answered, per robot (since the last `take_served`).
     served: Vec<bool>,
     names: Vec<String>,
@@ -77,6 +79,7 @@ impl Inbox {
             sim_gone_since: None,
             absent: vec![false; n],
             roster_tick: None,
+            last_done: None,
             served: vec![false; n],
             names: d.robots.iter().map(|r| r.name.clone()).collect(),
             journal,
@@ -162,7 +165,11 @@ impl Inbox {
                         if p.up {
                             self.sim_seen = true;
                             if self.sim_gone_since.take().is_some() {
-                                println!("alex: the sim is back");
+                                // The link may have dropped our last answer.
+                                println!("alex: the sim is back: sending it our last answer again");
+                                if let Some(done) = &self.last_done {
+                                    bus.put(&bus.keys.alex("done"), done).await?;
+                                }
                             }
                         } else if self.sim_seen && self.sim_gone_since.is_none() {
                             println!("alex: the sim's liveliness token is gone; waiting up to {:?} for it", bus.grace);
@@ -394,8 +401,9 @@ pub async fn run_alex(
             Step::Answered(done) => done,
         };
         inbox.record(Entry::Done(done.clone()))?;
-        bus.put(&bus.keys.alex("done"), &Message::AlexDone(done.clone()))
-            .await?;
+        let answer = Message::AlexDone(done.clone());
+        bus.put(&bus.keys.alex("done"), &answer).await?;
+        inbox.last_done = Some(answer);
         if done.tick.is_some() {
             last_tick = done.tick;
         }
@@ -669,19 +677,7 @@ async fn free_running(
             {
                 alex.on_report(r);
                 let result = alex.end_tick();
-                emit_decisions(alex, r.tick, print);
-                match result {
-                    Ok(patches) => publish(bus, &names, &patches).await?,
-                    Err(f) => {
-                        let done = AlexDone {
-                            tick: Some(r.tick),
-                            failure: Some(f.reason),
-                            halts: vec![],
-                            protect: vec![],
-                        };
-                        bus.put(&bus.keys.alex("done"), &Message::AlexDone(done)).await?;
-                    }
-                }
+                answer_now(bus, alex, &names, r.tick, result, print).await?;
             }
             Message::Ack(a)
                 if bus.keys.robot_of(&inc.key) == names.get(a.robot.index()).map(String::as_str) =>
@@ -693,8 +689,48 @@ async fn free_running(
                 }
             }
             Message::End(_) if inc.key == bus.keys.sim_end() => return summarize(bus, alex).await,
-            Message::Roster(_) | Message::Join(_) => {}
+            Message::Roster(r) if inc.key == bus.keys.sim_roster() && !r.lost.is_empty() => {
+                // A lost robot's work goes to the others now.
+                let result = match take_roster(alex, r) {
+                    Some(reason) => Err(hbt_coordinator::MissionFailure { reason }),
+                    None => alex.end_tick(),
+                };
+                answer_now(bus, alex, &names, r.tick, result, print).await?;
+            }
+            Message::Join(j)
+                if bus.keys.robot_of(&inc.key) == names.get(j.robot.index()).map(String::as_str) =>
+            {
+                if inbox.new_join(j) {
+                    alex.on_join(j);
+                }
+            }
+            Message::Roster(_) => {}
             _ => bus.reject(&inc, "not expected by Alex"),
+        }
+    }
+}
+
+/// Free-running: sends the patches of Alex's answer at once, or tells the
+/// sim why the mission cannot go on.
+async fn answer_now(
+    bus: &Bus,
+    alex: &mut Alex,
+    names: &[String],
+    tick: u64,
+    result: Result<Vec<PatchMsg>, hbt_coordinator::MissionFailure>,
+    print: &mut dyn FnMut(&Event),
+) -> anyhow::Result<()> {
+    emit_decisions(alex, tick, print);
+    match result {
+        Ok(patches) => publish(bus, names, &patches).await,
+        Err(f) => {
+            let done = AlexDone {
+                tick: Some(tick),
+                failure: Some(f.reason),
+                halts: vec![],
+                protect: vec![],
+            };
+            bus.put(&bus.keys.alex("done"), &Message::AlexDone(done)).await
         }
     }
 }

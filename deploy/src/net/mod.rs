@@ -19,7 +19,7 @@ mod recorder;
 pub mod secure;
 mod sim_node;
 
-pub use agent_node::{AdapterKind, run_agent};
+pub use agent_node::{AdapterKind, AgentOptions, run_agent};
 pub use alex_node::{AlexOptions, run_alex};
 pub use bus::{Bus, Incoming, NetOptions, Presence};
 pub use launcher::{LaunchOptions, run_distributed};

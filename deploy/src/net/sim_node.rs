@@ -256,7 +256,7 @@ async fn lockstep(
                 format!("the tick bound ({max_ticks}) was reached before the goal held"),
             ));
         }
-        let lost = at_tick_boundary(bus, &mut roll, sim, &mut presence, print).await?;
+        let lost = at_tick_boundary(bus, &mut roll, sim, &mut presence, realtime.is_none(), print).await?;
         let roster = Roster {
             tick,
             absent: roll.absent_list(),
@@ -270,7 +270,7 @@ async fn lockstep(
             }
         }
         if let Some(period) = realtime {
-            if let Some(f) = free_running_tick(bus, &d, &mut rx, sim, tick, period, print).await {
+            if let Some(f) = free_running_tick(bus, &d, &mut rx, sim, &roll.absent, period, print).await {
                 return Ok((false, f));
             }
             for e in sim.end_tick() {
@@ -393,14 +393,16 @@ async fn lockstep(
 /// How often a stalled clock says what it waits for.
 const STALL_NOTE: Duration = Duration::from_secs(1);
 
-/// Between two ticks: takes the presence changes, waits (up to the grace
-/// period, the clock stopped) for robots that went to come back, joins again
-/// those that came back, and returns those newly lost.
+/// Between two ticks: takes the presence changes, waits (in lock-step, up
+/// to the grace period, the clock stopped; free-running, not at all) for
+/// robots that went to come back, joins again those that came back, and
+/// returns those newly lost.
 async fn at_tick_boundary(
     bus: &Bus,
     roll: &mut Roll,
     sim: &mut Sim,
     presence: &mut tokio::sync::mpsc::UnboundedReceiver<Presence>,
+    wait: bool,
     print: &mut dyn FnMut(&Event),
 ) -> anyhow::Result<Vec<RobotIdx>> {
     while let Ok(p) = presence.try_recv() {
@@ -409,6 +411,9 @@ async fn at_tick_boundary(
     let tick = sim.tick();
     let mut said = false;
     loop {
+        if !wait {
+            break;
+        }
         let awaited = roll.awaited(bus.grace);
         let Some(until) = awaited.iter().map(|(_, t)| *t).min() else {
             break;
@@ -433,7 +438,12 @@ async fn at_tick_boundary(
         }
     }
     let mut lost = Vec::new();
-    for (r, _) in roll.awaited(bus.grace) {
+    let now = Instant::now();
+    for (r, _) in roll
+        .awaited(bus.grace)
+        .into_iter()
+        .filter(|(_, until)| *until <= now)
+    {
         roll.lost[r] = true;
         lost.push(RobotIdx(r as u16));
         println!(
@@ -467,13 +477,19 @@ async fn free_running_tick(
     d: &hbt_protocol::Domain,
     rx: &mut tokio::sync::mpsc::UnboundedReceiver<super::Incoming>,
     sim: &mut Sim,
-    tick: u64,
+    absent: &[bool],
     period: std::time::Duration,
     print: &mut dyn FnMut(&Event),
 ) -> Option<String> {
+    let tick = sim.tick();
     let deadline = tokio::time::Instant::now() + period;
     while let Ok(Some(inc)) = tokio::time::timeout_at(deadline, rx.recv()).await {
         match &inc.msg {
+            Message::Commands(c) if key_robot_is(bus, &inc.key, d, c.robot) && absent[c.robot.index()] => bus
+                .reject(
+                    &inc,
+                    "commands from a robot that is gone (its action was stopped)",
+                ),
             Message::Commands(c) if key_robot_is(bus, &inc.key, d, c.robot) => {
                 for cmd in c.cmds.iter().cloned() {
                     for e in sim.on_command(cmd) {
