@@ -388,6 +388,22 @@ fn one_robots_credentials_cannot_patch_another_or_speak_for_alex_or_the_sim() {
             }
             tokio::time::sleep(Duration::from_millis(50)).await;
         }
+        // Asking for the rover's tree: the query goes nowhere (no answer).
+        let answers = mallory
+            .get(k("robot/rover/tree"))
+            .timeout(Duration::from_secs(1))
+            .await
+            .unwrap();
+        let mut answered = 0;
+        while let Ok(reply) = answers.recv_async().await {
+            if reply.result().is_ok() {
+                answered += 1;
+            }
+        }
+        assert_eq!(
+            answered, 0,
+            "arm's credentials get no answer for the rover's tree"
+        );
         // Alex's credentials may patch the rover: the rover itself refuses
         // an action that is not its own (defence in depth).
         alex.put(k("robot/rover/patch"), patch.clone()).await.unwrap();
