@@ -461,6 +461,9 @@ enum Command {
         /// Fault injection for tests: do not send the first N acks.
         #[arg(long, default_value_t = 0, hide = true)]
         drop_acks: u32,
+        /// Fault injection for tests: exit when the sim's join arrives.
+        #[arg(long, hide = true)]
+        crash_on_join: bool,
         #[command(flatten)]
         role: RoleArgs,
     },
@@ -604,6 +607,7 @@ fn main() -> ExitCode {
             robot,
             adapter,
             drop_acks,
+            crash_on_join,
             role: a,
         } => {
             let adapter = match adapter.as_str() {
@@ -631,7 +635,11 @@ fn main() -> ExitCode {
             let name = robot.clone();
             role(&rt, &a, &robot, move |bus, scn, print| {
                 Box::pin(async move {
-                    let opts = hbt::net::AgentOptions { adapter, drop_acks };
+                    let opts = hbt::net::AgentOptions {
+                        adapter,
+                        drop_acks,
+                        crash_on_join,
+                    };
                     hbt::net::run_agent(bus, scn, &name, &opts, print)
                         .await
                         .map(|_| true)

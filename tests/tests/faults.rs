@@ -513,3 +513,40 @@ fn free_running_a_dead_helper_is_lost_and_another_robot_takes_over() {
         sim.stdout
     );
 }
+
+#[test]
+fn a_robot_that_dies_while_the_task_is_initialized_is_left_out() {
+    let (_dir, file) = write_variant(TWO_ROVERS);
+    let m = Mission::new(file.to_str().unwrap(), "diesatjoin", 1000);
+    let mut p = Processes::new();
+    m.sim(&mut p, 0);
+    m.role(&mut p, "alex", &["coordinator"]);
+    m.agent(&mut p, "arm", "arm");
+    m.agent(&mut p, "rover", "rover");
+    m.role(
+        &mut p,
+        "rover2",
+        &["agent", "--robot", "rover2", "--crash-on-join"],
+    );
+    let out = p.wait(Duration::from_secs(60));
+    let sim = succeeded(&out);
+    assert!(
+        sim.stdout.contains("rover2 has been gone for 1s: lost"),
+        "{}",
+        sim.stdout
+    );
+    let alex = by_label(&out, "alex");
+    assert!(
+        alex.stdout
+            .contains("alex: rover2 went before it joined: initializing without it"),
+        "{}",
+        alex.stdout
+    );
+    assert!(
+        alex.stdout
+            .contains("delegated on(bottle, counter) from arm to rover:"),
+        "{}",
+        alex.stdout
+    );
+    assert_eq!(by_label(&out, "rover2").code, Some(9));
+}

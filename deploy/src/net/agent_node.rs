@@ -28,6 +28,9 @@ pub struct AgentOptions {
     /// Fault injection for tests: the first this many acks are not sent
     /// (as if lost on the way), so that Alex's resend is exercised.
     pub drop_acks: u32,
+    /// Fault injection for tests: the process exits at once when the sim's
+    /// join arrives, as a robot that dies during task initialization.
+    pub crash_on_join: bool,
 }
 
 /// Runs the robot until the sim announces the end of the mission; then
@@ -39,13 +42,12 @@ pub async fn run_agent(
     opts: &AgentOptions,
     print: &mut dyn FnMut(&Event),
 ) -> anyhow::Result<()> {
-    let drop_acks = opts.drop_acks;
     match opts.adapter {
-        AdapterKind::Sim => run_agent_with(bus, scn, robot_name, SimAdapter::new, drop_acks, print).await,
+        AdapterKind::Sim => run_agent_with(bus, scn, robot_name, SimAdapter::new, opts, print).await,
         AdapterKind::Logging => {
             let d = scn.domain.clone();
             let make = |r| LoggingAdapter::new(SimAdapter::new(r), robot_name, d.clone());
-            run_agent_with(bus, scn, robot_name, make, drop_acks, print).await
+            run_agent_with(bus, scn, robot_name, make, opts, print).await
         }
     }
 }
@@ -55,9 +57,10 @@ async fn run_agent_with<A: RobotAdapter + SimCommands>(
     scn: Arc<Scenario>,
     robot_name: &str,
     make_adapter: impl Fn(hbt_protocol::RobotIdx) -> A,
-    mut drop_acks: u32,
+    opts: &AgentOptions,
     print: &mut dyn FnMut(&Event),
 ) -> anyhow::Result<()> {
+    let mut drop_acks = opts.drop_acks;
     let d = scn.domain.clone();
     let robot = d.robot(robot_name).ok_or_else(|| {
         let names: Vec<&str> = d.robots.iter().map(|r| r.name.as_str()).collect();
@@ -137,6 +140,10 @@ async fn run_agent_with<A: RobotAdapter + SimCommands>(
             (Message::Join(j), a)
                 if j.robot == robot && inc.key == tick_key && epoch.is_none_or(|e| j.epoch > e) =>
             {
+                if opts.crash_on_join {
+                    eprintln!("{robot_name}: exiting on the sim's join (--crash-on-join)");
+                    std::process::exit(9);
+                }
                 epoch = Some(j.epoch);
                 let a = match a {
                     Some(a) => a,

@@ -428,7 +428,9 @@ async fn collect_joins(
     idle: Duration,
 ) -> anyhow::Result<Option<Vec<Join>>> {
     let mut joins: Vec<Option<Join>> = vec![None; d.robots.len()];
-    while joins.iter().any(Option::is_none) {
+    // A robot the sim says went before it joined is not waited for: the task
+    // is initialized without it.
+    while (0..joins.len()).any(|r| joins[r].is_none() && !inbox.absent[r]) {
         let deadline = Instant::now() + idle;
         let inc = inbox
             .next(bus, None, deadline, &|| missing(bus, d, &joins, "report"))
@@ -437,8 +439,17 @@ async fn collect_joins(
             Message::Join(j) if key_robot_is(bus, &inc.key, d, j.robot) && inbox.new_join(j) => {
                 joins[j.robot.index()] = Some(j.clone())
             }
+            Message::Roster(_) if inc.key == bus.keys.sim_roster() => {}
             Message::End(_) if inc.key == bus.keys.sim_end() => return Ok(None),
             _ => bus.reject(&inc, "not expected by Alex before initialization"),
+        }
+    }
+    for (r, j) in joins.iter().enumerate() {
+        if j.is_none() {
+            println!(
+                "alex: {} went before it joined: initializing without it",
+                d.robots[r].name
+            );
         }
     }
     Ok(Some(joins.into_iter().flatten().collect()))

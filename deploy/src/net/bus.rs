@@ -346,16 +346,3 @@ impl Bus {
         let _ = self.session.close().await;
     }
 }
-
-/// Receives the next message, or fails naming what was awaited.
-pub async fn recv(
-    rx: &mut mpsc::UnboundedReceiver<Incoming>,
-    deadline: tokio::time::Instant,
-    what: impl FnOnce() -> String,
-) -> anyhow::Result<Incoming> {
-    match tokio::time::timeout_at(deadline, rx.recv()).await {
-        Ok(Some(inc)) => Ok(inc),
-        Ok(None) => Err(anyhow!("the Zenoh session closed while waiting for {}", what())),
-        Err(_) => Err(anyhow!("timed out waiting for {}", what())),
-    }
-}

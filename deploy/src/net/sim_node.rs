@@ -1,6 +1,6 @@
 //! `hbt sim`: the world as its own process. Its tick is the mission's clock.
 
-use super::bus::{Bus, Presence, recv};
+use super::bus::{Bus, Presence};
 use crate::mission::{Event, emit_sim};
 use anyhow::bail;
 use hbt_protocol::message::{ActionCommand, AlexDone, Message, MissionEnd, Roster};
@@ -233,7 +233,7 @@ async fn lockstep(
         let msg = Message::Join(sim.join_msg(RobotIdx(i as u16)));
         bus.put(&bus.keys.robot(&r.name, "tick"), &msg).await?;
     }
-    let init = wait_alex(bus, &mut rx, None).await?;
+    let init = wait_init(bus, &mut rx, &mut roll, sim, &mut presence, print).await?;
     if let Some(f) = init.failure {
         return Ok((false, f));
     }
@@ -515,25 +515,43 @@ pub(super) fn key_robot_is(bus: &Bus, key: &str, d: &hbt_protocol::Domain, robot
         .is_some_and(|r| bus.keys.robot_of(key) == Some(r.name.as_str()))
 }
 
-async fn wait_alex(
+/// Alex's answer to task initialization. A robot that goes meanwhile is
+/// absent from the start (Alex initializes without it; the first tick
+/// waits for it as for any robot that went).
+async fn wait_init(
     bus: &Bus,
     rx: &mut tokio::sync::mpsc::UnboundedReceiver<super::Incoming>,
-    tick: Option<u64>,
+    roll: &mut Roll,
+    sim: &mut Sim,
+    presence: &mut tokio::sync::mpsc::UnboundedReceiver<Presence>,
+    print: &mut dyn FnMut(&Event),
 ) -> anyhow::Result<AlexDone> {
-    let deadline = tokio::time::Instant::now() + bus.timeout;
+    let mut deadline = Instant::now() + bus.timeout;
     loop {
-        let inc = recv(rx, deadline, || {
-            format!("Alex's answer on {}", bus.keys.alex("done"))
-        })
-        .await?;
-        match inc.msg {
-            Message::AlexDone(a) if a.tick == tick => {
-                if !a.halts.is_empty() {
-                    bail!("Alex reported halts during initialization");
+        tokio::select! {
+            inc = rx.recv() => {
+                let Some(inc) = inc else { bail!("the Zenoh session closed before the first tick") };
+                match inc.msg {
+                    Message::AlexDone(a) if a.tick.is_none() && inc.key == bus.keys.alex("done") => {
+                        if !a.halts.is_empty() {
+                            bail!("Alex reported halts during initialization");
+                        }
+                        return Ok(a);
+                    }
+                    _ => bus.reject(&inc, "not expected by the sim before the first tick"),
                 }
-                return Ok(a);
             }
-            _ => bus.reject(&inc, "not expected by the sim before the first tick"),
+            p = presence.recv() => {
+                let Some(p) = p else { bail!("the liveliness subscriber closed before the first tick") };
+                match on_presence(bus, roll, sim, &p, print).await? {
+                    Change::AlexWent => deadline = Instant::now() + bus.grace,
+                    Change::AlexBack => deadline = Instant::now() + bus.timeout,
+                    _ => {}
+                }
+            }
+            _ = tokio::time::sleep_until(deadline) => {
+                bail!("timed out waiting for Alex's answer on {}", bus.keys.alex("done"));
+            }
         }
     }
 }
