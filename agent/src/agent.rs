@@ -70,6 +70,13 @@ impl<A: RobotAdapter> Agent<A> {
         }
     }
 
+    /// Failure nodes already reported with a call for help are reported again
+    /// at the next tick: Alex may have lost those calls (it restarted while
+    /// the clock ran on). One it already answered is no longer in the tree.
+    pub fn ask_again_for_help(&mut self) {
+        self.helped.clear();
+    }
+
     /// Patches that came again and were acknowledged without applying them.
     pub fn duplicate_patches(&self) -> u64 {
         self.duplicate_patches

@@ -224,6 +224,21 @@ impl Alex {
         })
     }
 
+    /// One empty patch per robot that is there, for Alex's version of its
+    /// tree: applied where the robot's tree is what Alex thinks it is (both
+    /// move one version on), refused as stale with the robot's tree where it
+    /// is not, so that `resync` takes the robot's tree. Free-running, after a
+    /// restart: reports that went out while Alex was down are lost, and with
+    /// them the robots' own extensions.
+    pub fn probe_trees(&mut self) -> Vec<PatchMsg> {
+        for r in 0..self.mirrors.len() {
+            if self.joined[r] && !self.lost[r] {
+                self.send(RobotIdx(r as u16), Vec::new());
+            }
+        }
+        std::mem::take(&mut self.outbox)
+    }
+
     /// Every patch sent and not acknowledged, oldest first (to send again
     /// after a timeout or a restart; a robot acknowledges a copy of a patch it
     /// applied without applying it twice).

@@ -333,25 +333,29 @@ fn action_lines(out: &str) -> Vec<String> {
         .collect()
 }
 
-#[test]
-fn a_restarted_alex_recovers_from_its_journal_and_the_mission_ends_as_it_would_have() {
-    let reference = reference_actions();
-
+/// Runs the café with Alex journaling to a folder, kills Alex once it has
+/// delegated the bottle, starts it again on the same folder, and checks that
+/// it recovered, did not delegate twice, and the mission succeeded.
+fn alex_restarts(m: &Mission, pace_ms: u64) -> Vec<hbt_tests::Finished> {
     let state = tempfile::tempdir().unwrap();
     let state_dir = state.path().to_str().unwrap();
-    let m = Mission::new(&cafe(), "alexdies", 5000);
     let mut p = Processes::new();
-    m.sim(&mut p, 300);
+    m.sim(&mut p, pace_ms);
     m.role(&mut p, "alex", &["coordinator", "--state-dir", state_dir]);
     m.agent(&mut p, "arm", "arm");
     m.agent(&mut p, "rover", "rover");
     assert_eq!(delegated_helper(&p), "rover");
     p.kill("alex");
-    let journal = state.path().join("alex-alexdies.journal");
+    let journal = state.path().join(format!("alex-{}.journal", m.name));
     assert!(journal.metadata().unwrap().len() > 0, "the journal is on disk");
     m.role(&mut p, "alex again", &["coordinator", "--state-dir", state_dir]);
     let out = p.wait(Duration::from_secs(60));
     let sim = succeeded(&out);
+    assert!(
+        sim.stdout.contains("sim: done arm.PutOn(bottle, counter_spot)"),
+        "{}",
+        sim.stdout
+    );
     assert!(
         sim.stdout.contains("Alex's liveliness token is gone"),
         "{}",
@@ -366,6 +370,14 @@ fn a_restarted_alex_recovers_from_its_journal_and_the_mission_ends_as_it_would_h
         "the delegation is not made twice: {}",
         again.stdout
     );
+    out
+}
+
+#[test]
+fn a_restarted_alex_recovers_from_its_journal_and_the_mission_ends_as_it_would_have() {
+    let reference = reference_actions();
+    let out = alex_restarts(&Mission::new(&cafe(), "alexdies", 5000), 300);
+    let sim = by_label(&out, "sim");
     assert_eq!(
         action_lines(&sim.stdout),
         reference,
@@ -549,4 +561,13 @@ fn a_robot_that_dies_while_the_task_is_initialized_is_left_out() {
         alex.stdout
     );
     assert_eq!(by_label(&out, "rover2").code, Some(9));
+}
+
+#[test]
+fn free_running_a_restarted_alex_recovers_and_the_mission_completes() {
+    let mut m = Mission::new(&cafe(), "freealex", 5000);
+    m.extra = ["--realtime", "--tick-ms", "150"].map(String::from).to_vec();
+    // The clock ran on while Alex was down: what the robots reported then
+    // is lost; Alex probes their trees and resyncs its copies.
+    alex_restarts(&m, 0);
 }

@@ -117,6 +117,9 @@ async fn run_agent_with<A: RobotAdapter + SimCommands>(
                     } else if std::mem::take(&mut alex_gone) {
                         // The last report, or the join before the first
                         // one (a join's observation is stale after that).
+                        if let Some(a) = agent.as_mut() {
+                            a.ask_again_for_help();
+                        }
                         if let Some(m) = last_report.as_ref().or(last_join.as_ref()) {
                             println!("{robot_name}: Alex is back: sending it our last message again");
                             bus.put(&report_key, m).await?;

@@ -379,6 +379,22 @@ pub async fn run_alex(
         }
     };
     emit_decisions(&mut alex, 0, print);
+    // Free-running and past initialization: send again every patch not
+    // acknowledged (copies are acknowledged, not applied twice) and go on.
+    // Then probe every robot's tree: the reports lost while Alex was down
+    // carried the robots' own extensions.
+    if opts.realtime
+        && old
+            .iter()
+            .any(|e| matches!(e, Entry::Done(d) if d.tick.is_none()))
+    {
+        let names = alex.robot_names();
+        publish(bus, &names, &alex.unacked()).await?;
+        inbox.record(Entry::Probed)?;
+        let probes = alex.probe_trees();
+        publish(bus, &names, &probes).await?;
+        return free_running(bus, &mut inbox, &mut alex, idle, print).await;
+    }
 
     let mut last_tick: Option<u64> = None;
     loop {
@@ -560,6 +576,14 @@ fn replay(alex: &mut Alex, entries: &[Entry]) -> Option<Step> {
             Entry::Served(r) => {
                 alex.tree_state(*r);
             }
+            Entry::Probed => {
+                alex.probe_trees();
+            }
+            Entry::Resynced(a) => {
+                if let Some((version, tree)) = &a.snapshot {
+                    alex.resync(a.robot, *version, tree, a.patch);
+                }
+            }
             Entry::Done(d) => step = Some(Step::Answered(d.clone())),
         }
     }
@@ -682,36 +706,54 @@ async fn free_running(
     loop {
         let deadline = Instant::now() + idle;
         let inc = inbox.next(bus, Some(alex), deadline, &what).await?;
+        // Each change is journaled as the lock-step entries whose replay
+        // makes the same calls: a report is a tick of one report, a loss is
+        // a tick of none.
         match &inc.msg {
             Message::Report(r)
                 if bus.keys.robot_of(&inc.key) == names.get(r.robot.index()).map(String::as_str) =>
             {
-                alex.on_report(r);
-                let result = alex.end_tick();
-                answer_now(bus, alex, &names, r.tick, result, print).await?;
+                let reports = vec![r.clone()];
+                inbox.record(Entry::Tick {
+                    tick: r.tick,
+                    reports: reports.clone(),
+                })?;
+                let step = end_of_tick(alex, r.tick, &reports, None);
+                inbox.record_answers()?;
+                answer_now(bus, alex, &names, r.tick, step, print).await?;
             }
             Message::Ack(a)
                 if bus.keys.robot_of(&inc.key) == names.get(a.robot.index()).map(String::as_str) =>
             {
+                inbox.record(Entry::Acked(a.clone()))?;
                 alex.on_ack(a);
                 if let Some((version, tree)) = &a.snapshot {
+                    inbox.record(Entry::Resynced(a.clone()))?;
                     let again = alex.resync(a.robot, *version, tree, a.patch);
                     publish(bus, &names, &again).await?;
                 }
             }
-            Message::End(_) if inc.key == bus.keys.sim_end() => return summarize(bus, alex).await,
+            Message::End(_) if inc.key == bus.keys.sim_end() => {
+                inbox.record(Entry::Ended)?;
+                return summarize(bus, alex).await;
+            }
             Message::Roster(r) if inc.key == bus.keys.sim_roster() && !r.lost.is_empty() => {
                 // A lost robot's work goes to the others now.
-                let result = match take_roster(alex, r) {
-                    Some(reason) => Err(hbt_coordinator::MissionFailure { reason }),
-                    None => alex.end_tick(),
-                };
-                answer_now(bus, alex, &names, r.tick, result, print).await?;
+                inbox.record(Entry::Roster(r.clone()))?;
+                let failure = take_roster(alex, r);
+                inbox.record(Entry::Tick {
+                    tick: r.tick,
+                    reports: vec![],
+                })?;
+                let step = end_of_tick(alex, r.tick, &[], failure);
+                inbox.record_answers()?;
+                answer_now(bus, alex, &names, r.tick, step, print).await?;
             }
             Message::Join(j)
                 if bus.keys.robot_of(&inc.key) == names.get(j.robot.index()).map(String::as_str) =>
             {
                 if inbox.new_join(j) {
+                    inbox.record(Entry::Rejoined(j.clone()))?;
                     alex.on_join(j);
                 }
             }
@@ -728,21 +770,22 @@ async fn answer_now(
     alex: &mut Alex,
     names: &[String],
     tick: u64,
-    result: Result<Vec<PatchMsg>, hbt_coordinator::MissionFailure>,
+    step: Step,
     print: &mut dyn FnMut(&Event),
 ) -> anyhow::Result<()> {
     emit_decisions(alex, tick, print);
-    match result {
-        Ok(patches) => publish(bus, names, &patches).await,
-        Err(f) => {
+    match step {
+        Step::Acks { patches, .. } => publish(bus, names, &patches).await,
+        Step::Failed { reason, .. } => {
             let done = AlexDone {
                 tick: Some(tick),
-                failure: Some(f.reason),
+                failure: Some(reason),
                 halts: vec![],
                 protect: vec![],
             };
             bus.put(&bus.keys.alex("done"), &Message::AlexDone(done)).await
         }
+        Step::Answered(_) => Ok(()),
     }
 }
 

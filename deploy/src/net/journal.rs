@@ -45,6 +45,12 @@ pub enum Entry {
         reports: Vec<TickReport>,
     },
     Acked(PatchAck),
+    /// Free-running: a patch refused as stale came back with the robot's
+    /// tree, and Alex took it (`Alex::resync`).
+    Resynced(PatchAck),
+    /// Free-running, after a restart: Alex probed every robot's tree
+    /// (`Alex::probe_trees`).
+    Probed,
     /// A robot's tree query answered (its unacknowledged patches count as delivered).
     Served(RobotIdx),
     /// Answers the reasoner gave since the last such entry.

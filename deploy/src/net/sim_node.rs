@@ -237,7 +237,11 @@ async fn lockstep(
     if let Some(f) = init.failure {
         return Ok((false, f));
     }
-    sim.set_protections(&init.protect);
+    // Cross-robot protection needs Alex's view of each tick: free-running,
+    // the robots keep only what was delegated to them.
+    if realtime.is_none() {
+        sim.set_protections(&init.protect);
+    }
     let max_ticks = max_ticks.unwrap_or(scn.max_ticks) as u64;
     // The tick rate counts from the first tick: startup and joins are not ticks.
     *started = Some(std::time::Instant::now());
