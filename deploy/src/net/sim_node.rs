@@ -68,6 +68,8 @@ struct Roll {
     /// Token back while absent: joined again at the next tick.
     back: Vec<bool>,
     alex_gone_since: Option<Instant>,
+    /// Whether the clock waits for those that went (else it runs on).
+    lockstep: bool,
 }
 
 /// What one presence change meant.
@@ -80,7 +82,7 @@ enum Change {
 }
 
 impl Roll {
-    fn new(d: &hbt_protocol::Domain) -> Roll {
+    fn new(d: &hbt_protocol::Domain, lockstep: bool) -> Roll {
         let n = d.robots.len();
         Roll {
             names: d.robots.iter().map(|r| r.name.clone()).collect(),
@@ -89,6 +91,7 @@ impl Roll {
             lost: vec![false; n],
             back: vec![false; n],
             alex_gone_since: None,
+            lockstep,
         }
     }
 
@@ -158,8 +161,13 @@ async fn on_presence(
     match &change {
         Change::RobotWent(r) => {
             println!(
-                "sim: tick {tick}: {}'s liveliness token is gone (process or link); the clock waits up to {:?} for it before it is lost",
+                "sim: tick {tick}: {}'s liveliness token is gone (process or link); {} up to {:?} for it before it is lost",
                 roll.names[r.index()],
+                if roll.lockstep {
+                    "the clock waits"
+                } else {
+                    "the clock runs on; waiting"
+                },
                 bus.grace
             );
             for e in sim.abandon(*r) {
@@ -176,10 +184,11 @@ async fn on_presence(
             "sim: tick {tick}: {}'s liveliness token is back; it joins again at the next tick",
             roll.names[r.index()]
         ),
-        Change::AlexWent => println!(
+        Change::AlexWent if roll.lockstep => println!(
             "sim: tick {tick}: Alex's liveliness token is gone; the clock waits up to {:?} for Alex to come back",
             bus.grace
         ),
+        Change::AlexWent => println!("sim: tick {tick}: Alex's liveliness token is gone; the clock runs on"),
         Change::AlexBack => {
             // A restarted Alex may have missed this tick's roster.
             println!("sim: tick {tick}: Alex is back: sending it this tick's roster again");
@@ -227,7 +236,7 @@ async fn lockstep(
     expected.extend(d.robots.iter().map(|r| bus.keys.alive_robot(&r.name)));
     bus.wait_alive(&expected).await?;
     let mut presence = bus.watch_alive().await?;
-    let mut roll = Roll::new(&d);
+    let mut roll = Roll::new(&d, realtime.is_none());
 
     for (i, r) in d.robots.iter().enumerate() {
         let msg = Message::Join(sim.join_msg(RobotIdx(i as u16)));
