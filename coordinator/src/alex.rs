@@ -105,8 +105,8 @@ pub struct Alex {
     seen_states: HashMap<u64, u32>,
     last_state: Option<u64>,
     outbox: Vec<PatchMsg>,
-    /// The ops of every patch sent and not yet acknowledged, to send again
-    /// after a resync.
+    /// Every patch sent and not yet acknowledged, by id: sent again after a
+    /// timeout, a restart or a resync.
     unacked: BTreeMap<PatchId, PatchMsg>,
     decisions: Vec<Decision>,
     stats: AlexStats,
@@ -198,10 +198,6 @@ impl Alex {
             .collect()
     }
 
-    pub fn is_lost(&self, r: RobotIdx) -> bool {
-        self.lost.get(r.index()).copied().unwrap_or(false)
-    }
-
     /// The answer to a robot's tree query: Alex's copy of its tree, and the
     /// patches not acknowledged yet that the copy includes (the robot takes
     /// them as applied; Alex stops waiting for their acks).
@@ -231,8 +227,8 @@ impl Alex {
     /// restart: reports that went out while Alex was down are lost, and with
     /// them the robots' own extensions.
     pub fn probe_trees(&mut self) -> Vec<PatchMsg> {
-        for r in 0..self.mirrors.len() {
-            if self.joined[r] && !self.lost[r] {
+        for (r, there) in self.alive().into_iter().enumerate() {
+            if there {
                 self.send(RobotIdx(r as u16), Vec::new());
             }
         }

@@ -1,6 +1,6 @@
 //! `hbt agent --robot <name>`: one robot as its own process.
 
-use super::bus::Bus;
+use super::bus::{Bus, SimChange, SimWatch};
 use super::sim_node::key_robot_is;
 use crate::mission::{Event, emit_report, planner_for};
 use anyhow::anyhow;
@@ -89,28 +89,20 @@ async fn run_agent_with<A: RobotAdapter + SimCommands>(
     // (restarted, it may have missed them).
     let mut last_join: Option<Message> = None;
     let mut last_report: Option<Message> = None;
-    let (mut sim_seen, mut sim_gone) = (false, None::<Instant>);
+    let mut sim = SimWatch::default();
     let mut alex_gone = false;
     // The sim waits up to the timeout for each process, so a silent stretch
     // of three timeouts means the sim itself is gone.
     let idle = bus.timeout * 3;
     let mut deadline = Instant::now() + idle;
     loop {
-        let until = sim_gone.map_or(deadline, |t| deadline.min(t + bus.grace));
+        let until = sim.until(bus, deadline);
         let inc = tokio::select! {
             inc = rx.recv() => inc.ok_or_else(|| anyhow!("the Zenoh session closed while waiting on {tick_key}"))?,
             p = presence.recv() => {
                 let Some(p) = p else { anyhow::bail!("the liveliness subscriber closed") };
-                if p.key == bus.keys.alive("sim") {
-                    if p.up {
-                        sim_seen = true;
-                        if sim_gone.take().is_some() {
-                            println!("{robot_name}: the sim is back");
-                        }
-                    } else if sim_seen && sim_gone.is_none() {
-                        println!("{robot_name}: the sim's liveliness token is gone; waiting up to {:?} for it", bus.grace);
-                        sim_gone = Some(Instant::now());
-                    }
+                if sim.on_presence(bus, &p, robot_name) == Some(SimChange::Back) {
+                    println!("{robot_name}: the sim is back");
                 } else if p.key == bus.keys.alive("alex") {
                     if !p.up {
                         alex_gone = true;
@@ -129,11 +121,8 @@ async fn run_agent_with<A: RobotAdapter + SimCommands>(
                 continue;
             }
             _ = tokio::time::sleep_until(until) => {
-                if sim_gone.is_some() {
-                    anyhow::bail!(
-                        "the sim has been gone for {:?} (its liveliness token went: the sim died or the link to it broke)",
-                        bus.grace
-                    );
+                if let Some(why) = sim.gone(bus) {
+                    anyhow::bail!(why);
                 }
                 anyhow::bail!("timed out waiting for the sim on {tick_key} (is `hbt sim` running?)");
             }

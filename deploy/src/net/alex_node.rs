@@ -1,6 +1,6 @@
 //! `hbt coordinator`: Alex as its own process.
 
-use super::bus::{Bus, Incoming, Presence};
+use super::bus::{Bus, Incoming, Presence, SimChange, SimWatch};
 use super::journal::{Entry, Journal};
 use super::sim_node::key_robot_is;
 use crate::mission::{Event, emit_decisions, planner_for};
@@ -25,8 +25,7 @@ struct Inbox {
     queries: UnboundedReceiver<zenoh::query::Query>,
     _queryable: zenoh::query::Queryable<()>,
     presence: UnboundedReceiver<Presence>,
-    sim_seen: bool,
-    sim_gone_since: Option<Instant>,
+    sim: SimWatch,
     absent: Vec<bool>,
     /// The tick of the newest roster.
     roster_tick: Option<u64>,
@@ -75,8 +74,7 @@ impl Inbox {
             queries,
             _queryable: queryable,
             presence,
-            sim_seen: false,
-            sim_gone_since: None,
+            sim: SimWatch::default(),
             absent: vec![false; n],
             roster_tick: None,
             last_done: None,
@@ -135,10 +133,7 @@ impl Inbox {
         what: &dyn Fn() -> String,
     ) -> anyhow::Result<Option<Incoming>> {
         loop {
-            let until = match self.sim_gone_since {
-                Some(t) => deadline.min(t + bus.grace),
-                None => deadline,
-            };
+            let until = self.sim.until(bus, deadline);
             tokio::select! {
                 inc = self.rx.recv() => {
                     let inc = inc.ok_or_else(|| anyhow!("the Zenoh session closed while waiting for {}", what()))?;
@@ -161,29 +156,17 @@ impl Inbox {
                 }
                 p = self.presence.recv() => {
                     let Some(p) = p else { bail!("the liveliness subscriber closed") };
-                    if p.key == bus.keys.alive("sim") {
-                        if p.up {
-                            self.sim_seen = true;
-                            if self.sim_gone_since.take().is_some() {
-                                // The link may have dropped our last answer.
-                                println!("alex: the sim is back: sending it our last answer again");
-                                if let Some(done) = &self.last_done {
-                                    bus.put(&bus.keys.alex("done"), done).await?;
-                                }
-                            }
-                        } else if self.sim_seen && self.sim_gone_since.is_none() {
-                            println!("alex: the sim's liveliness token is gone; waiting up to {:?} for it", bus.grace);
-                            self.sim_gone_since = Some(Instant::now());
+                    if self.sim.on_presence(bus, &p, "alex") == Some(SimChange::Back) {
+                        // The link may have dropped our last answer.
+                        println!("alex: the sim is back: sending it our last answer again");
+                        if let Some(done) = &self.last_done {
+                            bus.put(&bus.keys.alex("done"), done).await?;
                         }
                     }
                 }
                 _ = tokio::time::sleep_until(until) => {
-                    if self.sim_gone_since.is_some() {
-                        bail!(
-                            "the sim has been gone for {:?} (its liveliness token went: the sim died or the link to it broke) while Alex waited for {}",
-                            bus.grace,
-                            what()
-                        );
+                    if let Some(why) = self.sim.gone(bus) {
+                        bail!("{why} while Alex waited for {}", what());
                     }
                     return Ok(None);
                 }

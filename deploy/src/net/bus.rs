@@ -68,6 +68,60 @@ impl Dropped {
     }
 }
 
+/// What Alex and the robots know of the sim from its liveliness token: gone
+/// since when (after it was seen once), so that a wait ends at most the
+/// grace period after the sim went.
+#[derive(Debug, Default)]
+pub struct SimWatch {
+    seen: bool,
+    gone_since: Option<tokio::time::Instant>,
+}
+
+/// A change [`SimWatch::on_presence`] saw.
+#[derive(Debug, PartialEq, Eq)]
+pub enum SimChange {
+    Went,
+    Back,
+}
+
+impl SimWatch {
+    /// Takes one liveliness change; says whether the sim went or came back.
+    /// `role` names the process in the log line.
+    pub fn on_presence(&mut self, bus: &Bus, p: &Presence, role: &str) -> Option<SimChange> {
+        if p.key != bus.keys.alive("sim") {
+            return None;
+        }
+        if p.up {
+            self.seen = true;
+            self.gone_since.take().map(|_| SimChange::Back)
+        } else if self.seen && self.gone_since.is_none() {
+            println!(
+                "{role}: the sim's liveliness token is gone; waiting up to {:?} for it",
+                bus.grace
+            );
+            self.gone_since = Some(tokio::time::Instant::now());
+            Some(SimChange::Went)
+        } else {
+            None
+        }
+    }
+
+    /// `deadline`, or earlier: the end of the grace period if the sim is gone.
+    pub fn until(&self, bus: &Bus, deadline: tokio::time::Instant) -> tokio::time::Instant {
+        self.gone_since.map_or(deadline, |t| deadline.min(t + bus.grace))
+    }
+
+    /// Why a wait that ended at [`Self::until`] failed, if the sim is gone.
+    pub fn gone(&self, bus: &Bus) -> Option<String> {
+        self.gone_since.map(|_| {
+            format!(
+                "the sim has been gone for {:?} (its liveliness token went: the sim died or the link to it broke)",
+                bus.grace
+            )
+        })
+    }
+}
+
 /// The session, the mission's keys, and the count of dropped payloads.
 pub struct Bus {
     pub session: zenoh::Session,

@@ -152,11 +152,6 @@ impl Journal {
         &self.path
     }
 
-    /// Records written by this process.
-    pub fn appended(&self) -> u64 {
-        self.appended
-    }
-
     /// Appends one entry and syncs it to disk before returning.
     pub fn append(&mut self, e: &Entry) -> Result<(), JournalError> {
         let body = postcard::to_allocvec(e).map_err(|err| JournalError::Bad {
