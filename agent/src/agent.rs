@@ -259,9 +259,13 @@ impl<A: RobotAdapter> Agent<A> {
         let may_start =
             |a: &hbt_protocol::GroundAction| !protected.iter().any(|l| a.undoes(&domain, belief.state(), l));
         for round in 0..=MAX_EXTENSIONS_PER_TICK {
-            let out = self
-                .engine
-                .tick_with(&self.tree, self.belief.state(), &mut self.adapter, &may_start);
+            let out = self.engine.tick_with(
+                &self.tree,
+                self.belief.state(),
+                &mut self.adapter,
+                &may_start,
+                &self.served,
+            );
             self.last_visited = out.visited;
             self.last_trace = out.trace;
             held |= !out.held.is_empty();

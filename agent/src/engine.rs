@@ -12,7 +12,7 @@ use hbt_protocol::action::holds;
 use hbt_protocol::message::{ActionHandle, ActionState};
 use hbt_protocol::tree::{DelegationId, ExpandedBy, NodeTag};
 use hbt_protocol::{AtomSet, GroundAction, NodeId, NodeKind, Status, Tree};
-use std::collections::HashMap;
+use std::collections::{HashMap, HashSet};
 
 /// What one tick of a tree gave.
 #[derive(Clone, Debug, Default)]
@@ -51,6 +51,7 @@ struct Ctx<'a> {
     belief: &'a AtomSet,
     adapter: &'a mut dyn RobotAdapter,
     may_start: &'a dyn Fn(&GroundAction) -> bool,
+    served: &'a HashSet<DelegationId>,
     out: TickOutcome,
 }
 
@@ -65,18 +66,27 @@ impl Engine {
 
     /// Ticks the tree once from the root.
     pub fn tick(&mut self, tree: &Tree, belief: &AtomSet, adapter: &mut dyn RobotAdapter) -> TickOutcome {
-        self.tick_with(tree, belief, adapter, &|_| true)
+        self.tick_with(tree, belief, adapter, &|_| true, &HashSet::new())
     }
 
     /// Ticks the tree once; an action that `may_start` refuses is not started
     /// this tick and counts as Running (it waits, see `Agent`'s protected
     /// conditions). Actions already running are not affected.
+    ///
+    /// A delegated subtree whose delegation is in `served` (its condition
+    /// held once, the requester was told) and whose condition no longer
+    /// holds is skipped as a success: the helper does not achieve it again
+    /// on its own (the requester has most likely used it up: the arm took
+    /// the bottle the rover brought). Alex retires it, or, when the
+    /// requester still needs it, retires it so that the requester's failure
+    /// node asks again.
     pub fn tick_with(
         &mut self,
         tree: &Tree,
         belief: &AtomSet,
         adapter: &mut dyn RobotAdapter,
         may_start: &dyn Fn(&GroundAction) -> bool,
+        served: &HashSet<DelegationId>,
     ) -> TickOutcome {
         self.now_running.clear();
         let mut cx = Ctx {
@@ -84,6 +94,7 @@ impl Engine {
             belief,
             adapter,
             may_start,
+            served,
             out: TickOutcome::default(),
         };
         let (status, cause) = self.tick_node(&mut cx, Tree::ROOT_SLOT);
@@ -122,6 +133,18 @@ impl Engine {
     fn tick_node(&mut self, cx: &mut Ctx<'_>, s: u32) -> (Status, Option<u32>) {
         cx.out.visited += 1;
         let node = cx.tree.slot(s);
+        if let NodeTag::Expansion {
+            condition,
+            by: ExpandedBy::Delegated { delegation, .. },
+        } = &node.tag
+            && cx.served.contains(delegation)
+            && !holds(cx.belief, condition)
+        {
+            if self.tracing {
+                cx.out.trace.push((node.id, Status::Success));
+            }
+            return (Status::Success, None);
+        }
         let result = match &node.kind {
             NodeKind::Sequence => {
                 let mut r = (Status::Success, None);

@@ -17,6 +17,10 @@ use std::sync::Arc;
 /// How often one condition may be delegated before Alex calls it a livelock.
 pub const MAX_DELEGATIONS_PER_CONDITION: u32 = 8;
 
+/// How often one goal may move from robot to robot (a bound, so that goals
+/// cannot travel back and forth).
+pub const MAX_MOVES_PER_GOAL: u32 = 3;
+
 /// How often the world may come back to a state it has left before Alex calls
 /// it a livelock (expansions undoing each other).
 pub const MAX_STATE_RETURNS: u32 = 3;
@@ -24,9 +28,12 @@ pub const MAX_STATE_RETURNS: u32 = 3;
 /// Something Alex decided, for the run's log.
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub enum Decision {
+    /// Task initialization gave `robot` these goals; `load` is their
+    /// estimated cost in ticks (see [`crate::allocation`]).
     Initialized {
         robot: RobotIdx,
         goals: Vec<Literal>,
+        load: u32,
     },
     Delegated {
         delegation: DelegationId,
@@ -45,6 +52,14 @@ pub enum Decision {
     PatchRefused {
         robot: RobotIdx,
         error: PatchError,
+    },
+    /// A goal `from` had not started yet went to `to`, which had nothing
+    /// left to do and gets it done sooner (see `Alex::rebalance`).
+    GoalMoved {
+        goal: Literal,
+        from: RobotIdx,
+        to: RobotIdx,
+        reason: String,
     },
     /// A robot was lost (gone past the sim's grace period): its goals went
     /// to `goals_to` and its delegated work back to the failure queue.
@@ -71,6 +86,8 @@ struct Delegation {
     helper: RobotIdx,
     /// The delegated subtree's root in the helper's tree.
     subtree: NodeId,
+    /// The helper's estimated cost of achieving the condition.
+    cost: u32,
 }
 
 /// Counters for the run's summary.
@@ -94,14 +111,16 @@ pub struct Alex {
     /// Robots the sim called lost and that have not joined again.
     lost: Vec<bool>,
     /// Per robot, the goal conditions it was given (at initialization, or
-    /// when a lost robot's goals were handed on).
-    assigned: Vec<Vec<Literal>>,
+    /// when a lost robot's goals were handed on), each with the robot's
+    /// estimated cost of it then.
+    assigned: Vec<Vec<(Literal, u32)>>,
     queue: VecDeque<(RobotIdx, CallHelp)>,
     active: BTreeMap<DelegationId, Delegation>,
     to_retire: Vec<DelegationId>,
     next_delegation: u64,
     ids: IdAllocator,
     per_condition: HashMap<Literal, u32>,
+    moves_per_goal: HashMap<Literal, u32>,
     seen_states: HashMap<u64, u32>,
     last_state: Option<u64>,
     outbox: Vec<PatchMsg>,
@@ -132,6 +151,7 @@ impl Alex {
             next_delegation: 1,
             ids: IdAllocator::alex(),
             per_condition: HashMap::new(),
+            moves_per_goal: HashMap::new(),
             seen_states: HashMap::new(),
             last_state: None,
             outbox: Vec::new(),
@@ -290,10 +310,10 @@ impl Alex {
         if !gone.is_empty() {
             self.send(robot, gone);
         }
-        let busy = self.busy();
         let mut goals_to = Vec::new();
-        for g in std::mem::take(&mut self.assigned[r]) {
-            let a = self.assign_goal(g, &busy).map_err(|e| MissionFailure {
+        for (g, _) in std::mem::take(&mut self.assigned[r]) {
+            let load = self.loads();
+            let a = self.assign_goal(g, &load).map_err(|e| MissionFailure {
                 reason: format!(
                     "robot {} was lost, and no robot left can take over its goal {}: {}",
                     d.robots[r].name,
@@ -301,23 +321,7 @@ impl Alex {
                     e.why
                 ),
             })?;
-            let to = &self.mirrors[a.robot.index()];
-            let index = to.slot(Tree::ROOT_SLOT).children.len() as u32;
-            let goal = Subtree {
-                id: self.ids.node(),
-                kind: NodeKind::Condition(g),
-                tag: NodeTag::Goal,
-                children: Vec::new(),
-            };
-            self.send(
-                a.robot,
-                vec![PatchOp::Insert {
-                    parent: NodeId::ROOT,
-                    index,
-                    subtree: goal,
-                }],
-            );
-            self.assigned[a.robot.index()].push(g);
+            self.append_goal(a.robot, g, a.cost);
             goals_to.push((g, a.robot));
         }
         self.decisions.push(Decision::Lost {
@@ -329,12 +333,46 @@ impl Alex {
         Ok(())
     }
 
-    fn busy(&self) -> Vec<u32> {
-        let mut b = vec![0; self.mirrors.len()];
-        for d in self.active.values() {
-            b[d.helper.index()] += 1;
+    /// Gives `robot` goal `g` (estimated at `cost`) at the end of its root
+    /// Sequence.
+    fn append_goal(&mut self, robot: RobotIdx, g: Literal, cost: u32) {
+        let index = self.mirrors[robot.index()].slot(Tree::ROOT_SLOT).children.len() as u32;
+        let subtree = Subtree {
+            id: self.ids.node(),
+            kind: NodeKind::Condition(g),
+            tag: NodeTag::Goal,
+            children: Vec::new(),
+        };
+        self.send(
+            robot,
+            vec![PatchOp::Insert {
+                parent: NodeId::ROOT,
+                index,
+                subtree,
+            }],
+        );
+        self.assigned[robot.index()].push((g, cost));
+    }
+
+    /// Per robot, the estimated ticks of work it has queued: its goals that
+    /// do not hold yet and the delegated conditions it is achieving, at the
+    /// costs estimated when they were given to it.
+    fn loads(&self) -> Vec<u32> {
+        let state = self.view.state();
+        let mut load = vec![0u32; self.mirrors.len()];
+        for (r, goals) in self.assigned.iter().enumerate() {
+            for (g, c) in goals {
+                if !holds(state, g) {
+                    load[r] = load[r].saturating_add(*c);
+                }
+            }
         }
-        b
+        for d in self.active.values() {
+            if !holds(state, &d.condition) {
+                load[d.helper.index()] = load[d.helper.index()].saturating_add(d.cost);
+            }
+        }
+        load
     }
 
     fn send(&mut self, robot: RobotIdx, ops: Vec<PatchOp>) {
@@ -399,7 +437,7 @@ impl Alex {
     fn assign_goal(
         &mut self,
         g: Literal,
-        busy: &[u32],
+        load: &[u32],
     ) -> Result<crate::reasoner::Assignment, crate::reasoner::NoAchiever> {
         let alive = self.alive();
         let req = AssignRequest {
@@ -407,7 +445,7 @@ impl Alex {
             requester: None,
             ancestors: &[],
             view: self.view.state(),
-            busy,
+            load,
             alive: &alive,
             protected: &[],
         };
@@ -415,36 +453,81 @@ impl Alex {
         self.reasoner.assign(&req)
     }
 
-    /// Task initialization: each goal condition goes to the robot that can
-    /// achieve it at the least estimated cost, as a Sequence of goals at the
-    /// root of its tree. Goals that do not hold yet enter the failure queue in
-    /// the form of those robots' first failure nodes.
+    /// Task initialization: the goals are spread over the robots that can
+    /// achieve them for the earliest estimated finish of the whole team (a
+    /// sequential single-item auction, see [`crate::allocation`]); each
+    /// robot gets its goals as a Sequence at the root of its tree. The
+    /// reasoner is asked for every goal in the auction's order with the
+    /// robots' loads so far (the symbolic one picks the auction's winner).
+    /// Goals that do not hold yet enter the failure queue in the form of
+    /// those robots' first failure nodes.
     pub fn initialize(&mut self) -> Result<Vec<PatchMsg>, MissionFailure> {
         let d = self.planner.domain().clone();
-        let mut per_robot: Vec<Vec<Literal>> = vec![Vec::new(); self.mirrors.len()];
-        let busy = vec![0; self.mirrors.len()];
-        for g in self.goals.clone() {
-            let a = self.assign_goal(g, &busy).map_err(|e| MissionFailure {
+        let n = self.mirrors.len();
+        let alive = self.alive();
+        let costs = self.planner.h_add(self.view.state());
+        let estimates: Vec<Vec<u32>> = self
+            .goals
+            .iter()
+            .map(|g| {
+                (0..n)
+                    .map(|r| {
+                        if alive[r] {
+                            crate::allocation::estimate(
+                                &self.planner,
+                                &costs,
+                                self.view.state(),
+                                RobotIdx(r as u16),
+                                g,
+                                &[*g],
+                            )
+                        } else {
+                            hbt_protocol::planning::INF
+                        }
+                    })
+                    .collect()
+            })
+            .collect();
+        let awards = crate::allocation::auction(&estimates, &mut vec![0; n]);
+        // The auction's order, then the goals nobody can achieve (the
+        // reasoner says why).
+        let mut order: Vec<usize> = awards.iter().map(|a| a.goal).collect();
+        let mut awarded = vec![false; self.goals.len()];
+        for &g in &order {
+            awarded[g] = true;
+        }
+        order.extend((0..self.goals.len()).filter(|g| !awarded[*g]));
+        let mut per_robot: Vec<Vec<(Literal, u32)>> = vec![Vec::new(); n];
+        let mut load = vec![0u32; n];
+        for gi in order {
+            let g = self.goals[gi];
+            let a = self.assign_goal(g, &load).map_err(|e| MissionFailure {
                 reason: format!(
                     "this task cannot be completed: goal {} cannot be achieved: {}",
                     d.fmt_lit(&g),
                     e.why
                 ),
             })?;
-            per_robot[a.robot.index()].push(g);
+            let r = a.robot.index();
+            let cost = match estimates[gi].get(r) {
+                Some(&c) if c < hbt_protocol::planning::INF => c,
+                _ => a.cost,
+            };
+            load[r] = load[r].saturating_add(cost);
+            per_robot[r].push((g, cost));
         }
-        let costs = self.planner.h_add(self.view.state());
         for (r, goals) in per_robot.into_iter().enumerate() {
             if goals.is_empty() {
                 continue;
             }
             // A robot's goals in an order where achieving one does not spoil
             // the next (the plate goes into the sink after the fruit is out).
-            let goals = self
+            let lits: Vec<Literal> = goals.iter().map(|(g, _)| *g).collect();
+            let lits = self
                 .planner
-                .order_by_conflicts(goals, self.view.state(), &costs, false);
+                .order_by_conflicts(lits, self.view.state(), &costs, false);
             let robot = RobotIdx(r as u16);
-            let ops = goals
+            let ops = lits
                 .iter()
                 .enumerate()
                 .map(|(i, g)| PatchOp::Insert {
@@ -459,8 +542,15 @@ impl Alex {
                 })
                 .collect();
             self.send(robot, ops);
-            self.assigned[r] = goals.clone();
-            self.decisions.push(Decision::Initialized { robot, goals });
+            self.assigned[r] = lits
+                .iter()
+                .map(|l| *goals.iter().find(|(g, _)| g == l).expect("a goal of this robot"))
+                .collect();
+            self.decisions.push(Decision::Initialized {
+                robot,
+                goals: lits,
+                load: load[r],
+            });
         }
         self.update_protections();
         Ok(std::mem::take(&mut self.outbox))
@@ -517,8 +607,15 @@ impl Alex {
         // A served delegation stays until the requester no longer needs its
         // condition (the helper keeps it true meanwhile, see the agent's
         // protected conditions).
+        // One that was served and no longer holds is retired too: the
+        // helper does not achieve it again by itself (see the agent's
+        // engine), so a requester that still needs it asks again.
         for id in std::mem::take(&mut self.to_retire) {
-            if self.still_needed(id) {
+            let undone = self
+                .active
+                .get(&id)
+                .is_some_and(|d| !holds(self.view.state(), &d.condition));
+            if self.still_needed(id) && !undone {
                 self.to_retire.push(id);
             } else {
                 self.retire(id);
@@ -527,6 +624,7 @@ impl Alex {
         while let Some((requester, help)) = self.queue.pop_front() {
             self.delegate(requester, help)?;
         }
+        self.rebalance();
         // Livelock: the world keeps coming back to a state it left.
         let fp = self.view.state().fingerprint();
         if self.last_state != Some(fp) {
@@ -551,6 +649,87 @@ impl Alex {
         }
         self.update_protections();
         Ok(std::mem::take(&mut self.outbox))
+    }
+
+    /// Work moves while the mission runs: a robot with nothing left to do
+    /// (no goal that does not hold, no condition to achieve for others)
+    /// takes a goal that a busy robot has not started yet (still a bare
+    /// condition in its tree), when it would finish that goal sooner than
+    /// the busy robot would get it done after the work it has before it. The
+    /// goal leaves one tree and joins the end of the other's root Sequence;
+    /// nothing is delegated, so nothing needs protecting or retiring. The
+    /// largest gain goes first; each idle robot takes at most one goal per
+    /// tick, and a goal moves at most `MAX_MOVES_PER_GOAL` times.
+    fn rebalance(&mut self) {
+        let n = self.mirrors.len();
+        let alive = self.alive();
+        let load = self.loads();
+        let idle: Vec<usize> = (0..n).filter(|&r| alive[r] && load[r] == 0).collect();
+        if idle.is_empty() {
+            return;
+        }
+        let state = self.view.state().clone();
+        // Unstarted goals of busy robots, with when their robot would be done.
+        let mut waiting: Vec<(usize, Literal, NodeId, u32, u32)> = Vec::new();
+        for b in (0..n).filter(|&b| load[b] > 0) {
+            let mirror = &self.mirrors[b];
+            let mut before = 0u32;
+            for &c in &mirror.slot(Tree::ROOT_SLOT).children {
+                let slot = mirror.slot(c);
+                let Some(g) = mirror.checked_condition(c) else {
+                    continue;
+                };
+                if holds(&state, &g) {
+                    continue;
+                }
+                let Some(&(_, cost)) = self.assigned[b].iter().find(|(x, _)| *x == g) else {
+                    continue;
+                };
+                let unstarted = slot.tag == NodeTag::Goal && matches!(slot.kind, NodeKind::Condition(_));
+                if unstarted && self.moves_per_goal.get(&g).copied().unwrap_or(0) < MAX_MOVES_PER_GOAL {
+                    waiting.push((b, g, slot.id, before.saturating_add(cost), cost));
+                }
+                before = before.saturating_add(cost);
+            }
+        }
+        if waiting.is_empty() {
+            return;
+        }
+        let costs = self.planner.h_add(&state);
+        for i in idle {
+            let robot = RobotIdx(i as u16);
+            let mut best: Option<(u32, usize, u32)> = None; // (gain, index in waiting, cost)
+            for (k, (_, g, _, stay, _)) in waiting.iter().enumerate() {
+                let c = crate::allocation::estimate(&self.planner, &costs, &state, robot, g, &[*g]);
+                if c < *stay && best.is_none_or(|(gain, _, _)| stay - c > gain) {
+                    best = Some((stay - c, k, c));
+                }
+            }
+            let Some((_, k, cost)) = best else { continue };
+            let (b, g, node, stay, own) = waiting.remove(k);
+            let from = RobotIdx(b as u16);
+            self.send(from, vec![PatchOp::Remove { target: node }]);
+            self.assigned[b].retain(|(x, _)| *x != g);
+            self.append_goal(robot, g, cost);
+            *self.moves_per_goal.entry(g).or_insert(0) += 1;
+            let d = self.planner.domain();
+            self.decisions.push(Decision::GoalMoved {
+                goal: g,
+                from,
+                to: robot,
+                reason: format!(
+                    "{} has nothing left to do and would achieve it at estimated cost {cost}; {} would be done with it by about {stay}",
+                    d.robots[i].name, d.robots[b].name
+                ),
+            });
+            // Later goals of the same robot now come sooner.
+            for w in waiting.iter_mut().filter(|w| w.0 == b && w.3 > stay) {
+                w.3 = w.3.saturating_sub(own);
+            }
+            if waiting.is_empty() {
+                break;
+            }
+        }
     }
 
     /// Per robot, the conditions the other robots' trees rely on now (see
@@ -660,7 +839,7 @@ impl Alex {
                 ),
             });
         }
-        let busy = self.busy();
+        let load = self.loads();
         // What the robots rely on, less what achieving this condition will
         // consume (grabbing the apple takes it off the table: that is the point).
         let consumed = {
@@ -680,7 +859,7 @@ impl Alex {
             requester: Some(requester),
             ancestors: &help.ancestors,
             view: self.view.state(),
-            busy: &busy,
+            load: &load,
             alive: &alive,
             protected: &protected,
         };
@@ -754,6 +933,7 @@ impl Alex {
                     wait,
                     helper: a.robot,
                     subtree: root,
+                    cost: a.cost,
                 },
             );
         }

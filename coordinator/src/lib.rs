@@ -2,6 +2,7 @@
 //! reasoners (symbolic by default), delegated extension and tree mirrors.
 
 pub mod alex;
+pub mod allocation;
 pub mod llm;
 pub mod protection;
 pub mod reasoner;

@@ -14,8 +14,10 @@ pub struct AssignRequest<'a> {
     pub ancestors: &'a [Literal],
     /// Alex's shared view of the world (every robot's observations merged).
     pub view: &'a AtomSet,
-    /// Active delegations per robot: how busy each one is.
-    pub busy: &'a [u32],
+    /// Per robot, the estimated ticks of work it has queued (its goals not
+    /// yet achieved and the conditions it is achieving for others): a helper
+    /// is chosen by when it would finish, not by its cost alone.
+    pub load: &'a [u32],
     /// Per robot, whether it is there to help (has joined and was not lost);
     /// empty: every robot is.
     pub alive: &'a [bool],
@@ -31,6 +33,8 @@ pub struct Assignment {
     pub action: GroundAction,
     /// The action's preconditions, in the order the subtree should check them.
     pub pre: Vec<Literal>,
+    /// The robot's estimated cost of achieving the condition (its load not
+    /// included).
     pub cost: u32,
     /// Why this robot, in words, for the log and the viewer.
     pub reason: String,

@@ -1,18 +1,16 @@
 //! The symbolic reasoner: among every robot's ground actions that make the
-//! condition true, the one with the least estimated cost: its duration plus
-//! h_add of its preconditions from Alex's view, plus a penalty per delegation
-//! the robot is already serving and per condition the robots rely on that it
-//! may undo. Ties go to the earlier robot, then the
-//! earlier action in its file.
+//! condition true, the one that would be done first: the robot's queued
+//! work (`AssignRequest::load`) plus the action's estimated cost (its
+//! duration plus h_add of its preconditions from Alex's view, plus a
+//! penalty per condition the robots rely on that it may undo). Ties go to
+//! the cheaper action, then the earlier robot, then the earlier action in
+//! its file.
 
 use crate::reasoner::{AssignRequest, Assignment, NoAchiever, Reasoner};
+use hbt_protocol::AtomSet;
 use hbt_protocol::RobotIdx;
-use hbt_protocol::planning::{INF, Planner};
+use hbt_protocol::planning::{Costs, INF, Planner};
 use std::sync::Arc;
-
-/// Cost added per delegation a robot already serves: roughly one action, so a
-/// busy robot is passed over for an idle one that is not much farther.
-pub const BUSY_PENALTY: u32 = 2;
 
 /// Cost added per condition the robots rely on that an achiever may undo:
 /// more than a detour of a few actions, so that the drone lands where the dog
@@ -21,11 +19,25 @@ pub const PROTECT_PENALTY: u32 = 10;
 
 pub struct SymbolicReasoner {
     planner: Arc<Planner>,
+    /// h_add of the last view asked about: task initialization asks about
+    /// every goal in one view.
+    cache: Option<(AtomSet, Arc<Costs>)>,
 }
 
 impl SymbolicReasoner {
     pub fn new(planner: Arc<Planner>) -> SymbolicReasoner {
-        SymbolicReasoner { planner }
+        SymbolicReasoner { planner, cache: None }
+    }
+
+    fn costs(&mut self, view: &AtomSet) -> Arc<Costs> {
+        if let Some((v, c)) = &self.cache
+            && v == view
+        {
+            return c.clone();
+        }
+        let c = Arc::new(self.planner.h_add(view));
+        self.cache = Some((view.clone(), c.clone()));
+        c
     }
 }
 
@@ -35,18 +47,25 @@ impl Reasoner for SymbolicReasoner {
     }
 
     fn assign(&mut self, req: &AssignRequest<'_>) -> Result<Assignment, NoAchiever> {
+        let costs = self.costs(req.view);
+        let costs = &*costs;
         let p = &self.planner;
         let d = p.domain();
-        let costs = p.h_add(req.view);
         let mut exclude = req.ancestors.to_vec();
         exclude.push(req.condition);
-        let mut best: Option<Assignment> = None;
+        let mut best: Option<(u32, Assignment)> = None;
         for r in 0..d.robots.len() {
             if req.alive.get(r) == Some(&false) {
                 continue;
             }
             let robot = RobotIdx(r as u16);
+            // An achiever whose cost is a cycle's (its relaxed plan goes
+            // through the condition itself or one being achieved above) is
+            // no candidate: its estimate says nothing about when it is done.
             let undoes = |op: &hbt_protocol::planning::Operator| {
+                if p.relies_on(op, req.view, costs, &exclude) {
+                    return INF;
+                }
                 req.protected
                     .iter()
                     .filter(|l| {
@@ -56,32 +75,35 @@ impl Reasoner for SymbolicReasoner {
                     * PROTECT_PENALTY
             };
             let Some((op, c)) =
-                p.best_achiever_penalized(robot, &req.condition, req.view, &costs, &exclude, &undoes)
+                p.best_achiever_penalized(robot, &req.condition, req.view, costs, &exclude, &undoes)
             else {
                 continue;
             };
-            let busy = req.busy.get(r).copied().unwrap_or(0);
-            let total = c.saturating_add(BUSY_PENALTY * busy);
-            if best.as_ref().is_none_or(|b| total < b.cost) {
-                best = Some(Assignment {
-                    robot,
-                    action: op.action.clone(),
-                    pre: p.ordered_pre(op, req.view, &costs),
-                    cost: total,
-                    reason: format!(
-                        "{} makes {} true at estimated cost {c}{}",
-                        d.fmt_action(&op.action),
-                        d.fmt_lit(&req.condition),
-                        if busy > 0 {
-                            format!(" (+{} busy)", BUSY_PENALTY * busy)
-                        } else {
-                            String::new()
-                        }
-                    ),
-                });
+            let load = req.load.get(r).copied().unwrap_or(0);
+            let finish = crate::allocation::finish_time(req, robot, c);
+            if best.as_ref().is_none_or(|(f, b)| (finish, c) < (*f, b.cost)) {
+                best = Some((
+                    finish,
+                    Assignment {
+                        robot,
+                        action: op.action.clone(),
+                        pre: p.ordered_pre(op, req.view, costs),
+                        cost: c,
+                        reason: format!(
+                            "{} makes {} true at estimated cost {c}{}",
+                            d.fmt_action(&op.action),
+                            d.fmt_lit(&req.condition),
+                            if load > 0 {
+                                format!(", done by about {finish} after the {load} it has queued")
+                            } else {
+                                String::new()
+                            }
+                        ),
+                    },
+                ));
             }
         }
-        best.ok_or_else(|| NoAchiever {
+        best.map(|(_, a)| a).ok_or_else(|| NoAchiever {
             why: self.explain(req),
         })
     }

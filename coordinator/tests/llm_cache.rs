@@ -53,7 +53,7 @@ fn the_same_question_in_the_same_state_is_asked_once() {
             requester: s.domain.robot("arm"),
             ancestors: &[],
             view,
-            busy: &[0, 0],
+            load: &[0, 0],
             alive: &[],
             protected: &[],
         })
@@ -86,7 +86,7 @@ fn a_robot_that_is_not_there_is_refused() {
         requester: s.domain.robot("arm"),
         ancestors: &[],
         view: &view,
-        busy: &[0, 0],
+        load: &[0, 0],
         alive: &[true, true],
         protected: &[],
     };

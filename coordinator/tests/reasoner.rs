@@ -1,5 +1,5 @@
 //! The symbolic reasoner's choice on the shipped robot files: the right robot
-//! and action, the busy penalty, and a clear reason when nobody can.
+//! and action, the queued-work rule, and a clear reason when nobody can.
 
 use hbt_coordinator::{AssignRequest, Reasoner, SymbolicReasoner};
 use hbt_protocol::load::{LoadOptions, load_scenario_text};
@@ -48,7 +48,7 @@ fn cafe_hand_over_goes_to_the_rover() {
         requester: s.domain.robot("arm"),
         ancestors: &anc,
         view: &view,
-        busy: &[0, 0],
+        load: &[0, 0],
         alive: &[],
         protected: &[],
     };
@@ -68,7 +68,7 @@ fn cafe_hand_over_goes_to_the_rover() {
 }
 
 #[test]
-fn a_busy_robot_is_passed_over() {
+fn a_robot_with_queued_work_is_passed_over() {
     let text = cafe()
         .replace(
             "\"at(rover, dock)\",",
@@ -86,7 +86,7 @@ fn a_busy_robot_is_passed_over() {
         requester: s.domain.robot("arm"),
         ancestors: &anc,
         view: &view,
-        busy: &[0, 0, 0],
+        load: &[0, 0, 0],
         alive: &[],
         protected: &[],
     };
@@ -95,7 +95,7 @@ fn a_busy_robot_is_passed_over() {
         s.domain.robots[r.assign(&req).unwrap().robot.index()].name,
         "rover"
     );
-    req.busy = &[0, 1, 0];
+    req.load = &[0, 3, 0];
     assert_eq!(
         s.domain.robots[r.assign(&req).unwrap().robot.index()].name,
         "rover2"
@@ -111,7 +111,7 @@ fn nobody_can_gives_the_reason() {
         requester: None,
         ancestors: &[],
         view: &view,
-        busy: &[0, 0],
+        load: &[0, 0],
         alive: &[],
         protected: &[],
     };

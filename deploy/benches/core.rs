@@ -215,7 +215,7 @@ fn bench_assign() {
         requester: d.robot("arm"),
         ancestors: &anc,
         view: &view,
-        busy: &[0, 0],
+        load: &[0, 0],
         alive: &[],
         protected: &[],
     };

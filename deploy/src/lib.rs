@@ -8,4 +8,5 @@ pub mod coherent;
 pub mod mission;
 pub mod net;
 pub mod report;
+pub mod timing;
 pub mod ui;

@@ -110,8 +110,37 @@ struct PaperArgs {
     llm: LlmArgs,
 }
 
+/// `hbt bench scale`'s options.
+#[derive(Args)]
+struct ScaleArgs {
+    /// Team sizes as robots x items, comma-separated.
+    #[arg(long, default_value = "1x10,3x10,10x30,30x100,100x500")]
+    sizes: String,
+    /// Packing stations, each with an arm that alone reaches its high bin
+    /// (every 5th item goes there, so robots need the arms' help).
+    #[arg(long, default_value_t = 0)]
+    arms: u32,
+    /// Seed of the generated layouts.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Also run one process per role, for teams up to this many robots.
+    #[arg(long, default_value_t = 30)]
+    distributed_up_to: u32,
+    /// A run that takes longer (seconds) is ended and counted as failed.
+    #[arg(long, default_value_t = 600)]
+    timeout_s: u64,
+    /// Write the scenarios (scenarios/*.toml), scale.json, scale.csv and the
+    /// plots (makespan.svg, tick_time.svg) here; without it the scenarios go
+    /// to a temporary folder.
+    #[arg(long)]
+    out: Option<PathBuf>,
+}
+
 #[derive(Subcommand)]
 enum BenchCommand {
+    /// Teams from 1 to 100 robots on generated warehouses: makespan against
+    /// a lower bound, planning time, time per tick, memory, traffic.
+    Scale(ScaleArgs),
     /// The paper's experiment: S1-S3, 20 tasks each, seeded trials, per method.
     Paper(PaperArgs),
     /// COHERENT's tasks (a task file such as ../shared/coherent/env0.json):
@@ -880,6 +909,10 @@ async fn run(scn: Arc<Scenario>, launch: &LaunchOptions, out: RunOutput) -> anyh
         );
     }
     if json {
+        let mut result = result.clone();
+        if in_process {
+            result.peak_rss_mb = hbt::timing::peak_rss_mb();
+        }
         println!("{}", serde_json::to_string(&result)?);
     }
     if let Some(s) = ui_server {
@@ -899,7 +932,6 @@ async fn run(scn: Arc<Scenario>, launch: &LaunchOptions, out: RunOutput) -> anyh
 
 fn bench(what: BenchCommand) -> anyhow::Result<bool> {
     use hbt::bench::{BenchOptions, Method, output, run_paper};
-    use std::io::Write;
     let PaperArgs {
         methods,
         trials,
@@ -913,6 +945,7 @@ fn bench(what: BenchCommand) -> anyhow::Result<bool> {
         llm,
     } = match what {
         BenchCommand::Paper(a) => a,
+        BenchCommand::Scale(a) => return bench_scale(a),
         BenchCommand::Coherent {
             files,
             methods,
@@ -953,18 +986,17 @@ fn bench(what: BenchCommand) -> anyhow::Result<bool> {
     };
     let t0 = std::time::Instant::now();
     let records = run_paper(&suites, &opts, &mut |done, total, r| {
-        let width = 30;
-        let filled = done * width / total.max(1);
-        eprint!(
-            "\r[{}{}] {done}/{total} {}/{} trial {} {:<8}",
-            "#".repeat(filled),
-            " ".repeat(width - filled),
-            r.scenario,
-            r.task,
-            r.trial,
-            r.method.name()
-        );
-        let _ = std::io::stderr().flush();
+        progress(
+            done,
+            total,
+            &format!(
+                "{}/{} trial {} {:<8}",
+                r.scenario,
+                r.task,
+                r.trial,
+                r.method.name()
+            ),
+        )
     });
     eprintln!("\n{} runs in {:.1} s", records.len(), t0.elapsed().as_secs_f64());
     let summary = output::summarize(&records);
@@ -1003,6 +1035,79 @@ fn bench(what: BenchCommand) -> anyhow::Result<bool> {
         );
     }
     Ok(true)
+}
+
+fn bench_scale(a: ScaleArgs) -> anyhow::Result<bool> {
+    use hbt::bench::scale::{ScaleOptions, csv, parse_sizes, run_scale, svg_plot, table};
+    let sizes = parse_sizes(&a.sizes).map_err(|e| anyhow::anyhow!("--sizes: {e}"))?;
+    let tmp;
+    let scenario_dir = match &a.out {
+        Some(d) => d.join("scenarios"),
+        None => {
+            tmp = tempfile_dir()?;
+            tmp.clone()
+        }
+    };
+    let opts = ScaleOptions {
+        sizes,
+        arms: a.arms,
+        seed: a.seed,
+        distributed_up_to: a.distributed_up_to,
+        exe: std::env::current_exe()?,
+        scenario_dir,
+        timeout: Duration::from_secs(a.timeout_s),
+    };
+    let t0 = std::time::Instant::now();
+    let records = run_scale(&opts, &mut |done, total, r| {
+        progress(
+            done,
+            total,
+            &format!("{}x{} {:<12}", r.robots, r.items, r.mode.name()),
+        )
+    })?;
+    eprintln!("\n{} runs in {:.1} s", records.len(), t0.elapsed().as_secs_f64());
+    print!("{}", table(&records));
+    if let Some(dir) = &a.out {
+        let write = |name: &str, text: String| {
+            std::fs::write(dir.join(name), text)
+                .with_context(|| format!("cannot write {}", dir.join(name).display()))
+        };
+        write("scale.json", serde_json::to_string_pretty(&records)?)?;
+        write("scale.csv", csv(&records))?;
+        write(
+            "makespan.svg",
+            svg_plot(&records, "Makespan / lower bound", &|r| r.ratio),
+        )?;
+        write(
+            "tick_time.svg",
+            svg_plot(&records, "Wall time per tick (ms)", &|r| r.per_tick_ms),
+        )?;
+        println!(
+            "wrote scale.json, scale.csv, makespan.svg, tick_time.svg and the scenarios (scenarios/) to {}",
+            dir.display()
+        );
+    }
+    Ok(records.iter().all(|r| r.success))
+}
+
+/// One line of progress on stderr, redrawn in place.
+fn progress(done: usize, total: usize, what: &str) {
+    use std::io::Write;
+    let width = 30;
+    let filled = done * width / total.max(1);
+    eprint!(
+        "\r[{}{}] {done}/{total} {what}",
+        "#".repeat(filled),
+        " ".repeat(width - filled)
+    );
+    let _ = std::io::stderr().flush();
+}
+
+/// A fresh folder under the system's temporary directory.
+fn tempfile_dir() -> anyhow::Result<PathBuf> {
+    let d = std::env::temp_dir().join(format!("hbt-scale-{}", std::process::id()));
+    std::fs::create_dir_all(&d).with_context(|| format!("cannot create {}", d.display()))?;
+    Ok(d)
 }
 
 fn bench_coherent(

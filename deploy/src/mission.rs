@@ -216,6 +216,9 @@ pub enum Event {
     Initialized {
         robot: RobotIdx,
         goals: Vec<Literal>,
+        /// The goals' estimated cost in ticks (what the allocation balanced).
+        #[serde(default)]
+        load: u32,
     },
     Disturbance {
         tick: u64,
@@ -268,6 +271,15 @@ pub enum Event {
         robot: RobotIdx,
         error: String,
     },
+    /// A goal a busy robot had not started went to a robot with nothing
+    /// left to do, which gets it done sooner.
+    GoalMoved {
+        tick: u64,
+        goal: Literal,
+        from: RobotIdx,
+        to: RobotIdx,
+        reason: String,
+    },
     /// Alex was told a robot is lost and handed its work on.
     RobotLost {
         tick: u64,
@@ -282,8 +294,8 @@ impl Event {
     pub fn describe(&self, d: &Domain) -> String {
         let name = |r: &RobotIdx| d.robots[r.index()].name.clone();
         match self {
-            Event::Initialized { robot, goals } => format!(
-                "[init] {} <- goals: {}",
+            Event::Initialized { robot, goals, load } => format!(
+                "[init] {} <- goals: {} (estimated {load} ticks)",
                 name(robot),
                 goals.iter().map(|g| d.fmt_lit(g)).collect::<Vec<_>>().join(", ")
             ),
@@ -343,7 +355,7 @@ impl Event {
                 requester,
                 condition,
             } => format!(
-                "[t={tick}] alex: {} holds; retired {}'s subtree, {} checks it again",
+                "[t={tick}] alex: {} has served; retired {}'s subtree, {} checks it again",
                 d.fmt_lit(condition),
                 name(helper),
                 name(requester)
@@ -367,6 +379,18 @@ impl Event {
             Event::PatchRefused { tick, robot, error } => {
                 format!("[t={tick}] {}: patch refused: {error}", name(robot))
             }
+            Event::GoalMoved {
+                tick,
+                goal,
+                from,
+                to,
+                reason,
+            } => format!(
+                "[t={tick}] alex: moved goal {} from {} to {} ({reason})",
+                d.fmt_lit(goal),
+                name(from),
+                name(to)
+            ),
             Event::RobotLost {
                 tick,
                 robot,
@@ -433,6 +457,32 @@ pub struct MissionResult {
     /// With `MissionOptions::record`: every message, tree version and event.
     #[serde(skip)]
     pub record: Vec<RecordEntry>,
+    /// Actions completed per robot (every robot of the team, 0 for the idle).
+    pub actions_by_robot: std::collections::BTreeMap<String, u64>,
+    /// In-process: how long planning took (see [`crate::timing`]).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub timing: Option<crate::timing::PlanningTimes>,
+    /// In-process: this process's peak resident memory (set by `hbt run`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub peak_rss_mb: Option<f64>,
+    /// Distributed: what went over the mission's keys (counted by the launcher).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub traffic: Option<crate::timing::Traffic>,
+}
+
+/// Actions completed per robot, every robot of the team named.
+pub fn actions_by_robot(
+    d: &Domain,
+    completed: &[(u64, GroundAction)],
+) -> std::collections::BTreeMap<String, u64> {
+    let mut m: std::collections::BTreeMap<String, u64> =
+        d.robots.iter().map(|r| (r.name.clone(), 0)).collect();
+    for (_, a) in completed {
+        if let Some(r) = d.robots.get(a.robot.index()) {
+            *m.entry(r.name.clone()).or_insert(0) += 1;
+        }
+    }
+    m
 }
 
 /// The team's planner over the fixed facts a `Join` carries.
@@ -546,6 +596,8 @@ pub fn run_in_process_observed(
         on_event(e)
     };
     let on_event: &mut dyn FnMut(&Event) = &mut on_event;
+    let t_setup = std::time::Instant::now();
+    let mut watch = crate::timing::Stopwatch::default();
     let Team {
         mut sim,
         robots,
@@ -564,7 +616,12 @@ pub fn run_in_process_observed(
         });
     }
     let mut outcome: Option<(bool, String)> = None;
-    match alex.initialize() {
+    let setup_ms = t_setup.elapsed().as_secs_f64() * 1e3;
+    let t_loop = std::time::Instant::now();
+    let t0 = std::time::Instant::now();
+    let initialized = alex.initialize();
+    watch.alex.push(t0.elapsed());
+    match initialized {
         Ok(patches) => {
             sim.set_protections(alex.protections());
             deliver(&patches, &mut agents, &mut alex, 0, on_event, &mut rec, &d)
@@ -594,7 +651,11 @@ pub fn run_in_process_observed(
             rec.msg(tick, "sim", &name(*r), || {
                 hbt_protocol::message::Message::Tick(msg.clone())
             });
+            let t0 = std::time::Instant::now();
             let rep = agent.on_tick(&msg);
+            if !rep.failures.is_empty() {
+                watch.robot.push(t0.elapsed());
+            }
             rec.ticked(tick, &name(*r), agent);
             emit_report(&rep, on_event);
             let cmds = agent.adapter_mut().take_commands();
@@ -617,7 +678,13 @@ pub fn run_in_process_observed(
             alex.on_report(&rep);
         }
         rec.flush(on_entry);
-        match alex.end_tick() {
+        let calls = alex.stats().reasoner_calls;
+        let t0 = std::time::Instant::now();
+        let ended = alex.end_tick();
+        if alex.stats().reasoner_calls > calls {
+            watch.alex.push(t0.elapsed());
+        }
+        match ended {
             Ok(patches) => {
                 emit_decisions(&mut alex, tick, on_event);
                 sim.set_protections(alex.protections());
@@ -653,6 +720,14 @@ pub fn run_in_process_observed(
         }
     }
     let (success, reason) = outcome.expect("the loop ends with an outcome");
+    let loop_ms = t_loop.elapsed().as_secs_f64() * 1e3;
+    let timing = crate::timing::PlanningTimes {
+        robot_decisions: crate::timing::Percentiles::of(&watch.robot),
+        alex_decisions: crate::timing::Percentiles::of(&watch.alex),
+        setup_ms,
+        loop_ms,
+        per_tick_ms: loop_ms / sim.tick().max(1) as f64,
+    };
     let final_trees: Vec<FinalTree> = agents
         .iter()
         .map(|a| FinalTree {
@@ -680,6 +755,10 @@ pub fn run_in_process_observed(
         tree_nodes: final_trees.iter().map(|t| (t.robot.clone(), t.nodes)).collect(),
         final_trees,
         completed: sim.completed().to_vec(),
+        actions_by_robot: actions_by_robot(&d, sim.completed()),
+        timing: Some(timing),
+        peak_rss_mb: None,
+        traffic: None,
         record: rec
             .entries
             .map(|mut e| {
@@ -750,7 +829,7 @@ pub fn emit_report(rep: &TickReport, on_event: &mut dyn FnMut(&Event)) {
 pub fn emit_decisions(alex: &mut Alex, tick: u64, on_event: &mut dyn FnMut(&Event)) {
     for d in alex.take_decisions() {
         let e = match d {
-            Decision::Initialized { robot, goals } => Event::Initialized { robot, goals },
+            Decision::Initialized { robot, goals, load } => Event::Initialized { robot, goals, load },
             Decision::Delegated {
                 requester,
                 helper,
@@ -781,6 +860,18 @@ pub fn emit_decisions(alex: &mut Alex, tick: u64, on_event: &mut dyn FnMut(&Even
                 tick,
                 robot,
                 error: error.to_string(),
+            },
+            Decision::GoalMoved {
+                goal,
+                from,
+                to,
+                reason,
+            } => Event::GoalMoved {
+                tick,
+                goal,
+                from,
+                to,
+                reason,
             },
             Decision::Lost {
                 robot,

@@ -509,6 +509,19 @@ impl Planner {
         best
     }
 
+    /// Whether the relaxed plan for one of `op`'s unmet preconditions goes
+    /// through a literal of `exclude` (say the condition `op` is to achieve:
+    /// the arm's cheapest way to put the book on the counter starts with the
+    /// dog putting it on the counter). Such an achiever's cost is a cycle's,
+    /// not a plan's.
+    pub fn relies_on(&self, op: &Operator, state: &AtomSet, costs: &Costs, exclude: &[Literal]) -> bool {
+        op.pre.iter().filter(|p| !holds(state, p)).any(|p| {
+            let mut hit = false;
+            self.walk_relaxed_plan(p, state, costs, &mut |l, _| hit |= exclude.contains(&l));
+            hit
+        })
+    }
+
     /// The preconditions of `op` in the order to achieve them: the costliest
     /// first (it is the likeliest to undo cheaper ones on its way), those that
     /// already hold last, the schema's order among equals.

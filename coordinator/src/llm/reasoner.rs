@@ -149,13 +149,25 @@ impl LlmReasoner {
         let mut candidates: Vec<(u32, String)> = Vec::new();
         for op in self.planner.achievers(&req.condition) {
             let c = self.planner.op_cost(op, req.view, &costs);
+            // The same information the symbolic reasoner decides by: what
+            // the robot has queued, and so when it would be done.
+            let load = req.load.get(op.action.robot.index()).copied().unwrap_or(0);
             let line = format!(
-                "- {} (estimated cost {})",
+                "- {} (estimated cost {}{})",
                 d.fmt_action(&op.action),
                 if c >= INF {
                     "unreachable".into()
                 } else {
                     c.to_string()
+                },
+                if load > 0 && c < INF {
+                    format!(
+                        "; {} has {load} queued, done by about {}",
+                        d.robots[op.action.robot.index()].name,
+                        load.saturating_add(c)
+                    )
+                } else {
+                    String::new()
                 }
             );
             if !candidates.iter().any(|(_, l)| *l == line) {

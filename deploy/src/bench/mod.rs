@@ -7,5 +7,7 @@ pub mod llm_mcts;
 pub mod output;
 pub mod paper;
 pub mod parallel;
+pub mod scale;
+pub mod warehouse;
 
 pub use paper::{BenchOptions, Method, Record, run_paper};

@@ -218,6 +218,10 @@ pub async fn run_distributed(scn: Arc<Scenario>, opts: &LaunchOptions) -> anyhow
         goal: scn.goal.iter().map(|g| scn.domain.fmt_lit(g)).collect(),
         tree_nodes: final_trees.iter().map(|t| (t.robot.clone(), t.nodes)).collect(),
         final_trees,
+        actions_by_robot: crate::mission::actions_by_robot(&scn.domain, &end.completed),
+        timing: None,
+        peak_rss_mb: None,
+        traffic: None,
         completed: end.completed,
         record,
     })

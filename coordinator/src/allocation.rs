@@ -1,0 +1,107 @@
+//! Task allocation for makespan: which robot takes which goal, so that the
+//! whole team works at once and the last robot finishes as early as it can.
+//!
+//! The problem is Gerkey & Matarić's ST-SR-TA (single-task robots,
+//! single-robot tasks, time-extended assignment) with the MiniMax (makespan)
+//! objective. The method is the sequential single-item auction of Koenig,
+//! Tovey, Lagoudakis et al. ("The power of sequential single-item auctions
+//! for agent coordination", AAAI 2006; Lagoudakis et al., RSS 2005): in each
+//! round every robot bids, for every goal not yet allocated, the time at
+//! which it would finish that goal after the work it already has (its load
+//! plus its estimated cost of the goal), and the lowest bid of the round
+//! wins. It is cheap (goals x robots bids per round, from one h_add of the
+//! view) and within known bounds of the optimum for MiniMax.
+//!
+//! A robot's estimated cost of a goal is the symbolic reasoner's: the
+//! duration of its cheapest achiever plus h_add of the achiever's
+//! preconditions over the whole team (the help it will need included).
+//! Moves cost the same wherever a robot stands in our symbolic worlds, so a
+//! goal's cost does not depend on which goals the robot did before it:
+//! loads add up.
+
+use crate::reasoner::AssignRequest;
+use hbt_protocol::planning::{Costs, INF, Planner};
+use hbt_protocol::{AtomSet, Literal, RobotIdx};
+
+/// A robot's estimated cost of achieving `goal` from `view` with its own
+/// cheapest achiever (INF when it has none that the team can enable).
+/// `exclude`: conditions being achieved above, which an achiever must not need.
+pub fn estimate(
+    planner: &Planner,
+    costs: &Costs,
+    view: &AtomSet,
+    robot: RobotIdx,
+    goal: &Literal,
+    exclude: &[Literal],
+) -> u32 {
+    if hbt_protocol::action::holds(view, goal) {
+        return 0;
+    }
+    planner
+        .best_achiever_penalized(robot, goal, view, costs, exclude, &|op| {
+            if planner.relies_on(op, view, costs, exclude) {
+                INF
+            } else {
+                0
+            }
+        })
+        .map(|(_, c)| c)
+        .unwrap_or(INF)
+}
+
+/// One winning bid of the auction.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Award {
+    /// Index into the goals given to [`auction`].
+    pub goal: usize,
+    pub robot: RobotIdx,
+    /// The robot's load before this goal.
+    pub load_before: u32,
+    pub cost: u32,
+}
+
+/// Sequential single-item auction with the MiniMax rule over `costs[g][r]`
+/// (INF: robot `r` cannot achieve goal `g`). `load[r]` is each robot's work
+/// already queued; it grows with every award. Ties go to the cheaper bid,
+/// then the earlier goal, then the earlier robot. Goals no robot can achieve
+/// are left out (the caller reports them).
+pub fn auction(costs: &[Vec<u32>], load: &mut [u32]) -> Vec<Award> {
+    let mut open: Vec<usize> = (0..costs.len())
+        .filter(|&g| costs[g].iter().any(|&c| c < INF))
+        .collect();
+    let mut awards = Vec::with_capacity(open.len());
+    while !open.is_empty() {
+        let mut best: Option<(u32, u32, usize, usize)> = None; // (finish, cost, open index, robot)
+        for (k, &g) in open.iter().enumerate() {
+            for (r, &c) in costs[g].iter().enumerate() {
+                if c >= INF {
+                    continue;
+                }
+                let key = (load[r].saturating_add(c), c, k, r);
+                if best.is_none_or(|b| (key.0, key.1) < (b.0, b.1)) {
+                    best = Some(key);
+                }
+            }
+        }
+        let Some((_, cost, k, r)) = best else { break };
+        let g = open.remove(k);
+        awards.push(Award {
+            goal: g,
+            robot: RobotIdx(r as u16),
+            load_before: load[r],
+            cost,
+        });
+        load[r] = load[r].saturating_add(cost);
+    }
+    awards
+}
+
+/// The estimated finish time of `robot` taking the condition of `req`
+/// (its load plus its cost), as the reasoners compare helpers.
+pub fn finish_time(req: &AssignRequest<'_>, robot: RobotIdx, cost: u32) -> u32 {
+    req.load
+        .get(robot.index())
+        .copied()
+        .unwrap_or(0)
+        .saturating_add(cost)
+}

@@ -1,0 +1,505 @@
+//! `hbt bench scale`: teams from 1 to 100 robots on generated warehouses
+//! ([`super::warehouse`]). Each size is written as a scenario file and run
+//! by a child `hbt run FILE --json` (in-process, and for the smaller teams
+//! also one process per role over Zenoh), so that every run has its own
+//! memory (peak RSS is the child's) and can be repeated by hand.
+
+use super::warehouse::WarehouseSpec;
+use crate::timing::Percentiles;
+use anyhow::{Context, bail};
+use serde::Serialize;
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+
+/// The sizes `hbt bench scale` runs by default: robots x items.
+pub const DEFAULT_SIZES: &[(u32, u32)] = &[(1, 10), (3, 10), (10, 30), (30, 100), (100, 500)];
+
+#[derive(Clone, Debug)]
+pub struct ScaleOptions {
+    pub sizes: Vec<(u32, u32)>,
+    /// Packing stations with an arm (0: quadrupeds only).
+    pub arms: u32,
+    pub seed: u64,
+    /// Also run distributed (one process per role) up to this many robots.
+    pub distributed_up_to: u32,
+    /// The hbt executable for the child runs.
+    pub exe: PathBuf,
+    /// Where the generated scenario files go.
+    pub scenario_dir: PathBuf,
+    /// A child run that takes longer is ended and recorded as failed.
+    pub timeout: Duration,
+}
+
+/// How a run was spread over processes.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Mode {
+    InProcess,
+    Distributed,
+}
+
+impl Mode {
+    pub fn name(self) -> &'static str {
+        match self {
+            Mode::InProcess => "in-process",
+            Mode::Distributed => "distributed",
+        }
+    }
+}
+
+/// One size, one mode.
+#[derive(Clone, Debug, Serialize)]
+pub struct ScaleRecord {
+    pub robots: u32,
+    pub items: u32,
+    pub arms: u32,
+    pub mode: Mode,
+    pub scenario: PathBuf,
+    pub success: bool,
+    pub reason: String,
+    /// Ticks until every goal held (the makespan).
+    pub ticks: Option<u64>,
+    pub makespan_bound: u64,
+    /// ticks / bound, for successful runs.
+    pub ratio: Option<f64>,
+    pub actions: u64,
+    /// Robots that completed at least one action.
+    pub robots_working: usize,
+    pub delegations: u64,
+    pub local_extensions: u64,
+    pub robot_decisions: Option<Percentiles>,
+    pub alex_decisions: Option<Percentiles>,
+    pub per_tick_ms: Option<f64>,
+    pub wall_s: f64,
+    /// The child's peak resident memory (in-process runs).
+    pub peak_rss_mb: Option<f64>,
+    /// Distributed runs: messages and bytes on the mission's keys per tick.
+    pub messages_per_tick: Option<f64>,
+    pub bytes_per_tick: Option<f64>,
+}
+
+/// What the child's `--json` line holds that we read.
+#[derive(serde::Deserialize)]
+struct ChildResult {
+    success: bool,
+    reason: String,
+    ticks: u64,
+    actions: u64,
+    delegations: u64,
+    local_extensions: u64,
+    actions_by_robot: std::collections::BTreeMap<String, u64>,
+    timing: Option<ChildTiming>,
+    peak_rss_mb: Option<f64>,
+    traffic: Option<ChildTraffic>,
+}
+
+#[derive(serde::Deserialize)]
+struct ChildTiming {
+    robot_decisions: ChildPercentiles,
+    alex_decisions: ChildPercentiles,
+    per_tick_ms: f64,
+}
+
+#[derive(serde::Deserialize)]
+struct ChildPercentiles {
+    count: usize,
+    median_us: f64,
+    p99_us: f64,
+    max_us: f64,
+    total_ms: f64,
+}
+
+impl From<ChildPercentiles> for Percentiles {
+    fn from(p: ChildPercentiles) -> Percentiles {
+        Percentiles {
+            count: p.count,
+            median_us: p.median_us,
+            p99_us: p.p99_us,
+            max_us: p.max_us,
+            total_ms: p.total_ms,
+        }
+    }
+}
+
+#[derive(serde::Deserialize)]
+struct ChildTraffic {
+    messages: u64,
+    bytes: u64,
+}
+
+/// Runs every size (and mode), calling `progress(done, total, record)`.
+pub fn run_scale(
+    opts: &ScaleOptions,
+    progress: &mut dyn FnMut(usize, usize, &ScaleRecord),
+) -> anyhow::Result<Vec<ScaleRecord>> {
+    std::fs::create_dir_all(&opts.scenario_dir)
+        .with_context(|| format!("cannot create {}", opts.scenario_dir.display()))?;
+    let mut jobs: Vec<(WarehouseSpec, Mode)> = Vec::new();
+    for &(robots, items) in &opts.sizes {
+        let spec = WarehouseSpec {
+            robots,
+            items,
+            arms: opts.arms,
+            seed: opts.seed,
+        };
+        jobs.push((spec, Mode::InProcess));
+        if robots <= opts.distributed_up_to {
+            jobs.push((spec, Mode::Distributed));
+        }
+    }
+    let mut out = Vec::new();
+    for (i, (spec, mode)) in jobs.iter().enumerate() {
+        let w = spec.generate();
+        let file = opts.scenario_dir.join(format!("{}.toml", w.name));
+        std::fs::write(&file, &w.text).with_context(|| format!("cannot write {}", file.display()))?;
+        let r = run_one(opts, spec, *mode, &file, w.makespan_bound)?;
+        progress(i + 1, jobs.len(), &r);
+        out.push(r);
+    }
+    Ok(out)
+}
+
+fn run_one(
+    opts: &ScaleOptions,
+    spec: &WarehouseSpec,
+    mode: Mode,
+    file: &Path,
+    bound: u64,
+) -> anyhow::Result<ScaleRecord> {
+    let mut cmd = Command::new(&opts.exe);
+    cmd.arg("run").arg(file).args(["--json", "-q", "--seed", "0"]);
+    if mode == Mode::InProcess {
+        cmd.arg("--in-process");
+    } else {
+        // A tick of a big team waits for every robot's report: give the
+        // processes room on a busy machine.
+        cmd.args(["--timeout-ms", "60000"]);
+    }
+    let t0 = Instant::now();
+    let child = cmd
+        .stdin(Stdio::null())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .with_context(|| format!("cannot start {}", opts.exe.display()))?;
+    let output = wait_bounded(child, opts.timeout)?;
+    let wall_s = t0.elapsed().as_secs_f64();
+    let mut rec = ScaleRecord {
+        robots: spec.robots,
+        items: spec.items,
+        arms: spec.arms,
+        mode,
+        scenario: file.to_path_buf(),
+        success: false,
+        reason: String::new(),
+        ticks: None,
+        makespan_bound: bound,
+        ratio: None,
+        actions: 0,
+        robots_working: 0,
+        delegations: 0,
+        local_extensions: 0,
+        robot_decisions: None,
+        alex_decisions: None,
+        per_tick_ms: None,
+        wall_s,
+        peak_rss_mb: None,
+        messages_per_tick: None,
+        bytes_per_tick: None,
+    };
+    let Some(output) = output else {
+        rec.reason = format!("ended after the time limit of {} s", opts.timeout.as_secs());
+        return Ok(rec);
+    };
+    let stdout = String::from_utf8_lossy(&output.stdout);
+    let last = stdout.lines().rev().find(|l| l.starts_with('{'));
+    let parsed = last.map(serde_json::from_str::<ChildResult>);
+    let c = match parsed {
+        Some(Ok(c)) => c,
+        Some(Err(e)) => bail!("{}: the run's JSON line cannot be read: {e}", file.display()),
+        None => {
+            let err = String::from_utf8_lossy(&output.stderr);
+            rec.reason = format!(
+                "exit {}: {}",
+                output.status.code().unwrap_or(-1),
+                err.lines()
+                    .rev()
+                    .find(|l| !l.trim().is_empty())
+                    .unwrap_or("no output")
+            );
+            return Ok(rec);
+        }
+    };
+    rec.success = c.success;
+    rec.reason = c.reason;
+    rec.actions = c.actions;
+    rec.delegations = c.delegations;
+    rec.local_extensions = c.local_extensions;
+    rec.robots_working = c.actions_by_robot.values().filter(|n| **n > 0).count();
+    if c.success {
+        rec.ticks = Some(c.ticks);
+        rec.ratio = Some(c.ticks as f64 / bound.max(1) as f64);
+    }
+    if let Some(t) = c.timing {
+        rec.robot_decisions = Some(t.robot_decisions.into());
+        rec.alex_decisions = Some(t.alex_decisions.into());
+        rec.per_tick_ms = Some(t.per_tick_ms);
+    }
+    rec.peak_rss_mb = c.peak_rss_mb;
+    if let Some(t) = c.traffic {
+        let ticks = c.ticks.max(1) as f64;
+        rec.messages_per_tick = Some(t.messages as f64 / ticks);
+        rec.bytes_per_tick = Some(t.bytes as f64 / ticks);
+    }
+    if rec.per_tick_ms.is_none() && c.ticks > 0 {
+        rec.per_tick_ms = Some(wall_s * 1e3 / c.ticks as f64);
+    }
+    Ok(rec)
+}
+
+/// Waits for the child, at most `limit`; ends it past that (`None`).
+fn wait_bounded(
+    mut child: std::process::Child,
+    limit: Duration,
+) -> anyhow::Result<Option<std::process::Output>> {
+    use std::io::Read;
+    // Drain both pipes on threads so a chatty child cannot block on a full pipe.
+    let mut so = child.stdout.take().expect("piped");
+    let mut se = child.stderr.take().expect("piped");
+    let out_t = std::thread::spawn(move || {
+        let mut v = Vec::new();
+        let _ = so.read_to_end(&mut v);
+        v
+    });
+    let err_t = std::thread::spawn(move || {
+        let mut v = Vec::new();
+        let _ = se.read_to_end(&mut v);
+        v
+    });
+    let deadline = Instant::now() + limit;
+    let status = loop {
+        if let Some(s) = child.try_wait()? {
+            break Some(s);
+        }
+        if Instant::now() >= deadline {
+            let _ = child.kill();
+            let _ = child.wait();
+            break None;
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    };
+    let stdout = out_t.join().unwrap_or_default();
+    let stderr = err_t.join().unwrap_or_default();
+    Ok(status.map(|status| std::process::Output {
+        status,
+        stdout,
+        stderr,
+    }))
+}
+
+fn opt(v: Option<f64>, prec: usize) -> String {
+    v.map(|x| format!("{x:.prec$}")).unwrap_or_else(|| "-".into())
+}
+
+/// The table `hbt bench scale` prints.
+pub fn table(records: &[ScaleRecord]) -> String {
+    let mut t = String::new();
+    let _ = writeln!(
+        t,
+        "{:>6} {:>6} {:<11} {:<4} {:>6} {:>6} {:>6} {:>8} {:>8} {:>10} {:>10} {:>9} {:>8} {:>8} {:>9}",
+        "robots",
+        "items",
+        "mode",
+        "ok",
+        "ticks",
+        "bound",
+        "ratio",
+        "working",
+        "actions",
+        "plan p50us",
+        "plan p99us",
+        "tick ms",
+        "wall s",
+        "RSS MB",
+        "msgs/tick"
+    );
+    for r in records {
+        let plan: Vec<&Percentiles> = [&r.robot_decisions, &r.alex_decisions]
+            .into_iter()
+            .flatten()
+            .collect();
+        // The robots' decisions are the many; Alex's are shown in the JSON.
+        let p = plan.first();
+        let _ = writeln!(
+            t,
+            "{:>6} {:>6} {:<11} {:<4} {:>6} {:>6} {:>6} {:>8} {:>8} {:>10} {:>10} {:>9} {:>8.1} {:>8} {:>9}",
+            r.robots,
+            r.items,
+            r.mode.name(),
+            if r.success { "yes" } else { "NO" },
+            r.ticks.map(|t| t.to_string()).unwrap_or_else(|| "-".into()),
+            r.makespan_bound,
+            opt(r.ratio, 2),
+            format!("{}/{}", r.robots_working, r.robots + r.arms),
+            r.actions,
+            opt(p.map(|p| p.median_us), 0),
+            opt(p.map(|p| p.p99_us), 0),
+            opt(r.per_tick_ms, 2),
+            r.wall_s,
+            opt(r.peak_rss_mb, 0),
+            opt(r.messages_per_tick, 0),
+        );
+    }
+    for r in records.iter().filter(|r| !r.success) {
+        let _ = writeln!(t, "{}x{} {}: {}", r.robots, r.items, r.mode.name(), r.reason);
+    }
+    t
+}
+
+/// CSV, one row per record.
+pub fn csv(records: &[ScaleRecord]) -> String {
+    let mut t = String::from(
+        "robots,items,arms,mode,success,ticks,bound,ratio,robots_working,actions,delegations,local_extensions,\
+         robot_plan_median_us,robot_plan_p99_us,alex_plan_median_us,alex_plan_p99_us,per_tick_ms,wall_s,peak_rss_mb,\
+         messages_per_tick,bytes_per_tick\n",
+    );
+    let f = |v: Option<f64>| v.map(|x| format!("{x:.3}")).unwrap_or_default();
+    for r in records {
+        let _ = writeln!(
+            t,
+            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{:.3},{},{},{}",
+            r.robots,
+            r.items,
+            r.arms,
+            r.mode.name(),
+            r.success,
+            r.ticks.map(|t| t.to_string()).unwrap_or_default(),
+            r.makespan_bound,
+            f(r.ratio),
+            r.robots_working,
+            r.actions,
+            r.delegations,
+            r.local_extensions,
+            f(r.robot_decisions.as_ref().map(|p| p.median_us)),
+            f(r.robot_decisions.as_ref().map(|p| p.p99_us)),
+            f(r.alex_decisions.as_ref().map(|p| p.median_us)),
+            f(r.alex_decisions.as_ref().map(|p| p.p99_us)),
+            f(r.per_tick_ms),
+            r.wall_s,
+            f(r.peak_rss_mb),
+            f(r.messages_per_tick),
+            f(r.bytes_per_tick),
+        );
+    }
+    t
+}
+
+/// One line chart: `value(record)` against the team size, a line per mode,
+/// x on a log scale.
+pub fn svg_plot(records: &[ScaleRecord], title: &str, value: &dyn Fn(&ScaleRecord) -> Option<f64>) -> String {
+    let (w, h, pad) = (420.0f64, 240.0f64, 50.0f64);
+    let pts: Vec<(Mode, f64, f64)> = records
+        .iter()
+        .filter_map(|r| value(r).map(|v| (r.mode, r.robots.max(1) as f64, v)))
+        .collect();
+    let max_n = pts.iter().map(|p| p.1).fold(1.0, f64::max);
+    let max_v = pts.iter().map(|p| p.2).fold(0.0, f64::max).max(1e-9) * 1.1;
+    let x = |n: f64| pad + w * (n.ln() / max_n.ln().max(1e-9)).clamp(0.0, 1.0);
+    let y = |v: f64| pad + h - h * v / max_v;
+    let mut out = format!(
+        r#"<svg xmlns="http://www.w3.org/2000/svg" width="{}" height="{}" font-family="sans-serif" font-size="11">"#,
+        w + 2.0 * pad,
+        h + 2.0 * pad + 20.0
+    );
+    let _ = write!(out, r#"<text x="{pad}" y="20" font-size="13">{title}</text>"#);
+    let _ = write!(
+        out,
+        r#"<line x1="{pad}" y1="{}" x2="{}" y2="{}" stroke="black"/><line x1="{pad}" y1="{pad}" x2="{pad}" y2="{}" stroke="black"/>"#,
+        pad + h,
+        pad + w,
+        pad + h,
+        pad + h
+    );
+    let mut ns: Vec<f64> = pts.iter().map(|p| p.1).collect();
+    ns.sort_by(f64::total_cmp);
+    ns.dedup();
+    for n in &ns {
+        let _ = write!(
+            out,
+            r#"<text x="{:.1}" y="{}" text-anchor="middle">{n}</text>"#,
+            x(*n),
+            pad + h + 15.0
+        );
+    }
+    let _ = write!(
+        out,
+        r#"<text x="{}" y="{}" text-anchor="middle">robots (log scale)</text>"#,
+        pad + w / 2.0,
+        pad + h + 32.0
+    );
+    for k in 0..=4 {
+        let v = max_v * k as f64 / 4.0;
+        let _ = write!(
+            out,
+            r#"<text x="{}" y="{:.1}" text-anchor="end">{v:.2}</text>"#,
+            pad - 4.0,
+            y(v) + 4.0
+        );
+    }
+    for (i, (mode, color)) in [(Mode::InProcess, "#4e79a7"), (Mode::Distributed, "#f28e2b")]
+        .iter()
+        .enumerate()
+    {
+        let mut line: Vec<(f64, f64)> = pts
+            .iter()
+            .filter(|p| p.0 == *mode)
+            .map(|p| (x(p.1), y(p.2)))
+            .collect();
+        if line.is_empty() {
+            continue;
+        }
+        line.sort_by(|a, b| a.0.total_cmp(&b.0));
+        let path: Vec<String> = line.iter().map(|(a, b)| format!("{a:.1},{b:.1}")).collect();
+        let _ = write!(
+            out,
+            r#"<polyline points="{}" fill="none" stroke="{color}" stroke-width="2"/>"#,
+            path.join(" ")
+        );
+        for (a, b) in &line {
+            let _ = write!(out, r#"<circle cx="{a:.1}" cy="{b:.1}" r="3" fill="{color}"/>"#);
+        }
+        let lx = pad + 10.0 + i as f64 * 110.0;
+        let _ = write!(
+            out,
+            r#"<rect x="{lx}" y="30" width="10" height="10" fill="{color}"/><text x="{}" y="39">{}</text>"#,
+            lx + 14.0,
+            mode.name()
+        );
+    }
+    out.push_str("</svg>\n");
+    out
+}
+
+/// Parses `10x30,30x100`.
+pub fn parse_sizes(s: &str) -> Result<Vec<(u32, u32)>, String> {
+    s.split(',')
+        .map(|p| {
+            let p = p.trim();
+            let (a, b) = p
+                .split_once('x')
+                .ok_or_else(|| format!("size `{p}`: write robots x items, e.g. 10x30"))?;
+            let n: u32 = a
+                .parse()
+                .map_err(|_| format!("size `{p}`: `{a}` is not a number of robots"))?;
+            let m: u32 = b
+                .parse()
+                .map_err(|_| format!("size `{p}`: `{b}` is not a number of items"))?;
+            if n == 0 || m == 0 {
+                return Err(format!("size `{p}`: robots and items must be at least 1"));
+            }
+            Ok((n, m))
+        })
+        .collect()
+}

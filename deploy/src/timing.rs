@@ -1,0 +1,74 @@
+//! How long the planning of a run took, decision by decision, measured by
+//! the in-process driver around the calls of the sans-IO roles (which read
+//! no clock themselves).
+
+use serde::Serialize;
+use std::time::Duration;
+
+/// Order statistics of a set of durations, in microseconds.
+#[derive(Clone, Debug, Default, PartialEq, Serialize)]
+pub struct Percentiles {
+    pub count: usize,
+    pub median_us: f64,
+    pub p99_us: f64,
+    pub max_us: f64,
+    pub total_ms: f64,
+}
+
+impl Percentiles {
+    /// Nearest-rank percentiles of `samples` (empty: all zero).
+    pub fn of(samples: &[Duration]) -> Percentiles {
+        if samples.is_empty() {
+            return Percentiles::default();
+        }
+        let mut us: Vec<f64> = samples.iter().map(|d| d.as_secs_f64() * 1e6).collect();
+        us.sort_by(f64::total_cmp);
+        let rank = |p: f64| us[((p * us.len() as f64).ceil() as usize).clamp(1, us.len()) - 1];
+        Percentiles {
+            count: us.len(),
+            median_us: rank(0.5),
+            p99_us: rank(0.99),
+            max_us: us[us.len() - 1],
+            total_ms: us.iter().sum::<f64>() / 1e3,
+        }
+    }
+}
+
+/// The planning of one in-process run.
+///
+/// A robot's decision is a tick in which it met a failure node (it extended
+/// its tree or called for help: both plan); Alex's is a call of its task
+/// initialization or of its end of tick that asked the reasoner.
+#[derive(Clone, Debug, Default, PartialEq, Serialize)]
+pub struct PlanningTimes {
+    pub robot_decisions: Percentiles,
+    pub alex_decisions: Percentiles,
+    /// Building the team (loading excluded): the sim, the planner, the agents, Alex.
+    pub setup_ms: f64,
+    /// The mission loop, from task initialization to the end.
+    pub loop_ms: f64,
+    /// `loop_ms` per tick.
+    pub per_tick_ms: f64,
+}
+
+/// Collects the samples while a run goes.
+#[derive(Debug, Default)]
+pub struct Stopwatch {
+    pub robot: Vec<Duration>,
+    pub alex: Vec<Duration>,
+}
+
+/// Messages and bytes published on a mission's keys.
+#[derive(Clone, Debug, Default, PartialEq, Eq, Serialize)]
+pub struct Traffic {
+    pub messages: u64,
+    pub bytes: u64,
+}
+
+/// This process's peak resident set size (VmHWM), where Linux tells it.
+pub fn peak_rss_mb() -> Option<f64> {
+    let status = std::fs::read_to_string("/proc/self/status").ok()?;
+    let line = status.lines().find(|l| l.starts_with("VmHWM:"))?;
+    let kb: f64 = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kb / 1024.0)
+}

@@ -1,0 +1,162 @@
+//! Teamwork: goals spread over the team at task initialization (the
+//! makespan at its lower bound), a goal that moves to a robot that became
+//! idle, a helper that does not redo a condition once the requester used it,
+//! and distributed equal to in-process for a multi-robot warehouse.
+
+use hbt::bench::warehouse::WarehouseSpec;
+use hbt::mission::Event;
+use hbt_tests::{load_variant, run};
+
+fn warehouse(
+    robots: u32,
+    items: u32,
+    seed: u64,
+) -> (
+    hbt::bench::warehouse::Warehouse,
+    tempfile::TempDir,
+    hbt_protocol::Scenario,
+) {
+    let w = WarehouseSpec {
+        robots,
+        items,
+        arms: 0,
+        seed,
+    }
+    .generate();
+    let (dir, s) = load_variant(&w.text);
+    (w, dir, s.expect("the generated warehouse loads"))
+}
+
+#[test]
+fn independent_goals_are_spread_and_the_makespan_is_at_its_bound() {
+    for seed in 0..3 {
+        let (w, _dir, s) = warehouse(3, 6, seed);
+        let run = run(s, 0);
+        let r = &run.result;
+        assert!(r.success, "seed {seed}: {}", r.reason);
+        // Every robot got two goals at task initialization...
+        let per_robot: Vec<usize> = run
+            .events
+            .iter()
+            .filter_map(|e| match e {
+                Event::Initialized { goals, .. } => Some(goals.len()),
+                _ => None,
+            })
+            .collect();
+        assert_eq!(per_robot, vec![2, 2, 2], "seed {seed}");
+        // ... and did its share of the work, all at once.
+        assert!(
+            r.actions_by_robot.values().all(|n| *n == 8),
+            "{:?}",
+            r.actions_by_robot
+        );
+        assert_eq!(w.makespan_bound, 8);
+        assert_eq!(r.ticks, w.makespan_bound, "seed {seed}");
+    }
+}
+
+#[test]
+fn a_goal_moves_to_a_robot_that_has_nothing_left_to_do() {
+    // Two robots, three items: r0 gets two, r1 one. r0's first action fails
+    // (scripted), so r1 is done while r0 has not started its second goal.
+    let (w, _dir, _) = warehouse(2, 3, 0);
+    let text = w.text + "\n[[disturbance]]\nat_tick = 0\nfail_action = { robot = \"r0\", nth = 1 }\n";
+    let (_dir, s) = load_variant(&text);
+    let run = run(s.unwrap(), 0);
+    assert!(run.result.success, "{}", run.result.reason);
+    let moved: Vec<(String, String)> = run
+        .events
+        .iter()
+        .filter_map(|e| match e {
+            Event::GoalMoved { from, to, .. } => Some((
+                run.domain.robots[from.index()].name.clone(),
+                run.domain.robots[to.index()].name.clone(),
+            )),
+            _ => None,
+        })
+        .collect();
+    assert_eq!(
+        moved,
+        vec![("r0".to_string(), "r1".to_string())],
+        "{:#?}",
+        run.events
+    );
+    // The moved goal is r1's second: r1 carried two items, r0 one.
+    let r = &run.result;
+    assert_eq!(r.actions_by_robot["r1"], 8, "{:?}", r.actions_by_robot);
+    assert_eq!(r.actions_by_robot["r0"], 4, "{:?}", r.actions_by_robot);
+}
+
+#[test]
+fn a_helper_does_not_redo_what_the_requester_used_up() {
+    // In the café the arm takes the bottle the rover brought to the counter:
+    // on(bottle, counter) is false again, and the rover must not go back
+    // for the bottle (it used to walk back to the human).
+    for seed in 0..4 {
+        let run = hbt_tests::run_shipped("cafe", seed);
+        assert!(run.result.success);
+        let rover_starts = run
+            .events
+            .iter()
+            .filter(|e| {
+                matches!(e, Event::ActionStarted { action, .. }
+                    if run.domain.robots[action.robot.index()].name == "rover")
+            })
+            .count();
+        assert_eq!(
+            rover_starts, run.result.actions_by_robot["rover"] as usize,
+            "seed {seed}"
+        );
+        assert_eq!(run.result.actions_by_robot["rover"], 4, "seed {seed}");
+    }
+}
+
+#[test]
+fn a_distributed_warehouse_equals_the_in_process_one() {
+    use hbt::net::{LaunchOptions, run_distributed};
+    use std::sync::Arc;
+    use std::time::Duration;
+    let w = WarehouseSpec {
+        robots: 4,
+        items: 8,
+        arms: 1,
+        seed: 3,
+    }
+    .generate();
+    let (_dir, file) = hbt_tests::write_variant(&w.text);
+    let scn = Arc::new(hbt::builtin::load(file.to_str().unwrap()).unwrap());
+    let inproc = run((*scn).clone(), 0).result;
+    assert!(inproc.success, "{}", inproc.reason);
+    assert!(
+        inproc.delegations > 0,
+        "the arm's high bin needs a carrier's help"
+    );
+    let opts = LaunchOptions {
+        scenario_arg: file.to_str().unwrap().to_string(),
+        seed: 0,
+        max_ticks: None,
+        verbose: false,
+        timeout: Duration::from_secs(20),
+        exe: Some(hbt_tests::hbt_binary()),
+        realtime: None,
+        coordinator_args: vec![],
+        record: false,
+        view: None,
+    };
+    let rt = tokio::runtime::Runtime::new().unwrap();
+    let dist = rt.block_on(run_distributed(scn, &opts)).expect("distributed run");
+    assert!(dist.success, "{}", dist.reason);
+    assert_eq!(
+        (
+            inproc.ticks,
+            inproc.actions,
+            inproc.delegations,
+            &inproc.actions_by_robot
+        ),
+        (dist.ticks, dist.actions, dist.delegations, &dist.actions_by_robot)
+    );
+    assert_eq!(inproc.completed, dist.completed);
+    for (a, b) in inproc.final_trees.iter().zip(&dist.final_trees) {
+        assert_eq!((&a.robot, &a.tree), (&b.robot, &b.tree));
+    }
+}
