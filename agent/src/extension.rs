@@ -28,7 +28,7 @@ pub fn extend_locally(
     let mut exclude = tree.ancestor_conditions(s);
     exclude.push(condition);
     let (op, _) = planner.best_achiever(robot, &condition, belief, costs, &exclude)?;
-    let patch = local_expansion(planner, tree, tree.slot(s).id, condition, op, belief, costs, ids);
+    let patch = local_expansion(planner, tree, tree.slot(s).id, condition, &op, belief, costs, ids);
     Some((patch, op.action.clone()))
 }
 
@@ -67,15 +67,15 @@ pub fn reground(
         return None;
     }
     let old_cost = planner
-        .achievers(&condition)
-        .filter(|o| o.action == *old)
+        .operators_of(old, &condition)
+        .iter()
         .map(|o| planner.op_cost(o, belief, costs))
         .min()
         .unwrap_or(u32::MAX);
     if cost >= old_cost {
         return None;
     }
-    let patch = local_expansion(planner, tree, tree.slot(e).id, condition, op, belief, costs, ids);
+    let patch = local_expansion(planner, tree, tree.slot(e).id, condition, &op, belief, costs, ids);
     Some((patch, op.action.clone(), condition))
 }
 

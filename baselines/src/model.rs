@@ -4,9 +4,11 @@
 //! checked again before it applies; every shipped action takes one tick).
 
 use hbt_protocol::action::holds;
-use hbt_protocol::planning::Planner;
-use hbt_protocol::{AtomSet, GroundAction, Literal, Scenario};
-use std::collections::BTreeSet;
+use hbt_protocol::planning::{Planner, PlanningError};
+use hbt_protocol::{AtomSet, GroundAction, Literal, RobotIdx, Scenario};
+
+/// The most ground actions one robot may have for the exhaustive searches.
+pub const MAX_ACTIONS: usize = 2_000_000;
 
 /// Ground actions per robot, and the goal.
 pub struct Model {
@@ -16,17 +18,19 @@ pub struct Model {
 }
 
 impl Model {
-    pub fn new(planner: std::sync::Arc<Planner>, scenario: &Scenario) -> Model {
+    /// The model of `scenario`: every ground action of every robot whose
+    /// static preconditions hold (the exhaustive searches need them all;
+    /// more than [`MAX_ACTIONS`] per robot is refused).
+    pub fn new(planner: std::sync::Arc<Planner>, scenario: &Scenario) -> Result<Model, PlanningError> {
         let d = planner.domain().clone();
-        let mut per_robot: Vec<BTreeSet<GroundAction>> = vec![BTreeSet::new(); d.robots.len()];
-        for op in planner.operators() {
-            per_robot[op.action.robot.index()].insert(op.action.clone());
-        }
-        Model {
+        let per_robot = (0..d.robots.len())
+            .map(|r| planner.ground_actions(RobotIdx(r as u16), MAX_ACTIONS))
+            .collect::<Result<Vec<_>, _>>()?;
+        Ok(Model {
             planner,
-            per_robot: per_robot.into_iter().map(|s| s.into_iter().collect()).collect(),
+            per_robot,
             goal: scenario.goal.clone(),
-        }
+        })
     }
 
     pub fn goal_holds(&self, s: &AtomSet) -> bool {

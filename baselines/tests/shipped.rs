@@ -13,7 +13,7 @@ fn setup(name: &str, seed: u64) -> (Scenario, Model, AtomSet) {
     let s = load_scenario(std::path::Path::new(&path), LoadOptions::default()).unwrap();
     let sim = Sim::new(Arc::new(s.clone()), seed);
     let planner = Arc::new(Planner::with_statics(s.domain.clone(), &sim.statics()).unwrap());
-    let model = Model::new(planner, &s);
+    let model = Model::new(planner, &s).unwrap();
     (s, model, sim.state().clone())
 }
 

@@ -87,7 +87,7 @@ impl Reasoner for SymbolicReasoner {
                     Assignment {
                         robot,
                         action: op.action.clone(),
-                        pre: p.ordered_pre(op, req.view, costs),
+                        pre: p.ordered_pre(&op, req.view, costs),
                         cost: c,
                         reason: format!(
                             "{} makes {} true at estimated cost {c}{}",
@@ -181,12 +181,12 @@ impl SymbolicReasoner {
         let p = &self.planner;
         let d = p.domain();
         let c = d.fmt_lit(&req.condition);
-        let ops: Vec<_> = p.achievers(&req.condition).collect();
+        let ops = p.achievers(&req.condition);
         if ops.is_empty() {
             return self.explain_unreachable_schema(req);
         }
         let costs = p.h_add(req.view);
-        let op = ops[0];
+        let op = &ops[0];
         let blocked: Vec<String> = op
             .pre
             .iter()

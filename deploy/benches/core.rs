@@ -199,7 +199,6 @@ fn bench_assign() {
         view.insert(a);
     }
     let planner = Arc::new(Planner::with_statics(d.clone(), &s.init).unwrap());
-    let mut reasoner = SymbolicReasoner::new(planner.clone());
     let lit = |p: &str, a: &[&str]| {
         Literal::pos(Atom::new(
             d.predicate(p).unwrap(),
@@ -219,14 +218,15 @@ fn bench_assign() {
         alive: &[],
         protected: &[],
     };
+    // A fresh reasoner each time: no estimate remembered from the last call.
     let ns = measure(|n| {
         for _ in 0..n {
+            let mut reasoner = SymbolicReasoner::new(planner.clone());
             black_box(reasoner.assign(black_box(&req)).unwrap());
         }
     });
     println!(
-        "symbolic assignment, cafe ({} ground operators): {:>7.2} us",
-        planner.operators().len(),
+        "symbolic assignment, cafe (estimates from scratch): {:>7.2} us",
         ns / 1000.0
     );
 }

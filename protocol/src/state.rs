@@ -137,6 +137,65 @@ impl AtomSet {
         self.words.iter().map(|w| w.count_ones() as usize).sum()
     }
 
+    /// Calls `f` with every atom of predicate `pred` in the set whose
+    /// arguments agree with `pattern` (`Some(o)`: that object; `None`: any).
+    /// With the first argument given, only that argument's block of the
+    /// index is read; otherwise the predicate's whole range, a word at a time.
+    pub fn for_each_match(
+        &self,
+        pred: PredId,
+        pattern: [Option<ObjId>; MAX_ARITY],
+        f: &mut dyn FnMut(&Atom),
+    ) {
+        let ix = &self.indexer;
+        let Some(&arity) = ix.arities.get(pred.0 as usize) else {
+            return;
+        };
+        let arity = arity as usize;
+        let n = ix.n_objects as usize;
+        let offset = ix.offsets[pred.0 as usize] as usize;
+        let agrees = |a: &Atom| (0..arity).all(|i| pattern[i].is_none_or(|o| a.args[i] == o));
+        if (0..arity).all(|i| pattern[i].is_some()) {
+            let mut args = [ObjId::NONE; MAX_ARITY];
+            for (slot, p) in args.iter_mut().zip(pattern).take(arity) {
+                *slot = p.expect("given");
+            }
+            let a = Atom { pred, args };
+            if a.args[..arity].iter().all(|o| (o.0 as usize) < n) && self.contains(&a) {
+                f(&a);
+            }
+            return;
+        }
+        let (start, len) = match pattern[0] {
+            Some(first) if arity >= 1 => {
+                if first.0 as usize >= n {
+                    return;
+                }
+                let block = n.pow(arity as u32 - 1);
+                (offset + first.0 as usize * block, block)
+            }
+            _ => (offset, n.pow(arity as u32)),
+        };
+        let end = start + len;
+        let mut i = start;
+        while i < end {
+            let w = self.words[i >> 6] >> (i & 63);
+            if w == 0 {
+                i = (i | 63) + 1;
+                continue;
+            }
+            i += w.trailing_zeros() as usize;
+            if i >= end {
+                break;
+            }
+            let a = ix.atom(i);
+            if agrees(&a) {
+                f(&a);
+            }
+            i += 1;
+        }
+    }
+
     pub fn is_empty(&self) -> bool {
         self.words.iter().all(|w| *w == 0)
     }

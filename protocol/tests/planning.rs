@@ -28,7 +28,7 @@ fn h_add_counts_the_relaxed_chain() {
     assert_eq!(s.domain.fmt_action(&op.action), "r1.Grab(box, b)");
     assert_eq!(c, 2);
     // The unmet precondition comes first in the expansion's order.
-    let pre = p.ordered_pre(op, &state, &costs);
+    let pre = p.ordered_pre(&op, &state, &costs);
     assert_eq!(s.domain.fmt_lit(&pre[0]), "at(r1, b)");
     // Excluding the unmet precondition (a cycle) leaves no achiever.
     let ex = [lit(&s, "at(r1, b)")];
@@ -75,11 +75,8 @@ fn forall_when_effects_apply_and_count_as_achievers() {
     let (p, s) = planner(ROOMS, &[("reacher", REACHER)]);
     let d = &s.domain;
     // door(c) is false and static: moving to c is never grounded.
-    assert!(
-        p.operators()
-            .iter()
-            .all(|o| d.fmt_action(&o.action) != "r.MoveTowards(a, c)")
-    );
+    let all = p.ground_actions(RobotIdx(0), 1000).unwrap();
+    assert!(all.iter().all(|a| d.fmt_action(a) != "r.MoveTowards(a, c)"));
     let mut state = p.state_with(s.init.iter().copied());
     let costs = p.h_add(&state);
     assert_eq!(p.cost(&costs, &state, &lit(&s, "near(r, plate)")), 1);
@@ -92,12 +89,10 @@ fn forall_when_effects_apply_and_count_as_achievers() {
     assert!(holds(&state, &lit(&s, "near(r, cup)")));
     assert!(holds(&state, &lit(&s, "near(r, plate)")));
     // Moving away takes it out of reach again.
-    let back = p
-        .operators()
+    let back = all
         .iter()
-        .find(|o| d.fmt_action(&o.action) == "r.MoveTowards(b, a)")
+        .find(|a| d.fmt_action(a) == "r.MoveTowards(b, a)")
         .unwrap()
-        .action
         .clone();
     back.apply(d, &mut state);
     assert!(!holds(&state, &lit(&s, "near(r, cup)")));

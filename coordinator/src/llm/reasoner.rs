@@ -148,7 +148,7 @@ impl LlmReasoner {
         let costs = self.planner.h_add(req.view);
         let mut candidates: Vec<(u32, String)> = Vec::new();
         for op in self.planner.achievers(&req.condition) {
-            let c = self.planner.op_cost(op, req.view, &costs);
+            let c = self.planner.op_cost(&op, req.view, &costs);
             // The same information the symbolic reasoner decides by: what
             // the robot has queued, and so when it would be done.
             let load = req.load.get(op.action.robot.index()).copied().unwrap_or(0);
@@ -411,7 +411,7 @@ fn validate_answer(
         args: objs,
     };
     let cond = d.fmt_lit(&req.condition);
-    let Some(op) = planner.achievers(&req.condition).find(|op| op.action == action) else {
+    let Some(op) = planner.operators_of(&action, &req.condition).into_iter().next() else {
         return Err(format!(
             "{} does not make {cond} true (or its fixed preconditions do not hold)",
             d.fmt_action(&action)
@@ -429,7 +429,7 @@ fn validate_answer(
         ));
     }
     let costs = planner.h_add(req.view);
-    let cost = planner.op_cost(op, req.view, &costs);
+    let cost = planner.op_cost(&op, req.view, &costs);
     if cost >= INF {
         return Err(format!(
             "no robot can achieve the preconditions of {}",
@@ -439,7 +439,7 @@ fn validate_answer(
     let why = text("reason").unwrap_or("no reason given");
     Ok(Assignment {
         robot: action.robot,
-        pre: planner.ordered_pre(op, req.view, &costs),
+        pre: planner.ordered_pre(&op, req.view, &costs),
         cost,
         reason: format!("LLM: {why}"),
         action,

@@ -110,9 +110,8 @@ pub fn run_task(file_stem: &str, task: &Task, opts: &CoherentOptions) -> Coheren
     if opts.run_optimal {
         let t0 = Instant::now();
         let sim = Sim::new(s.clone(), 0);
-        match planner_for(&s.domain, &sim.statics()) {
-            Ok(p) => {
-                let m = Model::new(Arc::new(p), &s);
+        match planner_for(&s.domain, &sim.statics()).and_then(|p| Model::new(Arc::new(p), &s)) {
+            Ok(m) => {
                 let (optimum, plan) = optimal_action_plan(&m, sim.state(), opts.optimal_budget);
                 rec.optimal_plan = plan.iter().map(|a| s.domain.fmt_action(a)).collect();
                 match optimum {

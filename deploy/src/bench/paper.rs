@@ -147,7 +147,7 @@ pub fn disturbed(s: &Scenario) -> Scenario {
 fn model_for(s: &Arc<Scenario>, seed: u64) -> (Model, hbt_protocol::AtomSet) {
     let sim = Sim::new(s.clone(), seed);
     let planner = Arc::new(planner_for(&s.domain, &sim.statics()).expect("plannable"));
-    (Model::new(planner, s), sim.state().clone())
+    (Model::new(planner, s).expect("groundable"), sim.state().clone())
 }
 
 fn task_name(s: &Scenario) -> (String, String) {

@@ -1,0 +1,509 @@
+//! Relaxed planning over the team's actions: the estimates that a robot
+//! uses to ground and order an extension, and that Alex's symbolic reasoner
+//! uses to pick a helper.
+//!
+//! Nothing is grounded up front. The operators that make a literal true are
+//! found from the action schemas when the literal is asked about
+//! (`achievers.rs`), and the additive heuristic (Bonet & Geffner's h_add) or
+//! h_max of a literal from a state is computed backwards from that literal
+//! (`relaxed.rs`), so loading and planning grow with what a decision looks
+//! at, not with robots x objects x places. The cost of a literal is 0 when it
+//! holds, else the cheapest operator adding it plus the sum (h_add) or the
+//! maximum (h_max) of its preconditions' costs; a conditional effect counts
+//! as an operator of its own, with its condition among the preconditions.
+
+mod achievers;
+mod relaxed;
+
+pub use relaxed::Costs;
+
+use crate::action::{GroundAction, holds};
+use crate::atom::{Atom, Literal};
+use crate::domain::Domain;
+use crate::state::AtomSet;
+use crate::symbols::{ObjId, RobotIdx};
+use std::collections::HashMap;
+use std::sync::{Arc, Mutex};
+
+/// "Unreachable" cost.
+pub const INF: u32 = u32::MAX / 4;
+
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum PlanningError {
+    #[error(
+        "grounding the team's actions gives more than {limit} operators (at {schema}); use fewer objects or narrower parameter types"
+    )]
+    TooLarge { limit: usize, schema: String },
+}
+
+/// One relaxed operator: a ground action, or one of its conditional effects.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Operator {
+    pub action: GroundAction,
+    /// Non-static preconditions (with the effect's condition for a conditional
+    /// effect), in the schema's order.
+    pub pre: Vec<Literal>,
+    /// Literals made true: added atoms positive, deleted atoms negative.
+    pub effects: Vec<Literal>,
+    pub duration: u32,
+    /// For a conditional effect: its index in the schema and the binding of
+    /// its `forall` variables.
+    pub cond: Option<(u16, Vec<ObjId>)>,
+}
+
+/// See [`Operator::order_key`].
+pub type OrderKey<'a> = (RobotIdx, u16, &'a [ObjId], Option<&'a (u16, Vec<ObjId>)>);
+
+impl Operator {
+    /// The team's order of operators: robot, schema, arguments, an action's
+    /// own effects before its conditional ones. Ties between equally cheap
+    /// operators go to the earlier one.
+    pub fn order_key(&self) -> OrderKey<'_> {
+        (
+            self.action.robot,
+            self.action.schema,
+            &self.action.args,
+            self.cond.as_ref(),
+        )
+    }
+}
+
+/// The team's actions and their relaxed estimates.
+#[derive(Debug)]
+pub struct Planner {
+    domain: Arc<Domain>,
+    statics: AtomSet,
+    /// Where each literal asked about can come from (`achievers.rs`).
+    sources: Mutex<HashMap<Literal, Arc<Vec<achievers::Source>>>>,
+    /// Whether each literal asked about can be made true by anyone.
+    achievable: Mutex<HashMap<Literal, bool>>,
+}
+
+impl Planner {
+    /// The team's planner over fixed facts given as atoms (a `Join` carries
+    /// them; a scenario's `init` holds them). Atoms of predicates that are not
+    /// static, or that do not fit the domain, are ignored.
+    pub fn with_statics(domain: Arc<Domain>, atoms: &[Atom]) -> Result<Planner, PlanningError> {
+        let mut s = domain.empty_set();
+        for a in atoms
+            .iter()
+            .filter(|a| domain.is_valid_atom(a) && domain.is_static(a.pred))
+        {
+            s.insert(a);
+        }
+        Planner::new(domain, s)
+    }
+
+    /// The planner; `statics` holds the static facts. Grounds nothing (so it
+    /// cannot fail today; the `Result` is kept for planners that might).
+    pub fn new(domain: Arc<Domain>, statics: AtomSet) -> Result<Planner, PlanningError> {
+        Ok(Planner {
+            domain,
+            statics,
+            sources: Mutex::new(HashMap::new()),
+            achievable: Mutex::new(HashMap::new()),
+        })
+    }
+
+    pub fn domain(&self) -> &Arc<Domain> {
+        &self.domain
+    }
+
+    pub fn statics(&self) -> &AtomSet {
+        &self.statics
+    }
+
+    fn sources(&self, lit: &Literal) -> Arc<Vec<achievers::Source>> {
+        if let Some(s) = self.sources.lock().expect("sources cache").get(lit) {
+            return s.clone();
+        }
+        let s = Arc::new(self.make_sources(lit));
+        self.sources
+            .lock()
+            .expect("sources cache")
+            .insert(*lit, s.clone());
+        s
+    }
+
+    /// h_add from `state`, computed literal by literal as it is asked for.
+    pub fn h_add(&self, state: &AtomSet) -> Costs {
+        Costs::new(state, false, &[])
+    }
+
+    /// h_max from `state`: like h_add, but an operator costs its costliest
+    /// precondition, not their sum. Admissible.
+    pub fn h_max(&self, state: &AtomSet) -> Costs {
+        Costs::new(state, true, &[])
+    }
+
+    /// Whether `goal` is reachable from `state` in the relaxed sense (delete
+    /// effects ignored) using only the actions of robots not in `without`.
+    /// "No" is exact: then no plan without those robots exists.
+    pub fn relaxed_reachable_without(&self, state: &AtomSet, goal: &[Literal], without: &[RobotIdx]) -> bool {
+        let costs = Costs::new(state, true, without);
+        goal.iter().all(|g| self.estimate(&costs, g) < INF)
+    }
+
+    /// The estimated cost of making `lit` true, from the state `costs` was
+    /// made for (`state` must be that state).
+    pub fn cost(&self, costs: &Costs, state: &AtomSet, lit: &Literal) -> u32 {
+        debug_assert!(costs.state() == state, "costs of another state");
+        self.estimate(costs, lit)
+    }
+
+    /// What applying `op` costs from `state`: its duration plus the estimated
+    /// cost of each precondition (h_add's sum).
+    pub fn op_cost(&self, op: &Operator, state: &AtomSet, costs: &Costs) -> u32 {
+        op.pre
+            .iter()
+            .fold(op.duration, |s, p| s.saturating_add(self.cost(costs, state, p)))
+    }
+
+    /// Whether `action` may make `lit` false from states like `state`: some
+    /// operator of it (its own effects, or a conditional effect) deletes the
+    /// atom of a positive literal or adds that of a negative one, unless the
+    /// operator needs a literal that is false in `state` and that no action
+    /// can make true (a conditional effect that can never fire).
+    pub fn may_undo(&self, action: &GroundAction, lit: &Literal, state: &AtomSet) -> bool {
+        self.operators_of(action, &lit.negated())
+            .iter()
+            .any(|op| !op.pre.iter().any(|p| !holds(state, p) && !self.can_achieve(p)))
+    }
+
+    /// The operators of `action` (its own effects, its conditional effects'
+    /// groundings) that make `lit` true; none when its static preconditions
+    /// fail.
+    pub fn operators_of(&self, action: &GroundAction, lit: &Literal) -> Vec<Operator> {
+        let n = action.args.len();
+        let mut out = Vec::new();
+        for src in self.sources(lit).iter() {
+            if src.robot != action.robot
+                || src.schema != action.schema
+                || src.binding.len() < n
+                || src.binding[..n]
+                    .iter()
+                    .zip(&action.args)
+                    .any(|(b, a)| *b != ObjId::NONE && b != a)
+            {
+                continue;
+            }
+            let mut fixed = src.clone();
+            fixed.binding[..n].copy_from_slice(&action.args);
+            self.for_each_binding(&fixed, None, &mut |b| {
+                out.push(self.operator(&fixed, b));
+                true
+            });
+        }
+        out.sort_by(|a, b| a.order_key().cmp(&b.order_key()));
+        out.dedup_by(|a, b| a.order_key() == b.order_key());
+        out
+    }
+
+    /// The cheapest operator making `lit` true among `robot`'s (or anyone's
+    /// with `None`), with its value plus `penalty(op)`, skipping operators
+    /// with an unmet precondition among `exclude`. Ties go to the earlier
+    /// operator (see [`Operator::order_key`]).
+    fn cheapest(
+        &self,
+        robot: Option<RobotIdx>,
+        lit: &Literal,
+        costs: &Costs,
+        exclude: &[Literal],
+        penalty: &dyn Fn(&Operator) -> u32,
+    ) -> Option<(Operator, u32)> {
+        let state = costs.state();
+        let sources = self.sources(lit);
+        let mut best: Option<(Operator, u32)> = None;
+        let consider = |op: Operator, best: &mut Option<(Operator, u32)>| {
+            if op.pre.iter().any(|p| exclude.contains(p) && !holds(state, p)) {
+                return;
+            }
+            let cap = best.as_ref().map(|(_, c)| c.saturating_add(1)).unwrap_or(INF);
+            if self.op_lower_bound(costs, &op) >= cap {
+                return;
+            }
+            let v = self.op_value_below(costs, &op, cap);
+            if v >= cap || v >= INF {
+                return;
+            }
+            let total = v.saturating_add(penalty(&op));
+            if total >= INF {
+                return;
+            }
+            let better = match best {
+                None => true,
+                Some((b, c)) => (total, op.order_key()) < (*c, b.order_key()),
+            };
+            if better {
+                *best = Some((op, total));
+            }
+        };
+        let mine = |src: &&achievers::Source| robot.is_none_or(|r| src.robot == r);
+        // The supported bindings first (they set a bound cheaply), then the
+        // others, where they could still be as cheap.
+        for supported in [Some(state), None] {
+            for src in sources.iter().filter(mine) {
+                let mut ops = Vec::new();
+                self.for_each_binding(src, supported, &mut |b| {
+                    ops.push(self.operator(src, b));
+                    true
+                });
+                for op in ops {
+                    consider(op, &mut best);
+                }
+            }
+        }
+        best
+    }
+
+    /// The best operator of `robot` that makes `lit` true: least duration plus
+    /// h_add of its preconditions, skipping operators with an unmet
+    /// precondition among `exclude` (the conditions being achieved above, which
+    /// would make a cycle). Ties go to the earlier operator (file order).
+    pub fn best_achiever(
+        &self,
+        robot: RobotIdx,
+        lit: &Literal,
+        state: &AtomSet,
+        costs: &Costs,
+        exclude: &[Literal],
+    ) -> Option<(Operator, u32)> {
+        self.best_achiever_penalized(robot, lit, state, costs, exclude, &|_| 0)
+    }
+
+    /// [`Planner::best_achiever`] with `penalty(op)` added to each operator's
+    /// cost (say, for undoing what another robot relies on).
+    pub fn best_achiever_penalized(
+        &self,
+        robot: RobotIdx,
+        lit: &Literal,
+        state: &AtomSet,
+        costs: &Costs,
+        exclude: &[Literal],
+        penalty: &dyn Fn(&Operator) -> u32,
+    ) -> Option<(Operator, u32)> {
+        debug_assert!(costs.state() == state, "costs of another state");
+        self.cheapest(Some(robot), lit, costs, exclude, penalty)
+    }
+
+    /// The cheapest operator of anyone that makes `lit` true.
+    pub fn best_any(&self, lit: &Literal, costs: &Costs) -> Option<(Operator, u32)> {
+        self.cheapest(None, lit, costs, &[], &|_| 0)
+    }
+
+    /// The preconditions that hold in `state` along the relaxed plan for
+    /// `lit` (its cheapest achiever, any robot, and recursively those of the
+    /// unmet preconditions, a few levels deep): what achieving `lit` will
+    /// rely on, before anyone has extended it.
+    pub fn relaxed_needs(&self, lit: &Literal, state: &AtomSet, costs: &Costs) -> Vec<Literal> {
+        let mut out: Vec<Literal> = Vec::new();
+        self.walk_relaxed_plan(lit, state, costs, &mut |_, op| {
+            for p in &op.pre {
+                if holds(state, p) && *p != *lit && !self.domain.is_static(p.atom.pred) && !out.contains(p) {
+                    out.push(*p);
+                }
+            }
+        });
+        out
+    }
+
+    /// Whether the relaxed plan for one of `op`'s unmet preconditions goes
+    /// through a literal of `exclude` (say the condition `op` is to achieve:
+    /// the arm's cheapest way to put the book on the counter starts with the
+    /// dog putting it on the counter). Such an achiever's cost is a cycle's,
+    /// not a plan's.
+    pub fn relies_on(&self, op: &Operator, state: &AtomSet, costs: &Costs, exclude: &[Literal]) -> bool {
+        op.pre.iter().filter(|p| !holds(state, p)).any(|p| {
+            let mut hit = false;
+            self.walk_relaxed_plan(p, state, costs, &mut |l, _| hit |= exclude.contains(&l));
+            hit
+        })
+    }
+
+    /// The preconditions of `op` in the order to achieve them: the costliest
+    /// first (it is the likeliest to undo cheaper ones on its way), those that
+    /// already hold last, the schema's order among equals.
+    ///
+    /// A precondition that holds and that no action of the team can undo (say
+    /// `not closed(counter)` for a counter that is no container) is left out,
+    /// like a static fact: only a disturbance could change it.
+    pub fn ordered_pre(&self, op: &Operator, state: &AtomSet, costs: &Costs) -> Vec<Literal> {
+        let mut pre: Vec<(u32, usize, Literal)> = op
+            .pre
+            .iter()
+            .filter(|l| !holds(state, l) || self.can_achieve(&l.negated()))
+            .enumerate()
+            .map(|(i, l)| (self.cost(costs, state, l), i, *l))
+            .collect();
+        pre.sort_by(|a, b| b.0.cmp(&a.0).then(a.1.cmp(&b.1)));
+        let order: Vec<Literal> = pre.into_iter().map(|(_, _, l)| l).collect();
+        self.order_by_conflicts(order, state, costs, true)
+    }
+
+    /// Orders conditions to be achieved one after the other (an extension's
+    /// preconditions, a robot's goals) so that achieving one does not spoil
+    /// another (see the rules below); with `hoist`, obstacles that a later
+    /// one must remove first come in front.
+    pub fn order_by_conflicts(
+        &self,
+        mut order: Vec<Literal>,
+        state: &AtomSet,
+        costs: &Costs,
+        hoist: bool,
+    ) -> Vec<Literal> {
+        // PA-BT's conflict rule, applied when the extension is built: a
+        // precondition that the relaxed plan of a later one may undo moves
+        // after it (the arm needs the drone on its table *and* the knife in
+        // the basket: the basket is filled first, since the drone must fly
+        // off for that). Mutual conflicts stay as they are; bounded.
+        let plans: Vec<(Literal, Vec<GroundAction>)> = order
+            .iter()
+            .map(|l| (*l, self.relaxed_plan_actions(l, state, costs)))
+            .collect();
+        // Lost for good: some action of the plan may undo it and none puts it
+        // back (a grab empties the hand, the put that follows fills it).
+        let lost = |acts: &[GroundAction], x: &Literal| {
+            acts.iter().any(|a| self.may_undo(a, x, state))
+                && !acts.iter().any(|a| self.may_undo(a, &x.negated(), state))
+        };
+        let undone_by = |p: &Literal, q: &Literal| {
+            plans
+                .iter()
+                .any(|(l, acts)| l == q && acts.iter().any(|a| self.may_undo(a, p, state)))
+        };
+        // And a later precondition whose plan needs a fact that holds now and
+        // that an earlier one's plan destroys goes first, when the earlier
+        // one's plan does not undo it in turn (the dog fills the basket
+        // while it is low, before the drone takes it up to the arm).
+        let steps: Vec<(Literal, Vec<(Literal, Literal)>)> = order
+            .iter()
+            .map(|l| (*l, self.relaxed_plan_steps(l, state, costs)))
+            .collect();
+        // (A fact that both plans use up is no conflict between them, nor is
+        // one needed for a step both plans share: the door both must open.)
+        let acts_of = |l: &Literal| &plans.iter().find(|(x, _)| x == l).expect("planned").1;
+        let steps_of = |l: &Literal| &steps.iter().find(|(x, _)| x == l).expect("planned").1;
+        let spoils = |p: &Literal, q: &Literal| {
+            let (p_acts, q_acts) = (acts_of(p), acts_of(q));
+            let p_steps = steps_of(p);
+            steps_of(q).iter().any(|(x, y)| {
+                holds(state, x)
+                    && lost(p_acts, x)
+                    && !lost(q_acts, x)
+                    && !p_steps.iter().any(|(_, py)| py == y)
+            })
+        };
+        for _ in 0..order.len() * order.len() {
+            let mut moved = false;
+            'scan: for i in 0..order.len() {
+                for j in i + 1..order.len() {
+                    let (p, q) = (order[i], order[j]);
+                    if undone_by(&p, &q) && !undone_by(&q, &p) {
+                        let l = order.remove(i);
+                        order.insert(j, l);
+                        moved = true;
+                        break 'scan;
+                    }
+                    if spoils(&p, &q) && !undone_by(&q, &p) && !spoils(&q, &p) {
+                        let l = order.remove(j);
+                        order.insert(i, l);
+                        moved = true;
+                        break 'scan;
+                    }
+                }
+            }
+            if !moved {
+                break;
+            }
+        }
+        // Hoisting: a later precondition's relaxed plan may need a fact that
+        // holds now and that an earlier one's plan destroys (opening the
+        // bedroom door needs empty hands; grabbing the hat first fills
+        // them). The literal that step achieves (the door open) goes first,
+        // when nothing in these plans undoes it again. Only negative literals
+        // (an obstacle removed: a door or container no longer closed) are
+        // hoisted: positions (where a robot is, what it is near) change with
+        // every move, and one hoisted early would be lost again later.
+        if !hoist {
+            return order;
+        }
+        let all_actions: Vec<&GroundAction> = plans.iter().flat_map(|(_, a)| a.iter()).collect();
+        let mut hoisted: Vec<Literal> = Vec::new();
+        for (i, p) in order.iter().enumerate() {
+            let p_actions = &plans.iter().find(|(l, _)| l == p).expect("planned").1;
+            for q in &order[i + 1..] {
+                for (x, y) in self.relaxed_plan_steps(q, state, costs) {
+                    if holds(state, &x)
+                        && !y.positive
+                        && !holds(state, &y)
+                        && y != *q
+                        && !order.contains(&y)
+                        && !hoisted.contains(&y)
+                        && p_actions.iter().any(|a| self.may_undo(a, &x, state))
+                        && !all_actions.iter().any(|a| self.may_undo(a, &y, state))
+                    {
+                        hoisted.push(y);
+                    }
+                }
+            }
+        }
+        hoisted.extend(order);
+        hoisted
+    }
+
+    /// The steps of the relaxed plan for `lit`: (a precondition of the
+    /// step's action, the literal the step achieves), for every step.
+    fn relaxed_plan_steps(&self, lit: &Literal, state: &AtomSet, costs: &Costs) -> Vec<(Literal, Literal)> {
+        let mut out = Vec::new();
+        self.walk_relaxed_plan(lit, state, costs, &mut |l, op| {
+            out.extend(op.pre.iter().map(|p| (*p, l)));
+        });
+        out
+    }
+
+    /// Calls `f(literal, achiever)` for each step of the relaxed plan for
+    /// `lit`: its cheapest achiever (any robot) and, recursively, those of
+    /// the unmet preconditions, a few levels deep.
+    fn walk_relaxed_plan(
+        &self,
+        lit: &Literal,
+        state: &AtomSet,
+        costs: &Costs,
+        f: &mut dyn FnMut(Literal, &Operator),
+    ) {
+        const DEPTH: usize = 6;
+        let mut seen: Vec<Literal> = Vec::new();
+        let mut stack = vec![(*lit, 0usize)];
+        while let Some((l, depth)) = stack.pop() {
+            if holds(state, &l) || seen.contains(&l) || depth > DEPTH {
+                continue;
+            }
+            seen.push(l);
+            if let Some((op, _)) = self.best_any(&l, costs) {
+                f(l, &op);
+                stack.extend(op.pre.iter().map(|p| (*p, depth + 1)));
+            }
+        }
+    }
+
+    /// The actions of the relaxed plan for `lit` from `state` (see
+    /// `walk_relaxed_plan`).
+    pub fn relaxed_plan_actions(&self, lit: &Literal, state: &AtomSet, costs: &Costs) -> Vec<GroundAction> {
+        let mut out: Vec<GroundAction> = Vec::new();
+        self.walk_relaxed_plan(lit, state, costs, &mut |_, op| {
+            if !out.contains(&op.action) {
+                out.push(op.action.clone());
+            }
+        });
+        out
+    }
+
+    /// A set holding the static facts and `atoms`.
+    pub fn state_with(&self, atoms: impl IntoIterator<Item = Atom>) -> AtomSet {
+        let mut s = self.statics.clone();
+        for a in atoms {
+            s.insert(&a);
+        }
+        s
+    }
+}

@@ -1,0 +1,352 @@
+//! The relaxed estimates (h_add, h_max) of single literals, computed
+//! backwards from the literal asked about, on demand, and remembered for the
+//! state they were asked in.
+//!
+//! h_add(l) is the least fixpoint of `h(l) = 0` when `l` holds, else the
+//! cheapest achiever's duration plus the sum of its preconditions' `h` (the
+//! maximum for h_max). It is computed by a depth-first branch and bound over
+//! the achievers of `l`, built on demand (`achievers.rs`):
+//!
+//! - every duration is at least 1, so an unmet literal costs at least 1 and
+//!   an operator at least its duration plus 1 per unmet precondition (`lb`);
+//!   achievers are tried cheapest bound first and cut once their bound
+//!   reaches the best found, so `at(r, p)` never looks at the 500 objects a
+//!   robot could move while holding once it can simply walk there;
+//! - bindings that are not *supported* (an anchoring precondition false) have
+//!   one unmet precondition more, and are enumerated only when that bound
+//!   could still win;
+//! - a literal met again on the path being explored costs INF there (its own
+//!   cost never depends on itself, as every duration is positive); a value
+//!   computed under such a cut of an ancestor is not remembered, since it
+//!   may be too high in another context. The literal asked about has no
+//!   ancestors, so its value is exact: the same number the fixpoint over the
+//!   whole grounding gives (a test holds the two to it on the shipped
+//!   scenarios).
+
+use super::{INF, Operator, Planner};
+use crate::action::holds;
+use crate::atom::Literal;
+use crate::state::AtomSet;
+use crate::symbols::RobotIdx;
+use std::collections::HashMap;
+use std::sync::Mutex;
+
+/// How deep one estimate may recurse; deeper is treated as a cut (not
+/// remembered), a guard against pathological domains.
+const MAX_DEPTH: usize = 256;
+
+/// No cut below: the value does not depend on the path it was computed on.
+const NO_CUT: usize = usize::MAX;
+
+#[derive(Clone, Copy, Debug)]
+enum Memo {
+    Exact(u32),
+    /// The cost is at least this.
+    AtLeast(u32),
+}
+
+/// The relaxed costs of literals from one state, computed as they are asked
+/// for (see the module doc). Cheap to make; every literal asked about is
+/// remembered.
+#[derive(Debug)]
+pub struct Costs {
+    state: AtomSet,
+    pub(super) max: bool,
+    /// Robots whose actions do not count (for "could the others do it").
+    without: Vec<RobotIdx>,
+    memo: Mutex<HashMap<Literal, Memo>>,
+}
+
+impl Costs {
+    pub(super) fn new(state: &AtomSet, max: bool, without: &[RobotIdx]) -> Costs {
+        Costs {
+            state: state.clone(),
+            max,
+            without: without.to_vec(),
+            memo: Mutex::new(HashMap::new()),
+        }
+    }
+
+    pub fn state(&self) -> &AtomSet {
+        &self.state
+    }
+
+    /// How many literals have a remembered estimate.
+    pub fn known(&self) -> usize {
+        self.memo.lock().expect("costs memo").len()
+    }
+}
+
+/// One top-level estimate: the path being explored and the memo.
+struct Eval<'a> {
+    planner: &'a Planner,
+    costs: &'a Costs,
+    memo: &'a mut HashMap<Literal, Memo>,
+    stack: Vec<Literal>,
+    on_stack: HashMap<Literal, usize>,
+}
+
+impl Planner {
+    /// The estimate of `lit` (h_add or h_max, as `costs` was made).
+    pub(super) fn estimate(&self, costs: &Costs, lit: &Literal) -> u32 {
+        let mut memo = costs.memo.lock().expect("costs memo");
+        let mut e = Eval {
+            planner: self,
+            costs,
+            memo: &mut memo,
+            stack: Vec::new(),
+            on_stack: HashMap::new(),
+        };
+        e.eval(lit, INF).0.min(INF)
+    }
+
+    /// The value of `op` if it is below `limit`, else some number at least
+    /// `limit` (then not exact).
+    pub(super) fn op_value_below(&self, costs: &Costs, op: &Operator, limit: u32) -> u32 {
+        let mut memo = costs.memo.lock().expect("costs memo");
+        let mut e = Eval {
+            planner: self,
+            costs,
+            memo: &mut memo,
+            stack: Vec::new(),
+            on_stack: HashMap::new(),
+        };
+        e.op_value(op, limit).0
+    }
+
+    /// A lower bound of `op`'s value from what is known (see `Eval::lb1`).
+    pub(super) fn op_lower_bound(&self, costs: &Costs, op: &Operator) -> u32 {
+        let memo = costs.memo.lock().expect("costs memo");
+        lower_bound(self, costs, &memo, op)
+    }
+}
+
+fn lb1(p: &Planner, costs: &Costs, memo: &HashMap<Literal, Memo>, l: &Literal) -> u32 {
+    if p.domain.is_static(l.atom.pred) {
+        return if holds(&p.statics, l) { 0 } else { INF };
+    }
+    if holds(&costs.state, l) {
+        return 0;
+    }
+    match memo.get(l) {
+        Some(Memo::Exact(v)) | Some(Memo::AtLeast(v)) => (*v).max(1),
+        None => 1,
+    }
+}
+
+fn lower_bound(p: &Planner, costs: &Costs, memo: &HashMap<Literal, Memo>, op: &Operator) -> u32 {
+    let mut acc = 0u32;
+    for l in &op.pre {
+        let b = lb1(p, costs, memo, l);
+        acc = if costs.max {
+            acc.max(b)
+        } else {
+            acc.saturating_add(b)
+        };
+    }
+    op.duration.saturating_add(acc)
+}
+
+impl Eval<'_> {
+    /// The cost of `l` if below `bound` (exact), else a number at least
+    /// `bound`; and the shallowest stack depth a cut below it reached.
+    fn eval(&mut self, l: &Literal, bound: u32) -> (u32, usize) {
+        let p = self.planner;
+        if p.domain.is_static(l.atom.pred) {
+            return (if holds(&p.statics, l) { 0 } else { INF }, NO_CUT);
+        }
+        if holds(&self.costs.state, l) {
+            return (0, NO_CUT);
+        }
+        match self.memo.get(l) {
+            Some(Memo::Exact(v)) => return (*v, NO_CUT),
+            Some(Memo::AtLeast(b)) if *b >= bound => return (*b, NO_CUT),
+            _ => {}
+        }
+        if let Some(&k) = self.on_stack.get(l) {
+            return (INF, k);
+        }
+        if self.stack.len() >= MAX_DEPTH {
+            return (INF, 0);
+        }
+        let depth = self.stack.len();
+        self.stack.push(*l);
+        self.on_stack.insert(*l, depth);
+        let (best, low) = self.best_value(l, bound);
+        self.stack.pop();
+        self.on_stack.remove(l);
+        if low >= depth {
+            let m = if best < bound {
+                Memo::Exact(best)
+            } else {
+                Memo::AtLeast(bound)
+            };
+            self.memo.insert(*l, m);
+            (best, NO_CUT)
+        } else {
+            (best, low)
+        }
+    }
+
+    /// The cheapest achiever's value below `bound` (INF when none is).
+    fn best_value(&mut self, l: &Literal, bound: u32) -> (u32, usize) {
+        let p = self.planner;
+        let sources = p.sources(l);
+        let mut low = NO_CUT;
+        let mut best = INF;
+        // Supported bindings first (cheap: anchored on what holds), with
+        // the bound of each source's other bindings.
+        let mut cands: Vec<(u32, Operator)> = Vec::new();
+        let mut rest: Vec<(u32, usize)> = Vec::new();
+        for (si, src) in sources.iter().enumerate() {
+            if self.costs.without.contains(&src.robot) {
+                continue;
+            }
+            let state = &self.costs.state;
+            let anchored = p.for_each_binding(src, Some(state), &mut |b| {
+                let op = p.operator(src, b);
+                cands.push((lower_bound(p, self.costs, self.memo, &op), op));
+                true
+            });
+            let partial = p.source_lower_bound(self.costs, self.memo, src);
+            let unsupported = if anchored {
+                if self.costs.max {
+                    partial.max(p.source_duration(src).saturating_add(1))
+                } else {
+                    partial.saturating_add(1)
+                }
+            } else {
+                partial
+            };
+            rest.push((unsupported, si));
+        }
+        self.try_ops(cands, bound, &mut best, &mut low);
+        rest.sort_by_key(|(lb, _)| *lb);
+        for (lb, si) in rest {
+            if lb >= best.min(bound) {
+                break;
+            }
+            let src = &sources[si];
+            let mut ops: Vec<(u32, Operator)> = Vec::new();
+            p.for_each_binding(src, None, &mut |b| {
+                let op = p.operator(src, b);
+                ops.push((lower_bound(p, self.costs, self.memo, &op), op));
+                true
+            });
+            self.try_ops(ops, bound, &mut best, &mut low);
+        }
+        (best, low)
+    }
+
+    /// Lowers `best` to the cheapest of `ops` (each with its lower bound)
+    /// below `bound`, the cheapest bounds first.
+    fn try_ops(&mut self, mut ops: Vec<(u32, Operator)>, bound: u32, best: &mut u32, low: &mut usize) {
+        ops.sort_by_key(|(lb, _)| *lb);
+        for (lb, op) in &ops {
+            let limit = (*best).min(bound);
+            if *lb >= limit {
+                break;
+            }
+            let (v, lo) = self.op_value(op, limit);
+            *low = (*low).min(lo);
+            *best = (*best).min(v);
+        }
+    }
+
+    /// `op`'s duration plus its preconditions' costs (sum or max), if below
+    /// `limit`; else a number at least `limit`.
+    fn op_value(&mut self, op: &Operator, limit: u32) -> (u32, usize) {
+        let p = self.planner;
+        let mut low = NO_CUT;
+        let unmet: Vec<(Literal, u32)> = op
+            .pre
+            .iter()
+            .filter(|l| !holds(&self.costs.state, l))
+            .map(|l| (*l, lb1(p, self.costs, self.memo, l)))
+            .collect();
+        if self.costs.max {
+            let cap = limit.saturating_sub(op.duration);
+            let mut acc = 0u32;
+            for (l, lb) in &unmet {
+                if *lb >= cap {
+                    return (INF, low);
+                }
+                let (v, lo) = self.eval(l, cap);
+                low = low.min(lo);
+                if v >= cap {
+                    return (INF, low);
+                }
+                acc = acc.max(v);
+            }
+            (op.duration.saturating_add(acc), low)
+        } else {
+            let mut later: u32 = unmet.iter().fold(0u32, |s, (_, b)| s.saturating_add(*b));
+            let mut acc = op.duration;
+            for (l, lb) in &unmet {
+                later = later.saturating_sub(*lb);
+                let cap = limit.saturating_sub(acc).saturating_sub(later);
+                if *lb >= cap {
+                    return (INF, low);
+                }
+                let (v, lo) = self.eval(l, cap);
+                low = low.min(lo);
+                if v >= cap {
+                    return (INF, low);
+                }
+                acc = acc.saturating_add(v);
+            }
+            (acc, low)
+        }
+    }
+}
+
+impl Planner {
+    fn source_duration(&self, src: &super::achievers::Source) -> u32 {
+        self.domain.robot_kind(src.robot).actions[src.schema as usize].duration
+    }
+
+    /// A lower bound of every operator of `src`: its duration plus what its
+    /// preconditions bound by the source alone cost at least.
+    fn source_lower_bound(
+        &self,
+        costs: &Costs,
+        memo: &HashMap<Literal, Memo>,
+        src: &super::achievers::Source,
+    ) -> u32 {
+        let schema = &self.domain.robot_kind(src.robot).actions[src.schema as usize];
+        let n = schema.params.len();
+        let bound = |t: &crate::action::LitTemplate, b: &[crate::symbols::ObjId]| {
+            t.atom.args.iter().all(|a| match a {
+                crate::action::Term::Param(i) => b
+                    .get(*i as usize)
+                    .is_some_and(|o| *o != crate::symbols::ObjId::NONE),
+                crate::action::Term::Const(_) => true,
+            })
+        };
+        let mut acc = 0u32;
+        let mut add = |l: Literal| {
+            let b = lb1(self, costs, memo, &l);
+            acc = if costs.max {
+                acc.max(b)
+            } else {
+                acc.saturating_add(b)
+            };
+        };
+        for t in schema.pre.iter().filter(|t| bound(t, &src.binding[..n])) {
+            add(t.ground(&src.binding[..n]));
+        }
+        if let Some(wi) = src.cond {
+            for t in schema.when[wi as usize]
+                .cond
+                .iter()
+                .filter(|t| bound(t, &src.binding))
+            {
+                let l = t.ground(&src.binding);
+                if !schema.pre.iter().any(|x| x.ground(&src.binding[..n]) == l) {
+                    add(l);
+                }
+            }
+        }
+        schema.duration.saturating_add(acc)
+    }
+}
