@@ -501,17 +501,30 @@ impl Alex {
         let mut load = vec![0u32; n];
         for gi in order {
             let g = self.goals[gi];
-            let a = self.assign_goal(g, &load).map_err(|e| MissionFailure {
-                reason: format!(
-                    "this task cannot be completed: goal {} cannot be achieved: {}",
-                    d.fmt_lit(&g),
-                    e.why
-                ),
-            })?;
-            let r = a.robot.index();
+            let req = AssignRequest {
+                condition: g,
+                requester: None,
+                ancestors: &[],
+                view: self.view.state(),
+                load: &load,
+                alive: &alive,
+                protected: &[],
+            };
+            self.stats.reasoner_calls += 1;
+            let (robot, cost) =
+                self.reasoner
+                    .choose_for_goal(&req, &estimates[gi])
+                    .map_err(|e| MissionFailure {
+                        reason: format!(
+                            "this task cannot be completed: goal {} cannot be achieved: {}",
+                            d.fmt_lit(&g),
+                            e.why
+                        ),
+                    })?;
+            let r = robot.index();
             let cost = match estimates[gi].get(r) {
                 Some(&c) if c < hbt_protocol::planning::INF => c,
-                _ => a.cost,
+                _ => cost,
             };
             load[r] = load[r].saturating_add(cost);
             per_robot[r].push((g, cost));

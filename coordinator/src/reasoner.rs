@@ -50,6 +50,24 @@ pub struct NoAchiever {
 pub trait Reasoner {
     fn name(&self) -> &str;
     fn assign(&mut self, req: &AssignRequest<'_>) -> Result<Assignment, NoAchiever>;
+    /// Task initialization: which robot takes the goal `req.condition`,
+    /// and at what estimated cost, given every robot's estimate of it
+    /// (`estimates`, INF where it cannot; see `crate::allocation`) and
+    /// their loads so far (`req.load`). By default the reasoner is asked as
+    /// for a failure node.
+    fn choose_for_goal(
+        &mut self,
+        req: &AssignRequest<'_>,
+        estimates: &[u32],
+    ) -> Result<(RobotIdx, u32), NoAchiever> {
+        let _ = estimates;
+        self.assign(req).map(|a| (a.robot, a.cost))
+    }
+    /// Whether the answers follow from the question alone (the same
+    /// question in the same view, the same answer): they need no journal.
+    fn deterministic(&self) -> bool {
+        false
+    }
     /// The LLM's counters, for reasoners that use one.
     fn llm_stats(&self) -> Option<crate::llm::LlmStats> {
         None
@@ -100,6 +118,21 @@ impl Reasoner for Recorded {
         let a = self.inner.assign(req);
         self.fresh.lock().expect("answers").push(a.clone());
         a
+    }
+
+    fn choose_for_goal(
+        &mut self,
+        req: &AssignRequest<'_>,
+        estimates: &[u32],
+    ) -> Result<(RobotIdx, u32), NoAchiever> {
+        if self.inner.deterministic() {
+            return self.inner.choose_for_goal(req, estimates);
+        }
+        self.assign(req).map(|a| (a.robot, a.cost))
+    }
+
+    fn deterministic(&self) -> bool {
+        self.inner.deterministic()
     }
 
     fn llm_stats(&self) -> Option<crate::llm::LlmStats> {

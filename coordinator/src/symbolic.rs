@@ -46,6 +46,35 @@ impl Reasoner for SymbolicReasoner {
         "symbolic"
     }
 
+    /// The earliest estimated finish (load plus estimate), ties to the
+    /// cheaper estimate, then the earlier robot: the auction's winner.
+    fn choose_for_goal(
+        &mut self,
+        req: &AssignRequest<'_>,
+        estimates: &[u32],
+    ) -> Result<(RobotIdx, u32), NoAchiever> {
+        let mut best: Option<(u32, u32, usize)> = None;
+        for (r, &c) in estimates.iter().enumerate() {
+            if c >= INF || req.alive.get(r) == Some(&false) {
+                continue;
+            }
+            let key = (crate::allocation::finish_time(req, RobotIdx(r as u16), c), c, r);
+            if best.is_none_or(|b| (key.0, key.1) < (b.0, b.1)) {
+                best = Some(key);
+            }
+        }
+        match best {
+            Some((_, c, r)) => Ok((RobotIdx(r as u16), c)),
+            None => Err(NoAchiever {
+                why: self.explain(req),
+            }),
+        }
+    }
+
+    fn deterministic(&self) -> bool {
+        true
+    }
+
     fn assign(&mut self, req: &AssignRequest<'_>) -> Result<Assignment, NoAchiever> {
         let costs = self.costs(req.view);
         let costs = &*costs;

@@ -16,9 +16,21 @@
 
 use super::{Operator, Planner};
 use crate::action::{LitTemplate, Term};
-use crate::atom::{Atom, Literal, MAX_ARITY};
+use crate::atom::{Literal, MAX_ARITY};
 use crate::state::AtomSet;
 use crate::symbols::{ObjId, RobotIdx, TypeId};
+
+/// How the supported bindings of a source relate to the others.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(super) enum Coverage {
+    /// They are all of them.
+    Complete,
+    /// Every other binding has at least this many more unmet preconditions.
+    Partial(u32),
+    /// Nothing anchors some free parameter: no supported bindings were
+    /// given; enumerate them all.
+    Unanchored,
+}
 
 /// One way a literal can come about: a robot's schema (or one of its
 /// conditional effects) with the parameters the literal binds.
@@ -111,22 +123,55 @@ impl Planner {
 
     /// Calls `f` with every valid full binding of `src` (right types, static
     /// preconditions hold), until `f` returns false. With `supported`, only
-    /// the bindings under which every positive precondition that mentions a
-    /// free parameter holds in that state (see the module doc); returns
-    /// false when the source has no such anchors for all its free
-    /// parameters, so that "supported" would not cover them.
+    /// the *supported* bindings in that state, and says how the others
+    /// compare (see [`Coverage`]):
+    ///
+    /// - one free parameter: the values under which some positive
+    ///   precondition mentioning it holds (the robot's place or the item's,
+    ///   for a grab); any other value leaves all of them unmet;
+    /// - several: the bindings under which every positive precondition
+    ///   that mentions a free parameter holds; any other leaves one unmet.
     pub(super) fn for_each_binding(
         &self,
         src: &Source,
         supported: Option<&AtomSet>,
         f: &mut dyn FnMut(&[ObjId]) -> bool,
-    ) -> bool {
+    ) -> Coverage {
         let (lits, types) = self.constraints(src);
         let free: Vec<usize> = (0..src.binding.len())
             .filter(|&i| src.binding[i] == ObjId::NONE)
             .collect();
         let mentions = |t: &LitTemplate, i: usize| t.atom.args.contains(&Term::Param(i as u8));
         let is_static = |t: &LitTemplate| self.domain.is_static(t.atom.pred);
+        if let (Some(state), [i]) = (supported, free.as_slice()) {
+            let i = *i;
+            let dynamic: Vec<&LitTemplate> = lits
+                .iter()
+                .copied()
+                .filter(|t| t.positive && !is_static(t) && mentions(t, i))
+                .collect();
+            if !dynamic.is_empty() {
+                let mut values: Vec<ObjId> = Vec::new();
+                let mut b = src.binding.clone();
+                for t in &dynamic {
+                    self.matches(t, &b, state, &mut |o| values.push(o[i]));
+                }
+                values.sort();
+                values.dedup();
+                let mut go = true;
+                for v in values {
+                    if !self.domain.has_type(v, types[i]) {
+                        continue;
+                    }
+                    b[i] = v;
+                    self.bind_rest(&[], 0, &types, &lits, &mut b, &mut go, f);
+                    if !go {
+                        break;
+                    }
+                }
+                return Coverage::Partial(dynamic.len() as u32);
+            }
+        }
         // Anchors: positive static preconditions always (they must hold);
         // with `supported`, positive dynamic ones too, against that state.
         let mut anchors: Vec<(&LitTemplate, bool)> = Vec::new();
@@ -150,12 +195,53 @@ impl Planner {
         }
         let rest: Vec<usize> = free.iter().copied().filter(|&i| !covered[i]).collect();
         if supported.is_some() && !rest.is_empty() {
-            return false;
+            return Coverage::Unanchored;
         }
+        let dynamic_anchors = anchors.iter().any(|(_, st)| !st);
         let mut b = src.binding.clone();
         let mut go = true;
         self.bind_anchors(&anchors, 0, &rest, &types, &lits, supported, &mut b, &mut go, f);
-        true
+        if supported.is_some() && dynamic_anchors {
+            Coverage::Partial(1)
+        } else {
+            Coverage::Complete
+        }
+    }
+
+    /// Calls `f` with `b` extended by each fact of `set` (the statics for a
+    /// static template) that `t` matches under `b`.
+    fn matches(&self, t: &LitTemplate, b: &[ObjId], state: &AtomSet, f: &mut dyn FnMut(&[ObjId])) {
+        let set = if self.domain.is_static(t.atom.pred) {
+            &self.statics
+        } else {
+            state
+        };
+        let mut pattern = [None; MAX_ARITY];
+        for (slot, a) in pattern.iter_mut().zip(&t.atom.args) {
+            *slot = match *a {
+                Term::Const(o) => Some(o),
+                Term::Param(i) if b[i as usize] != ObjId::NONE => Some(b[i as usize]),
+                Term::Param(_) => None,
+            };
+        }
+        let mut ext = b.to_vec();
+        set.for_each_match(t.atom.pred, pattern, &mut |a| {
+            ext.copy_from_slice(b);
+            let mut ok = true;
+            for (arg, o) in t.atom.args.iter().zip(a.args) {
+                if let Term::Param(i) = *arg {
+                    let i = i as usize;
+                    if ext[i] == ObjId::NONE {
+                        ext[i] = o;
+                    } else {
+                        ok &= ext[i] == o;
+                    }
+                }
+            }
+            if ok {
+                f(&ext);
+            }
+        });
     }
 
     #[allow(clippy::too_many_arguments)]
@@ -174,42 +260,22 @@ impl Planner {
         if !*go {
             return;
         }
-        let Some(&(t, is_static)) = anchors.get(k) else {
+        let Some(&(t, _)) = anchors.get(k) else {
             self.bind_rest(rest, 0, types, lits, b, go, f);
             return;
         };
-        let set = if is_static {
-            &self.statics
-        } else {
-            state.expect("dynamic anchors only with a state")
-        };
-        let mut pattern = [None; MAX_ARITY];
-        for (slot, a) in pattern.iter_mut().zip(&t.atom.args) {
-            *slot = match *a {
-                Term::Const(o) => Some(o),
-                Term::Param(i) if b[i as usize] != ObjId::NONE => Some(b[i as usize]),
-                Term::Param(_) => None,
-            };
-        }
-        let mut matches: Vec<Atom> = Vec::new();
-        set.for_each_match(t.atom.pred, pattern, &mut |a| matches.push(*a));
-        for a in matches {
-            let saved = b.clone();
-            let mut ok = true;
-            for (arg, o) in t.atom.args.iter().zip(a.args) {
-                if let Term::Param(i) = *arg {
-                    let i = i as usize;
-                    if b[i] == ObjId::NONE {
-                        ok &= self.domain.has_type(o, types[i]);
-                        b[i] = o;
-                    } else {
-                        ok &= b[i] == o;
-                    }
-                }
+        let mut found: Vec<Vec<ObjId>> = Vec::new();
+        self.matches(t, b, state.unwrap_or(&self.statics), &mut |x| {
+            found.push(x.to_vec())
+        });
+        for x in found {
+            if x.iter().zip(b.iter()).enumerate().any(|(i, (n, o))| {
+                *o == ObjId::NONE && *n != ObjId::NONE && !self.domain.has_type(*n, types[i])
+            }) {
+                continue;
             }
-            if ok {
-                self.bind_anchors(anchors, k + 1, rest, types, lits, state, b, go, f);
-            }
+            let saved = std::mem::replace(b, x);
+            self.bind_anchors(anchors, k + 1, rest, types, lits, state, b, go, f);
             *b = saved;
             if !*go {
                 return;

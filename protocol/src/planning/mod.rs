@@ -240,17 +240,31 @@ impl Planner {
         };
         let mine = |src: &&achievers::Source| robot.is_none_or(|r| src.robot == r);
         // The supported bindings first (they set a bound cheaply), then the
-        // others, where they could still be as cheap.
-        for supported in [Some(state), None] {
-            for src in sources.iter().filter(mine) {
-                let mut ops = Vec::new();
-                self.for_each_binding(src, supported, &mut |b| {
-                    ops.push(self.operator(src, b));
-                    true
-                });
-                for op in ops {
-                    consider(op, &mut best);
-                }
+        // others, where they could still be as cheap (ties count: the
+        // earlier operator wins).
+        let mut coverage = Vec::new();
+        for src in sources.iter().filter(mine) {
+            let mut ops = Vec::new();
+            coverage.push(self.for_each_binding(src, Some(state), &mut |b| {
+                ops.push(self.operator(src, b));
+                true
+            }));
+            for op in ops {
+                consider(op, &mut best);
+            }
+        }
+        for (src, coverage) in sources.iter().filter(mine).zip(coverage) {
+            let bound = self.unsupported_bound_now(costs, src, coverage);
+            if bound >= INF || best.as_ref().is_some_and(|(_, c)| bound > *c) {
+                continue;
+            }
+            let mut ops = Vec::new();
+            self.for_each_binding(src, None, &mut |b| {
+                ops.push(self.operator(src, b));
+                true
+            });
+            for op in ops {
+                consider(op, &mut best);
             }
         }
         best

@@ -23,6 +23,7 @@
 //!   whole grounding gives (a test holds the two to it on the shipped
 //!   scenarios).
 
+use super::achievers::Coverage;
 use super::{INF, Operator, Planner};
 use crate::action::holds;
 use crate::atom::Literal;
@@ -203,22 +204,12 @@ impl Eval<'_> {
                 continue;
             }
             let state = &self.costs.state;
-            let anchored = p.for_each_binding(src, Some(state), &mut |b| {
+            let coverage = p.for_each_binding(src, Some(state), &mut |b| {
                 let op = p.operator(src, b);
                 cands.push((lower_bound(p, self.costs, self.memo, &op), op));
                 true
             });
-            let partial = p.source_lower_bound(self.costs, self.memo, src);
-            let unsupported = if anchored {
-                if self.costs.max {
-                    partial.max(p.source_duration(src).saturating_add(1))
-                } else {
-                    partial.saturating_add(1)
-                }
-            } else {
-                partial
-            };
-            rest.push((unsupported, si));
+            rest.push((p.unsupported_bound(self.costs, self.memo, src, coverage), si));
         }
         self.try_ops(cands, bound, &mut best, &mut low);
         rest.sort_by_key(|(lb, _)| *lb);
@@ -301,6 +292,35 @@ impl Eval<'_> {
 }
 
 impl Planner {
+    /// A lower bound of the operators of `src` outside its supported
+    /// bindings (all of them when it has no anchors: `anchored` false).
+    fn unsupported_bound(
+        &self,
+        costs: &Costs,
+        memo: &HashMap<Literal, Memo>,
+        src: &super::achievers::Source,
+        coverage: Coverage,
+    ) -> u32 {
+        let partial = self.source_lower_bound(costs, memo, src);
+        match (coverage, costs.max) {
+            (Coverage::Complete, _) => INF,
+            (Coverage::Unanchored, _) => partial,
+            (Coverage::Partial(k), false) => partial.saturating_add(k),
+            (Coverage::Partial(_), true) => partial.max(self.source_duration(src).saturating_add(1)),
+        }
+    }
+
+    /// [`Planner::unsupported_bound`] from what `costs` knows now.
+    pub(super) fn unsupported_bound_now(
+        &self,
+        costs: &Costs,
+        src: &super::achievers::Source,
+        coverage: Coverage,
+    ) -> u32 {
+        let memo = costs.memo.lock().expect("costs memo");
+        self.unsupported_bound(costs, &memo, src, coverage)
+    }
+
     fn source_duration(&self, src: &super::achievers::Source) -> u32 {
         self.domain.robot_kind(src.robot).actions[src.schema as usize].duration
     }
