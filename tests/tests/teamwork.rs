@@ -160,3 +160,31 @@ fn a_distributed_warehouse_equals_the_in_process_one() {
         assert_eq!((&a.robot, &a.tree), (&b.robot, &b.tree));
     }
 }
+
+#[test]
+fn a_100_robot_500_item_warehouse_loads_and_is_allocated() {
+    // Too large to ground up front (the planner works backwards from each
+    // literal); task initialization spreads the 500 goals over all 100 robots.
+    let (w, _dir, s) = warehouse(100, 500, 0);
+    let s = std::sync::Arc::new(s);
+    let mut team = hbt::mission::Team::assemble(&s, 0).expect("the team assembles");
+    let patches = team.alex.initialize().expect("every goal has a robot");
+    assert_eq!(patches.len(), 100, "every robot gets goals");
+    let loads: Vec<u32> = team
+        .alex
+        .take_decisions()
+        .into_iter()
+        .filter_map(|d| match d {
+            hbt_coordinator::Decision::Initialized { goals, load, .. } => {
+                assert_eq!(goals.len(), 5);
+                Some(load)
+            }
+            _ => None,
+        })
+        .collect();
+    assert_eq!(loads.len(), 100);
+    assert!(
+        loads.iter().all(|l| u64::from(*l) == w.makespan_bound),
+        "{loads:?}"
+    );
+}

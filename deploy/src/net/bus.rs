@@ -276,6 +276,25 @@ impl Bus {
         Ok(rx)
     }
 
+    /// Counts every sample published on `key` (messages, payload bytes) as
+    /// it arrives, without decoding it.
+    pub async fn count_traffic(&mut self, key: &str) -> anyhow::Result<Arc<(AtomicU64, AtomicU64)>> {
+        let counters = Arc::new((AtomicU64::new(0), AtomicU64::new(0)));
+        let c = counters.clone();
+        let sub = self
+            .session
+            .declare_subscriber(key)
+            .callback(move |sample| {
+                c.0.fetch_add(1, Ordering::Relaxed);
+                c.1.fetch_add(sample.payload().len() as u64, Ordering::Relaxed);
+            })
+            .await
+            .map_err(zerr)
+            .with_context(|| format!("subscribing to {key}"))?;
+        self.subscribers.push(sub);
+        Ok(counters)
+    }
+
     /// A message that decoded but has no place where it came (wrong key, wrong
     /// robot, wrong tick): logged, counted, dropped.
     pub fn reject(&self, inc: &Incoming, why: &str) {

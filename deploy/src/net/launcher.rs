@@ -143,6 +143,7 @@ pub async fn run_distributed(scn: Arc<Scenario>, opts: &LaunchOptions) -> anyhow
     let mut rx = bus
         .subscribe(&[keys.sim_end(), keys.all_robots("final"), keys.alex("summary")])
         .await?;
+    let traffic = bus.count_traffic(&keys.everything()).await?;
 
     let mut common = vec![
         opts.scenario_arg.clone(),
@@ -221,7 +222,10 @@ pub async fn run_distributed(scn: Arc<Scenario>, opts: &LaunchOptions) -> anyhow
         actions_by_robot: crate::mission::actions_by_robot(&scn.domain, &end.completed),
         timing: None,
         peak_rss_mb: None,
-        traffic: None,
+        traffic: Some(crate::timing::Traffic {
+            messages: traffic.0.load(std::sync::atomic::Ordering::Relaxed),
+            bytes: traffic.1.load(std::sync::atomic::Ordering::Relaxed),
+        }),
         completed: end.completed,
         record,
     })

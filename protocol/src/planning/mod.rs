@@ -13,7 +13,10 @@
 //! as an operator of its own, with its condition among the preconditions.
 
 mod achievers;
+mod grounding;
 mod relaxed;
+
+pub use grounding::GROUND_LIMIT;
 
 pub use relaxed::Costs;
 
@@ -77,6 +80,8 @@ pub struct Planner {
     sources: Mutex<HashMap<Literal, Arc<Vec<achievers::Source>>>>,
     /// Whether each literal asked about can be made true by anyone.
     achievable: Mutex<HashMap<Literal, bool>>,
+    /// The whole grounding, for worlds small enough (see `grounding.rs`).
+    grounding: Option<grounding::Grounding>,
 }
 
 impl Planner {
@@ -94,15 +99,31 @@ impl Planner {
         Planner::new(domain, s)
     }
 
-    /// The planner; `statics` holds the static facts. Grounds nothing (so it
-    /// cannot fail today; the `Result` is kept for planners that might).
+    /// The planner; `statics` holds the static facts. A world of at most
+    /// [`GROUND_LIMIT`] operators is grounded up front (the estimates then
+    /// come from one fixpoint per state); a larger one never is. Cannot fail
+    /// today; the `Result` is kept for planners that might.
     pub fn new(domain: Arc<Domain>, statics: AtomSet) -> Result<Planner, PlanningError> {
-        Ok(Planner {
+        let mut p = Planner::lazy(domain, statics);
+        p.grounding = grounding::Grounding::new(&p, GROUND_LIMIT);
+        Ok(p)
+    }
+
+    /// A planner that never grounds up front, whatever the world's size
+    /// (the estimates are the same; tests and benchmarks compare the two).
+    pub fn lazy(domain: Arc<Domain>, statics: AtomSet) -> Planner {
+        Planner {
             domain,
             statics,
             sources: Mutex::new(HashMap::new()),
             achievable: Mutex::new(HashMap::new()),
-        })
+            grounding: None,
+        }
+    }
+
+    /// Whether the whole grounding is kept (a small world).
+    pub fn is_grounded(&self) -> bool {
+        self.grounding.is_some()
     }
 
     pub fn domain(&self) -> &Arc<Domain> {
@@ -127,20 +148,20 @@ impl Planner {
 
     /// h_add from `state`, computed literal by literal as it is asked for.
     pub fn h_add(&self, state: &AtomSet) -> Costs {
-        Costs::new(state, false, &[])
+        Costs::new(self, state, false, &[])
     }
 
     /// h_max from `state`: like h_add, but an operator costs its costliest
     /// precondition, not their sum. Admissible.
     pub fn h_max(&self, state: &AtomSet) -> Costs {
-        Costs::new(state, true, &[])
+        Costs::new(self, state, true, &[])
     }
 
     /// Whether `goal` is reachable from `state` in the relaxed sense (delete
     /// effects ignored) using only the actions of robots not in `without`.
     /// "No" is exact: then no plan without those robots exists.
     pub fn relaxed_reachable_without(&self, state: &AtomSet, goal: &[Literal], without: &[RobotIdx]) -> bool {
-        let costs = Costs::new(state, true, without);
+        let costs = Costs::new(self, state, true, without);
         goal.iter().all(|g| self.estimate(&costs, g) < INF)
     }
 

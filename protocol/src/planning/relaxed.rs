@@ -56,15 +56,23 @@ pub struct Costs {
     /// Robots whose actions do not count (for "could the others do it").
     without: Vec<RobotIdx>,
     memo: Mutex<HashMap<Literal, Memo>>,
+    /// With a grounded planner (and every robot counted): the fixpoint of
+    /// every literal from this state, computed at once.
+    fixed: Option<Vec<u32>>,
 }
 
 impl Costs {
-    pub(super) fn new(state: &AtomSet, max: bool, without: &[RobotIdx]) -> Costs {
+    pub(super) fn new(planner: &Planner, state: &AtomSet, max: bool, without: &[RobotIdx]) -> Costs {
+        let fixed = match &planner.grounding {
+            Some(g) if without.is_empty() => Some(g.fixpoint(state, max)),
+            _ => None,
+        };
         Costs {
             state: state.clone(),
             max,
             without: without.to_vec(),
             memo: Mutex::new(HashMap::new()),
+            fixed,
         }
     }
 
@@ -158,6 +166,9 @@ impl Eval<'_> {
         }
         if holds(&self.costs.state, l) {
             return (0, NO_CUT);
+        }
+        if let (Some(g), Some(fixed)) = (&p.grounding, &self.costs.fixed) {
+            return (g.cost(fixed, l, self.costs.max).unwrap_or(INF), NO_CUT);
         }
         match self.memo.get(l) {
             Some(Memo::Exact(v)) => return (*v, NO_CUT),
