@@ -21,11 +21,21 @@ impl Drop for Killed {
     }
 }
 
+/// Debian's chromium; without it the test is skipped, except under
+/// `CI=true`, where a check that cannot run is a failure.
 fn chromium() -> Option<PathBuf> {
-    ["/usr/bin/chromium", "/usr/bin/chromium-browser"]
+    let found = ["/usr/bin/chromium", "/usr/bin/chromium-browser"]
         .iter()
         .map(PathBuf::from)
-        .find(|p| p.exists())
+        .find(|p| p.exists());
+    if found.is_none() {
+        assert!(
+            std::env::var("CI").as_deref() != Ok("true"),
+            "no chromium at /usr/bin/chromium under CI=true (.ci/run installs Debian's)"
+        );
+        eprintln!("SKIPPED: no chromium at /usr/bin/chromium (.ci/run installs Debian's)");
+    }
+    found
 }
 
 /// GET `path` from 127.0.0.1:`port`, the body; `None` until it answers.
@@ -128,7 +138,6 @@ fn peak_tick(view: &str) -> u64 {
 #[test]
 fn a_recorded_run_in_the_browser() {
     let Some(browser) = chromium() else {
-        eprintln!("SKIPPED: no chromium at /usr/bin/chromium (.ci/run installs Debian's)");
         return;
     };
     let dir = tempfile::tempdir().unwrap();
@@ -201,7 +210,6 @@ fn a_recorded_run_in_the_browser() {
 #[test]
 fn a_live_run_grows_in_the_browser() {
     let Some(browser) = chromium() else {
-        eprintln!("SKIPPED: no chromium at /usr/bin/chromium (.ci/run installs Debian's)");
         return;
     };
     let port = free_port();
@@ -233,7 +241,6 @@ fn a_live_run_grows_in_the_browser() {
 #[test]
 fn a_distributed_run_in_the_browser() {
     let Some(browser) = chromium() else {
-        eprintln!("SKIPPED: no chromium at /usr/bin/chromium (.ci/run installs Debian's)");
         return;
     };
     let port = free_port();
