@@ -266,39 +266,32 @@ impl Eval<'_> {
             .filter(|l| !holds(&self.costs.state, l))
             .map(|l| (*l, lb1(p, self.costs, self.memo, l)))
             .collect();
-        if self.costs.max {
-            let cap = limit.saturating_sub(op.duration);
-            let mut acc = 0u32;
-            for (l, lb) in &unmet {
-                if *lb >= cap {
-                    return (INF, low);
-                }
-                let (v, lo) = self.eval(l, cap);
-                low = low.min(lo);
-                if v >= cap {
-                    return (INF, low);
-                }
-                acc = acc.max(v);
-            }
-            (op.duration.saturating_add(acc), low)
+        let max = self.costs.max;
+        // With h_add, the bounds of the preconditions not evaluated yet
+        // narrow each one's budget; with h_max, each gets the whole rest.
+        let mut later: u32 = if max {
+            0
         } else {
-            let mut later: u32 = unmet.iter().fold(0u32, |s, (_, b)| s.saturating_add(*b));
-            let mut acc = op.duration;
-            for (l, lb) in &unmet {
-                later = later.saturating_sub(*lb);
-                let cap = limit.saturating_sub(acc).saturating_sub(later);
-                if *lb >= cap {
-                    return (INF, low);
-                }
-                let (v, lo) = self.eval(l, cap);
-                low = low.min(lo);
-                if v >= cap {
-                    return (INF, low);
-                }
-                acc = acc.saturating_add(v);
+            unmet.iter().fold(0u32, |s, (_, b)| s.saturating_add(*b))
+        };
+        let mut acc = 0u32;
+        for (l, lb) in &unmet {
+            later = later.saturating_sub(*lb);
+            let cap = limit
+                .saturating_sub(op.duration)
+                .saturating_sub(if max { 0 } else { acc })
+                .saturating_sub(later);
+            if *lb >= cap {
+                return (INF, low);
             }
-            (acc, low)
+            let (v, lo) = self.eval(l, cap);
+            low = low.min(lo);
+            if v >= cap {
+                return (INF, low);
+            }
+            acc = if max { acc.max(v) } else { acc.saturating_add(v) };
         }
+        (op.duration.saturating_add(acc), low)
     }
 }
 
