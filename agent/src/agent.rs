@@ -276,7 +276,12 @@ impl<A: RobotAdapter> Agent<A> {
                 }
             }
             report.started.extend(out.started.into_iter().map(|(_, a)| a));
-            let Some(s) = out.failure else { break };
+            // A failure in a later goal (planned ahead) is extended too, but
+            // not reordered by the conflict rule: its branch acts later.
+            let ahead = out.failure.is_none();
+            let Some(s) = out.failure.or(out.lookahead_failure) else {
+                break;
+            };
             let node = self.tree.slot(s).id;
             let NodeKind::Condition(condition) = self.tree.slot(s).kind else {
                 break;
@@ -320,14 +325,19 @@ impl<A: RobotAdapter> Agent<A> {
                     };
                     let mut patches = vec![patch];
                     let mut moved_before = None;
-                    if let Some((mv, before)) = resolve_conflict(
-                        &self.planner,
-                        &self.tree,
-                        root,
-                        &action,
-                        self.belief.state(),
-                        &mut self.ids,
-                    ) {
+                    let conflict = if ahead {
+                        None
+                    } else {
+                        resolve_conflict(
+                            &self.planner,
+                            &self.tree,
+                            root,
+                            &action,
+                            self.belief.state(),
+                            &mut self.ids,
+                        )
+                    };
+                    if let Some((mv, before)) = conflict {
                         self.tree
                             .apply(&mv)
                             .expect("a move of the current version applies");
@@ -342,6 +352,12 @@ impl<A: RobotAdapter> Agent<A> {
                         moved_before,
                     });
                 }
+                // A later goal itself failing (not a step of it) is left for
+                // when the robot gets to it: asking now would have a helper
+                // redo it while the current goal may need it as it is (the
+                // drone landing back on the floor while the arm waits for it
+                // on the table).
+                None if ahead && self.tree.parent(s) == Some(Tree::ROOT_SLOT) => break,
                 None => {
                     self.helped.insert(node);
                     report.call_help.push(CallHelp {

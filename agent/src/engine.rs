@@ -20,6 +20,10 @@ pub struct TickOutcome {
     pub status: Option<Status>,
     /// The failure node: the condition whose failure made the tree fail.
     pub failure: Option<u32>,
+    /// A condition that failed in a later goal while the current one runs
+    /// (see `Engine::tick_with`): the robot can plan it, and ask for help
+    /// with it, meanwhile.
+    pub lookahead_failure: Option<u32>,
     /// Delegated subtrees that succeeded.
     pub served: Vec<DelegationId>,
     /// Actions started this tick.
@@ -52,6 +56,8 @@ struct Ctx<'a> {
     adapter: &'a mut dyn RobotAdapter,
     may_start: &'a dyn Fn(&GroundAction) -> bool,
     served: &'a HashSet<DelegationId>,
+    /// Planning the later goals: conditions are checked, nothing starts.
+    lookahead: bool,
     out: TickOutcome,
 }
 
@@ -80,6 +86,14 @@ impl Engine {
     /// the bottle the rover brought). Alex retires it, or, when the
     /// requester still needs it, retires it so that the requester's failure
     /// node asks again.
+    ///
+    /// While the root Sequence's current child runs (a goal in progress),
+    /// the goals after it are ticked too, to plan, not to act: no action
+    /// starts there, and the first condition that fails is
+    /// `lookahead_failure`, which the robot extends or asks help for now
+    /// (the arm asks for its second item while the first is on its way, so
+    /// the carriers deliver both at once). The tree's status is the
+    /// current goal's, as in any Sequence.
     pub fn tick_with(
         &mut self,
         tree: &Tree,
@@ -95,6 +109,7 @@ impl Engine {
             adapter,
             may_start,
             served,
+            lookahead: false,
             out: TickOutcome::default(),
         };
         let (status, cause) = self.tick_node(&mut cx, Tree::ROOT_SLOT);
@@ -148,10 +163,23 @@ impl Engine {
         let result = match &node.kind {
             NodeKind::Sequence => {
                 let mut r = (Status::Success, None);
-                for &c in &node.children {
+                for (i, &c) in node.children.iter().enumerate() {
                     let x = self.tick_node(cx, c);
                     if x.0 != Status::Success {
                         r = x;
+                        // (Not past another robot's delegated work: that
+                        // comes first, and planning around it would move
+                        // the robot's own goals before it.)
+                        let delegated = matches!(
+                            cx.tree.slot(c).tag,
+                            NodeTag::Expansion {
+                                by: ExpandedBy::Delegated { .. },
+                                ..
+                            }
+                        );
+                        if x.0 == Status::Running && s == Tree::ROOT_SLOT && !cx.lookahead && !delegated {
+                            self.look_ahead(cx, &node.children[i + 1..]);
+                        }
                         break;
                     }
                 }
@@ -230,6 +258,8 @@ impl Engine {
                         }
                         st
                     }
+                    // Planning ahead: nothing starts.
+                    None if cx.lookahead => ActionState::Running,
                     None if !(cx.may_start)(action) => {
                         cx.out.held.push(id);
                         ActionState::Running
@@ -265,6 +295,22 @@ impl Engine {
             cx.out.served.push(*delegation);
         }
         result
+    }
+
+    /// Ticks the later goals `rest` to plan them (see `tick_with`), until
+    /// one does not succeed.
+    fn look_ahead(&mut self, cx: &mut Ctx<'_>, rest: &[u32]) {
+        cx.lookahead = true;
+        for &d in rest {
+            let (st, cause) = self.tick_node(cx, d);
+            if st == Status::Failure && cx.out.lookahead_failure.is_none() {
+                cx.out.lookahead_failure = cause;
+            }
+            if st != Status::Success {
+                break;
+            }
+        }
+        cx.lookahead = false;
     }
 
     /// Halts every action running (this tick) below slot `s`.

@@ -103,8 +103,10 @@ fn sequence_fails_at_first_failure_and_skips_the_rest() {
 fn sequence_runs_with_a_running_child() {
     let t = tree(vec![c(1, 1), act(2), c(3, 3)]);
     let (mut a, mut e) = (Recorder::default(), Engine::new(0));
+    // The goal after the running one is planned ahead: visited, and its
+    // failed condition given as the lookahead failure.
     let (st, _, visited) = tick(&t, &set(&[1]), &mut a, &mut e);
-    assert_eq!((st, visited), (Status::Running, 3));
+    assert_eq!((st, visited), (Status::Running, 4));
     assert_eq!(a.started.len(), 1);
 }
 
@@ -226,4 +228,15 @@ fn patch_removing_a_running_action_halts_it() {
     e.forget(&applied.removed, &mut a);
     assert_eq!(a.halted, a.started);
     assert_eq!(e.running().count(), 0);
+}
+
+#[test]
+fn later_goals_are_planned_ahead_but_nothing_of_them_starts() {
+    // The root Sequence runs its first action; the second, a later goal's,
+    // is visited (planned) but not started.
+    let t = tree(vec![act(2), act(3)]);
+    let (mut a, mut e) = (Recorder::default(), Engine::new(0));
+    let (st, _, visited) = tick(&t, &set(&[]), &mut a, &mut e);
+    assert_eq!((st, visited), (Status::Running, 3));
+    assert_eq!(a.started.len(), 1);
 }

@@ -666,13 +666,15 @@ impl Alex {
 
     /// Work moves while the mission runs: a robot with nothing left to do
     /// (no goal that does not hold, no condition to achieve for others)
-    /// takes a goal that a busy robot has not started yet (still a bare
-    /// condition in its tree), when it would finish that goal sooner than
+    /// takes a goal that a busy robot has not started yet (one after the
+    /// goal it is on, with no help asked for it), when it would finish that goal sooner than
     /// the busy robot would get it done after the work it has before it. The
     /// goal leaves one tree and joins the end of the other's root Sequence;
     /// nothing is delegated, so nothing needs protecting or retiring. The
     /// largest gain goes first; each idle robot takes at most one goal per
-    /// tick, and a goal moves at most `MAX_MOVES_PER_GOAL` times.
+    /// tick, and a goal moves at most `MAX_MOVES_PER_GOAL` times. The whole
+    /// subtree goes (the robot may have planned it ahead; nothing of it
+    /// runs), and the other robot gets the bare goal.
     fn rebalance(&mut self) {
         let n = self.mirrors.len();
         let alive = self.alive();
@@ -687,8 +689,8 @@ impl Alex {
         for b in (0..n).filter(|&b| load[b] > 0) {
             let mirror = &self.mirrors[b];
             let mut before = 0u32;
+            let mut current = true;
             for &c in &mirror.slot(Tree::ROOT_SLOT).children {
-                let slot = mirror.slot(c);
                 let Some(g) = mirror.checked_condition(c) else {
                     continue;
                 };
@@ -696,12 +698,19 @@ impl Alex {
                     continue;
                 }
                 let Some(&(_, cost)) = self.assigned[b].iter().find(|(x, _)| *x == g) else {
-                    continue;
+                    continue; // another robot's delegated work
                 };
-                let unstarted = slot.tag == NodeTag::Goal && matches!(slot.kind, NodeKind::Condition(_));
-                if unstarted && self.moves_per_goal.get(&g).copied().unwrap_or(0) < MAX_MOVES_PER_GOAL {
-                    waiting.push((b, g, slot.id, before.saturating_add(cost), cost));
+                // Not started: a later goal than the one the robot is on
+                // (it may have planned it ahead, but nothing of it runs),
+                // with no help asked for it.
+                let asked = Self::has_wait(mirror, c);
+                if !current
+                    && !asked
+                    && self.moves_per_goal.get(&g).copied().unwrap_or(0) < MAX_MOVES_PER_GOAL
+                {
+                    waiting.push((b, g, mirror.slot(c).id, before.saturating_add(cost), cost));
                 }
+                current = false;
                 before = before.saturating_add(cost);
             }
         }
@@ -743,6 +752,12 @@ impl Alex {
                 break;
             }
         }
+    }
+
+    /// Whether the subtree at slot `s` waits for another robot somewhere.
+    fn has_wait(tree: &Tree, s: u32) -> bool {
+        matches!(tree.slot(s).kind, NodeKind::Wait { .. })
+            || tree.slot(s).children.iter().any(|&c| Self::has_wait(tree, c))
     }
 
     /// Per robot, the conditions the other robots' trees rely on now (see

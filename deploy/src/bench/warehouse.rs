@@ -11,8 +11,8 @@
 //! Quadrupeds (the shipped `quadruped` kind) do the carrying. With
 //! `arms > 0`, each of that many packing stations has a high bin that only
 //! the arm fixed there reaches, and a counter beside it that both reach:
-//! every `arm_share`-th item goes into a high bin, so its robot needs the
-//! arm's help (a delegation) to finish.
+//! every `ARM_SHARE`-th item goes into a high bin (the stations take
+//! turns), so the arm needs a carrier's help (a delegation) for it.
 
 use hbt_sim::SplitMix64;
 use std::fmt::Write;
@@ -120,7 +120,8 @@ impl WarehouseSpec {
         let mut arm_items = 0u64;
         for i in 0..m {
             if self.arms > 0 && i % ARM_SHARE == ARM_SHARE - 1 {
-                let a = rng.below(self.arms as u64);
+                // The stations take turns, so that the arms share the work.
+                let a = arm_items % self.arms as u64;
                 arm_items += 1;
                 let _ = writeln!(t, "  \"on(item{i}, high_bin{a})\",");
             } else {
@@ -135,8 +136,10 @@ impl WarehouseSpec {
         // and the arm 2 more (grab, put).
         let carried = 4 * m as u64;
         let own = if arm_items > 0 { 6 } else { 4 };
+        // An arm cannot start before the first item reaches its station (4
+        // ticks), then takes 2 per item.
         let arm_load = if self.arms > 0 {
-            (2 * arm_items).div_ceil(self.arms as u64)
+            4 + 2 * arm_items.div_ceil(self.arms as u64)
         } else {
             0
         };
@@ -154,8 +157,9 @@ impl WarehouseSpec {
             text: t,
             makespan_bound: bound,
             bound_note: "max(the cheapest plan of one item alone, ceil(4 actions per item x items / carriers), \
-                         ceil(2 actions per high-bin item / arms)): each item needs its carrier at its shelf, \
-                         a grab, a move to its bin and a put; a high-bin item also an arm's grab and put",
+                         4 + 2 x the high-bin items of the busiest arm): each item needs its carrier at its shelf, \
+                         a grab, a move to its bin and a put; a high-bin item also its arm's grab and put, \
+                         after the first item has reached the station",
         }
     }
 }
