@@ -1207,7 +1207,10 @@ fn tree(what: TreeCommand) -> anyhow::Result<bool> {
     match format.as_str() {
         "text" => {
             for (robot, t) in &trees {
-                println!("{robot} ({} nodes):", t.len());
+                println!(
+                    "{robot} ({}):",
+                    hbt::report::count(t.len() as u64, "node", "nodes")
+                );
                 print!("{}", hbt_protocol::render::tree_text(t, d));
             }
         }
@@ -1275,7 +1278,11 @@ fn replay(dir: &std::path::Path, ui: &UiArgs, rt: &tokio::runtime::Runtime) -> a
             .get(&r.name)
             .cloned()
             .unwrap_or((0, hbt_protocol::Tree::new().snapshot()));
-        println!("{} (version {version}, {} nodes):", r.name, tree.len());
+        println!(
+            "{} (version {version}, {}):",
+            r.name,
+            hbt::report::count(tree.len() as u64, "node", "nodes")
+        );
         for line in hbt_protocol::render::tree_text(&tree, d).lines() {
             println!("  {line}");
         }

@@ -5,11 +5,22 @@ use hbt_protocol::Domain;
 use hbt_protocol::render::tree_text;
 use std::fmt::Write;
 
+/// `1 delegation`, `2 delegations`.
+pub fn count(n: u64, one: &str, many: &str) -> String {
+    format!("{n} {}", if n == 1 { one } else { many })
+}
+
 pub fn final_report(r: &MissionResult, d: &Domain) -> String {
     let mut out = String::new();
     let _ = writeln!(out, "\n== final trees ==");
     for t in &r.final_trees {
-        let _ = writeln!(out, "{} (version {}, {} nodes):", t.robot, t.version, t.nodes);
+        let _ = writeln!(
+            out,
+            "{} (version {}, {}):",
+            t.robot,
+            t.version,
+            count(t.nodes as u64, "node", "nodes")
+        );
         for line in tree_text(&t.tree, d).lines() {
             let _ = writeln!(out, "  {line}");
         }
@@ -17,15 +28,15 @@ pub fn final_report(r: &MissionResult, d: &Domain) -> String {
     let _ = writeln!(out, "\n== summary ==");
     let _ = writeln!(
         out,
-        "{}: {}\n{} ticks, {} actions ({} failed), {} local extensions, {} delegations, {} reasoner calls ({})",
+        "{}: {}\n{}, {} ({} failed), {}, {}, {} ({})",
         if r.success { "SUCCESS" } else { "FAILURE" },
         r.reason,
-        r.ticks,
-        r.actions,
+        count(r.ticks, "tick", "ticks"),
+        count(r.actions, "action", "actions"),
         r.actions_failed,
-        r.local_extensions,
-        r.delegations,
-        r.reasoner_calls,
+        count(r.local_extensions, "local extension", "local extensions"),
+        count(r.delegations, "delegation", "delegations"),
+        count(r.reasoner_calls, "reasoner call", "reasoner calls"),
         r.reasoner
     );
     if let Some(l) = &r.llm {
