@@ -357,7 +357,11 @@ impl<A: RobotAdapter> Agent<A> {
                 // redo it while the current goal may need it as it is (the
                 // drone landing back on the floor while the arm waits for it
                 // on the table).
-                None if ahead && self.tree.parent(s) == Some(Tree::ROOT_SLOT) => break,
+                // (Nor reported: it is a failure node once the robot is there.)
+                None if ahead && self.tree.parent(s) == Some(Tree::ROOT_SLOT) => {
+                    report.failures.pop();
+                    break;
+                }
                 None => {
                     self.helped.insert(node);
                     report.call_help.push(CallHelp {

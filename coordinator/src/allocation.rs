@@ -55,8 +55,6 @@ pub struct Award {
     /// Index into the goals given to [`auction`].
     pub goal: usize,
     pub robot: RobotIdx,
-    /// The robot's load before this goal.
-    pub load_before: u32,
     pub cost: u32,
 }
 
@@ -88,7 +86,6 @@ pub fn auction(costs: &[Vec<u32>], load: &mut [u32]) -> Vec<Award> {
         awards.push(Award {
             goal: g,
             robot: RobotIdx(r as u16),
-            load_before: load[r],
             cost,
         });
         load[r] = load[r].saturating_add(cost);

@@ -2,11 +2,11 @@
 //! the in-process driver around the calls of the sans-IO roles (which read
 //! no clock themselves).
 
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 use std::time::Duration;
 
 /// Order statistics of a set of durations, in microseconds.
-#[derive(Clone, Debug, Default, PartialEq, Serialize)]
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct Percentiles {
     pub count: usize,
     pub median_us: f64,
@@ -39,7 +39,7 @@ impl Percentiles {
 /// A robot's decision is a tick in which it met a failure node (it extended
 /// its tree or called for help: both plan); Alex's is a call of its task
 /// initialization or of its end of tick that asked the reasoner.
-#[derive(Clone, Debug, Default, PartialEq, Serialize)]
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct PlanningTimes {
     pub robot_decisions: Percentiles,
     pub alex_decisions: Percentiles,
@@ -59,7 +59,7 @@ pub struct Stopwatch {
 }
 
 /// Messages and bytes published on a mission's keys.
-#[derive(Clone, Debug, Default, PartialEq, Eq, Serialize)]
+#[derive(Clone, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
 pub struct Traffic {
     pub messages: u64,
     pub bytes: u64,

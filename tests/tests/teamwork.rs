@@ -188,3 +188,58 @@ fn a_100_robot_500_item_warehouse_loads_and_is_allocated() {
         "{loads:?}"
     );
 }
+
+#[test]
+fn bench_scale_writes_its_scenarios_and_figures_and_names_a_bad_size() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = std::process::Command::new(hbt_tests::hbt_binary())
+        .args([
+            "bench",
+            "scale",
+            "--sizes",
+            "2x4",
+            "--distributed-up-to",
+            "2",
+            "--out",
+        ])
+        .arg(dir.path())
+        .output()
+        .unwrap();
+    assert_eq!(
+        out.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let records: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.path().join("scale.json")).unwrap()).unwrap();
+    let modes: Vec<&str> = records
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|r| r["mode"].as_str().unwrap())
+        .collect();
+    assert_eq!(modes, ["in-process", "distributed"]);
+    for r in records.as_array().unwrap() {
+        assert_eq!(r["success"], true, "{r}");
+        assert_eq!(r["ticks"], 8, "{r}");
+        assert_eq!(r["makespan_bound"], 8, "{r}");
+        assert_eq!(r["robots_working"], 2, "{r}");
+    }
+    assert!(records[1]["messages_per_tick"].as_f64().unwrap() > 0.0);
+    assert!(records[0]["peak_rss_mb"].as_f64().unwrap() > 0.0);
+    for f in [
+        "scale.csv",
+        "makespan.svg",
+        "tick_time.svg",
+        "scenarios/warehouse_2x4_s0.toml",
+    ] {
+        assert!(dir.path().join(f).exists(), "{f}");
+    }
+    let bad = std::process::Command::new(hbt_tests::hbt_binary())
+        .args(["bench", "scale", "--sizes", "3y4"])
+        .output()
+        .unwrap();
+    assert_ne!(bad.status.code(), Some(0));
+    assert!(String::from_utf8_lossy(&bad.stderr).contains("size `3y4`: write robots x items"));
+}

@@ -5,7 +5,7 @@
 //! memory (peak RSS is the child's) and can be repeated by hand.
 
 use super::warehouse::WarehouseSpec;
-use crate::timing::Percentiles;
+use crate::timing::{Percentiles, PlanningTimes, Traffic};
 use anyhow::{Context, bail};
 use serde::Serialize;
 use std::fmt::Write as _;
@@ -90,43 +90,9 @@ struct ChildResult {
     delegations: u64,
     local_extensions: u64,
     actions_by_robot: std::collections::BTreeMap<String, u64>,
-    timing: Option<ChildTiming>,
+    timing: Option<PlanningTimes>,
     peak_rss_mb: Option<f64>,
-    traffic: Option<ChildTraffic>,
-}
-
-#[derive(serde::Deserialize)]
-struct ChildTiming {
-    robot_decisions: ChildPercentiles,
-    alex_decisions: ChildPercentiles,
-    per_tick_ms: f64,
-}
-
-#[derive(serde::Deserialize)]
-struct ChildPercentiles {
-    count: usize,
-    median_us: f64,
-    p99_us: f64,
-    max_us: f64,
-    total_ms: f64,
-}
-
-impl From<ChildPercentiles> for Percentiles {
-    fn from(p: ChildPercentiles) -> Percentiles {
-        Percentiles {
-            count: p.count,
-            median_us: p.median_us,
-            p99_us: p.p99_us,
-            max_us: p.max_us,
-            total_ms: p.total_ms,
-        }
-    }
-}
-
-#[derive(serde::Deserialize)]
-struct ChildTraffic {
-    messages: u64,
-    bytes: u64,
+    traffic: Option<Traffic>,
 }
 
 /// Runs every size (and mode), calling `progress(done, total, record)`.
@@ -243,8 +209,8 @@ fn run_one(
         rec.ratio = Some(c.ticks as f64 / bound.max(1) as f64);
     }
     if let Some(t) = c.timing {
-        rec.robot_decisions = Some(t.robot_decisions.into());
-        rec.alex_decisions = Some(t.alex_decisions.into());
+        rec.robot_decisions = Some(t.robot_decisions);
+        rec.alex_decisions = Some(t.alex_decisions);
         rec.per_tick_ms = Some(t.per_tick_ms);
     }
     rec.peak_rss_mb = c.peak_rss_mb;
@@ -352,6 +318,7 @@ pub fn table(records: &[ScaleRecord]) -> String {
             opt(r.messages_per_tick, 0),
         );
     }
+    let _ = writeln!(t, "bound: {}", super::warehouse::BOUND_NOTE);
     for r in records.iter().filter(|r| !r.success) {
         let _ = writeln!(t, "{}x{} {}: {}", r.robots, r.items, r.mode.name(), r.reason);
     }

@@ -32,10 +32,15 @@ pub struct WarehouseSpec {
 pub struct Warehouse {
     pub name: String,
     pub text: String,
-    /// A lower bound on the makespan in ticks (see [`Warehouse::bound_note`]).
+    /// A lower bound on the makespan in ticks (see [`BOUND_NOTE`]).
     pub makespan_bound: u64,
-    pub bound_note: &'static str,
 }
+
+/// Which lower bound `Warehouse::makespan_bound` is.
+pub const BOUND_NOTE: &str = "max(the cheapest plan of one item alone, ceil(4 actions per item x items / carriers), \
+                         4 + 2 x the high-bin items of the busiest arm): each item needs its carrier at its shelf, \
+                         a grab, a move to its bin and a put; a high-bin item also its arm's grab and put, \
+                         after the first item has reached the station";
 
 /// One shelf per this many items.
 const ITEMS_PER_SHELF: u32 = 10;
@@ -156,10 +161,6 @@ impl WarehouseSpec {
             name,
             text: t,
             makespan_bound: bound,
-            bound_note: "max(the cheapest plan of one item alone, ceil(4 actions per item x items / carriers), \
-                         4 + 2 x the high-bin items of the busiest arm): each item needs its carrier at its shelf, \
-                         a grab, a move to its bin and a put; a high-bin item also its arm's grab and put, \
-                         after the first item has reached the station",
         }
     }
 }

@@ -79,11 +79,6 @@ impl Costs {
     pub fn state(&self) -> &AtomSet {
         &self.state
     }
-
-    /// How many literals have a remembered estimate.
-    pub fn known(&self) -> usize {
-        self.memo.lock().expect("costs memo").len()
-    }
 }
 
 /// One top-level estimate: the path being explored and the memo.
@@ -96,31 +91,27 @@ struct Eval<'a> {
 }
 
 impl Planner {
-    /// The estimate of `lit` (h_add or h_max, as `costs` was made).
-    pub(super) fn estimate(&self, costs: &Costs, lit: &Literal) -> u32 {
+    /// Runs `f` with a fresh path over `costs`' memo (one top-level estimate).
+    fn session<R>(&self, costs: &Costs, f: impl FnOnce(&mut Eval<'_>) -> R) -> R {
         let mut memo = costs.memo.lock().expect("costs memo");
-        let mut e = Eval {
+        f(&mut Eval {
             planner: self,
             costs,
             memo: &mut memo,
             stack: Vec::new(),
             on_stack: HashMap::new(),
-        };
-        e.eval(lit, INF).0.min(INF)
+        })
+    }
+
+    /// The estimate of `lit` (h_add or h_max, as `costs` was made).
+    pub(super) fn estimate(&self, costs: &Costs, lit: &Literal) -> u32 {
+        self.session(costs, |e| e.eval(lit, INF).0.min(INF))
     }
 
     /// The value of `op` if it is below `limit`, else some number at least
     /// `limit` (then not exact).
     pub(super) fn op_value_below(&self, costs: &Costs, op: &Operator, limit: u32) -> u32 {
-        let mut memo = costs.memo.lock().expect("costs memo");
-        let mut e = Eval {
-            planner: self,
-            costs,
-            memo: &mut memo,
-            stack: Vec::new(),
-            on_stack: HashMap::new(),
-        };
-        e.op_value(op, limit).0
+        self.session(costs, |e| e.op_value(op, limit).0)
     }
 
     /// A lower bound of `op`'s value from what is known (see `Eval::lb1`).
