@@ -5,8 +5,20 @@
 
 use std::process::Command;
 
-/// Why namespaces cannot be made here, if they cannot.
+/// Why namespaces cannot be made here, if they cannot; the caller skips.
+/// Under `CI=true` a test that cannot run its check fails instead.
 pub fn unavailable() -> Option<String> {
+    let why = why_unavailable();
+    if let Some(w) = &why {
+        assert!(
+            std::env::var("CI").as_deref() != Ok("true"),
+            "network namespaces are needed under CI=true: {w}"
+        );
+    }
+    why
+}
+
+fn why_unavailable() -> Option<String> {
     let uid = std::fs::read_to_string("/proc/self/status").ok().and_then(|s| {
         s.lines()
             .find(|l| l.starts_with("Uid:"))
