@@ -45,9 +45,16 @@ pub struct Agent<A: RobotAdapter> {
     /// the tree knows every id it applied; these are acknowledged again,
     /// not applied twice.
     duplicate_patches: u64,
-    /// Patches whose application halted a running action: a copy's ack says
-    /// so again, so that the sim still waits for the halt.
+    /// Patches whose application halted or started an action: a copy's ack
+    /// says so again, so that the sim still waits for those commands.
     halting: HashSet<hbt_protocol::PatchId>,
+    /// This tick's passes after patches, by patch: a copy's ack carries its
+    /// pass again (Alex resends a patch whose ack was lost, and the pass's
+    /// extensions must reach his mirror).
+    passes: Vec<(hbt_protocol::PatchId, Box<TickReport>)>,
+    /// The tick in progress (its number, observation and protections):
+    /// a patch that comes within it is acted on in it (see `on_patch`).
+    current: Option<TickMsg>,
 }
 
 impl<A: RobotAdapter> Agent<A> {
@@ -67,6 +74,8 @@ impl<A: RobotAdapter> Agent<A> {
             last_trace: Vec::new(),
             duplicate_patches: 0,
             halting: HashSet::new(),
+            current: None,
+            passes: Vec::new(),
         }
     }
 
@@ -95,6 +104,7 @@ impl<A: RobotAdapter> Agent<A> {
         self.helped.clear();
         self.served.clear();
         self.held_for = 0;
+        self.current = None;
         Ok(())
     }
 
@@ -166,7 +176,19 @@ impl<A: RobotAdapter> Agent<A> {
         sub.children.iter().try_for_each(|c| self.check_actions(c))
     }
 
-    /// Applies a patch from Alex between ticks, halting any running action it removes.
+    /// Applies a patch from Alex, halting any running action it removes.
+    ///
+    /// The last patch of Alex's answer within a tick (he answers the tick's
+    /// calls for help before the sim completes it; `act_now` says it is the
+    /// last and what the others rely on now) is acted on in that tick: the
+    /// tree
+    /// is ticked again on the tick's belief, so that a helper starts its
+    /// delegated action at once instead of a tick later, and so does a
+    /// robot given a goal that moved to it. That pass is the ack's `pass`
+    /// (its extensions and calls for help, which Alex takes as he takes a
+    /// report); the commands it gave the adapter go to the sim with the
+    /// halts, before the tick ends. A robot busy with an action keeps it
+    /// (one action at a time); the decisions of a tick still cost no tick.
     pub fn on_patch(&mut self, msg: &PatchMsg) -> PatchAck {
         if self.tree.has_applied(msg.patch.id) {
             self.duplicate_patches += 1;
@@ -174,8 +196,13 @@ impl<A: RobotAdapter> Agent<A> {
                 robot: self.robot,
                 patch: msg.patch.id,
                 result: Ok(self.tree.version()),
-                halted: self.halting.contains(&msg.patch.id),
+                sent_commands: self.halting.contains(&msg.patch.id),
                 snapshot: None,
+                pass: self
+                    .passes
+                    .iter()
+                    .find(|(id, _)| *id == msg.patch.id)
+                    .map(|(_, p)| p.clone()),
             };
         }
         let mut halted = false;
@@ -187,19 +214,36 @@ impl<A: RobotAdapter> Agent<A> {
             }
             let applied = self.tree.apply(&msg.patch)?;
             halted = self.engine.forget(&applied.removed, &mut self.adapter);
-            if halted {
-                self.halting.insert(msg.patch.id);
-            }
             self.helped.retain(|id| !applied.removed.contains(id));
             Ok(applied.version)
         })();
+        let pass = match (&result, self.current.clone()) {
+            (Ok(_), Some(tick)) if let Some(protect) = &msg.act_now => {
+                let tick = TickMsg {
+                    protect: protect.clone(),
+                    ..tick
+                };
+                let pass = self.tick_tree(&tick, false);
+                self.current = Some(tick);
+                Some(Box::new(pass))
+            }
+            _ => None,
+        };
+        let sent_commands = halted || pass.as_ref().is_some_and(|p| !p.started.is_empty());
+        if sent_commands {
+            self.halting.insert(msg.patch.id);
+        }
+        if let Some(p) = &pass {
+            self.passes.push((msg.patch.id, p.clone()));
+        }
         PatchAck {
             robot: self.robot,
             patch: msg.patch.id,
             snapshot: matches!(result, Err(PatchError::Stale { .. }))
                 .then(|| (self.tree.version(), self.tree.snapshot())),
             result,
-            halted,
+            sent_commands,
+            pass,
         }
     }
 
@@ -232,6 +276,19 @@ impl<A: RobotAdapter> Agent<A> {
         }
         let domain = self.planner.domain().clone();
         self.belief.update(&domain, &msg.observation);
+        let tick = TickMsg {
+            statuses: Vec::new(),
+            ..msg.clone()
+        };
+        self.passes.clear();
+        let report = self.tick_tree(&tick, true);
+        self.current = Some(tick);
+        report
+    }
+
+    /// Ticks the tree on the current belief (a tick, or a pass after a
+    /// patch within it: `first` false, which leaves the hold count alone).
+    fn tick_tree(&mut self, msg: &TickMsg, first: bool) -> TickReport {
         let mut report = TickReport {
             robot: self.robot,
             tick: msg.tick,
@@ -287,6 +344,19 @@ impl<A: RobotAdapter> Agent<A> {
                 break;
             };
             if self.helped.contains(&node) || round == MAX_EXTENSIONS_PER_TICK {
+                break;
+            }
+            // A step of a later goal that names something the robot does
+            // not see is not planned ahead: it may hold where the robot
+            // cannot look yet (it walks over first, then sees).
+            let inner = self.tree.parent(s) != Some(Tree::ROOT_SLOT);
+            if ahead
+                && inner
+                && condition
+                    .atom
+                    .used_args()
+                    .any(|o| !msg.observation.visible.contains(&o))
+            {
                 break;
             }
             report.failures.push(FailureNode { node, condition });
@@ -373,7 +443,9 @@ impl<A: RobotAdapter> Agent<A> {
                 }
             }
         }
-        self.held_for = if held { self.held_for + 1 } else { 0 };
+        if first {
+            self.held_for = if held { self.held_for + 1 } else { 0 };
+        }
         report.tree_version = self.tree.version();
         report
     }

@@ -88,6 +88,7 @@ fn goal_patch(s: &Scenario, goal: &str) -> PatchMsg {
     let _ = goal;
     PatchMsg {
         robot: RobotIdx(0),
+        act_now: None,
         patch: Patch {
             id: PatchId(1),
             base_version: 0,
@@ -154,6 +155,7 @@ fn refuses_foreign_actions_and_stale_patches() {
     let (s, mut agent) = setup();
     let bad = PatchMsg {
         robot: RobotIdx(0),
+        act_now: None,
         patch: Patch {
             id: PatchId(5),
             base_version: 0,

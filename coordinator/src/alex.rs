@@ -11,7 +11,7 @@ use hbt_protocol::tree::{DelegationId, ExpandedBy, IdAllocator, NodeTag, expansi
 use hbt_protocol::{
     GroundAction, Literal, NodeId, NodeKind, Patch, PatchError, PatchId, PatchOp, RobotIdx, Subtree, Tree,
 };
-use std::collections::{BTreeMap, HashMap, VecDeque};
+use std::collections::{BTreeMap, HashMap, HashSet, VecDeque};
 use std::sync::Arc;
 
 /// How often one condition may be delegated before Alex calls it a livelock.
@@ -252,7 +252,7 @@ impl Alex {
                 self.send(RobotIdx(r as u16), Vec::new());
             }
         }
-        std::mem::take(&mut self.outbox)
+        self.take_outbox()
     }
 
     /// Every patch sent and not acknowledged, oldest first (to send again
@@ -375,6 +375,28 @@ impl Alex {
         load
     }
 
+    /// The patches to send now, each robot's last one with what the others
+    /// rely on now (see `PatchMsg::act_now`).
+    fn take_outbox(&mut self) -> Vec<PatchMsg> {
+        let mut out = std::mem::take(&mut self.outbox);
+        let mut seen = HashSet::new();
+        for m in out.iter_mut().rev() {
+            if seen.insert(m.robot) {
+                let protect = self
+                    .protect
+                    .iter()
+                    .find(|(r, _)| *r == m.robot)
+                    .map(|(_, l)| l.clone())
+                    .unwrap_or_default();
+                m.act_now = Some(protect);
+                if let Some(u) = self.unacked.get_mut(&m.patch.id) {
+                    u.act_now = m.act_now.clone();
+                }
+            }
+        }
+        out
+    }
+
     fn send(&mut self, robot: RobotIdx, ops: Vec<PatchOp>) {
         let mirror = &mut self.mirrors[robot.index()];
         let patch = Patch {
@@ -386,7 +408,11 @@ impl Alex {
             .apply(&patch)
             .expect("Alex's patches are built against its mirror");
         self.stats.patches_sent += 1;
-        let msg = PatchMsg { robot, patch };
+        let msg = PatchMsg {
+            robot,
+            patch,
+            act_now: None,
+        };
         self.unacked.insert(msg.patch.id, msg.clone());
         self.outbox.push(msg);
     }
@@ -430,7 +456,7 @@ impl Alex {
         if !still.is_empty() {
             self.send(robot, still);
         }
-        std::mem::take(&mut self.outbox)
+        self.take_outbox()
     }
 
     /// Asks the reasoner which robot that is there takes goal `g`.
@@ -566,7 +592,7 @@ impl Alex {
             });
         }
         self.update_protections();
-        Ok(std::mem::take(&mut self.outbox))
+        Ok(self.take_outbox())
     }
 
     /// Takes a robot's tick report: its observation, its local extensions (applied
@@ -599,7 +625,14 @@ impl Alex {
         }
     }
 
+    /// A patch applied or refused; an ack's `pass` (what the robot did at
+    /// once with the patch, within the tick) is taken as a report.
     pub fn on_ack(&mut self, ack: &PatchAck) {
+        if let Some(pass) = &ack.pass
+            && pass.robot == ack.robot
+        {
+            self.on_report(pass);
+        }
         if ack.result.is_ok() {
             self.unacked.remove(&ack.patch);
         }
@@ -661,7 +694,7 @@ impl Alex {
             self.last_state = Some(fp);
         }
         self.update_protections();
-        Ok(std::mem::take(&mut self.outbox))
+        Ok(self.take_outbox())
     }
 
     /// Work moves while the mission runs: a robot with nothing left to do

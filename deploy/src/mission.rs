@@ -119,7 +119,7 @@ pub enum RecordEntry {
 }
 
 /// Every robot's tree rebuilt from the patches that messages carry (a
-/// robot's own, in its reports; Alex's), as Alex rebuilds his mirrors: one
+/// robot's own, in its reports and acks; Alex's), as Alex rebuilds his mirrors: one
 /// tree version per patch. Both drivers record tree versions this way.
 pub struct TreeMirrors {
     robots: Vec<String>,
@@ -139,6 +139,11 @@ impl TreeMirrors {
         use hbt_protocol::message::Message;
         let (robot, patches): (RobotIdx, Vec<&hbt_protocol::Patch>) = match msg {
             Message::Report(r) => (r.robot, r.local.iter().flat_map(|l| l.patches.iter()).collect()),
+            // The pass a patch within a tick gave (see `Agent::on_patch`).
+            Message::Ack(a) => match &a.pass {
+                Some(r) => (a.robot, r.local.iter().flat_map(|l| l.patches.iter()).collect()),
+                None => return Vec::new(),
+            },
             Message::Patch(p) => (p.robot, vec![&p.patch]),
             _ => return Vec::new(),
         };
@@ -689,7 +694,7 @@ pub fn run_in_process_observed(
                 emit_decisions(&mut alex, tick, on_event);
                 sim.set_protections(alex.protections());
                 deliver(&patches, &mut agents, &mut alex, tick, on_event, &mut rec, &d);
-                // Halts caused by patches go to the sim before it advances.
+                // Halts and starts caused by patches go to the sim before it advances.
                 for agent in agents.iter_mut() {
                     let cmds = agent.adapter_mut().take_commands();
                     if !cmds.is_empty() {
@@ -704,7 +709,9 @@ pub fn run_in_process_observed(
                         });
                     }
                     for cmd in cmds {
-                        sim.on_command(cmd);
+                        for e in sim.on_command(cmd) {
+                            emit_sim(e, tick, on_event);
+                        }
                     }
                 }
                 rec.flush(on_entry);
@@ -784,6 +791,9 @@ fn deliver(
             hbt_protocol::message::Message::Patch(p.clone())
         });
         let ack = agents[p.robot.index()].on_patch(p);
+        if let Some(pass) = &ack.pass {
+            emit_report(pass, on_event);
+        }
         rec.msg(tick, &robot, "alex", || {
             hbt_protocol::message::Message::Ack(ack.clone())
         });

@@ -4,7 +4,7 @@
 //! | key | publisher -> subscriber | payload ([`crate::message::Message`]) |
 //! |---|---|---|
 //! | `robot/<name>/tick` | sim -> agent | `Join` (first: observation + static facts), then `Tick` |
-//! | `robot/<name>/cmd` | agent -> sim | `Commands` (after each tick; after a patch that halted an action) |
+//! | `robot/<name>/cmd` | agent -> sim | `Commands` (after each tick; after a patch that halted or started an action within the tick) |
 //! | `robot/<name>/report` | agent -> Alex | `Join`, then `Report` each tick |
 //! | `robot/<name>/patch` | Alex -> agent | `Patch` |
 //! | `robot/<name>/ack` | agent -> Alex | `Ack` |

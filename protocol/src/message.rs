@@ -167,7 +167,8 @@ pub struct TreeState {
 }
 
 /// Agent -> sim: the commands of one tick (`after_patch` false, sent once a
-/// tick, possibly empty), or the halts a patch caused (`after_patch` true).
+/// tick, possibly empty), or the halts and starts a patch caused within the
+/// tick (`after_patch` true).
 #[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
 pub struct Commands {
     pub robot: RobotIdx,
@@ -178,7 +179,8 @@ pub struct Commands {
 
 /// Alex -> sim: Alex has answered every report of `tick` (`None`: task
 /// initialization) and every patch is acknowledged. `halts` lists, per robot,
-/// how many `Commands { after_patch: true }` the sim must wait for.
+/// how many `Commands { after_patch: true }` the sim must wait for (one per
+/// ack with `sent_commands`).
 #[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
 pub struct AlexDone {
     pub tick: Option<u64>,
@@ -222,6 +224,14 @@ pub struct AlexSummary {
 pub struct PatchMsg {
     pub robot: RobotIdx,
     pub patch: Patch,
+    /// Set on the last patch Alex sends this robot in one answer (a tick's,
+    /// or any other batch): once it is applied, the robot acts on its tree
+    /// within the tick (see the agent's `on_patch`), starting no action that
+    /// undoes one of these conditions (what the other robots' trees rely on
+    /// now, as `TickMsg::protect` at the next tick). Earlier patches of the
+    /// batch are built on one another; acting between them would change
+    /// the tree under the next one.
+    pub act_now: Option<Vec<Literal>>,
 }
 
 /// Agent -> Alex: a patch applied (the tree's new version) or refused.
@@ -230,12 +240,16 @@ pub struct PatchAck {
     pub robot: RobotIdx,
     pub patch: PatchId,
     pub result: Result<u64, PatchError>,
-    /// The patch halted a running action: a `Commands { after_patch: true }`
-    /// went to the sim before this ack.
-    pub halted: bool,
+    /// Applying the patch halted a running action or its pass started one:
+    /// a `Commands { after_patch: true }` went to the sim before this ack.
+    pub sent_commands: bool,
     /// With a refusal for a stale version: the robot's tree as it is (version
     /// and snapshot), so that Alex can resync its mirror and send again.
     pub snapshot: Option<(u64, crate::tree::Subtree)>,
+    /// A patch applied within a tick: the robot ticked its tree again at
+    /// once (see the agent's `on_patch`), and this is what it did then, as
+    /// in a tick report (extensions, calls for help, served delegations).
+    pub pass: Option<Box<TickReport>>,
 }
 
 /// Every message of the protocol.

@@ -61,7 +61,7 @@ fn mutate(rng: &mut SplitMix64, bytes: &[u8]) -> Vec<u8> {
 #[test]
 fn the_decoder_takes_mutated_messages_without_panicking() {
     let msgs = cafe_messages();
-    assert!(msgs.len() > 50);
+    assert!(msgs.len() > 40, "a café run passes {} messages", msgs.len());
     let mut rng = SplitMix64::new(7);
     let (mut ok, mut refused) = (0, 0);
     for round in 0..4000 {

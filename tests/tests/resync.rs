@@ -46,7 +46,8 @@ fn stale_patch_is_resynced_and_resent() {
         rover
             .on_patch(&PatchMsg {
                 robot: RobotIdx(1),
-                patch: own
+                patch: own,
+                act_now: None,
             })
             .result
             .is_ok()

@@ -289,6 +289,7 @@ fn foreign_patch() -> Message {
     };
     Message::Patch(PatchMsg {
         robot: d.robot("rover").unwrap(),
+        act_now: None,
         patch: Patch {
             id: PatchId(0xdead_0001),
             base_version: 1,

@@ -1,7 +1,8 @@
 //! Teamwork: goals spread over the team at task initialization (the
 //! makespan at its lower bound), a goal that moves to a robot that became
 //! idle, a helper that does not redo a condition once the requester used it,
-//! and distributed equal to in-process for a multi-robot warehouse.
+//! a helper that starts in the tick it was asked, and distributed equal to
+//! in-process for a multi-robot warehouse.
 
 use hbt::bench::warehouse::WarehouseSpec;
 use hbt::mission::Event;
@@ -108,6 +109,38 @@ fn a_helper_does_not_redo_what_the_requester_used_up() {
             "seed {seed}"
         );
         assert_eq!(run.result.actions_by_robot["rover"], 4, "seed {seed}");
+    }
+}
+
+#[test]
+fn a_helper_starts_in_the_tick_it_is_asked() {
+    // Decisions cost no tick: Alex answers the arm's call before the sim
+    // completes the tick, and the rover acts on its patch at once.
+    for seed in 0..4 {
+        let run = hbt_tests::run_shipped("cafe", seed);
+        assert!(run.result.success);
+        let asked = run
+            .events
+            .iter()
+            .find_map(|e| match e {
+                Event::CallHelp { tick, .. } => Some(*tick),
+                _ => None,
+            })
+            .expect("the arm asks for the bottle");
+        let delegated = run.events.iter().find_map(|e| match e {
+            Event::Delegated { tick, .. } => Some(*tick),
+            _ => None,
+        });
+        let rover_first = run.events.iter().find_map(|e| match e {
+            Event::ActionStarted { tick, action }
+                if run.domain.robots[action.robot.index()].name == "rover" =>
+            {
+                Some(*tick)
+            }
+            _ => None,
+        });
+        assert_eq!(delegated, Some(asked), "seed {seed}");
+        assert_eq!(rover_first, Some(asked), "seed {seed}: the rover starts at once");
     }
 }
 

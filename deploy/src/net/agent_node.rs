@@ -187,6 +187,11 @@ async fn run_agent_with<A: RobotAdapter + SimCommands>(
             (Message::Patch(p), Some(a)) if key_robot_is(bus, &inc.key, &d, p.robot) && p.robot == robot => {
                 let duplicates = a.duplicate_patches();
                 let ack = a.on_patch(p);
+                if a.duplicate_patches() == duplicates
+                    && let Some(pass) = &ack.pass
+                {
+                    emit_report(pass, print);
+                }
                 if a.duplicate_patches() > duplicates {
                     println!(
                         "{robot_name}: patch {} came again: acknowledged, not applied twice",

@@ -551,7 +551,7 @@ fn replay(alex: &mut Alex, entries: &[Entry]) -> Option<Step> {
             Entry::Acked(a) => {
                 alex.on_ack(a);
                 if let Some(Step::Acks { halts, .. }) = &mut step
-                    && a.halted
+                    && a.sent_commands
                 {
                     count_halt(halts, a.robot);
                 }
@@ -796,7 +796,7 @@ fn missing<T>(bus: &Bus, d: &hbt_protocol::Domain, slots: &[Option<T>], leaf: &s
 }
 
 /// Publishes the patches and waits for every ack of a robot that is there;
-/// returns, per robot, how many of its acks said it sent halts to the sim.
+/// returns, per robot, how many of its acks said it sent commands to the sim.
 ///
 /// A patch whose ack is late is sent again every [`RESEND_AFTER`] until
 /// the timeout. A robot that goes (the sim's roster says so) is not waited
@@ -856,7 +856,7 @@ async fn send_patches(
                 waiting.retain(|w| *w != (a.robot, a.patch));
                 inbox.record(Entry::Acked(a.clone()))?;
                 alex.on_ack(a);
-                if a.halted {
+                if a.sent_commands {
                     count_halt(&mut halts, a.robot);
                 }
             }
