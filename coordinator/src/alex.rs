@@ -404,9 +404,13 @@ impl Alex {
             base_version: mirror.version(),
             ops,
         };
-        mirror
-            .apply(&patch)
-            .expect("Alex's patches are built against its mirror");
+        // Alex's patches are built against his mirror; one that does not
+        // apply there (a bug, or ops kept across a resync) is not sent.
+        if let Err(error) = mirror.apply(&patch) {
+            self.stats.patches_refused += 1;
+            self.decisions.push(Decision::PatchRefused { robot, error });
+            return;
+        }
         self.stats.patches_sent += 1;
         let msg = PatchMsg {
             robot,
@@ -438,21 +442,21 @@ impl Alex {
         let Some(refused) = self.unacked.remove(&refused) else {
             return Vec::new();
         };
-        let mirror = &self.mirrors[robot.index()];
-        let still: Vec<PatchOp> = refused
-            .patch
-            .ops
-            .into_iter()
-            .filter(|op| match op {
-                PatchOp::Replace { target, .. } | PatchOp::Remove { target } => {
-                    mirror.contains(target.to_owned())
-                }
-                PatchOp::Insert { parent, .. } => mirror.contains(parent.to_owned()),
-                PatchOp::Move { target, parent, .. } => {
-                    mirror.contains(target.to_owned()) && mirror.contains(parent.to_owned())
-                }
-            })
-            .collect();
+        // Each op is tried on a copy of the robot's tree as it is, in
+        // order: one whose nodes are gone, or whose index no longer fits,
+        // is dropped (the failure node that asked will ask again).
+        let mut scratch = self.mirrors[robot.index()].clone();
+        let mut still: Vec<PatchOp> = Vec::new();
+        for op in refused.patch.ops {
+            let trial = Patch {
+                id: refused.patch.id,
+                base_version: scratch.version(),
+                ops: vec![op.clone()],
+            };
+            if scratch.apply(&trial).is_ok() {
+                still.push(op);
+            }
+        }
         if !still.is_empty() {
             self.send(robot, still);
         }

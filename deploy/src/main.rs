@@ -740,6 +740,7 @@ fn role(
     let d = scn.domain.clone();
     rt.block_on(async {
         let mut bus = Bus::open(&net, label).await?;
+        bus.validate_against(d.clone());
         let mut print = |e: &hbt::mission::Event| println!("{}", e.describe(&d));
         let r = body(&mut bus, scn, &mut print).await;
         println!("{}", bus.traffic());

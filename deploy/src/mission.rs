@@ -297,7 +297,11 @@ pub enum Event {
 impl Event {
     /// One line for the terminal.
     pub fn describe(&self, d: &Domain) -> String {
-        let name = |r: &RobotIdx| d.robots[r.index()].name.clone();
+        let name = |r: &RobotIdx| {
+            d.robots
+                .get(r.index())
+                .map_or_else(|| format!("robot #{}", r.0), |x| x.name.clone())
+        };
         match self {
             Event::Initialized { robot, goals, load } => format!(
                 "[init] {} <- goals: {} (estimated {load} ticks)",

@@ -207,10 +207,13 @@ impl Domain {
             .unwrap_or("?")
     }
 
-    /// `on(bottle, counter)`.
+    /// `on(bottle, counter)`. Never panics: what the domain does not have
+    /// (a message checked by nobody) shows as `?`.
     pub fn fmt_atom(&self, a: &Atom) -> String {
-        let p = &self.predicates[a.pred.0 as usize];
-        let args: Vec<&str> = a.args[..p.params.len()]
+        let Some(p) = self.predicates.get(a.pred.0 as usize) else {
+            return format!("?#{}(...)", a.pred.0);
+        };
+        let args: Vec<&str> = a.args[..p.params.len().min(a.args.len())]
             .iter()
             .map(|o| self.obj_name(*o))
             .collect();
@@ -226,14 +229,18 @@ impl Domain {
         }
     }
 
-    /// `quad.Grab(bottle, human)`.
+    /// `quad.Grab(bottle, human)`. Never panics, as [`Domain::fmt_atom`].
     pub fn fmt_action(&self, a: &GroundAction) -> String {
-        let schema = self.schema(a);
-        let args: Vec<&str> = a.args[1..].iter().map(|o| self.obj_name(*o)).collect();
+        let robot = self.robots.get(a.robot.index());
+        let schema = robot
+            .and_then(|r| self.kinds.get(r.kind))
+            .and_then(|k| k.actions.get(a.schema as usize))
+            .map_or("?", |s| s.name.as_str());
+        let args: Vec<&str> = a.args.iter().skip(1).map(|o| self.obj_name(*o)).collect();
         format!(
             "{}.{}({})",
-            self.robots[a.robot.index()].name,
-            schema.name,
+            robot.map_or("?", |r| r.name.as_str()),
+            schema,
             args.join(", ")
         )
     }

@@ -19,6 +19,7 @@ pub mod scenario;
 pub mod state;
 pub mod symbols;
 pub mod tree;
+pub mod validate;
 
 pub use action::{ActionSchema, GroundAction};
 pub use atom::{Atom, Literal};

@@ -571,3 +571,107 @@ fn free_running_a_restarted_alex_recovers_and_the_mission_completes() {
     // is lost; Alex probes their trees and resyncs its copies.
     alex_restarts(&m, 0);
 }
+
+/// Publishes, on every robot's report, patch, tick and cmd key, messages
+/// that decode but name a predicate the mission does not have (and a robot
+/// index past the team), from the moment the arm's first report is seen
+/// until the mission ends. Returns how many it sent.
+async fn forge_out_of_domain(endpoint: &str, mission: &str) -> usize {
+    use hbt_protocol::codec::encode;
+    use hbt_protocol::message::{ActionCommand, ActionHandle, Commands, Message, PatchMsg};
+    use hbt_protocol::{
+        Atom, Literal, NodeId, NodeKind, ObjId, Patch, PatchId, PatchOp, PredId, RobotIdx, Subtree,
+    };
+    let session = hbt_tests::zenoh_client(endpoint).await;
+    let sub = session
+        .declare_subscriber(format!("hbt/{mission}/**"))
+        .await
+        .unwrap();
+    let bad = Literal::pos(Atom::new(PredId(999), &[ObjId(0)]));
+    let end = format!("hbt/{mission}/sim/end");
+    let deadline = tokio::time::Instant::now() + Duration::from_secs(60);
+    let mut sent = 0;
+    while let Ok(Ok(sample)) = tokio::time::timeout_at(deadline, sub.recv_async()).await {
+        let key = sample.key_expr().as_str().to_string();
+        if key == end {
+            break;
+        }
+        if !key.ends_with("robot/arm/report") || sent >= 40 {
+            continue;
+        }
+        let Ok(Message::Report(mut rep)) = hbt_protocol::codec::decode(&sample.payload().to_bytes()) else {
+            continue;
+        };
+        rep.call_help.push(hbt_protocol::message::CallHelp {
+            node: NodeId(1),
+            condition: bad,
+            ancestors: vec![],
+        });
+        let patch = Message::Patch(PatchMsg {
+            robot: RobotIdx(1),
+            patch: Patch {
+                id: PatchId(0xbad),
+                base_version: 0,
+                ops: vec![PatchOp::Insert {
+                    parent: NodeId::ROOT,
+                    index: 0,
+                    subtree: Subtree::leaf(NodeId(0xbad), NodeKind::Condition(bad)),
+                }],
+            },
+            act_now: None,
+        });
+        let cmds = Message::Commands(Commands {
+            robot: RobotIdx(7),
+            tick: rep.tick,
+            after_patch: false,
+            cmds: vec![ActionCommand::Halt {
+                robot: RobotIdx(7),
+                handle: ActionHandle(1),
+            }],
+        });
+        for (k, m) in [
+            (
+                format!("hbt/{mission}/robot/arm/report"),
+                Message::Report(rep.clone()),
+            ),
+            (format!("hbt/{mission}/robot/rover/patch"), patch),
+            (format!("hbt/{mission}/robot/arm/cmd"), cmds),
+        ] {
+            session.put(k.as_str(), encode(&m).unwrap()).await.unwrap();
+            sent += 1;
+        }
+    }
+    session.close().await.unwrap();
+    sent
+}
+
+#[test]
+fn messages_naming_what_the_mission_lacks_are_dropped_and_the_mission_goes_on() {
+    let reference = reference_actions();
+    let m = Mission::new(&cafe(), "forged", 1000);
+    let p = m.start(100, &["arm", "rover"]);
+    let rt = tokio::runtime::Runtime::new().unwrap();
+    let sent = rt.block_on(forge_out_of_domain(&m.endpoint, "forged"));
+    assert!(sent >= 3, "forged messages sent: {sent}");
+    let out = p.wait(Duration::from_secs(60));
+    let sim = succeeded(&out);
+    assert_eq!(
+        action_lines(&sim.stdout),
+        reference,
+        "the same actions at the same ticks"
+    );
+    for (label, key) in [
+        ("alex", "robot/arm/report"),
+        ("rover", "robot/rover/patch"),
+        ("sim", "robot/arm/cmd"),
+    ] {
+        let f = by_label(&out, label);
+        assert_eq!(f.code, Some(0), "{label} ends well: {}", f.stderr);
+        assert!(
+            f.stderr
+                .contains(&format!("on hbt/forged/{key}: not valid for this mission")),
+            "{label} names the key and why: {}",
+            f.stderr
+        );
+    }
+}

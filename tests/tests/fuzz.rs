@@ -231,3 +231,70 @@ fn mutated_scenario_and_robot_files_load_or_say_why() {
         }
     }
 }
+
+/// Mutated messages of a real run that still decode are checked against the
+/// domain (`hbt_protocol::validate`); those it refuses never reach a role,
+/// and those it passes are fed to the sim, an agent and Alex, which must
+/// take them without panicking (refusing what does not fit their state).
+#[test]
+fn valid_mutated_messages_never_crash_the_roles() {
+    use hbt::mission::Team;
+    use hbt_protocol::validate::validate;
+    let msgs = cafe_messages();
+    let s = Arc::new(hbt::builtin::load("cafe").unwrap());
+    let d = s.domain.clone();
+    // Every message of a real run is valid.
+    for m in &msgs {
+        validate(m, &d).unwrap_or_else(|e| panic!("a real message refused: {e}: {m:?}"));
+    }
+    let mut team = Team::assemble(&s, 0).unwrap();
+    let patches = team.alex.initialize().unwrap();
+    for p in &patches {
+        let ack = team.agents[p.robot.index()].on_patch(p);
+        team.alex.on_ack(&ack);
+    }
+    let mut rng = SplitMix64::new(11);
+    let (mut fed, mut refused) = (0, 0);
+    for round in 0..3000 {
+        let m = &msgs[rng.below(msgs.len() as u64) as usize];
+        let bytes = mutate(&mut rng, &encode(m).unwrap());
+        let Ok(m2) = decode(&bytes) else {
+            continue;
+        };
+        if let Err(e) = validate(&m2, &d) {
+            assert!(!e.field.is_empty() && !e.reason.is_empty());
+            refused += 1;
+            continue;
+        }
+        fed += 1;
+        let r = catch_unwind(AssertUnwindSafe(|| match &m2 {
+            Message::Tick(t) => {
+                let r = t.observation.robot.index();
+                team.agents[r].on_tick(t);
+            }
+            Message::Patch(p) => {
+                team.agents[p.robot.index()].on_patch(p);
+            }
+            Message::Report(r) => {
+                team.alex.on_report(r);
+                let _ = team.alex.end_tick();
+            }
+            Message::Ack(a) => team.alex.on_ack(a),
+            Message::Join(j) => team.alex.on_join(j),
+            Message::Commands(c) => {
+                for cmd in &c.cmds {
+                    team.sim.on_command(cmd.clone());
+                }
+            }
+            Message::Command(c) => {
+                team.sim.on_command(c.clone());
+            }
+            _ => {}
+        }));
+        assert!(r.is_ok(), "round {round}: a role panicked on {m2:?}");
+    }
+    assert!(
+        fed > 0 && refused > 0,
+        "both outcomes were exercised: {fed} fed, {refused} refused"
+    );
+}

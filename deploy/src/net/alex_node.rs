@@ -11,7 +11,7 @@ use hbt_protocol::{PatchId, RobotIdx, Scenario, Tree};
 use std::path::PathBuf;
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
-use tokio::sync::mpsc::UnboundedReceiver;
+use tokio::sync::mpsc::Receiver;
 use tokio::time::Instant;
 
 /// A patch whose ack has not come within this is sent again (the robot
@@ -21,10 +21,10 @@ pub const RESEND_AFTER: Duration = Duration::from_millis(500);
 /// Alex's inputs: messages, tree queries, and the sim's liveliness; which
 /// robots the sim said are absent this tick.
 struct Inbox {
-    rx: UnboundedReceiver<Incoming>,
-    queries: UnboundedReceiver<zenoh::query::Query>,
+    rx: Receiver<Incoming>,
+    queries: Receiver<zenoh::query::Query>,
     _queryable: zenoh::query::Queryable<()>,
-    presence: UnboundedReceiver<Presence>,
+    presence: Receiver<Presence>,
     sim: SimWatch,
     absent: Vec<bool>,
     /// The tick of the newest roster.
@@ -57,13 +57,15 @@ impl Inbox {
                 bus.keys.sim_roster(),
             ])
             .await?;
-        let (tx, queries) = tokio::sync::mpsc::unbounded_channel();
+        // Bounded as the bus's subscriptions are: a flood of queries loses
+        // what does not fit (the robot asks again when it times out).
+        let (tx, queries) = tokio::sync::mpsc::channel(super::bus::QUEUE);
         let key = bus.keys.all_robots("tree");
         let queryable = bus
             .session
             .declare_queryable(key.as_str())
             .callback(move |q| {
-                let _ = tx.send(q);
+                let _ = tx.try_send(q);
             })
             .await
             .map_err(|e| anyhow!("{e}"))

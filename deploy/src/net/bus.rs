@@ -122,6 +122,10 @@ impl SimWatch {
     }
 }
 
+/// Messages a subscription holds before it drops what comes (per
+/// [`Bus::subscribe`] call): a tick of a 100-robot team is a few hundred.
+pub const QUEUE: usize = 16_384;
+
 /// The session, the mission's keys, and the count of dropped payloads.
 pub struct Bus {
     pub session: zenoh::Session,
@@ -129,6 +133,9 @@ pub struct Bus {
     pub timeout: Duration,
     pub grace: Duration,
     role: String,
+    /// Payloads are checked against this domain before they are passed on
+    /// (see [`Bus::validate_against`]).
+    domain: Option<Arc<hbt_protocol::Domain>>,
     dropped: Arc<Dropped>,
     sent_messages: AtomicU64,
     sent_bytes: AtomicU64,
@@ -216,6 +223,7 @@ impl Bus {
             timeout: opts.timeout,
             grace: opts.grace,
             role: role.to_string(),
+            domain: None,
             dropped: Arc::new(Dropped::default()),
             sent_messages: AtomicU64::new(0),
             sent_bytes: AtomicU64::new(0),
@@ -240,25 +248,55 @@ impl Bus {
             .with_context(|| format!("publishing on {key}"))
     }
 
-    /// Subscribes to `keys`; every payload that decodes arrives on the
-    /// returned channel. One that does not is logged with its key and size,
-    /// counted and dropped.
-    pub async fn subscribe(&mut self, keys: &[String]) -> anyhow::Result<mpsc::UnboundedReceiver<Incoming>> {
-        let (tx, rx) = mpsc::unbounded_channel();
+    /// From now on, every payload that decodes is also checked against `d`
+    /// (`hbt_protocol::validate`) before it is passed on: one that names
+    /// what the mission does not have is logged with its key and the field
+    /// at fault, counted and dropped, as garbage is.
+    pub fn validate_against(&mut self, d: Arc<hbt_protocol::Domain>) {
+        self.domain = Some(d);
+    }
+
+    /// Subscribes to `keys`; every payload that decodes (and is valid, see
+    /// [`Bus::validate_against`]) arrives on the returned channel. One that
+    /// does not is logged with its key and size, counted and dropped. The
+    /// channel holds at most [`QUEUE`] messages: a peer that floods a key
+    /// loses what does not fit (counted per key), it does not grow the
+    /// process without limit.
+    pub async fn subscribe(&mut self, keys: &[String]) -> anyhow::Result<mpsc::Receiver<Incoming>> {
+        let (tx, rx) = mpsc::channel(QUEUE);
         for key in keys {
             let tx = tx.clone();
             let dropped = self.dropped.clone();
             let role = self.role.clone();
+            let domain = self.domain.clone();
             let sub = self
                 .session
                 .declare_subscriber(key.as_str())
                 .callback(move |sample| {
                     let key = sample.key_expr().as_str().to_string();
                     let bytes = sample.payload().to_bytes();
-                    match decode(&bytes) {
-                        Ok(msg) => {
-                            let _ = tx.send(Incoming { key, msg });
+                    let msg = decode(&bytes).map_err(|e| e.to_string()).and_then(|m| {
+                        match domain.as_deref().map(|d| hbt_protocol::validate::validate(&m, d)) {
+                            Some(Err(e)) => Err(format!("not valid for this mission: {e}")),
+                            _ => Ok(m),
                         }
+                    });
+                    match msg {
+                        Ok(msg) => match tx.try_send(Incoming { key, msg }) {
+                            Ok(()) => {}
+                            Err(mpsc::error::TrySendError::Full(inc)) => {
+                                let n = dropped.count(&inc.key);
+                                // A flood is reported as it grows, not line by line.
+                                if n.is_power_of_two() {
+                                    eprintln!(
+                                        "{role}: dropped a message on {}: the queue of {QUEUE} is full ({n} dropped so far)",
+                                        inc.key
+                                    );
+                                }
+                            }
+                            // The receiver is gone: the role is ending.
+                            Err(mpsc::error::TrySendError::Closed(_)) => {}
+                        },
                         Err(e) => {
                             let n = dropped.count(&key);
                             eprintln!(
@@ -351,18 +389,30 @@ impl Bus {
 
     /// Every liveliness token of the mission that appears or goes, from now
     /// on (the ones already there arrive first, as `up`).
-    pub async fn watch_alive(&mut self) -> anyhow::Result<mpsc::UnboundedReceiver<Presence>> {
-        let (tx, rx) = mpsc::unbounded_channel();
+    pub async fn watch_alive(&mut self) -> anyhow::Result<mpsc::Receiver<Presence>> {
+        let (tx, rx) = mpsc::channel(QUEUE);
+        let dropped = self.dropped.clone();
+        let role = self.role.clone();
         let sub = self
             .session
             .liveliness()
             .declare_subscriber(self.keys.all_alive())
             .history(true)
             .callback(move |sample| {
-                let _ = tx.send(Presence {
-                    key: sample.key_expr().as_str().to_string(),
+                let key = sample.key_expr().as_str().to_string();
+                let p = Presence {
+                    key,
                     up: sample.kind() == zenoh::sample::SampleKind::Put,
-                });
+                };
+                if let Err(mpsc::error::TrySendError::Full(p)) = tx.try_send(p) {
+                    let n = dropped.count(&p.key);
+                    if n.is_power_of_two() {
+                        eprintln!(
+                            "{role}: dropped a liveliness change on {}: the queue of {QUEUE} is full ({n} dropped so far)",
+                            p.key
+                        );
+                    }
+                }
             })
             .await
             .map_err(zerr)?;

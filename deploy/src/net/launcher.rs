@@ -111,6 +111,7 @@ pub async fn run_distributed(scn: Arc<Scenario>, opts: &LaunchOptions) -> anyhow
         ..NetOptions::default()
     };
     let mut bus = Bus::open(&net, "launcher").await?;
+    bus.validate_against(d.clone());
     let keys = bus.keys.clone();
     let recorder = (opts.record || opts.view.is_some())
         .then(|| std::sync::Arc::new(std::sync::Mutex::new(super::NetRecorder::new(keys.clone(), &d))));
@@ -236,7 +237,7 @@ type Gathered = (MissionEnd, Vec<FinalTree>, AlexSummary);
 /// Waits for the end, every final tree and Alex's summary, while watching the
 /// children and Ctrl-C.
 async fn gather(
-    rx: &mut tokio::sync::mpsc::UnboundedReceiver<super::Incoming>,
+    rx: &mut tokio::sync::mpsc::Receiver<super::Incoming>,
     keys: &hbt_protocol::keys::Keys,
     d: &hbt_protocol::Domain,
     procs: &mut [Proc],

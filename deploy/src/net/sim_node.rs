@@ -414,7 +414,7 @@ async fn at_tick_boundary(
     bus: &Bus,
     roll: &mut Roll,
     sim: &mut Sim,
-    presence: &mut tokio::sync::mpsc::UnboundedReceiver<Presence>,
+    presence: &mut tokio::sync::mpsc::Receiver<Presence>,
     wait: bool,
     print: &mut dyn FnMut(&Event),
 ) -> anyhow::Result<Vec<RobotIdx>> {
@@ -488,7 +488,7 @@ async fn at_tick_boundary(
 async fn free_running_tick(
     bus: &Bus,
     d: &hbt_protocol::Domain,
-    rx: &mut tokio::sync::mpsc::UnboundedReceiver<super::Incoming>,
+    rx: &mut tokio::sync::mpsc::Receiver<super::Incoming>,
     sim: &mut Sim,
     absent: &[bool],
     period: std::time::Duration,
@@ -533,10 +533,10 @@ pub(super) fn key_robot_is(bus: &Bus, key: &str, d: &hbt_protocol::Domain, robot
 /// waits for it as for any robot that went).
 async fn wait_init(
     bus: &Bus,
-    rx: &mut tokio::sync::mpsc::UnboundedReceiver<super::Incoming>,
+    rx: &mut tokio::sync::mpsc::Receiver<super::Incoming>,
     roll: &mut Roll,
     sim: &mut Sim,
-    presence: &mut tokio::sync::mpsc::UnboundedReceiver<Presence>,
+    presence: &mut tokio::sync::mpsc::Receiver<Presence>,
     print: &mut dyn FnMut(&Event),
 ) -> anyhow::Result<AlexDone> {
     let mut deadline = Instant::now() + bus.timeout;
