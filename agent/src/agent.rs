@@ -276,9 +276,13 @@ impl<A: RobotAdapter> Agent<A> {
         }
         let domain = self.planner.domain().clone();
         self.belief.update(&domain, &msg.observation);
+        // Kept for a pass after patches within the tick (the statuses are
+        // taken already).
         let tick = TickMsg {
+            tick: msg.tick,
+            observation: msg.observation.clone(),
             statuses: Vec::new(),
-            ..msg.clone()
+            protect: msg.protect.clone(),
         };
         self.passes.clear();
         let report = self.tick_tree(&tick, true);
