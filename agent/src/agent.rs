@@ -3,7 +3,7 @@
 //! patch acks and (through its adapter) action commands.
 
 use crate::adapter::RobotAdapter;
-use crate::engine::Engine;
+use crate::engine::{Engine, StartRules};
 use crate::extension::{extend_locally, reground, resolve_conflict};
 use hbt_protocol::belief::Belief;
 use hbt_protocol::message::{
@@ -319,12 +319,23 @@ impl<A: RobotAdapter> Agent<A> {
         let belief = &self.belief;
         let may_start =
             |a: &hbt_protocol::GroundAction| !protected.iter().any(|l| a.undoes(&domain, belief.state(), l));
+        // Work while waiting (see `StartRules::while_waiting`): an action
+        // past a step that waits for another robot starts when it can run
+        // now and undoes nothing that step relies on.
+        let while_waiting = |a: &hbt_protocol::GroundAction, keep: &[hbt_protocol::Literal]| {
+            a.unmet_pre(&domain, belief.state()).is_none()
+                && !keep.iter().any(|l| a.undoes(&domain, belief.state(), l))
+        };
+        let rules = StartRules {
+            may_start: &may_start,
+            while_waiting: Some(&while_waiting),
+        };
         for round in 0..=MAX_EXTENSIONS_PER_TICK {
             let out = self.engine.tick_with(
                 &self.tree,
                 self.belief.state(),
                 &mut self.adapter,
-                &may_start,
+                rules,
                 &self.served,
             );
             self.last_visited = out.visited;
@@ -338,9 +349,12 @@ impl<A: RobotAdapter> Agent<A> {
             }
             report.started.extend(out.started.into_iter().map(|(_, a)| a));
             // A failure in a later goal (planned ahead) is extended too, but
-            // not reordered by the conflict rule: its branch acts later.
+            // not reordered by the conflict rule: its branch acts later. So
+            // is one past a step that waits for another robot, but only by
+            // the robot itself (`waiting`: no call for help for it yet).
             let ahead = out.failure.is_none();
-            let Some(s) = out.failure.or(out.lookahead_failure) else {
+            let waiting = ahead && out.lookahead_failure.is_none() && out.waiting_failure.is_some();
+            let Some(s) = out.failure.or(out.lookahead_failure).or(out.waiting_failure) else {
                 break;
             };
             let node = self.tree.slot(s).id;
@@ -432,7 +446,7 @@ impl<A: RobotAdapter> Agent<A> {
                 // drone landing back on the floor while the arm waits for it
                 // on the table).
                 // (Nor reported: it is a failure node once the robot is there.)
-                None if ahead && self.tree.parent(s) == Some(Tree::ROOT_SLOT) => {
+                None if waiting || ahead && self.tree.parent(s) == Some(Tree::ROOT_SLOT) => {
                     report.failures.pop();
                     break;
                 }

@@ -11,7 +11,7 @@ use crate::adapter::RobotAdapter;
 use hbt_protocol::action::holds;
 use hbt_protocol::message::{ActionHandle, ActionState};
 use hbt_protocol::tree::{DelegationId, ExpandedBy, NodeTag};
-use hbt_protocol::{AtomSet, GroundAction, NodeId, NodeKind, Status, Tree};
+use hbt_protocol::{AtomSet, GroundAction, Literal, NodeId, NodeKind, Status, Tree};
 use std::collections::{HashMap, HashSet};
 
 /// What one tick of a tree gave.
@@ -24,6 +24,10 @@ pub struct TickOutcome {
     /// (see `Engine::tick_with`): the robot can plan it, and ask for help
     /// with it, meanwhile.
     pub lookahead_failure: Option<u32>,
+    /// A condition that failed past a step that waits for another robot,
+    /// inside a goal (see [`StartRules::while_waiting`]): the robot may fix
+    /// it with its own actions meanwhile; it does not ask for help with it.
+    pub waiting_failure: Option<u32>,
     /// Delegated subtrees that succeeded.
     pub served: Vec<DelegationId>,
     /// Actions started this tick.
@@ -50,15 +54,68 @@ pub struct Engine {
     pub tracing: bool,
 }
 
+/// Whether an action past a waiting step may start, given the conditions
+/// the waiting steps rely on (see [`StartRules::while_waiting`]).
+pub type WhileWaiting<'a> = &'a dyn Fn(&GroundAction, &[Literal]) -> bool;
+
+/// Which actions a tick may start.
+#[derive(Clone, Copy)]
+pub struct StartRules<'a> {
+    /// An action it refuses is not started this tick and counts as Running
+    /// (it waits, see `Agent`'s protected conditions).
+    pub may_start: &'a dyn Fn(&GroundAction) -> bool,
+    /// Work while waiting: with this, a Sequence whose step waits for
+    /// another robot (it is Running, and nothing below it acts: only Wait
+    /// nodes hold it) goes on to the steps after it, so that the robot does
+    /// its own part meanwhile (the dog walks to the porch while the drone
+    /// brings the parcel there, instead of after). Past such a step an
+    /// action starts only if this says so, given the conditions that hold
+    /// in the waiting steps (they must stay true: the robot at the porch
+    /// does not walk away for a later step); else it is Running, unstarted.
+    /// Without it, a Sequence stops at its first step that is not done, as
+    /// the paper's Sequence does.
+    pub while_waiting: Option<WhileWaiting<'a>>,
+}
+
+impl StartRules<'_> {
+    /// Every action may start; a Sequence stops at its first unfinished step.
+    pub fn plain() -> StartRules<'static> {
+        StartRules {
+            may_start: &|_| true,
+            while_waiting: None,
+        }
+    }
+}
+
 struct Ctx<'a> {
     tree: &'a Tree,
     belief: &'a AtomSet,
     adapter: &'a mut dyn RobotAdapter,
-    may_start: &'a dyn Fn(&GroundAction) -> bool,
+    rules: StartRules<'a>,
     served: &'a HashSet<DelegationId>,
     /// Planning the later goals: conditions are checked, nothing starts.
     lookahead: bool,
+    /// Conditions that held, in ticking order (the waiting steps' share is
+    /// what the steps past them must keep).
+    held_true: Vec<Literal>,
+    /// The length of `held_true` when the first Wait still waiting was met.
+    first_wait: Option<usize>,
+    /// Conditions of expansions (the robot's extensions, delegated work)
+    /// that hold, in ticking order: work done, which a later goal must not
+    /// undo while the goal that did it waits.
+    achieved: Vec<Literal>,
+    /// Past how many waiting steps the tick is (see `StartRules::while_waiting`),
+    /// and the conditions those steps rely on.
+    waiting: u32,
+    keep: Vec<Literal>,
     out: TickOutcome,
+}
+
+impl Ctx<'_> {
+    /// What acts so far this tick: actions running or started, and those held.
+    fn activity(&self, engine: &Engine) -> usize {
+        engine.now_running.len() + self.out.held.len()
+    }
 }
 
 impl Engine {
@@ -72,12 +129,11 @@ impl Engine {
 
     /// Ticks the tree once from the root.
     pub fn tick(&mut self, tree: &Tree, belief: &AtomSet, adapter: &mut dyn RobotAdapter) -> TickOutcome {
-        self.tick_with(tree, belief, adapter, &|_| true, &HashSet::new())
+        self.tick_with(tree, belief, adapter, StartRules::plain(), &HashSet::new())
     }
 
-    /// Ticks the tree once; an action that `may_start` refuses is not started
-    /// this tick and counts as Running (it waits, see `Agent`'s protected
-    /// conditions). Actions already running are not affected.
+    /// Ticks the tree once, starting actions as `rules` allow (see
+    /// [`StartRules`]). Actions already running are not affected.
     ///
     /// A delegated subtree whose delegation is in `served` (its condition
     /// held once, the requester was told) and whose condition no longer
@@ -99,7 +155,7 @@ impl Engine {
         tree: &Tree,
         belief: &AtomSet,
         adapter: &mut dyn RobotAdapter,
-        may_start: &dyn Fn(&GroundAction) -> bool,
+        rules: StartRules<'_>,
         served: &HashSet<DelegationId>,
     ) -> TickOutcome {
         self.now_running.clear();
@@ -107,9 +163,14 @@ impl Engine {
             tree,
             belief,
             adapter,
-            may_start,
+            rules,
             served,
             lookahead: false,
+            held_true: Vec::new(),
+            first_wait: None,
+            achieved: Vec::new(),
+            waiting: 0,
+            keep: Vec::new(),
             out: TickOutcome::default(),
         };
         let (status, cause) = self.tick_node(&mut cx, Tree::ROOT_SLOT);
@@ -163,8 +224,32 @@ impl Engine {
         let result = match &node.kind {
             NodeKind::Sequence => {
                 let mut r = (Status::Success, None);
+                // Past a waiting step: the length of `keep` to restore.
+                let mut past_wait: Option<usize> = None;
+                let seq_from = cx.held_true.len();
                 for (i, &c) in node.children.iter().enumerate() {
+                    let (acting, held_from, achieved_from) =
+                        (cx.activity(self), cx.held_true.len(), cx.achieved.len());
+                    let outer_wait = cx.first_wait.take();
                     let x = self.tick_node(cx, c);
+                    let wait_at = cx.first_wait.unwrap_or(cx.held_true.len());
+                    cx.first_wait = outer_wait.or(cx.first_wait);
+                    if past_wait.is_some() {
+                        // A later step: done, or where the robot works
+                        // meanwhile; the Sequence still waits.
+                        if x.0 == Status::Failure {
+                            let slot = if s == Tree::ROOT_SLOT {
+                                &mut cx.out.lookahead_failure
+                            } else {
+                                &mut cx.out.waiting_failure
+                            };
+                            *slot = slot.or(x.1);
+                        }
+                        if x.0 == Status::Success {
+                            continue;
+                        }
+                        break;
+                    }
                     if x.0 != Status::Success {
                         r = x;
                         // (Not past another robot's delegated work: that
@@ -177,11 +262,43 @@ impl Engine {
                                 ..
                             }
                         );
+                        let blocked = x.0 == Status::Running && cx.activity(self) == acting;
+                        if blocked && cx.rules.while_waiting.is_some() && !cx.lookahead && !delegated {
+                            past_wait = Some(cx.keep.len());
+                            cx.waiting += 1;
+                            // What the waiting step relies on stays true.
+                            // Inside a goal that is every condition on its
+                            // way, from the Sequence's first step (the dog at the porch, waiting for the
+                            // parcel there, does not walk on to where it
+                            // will carry it). A later goal keeps what the
+                            // waiting goal needs up to its wait and the work
+                            // it has done (the apple the arm took while the
+                            // basket comes), and may borrow the rest (the
+                            // arm's free hand: it puts the letter away and
+                            // has it free again).
+                            let kept: Vec<Literal> = if s == Tree::ROOT_SLOT {
+                                let mut k = cx.held_true[held_from..wait_at.max(held_from)].to_vec();
+                                for l in &cx.achieved[achieved_from..] {
+                                    if !k.contains(l) {
+                                        k.push(*l);
+                                    }
+                                }
+                                k
+                            } else {
+                                cx.held_true[seq_from..].to_vec()
+                            };
+                            cx.keep.extend(kept);
+                            continue;
+                        }
                         if x.0 == Status::Running && s == Tree::ROOT_SLOT && !cx.lookahead && !delegated {
                             self.look_ahead(cx, &node.children[i + 1..]);
                         }
                         break;
                     }
+                }
+                if let Some(n) = past_wait {
+                    cx.waiting -= 1;
+                    cx.keep.truncate(n);
                 }
                 r
             }
@@ -228,6 +345,7 @@ impl Engine {
             }
             NodeKind::Condition(lit) => {
                 if holds(cx.belief, lit) {
+                    cx.held_true.push(*lit);
                     (Status::Success, None)
                 } else {
                     (Status::Failure, Some(s))
@@ -235,8 +353,10 @@ impl Engine {
             }
             NodeKind::Wait { condition, .. } => {
                 if holds(cx.belief, condition) {
+                    cx.held_true.push(*condition);
                     (Status::Success, None)
                 } else {
+                    cx.first_wait.get_or_insert(cx.held_true.len());
                     (Status::Running, None)
                 }
             }
@@ -260,7 +380,14 @@ impl Engine {
                     }
                     // Planning ahead: nothing starts.
                     None if cx.lookahead => ActionState::Running,
-                    None if !(cx.may_start)(action) => {
+                    // Past a waiting step: only what keeps that step's
+                    // conditions and can run now (else it waits, unstarted).
+                    None if cx.waiting > 0
+                        && !cx.rules.while_waiting.is_some_and(|ok| ok(action, &cx.keep)) =>
+                    {
+                        ActionState::Running
+                    }
+                    None if !(cx.rules.may_start)(action) => {
                         cx.out.held.push(id);
                         ActionState::Running
                     }
@@ -285,6 +412,11 @@ impl Engine {
         };
         if self.tracing {
             cx.out.trace.push((node.id, result.0));
+        }
+        if let NodeTag::Expansion { condition, .. } = &node.tag
+            && holds(cx.belief, condition)
+        {
+            cx.achieved.push(*condition);
         }
         if result.0 == Status::Success
             && let NodeTag::Expansion {

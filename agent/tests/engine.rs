@@ -240,3 +240,132 @@ fn later_goals_are_planned_ahead_but_nothing_of_them_starts() {
     assert_eq!((st, visited), (Status::Running, 3));
     assert_eq!(a.started.len(), 1);
 }
+
+fn wait(id: u64, k: u16) -> Subtree {
+    Subtree::leaf(
+        NodeId(id),
+        NodeKind::Wait {
+            condition: Literal::pos(atom(k)),
+            delegation: hbt_protocol::tree::DelegationId(1),
+            helper: RobotIdx(1),
+        },
+    )
+}
+
+/// Ticks with work while waiting on: an action past a waiting step starts
+/// unless it is in `refuse` (what `StartRules::while_waiting` would refuse);
+/// returns the outcome and the conditions the last such check was given.
+fn tick_waiting(
+    t: &Tree,
+    s: &AtomSet,
+    a: &mut Recorder,
+    e: &mut Engine,
+    refuse: &[u16],
+) -> (hbt_agent::engine::TickOutcome, Vec<Literal>) {
+    let kept = std::cell::RefCell::new(Vec::new());
+    let ok = |g: &GroundAction, keep: &[Literal]| {
+        *kept.borrow_mut() = keep.to_vec();
+        !refuse.contains(&g.args[0].0)
+    };
+    let rules = hbt_agent::engine::StartRules {
+        may_start: &|_| true,
+        while_waiting: Some(&ok),
+    };
+    let out = e.tick_with(t, s, a, rules, &Default::default());
+    (out, kept.into_inner())
+}
+
+#[test]
+fn a_step_that_waits_for_another_robot_stops_a_plain_sequence() {
+    // Sequence(Wait p1, Fallback(p2, act 3)): the paper's Sequence stops at
+    // the Wait; nothing past it is ticked.
+    let t = tree(vec![
+        wait(1, 1),
+        node(10, NodeKind::Fallback, vec![c(2, 2), act(3)]),
+    ]);
+    let (mut a, mut e) = (Recorder::default(), Engine::new(0));
+    assert_eq!(tick(&t, &set(&[]), &mut a, &mut e).0, Status::Running);
+    assert!(a.started.is_empty());
+}
+
+#[test]
+fn a_robot_does_its_own_part_while_it_waits() {
+    // Inside a goal: Sequence(c5, Wait p1, Fallback(p2, act 3), act 4). While
+    // p1 is awaited the robot achieves p2 (act 3 starts), keeping what held
+    // before: c5. Act 4, the step's own action, needs p1: it is reached only
+    // once the Wait is over (here `refuse` stands for its unmet precondition).
+    let inner = node(
+        20,
+        NodeKind::Sequence,
+        vec![
+            c(5, 5),
+            wait(1, 1),
+            node(10, NodeKind::Fallback, vec![c(2, 2), act(3)]),
+            act(4),
+        ],
+    );
+    let t = tree(vec![node(30, NodeKind::Fallback, vec![c(6, 6), inner])]);
+    let (mut a, mut e) = (Recorder::default(), Engine::new(0));
+    let (out, kept) = tick_waiting(&t, &set(&[5]), &mut a, &mut e, &[4]);
+    assert_eq!(out.status, Some(Status::Running));
+    assert_eq!(out.failure, None, "the goal waits; it has not failed");
+    assert_eq!(out.started.len(), 1);
+    assert_eq!(out.started[0].0, NodeId(3));
+    assert_eq!(kept, vec![Literal::pos(atom(5))]);
+    // p2 done, still waiting: act 4 is reached and held back, unstarted.
+    let (out, _) = tick_waiting(&t, &set(&[5, 2]), &mut a, &mut e, &[4]);
+    assert!(out.started.is_empty());
+    assert_eq!(
+        a.halted, a.started,
+        "act 3 is done with: halted as any abandoned branch"
+    );
+}
+
+#[test]
+fn a_condition_failing_past_a_wait_is_the_robots_to_fix_not_a_failure_node() {
+    // Inside a goal, Sequence(Wait p1, c2): c2 fails while p1 is awaited. The
+    // goal is not failing (it waits); c2 is given as `waiting_failure`, for
+    // the robot to extend with its own actions.
+    let inner = node(20, NodeKind::Sequence, vec![wait(1, 1), c(2, 2)]);
+    let t = tree(vec![node(30, NodeKind::Fallback, vec![c(6, 6), inner])]);
+    let (mut a, mut e) = (Recorder::default(), Engine::new(0));
+    let (out, _) = tick_waiting(&t, &set(&[]), &mut a, &mut e, &[]);
+    assert_eq!(out.status, Some(Status::Running));
+    assert_eq!(out.failure, None);
+    assert_eq!(out.waiting_failure.map(|s| t.slot(s).id), Some(NodeId(2)));
+}
+
+#[test]
+fn a_later_goal_acts_while_the_first_waits_and_keeps_its_work() {
+    // Root: goal A = Fallback(p6, Sequence(Fallback(p7, act 8) [its own
+    // extension, done], Wait p1, c5)), goal B = Fallback(p2, act 3). A
+    // waits: B acts meanwhile, keeping A's extension (p7), not p5, which A
+    // needs only past its wait.
+    let mut ext = node(11, NodeKind::Fallback, vec![c(7, 7), act(8)]);
+    ext.tag = NodeTag::Expansion {
+        condition: Literal::pos(atom(7)),
+        by: hbt_protocol::tree::ExpandedBy::Local,
+    };
+    let a_goal = node(
+        30,
+        NodeKind::Fallback,
+        vec![
+            c(6, 6),
+            node(20, NodeKind::Sequence, vec![ext, wait(1, 1), c(5, 5)]),
+        ],
+    );
+    let b_goal = node(40, NodeKind::Fallback, vec![c(2, 2), act(3)]);
+    let t = tree(vec![a_goal, b_goal]);
+    let (mut a, mut e) = (Recorder::default(), Engine::new(0));
+    let (out, kept) = tick_waiting(&t, &set(&[7, 5]), &mut a, &mut e, &[]);
+    assert_eq!(
+        out.started.iter().map(|s| s.0).collect::<Vec<_>>(),
+        vec![NodeId(3)]
+    );
+    assert_eq!(kept, vec![Literal::pos(atom(7))]);
+    // Refused (it would undo what A keeps): B's action waits, unstarted.
+    let (mut a, mut e) = (Recorder::default(), Engine::new(0));
+    let (out, _) = tick_waiting(&t, &set(&[7, 5]), &mut a, &mut e, &[3]);
+    assert!(out.started.is_empty());
+    assert_eq!(out.status, Some(Status::Running));
+}

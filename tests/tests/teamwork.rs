@@ -145,6 +145,43 @@ fn a_helper_starts_in_the_tick_it_is_asked() {
 }
 
 #[test]
+fn a_robot_does_its_own_part_while_it_waits_for_another() {
+    // S3 T13: the parcel and the letter go from the drone, over the porch
+    // and the dog, to the arm. Work while waiting: the dog walks to the
+    // porch before the drone has landed anything there, and the arm puts
+    // the letter away while the parcel is still on its way (its goals'
+    // order is parcel first).
+    for seed in 0..3 {
+        let run = run(hbt::builtin::load("s3#T13").unwrap(), seed);
+        assert!(run.result.success, "seed {seed}: {}", run.result.reason);
+        let d = &run.domain;
+        let first = |robot: &str, schema: &str| {
+            run.events.iter().find_map(|e| match e {
+                Event::ActionStarted { tick, action }
+                    if d.robots[action.robot.index()].name == robot
+                        && d.fmt_action(action).contains(schema) =>
+                {
+                    Some(*tick)
+                }
+                _ => None,
+            })
+        };
+        let dog_moves = first("dog", "MoveToNoObject(porch)").expect("the dog goes to the porch");
+        let drone_lands = first("drone", "LandOnWithObject").expect("the drone lands an item");
+        assert!(
+            dog_moves < drone_lands,
+            "seed {seed}: dog at {dog_moves}, drone at {drone_lands}"
+        );
+        let letter = first("arm", "Grab(letter").expect("the arm takes the letter");
+        let parcel = first("arm", "Grab(parcel").expect("the arm takes the parcel");
+        assert!(
+            letter < parcel,
+            "seed {seed}: letter at {letter}, parcel at {parcel}"
+        );
+    }
+}
+
+#[test]
 fn a_distributed_warehouse_equals_the_in_process_one() {
     use hbt::net::{LaunchOptions, run_distributed};
     use std::sync::Arc;
