@@ -806,12 +806,12 @@ impl Alex {
     }
 
     /// Per robot, what its tree relies on now (see [`crate::protection`]).
-    fn in_use(&self) -> Vec<Vec<Literal>> {
+    fn in_use(&self) -> Vec<Vec<crate::protection::Use>> {
         let state = self.view.state();
         let mut costs = None;
         let mut needs = |l: &Literal| {
             let c = costs.get_or_insert_with(|| self.planner.h_add(state));
-            self.planner.relaxed_needs(l, state, c)
+            self.planner.relaxed_needs_by(l, state, c)
         };
         self.mirrors
             .iter()
@@ -826,8 +826,9 @@ impl Alex {
                 let mut lits: Vec<Literal> = Vec::new();
                 for (s, u) in uses.iter().enumerate() {
                     if s != r {
-                        for l in u {
-                            if !lits.contains(l) {
+                        // Not what only `r`'s own step needs (see protection.rs).
+                        for (l, whose) in u {
+                            if *whose != Some(RobotIdx(r as u16)) && !lits.contains(l) {
                                 lits.push(*l);
                             }
                         }
@@ -916,6 +917,7 @@ impl Alex {
             .in_use()
             .into_iter()
             .flatten()
+            .map(|(l, _)| l)
             .filter(|l| !consumed.contains(l))
             .collect();
         let alive = self.alive();

@@ -8,9 +8,15 @@
 //! and those after it (true already, needed once the active child is done:
 //! the dog fetching the knife needs the basket to stay low). Another robot
 //! that would undo one of them waits instead (`TickMsg::protect`).
+//!
+//! Each such condition comes with whose it is: `None` for the tree's own
+//! conditions, `Some(r)` for what robot `r`'s action in the relaxed plan of
+//! a failed condition needs. Robot `r` is not held back by the latter: it
+//! is its own step to take (the drone need not stay landed because the
+//! relaxed plan for the letter on the porch has the drone take off).
 
 use hbt_protocol::action::holds;
-use hbt_protocol::{AtomSet, Literal, NodeKind, Tree};
+use hbt_protocol::{AtomSet, Literal, NodeKind, RobotIdx, Tree};
 
 /// How a node would come out of a tick, as far as conditions tell (an action
 /// counts as running).
@@ -21,9 +27,12 @@ enum Outcome {
     Running,
 }
 
-pub type Needs<'a> = dyn FnMut(&Literal) -> Vec<Literal> + 'a;
+/// A condition relied on, and whose step needs it (see the module doc).
+pub type Use = (Literal, Option<RobotIdx>);
 
-fn walk(tree: &Tree, s: u32, state: &AtomSet, needs: &mut Needs<'_>, out: &mut Vec<Literal>) -> Outcome {
+pub type Needs<'a> = dyn FnMut(&Literal) -> Vec<(Literal, RobotIdx)> + 'a;
+
+fn walk(tree: &Tree, s: u32, state: &AtomSet, needs: &mut Needs<'_>, out: &mut Vec<Use>) -> Outcome {
     let n = tree.slot(s);
     match &n.kind {
         NodeKind::Condition(l) => {
@@ -46,9 +55,9 @@ fn walk(tree: &Tree, s: u32, state: &AtomSet, needs: &mut Needs<'_>, out: &mut V
             for &c in &n.children {
                 if let Some(l) = tree.checked_condition(c)
                     && holds(state, &l)
-                    && !out.contains(&l)
+                    && !out.contains(&(l, None))
                 {
-                    out.push(l);
+                    out.push((l, None));
                 }
             }
             for &c in &n.children {
@@ -59,9 +68,9 @@ fn walk(tree: &Tree, s: u32, state: &AtomSet, needs: &mut Needs<'_>, out: &mut V
                     if o == Outcome::Failure
                         && let NodeKind::Condition(l) = &tree.slot(c).kind
                     {
-                        for x in needs(l) {
-                            if !out.contains(&x) {
-                                out.push(x);
+                        for (x, r) in needs(l) {
+                            if !out.contains(&(x, Some(r))) {
+                                out.push((x, Some(r)));
                             }
                         }
                     }
@@ -98,7 +107,7 @@ fn walk(tree: &Tree, s: u32, state: &AtomSet, needs: &mut Needs<'_>, out: &mut V
 /// The conditions `tree` relies on in `state` (see the module doc); nothing
 /// once the whole tree succeeds. `needs(c)` gives what achieving a failed,
 /// not yet extended condition `c` will rely on (a relaxed plan's).
-pub fn in_use(tree: &Tree, state: &AtomSet, needs: &mut Needs<'_>) -> Vec<Literal> {
+pub fn in_use(tree: &Tree, state: &AtomSet, needs: &mut Needs<'_>) -> Vec<Use> {
     let mut out = Vec::new();
     if walk(tree, Tree::ROOT_SLOT, state, needs, &mut out) == Outcome::Success {
         out.clear();

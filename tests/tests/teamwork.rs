@@ -172,6 +172,19 @@ fn a_robot_does_its_own_part_while_it_waits_for_another() {
             dog_moves < drone_lands,
             "seed {seed}: dog at {dog_moves}, drone at {drone_lands}"
         );
+        // The drone is not held back by what the relaxed plan of the dog's
+        // next call has it do itself (take off): it starts when asked.
+        let drone_asked = run
+            .events
+            .iter()
+            .find_map(|e| match e {
+                Event::Delegated { tick, helper, .. } if d.robots[helper.index()].name == "drone" => {
+                    Some(*tick)
+                }
+                _ => None,
+            })
+            .expect("the dog asks the drone");
+        assert_eq!(first("drone", "TakeOff"), Some(drone_asked), "seed {seed}");
         let letter = first("arm", "Grab(letter").expect("the arm takes the letter");
         let parcel = first("arm", "Grab(parcel").expect("the arm takes the parcel");
         assert!(

@@ -332,10 +332,32 @@ impl Planner {
     /// rely on, before anyone has extended it.
     pub fn relaxed_needs(&self, lit: &Literal, state: &AtomSet, costs: &Costs) -> Vec<Literal> {
         let mut out: Vec<Literal> = Vec::new();
+        for (p, _) in self.relaxed_needs_by(lit, state, costs) {
+            if !out.contains(&p) {
+                out.push(p);
+            }
+        }
+        out
+    }
+
+    /// [`Planner::relaxed_needs`], each with the robot whose action of the
+    /// relaxed plan needs it (a literal two robots' actions need comes twice).
+    pub fn relaxed_needs_by(
+        &self,
+        lit: &Literal,
+        state: &AtomSet,
+        costs: &Costs,
+    ) -> Vec<(Literal, RobotIdx)> {
+        let mut out: Vec<(Literal, RobotIdx)> = Vec::new();
         self.walk_relaxed_plan(lit, state, costs, &mut |_, op| {
             for p in &op.pre {
-                if holds(state, p) && *p != *lit && !self.domain.is_static(p.atom.pred) && !out.contains(p) {
-                    out.push(*p);
+                let need = (*p, op.action.robot);
+                if holds(state, p)
+                    && *p != *lit
+                    && !self.domain.is_static(p.atom.pred)
+                    && !out.contains(&need)
+                {
+                    out.push(need);
                 }
             }
         });
