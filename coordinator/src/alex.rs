@@ -21,6 +21,10 @@ pub const MAX_DELEGATIONS_PER_CONDITION: u32 = 8;
 /// cannot travel back and forth).
 pub const MAX_MOVES_PER_GOAL: u32 = 3;
 
+/// Rounds of answers within one tick (see [`Alex::answer_calls`]): each
+/// round is one more link of a chain of helpers that starts in the tick.
+pub const MAX_ROUNDS_PER_TICK: usize = 4;
+
 /// How often the world may come back to a state it has left before Alex calls
 /// it a livelock (expansions undoing each other).
 pub const MAX_STATE_RETURNS: u32 = 3;
@@ -115,6 +119,9 @@ pub struct Alex {
     /// estimated cost of it then.
     assigned: Vec<Vec<(Literal, u32)>>,
     queue: VecDeque<(RobotIdx, CallHelp)>,
+    /// Why the mission cannot be completed, found by `answer_calls`, for
+    /// the next `end_tick` to report.
+    failure: Option<MissionFailure>,
     active: BTreeMap<DelegationId, Delegation>,
     to_retire: Vec<DelegationId>,
     next_delegation: u64,
@@ -146,6 +153,7 @@ impl Alex {
             lost: vec![false; n],
             assigned: vec![Vec::new(); n],
             queue: VecDeque::new(),
+            failure: None,
             active: BTreeMap::new(),
             to_retire: Vec::new(),
             next_delegation: 1,
@@ -653,6 +661,9 @@ impl Alex {
     /// call for help in the queue, and checks for livelock. Returns the patches
     /// to send, or why the mission cannot be completed.
     pub fn end_tick(&mut self) -> Result<Vec<PatchMsg>, MissionFailure> {
+        if let Some(f) = self.failure.take() {
+            return Err(f);
+        }
         let d = self.planner.domain().clone();
         // A served delegation stays until the requester no longer needs its
         // condition (the helper keeps it true meanwhile, see the agent's
@@ -699,6 +710,25 @@ impl Alex {
         }
         self.update_protections();
         Ok(self.take_outbox())
+    }
+
+    /// Answers the calls for help that came within the tick, after
+    /// `end_tick` (the passes of robots acting on his patches: the dog, asked
+    /// for the parcel, asks for it on the porch), so that a chain of helpers
+    /// starts in one tick too; the drivers call it for up to
+    /// [`MAX_ROUNDS_PER_TICK`] rounds while [`Alex::queue_len`] is not zero.
+    /// When a call shows that the mission cannot be completed, the next
+    /// `end_tick` says so (the tick's answer is out by then: the drivers
+    /// end a mission on `end_tick`'s error, one tick later).
+    pub fn answer_calls(&mut self) -> Vec<PatchMsg> {
+        while let Some((requester, help)) = self.queue.pop_front() {
+            if let Err(f) = self.delegate(requester, help) {
+                self.failure.get_or_insert(f);
+                break;
+            }
+        }
+        self.update_protections();
+        self.take_outbox()
     }
 
     /// Work moves while the mission runs: a robot with nothing left to do

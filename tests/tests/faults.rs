@@ -308,8 +308,13 @@ fn a_dead_sim_is_noticed_within_the_grace_period() {
 /// The café's actions, run in process without faults: what a faulted run
 /// must do too, at the same ticks.
 fn reference_actions() -> Vec<String> {
+    in_process_actions("cafe")
+}
+
+/// The sim's action lines of `scenario` run in process without faults.
+fn in_process_actions(scenario: &str) -> Vec<String> {
     let out = std::process::Command::new(hbt_tests::hbt_binary())
-        .args(["run", "cafe", "--in-process"])
+        .args(["run", scenario, "--in-process"])
         .output()
         .unwrap();
     assert!(out.status.success());
@@ -378,6 +383,52 @@ fn a_restarted_alex_recovers_from_its_journal_and_the_mission_ends_as_it_would_h
     let reference = reference_actions();
     let out = alex_restarts(&Mission::new(&cafe(), "alexdies", 5000), 300);
     let sim = by_label(&out, "sim");
+    assert_eq!(
+        action_lines(&sim.stdout),
+        reference,
+        "the same actions at the same ticks"
+    );
+    assert_no_patch_refused(&out);
+}
+
+#[test]
+fn a_restarted_alex_replays_the_rounds_of_a_tick_and_the_chain_of_helpers_goes_on() {
+    // S3 T13: in the first tick the arm asks the dog for the parcel and the
+    // letter, and the dog (acting on that at once) asks the drone for each:
+    // further rounds of answers within the tick, journaled. Alex dies once
+    // the last of them is out and recovers from the journal: the same
+    // actions at the same ticks as in-process, no delegation made twice.
+    let reference = in_process_actions("s3#T13");
+    let m = Mission::new("s3#T13", "alexrounds", 5000);
+    let state = tempfile::tempdir().unwrap();
+    let state_dir = state.path().to_str().unwrap();
+    let mut p = Processes::new();
+    m.sim(&mut p, 300);
+    m.role(&mut p, "alex", &["coordinator", "--state-dir", state_dir]);
+    for r in ["dog", "drone", "arm"] {
+        m.agent(&mut p, r, r);
+    }
+    let last = "delegated on(letter, porch) from dog to drone";
+    assert!(
+        p.wait_for("alex", last, Duration::from_secs(30)),
+        "{}",
+        p.stdout("alex")
+    );
+    assert!(
+        p.stdout("alex")
+            .contains("[t=0] alex: delegated on(letter, porch)")
+    );
+    p.kill("alex");
+    m.role(&mut p, "alex again", &["coordinator", "--state-dir", state_dir]);
+    let out = p.wait(Duration::from_secs(60));
+    let sim = succeeded(&out);
+    let again = by_label(&out, "alex again");
+    assert!(again.stdout.contains("alex: recovered from "), "{}", again.stdout);
+    assert!(
+        !again.stdout.contains(last),
+        "not delegated twice: {}",
+        again.stdout
+    );
     assert_eq!(
         action_lines(&sim.stdout),
         reference,

@@ -385,7 +385,8 @@ pub async fn run_alex(
     loop {
         let done = match step {
             Step::Acks { tick, patches, halts } => {
-                let halts = send_patches(bus, &mut inbox, &mut alex, &patches, halts, &d).await?;
+                let out = Outgoing { tick, patches, halts };
+                let halts = send_patches(bus, &mut inbox, &mut alex, out, &d, print).await?;
                 AlexDone {
                     tick,
                     failure: None,
@@ -570,6 +571,9 @@ fn replay(alex: &mut Alex, entries: &[Entry]) -> Option<Step> {
                 }
             }
             Entry::Done(d) => step = Some(Step::Answered(d.clone())),
+            Entry::Round => {
+                alex.answer_calls();
+            }
         }
     }
     alex.take_decisions();
@@ -797,8 +801,21 @@ fn missing<T>(bus: &Bus, d: &hbt_protocol::Domain, slots: &[Option<T>], leaf: &s
     format!("a message on {}", keys.join(", "))
 }
 
+/// Patches going out within a tick (`None`: task initialization), and per
+/// robot the acks so far that said it sent commands to the sim.
+struct Outgoing {
+    tick: Option<u64>,
+    patches: Vec<PatchMsg>,
+    halts: Vec<(RobotIdx, u32)>,
+}
+
 /// Publishes the patches and waits for every ack of a robot that is there;
 /// returns, per robot, how many of its acks said it sent commands to the sim.
+///
+/// Within a tick, once every ack is in, the calls for help that the acks'
+/// passes made are answered too (a further round, journaled as
+/// `Entry::Round`; up to `MAX_ROUNDS_PER_TICK`), as the in-process driver
+/// does: a chain of helpers starts in the tick.
 ///
 /// A patch whose ack is late is sent again every [`RESEND_AFTER`] until
 /// the timeout. A robot that goes (the sim's roster says so) is not waited
@@ -808,20 +825,41 @@ async fn send_patches(
     bus: &Bus,
     inbox: &mut Inbox,
     alex: &mut Alex,
-    patches: &[PatchMsg],
-    mut halts: Vec<(RobotIdx, u32)>,
+    out: Outgoing,
     d: &hbt_protocol::Domain,
+    print: &mut dyn FnMut(&Event),
 ) -> anyhow::Result<Vec<(RobotIdx, u32)>> {
+    let Outgoing {
+        tick,
+        mut patches,
+        mut halts,
+    } = out;
     let names: Vec<String> = alex.robot_names();
-    publish(bus, &names, patches).await?;
+    publish(bus, &names, &patches).await?;
     let mut waiting: Vec<(RobotIdx, PatchId)> = patches.iter().map(|p| (p.robot, p.patch.id)).collect();
-    let deadline = Instant::now() + bus.timeout;
+    let mut deadline = Instant::now() + bus.timeout;
     let mut resend_at = Instant::now() + RESEND_AFTER;
+    let mut rounds = 1;
     inbox.take_served();
     loop {
         let served = inbox.take_served();
         waiting.retain(|(r, _)| !inbox.absent[r.index()] && !served[r.index()]);
         if waiting.is_empty() {
+            if let Some(t) = tick
+                && rounds < hbt_coordinator::alex::MAX_ROUNDS_PER_TICK
+                && alex.queue_len() > 0
+            {
+                rounds += 1;
+                inbox.record(Entry::Round)?;
+                patches = alex.answer_calls();
+                inbox.record_answers()?;
+                emit_decisions(alex, t, print);
+                publish(bus, &names, &patches).await?;
+                waiting = patches.iter().map(|p| (p.robot, p.patch.id)).collect();
+                deadline = Instant::now() + bus.timeout;
+                resend_at = Instant::now() + RESEND_AFTER;
+                continue;
+            }
             return Ok(halts);
         }
         if Instant::now() >= resend_at {

@@ -57,6 +57,9 @@ pub enum Entry {
     Answers(Vec<Answer>),
     /// Alex's answer for a tick, as sent to the sim.
     Done(AlexDone),
+    /// Every ack of a round is in, and Alex answered the calls for help
+    /// their passes made (`Alex::answer_calls`).
+    Round,
     /// The mission is over: a new start begins a new journal.
     Ended,
 }
