@@ -2,6 +2,7 @@
 //! optimal search (the lower bound for actions and ticks) and Monte Carlo tree
 //! search over the team's joint actions (the paper's baseline).
 
+pub mod lmcut;
 pub mod mcts;
 pub mod model;
 pub mod optimal;

@@ -1,8 +1,16 @@
-//! Exhaustive optimal search: A* with the admissible h_max on the same
-//! symbolic world, for the fewest actions (one action a step, any robot) and
-//! for the fewest ticks (every robot may act in the same tick). The lower
-//! bound every method is measured against.
+//! Exhaustive optimal search: A* on the same symbolic world, for the fewest
+//! actions (one action a step, any robot) and for the fewest ticks (every
+//! robot may act in the same tick). The lower bound every method is
+//! measured against.
+//!
+//! The tick search's estimate is the larger of h_max and LM-cut's bound
+//! (`lmcut.rs`: the landmarks' actions per robot, and the whole divided
+//! among the robots); the action search's is h_max. Both are admissible, so
+//! the optimum found is exact, and where the budget runs out the least f
+//! still open is a proven lower bound. Both leave out the actions that
+//! cannot matter to the goal.
 
+use crate::lmcut::RelaxedTask;
 use crate::model::Model;
 use hbt_protocol::AtomSet;
 use std::cmp::Reverse;
@@ -10,7 +18,7 @@ use std::collections::{BinaryHeap, HashMap};
 
 /// States A* may expand before it gives up and says so (the joint search of
 /// three robots branches by the product of their choices).
-pub const MAX_EXPANSIONS: usize = 20_000;
+pub const MAX_EXPANSIONS: usize = 100_000;
 
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub enum Optimum {
@@ -47,14 +55,18 @@ fn astar<L: Clone>(
     model: &Model,
     init: &AtomSet,
     budget: usize,
-    successors: impl Fn(&AtomSet) -> Vec<(AtomSet, L)>,
+    successors: impl Fn(&Model, &AtomSet) -> Vec<(AtomSet, L)>,
 ) -> (Optimum, Vec<L>) {
+    let model = &relevant_only(model);
+    // h_max: LM-cut proves no more here (the action searches of the suites
+    // and of COHERENT finish with h_max) and costs twice the time.
+    let estimate = |s: &AtomSet| model.h_max(s);
     let mut best: HashMap<AtomSet, u32> = HashMap::new();
     let mut open = BinaryHeap::new();
     // Every state pushed, with its parent and the action from there.
     let mut states: Vec<(AtomSet, Option<(usize, L)>)> = vec![(init.clone(), None)];
     best.insert(init.clone(), 0);
-    open.push((Reverse(model.h_max(init)), 0u32, 0usize));
+    open.push((Reverse(estimate(init)), 0u32, 0usize));
     let mut expanded = 0;
     while let Some((Reverse(f), g, i)) = open.pop() {
         let s = states[i].0.clone();
@@ -76,12 +88,12 @@ fn astar<L: Clone>(
             // With a consistent heuristic the popped f is a lower bound.
             return (Optimum::Budget { bound: f }, Vec::new());
         }
-        for (n, label) in successors(&s) {
+        for (n, label) in successors(model, &s) {
             let g2 = g + 1;
             if best.get(&n).is_some_and(|b| *b <= g2) {
                 continue;
             }
-            let h = model.h_max(&n);
+            let h = estimate(&n);
             if h >= hbt_protocol::planning::INF {
                 continue;
             }
@@ -109,7 +121,7 @@ pub fn optimal_action_plan(
     init: &AtomSet,
     budget: usize,
 ) -> (Optimum, Vec<hbt_protocol::GroundAction>) {
-    astar(model, init, budget, |s| {
+    astar(model, init, budget, |model, s| {
         let mut out = Vec::new();
         for r in 0..model.per_robot.len() {
             for a in model.applicable(s, r) {
@@ -129,7 +141,82 @@ pub fn optimal_action_plan(
 /// the open tick, must be applicable in the state the tick started from (the
 /// sim checks starts against it) and in the state so far (the sim checks
 /// again at completion, in robot order). Opening a tick costs one.
+///
+/// A weighted search (f = g + 3h) first finds a plan; its ticks are an
+/// upper bound, and the exact search stops as soon as the least f still
+/// open reaches it (then that plan is optimal: the bound is proved from
+/// both sides). Where the budget runs out first, the least f open is the
+/// lower bound reported.
 pub fn optimal_ticks(model: &Model, init: &AtomSet) -> Optimum {
+    let model = &relevant_only(model);
+    let est = TickEstimate::new(model);
+    let upper = tick_search(model, init, &est, 3, None).cost();
+    tick_search(model, init, &est, 1, upper)
+}
+
+/// `model` without the actions that cannot matter to its goal (see
+/// [`RelaxedTask::relevant`]): the same optima, fewer branches (the drone
+/// need not consider every room it could fly to).
+fn relevant_only(model: &Model) -> Model {
+    let keep = RelaxedTask::new(model).relevant(model);
+    Model {
+        planner: model.planner.clone(),
+        per_robot: model
+            .per_robot
+            .iter()
+            .zip(&keep)
+            .map(|(acts, k)| {
+                acts.iter()
+                    .zip(k)
+                    .filter(|(_, k)| **k)
+                    .map(|(a, _)| a.clone())
+                    .collect()
+            })
+            .collect(),
+        goal: model.goal.clone(),
+    }
+}
+
+/// The tick search's estimate per state (see the module doc), remembered:
+/// many nodes share a state (at different points of a tick), and both
+/// searches see the same states.
+struct TickEstimate<'a> {
+    model: &'a Model,
+    lm: RelaxedTask,
+    cache: std::cell::RefCell<HashMap<AtomSet, u32>>,
+}
+
+impl<'a> TickEstimate<'a> {
+    fn new(model: &'a Model) -> TickEstimate<'a> {
+        TickEstimate {
+            model,
+            lm: RelaxedTask::new(model),
+            cache: Default::default(),
+        }
+    }
+
+    fn of(&self, s: &AtomSet) -> u32 {
+        *self
+            .cache
+            .borrow_mut()
+            .entry(s.clone())
+            .or_insert_with(|| match self.lm.bound(s) {
+                Some(b) => self.model.h_max(s).max(b.ticks()),
+                None => hbt_protocol::planning::INF,
+            })
+    }
+}
+
+/// A* over ticks with f = g + `weight` x h (1: exact; else the first plan
+/// found, and no bound). With `upper` (the ticks of a plan known), a
+/// popped f at `upper` proves that plan optimal: found, at that cost.
+fn tick_search(
+    model: &Model,
+    init: &AtomSet,
+    est: &TickEstimate<'_>,
+    weight: u32,
+    upper: Option<u32>,
+) -> Optimum {
     #[derive(Clone, PartialEq, Eq, Hash)]
     struct Node {
         cur: AtomSet,
@@ -139,13 +226,8 @@ pub fn optimal_ticks(model: &Model, init: &AtomSet) -> Optimum {
     }
     let n_robots = model.per_robot.len();
     let d = model.planner.domain().clone();
-    // Many nodes share a state (at different points of a tick): h_max once per state.
-    let cache: std::cell::RefCell<HashMap<AtomSet, u32>> = Default::default();
     let h = |n: &Node| {
-        let hm = *cache
-            .borrow_mut()
-            .entry(n.cur.clone())
-            .or_insert_with(|| model.h_max(&n.cur));
+        let hm = est.of(&n.cur);
         if n.start.is_some() && n.next_robot < n_robots {
             hm.saturating_sub(1)
         } else {
@@ -171,6 +253,12 @@ pub fn optimal_ticks(model: &Model, init: &AtomSet) -> Optimum {
         }
         if model.goal_holds(&node.cur) {
             return Optimum::Found { cost: g, expanded };
+        }
+        if weight == 1
+            && let Some(u) = upper
+            && f >= u
+        {
+            return Optimum::Found { cost: u, expanded };
         }
         expanded += 1;
         if expanded > MAX_EXPANSIONS {
@@ -223,7 +311,7 @@ pub fn optimal_ticks(model: &Model, init: &AtomSet) -> Optimum {
             }
             best.insert(nx.clone(), g2);
             nodes.push(nx);
-            open.push((Reverse(g2 + hx), g2, nodes.len() - 1));
+            open.push((Reverse(g2 + weight * hx), g2, nodes.len() - 1));
         }
     }
     Optimum::Unreachable { expanded }

@@ -177,3 +177,17 @@ fn tasks_really_need_the_kinds_they_name() {
         "a good share needs the extra kinds: {needing:?}"
     );
 }
+
+#[test]
+fn the_optimum_is_exact_where_one_robot_must_do_all_the_work() {
+    // S2 T20: three items to carry, and only the dog can carry them (the
+    // drone lands only what it has loaded): 4 actions an item, one a tick.
+    // h_max alone proved 6 ticks within the budget; LM-cut's per-robot
+    // landmarks prove the 12 a hand count gives, and hbt takes as many.
+    let s = task(1, "T20");
+    let opt = run_one(&s, 0, Method::Optimal, &opts());
+    assert!(opt.success && opt.note.is_empty(), "exact: {}", opt.note);
+    assert_eq!(opt.ticks, Some(12));
+    let hbt = run_one(&s, 0, Method::Hbt, &opts());
+    assert_eq!(hbt.ticks, Some(12));
+}

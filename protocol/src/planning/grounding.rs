@@ -10,8 +10,9 @@
 //! Both give the same numbers (a test holds them to it), so the choice is
 //! only one of speed.
 
-use super::{INF, Planner};
-use crate::action::{for_each_binding, holds};
+use super::{INF, Operator, Planner};
+use crate::action::holds;
+use crate::action::{GroundAction, for_each_binding};
 use crate::atom::Literal;
 use crate::state::AtomSet;
 use crate::symbols::RobotIdx;
@@ -44,10 +45,67 @@ pub(super) struct Grounding {
     op_relevant: Vec<bool>,
 }
 
+impl Planner {
+    /// Every operator of `action`: its own effects, then one per grounding
+    /// of each conditional effect whose static conditions hold (with the
+    /// action's preconditions and the effect's condition). Non-static
+    /// preconditions only; effects as literals (a deletion negative).
+    pub fn ground_operators(&self, a: &GroundAction) -> Vec<Operator> {
+        let d = self.domain();
+        let schema = d.schema(a);
+        let pre: Vec<Literal> = schema
+            .pre
+            .iter()
+            .map(|t| t.ground(&a.args))
+            .filter(|l| !d.is_static(l.atom.pred))
+            .collect();
+        let mut eff: Vec<Literal> = schema
+            .add
+            .iter()
+            .map(|t| Literal::pos(t.ground(&a.args)))
+            .collect();
+        eff.extend(schema.del.iter().map(|t| Literal::neg(t.ground(&a.args))));
+        let mut out = vec![Operator {
+            action: a.clone(),
+            pre: pre.clone(),
+            effects: eff,
+            duration: schema.duration,
+            cond: None,
+        }];
+        for (wi, w) in schema.when.iter().enumerate() {
+            let mut b = a.args.clone();
+            for_each_binding(d, &w.forall, &mut b, &mut |b| {
+                let cond: Vec<Literal> = w.cond.iter().map(|c| c.ground(b)).collect();
+                if cond
+                    .iter()
+                    .any(|l| d.is_static(l.atom.pred) && !holds(self.statics(), l))
+                {
+                    return;
+                }
+                let mut all = pre.clone();
+                all.extend(
+                    cond.into_iter()
+                        .filter(|l| !d.is_static(l.atom.pred) && !pre.contains(l)),
+                );
+                let mut eff: Vec<Literal> = w.add.iter().map(|t| Literal::pos(t.ground(b))).collect();
+                eff.extend(w.del.iter().map(|t| Literal::neg(t.ground(b))));
+                out.push(Operator {
+                    action: a.clone(),
+                    pre: all,
+                    effects: eff,
+                    duration: schema.duration,
+                    cond: Some((wi as u16, b[a.args.len()..].to_vec())),
+                });
+            });
+        }
+        out
+    }
+}
+
 impl Grounding {
     /// Grounds every action of every robot; `None` past `limit` operators.
     pub(super) fn new(planner: &Planner, limit: usize) -> Option<Grounding> {
-        let d = planner.domain().clone();
+        let d = planner.domain();
         let mut g = Grounding {
             ops: Vec::new(),
             lits: Vec::new(),
@@ -59,43 +117,8 @@ impl Grounding {
         for r in 0..d.robots.len() {
             let acts = planner.ground_actions(RobotIdx(r as u16), limit).ok()?;
             for a in &acts {
-                let schema = d.schema(a);
-                let pre: Vec<Literal> = schema
-                    .pre
-                    .iter()
-                    .map(|t| t.ground(&a.args))
-                    .filter(|l| !d.is_static(l.atom.pred))
-                    .collect();
-                let mut eff: Vec<Literal> = schema
-                    .add
-                    .iter()
-                    .map(|t| Literal::pos(t.ground(&a.args)))
-                    .collect();
-                eff.extend(schema.del.iter().map(|t| Literal::neg(t.ground(&a.args))));
-                g.push(&pre, &eff, schema.duration);
-                for w in &schema.when {
-                    let mut b = a.args.clone();
-                    let mut found: Vec<(Vec<Literal>, Vec<Literal>)> = Vec::new();
-                    for_each_binding(&d, &w.forall, &mut b, &mut |b| {
-                        let cond: Vec<Literal> = w.cond.iter().map(|c| c.ground(b)).collect();
-                        if cond
-                            .iter()
-                            .any(|l| d.is_static(l.atom.pred) && !holds(planner.statics(), l))
-                        {
-                            return;
-                        }
-                        let mut all = pre.clone();
-                        all.extend(
-                            cond.into_iter()
-                                .filter(|l| !d.is_static(l.atom.pred) && !pre.contains(l)),
-                        );
-                        let mut eff: Vec<Literal> = w.add.iter().map(|t| Literal::pos(t.ground(b))).collect();
-                        eff.extend(w.del.iter().map(|t| Literal::neg(t.ground(b))));
-                        found.push((all, eff));
-                    });
-                    for (pre, eff) in found {
-                        g.push(&pre, &eff, schema.duration);
-                    }
+                for op in planner.ground_operators(a) {
+                    g.push(&op.pre, &op.effects, op.duration);
                 }
                 if g.ops.len() > limit {
                     return None;
