@@ -348,13 +348,19 @@ impl<A: RobotAdapter> Agent<A> {
                 }
             }
             report.started.extend(out.started.into_iter().map(|(_, a)| a));
-            // A failure in a later goal (planned ahead) is extended too, but
-            // not reordered by the conflict rule: its branch acts later. So
-            // is one past a step that waits for another robot, but only by
-            // the robot itself (`waiting`: no call for help for it yet).
+            // A failure in a later goal or a later step of the one in
+            // progress (planned ahead) is extended too, or asked help for,
+            // but not reordered by the conflict rule: its branch acts later.
+            // So is one past a step that waits for another robot, but only
+            // by the robot itself (`waiting`: no call for help for it yet).
             let ahead = out.failure.is_none();
             let waiting = ahead && out.lookahead_failure.is_none() && out.waiting_failure.is_some();
-            let Some(s) = out.failure.or(out.lookahead_failure).or(out.waiting_failure) else {
+            let Some(s) = out
+                .failure
+                .or(out.lookahead_failure)
+                .or(out.waiting_failure)
+                .or(out.step_lookahead)
+            else {
                 break;
             };
             let node = self.tree.slot(s).id;
@@ -377,8 +383,8 @@ impl<A: RobotAdapter> Agent<A> {
             {
                 break;
             }
-            report.failures.push(FailureNode { node, condition });
             let costs = costs.get_or_insert_with(|| self.planner.h_add(self.belief.state()));
+            report.failures.push(FailureNode { node, condition });
             let extension = reground(
                 &self.planner,
                 self.robot,

@@ -28,6 +28,9 @@ pub struct TickOutcome {
     /// inside a goal (see [`StartRules::while_waiting`]): the robot may fix
     /// it with its own actions meanwhile; it does not ask for help with it.
     pub waiting_failure: Option<u32>,
+    /// A condition that failed in a later step of the step in progress
+    /// (see `Engine::look_ahead_in_step`): planned, or asked help for, now.
+    pub step_lookahead: Option<u32>,
     /// Delegated subtrees that succeeded.
     pub served: Vec<DelegationId>,
     /// Actions started this tick.
@@ -292,6 +295,12 @@ impl Engine {
                         }
                         if x.0 == Status::Running && s == Tree::ROOT_SLOT && !cx.lookahead && !delegated {
                             self.look_ahead(cx, &node.children[i + 1..]);
+                        } else if x.0 == Status::Running
+                            && !cx.lookahead
+                            && cx.waiting == 0
+                            && cx.out.step_lookahead.is_none()
+                        {
+                            self.look_ahead_in_step(cx, &node.children[i + 1..]);
                         }
                         break;
                     }
@@ -437,6 +446,25 @@ impl Engine {
             let (st, cause) = self.tick_node(cx, d);
             if st == Status::Failure && cx.out.lookahead_failure.is_none() {
                 cx.out.lookahead_failure = cause;
+            }
+            if st != Status::Success {
+                break;
+            }
+        }
+        cx.lookahead = false;
+    }
+
+    /// Ticks the later steps `rest` of a step in progress to plan them (the
+    /// innermost Sequence that runs; nothing starts): the first condition
+    /// that fails is `step_lookahead`. The dog opening the cabinet for the
+    /// letter asks for the letter now, not once the cabinet is open, so the
+    /// drone flies meanwhile.
+    fn look_ahead_in_step(&mut self, cx: &mut Ctx<'_>, rest: &[u32]) {
+        cx.lookahead = true;
+        for &d in rest {
+            let (st, cause) = self.tick_node(cx, d);
+            if st == Status::Failure {
+                cx.out.step_lookahead = cause;
             }
             if st != Status::Success {
                 break;

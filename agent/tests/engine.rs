@@ -369,3 +369,30 @@ fn a_later_goal_acts_while_the_first_waits_and_keeps_its_work() {
     assert!(out.started.is_empty());
     assert_eq!(out.status, Some(Status::Running));
 }
+
+#[test]
+fn the_later_steps_of_a_step_in_progress_are_planned_not_started() {
+    // Inside a goal: Sequence(Fallback(p1, act 3), c2, act 4). While act 3
+    // runs, c2 (a later step) is checked: it fails, and is given as
+    // `step_lookahead` for the robot to plan or ask help for now; act 4 does
+    // not start.
+    let inner = node(
+        20,
+        NodeKind::Sequence,
+        vec![
+            node(10, NodeKind::Fallback, vec![c(1, 1), act(3)]),
+            c(2, 2),
+            act(4),
+        ],
+    );
+    let t = tree(vec![node(30, NodeKind::Fallback, vec![c(6, 6), inner])]);
+    let (mut a, mut e) = (Recorder::default(), Engine::new(0));
+    let out = e.tick(&t, &set(&[]), &mut a);
+    assert_eq!(out.status, Some(Status::Running));
+    assert_eq!(
+        out.started.iter().map(|s| s.0).collect::<Vec<_>>(),
+        vec![NodeId(3)]
+    );
+    assert_eq!(out.step_lookahead.map(|s| t.slot(s).id), Some(NodeId(2)));
+    assert_eq!(out.failure, None);
+}

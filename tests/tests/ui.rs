@@ -175,11 +175,18 @@ fn a_recorded_run_in_the_browser() {
         "the page shows tick 0's trees"
     );
     assert_eq!(node_count(&grown), nodes_at(&json, peak));
+    // The trees grow (all within tick 0 in the café: decisions cost no
+    // tick) and shrink again once the rover's subtree is retired: the page
+    // shows each tick's.
+    let last = serde_json::from_str::<serde_json::Value>(&json).unwrap()["last_tick"]
+        .as_u64()
+        .unwrap();
+    assert_eq!(node_count(&end), nodes_at(&json, last));
     assert!(
-        node_count(&grown) > node_count(&start),
-        "the trees grew: {} -> {}",
-        node_count(&start),
-        node_count(&grown)
+        node_count(&end) < node_count(&grown),
+        "the delegated subtree is retired: {} -> {}",
+        node_count(&grown),
+        node_count(&end)
     );
     assert!(
         grown.contains("node delegated"),
@@ -225,17 +232,18 @@ fn a_live_run_grows_in_the_browser() {
     let early_json = wait_for(port, |b| b.contains("\"trees\":[{"));
     let early = dom(&browser, &format!("http://127.0.0.1:{port}/"), None);
     assert!(early_json.contains("\"done\":false"), "{early_json}");
-    // Later, while the run goes on: more nodes than the page showed early.
+    assert!(early.contains("node delegated"), "{early}");
+    // Later, while the run goes on: the trees as they are then (the rover's
+    // subtree retired), not as the page showed them early.
     let shown = node_count(&early);
     wait_for(port, |b| {
         let t = serde_json::from_str::<serde_json::Value>(b).unwrap()["last_tick"]
             .as_u64()
             .unwrap();
-        nodes_at(b, t) > shown
+        nodes_at(b, t) != shown
     });
     let late = dom(&browser, &format!("http://127.0.0.1:{port}/"), None);
-    assert!(node_count(&late) > shown, "{shown} -> {}", node_count(&late));
-    assert!(late.contains("node delegated"));
+    assert_ne!(node_count(&late), shown, "the page follows the run");
 }
 
 #[test]
