@@ -334,3 +334,30 @@ impl Drop for Processes {
         }
     }
 }
+
+/// The café with a second wheeled-legged robot at the entrance: either
+/// rover can bring the bottle to the counter.
+pub const TWO_ROVERS: &str = r#"
+name = "cafe_two_rovers"
+description = "The cafe, with a second rover that can take over."
+max_ticks = 200
+objects = ["bottle - item", "human dock entrance counter - place", "counter_spot - place"]
+init = [
+  "on(bottle, human)", "at(rover, dock)", "at(rover2, entrance)",
+  "handempty(rover)", "handempty(rover2)", "handempty(arm)",
+  "reaches(arm, counter)", "reaches(arm, counter_spot)", "high(counter_spot)",
+]
+goal = ["on(bottle, counter_spot)"]
+
+[[robot]]
+name = "arm"
+kind = "arm"
+
+[[robot]]
+name = "rover"
+kind = "quadruped"
+
+[[robot]]
+name = "rover2"
+kind = "quadruped"
+"#;

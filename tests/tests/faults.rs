@@ -7,33 +7,6 @@ use hbt_tests::{Processes, free_port, scenarios_dir, write_variant};
 
 use std::time::Duration;
 
-/// The café with a second wheeled-legged robot at the entrance: either
-/// rover can bring the bottle to the counter.
-const TWO_ROVERS: &str = r#"
-name = "cafe_two_rovers"
-description = "The cafe, with a second rover that can take over."
-max_ticks = 200
-objects = ["bottle - item", "human dock entrance counter - place", "counter_spot - place"]
-init = [
-  "on(bottle, human)", "at(rover, dock)", "at(rover2, entrance)",
-  "handempty(rover)", "handempty(rover2)", "handempty(arm)",
-  "reaches(arm, counter)", "reaches(arm, counter_spot)", "high(counter_spot)",
-]
-goal = ["on(bottle, counter_spot)"]
-
-[[robot]]
-name = "arm"
-kind = "arm"
-
-[[robot]]
-name = "rover"
-kind = "quadruped"
-
-[[robot]]
-name = "rover2"
-kind = "quadruped"
-"#;
-
 /// The arguments of one role of a mission started by hand: the sim is the
 /// router, the rest dial it.
 struct Mission {
@@ -202,7 +175,7 @@ fn the_other_rover_takes_over(m: &Mission, pace_ms: u64) -> (String, Vec<hbt_tes
 
 #[test]
 fn a_dead_helper_is_lost_and_another_robot_takes_over() {
-    let (_dir, file) = write_variant(TWO_ROVERS);
+    let (_dir, file) = write_variant(hbt_tests::TWO_ROVERS);
     let m = Mission::new(file.to_str().unwrap(), "helperdies", 1000);
     let (helper, out) = the_other_rover_takes_over(&m, 300);
     let sim = by_label(&out, "sim");
@@ -565,7 +538,7 @@ fn late_acks_are_sent_again_and_the_copies_acknowledged_not_applied_twice() {
 
 #[test]
 fn free_running_a_dead_helper_is_lost_and_another_robot_takes_over() {
-    let (_dir, file) = write_variant(TWO_ROVERS);
+    let (_dir, file) = write_variant(hbt_tests::TWO_ROVERS);
     let mut m = Mission::new(file.to_str().unwrap(), "freerunning", 1000);
     m.extra = ["--realtime", "--tick-ms", "150"].map(String::from).to_vec();
     let (_, out) = the_other_rover_takes_over(&m, 0);
@@ -579,7 +552,7 @@ fn free_running_a_dead_helper_is_lost_and_another_robot_takes_over() {
 
 #[test]
 fn a_robot_that_dies_while_the_task_is_initialized_is_left_out() {
-    let (_dir, file) = write_variant(TWO_ROVERS);
+    let (_dir, file) = write_variant(hbt_tests::TWO_ROVERS);
     let m = Mission::new(file.to_str().unwrap(), "diesatjoin", 1000);
     let mut p = Processes::new();
     m.sim(&mut p, 0);

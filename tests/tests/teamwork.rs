@@ -194,6 +194,57 @@ fn a_robot_does_its_own_part_while_it_waits_for_another() {
     }
 }
 
+/// The café with two rovers where the arm needs two items, one for each.
+fn two_items() -> String {
+    hbt_tests::TWO_ROVERS
+        .replace(
+            r#""bottle - item", "human dock"#,
+            r#""bottle cup - item", "human shelf dock"#,
+        )
+        .replace(
+            r#""on(bottle, human)","#,
+            r#""on(bottle, human)", "on(cup, shelf)","#,
+        )
+        .replace(
+            r#"goal = ["on(bottle, counter_spot)"]"#,
+            r#"goal = ["on(bottle, counter_spot)", "on(cup, counter_spot)"]"#,
+        )
+}
+
+#[test]
+fn independent_failure_nodes_go_to_several_helpers_at_once() {
+    // The arm's two items are independent failure nodes: both are asked for
+    // in tick 0 (the second planned ahead, answered in a further round of
+    // the tick), each goes to its own rover by finish time, and both rovers
+    // start at once. 4 ticks of carrying in parallel, then the arm's 4.
+    let (_dir, s) = load_variant(&two_items());
+    let run = run(s.unwrap(), 0);
+    assert!(run.result.success, "{}", run.result.reason);
+    let d = &run.domain;
+    let delegations: Vec<(u64, String)> = run
+        .events
+        .iter()
+        .filter_map(|e| match e {
+            Event::Delegated { tick, helper, .. } => Some((*tick, d.robots[helper.index()].name.clone())),
+            _ => None,
+        })
+        .collect();
+    assert_eq!(
+        delegations,
+        vec![(0, "rover".to_string()), (0, "rover2".to_string())]
+    );
+    for rover in ["rover", "rover2"] {
+        let first = run.events.iter().find_map(|e| match e {
+            Event::ActionStarted { tick, action } if d.robots[action.robot.index()].name == rover => {
+                Some(*tick)
+            }
+            _ => None,
+        });
+        assert_eq!(first, Some(0), "{rover} starts at once");
+    }
+    assert_eq!(run.result.ticks, 8);
+}
+
 #[test]
 fn a_distributed_warehouse_equals_the_in_process_one() {
     use hbt::net::{LaunchOptions, run_distributed};
