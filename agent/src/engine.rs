@@ -115,6 +115,14 @@ struct Ctx<'a> {
 }
 
 impl Ctx<'_> {
+    /// A condition met (remembered only for work while waiting: the plain
+    /// engine's tick does no more than it did).
+    fn note_held(&mut self, lit: Literal) {
+        if self.rules.while_waiting.is_some() {
+            self.held_true.push(lit);
+        }
+    }
+
     /// What acts so far this tick: actions running or started, and those held.
     fn activity(&self, engine: &Engine) -> usize {
         engine.now_running.len() + self.out.held.len()
@@ -279,18 +287,18 @@ impl Engine {
                             // basket comes), and may borrow the rest (the
                             // arm's free hand: it puts the letter away and
                             // has it free again).
-                            let kept: Vec<Literal> = if s == Tree::ROOT_SLOT {
-                                let mut k = cx.held_true[held_from..wait_at.max(held_from)].to_vec();
+                            if s == Tree::ROOT_SLOT {
+                                let from = cx.keep.len();
+                                cx.keep
+                                    .extend_from_slice(&cx.held_true[held_from..wait_at.max(held_from)]);
                                 for l in &cx.achieved[achieved_from..] {
-                                    if !k.contains(l) {
-                                        k.push(*l);
+                                    if !cx.keep[from..].contains(l) {
+                                        cx.keep.push(*l);
                                     }
                                 }
-                                k
                             } else {
-                                cx.held_true[seq_from..].to_vec()
-                            };
-                            cx.keep.extend(kept);
+                                cx.keep.extend_from_slice(&cx.held_true[seq_from..]);
+                            }
                             continue;
                         }
                         if x.0 == Status::Running && s == Tree::ROOT_SLOT && !cx.lookahead && !delegated {
@@ -354,7 +362,7 @@ impl Engine {
             }
             NodeKind::Condition(lit) => {
                 if holds(cx.belief, lit) {
-                    cx.held_true.push(*lit);
+                    cx.note_held(*lit);
                     (Status::Success, None)
                 } else {
                     (Status::Failure, Some(s))
@@ -362,7 +370,7 @@ impl Engine {
             }
             NodeKind::Wait { condition, .. } => {
                 if holds(cx.belief, condition) {
-                    cx.held_true.push(*condition);
+                    cx.note_held(*condition);
                     (Status::Success, None)
                 } else {
                     cx.first_wait.get_or_insert(cx.held_true.len());
@@ -423,6 +431,7 @@ impl Engine {
             cx.out.trace.push((node.id, result.0));
         }
         if let NodeTag::Expansion { condition, .. } = &node.tag
+            && cx.rules.while_waiting.is_some()
             && holds(cx.belief, condition)
         {
             cx.achieved.push(*condition);

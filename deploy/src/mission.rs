@@ -694,21 +694,21 @@ pub fn run_in_process_observed(
             watch.alex.push(t0.elapsed());
         }
         match ended {
-            Ok(patches) => {
-                emit_decisions(&mut alex, tick, on_event);
-                sim.set_protections(alex.protections());
-                deliver(&patches, &mut agents, &mut alex, tick, on_event, &mut rec, &d);
-                // The helpers' own calls for help, within the tick (a chain
-                // of helpers starts at once; see `Alex::answer_calls`).
-                for _ in 1..hbt_coordinator::alex::MAX_ROUNDS_PER_TICK {
-                    if alex.queue_len() == 0 {
-                        break;
-                    }
-                    let calls = alex.stats().reasoner_calls;
-                    let t0 = std::time::Instant::now();
-                    let patches = alex.answer_calls();
-                    if alex.stats().reasoner_calls > calls {
-                        watch.alex.push(t0.elapsed());
+            Ok(mut patches) => {
+                // Round 0 answers the reports; each further round the calls
+                // for help that the helpers' passes made within the tick (a
+                // chain of helpers starts at once; see `Alex::answer_calls`).
+                for round in 0..hbt_coordinator::alex::MAX_ROUNDS_PER_TICK {
+                    if round > 0 {
+                        if alex.queue_len() == 0 {
+                            break;
+                        }
+                        let calls = alex.stats().reasoner_calls;
+                        let t0 = std::time::Instant::now();
+                        patches = alex.answer_calls();
+                        if alex.stats().reasoner_calls > calls {
+                            watch.alex.push(t0.elapsed());
+                        }
                     }
                     emit_decisions(&mut alex, tick, on_event);
                     sim.set_protections(alex.protections());

@@ -82,6 +82,20 @@ pub struct Run {
 }
 
 impl Run {
+    /// The tick of the first start of an action of `robot` whose text
+    /// (`robot.Action(args)`) contains `action` ("" for any).
+    pub fn first_start(&self, robot: &str, action: &str) -> Option<u64> {
+        self.events.iter().find_map(|e| match e {
+            Event::ActionStarted { tick, action: a }
+                if self.domain.robots[a.robot.index()].name == robot
+                    && self.domain.fmt_action(a).contains(action) =>
+            {
+                Some(*tick)
+            }
+            _ => None,
+        })
+    }
+
     /// The actions that completed, as `robot.Action(args)`, in order.
     pub fn completed(&self) -> Vec<String> {
         self.events

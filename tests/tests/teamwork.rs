@@ -131,14 +131,7 @@ fn a_helper_starts_in_the_tick_it_is_asked() {
             Event::Delegated { tick, .. } => Some(*tick),
             _ => None,
         });
-        let rover_first = run.events.iter().find_map(|e| match e {
-            Event::ActionStarted { tick, action }
-                if run.domain.robots[action.robot.index()].name == "rover" =>
-            {
-                Some(*tick)
-            }
-            _ => None,
-        });
+        let rover_first = run.first_start("rover", "");
         assert_eq!(delegated, Some(asked), "seed {seed}");
         assert_eq!(rover_first, Some(asked), "seed {seed}: the rover starts at once");
     }
@@ -155,17 +148,7 @@ fn a_robot_does_its_own_part_while_it_waits_for_another() {
         let run = run(hbt::builtin::load("s3#T13").unwrap(), seed);
         assert!(run.result.success, "seed {seed}: {}", run.result.reason);
         let d = &run.domain;
-        let first = |robot: &str, schema: &str| {
-            run.events.iter().find_map(|e| match e {
-                Event::ActionStarted { tick, action }
-                    if d.robots[action.robot.index()].name == robot
-                        && d.fmt_action(action).contains(schema) =>
-                {
-                    Some(*tick)
-                }
-                _ => None,
-            })
-        };
+        let first = |robot: &str, action: &str| run.first_start(robot, action);
         let dog_moves = first("dog", "MoveToNoObject(porch)").expect("the dog goes to the porch");
         let drone_lands = first("drone", "LandOnWithObject").expect("the drone lands an item");
         assert!(
@@ -234,13 +217,7 @@ fn independent_failure_nodes_go_to_several_helpers_at_once() {
         vec![(0, "rover".to_string()), (0, "rover2".to_string())]
     );
     for rover in ["rover", "rover2"] {
-        let first = run.events.iter().find_map(|e| match e {
-            Event::ActionStarted { tick, action } if d.robots[action.robot.index()].name == rover => {
-                Some(*tick)
-            }
-            _ => None,
-        });
-        assert_eq!(first, Some(0), "{rover} starts at once");
+        assert_eq!(run.first_start(rover, ""), Some(0), "{rover} starts at once");
     }
     assert_eq!(run.result.ticks, 8);
 }

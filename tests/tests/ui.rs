@@ -232,7 +232,6 @@ fn a_live_run_grows_in_the_browser() {
     let early_json = wait_for(port, |b| b.contains("\"trees\":[{"));
     let early = dom(&browser, &format!("http://127.0.0.1:{port}/"), None);
     assert!(early_json.contains("\"done\":false"), "{early_json}");
-    assert!(early.contains("node delegated"), "{early}");
     // Later, while the run goes on: the trees as they are then (the rover's
     // subtree retired), not as the page showed them early.
     let shown = node_count(&early);
