@@ -998,11 +998,12 @@ impl Alex {
                 }],
             );
         } else {
+            let index = self.help_slot(a.robot, &help.condition, &a.action);
             self.send(
                 a.robot,
                 vec![PatchOp::Insert {
                     parent: NodeId::ROOT,
-                    index: 0,
+                    index,
                     subtree,
                 }],
             );
@@ -1044,6 +1045,55 @@ impl Alex {
             reason: a.reason,
         });
         Ok(())
+    }
+
+    /// Where a helper's root Sequence takes the job of achieving `condition`
+    /// with `action`. The paper puts help first, and so does this, with one
+    /// exception: when the way to the job's action (its relaxed plan) would
+    /// undo what the helper's step in progress (the first root step whose
+    /// condition does not hold) has achieved on its way (a condition it was
+    /// extended for that holds now: the dog carrying the apple would put it
+    /// down to fetch the parcel), the job
+    /// goes right after that step. (The job's own action may undo it: the
+    /// drone on its way to land on the table lands elsewhere first.) A step that waits for another
+    /// robot may wait for this very job: the job goes before it. (The
+    /// helper's estimated finish time counts its whole queue either way.)
+    fn help_slot(&self, helper: RobotIdx, condition: &Literal, action: &GroundAction) -> u32 {
+        let tree = &self.mirrors[helper.index()];
+        let state = self.view.state();
+        let children = &tree.slot(Tree::ROOT_SLOT).children;
+        let Some(i) = children
+            .iter()
+            .position(|c| tree.checked_condition(*c).is_some_and(|l| !holds(state, &l)))
+        else {
+            return 0;
+        };
+        let step = children[i];
+        if Self::has_wait(tree, step) {
+            return i as u32;
+        }
+        let mut in_hand: Vec<Literal> = Vec::new();
+        let mut stack = vec![step];
+        while let Some(s) = stack.pop() {
+            let n = tree.slot(s);
+            if let NodeTag::Expansion { condition, .. } = &n.tag
+                && holds(state, condition)
+            {
+                in_hand.push(*condition);
+            }
+            stack.extend(n.children.iter().copied());
+        }
+        if in_hand.is_empty() {
+            return i as u32;
+        }
+        let plan = self
+            .planner
+            .relaxed_plan_actions(condition, state, &self.planner.h_add(state));
+        let undoes = plan
+            .iter()
+            .filter(|a| a.robot == helper && **a != *action)
+            .any(|a| in_hand.iter().any(|l| self.planner.may_undo(a, l, state)));
+        if undoes { i as u32 + 1 } else { i as u32 }
     }
 
     /// Decisions made since the last call.

@@ -1,6 +1,7 @@
 //! Teamwork: goals spread over the team at task initialization (the
 //! makespan at its lower bound), a goal that moves to a robot that became
 //! idle, a helper that does not redo a condition once the requester used it,
+//! a helper that finishes what it holds in hand before it helps,
 //! a helper that starts in the tick it was asked, and distributed equal to
 //! in-process for a multi-robot warehouse.
 
@@ -173,6 +174,29 @@ fn a_robot_does_its_own_part_while_it_waits_for_another() {
         assert!(
             letter < parcel,
             "seed {seed}: letter at {letter}, parcel at {parcel}"
+        );
+    }
+}
+
+#[test]
+fn a_helper_finishes_the_step_it_holds_in_hand_before_it_helps() {
+    // S3 T20: the dog is carrying the apple to the counter when the arm asks
+    // it for the parcel too. Help comes first in the paper, but the parcel
+    // needs the dog's hand empty: the job goes after the apple's step, and
+    // the dog never puts the apple down anywhere but on the counter.
+    for seed in 0..3 {
+        let run = run(hbt::builtin::load("s3#T20").unwrap(), seed);
+        assert!(run.result.success, "seed {seed}: {}", run.result.reason);
+        let puts: Vec<String> = run
+            .completed()
+            .into_iter()
+            .filter(|a| a.starts_with("dog.PutOn(apple"))
+            .collect();
+        assert_eq!(puts, vec!["dog.PutOn(apple, counter)"], "seed {seed}");
+        assert_eq!(
+            run.helpers().iter().filter(|h| *h == "dog").count(),
+            2,
+            "seed {seed}"
         );
     }
 }
