@@ -477,6 +477,10 @@ pub struct MissionResult {
     /// Distributed: what went over the mission's keys (counted by the launcher).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub traffic: Option<crate::timing::Traffic>,
+    /// Distributed: each process's peak resident memory, by role (sampled
+    /// by the launcher every 100 ms while the process runs).
+    #[serde(skip_serializing_if = "std::collections::BTreeMap::is_empty")]
+    pub process_rss_mb: std::collections::BTreeMap<String, f64>,
 }
 
 /// Actions completed per robot, every robot of the team named.
@@ -751,7 +755,7 @@ pub fn run_in_process_observed(
     let timing = crate::timing::PlanningTimes {
         robot_decisions: crate::timing::Percentiles::of(&watch.robot),
         alex_decisions: crate::timing::Percentiles::of(&watch.alex),
-        setup_ms,
+        setup_ms: Some(setup_ms),
         loop_ms,
         per_tick_ms: loop_ms / sim.tick().max(1) as f64,
     };
@@ -786,6 +790,7 @@ pub fn run_in_process_observed(
         timing: Some(timing),
         peak_rss_mb: None,
         traffic: None,
+        process_rss_mb: Default::default(),
         record: rec
             .entries
             .map(|mut e| {

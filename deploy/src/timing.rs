@@ -34,18 +34,24 @@ impl Percentiles {
     }
 }
 
-/// The planning of one in-process run.
+/// The planning of one run.
 ///
 /// A robot's decision is a tick in which it met a failure node (it extended
 /// its tree or called for help: both plan); Alex's is a call of its task
-/// initialization or of its end of tick that asked the reasoner.
+/// initialization, of its end of tick or of a further round of a tick that
+/// asked the reasoner. In-process the driver times the calls; distributed,
+/// each process times its own and sends the times with its final tree or
+/// Alex's summary.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct PlanningTimes {
     pub robot_decisions: Percentiles,
     pub alex_decisions: Percentiles,
-    /// Building the team (loading excluded): the sim, the planner, the agents, Alex.
-    pub setup_ms: f64,
-    /// The mission loop, from task initialization to the end.
+    /// In-process: building the team (loading excluded): the sim, the
+    /// planner, the agents, Alex. Distributed: `None` (each process builds
+    /// its own, and its start-up is in `loop_ms`).
+    pub setup_ms: Option<f64>,
+    /// In-process: the mission loop, from task initialization to the end.
+    /// Distributed: from the launch of the processes to the end.
     pub loop_ms: f64,
     /// `loop_ms` per tick.
     pub per_tick_ms: f64,
@@ -65,9 +71,23 @@ pub struct Traffic {
     pub bytes: u64,
 }
 
+/// `d` in whole microseconds (saturating), as the wire carries decision times.
+pub fn micros(d: Duration) -> u32 {
+    u32::try_from(d.as_micros()).unwrap_or(u32::MAX)
+}
+
 /// This process's peak resident set size (VmHWM), where Linux tells it.
 pub fn peak_rss_mb() -> Option<f64> {
-    let status = std::fs::read_to_string("/proc/self/status").ok()?;
+    peak_rss_mb_at("/proc/self/status")
+}
+
+/// The peak resident set size of process `pid`, while it runs.
+pub fn peak_rss_mb_of(pid: u32) -> Option<f64> {
+    peak_rss_mb_at(&format!("/proc/{pid}/status"))
+}
+
+fn peak_rss_mb_at(path: &str) -> Option<f64> {
+    let status = std::fs::read_to_string(path).ok()?;
     let line = status.lines().find(|l| l.starts_with("VmHWM:"))?;
     let kb: f64 = line.split_whitespace().nth(1)?.parse().ok()?;
     Some(kb / 1024.0)

@@ -208,6 +208,10 @@ pub struct FinalTree {
     pub robot: RobotIdx,
     pub version: u64,
     pub tree: crate::tree::Subtree,
+    /// How long each of the agent's decisions took (a tick that met a
+    /// failure node: it extended its tree or called for help), in
+    /// microseconds, as its process measured them.
+    pub decisions_us: Vec<u32>,
 }
 
 /// Alex -> launcher when the mission ends.
@@ -217,6 +221,9 @@ pub struct AlexSummary {
     pub reasoner_calls: u64,
     pub delegations: u64,
     pub local_extensions: u64,
+    /// How long each of Alex's decisions took (a task initialization or a
+    /// round of a tick that asked the reasoner), in microseconds.
+    pub decisions_us: Vec<u32>,
 }
 
 /// Alex -> agent.

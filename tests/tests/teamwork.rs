@@ -294,6 +294,25 @@ fn a_distributed_warehouse_equals_the_in_process_one() {
     for (a, b) in inproc.final_trees.iter().zip(&dist.final_trees) {
         assert_eq!((&a.robot, &a.tree), (&b.robot, &b.tree));
     }
+    // Each process timed its own decisions, as many as the in-process
+    // driver timed, and the launcher read every process's peak memory.
+    let (ti, td) = (inproc.timing.unwrap(), dist.timing.unwrap());
+    assert_eq!(
+        (ti.robot_decisions.count, ti.alex_decisions.count),
+        (td.robot_decisions.count, td.alex_decisions.count)
+    );
+    assert!(td.robot_decisions.count > 0 && td.setup_ms.is_none());
+    let mut roles: Vec<&str> = dist.process_rss_mb.keys().map(String::as_str).collect();
+    roles.sort();
+    let mut want: Vec<&str> = dist.actions_by_robot.keys().map(String::as_str).collect();
+    want.extend(["alex", "sim"]);
+    want.sort();
+    assert_eq!(roles, want);
+    assert!(
+        dist.process_rss_mb.values().all(|mb| *mb > 1.0),
+        "{:?}",
+        dist.process_rss_mb
+    );
 }
 
 #[test]

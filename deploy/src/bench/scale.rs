@@ -73,8 +73,11 @@ pub struct ScaleRecord {
     pub alex_decisions: Option<Percentiles>,
     pub per_tick_ms: Option<f64>,
     pub wall_s: f64,
-    /// The child's peak resident memory (in-process runs).
+    /// Peak resident memory: in-process the child's; distributed the sum of
+    /// every process's own peak (an upper bound on the team's at any one time).
     pub peak_rss_mb: Option<f64>,
+    /// Distributed: the largest peak of one process, and whose it is.
+    pub largest_process_rss_mb: Option<(String, f64)>,
     /// Distributed runs: messages and bytes on the mission's keys per tick.
     pub messages_per_tick: Option<f64>,
     pub bytes_per_tick: Option<f64>,
@@ -93,6 +96,8 @@ struct ChildResult {
     timing: Option<PlanningTimes>,
     peak_rss_mb: Option<f64>,
     traffic: Option<Traffic>,
+    #[serde(default)]
+    process_rss_mb: std::collections::BTreeMap<String, f64>,
 }
 
 /// Runs every size (and mode), calling `progress(done, total, record)`.
@@ -172,6 +177,7 @@ fn run_one(
         per_tick_ms: None,
         wall_s,
         peak_rss_mb: None,
+        largest_process_rss_mb: None,
         messages_per_tick: None,
         bytes_per_tick: None,
     };
@@ -214,6 +220,14 @@ fn run_one(
         rec.per_tick_ms = Some(t.per_tick_ms);
     }
     rec.peak_rss_mb = c.peak_rss_mb;
+    if !c.process_rss_mb.is_empty() {
+        rec.peak_rss_mb = Some(c.process_rss_mb.values().sum());
+        rec.largest_process_rss_mb = c
+            .process_rss_mb
+            .iter()
+            .max_by(|a, b| a.1.total_cmp(b.1))
+            .map(|(role, mb)| (role.clone(), *mb));
+    }
     if let Some(t) = c.traffic {
         let ticks = c.ticks.max(1) as f64;
         rec.messages_per_tick = Some(t.messages as f64 / ticks);
@@ -319,6 +333,11 @@ pub fn table(records: &[ScaleRecord]) -> String {
         );
     }
     let _ = writeln!(t, "bound: {}", super::warehouse::BOUND_NOTE);
+    let _ = writeln!(
+        t,
+        "plan us: the robots' decisions (each process times its own); RSS: in-process the process's peak, \
+         distributed the sum of every process's peak"
+    );
     for r in records.iter().filter(|r| !r.success) {
         let _ = writeln!(t, "{}x{} {}: {}", r.robots, r.items, r.mode.name(), r.reason);
     }
@@ -330,13 +349,13 @@ pub fn csv(records: &[ScaleRecord]) -> String {
     let mut t = String::from(
         "robots,items,arms,mode,success,ticks,bound,ratio,robots_working,actions,delegations,local_extensions,\
          robot_plan_median_us,robot_plan_p99_us,alex_plan_median_us,alex_plan_p99_us,per_tick_ms,wall_s,peak_rss_mb,\
-         messages_per_tick,bytes_per_tick\n",
+         largest_process_rss_mb,messages_per_tick,bytes_per_tick\n",
     );
     let f = |v: Option<f64>| v.map(|x| format!("{x:.3}")).unwrap_or_default();
     for r in records {
         let _ = writeln!(
             t,
-            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{:.3},{},{},{}",
+            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{:.3},{},{},{},{}",
             r.robots,
             r.items,
             r.arms,
@@ -356,6 +375,7 @@ pub fn csv(records: &[ScaleRecord]) -> String {
             f(r.per_tick_ms),
             r.wall_s,
             f(r.peak_rss_mb),
+            f(r.largest_process_rss_mb.as_ref().map(|(_, mb)| *mb)),
             f(r.messages_per_tick),
             f(r.bytes_per_tick),
         );

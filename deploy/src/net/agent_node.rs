@@ -84,6 +84,8 @@ async fn run_agent_with<A: RobotAdapter + SimCommands>(
     // The last tick done and the epoch joined: an older or equal one again is
     // a replay (or a duplicate) and dropped.
     let mut last_tick: Option<u64> = None;
+    // Decision times, sent with the final tree (`hbt bench scale`).
+    let mut decisions_us: Vec<u32> = Vec::new();
     let mut epoch: Option<u32> = None;
     // What Alex last had from this robot: sent again when Alex comes back
     // (restarted, it may have missed them).
@@ -170,7 +172,11 @@ async fn run_agent_with<A: RobotAdapter + SimCommands>(
             {
                 tick = t.tick;
                 last_tick = Some(t.tick);
+                let t0 = std::time::Instant::now();
                 let rep = a.on_tick(t);
+                if !rep.failures.is_empty() {
+                    decisions_us.push(crate::timing::micros(t0.elapsed()));
+                }
                 emit_report(&rep, print);
                 let cmds = a.adapter_mut().take_commands();
                 let batch = Commands {
@@ -231,6 +237,7 @@ async fn run_agent_with<A: RobotAdapter + SimCommands>(
                         robot,
                         version: a.tree().version(),
                         tree: a.tree().snapshot(),
+                        decisions_us: std::mem::take(&mut decisions_us),
                     };
                     bus.put(&k("final"), &Message::FinalTree(fin)).await?;
                 }

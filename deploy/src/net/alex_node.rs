@@ -40,9 +40,24 @@ struct Inbox {
     epochs: Vec<Option<u32>>,
     /// The reasoner's answers not journaled yet.
     answers: Option<Arc<Mutex<Vec<Answer>>>>,
+    /// How long each decision took (sent with the summary; replays are not
+    /// decisions).
+    decisions_us: Vec<u32>,
 }
 
 impl Inbox {
+    /// Makes one of Alex's calls, and times it as a decision if it asked
+    /// the reasoner.
+    fn timed<T>(&mut self, alex: &mut Alex, call: impl FnOnce(&mut Alex) -> T) -> T {
+        let calls = alex.stats().reasoner_calls;
+        let t0 = std::time::Instant::now();
+        let out = call(alex);
+        if alex.stats().reasoner_calls > calls {
+            self.decisions_us.push(crate::timing::micros(t0.elapsed()));
+        }
+        out
+    }
+
     async fn open(
         bus: &mut Bus,
         d: &hbt_protocol::Domain,
@@ -85,6 +100,7 @@ impl Inbox {
             journal,
             epochs: vec![None; n],
             answers: None,
+            decisions_us: Vec::new(),
         })
     }
 
@@ -416,7 +432,7 @@ pub async fn run_alex(
             Some(s) => s,
             None => {
                 inbox.record(Entry::Ended)?;
-                return summarize(bus, &alex).await;
+                return summarize(bus, &alex, &mut inbox).await;
             }
         };
     }
@@ -482,7 +498,10 @@ fn make_alex(
 
 fn initialize(inbox: &mut Inbox, alex: &mut Alex) -> anyhow::Result<Step> {
     inbox.record(Entry::Initialized)?;
+    // Task initialization is a decision whether or not it asks the reasoner.
+    let t0 = std::time::Instant::now();
     let step = initialized(alex);
+    inbox.decisions_us.push(crate::timing::micros(t0.elapsed()));
     inbox.record_answers()?;
     Ok(step)
 }
@@ -665,19 +684,20 @@ async fn collect_tick(
         tick,
         reports: reports.clone(),
     })?;
-    let step = end_of_tick(alex, tick, &reports, failure);
+    let step = inbox.timed(alex, |a| end_of_tick(a, tick, &reports, failure));
     inbox.record_answers()?;
     emit_decisions(alex, tick, print);
     Ok(Some(step))
 }
 
-async fn summarize(bus: &Bus, alex: &Alex) -> anyhow::Result<()> {
+async fn summarize(bus: &Bus, alex: &Alex, inbox: &mut Inbox) -> anyhow::Result<()> {
     let s = alex.stats();
     let summary = AlexSummary {
         reasoner: alex.reasoner_name().to_string(),
         reasoner_calls: s.reasoner_calls,
         delegations: s.delegations,
         local_extensions: s.local_extensions,
+        decisions_us: std::mem::take(&mut inbox.decisions_us),
     };
     bus.put(&bus.keys.alex("summary"), &Message::AlexSummary(summary))
         .await
@@ -707,7 +727,7 @@ async fn free_running(
                     tick: r.tick,
                     reports: reports.clone(),
                 })?;
-                let step = end_of_tick(alex, r.tick, &reports, None);
+                let step = inbox.timed(alex, |a| end_of_tick(a, r.tick, &reports, None));
                 inbox.record_answers()?;
                 answer_now(bus, alex, &names, r.tick, step, print).await?;
             }
@@ -724,7 +744,7 @@ async fn free_running(
             }
             Message::End(_) if inc.key == bus.keys.sim_end() => {
                 inbox.record(Entry::Ended)?;
-                return summarize(bus, alex).await;
+                return summarize(bus, alex, inbox).await;
             }
             Message::Roster(r) if inc.key == bus.keys.sim_roster() && !r.lost.is_empty() => {
                 // A lost robot's work goes to the others now.
@@ -734,7 +754,7 @@ async fn free_running(
                     tick: r.tick,
                     reports: vec![],
                 })?;
-                let step = end_of_tick(alex, r.tick, &[], failure);
+                let step = inbox.timed(alex, |a| end_of_tick(a, r.tick, &[], failure));
                 inbox.record_answers()?;
                 answer_now(bus, alex, &names, r.tick, step, print).await?;
             }
@@ -851,7 +871,7 @@ async fn send_patches(
             {
                 rounds += 1;
                 inbox.record(Entry::Round)?;
-                patches = alex.answer_calls();
+                patches = inbox.timed(alex, Alex::answer_calls);
                 inbox.record_answers()?;
                 emit_decisions(alex, t, print);
                 publish(bus, &names, &patches).await?;

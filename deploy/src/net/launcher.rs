@@ -42,6 +42,18 @@ pub struct LaunchOptions {
 struct Proc {
     label: String,
     child: Child,
+    /// The highest peak resident memory read while it ran.
+    peak_rss_mb: Option<f64>,
+}
+
+impl Proc {
+    fn sample_rss(&mut self) {
+        if let Some(pid) = self.child.id()
+            && let Some(mb) = crate::timing::peak_rss_mb_of(pid)
+        {
+            self.peak_rss_mb = Some(self.peak_rss_mb.map_or(mb, |p| p.max(mb)));
+        }
+    }
 }
 
 /// A free TCP port on 127.0.0.1 (the OS picks it; we release it for the router).
@@ -80,6 +92,7 @@ fn spawn(exe: &std::path::Path, label: &str, args: &[String], verbose: bool) -> 
     Ok(Proc {
         label: label.to_string(),
         child,
+        peak_rss_mb: None,
     })
 }
 
@@ -183,7 +196,16 @@ pub async fn run_distributed(scn: Arc<Scenario>, opts: &LaunchOptions) -> anyhow
     }
     procs.push(spawn(&exe, "sim", &with(&["sim"]), opts.verbose)?);
 
+    let launched = std::time::Instant::now();
     let result = gather(&mut rx, &keys, &d, &mut procs, opts).await;
+    let loop_ms = launched.elapsed().as_secs_f64() * 1e3;
+    for p in procs.iter_mut() {
+        p.sample_rss();
+    }
+    let process_rss_mb = procs
+        .iter()
+        .filter_map(|p| p.peak_rss_mb.map(|mb| (p.label.clone(), mb)))
+        .collect();
     end_all(&mut procs, Duration::from_secs(5)).await;
     bus.close().await;
     // The session is closed: the recorder's channel ends once drained.
@@ -195,6 +217,23 @@ pub async fn run_distributed(scn: Arc<Scenario>, opts: &LaunchOptions) -> anyhow
         .map(|r| std::mem::take(&mut r.lock().expect("recorder").entries))
         .unwrap_or_default();
     let (end, finals, summary) = result?;
+    let robot_decisions: Vec<Duration> = finals
+        .iter()
+        .flat_map(|f| f.decisions_us.iter())
+        .map(|us| Duration::from_micros(u64::from(*us)))
+        .collect();
+    let alex_decisions: Vec<Duration> = summary
+        .decisions_us
+        .iter()
+        .map(|us| Duration::from_micros(u64::from(*us)))
+        .collect();
+    let timing = crate::timing::PlanningTimes {
+        robot_decisions: crate::timing::Percentiles::of(&robot_decisions),
+        alex_decisions: crate::timing::Percentiles::of(&alex_decisions),
+        setup_ms: None,
+        loop_ms,
+        per_tick_ms: loop_ms / end.ticks.max(1) as f64,
+    };
     let final_trees: Vec<FinalTreeReport> = finals
         .into_iter()
         .map(|f| FinalTreeReport {
@@ -221,7 +260,7 @@ pub async fn run_distributed(scn: Arc<Scenario>, opts: &LaunchOptions) -> anyhow
         tree_nodes: final_trees.iter().map(|t| (t.robot.clone(), t.nodes)).collect(),
         final_trees,
         actions_by_robot: crate::mission::actions_by_robot(&scn.domain, &end.completed),
-        timing: None,
+        timing: Some(timing),
         peak_rss_mb: None,
         traffic: Some(crate::timing::Traffic {
             messages: traffic.0.load(std::sync::atomic::Ordering::Relaxed),
@@ -229,6 +268,7 @@ pub async fn run_distributed(scn: Arc<Scenario>, opts: &LaunchOptions) -> anyhow
         }),
         completed: end.completed,
         record,
+        process_rss_mb,
     })
 }
 
@@ -276,6 +316,7 @@ async fn gather(
             }
             _ = poll.tick() => {
                 for p in procs.iter_mut() {
+                    p.sample_rss();
                     if let Some(status) = p.child.try_wait()?
                         && !status.success()
                     {
