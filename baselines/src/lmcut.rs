@@ -58,14 +58,38 @@ pub struct Bound {
     pub actions: u32,
     /// Per robot, the actions it must take itself.
     pub per_robot: Vec<u32>,
+    /// Every landmark as (release, cost, the robot that alone pays it): its
+    /// release is the earliest tick at which any of its actions can start
+    /// (the least h_max of their preconditions, from the state).
+    pub landmarks: Vec<(u32, u32, Option<u16>)>,
 }
 
 impl Bound {
     /// Ticks any plan needs: one action per robot a tick.
+    ///
+    /// With release times, the single-machine bound of scheduling: the
+    /// landmarks released at tick `t` or later are paid by actions that
+    /// start at `t` or later, one a tick per robot, so a plan takes at least
+    /// `t` + their cost ticks where one robot pays them all, and `t` +
+    /// their cost / robots in any case (S3 T20: the arm's three grabs and
+    /// puts wait for the items to reach the counter).
     pub fn ticks(&self) -> u32 {
         let r = self.per_robot.len().max(1) as u32;
         let own = self.per_robot.iter().copied().max().unwrap_or(0);
-        own.max(self.actions.div_ceil(r))
+        let mut best = own.max(self.actions.div_ceil(r));
+        let mut by_release = self.landmarks.clone();
+        by_release.sort_unstable_by_key(|l| Reverse(l.0));
+        let mut total = 0u32;
+        let mut per_robot = vec![0u32; self.per_robot.len()];
+        for &(release, cost, robot) in &by_release {
+            total += cost;
+            best = best.max(release.saturating_add(total.div_ceil(r)));
+            if let Some(robot) = robot {
+                per_robot[robot as usize] += cost;
+                best = best.max(release.saturating_add(per_robot[robot as usize]));
+            }
+        }
+        best
     }
 }
 
@@ -189,7 +213,11 @@ impl RelaxedTask {
         let mut bound = Bound {
             actions: 0,
             per_robot: vec![0; self.robots],
+            landmarks: Vec::new(),
         };
+        // Per operator, the earliest tick it can start (h_max of its
+        // preconditions at the original costs).
+        let mut release: Vec<u32> = Vec::new();
         let (mut h, mut pcf) = (Vec::new(), Vec::new());
         let mut zone = vec![false; self.lits.len()];
         let mut before = vec![false; self.lits.len()];
@@ -197,6 +225,13 @@ impl RelaxedTask {
         // total cost of the operators.
         loop {
             self.h_max(&init, &cost, &mut h, &mut pcf);
+            if release.is_empty() {
+                release = self
+                    .ops
+                    .iter()
+                    .map(|op| op.pre.iter().map(|&p| h[p as usize]).max().unwrap_or(0))
+                    .collect();
+            }
             let Some(&top) = self.goal.iter().max_by_key(|&&g| h[g as usize]) else {
                 return Some(bound);
             };
@@ -267,9 +302,12 @@ impl RelaxedTask {
             }
             bound.actions += m;
             let r = self.ops[cut[0]].robot;
-            if cut.iter().all(|&o| self.ops[o].robot == r) {
+            let alone = cut.iter().all(|&o| self.ops[o].robot == r);
+            if alone {
                 bound.per_robot[r as usize] += m;
             }
+            let earliest = cut.iter().map(|&o| release[o]).min().unwrap_or(0);
+            bound.landmarks.push((earliest, m, alone.then_some(r)));
             for &o in &cut {
                 cost[o] -= m;
             }
@@ -319,5 +357,46 @@ impl RelaxedTask {
                 }
             }
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::Bound;
+
+    #[test]
+    fn landmarks_released_late_push_the_ticks_up() {
+        // Two robots. The arm must pay four landmarks, but three of them
+        // (its grabs and puts of items still on their way) cannot start
+        // before tick 5: at least 5 + 3 = 8 ticks, where the counts alone
+        // say 4.
+        let b = Bound {
+            actions: 6,
+            per_robot: vec![2, 4],
+            landmarks: vec![
+                (0, 1, Some(0)),
+                (1, 1, Some(0)),
+                (0, 1, Some(1)),
+                (5, 1, Some(1)),
+                (5, 1, Some(1)),
+                (6, 1, Some(1)),
+            ],
+        };
+        assert_eq!(b.ticks(), 8);
+        // Shared landmarks count for the team: four released at tick 4 or
+        // later, two robots, at least 4 + 2 ticks.
+        let shared = Bound {
+            actions: 4,
+            per_robot: vec![0, 0],
+            landmarks: vec![(4, 1, None), (4, 1, None), (4, 1, None), (4, 1, None)],
+        };
+        assert_eq!(shared.ticks(), 6);
+        // Without release times it is the old bound.
+        let flat = Bound {
+            actions: 6,
+            per_robot: vec![2, 4],
+            landmarks: vec![],
+        };
+        assert_eq!(flat.ticks(), 4);
     }
 }

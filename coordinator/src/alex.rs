@@ -721,6 +721,11 @@ impl Alex {
     /// `end_tick` says so (the tick's answer is out by then: the drivers
     /// end a mission on `end_tick`'s error, one tick later).
     pub fn answer_calls(&mut self) -> Vec<PatchMsg> {
+        // The passes' calls arrive in any order over the network: answer
+        // them in robot order (each robot's in its own order), so that both
+        // drivers decide the same (a job's place in a helper's tree depends
+        // on what was decided before it).
+        self.queue.make_contiguous().sort_by_key(|(r, _)| r.index());
         while let Some((requester, help)) = self.queue.pop_front() {
             if let Err(f) = self.delegate(requester, help) {
                 self.failure.get_or_insert(f);
@@ -998,7 +1003,7 @@ impl Alex {
                 }],
             );
         } else {
-            let index = self.help_slot(a.robot, &help.condition, &a.action);
+            let index = self.help_slot(a.robot, requester, help.node, &help.condition, &a.action);
             self.send(
                 a.robot,
                 vec![PatchOp::Insert {
@@ -1048,17 +1053,31 @@ impl Alex {
     }
 
     /// Where a helper's root Sequence takes the job of achieving `condition`
-    /// with `action`. The paper puts help first, and so does this, with one
-    /// exception: when the way to the job's action (its relaxed plan) would
-    /// undo what the helper's step in progress (the first root step whose
-    /// condition does not hold) has achieved on its way (a condition it was
-    /// extended for that holds now: the dog carrying the apple would put it
-    /// down to fetch the parcel), the job
-    /// goes right after that step. (The job's own action may undo it: the
-    /// drone on its way to land on the table lands elsewhere first.) A step that waits for another
-    /// robot may wait for this very job: the job goes before it. (The
-    /// helper's estimated finish time counts its whole queue either way.)
-    fn help_slot(&self, helper: RobotIdx, condition: &Literal, action: &GroundAction) -> u32 {
+    /// with `action`. The paper puts help first, and so does this, unless
+    /// the helper's step in progress (the first root step whose condition
+    /// does not hold) is better finished first; then the job goes right
+    /// after it:
+    /// - the way to the job's action (its relaxed plan) would undo what the
+    ///   step has achieved on its way (a condition it was extended for that
+    ///   holds now: the dog carrying the apple would put it down to fetch
+    ///   the parcel; the job's own action may undo it: the drone on its way
+    ///   to land on the table lands elsewhere first);
+    /// - the job needs another robot's work first (its relaxed plan has
+    ///   their actions): the helper would only wait for it (the dog would
+    ///   stand at the porch until the drone has landed the parcel, instead of
+    ///   fetching the bottle from the fridge meanwhile; S3 T19 13 -> 11).
+    ///
+    /// A step that waits for another robot may wait for this very job: the
+    /// job goes before it. (The helper's estimated finish time counts its
+    /// whole queue either way.)
+    fn help_slot(
+        &self,
+        helper: RobotIdx,
+        requester: RobotIdx,
+        node: NodeId,
+        condition: &Literal,
+        action: &GroundAction,
+    ) -> u32 {
         let tree = &self.mirrors[helper.index()];
         let state = self.view.state();
         let children = &tree.slot(Tree::ROOT_SLOT).children;
@@ -1083,17 +1102,68 @@ impl Alex {
             }
             stack.extend(n.children.iter().copied());
         }
-        if in_hand.is_empty() {
-            return i as u32;
-        }
         let plan = self
             .planner
             .relaxed_plan_actions(condition, state, &self.planner.h_add(state));
+        let needs_others = plan.iter().any(|a| a.robot != helper);
         let undoes = plan
             .iter()
             .filter(|a| a.robot == helper && **a != *action)
             .any(|a| in_hand.iter().any(|l| self.planner.may_undo(a, l, state)));
-        if undoes { i as u32 + 1 } else { i as u32 }
+        let slot = if undoes || needs_others { i + 1 } else { i };
+        // Among the same requester's jobs, the order in which its tree needs
+        // them (the dog takes the parcel, then the letter: the drone lands
+        // them in that order).
+        let (lo, hi) = self.requester_order(helper, requester, node);
+        let slot = slot.max(lo);
+        hi.map_or(slot, |hi| slot.min(hi.max(lo))) as u32
+    }
+
+    /// Where in `helper`'s root a job for `requester`'s failure node `node`
+    /// fits among the jobs `helper` already has for `requester`: after every
+    /// one whose Wait comes before `node` in the requester's tree (the first
+    /// index it may take), and before the first whose Wait comes after it.
+    fn requester_order(&self, helper: RobotIdx, requester: RobotIdx, node: NodeId) -> (usize, Option<usize>) {
+        let req = &self.mirrors[requester.index()];
+        let order: HashMap<u32, usize> = req
+            .preorder()
+            .into_iter()
+            .enumerate()
+            .map(|(i, s)| (s, i))
+            .collect();
+        let at = |id: NodeId| req.find(id).and_then(|s| order.get(&s).copied());
+        let Some(new) = at(node) else {
+            return (0, None);
+        };
+        let tree = &self.mirrors[helper.index()];
+        let (mut lo, mut hi) = (0, None);
+        for (j, &c) in tree.slot(Tree::ROOT_SLOT).children.iter().enumerate() {
+            let NodeTag::Expansion {
+                by:
+                    ExpandedBy::Delegated {
+                        delegation,
+                        requester: r,
+                    },
+                ..
+            } = &tree.slot(c).tag
+            else {
+                continue;
+            };
+            let Some(wait) = self
+                .active
+                .get(delegation)
+                .filter(|_| *r == requester)
+                .and_then(|d| at(d.wait))
+            else {
+                continue;
+            };
+            if wait < new {
+                lo = j + 1;
+            } else if hi.is_none() {
+                hi = Some(j);
+            }
+        }
+        (lo, hi)
     }
 
     /// Decisions made since the last call.
