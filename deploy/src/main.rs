@@ -215,8 +215,8 @@ fn llm_config(
     replay: &Option<PathBuf>,
     key_env: &Option<String>,
     timeout_ms: u64,
-) -> Option<hbt_coordinator::llm::LlmConfig> {
-    use hbt_coordinator::llm::LlmConfig;
+) -> Option<hbt_llm::LlmConfig> {
+    use hbt_llm::LlmConfig;
     let mut config = match (url, replay) {
         (Some(url), _) => LlmConfig::new(url, model.as_deref().unwrap_or_default()),
         (None, Some(_)) => LlmConfig::new("replay", model.as_deref().unwrap_or("replay")),

@@ -32,7 +32,7 @@ pub struct MissionOptions {
 /// The LLM reasoner's setup (`hbt run --llm URL --llm-model M ...`).
 #[derive(Clone, Debug)]
 pub struct LlmOptions {
-    pub config: hbt_coordinator::llm::LlmConfig,
+    pub config: hbt_llm::LlmConfig,
     /// Write every exchange here (JSONL).
     pub record: Option<std::path::PathBuf>,
     /// Answer from this transcript instead of a server (offline, CI).
@@ -63,7 +63,8 @@ impl LlmOptions {
     /// The model's connection: the replay, or the HTTP client after its
     /// start-up check, recording if asked.
     pub fn backend(&self) -> Result<Box<dyn hbt_coordinator::llm::ChatBackend>, MissionError> {
-        use hbt_coordinator::llm::{ChatBackend, HttpBackend, Recording, Replay};
+        use hbt_coordinator::llm::ChatBackend;
+        use hbt_llm::{HttpBackend, Recording, Replay};
         let backend: Box<dyn ChatBackend> = match &self.replay {
             Some(f) => Box::new(Replay::open(f)?),
             None => {

@@ -6,7 +6,8 @@
 //! recorded run replays offline with the same result.
 
 use hbt::mission::{Event, LlmOptions, MissionOptions, MissionResult, run_in_process};
-use hbt_coordinator::llm::{Fallback, LlmConfig};
+use hbt_coordinator::llm::Fallback;
+use hbt_llm::LlmConfig;
 use hbt_tests::mock_llm::{MockLlm, Reply};
 use std::time::Duration;
 

@@ -2,21 +2,20 @@
 //! action achieve a failed condition, checks every answer against the
 //! domain before using it, and falls back to the symbolic reasoner.
 //!
-//! - `client`: the HTTP client (`/chat/completions`, `/models`).
-//! - `transcript`: record and replay of every exchange (JSONL).
+//! - `chat`: what the reasoner asks through (`ChatBackend`); the HTTP
+//!   client and the transcripts (record, replay) implement it in the
+//!   `hbt-llm` crate, so this crate does no I/O.
 //! - `reasoner`: the prompt, validation, retries with the error, the cache,
 //!   the fallback, the counters.
 //!
 //! Prompts are template files (`coordinator/prompts/*.md`, versioned by
 //! name); a user's own template can replace the built-in one.
 
-pub mod client;
+pub mod chat;
 pub mod reasoner;
-pub mod transcript;
 
-pub use client::{ChatBackend, ChatMessage, ChatReply, HttpBackend, LlmConfig, LlmError};
+pub use chat::{ChatBackend, ChatMessage, ChatReply, LlmError, first_json_object};
 pub use reasoner::{Fallback, LlmReasoner};
-pub use transcript::{Recording, Replay};
 
 use serde::Serialize;
 
@@ -87,7 +86,7 @@ pub fn converse<T>(
         stats.prompt_tokens += reply.prompt_tokens;
         stats.completion_tokens += reply.completion_tokens;
         stats.latency_ms += reply.latency_ms;
-        let verdict = match client::first_json_object(&reply.content) {
+        let verdict = match chat::first_json_object(&reply.content) {
             None => Err("the answer holds no JSON object".to_string()),
             Some(v) => check(&v),
         };

@@ -1,7 +1,7 @@
 //! [`LlmReasoner`]: the prompt, validation of every answer, retries with the
 //! error, a bounded cache, the symbolic fallback, the counters.
 
-use super::client::ChatBackend;
+use super::chat::ChatBackend;
 use super::{ASSIGN_PROMPT_V1, GOAL_PROMPT_V1, LlmStats};
 use crate::reasoner::{AssignRequest, Assignment, NoAchiever, Reasoner};
 use crate::symbolic::SymbolicReasoner;

@@ -4,7 +4,7 @@
 //! by its messages (FNV-1a of their JSON), not by its position, so a run that
 //! asks in a different order still finds its answers.
 
-use super::client::{ChatBackend, ChatMessage, ChatReply, LlmError};
+use hbt_coordinator::llm::{ChatBackend, ChatMessage, ChatReply, LlmError};
 use serde::{Deserialize, Serialize};
 use std::collections::{HashMap, VecDeque};
 use std::io::Write;
