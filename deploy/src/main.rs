@@ -874,7 +874,7 @@ async fn run(scn: Arc<Scenario>, launch: &LaunchOptions, out: RunOutput) -> anyh
         std::fs::write(&file, out).with_context(|| format!("cannot write {}", file.display()))?;
         for t in &result.final_trees {
             let f = dir.join(format!("{}.svg", t.robot));
-            let svg = hbt_protocol::interchange::to_svg(&format!("{}: final tree", t.robot), &t.tree, &d);
+            let svg = hbt_interchange::to_svg(&format!("{}: final tree", t.robot), &t.tree, &d);
             std::fs::write(&f, svg).with_context(|| format!("cannot write {}", f.display()))?;
         }
         println!(
@@ -884,7 +884,7 @@ async fn run(scn: Arc<Scenario>, launch: &LaunchOptions, out: RunOutput) -> anyh
         );
     }
     if let Some(dir) = export {
-        use hbt_protocol::interchange::{to_btcpp_xml, to_dot, to_mermaid};
+        use hbt_interchange::{to_btcpp_xml, to_dot, to_mermaid};
         std::fs::create_dir_all(&dir).with_context(|| format!("cannot create {}", dir.display()))?;
         let trees: Vec<(&str, &hbt_protocol::Subtree)> = result
             .final_trees
@@ -901,7 +901,7 @@ async fn run(scn: Arc<Scenario>, launch: &LaunchOptions, out: RunOutput) -> anyh
             write(format!("{robot}.mmd"), to_mermaid(t, &d))?;
             write(
                 format!("{robot}.svg"),
-                hbt_protocol::interchange::to_svg(&format!("{robot}: final tree"), t, &d),
+                hbt_interchange::to_svg(&format!("{robot}: final tree"), t, &d),
             )?;
         }
         println!(
@@ -1195,7 +1195,7 @@ fn secure(what: SecureCommand) -> anyhow::Result<bool> {
 }
 
 fn tree(what: TreeCommand) -> anyhow::Result<bool> {
-    use hbt_protocol::interchange::{from_btcpp_xml, to_btcpp_xml, to_dot, to_mermaid};
+    use hbt_interchange::{from_btcpp_xml, to_btcpp_xml, to_dot, to_mermaid};
     let TreeCommand::Show {
         file,
         scenario,

@@ -8,7 +8,6 @@ pub mod atom;
 pub mod belief;
 pub mod codec;
 pub mod domain;
-pub mod interchange;
 pub mod keys;
 pub mod load;
 pub mod message;

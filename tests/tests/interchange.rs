@@ -2,7 +2,7 @@
 //! same tree (ids, kinds, provenance), and foreign or broken XML gives the line.
 
 use hbt::mission::Team;
-use hbt_protocol::interchange::{from_btcpp_xml, to_btcpp_xml, to_dot, to_mermaid, to_svg};
+use hbt_interchange::{from_btcpp_xml, to_btcpp_xml, to_dot, to_mermaid, to_svg};
 use hbt_protocol::{NodeKind, RobotIdx, Subtree};
 use hbt_tests::cafe_initialized;
 use std::sync::Arc;

@@ -250,7 +250,7 @@ pub fn run_one(s: &Arc<Scenario>, trial: u32, method: Method, opts: &BenchOption
                                     format!("{} {} ({}): {}", rec.scenario, rec.task, method.name(), f.robot);
                                 (
                                     f.robot.clone(),
-                                    hbt_protocol::interchange::to_svg(&title, &f.tree, &s.domain),
+                                    hbt_interchange::to_svg(&title, &f.tree, &s.domain),
                                 )
                             })
                             .collect();

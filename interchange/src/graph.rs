@@ -3,10 +3,10 @@
 //! rounded boxes, waits hexagons; delegated subtrees are filled orange, local
 //! extensions blue, goals green.
 
-use super::name_of;
-use crate::domain::Domain;
-use crate::render::node_label;
-use crate::tree::{ExpandedBy, NodeKind, NodeTag, Subtree};
+use crate::name_of;
+use hbt_protocol::Domain;
+use hbt_protocol::render::node_label;
+use hbt_protocol::tree::{ExpandedBy, NodeKind, NodeTag, Subtree};
 use std::fmt::Write;
 
 pub(super) fn fill(n: &Subtree) -> Option<&'static str> {

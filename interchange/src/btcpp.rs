@@ -14,11 +14,11 @@
 //!   on(bottle, counter)`), so an import gives back the same tree.
 //! - `<TreeNodesModel>` declares every leaf type with its ports.
 
-use super::name_of;
-use crate::domain::Domain;
-use crate::symbols::ObjId;
-use crate::tree::{DelegationId, ExpandedBy, NodeId, NodeKind, NodeTag, Subtree};
-use crate::{Atom, GroundAction, Literal, RobotIdx};
+use crate::name_of;
+use hbt_protocol::Domain;
+use hbt_protocol::ObjId;
+use hbt_protocol::tree::{DelegationId, ExpandedBy, NodeId, NodeKind, NodeTag, Subtree};
+use hbt_protocol::{Atom, GroundAction, Literal, RobotIdx};
 use std::collections::BTreeMap;
 use std::fmt::Write;
 

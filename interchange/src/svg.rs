@@ -3,10 +3,10 @@
 //! local extension, delegated extension) as in the DOT export. Needs no
 //! layout tool: `hbt run --export/--record` writes one per robot.
 
-use super::graph::fill;
-use crate::domain::Domain;
-use crate::render::node_label;
-use crate::tree::Subtree;
+use crate::graph::fill;
+use hbt_protocol::Domain;
+use hbt_protocol::render::node_label;
+use hbt_protocol::tree::Subtree;
 use std::fmt::Write;
 
 const ROW: usize = 20;

@@ -9,8 +9,8 @@ pub use btcpp::{XmlError, from_btcpp_xml, to_btcpp_xml};
 pub use graph::{to_dot, to_mermaid};
 pub use svg::to_svg;
 
-use crate::domain::Domain;
-use crate::tree::{ExpandedBy, NodeTag, Subtree};
+use hbt_protocol::Domain;
+use hbt_protocol::tree::{ExpandedBy, NodeTag, Subtree};
 
 /// A node's id and provenance as one `name` attribute / label:
 /// `r0.5`, `a3 goal`, `r0.7 local: on(bottle, counter)`,
