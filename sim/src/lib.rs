@@ -2,10 +2,12 @@
 //! durations, per-robot observation, the lock-step clock, seeded randomization
 //! and scripted disturbances.
 
+mod node;
 mod observation;
 mod rng;
 mod world;
 
+pub use node::{STALL_NOTE, SimNode, SimNodeConfig, SimOutcome, SimOutput};
 pub use observation::visible_objects;
 pub use rng::SplitMix64;
 pub use world::{Sim, SimEvent};

@@ -1,0 +1,344 @@
+//! The sim's node without processes: the lock-step tick, the roll call
+//! (robots that go are waited for, lost, joined again), the end rule, the
+//! timeouts and the messages it refuses. Time is given, never slept.
+
+use hbt_protocol::keys::Keys;
+use hbt_protocol::load::{LoadOptions, load_scenario_text};
+use hbt_protocol::message::{ActionCommand, ActionHandle, AlexDone, Commands, Message, Roster};
+use hbt_protocol::{GroundAction, RobotIdx, Scenario};
+use hbt_sim::{SimNode, SimNodeConfig, SimOutput};
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+const KIND: &str = r#"
+kind = "walker"
+types = ["robot", "place"]
+predicates = ["at(robot, place)"]
+
+[[action]]
+name = "Walk"
+params = ["?from - place", "?to - place"]
+pre = ["at(?self, ?from)"]
+add = ["at(?self, ?to)"]
+del = ["at(?self, ?from)"]
+"#;
+
+const SCN: &str = r#"
+name = "walk"
+objects = ["table sofa - place"]
+init = ["at(a, table)", "at(b, sofa)"]
+goal = ["at(a, sofa)"]
+[[robot]]
+name = "a"
+kind = "walker"
+[[robot]]
+name = "b"
+kind = "walker"
+"#;
+
+const TIMEOUT: Duration = Duration::from_secs(10);
+const GRACE: Duration = Duration::from_secs(3);
+
+fn scenario() -> Arc<Scenario> {
+    Arc::new(
+        load_scenario_text(
+            "walk.toml".into(),
+            SCN.into(),
+            LoadOptions {
+                builtin_kinds: &[("walker", KIND)],
+            },
+        )
+        .unwrap(),
+    )
+}
+
+fn keys() -> Keys {
+    Keys::new("m").unwrap()
+}
+
+fn node(t0: Instant) -> SimNode {
+    let cfg = SimNodeConfig {
+        max_ticks: 5,
+        free_running: None,
+        pace: Duration::ZERO,
+        timeout: TIMEOUT,
+        grace: GRACE,
+    };
+    let mut n = SimNode::new(scenario(), 0, keys(), cfg, t0);
+    n.start(t0);
+    n
+}
+
+/// The messages the node gave since the last call, as (key, message).
+fn sent(n: &mut SimNode) -> Vec<(String, Message)> {
+    let mut out = Vec::new();
+    while let Some(o) = n.poll_output() {
+        if let SimOutput::Send { key, msg } = o {
+            out.push((key, msg));
+        }
+    }
+    out
+}
+
+fn done(tick: Option<u64>) -> Message {
+    Message::AlexDone(AlexDone {
+        tick,
+        failure: None,
+        halts: vec![],
+        protect: vec![],
+    })
+}
+
+/// Robot `robot` (a = 0, b = 1) does nothing at `tick`.
+fn idle(n: &mut SimNode, robot: u16, tick: u64, at: Instant) {
+    let key = keys().robot(["a", "b"][robot as usize], "cmd");
+    n.handle_message(&key, &cmds(robot, tick, false, vec![]), at)
+        .unwrap();
+}
+
+/// Alex has answered `tick` (`None`: task initialization).
+fn answered(n: &mut SimNode, tick: Option<u64>, at: Instant) {
+    n.handle_message(&keys().alex("done"), &done(tick), at).unwrap();
+}
+
+fn cmds(robot: u16, tick: u64, after_patch: bool, cmds: Vec<ActionCommand>) -> Message {
+    Message::Commands(Commands {
+        robot: RobotIdx(robot),
+        tick,
+        after_patch,
+        cmds,
+    })
+}
+
+fn walk(s: &Scenario) -> ActionCommand {
+    let d = &s.domain;
+    ActionCommand::Start {
+        robot: RobotIdx(0),
+        handle: ActionHandle(1),
+        action: GroundAction {
+            robot: RobotIdx(0),
+            schema: 0,
+            args: vec![
+                d.object("a").unwrap(),
+                d.object("table").unwrap(),
+                d.object("sofa").unwrap(),
+            ],
+        },
+    }
+}
+
+fn roster_of(out: &[(String, Message)]) -> Option<Roster> {
+    out.iter().find_map(|(_, m)| match m {
+        Message::Roster(r) => Some(r.clone()),
+        _ => None,
+    })
+}
+
+fn ticked(out: &[(String, Message)]) -> Vec<String> {
+    out.iter()
+        .filter(|(_, m)| matches!(m, Message::Tick(_)))
+        .map(|(k, _)| k.clone())
+        .collect()
+}
+
+#[test]
+fn a_lockstep_tick_waits_for_every_robot_and_alex_then_the_goal_ends_it() {
+    let t0 = Instant::now();
+    let k = keys();
+    let mut n = node(t0);
+    let joins = sent(&mut n);
+    assert_eq!(joins.len(), 2, "a join per robot: {joins:?}");
+    assert!(joins.iter().all(|(_, m)| matches!(m, Message::Join(_))));
+    answered(&mut n, None, t0);
+    let out = sent(&mut n);
+    assert_eq!(roster_of(&out).unwrap().absent, vec![]);
+    assert_eq!(ticked(&out), vec![k.robot("a", "tick"), k.robot("b", "tick")]);
+
+    let s = scenario();
+    n.handle_message(&k.robot("a", "cmd"), &cmds(0, 0, false, vec![walk(&s)]), t0)
+        .unwrap();
+    answered(&mut n, Some(0), t0);
+    assert_eq!(n.sim().tick(), 0, "b's commands are not in yet");
+    idle(&mut n, 1, 0, t0);
+    // The walk lasts one tick: the goal holds when tick 1 begins.
+    let o = n.outcome().expect("the goal ends the mission");
+    assert!(o.success && o.error.is_none(), "{o:?}");
+    assert_eq!(o.reason, "every goal condition holds after 1 ticks");
+    let end = n.end_message().unwrap();
+    assert_eq!((end.ticks, end.actions), (1, 1));
+    assert_eq!(n.poll_timeout(), None, "an ended node waits for nothing");
+}
+
+#[test]
+fn the_tick_bound_ends_a_mission_whose_goal_never_holds() {
+    let t0 = Instant::now();
+    let mut n = node(t0);
+    answered(&mut n, None, t0);
+    for tick in 0..5 {
+        idle(&mut n, 0, tick, t0);
+        idle(&mut n, 1, tick, t0);
+        answered(&mut n, Some(tick), t0);
+    }
+    let o = n.outcome().unwrap();
+    assert!(!o.success && o.error.is_none());
+    assert_eq!(o.reason, "the tick bound (5) was reached before the goal held");
+}
+
+#[test]
+fn messages_out_of_place_are_refused_with_the_reason() {
+    let t0 = Instant::now();
+    let k = keys();
+    let mut n = node(t0);
+    let early = n.handle_message(&k.robot("a", "cmd"), &cmds(0, 0, false, vec![]), t0);
+    assert_eq!(
+        early.unwrap_err(),
+        "not expected by the sim before the first tick"
+    );
+    answered(&mut n, None, t0);
+    let stale = n.handle_message(&k.robot("a", "cmd"), &cmds(0, 7, false, vec![]), t0);
+    assert_eq!(stale.unwrap_err(), "not expected by the sim at tick 0");
+    let forged = n.handle_message(&k.robot("b", "cmd"), &cmds(0, 0, false, vec![]), t0);
+    assert!(forged.is_err(), "a's commands on b's key are refused");
+    idle(&mut n, 0, 0, t0);
+    let again = n.handle_message(&k.robot("a", "cmd"), &cmds(0, 0, false, vec![]), t0);
+    assert_eq!(again.unwrap_err(), "a second command batch for this tick");
+    answered(&mut n, Some(0), t0);
+    let twice = n.handle_message(&k.alex("done"), &done(Some(0)), t0);
+    assert_eq!(twice.unwrap_err(), "a second answer from Alex for this tick");
+    assert_eq!(n.sim().tick(), 0, "nothing refused counted for the tick");
+}
+
+#[test]
+fn the_clock_waits_for_the_halts_alex_announced() {
+    let t0 = Instant::now();
+    let k = keys();
+    let mut n = node(t0);
+    answered(&mut n, None, t0);
+    idle(&mut n, 0, 0, t0);
+    idle(&mut n, 1, 0, t0);
+    let with_halt = Message::AlexDone(AlexDone {
+        tick: Some(0),
+        failure: None,
+        halts: vec![(RobotIdx(0), 1)],
+        protect: vec![],
+    });
+    n.handle_message(&k.alex("done"), &with_halt, t0).unwrap();
+    assert_eq!(n.sim().tick(), 0, "a's commands after the patch are awaited");
+    let s = scenario();
+    n.handle_message(&k.robot("a", "cmd"), &cmds(0, 0, true, vec![walk(&s)]), t0)
+        .unwrap();
+    assert_eq!(n.sim().tick(), 1);
+    assert!(
+        n.outcome().unwrap().success,
+        "the walk a started after the patch is done"
+    );
+}
+
+#[test]
+fn a_silent_process_ends_the_mission_after_the_timeout_naming_its_key() {
+    let t0 = Instant::now();
+    let k = keys();
+    let mut n = node(t0);
+    answered(&mut n, None, t0);
+    idle(&mut n, 0, 0, t0);
+    let mut notes = 0;
+    for _ in 0..20 {
+        let Some(at) = n.poll_timeout() else { break };
+        n.handle_timeout(at);
+        while let Some(o) = n.poll_output() {
+            if let SimOutput::Log(l) = o
+                && l.contains("the clock has waited")
+            {
+                notes += 1;
+            }
+        }
+    }
+    let o = n.outcome().expect("the timeout ends the mission");
+    let why = o.error.as_deref().unwrap();
+    assert_eq!(
+        why,
+        format!(
+            "timed out waiting for tick 0: nothing yet on {}, {}",
+            k.robot("b", "cmd"),
+            k.alex("done")
+        )
+    );
+    assert!(o.reason.starts_with("the sim stopped the mission: "));
+    assert_eq!(notes, 9, "a note each second of the 10 s wait");
+}
+
+#[test]
+fn alex_is_waited_for_until_init_times_out() {
+    let t0 = Instant::now();
+    let mut n = node(t0);
+    sent(&mut n);
+    assert_eq!(n.poll_timeout(), Some(t0 + TIMEOUT));
+    n.handle_timeout(t0 + TIMEOUT);
+    let why = n.outcome().unwrap().error.clone().unwrap();
+    assert_eq!(
+        why,
+        format!("timed out waiting for Alex's answer on {}", keys().alex("done"))
+    );
+}
+
+#[test]
+fn a_robot_that_goes_is_waited_for_then_lost_and_one_that_comes_back_joins_again() {
+    let t0 = Instant::now();
+    let k = keys();
+    let mut n = node(t0);
+    answered(&mut n, None, t0);
+    sent(&mut n);
+    // b goes during tick 0: Alex is told at once, and the tick no longer
+    // waits for b's commands.
+    n.handle_presence(&k.alive_robot("b"), false, t0);
+    let out = sent(&mut n);
+    assert_eq!(roster_of(&out).unwrap().absent, vec![RobotIdx(1)]);
+    idle(&mut n, 0, 0, t0);
+    answered(&mut n, Some(0), t0);
+    // Tick 1 waits at its start, the clock stopped, for b's grace period.
+    assert_eq!(n.sim().tick(), 1);
+    let out = sent(&mut n);
+    assert!(ticked(&out).is_empty(), "no tick while b is awaited: {out:?}");
+    assert_eq!(n.poll_timeout(), Some(t0 + GRACE));
+    n.handle_timeout(t0 + GRACE);
+    let out = sent(&mut n);
+    let r = roster_of(&out).unwrap();
+    assert_eq!((r.absent, r.lost), (vec![RobotIdx(1)], vec![RobotIdx(1)]));
+    assert_eq!(ticked(&out), vec![k.robot("a", "tick")], "only a is ticked");
+    // b comes back: it joins again (a new epoch) at the next tick.
+    let t1 = t0 + GRACE;
+    n.handle_presence(&k.alive_robot("b"), true, t1);
+    idle(&mut n, 0, 1, t1);
+    answered(&mut n, Some(1), t1);
+    let out = sent(&mut n);
+    let join = out.iter().find_map(|(key, m)| match m {
+        Message::Join(j) if *key == k.robot("b", "tick") => Some(j.clone()),
+        _ => None,
+    });
+    assert_eq!(join.expect("b joins again").epoch, 1);
+    assert_eq!(roster_of(&out).unwrap().absent, vec![]);
+    assert_eq!(ticked(&out).len(), 2);
+}
+
+#[test]
+fn alex_gone_shortens_the_wait_to_the_grace_period() {
+    let t0 = Instant::now();
+    let k = keys();
+    let mut n = node(t0);
+    answered(&mut n, None, t0);
+    n.handle_presence(&k.alive("alex"), false, t0);
+    idle(&mut n, 0, 0, t0);
+    idle(&mut n, 1, 0, t0);
+    for _ in 0..10 {
+        let Some(at) = n.poll_timeout() else { break };
+        n.handle_timeout(at);
+    }
+    let why = n.outcome().unwrap().error.clone().unwrap();
+    assert_eq!(
+        why,
+        format!(
+            "tick 0: Alex has been gone for {GRACE:?} (no liveliness token); waited for {}",
+            k.alex("done")
+        )
+    );
+}
