@@ -13,6 +13,7 @@ pub mod load;
 pub mod message;
 pub mod patch;
 pub mod planning;
+pub mod presence;
 pub mod render;
 pub mod scenario;
 pub mod state;

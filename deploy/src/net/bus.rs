@@ -68,21 +68,12 @@ impl Dropped {
     }
 }
 
-/// What Alex and the robots know of the sim from its liveliness token: gone
-/// since when (after it was seen once), so that a wait ends at most the
-/// grace period after the sim went.
+/// What Alex and the robots know of the sim from its liveliness token (see
+/// [`hbt_protocol::presence::SimWatch`]), on the bus's keys and clock.
 #[derive(Debug, Default)]
-pub struct SimWatch {
-    seen: bool,
-    gone_since: Option<tokio::time::Instant>,
-}
+pub struct SimWatch(hbt_protocol::presence::SimWatch);
 
-/// A change [`SimWatch::on_presence`] saw.
-#[derive(Debug, PartialEq, Eq)]
-pub enum SimChange {
-    Went,
-    Back,
-}
+pub use hbt_protocol::presence::SimChange;
 
 impl SimWatch {
     /// Takes one liveliness change; says whether the sim went or came back.
@@ -91,34 +82,21 @@ impl SimWatch {
         if p.key != bus.keys.alive("sim") {
             return None;
         }
-        if p.up {
-            self.seen = true;
-            self.gone_since.take().map(|_| SimChange::Back)
-        } else if self.seen && self.gone_since.is_none() {
-            println!(
-                "{role}: the sim's liveliness token is gone; waiting up to {:?} for it",
-                bus.grace
-            );
-            self.gone_since = Some(tokio::time::Instant::now());
-            Some(SimChange::Went)
-        } else {
-            None
+        let change = self.0.on_presence(p.up, std::time::Instant::now());
+        if change == Some(SimChange::Went) {
+            println!("{}", hbt_protocol::presence::sim_went_line(role, bus.grace));
         }
+        change
     }
 
     /// `deadline`, or earlier: the end of the grace period if the sim is gone.
     pub fn until(&self, bus: &Bus, deadline: tokio::time::Instant) -> tokio::time::Instant {
-        self.gone_since.map_or(deadline, |t| deadline.min(t + bus.grace))
+        tokio::time::Instant::from_std(self.0.until(deadline.into_std(), bus.grace))
     }
 
     /// Why a wait that ended at [`Self::until`] failed, if the sim is gone.
     pub fn gone(&self, bus: &Bus) -> Option<String> {
-        self.gone_since.map(|_| {
-            format!(
-                "the sim has been gone for {:?} (its liveliness token went: the sim died or the link to it broke)",
-                bus.grace
-            )
-        })
+        self.0.gone(bus.grace)
     }
 }
 

@@ -1,0 +1,364 @@
+//! A robot as a node of the mission: the agent role plus what a robot's
+//! process must know of the others, without I/O (the quinn-proto pattern).
+//! The driver feeds it messages with their keys, liveliness changes and the
+//! time, and carries out what it gives back; `hbt agent` is a pump over it.
+//!
+//! What the node adds to [`Agent`]: a join of an epoch already joined and a
+//! tick already done are refused (replays and duplicates); a join is answered
+//! only after Alex's copy of the tree is in (a restarted robot resumes from
+//! it); when Alex comes back, the robot asks again for the help it asked for
+//! and sends its last message again (a restarted Alex may have missed it);
+//! when the sim announces the end, the final tree goes out with the times of
+//! the robot's decisions; a silent stretch of three timeouts, or the sim gone
+//! past the grace period, ends the robot with the reason.
+
+use crate::adapter::{RobotAdapter, SimCommands};
+use crate::agent::Agent;
+use hbt_protocol::keys::Keys;
+use hbt_protocol::message::{Commands, FinalTree, Join, Message, TickReport, TreeState};
+use hbt_protocol::planning::Planner;
+use hbt_protocol::presence::{SimChange, SimWatch, sim_went_line};
+use hbt_protocol::{Domain, RobotIdx};
+use std::collections::VecDeque;
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+/// What the node asks its driver to do.
+#[derive(Clone, Debug, PartialEq)]
+pub enum AgentOutput {
+    /// Publish `msg` on `key` (commands to the sim, reports and acks to Alex,
+    /// the final tree).
+    Send { key: String, msg: Message },
+    /// Ask Alex for this robot's tree on `key` and hand the answer to
+    /// [`AgentNode::tree_fetched`] before anything else.
+    FetchTree { key: String },
+    /// What the robot did in a tick or in the pass after a patch.
+    Report(Box<TickReport>),
+    /// A patch the robot refused.
+    PatchRefused { tick: u64, error: String },
+    /// A line for the operator.
+    Log(String),
+}
+
+/// How long a robot waits for the others.
+#[derive(Clone, Copy, Debug)]
+pub struct AgentNodeConfig {
+    /// The longest wait for another process.
+    pub timeout: Duration,
+    /// How long the sim may be gone before the robot gives up.
+    pub grace: Duration,
+}
+
+/// One robot's node.
+pub struct AgentNode<A: RobotAdapter + SimCommands> {
+    robot: RobotIdx,
+    name: String,
+    domain: Arc<Domain>,
+    keys: Keys,
+    cfg: AgentNodeConfig,
+    /// The adapter until the first join makes the agent.
+    adapter: Option<A>,
+    agent: Option<Agent<A>>,
+    tick: u64,
+    /// The last tick done and the epoch joined: an older or equal one again
+    /// is a replay (or a duplicate) and refused.
+    last_tick: Option<u64>,
+    epoch: Option<u32>,
+    /// The robot's join, waiting for Alex's tree.
+    joining: Option<Join>,
+    /// What Alex last had from this robot: sent again when Alex comes back.
+    last_join: Option<Message>,
+    last_report: Option<Message>,
+    alex_gone: bool,
+    sim: SimWatch,
+    /// The sim waits up to the timeout for each process, so a silent
+    /// stretch of three timeouts means the sim itself is gone.
+    deadline: Instant,
+    /// Decision times (ticks with failures), sent with the final tree.
+    decisions_us: Vec<u32>,
+    finished: bool,
+    out: VecDeque<AgentOutput>,
+}
+
+/// Why the node stopped.
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+pub enum AgentNodeError {
+    #[error("no robot `{name}` in the scenario (robots: {robots})")]
+    NoSuchRobot { name: String, robots: String },
+    #[error("planning for {robot}: {error}")]
+    Planner { robot: String, error: String },
+    #[error("Alex's tree for {robot} does not load: {error}")]
+    BadTree { robot: String, error: String },
+    #[error("{0}")]
+    Silence(String),
+}
+
+impl<A: RobotAdapter + SimCommands> AgentNode<A> {
+    /// The node of robot `name`, acting through `adapter`.
+    pub fn new(
+        domain: Arc<Domain>,
+        name: &str,
+        adapter: A,
+        keys: Keys,
+        cfg: AgentNodeConfig,
+        now: Instant,
+    ) -> Result<AgentNode<A>, AgentNodeError> {
+        let robot = domain.robot(name).ok_or_else(|| AgentNodeError::NoSuchRobot {
+            name: name.to_string(),
+            robots: domain
+                .robots
+                .iter()
+                .map(|r| r.name.as_str())
+                .collect::<Vec<_>>()
+                .join(", "),
+        })?;
+        Ok(AgentNode {
+            robot,
+            name: name.to_string(),
+            domain,
+            keys,
+            cfg,
+            adapter: Some(adapter),
+            agent: None,
+            tick: 0,
+            last_tick: None,
+            epoch: None,
+            joining: None,
+            last_join: None,
+            last_report: None,
+            alex_gone: false,
+            sim: SimWatch::default(),
+            deadline: now + cfg.timeout * 3,
+            decisions_us: Vec::new(),
+            finished: false,
+            out: VecDeque::new(),
+        })
+    }
+
+    pub fn robot(&self) -> RobotIdx {
+        self.robot
+    }
+
+    /// The agent, once the first join made it.
+    pub fn agent(&self) -> Option<&Agent<A>> {
+        self.agent.as_ref()
+    }
+
+    /// The sim announced the end and the final tree is out.
+    pub fn finished(&self) -> bool {
+        self.finished
+    }
+
+    /// The next thing the driver must do, in order.
+    pub fn poll_output(&mut self) -> Option<AgentOutput> {
+        self.out.pop_front()
+    }
+
+    /// When the node next needs [`AgentNode::handle_timeout`].
+    pub fn poll_timeout(&self) -> Instant {
+        self.sim.until(self.deadline, self.cfg.grace)
+    }
+
+    /// The time [`AgentNode::poll_timeout`] named has come: the sim is gone.
+    pub fn handle_timeout(&mut self, now: Instant) -> Result<(), AgentNodeError> {
+        if now < self.poll_timeout() {
+            return Ok(());
+        }
+        Err(AgentNodeError::Silence(
+            self.sim.gone(self.cfg.grace).unwrap_or_else(|| {
+                format!(
+                    "timed out waiting for the sim on {} (is `hbt sim` running?)",
+                    self.key("tick")
+                )
+            }),
+        ))
+    }
+
+    /// A liveliness token appeared (`up`) or went on `key`.
+    pub fn handle_presence(&mut self, key: &str, up: bool, now: Instant) {
+        if key == self.keys.alive("sim") {
+            match self.sim.on_presence(up, now) {
+                Some(SimChange::Back) => self.log(format!("{}: the sim is back", self.name)),
+                Some(SimChange::Went) => self.log(sim_went_line(&self.name, self.cfg.grace)),
+                None => {}
+            }
+        } else if key == self.keys.alive("alex") {
+            if !up {
+                self.alex_gone = true;
+            } else if std::mem::take(&mut self.alex_gone) {
+                // The last report, or the join before the first one (a
+                // join's observation is stale after that).
+                if let Some(a) = self.agent.as_mut() {
+                    a.ask_again_for_help();
+                }
+                if let Some(m) = self.last_report.clone().or(self.last_join.clone()) {
+                    self.log(format!(
+                        "{}: Alex is back: sending it our last message again",
+                        self.name
+                    ));
+                    self.send(self.key("report"), m);
+                }
+            }
+        }
+    }
+
+    /// A message that came on `key`. `Ok(Err(reason))`: it has no place here
+    /// (the driver logs, counts and drops it); `Err`: the robot cannot go on.
+    pub fn handle_message(
+        &mut self,
+        key: &str,
+        msg: &Message,
+        now: Instant,
+    ) -> Result<Result<(), &'static str>, AgentNodeError> {
+        self.deadline = now + self.cfg.timeout * 3;
+        let tick_key = key == self.key("tick");
+        let robot = self.robot;
+        match msg {
+            Message::Join(j) if j.robot == robot && tick_key && self.epoch.is_none_or(|e| j.epoch > e) => {
+                self.epoch = Some(j.epoch);
+                if self.agent.is_none() {
+                    let planner = Planner::with_statics(self.domain.clone(), &j.statics).map_err(|e| {
+                        AgentNodeError::Planner {
+                            robot: self.name.clone(),
+                            error: e.to_string(),
+                        }
+                    })?;
+                    let adapter = self.adapter.take().expect("the adapter waits for the first join");
+                    self.agent = Some(Agent::new(robot, Arc::new(planner), adapter));
+                }
+                let agent = self.agent.as_mut().expect("made above");
+                self.joining = Some(agent.join(j));
+                // The tree is Alex's copy: empty the first time, as it was
+                // (with every patch sent meanwhile) after a restart.
+                self.out.push_back(AgentOutput::FetchTree {
+                    key: self.key("tree"),
+                });
+                Ok(Ok(()))
+            }
+            Message::Tick(t)
+                if t.observation.robot == robot
+                    && tick_key
+                    && self.agent.is_some()
+                    && self.last_tick.is_none_or(|l| t.tick > l) =>
+            {
+                let agent = self.agent.as_mut().expect("checked above");
+                self.tick = t.tick;
+                self.last_tick = Some(t.tick);
+                let t0 = Instant::now();
+                let rep = agent.on_tick(t);
+                if !rep.failures.is_empty() {
+                    self.decisions_us.push(micros(t0.elapsed()));
+                }
+                let batch = Commands {
+                    robot,
+                    tick: t.tick,
+                    after_patch: false,
+                    cmds: agent.adapter_mut().take_commands(),
+                };
+                self.out.push_back(AgentOutput::Report(Box::new(rep.clone())));
+                self.send(self.key("cmd"), Message::Commands(batch));
+                let rep = Message::Report(rep);
+                self.send(self.key("report"), rep.clone());
+                self.last_report = Some(rep);
+                Ok(Ok(()))
+            }
+            Message::Patch(p)
+                if p.robot == robot
+                    && self.keys.robot_of(key) == Some(self.name.as_str())
+                    && self.agent.is_some() =>
+            {
+                let agent = self.agent.as_mut().expect("checked above");
+                let duplicates = agent.duplicate_patches();
+                let ack = agent.on_patch(p);
+                let again = agent.duplicate_patches() > duplicates;
+                let cmds = agent.adapter_mut().take_commands();
+                if !again && let Some(pass) = &ack.pass {
+                    self.out.push_back(AgentOutput::Report(pass.clone()));
+                }
+                if again {
+                    self.log(format!(
+                        "{}: patch {} came again: acknowledged, not applied twice",
+                        self.name, p.patch.id
+                    ));
+                }
+                if let Err(e) = &ack.result {
+                    self.out.push_back(AgentOutput::PatchRefused {
+                        tick: self.tick,
+                        error: e.to_string(),
+                    });
+                }
+                if !cmds.is_empty() {
+                    let batch = Commands {
+                        robot,
+                        tick: self.tick,
+                        after_patch: true,
+                        cmds,
+                    };
+                    self.send(self.key("cmd"), Message::Commands(batch));
+                }
+                self.send(self.key("ack"), Message::Ack(ack));
+                Ok(Ok(()))
+            }
+            Message::End(_) if key == self.keys.sim_end() => {
+                if let Some(a) = &self.agent {
+                    let fin = FinalTree {
+                        robot,
+                        version: a.tree().version(),
+                        tree: a.tree().snapshot(),
+                        decisions_us: std::mem::take(&mut self.decisions_us),
+                    };
+                    self.send(self.key("final"), Message::FinalTree(fin));
+                }
+                self.finished = true;
+                Ok(Ok(()))
+            }
+            Message::Tick(_) => Ok(Err("a tick already done (stale or a duplicate)")),
+            Message::Join(_) => Ok(Err("a join of an epoch already joined (a duplicate)")),
+            _ => Ok(Err("not expected by this agent now")),
+        }
+    }
+
+    /// Alex's copy of this robot's tree, the answer to
+    /// [`AgentOutput::FetchTree`]: the robot takes it and sends its join.
+    pub fn tree_fetched(&mut self, state: &TreeState) -> Result<(), AgentNodeError> {
+        let (Some(agent), Some(join)) = (self.agent.as_mut(), self.joining.take()) else {
+            return Ok(());
+        };
+        agent.restore(state).map_err(|e| AgentNodeError::BadTree {
+            robot: self.name.clone(),
+            error: e.to_string(),
+        })?;
+        if join.epoch > 0 {
+            let line = format!(
+                "{}: joined again (epoch {}), tree version {} from Alex ({} nodes)",
+                self.name,
+                join.epoch,
+                state.version,
+                agent.tree().len()
+            );
+            self.log(line);
+        }
+        let join = Message::Join(join);
+        self.send(self.key("report"), join.clone());
+        self.last_join = Some(join);
+        self.last_report = None;
+        Ok(())
+    }
+
+    fn key(&self, leaf: &str) -> String {
+        self.keys.robot(&self.name, leaf)
+    }
+
+    fn send(&mut self, key: String, msg: Message) {
+        self.out.push_back(AgentOutput::Send { key, msg });
+    }
+
+    fn log(&mut self, line: String) {
+        self.out.push_back(AgentOutput::Log(line));
+    }
+}
+
+/// A duration in whole microseconds, saturated.
+fn micros(d: Duration) -> u32 {
+    d.as_micros().min(u32::MAX as u128) as u32
+}
