@@ -247,7 +247,8 @@ impl<A: RobotAdapter + SimCommands> AgentNode<A> {
                 let t0 = Instant::now();
                 let rep = agent.on_tick(t);
                 if !rep.failures.is_empty() {
-                    self.decisions_us.push(micros(t0.elapsed()));
+                    self.decisions_us
+                        .push(hbt_protocol::message::micros(t0.elapsed()));
                 }
                 let batch = Commands {
                     robot,
@@ -356,9 +357,4 @@ impl<A: RobotAdapter + SimCommands> AgentNode<A> {
     fn log(&mut self, line: String) {
         self.out.push_back(AgentOutput::Log(line));
     }
-}
-
-/// A duration in whole microseconds, saturated.
-fn micros(d: Duration) -> u32 {
-    d.as_micros().min(u32::MAX as u128) as u32
 }

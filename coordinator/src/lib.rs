@@ -3,7 +3,9 @@
 
 pub mod alex;
 pub mod allocation;
+pub mod journal;
 pub mod llm;
+pub mod node;
 pub mod protection;
 pub mod reasoner;
 pub mod symbolic;

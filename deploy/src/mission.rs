@@ -863,7 +863,12 @@ pub fn emit_report(rep: &TickReport, on_event: &mut dyn FnMut(&Event)) {
 }
 
 pub fn emit_decisions(alex: &mut Alex, tick: u64, on_event: &mut dyn FnMut(&Event)) {
-    for d in alex.take_decisions() {
+    emit_decision_list(alex.take_decisions(), tick, on_event);
+}
+
+/// Alex's decisions of `tick` as events.
+pub fn emit_decision_list(decisions: Vec<Decision>, tick: u64, on_event: &mut dyn FnMut(&Event)) {
+    for d in decisions {
         let e = match d {
             Decision::Initialized { robot, goals, load } => Event::Initialized { robot, goals, load },
             Decision::Delegated {

@@ -71,10 +71,7 @@ pub struct Traffic {
     pub bytes: u64,
 }
 
-/// `d` in whole microseconds (saturating), as the wire carries decision times.
-pub fn micros(d: Duration) -> u32 {
-    u32::try_from(d.as_micros()).unwrap_or(u32::MAX)
-}
+pub use hbt_protocol::message::micros;
 
 /// This process's peak resident set size (VmHWM), where Linux tells it.
 pub fn peak_rss_mb() -> Option<f64> {

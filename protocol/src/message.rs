@@ -276,3 +276,9 @@ pub enum Message {
     Roster(Roster),
     TreeState(TreeState),
 }
+
+/// `d` in whole microseconds (saturating), as the wire carries decision
+/// times (`FinalTree::decisions_us`, `AlexSummary::decisions_us`).
+pub fn micros(d: std::time::Duration) -> u32 {
+    u32::try_from(d.as_micros()).unwrap_or(u32::MAX)
+}

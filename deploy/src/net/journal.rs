@@ -4,65 +4,17 @@
 //! coordinator and is where it was: the same trees and versions, failure
 //! queue, delegations, unacknowledged patches and ids.
 //!
-//! Decision: the journal keeps Alex's *inputs* (joins, reports, acks, losses,
-//! tree queries answered) and the reasoner's answers, not snapshots of its
-//! state. Alex is a deterministic state machine, so replaying its inputs
-//! rebuilds every part of its state exactly, with no second serialization of
-//! each internal table to keep in step with the code; and the reasoner's
-//! recorded answers make the rebuild exact even with an LLM.
+//! What the entries are and how they are replayed: `hbt_coordinator::journal`.
 //!
 //! On disk: a sequence of records, each a little-endian `u32` length and
 //! that many bytes of postcard. A record cut short by a crash mid-write can
 //! only be the last one: it is dropped (and said so) and the file truncated
 //! to the last whole record.
 
-use hbt_coordinator::Answer;
-use hbt_protocol::RobotIdx;
-use hbt_protocol::message::{AlexDone, Join, PatchAck, Roster, TickReport};
-use serde::{Deserialize, Serialize};
+pub use hbt_coordinator::journal::Entry;
 use std::fs::{File, OpenOptions};
 use std::io::{Read, Write};
 use std::path::{Path, PathBuf};
-
-/// One change of Alex's state.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub enum Entry {
-    /// The first record: which mission this journal is of.
-    Header {
-        mission: String,
-        scenario: String,
-    },
-    /// Every robot's first join; Alex initializes the task next.
-    Joins(Vec<Join>),
-    Initialized,
-    /// A robot joined again (restart or link back).
-    Rejoined(Join),
-    /// A tick's roster (its losses are handed on).
-    Roster(Roster),
-    /// A tick's reports, then Alex's end of the tick.
-    Tick {
-        tick: u64,
-        reports: Vec<TickReport>,
-    },
-    Acked(PatchAck),
-    /// Free-running: a patch refused as stale came back with the robot's
-    /// tree, and Alex took it (`Alex::resync`).
-    Resynced(PatchAck),
-    /// Free-running, after a restart: Alex probed every robot's tree
-    /// (`Alex::probe_trees`).
-    Probed,
-    /// A robot's tree query answered (its unacknowledged patches count as delivered).
-    Served(RobotIdx),
-    /// Answers the reasoner gave since the last such entry.
-    Answers(Vec<Answer>),
-    /// Alex's answer for a tick, as sent to the sim.
-    Done(AlexDone),
-    /// Every ack of a round is in, and Alex answered the calls for help
-    /// their passes made (`Alex::answer_calls`).
-    Round,
-    /// The mission is over: a new start begins a new journal.
-    Ended,
-}
 
 #[derive(Debug, thiserror::Error)]
 pub enum JournalError {
@@ -217,6 +169,7 @@ fn read_all(path: &Path) -> Result<(Vec<Entry>, u64, u64), JournalError> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use hbt_protocol::RobotIdx;
 
     #[test]
     fn entries_come_back_and_a_torn_tail_is_dropped() {

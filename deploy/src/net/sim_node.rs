@@ -7,8 +7,8 @@
 use super::bus::Bus;
 use crate::mission::{Event, emit_sim};
 use anyhow::{anyhow, bail};
+use hbt_protocol::Scenario;
 use hbt_protocol::message::{Message, MissionEnd};
-use hbt_protocol::{RobotIdx, Scenario};
 use hbt_sim::{SimNode, SimNodeConfig, SimOutput};
 use std::sync::Arc;
 use std::time::Duration;
@@ -131,11 +131,4 @@ async fn pump(
             _ = tokio::time::sleep_until(until) => node.handle_timeout(std::time::Instant::now()),
         }
     }
-}
-
-/// Whether `key` is `robot/<name>/...` of the robot the message claims.
-pub(super) fn key_robot_is(bus: &Bus, key: &str, d: &hbt_protocol::Domain, robot: RobotIdx) -> bool {
-    d.robots
-        .get(robot.index())
-        .is_some_and(|r| bus.keys.robot_of(key) == Some(r.name.as_str()))
 }
