@@ -1,0 +1,343 @@
+//! Alex's node without processes: the lock-step cycle on the café with real
+//! agents answering (joins, initialization, acks, reports, the answer to the
+//! sim), the journal written before what it covers goes out, late acks sent
+//! again and then a timeout, duplicates refused, and a node restarted from
+//! the journal that goes on where the first stopped. Time is given, never
+//! slept.
+
+use hbt::mission::Team;
+use hbt_coordinator::SymbolicReasoner;
+use hbt_coordinator::journal::Entry;
+use hbt_coordinator::node::{AlexNode, AlexNodeConfig, AlexNodeError, AlexOutput, RESEND_AFTER};
+use hbt_protocol::keys::Keys;
+use hbt_protocol::message::{AlexDone, Message, MissionEnd, PatchMsg, Roster};
+use hbt_protocol::{RobotIdx, Scenario};
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+const TIMEOUT: Duration = Duration::from_secs(10);
+
+fn keys() -> Keys {
+    Keys::new("m").unwrap()
+}
+
+/// A node and the café's world and agents around it; what the node gave.
+struct Harness {
+    node: AlexNode,
+    team: Team,
+    scn: Arc<Scenario>,
+    journal: Vec<Entry>,
+    sent: Vec<(String, Message)>,
+    /// Journal entries and sends, in the order given.
+    order: Vec<Result<Entry, Message>>,
+}
+
+impl Harness {
+    fn new(old: &[Entry], t0: Instant) -> Harness {
+        let scn = Arc::new(hbt::builtin::load("cafe").unwrap());
+        let team = Team::assemble(&scn, 0).unwrap();
+        let cfg = AlexNodeConfig {
+            free_running: false,
+            timeout: TIMEOUT,
+            grace: Duration::from_secs(3),
+        };
+        let make = Box::new(|p| Ok(Box::new(SymbolicReasoner::new(p)) as Box<dyn hbt_coordinator::Reasoner>));
+        let mut node = AlexNode::new(scn.clone(), keys(), cfg, make);
+        node.start(old, "journal", t0).unwrap();
+        let mut h = Harness {
+            node,
+            team,
+            scn,
+            journal: Vec::new(),
+            sent: Vec::new(),
+            order: Vec::new(),
+        };
+        h.drain();
+        h
+    }
+
+    fn drain(&mut self) {
+        while let Some(o) = self.node.poll_output() {
+            match o {
+                AlexOutput::Journal(e) => {
+                    self.order.push(Ok(e.clone()));
+                    self.journal.push(e);
+                }
+                AlexOutput::Send { key, msg } => {
+                    self.order.push(Err(msg.clone()));
+                    self.sent.push((key, msg));
+                }
+                AlexOutput::Decisions { .. } | AlexOutput::Log(_) => {}
+            }
+        }
+    }
+
+    fn give(&mut self, key: &str, msg: &Message, now: Instant) -> Result<(), &'static str> {
+        let r = self.node.handle_message(key, msg, now).unwrap();
+        self.drain();
+        r
+    }
+
+    fn name(&self, r: RobotIdx) -> String {
+        self.scn.domain.robots[r.index()].name.clone()
+    }
+
+    /// Every robot joins.
+    fn join_all(&mut self, now: Instant) {
+        for r in 0..self.scn.domain.robots.len() as u16 {
+            let j = self.team.agents[r as usize].join(&self.team.sim.join_msg(RobotIdx(r)));
+            let key = keys().robot(&self.name(RobotIdx(r)), "report");
+            self.give(&key, &Message::Join(j), now).unwrap();
+        }
+    }
+
+    /// The patches sent since `from`.
+    fn patches_since(&self, from: usize) -> Vec<PatchMsg> {
+        self.sent[from..]
+            .iter()
+            .filter_map(|(_, m)| match m {
+                Message::Patch(p) => Some(p.clone()),
+                _ => None,
+            })
+            .collect()
+    }
+
+    /// The agents apply `patches` and acknowledge them.
+    fn ack(&mut self, patches: &[PatchMsg], now: Instant) {
+        for p in patches {
+            let ack = self.team.agents[p.robot.index()].on_patch(p);
+            let key = keys().robot(&self.name(p.robot), "ack");
+            self.give(&key, &Message::Ack(ack), now).unwrap();
+        }
+    }
+
+    fn answers(&self) -> Vec<AlexDone> {
+        self.sent
+            .iter()
+            .filter_map(|(k, m)| match m {
+                Message::AlexDone(d) if *k == keys().alex("done") => Some(d.clone()),
+                _ => None,
+            })
+            .collect()
+    }
+
+    /// Tick `tick`: the roster, then every robot's report.
+    fn tick(&mut self, tick: u64, now: Instant) {
+        let roster = Roster {
+            tick,
+            absent: vec![],
+            lost: vec![],
+        };
+        self.give(&keys().sim_roster(), &Message::Roster(roster), now)
+            .unwrap();
+        for r in 0..self.scn.domain.robots.len() as u16 {
+            let msg = self.team.sim.tick_msg(RobotIdx(r));
+            let rep = self.team.agents[r as usize].on_tick(&msg);
+            let key = keys().robot(&self.name(RobotIdx(r)), "report");
+            self.give(&key, &Message::Report(rep), now).unwrap();
+        }
+    }
+}
+
+#[test]
+fn initialization_is_answered_once_every_patch_is_acknowledged_and_journaled_first() {
+    let t0 = Instant::now();
+    let mut h = Harness::new(&[], t0);
+    assert!(h.sent.is_empty(), "nothing before the joins");
+    h.join_all(t0);
+    assert!(matches!(h.journal[..2], [Entry::Joins(_), Entry::Initialized]));
+    let patches = h.patches_since(0);
+    assert!(!patches.is_empty(), "the café's goals go out as patches");
+    assert!(h.answers().is_empty(), "the acks are awaited");
+    h.ack(&patches, t0);
+    let answers = h.answers();
+    assert_eq!(answers.len(), 1);
+    assert_eq!(answers[0].tick, None);
+    assert_eq!(
+        h.journal.last(),
+        Some(&Entry::Done(answers[0].clone())),
+        "the answer is journaled"
+    );
+    // Write-ahead: the answer's journal entry comes right before the answer.
+    let at = h
+        .order
+        .iter()
+        .position(|o| matches!(o, Err(Message::AlexDone(_))))
+        .unwrap();
+    assert_eq!(h.order[at - 1], Ok(Entry::Done(answers[0].clone())));
+    // And every ack taken is journaled before the answer it led to.
+    let acked = h.order[..at]
+        .iter()
+        .filter(|o| matches!(o, Ok(Entry::Acked(_))))
+        .count();
+    assert_eq!(acked, patches.len());
+
+    h.tick(0, t0);
+    assert!(
+        matches!(h.journal.iter().rev().find(|e| matches!(e, Entry::Tick { .. })), Some(Entry::Tick { tick: 0, reports }) if reports.len() == 2),
+        "the tick and both reports are journaled"
+    );
+}
+
+#[test]
+fn late_acks_are_sent_again_and_a_silent_robot_times_out_naming_its_key() {
+    let t0 = Instant::now();
+    let mut h = Harness::new(&[], t0);
+    h.join_all(t0);
+    let first = h.patches_since(0);
+    let sent = h.sent.len();
+    assert_eq!(h.node.poll_timeout(), Some(t0 + RESEND_AFTER));
+    h.node.handle_timeout(t0 + RESEND_AFTER).unwrap();
+    h.drain();
+    assert_eq!(h.patches_since(sent), first, "every unacknowledged patch again");
+    let mut resends = 1;
+    let mut err = None;
+    for _ in 0..100 {
+        let at = h.node.poll_timeout().unwrap();
+        match h.node.handle_timeout(at) {
+            Ok(()) => resends += 1,
+            Err(e) => {
+                err = Some(e);
+                break;
+            }
+        }
+        h.drain();
+    }
+    assert_eq!(resends, 19, "every 500 ms of the 10 s timeout");
+    let AlexNodeError::Silence(why) = err.expect("the timeout") else {
+        panic!("not a timeout")
+    };
+    let awaited: Vec<String> = first
+        .iter()
+        .map(|p| keys().robot(&h.name(p.robot), "ack"))
+        .collect();
+    assert_eq!(
+        why,
+        format!("timed out waiting for acks on {}", awaited.join(", "))
+    );
+}
+
+#[test]
+fn duplicates_and_stale_messages_are_refused() {
+    let t0 = Instant::now();
+    let mut h = Harness::new(&[], t0);
+    h.join_all(t0);
+    let j = h.team.agents[0].join(&h.team.sim.join_msg(RobotIdx(0)));
+    let arm = keys().robot("arm", "report");
+    assert_eq!(
+        h.give(&arm, &Message::Join(j), t0),
+        Err("not expected by Alex while it waits for acks"),
+        "a join of an epoch already joined"
+    );
+    let patches = h.patches_since(0);
+    h.ack(&patches, t0);
+    let ack = h.team.agents[0].on_patch(&patches[0]);
+    let key = keys().robot(&h.name(patches[0].robot), "ack");
+    // The node now collects tick 0's reports: an ack has no place there.
+    assert!(h.give(&key, &Message::Ack(ack), t0).is_err());
+    let before = h.sent.len();
+    h.tick(0, t0);
+    let answered = h.patches_since(before);
+    h.ack(&answered, t0);
+    assert!(h.answers().iter().any(|d| d.tick == Some(0)), "tick 0 answered");
+    let roster = Roster {
+        tick: 0,
+        absent: vec![],
+        lost: vec![],
+    };
+    let again = h.give(&keys().sim_roster(), &Message::Roster(roster), t0);
+    assert_eq!(
+        again,
+        Err("not expected by Alex while it collects reports"),
+        "a roster of a tick answered"
+    );
+    let msg = h.team.sim.tick_msg(RobotIdx(0));
+    let rep = h.team.agents[0].on_tick(&msg);
+    assert_eq!(
+        h.give(&arm, &Message::Report(rep), t0),
+        Err("a report for a tick already answered (stale)")
+    );
+}
+
+#[test]
+fn a_restarted_node_replays_the_journal_and_sends_again_what_was_not_acknowledged() {
+    let t0 = Instant::now();
+    let mut h = Harness::new(&[], t0);
+    h.join_all(t0);
+    let patches = h.patches_since(0);
+    // Alex dies before any ack: a new life from the journal sends the same
+    // patches again, with the same ids, and waits for their acks.
+    let old = h.journal.clone();
+    let mut again = Harness::new(&old, t0);
+    let resent = again.patches_since(0);
+    assert_eq!(
+        resent.iter().map(|p| p.patch.id).collect::<Vec<_>>(),
+        patches.iter().map(|p| p.patch.id).collect::<Vec<_>>()
+    );
+    again.ack(&resent, t0);
+    assert_eq!(
+        again.answers().len(),
+        1,
+        "initialization answered in the new life"
+    );
+
+    // Past an answer: the new life gives the same answer again.
+    let old = again.journal.iter().cloned().fold(old, |mut v, e| {
+        v.push(e);
+        v
+    });
+    let third = Harness::new(&old, t0);
+    assert_eq!(third.answers(), again.answers());
+}
+
+#[test]
+fn a_robot_the_roster_calls_absent_is_not_waited_for() {
+    let t0 = Instant::now();
+    let mut h = Harness::new(&[], t0);
+    h.join_all(t0);
+    let patches = h.patches_since(0);
+    h.ack(&patches, t0);
+    let roster = Roster {
+        tick: 0,
+        absent: vec![RobotIdx(1)],
+        lost: vec![],
+    };
+    h.give(&keys().sim_roster(), &Message::Roster(roster), t0)
+        .unwrap();
+    let msg = h.team.sim.tick_msg(RobotIdx(0));
+    let rep = h.team.agents[0].on_tick(&msg);
+    h.give(&keys().robot("arm", "report"), &Message::Report(rep), t0)
+        .unwrap();
+    assert!(
+        matches!(h.journal.iter().rev().find(|e| matches!(e, Entry::Tick { .. })), Some(Entry::Tick { tick: 0, reports }) if reports.len() == 1)
+    );
+}
+
+#[test]
+fn the_end_sends_the_summary() {
+    let t0 = Instant::now();
+    let mut h = Harness::new(&[], t0);
+    h.join_all(t0);
+    let patches = h.patches_since(0);
+    h.ack(&patches, t0);
+    let end = MissionEnd {
+        success: true,
+        reason: "done".into(),
+        ticks: 1,
+        actions: 0,
+        actions_failed: 0,
+        completed: vec![],
+    };
+    h.give(&keys().sim_end(), &Message::End(end), t0).unwrap();
+    assert!(h.node.finished());
+    assert_eq!(h.journal.last(), Some(&Entry::Ended));
+    let summary = h.sent.iter().find_map(|(k, m)| match m {
+        Message::AlexSummary(s) if *k == keys().alex("summary") => Some(s.clone()),
+        _ => None,
+    });
+    assert_eq!(
+        summary.expect("a summary").decisions_us.len(),
+        1,
+        "initialization, timed"
+    );
+}
