@@ -47,6 +47,8 @@ pub struct AgentNodeConfig {
     pub timeout: Duration,
     /// How long the sim may be gone before the robot gives up.
     pub grace: Duration,
+    /// Record which nodes each tick visits (`Agent::last_trace`), for records.
+    pub trace: bool,
 }
 
 /// One robot's node.
@@ -58,6 +60,8 @@ pub struct AgentNode<A: RobotAdapter + SimCommands> {
     cfg: AgentNodeConfig,
     /// The adapter until the first join makes the agent.
     adapter: Option<A>,
+    /// A planner to use instead of one made from the join's facts.
+    planner: Option<Arc<Planner>>,
     agent: Option<Agent<A>>,
     tick: u64,
     /// The last tick done and the epoch joined: an older or equal one again
@@ -119,6 +123,7 @@ impl<A: RobotAdapter + SimCommands> AgentNode<A> {
             keys,
             cfg,
             adapter: Some(adapter),
+            planner: None,
             agent: None,
             tick: 0,
             last_tick: None,
@@ -133,6 +138,13 @@ impl<A: RobotAdapter + SimCommands> AgentNode<A> {
             finished: false,
             out: VecDeque::new(),
         })
+    }
+
+    /// Uses `planner` rather than one made from the join's facts: in one
+    /// process the team shares one planner and its caches. It must be over
+    /// the facts the sim's join carries.
+    pub fn share_planner(&mut self, planner: Arc<Planner>) {
+        self.planner = Some(planner);
     }
 
     pub fn robot(&self) -> RobotIdx {
@@ -217,14 +229,19 @@ impl<A: RobotAdapter + SimCommands> AgentNode<A> {
             Message::Join(j) if j.robot == robot && tick_key && self.epoch.is_none_or(|e| j.epoch > e) => {
                 self.epoch = Some(j.epoch);
                 if self.agent.is_none() {
-                    let planner = Planner::with_statics(self.domain.clone(), &j.statics).map_err(|e| {
-                        AgentNodeError::Planner {
-                            robot: self.name.clone(),
-                            error: e.to_string(),
-                        }
-                    })?;
+                    let planner = match self.planner.clone() {
+                        Some(p) => p,
+                        None => Arc::new(Planner::with_statics(self.domain.clone(), &j.statics).map_err(
+                            |e| AgentNodeError::Planner {
+                                robot: self.name.clone(),
+                                error: e.to_string(),
+                            },
+                        )?),
+                    };
                     let adapter = self.adapter.take().expect("the adapter waits for the first join");
-                    self.agent = Some(Agent::new(robot, Arc::new(planner), adapter));
+                    let mut agent = Agent::new(robot, planner, adapter);
+                    agent.set_tracing(self.cfg.trace);
+                    self.agent = Some(agent);
                 }
                 let agent = self.agent.as_mut().expect("made above");
                 self.joining = Some(agent.join(j));

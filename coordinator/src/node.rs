@@ -49,7 +49,7 @@ pub struct AlexNodeConfig {
 }
 
 /// Makes the reasoner once the joins have given the planner its facts.
-pub type MakeReasoner = Box<dyn FnMut(Arc<Planner>) -> Result<Box<dyn Reasoner>, String> + Send>;
+pub type MakeReasoner = Box<dyn FnMut(Arc<Planner>) -> Result<Box<dyn Reasoner>, String>>;
 
 /// What the node asks its driver to do, in order.
 #[derive(Debug)]
@@ -119,6 +119,8 @@ pub struct AlexNode {
     scenario: Arc<Scenario>,
     cfg: AlexNodeConfig,
     make_reasoner: MakeReasoner,
+    /// A planner to use instead of one made from the joins' facts.
+    planner: Option<Arc<Planner>>,
     alex: Option<Alex>,
     /// The reasoner's answers not journaled yet.
     answers: Option<Arc<Mutex<Vec<Answer>>>>,
@@ -156,6 +158,7 @@ impl AlexNode {
             scenario,
             cfg,
             make_reasoner,
+            planner: None,
             alex: None,
             answers: None,
             sim: SimWatch::default(),
@@ -170,6 +173,13 @@ impl AlexNode {
             finished: false,
             out: VecDeque::new(),
         }
+    }
+
+    /// Uses `planner` rather than one made from the joins' facts: in one
+    /// process the team shares one planner and its caches. It must be over
+    /// the facts the sim's joins carry.
+    pub fn share_planner(&mut self, planner: Arc<Planner>) {
+        self.planner = Some(planner);
     }
 
     /// Alex, once the joins have made it.
@@ -498,10 +508,13 @@ impl AlexNode {
             .first()
             .ok_or_else(|| AlexNodeError::Setup("no robot joined".into()))?
             .statics;
-        let planner = Arc::new(
-            Planner::with_statics(self.domain.clone(), statics)
-                .map_err(|e| AlexNodeError::Setup(e.to_string()))?,
-        );
+        let planner = match self.planner.clone() {
+            Some(p) => p,
+            None => Arc::new(
+                Planner::with_statics(self.domain.clone(), statics)
+                    .map_err(|e| AlexNodeError::Setup(e.to_string()))?,
+            ),
+        };
         let reasoner = (self.make_reasoner)(planner.clone()).map_err(AlexNodeError::Setup)?;
         let (reasoner, handle) = Recorded::new(reasoner, replay);
         let mut alex = Alex::new(planner, Box::new(reasoner), self.scenario.goal.clone());

@@ -5,6 +5,7 @@
 pub mod bench;
 pub mod builtin;
 pub mod coherent;
+pub mod in_process;
 pub mod mission;
 pub mod net;
 pub mod report;

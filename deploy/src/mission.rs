@@ -1,5 +1,6 @@
-//! The in-process driver: the sim, Alex and one agent per robot in one process,
-//! messages passed in memory, in lock-step. Deterministic for a seed.
+//! A mission's options, results, records and events, and the entry point of
+//! the in-process driver ([`crate::in_process`]: the same nodes as over
+//! Zenoh, messages in memory). Deterministic for a seed.
 //!
 //! One tick, in order: the sim fires due disturbances and checks the goal;
 //! every robot gets its observation and action statuses, ticks its tree
@@ -9,8 +10,8 @@
 //! then the sim advances every running action by one tick.
 
 use hbt_agent::{Agent, SimAdapter};
-use hbt_coordinator::{Alex, Decision, SymbolicReasoner};
-use hbt_protocol::message::{PatchMsg, TickReport};
+use hbt_coordinator::{Alex, Decision};
+use hbt_protocol::message::TickReport;
 use hbt_protocol::planning::{Planner, PlanningError};
 use hbt_protocol::{Domain, GroundAction, Literal, RobotIdx, Scenario, Subtree};
 use hbt_sim::{Sim, SimEvent};
@@ -89,6 +90,9 @@ pub enum MissionError {
     Llm(#[from] hbt_coordinator::llm::LlmError),
     #[error("the instruction gave no goal: {0}")]
     Instruction(String),
+    /// A node stopped the in-process exchange (a bug: see `in_process`).
+    #[error("{0}")]
+    Driver(String),
 }
 
 /// One line of a run record (`hbt run --record DIR`, `hbt replay DIR`).
@@ -164,55 +168,6 @@ impl TreeMirrors {
             }
         }
         out
-    }
-}
-
-/// Collects the record when asked to; costs nothing otherwise.
-struct Recorder {
-    entries: Option<Vec<RecordEntry>>,
-    mirrors: TreeMirrors,
-    /// Entries already handed to the observer.
-    sent: usize,
-}
-
-impl Recorder {
-    fn flush(&mut self, on_entry: &mut dyn FnMut(&RecordEntry)) {
-        if let Some(e) = &self.entries {
-            for x in &e[self.sent..] {
-                on_entry(x);
-            }
-            self.sent = e.len();
-        }
-    }
-
-    fn msg(
-        &mut self,
-        tick: u64,
-        from: &str,
-        to: &str,
-        message: impl FnOnce() -> hbt_protocol::message::Message,
-    ) {
-        if let Some(e) = &mut self.entries {
-            let message = message();
-            let versions = self.mirrors.versions(tick, &message);
-            e.push(RecordEntry::Message {
-                tick,
-                from: from.into(),
-                to: to.into(),
-                message,
-            });
-            e.extend(versions);
-        }
-    }
-
-    fn ticked(&mut self, tick: u64, robot: &str, agent: &Agent<SimAdapter>) {
-        if let Some(e) = &mut self.entries {
-            e.push(RecordEntry::Ticked {
-                tick,
-                robot: robot.to_string(),
-                statuses: agent.last_trace().to_vec(),
-            });
-        }
     }
 }
 
@@ -484,6 +439,68 @@ pub struct MissionResult {
     pub process_rss_mb: std::collections::BTreeMap<String, f64>,
 }
 
+/// A mission's result from what its roles said at the end: the sim's end,
+/// every robot's final tree, Alex's summary. Both drivers build it so; each
+/// then fills in what only it knows (records, memory, traffic, the LLM's
+/// counters).
+pub fn result_from_end(
+    scenario: &Scenario,
+    seed: u64,
+    end: hbt_protocol::message::MissionEnd,
+    finals: Vec<hbt_protocol::message::FinalTree>,
+    summary: hbt_protocol::message::AlexSummary,
+    setup_ms: Option<f64>,
+    loop_ms: f64,
+) -> MissionResult {
+    let d = &scenario.domain;
+    let micros = |us: &u32| std::time::Duration::from_micros(u64::from(*us));
+    let robot_decisions: Vec<std::time::Duration> = finals
+        .iter()
+        .flat_map(|f| f.decisions_us.iter().map(micros))
+        .collect();
+    let alex_decisions: Vec<std::time::Duration> = summary.decisions_us.iter().map(micros).collect();
+    let timing = crate::timing::PlanningTimes {
+        robot_decisions: crate::timing::Percentiles::of(&robot_decisions),
+        alex_decisions: crate::timing::Percentiles::of(&alex_decisions),
+        setup_ms,
+        loop_ms,
+        per_tick_ms: loop_ms / end.ticks.max(1) as f64,
+    };
+    let final_trees: Vec<FinalTree> = finals
+        .into_iter()
+        .map(|f| FinalTree {
+            robot: d.robots[f.robot.index()].name.clone(),
+            version: f.version,
+            nodes: f.tree.len(),
+            tree: f.tree,
+        })
+        .collect();
+    MissionResult {
+        scenario: scenario.name.clone(),
+        seed,
+        success: end.success,
+        reason: end.reason,
+        ticks: end.ticks,
+        actions: end.actions,
+        actions_failed: end.actions_failed,
+        local_extensions: summary.local_extensions,
+        delegations: summary.delegations,
+        reasoner_calls: summary.reasoner_calls,
+        reasoner: summary.reasoner,
+        llm: None,
+        goal: scenario.goal.iter().map(|g| d.fmt_lit(g)).collect(),
+        tree_nodes: final_trees.iter().map(|t| (t.robot.clone(), t.nodes)).collect(),
+        final_trees,
+        actions_by_robot: actions_by_robot(d, &end.completed),
+        completed: end.completed,
+        timing: Some(timing),
+        peak_rss_mb: None,
+        traffic: None,
+        process_rss_mb: Default::default(),
+        record: Vec::new(),
+    }
+}
+
 /// Actions completed per robot, every robot of the team named.
 pub fn actions_by_robot(
     d: &Domain,
@@ -522,7 +539,9 @@ impl Team {
         match Team::assemble_with(scenario, seed, None) {
             Ok(t) => Ok(t),
             Err(MissionError::Planning(e)) => Err(e),
-            Err(MissionError::Llm(_) | MissionError::Instruction(_)) => unreachable!("no LLM asked for"),
+            Err(e @ (MissionError::Llm(_) | MissionError::Instruction(_) | MissionError::Driver(_))) => {
+                unreachable!("no LLM asked for, no exchange run: {e}")
+            }
         }
     }
 
@@ -532,36 +551,18 @@ impl Team {
         seed: u64,
         llm: Option<&LlmOptions>,
     ) -> Result<Team, MissionError> {
+        let crate::in_process::Setup {
+            planner,
+            reasoner,
+            scenario,
+        } = crate::in_process::reasoner_for(scenario, seed, llm)?;
         let d = scenario.domain.clone();
         let sim = Sim::new(scenario.clone(), seed);
-        let planner = Arc::new(planner_for(&d, &sim.statics())?);
         let robots: Vec<RobotIdx> = (0..d.robots.len() as u16).map(RobotIdx).collect();
         let mut agents: Vec<Agent<SimAdapter>> = robots
             .iter()
             .map(|&r| Agent::new(r, planner.clone(), SimAdapter::new(r)))
             .collect();
-        let (reasoner, scenario, sim): (Box<dyn hbt_coordinator::Reasoner>, Arc<Scenario>, Sim) = match llm {
-            Some(o) => {
-                let mut r = o.reasoner(planner.clone())?;
-                match &o.instruction {
-                    Some(text) => {
-                        let goal = r
-                            .goals_from_instruction(sim.state(), text)
-                            .map_err(MissionError::Instruction)?;
-                        let mut s = (**scenario).clone();
-                        s.goal = goal;
-                        let s = Arc::new(s);
-                        (Box::new(r), s.clone(), Sim::new(s, seed))
-                    }
-                    None => (Box::new(r), scenario.clone(), sim),
-                }
-            }
-            None => (
-                Box::new(SymbolicReasoner::new(planner.clone())),
-                scenario.clone(),
-                sim,
-            ),
-        };
         let mut alex = Alex::new(planner, reasoner, scenario.goal.clone());
         for (r, agent) in robots.iter().zip(agents.iter_mut()) {
             alex.on_join(&agent.join(&sim.join_msg(*r)));
@@ -595,243 +596,7 @@ pub fn run_in_process_observed(
     on_event: &mut dyn FnMut(&Event),
     on_entry: &mut dyn FnMut(&RecordEntry),
 ) -> Result<MissionResult, MissionError> {
-    let d = scenario.domain.clone();
-    let mut rec = Recorder {
-        entries: opts.record.then(Vec::new),
-        mirrors: TreeMirrors::new(&d),
-        sent: 0,
-    };
-    let recording = opts.record;
-    let mut events: Vec<Event> = Vec::new();
-    let mut on_event = |e: &Event| {
-        if recording {
-            events.push(e.clone());
-        }
-        on_event(e)
-    };
-    let on_event: &mut dyn FnMut(&Event) = &mut on_event;
-    let t_setup = std::time::Instant::now();
-    let mut watch = crate::timing::Stopwatch::default();
-    let Team {
-        mut sim,
-        robots,
-        mut agents,
-        mut alex,
-        scenario,
-    } = Team::assemble_with(&scenario, opts.seed, opts.llm.as_ref())?;
-    for a in agents.iter_mut() {
-        a.set_tracing(opts.record);
-    }
-    let max_ticks = opts.max_ticks.unwrap_or(scenario.max_ticks) as u64;
-    let name = |r: RobotIdx| d.robots[r.index()].name.clone();
-    for &r in &robots {
-        rec.msg(0, "sim", &name(r), || {
-            hbt_protocol::message::Message::Join(sim.join_msg(r))
-        });
-    }
-    let mut outcome: Option<(bool, String)> = None;
-    let setup_ms = t_setup.elapsed().as_secs_f64() * 1e3;
-    let t_loop = std::time::Instant::now();
-    let t0 = std::time::Instant::now();
-    let initialized = alex.initialize();
-    watch.alex.push(t0.elapsed());
-    match initialized {
-        Ok(patches) => {
-            sim.set_protections(alex.protections());
-            deliver(&patches, &mut agents, &mut alex, 0, on_event, &mut rec, &d)
-        }
-        Err(f) => outcome = Some((false, f.reason)),
-    }
-    emit_decisions(&mut alex, 0, on_event);
-
-    while outcome.is_none() {
-        let tick = sim.tick();
-        for e in sim.begin_tick() {
-            emit_sim(e, tick, on_event);
-        }
-        if sim.goal_holds() {
-            outcome = Some((true, format!("every goal condition holds after {tick} ticks")));
-            break;
-        }
-        if tick >= max_ticks {
-            outcome = Some((
-                false,
-                format!("the tick bound ({max_ticks}) was reached before the goal held"),
-            ));
-            break;
-        }
-        for (r, agent) in robots.iter().zip(agents.iter_mut()) {
-            let msg = sim.tick_msg(*r);
-            rec.msg(tick, "sim", &name(*r), || {
-                hbt_protocol::message::Message::Tick(msg.clone())
-            });
-            let t0 = std::time::Instant::now();
-            let rep = agent.on_tick(&msg);
-            if !rep.failures.is_empty() {
-                watch.robot.push(t0.elapsed());
-            }
-            rec.ticked(tick, &name(*r), agent);
-            emit_report(&rep, on_event);
-            let cmds = agent.adapter_mut().take_commands();
-            rec.msg(tick, &name(*r), "sim", || {
-                hbt_protocol::message::Message::Commands(hbt_protocol::message::Commands {
-                    robot: *r,
-                    tick,
-                    after_patch: false,
-                    cmds: cmds.clone(),
-                })
-            });
-            for cmd in cmds {
-                for e in sim.on_command(cmd) {
-                    emit_sim(e, tick, on_event);
-                }
-            }
-            rec.msg(tick, &name(*r), "alex", || {
-                hbt_protocol::message::Message::Report(rep.clone())
-            });
-            alex.on_report(&rep);
-        }
-        rec.flush(on_entry);
-        let calls = alex.stats().reasoner_calls;
-        let t0 = std::time::Instant::now();
-        let ended = alex.end_tick();
-        if alex.stats().reasoner_calls > calls {
-            watch.alex.push(t0.elapsed());
-        }
-        match ended {
-            Ok(mut patches) => {
-                // Round 0 answers the reports; each further round the calls
-                // for help that the helpers' passes made within the tick (a
-                // chain of helpers starts at once; see `Alex::answer_calls`).
-                for round in 0..hbt_coordinator::alex::MAX_ROUNDS_PER_TICK {
-                    if round > 0 {
-                        if alex.queue_len() == 0 {
-                            break;
-                        }
-                        let calls = alex.stats().reasoner_calls;
-                        let t0 = std::time::Instant::now();
-                        patches = alex.answer_calls();
-                        if alex.stats().reasoner_calls > calls {
-                            watch.alex.push(t0.elapsed());
-                        }
-                    }
-                    emit_decisions(&mut alex, tick, on_event);
-                    sim.set_protections(alex.protections());
-                    deliver(&patches, &mut agents, &mut alex, tick, on_event, &mut rec, &d);
-                }
-                // Halts and starts caused by patches go to the sim before it advances.
-                for agent in agents.iter_mut() {
-                    let cmds = agent.adapter_mut().take_commands();
-                    if !cmds.is_empty() {
-                        let robot = agent.robot();
-                        rec.msg(tick, &name(robot), "sim", || {
-                            hbt_protocol::message::Message::Commands(hbt_protocol::message::Commands {
-                                robot,
-                                tick,
-                                after_patch: true,
-                                cmds: cmds.clone(),
-                            })
-                        });
-                    }
-                    for cmd in cmds {
-                        for e in sim.on_command(cmd) {
-                            emit_sim(e, tick, on_event);
-                        }
-                    }
-                }
-                rec.flush(on_entry);
-            }
-            Err(f) => {
-                emit_decisions(&mut alex, tick, on_event);
-                outcome = Some((false, f.reason));
-                break;
-            }
-        }
-        for e in sim.end_tick() {
-            emit_sim(e, tick, on_event);
-        }
-    }
-    let (success, reason) = outcome.expect("the loop ends with an outcome");
-    let loop_ms = t_loop.elapsed().as_secs_f64() * 1e3;
-    let timing = crate::timing::PlanningTimes {
-        robot_decisions: crate::timing::Percentiles::of(&watch.robot),
-        alex_decisions: crate::timing::Percentiles::of(&watch.alex),
-        setup_ms: Some(setup_ms),
-        loop_ms,
-        per_tick_ms: loop_ms / sim.tick().max(1) as f64,
-    };
-    let final_trees: Vec<FinalTree> = agents
-        .iter()
-        .map(|a| FinalTree {
-            robot: d.robots[a.robot().index()].name.clone(),
-            version: a.tree().version(),
-            nodes: a.tree().len(),
-            tree: a.tree().snapshot(),
-        })
-        .collect();
-    let stats = alex.stats().clone();
-    Ok(MissionResult {
-        scenario: scenario.name.clone(),
-        seed: opts.seed,
-        success,
-        reason,
-        ticks: sim.tick(),
-        actions: sim.actions_completed(),
-        actions_failed: sim.actions_failed(),
-        local_extensions: stats.local_extensions,
-        delegations: stats.delegations,
-        reasoner_calls: stats.reasoner_calls,
-        reasoner: alex.reasoner_name().to_string(),
-        llm: alex.llm_stats(),
-        goal: scenario.goal.iter().map(|g| d.fmt_lit(g)).collect(),
-        tree_nodes: final_trees.iter().map(|t| (t.robot.clone(), t.nodes)).collect(),
-        final_trees,
-        completed: sim.completed().to_vec(),
-        actions_by_robot: actions_by_robot(&d, sim.completed()),
-        timing: Some(timing),
-        peak_rss_mb: None,
-        traffic: None,
-        process_rss_mb: Default::default(),
-        record: rec
-            .entries
-            .map(|mut e| {
-                e.extend(events.into_iter().map(|event| RecordEntry::Event { event }));
-                e
-            })
-            .unwrap_or_default(),
-    })
-}
-
-fn deliver(
-    patches: &[PatchMsg],
-    agents: &mut [Agent<SimAdapter>],
-    alex: &mut Alex,
-    tick: u64,
-    on_event: &mut dyn FnMut(&Event),
-    rec: &mut Recorder,
-    d: &Domain,
-) {
-    for p in patches {
-        let robot = d.robots[p.robot.index()].name.clone();
-        rec.msg(tick, "alex", &robot, || {
-            hbt_protocol::message::Message::Patch(p.clone())
-        });
-        let ack = agents[p.robot.index()].on_patch(p);
-        if let Some(pass) = &ack.pass {
-            emit_report(pass, on_event);
-        }
-        rec.msg(tick, &robot, "alex", || {
-            hbt_protocol::message::Message::Ack(ack.clone())
-        });
-        if let Err(e) = &ack.result {
-            on_event(&Event::PatchRefused {
-                tick,
-                robot: p.robot,
-                error: e.to_string(),
-            });
-        }
-        alex.on_ack(&ack);
-    }
+    crate::in_process::run(scenario, opts, on_event, on_entry)
 }
 
 /// Each failure node, followed by what the robot did about it.

@@ -26,6 +26,7 @@ fn node_for(scn: &hbt_protocol::Scenario, t0: Instant) -> AgentNode<SimAdapter> 
     let cfg = AgentNodeConfig {
         timeout: TIMEOUT,
         grace: GRACE,
+        trace: false,
     };
     AgentNode::new(
         scn.domain.clone(),

@@ -74,6 +74,7 @@ async fn run_agent_with<A: RobotAdapter + SimCommands>(
     let cfg = AgentNodeConfig {
         timeout: bus.timeout,
         grace: bus.grace,
+        trace: false,
     };
     let now = std::time::Instant::now;
     let mut node = AgentNode::new(

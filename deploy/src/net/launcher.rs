@@ -6,7 +6,7 @@
 //! (each child watches its stdin, a pipe from here: EOF means we are gone).
 
 use super::bus::{Bus, NetOptions};
-use crate::mission::{FinalTree as FinalTreeReport, MissionResult};
+use crate::mission::MissionResult;
 use anyhow::{Context, anyhow, bail};
 use hbt_protocol::Scenario;
 use hbt_protocol::message::{AlexSummary, FinalTree, Message, MissionEnd};
@@ -217,59 +217,14 @@ pub async fn run_distributed(scn: Arc<Scenario>, opts: &LaunchOptions) -> anyhow
         .map(|r| std::mem::take(&mut r.lock().expect("recorder").entries))
         .unwrap_or_default();
     let (end, finals, summary) = result?;
-    let robot_decisions: Vec<Duration> = finals
-        .iter()
-        .flat_map(|f| f.decisions_us.iter())
-        .map(|us| Duration::from_micros(u64::from(*us)))
-        .collect();
-    let alex_decisions: Vec<Duration> = summary
-        .decisions_us
-        .iter()
-        .map(|us| Duration::from_micros(u64::from(*us)))
-        .collect();
-    let timing = crate::timing::PlanningTimes {
-        robot_decisions: crate::timing::Percentiles::of(&robot_decisions),
-        alex_decisions: crate::timing::Percentiles::of(&alex_decisions),
-        setup_ms: None,
-        loop_ms,
-        per_tick_ms: loop_ms / end.ticks.max(1) as f64,
-    };
-    let final_trees: Vec<FinalTreeReport> = finals
-        .into_iter()
-        .map(|f| FinalTreeReport {
-            robot: d.robots[f.robot.index()].name.clone(),
-            version: f.version,
-            nodes: f.tree.len(),
-            tree: f.tree,
-        })
-        .collect();
-    Ok(MissionResult {
-        scenario: scn.name.clone(),
-        seed: opts.seed,
-        success: end.success,
-        reason: end.reason,
-        ticks: end.ticks,
-        actions: end.actions,
-        actions_failed: end.actions_failed,
-        local_extensions: summary.local_extensions,
-        delegations: summary.delegations,
-        reasoner_calls: summary.reasoner_calls,
-        reasoner: summary.reasoner,
-        llm: None,
-        goal: scn.goal.iter().map(|g| scn.domain.fmt_lit(g)).collect(),
-        tree_nodes: final_trees.iter().map(|t| (t.robot.clone(), t.nodes)).collect(),
-        final_trees,
-        actions_by_robot: crate::mission::actions_by_robot(&scn.domain, &end.completed),
-        timing: Some(timing),
-        peak_rss_mb: None,
-        traffic: Some(crate::timing::Traffic {
-            messages: traffic.0.load(std::sync::atomic::Ordering::Relaxed),
-            bytes: traffic.1.load(std::sync::atomic::Ordering::Relaxed),
-        }),
-        completed: end.completed,
-        record,
-        process_rss_mb,
-    })
+    let mut result = crate::mission::result_from_end(&scn, opts.seed, end, finals, summary, None, loop_ms);
+    result.traffic = Some(crate::timing::Traffic {
+        messages: traffic.0.load(std::sync::atomic::Ordering::Relaxed),
+        bytes: traffic.1.load(std::sync::atomic::Ordering::Relaxed),
+    });
+    result.record = record;
+    result.process_rss_mb = process_rss_mb;
+    Ok(result)
 }
 
 type Gathered = (MissionEnd, Vec<FinalTree>, AlexSummary);
