@@ -57,13 +57,6 @@ pub struct PlanningTimes {
     pub per_tick_ms: f64,
 }
 
-/// Collects the samples while a run goes.
-#[derive(Debug, Default)]
-pub struct Stopwatch {
-    pub robot: Vec<Duration>,
-    pub alex: Vec<Duration>,
-}
-
 /// Messages and bytes published on a mission's keys.
 #[derive(Clone, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
 pub struct Traffic {
