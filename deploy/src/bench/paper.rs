@@ -10,7 +10,7 @@ use std::sync::Arc;
 use std::time::Instant;
 
 /// A method of the benchmark.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Serialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Serialize, clap::ValueEnum)]
 #[serde(rename_all = "kebab-case")]
 pub enum Method {
     Hbt,
@@ -21,21 +21,6 @@ pub enum Method {
 }
 
 impl Method {
-    pub fn parse(s: &str) -> Result<Method, String> {
-        Ok(match s {
-            "hbt" => Method::Hbt,
-            "optimal" => Method::Optimal,
-            "mcts" => Method::Mcts,
-            "llm-mcts" => Method::LlmMcts,
-            "hbt-llm" => Method::HbtLlm,
-            other => {
-                return Err(format!(
-                    "unknown method `{other}` (methods: hbt, optimal, mcts, llm-mcts, hbt-llm)"
-                ));
-            }
-        })
-    }
-
     pub fn name(self) -> &'static str {
         match self {
             Method::Hbt => "hbt",

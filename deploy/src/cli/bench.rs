@@ -1,0 +1,330 @@
+//! `hbt bench`: the paper's experiment, COHERENT's tasks, teams at scale.
+
+use super::args::LlmArgs;
+use anyhow::Context;
+use clap::{Args, Subcommand, ValueEnum};
+use hbt::bench::Method;
+use std::path::PathBuf;
+use std::time::Duration;
+
+/// The methods `hbt bench coherent` runs.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum CoherentMethod {
+    Hbt,
+    Optimal,
+}
+
+/// `hbt bench paper`'s options.
+#[derive(Args)]
+pub struct PaperArgs {
+    /// Comma-separated.
+    #[arg(
+        long,
+        value_enum,
+        value_delimiter = ',',
+        default_value = "hbt,optimal,mcts,llm-mcts,hbt-llm"
+    )]
+    pub methods: Vec<Method>,
+    #[arg(long, default_value_t = 5)]
+    pub trials: u32,
+    /// Only these tasks (e.g. T1,T7), in every scenario.
+    #[arg(long, value_delimiter = ',')]
+    pub tasks: Vec<String>,
+    /// Suite files instead of the built-in S1-S3 (repeatable).
+    #[arg(long)]
+    pub suite: Vec<PathBuf>,
+    /// Write records.json, summary.json, records.csv, chart.svg, index.html
+    /// and the final trees (trees/*.svg) here.
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Add scripted disturbances (hbt only): a placed object moved back, a
+    /// container closed again, actions failing with p = 0.1.
+    #[arg(long)]
+    pub disturb: bool,
+    /// MCTS rollouts per decision step.
+    #[arg(long, default_value_t = 500)]
+    pub rollouts: u32,
+    /// MCTS maximum search depth.
+    #[arg(long, default_value_t = 20)]
+    pub depth: u32,
+    /// Run hbt's tasks as `hbt run` does by default, every role its own process.
+    #[arg(long)]
+    pub distributed: bool,
+    /// The model of the hbt-llm and llm-mcts methods; `--llm-record` and
+    /// `--llm-replay` name folders, one transcript per run.
+    #[command(flatten)]
+    pub llm: LlmArgs,
+}
+
+/// `hbt bench scale`'s options.
+#[derive(Args)]
+pub struct ScaleArgs {
+    /// Team sizes as robots x items, comma-separated.
+    #[arg(long, default_value = "1x10,3x10,10x30,30x100,100x500")]
+    pub sizes: String,
+    /// Packing stations, each with an arm that alone reaches its high bin
+    /// (every 5th item goes there, so robots need the arms' help).
+    #[arg(long, default_value_t = 0)]
+    pub arms: u32,
+    /// Seed of the generated layouts.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Also run one process per role, for teams up to this many robots.
+    #[arg(long, default_value_t = 30)]
+    pub distributed_up_to: u32,
+    /// A run that takes longer (seconds) is ended and counted as failed.
+    #[arg(long, default_value_t = 600)]
+    pub timeout_s: u64,
+    /// Write the scenarios (scenarios/*.toml), scale.json, scale.csv and the
+    /// plots (makespan.svg, tick_time.svg) here; without it the scenarios go
+    /// to a temporary folder.
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+}
+
+#[derive(Subcommand)]
+pub enum BenchCommand {
+    /// Teams from 1 to 100 robots on generated warehouses: makespan against
+    /// a lower bound, planning time, time per tick, memory, traffic.
+    Scale(ScaleArgs),
+    /// The paper's experiment: S1-S3, 20 tasks each, seeded trials, per method.
+    Paper(PaperArgs),
+    /// COHERENT's tasks (a task file such as ../shared/coherent/env0.json):
+    /// hbt and the optimum against each task's ground truth.
+    Coherent {
+        /// COHERENT task files (JSON).
+        #[arg(required = true)]
+        files: Vec<PathBuf>,
+        /// Comma-separated.
+        #[arg(long, value_enum, value_delimiter = ',', default_value = "hbt,optimal")]
+        methods: Vec<CoherentMethod>,
+        /// Only these task ids.
+        #[arg(long, value_delimiter = ',')]
+        tasks: Vec<u32>,
+        /// States the optimal search may expand per task.
+        #[arg(long, default_value_t = hbt::bench::coherent::OPTIMAL_BUDGET)]
+        optimal_budget: usize,
+        /// Write records.json and summary.json here.
+        #[arg(long)]
+        out: Option<PathBuf>,
+    },
+}
+
+pub fn bench(what: BenchCommand) -> anyhow::Result<bool> {
+    use hbt::bench::{BenchOptions, output, run_paper};
+    let PaperArgs {
+        methods,
+        trials,
+        tasks,
+        suite,
+        out,
+        disturb,
+        rollouts,
+        depth,
+        distributed,
+        llm,
+    } = match what {
+        BenchCommand::Paper(a) => a,
+        BenchCommand::Scale(a) => return bench_scale(a),
+        BenchCommand::Coherent {
+            files,
+            methods,
+            tasks,
+            optimal_budget,
+            out,
+        } => return bench_coherent(files, &methods, tasks, optimal_budget, out),
+    };
+    let suites = if suite.is_empty() {
+        hbt::builtin::paper_suites()?
+    } else {
+        suite
+            .iter()
+            .map(|p| hbt_protocol::load::load_suite(p, hbt::builtin::options()))
+            .collect::<Result<Vec<_>, _>>()?
+    };
+    let opts = BenchOptions {
+        methods,
+        trials,
+        mcts: hbt_baselines::MctsConfig {
+            rollouts,
+            depth,
+            ..Default::default()
+        },
+        disturb,
+        tasks,
+        distributed: if distributed {
+            Some(std::env::current_exe()?)
+        } else {
+            None
+        },
+        llm: llm.bench_options()?,
+    };
+    let t0 = std::time::Instant::now();
+    let records = run_paper(&suites, &opts, &mut |done, total, r| {
+        progress(
+            done,
+            total,
+            &format!(
+                "{}/{} trial {} {:<8}",
+                r.scenario,
+                r.task,
+                r.trial,
+                r.method.name()
+            ),
+        )
+    });
+    eprintln!("\n{} runs in {:.1} s", records.len(), t0.elapsed().as_secs_f64());
+    let summary = output::summarize(&records);
+    println!("{}", output::table_iv(&records));
+    println!("{}", output::table_iii(&summary));
+    if let Some(dir) = out {
+        std::fs::create_dir_all(&dir).with_context(|| format!("cannot create {}", dir.display()))?;
+        let write = |name: &str, text: String| {
+            std::fs::write(dir.join(name), text)
+                .with_context(|| format!("cannot write {}", dir.join(name).display()))
+        };
+        write("records.json", serde_json::to_string_pretty(&records)?)?;
+        write("summary.json", serde_json::to_string_pretty(&summary)?)?;
+        write("records.csv", output::csv(&records))?;
+        write("chart.svg", output::svg(&summary))?;
+        let mut trees = Vec::new();
+        let tree_dir = dir.join("trees");
+        for r in records.iter().filter(|r| !r.tree_svgs.is_empty()) {
+            std::fs::create_dir_all(&tree_dir)
+                .with_context(|| format!("cannot create {}", tree_dir.display()))?;
+            for (robot, svg) in &r.tree_svgs {
+                let name = format!("{}_{}_{}_{robot}.svg", r.scenario, r.task, r.method.name());
+                std::fs::write(tree_dir.join(&name), svg)
+                    .with_context(|| format!("cannot write {}", tree_dir.join(&name).display()))?;
+                trees.push(name);
+            }
+        }
+        write(
+            "index.html",
+            output::html_report(&output::table_iii(&summary), &output::table_iv(&records), &trees),
+        )?;
+        println!(
+            "wrote records.json, summary.json, records.csv, chart.svg, index.html and {} tree pictures to {}",
+            trees.len(),
+            dir.display()
+        );
+    }
+    Ok(true)
+}
+
+fn bench_scale(a: ScaleArgs) -> anyhow::Result<bool> {
+    use hbt::bench::scale::{ScaleOptions, csv, parse_sizes, run_scale, svg_plot, table};
+    let sizes = parse_sizes(&a.sizes).map_err(|e| anyhow::anyhow!("--sizes: {e}"))?;
+    let tmp;
+    let scenario_dir = match &a.out {
+        Some(d) => d.join("scenarios"),
+        None => {
+            tmp = tempfile_dir()?;
+            tmp.clone()
+        }
+    };
+    let opts = ScaleOptions {
+        sizes,
+        arms: a.arms,
+        seed: a.seed,
+        distributed_up_to: a.distributed_up_to,
+        exe: std::env::current_exe()?,
+        scenario_dir,
+        timeout: Duration::from_secs(a.timeout_s),
+    };
+    let t0 = std::time::Instant::now();
+    let records = run_scale(&opts, &mut |done, total, r| {
+        progress(
+            done,
+            total,
+            &format!("{}x{} {:<12}", r.robots, r.items, r.mode.name()),
+        )
+    })?;
+    eprintln!("\n{} runs in {:.1} s", records.len(), t0.elapsed().as_secs_f64());
+    print!("{}", table(&records));
+    if let Some(dir) = &a.out {
+        let write = |name: &str, text: String| {
+            std::fs::write(dir.join(name), text)
+                .with_context(|| format!("cannot write {}", dir.join(name).display()))
+        };
+        write("scale.json", serde_json::to_string_pretty(&records)?)?;
+        write("scale.csv", csv(&records))?;
+        write(
+            "makespan.svg",
+            svg_plot(&records, "Makespan / lower bound", &|r| r.ratio),
+        )?;
+        write(
+            "tick_time.svg",
+            svg_plot(&records, "Wall time per tick (ms)", &|r| r.per_tick_ms),
+        )?;
+        println!(
+            "wrote scale.json, scale.csv, makespan.svg, tick_time.svg and the scenarios (scenarios/) to {}",
+            dir.display()
+        );
+    }
+    Ok(records.iter().all(|r| r.success))
+}
+
+/// One line of progress on stderr, redrawn in place.
+fn progress(done: usize, total: usize, what: &str) {
+    use std::io::Write;
+    let width = 30;
+    let filled = done * width / total.max(1);
+    eprint!(
+        "\r[{}{}] {done}/{total} {what}",
+        "#".repeat(filled),
+        " ".repeat(width - filled)
+    );
+    let _ = std::io::stderr().flush();
+}
+
+/// A fresh folder under the system's temporary directory.
+fn tempfile_dir() -> anyhow::Result<PathBuf> {
+    let d = std::env::temp_dir().join(format!("hbt-scale-{}", std::process::id()));
+    std::fs::create_dir_all(&d).with_context(|| format!("cannot create {}", d.display()))?;
+    Ok(d)
+}
+
+fn bench_coherent(
+    files: Vec<PathBuf>,
+    methods: &[CoherentMethod],
+    tasks: Vec<u32>,
+    optimal_budget: usize,
+    out: Option<PathBuf>,
+) -> anyhow::Result<bool> {
+    use hbt::bench::coherent::{CoherentOptions, run_files, summarize, table};
+    use std::io::Write;
+    let mut opts = CoherentOptions {
+        run_hbt: false,
+        run_optimal: false,
+        tasks,
+        optimal_budget,
+    };
+    for m in methods {
+        match m {
+            CoherentMethod::Hbt => opts.run_hbt = true,
+            CoherentMethod::Optimal => opts.run_optimal = true,
+        }
+    }
+    let files = files
+        .iter()
+        .map(|f| Ok((hbt::coherent::file_stem(f), hbt::coherent::read_tasks(f)?)))
+        .collect::<anyhow::Result<Vec<_>>>()?;
+    let t0 = std::time::Instant::now();
+    let records = run_files(&files, &opts, &mut |done, total, r| {
+        eprint!("\r{done}/{total} {} task {:<4}", r.file, r.task_id);
+        let _ = std::io::stderr().flush();
+    });
+    eprintln!("\n{} tasks in {:.1} s", records.len(), t0.elapsed().as_secs_f64());
+    print!("{}", table(&records));
+    if let Some(dir) = out {
+        std::fs::create_dir_all(&dir).with_context(|| format!("cannot create {}", dir.display()))?;
+        std::fs::write(dir.join("records.json"), serde_json::to_string_pretty(&records)?)?;
+        std::fs::write(
+            dir.join("summary.json"),
+            serde_json::to_string_pretty(&summarize(&records))?,
+        )?;
+        println!("wrote records.json and summary.json to {}", dir.display());
+    }
+    Ok(true)
+}

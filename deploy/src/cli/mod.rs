@@ -1,0 +1,121 @@
+//! The `hbt` command line: one file per command, the flags as typed values
+//! (`ValueEnum`s, not strings matched by hand).
+
+mod args;
+mod bench;
+mod import;
+mod replay;
+mod role;
+mod run;
+mod secure;
+mod tree;
+
+use args::{RoleArgs, UiArgs};
+use bench::BenchCommand;
+use clap::{Parser, Subcommand};
+
+use import::ImportCommand;
+use secure::SecureCommand;
+use std::path::PathBuf;
+use std::process::ExitCode;
+use tree::TreeCommand;
+
+#[derive(Parser)]
+#[command(
+    name = "hbt",
+    version,
+    about = "Behavior trees that grow at run time, for teams of different robots"
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Run a mission: the sim, Alex and one agent per robot, each its own process.
+    Run(run::RunArgs),
+    /// Show a recorded run again (`hbt run --record DIR`), running nothing.
+    Replay {
+        /// The record's folder.
+        dir: PathBuf,
+        #[command(flatten)]
+        ui: UiArgs,
+    },
+    /// Trees saved as BehaviorTree.CPP XML (`hbt run --export`).
+    Tree {
+        #[command(subcommand)]
+        what: TreeCommand,
+    },
+    /// Convert another benchmark's tasks to hbt scenarios.
+    Import {
+        #[command(subcommand)]
+        what: ImportCommand,
+    },
+    /// Zenoh security: TLS, user/password and access-control configurations.
+    Secure {
+        #[command(subcommand)]
+        what: SecureCommand,
+    },
+    /// Benchmarks.
+    Bench {
+        #[command(subcommand)]
+        what: BenchCommand,
+    },
+    /// Run the simulated world (the mission's clock) as its own process.
+    Sim(RoleArgs),
+    /// Run Alex, the coordinator, as its own process.
+    Coordinator(role::CoordinatorArgs),
+    /// Run one robot as its own process.
+    Agent(role::AgentArgs),
+}
+
+/// Exit codes: 0 the mission succeeded, 1 it failed, 2 bad input or a
+/// process that could not do its part.
+pub fn main() -> ExitCode {
+    let cli = Cli::parse();
+    // Rust ignores SIGPIPE, so `hbt replay DIR | head` would panic on the
+    // closed pipe; for the commands that print for a reader, the default
+    // action ends the process quietly, as a Unix tool should. Not for those
+    // that talk over the network: a peer that closes its connection would
+    // kill the process with SIGPIPE while it writes to the socket (seen with
+    // TLS links on shutdown); those get EPIPE as an error instead.
+    let for_a_reader = matches!(
+        cli.command,
+        Command::Replay { .. } | Command::Tree { .. } | Command::Import { .. } | Command::Secure { .. }
+    );
+    #[cfg(unix)]
+    if for_a_reader {
+        // SAFETY: setting a signal's disposition to its default before any
+        // other thread exists has no preconditions.
+        unsafe {
+            libc::signal(libc::SIGPIPE, libc::SIG_DFL);
+        }
+    }
+    let rt = match tokio::runtime::Runtime::new() {
+        Ok(rt) => rt,
+        Err(e) => {
+            eprintln!("hbt: error: cannot start the async runtime: {e}");
+            return ExitCode::from(2);
+        }
+    };
+    let outcome = match cli.command {
+        Command::Run(args) => run::command(args, &rt),
+        Command::Bench { what } => bench::bench(what),
+        Command::Import { what } => import::import(what),
+        Command::Tree { what } => tree::tree(what),
+        Command::Secure { what } => secure::secure(what),
+        Command::Replay { dir, ui } => replay::replay(&dir, &ui, &rt),
+        Command::Sim(a) => role::sim(&rt, a),
+        Command::Coordinator(a) => role::coordinator(&rt, a),
+        Command::Agent(a) => role::agent(&rt, a),
+    };
+    match outcome {
+        Ok(true) => ExitCode::SUCCESS,
+        Ok(false) => ExitCode::from(1),
+        Err(e) => {
+            eprintln!("hbt: error: {e:#}");
+            ExitCode::from(2)
+        }
+    }
+}

@@ -1,0 +1,168 @@
+//! `hbt sim`, `hbt coordinator`, `hbt agent`: one role in this process.
+
+use super::args::{LlmArgs, RoleArgs};
+use clap::Args;
+use hbt::net::AdapterKind;
+use hbt::net::{Bus, NetOptions};
+use hbt_protocol::Scenario;
+use std::path::PathBuf;
+use std::sync::Arc;
+use std::time::Duration;
+
+pub type RoleFuture<'a> = std::pin::Pin<Box<dyn std::future::Future<Output = anyhow::Result<bool>> + 'a>>;
+
+/// Runs one role in this process: opens the session, runs, closes.
+pub fn role(
+    rt: &tokio::runtime::Runtime,
+    a: &RoleArgs,
+    label: &str,
+    body: impl for<'a> FnOnce(
+        &'a mut Bus,
+        Arc<Scenario>,
+        &'a mut dyn FnMut(&hbt::mission::Event),
+    ) -> RoleFuture<'a>,
+) -> anyhow::Result<bool> {
+    let scn = Arc::new(hbt::builtin::load(&a.scenario)?);
+    // Zenoh's own log on stderr when RUST_LOG asks for it (e.g. RUST_LOG=zenoh=debug).
+    zenoh::try_init_log_from_env();
+    if a.stdin_lifeline {
+        std::thread::spawn(|| {
+            let _ = std::io::copy(&mut std::io::stdin(), &mut std::io::sink());
+            std::process::exit(3);
+        });
+    }
+    let cfg = a
+        .zenoh_cfg
+        .iter()
+        .map(|kv| {
+            kv.split_once(':')
+                .map(|(k, v)| (k.to_string(), v.to_string()))
+                .ok_or_else(|| anyhow::anyhow!("--zenoh-cfg {kv}: expected KEY:VALUE"))
+        })
+        .collect::<anyhow::Result<Vec<_>>>()?;
+    let user = match &a.zenoh_user {
+        Some(u) => {
+            let pw = std::env::var("HBT_ZENOH_PASSWORD").map_err(|_| {
+                anyhow::anyhow!("--zenoh-user {u}: the password goes in the environment variable HBT_ZENOH_PASSWORD, which is not set")
+            })?;
+            Some((u.clone(), pw))
+        }
+        None => None,
+    };
+    let net = NetOptions {
+        mission: a.mission.clone(),
+        zenoh_config: a.zenoh_config.clone(),
+        connect: a.connect.clone(),
+        listen: a.listen.clone(),
+        mode: a.mode.map(|m| m.name().to_string()),
+        cfg,
+        user,
+        timeout: Duration::from_millis(a.timeout_ms),
+        grace: Duration::from_millis(a.grace_ms),
+    };
+    let d = scn.domain.clone();
+    rt.block_on(async {
+        let mut bus = Bus::open(&net, label).await?;
+        bus.validate_against(d.clone());
+        let mut print = |e: &hbt::mission::Event| println!("{}", e.describe(&d));
+        let r = body(&mut bus, scn, &mut print).await;
+        println!("{}", bus.traffic());
+        bus.close().await;
+        r
+    })
+}
+
+/// `hbt coordinator`'s options.
+#[derive(Args)]
+pub struct CoordinatorArgs {
+    #[command(flatten)]
+    pub role: RoleArgs,
+    #[command(flatten)]
+    pub llm: LlmArgs,
+    /// Journal the mission's state here (alex-<mission>.journal, each
+    /// change synced to disk); started again with the same folder, Alex
+    /// recovers and the mission goes on.
+    #[arg(long)]
+    pub state_dir: Option<PathBuf>,
+}
+
+/// `hbt agent`'s options.
+#[derive(Args)]
+pub struct AgentArgs {
+    /// The robot's name in the scenario.
+    #[arg(long)]
+    pub robot: String,
+    /// How actions run: `sim` (commands to the sim) or `logging` (the
+    /// same, with a line per adapter call on stderr: the worked example).
+    #[arg(long, value_enum, default_value_t = AdapterKind::Sim)]
+    pub adapter: AdapterKind,
+    /// Fault injection for tests: do not send the first N acks.
+    #[arg(long, default_value_t = 0, hide = true)]
+    pub drop_acks: u32,
+    /// Fault injection for tests: exit when the sim's join arrives.
+    #[arg(long, hide = true)]
+    pub crash_on_join: bool,
+    #[command(flatten)]
+    pub role: RoleArgs,
+}
+
+/// `hbt sim`: the world, the mission's clock.
+pub fn sim(rt: &tokio::runtime::Runtime, a: RoleArgs) -> anyhow::Result<bool> {
+    role(rt, &a, "sim", |bus, scn, print| {
+        Box::pin(async move {
+            hbt::net::run_sim(
+                bus,
+                scn,
+                a.seed,
+                hbt::net::SimClock {
+                    max_ticks: a.max_ticks,
+                    realtime: a.realtime.then(|| Duration::from_millis(a.tick_ms)),
+                    pace: Duration::from_millis(a.pace_ms),
+                },
+                print,
+            )
+            .await
+            .map(|e| e.success)
+        })
+    })
+}
+
+/// `hbt coordinator`: Alex.
+pub fn coordinator(rt: &tokio::runtime::Runtime, a: CoordinatorArgs) -> anyhow::Result<bool> {
+    let opts = hbt::net::AlexOptions {
+        realtime: a.role.realtime,
+        llm: a.llm.options(None)?,
+        state_dir: a.state_dir,
+    };
+    role(rt, &a.role, "alex", |bus, scn, print| {
+        Box::pin(async move { hbt::net::run_alex(bus, scn, &opts, print).await.map(|_| true) })
+    })
+}
+
+/// `hbt agent --robot R`: one robot.
+pub fn agent(rt: &tokio::runtime::Runtime, a: AgentArgs) -> anyhow::Result<bool> {
+    // A wrong robot name is bad input: say so before touching the network.
+    let scn = hbt::builtin::load(&a.role.scenario)?;
+    if scn.domain.robot(&a.robot).is_none() {
+        let names: Vec<&str> = scn.domain.robots.iter().map(|r| r.name.as_str()).collect();
+        anyhow::bail!(
+            "no robot `{}` in {} (robots: {})",
+            a.robot,
+            scn.source.display(),
+            names.join(", ")
+        );
+    }
+    let opts = hbt::net::AgentOptions {
+        adapter: a.adapter,
+        drop_acks: a.drop_acks,
+        crash_on_join: a.crash_on_join,
+    };
+    let name = a.robot.clone();
+    role(rt, &a.role, &a.robot, move |bus, scn, print| {
+        Box::pin(async move {
+            hbt::net::run_agent(bus, scn, &name, &opts, print)
+                .await
+                .map(|_| true)
+        })
+    })
+}

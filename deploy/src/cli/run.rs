@@ -1,0 +1,273 @@
+//! `hbt run`: a mission, every role its own process (or `--in-process`), with
+//! the web view, records and exports.
+
+use super::args::{LlmArgs, UiArgs};
+use anyhow::Context;
+use clap::Args;
+use hbt::mission::{MissionOptions, MissionResult};
+use hbt::net::LaunchOptions;
+use hbt_protocol::Scenario;
+use std::path::PathBuf;
+use std::sync::Arc;
+use std::time::Duration;
+
+/// `hbt run`'s options.
+#[derive(Args)]
+pub struct RunArgs {
+    /// A scenario file, or a built-in scenario (cafe, apple_handover, rooftop_parcel).
+    pub scenario: String,
+    /// Run every role in this process instead, messages passed in memory.
+    #[arg(long)]
+    pub in_process: bool,
+    /// Seed of the randomized initial positions and failures.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Override the scenario's tick bound.
+    #[arg(long)]
+    pub max_ticks: Option<u32>,
+    /// Print the summary as one JSON object on the last line of stdout.
+    #[arg(long)]
+    pub json: bool,
+    /// Print only the final report (and the JSON line).
+    #[arg(long, short)]
+    pub quiet: bool,
+    /// How long a process may stay silent before that is an error.
+    #[arg(long, default_value_t = 10_000)]
+    pub timeout_ms: u64,
+    /// Free-running clock (for real robots): tick every `--tick-ms`, wait for nobody.
+    #[arg(long, conflicts_with = "in_process")]
+    pub realtime: bool,
+    /// The tick period with `--realtime`.
+    #[arg(long, default_value_t = 100)]
+    pub tick_ms: u64,
+    /// Write the final trees here: trees.xml (BehaviorTree.CPP v4, every
+    /// robot), and <robot>.dot and <robot>.mmd (Graphviz, Mermaid).
+    #[arg(long)]
+    pub export: Option<PathBuf>,
+    /// Save a record of the run here (record.jsonl: every message with its
+    /// tick, every tree version, and in-process every event too), and
+    /// each robot's final tree as <robot>.svg.
+    #[arg(long)]
+    pub record: Option<PathBuf>,
+    #[command(flatten)]
+    pub llm: LlmArgs,
+    /// The task as a sentence: the LLM turns it into goal conditions
+    /// (checked against the scenario's predicates and objects), which
+    /// replace the scenario's goal.
+    #[arg(long, requires = "in_process")]
+    pub instruction: Option<String>,
+    /// The web view (in-process: a tick every --tick-ms).
+    #[command(flatten)]
+    pub ui: UiArgs,
+}
+
+/// `hbt run`: the options checked, the scenario loaded, the mission run.
+pub fn command(a: RunArgs, rt: &tokio::runtime::Runtime) -> anyhow::Result<bool> {
+    let llm = a.llm.options(a.instruction.as_ref())?;
+    let scn = Arc::new(hbt::builtin::load(&a.scenario)?);
+    let launch = LaunchOptions {
+        scenario_arg: a.scenario,
+        seed: a.seed,
+        max_ticks: a.max_ticks,
+        verbose: !a.quiet,
+        timeout: Duration::from_millis(a.timeout_ms),
+        exe: None,
+        realtime: a.realtime.then(|| Duration::from_millis(a.tick_ms)),
+        coordinator_args: a.llm.child_args(),
+        record: a.record.is_some(),
+        view: None,
+    };
+    let out = RunOutput {
+        in_process: a.in_process,
+        json: a.json,
+        quiet: a.quiet,
+        export: a.export,
+        record: a.record,
+        llm,
+        ui: a.ui,
+        tick_ms: a.tick_ms,
+    };
+    rt.block_on(run(scn, &launch, out))
+}
+
+/// What `hbt run` does with a mission besides running it.
+pub struct RunOutput {
+    pub in_process: bool,
+    pub json: bool,
+    pub quiet: bool,
+    pub export: Option<PathBuf>,
+    pub record: Option<PathBuf>,
+    pub llm: Option<hbt::mission::LlmOptions>,
+    pub ui: UiArgs,
+    /// With the view: the pace of the in-process run.
+    pub tick_ms: u64,
+}
+
+pub async fn run(scn: Arc<Scenario>, launch: &LaunchOptions, out: RunOutput) -> anyhow::Result<bool> {
+    let RunOutput {
+        in_process,
+        json,
+        quiet,
+        export,
+        record,
+        llm,
+        ui,
+        tick_ms,
+    } = out;
+    let d = scn.domain.clone();
+    if !quiet {
+        println!(
+            "hbt: scenario {} (seed {}): {}",
+            scn.name, launch.seed, scn.description
+        );
+        let robots: Vec<String> = d
+            .robots
+            .iter()
+            .map(|r| format!("{} ({})", r.name, d.kinds[r.kind].name))
+            .collect();
+        println!("robots: {}", robots.join(", "));
+        let goal: Vec<String> = scn.goal.iter().map(|g| d.fmt_lit(g)).collect();
+        println!("goal: {}", goal.join(", "));
+        println!(
+            "mode: {}",
+            if in_process {
+                "in-process"
+            } else {
+                "one process per role over Zenoh"
+            }
+        );
+    }
+    let mut ui_server: Option<hbt::ui::Ui> = if ui.ui {
+        let s = hbt::ui::Ui::start(hbt::ui::View::new(&scn.name, &d), ui.ui_port)
+            .with_context(|| format!("cannot serve the view on 127.0.0.1:{}", ui.ui_port))?;
+        println!("view: {}", s.url);
+        Some(s)
+    } else {
+        None
+    };
+    let result: MissionResult = if in_process {
+        let opts = MissionOptions {
+            seed: launch.seed,
+            max_ticks: launch.max_ticks,
+            record: record.is_some() || ui.ui,
+            llm,
+        };
+        let server = ui_server.take();
+        let view = server.as_ref().map(|s| s.view.clone());
+        let mut last_tick = 0;
+        let r = hbt::mission::run_in_process_observed(
+            scn.clone(),
+            &opts,
+            &mut |e| {
+                if !quiet {
+                    println!("{}", e.describe(&d));
+                }
+                if let Some(v) = &view {
+                    v.lock().expect("view").add_event(&d, e);
+                }
+            },
+            &mut |e| {
+                if let Some(v) = &view {
+                    v.lock().expect("view").add_entry(&d, e);
+                    if let hbt::mission::RecordEntry::Message { tick, .. } = e
+                        && *tick > last_tick
+                    {
+                        // A watchable pace: one tick every --tick-ms.
+                        last_tick = *tick;
+                        std::thread::sleep(Duration::from_millis(tick_ms));
+                    }
+                }
+            },
+        )
+        .with_context(|| format!("cannot run {}", scn.source.display()))?;
+        if let Some(s) = &server {
+            let mut v = s.view.lock().expect("view");
+            v.done = true;
+            v.result = Some(r.reason.clone());
+        }
+        ui_server = server;
+        r
+    } else {
+        let mut launch = launch.clone();
+        launch.view = ui_server.as_ref().map(|s| s.view.clone());
+        let r = hbt::net::run_distributed(scn.clone(), &launch).await?;
+        if let Some(s) = &ui_server {
+            let mut v = s.view.lock().expect("view");
+            v.done = true;
+            v.result = Some(r.reason.clone());
+        }
+        r
+    };
+    print!("{}", hbt::report::final_report(&result, &d));
+    if let Some(dir) = record {
+        std::fs::create_dir_all(&dir).with_context(|| format!("cannot create {}", dir.display()))?;
+        let mut out = serde_json::to_string(
+            &serde_json::json!({ "scenario": launch.scenario_arg, "seed": launch.seed }),
+        )?;
+        out.push('\n');
+        for e in &result.record {
+            out.push_str(&serde_json::to_string(e)?);
+            out.push('\n');
+        }
+        out.push_str(&serde_json::to_string(&serde_json::json!({ "result": &result }))?);
+        out.push('\n');
+        let file = dir.join("record.jsonl");
+        std::fs::write(&file, out).with_context(|| format!("cannot write {}", file.display()))?;
+        for t in &result.final_trees {
+            let f = dir.join(format!("{}.svg", t.robot));
+            let svg = hbt_interchange::to_svg(&format!("{}: final tree", t.robot), &t.tree, &d);
+            std::fs::write(&f, svg).with_context(|| format!("cannot write {}", f.display()))?;
+        }
+        println!(
+            "recorded {} entries in {}, and each robot's final tree as <robot>.svg",
+            result.record.len(),
+            file.display()
+        );
+    }
+    if let Some(dir) = export {
+        use hbt_interchange::{to_btcpp_xml, to_dot, to_mermaid};
+        std::fs::create_dir_all(&dir).with_context(|| format!("cannot create {}", dir.display()))?;
+        let trees: Vec<(&str, &hbt_protocol::Subtree)> = result
+            .final_trees
+            .iter()
+            .map(|t| (t.robot.as_str(), &t.tree))
+            .collect();
+        let write = |name: String, text: String| {
+            std::fs::write(dir.join(&name), text)
+                .with_context(|| format!("cannot write {}", dir.join(&name).display()))
+        };
+        write("trees.xml".into(), to_btcpp_xml(&trees, &d))?;
+        for (robot, t) in &trees {
+            write(format!("{robot}.dot"), to_dot(robot, t, &d))?;
+            write(format!("{robot}.mmd"), to_mermaid(t, &d))?;
+            write(
+                format!("{robot}.svg"),
+                hbt_interchange::to_svg(&format!("{robot}: final tree"), t, &d),
+            )?;
+        }
+        println!(
+            "wrote trees.xml and a .dot, .mmd and .svg per robot to {}",
+            dir.display()
+        );
+    }
+    if json {
+        let mut result = result.clone();
+        if in_process {
+            result.peak_rss_mb = hbt::timing::peak_rss_mb();
+        }
+        println!("{}", serde_json::to_string(&result)?);
+    }
+    if let Some(s) = ui_server {
+        use std::io::Write;
+        let _ = std::io::stdout().flush();
+        match ui.ui_for_ms {
+            Some(ms) => tokio::time::sleep(Duration::from_millis(ms)).await,
+            None => {
+                println!("(the view stays up until Ctrl-C)");
+                let _ = tokio::signal::ctrl_c().await;
+            }
+        }
+        drop(s);
+    }
+    Ok(result.success)
+}
