@@ -12,9 +12,10 @@
 //! own error naming what it waited for, never hangs.
 
 use crate::mission::{
-    Event, LlmOptions, MissionError, MissionOptions, MissionResult, RecordEntry, TreeMirrors,
-    emit_decision_list, emit_report, emit_sim, planner_for,
+    Event, LlmOptions, MissionError, MissionOptions, MissionResult, emit_decision_list, emit_report,
+    emit_sim, planner_for,
 };
+use crate::record::{RecordEntry, TreeMirrors};
 use hbt_agent::{AgentNode, AgentNodeConfig, AgentOutput, SimAdapter};
 use hbt_coordinator::node::{AlexNode, AlexNodeConfig, AlexOutput, MakeReasoner};
 use hbt_coordinator::{Reasoner, SymbolicReasoner};

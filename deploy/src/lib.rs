@@ -8,6 +8,7 @@ pub mod coherent;
 pub mod in_process;
 pub mod mission;
 pub mod net;
+pub mod record;
 pub mod report;
 pub mod timing;
 pub mod ui;

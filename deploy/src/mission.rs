@@ -9,6 +9,7 @@
 //! for help and sends patches, which the robots apply before the next tick;
 //! then the sim advances every running action by one tick.
 
+use crate::record::RecordEntry;
 use hbt_agent::{Agent, SimAdapter};
 use hbt_coordinator::{Alex, Decision};
 use hbt_protocol::message::TickReport;
@@ -93,82 +94,6 @@ pub enum MissionError {
     /// A node stopped the in-process exchange (a bug: see `in_process`).
     #[error("{0}")]
     Driver(String),
-}
-
-/// One line of a run record (`hbt run --record DIR`, `hbt replay DIR`).
-#[derive(Clone, Debug, Serialize, serde::Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum RecordEntry {
-    /// A message between roles, in the order the driver passed it.
-    Message {
-        tick: u64,
-        from: String,
-        to: String,
-        message: hbt_protocol::message::Message,
-    },
-    /// A robot's tree after it changed.
-    Tree {
-        tick: u64,
-        robot: String,
-        version: u64,
-        tree: Subtree,
-    },
-    /// The nodes a robot's tree visited in a tick and what each returned.
-    Ticked {
-        tick: u64,
-        robot: String,
-        statuses: Vec<(hbt_protocol::NodeId, hbt_protocol::Status)>,
-    },
-    /// What the run printed.
-    Event { event: Event },
-}
-
-/// Every robot's tree rebuilt from the patches that messages carry (a
-/// robot's own, in its reports and acks; Alex's), as Alex rebuilds his mirrors: one
-/// tree version per patch. Both drivers record tree versions this way.
-pub struct TreeMirrors {
-    robots: Vec<String>,
-    trees: Vec<hbt_protocol::Tree>,
-}
-
-impl TreeMirrors {
-    pub fn new(d: &Domain) -> TreeMirrors {
-        TreeMirrors {
-            robots: d.robots.iter().map(|r| r.name.clone()).collect(),
-            trees: vec![hbt_protocol::Tree::new(); d.robots.len()],
-        }
-    }
-
-    /// The tree versions `msg` makes: one entry per patch that applies.
-    pub fn versions(&mut self, tick: u64, msg: &hbt_protocol::message::Message) -> Vec<RecordEntry> {
-        use hbt_protocol::message::Message;
-        let (robot, patches): (RobotIdx, Vec<&hbt_protocol::Patch>) = match msg {
-            Message::Report(r) => (r.robot, r.local.iter().flat_map(|l| l.patches.iter()).collect()),
-            // The pass a patch within a tick gave (see `Agent::on_patch`).
-            Message::Ack(a) => match &a.pass {
-                Some(r) => (a.robot, r.local.iter().flat_map(|l| l.patches.iter()).collect()),
-                None => return Vec::new(),
-            },
-            Message::Patch(p) => (p.robot, vec![&p.patch]),
-            _ => return Vec::new(),
-        };
-        let Some(tree) = self.trees.get_mut(robot.index()) else {
-            return Vec::new();
-        };
-        let mut out = Vec::new();
-        for p in patches {
-            // A patch the robot refused is refused here too: same rules.
-            if tree.apply(p).is_ok() {
-                out.push(RecordEntry::Tree {
-                    tick,
-                    robot: self.robots[robot.index()].clone(),
-                    version: tree.version(),
-                    tree: tree.snapshot(),
-                });
-            }
-        }
-        out
-    }
 }
 
 /// Something that happened during a run, in order.

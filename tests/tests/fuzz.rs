@@ -4,7 +4,8 @@
 //! suite and robot files (the shipped ones, mutated). Each case runs under
 //! `catch_unwind` so a panic names the input that caused it.
 
-use hbt::mission::{MissionOptions, RecordEntry, run_in_process};
+use hbt::mission::{MissionOptions, run_in_process};
+use hbt::record::RecordEntry;
 use hbt_protocol::codec::{decode, encode};
 use hbt_protocol::message::Message;
 use hbt_protocol::{NodeId, NodeKind, Patch, PatchId, PatchOp, Subtree, Tree};

@@ -169,7 +169,7 @@ pub async fn run(scn: Arc<Scenario>, launch: &LaunchOptions, out: RunOutput) -> 
             &mut |e| {
                 if let Some(v) = &view {
                     v.lock().expect("view").add_entry(&d, e);
-                    if let hbt::mission::RecordEntry::Message { tick, .. } = e
+                    if let hbt::record::RecordEntry::Message { tick, .. } = e
                         && *tick > last_tick
                     {
                         // A watchable pace: one tick every --tick-ms.
@@ -200,19 +200,11 @@ pub async fn run(scn: Arc<Scenario>, launch: &LaunchOptions, out: RunOutput) -> 
     };
     print!("{}", hbt::report::final_report(&result, &d));
     if let Some(dir) = record {
-        std::fs::create_dir_all(&dir).with_context(|| format!("cannot create {}", dir.display()))?;
-        let mut out = serde_json::to_string(
-            &serde_json::json!({ "scenario": launch.scenario_arg, "seed": launch.seed }),
-        )?;
-        out.push('\n');
-        for e in &result.record {
-            out.push_str(&serde_json::to_string(e)?);
-            out.push('\n');
-        }
-        out.push_str(&serde_json::to_string(&serde_json::json!({ "result": &result }))?);
-        out.push('\n');
-        let file = dir.join("record.jsonl");
-        std::fs::write(&file, out).with_context(|| format!("cannot write {}", file.display()))?;
+        let header = hbt::record::RecordHeader {
+            scenario: launch.scenario_arg.clone(),
+            seed: launch.seed,
+        };
+        let file = hbt::record::write(&dir, &header, &result)?;
         for t in &result.final_trees {
             let f = dir.join(format!("{}.svg", t.robot));
             let svg = hbt_interchange::to_svg(&format!("{}: final tree", t.robot), &t.tree, &d);

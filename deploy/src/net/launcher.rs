@@ -272,8 +272,12 @@ async fn gather(
             _ = poll.tick() => {
                 for p in procs.iter_mut() {
                     p.sample_rss();
+                    // Exit 1 is the sim's "the mission failed": once the end
+                    // is announced, the sim may exit so before the last
+                    // final tree or Alex's summary has arrived here.
                     if let Some(status) = p.child.try_wait()?
                         && !status.success()
+                        && !(end.is_some() && status.code() == Some(1))
                     {
                         bail!("{} exited with {status} before the mission ended", p.label);
                     }

@@ -5,7 +5,7 @@
 //! patches from its reports, Alex's patches as they go out). Events are not
 //! in it: each role prints its own.
 
-use crate::mission::{RecordEntry, TreeMirrors};
+use crate::record::{RecordEntry, TreeMirrors};
 use hbt_protocol::Domain;
 use hbt_protocol::keys::Keys;
 use hbt_protocol::message::Message;
