@@ -198,31 +198,57 @@ pub fn table_iii(summary: &[Summary]) -> String {
 }
 
 pub fn csv(records: &[Record]) -> String {
-    let mut out = String::from(
-        "scenario,task,trial,seed,method,success,ticks,actions,extensions,delegations,reasoner_calls,planning_ms,tree_nodes,note\n",
-    );
     let o = |v: Option<u64>| v.map(|v| v.to_string()).unwrap_or_default();
-    for r in records {
-        let _ = writeln!(
-            out,
-            "{},{},{},{},{},{},{},{},{},{},{},{:.3},{},\"{}\"",
-            r.scenario,
-            r.task,
-            r.trial,
-            r.seed,
-            r.method.name(),
-            r.success,
+    let rows = records.iter().map(|r| {
+        vec![
+            r.scenario.clone(),
+            r.task.clone(),
+            r.trial.to_string(),
+            r.seed.to_string(),
+            r.method.name().to_string(),
+            r.success.to_string(),
             o(r.ticks),
             o(r.actions),
-            r.extensions,
-            r.delegations,
-            r.reasoner_calls,
-            r.planning_ms,
-            r.tree_nodes,
-            r.note.replace('"', "'")
-        );
+            r.extensions.to_string(),
+            r.delegations.to_string(),
+            r.reasoner_calls.to_string(),
+            format!("{:.3}", r.planning_ms),
+            r.tree_nodes.to_string(),
+            r.note.clone(),
+        ]
+    });
+    csv_text(
+        &[
+            "scenario",
+            "task",
+            "trial",
+            "seed",
+            "method",
+            "success",
+            "ticks",
+            "actions",
+            "extensions",
+            "delegations",
+            "reasoner_calls",
+            "planning_ms",
+            "tree_nodes",
+            "note",
+        ],
+        rows,
+    )
+}
+
+/// A CSV table (the csv crate quotes every field that needs it).
+pub fn csv_text(header: &[&str], rows: impl Iterator<Item = Vec<String>>) -> String {
+    let mut w = ::csv::Writer::from_writer(Vec::new());
+    // Writing to memory cannot fail but for a row of the wrong length,
+    // which the callers' fixed columns rule out.
+    w.write_record(header).expect("a CSV header in memory");
+    for row in rows {
+        w.write_record(&row).expect("a CSV row in memory");
     }
-    out
+    let bytes = w.into_inner().expect("a CSV table in memory");
+    String::from_utf8(bytes).expect("CSV of UTF-8 fields is UTF-8")
 }
 
 /// Two grouped bar charts side by side: SR (%) and AS (ticks) per scenario,

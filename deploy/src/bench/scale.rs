@@ -346,41 +346,38 @@ pub fn table(records: &[ScaleRecord]) -> String {
 
 /// CSV, one row per record.
 pub fn csv(records: &[ScaleRecord]) -> String {
-    let mut t = String::from(
-        "robots,items,arms,mode,success,ticks,bound,ratio,robots_working,actions,delegations,local_extensions,\
-         robot_plan_median_us,robot_plan_p99_us,alex_plan_median_us,alex_plan_p99_us,per_tick_ms,wall_s,peak_rss_mb,\
-         largest_process_rss_mb,messages_per_tick,bytes_per_tick\n",
-    );
     let f = |v: Option<f64>| v.map(|x| format!("{x:.3}")).unwrap_or_default();
-    for r in records {
-        let _ = writeln!(
-            t,
-            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{:.3},{},{},{},{}",
-            r.robots,
-            r.items,
-            r.arms,
-            r.mode.name(),
-            r.success,
+    let header = "robots,items,arms,mode,success,ticks,bound,ratio,robots_working,actions,delegations,local_extensions,\
+                  robot_plan_median_us,robot_plan_p99_us,alex_plan_median_us,alex_plan_p99_us,per_tick_ms,wall_s,peak_rss_mb,\
+                  largest_process_rss_mb,messages_per_tick,bytes_per_tick";
+    let header: Vec<&str> = header.split(',').collect();
+    let rows = records.iter().map(|r| {
+        vec![
+            r.robots.to_string(),
+            r.items.to_string(),
+            r.arms.to_string(),
+            r.mode.name().to_string(),
+            r.success.to_string(),
             r.ticks.map(|t| t.to_string()).unwrap_or_default(),
-            r.makespan_bound,
+            r.makespan_bound.to_string(),
             f(r.ratio),
-            r.robots_working,
-            r.actions,
-            r.delegations,
-            r.local_extensions,
+            r.robots_working.to_string(),
+            r.actions.to_string(),
+            r.delegations.to_string(),
+            r.local_extensions.to_string(),
             f(r.robot_decisions.as_ref().map(|p| p.median_us)),
             f(r.robot_decisions.as_ref().map(|p| p.p99_us)),
             f(r.alex_decisions.as_ref().map(|p| p.median_us)),
             f(r.alex_decisions.as_ref().map(|p| p.p99_us)),
             f(r.per_tick_ms),
-            r.wall_s,
+            format!("{:.3}", r.wall_s),
             f(r.peak_rss_mb),
             f(r.largest_process_rss_mb.as_ref().map(|(_, mb)| *mb)),
             f(r.messages_per_tick),
             f(r.bytes_per_tick),
-        );
-    }
-    t
+        ]
+    });
+    super::output::csv_text(&header, rows)
 }
 
 /// One line chart: `value(record)` against the team size, a line per mode,

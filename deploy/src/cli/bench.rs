@@ -160,8 +160,9 @@ pub fn bench(what: BenchCommand) -> anyhow::Result<bool> {
         llm: llm.bench_options()?,
     };
     let t0 = std::time::Instant::now();
+    let mut bar = Progress::default();
     let records = run_paper(&suites, &opts, &mut |done, total, r| {
-        progress(
+        bar.report(
             done,
             total,
             &format!(
@@ -173,7 +174,8 @@ pub fn bench(what: BenchCommand) -> anyhow::Result<bool> {
             ),
         )
     });
-    eprintln!("\n{} runs in {:.1} s", records.len(), t0.elapsed().as_secs_f64());
+    bar.finish();
+    eprintln!("{} runs in {:.1} s", records.len(), t0.elapsed().as_secs_f64());
     let summary = output::summarize(&records);
     println!("{}", output::table_iv(&records));
     println!("{}", output::table_iii(&summary));
@@ -233,14 +235,16 @@ fn bench_scale(a: ScaleArgs) -> anyhow::Result<bool> {
         timeout: Duration::from_secs(a.timeout_s),
     };
     let t0 = std::time::Instant::now();
+    let mut bar = Progress::default();
     let records = run_scale(&opts, &mut |done, total, r| {
-        progress(
+        bar.report(
             done,
             total,
             &format!("{}x{} {:<12}", r.robots, r.items, r.mode.name()),
         )
     })?;
-    eprintln!("\n{} runs in {:.1} s", records.len(), t0.elapsed().as_secs_f64());
+    bar.finish();
+    eprintln!("{} runs in {:.1} s", records.len(), t0.elapsed().as_secs_f64());
     print!("{}", table(&records));
     if let Some(dir) = &a.out {
         let write = |name: &str, text: String| {
@@ -265,17 +269,29 @@ fn bench_scale(a: ScaleArgs) -> anyhow::Result<bool> {
     Ok(records.iter().all(|r| r.success))
 }
 
-/// One line of progress on stderr, redrawn in place.
-fn progress(done: usize, total: usize, what: &str) {
-    use std::io::Write;
-    let width = 30;
-    let filled = done * width / total.max(1);
-    eprint!(
-        "\r[{}{}] {done}/{total} {what}",
-        "#".repeat(filled),
-        " ".repeat(width - filled)
-    );
-    let _ = std::io::stderr().flush();
+/// A progress bar on stderr (indicatif: drawn only on a terminal, at most
+/// 20 times a second), made at the first report, when the total is known.
+#[derive(Default)]
+struct Progress(Option<indicatif::ProgressBar>);
+
+impl Progress {
+    fn report(&mut self, done: usize, total: usize, what: &str) {
+        let bar = self.0.get_or_insert_with(|| {
+            let bar = indicatif::ProgressBar::new(total as u64);
+            if let Ok(style) = indicatif::ProgressStyle::with_template("[{bar:30}] {pos}/{len} {msg}") {
+                bar.set_style(style.progress_chars("#  "));
+            }
+            bar
+        });
+        bar.set_position(done as u64);
+        bar.set_message(what.to_string());
+    }
+
+    fn finish(&mut self) {
+        if let Some(bar) = self.0.take() {
+            bar.finish();
+        }
+    }
 }
 
 /// A fresh folder under the system's temporary directory.
@@ -293,7 +309,6 @@ fn bench_coherent(
     out: Option<PathBuf>,
 ) -> anyhow::Result<bool> {
     use hbt::bench::coherent::{CoherentOptions, run_files, summarize, table};
-    use std::io::Write;
     let mut opts = CoherentOptions {
         run_hbt: false,
         run_optimal: false,
@@ -311,11 +326,12 @@ fn bench_coherent(
         .map(|f| Ok((hbt::coherent::file_stem(f), hbt::coherent::read_tasks(f)?)))
         .collect::<anyhow::Result<Vec<_>>>()?;
     let t0 = std::time::Instant::now();
+    let mut bar = Progress::default();
     let records = run_files(&files, &opts, &mut |done, total, r| {
-        eprint!("\r{done}/{total} {} task {:<4}", r.file, r.task_id);
-        let _ = std::io::stderr().flush();
+        bar.report(done, total, &format!("{} task {:<4}", r.file, r.task_id))
     });
-    eprintln!("\n{} tasks in {:.1} s", records.len(), t0.elapsed().as_secs_f64());
+    bar.finish();
+    eprintln!("{} tasks in {:.1} s", records.len(), t0.elapsed().as_secs_f64());
     print!("{}", table(&records));
     if let Some(dir) = out {
         std::fs::create_dir_all(&dir).with_context(|| format!("cannot create {}", dir.display()))?;
