@@ -99,18 +99,24 @@ pub fn scenario_name(file_stem: &str, task: &Task) -> String {
     format!("coherent_{stem}_t{}", task.task_id)
 }
 
-fn quote_list(items: &[String]) -> String {
-    let mut s = String::from("[\n");
-    for i in items {
-        s.push_str(&format!("  {},\n", toml_str(i)));
-    }
-    s.push(']');
-    s
+/// A scenario file as the `toml` crate writes it (quoting and escaping are
+/// its own).
+#[derive(serde::Serialize)]
+struct ScenarioFile<'a> {
+    name: String,
+    description: &'a str,
+    robot_dir: &'a str,
+    max_ticks: u32,
+    objects: Vec<String>,
+    init: Vec<String>,
+    goal: Vec<String>,
+    robot: Vec<RobotEntry<'a>>,
 }
 
-fn toml_str(s: &str) -> String {
-    // serde_json's string escaping is valid TOML basic-string escaping.
-    serde_json::to_string(s).expect("a string serializes")
+#[derive(serde::Serialize)]
+struct RobotEntry<'a> {
+    name: String,
+    kind: &'a str,
 }
 
 /// Converts one task to the text of a scenario file whose robot kinds live in
@@ -411,25 +417,23 @@ pub fn to_scenario_text(file_stem: &str, task: &Task, robot_dir: &str) -> Result
     if let Some(gt) = task.ground_truth() {
         out.push_str(&format!("# ground_truth_step_num: {gt}\n"));
     }
-    out.push_str(&format!("name = {}\n", toml_str(&scenario_name(file_stem, task))));
-    out.push_str(&format!(
-        "description = {}\n",
-        toml_str(task.goal_instruction.first().map(|s| s.trim()).unwrap_or(""))
-    ));
-    out.push_str(&format!("robot_dir = {}\n", toml_str(robot_dir)));
-    out.push_str("max_ticks = 200\n");
-    out.push_str(&format!("objects = {}\n", quote_list(&objects)));
-    out.push_str(&format!(
-        "init = {}\n",
-        quote_list(&init.into_iter().collect::<Vec<_>>())
-    ));
-    out.push_str(&format!("goal = {}\n", quote_list(&goal)));
-    for (name, kind) in robots {
-        out.push_str(&format!(
-            "\n[[robot]]\nname = {}\nkind = {}\n",
-            toml_str(&name),
-            toml_str(kind)
-        ));
-    }
+    let file = ScenarioFile {
+        name: scenario_name(file_stem, task),
+        description: task.goal_instruction.first().map(|s| s.trim()).unwrap_or(""),
+        robot_dir,
+        max_ticks: 200,
+        objects,
+        init: init.into_iter().collect(),
+        goal,
+        robot: robots
+            .into_iter()
+            .map(|(name, kind)| RobotEntry { name, kind })
+            .collect(),
+    };
+    let text = toml::to_string_pretty(&file).map_err(|e| ImportError::Task {
+        task: tid,
+        reason: format!("cannot write the scenario as TOML: {e}"),
+    })?;
+    out.push_str(&text);
     Ok(out)
 }
