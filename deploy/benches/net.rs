@@ -11,6 +11,13 @@
 //!    process: the paper's scenario 3 with moves that take 3000 ticks, so the
 //!    mission runs ~6000 ticks; the sim reports the rate. Goal: at least 1000.
 //!    Also the messages and bytes each process sent.
+//! 3. The floor both are measured against, in the same run: a raw Zenoh
+//!    round trip (a payload the size of the report, there and back through
+//!    the same router), between the same two sessions as (1), and between
+//!    this process and a child process (`net --echo ENDPOINT`) as the roles
+//!    of (2) are. Reported as ratios: report -> patch over the in-process
+//!    round trip (goal: p99 <= 3x), a lock-step tick over the cross-process
+//!    round trip (goal: <= 3x; a tick needs about two).
 
 use hbt::mission::Team;
 use hbt_coordinator::Alex;
@@ -50,7 +57,62 @@ fn cafe_state(scn: &Arc<Scenario>) -> (Alex, Tree, TickReport) {
     (alex, agents[0].tree().clone(), report)
 }
 
-async fn report_to_patch(scn: Arc<Scenario>) {
+/// Percentiles of microsecond samples.
+fn quantiles(mut v: Vec<f64>) -> impl Fn(f64) -> f64 {
+    v.sort_by(|a, b| a.partial_cmp(b).unwrap());
+    move |p: f64| v[((v.len() as f64 - 1.0) * p) as usize]
+}
+
+/// `rounds` raw round trips of `payload` bytes: `ping` published here, the
+/// echo's copy received on `pong` (after 100 dropped for warm-up).
+async fn round_trips(
+    ping: &zenoh::pubsub::Publisher<'_>,
+    pong: &zenoh::pubsub::Subscriber<zenoh::handlers::FifoChannelHandler<zenoh::sample::Sample>>,
+    echo: Option<(
+        &zenoh::pubsub::Subscriber<zenoh::handlers::FifoChannelHandler<zenoh::sample::Sample>>,
+        &zenoh::pubsub::Publisher<'_>,
+    )>,
+    payload: usize,
+    rounds: usize,
+) -> Vec<f64> {
+    let bytes = vec![7u8; payload];
+    let mut lat = Vec::with_capacity(rounds);
+    for i in 0..rounds + 100 {
+        let t0 = Instant::now();
+        ping.put(bytes.clone()).await.unwrap();
+        if let Some((sub, publ)) = echo {
+            let s = sub.recv_async().await.unwrap();
+            publ.put(s.payload().to_bytes().to_vec()).await.unwrap();
+        }
+        let _ = pong.recv_async().await.unwrap();
+        if i >= 100 {
+            lat.push(t0.elapsed().as_nanos() as f64 / 1000.0);
+        }
+    }
+    lat
+}
+
+/// The child's side of the cross-process round trip: every ping back as a
+/// pong, until standard input closes.
+async fn echo(ep: &str) {
+    let s = zenoh::open(config("client", ep)).await.unwrap();
+    let sub = s.declare_subscriber("hbt/bench/xping").await.unwrap();
+    let publ = s.declare_publisher("hbt/bench/xpong").await.unwrap();
+    std::thread::spawn(|| {
+        let _ = std::io::copy(&mut std::io::stdin(), &mut std::io::sink());
+        std::process::exit(0);
+    });
+    while let Ok(sample) = sub.recv_async().await {
+        publ.put(sample.payload().to_bytes().to_vec()).await.unwrap();
+    }
+}
+
+/// The cross-process round trip, for the tick's ratio.
+struct Floor {
+    cross_process_p50: f64,
+}
+
+async fn report_to_patch(scn: Arc<Scenario>) -> Floor {
     let port = std::net::TcpListener::bind("127.0.0.1:0")
         .unwrap()
         .local_addr()
@@ -79,9 +141,44 @@ async fn report_to_patch(scn: Arc<Scenario>) {
         .declare_publisher("hbt/bench/robot/rover/patch")
         .await
         .unwrap();
-    tokio::time::sleep(Duration::from_millis(300)).await; // declarations propagate
+    let ping_pub = agent.declare_publisher("hbt/bench/ping").await.unwrap();
+    let ping_sub = alex_s.declare_subscriber("hbt/bench/ping").await.unwrap();
+    let pong_pub = alex_s.declare_publisher("hbt/bench/pong").await.unwrap();
+    let pong_sub = agent.declare_subscriber("hbt/bench/pong").await.unwrap();
+    let xping = agent.declare_publisher("hbt/bench/xping").await.unwrap();
+    let xpong = agent.declare_subscriber("hbt/bench/xpong").await.unwrap();
+    let mut child = std::process::Command::new(std::env::current_exe().unwrap())
+        .args(["--echo", &ep])
+        .stdin(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    tokio::time::sleep(Duration::from_millis(500)).await; // declarations propagate
 
     let rounds = 2000;
+    let report_bytes = {
+        let (_, _, report) = cafe_state(&scn);
+        encode(&Message::Report(report)).unwrap().len()
+    };
+    let raw = quantiles(
+        round_trips(
+            &ping_pub,
+            &pong_sub,
+            Some((&ping_sub, &pong_pub)),
+            report_bytes,
+            rounds,
+        )
+        .await,
+    );
+    let cross = quantiles(round_trips(&xping, &xpong, None, report_bytes, rounds).await);
+    drop(child.stdin.take());
+    let _ = child.wait();
+    println!(
+        "raw Zenoh round trip of {report_bytes} bytes via the router, {rounds} rounds: between two sessions of this process p50 {:.0} us, p99 {:.0} us; between two processes p50 {:.0} us, p99 {:.0} us",
+        raw(0.5),
+        raw(0.99),
+        cross(0.5),
+        cross(0.99)
+    );
     let mut lat = Vec::with_capacity(rounds);
     let mut patch_bytes = Vec::new();
     for i in 0..rounds + 100 {
@@ -117,18 +214,25 @@ async fn report_to_patch(scn: Arc<Scenario>) {
             lat.push(dt.as_nanos() as f64 / 1000.0); // warm-up rounds dropped
         }
     }
-    lat.sort_by(|a, b| a.partial_cmp(b).unwrap());
-    let q = |p: f64| lat[((lat.len() as f64 - 1.0) * p) as usize];
+    let q = quantiles(lat);
     println!(
         "failure report -> patch applied over Zenoh (loopback, via a router), {rounds} rounds: p50 {:.0} us, p99 {:.0} us, max {:.0} us",
         q(0.5),
         q(0.99),
         q(1.0)
     );
+    println!(
+        "  = {:.2}x the raw round trip at p50, {:.2}x at p99 (goal: p99 <= 3x)",
+        q(0.5) / raw(0.5),
+        q(0.99) / raw(0.99)
+    );
     println!("patch sizes on the wire (helper, requester): {patch_bytes:?} bytes");
+    Floor {
+        cross_process_p50: cross(0.5),
+    }
 }
 
-fn ticks_per_second() {
+fn ticks_per_second(floor: &Floor) {
     let dir = tempfile::tempdir().unwrap();
     let robots = dir.path().join("robots");
     let scenarios = dir.path().join("scenarios");
@@ -165,12 +269,31 @@ fn ticks_per_second() {
             .filter(|l| l.contains("ticks in") || l.contains(": sent "))
         {
             println!("round {round}: {}", line.trim());
+            // "sim: N ticks in X ms (R ticks/s)": a tick against the floor.
+            if let Some(rate) = line
+                .split('(')
+                .nth(1)
+                .and_then(|r| r.strip_suffix(" ticks/s)"))
+                .and_then(|r| r.parse::<f64>().ok())
+            {
+                let tick_us = 1e6 / rate;
+                println!(
+                    "  a lock-step tick takes {tick_us:.0} us = {:.2}x the cross-process round trip at p50 (goal: <= 3x)",
+                    tick_us / floor.cross_process_p50
+                );
+            }
         }
     }
 }
 
 fn main() {
-    if std::env::args().any(|a| a == "--list") {
+    let args: Vec<String> = std::env::args().collect();
+    if args.iter().any(|a| a == "--list") {
+        return;
+    }
+    if let Some(i) = args.iter().position(|a| a == "--echo") {
+        let rt = tokio::runtime::Runtime::new().unwrap();
+        rt.block_on(echo(&args[i + 1]));
         return;
     }
     let path = concat!(env!("CARGO_MANIFEST_DIR"), "/scenarios/cafe.toml");
@@ -178,6 +301,6 @@ fn main() {
         hbt_protocol::load::load_scenario(std::path::Path::new(path), hbt::builtin::options()).unwrap(),
     );
     let rt = tokio::runtime::Runtime::new().unwrap();
-    rt.block_on(report_to_patch(scn));
-    ticks_per_second();
+    let floor = rt.block_on(report_to_patch(scn));
+    ticks_per_second(&floor);
 }
