@@ -71,7 +71,7 @@ pub enum Step {
 }
 
 /// Task initialization as a step.
-pub fn initialized(alex: &mut Alex) -> Step {
+pub fn initialize_task(alex: &mut Alex) -> Step {
     match alex.initialize() {
         Ok(patches) => Step::Acks {
             tick: None,
@@ -127,7 +127,7 @@ pub fn replay(alex: &mut Alex, entries: &[Entry]) -> Option<Step> {
     for e in entries {
         match e {
             Entry::Header { .. } | Entry::Joins(_) | Entry::Answers(_) | Entry::Ended => {}
-            Entry::Initialized => step = Some(initialized(alex)),
+            Entry::Initialized => step = Some(initialize_task(alex)),
             Entry::Rejoined(j) => alex.on_join(j),
             Entry::Roster(r) => {
                 if let Some(f) = take_roster(alex, r) {

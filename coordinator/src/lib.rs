@@ -11,5 +11,5 @@ pub mod reasoner;
 pub mod symbolic;
 
 pub use alex::{Alex, AlexStats, Decision, MissionFailure};
-pub use reasoner::{Answer, AssignRequest, Assignment, NoAchiever, Reasoner, Recorded};
+pub use reasoner::{Answer, AssignRequest, Assignment, JournaledReasoner, NoAchiever, Reasoner};
 pub use symbolic::SymbolicReasoner;

@@ -21,8 +21,8 @@
 //! fresh Alex (see [`crate::journal`]), sends again what may not have
 //! arrived, and goes on where it was.
 
-use crate::journal::{Entry, Step, count_halt, end_of_tick, initialized, replay, take_roster};
-use crate::{Alex, Answer, Decision, Reasoner, Recorded};
+use crate::journal::{Entry, Step, count_halt, end_of_tick, initialize_task, replay, take_roster};
+use crate::{Alex, Answer, Decision, JournaledReasoner, Reasoner};
 use hbt_protocol::keys::Keys;
 use hbt_protocol::message::{AlexDone, AlexSummary, Join, Message, PatchMsg, Roster, TickReport, TreeState};
 use hbt_protocol::planning::Planner;
@@ -516,7 +516,7 @@ impl AlexNode {
             ),
         };
         let reasoner = (self.make_reasoner)(planner.clone()).map_err(AlexNodeError::Setup)?;
-        let (reasoner, handle) = Recorded::new(reasoner, replay);
+        let (reasoner, handle) = JournaledReasoner::new(reasoner, replay);
         let mut alex = Alex::new(planner, Box::new(reasoner), self.scenario.goal.clone());
         for j in joins {
             alex.on_join(j);
@@ -530,7 +530,7 @@ impl AlexNode {
         self.record(Entry::Initialized);
         // Task initialization is a decision whether or not it asks the reasoner.
         let t0 = Instant::now();
-        let step = initialized(self.alex_mut());
+        let step = initialize_task(self.alex_mut());
         self.decisions_us
             .push(hbt_protocol::message::micros(t0.elapsed()));
         self.record_answers();

@@ -83,21 +83,21 @@ pub type Answer = Result<Assignment, NoAchiever>;
 /// an LLM (which might answer differently the second time), so that its
 /// copies of the trees match the robots' trees. Once the recorded answers
 /// are used up, the inner reasoner answers (and those answers are recorded).
-pub struct Recorded {
+pub struct JournaledReasoner {
     inner: Box<dyn Reasoner>,
     replay: std::collections::VecDeque<Answer>,
     fresh: std::sync::Arc<std::sync::Mutex<Vec<Answer>>>,
 }
 
-impl Recorded {
+impl JournaledReasoner {
     /// `replay`: answers from the journal. The returned handle holds the new
     /// answers, to be drained into the journal.
     pub fn new(
         inner: Box<dyn Reasoner>,
         replay: Vec<Answer>,
-    ) -> (Recorded, std::sync::Arc<std::sync::Mutex<Vec<Answer>>>) {
+    ) -> (JournaledReasoner, std::sync::Arc<std::sync::Mutex<Vec<Answer>>>) {
         let fresh = std::sync::Arc::new(std::sync::Mutex::new(Vec::new()));
-        let r = Recorded {
+        let r = JournaledReasoner {
             inner,
             replay: replay.into(),
             fresh: fresh.clone(),
@@ -106,7 +106,7 @@ impl Recorded {
     }
 }
 
-impl Reasoner for Recorded {
+impl Reasoner for JournaledReasoner {
     fn name(&self) -> &str {
         self.inner.name()
     }

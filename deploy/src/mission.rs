@@ -66,14 +66,14 @@ impl LlmOptions {
     /// start-up check, recording if asked.
     pub fn backend(&self) -> Result<Box<dyn hbt_coordinator::llm::ChatBackend>, MissionError> {
         use hbt_coordinator::llm::ChatBackend;
-        use hbt_llm::{HttpBackend, Recording, Replay};
+        use hbt_llm::{HttpBackend, RecordingBackend, Replay};
         let backend: Box<dyn ChatBackend> = match &self.replay {
             Some(f) => Box::new(Replay::open(f)?),
             None => {
                 let http = HttpBackend::new(self.config.clone())?;
                 http.check(&self.config.model, &self.config.base_url)?;
                 match &self.record {
-                    Some(f) => Box::new(Recording::new(http, f)?),
+                    Some(f) => Box::new(RecordingBackend::new(http, f)?),
                     None => Box::new(http),
                 }
             }

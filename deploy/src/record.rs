@@ -122,7 +122,7 @@ struct ResultLineIn {
 
 /// A record read back.
 #[derive(Clone, Debug)]
-pub struct Record {
+pub struct RunRecord {
     pub header: RecordHeader,
     pub entries: Vec<RecordEntry>,
     /// `None` when the run was cut short before its result was written.
@@ -164,7 +164,7 @@ pub fn write(dir: &Path, header: &RecordHeader, result: &MissionResult) -> Resul
 }
 
 /// Reads a record written by [`write`].
-pub fn read(path: &Path) -> Result<Record, RecordError> {
+pub fn read(path: &Path) -> Result<RunRecord, RecordError> {
     let text = std::fs::read_to_string(path).map_err(|source| RecordError::Io {
         path: path.to_path_buf(),
         source,
@@ -196,7 +196,7 @@ pub fn read(path: &Path) -> Result<Record, RecordError> {
         }
         entries.push(serde_json::from_str(line).map_err(|e| bad(n, what(e, "a record entry")))?);
     }
-    Ok(Record {
+    Ok(RunRecord {
         header,
         entries,
         result,

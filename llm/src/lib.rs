@@ -8,4 +8,4 @@ pub mod http;
 pub mod transcript;
 
 pub use http::{HttpBackend, LlmConfig};
-pub use transcript::{Exchange, Recording, Replay, request_key};
+pub use transcript::{Exchange, RecordingBackend, Replay, request_key};

@@ -32,17 +32,17 @@ pub fn request_key(messages: &[ChatMessage]) -> String {
 }
 
 /// Passes requests to `inner` and appends each exchange to a file.
-pub struct Recording<B: ChatBackend> {
+pub struct RecordingBackend<B: ChatBackend> {
     inner: B,
     file: std::fs::File,
     path: PathBuf,
 }
 
-impl<B: ChatBackend> Recording<B> {
-    pub fn new(inner: B, path: &Path) -> Result<Recording<B>, LlmError> {
+impl<B: ChatBackend> RecordingBackend<B> {
+    pub fn new(inner: B, path: &Path) -> Result<RecordingBackend<B>, LlmError> {
         let file = std::fs::File::create(path)
             .map_err(|e| LlmError::Transcript(format!("cannot create {}: {e}", path.display())))?;
-        Ok(Recording {
+        Ok(RecordingBackend {
             inner,
             file,
             path: path.to_path_buf(),
@@ -50,7 +50,7 @@ impl<B: ChatBackend> Recording<B> {
     }
 }
 
-impl<B: ChatBackend> ChatBackend for Recording<B> {
+impl<B: ChatBackend> ChatBackend for RecordingBackend<B> {
     fn chat(
         &mut self,
         messages: &[ChatMessage],

@@ -16,7 +16,7 @@ pub const OPTIMAL_BUDGET: usize = 2_000_000;
 
 /// One task of one file.
 #[derive(Clone, Debug, Serialize)]
-pub struct CoherentRecord {
+pub struct CoherentRun {
     pub file: String,
     pub task_id: u32,
     pub scenario: String,
@@ -58,8 +58,8 @@ impl Default for CoherentOptions {
 }
 
 /// Runs one task.
-pub fn run_task(file_stem: &str, task: &Task, opts: &CoherentOptions) -> CoherentRecord {
-    let mut rec = CoherentRecord {
+pub fn run_task(file_stem: &str, task: &Task, opts: &CoherentOptions) -> CoherentRun {
+    let mut rec = CoherentRun {
         file: file_stem.to_string(),
         task_id: task.task_id,
         scenario: coherent::scenario_name(file_stem, task),
@@ -137,8 +137,8 @@ pub fn run_task(file_stem: &str, task: &Task, opts: &CoherentOptions) -> Coheren
 pub fn run_files(
     files: &[(String, Vec<Task>)],
     opts: &CoherentOptions,
-    progress: &mut (dyn FnMut(usize, usize, &CoherentRecord) + Send),
-) -> Vec<CoherentRecord> {
+    progress: &mut (dyn FnMut(usize, usize, &CoherentRun) + Send),
+) -> Vec<CoherentRun> {
     let jobs: Vec<(&str, &Task)> = files
         .iter()
         .flat_map(|(stem, tasks)| tasks.iter().map(move |t| (stem.as_str(), t)))
@@ -169,11 +169,11 @@ pub struct CoherentSummary {
     pub optimal_differs: Vec<(String, u32, Option<u32>, Option<u32>)>,
 }
 
-pub fn summarize(records: &[CoherentRecord]) -> CoherentSummary {
-    let solved: Vec<&CoherentRecord> = records.iter().filter(|r| r.hbt_success).collect();
+pub fn summarize(records: &[CoherentRun]) -> CoherentSummary {
+    let solved: Vec<&CoherentRun> = records.iter().filter(|r| r.hbt_success).collect();
     let hbt_actions: u64 = solved.iter().filter_map(|r| r.hbt_actions).sum();
     let gt: u64 = solved.iter().filter_map(|r| r.ground_truth).map(u64::from).sum();
-    let ran_optimal: Vec<&CoherentRecord> = records
+    let ran_optimal: Vec<&CoherentRun> = records
         .iter()
         .filter(|r| r.optimal_actions.is_some() || r.optimal_bound.is_some() || r.optimal_expanded > 0)
         .collect();
@@ -204,7 +204,7 @@ pub fn summarize(records: &[CoherentRecord]) -> CoherentSummary {
     }
 }
 
-fn opt_cell(r: &CoherentRecord) -> String {
+fn opt_cell(r: &CoherentRun) -> String {
     match (r.optimal_actions, r.optimal_bound) {
         (Some(a), _) => a.to_string(),
         (None, Some(b)) => format!(">={b}"),
@@ -214,7 +214,7 @@ fn opt_cell(r: &CoherentRecord) -> String {
 }
 
 /// The per-task table and the summary, as printed.
-pub fn table(records: &[CoherentRecord]) -> String {
+pub fn table(records: &[CoherentRun]) -> String {
     let mut s = String::new();
     s.push_str(&format!(
         "{:<6} {:>4} {:>4} {:>7} {:>5} {:>6} {:>5} {:>9} {:>9}  note\n",

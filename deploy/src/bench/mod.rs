@@ -10,4 +10,4 @@ pub mod parallel;
 pub mod scale;
 pub mod warehouse;
 
-pub use paper::{BenchOptions, Method, Record, run_paper};
+pub use paper::{BenchOptions, Method, PaperRun, run_paper};

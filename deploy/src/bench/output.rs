@@ -1,7 +1,7 @@
 //! The benchmark's outputs: the paper's Table IV (per task) and Table III
 //! (per scenario) as text, CSV and JSON of every run, and an SVG chart.
 
-use super::paper::{Method, Record};
+use super::paper::{Method, PaperRun};
 use serde::Serialize;
 use std::collections::BTreeMap;
 use std::fmt::Write;
@@ -23,7 +23,7 @@ pub struct Summary {
     pub skipped: Option<String>,
 }
 
-fn scenarios(records: &[Record]) -> Vec<String> {
+fn scenarios(records: &[PaperRun]) -> Vec<String> {
     let mut v: Vec<String> = Vec::new();
     for r in records {
         if !v.contains(&r.scenario) {
@@ -33,7 +33,7 @@ fn scenarios(records: &[Record]) -> Vec<String> {
     v
 }
 
-fn methods(records: &[Record]) -> Vec<Method> {
+fn methods(records: &[PaperRun]) -> Vec<Method> {
     let mut v: Vec<Method> = Vec::new();
     for r in records {
         if !v.contains(&r.method) {
@@ -48,18 +48,18 @@ fn mean(v: impl Iterator<Item = f64>) -> Option<f64> {
     (!v.is_empty()).then(|| v.iter().sum::<f64>() / v.len() as f64)
 }
 
-pub fn summarize(records: &[Record]) -> Vec<Summary> {
+pub fn summarize(records: &[PaperRun]) -> Vec<Summary> {
     let mut out = Vec::new();
     for s in scenarios(records) {
         for m in methods(records) {
-            let runs: Vec<&Record> = records
+            let runs: Vec<&PaperRun> = records
                 .iter()
                 .filter(|r| r.scenario == s && r.method == m)
                 .collect();
             let skipped = runs
                 .first()
                 .and_then(|r| r.note.strip_prefix("skipped: ").map(String::from));
-            let ok: Vec<&&Record> = runs.iter().filter(|r| r.success).collect();
+            let ok: Vec<&&PaperRun> = runs.iter().filter(|r| r.success).collect();
             let paired = mean(ok.iter().filter_map(|r| {
                 let opt = records.iter().find(|o| {
                     o.method == Method::Optimal
@@ -93,7 +93,7 @@ pub fn summarize(records: &[Record]) -> Vec<Summary> {
 /// Table IV: one block per scenario, a row per method, a cell per task: the
 /// mean ticks over the trials, `x` when no trial succeeded, and the success
 /// count when only some did.
-pub fn table_iv(records: &[Record]) -> String {
+pub fn table_iv(records: &[PaperRun]) -> String {
     let mut out = String::new();
     for s in scenarios(records) {
         let mut tasks: Vec<String> = Vec::new();
@@ -110,7 +110,7 @@ pub fn table_iv(records: &[Record]) -> String {
         for m in methods(records) {
             let _ = write!(out, "{:<9}", m.name());
             for t in &tasks {
-                let runs: Vec<&Record> = records
+                let runs: Vec<&PaperRun> = records
                     .iter()
                     .filter(|r| r.scenario == s && &r.task == t && r.method == m)
                     .collect();
@@ -197,7 +197,7 @@ pub fn table_iii(summary: &[Summary]) -> String {
     out
 }
 
-pub fn csv(records: &[Record]) -> String {
+pub fn csv(records: &[PaperRun]) -> String {
     let o = |v: Option<u64>| v.map(|v| v.to_string()).unwrap_or_default();
     let rows = records.iter().map(|r| {
         vec![

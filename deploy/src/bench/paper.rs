@@ -64,7 +64,7 @@ pub struct BenchOptions {
 
 /// One run: a task, a trial, a method.
 #[derive(Clone, Debug, Serialize)]
-pub struct Record {
+pub struct PaperRun {
     pub scenario: String,
     pub task: String,
     pub trial: u32,
@@ -143,10 +143,10 @@ fn task_name(s: &Scenario) -> (String, String) {
 }
 
 /// Runs one method on one task and trial.
-pub fn run_one(s: &Arc<Scenario>, trial: u32, method: Method, opts: &BenchOptions) -> Record {
+pub fn run_one(s: &Arc<Scenario>, trial: u32, method: Method, opts: &BenchOptions) -> PaperRun {
     let (scenario, task) = task_name(s);
     let seed = trial as u64;
-    let mut rec = Record {
+    let mut rec = PaperRun {
         scenario,
         task,
         trial,
@@ -305,8 +305,8 @@ pub fn run_one(s: &Arc<Scenario>, trial: u32, method: Method, opts: &BenchOption
 pub fn run_paper(
     suites: &[Vec<Scenario>],
     opts: &BenchOptions,
-    progress: &mut (dyn FnMut(usize, usize, &Record) + Send),
-) -> Vec<Record> {
+    progress: &mut (dyn FnMut(usize, usize, &PaperRun) + Send),
+) -> Vec<PaperRun> {
     let tasks: Vec<Arc<Scenario>> = suites
         .iter()
         .flatten()

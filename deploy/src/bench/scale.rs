@@ -51,7 +51,7 @@ impl Mode {
 
 /// One size, one mode.
 #[derive(Clone, Debug, Serialize)]
-pub struct ScaleRecord {
+pub struct ScaleRun {
     pub robots: u32,
     pub items: u32,
     pub arms: u32,
@@ -103,8 +103,8 @@ struct ChildResult {
 /// Runs every size (and mode), calling `progress(done, total, record)`.
 pub fn run_scale(
     opts: &ScaleOptions,
-    progress: &mut dyn FnMut(usize, usize, &ScaleRecord),
-) -> anyhow::Result<Vec<ScaleRecord>> {
+    progress: &mut dyn FnMut(usize, usize, &ScaleRun),
+) -> anyhow::Result<Vec<ScaleRun>> {
     std::fs::create_dir_all(&opts.scenario_dir)
         .with_context(|| format!("cannot create {}", opts.scenario_dir.display()))?;
     let mut jobs: Vec<(WarehouseSpec, Mode)> = Vec::new();
@@ -138,7 +138,7 @@ fn run_one(
     mode: Mode,
     file: &Path,
     bound: u64,
-) -> anyhow::Result<ScaleRecord> {
+) -> anyhow::Result<ScaleRun> {
     let mut cmd = Command::new(&opts.exe);
     cmd.arg("run").arg(file).args(["--json", "-q", "--seed", "0"]);
     if mode == Mode::InProcess {
@@ -157,7 +157,7 @@ fn run_one(
         .with_context(|| format!("cannot start {}", opts.exe.display()))?;
     let output = wait_bounded(child, opts.timeout)?;
     let wall_s = t0.elapsed().as_secs_f64();
-    let mut rec = ScaleRecord {
+    let mut rec = ScaleRun {
         robots: spec.robots,
         items: spec.items,
         arms: spec.arms,
@@ -284,7 +284,7 @@ fn opt(v: Option<f64>, prec: usize) -> String {
 }
 
 /// The table `hbt bench scale` prints.
-pub fn table(records: &[ScaleRecord]) -> String {
+pub fn table(records: &[ScaleRun]) -> String {
     let mut t = String::new();
     let _ = writeln!(
         t,
@@ -345,7 +345,7 @@ pub fn table(records: &[ScaleRecord]) -> String {
 }
 
 /// CSV, one row per record.
-pub fn csv(records: &[ScaleRecord]) -> String {
+pub fn csv(records: &[ScaleRun]) -> String {
     let f = |v: Option<f64>| v.map(|x| format!("{x:.3}")).unwrap_or_default();
     let header = "robots,items,arms,mode,success,ticks,bound,ratio,robots_working,actions,delegations,local_extensions,\
                   robot_plan_median_us,robot_plan_p99_us,alex_plan_median_us,alex_plan_p99_us,per_tick_ms,wall_s,peak_rss_mb,\
@@ -382,7 +382,7 @@ pub fn csv(records: &[ScaleRecord]) -> String {
 
 /// One line chart: `value(record)` against the team size, a line per mode,
 /// x on a log scale.
-pub fn svg_plot(records: &[ScaleRecord], title: &str, value: &dyn Fn(&ScaleRecord) -> Option<f64>) -> String {
+pub fn svg_plot(records: &[ScaleRun], title: &str, value: &dyn Fn(&ScaleRun) -> Option<f64>) -> String {
     let (w, h, pad) = (420.0f64, 240.0f64, 50.0f64);
     let pts: Vec<(Mode, f64, f64)> = records
         .iter()
