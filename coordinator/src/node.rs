@@ -298,7 +298,7 @@ impl AlexNode {
             return Ok(());
         }
         let what = self.awaited();
-        if self.sim.until(now + Duration::from_secs(86_400), self.cfg.grace) <= now
+        if self.sim.grace_over(now, self.cfg.grace)
             && let Some(why) = self.sim.gone(self.cfg.grace)
         {
             return Err(AlexNodeError::Silence(format!(
@@ -354,7 +354,7 @@ impl AlexNode {
     /// A robot asks for its tree on `key` (joining or rejoining): Alex's copy,
     /// or an empty tree before initialization. `None`: the key names no
     /// robot of this mission. The answer goes after the outputs queued now.
-    pub fn handle_tree_query(&mut self, key: &str) -> Option<TreeState> {
+    pub fn handle_tree_query(&mut self, key: &str, now: Instant) -> Option<TreeState> {
         let robot = self
             .keys
             .robot_of(key)
@@ -375,7 +375,7 @@ impl AlexNode {
             *s = true;
         }
         if matches!(self.phase, Phase::Acks(_)) {
-            self.check_acks(std::time::Instant::now());
+            self.check_acks(now);
         }
         Some(state)
     }

@@ -24,7 +24,7 @@ use hbt_protocol::message::{AlexSummary, FinalTree as WireFinalTree, Message};
 use hbt_protocol::planning::Planner;
 use hbt_protocol::{RobotIdx, Scenario};
 use hbt_sim::{Sim, SimNode, SimNodeConfig, SimOutput};
-use std::collections::VecDeque;
+use std::collections::{HashMap, VecDeque};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
@@ -79,6 +79,7 @@ pub fn reasoner_for(
 }
 
 /// Who a message on a key goes to.
+#[derive(Clone, Copy)]
 enum Route {
     Sim,
     Alex,
@@ -92,6 +93,8 @@ enum Route {
 /// The team's nodes and the messages between them.
 struct Exchange {
     keys: Keys,
+    /// Every key a role publishes on, and where its messages go.
+    routes: HashMap<String, Route>,
     names: Vec<String>,
     sim: SimNode,
     alex: AlexNode,
@@ -108,27 +111,7 @@ struct Exchange {
 
 impl Exchange {
     fn route(&self, key: &str) -> Option<Route> {
-        if key == self.keys.sim_end() {
-            return Some(Route::Everyone);
-        }
-        if key == self.keys.alex("done") {
-            return Some(Route::Sim);
-        }
-        if key == self.keys.sim_roster() {
-            return Some(Route::Alex);
-        }
-        if key == self.keys.alex("summary") {
-            return Some(Route::Driver);
-        }
-        let name = self.keys.robot_of(key)?;
-        let r = self.names.iter().position(|n| n == name)?;
-        match key.rsplit('/').next()? {
-            "tick" | "patch" => Some(Route::Robot(r)),
-            "cmd" => Some(Route::Sim),
-            "report" | "ack" => Some(Route::Alex),
-            "final" => Some(Route::Driver),
-            _ => None,
-        }
+        self.routes.get(key).copied()
     }
 
     /// Records a message between roles as the earlier in-process record
@@ -193,12 +176,17 @@ impl Exchange {
         }
     }
 
-    fn drain_agent(&mut self, r: usize, on_event: &mut dyn FnMut(&Event)) -> Result<(), MissionError> {
+    fn drain_agent(
+        &mut self,
+        r: usize,
+        now: Instant,
+        on_event: &mut dyn FnMut(&Event),
+    ) -> Result<(), MissionError> {
         while let Some(out) = self.agents[r].poll_output() {
             match out {
                 AgentOutput::Send { key, msg } => self.queue.push_back((key, msg)),
                 AgentOutput::FetchTree { key } => {
-                    let state = self.alex.handle_tree_query(&key).ok_or_else(|| {
+                    let state = self.alex.handle_tree_query(&key, now).ok_or_else(|| {
                         MissionError::Driver(format!("Alex has no tree for the query on {key}"))
                     })?;
                     self.drain_alex(on_event);
@@ -236,19 +224,11 @@ impl Exchange {
                 self.drain_sim(on_event);
             }
             Some(Route::Alex) => {
-                match self.alex.handle_message(key, msg, now) {
-                    Ok(Ok(())) => {}
-                    Ok(Err(why)) => refused("alex", why),
-                    Err(e) => return Err(MissionError::Driver(e.to_string())),
-                }
+                verdict("alex", key, self.alex.handle_message(key, msg, now))?;
                 self.drain_alex(on_event);
             }
             Some(Route::Robot(r)) => {
-                match self.agents[r].handle_message(key, msg, now) {
-                    Ok(Ok(())) => {}
-                    Ok(Err(why)) => refused(&self.names[r], why),
-                    Err(e) => return Err(MissionError::Driver(e.to_string())),
-                }
+                verdict(&self.names[r], key, self.agents[r].handle_message(key, msg, now))?;
                 if let (Message::Tick(t), Some(rec), Some(a)) =
                     (msg, &mut self.record, self.agents[r].agent())
                 {
@@ -258,18 +238,14 @@ impl Exchange {
                         statuses: a.last_trace().to_vec(),
                     });
                 }
-                self.drain_agent(r, on_event)?;
+                self.drain_agent(r, now, on_event)?;
             }
             Some(Route::Everyone) => {
-                if let Ok(Err(why)) = self.alex.handle_message(key, msg, now) {
-                    refused("alex", why);
-                }
+                verdict("alex", key, self.alex.handle_message(key, msg, now))?;
                 self.drain_alex(on_event);
                 for r in 0..self.agents.len() {
-                    if let Ok(Err(why)) = self.agents[r].handle_message(key, msg, now) {
-                        refused(&self.names[r], why);
-                    }
-                    self.drain_agent(r, on_event)?;
+                    verdict(&self.names[r], key, self.agents[r].handle_message(key, msg, now))?;
+                    self.drain_agent(r, now, on_event)?;
                 }
             }
             Some(Route::Driver) => match msg {
@@ -282,6 +258,23 @@ impl Exchange {
             None => refused("driver", "no role listens on this key"),
         }
         Ok(())
+    }
+}
+
+/// What a node said of a message: taken, refused (logged and dropped, as
+/// over Zenoh), or unable to go on (the run's error).
+fn verdict(
+    role: &str,
+    key: &str,
+    said: Result<Result<(), &'static str>, impl std::fmt::Display>,
+) -> Result<(), MissionError> {
+    match said {
+        Ok(Ok(())) => Ok(()),
+        Ok(Err(why)) => {
+            eprintln!("{role}: dropped a message on {key}: {why}");
+            Ok(())
+        }
+        Err(e) => Err(MissionError::Driver(e.to_string())),
     }
 }
 
@@ -359,8 +352,27 @@ pub fn run(
             Ok(n)
         })
         .collect::<Result<Vec<_>, MissionError>>()?;
+    let mut routes = HashMap::from([
+        (keys.sim_end(), Route::Everyone),
+        (keys.alex("done"), Route::Sim),
+        (keys.sim_roster(), Route::Alex),
+        (keys.alex("summary"), Route::Driver),
+    ]);
+    for (i, r) in d.robots.iter().enumerate() {
+        for (leaf, to) in [
+            ("tick", Route::Robot(i)),
+            ("patch", Route::Robot(i)),
+            ("cmd", Route::Sim),
+            ("report", Route::Alex),
+            ("ack", Route::Alex),
+            ("final", Route::Driver),
+        ] {
+            routes.insert(keys.robot(&r.name, leaf), to);
+        }
+    }
     let mut x = Exchange {
         names: d.robots.iter().map(|r| r.name.clone()).collect(),
+        routes,
         keys,
         sim,
         alex,

@@ -201,16 +201,7 @@ fn models(
     if let Some(k) = key {
         req = req.bearer_auth(k);
     }
-    let resp = req.send().map_err(|e| transport_error(config, e))?;
-    let status = resp.status().as_u16();
-    let body = resp.text().map_err(|e| transport_error(config, e))?;
-    if status != 200 {
-        return Err(LlmError::Http {
-            url,
-            status,
-            body: body.chars().take(300).collect(),
-        });
-    }
+    let body = send(config, &url, req)?;
     let v: serde_json::Value = serde_json::from_str(&body).map_err(|e| LlmError::BadReply {
         url: url.clone(),
         reason: e.to_string(),
@@ -223,6 +214,22 @@ fn models(
                 .collect()
         })
         .unwrap_or_default())
+}
+
+/// Sends `req` to `url`: the body of a 200 answer, else the status and
+/// the start of the body as the error.
+fn send(config: &LlmConfig, url: &str, req: reqwest::blocking::RequestBuilder) -> Result<String, LlmError> {
+    let resp = req.send().map_err(|e| transport_error(config, e))?;
+    let status = resp.status().as_u16();
+    let body = resp.text().map_err(|e| transport_error(config, e))?;
+    if status != 200 {
+        return Err(LlmError::Http {
+            url: url.to_string(),
+            status,
+            body: body.chars().take(300).collect(),
+        });
+    }
+    Ok(body)
 }
 
 fn chat_once(
@@ -249,16 +256,7 @@ fn chat_once(
         req = req.bearer_auth(k);
     }
     let t0 = Instant::now();
-    let resp = req.send().map_err(|e| transport_error(config, e))?;
-    let status = resp.status().as_u16();
-    let text = resp.text().map_err(|e| transport_error(config, e))?;
-    if status != 200 {
-        return Err(LlmError::Http {
-            url,
-            status,
-            body: text.chars().take(300).collect(),
-        });
-    }
+    let text = send(config, &url, req)?;
     let v: serde_json::Value = serde_json::from_str(&text).map_err(|e| LlmError::BadReply {
         url: url.clone(),
         reason: format!("{e} in {}", text.chars().take(200).collect::<String>()),

@@ -36,6 +36,11 @@ impl SimWatch {
         self.gone_since.map_or(deadline, |t| deadline.min(t + grace))
     }
 
+    /// Whether the sim has been gone for the whole grace period at `now`.
+    pub fn grace_over(&self, now: Instant, grace: Duration) -> bool {
+        self.gone_since.is_some_and(|t| now >= t + grace)
+    }
+
     /// Why a wait that ended at [`Self::until`] failed, if the sim is gone.
     pub fn gone(&self, grace: Duration) -> Option<String> {
         self.gone_since.map(|_| {

@@ -317,7 +317,7 @@ impl SimNode {
                 }
             }
             Phase::FreeRun { until } if now >= *until => {
-                self.end_tick(now);
+                self.end_tick();
                 self.begin_tick(now);
             }
             Phase::Pace { until } if now >= *until => self.begin_tick(now),
@@ -616,7 +616,7 @@ impl SimNode {
             self.finish(false, f);
             return;
         }
-        self.end_tick(now);
+        self.end_tick();
         let until = self.tick_start + self.cfg.pace;
         // Only a pace that has not passed yet waits.
         if now < until {
@@ -626,7 +626,7 @@ impl SimNode {
         }
     }
 
-    fn end_tick(&mut self, _now: Instant) {
+    fn end_tick(&mut self) {
         let tick = self.sim.tick();
         for e in self.sim.end_tick() {
             self.event(tick, e);

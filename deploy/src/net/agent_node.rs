@@ -128,7 +128,6 @@ async fn run_agent_with<A: RobotAdapter + SimCommands>(
         if node.finished() {
             return Ok(());
         }
-        let until = tokio::time::Instant::from_std(node.poll_timeout());
         tokio::select! {
             inc = rx.recv() => {
                 let inc = inc.ok_or_else(|| anyhow!("the Zenoh session closed while waiting on {tick_key}"))?;
@@ -140,7 +139,7 @@ async fn run_agent_with<A: RobotAdapter + SimCommands>(
                 let Some(p) = p else { anyhow::bail!("the liveliness subscriber closed") };
                 node.handle_presence(&p.key, p.up, now());
             }
-            _ = tokio::time::sleep_until(until) => node.handle_timeout(now())?,
+            _ = super::sleep_until_or_never(Some(node.poll_timeout())) => node.handle_timeout(now())?,
         }
     }
 }

@@ -14,8 +14,6 @@ use hbt_protocol::Scenario;
 use hbt_protocol::message::Message;
 use std::path::PathBuf;
 use std::sync::Arc;
-use std::time::Duration;
-use tokio::time::Instant;
 
 /// How Alex runs.
 #[derive(Clone, Debug, Default)]
@@ -94,10 +92,6 @@ pub async fn run_alex(
         if node.finished() {
             return Ok(());
         }
-        // Without a timer the node waits for input only; a day is "never".
-        let until = node
-            .poll_timeout()
-            .map_or(Instant::now() + Duration::from_secs(86_400), Instant::from_std);
         tokio::select! {
             inc = rx.recv() => {
                 let inc = inc.ok_or_else(|| anyhow!("the Zenoh session closed while waiting for {}", node.awaited()))?;
@@ -108,7 +102,7 @@ pub async fn run_alex(
             q = queries.recv() => {
                 let Some(q) = q else { bail!("the tree queryable closed") };
                 let key = q.key_expr().as_str().to_string();
-                let state = node.handle_tree_query(&key);
+                let state = node.handle_tree_query(&key, now());
                 // The query is journaled (served) before it is answered.
                 carry_out(bus, &mut node, &mut journal, print).await?;
                 let Some(state) = state else {
@@ -128,7 +122,7 @@ pub async fn run_alex(
                 let Some(p) = p else { bail!("the liveliness subscriber closed") };
                 node.handle_presence(&p.key, p.up, now());
             }
-            _ = tokio::time::sleep_until(until) => node.handle_timeout(now())?,
+            _ = super::sleep_until_or_never(node.poll_timeout()) => node.handle_timeout(now())?,
         }
     }
 }

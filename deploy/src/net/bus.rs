@@ -68,38 +68,6 @@ impl Dropped {
     }
 }
 
-/// What Alex and the robots know of the sim from its liveliness token (see
-/// [`hbt_protocol::presence::SimWatch`]), on the bus's keys and clock.
-#[derive(Debug, Default)]
-pub struct SimWatch(hbt_protocol::presence::SimWatch);
-
-pub use hbt_protocol::presence::SimChange;
-
-impl SimWatch {
-    /// Takes one liveliness change; says whether the sim went or came back.
-    /// `role` names the process in the log line.
-    pub fn on_presence(&mut self, bus: &Bus, p: &Presence, role: &str) -> Option<SimChange> {
-        if p.key != bus.keys.alive("sim") {
-            return None;
-        }
-        let change = self.0.on_presence(p.up, std::time::Instant::now());
-        if change == Some(SimChange::Went) {
-            println!("{}", hbt_protocol::presence::sim_went_line(role, bus.grace));
-        }
-        change
-    }
-
-    /// `deadline`, or earlier: the end of the grace period if the sim is gone.
-    pub fn until(&self, bus: &Bus, deadline: tokio::time::Instant) -> tokio::time::Instant {
-        tokio::time::Instant::from_std(self.0.until(deadline.into_std(), bus.grace))
-    }
-
-    /// Why a wait that ended at [`Self::until`] failed, if the sim is gone.
-    pub fn gone(&self, bus: &Bus) -> Option<String> {
-        self.0.gone(bus.grace)
-    }
-}
-
 /// Messages a subscription holds before it drops what comes (per
 /// [`Bus::subscribe`] call): a tick of a 100-robot team is a few hundred.
 pub const QUEUE: usize = 16_384;

@@ -8,7 +8,8 @@
 //! ack and sends `AlexDone`; once the sim has every robot's commands, the halts
 //! the patches caused and `AlexDone`, it applies the commands in robot order
 //! and advances the world. So a distributed run gives the same ticks, actions
-//! and trees as an in-process one.
+//! and trees as an in-process one: the roles are the same nodes
+//! (`SimNode`, `AlexNode`, `AgentNode`), these files only pump them.
 
 mod agent_node;
 mod alex_node;
@@ -21,7 +22,16 @@ mod sim_node;
 
 pub use agent_node::{AdapterKind, AgentOptions, run_agent};
 pub use alex_node::{AlexOptions, run_alex};
-pub use bus::{Bus, Incoming, NetOptions, Presence, SimChange, SimWatch};
+pub use bus::{Bus, Incoming, NetOptions, Presence};
 pub use launcher::{LaunchOptions, run_distributed};
 pub use recorder::NetRecorder;
 pub use sim_node::{SimClock, run_sim};
+
+/// Sleeps until a node's next timer, or forever when it has none (it waits
+/// for input only).
+async fn sleep_until_or_never(at: Option<std::time::Instant>) {
+    match at {
+        Some(t) => tokio::time::sleep_until(tokio::time::Instant::from_std(t)).await,
+        None => std::future::pending().await,
+    }
+}

@@ -12,7 +12,6 @@ use hbt_protocol::message::{Message, MissionEnd};
 use hbt_sim::{SimNode, SimNodeConfig, SimOutput};
 use std::sync::Arc;
 use std::time::Duration;
-use tokio::time::Instant;
 
 /// Runs the world until the mission ends, and announces the end on `sim/end`.
 /// A process that stays silent past the timeout ends the mission with an error
@@ -113,10 +112,6 @@ async fn pump(
             Some(_) => format!("at tick {}", node.sim().tick()),
             None => "before the first tick".to_string(),
         };
-        // Without a timer the node waits for input only; a day is "never".
-        let until = node
-            .poll_timeout()
-            .map_or(Instant::now() + Duration::from_secs(86_400), Instant::from_std);
         tokio::select! {
             inc = rx.recv() => {
                 let Some(inc) = inc else { bail!("the Zenoh session closed {}", when()) };
@@ -128,7 +123,7 @@ async fn pump(
                 let Some(p) = p else { bail!("the liveliness subscriber closed {}", when()) };
                 node.handle_presence(&p.key, p.up, std::time::Instant::now());
             }
-            _ = tokio::time::sleep_until(until) => node.handle_timeout(std::time::Instant::now()),
+            _ = super::sleep_until_or_never(node.poll_timeout()) => node.handle_timeout(std::time::Instant::now()),
         }
     }
 }
