@@ -18,7 +18,7 @@ use hbt_protocol::keys::Keys;
 use hbt_protocol::message::{Commands, FinalTree, Join, Message, TickReport, TreeState};
 use hbt_protocol::planning::Planner;
 use hbt_protocol::presence::{SimChange, SimWatch, sim_went_line};
-use hbt_protocol::{Domain, RobotIdx};
+use hbt_protocol::{Domain, Event, RobotIdx};
 use std::collections::VecDeque;
 use std::sync::Arc;
 use std::time::{Duration, Instant};
@@ -32,10 +32,9 @@ pub enum AgentOutput {
     /// Ask Alex for this robot's tree on `key` and hand the answer to
     /// [`AgentNode::tree_fetched`] before anything else.
     FetchTree { key: String },
-    /// What the robot did in a tick or in the pass after a patch.
-    Report(Box<TickReport>),
-    /// A patch the robot refused.
-    PatchRefused { tick: u64, error: String },
+    /// Something the robot did: a failure node and what it did about it
+    /// (from its tick's report or the pass after a patch), a patch refused.
+    Event(Event),
     /// A line for the operator.
     Log(String),
 }
@@ -273,7 +272,7 @@ impl<A: RobotAdapter + SimCommands> AgentNode<A> {
                     after_patch: false,
                     cmds: agent.adapter_mut().take_commands(),
                 };
-                self.out.push_back(AgentOutput::Report(Box::new(rep.clone())));
+                self.events(&rep);
                 self.send(self.key("cmd"), Message::Commands(batch));
                 let rep = Message::Report(rep);
                 self.send(self.key("report"), rep.clone());
@@ -291,7 +290,7 @@ impl<A: RobotAdapter + SimCommands> AgentNode<A> {
                 let again = agent.duplicate_patches() > duplicates;
                 let cmds = agent.adapter_mut().take_commands();
                 if !again && let Some(pass) = &ack.pass {
-                    self.out.push_back(AgentOutput::Report(pass.clone()));
+                    self.events(pass);
                 }
                 if again {
                     self.log(format!(
@@ -300,10 +299,11 @@ impl<A: RobotAdapter + SimCommands> AgentNode<A> {
                     ));
                 }
                 if let Err(e) = &ack.result {
-                    self.out.push_back(AgentOutput::PatchRefused {
+                    self.out.push_back(AgentOutput::Event(Event::PatchRefused {
                         tick: self.tick,
+                        robot,
                         error: e.to_string(),
-                    });
+                    }));
                 }
                 if !cmds.is_empty() {
                     let batch = Commands {
@@ -369,6 +369,11 @@ impl<A: RobotAdapter + SimCommands> AgentNode<A> {
 
     fn send(&mut self, key: String, msg: Message) {
         self.out.push_back(AgentOutput::Send { key, msg });
+    }
+
+    fn events(&mut self, rep: &TickReport) {
+        self.out
+            .extend(Event::of_report(rep).into_iter().map(AgentOutput::Event));
     }
 
     fn log(&mut self, line: String) {

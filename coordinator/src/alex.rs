@@ -9,7 +9,7 @@ use hbt_protocol::message::{CallHelp, Join, PatchAck, PatchMsg, TickReport, Tree
 use hbt_protocol::planning::Planner;
 use hbt_protocol::tree::{DelegationId, ExpandedBy, IdAllocator, NodeTag, expansion_subtree};
 use hbt_protocol::{
-    GroundAction, Literal, NodeId, NodeKind, Patch, PatchError, PatchId, PatchOp, RobotIdx, Subtree, Tree,
+    Event, GroundAction, Literal, NodeId, NodeKind, Patch, PatchId, PatchOp, RobotIdx, Subtree, Tree,
 };
 use std::collections::{BTreeMap, HashMap, HashSet, VecDeque};
 use std::sync::Arc;
@@ -28,51 +28,6 @@ pub const MAX_ROUNDS_PER_TICK: usize = 4;
 /// How often the world may come back to a state it has left before Alex calls
 /// it a livelock (expansions undoing each other).
 pub const MAX_STATE_RETURNS: u32 = 3;
-
-/// Something Alex decided, for the run's log.
-#[derive(Clone, Debug, PartialEq, Eq)]
-pub enum Decision {
-    /// Task initialization gave `robot` these goals; `load` is their
-    /// estimated cost in ticks (see [`crate::allocation`]).
-    Initialized {
-        robot: RobotIdx,
-        goals: Vec<Literal>,
-        load: u32,
-    },
-    Delegated {
-        delegation: DelegationId,
-        requester: RobotIdx,
-        helper: RobotIdx,
-        condition: Literal,
-        action: GroundAction,
-        reason: String,
-    },
-    Retired {
-        delegation: DelegationId,
-        helper: RobotIdx,
-        requester: RobotIdx,
-        condition: Literal,
-    },
-    PatchRefused {
-        robot: RobotIdx,
-        error: PatchError,
-    },
-    /// A goal `from` had not started yet went to `to`, which had nothing
-    /// left to do and gets it done sooner (see `Alex::rebalance`).
-    GoalMoved {
-        goal: Literal,
-        from: RobotIdx,
-        to: RobotIdx,
-        reason: String,
-    },
-    /// A robot was lost (gone past the sim's grace period): its goals went
-    /// to `goals_to` and its delegated work back to the failure queue.
-    Lost {
-        robot: RobotIdx,
-        goals_to: Vec<(Literal, RobotIdx)>,
-        redelegated: Vec<Literal>,
-    },
-}
 
 /// Why the mission cannot be completed.
 #[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
@@ -134,7 +89,8 @@ pub struct Alex {
     /// Every patch sent and not yet acknowledged, by id: sent again after a
     /// timeout, a restart or a resync.
     unacked: BTreeMap<PatchId, PatchMsg>,
-    decisions: Vec<Decision>,
+    /// What Alex decided since the last `take_events`, its tick not stamped yet.
+    events: Vec<Event>,
     stats: AlexStats,
     /// Per robot, what the others' trees rely on (after the last `end_tick`).
     protect: Vec<(RobotIdx, Vec<Literal>)>,
@@ -164,7 +120,7 @@ impl Alex {
             last_state: None,
             outbox: Vec::new(),
             unacked: BTreeMap::new(),
-            decisions: Vec::new(),
+            events: Vec::new(),
             stats: AlexStats::default(),
             protect: Vec::new(),
         }
@@ -332,7 +288,8 @@ impl Alex {
             self.append_goal(a.robot, g, a.cost);
             goals_to.push((g, a.robot));
         }
-        self.decisions.push(Decision::Lost {
+        self.events.push(Event::RobotLost {
+            tick: 0,
             robot,
             goals_to,
             redelegated,
@@ -416,7 +373,11 @@ impl Alex {
         // apply there (a bug, or ops kept across a resync) is not sent.
         if let Err(error) = mirror.apply(&patch) {
             self.stats.patches_refused += 1;
-            self.decisions.push(Decision::PatchRefused { robot, error });
+            self.events.push(Event::PatchRefused {
+                tick: 0,
+                robot,
+                error: error.to_string(),
+            });
             return;
         }
         self.stats.patches_sent += 1;
@@ -597,7 +558,7 @@ impl Alex {
                 .iter()
                 .map(|l| *goals.iter().find(|(g, _)| g == l).expect("a goal of this robot"))
                 .collect();
-            self.decisions.push(Decision::Initialized {
+            self.events.push(Event::Initialized {
                 robot,
                 goals: lits,
                 load: load[r],
@@ -620,9 +581,10 @@ impl Alex {
             for patch in &ext.patches {
                 if let Err(error) = self.mirrors[r].apply(patch) {
                     self.stats.patches_refused += 1;
-                    self.decisions.push(Decision::PatchRefused {
+                    self.events.push(Event::PatchRefused {
+                        tick: 0,
                         robot: rep.robot,
-                        error,
+                        error: error.to_string(),
                     });
                 }
             }
@@ -650,9 +612,10 @@ impl Alex {
         }
         if let Err(error) = &ack.result {
             self.stats.patches_refused += 1;
-            self.decisions.push(Decision::PatchRefused {
+            self.events.push(Event::PatchRefused {
+                tick: 0,
                 robot: ack.robot,
-                error: error.clone(),
+                error: error.to_string(),
             });
         }
     }
@@ -807,7 +770,8 @@ impl Alex {
             self.append_goal(robot, g, cost);
             *self.moves_per_goal.entry(g).or_insert(0) += 1;
             let d = self.planner.domain();
-            self.decisions.push(Decision::GoalMoved {
+            self.events.push(Event::GoalMoved {
+                tick: 0,
                 goal: g,
                 from,
                 to: robot,
@@ -916,8 +880,8 @@ impl Alex {
             );
         }
         self.stats.retired += 1;
-        self.decisions.push(Decision::Retired {
-            delegation: id,
+        self.events.push(Event::Retired {
+            tick: 0,
             helper: del.helper,
             requester: del.requester,
             condition: del.condition,
@@ -1041,8 +1005,8 @@ impl Alex {
             );
         }
         self.stats.delegations += 1;
-        self.decisions.push(Decision::Delegated {
-            delegation,
+        self.events.push(Event::Delegated {
+            tick: 0,
             requester,
             helper: a.robot,
             condition: help.condition,
@@ -1166,8 +1130,12 @@ impl Alex {
         (lo, hi)
     }
 
-    /// Decisions made since the last call.
-    pub fn take_decisions(&mut self) -> Vec<Decision> {
-        std::mem::take(&mut self.decisions)
+    /// What Alex decided since the last call, as events at `tick` (Alex
+    /// decides without the mission's clock: its node knows the tick).
+    pub fn take_events(&mut self, tick: u64) -> Vec<Event> {
+        std::mem::take(&mut self.events)
+            .into_iter()
+            .map(|e| e.at(tick))
+            .collect()
     }
 }

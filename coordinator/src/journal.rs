@@ -160,7 +160,7 @@ pub fn replay(alex: &mut Alex, entries: &[Entry]) -> Option<Step> {
             }
         }
     }
-    alex.take_decisions();
+    alex.take_events(0);
     step
 }
 

@@ -10,6 +10,6 @@ pub mod protection;
 pub mod reasoner;
 pub mod symbolic;
 
-pub use alex::{Alex, AlexStats, Decision, MissionFailure};
+pub use alex::{Alex, AlexStats, MissionFailure};
 pub use reasoner::{Answer, AssignRequest, Assignment, JournaledReasoner, NoAchiever, Reasoner};
 pub use symbolic::SymbolicReasoner;

@@ -22,12 +22,12 @@
 //! arrived, and goes on where it was.
 
 use crate::journal::{Entry, Step, count_halt, end_of_tick, initialize_task, replay, take_roster};
-use crate::{Alex, Answer, Decision, JournaledReasoner, Reasoner};
+use crate::{Alex, Answer, JournaledReasoner, Reasoner};
 use hbt_protocol::keys::Keys;
 use hbt_protocol::message::{AlexDone, AlexSummary, Join, Message, PatchMsg, Roster, TickReport, TreeState};
 use hbt_protocol::planning::Planner;
 use hbt_protocol::presence::{SimChange, SimWatch, sim_went_line};
-use hbt_protocol::{Domain, PatchId, RobotIdx, Scenario, Tree};
+use hbt_protocol::{Domain, Event, PatchId, RobotIdx, Scenario, Tree};
 use std::collections::VecDeque;
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
@@ -58,8 +58,8 @@ pub enum AlexOutput {
     Send { key: String, msg: Message },
     /// Append to the journal and sync, before doing what comes after.
     Journal(Entry),
-    /// What Alex decided at `tick`.
-    Decisions { tick: u64, decisions: Vec<Decision> },
+    /// Something Alex decided.
+    Event(Event),
     /// A line for the operator.
     Log(String),
 }
@@ -254,7 +254,7 @@ impl AlexNode {
             Some(s) => s,
             None => self.initialize(),
         };
-        self.decisions(0);
+        self.stamp_events(0);
         // Free-running and past initialization: send again every patch not
         // acknowledged and go on. Then probe every robot's tree: the reports
         // lost while Alex was down carried the robots' own extensions.
@@ -496,7 +496,7 @@ impl AlexNode {
         self.record(Entry::Joins(joins.clone()));
         self.make_alex(&joins, Vec::new())?;
         let step = self.initialize();
-        self.decisions(0);
+        self.stamp_events(0);
         self.run_step(step, now);
         Ok(())
     }
@@ -630,7 +630,7 @@ impl AlexNode {
             self.record(Entry::Round);
             let patches = self.timed(Alex::answer_calls);
             self.record_answers();
-            self.decisions(t);
+            self.stamp_events(t);
             self.publish(&patches);
             if let Phase::Acks(a) = &mut self.phase {
                 a.waiting = patches.iter().map(|p| (p.robot, p.patch.id)).collect();
@@ -716,7 +716,7 @@ impl AlexNode {
                         c.failure.get_or_insert(f);
                     }
                     self.record_answers();
-                    self.decisions(r.tick);
+                    self.stamp_events(r.tick);
                 }
             }
             Message::Report(r) if from_sender && fresh(r.tick) => {
@@ -758,7 +758,7 @@ impl AlexNode {
             });
             let step = self.timed(|a| end_of_tick(a, tick, &reports, failure));
             self.record_answers();
-            self.decisions(tick);
+            self.stamp_events(tick);
             self.run_step(step, now);
         }
         Ok(())
@@ -816,7 +816,7 @@ impl AlexNode {
     /// Free-running: the patches of Alex's answer go at once, or the sim
     /// is told why the mission cannot go on.
     fn answer_now(&mut self, tick: u64, step: Step) {
-        self.decisions(tick);
+        self.stamp_events(tick);
         match step {
             Step::Acks { patches, .. } => self.publish(&patches),
             Step::Failed { reason, .. } => {
@@ -905,13 +905,13 @@ impl AlexNode {
         }
     }
 
-    fn decisions(&mut self, tick: u64) {
+    /// Alex's events since the last call, stamped with `tick`.
+    fn stamp_events(&mut self, tick: u64) {
         let Some(alex) = self.alex.as_mut() else {
             return;
         };
-        let decisions = alex.take_decisions();
-        if !decisions.is_empty() {
-            self.out.push_back(AlexOutput::Decisions { tick, decisions });
+        for e in alex.take_events(tick) {
+            self.out.push_back(AlexOutput::Event(e));
         }
     }
 

@@ -11,10 +11,7 @@
 //! clock is moved to its next timeout, so the mission ends with the sim's
 //! own error naming what it waited for, never hangs.
 
-use crate::mission::{
-    Event, LlmOptions, MissionError, MissionOptions, MissionResult, emit_decision_list, emit_report,
-    emit_sim, planner_for,
-};
+use crate::mission::{LlmOptions, MissionError, MissionOptions, MissionResult, planner_for};
 use crate::record::{RecordEntry, TreeMirrors};
 use hbt_agent::{AgentNode, AgentNodeConfig, AgentOutput, SimAdapter};
 use hbt_coordinator::node::{AlexNode, AlexNodeConfig, AlexOutput, MakeReasoner};
@@ -22,7 +19,7 @@ use hbt_coordinator::{Reasoner, SymbolicReasoner};
 use hbt_protocol::keys::Keys;
 use hbt_protocol::message::{AlexSummary, FinalTree as WireFinalTree, Message};
 use hbt_protocol::planning::Planner;
-use hbt_protocol::{RobotIdx, Scenario};
+use hbt_protocol::{Event, RobotIdx, Scenario};
 use hbt_sim::{Sim, SimNode, SimNodeConfig, SimOutput};
 use std::collections::{HashMap, VecDeque};
 use std::sync::Arc;
@@ -152,7 +149,7 @@ impl Exchange {
         while let Some(out) = self.sim.poll_output() {
             match out {
                 SimOutput::Send { key, msg } => self.queue.push_back((key, msg)),
-                SimOutput::Event { tick, event } => emit_sim(event, tick, on_event),
+                SimOutput::Event(e) => on_event(&e),
                 SimOutput::Log(line) => println!("{line}"),
             }
         }
@@ -170,7 +167,7 @@ impl Exchange {
                 AlexOutput::Send { key, msg } => self.queue.push_back((key, msg)),
                 // No journal in one process: nothing outlives it.
                 AlexOutput::Journal(_) => {}
-                AlexOutput::Decisions { tick, decisions } => emit_decision_list(decisions, tick, on_event),
+                AlexOutput::Event(e) => on_event(&e),
                 AlexOutput::Log(line) => println!("{line}"),
             }
         }
@@ -194,12 +191,7 @@ impl Exchange {
                         .tree_fetched(&state)
                         .map_err(|e| MissionError::Driver(e.to_string()))?;
                 }
-                AgentOutput::Report(rep) => emit_report(&rep, on_event),
-                AgentOutput::PatchRefused { tick, error } => on_event(&Event::PatchRefused {
-                    tick,
-                    robot: RobotIdx(r as u16),
-                    error,
-                }),
+                AgentOutput::Event(e) => on_event(&e),
                 AgentOutput::Log(line) => println!("{line}"),
             }
         }

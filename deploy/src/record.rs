@@ -8,7 +8,8 @@
 //! `--json` summary). A line that is not what its place says is an error
 //! naming the file and the line.
 
-use crate::mission::{Event, MissionResult};
+use crate::mission::MissionResult;
+use hbt_protocol::Event;
 use hbt_protocol::{Domain, RobotIdx, Subtree};
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};

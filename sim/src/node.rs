@@ -15,10 +15,10 @@
 //! Free-running, a tick lasts its period, commands are applied as they come
 //! and nobody is waited for.
 
-use crate::{Sim, SimEvent};
+use crate::Sim;
 use hbt_protocol::keys::Keys;
 use hbt_protocol::message::{ActionCommand, AlexDone, Message, MissionEnd, Roster};
-use hbt_protocol::{Domain, RobotIdx, Scenario};
+use hbt_protocol::{Domain, Event, RobotIdx, Scenario};
 use std::collections::VecDeque;
 use std::sync::Arc;
 use std::time::{Duration, Instant};
@@ -46,8 +46,8 @@ pub struct SimNodeConfig {
 pub enum SimOutput {
     /// Publish `msg` on `key` (a join or a tick for a robot, the roster).
     Send { key: String, msg: Message },
-    /// Something happened in the world at `tick`.
-    Event { tick: u64, event: SimEvent },
+    /// Something happened in the world.
+    Event(Event),
     /// A line for the operator.
     Log(String),
 }
@@ -342,7 +342,7 @@ impl SimNode {
                     if lockstep { "the clock waits" } else { "the clock runs on; waiting" },
                 ));
                 for e in self.sim.abandon(r) {
-                    self.event(tick, e);
+                    self.event(e);
                 }
                 let roster = Roster {
                     tick,
@@ -456,7 +456,7 @@ impl SimNode {
                 }
                 for c in cmd.cmds.iter().cloned() {
                     for e in self.sim.on_command(c) {
-                        self.event(tick, e);
+                        self.event(e);
                     }
                 }
                 Ok(())
@@ -484,7 +484,7 @@ impl SimNode {
         self.tick_start = now;
         let tick = self.sim.tick();
         for e in self.sim.begin_tick() {
-            self.event(tick, e);
+            self.event(e);
         }
         if self.sim.goal_holds() {
             self.finish(true, format!("every goal condition holds after {tick} ticks"));
@@ -595,7 +595,6 @@ impl SimNode {
         if !(cmds_in && halts_in) {
             return;
         }
-        let tick = self.sim.tick();
         let cmds = std::mem::take(&mut c.cmds);
         let mut halts = std::mem::take(&mut c.halts);
         let done = c.done.take();
@@ -605,7 +604,7 @@ impl SimNode {
             }
             for cmd in batch.into_iter().flatten().chain(std::mem::take(&mut halts[r])) {
                 for e in self.sim.on_command(cmd) {
-                    self.event(tick, e);
+                    self.event(e);
                 }
             }
         }
@@ -627,9 +626,8 @@ impl SimNode {
     }
 
     fn end_tick(&mut self) {
-        let tick = self.sim.tick();
         for e in self.sim.end_tick() {
-            self.event(tick, e);
+            self.event(e);
         }
     }
 
@@ -661,8 +659,8 @@ impl SimNode {
         self.out.push_back(SimOutput::Send { key, msg });
     }
 
-    fn event(&mut self, tick: u64, event: SimEvent) {
-        self.out.push_back(SimOutput::Event { tick, event });
+    fn event(&mut self, event: Event) {
+        self.out.push_back(SimOutput::Event(event));
     }
 
     fn log(&mut self, line: String) {

@@ -7,27 +7,8 @@ use hbt_protocol::message::{
     ActionCommand, ActionHandle, ActionState, ActionStatus, Join, Observation, TickMsg,
 };
 use hbt_protocol::scenario::{DisturbanceEffect, Trigger};
-use hbt_protocol::{Atom, AtomSet, Domain, GroundAction, ObjId, RobotIdx, Scenario, action::holds};
+use hbt_protocol::{Atom, AtomSet, Domain, Event, GroundAction, ObjId, RobotIdx, Scenario, action::holds};
 use std::sync::Arc;
-
-/// Something the world did, for the run's log.
-#[derive(Clone, Debug, PartialEq, Eq)]
-pub enum SimEvent {
-    ActionStarted {
-        robot: RobotIdx,
-        action: GroundAction,
-    },
-    ActionFinished {
-        robot: RobotIdx,
-        action: GroundAction,
-        ok: bool,
-        reason: Option<String>,
-    },
-    Disturbance {
-        tick: u64,
-        description: String,
-    },
-}
 
 #[derive(Clone, Debug)]
 struct Running {
@@ -127,7 +108,7 @@ impl Sim {
     }
 
     /// Fires the disturbances due at the start of this tick.
-    pub fn begin_tick(&mut self) -> Vec<SimEvent> {
+    pub fn begin_tick(&mut self) -> Vec<Event> {
         let mut events = Vec::new();
         for (i, d) in self.scenario.disturbances.iter().enumerate() {
             if self.fired[i] {
@@ -165,7 +146,7 @@ impl Sim {
                     )
                 }
             };
-            events.push(SimEvent::Disturbance {
+            events.push(Event::Disturbance {
                 tick: self.tick,
                 description,
             });
@@ -248,7 +229,7 @@ impl Sim {
     /// A robot's process or link is gone: its running action stops where it
     /// is (no effects; the controller that drove it is dead) and its pending
     /// statuses are dropped. Returns the stopped action, if there was one.
-    pub fn abandon(&mut self, robot: RobotIdx) -> Vec<SimEvent> {
+    pub fn abandon(&mut self, robot: RobotIdx) -> Vec<Event> {
         let i = robot.index();
         if i >= self.running.len() {
             return Vec::new();
@@ -257,8 +238,8 @@ impl Sim {
         match self.running[i].take() {
             Some(r) => {
                 self.actions_failed += 1;
-                vec![SimEvent::ActionFinished {
-                    robot,
+                vec![Event::ActionFinished {
+                    tick: self.tick,
                     action: r.action,
                     ok: false,
                     reason: Some("the robot's process or link is gone".into()),
@@ -278,7 +259,7 @@ impl Sim {
 
     /// Takes a command. A start is checked against the preconditions now; a
     /// robot runs one action at a time.
-    pub fn on_command(&mut self, cmd: ActionCommand) -> Vec<SimEvent> {
+    pub fn on_command(&mut self, cmd: ActionCommand) -> Vec<Event> {
         match cmd {
             ActionCommand::Halt { robot, .. } | ActionCommand::Start { robot, .. }
                 if robot.index() >= self.running.len() =>
@@ -320,8 +301,8 @@ impl Sim {
                     let reason = format!("precondition {} does not hold", self.domain.fmt_lit(&l));
                     self.actions_failed += 1;
                     self.status(robot, handle, ActionState::Failure, Some(reason.clone()));
-                    return vec![SimEvent::ActionFinished {
-                        robot,
+                    return vec![Event::ActionFinished {
+                        tick: self.tick,
                         action,
                         ok: false,
                         reason: Some(reason),
@@ -341,7 +322,10 @@ impl Sim {
                     remaining,
                     doomed,
                 });
-                vec![SimEvent::ActionStarted { robot, action }]
+                vec![Event::ActionStarted {
+                    tick: self.tick,
+                    action,
+                }]
             }
         }
     }
@@ -349,7 +333,7 @@ impl Sim {
     /// Advances every running action by one tick; those that complete are
     /// checked again (another robot may have changed the world meanwhile) and
     /// apply their effects, in robot order. Then the clock moves on.
-    pub fn end_tick(&mut self) -> Vec<SimEvent> {
+    pub fn end_tick(&mut self) -> Vec<Event> {
         let mut events = Vec::new();
         for i in 0..self.running.len() {
             let Some(r) = self.running[i].as_mut() else {
@@ -380,8 +364,8 @@ impl Sim {
                     self.actions_completed += 1;
                     self.completed.push((self.tick, r.action.clone()));
                     self.status(robot, r.handle, ActionState::Success, None);
-                    events.push(SimEvent::ActionFinished {
-                        robot,
+                    events.push(Event::ActionFinished {
+                        tick: self.tick,
                         action: r.action,
                         ok: true,
                         reason: None,
@@ -390,8 +374,8 @@ impl Sim {
                 Some(reason) => {
                     self.actions_failed += 1;
                     self.status(robot, r.handle, ActionState::Failure, Some(reason.clone()));
-                    events.push(SimEvent::ActionFinished {
-                        robot,
+                    events.push(Event::ActionFinished {
+                        tick: self.tick,
                         action: r.action,
                         ok: false,
                         reason: Some(reason),

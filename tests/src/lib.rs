@@ -5,7 +5,8 @@
 pub mod certs;
 pub mod netns;
 
-use hbt::mission::{Event, MissionOptions, MissionResult, run_in_process};
+use hbt::mission::{MissionOptions, MissionResult, run_in_process};
+use hbt_protocol::Event;
 use hbt_protocol::{Domain, Scenario};
 pub mod mock_llm;
 

@@ -98,7 +98,8 @@ fn a_join_and_a_tick_are_taken_once() {
         .unwrap()
         .unwrap();
     let out = outputs(&mut n);
-    assert!(matches!(out[0], AgentOutput::Report(_)), "{out:?}");
+    // Its tree is whole (no failure node): the tick gives a command batch and a report, nothing more.
+    assert_eq!(out.len(), 2, "{out:?}");
     let keys_sent: Vec<String> = sends(&out).into_iter().map(|(key, _)| key).collect();
     assert_eq!(keys_sent, vec![k.robot("arm", "cmd"), k.robot("arm", "report")]);
     let replay = n.handle_message(&k.robot("arm", "tick"), &tick, t0).unwrap();

@@ -106,7 +106,7 @@ fn conflicting_preconditions_are_ordered_when_the_extension_is_built() {
     let d = s.domain.clone();
     let mut moved = false;
     let r = hbt::mission::run_in_process(s, &hbt::mission::MissionOptions::default(), &mut |e| {
-        if let hbt::mission::Event::LocalExtension {
+        if let hbt_protocol::Event::LocalExtension {
             moved_before: Some(_),
             ..
         } = e

@@ -83,7 +83,7 @@ fn optimal_matches_the_hand_count_and_hbt_solves_every_task() {
     let scn = std::sync::Arc::new(coherent::scenario("two_rooms", &tasks[3]).unwrap());
     let mut moved = 0;
     let run = hbt::mission::run_in_process(scn, &Default::default(), &mut |e| {
-        if let hbt::mission::Event::LocalExtension {
+        if let hbt_protocol::Event::LocalExtension {
             moved_before: Some(_),
             ..
         } = e

@@ -5,9 +5,10 @@
 //! retried, slow replies time out, a missing model stops the start, and a
 //! recorded run replays offline with the same result.
 
-use hbt::mission::{Event, LlmOptions, MissionOptions, MissionResult, run_in_process};
+use hbt::mission::{LlmOptions, MissionOptions, MissionResult, run_in_process};
 use hbt_coordinator::llm::Fallback;
 use hbt_llm::LlmConfig;
+use hbt_protocol::Event;
 use hbt_tests::mock_llm::{MockLlm, Reply};
 use std::time::Duration;
 

@@ -2,7 +2,7 @@
 //! the paper's scenario 3, the drone scenario, a disturbance recovered, an
 //! impossible goal, a livelock and the tick bound, each ending with a clear outcome.
 
-use hbt::mission::Event;
+use hbt_protocol::Event;
 use hbt_tests::{load_variant, run, run_shipped, shipped};
 
 #[test]

@@ -7,7 +7,7 @@
 //! in-process for a multi-robot warehouse.
 
 use hbt::bench::warehouse::WarehouseSpec;
-use hbt::mission::Event;
+use hbt_protocol::Event;
 use hbt_tests::{load_variant, run};
 
 fn warehouse(
@@ -381,10 +381,10 @@ fn a_100_robot_500_item_warehouse_loads_and_is_allocated() {
     assert_eq!(patches.len(), 100, "every robot gets goals");
     let loads: Vec<u32> = team
         .alex
-        .take_decisions()
+        .take_events(0)
         .into_iter()
         .filter_map(|d| match d {
-            hbt_coordinator::Decision::Initialized { goals, load, .. } => {
+            hbt_protocol::Event::Initialized { goals, load, .. } => {
                 assert_eq!(goals.len(), 5);
                 Some(load)
             }

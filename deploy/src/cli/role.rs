@@ -19,7 +19,7 @@ pub fn role(
     body: impl for<'a> FnOnce(
         &'a mut Bus,
         Arc<Scenario>,
-        &'a mut dyn FnMut(&hbt::mission::Event),
+        &'a mut dyn FnMut(&hbt_protocol::Event),
     ) -> RoleFuture<'a>,
 ) -> anyhow::Result<bool> {
     let scn = Arc::new(hbt::builtin::load(&a.scenario)?);
@@ -64,7 +64,7 @@ pub fn role(
     rt.block_on(async {
         let mut bus = Bus::open(&net, label).await?;
         bus.validate_against(d.clone());
-        let mut print = |e: &hbt::mission::Event| println!("{}", e.describe(&d));
+        let mut print = |e: &hbt_protocol::Event| println!("{}", e.describe(&d));
         let r = body(&mut bus, scn, &mut print).await;
         println!("{}", bus.traffic());
         bus.close().await;

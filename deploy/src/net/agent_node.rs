@@ -2,11 +2,11 @@
 //! [`hbt_agent::AgentNode`] (dedup, epochs, resends and the end are there).
 
 use super::bus::Bus;
-use crate::mission::{Event, emit_report};
 use anyhow::anyhow;
 use hbt_agent::{
     AgentNode, AgentNodeConfig, AgentOutput, LoggingAdapter, RobotAdapter, SimAdapter, SimCommands,
 };
+use hbt_protocol::Event;
 use hbt_protocol::Scenario;
 use hbt_protocol::codec::decode;
 use hbt_protocol::message::{Message, TreeState};
@@ -118,10 +118,7 @@ async fn run_agent_with<A: RobotAdapter + SimCommands>(
                     let state = fetch_tree(bus, &key, robot).await?;
                     node.tree_fetched(&state)?;
                 }
-                AgentOutput::Report(rep) => emit_report(&rep, print),
-                AgentOutput::PatchRefused { tick, error } => {
-                    print(&Event::PatchRefused { tick, robot, error })
-                }
+                AgentOutput::Event(e) => print(&e),
                 AgentOutput::Log(line) => println!("{line}"),
             }
         }

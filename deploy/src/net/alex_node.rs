@@ -6,10 +6,10 @@
 
 use super::bus::Bus;
 use super::journal::Journal;
-use crate::mission::{Event, emit_decision_list};
 use anyhow::{Context, anyhow, bail};
 use hbt_coordinator::node::{AlexNode, AlexNodeConfig, AlexOutput, MakeReasoner};
 use hbt_coordinator::{Reasoner, SymbolicReasoner};
+use hbt_protocol::Event;
 use hbt_protocol::Scenario;
 use hbt_protocol::message::Message;
 use std::path::PathBuf;
@@ -143,7 +143,7 @@ async fn carry_out(
                     j.append(&e)?;
                 }
             }
-            AlexOutput::Decisions { tick, decisions } => emit_decision_list(decisions, tick, print),
+            AlexOutput::Event(e) => print(&e),
             AlexOutput::Log(line) => println!("{line}"),
         }
     }

@@ -146,7 +146,9 @@ pub async fn run_distributed(scn: Arc<Scenario>, opts: &LaunchOptions) -> anyhow
                             v.add_entry(&d, e);
                         }
                         if let hbt_protocol::message::Message::Report(rep) = &inc.msg {
-                            crate::mission::emit_report(rep, &mut |e| v.add_event(&d, e));
+                            for e in hbt_protocol::Event::of_report(rep) {
+                                v.add_event(&d, &e);
+                            }
                         }
                     }
                 }

@@ -5,8 +5,8 @@
 //! the time between the node and Zenoh.
 
 use super::bus::Bus;
-use crate::mission::{Event, emit_sim};
 use anyhow::{anyhow, bail};
+use hbt_protocol::Event;
 use hbt_protocol::Scenario;
 use hbt_protocol::message::{Message, MissionEnd};
 use hbt_sim::{SimNode, SimNodeConfig, SimOutput};
@@ -101,7 +101,7 @@ async fn pump(
         while let Some(out) = node.poll_output() {
             match out {
                 SimOutput::Send { key, msg } => bus.put(&key, &msg).await?,
-                SimOutput::Event { tick, event } => emit_sim(event, tick, print),
+                SimOutput::Event(e) => print(&e),
                 SimOutput::Log(line) => println!("{line}"),
             }
         }

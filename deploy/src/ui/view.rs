@@ -3,8 +3,8 @@
 //! is new in that version), and the run's events by tick (failure nodes,
 //! extensions, calls for help, Alex's decisions with their reasons).
 
-use crate::mission::Event;
 use crate::record::RecordEntry;
+use hbt_protocol::Event;
 use hbt_protocol::render::node_label;
 use hbt_protocol::tree::{ExpandedBy, NodeTag};
 use hbt_protocol::{Domain, Subtree};
