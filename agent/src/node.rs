@@ -16,8 +16,9 @@ use crate::adapter::{RobotAdapter, SimCommands};
 use crate::agent::Agent;
 use hbt_protocol::keys::Keys;
 use hbt_protocol::message::{Commands, FinalTree, Join, Message, TickReport, TreeState};
+use hbt_protocol::note::{Note, NoteKind};
 use hbt_protocol::planning::Planner;
-use hbt_protocol::presence::{SimChange, SimWatch, sim_went_line};
+use hbt_protocol::presence::{SimChange, SimWatch, sim_went_note};
 use hbt_protocol::{Domain, Event, RobotIdx};
 use std::collections::VecDeque;
 use std::sync::Arc;
@@ -35,8 +36,8 @@ pub enum AgentOutput {
     /// Something the robot did: a failure node and what it did about it
     /// (from its tick's report or the pass after a patch), a patch refused.
     Event(Event),
-    /// A line for the operator.
-    Log(String),
+    /// A note for the operator.
+    Note(Note),
 }
 
 /// How long a robot waits for the others.
@@ -189,8 +190,11 @@ impl<A: RobotAdapter + SimCommands> AgentNode<A> {
     pub fn handle_presence(&mut self, key: &str, up: bool, now: Instant) {
         if key == self.keys.alive("sim") {
             match self.sim.on_presence(up, now) {
-                Some(SimChange::Back) => self.log(format!("{}: the sim is back", self.name)),
-                Some(SimChange::Went) => self.log(sim_went_line(&self.name, self.cfg.grace)),
+                Some(SimChange::Back) => self.note(Note::new(
+                    NoteKind::SimBack,
+                    format!("{}: the sim is back", self.name),
+                )),
+                Some(SimChange::Went) => self.note(sim_went_note(&self.name, self.cfg.grace)),
                 None => {}
             }
         } else if key == self.keys.alive("alex") {
@@ -203,10 +207,8 @@ impl<A: RobotAdapter + SimCommands> AgentNode<A> {
                     a.ask_again_for_help();
                 }
                 if let Some(m) = self.last_report.clone().or(self.last_join.clone()) {
-                    self.log(format!(
-                        "{}: Alex is back: sending it our last message again",
-                        self.name
-                    ));
+                    let line = format!("{}: Alex is back: sending it our last message again", self.name);
+                    self.note(Note::new(NoteKind::AlexBack, line));
                     self.send(self.key("report"), m);
                 }
             }
@@ -293,10 +295,11 @@ impl<A: RobotAdapter + SimCommands> AgentNode<A> {
                     self.events(pass);
                 }
                 if again {
-                    self.log(format!(
+                    let line = format!(
                         "{}: patch {} came again: acknowledged, not applied twice",
                         self.name, p.patch.id
-                    ));
+                    );
+                    self.note(Note::new(NoteKind::PatchAgain, line).at(self.tick));
                 }
                 if let Err(e) = &ack.result {
                     self.out.push_back(AgentOutput::Event(Event::PatchRefused {
@@ -354,7 +357,7 @@ impl<A: RobotAdapter + SimCommands> AgentNode<A> {
                 state.version,
                 agent.tree().len()
             );
-            self.log(line);
+            self.note(Note::new(NoteKind::Rejoined, line).about(&self.name.clone()));
         }
         let join = Message::Join(join);
         self.send(self.key("report"), join.clone());
@@ -376,7 +379,7 @@ impl<A: RobotAdapter + SimCommands> AgentNode<A> {
             .extend(Event::of_report(rep).into_iter().map(AgentOutput::Event));
     }
 
-    fn log(&mut self, line: String) {
-        self.out.push_back(AgentOutput::Log(line));
+    fn note(&mut self, note: Note) {
+        self.out.push_back(AgentOutput::Note(note));
     }
 }

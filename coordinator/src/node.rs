@@ -3,7 +3,7 @@
 //! feeds it messages with their keys, tree queries, liveliness changes and
 //! the time, and carries out what it gives back in order: journal entries
 //! (written and synced before anything after them is done: the write-ahead
-//! rule), messages to publish, decisions, log lines. `hbt coordinator` is a
+//! rule), messages to publish, events, notes. `hbt coordinator` is a
 //! pump over it.
 //!
 //! In lock-step, Alex answers a tick once every robot the sim's roster
@@ -25,8 +25,9 @@ use crate::journal::{Entry, Step, count_halt, end_of_tick, initialize_task, repl
 use crate::{Alex, Answer, JournaledReasoner, Reasoner};
 use hbt_protocol::keys::Keys;
 use hbt_protocol::message::{AlexDone, AlexSummary, Join, Message, PatchMsg, Roster, TickReport, TreeState};
+use hbt_protocol::note::{Note, NoteKind};
 use hbt_protocol::planning::Planner;
-use hbt_protocol::presence::{SimChange, SimWatch, sim_went_line};
+use hbt_protocol::presence::{SimChange, SimWatch, sim_went_note};
 use hbt_protocol::{Domain, Event, PatchId, RobotIdx, Scenario, Tree};
 use std::collections::VecDeque;
 use std::sync::{Arc, Mutex};
@@ -60,8 +61,8 @@ pub enum AlexOutput {
     Journal(Entry),
     /// Something Alex decided.
     Event(Event),
-    /// A line for the operator.
-    Log(String),
+    /// A note for the operator.
+    Note(Note),
 }
 
 /// Why the node stopped.
@@ -242,7 +243,7 @@ impl AlexNode {
                 None => "joined, initializing".into(),
             }
         );
-        self.log(line);
+        self.note(Note::new(NoteKind::Recovered, line));
         let step = match step {
             // Every patch not acknowledged goes again (copies of applied
             // ones are acknowledged, not applied twice).
@@ -316,10 +317,11 @@ impl AlexNode {
                     .cloned()
                     .collect();
                 a.resend_at = now + RESEND_AFTER;
-                self.out.push_back(AlexOutput::Log(format!(
-                    "alex: {} acks are late: sending those patches again",
-                    again.len()
-                )));
+                let line = format!("alex: {} acks are late: sending those patches again", again.len());
+                let tick = a.tick;
+                let note = Note::new(NoteKind::AcksLate, line);
+                self.out
+                    .push_back(AlexOutput::Note(tick.map_or(note.clone(), |t| note.at(t))));
                 for p in again {
                     let key = keys.robot(&names[p.robot.index()], "patch");
                     self.out.push_back(AlexOutput::Send {
@@ -341,12 +343,13 @@ impl AlexNode {
         match self.sim.on_presence(up, now) {
             Some(SimChange::Back) => {
                 // The link may have dropped our last answer.
-                self.log("alex: the sim is back: sending it our last answer again".into());
+                let line = "alex: the sim is back: sending it our last answer again".to_string();
+                self.note(Note::new(NoteKind::SimBack, line));
                 if let Some(done) = self.last_done.clone() {
                     self.send(self.keys.alex("done"), done);
                 }
             }
-            Some(SimChange::Went) => self.log(sim_went_line("alex", self.cfg.grace)),
+            Some(SimChange::Went) => self.note(sim_went_note("alex", self.cfg.grace)),
             None => {}
         }
     }
@@ -485,11 +488,9 @@ impl AlexNode {
         let joins = joins.clone();
         for (r, j) in joins.iter().enumerate() {
             if j.is_none() {
-                let line = format!(
-                    "alex: {} went before it joined: initializing without it",
-                    self.domain.robots[r].name
-                );
-                self.log(line);
+                let name = self.domain.robots[r].name.clone();
+                let line = format!("alex: {name} went before it joined: initializing without it");
+                self.note(Note::new(NoteKind::WentBeforeJoin, line).about(&name));
             }
         }
         let joins: Vec<Join> = joins.into_iter().flatten().collect();
@@ -728,12 +729,9 @@ impl AlexNode {
             }
             Message::Report(_) => return Err("a report for a tick already answered (stale)"),
             Message::Join(j) if fresh_join => {
-                let line = format!(
-                    "alex: {} joined again (epoch {})",
-                    self.domain.robots[j.robot.index()].name,
-                    j.epoch
-                );
-                self.log(line);
+                let name = self.domain.robots[j.robot.index()].name.clone();
+                let line = format!("alex: {name} joined again (epoch {})", j.epoch);
+                self.note(Note::new(NoteKind::Rejoined, line).about(&name));
                 self.record(Entry::Rejoined(j.clone()));
                 self.alex_mut().on_join(j);
             }
@@ -928,7 +926,7 @@ impl AlexNode {
         self.out.push_back(AlexOutput::Send { key, msg });
     }
 
-    fn log(&mut self, line: String) {
-        self.out.push_back(AlexOutput::Log(line));
+    fn note(&mut self, note: Note) {
+        self.out.push_back(AlexOutput::Note(note));
     }
 }

@@ -93,6 +93,7 @@ struct Exchange {
     /// Every key a role publishes on, and where its messages go.
     routes: HashMap<String, Route>,
     names: Vec<String>,
+    domain: Arc<hbt_protocol::Domain>,
     sim: SimNode,
     alex: AlexNode,
     agents: Vec<AgentNode<SimAdapter>>,
@@ -149,8 +150,11 @@ impl Exchange {
         while let Some(out) = self.sim.poll_output() {
             match out {
                 SimOutput::Send { key, msg } => self.queue.push_back((key, msg)),
-                SimOutput::Event(e) => on_event(&e),
-                SimOutput::Log(line) => println!("{line}"),
+                SimOutput::Event(e) => {
+                    crate::log::event("sim", &e, &self.domain);
+                    on_event(&e)
+                }
+                SimOutput::Note(n) => crate::log::note("sim", &n),
             }
         }
         if !self.end_sent
@@ -167,8 +171,11 @@ impl Exchange {
                 AlexOutput::Send { key, msg } => self.queue.push_back((key, msg)),
                 // No journal in one process: nothing outlives it.
                 AlexOutput::Journal(_) => {}
-                AlexOutput::Event(e) => on_event(&e),
-                AlexOutput::Log(line) => println!("{line}"),
+                AlexOutput::Event(e) => {
+                    crate::log::event("alex", &e, &self.domain);
+                    on_event(&e)
+                }
+                AlexOutput::Note(n) => crate::log::note("alex", &n),
             }
         }
     }
@@ -191,8 +198,11 @@ impl Exchange {
                         .tree_fetched(&state)
                         .map_err(|e| MissionError::Driver(e.to_string()))?;
                 }
-                AgentOutput::Event(e) => on_event(&e),
-                AgentOutput::Log(line) => println!("{line}"),
+                AgentOutput::Event(e) => {
+                    crate::log::event(&self.names[r], &e, &self.domain);
+                    on_event(&e)
+                }
+                AgentOutput::Note(n) => crate::log::note(&self.names[r], &n),
             }
         }
         Ok(())
@@ -207,7 +217,7 @@ impl Exchange {
         on_event: &mut dyn FnMut(&Event),
     ) -> Result<(), MissionError> {
         self.note(key, msg);
-        let refused = |role: &str, why: &str| eprintln!("{role}: dropped a message on {key}: {why}");
+        let refused = |role: &str, why: &str| crate::log::refused(role, key, why);
         match self.route(key) {
             Some(Route::Sim) => {
                 if let Err(why) = self.sim.handle_message(key, msg, now) {
@@ -263,7 +273,7 @@ fn verdict(
     match said {
         Ok(Ok(())) => Ok(()),
         Ok(Err(why)) => {
-            eprintln!("{role}: dropped a message on {key}: {why}");
+            crate::log::refused(role, key, why);
             Ok(())
         }
         Err(e) => Err(MissionError::Driver(e.to_string())),
@@ -364,6 +374,7 @@ pub fn run(
     }
     let mut x = Exchange {
         names: d.robots.iter().map(|r| r.name.clone()).collect(),
+        domain: d.clone(),
         routes,
         keys,
         sim,

@@ -6,6 +6,7 @@ pub mod bench;
 pub mod builtin;
 pub mod coherent;
 pub mod in_process;
+pub mod log;
 pub mod mission;
 pub mod net;
 pub mod record;

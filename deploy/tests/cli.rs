@@ -20,11 +20,24 @@ fn stderr(o: &Output) -> String {
 
 #[test]
 fn cafe_succeeds_and_prints_json_last() {
-    let o = hbt(&["run", "cafe", "--in-process", "--seed", "1", "--json"]);
+    let o = Command::new(env!("CARGO_BIN_EXE_hbt"))
+        .args(["run", "cafe", "--in-process", "--seed", "1", "--json"])
+        .env("HBT_LOG_FORMAT", "json")
+        .output()
+        .expect("run hbt");
     assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
     let out = stdout(&o);
+    // The log's records (JSON lines with a kind), among the command's own output.
+    let kinds: Vec<serde_json::Value> = out
+        .lines()
+        .filter_map(|l| serde_json::from_str::<serde_json::Value>(l).ok())
+        .filter(|v| v.get("kind").is_some())
+        .collect();
     assert!(
-        out.contains("alex: delegated on(bottle, counter) from arm to rover"),
+        kinds.iter().any(|v| v["kind"] == "delegated"
+            && v["role"] == "alex"
+            && v["event"]["Delegated"]["requester"] == 0
+            && v["event"]["Delegated"]["helper"] == 1),
         "{out}"
     );
     assert!(out.contains("== final trees =="), "{out}");

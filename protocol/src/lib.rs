@@ -12,6 +12,7 @@ pub mod event;
 pub mod keys;
 pub mod load;
 pub mod message;
+pub mod note;
 pub mod patch;
 pub mod planning;
 pub mod presence;

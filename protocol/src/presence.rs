@@ -51,7 +51,10 @@ impl SimWatch {
     }
 }
 
-/// The log line of a sim that went, for `role`.
-pub fn sim_went_line(role: &str, grace: Duration) -> String {
-    format!("{role}: the sim's liveliness token is gone; waiting up to {grace:?} for it")
+/// The note of a sim that went, for `role`.
+pub fn sim_went_note(role: &str, grace: Duration) -> crate::note::Note {
+    crate::note::Note::new(
+        crate::note::NoteKind::SimGone,
+        format!("{role}: the sim's liveliness token is gone; waiting up to {grace:?} for it"),
+    )
 }

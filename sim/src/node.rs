@@ -1,7 +1,7 @@
 //! The sim as a node of the mission: the clock's state machine, without I/O
 //! (the quinn-proto pattern). A driver feeds it what arrives (messages with
 //! their keys, liveliness changes, the time) and carries out what it gives
-//! back (messages to publish, log lines, the end); the Zenoh driver
+//! back (messages to publish, events, notes, the end); the Zenoh driver
 //! (`hbt sim`) is a pump over it, and the roll call, the waits and the end
 //! rule are tested here without processes.
 //!
@@ -18,6 +18,7 @@
 use crate::Sim;
 use hbt_protocol::keys::Keys;
 use hbt_protocol::message::{ActionCommand, AlexDone, Message, MissionEnd, Roster};
+use hbt_protocol::note::{Note, NoteKind};
 use hbt_protocol::{Domain, Event, RobotIdx, Scenario};
 use std::collections::VecDeque;
 use std::sync::Arc;
@@ -48,8 +49,8 @@ pub enum SimOutput {
     Send { key: String, msg: Message },
     /// Something happened in the world.
     Event(Event),
-    /// A line for the operator.
-    Log(String),
+    /// A note for the operator.
+    Note(Note),
 }
 
 /// How the mission ended, as the node saw it.
@@ -313,7 +314,7 @@ impl SimNode {
                         now.duration_since(self.tick_start).as_secs_f64(),
                         awaited(&self.keys, &self.scenario.domain, &self.roll, c)
                     );
-                    self.out.push_back(SimOutput::Log(line));
+                    self.note(Note::new(NoteKind::ClockWaiting, line).at(tick));
                 }
             }
             Phase::FreeRun { until } if now >= *until => {
@@ -336,11 +337,16 @@ impl SimNode {
         let grace = self.cfg.grace;
         match change {
             Change::RobotWent(r) => {
-                self.log(format!(
-                    "sim: tick {tick}: {}'s liveliness token is gone (process or link); {} up to {grace:?} for it before it is lost",
-                    self.roll.names[r.index()],
-                    if lockstep { "the clock waits" } else { "the clock runs on; waiting" },
-                ));
+                let name = self.roll.names[r.index()].clone();
+                let line = format!(
+                    "sim: tick {tick}: {name}'s liveliness token is gone (process or link); {} up to {grace:?} for it before it is lost",
+                    if lockstep {
+                        "the clock waits"
+                    } else {
+                        "the clock runs on; waiting"
+                    },
+                );
+                self.note(Note::new(NoteKind::RobotGone, line).at(tick).about(&name));
                 for e in self.sim.abandon(r) {
                     self.event(e);
                 }
@@ -354,25 +360,28 @@ impl SimNode {
                     c.cmds[r.index()] = None;
                 }
             }
-            Change::RobotBack(r) => self.log(format!(
-                "sim: tick {tick}: {}'s liveliness token is back; it joins again at the next tick",
-                self.roll.names[r.index()]
-            )),
+            Change::RobotBack(r) => {
+                let name = self.roll.names[r.index()].clone();
+                let line = format!(
+                    "sim: tick {tick}: {name}'s liveliness token is back; it joins again at the next tick"
+                );
+                self.note(Note::new(NoteKind::RobotBack, line).at(tick).about(&name));
+            }
             Change::AlexWent => {
-                self.log(if lockstep {
+                let line = if lockstep {
                     format!(
                         "sim: tick {tick}: Alex's liveliness token is gone; the clock waits up to {grace:?} for Alex to come back"
                     )
                 } else {
                     format!("sim: tick {tick}: Alex's liveliness token is gone; the clock runs on")
-                });
+                };
+                self.note(Note::new(NoteKind::AlexGone, line).at(tick));
                 self.set_deadline(now + grace);
             }
             Change::AlexBack => {
                 // A restarted Alex may have missed this tick's roster.
-                self.log(format!(
-                    "sim: tick {tick}: Alex is back: sending it this tick's roster again"
-                ));
+                let line = format!("sim: tick {tick}: Alex is back: sending it this tick's roster again");
+                self.note(Note::new(NoteKind::AlexBack, line).at(tick));
                 let roster = Roster {
                     tick,
                     absent: self.roll.absent_list(),
@@ -525,7 +534,7 @@ impl SimNode {
                     "sim: tick {tick}: the clock waits for {} to come back",
                     names.join(", ")
                 );
-                self.log(line);
+                self.note(Note::new(NoteKind::ClockWaitsForReturn, line).at(tick));
             }
             return;
         }
@@ -533,10 +542,12 @@ impl SimNode {
         for (r, _) in awaited.into_iter().filter(|(_, until)| *until <= now) {
             self.roll.lost[r] = true;
             lost.push(RobotIdx(r as u16));
-            self.log(format!(
-                "sim: tick {tick}: {} has been gone for {:?}: lost (Alex hands its work on)",
-                self.roll.names[r], self.cfg.grace
-            ));
+            let name = self.roll.names[r].clone();
+            let line = format!(
+                "sim: tick {tick}: {name} has been gone for {:?}: lost (Alex hands its work on)",
+                self.cfg.grace
+            );
+            self.note(Note::new(NoteKind::RobotGivenUp, line).at(tick).about(&name));
         }
         for r in 0..self.roll.back.len() {
             if self.roll.back[r] {
@@ -545,10 +556,12 @@ impl SimNode {
                 self.roll.lost[r] = false;
                 self.roll.gone_since[r] = None;
                 let join = self.sim.rejoin_msg(RobotIdx(r as u16));
-                self.log(format!(
-                    "sim: tick {tick}: {} is back: joined again (epoch {})",
-                    self.roll.names[r], join.epoch
-                ));
+                let name = self.roll.names[r].clone();
+                let line = format!(
+                    "sim: tick {tick}: {name} is back: joined again (epoch {})",
+                    join.epoch
+                );
+                self.note(Note::new(NoteKind::Rejoined, line).at(tick).about(&name));
                 self.send(self.keys.robot(&self.roll.names[r], "tick"), Message::Join(join));
             }
         }
@@ -663,8 +676,8 @@ impl SimNode {
         self.out.push_back(SimOutput::Event(event));
     }
 
-    fn log(&mut self, line: String) {
-        self.out.push_back(SimOutput::Log(line));
+    fn note(&mut self, note: Note) {
+        self.out.push_back(SimOutput::Note(note));
     }
 }
 

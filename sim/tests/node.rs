@@ -246,8 +246,8 @@ fn a_silent_process_ends_the_mission_after_the_timeout_naming_its_key() {
         let Some(at) = n.poll_timeout() else { break };
         n.handle_timeout(at);
         while let Some(o) = n.poll_output() {
-            if let SimOutput::Log(l) = o
-                && l.contains("the clock has waited")
+            if let SimOutput::Note(n) = o
+                && n.kind == hbt_protocol::note::NoteKind::ClockWaiting
             {
                 notes += 1;
             }

@@ -3,6 +3,7 @@
 //! and run them through the same driver `hbt run` uses.
 
 pub mod certs;
+pub mod log;
 pub mod netns;
 
 use hbt::mission::{MissionOptions, MissionResult, run_in_process};
@@ -62,6 +63,13 @@ pub fn run_json(args: &[&str]) -> serde_json::Value {
     );
     let stdout = String::from_utf8_lossy(&out.stdout);
     serde_json::from_str(stdout.lines().last().expect("a last line")).expect("JSON on the last line")
+}
+
+/// The shipped café's domain (names for the events of its runs).
+pub fn cafe_domain() -> Arc<Domain> {
+    hbt::builtin::load(scenarios_dir().join("cafe.toml").to_str().unwrap())
+        .expect("the café loads")
+        .domain
 }
 
 /// The café with every role joined and Alex's initial patches applied.
@@ -185,6 +193,24 @@ pub struct Finished {
     pub stderr: String,
 }
 
+impl Finished {
+    /// What it logged (JSON records: the tests start every process with
+    /// `HBT_LOG_FORMAT=json`), stdout's then stderr's.
+    pub fn log(&self) -> Vec<log::Record> {
+        let mut r = log::records(&self.stdout);
+        r.extend(log::records(&self.stderr));
+        r
+    }
+
+    /// The error it ended with.
+    pub fn error(&self) -> String {
+        use log::Records;
+        self.log()
+            .error()
+            .unwrap_or_else(|| panic!("{} ended with no error record: {}", self.label, self.stderr))
+    }
+}
+
 /// Processes started from the built binary, their output in files. Every
 /// process is killed when this is dropped, whatever happened in the test.
 pub struct Processes {
@@ -225,6 +251,7 @@ impl Processes {
         let out = std::fs::File::create(self.dir.path().join(format!("{label}.out"))).unwrap();
         let err = std::fs::File::create(self.dir.path().join(format!("{label}.err"))).unwrap();
         let child = cmd
+            .env("HBT_LOG_FORMAT", "json")
             .stdin(std::process::Stdio::null())
             .stdout(out)
             .stderr(err)
@@ -257,9 +284,23 @@ impl Processes {
         std::fs::read_to_string(self.dir.path().join(format!("{label}.out"))).unwrap_or_default()
     }
 
-    /// Waits (polling, bounded) until a process's stdout contains `needle`.
-    pub fn wait_for(&self, label: &str, needle: &str, timeout: std::time::Duration) -> bool {
-        wait_until(timeout, || self.stdout(label).contains(needle))
+    /// What a process has logged on stdout so far (JSON records; a line
+    /// still being written is left for the next look).
+    pub fn records(&self, label: &str) -> Vec<log::Record> {
+        let out = self.stdout(label);
+        let whole = out.rfind('\n').map_or("", |i| &out[..i]);
+        log::records(whole)
+    }
+
+    /// Waits (polling, bounded) until a process has logged a record that
+    /// `f` accepts.
+    pub fn wait_for(
+        &self,
+        label: &str,
+        timeout: std::time::Duration,
+        f: impl Fn(&log::Record) -> bool,
+    ) -> bool {
+        wait_until(timeout, || self.records(label).iter().any(&f))
     }
 
     /// Waits (polling, bounded by `timeout`) until every process has exited;

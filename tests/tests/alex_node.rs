@@ -67,7 +67,7 @@ impl Harness {
                     self.order.push(Err(msg.clone()));
                     self.sent.push((key, msg));
                 }
-                AlexOutput::Event(_) | AlexOutput::Log(_) => {}
+                AlexOutput::Event(_) | AlexOutput::Note(_) => {}
             }
         }
     }

@@ -4,7 +4,10 @@
 
 use hbt::mission::{MissionOptions, MissionResult, run_in_process};
 use hbt::net::{LaunchOptions, run_distributed};
-use hbt_tests::{Processes, free_port, hbt_binary, run_json, scenarios_dir, wait_until, write_variant};
+use hbt_tests::log::Records;
+use hbt_tests::{
+    Processes, cafe_domain, free_port, hbt_binary, run_json, scenarios_dir, wait_until, write_variant,
+};
 use std::sync::Arc;
 use std::time::Duration;
 
@@ -102,7 +105,7 @@ fn a_missing_process_is_named_after_a_bounded_wait() {
     );
     let out = p.wait(Duration::from_secs(20));
     assert_eq!(out[0].code, Some(2), "{out:?}");
-    let err = &out[0].stderr;
+    let err = &out[0].error();
     assert!(err.contains("still missing"), "{err}");
     for key in [
         "hbt/lonely/alive/alex",
@@ -152,16 +155,16 @@ fn an_agent_without_a_sim_says_so() {
     assert_eq!(out[0].code, Some(2));
     assert!(
         out[0]
-            .stderr
+            .error()
             .contains("timed out waiting for the sim on hbt/m/robot/arm/tick"),
         "{}",
         out[0].stderr
     );
     assert_eq!(out[1].code, Some(2));
+    let e = out[1].error();
     assert!(
-        out[1].stderr.contains("no robot `ghost`") && out[1].stderr.contains("robots: arm, rover"),
-        "{}",
-        out[1].stderr
+        e.contains("no robot `ghost`") && e.contains("robots: arm, rover"),
+        "{e}"
     );
 }
 
@@ -213,17 +216,15 @@ fn processes_started_by_hand_complete_the_mission() {
     for f in &out {
         assert_eq!(f.code, Some(0), "{}: {}", f.label, f.stderr);
     }
+    let d = cafe_domain();
     assert!(
-        out[0]
-            .stdout
-            .contains("sim: done arm.PutOn(bottle, counter_spot)"),
+        out[0].log().did(&d, "arm.PutOn(bottle, counter_spot)"),
         "{}",
         out[0].stdout
     );
+    let to_rover = Some(("arm".into(), "rover".into(), "on(bottle, counter)".into()));
     assert!(
-        out[1]
-            .stdout
-            .contains("alex: delegated on(bottle, counter) from arm to rover"),
+        out[1].log().iter().any(|r| r.delegation(&d) == to_rover),
         "{}",
         out[1].stdout
     );
@@ -293,10 +294,16 @@ fn garbage_on_every_key_is_dropped_and_the_mission_succeeds() {
     for f in &out {
         assert_eq!(f.code, Some(0), "{}: {}", f.label, f.stderr);
     }
-    let dropped: usize = out.iter().map(|f| f.stderr.matches("dropped").count()).sum();
-    assert!(dropped > 0, "junk was logged as dropped");
+    let refused: Vec<hbt_tests::log::Record> = out
+        .iter()
+        .flat_map(|f| f.log())
+        .filter(|r| r.kind() == "message_refused")
+        .collect();
+    assert!(!refused.is_empty(), "junk was logged as dropped");
     assert!(
-        out.iter().any(|f| f.stderr.contains("bytes on hbt/noisy/robot/")),
+        refused.iter().any(
+            |r| r.str("key").is_some_and(|k| k.starts_with("hbt/noisy/robot/")) && r.u64("bytes").is_some()
+        ),
         "logged with key and size"
     );
 }
@@ -351,14 +358,18 @@ fn launch_slow(dir: &tempfile::TempDir, path: &str) -> std::process::Child {
     let log = dir.path().join("launcher.out");
     let launcher = std::process::Command::new(hbt_binary())
         .args(["run", path, "--timeout-ms", "5000"])
+        .env("HBT_LOG_FORMAT", "json")
         .stdout(std::fs::File::create(&log).unwrap())
         .stderr(std::process::Stdio::null())
         .spawn()
         .unwrap();
+    let d = hbt::builtin::load(path).unwrap().domain;
     let started = wait_until(Duration::from_secs(30), || {
-        std::fs::read_to_string(&log)
-            .unwrap_or_default()
-            .contains("sim: start rover.MoveToNoObject")
+        let text = std::fs::read_to_string(&log).unwrap_or_default();
+        hbt_tests::log::records_among(&text).events().iter().any(|e| {
+            matches!(e, hbt_protocol::Event::ActionStarted { action, .. }
+                if d.fmt_action(action).starts_with("rover.MoveToNoObject"))
+        })
     });
     assert!(
         started,
@@ -485,13 +496,20 @@ fn two_missions_on_one_router_stay_apart() {
     let out = p.wait(Duration::from_secs(60));
     for f in &out {
         assert_eq!(f.code, Some(0), "{}: {}", f.label, f.stderr);
+        let log = f.log();
+        let traffic = log.of_kind("traffic");
         assert!(
-            f.stdout.contains("dropped 0"),
+            traffic.len() == 1 && traffic[0].u64("dropped") == Some(0),
             "{}: nothing crossed between missions: {}",
             f.label,
             f.stdout
         );
     }
-    assert!(out[0].stdout.contains("arm.PutOn(bottle, counter_spot)"));
-    assert!(out[1].stdout.contains("arm.Grab(apple, counter)"));
+    let apple_domain = hbt::builtin::load(&apple).unwrap().domain;
+    assert!(
+        out[0]
+            .log()
+            .did(&cafe_domain(), "arm.PutOn(bottle, counter_spot)")
+    );
+    assert!(out[1].log().did(&apple_domain, "arm.Grab(apple, counter)"));
 }

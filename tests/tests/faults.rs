@@ -3,14 +3,17 @@
 //! clock is paced (`--pace-ms`) so that there is a mission left to break,
 //! and every wait is bounded.
 
-use hbt_tests::{Processes, free_port, scenarios_dir, write_variant};
-
+use hbt_protocol::{Domain, Event};
+use hbt_tests::log::{Record, Records};
+use hbt_tests::{Finished, Processes, free_port, scenarios_dir, write_variant};
+use std::sync::Arc;
 use std::time::Duration;
 
 /// The arguments of one role of a mission started by hand: the sim is the
 /// router, the rest dial it.
 struct Mission {
     scenario: String,
+    domain: Arc<Domain>,
     name: String,
     endpoint: String,
     grace_ms: u64,
@@ -22,6 +25,7 @@ impl Mission {
     fn new(scenario: &str, name: &str, grace_ms: u64) -> Mission {
         Mission {
             scenario: scenario.to_string(),
+            domain: hbt::builtin::load(scenario).expect("the scenario loads").domain,
             name: name.to_string(),
             endpoint: format!("tcp/127.0.0.1:{}", free_port()),
             grace_ms,
@@ -95,24 +99,35 @@ fn cafe() -> String {
     scenarios_dir().join("cafe.toml").display().to_string()
 }
 
+/// The helper of a delegation of `condition` from `requester` that this
+/// record carries, by name.
+fn helper_of(d: &Domain, r: &Record, requester: &str, condition: &str) -> Option<String> {
+    let (q, helper, c) = r.delegation(d)?;
+    (q == requester && c == condition).then_some(helper)
+}
+
+/// The helpers of every delegation of `condition` from `requester`, in order.
+fn helpers(d: &Domain, log: &[Record], requester: &str, condition: &str) -> Vec<String> {
+    log.iter()
+        .filter_map(|r| helper_of(d, r, requester, condition))
+        .collect()
+}
+
 /// Waits for Alex's delegation of the bottle and returns the helper's name.
-fn delegated_helper(p: &Processes) -> String {
+fn delegated_helper(m: &Mission, p: &Processes) -> String {
+    let d = &m.domain;
+    let found = |r: &Record| helper_of(d, r, "arm", "on(bottle, counter)").is_some();
     assert!(
-        p.wait_for(
-            "alex",
-            "delegated on(bottle, counter) from arm to ",
-            Duration::from_secs(30)
-        ),
+        p.wait_for("alex", Duration::from_secs(30), found),
         "no delegation: {}",
         p.stdout("alex")
     );
-    let out = p.stdout("alex");
-    let line = out
-        .lines()
-        .find(|l| l.contains("delegated on(bottle, counter) from arm to "))
-        .unwrap();
-    let rest = line.split(" from arm to ").nth(1).unwrap();
-    rest.split(':').next().unwrap().to_string()
+    helpers(d, &p.records("alex"), "arm", "on(bottle, counter)").remove(0)
+}
+
+/// Whether a mission event in `log` completed `action` (`robot.Action(args)`).
+fn did(m: &Mission, f: &Finished, action: &str) -> bool {
+    f.log().did(&m.domain, action)
 }
 
 /// The sim's output, once it says the mission succeeded.
@@ -138,34 +153,31 @@ fn by_label<'a>(out: &'a [hbt_tests::Finished], label: &str) -> &'a hbt_tests::F
 /// every process's output.
 fn the_other_rover_takes_over(m: &Mission, pace_ms: u64) -> (String, Vec<hbt_tests::Finished>) {
     let mut p = m.start(pace_ms, &["arm", "rover", "rover2"]);
-    let helper = delegated_helper(&p);
+    let helper = delegated_helper(m, &p);
     p.kill(&helper);
     let other = if helper == "rover" { "rover2" } else { "rover" };
     let out = p.wait(Duration::from_secs(60));
     let sim = succeeded(&out);
-    assert!(
-        sim.stdout
-            .contains(&format!("{helper} has been gone for 1s: lost")),
-        "{}",
-        sim.stdout
-    );
-    assert!(
-        sim.stdout.contains("sim: done arm.PutOn(bottle, counter_spot)"),
-        "{}",
-        sim.stdout
-    );
-    let alex = by_label(&out, "alex");
-    let after_loss = alex
-        .stdout
-        .split(&format!(
-            "alex: {helper} is lost; on(bottle, counter) back to the failure queue"
-        ))
-        .nth(1)
-        .unwrap_or_else(|| panic!("{}", alex.stdout));
-    assert!(
-        after_loss.contains(&format!("delegated on(bottle, counter) from arm to {other}")),
-        "the work went to {other} after the loss: {}",
-        alex.stdout
+    assert!(sim.log().has("robot_given_up", Some(&helper)), "{}", sim.stdout);
+    assert!(did(m, sim, "arm.PutOn(bottle, counter_spot)"), "{}", sim.stdout);
+    let d = &m.domain;
+    let alex = by_label(&out, "alex").log();
+    let lost = alex
+        .iter()
+        .position(|r| match r.event() {
+            Some(Event::RobotLost {
+                robot, redelegated, ..
+            }) => {
+                d.robots[robot.index()].name == helper
+                    && redelegated.iter().any(|c| d.fmt_lit(c) == "on(bottle, counter)")
+            }
+            _ => false,
+        })
+        .unwrap_or_else(|| panic!("{helper} is lost and its work back in the queue: {alex:?}"));
+    assert_eq!(
+        helpers(d, &alex[lost..], "arm", "on(bottle, counter)"),
+        vec![other.to_string()],
+        "the work went to {other} after the loss"
     );
     for f in out.iter().filter(|f| f.label != helper) {
         assert_eq!(f.code, Some(0), "{}: {}", f.label, f.stderr);
@@ -179,19 +191,14 @@ fn a_dead_helper_is_lost_and_another_robot_takes_over() {
     let m = Mission::new(file.to_str().unwrap(), "helperdies", 1000);
     let (helper, out) = the_other_rover_takes_over(&m, 300);
     let sim = by_label(&out, "sim");
-    assert!(
-        sim.stdout
-            .contains(&format!("{helper}'s liveliness token is gone")),
-        "{}",
-        sim.stdout
-    );
+    assert!(sim.log().has("robot_gone", Some(&helper)), "{}", sim.stdout);
 }
 
 #[test]
 fn a_dead_helper_nobody_can_replace_ends_the_mission_with_the_reason() {
     let m = Mission::new(&cafe(), "onlyhelper", 1000);
     let mut p = m.start(300, &["arm", "rover"]);
-    assert_eq!(delegated_helper(&p), "rover");
+    assert_eq!(delegated_helper(&m, &p), "rover");
     p.kill("rover");
     let out = p.wait(Duration::from_secs(60));
     let sim = by_label(&out, "sim");
@@ -202,15 +209,24 @@ fn a_dead_helper_nobody_can_replace_ends_the_mission_with_the_reason() {
         sim.stdout,
         sim.stderr
     );
+    let log = sim.log();
+    let end = log.of_kind("mission_ended");
+    let reason = end.first().and_then(|r| r.str("reason")).unwrap_or("");
     assert!(
-        sim.stdout.contains(
-            "sim: the mission failed: this task cannot be completed: arm needs on(bottle, counter)"
-        ) && sim.stdout.contains("(lost: rover)"),
+        reason.starts_with("this task cannot be completed: arm needs on(bottle, counter)")
+            && reason.contains("(lost: rover)"),
         "the reason names the need and the lost robot: {}",
         sim.stdout
     );
     let alex = by_label(&out, "alex");
-    assert!(alex.stdout.contains("alex: rover is lost"), "{}", alex.stdout);
+    assert!(
+        alex.log()
+            .events()
+            .iter()
+            .any(|e| matches!(e, Event::RobotLost { robot, .. } if robot.0 == 1)),
+        "{}",
+        alex.stdout
+    );
     assert_eq!(alex.code, Some(0), "{}", alex.stderr);
     assert_eq!(by_label(&out, "arm").code, Some(0));
 }
@@ -219,38 +235,32 @@ fn a_dead_helper_nobody_can_replace_ends_the_mission_with_the_reason() {
 fn a_restarted_robot_fetches_its_tree_and_the_mission_completes() {
     let m = Mission::new(&cafe(), "restart", 5000);
     let mut p = m.start(300, &["arm", "rover"]);
-    assert_eq!(delegated_helper(&p), "rover");
+    assert_eq!(delegated_helper(&m, &p), "rover");
     p.kill("rover");
     m.agent(&mut p, "rover again", "rover");
     let out = p.wait(Duration::from_secs(60));
     let sim = succeeded(&out);
-    assert!(sim.stdout.contains("sim: tick"), "{}", sim.stdout);
+    let log = sim.log();
+    assert!(log.has("robot_gone", Some("rover")), "{}", sim.stdout);
+    let rejoined = log.of_kind("rejoined");
     assert!(
-        sim.stdout.contains("rover is back: joined again (epoch 1)"),
+        rejoined
+            .iter()
+            .any(|r| r.subject() == Some("rover") && r.message().contains("(epoch 1)")),
         "{}",
         sim.stdout
     );
     assert!(
-        !sim.stdout.contains("lost (Alex"),
+        !log.has("robot_given_up", None),
         "back within the grace period: {}",
         sim.stdout
     );
     let again = by_label(&out, "rover again");
     assert_eq!(again.code, Some(0), "{}", again.stderr);
-    assert!(
-        again
-            .stdout
-            .contains("rover: joined again (epoch 1), tree version"),
-        "{}",
-        again.stdout
-    );
+    assert!(again.log().has("rejoined", Some("rover")), "{}", again.stdout);
     // The delegated subtree came back with the tree: the restarted rover did
     // the work, no patch was refused (none lost, none applied twice).
-    assert!(
-        sim.stdout.contains("sim: done rover.PutOn(bottle, counter)"),
-        "{}",
-        sim.stdout
-    );
+    assert!(did(&m, sim, "rover.PutOn(bottle, counter)"), "{}", sim.stdout);
     assert_no_patch_refused(&out);
 }
 
@@ -259,7 +269,9 @@ fn a_dead_sim_is_noticed_within_the_grace_period() {
     let m = Mission::new(&cafe(), "simdies", 1000);
     let mut p = m.start(500, &["arm", "rover"]);
     assert!(
-        p.wait_for("sim", "[t=1]", Duration::from_secs(30)),
+        p.wait_for("sim", Duration::from_secs(30), |r| r
+            .event()
+            .is_some_and(|e| e.tick() >= 1)),
         "{}",
         p.stdout("sim")
     );
@@ -269,8 +281,9 @@ fn a_dead_sim_is_noticed_within_the_grace_period() {
     let out = p.wait(Duration::from_secs(20));
     for f in out.iter().filter(|f| f.label != "sim") {
         assert_eq!(f.code, Some(2), "{}: {}", f.label, f.stderr);
+        assert!(f.log().has("sim_gone", None), "{}: {}", f.label, f.stdout);
         assert!(
-            f.stderr.contains("the sim has been gone for 1s"),
+            f.error().contains("the sim has been gone for 1s"),
             "{}: {}",
             f.label,
             f.stderr
@@ -280,34 +293,37 @@ fn a_dead_sim_is_noticed_within_the_grace_period() {
 
 /// The café's actions, run in process without faults: what a faulted run
 /// must do too, at the same ticks.
-fn reference_actions() -> Vec<String> {
+fn reference_actions() -> Vec<Event> {
     in_process_actions("cafe")
 }
 
-/// The sim's action lines of `scenario` run in process without faults.
-fn in_process_actions(scenario: &str) -> Vec<String> {
+/// The sim's action starts and ends of `scenario` run in process without
+/// faults.
+fn in_process_actions(scenario: &str) -> Vec<Event> {
     let out = std::process::Command::new(hbt_tests::hbt_binary())
         .args(["run", scenario, "--in-process"])
+        .env("HBT_LOG_FORMAT", "json")
         .output()
         .unwrap();
     assert!(out.status.success());
-    let lines = action_lines(&String::from_utf8_lossy(&out.stdout));
-    assert!(lines.len() >= 8, "{lines:?}");
-    lines
+    let log = hbt_tests::log::records_among(&String::from_utf8_lossy(&out.stdout));
+    let actions = action_events(&log);
+    assert!(actions.len() >= 8, "{actions:?}");
+    actions
 }
 
 /// No patch was refused anywhere: none lost (stale), none applied twice.
 fn assert_no_patch_refused(out: &[hbt_tests::Finished]) {
     for f in out {
-        assert!(!f.stdout.contains("patch refused"), "{}: {}", f.label, f.stdout);
+        assert!(!f.log().has("patch_refused", None), "{}: {}", f.label, f.stdout);
     }
 }
 
-/// The sim's start and done lines, without the tick numbers' context.
-fn action_lines(out: &str) -> Vec<String> {
-    out.lines()
-        .filter(|l| l.contains("] sim: start ") || l.contains("] sim: done "))
-        .map(String::from)
+/// The actions' starts and ends, with their ticks.
+fn action_events(log: &[Record]) -> Vec<Event> {
+    log.events()
+        .into_iter()
+        .filter(|e| matches!(e, Event::ActionStarted { .. } | Event::ActionFinished { .. }))
         .collect()
 }
 
@@ -322,29 +338,23 @@ fn alex_restarts(m: &Mission, pace_ms: u64) -> Vec<hbt_tests::Finished> {
     m.role(&mut p, "alex", &["coordinator", "--state-dir", state_dir]);
     m.agent(&mut p, "arm", "arm");
     m.agent(&mut p, "rover", "rover");
-    assert_eq!(delegated_helper(&p), "rover");
+    assert_eq!(delegated_helper(m, &p), "rover");
     p.kill("alex");
     let journal = state.path().join(format!("alex-{}.journal", m.name));
     assert!(journal.metadata().unwrap().len() > 0, "the journal is on disk");
     m.role(&mut p, "alex again", &["coordinator", "--state-dir", state_dir]);
     let out = p.wait(Duration::from_secs(60));
     let sim = succeeded(&out);
-    assert!(
-        sim.stdout.contains("sim: done arm.PutOn(bottle, counter_spot)"),
-        "{}",
-        sim.stdout
-    );
-    assert!(
-        sim.stdout.contains("Alex's liveliness token is gone"),
-        "{}",
-        sim.stdout
-    );
-    assert!(sim.stdout.contains("Alex is back"), "{}", sim.stdout);
+    assert!(did(m, sim, "arm.PutOn(bottle, counter_spot)"), "{}", sim.stdout);
+    let log = sim.log();
+    assert!(log.has("alex_gone", None), "{}", sim.stdout);
+    assert!(log.has("alex_back", None), "{}", sim.stdout);
     let again = by_label(&out, "alex again");
     assert_eq!(again.code, Some(0), "{}", again.stderr);
-    assert!(again.stdout.contains("alex: recovered from "), "{}", again.stdout);
+    let log = again.log();
+    assert!(log.has("recovered", None), "{}", again.stdout);
     assert!(
-        !again.stdout.contains("delegated on(bottle, counter)"),
+        helpers(&m.domain, &log, "arm", "on(bottle, counter)").is_empty(),
         "the delegation is not made twice: {}",
         again.stdout
     );
@@ -357,7 +367,7 @@ fn a_restarted_alex_recovers_from_its_journal_and_the_mission_ends_as_it_would_h
     let out = alex_restarts(&Mission::new(&cafe(), "alexdies", 5000), 300);
     let sim = by_label(&out, "sim");
     assert_eq!(
-        action_lines(&sim.stdout),
+        action_events(&sim.log()),
         reference,
         "the same actions at the same ticks"
     );
@@ -381,29 +391,30 @@ fn a_restarted_alex_replays_the_rounds_of_a_tick_and_the_chain_of_helpers_goes_o
     for r in ["dog", "drone", "arm"] {
         m.agent(&mut p, r, r);
     }
-    let last = "delegated on(letter, porch) from dog to drone";
+    let d = m.domain.clone();
+    let last = |r: &Record| helper_of(&d, r, "dog", "on(letter, porch)").as_deref() == Some("drone");
     assert!(
-        p.wait_for("alex", last, Duration::from_secs(30)),
+        p.wait_for("alex", Duration::from_secs(30), last),
         "{}",
         p.stdout("alex")
     );
     assert!(
-        p.stdout("alex")
-            .contains("[t=0] alex: delegated on(letter, porch)")
+        p.records("alex")
+            .iter()
+            .filter(|r| last(r))
+            .all(|r| r.tick() == Some(0)),
+        "a further round of tick 0"
     );
     p.kill("alex");
     m.role(&mut p, "alex again", &["coordinator", "--state-dir", state_dir]);
     let out = p.wait(Duration::from_secs(60));
     let sim = succeeded(&out);
     let again = by_label(&out, "alex again");
-    assert!(again.stdout.contains("alex: recovered from "), "{}", again.stdout);
-    assert!(
-        !again.stdout.contains(last),
-        "not delegated twice: {}",
-        again.stdout
-    );
+    let log = again.log();
+    assert!(log.has("recovered", None), "{}", again.stdout);
+    assert!(!log.iter().any(last), "not delegated twice: {}", again.stdout);
     assert_eq!(
-        action_lines(&sim.stdout),
+        action_events(&sim.log()),
         reference,
         "the same actions at the same ticks"
     );
@@ -462,43 +473,45 @@ fn replayed_and_duplicate_messages_on_every_key_are_counted_and_dropped() {
     let out = p.wait(Duration::from_secs(60));
     let sim = succeeded(&out);
     assert_eq!(
-        action_lines(&sim.stdout),
+        action_events(&sim.log()),
         reference,
         "the same actions at the same ticks"
     );
     // Each role counts what it dropped, per key.
-    let traffic = |label: &str| {
+    let dropped_on = |label: &str| -> Vec<String> {
         let f = by_label(&out, label);
         assert_eq!(f.code, Some(0), "{label}: {}", f.stderr);
-        f.stdout
-            .lines()
-            .find(|l| l.starts_with(&format!("{label}: sent ")))
-            .unwrap_or_else(|| panic!("{label} printed its traffic: {}", f.stdout))
-            .to_string()
+        let log = f.log();
+        let t = log.of_kind("traffic");
+        let by_key = t
+            .first()
+            .and_then(|r| r.0.get("dropped_by_key"))
+            .and_then(|v| v.as_object())
+            .unwrap_or_else(|| panic!("{label} logged its traffic: {}", f.stdout));
+        by_key.keys().cloned().collect()
     };
-    let sim_t = traffic("sim");
+    let sim_t = dropped_on("sim");
     assert!(
-        sim_t.contains("robot/arm/cmd: ") && sim_t.contains("alex/done: "),
-        "{sim_t}"
+        sim_t.contains(&"robot/arm/cmd".to_string()) && sim_t.contains(&"alex/done".to_string()),
+        "{sim_t:?}"
     );
-    let alex_t = traffic("alex");
-    println!("copies sent: {sent}\n{sim_t}\n{alex_t}");
+    let alex_t = dropped_on("alex");
+    println!("copies sent: {sent}\n{sim_t:?}\n{alex_t:?}");
     assert!(
-        alex_t.contains("robot/arm/report: ") && alex_t.contains("robot/rover/report: "),
-        "{alex_t}"
+        alex_t.contains(&"robot/arm/report".to_string())
+            && alex_t.contains(&"robot/rover/report".to_string()),
+        "{alex_t:?}"
     );
     for r in ["arm", "rover"] {
-        let t = traffic(r);
-        assert!(t.contains(&format!("robot/{r}/tick: ")), "{t}");
+        let t = dropped_on(r);
+        assert!(t.contains(&format!("robot/{r}/tick")), "{t:?}");
     }
     // A patch that came twice was acknowledged twice and applied once.
-    let agents: String = ["arm", "rover"]
-        .iter()
-        .map(|r| by_label(&out, r).stdout.clone())
-        .collect();
     assert!(
-        agents.contains("came again: acknowledged, not applied twice"),
-        "{agents}"
+        ["arm", "rover"]
+            .iter()
+            .any(|r| by_label(&out, r).log().has("patch_again", None)),
+        "a patch came again"
     );
     assert_no_patch_refused(&out);
 }
@@ -515,21 +528,13 @@ fn late_acks_are_sent_again_and_the_copies_acknowledged_not_applied_twice() {
     m.agent(&mut p, "rover", "rover");
     let out = p.wait(Duration::from_secs(60));
     let sim = succeeded(&out);
-    let arm = by_label(&out, "arm");
-    assert_eq!(arm.stdout.matches("(--drop-acks)").count(), 2, "{}", arm.stdout);
-    assert!(
-        arm.stdout.contains("came again: acknowledged, not applied twice"),
-        "{}",
-        arm.stdout
-    );
+    let arm = by_label(&out, "arm").log();
+    assert_eq!(arm.of_kind("ack_withheld").len(), 2, "{arm:?}");
+    assert!(arm.has("patch_again", None), "{arm:?}");
     let alex = by_label(&out, "alex");
-    assert!(
-        alex.stdout.contains("acks are late: sending those patches again"),
-        "{}",
-        alex.stdout
-    );
+    assert!(alex.log().has("acks_late", None), "{}", alex.stdout);
     assert_eq!(
-        action_lines(&sim.stdout),
+        action_events(&sim.log()),
         reference,
         "the same actions at the same ticks"
     );
@@ -544,7 +549,7 @@ fn free_running_a_dead_helper_is_lost_and_another_robot_takes_over() {
     let (_, out) = the_other_rover_takes_over(&m, 0);
     let sim = by_label(&out, "sim");
     assert!(
-        !sim.stdout.contains("the clock waits for"),
+        !sim.log().has("clock_waits_for_return", None),
         "a free-running clock does not wait: {}",
         sim.stdout
     );
@@ -566,23 +571,12 @@ fn a_robot_that_dies_while_the_task_is_initialized_is_left_out() {
     );
     let out = p.wait(Duration::from_secs(60));
     let sim = succeeded(&out);
-    assert!(
-        sim.stdout.contains("rover2 has been gone for 1s: lost"),
-        "{}",
-        sim.stdout
-    );
-    let alex = by_label(&out, "alex");
-    assert!(
-        alex.stdout
-            .contains("alex: rover2 went before it joined: initializing without it"),
-        "{}",
-        alex.stdout
-    );
-    assert!(
-        alex.stdout
-            .contains("delegated on(bottle, counter) from arm to rover:"),
-        "{}",
-        alex.stdout
+    assert!(sim.log().has("robot_given_up", Some("rover2")), "{}", sim.stdout);
+    let alex = by_label(&out, "alex").log();
+    assert!(alex.has("went_before_join", Some("rover2")), "{alex:?}");
+    assert_eq!(
+        helpers(&m.domain, &alex, "arm", "on(bottle, counter)"),
+        vec!["rover".to_string()]
     );
     assert_eq!(by_label(&out, "rover2").code, Some(9));
 }
@@ -680,7 +674,7 @@ fn messages_naming_what_the_mission_lacks_are_dropped_and_the_mission_goes_on() 
     let out = p.wait(Duration::from_secs(60));
     let sim = succeeded(&out);
     assert_eq!(
-        action_lines(&sim.stdout),
+        action_events(&sim.log()),
         reference,
         "the same actions at the same ticks"
     );
@@ -691,9 +685,14 @@ fn messages_naming_what_the_mission_lacks_are_dropped_and_the_mission_goes_on() 
     ] {
         let f = by_label(&out, label);
         assert_eq!(f.code, Some(0), "{label} ends well: {}", f.stderr);
+        let key = format!("hbt/forged/{key}");
         assert!(
-            f.stderr
-                .contains(&format!("on hbt/forged/{key}: not valid for this mission")),
+            f.log()
+                .of_kind("message_refused")
+                .iter()
+                .any(|r| r.str("key") == Some(&key)
+                    && r.str("reason")
+                        .is_some_and(|w| w.starts_with("not valid for this mission"))),
             "{label} names the key and why: {}",
             f.stderr
         );

@@ -39,25 +39,35 @@ fn options(url: &str) -> LlmOptions {
     }
 }
 
-fn cafe(llm: LlmOptions) -> (Result<MissionResult, hbt::mission::MissionError>, Vec<String>) {
+fn cafe(llm: LlmOptions) -> (Result<MissionResult, hbt::mission::MissionError>, Vec<Event>) {
     let s = std::sync::Arc::new(hbt::builtin::load("cafe").unwrap());
-    let d = s.domain.clone();
-    let mut lines = Vec::new();
+    let mut events = Vec::new();
     let r = run_in_process(
         s,
         &MissionOptions {
             llm: Some(llm),
             ..Default::default()
         },
-        &mut |e: &Event| lines.push(e.describe(&d)),
+        &mut |e: &Event| events.push(e.clone()),
     );
-    (r, lines)
+    (r, events)
+}
+
+/// The reasons Alex gave for its delegations.
+fn delegation_reasons(events: &[Event]) -> Vec<&str> {
+    events
+        .iter()
+        .filter_map(|e| match e {
+            Event::Delegated { reason, .. } => Some(reason.as_str()),
+            _ => None,
+        })
+        .collect()
 }
 
 #[test]
 fn a_good_answer_is_used_and_the_request_is_well_formed() {
     let server = MockLlm::start(&["mock"], vec![answers(GOOD)]);
-    let (r, lines) = cafe(options(&server.url));
+    let (r, events) = cafe(options(&server.url));
     let r = r.unwrap();
     assert!(r.success, "{}", r.reason);
     let llm = r.llm.clone().unwrap();
@@ -68,10 +78,10 @@ fn a_good_answer_is_used_and_the_request_is_well_formed() {
     );
     assert_eq!((llm.prompt_tokens, llm.completion_tokens), (200, 40));
     assert!(
-        lines
+        delegation_reasons(&events)
             .iter()
-            .any(|l| l.contains("delegated") && l.contains("LLM: the rover reaches both")),
-        "{lines:#?}"
+            .any(|r| r.contains("LLM: the rover reaches both")),
+        "{events:#?}"
     );
     let req = &server.chat_requests()[1];
     assert_eq!(req["model"], "mock");
@@ -117,7 +127,7 @@ fn wrong_actions_and_prose_end_in_the_symbolic_fallback() {
         "Sure! The rover should put the bottle on the counter.",
     ] {
         let server = MockLlm::start(&["mock"], vec![answers(bad)]);
-        let (r, lines) = cafe(options(&server.url));
+        let (r, events) = cafe(options(&server.url));
         let r = r.unwrap();
         assert!(r.success, "{bad}: {}", r.reason);
         let llm = r.llm.unwrap();
@@ -127,8 +137,10 @@ fn wrong_actions_and_prose_end_in_the_symbolic_fallback() {
             "{bad}"
         );
         assert!(
-            lines.iter().any(|l| l.contains("symbolic fallback")),
-            "{bad}: {lines:#?}"
+            delegation_reasons(&events)
+                .iter()
+                .any(|r| r.contains("symbolic fallback")),
+            "{bad}: {events:#?}"
         );
     }
     // An answer wrapped in prose and a code fence is still found.
@@ -205,14 +217,14 @@ fn a_recorded_run_replays_offline() {
     let server = MockLlm::start(&["mock"], vec![answers(GOOD)]);
     let mut o = options(&server.url);
     o.record = Some(file.clone());
-    let (live, live_lines) = cafe(o);
+    let (live, live_events) = cafe(o);
     drop(server);
     let mut o = options("http://127.0.0.1:9/v1");
     o.replay = Some(file.clone());
-    let (again, again_lines) = cafe(o);
+    let (again, again_events) = cafe(o);
     let (live, again) = (live.unwrap(), again.unwrap());
     assert!(live.success && again.success);
-    assert_eq!(live_lines, again_lines);
+    assert_eq!(live_events, again_events);
     assert_eq!(again.llm.unwrap().calls, 2);
     // A transcript that lacks the question: a clear error, not a guess.
     std::fs::write(&file, "").unwrap();

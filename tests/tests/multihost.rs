@@ -3,6 +3,7 @@
 //! can make namespaces (root and `ip`, as in CI); elsewhere it says why and
 //! passes without running.
 
+use hbt_tests::log::Records;
 use hbt_tests::netns::{Hosts, start_cafe, unavailable};
 use std::time::Duration;
 
@@ -21,8 +22,8 @@ fn agents_on_other_hosts_complete_the_cafe() {
     }
     assert!(
         out[0]
-            .stdout
-            .contains("sim: done arm.PutOn(bottle, counter_spot)"),
+            .log()
+            .did(&hbt_tests::cafe_domain(), "arm.PutOn(bottle, counter_spot)"),
         "{}",
         out[0].stdout
     );

@@ -5,8 +5,9 @@
 //! the test can make namespaces (root and `ip`, as in CI); elsewhere it says
 //! why and passes without running.
 
+use hbt_tests::log::Records;
 use hbt_tests::netns::{Hosts, start_cafe, unavailable};
-use hbt_tests::{Finished, Processes};
+use hbt_tests::{Finished, Processes, cafe_domain};
 use std::process::Command;
 use std::time::Duration;
 
@@ -24,12 +25,10 @@ fn link(ns: &str, dev: &str, state: &str) {
 /// Waits for the delegation to the rover, cuts the rover's link for
 /// `down`, and brings it back.
 fn cut_the_rover(p: &Processes, hosts: &Hosts, down: Duration) {
+    let d = cafe_domain();
+    let to_rover = Some(("arm".into(), "rover".into(), "on(bottle, counter)".into()));
     assert!(
-        p.wait_for(
-            "alex",
-            "delegated on(bottle, counter) from arm to rover",
-            Duration::from_secs(30)
-        ),
+        p.wait_for("alex", Duration::from_secs(30), |r| r.delegation(&d) == to_rover),
         "{}",
         p.stdout("alex")
     );
@@ -52,9 +51,9 @@ fn assert_succeeded(out: &[Finished]) -> &Finished {
         );
     }
     let sim = &out[0];
+    let log = sim.log();
     assert!(
-        sim.stdout.contains("sim: the mission succeeded")
-            && sim.stdout.contains("sim: done arm.PutOn(bottle, counter_spot)"),
+        log.ended(true) && log.did(&cafe_domain(), "arm.PutOn(bottle, counter_spot)"),
         "{}",
         sim.stdout
     );
@@ -75,12 +74,9 @@ fn a_short_partition_stops_the_clock_and_the_mission_completes() {
     let sim = assert_succeeded(&out);
     // The link was gone for less than Zenoh's lease: nobody was lost, the
     // clock waited, and said so each second.
-    assert!(
-        sim.stdout.contains("the clock has waited") && sim.stdout.contains("(it stops until they come)"),
-        "{}",
-        sim.stdout
-    );
-    assert!(!sim.stdout.contains("lost (Alex"), "{}", sim.stdout);
+    let log = sim.log();
+    assert!(log.has("clock_waiting", None), "{}", sim.stdout);
+    assert!(!log.has("robot_given_up", None), "{}", sim.stdout);
     drop(hosts);
 }
 
@@ -104,26 +100,17 @@ fn a_partition_longer_than_the_lease_rejoins_the_same_robot_process() {
     cut_the_rover(&p, &hosts, Duration::from_secs(4));
     let out = p.wait(Duration::from_secs(90));
     let sim = assert_succeeded(&out);
-    assert!(
-        sim.stdout.contains("rover's liveliness token is gone"),
-        "{}",
-        sim.stdout
-    );
-    assert!(
-        sim.stdout.contains("rover is back: joined again (epoch 1)"),
-        "{}",
-        sim.stdout
-    );
+    let log = sim.log();
+    assert!(log.has("robot_gone", Some("rover")), "{}", sim.stdout);
+    assert!(log.has("rejoined", Some("rover")), "{}", sim.stdout);
     let rover = &out[3];
     assert!(
-        rover
-            .stdout
-            .contains("rover: joined again (epoch 1), tree version"),
+        rover.log().has("rejoined", Some("rover")),
         "the same process took its tree from Alex: {}",
         rover.stdout
     );
     assert!(
-        sim.stdout.contains("sim: done rover.PutOn(bottle, counter)"),
+        log.did(&cafe_domain(), "rover.PutOn(bottle, counter)"),
         "{}",
         sim.stdout
     );

@@ -5,7 +5,8 @@
 use hbt_protocol::codec::encode;
 use hbt_protocol::message::{AlexDone, Message, MissionEnd, PatchMsg, Roster};
 use hbt_protocol::{NodeId, NodeKind, Patch, PatchId, PatchOp, RobotIdx, Subtree};
-use hbt_tests::{Finished, Processes, free_port, scenarios_dir};
+use hbt_tests::log::Records;
+use hbt_tests::{Finished, Processes, cafe_domain, free_port, scenarios_dir};
 use std::path::PathBuf;
 use std::time::Duration;
 
@@ -196,9 +197,9 @@ fn assert_succeeded(out: &[Finished]) {
         assert_eq!(f.code, Some(0), "{}: {}\n{}", f.label, f.stdout, f.stderr);
     }
     let sim = by_label(out, "sim");
+    let log = sim.log();
     assert!(
-        sim.stdout.contains("sim: the mission succeeded")
-            && sim.stdout.contains("done arm.PutOn(bottle, counter_spot)"),
+        log.ended(true) && log.did(&cafe_domain(), "arm.PutOn(bottle, counter_spot)"),
         "{}",
         sim.stdout
     );
@@ -211,9 +212,10 @@ fn the_cafe_runs_over_tls_with_passwords_and_access_rules() {
     let out = p.wait(Duration::from_secs(60));
     assert_succeeded(&out);
     let alex = by_label(&out, "alex");
+    let d = cafe_domain();
+    let to_rover = Some(("arm".into(), "rover".into(), "on(bottle, counter)".into()));
     assert!(
-        alex.stdout
-            .contains("delegated on(bottle, counter) from arm to rover"),
+        alex.log().iter().any(|r| r.delegation(&d) == to_rover),
         "{}",
         alex.stdout
     );
@@ -264,7 +266,7 @@ fn a_session_without_the_right_credentials_cannot_join() {
         let f = by_label(&out, l);
         assert_eq!(f.code, Some(2), "{l}: {}", f.stderr);
         assert!(
-            f.stderr.contains("cannot open a Zenoh session"),
+            f.error().contains("cannot open a Zenoh session"),
             "{l}: {}",
             f.stderr
         );
@@ -426,20 +428,32 @@ fn one_robots_credentials_cannot_patch_another_or_speak_for_alex_or_the_sim() {
     assert_eq!(peeked, 0, "arm's credentials read nothing of the rover's keys");
     assert!(alex_saw > 0, "Alex's credentials do read the reports");
     let rover = by_label(&out, "rover");
-    let refusals = rover.stdout.matches("patch refused").count();
+    let refusals: Vec<String> = rover
+        .log()
+        .events()
+        .into_iter()
+        .filter_map(|e| match e {
+            hbt_protocol::Event::PatchRefused { error, .. } => Some(error),
+            _ => None,
+        })
+        .collect();
     assert_eq!(
-        refusals, 1,
+        refusals.len(),
+        1,
         "only Alex's copy reached the rover, and it refused it: {}",
         rover.stdout
     );
     assert!(
-        rover.stdout.contains("is not in this robot's library"),
-        "{}",
-        rover.stdout
+        refusals[0].contains("is not in this robot's library"),
+        "{refusals:?}"
     );
     let alex = by_label(&out, "alex");
     assert!(
-        !alex.stdout.contains("is lost"),
+        !alex
+            .log()
+            .events()
+            .iter()
+            .any(|e| matches!(e, hbt_protocol::Event::RobotLost { .. })),
         "no forged roster reached Alex: {}",
         alex.stdout
     );

@@ -27,6 +27,10 @@ use tree::TreeCommand;
     about = "Behavior trees that grow at run time, for teams of different robots"
 )]
 struct Cli {
+    /// How log lines look: `human` (the line alone) or `json` (one object
+    /// per line with its kind and fields; a mission event's `event` typed).
+    #[arg(long, global = true, value_enum, env = "HBT_LOG_FORMAT", default_value_t = hbt::log::LogFormat::Human)]
+    log_format: hbt::log::LogFormat,
     #[command(subcommand)]
     command: Command,
 }
@@ -92,10 +96,21 @@ pub fn main() -> ExitCode {
             libc::signal(libc::SIGPIPE, libc::SIG_DFL);
         }
     }
+    let format = cli.log_format;
+    let (role, quiet) = match &cli.command {
+        Command::Sim(_) => ("sim".to_string(), false),
+        Command::Coordinator(_) => ("alex".to_string(), false),
+        Command::Agent(a) => (a.robot.clone(), false),
+        Command::Run(a) => ("hbt".to_string(), a.quiet),
+        // The benchmarks run many missions: their events would drown the tables.
+        Command::Bench { .. } => ("hbt".to_string(), true),
+        _ => ("hbt".to_string(), false),
+    };
+    hbt::log::init(format, &role, quiet);
     let rt = match tokio::runtime::Runtime::new() {
         Ok(rt) => rt,
         Err(e) => {
-            eprintln!("hbt: error: cannot start the async runtime: {e}");
+            report_error(format, &format!("cannot start the async runtime: {e}"));
             return ExitCode::from(2);
         }
     };
@@ -114,8 +129,19 @@ pub fn main() -> ExitCode {
         Ok(true) => ExitCode::SUCCESS,
         Ok(false) => ExitCode::from(1),
         Err(e) => {
-            eprintln!("hbt: error: {e:#}");
+            report_error(format, &format!("{e:#}"));
             ExitCode::from(2)
+        }
+    }
+}
+
+/// Why the command failed, on stderr: `hbt: error: ...`, or as a JSON
+/// record of kind `error` with `--log-format json`.
+fn report_error(format: hbt::log::LogFormat, error: &str) {
+    match format {
+        hbt::log::LogFormat::Human => eprintln!("hbt: error: {error}"),
+        hbt::log::LogFormat::Json => {
+            tracing::error!(target: "hbt::note", kind = "error", error, "hbt: error: {error}")
         }
     }
 }

@@ -23,8 +23,6 @@ pub fn role(
     ) -> RoleFuture<'a>,
 ) -> anyhow::Result<bool> {
     let scn = Arc::new(hbt::builtin::load(&a.scenario)?);
-    // Zenoh's own log on stderr when RUST_LOG asks for it (e.g. RUST_LOG=zenoh=debug).
-    zenoh::try_init_log_from_env();
     if a.stdin_lifeline {
         std::thread::spawn(|| {
             let _ = std::io::copy(&mut std::io::stdin(), &mut std::io::sink());
@@ -64,9 +62,10 @@ pub fn role(
     rt.block_on(async {
         let mut bus = Bus::open(&net, label).await?;
         bus.validate_against(d.clone());
-        let mut print = |e: &hbt_protocol::Event| println!("{}", e.describe(&d));
+        let role = label.to_string();
+        let mut print = |e: &hbt_protocol::Event| hbt::log::event(&role, e, &d);
         let r = body(&mut bus, scn, &mut print).await;
-        println!("{}", bus.traffic());
+        bus.log_traffic();
         bus.close().await;
         r
     })

@@ -158,10 +158,8 @@ pub async fn run(scn: Arc<Scenario>, launch: &LaunchOptions, out: RunOutput) -> 
         let r = hbt::mission::run_in_process_observed(
             scn.clone(),
             &opts,
+            // The driver logs every event (hbt::log; `--quiet` hides them).
             &mut |e| {
-                if !quiet {
-                    println!("{}", e.describe(&d));
-                }
                 if let Some(v) = &view {
                     v.lock().expect("view").add_event(&d, e);
                 }

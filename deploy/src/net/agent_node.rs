@@ -102,7 +102,11 @@ async fn run_agent_with<A: RobotAdapter + SimCommands>(
                         && drop_acks > 0
                     {
                         drop_acks -= 1;
-                        println!(
+                        tracing::info!(
+                            target: "hbt::note",
+                            role = robot_name,
+                            kind = "ack_withheld",
+                            patch = ack.patch.0,
                             "{robot_name}: not sending the ack of patch {} (--drop-acks)",
                             ack.patch
                         );
@@ -112,14 +116,14 @@ async fn run_agent_with<A: RobotAdapter + SimCommands>(
                 }
                 AgentOutput::FetchTree { key } => {
                     if opts.crash_on_join {
-                        eprintln!("{robot_name}: exiting on the sim's join (--crash-on-join)");
+                        tracing::warn!(target: "hbt::note", role = robot_name, kind = "crash_on_join", "{robot_name}: exiting on the sim's join (--crash-on-join)");
                         std::process::exit(9);
                     }
                     let state = fetch_tree(bus, &key, robot).await?;
                     node.tree_fetched(&state)?;
                 }
                 AgentOutput::Event(e) => print(&e),
-                AgentOutput::Log(line) => println!("{line}"),
+                AgentOutput::Note(n) => crate::log::note(robot_name, &n),
             }
         }
         if node.finished() {
@@ -158,12 +162,10 @@ async fn fetch_tree(bus: &Bus, key: &str, robot: hbt_protocol::RobotIdx) -> anyh
             match reply.result() {
                 Ok(sample) => match decode(&sample.payload().to_bytes()) {
                     Ok(Message::TreeState(t)) if t.robot == robot => return Ok(t),
-                    Ok(other) => {
-                        eprintln!("dropped an answer on {key} that is no tree of this robot: {other:?}")
-                    }
-                    Err(e) => eprintln!("dropped an answer on {key}: {e}"),
+                    Ok(_) => crate::log::refused("robot", key, "an answer that is no tree of this robot"),
+                    Err(e) => crate::log::refused("robot", key, &e.to_string()),
                 },
-                Err(e) => eprintln!("an error answer on {key}: {e:?}"),
+                Err(e) => crate::log::refused("robot", key, &format!("an error answer: {e:?}")),
             }
         }
         if Instant::now() >= deadline {

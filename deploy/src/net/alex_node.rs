@@ -106,16 +106,16 @@ pub async fn run_alex(
                 // The query is journaled (served) before it is answered.
                 carry_out(bus, &mut node, &mut journal, print).await?;
                 let Some(state) = state else {
-                    eprintln!("alex: a tree query on {key} names no robot of this mission: not answered");
+                    crate::log::refused("alex", &key, "a tree query that names no robot of this mission: not answered");
                     continue;
                 };
                 match hbt_protocol::codec::encode(&Message::TreeState(state)) {
                     Ok(bytes) => {
                         if let Err(e) = q.reply(key.as_str(), bytes).await {
-                            eprintln!("alex: cannot answer the tree query on {key}: {e}");
+                            tracing::warn!(target: "hbt::note", role = "alex", kind = "query_unanswered", key, "alex: cannot answer the tree query on {key}: {e}");
                         }
                     }
-                    Err(e) => eprintln!("alex: the tree for {key} does not fit a message: {e}"),
+                    Err(e) => tracing::warn!(target: "hbt::note", role = "alex", kind = "query_unanswered", key, "alex: the tree for {key} does not fit a message: {e}"),
                 }
             }
             p = presence.recv() => {
@@ -144,7 +144,7 @@ async fn carry_out(
                 }
             }
             AlexOutput::Event(e) => print(&e),
-            AlexOutput::Log(line) => println!("{line}"),
+            AlexOutput::Note(n) => crate::log::note("alex", &n),
         }
     }
     Ok(())

@@ -234,10 +234,8 @@ impl Bus {
                                 let n = dropped.count(&inc.key);
                                 // A flood is reported as it grows, not line by line.
                                 if n.is_power_of_two() {
-                                    eprintln!(
-                                        "{role}: dropped a message on {}: the queue of {QUEUE} is full ({n} dropped so far)",
-                                        inc.key
-                                    );
+                                    let why = format!("the queue of {QUEUE} is full ({n} dropped so far)");
+                                    crate::log::refused(&role, &inc.key, &why);
                                 }
                             }
                             // The receiver is gone: the role is ending.
@@ -245,7 +243,13 @@ impl Bus {
                         },
                         Err(e) => {
                             let n = dropped.count(&key);
-                            eprintln!(
+                            tracing::warn!(
+                                target: "hbt::note",
+                                role,
+                                kind = "message_refused",
+                                key,
+                                bytes = bytes.len(),
+                                reason = e.as_str(),
                                 "{role}: dropped {} bytes on {key}: {e} ({n} dropped so far)",
                                 bytes.len()
                             );
@@ -283,10 +287,7 @@ impl Bus {
     /// robot, wrong tick): logged, counted, dropped.
     pub fn reject(&self, inc: &Incoming, why: &str) {
         let n = self.dropped.count(&inc.key);
-        eprintln!(
-            "{}: dropped a message on {}: {why} ({n} dropped so far)",
-            self.role, inc.key
-        );
+        crate::log::refused(&self.role, &inc.key, &format!("{why} ({n} dropped so far)"));
     }
 
     pub fn dropped(&self) -> u64 {
@@ -301,9 +302,25 @@ impl Bus {
 
     /// One line for the end of a run: what this process sent and dropped
     /// (per key, the mission's prefix left out).
-    pub fn traffic(&self) -> String {
-        let by_key: Vec<String> = self
-            .dropped_by_key()
+    /// Logs what this role sent and dropped (kind `traffic`).
+    pub fn log_traffic(&self) {
+        tracing::info!(
+            target: "hbt::note",
+            role = self.role.as_str(),
+            kind = "traffic",
+            sent = self.sent_messages.load(Ordering::Relaxed),
+            bytes = self.sent_bytes.load(Ordering::Relaxed),
+            dropped = self.dropped(),
+            dropped_by_key = serde_json::to_string(&self.dropped_by_key_short()).unwrap_or_default(),
+            "{}",
+            self.traffic()
+        );
+    }
+
+    /// Per key below the mission's prefix (`robot/arm/cmd`), the payloads
+    /// dropped there.
+    pub fn dropped_by_key_short(&self) -> std::collections::BTreeMap<String, u64> {
+        self.dropped_by_key()
             .into_iter()
             .map(|(k, n)| {
                 let k = k
@@ -311,8 +328,16 @@ impl Bus {
                     .and_then(|k| k.strip_prefix('/'))
                     .unwrap_or(&k)
                     .to_string();
-                format!("{k}: {n}")
+                (k, n)
             })
+            .collect()
+    }
+
+    pub fn traffic(&self) -> String {
+        let by_key: Vec<String> = self
+            .dropped_by_key_short()
+            .into_iter()
+            .map(|(k, n)| format!("{k}: {n}"))
             .collect();
         format!(
             "{}: sent {} messages ({} bytes), dropped {}{}",
@@ -353,10 +378,9 @@ impl Bus {
                 if let Err(mpsc::error::TrySendError::Full(p)) = tx.try_send(p) {
                     let n = dropped.count(&p.key);
                     if n.is_power_of_two() {
-                        eprintln!(
-                            "{role}: dropped a liveliness change on {}: the queue of {QUEUE} is full ({n} dropped so far)",
-                            p.key
-                        );
+                        let why =
+                            format!("a liveliness change: the queue of {QUEUE} is full ({n} dropped so far)");
+                        crate::log::refused(&role, &p.key, &why);
                     }
                 }
             })

@@ -68,7 +68,11 @@ impl Journal {
                 });
             }
             if torn > 0 {
-                eprintln!(
+                tracing::warn!(
+                    target: "hbt::note",
+                    role = "alex",
+                    kind = "journal_torn",
+                    bytes = torn,
                     "alex: {}: dropped a torn last record ({torn} bytes, cut short by a crash)",
                     path.display()
                 );

@@ -63,8 +63,10 @@ fn free_port() -> anyhow::Result<u16> {
 }
 
 fn spawn(exe: &std::path::Path, label: &str, args: &[String], verbose: bool) -> anyhow::Result<Proc> {
+    let json = crate::log::format() == crate::log::LogFormat::Json;
     let mut child = Command::new(exe)
         .args(args)
+        .env("HBT_LOG_FORMAT", crate::log::format().name())
         .stdin(Stdio::piped())
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())
@@ -77,8 +79,11 @@ fn spawn(exe: &std::path::Path, label: &str, args: &[String], verbose: bool) -> 
     tokio::spawn(async move {
         let mut lines = BufReader::new(out).lines();
         while let Ok(Some(line)) = lines.next_line().await {
-            if verbose {
-                println!("{l:>8} | {line}");
+            // JSON lines name their role already and stay parseable.
+            match (verbose, json) {
+                (false, _) => {}
+                (true, false) => println!("{l:>8} | {line}"),
+                (true, true) => println!("{line}"),
             }
         }
     });
@@ -86,7 +91,11 @@ fn spawn(exe: &std::path::Path, label: &str, args: &[String], verbose: bool) -> 
     tokio::spawn(async move {
         let mut lines = BufReader::new(err).lines();
         while let Ok(Some(line)) = lines.next_line().await {
-            eprintln!("{l:>8} ! {line}");
+            if json {
+                eprintln!("{line}");
+            } else {
+                eprintln!("{l:>8} ! {line}");
+            }
         }
     });
     Ok(Proc {
@@ -268,7 +277,7 @@ async fn gather(
                         finals[i] = Some(f);
                     }
                     Message::AlexSummary(s) if inc.key == keys.alex("summary") => summary = Some(s),
-                    _ => eprintln!("launcher: dropped an unexpected message on {}", inc.key),
+                    _ => crate::log::refused("launcher", &inc.key, "an unexpected message"),
                 }
             }
             _ = poll.tick() => {

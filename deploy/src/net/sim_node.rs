@@ -47,7 +47,12 @@ pub async fn run_sim(
     let sim = node.sim();
     if let Some(t0) = node.started() {
         let secs = t0.elapsed().as_secs_f64();
-        println!(
+        tracing::info!(
+            target: "hbt::note",
+            role = "sim",
+            kind = "clock_rate",
+            ticks = sim.tick(),
+            ms = secs * 1e3,
             "sim: {} ticks in {:.1} ms ({:.0} ticks/s)",
             sim.tick(),
             secs * 1e3,
@@ -58,7 +63,12 @@ pub async fn run_sim(
         .outcome()
         .expect("the pump returns once the mission has ended")
         .clone();
-    println!(
+    tracing::info!(
+        target: "hbt::note",
+        role = "sim",
+        kind = "mission_ended",
+        success = outcome.success,
+        reason = outcome.reason.as_str(),
         "sim: the mission {}: {}",
         if outcome.success { "succeeded" } else { "failed" },
         outcome.reason
@@ -102,7 +112,7 @@ async fn pump(
             match out {
                 SimOutput::Send { key, msg } => bus.put(&key, &msg).await?,
                 SimOutput::Event(e) => print(&e),
-                SimOutput::Log(line) => println!("{line}"),
+                SimOutput::Note(n) => crate::log::note("sim", &n),
             }
         }
         if node.outcome().is_some() {
