@@ -118,8 +118,13 @@ impl<A> LoggingAdapter<A> {
         }
     }
 
+    /// One `tracing` event (kind `adapter_call`) per call: the driver's log
+    /// shows it with the rest.
     fn log(&self, what: std::fmt::Arguments<'_>) {
-        eprintln!(
+        tracing::info!(
+            target: "hbt_agent::adapter",
+            role = self.name.as_str(),
+            kind = "adapter_call",
             "[{:>9.3}s] {} adapter: {what}",
             self.started.elapsed().as_secs_f64(),
             self.name

@@ -2,7 +2,7 @@
 //! failure queue, delegated extension and its retirement, a mirror of every
 //! robot's tree, and the mission-level failure checks (no achiever, livelock).
 
-use crate::reasoner::{AssignRequest, Reasoner};
+use crate::reasoner::{Answer, AssignRequest, NoAchiever, Question, Reasoner, SharedReasoner};
 use hbt_protocol::action::holds;
 use hbt_protocol::belief::Belief;
 use hbt_protocol::message::{CallHelp, Join, PatchAck, PatchMsg, TickReport, TreeState};
@@ -28,6 +28,33 @@ pub const MAX_ROUNDS_PER_TICK: usize = 4;
 /// How often the world may come back to a state it has left before Alex calls
 /// it a livelock (expansions undoing each other).
 pub const MAX_STATE_RETURNS: u32 = 3;
+
+/// Asks the reasoner, or takes the next answer given (a function of the
+/// fields it needs, so that a request may borrow Alex's view meanwhile).
+fn ask(
+    reasoner: &SharedReasoner,
+    given: &mut Option<Given>,
+    stats: &mut AlexStats,
+    req: &AssignRequest<'_>,
+) -> Answer {
+    stats.reasoner_calls += 1;
+    match given {
+        None => reasoner.assign(req),
+        Some(g) => g.answers.pop_front().unwrap_or_else(|| {
+            g.pending.get_or_insert_with(|| Question::of(req));
+            Err(NoAchiever {
+                why: "(waiting for the reasoner's answer)".into(),
+            })
+        }),
+    }
+}
+
+/// Answers from outside, and the question that waits for one.
+#[derive(Clone, Debug, Default)]
+struct Given {
+    answers: VecDeque<Answer>,
+    pending: Option<Question>,
+}
 
 /// Why the mission cannot be completed.
 #[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
@@ -60,9 +87,15 @@ pub struct AlexStats {
     pub patches_refused: u64,
 }
 
+/// Alex is a value: its node copies it before a step whose reasoner's
+/// answers come from outside, to take the step again from the same state
+/// once the answer is in (see [`Alex::answer_from_outside`]).
+#[derive(Clone)]
 pub struct Alex {
     planner: Arc<Planner>,
-    reasoner: Box<dyn Reasoner>,
+    reasoner: SharedReasoner,
+    /// With answers from outside: those given, and the question that waits.
+    given: Option<Given>,
     goals: Vec<Literal>,
     mirrors: Vec<Tree>,
     view: Belief,
@@ -102,7 +135,8 @@ impl Alex {
         Alex {
             view: Belief::new(planner.statics().clone()),
             planner,
-            reasoner,
+            reasoner: SharedReasoner::new(reasoner),
+            given: None,
             goals,
             mirrors: vec![Tree::new(); n],
             joined: vec![false; n],
@@ -128,6 +162,40 @@ impl Alex {
 
     pub fn stats(&self) -> &AlexStats {
         &self.stats
+    }
+
+    /// The reasoner Alex asks (a driver runs [`SharedReasoner::job`]s on it).
+    pub fn reasoner(&self) -> &SharedReasoner {
+        &self.reasoner
+    }
+
+    /// From now on the reasoner is not asked in Alex's calls: a question
+    /// takes the next answer given ([`Alex::give_answer`]), in order; with
+    /// none left, the call stops where it is and the question waits
+    /// ([`Alex::waiting_question`]). Such a call's outcome means nothing:
+    /// the caller (Alex's node) made it on a copy of Alex, keeps the one
+    /// from before, and makes the call again once the answer is in. Alex
+    /// is deterministic given its inputs and the answers, so the same
+    /// questions come in the same order; each is asked once.
+    pub fn answer_from_outside(&mut self) {
+        self.given.get_or_insert_with(Given::default);
+    }
+
+    /// Whether questions are answered from outside.
+    pub fn answers_from_outside(&self) -> bool {
+        self.given.is_some()
+    }
+
+    /// The answer to the next question not answered yet.
+    pub fn give_answer(&mut self, a: Answer) {
+        if let Some(g) = &mut self.given {
+            g.answers.push_back(a);
+        }
+    }
+
+    /// The question the last call stopped at, if it stopped for one.
+    pub fn waiting_question(&self) -> Option<&Question> {
+        self.given.as_ref().and_then(|g| g.pending.as_ref())
     }
 
     /// The robots' names, by index.
@@ -448,8 +516,7 @@ impl Alex {
             alive: &alive,
             protected: &[],
         };
-        self.stats.reasoner_calls += 1;
-        self.reasoner.assign(&req)
+        ask(&self.reasoner, &mut self.given, &mut self.stats, &req)
     }
 
     /// Task initialization: the goals are spread over the robots that can
@@ -509,17 +576,19 @@ impl Alex {
                 alive: &alive,
                 protected: &[],
             };
-            self.stats.reasoner_calls += 1;
-            let (robot, cost) =
-                self.reasoner
-                    .choose_for_goal(&req, &estimates[gi])
-                    .map_err(|e| MissionFailure {
-                        reason: format!(
-                            "this task cannot be completed: goal {} cannot be achieved: {}",
-                            d.fmt_lit(&g),
-                            e.why
-                        ),
-                    })?;
+            let choice = if self.given.is_some() {
+                ask(&self.reasoner, &mut self.given, &mut self.stats, &req).map(|a| (a.robot, a.cost))
+            } else {
+                self.stats.reasoner_calls += 1;
+                self.reasoner.choose_for_goal(&req, &estimates[gi])
+            };
+            let (robot, cost) = choice.map_err(|e| MissionFailure {
+                reason: format!(
+                    "this task cannot be completed: goal {} cannot be achieved: {}",
+                    d.fmt_lit(&g),
+                    e.why
+                ),
+            })?;
             let r = robot.index();
             let cost = match estimates[gi].get(r) {
                 Some(&c) if c < hbt_protocol::planning::INF => c,
@@ -929,8 +998,7 @@ impl Alex {
             alive: &alive,
             protected: &protected,
         };
-        self.stats.reasoner_calls += 1;
-        let a = self.reasoner.assign(&req).map_err(|e| {
+        let a = ask(&self.reasoner, &mut self.given, &mut self.stats, &req).map_err(|e| {
             let lost: Vec<&str> = (0..self.lost.len())
                 .filter(|i| self.lost[*i])
                 .map(|i| d.robots[i].name.as_str())

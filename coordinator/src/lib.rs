@@ -11,5 +11,8 @@ pub mod reasoner;
 pub mod symbolic;
 
 pub use alex::{Alex, AlexStats, MissionFailure};
-pub use reasoner::{Answer, AssignRequest, Assignment, JournaledReasoner, NoAchiever, Reasoner};
+pub use reasoner::{
+    Answer, AskJob, AssignRequest, Assignment, JournaledReasoner, NoAchiever, Question, Reasoner,
+    SharedReasoner,
+};
 pub use symbolic::SymbolicReasoner;

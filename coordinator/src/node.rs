@@ -22,7 +22,7 @@
 //! arrived, and goes on where it was.
 
 use crate::journal::{Entry, Step, count_halt, end_of_tick, initialize_task, replay, take_roster};
-use crate::{Alex, Answer, JournaledReasoner, Reasoner};
+use crate::{Alex, Answer, AskJob, JournaledReasoner, Reasoner};
 use hbt_protocol::keys::Keys;
 use hbt_protocol::message::{AlexDone, AlexSummary, Join, Message, PatchMsg, Roster, TickReport, TreeState};
 use hbt_protocol::note::{Note, NoteKind};
@@ -63,6 +63,12 @@ pub enum AlexOutput {
     Event(Event),
     /// A note for the operator.
     Note(Note),
+    /// Ask the reasoner (an LLM: it takes its time) where waiting does not
+    /// stop the node, and hand the answer to [`AlexNode::handle_answer`].
+    Ask(AskJob),
+    /// A message that arrived while Alex waited for its reasoner, taken
+    /// since and refused (the driver logs, counts and drops it).
+    Refused { key: String, reason: &'static str },
 }
 
 /// Why the node stopped.
@@ -110,7 +116,43 @@ enum Phase {
     FreeRun {
         deadline: Instant,
     },
+    /// A step waits for the reasoner's answer (see [`Work`]); `back` is the
+    /// phase it was taken in, and comes back once the step is done.
+    Asking {
+        work: Work,
+        back: Box<Phase>,
+        since: Instant,
+        deadline: Instant,
+    },
     Ended,
+}
+
+/// A step of Alex's that may ask the reasoner, with what follows it. With
+/// a reasoner that takes its time, a step runs on a copy of Alex; if it
+/// stops at a question, Alex stays as it was, the question goes to the
+/// driver, and once the answer is in the step is taken again from the same
+/// state (Alex is deterministic given its inputs and the answers). Its
+/// journal entry was written before the first try.
+#[derive(Clone, Debug)]
+enum Work {
+    /// Task initialization, then its patches out.
+    Initialize,
+    /// A lock-step tick's end, then its patches out or its failure told.
+    EndTick {
+        tick: u64,
+        reports: Vec<TickReport>,
+        failure: Option<String>,
+    },
+    /// A lock-step roster's losses handed on, while the tick's reports come.
+    Losses { roster: Roster },
+    /// A further round of answers within tick `tick`, once every ack is in.
+    Round { tick: u64 },
+    /// Free-running: a report (or a roster's losses) answered at once.
+    FreeTick {
+        tick: u64,
+        reports: Vec<TickReport>,
+        losses: Option<Roster>,
+    },
 }
 
 /// Alex's node.
@@ -141,6 +183,9 @@ pub struct AlexNode {
     decisions_us: Vec<u32>,
     last_tick: Option<u64>,
     phase: Phase,
+    /// Messages that came while Alex waited for its reasoner, taken once
+    /// the step is done.
+    held: VecDeque<(String, Message)>,
     finished: bool,
     out: VecDeque<AlexOutput>,
 }
@@ -171,6 +216,7 @@ impl AlexNode {
             decisions_us: Vec::new(),
             last_tick: None,
             phase: Phase::NotStarted,
+            held: VecDeque::new(),
             finished: false,
             out: VecDeque::new(),
         }
@@ -244,6 +290,9 @@ impl AlexNode {
             }
         );
         self.note(Note::new(NoteKind::Recovered, line));
+        // The replay asked the reasoner in its calls (its answers were in
+        // the journal); from now on a slow one is asked from outside.
+        self.ask_outside_if_slow();
         let step = match step {
             // Every patch not acknowledged goes again (copies of applied
             // ones are acknowledged, not applied twice).
@@ -253,7 +302,11 @@ impl AlexNode {
                 halts,
             },
             Some(s) => s,
-            None => self.initialize(),
+            None => {
+                self.record(Entry::Initialized);
+                self.work(Work::Initialize, now);
+                return Ok(());
+            }
         };
         self.stamp_events(0);
         // Free-running and past initialization: send again every patch not
@@ -284,6 +337,7 @@ impl AlexNode {
             Phase::Joining { deadline, .. } | Phase::FreeRun { deadline } => *deadline,
             Phase::Collect(c) => c.deadline,
             Phase::Acks(a) => a.deadline.min(a.resend_at),
+            Phase::Asking { deadline, .. } => *deadline,
             Phase::NotStarted | Phase::Ended => return None,
         };
         Some(self.sim.until(at, self.cfg.grace))
@@ -308,7 +362,14 @@ impl AlexNode {
         }
         let keys = self.keys.clone();
         let names: Vec<String> = self.domain.robots.iter().map(|r| r.name.clone()).collect();
+        let idle = self.idle();
         match &mut self.phase {
+            // The reasoner has its own time limits (an LLM's timeout, then
+            // its fallback): only a sim gone past its grace ends the wait.
+            Phase::Asking { deadline, .. } => {
+                *deadline = now + idle;
+                Ok(())
+            }
             Phase::Acks(a) if now < a.deadline => {
                 let again: Vec<PatchMsg> = a
                     .patches
@@ -404,6 +465,10 @@ impl AlexNode {
         }
         let idle = self.idle();
         match &mut self.phase {
+            Phase::Asking { .. } => {
+                self.held.push_back((key.to_string(), msg.clone()));
+                Ok(Ok(()))
+            }
             Phase::NotStarted | Phase::Ended => Ok(Err("not expected by Alex now")),
             Phase::Joining { deadline, .. } => {
                 *deadline = now + idle;
@@ -496,10 +561,161 @@ impl AlexNode {
         let joins: Vec<Join> = joins.into_iter().flatten().collect();
         self.record(Entry::Joins(joins.clone()));
         self.make_alex(&joins, Vec::new())?;
-        let step = self.initialize();
-        self.stamp_events(0);
-        self.run_step(step, now);
+        self.ask_outside_if_slow();
+        self.record(Entry::Initialized);
+        self.work(Work::Initialize, now);
         Ok(())
+    }
+
+    /// A reasoner that takes its time (not deterministic: an LLM) is asked
+    /// from outside, so that Alex never waits on it.
+    fn ask_outside_if_slow(&mut self) {
+        let alex = self.alex_mut();
+        if !alex.reasoner().deterministic() {
+            alex.answer_from_outside();
+        }
+    }
+
+    /// The answer of the job the node gave out ([`AlexOutput::Ask`]):
+    /// journaled, then the step that waited for it is taken again, and the
+    /// messages held meanwhile are taken.
+    pub fn handle_answer(&mut self, answer: Answer, now: Instant) -> Result<(), AlexNodeError> {
+        let Phase::Asking { work, .. } = &self.phase else {
+            return Ok(()); // No question is out: nothing waits for it.
+        };
+        let work = work.clone();
+        // The job's answer went through the journaled reasoner: it is
+        // written before anything it decides goes out.
+        self.record_answers();
+        self.alex_mut().give_answer(answer);
+        self.work(work, now);
+        while !matches!(self.phase, Phase::Asking { .. })
+            && let Some((key, msg)) = self.held.pop_front()
+        {
+            if let Err(reason) = self.handle_message(&key, &msg, now)? {
+                self.out.push_back(AlexOutput::Refused { key, reason });
+            }
+        }
+        Ok(())
+    }
+
+    /// Takes a step and what follows it (see [`Work`]).
+    fn work(&mut self, w: Work, now: Instant) {
+        match &w {
+            Work::Initialize => {
+                let Some(step) = self.attempt(&w, now, initialize_task) else {
+                    return;
+                };
+                self.record_answers();
+                self.stamp_events(0);
+                self.run_step(step, now);
+            }
+            Work::EndTick {
+                tick,
+                reports,
+                failure,
+            } => {
+                let tick = *tick;
+                let Some(step) = self.attempt(&w, now, |a| end_of_tick(a, tick, reports, failure.clone()))
+                else {
+                    return;
+                };
+                self.record_answers();
+                self.stamp_events(tick);
+                self.run_step(step, now);
+            }
+            Work::Losses { roster } => {
+                let Some(failure) = self.attempt(&w, now, |a| take_roster(a, roster)) else {
+                    return;
+                };
+                if let Phase::Collect(c) = &mut self.phase
+                    && let Some(f) = failure
+                {
+                    c.failure.get_or_insert(f);
+                }
+                self.record_answers();
+                self.stamp_events(roster.tick);
+                self.check_complete(now);
+            }
+            Work::Round { tick } => {
+                let tick = *tick;
+                let Some(patches) = self.attempt(&w, now, Alex::answer_calls) else {
+                    return;
+                };
+                self.record_answers();
+                self.stamp_events(tick);
+                self.publish(&patches);
+                if let Phase::Acks(a) = &mut self.phase {
+                    a.waiting = patches.iter().map(|p| (p.robot, p.patch.id)).collect();
+                    a.patches = patches;
+                    a.deadline = now + self.cfg.timeout;
+                    a.resend_at = now + RESEND_AFTER;
+                }
+                self.check_acks(now);
+            }
+            Work::FreeTick {
+                tick,
+                reports,
+                losses,
+            } => {
+                let tick = *tick;
+                let Some(step) = self.attempt(&w, now, |a| {
+                    let failure = losses.as_ref().and_then(|r| take_roster(a, r));
+                    end_of_tick(a, tick, reports, failure)
+                }) else {
+                    return;
+                };
+                self.record_answers();
+                self.answer_now(tick, step);
+            }
+        }
+    }
+
+    /// Makes one of Alex's calls for `w`. With a reasoner asked from
+    /// outside, on a copy: if the copy stops at a question, Alex stays as
+    /// it was, the question goes out, and the node waits for the answer
+    /// (`None`); else the copy is Alex now, and the phase the step was
+    /// taken in comes back.
+    fn attempt<T>(&mut self, w: &Work, now: Instant, call: impl FnOnce(&mut Alex) -> T) -> Option<T> {
+        let alex = self.alex.as_ref().expect("Alex exists once the robots joined");
+        if !alex.answers_from_outside() {
+            return Some(self.timed(call));
+        }
+        let mut copy = alex.clone();
+        let out = call(&mut copy);
+        if let Some(q) = copy.waiting_question().cloned() {
+            let job = alex.reasoner().job(q);
+            let (back, since) = match std::mem::replace(&mut self.phase, Phase::NotStarted) {
+                Phase::Asking { back, since, .. } => (back, since),
+                other => (Box::new(other), now),
+            };
+            self.phase = Phase::Asking {
+                work: w.clone(),
+                back,
+                since,
+                deadline: now + self.idle(),
+            };
+            self.out.push_back(AlexOutput::Ask(job));
+            return None;
+        }
+        let asked = copy.stats().reasoner_calls > alex.stats().reasoner_calls;
+        self.alex = Some(copy);
+        let since = match std::mem::replace(&mut self.phase, Phase::NotStarted) {
+            Phase::Asking { back, since, .. } => {
+                self.phase = *back;
+                Some(since)
+            }
+            other => {
+                self.phase = other;
+                asked.then_some(now)
+            }
+        };
+        // A decision lasts from its first try until its last answer.
+        if let Some(t0) = since {
+            self.decisions_us
+                .push(hbt_protocol::message::micros(now.saturating_duration_since(t0)));
+        }
+        Some(out)
     }
 
     /// Alex for these joins, its reasoner wrapped so that its answers are
@@ -525,17 +741,6 @@ impl AlexNode {
         self.alex = Some(alex);
         self.answers = Some(handle);
         Ok(())
-    }
-
-    fn initialize(&mut self) -> Step {
-        self.record(Entry::Initialized);
-        // Task initialization is a decision whether or not it asks the reasoner.
-        let t0 = Instant::now();
-        let step = initialize_task(self.alex_mut());
-        self.decisions_us
-            .push(hbt_protocol::message::micros(t0.elapsed()));
-        self.record_answers();
-        step
     }
 
     /// Makes one of Alex's calls, and times it as a decision if it asked
@@ -629,17 +834,7 @@ impl AlexNode {
         {
             a.rounds += 1;
             self.record(Entry::Round);
-            let patches = self.timed(Alex::answer_calls);
-            self.record_answers();
-            self.stamp_events(t);
-            self.publish(&patches);
-            if let Phase::Acks(a) = &mut self.phase {
-                a.waiting = patches.iter().map(|p| (p.robot, p.patch.id)).collect();
-                a.patches = patches;
-                a.deadline = now + self.cfg.timeout;
-                a.resend_at = now + RESEND_AFTER;
-            }
-            return self.check_acks(now);
+            return self.work(Work::Round { tick: t }, now);
         }
         let halts = std::mem::take(&mut a.halts);
         let protect = self.alex_mut().protections().to_vec();
@@ -710,14 +905,8 @@ impl AlexNode {
                 c.roster_in = true;
                 if !r.lost.is_empty() {
                     self.record(Entry::Roster(r.clone()));
-                    let failure = take_roster(self.alex_mut(), r);
-                    if let Phase::Collect(c) = &mut self.phase
-                        && let Some(f) = failure
-                    {
-                        c.failure.get_or_insert(f);
-                    }
-                    self.record_answers();
-                    self.stamp_events(r.tick);
+                    self.work(Work::Losses { roster: r.clone() }, now);
+                    return Ok(());
                 }
             }
             Message::Report(r) if from_sender && fresh(r.tick) => {
@@ -741,8 +930,15 @@ impl AlexNode {
             }
             _ => return Err("not expected by Alex while it collects reports"),
         }
+        self.check_complete(now);
+        Ok(())
+    }
+
+    /// Once the roster and the report of every robot it counts present are
+    /// in: Alex's end of the tick.
+    fn check_complete(&mut self, now: Instant) {
         let Phase::Collect(c) = &mut self.phase else {
-            return Ok(());
+            return;
         };
         let absent = &self.absent;
         let complete = c.roster_in && (0..absent.len()).all(|r| absent[r] || c.reports[r].is_some());
@@ -754,18 +950,21 @@ impl AlexNode {
                 tick,
                 reports: reports.clone(),
             });
-            let step = self.timed(|a| end_of_tick(a, tick, &reports, failure));
-            self.record_answers();
-            self.stamp_events(tick);
-            self.run_step(step, now);
+            self.work(
+                Work::EndTick {
+                    tick,
+                    reports,
+                    failure,
+                },
+                now,
+            );
         }
-        Ok(())
     }
 
     /// Free-running: each change is journaled as the lock-step entries
     /// whose replay makes the same calls (a report is a tick of one report,
     /// a loss is a tick of none).
-    fn free_run(&mut self, key: &str, msg: &Message, _now: Instant) -> Result<(), &'static str> {
+    fn free_run(&mut self, key: &str, msg: &Message, now: Instant) -> Result<(), &'static str> {
         match msg {
             Message::Report(r) if self.sent_by(key, r.robot) => {
                 let reports = vec![r.clone()];
@@ -773,9 +972,12 @@ impl AlexNode {
                     tick: r.tick,
                     reports: reports.clone(),
                 });
-                let step = self.timed(|a| end_of_tick(a, r.tick, &reports, None));
-                self.record_answers();
-                self.answer_now(r.tick, step);
+                let work = Work::FreeTick {
+                    tick: r.tick,
+                    reports,
+                    losses: None,
+                };
+                self.work(work, now);
             }
             Message::Ack(a) if self.sent_by(key, a.robot) => {
                 self.record(Entry::Acked(a.clone()));
@@ -790,14 +992,16 @@ impl AlexNode {
             Message::Roster(r) if key == self.keys.sim_roster() && !r.lost.is_empty() => {
                 // A lost robot's work goes to the others now.
                 self.record(Entry::Roster(r.clone()));
-                let failure = take_roster(self.alex_mut(), r);
                 self.record(Entry::Tick {
                     tick: r.tick,
                     reports: vec![],
                 });
-                let step = self.timed(|a| end_of_tick(a, r.tick, &[], failure));
-                self.record_answers();
-                self.answer_now(r.tick, step);
+                let work = Work::FreeTick {
+                    tick: r.tick,
+                    reports: vec![],
+                    losses: Some(r.clone()),
+                };
+                self.work(work, now);
             }
             Message::Join(j) if self.sent_by(key, j.robot) => {
                 if self.new_join(j) {
@@ -878,6 +1082,7 @@ impl AlexNode {
                 format!("acks on {}", keys.join(", "))
             }
             Phase::FreeRun { .. } => format!("a report on {}", self.keys.all_robots("report")),
+            Phase::Asking { .. } => "the reasoner's answer".into(),
             Phase::NotStarted | Phase::Ended => "nothing".into(),
         }
     }

@@ -47,7 +47,9 @@ pub struct NoAchiever {
     pub why: String,
 }
 
-pub trait Reasoner {
+/// Send: a reasoner that waits on a model is asked on a thread of the
+/// driver's, not Alex's (see [`SharedReasoner`]).
+pub trait Reasoner: Send {
     fn name(&self) -> &str;
     fn assign(&mut self, req: &AssignRequest<'_>) -> Result<Assignment, NoAchiever>;
     /// Task initialization: which robot takes the goal `req.condition`,
@@ -76,6 +78,127 @@ pub trait Reasoner {
 
 /// A reasoner's answer, as a journal keeps it.
 pub type Answer = Result<Assignment, NoAchiever>;
+
+/// A question for the reasoner that owns what it asks about: what Alex's
+/// node hands its driver when the reasoner takes its time (an LLM), so that
+/// the answer comes back as an input and Alex never waits on a call.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Question {
+    pub condition: Literal,
+    pub requester: Option<RobotIdx>,
+    pub ancestors: Vec<Literal>,
+    pub view: AtomSet,
+    pub load: Vec<u32>,
+    pub alive: Vec<bool>,
+    pub protected: Vec<Literal>,
+}
+
+impl Question {
+    pub fn of(req: &AssignRequest<'_>) -> Question {
+        Question {
+            condition: req.condition,
+            requester: req.requester,
+            ancestors: req.ancestors.to_vec(),
+            view: req.view.clone(),
+            load: req.load.to_vec(),
+            alive: req.alive.to_vec(),
+            protected: req.protected.to_vec(),
+        }
+    }
+
+    pub fn request(&self) -> AssignRequest<'_> {
+        AssignRequest {
+            condition: self.condition,
+            requester: self.requester,
+            ancestors: &self.ancestors,
+            view: &self.view,
+            load: &self.load,
+            alive: &self.alive,
+            protected: &self.protected,
+        }
+    }
+}
+
+/// A reasoner behind a lock: Alex asks it in its own calls, and a driver
+/// asks it on a thread of its own ([`AskJob`]) while Alex goes on. Cloning
+/// shares the reasoner.
+#[derive(Clone)]
+pub struct SharedReasoner {
+    name: String,
+    deterministic: bool,
+    inner: std::sync::Arc<std::sync::Mutex<Box<dyn Reasoner>>>,
+}
+
+impl SharedReasoner {
+    pub fn new(inner: Box<dyn Reasoner>) -> SharedReasoner {
+        SharedReasoner {
+            name: inner.name().to_string(),
+            deterministic: inner.deterministic(),
+            inner: std::sync::Arc::new(std::sync::Mutex::new(inner)),
+        }
+    }
+
+    pub fn name(&self) -> &str {
+        &self.name
+    }
+
+    /// Whether its answers follow from the question alone (then it answers
+    /// at once: the symbolic reasoner).
+    pub fn deterministic(&self) -> bool {
+        self.deterministic
+    }
+
+    fn lock(&self) -> std::sync::MutexGuard<'_, Box<dyn Reasoner>> {
+        // A reasoner that panicked mid-answer left nothing half-done that
+        // the next question depends on: go on with it.
+        self.inner.lock().unwrap_or_else(|e| e.into_inner())
+    }
+
+    pub fn assign(&self, req: &AssignRequest<'_>) -> Answer {
+        self.lock().assign(req)
+    }
+
+    pub fn choose_for_goal(
+        &self,
+        req: &AssignRequest<'_>,
+        estimates: &[u32],
+    ) -> Result<(RobotIdx, u32), NoAchiever> {
+        self.lock().choose_for_goal(req, estimates)
+    }
+
+    pub fn llm_stats(&self) -> Option<crate::llm::LlmStats> {
+        self.lock().llm_stats()
+    }
+
+    /// The job of answering `question`, for a driver to run where it may wait.
+    pub fn job(&self, question: Question) -> AskJob {
+        AskJob {
+            reasoner: self.clone(),
+            question,
+        }
+    }
+}
+
+impl std::fmt::Debug for SharedReasoner {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "SharedReasoner({})", self.name)
+    }
+}
+
+/// One question for the reasoner with the reasoner to ask: the driver runs
+/// it (in one process at once; over Zenoh on a blocking thread) and hands
+/// the answer to `AlexNode::handle_answer`.
+#[derive(Debug)]
+pub struct AskJob {
+    reasoner: SharedReasoner,
+    pub question: Question,
+}
+
+impl AskJob {
+    pub fn run(self) -> Answer {
+        self.reasoner.assign(&self.question.request())
+    }
+}
 
 /// Wraps a reasoner so that its answers can be journaled and given back in
 /// the same order after a restart: Alex rebuilt from its journal asks the

@@ -165,17 +165,35 @@ impl Exchange {
         }
     }
 
-    fn drain_alex(&mut self, on_event: &mut dyn FnMut(&Event)) {
-        while let Some(out) = self.alex.poll_output() {
-            match out {
-                AlexOutput::Send { key, msg } => self.queue.push_back((key, msg)),
-                // No journal in one process: nothing outlives it.
-                AlexOutput::Journal(_) => {}
-                AlexOutput::Event(e) => {
-                    crate::log::event("alex", &e, &self.domain);
-                    on_event(&e)
+    /// Carries out what Alex asked for. A question for a reasoner that
+    /// takes its time (an LLM) is answered here at once, and the answer
+    /// handed back as over Zenoh: in one process nothing else would run
+    /// meanwhile, and the order stays deterministic.
+    fn drain_alex(&mut self, now: Instant, on_event: &mut dyn FnMut(&Event)) -> Result<(), MissionError> {
+        loop {
+            let mut asked = Vec::new();
+            while let Some(out) = self.alex.poll_output() {
+                match out {
+                    AlexOutput::Send { key, msg } => self.queue.push_back((key, msg)),
+                    // No journal in one process: nothing outlives it.
+                    AlexOutput::Journal(_) => {}
+                    AlexOutput::Event(e) => {
+                        crate::log::event("alex", &e, &self.domain);
+                        on_event(&e)
+                    }
+                    AlexOutput::Note(n) => crate::log::note("alex", &n),
+                    AlexOutput::Ask(job) => asked.push(job),
+                    AlexOutput::Refused { key, reason } => crate::log::refused("alex", &key, reason),
                 }
-                AlexOutput::Note(n) => crate::log::note("alex", &n),
+            }
+            if asked.is_empty() {
+                return Ok(());
+            }
+            for job in asked {
+                let answer = job.run();
+                self.alex
+                    .handle_answer(answer, now)
+                    .map_err(|e| MissionError::Driver(e.to_string()))?;
             }
         }
     }
@@ -193,7 +211,7 @@ impl Exchange {
                     let state = self.alex.handle_tree_query(&key, now).ok_or_else(|| {
                         MissionError::Driver(format!("Alex has no tree for the query on {key}"))
                     })?;
-                    self.drain_alex(on_event);
+                    self.drain_alex(now, on_event)?;
                     self.agents[r]
                         .tree_fetched(&state)
                         .map_err(|e| MissionError::Driver(e.to_string()))?;
@@ -227,7 +245,7 @@ impl Exchange {
             }
             Some(Route::Alex) => {
                 verdict("alex", key, self.alex.handle_message(key, msg, now))?;
-                self.drain_alex(on_event);
+                self.drain_alex(now, on_event)?;
             }
             Some(Route::Robot(r)) => {
                 verdict(&self.names[r], key, self.agents[r].handle_message(key, msg, now))?;
@@ -244,7 +262,7 @@ impl Exchange {
             }
             Some(Route::Everyone) => {
                 verdict("alex", key, self.alex.handle_message(key, msg, now))?;
-                self.drain_alex(on_event);
+                self.drain_alex(now, on_event)?;
                 for r in 0..self.agents.len() {
                     verdict(&self.names[r], key, self.agents[r].handle_message(key, msg, now))?;
                     self.drain_agent(r, now, on_event)?;

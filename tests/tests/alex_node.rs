@@ -2,13 +2,14 @@
 //! agents answering (joins, initialization, acks, reports, the answer to the
 //! sim), the journal written before what it covers goes out, late acks sent
 //! again and then a timeout, duplicates refused, and a node restarted from
-//! the journal that goes on where the first stopped. Time is given, never
+//! the journal that goes on where the first stopped; a reasoner that takes
+//! its time asked from outside while Alex goes on. Time is given, never
 //! slept.
 
 use hbt::mission::Team;
-use hbt_coordinator::SymbolicReasoner;
 use hbt_coordinator::journal::Entry;
 use hbt_coordinator::node::{AlexNode, AlexNodeConfig, AlexNodeError, AlexOutput, RESEND_AFTER};
+use hbt_coordinator::{AskJob, AssignRequest, Assignment, NoAchiever, Reasoner, SymbolicReasoner};
 use hbt_protocol::keys::Keys;
 use hbt_protocol::message::{AlexDone, Message, MissionEnd, PatchMsg, Roster};
 use hbt_protocol::{RobotIdx, Scenario};
@@ -30,10 +31,31 @@ struct Harness {
     sent: Vec<(String, Message)>,
     /// Journal entries and sends, in the order given.
     order: Vec<Result<Entry, Message>>,
+    /// Questions for the reasoner the node gave out, not run yet.
+    asks: Vec<AskJob>,
+}
+
+/// The symbolic reasoner's answers, from a reasoner that says they do not
+/// follow from the question alone (as an LLM's): Alex's node asks it from
+/// outside.
+struct Slow(SymbolicReasoner);
+
+impl Reasoner for Slow {
+    fn name(&self) -> &str {
+        "slow"
+    }
+
+    fn assign(&mut self, req: &AssignRequest<'_>) -> Result<Assignment, NoAchiever> {
+        self.0.assign(req)
+    }
 }
 
 impl Harness {
     fn new(old: &[Entry], t0: Instant) -> Harness {
+        Harness::with(old, t0, false)
+    }
+
+    fn with(old: &[Entry], t0: Instant, slow: bool) -> Harness {
         let scn = Arc::new(hbt::builtin::load("cafe").unwrap());
         let team = Team::assemble(&scn, 0).unwrap();
         let cfg = AlexNodeConfig {
@@ -41,7 +63,13 @@ impl Harness {
             timeout: TIMEOUT,
             grace: Duration::from_secs(3),
         };
-        let make = Box::new(|p| Ok(Box::new(SymbolicReasoner::new(p)) as Box<dyn hbt_coordinator::Reasoner>));
+        let make = Box::new(move |p| {
+            let symbolic = SymbolicReasoner::new(p);
+            Ok(match slow {
+                true => Box::new(Slow(symbolic)) as Box<dyn Reasoner>,
+                false => Box::new(symbolic) as Box<dyn Reasoner>,
+            })
+        });
         let mut node = AlexNode::new(scn.clone(), keys(), cfg, make);
         node.start(old, "journal", t0).unwrap();
         let mut h = Harness {
@@ -51,9 +79,19 @@ impl Harness {
             journal: Vec::new(),
             sent: Vec::new(),
             order: Vec::new(),
+            asks: Vec::new(),
         };
         h.drain();
         h
+    }
+
+    /// Runs the questions given out so far and hands their answers back.
+    fn answer_all(&mut self, now: Instant) {
+        while !self.asks.is_empty() {
+            let job = self.asks.remove(0);
+            self.node.handle_answer(job.run(), now).unwrap();
+            self.drain();
+        }
     }
 
     fn drain(&mut self) {
@@ -67,7 +105,8 @@ impl Harness {
                     self.order.push(Err(msg.clone()));
                     self.sent.push((key, msg));
                 }
-                AlexOutput::Event(_) | AlexOutput::Note(_) => {}
+                AlexOutput::Ask(job) => self.asks.push(job),
+                AlexOutput::Event(_) | AlexOutput::Note(_) | AlexOutput::Refused { .. } => {}
             }
         }
     }
@@ -340,4 +379,55 @@ fn the_end_sends_the_summary() {
         1,
         "initialization, timed"
     );
+}
+
+#[test]
+fn a_slow_reasoner_is_asked_from_outside_and_alex_goes_on_meanwhile() {
+    let t0 = Instant::now();
+    let mut quick = Harness::new(&[], t0);
+    quick.join_all(t0);
+    let mut h = Harness::with(&[], t0, true);
+    h.join_all(t0);
+    // Initialization asks the reasoner: the question goes out, no patch yet.
+    assert_eq!(h.asks.len(), 1, "one question out");
+    assert!(h.patches_since(0).is_empty(), "nothing decided before the answer");
+    assert_eq!(h.node.awaited(), "the reasoner's answer");
+    // Meanwhile Alex is not stuck: time passes without an error (the
+    // reasoner has its own limits), and messages are held, not lost.
+    let later = t0 + TIMEOUT * 10;
+    h.node.handle_timeout(later).unwrap();
+    assert!(h.node.poll_timeout().is_some());
+    let roster = Message::Roster(Roster {
+        tick: 0,
+        absent: vec![],
+        lost: vec![],
+    });
+    assert_eq!(h.give(&keys().sim_roster(), &roster, later), Ok(()));
+    h.answer_all(later);
+    // The same patches as the symbolic reasoner asked in Alex's own call.
+    assert_eq!(h.patches_since(0), quick.patches_since(0));
+    // Write-ahead: the answer is journaled before the first patch goes out.
+    let answered = h
+        .order
+        .iter()
+        .position(|o| matches!(o, Ok(Entry::Answers(_))))
+        .expect("the answer is journaled");
+    let first_patch = h
+        .order
+        .iter()
+        .position(|o| matches!(o, Err(Message::Patch(_))))
+        .unwrap();
+    assert!(answered < first_patch);
+    // A whole tick goes as it goes with the quick reasoner.
+    for x in [&mut quick, &mut h] {
+        let patches = x.patches_since(0);
+        x.ack(&patches, later);
+        let from = x.sent.len();
+        x.tick(0, later);
+        x.answer_all(later);
+        let more = x.patches_since(from);
+        x.ack(&more, later);
+    }
+    assert_eq!(h.answers(), quick.answers(), "the same answers to the sim");
+    assert_eq!(h.patches_since(0), quick.patches_since(0));
 }

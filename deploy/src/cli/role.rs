@@ -92,7 +92,7 @@ pub struct AgentArgs {
     #[arg(long)]
     pub robot: String,
     /// How actions run: `sim` (commands to the sim) or `logging` (the
-    /// same, with a line per adapter call on stderr: the worked example).
+    /// same, with a line per adapter call in the log: the worked example).
     #[arg(long, value_enum, default_value_t = AdapterKind::Sim)]
     pub adapter: AdapterKind,
     /// Fault injection for tests: do not send the first N acks.

@@ -87,12 +87,18 @@ pub async fn run_alex(
         .unwrap_or_default();
     let now = std::time::Instant::now;
     node.start(&old, &path, now())?;
+    // The reasoner's answers, from the blocking threads that ask it.
+    let (answer_tx, mut answers) = tokio::sync::mpsc::channel(4);
     loop {
-        carry_out(bus, &mut node, &mut journal, print).await?;
+        carry_out(bus, &mut node, &mut journal, &answer_tx, print).await?;
         if node.finished() {
             return Ok(());
         }
         tokio::select! {
+            a = answers.recv() => {
+                let a = a.ok_or_else(|| anyhow!("the reasoner's thread is gone"))?;
+                node.handle_answer(a, now())?;
+            }
             inc = rx.recv() => {
                 let inc = inc.ok_or_else(|| anyhow!("the Zenoh session closed while waiting for {}", node.awaited()))?;
                 if let Err(why) = node.handle_message(&inc.key, &inc.msg, now())? {
@@ -104,7 +110,7 @@ pub async fn run_alex(
                 let key = q.key_expr().as_str().to_string();
                 let state = node.handle_tree_query(&key, now());
                 // The query is journaled (served) before it is answered.
-                carry_out(bus, &mut node, &mut journal, print).await?;
+                carry_out(bus, &mut node, &mut journal, &answer_tx, print).await?;
                 let Some(state) = state else {
                     crate::log::refused("alex", &key, "a tree query that names no robot of this mission: not answered");
                     continue;
@@ -133,6 +139,7 @@ async fn carry_out(
     bus: &Bus,
     node: &mut AlexNode,
     journal: &mut Option<Journal>,
+    answers: &tokio::sync::mpsc::Sender<hbt_coordinator::Answer>,
     print: &mut dyn FnMut(&Event),
 ) -> anyhow::Result<()> {
     while let Some(out) = node.poll_output() {
@@ -145,6 +152,16 @@ async fn carry_out(
             }
             AlexOutput::Event(e) => print(&e),
             AlexOutput::Note(n) => crate::log::note("alex", &n),
+            // The reasoner takes its time (an LLM): asked on a blocking
+            // thread, while this loop goes on with presence, tree queries
+            // and the sim's clock.
+            AlexOutput::Ask(job) => {
+                let tx = answers.clone();
+                tokio::task::spawn_blocking(move || {
+                    let _ = tx.blocking_send(job.run());
+                });
+            }
+            AlexOutput::Refused { key, reason } => crate::log::refused("alex", &key, reason),
         }
     }
     Ok(())
