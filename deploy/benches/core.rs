@@ -1,4 +1,4 @@
-//! Core benchmarks (`cargo bench -p hbt --bench core`): the tick engine's cost
+//! Core benchmarks (`cargo bench -p hbt-deploy --bench core`): the tick engine's cost
 //! per node visited, patch application on a 1000-node tree, and one symbolic
 //! assignment on the café scenario. A plain harness (no criterion): each case
 //! runs in batches for about 0.2 s, 11 times, and the median batch is reported,
@@ -192,7 +192,8 @@ fn bench_patch() {
 
 fn bench_assign() {
     let path = concat!(env!("CARGO_MANIFEST_DIR"), "/scenarios/cafe.toml");
-    let s = hbt_protocol::load::load_scenario(std::path::Path::new(path), hbt::builtin::options()).unwrap();
+    let s = hbt_protocol::load::load_scenario(std::path::Path::new(path), hbt_deploy::builtin::options())
+        .unwrap();
     let d = s.domain.clone();
     let mut view = d.empty_set();
     for a in &s.init {

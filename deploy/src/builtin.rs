@@ -1,4 +1,4 @@
-//! The robot kinds and scenarios shipped inside the binary, so `hbt run cafe`
+//! The robot kinds, scenarios and suites shipped inside the binary, so `hbt run cafe`
 //! works from any directory. The files under `deploy/robots` and
 //! `deploy/scenarios` are the sources; a file on disk always wins.
 
@@ -10,6 +10,14 @@ pub const KINDS: &[(&str, &str)] = &[
     ("arm", include_str!("../robots/arm.toml")),
     ("quadruped", include_str!("../robots/quadruped.toml")),
     ("drone", include_str!("../robots/drone.toml")),
+];
+
+/// The COHERENT benchmark's robot kinds (`hbt bench coherent`, `hbt import
+/// coherent`).
+pub const COHERENT_KINDS: &[(&str, &str)] = &[
+    ("quadruped", include_str!("../robots/coherent/quadruped.toml")),
+    ("drone", include_str!("../robots/coherent/drone.toml")),
+    ("arm", include_str!("../robots/coherent/arm.toml")),
 ];
 
 pub const SCENARIOS: &[(&str, &str)] = &[

@@ -1,10 +1,9 @@
-//! The `hbt` command's library: the built-in files, the in-process driver and
-//! the run's printed report. The binary (`main.rs`) parses arguments and calls
-//! into here; the end-to-end tests call the same functions.
+//! A mission's processes: the built-in files, the in-process and Zenoh
+//! drivers (`in_process`, `net`: the role pumps and the launcher), the run's
+//! records, log, report and web view. The `hbt` command (`cli/`) and the
+//! benchmarks (`bench/`) call into here; so do the end-to-end tests.
 
-pub mod bench;
 pub mod builtin;
-pub mod coherent;
 pub mod in_process;
 pub mod log;
 pub mod mission;

@@ -1,12 +1,12 @@
 //! A run's record read back as it was written, and a record that is not
 //! one refused with the file and the line.
 
-use hbt::mission::{MissionOptions, run_in_process};
-use hbt::record::{RecordError, RecordHeader, read, write};
+use hbt_deploy::mission::{MissionOptions, run_in_process};
+use hbt_deploy::record::{RecordError, RecordHeader, read, write};
 use std::sync::Arc;
 
-fn cafe_record(dir: &std::path::Path) -> (hbt::mission::MissionResult, std::path::PathBuf) {
-    let scn = Arc::new(hbt::builtin::load("cafe").unwrap());
+fn cafe_record(dir: &std::path::Path) -> (hbt_deploy::mission::MissionResult, std::path::PathBuf) {
+    let scn = Arc::new(hbt_deploy::builtin::load("cafe").unwrap());
     let opts = MissionOptions {
         record: true,
         ..Default::default()

@@ -6,7 +6,7 @@ pub mod certs;
 pub mod log;
 pub mod netns;
 
-use hbt::mission::{MissionOptions, MissionResult, run_in_process};
+use hbt_deploy::mission::{MissionOptions, MissionResult, run_in_process};
 use hbt_protocol::Event;
 use hbt_protocol::{Domain, Scenario};
 pub mod mock_llm;
@@ -28,7 +28,7 @@ pub fn shipped(name: &str) -> String {
 /// `robots` link points at the shipped robot files, and loads it.
 pub fn load_variant(text: &str) -> (tempfile::TempDir, Result<Scenario, hbt_protocol::load::LoadError>) {
     let (dir, file) = write_variant(text);
-    let s = hbt_protocol::load::load_scenario(&file, hbt::builtin::options());
+    let s = hbt_protocol::load::load_scenario(&file, hbt_deploy::builtin::options());
     (dir, s)
 }
 
@@ -67,15 +67,16 @@ pub fn run_json(args: &[&str]) -> serde_json::Value {
 
 /// The shipped café's domain (names for the events of its runs).
 pub fn cafe_domain() -> Arc<Domain> {
-    hbt::builtin::load(scenarios_dir().join("cafe.toml").to_str().unwrap())
+    hbt_deploy::builtin::load(scenarios_dir().join("cafe.toml").to_str().unwrap())
         .expect("the café loads")
         .domain
 }
 
 /// The café with every role joined and Alex's initial patches applied.
-pub fn cafe_initialized() -> (Arc<Scenario>, hbt::mission::Team) {
-    let scn = Arc::new(hbt::builtin::load(scenarios_dir().join("cafe.toml").to_str().unwrap()).unwrap());
-    let mut team = hbt::mission::Team::assemble(&scn, 0).expect("plannable");
+pub fn cafe_initialized() -> (Arc<Scenario>, hbt_deploy::mission::Team) {
+    let scn =
+        Arc::new(hbt_deploy::builtin::load(scenarios_dir().join("cafe.toml").to_str().unwrap()).unwrap());
+    let mut team = hbt_deploy::mission::Team::assemble(&scn, 0).expect("plannable");
     for p in team.alex.initialize().expect("the café initializes") {
         assert!(team.agents[p.robot.index()].on_patch(&p).result.is_ok());
     }
@@ -153,7 +154,7 @@ pub fn run(s: Scenario, seed: u64) -> Run {
 /// Runs a shipped scenario.
 pub fn run_shipped(name: &str, seed: u64) -> Run {
     run(
-        hbt::builtin::load(scenarios_dir().join(format!("{name}.toml")).to_str().unwrap()).unwrap(),
+        hbt_deploy::builtin::load(scenarios_dir().join(format!("{name}.toml")).to_str().unwrap()).unwrap(),
         seed,
     )
 }

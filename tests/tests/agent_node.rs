@@ -17,7 +17,7 @@ fn keys() -> Keys {
 }
 
 /// The café's arm on a node, its world and Alex beside it (in-process).
-fn arm_node(t0: Instant) -> (AgentNode<SimAdapter>, hbt::mission::Team) {
+fn arm_node(t0: Instant) -> (AgentNode<SimAdapter>, hbt_deploy::mission::Team) {
     let (scn, team) = hbt_tests::cafe_initialized();
     (node_for(&scn, t0), team)
 }
@@ -63,7 +63,7 @@ fn empty_tree() -> TreeState {
 }
 
 /// The arm joined: its join went to Alex on its report key.
-fn joined(n: &mut AgentNode<SimAdapter>, team: &hbt::mission::Team, t: Instant) {
+fn joined(n: &mut AgentNode<SimAdapter>, team: &hbt_deploy::mission::Team, t: Instant) {
     let k = keys();
     let join = Message::Join(team.sim.join_msg(RobotIdx(0)));
     n.handle_message(&k.robot("arm", "tick"), &join, t)
@@ -113,7 +113,7 @@ fn a_patch_that_comes_again_is_acknowledged_not_applied_twice() {
     let t0 = Instant::now();
     let k = keys();
     let (scn, _) = hbt_tests::cafe_initialized();
-    let mut team = hbt::mission::Team::assemble(&scn, 0).unwrap();
+    let mut team = hbt_deploy::mission::Team::assemble(&scn, 0).unwrap();
     let patches = team.alex.initialize().unwrap();
     let mut n = node_for(&scn, t0);
     joined(&mut n, &team, t0);

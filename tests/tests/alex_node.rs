@@ -6,10 +6,10 @@
 //! its time asked from outside while Alex goes on. Time is given, never
 //! slept.
 
-use hbt::mission::Team;
 use hbt_coordinator::journal::Entry;
 use hbt_coordinator::node::{AlexNode, AlexNodeConfig, AlexNodeError, AlexOutput, RESEND_AFTER};
 use hbt_coordinator::{AskJob, AssignRequest, Assignment, NoAchiever, Reasoner, SymbolicReasoner};
+use hbt_deploy::mission::Team;
 use hbt_protocol::keys::Keys;
 use hbt_protocol::message::{AlexDone, Message, MissionEnd, PatchMsg, Roster};
 use hbt_protocol::{RobotIdx, Scenario};
@@ -56,7 +56,7 @@ impl Harness {
     }
 
     fn with(old: &[Entry], t0: Instant, slow: bool) -> Harness {
-        let scn = Arc::new(hbt::builtin::load("cafe").unwrap());
+        let scn = Arc::new(hbt_deploy::builtin::load("cafe").unwrap());
         let team = Team::assemble(&scn, 0).unwrap();
         let cfg = AlexNodeConfig {
             free_running: false,

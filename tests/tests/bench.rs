@@ -1,12 +1,12 @@
 //! A small subset of the paper benchmark: one task per scenario. hbt succeeds,
 //! the optimum is never above hbt, MCTS repeats itself for a seed.
 
-use hbt::bench::{BenchOptions, Method, paper::run_one};
 use hbt_baselines::MctsConfig;
+use hbt_bench::{BenchOptions, Method, paper::run_one};
 use std::sync::Arc;
 
 fn task(suite: usize, name: &str) -> Arc<hbt_protocol::Scenario> {
-    let suites = hbt::builtin::paper_suites().expect("the built-in suites load");
+    let suites = hbt_deploy::builtin::paper_suites().expect("the built-in suites load");
     assert_eq!(suites.len(), 3);
     for s in &suites {
         assert_eq!(s.len(), 20, "20 tasks per scenario");
@@ -105,16 +105,17 @@ fn conflicting_preconditions_are_ordered_when_the_extension_is_built() {
     let s = task(0, "T12");
     let d = s.domain.clone();
     let mut moved = false;
-    let r = hbt::mission::run_in_process(s, &hbt::mission::MissionOptions::default(), &mut |e| {
-        if let hbt_protocol::Event::LocalExtension {
-            moved_before: Some(_),
-            ..
-        } = e
-        {
-            moved = true;
-        }
-    })
-    .unwrap();
+    let r =
+        hbt_deploy::mission::run_in_process(s, &hbt_deploy::mission::MissionOptions::default(), &mut |e| {
+            if let hbt_protocol::Event::LocalExtension {
+                moved_before: Some(_),
+                ..
+            } = e
+            {
+                moved = true;
+            }
+        })
+        .unwrap();
     assert!(r.success, "{}", r.reason);
     assert!(!moved, "no branch had to move");
     let order: Vec<String> = r.completed.iter().map(|(_, a)| d.fmt_action(a)).collect();
@@ -145,7 +146,7 @@ fn distributed_hbt_gives_the_in_process_result() {
 
 #[test]
 fn tasks_really_need_the_kinds_they_name() {
-    let suites = hbt::builtin::paper_suites().unwrap();
+    let suites = hbt_deploy::builtin::paper_suites().unwrap();
     let mut needing = [0usize; 3];
     for (i, suite) in suites.iter().enumerate() {
         for s in suite {

@@ -8,8 +8,8 @@
 //! delegated condition until the requester is done with it); the task hbt
 //! cannot express is named with the reason.
 
-use hbt::bench::coherent::{CoherentOptions, run_task};
-use hbt::coherent;
+use hbt_bench::coherent;
+use hbt_bench::coherent::{CoherentOptions, run_task};
 use hbt_tests::hbt_binary;
 use std::path::PathBuf;
 
@@ -82,7 +82,7 @@ fn optimal_matches_the_hand_count_and_hbt_solves_every_task() {
     // delegated landing it would undo.
     let scn = std::sync::Arc::new(coherent::scenario("two_rooms", &tasks[3]).unwrap());
     let mut moved = 0;
-    let run = hbt::mission::run_in_process(scn, &Default::default(), &mut |e| {
+    let run = hbt_deploy::mission::run_in_process(scn, &Default::default(), &mut |e| {
         if let hbt_protocol::Event::LocalExtension {
             moved_before: Some(_),
             ..

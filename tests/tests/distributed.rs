@@ -2,8 +2,8 @@
 //! Lock-step runs match in-process runs exactly; missing processes, garbage on
 //! the wire and a dying launcher end in clear errors or are survived.
 
-use hbt::mission::{MissionOptions, MissionResult, run_in_process};
-use hbt::net::{LaunchOptions, run_distributed};
+use hbt_deploy::mission::{MissionOptions, MissionResult, run_in_process};
+use hbt_deploy::net::{LaunchOptions, run_distributed};
 use hbt_tests::log::Records;
 use hbt_tests::{
     Processes, cafe_domain, free_port, hbt_binary, run_json, scenarios_dir, wait_until, write_variant,
@@ -13,7 +13,7 @@ use std::time::Duration;
 
 fn distributed(name: &str, seed: u64) -> MissionResult {
     let path = scenarios_dir().join(format!("{name}.toml"));
-    let scn = Arc::new(hbt::builtin::load(path.to_str().unwrap()).unwrap());
+    let scn = Arc::new(hbt_deploy::builtin::load(path.to_str().unwrap()).unwrap());
     let opts = LaunchOptions {
         scenario_arg: path.to_str().unwrap().to_string(),
         seed,
@@ -32,7 +32,7 @@ fn distributed(name: &str, seed: u64) -> MissionResult {
 
 fn in_process(name: &str, seed: u64) -> MissionResult {
     let path = scenarios_dir().join(format!("{name}.toml"));
-    let scn = Arc::new(hbt::builtin::load(path.to_str().unwrap()).unwrap());
+    let scn = Arc::new(hbt_deploy::builtin::load(path.to_str().unwrap()).unwrap());
     run_in_process(
         scn,
         &MissionOptions {
@@ -363,7 +363,7 @@ fn launch_slow(dir: &tempfile::TempDir, path: &str) -> std::process::Child {
         .stderr(std::process::Stdio::null())
         .spawn()
         .unwrap();
-    let d = hbt::builtin::load(path).unwrap().domain;
+    let d = hbt_deploy::builtin::load(path).unwrap().domain;
     let started = wait_until(Duration::from_secs(30), || {
         let text = std::fs::read_to_string(&log).unwrap_or_default();
         hbt_tests::log::records_among(&text).events().iter().any(|e| {
@@ -505,7 +505,7 @@ fn two_missions_on_one_router_stay_apart() {
             f.stdout
         );
     }
-    let apple_domain = hbt::builtin::load(&apple).unwrap().domain;
+    let apple_domain = hbt_deploy::builtin::load(&apple).unwrap().domain;
     assert!(
         out[0]
             .log()

@@ -25,7 +25,9 @@ impl Mission {
     fn new(scenario: &str, name: &str, grace_ms: u64) -> Mission {
         Mission {
             scenario: scenario.to_string(),
-            domain: hbt::builtin::load(scenario).expect("the scenario loads").domain,
+            domain: hbt_deploy::builtin::load(scenario)
+                .expect("the scenario loads")
+                .domain,
             name: name.to_string(),
             endpoint: format!("tcp/127.0.0.1:{}", free_port()),
             grace_ms,

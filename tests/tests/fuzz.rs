@@ -4,8 +4,8 @@
 //! suite and robot files (the shipped ones, mutated). Each case runs under
 //! `catch_unwind` so a panic names the input that caused it.
 
-use hbt::mission::{MissionOptions, run_in_process};
-use hbt::record::RecordEntry;
+use hbt_deploy::mission::{MissionOptions, run_in_process};
+use hbt_deploy::record::RecordEntry;
 use hbt_protocol::codec::{decode, encode};
 use hbt_protocol::message::Message;
 use hbt_protocol::{NodeId, NodeKind, Patch, PatchId, PatchOp, Subtree, Tree};
@@ -15,7 +15,7 @@ use std::path::PathBuf;
 use std::sync::Arc;
 
 fn cafe_messages() -> Vec<Message> {
-    let s = Arc::new(hbt::builtin::load("cafe").unwrap());
+    let s = Arc::new(hbt_deploy::builtin::load("cafe").unwrap());
     let r = run_in_process(
         s,
         &MissionOptions {
@@ -111,7 +111,7 @@ fn random_subtree(rng: &mut SplitMix64, next: &mut u64, depth: u32) -> Subtree {
 #[test]
 fn random_patches_are_applied_or_refused_whole() {
     // The café's trees as they end, then random ops on them.
-    let s = Arc::new(hbt::builtin::load("cafe").unwrap());
+    let s = Arc::new(hbt_deploy::builtin::load("cafe").unwrap());
     let r = run_in_process(s, &Default::default(), &mut |_| {}).unwrap();
     let mut rng = SplitMix64::new(11);
     let mut next = 0u64;
@@ -239,10 +239,10 @@ fn mutated_scenario_and_robot_files_load_or_say_why() {
 /// take them without panicking (refusing what does not fit their state).
 #[test]
 fn valid_mutated_messages_never_crash_the_roles() {
-    use hbt::mission::Team;
+    use hbt_deploy::mission::Team;
     use hbt_protocol::validate::validate;
     let msgs = cafe_messages();
-    let s = Arc::new(hbt::builtin::load("cafe").unwrap());
+    let s = Arc::new(hbt_deploy::builtin::load("cafe").unwrap());
     let d = s.domain.clone();
     // Every message of a real run is valid.
     for m in &msgs {

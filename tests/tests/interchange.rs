@@ -1,7 +1,7 @@
 //! BehaviorTree.CPP XML, DOT and Mermaid: what we export reads back as the
 //! same tree (ids, kinds, provenance), and foreign or broken XML gives the line.
 
-use hbt::mission::Team;
+use hbt_deploy::mission::Team;
 use hbt_interchange::{from_btcpp_xml, to_btcpp_xml, to_dot, to_mermaid, to_svg};
 use hbt_protocol::{NodeKind, RobotIdx, Subtree};
 use hbt_tests::cafe_initialized;
@@ -75,9 +75,9 @@ fn exported_xml_reads_back_as_the_same_trees() {
 #[test]
 fn negative_conditions_and_empty_roots_round_trip() {
     // S1/T12 ends with `not closed(cabinet)` in the tree (under an Inverter).
-    let suites = hbt::builtin::paper_suites().unwrap();
+    let suites = hbt_deploy::builtin::paper_suites().unwrap();
     let s = Arc::new(suites[0].iter().find(|s| s.name == "S1/T12").unwrap().clone());
-    let r = hbt::mission::run_in_process(s.clone(), &Default::default(), &mut |_| {}).unwrap();
+    let r = hbt_deploy::mission::run_in_process(s.clone(), &Default::default(), &mut |_| {}).unwrap();
     let t = &r.final_trees[0].tree;
     assert!(count(t, &|n| matches!(&n.kind, NodeKind::Condition(l) if !l.positive)) > 0);
     let xml = to_btcpp_xml(&[("dog", t)], &s.domain);

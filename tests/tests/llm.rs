@@ -5,8 +5,8 @@
 //! retried, slow replies time out, a missing model stops the start, and a
 //! recorded run replays offline with the same result.
 
-use hbt::mission::{LlmOptions, MissionOptions, MissionResult, run_in_process};
 use hbt_coordinator::llm::Fallback;
+use hbt_deploy::mission::{LlmOptions, MissionOptions, MissionResult, run_in_process};
 use hbt_llm::LlmConfig;
 use hbt_protocol::Event;
 use hbt_tests::mock_llm::{MockLlm, Reply};
@@ -39,8 +39,13 @@ fn options(url: &str) -> LlmOptions {
     }
 }
 
-fn cafe(llm: LlmOptions) -> (Result<MissionResult, hbt::mission::MissionError>, Vec<Event>) {
-    let s = std::sync::Arc::new(hbt::builtin::load("cafe").unwrap());
+fn cafe(
+    llm: LlmOptions,
+) -> (
+    Result<MissionResult, hbt_deploy::mission::MissionError>,
+    Vec<Event>,
+) {
+    let s = std::sync::Arc::new(hbt_deploy::builtin::load("cafe").unwrap());
     let mut events = Vec::new();
     let r = run_in_process(
         s,
@@ -282,8 +287,8 @@ fn an_instruction_becomes_checked_goal_conditions() {
 
 #[test]
 fn the_benchmark_runs_hbt_llm_and_records_each_run() {
-    use hbt::bench::{BenchOptions, Method, paper::run_one};
-    let suites = hbt::builtin::paper_suites().unwrap();
+    use hbt_bench::{BenchOptions, Method, paper::run_one};
+    let suites = hbt_deploy::builtin::paper_suites().unwrap();
     let task = std::sync::Arc::new(
         suites[2]
             .iter()
@@ -340,8 +345,8 @@ fn the_benchmark_runs_hbt_llm_and_records_each_run() {
 
 #[test]
 fn llm_mcts_asks_once_per_decision_step_and_follows_the_choice() {
-    use hbt::bench::{BenchOptions, Method, paper::run_one};
-    let suites = hbt::builtin::paper_suites().unwrap();
+    use hbt_bench::{BenchOptions, Method, paper::run_one};
+    let suites = hbt_deploy::builtin::paper_suites().unwrap();
     let task = std::sync::Arc::new(
         suites[0]
             .iter()

@@ -94,9 +94,9 @@ fn check(name: &str, s: &Scenario) {
 fn shipped_scenarios_and_paper_tasks() {
     for name in ["cafe", "apple_handover", "rooftop_parcel"] {
         let path = hbt_tests::scenarios_dir().join(format!("{name}.toml"));
-        check(name, &hbt::builtin::load(path.to_str().unwrap()).unwrap());
+        check(name, &hbt_deploy::builtin::load(path.to_str().unwrap()).unwrap());
     }
-    for suite in hbt::builtin::paper_suites().unwrap() {
+    for suite in hbt_deploy::builtin::paper_suites().unwrap() {
         for task in suite.iter().step_by(4) {
             check(&task.name, task);
         }
@@ -107,8 +107,8 @@ fn shipped_scenarios_and_paper_tasks() {
 fn coherent_fixture_tasks() {
     let fixture =
         std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("fixtures/coherent/two_rooms.json");
-    for t in hbt::coherent::read_tasks(&fixture).unwrap() {
-        if let Ok(s) = hbt::coherent::scenario("two_rooms", &t) {
+    for t in hbt_bench::coherent::read_tasks(&fixture).unwrap() {
+        if let Ok(s) = hbt_bench::coherent::scenario("two_rooms", &t) {
             check(&s.name.clone(), &s);
         }
     }
@@ -116,7 +116,7 @@ fn coherent_fixture_tasks() {
 
 #[test]
 fn a_generated_warehouse_with_arms() {
-    let w = hbt::bench::warehouse::WarehouseSpec {
+    let w = hbt_bench::warehouse::WarehouseSpec {
         robots: 3,
         items: 6,
         arms: 1,

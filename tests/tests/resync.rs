@@ -2,7 +2,7 @@
 //! with the robot's tree, and Alex resyncs its mirror and sends it again:
 //! nothing is lost and nothing is applied twice.
 
-use hbt::mission::Team;
+use hbt_deploy::mission::Team;
 use hbt_protocol::message::PatchMsg;
 use hbt_protocol::tree::{IdAllocator, NodeTag};
 use hbt_protocol::{NodeId, NodeKind, Patch, PatchError, PatchOp, RobotIdx, Subtree};
@@ -88,7 +88,8 @@ fn stale_patch_is_resynced_and_resent() {
 
 #[test]
 fn a_world_that_keeps_coming_back_is_called_a_livelock() {
-    let scn = Arc::new(hbt::builtin::load(scenarios_dir().join("cafe.toml").to_str().unwrap()).unwrap());
+    let scn =
+        Arc::new(hbt_deploy::builtin::load(scenarios_dir().join("cafe.toml").to_str().unwrap()).unwrap());
     let d = scn.domain.clone();
     let Team {
         mut sim,

@@ -277,7 +277,7 @@ fn a_session_without_the_right_credentials_cannot_join() {
 /// at the root of its tree: the rover refuses it (not its own action) if it
 /// ever gets it.
 fn foreign_patch() -> Message {
-    let scn = hbt::builtin::load("cafe").unwrap();
+    let scn = hbt_deploy::builtin::load("cafe").unwrap();
     let d = &scn.domain;
     let arm = d.robot("arm").unwrap();
     let kind = d.robot_kind(arm);
@@ -361,7 +361,7 @@ fn one_robots_credentials_cannot_patch_another_or_speak_for_alex_or_the_sim() {
         };
         // A tick far ahead: delivered, the rover would take every real tick
         // after it for an old one.
-        let scn = hbt::builtin::load("cafe").unwrap();
+        let scn = hbt_deploy::builtin::load("cafe").unwrap();
         let rover = scn.domain.robot("rover").unwrap();
         let far_tick = encode(&Message::Tick(hbt_protocol::message::TickMsg {
             tick: 1000,

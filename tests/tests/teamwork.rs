@@ -6,7 +6,7 @@
 //! a helper that starts in the tick it was asked, and distributed equal to
 //! in-process for a multi-robot warehouse.
 
-use hbt::bench::warehouse::WarehouseSpec;
+use hbt_bench::warehouse::WarehouseSpec;
 use hbt_protocol::Event;
 use hbt_tests::{load_variant, run};
 
@@ -15,7 +15,7 @@ fn warehouse(
     items: u32,
     seed: u64,
 ) -> (
-    hbt::bench::warehouse::Warehouse,
+    hbt_bench::warehouse::Warehouse,
     tempfile::TempDir,
     hbt_protocol::Scenario,
 ) {
@@ -147,7 +147,7 @@ fn a_robot_does_its_own_part_while_it_waits_for_another() {
     // the letter away while the parcel is still on its way (its goals'
     // order is parcel first).
     for seed in 0..3 {
-        let run = run(hbt::builtin::load("s3#T13").unwrap(), seed);
+        let run = run(hbt_deploy::builtin::load("s3#T13").unwrap(), seed);
         assert!(run.result.success, "seed {seed}: {}", run.result.reason);
         let d = &run.domain;
         let first = |robot: &str, action: &str| run.first_start(robot, action);
@@ -186,7 +186,7 @@ fn a_helper_finishes_the_step_it_holds_in_hand_before_it_helps() {
     // needs the dog's hand empty: the job goes after the apple's step, and
     // the dog never puts the apple down anywhere but on the counter.
     for seed in 0..3 {
-        let run = run(hbt::builtin::load("s3#T20").unwrap(), seed);
+        let run = run(hbt_deploy::builtin::load("s3#T20").unwrap(), seed);
         assert!(run.result.success, "seed {seed}: {}", run.result.reason);
         let puts: Vec<String> = run
             .completed()
@@ -209,7 +209,7 @@ fn a_helper_does_its_own_step_while_its_job_waits_for_another_robot() {
     // needs the drone's work first: it goes after the bottle, and the dog
     // fetches the bottle meanwhile instead of standing at the porch.
     for seed in 0..3 {
-        let run = run(hbt::builtin::load("s3#T19").unwrap(), seed);
+        let run = run(hbt_deploy::builtin::load("s3#T19").unwrap(), seed);
         assert!(run.result.success, "seed {seed}: {}", run.result.reason);
         let bottle = run
             .first_start("dog", "Grab(bottle")
@@ -232,7 +232,7 @@ fn a_helper_does_one_requesters_jobs_in_the_order_its_tree_needs_them() {
     // first would put the letter, asked for last, before the parcel: the dog
     // took the letter and had to put it back to take the parcel).
     for seed in 0..3 {
-        let run = run(hbt::builtin::load("s2#T15").unwrap(), seed);
+        let run = run(hbt_deploy::builtin::load("s2#T15").unwrap(), seed);
         assert!(run.result.success, "seed {seed}: {}", run.result.reason);
         let parcel = run
             .first_start("drone", "LandOnWithObject(parcel")
@@ -302,7 +302,7 @@ fn independent_failure_nodes_go_to_several_helpers_at_once() {
 
 #[test]
 fn a_distributed_warehouse_equals_the_in_process_one() {
-    use hbt::net::{LaunchOptions, run_distributed};
+    use hbt_deploy::net::{LaunchOptions, run_distributed};
     use std::sync::Arc;
     use std::time::Duration;
     let w = WarehouseSpec {
@@ -313,7 +313,7 @@ fn a_distributed_warehouse_equals_the_in_process_one() {
     }
     .generate();
     let (_dir, file) = hbt_tests::write_variant(&w.text);
-    let scn = Arc::new(hbt::builtin::load(file.to_str().unwrap()).unwrap());
+    let scn = Arc::new(hbt_deploy::builtin::load(file.to_str().unwrap()).unwrap());
     let inproc = run((*scn).clone(), 0).result;
     assert!(inproc.success, "{}", inproc.reason);
     assert!(
@@ -376,7 +376,7 @@ fn a_100_robot_500_item_warehouse_loads_and_is_allocated() {
     // literal); task initialization spreads the 500 goals over all 100 robots.
     let (w, _dir, s) = warehouse(100, 500, 0);
     let s = std::sync::Arc::new(s);
-    let mut team = hbt::mission::Team::assemble(&s, 0).expect("the team assembles");
+    let mut team = hbt_deploy::mission::Team::assemble(&s, 0).expect("the team assembles");
     let patches = team.alex.initialize().expect("every goal has a robot");
     assert_eq!(patches.len(), 100, "every robot gets goals");
     let loads: Vec<u32> = team

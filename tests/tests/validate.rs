@@ -9,7 +9,7 @@ use hbt_protocol::{
 };
 
 fn cafe() -> hbt_protocol::Scenario {
-    hbt::builtin::load("cafe").unwrap()
+    hbt_deploy::builtin::load("cafe").unwrap()
 }
 
 fn report(robot: RobotIdx, help: Literal) -> Message {

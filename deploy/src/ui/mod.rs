@@ -10,14 +10,13 @@ pub mod view;
 pub use view::View;
 
 use std::net::TcpListener;
-use std::sync::atomic::AtomicBool;
 use std::sync::{Arc, Mutex};
 
 /// A running view server; dropping it stops the server.
 pub struct Ui {
     pub view: Arc<Mutex<View>>,
     pub url: String,
-    stop: Arc<AtomicBool>,
+    stop: Option<tokio::sync::oneshot::Sender<()>>,
     thread: Option<std::thread::JoinHandle<()>>,
 }
 
@@ -27,15 +26,17 @@ impl Ui {
         let listener = TcpListener::bind(("127.0.0.1", port))?;
         let url = format!("http://{}/", listener.local_addr()?);
         let view = Arc::new(Mutex::new(view));
-        let stop = Arc::new(AtomicBool::new(false));
-        let (v, s) = (view.clone(), stop.clone());
-        let thread = std::thread::Builder::new()
-            .name("hbt-ui".into())
-            .spawn(move || server::serve(listener, v, s))?;
+        let (stop, stopped) = tokio::sync::oneshot::channel();
+        let v = view.clone();
+        let thread = std::thread::Builder::new().name("hbt-ui".into()).spawn(move || {
+            if let Err(e) = server::serve(listener, v, stopped) {
+                tracing::warn!(target: "hbt::note", kind = "ui_stopped", "the view's server stopped: {e}");
+            }
+        })?;
         Ok(Ui {
             view,
             url,
-            stop,
+            stop: Some(stop),
             thread: Some(thread),
         })
     }
@@ -43,7 +44,9 @@ impl Ui {
 
 impl Drop for Ui {
     fn drop(&mut self) {
-        self.stop.store(true, std::sync::atomic::Ordering::SeqCst);
+        if let Some(s) = self.stop.take() {
+            let _ = s.send(());
+        }
         if let Some(t) = self.thread.take() {
             let _ = t.join();
         }

@@ -66,7 +66,10 @@ fn cafe_succeeds_and_prints_json_last() {
 
 #[test]
 fn a_scenario_file_path_works_too() {
-    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/scenarios/rooftop_parcel.toml");
+    let path = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../deploy/scenarios/rooftop_parcel.toml"
+    );
     let o = hbt(&["run", path, "-q"]);
     assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
 }
@@ -83,8 +86,12 @@ fn failed_mission_exits_1() {
 #[test]
 fn bad_input_exits_2_naming_file_line_and_name() {
     let dir = tempfile::tempdir().unwrap();
-    let robots = concat!(env!("CARGO_MANIFEST_DIR"), "/robots");
-    let cafe = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/scenarios/cafe.toml")).unwrap();
+    let robots = concat!(env!("CARGO_MANIFEST_DIR"), "/../deploy/robots");
+    let cafe = std::fs::read_to_string(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../deploy/scenarios/cafe.toml"
+    ))
+    .unwrap();
     let file = dir.path().join("bad.toml");
     let bad = format!(
         "robot_dir = {robots:?}\n{}",
@@ -318,7 +325,7 @@ fn bench_out_writes_one_report_with_the_trees() {
 
 #[test]
 fn the_shipped_secure_configs_are_what_hbt_secure_prints() {
-    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("config/secure");
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../deploy/config/secure");
     for (file, args) in [
         ("router.json5", &["secure", "router-config", "cafe"][..]),
         ("client.json5", &["secure", "client-config"][..]),

@@ -3,7 +3,7 @@
 use super::args::LlmArgs;
 use anyhow::Context;
 use clap::{Args, Subcommand, ValueEnum};
-use hbt::bench::Method;
+use hbt_bench::Method;
 use std::path::PathBuf;
 use std::time::Duration;
 
@@ -102,7 +102,7 @@ pub enum BenchCommand {
         #[arg(long, value_delimiter = ',')]
         tasks: Vec<u32>,
         /// States the optimal search may expand per task.
-        #[arg(long, default_value_t = hbt::bench::coherent::OPTIMAL_BUDGET)]
+        #[arg(long, default_value_t = hbt_bench::coherent::OPTIMAL_BUDGET)]
         optimal_budget: usize,
         /// Write records.json and summary.json here.
         #[arg(long)]
@@ -111,7 +111,7 @@ pub enum BenchCommand {
 }
 
 pub fn bench(what: BenchCommand) -> anyhow::Result<bool> {
-    use hbt::bench::{BenchOptions, output, run_paper};
+    use hbt_bench::{BenchOptions, output, run_paper};
     let PaperArgs {
         methods,
         trials,
@@ -135,11 +135,11 @@ pub fn bench(what: BenchCommand) -> anyhow::Result<bool> {
         } => return bench_coherent(files, &methods, tasks, optimal_budget, out),
     };
     let suites = if suite.is_empty() {
-        hbt::builtin::paper_suites()?
+        hbt_deploy::builtin::paper_suites()?
     } else {
         suite
             .iter()
-            .map(|p| hbt_protocol::load::load_suite(p, hbt::builtin::options()))
+            .map(|p| hbt_protocol::load::load_suite(p, hbt_deploy::builtin::options()))
             .collect::<Result<Vec<_>, _>>()?
     };
     let opts = BenchOptions {
@@ -215,7 +215,7 @@ pub fn bench(what: BenchCommand) -> anyhow::Result<bool> {
 }
 
 fn bench_scale(a: ScaleArgs) -> anyhow::Result<bool> {
-    use hbt::bench::scale::{ScaleOptions, csv, parse_sizes, run_scale, svg_plot, table};
+    use hbt_bench::scale::{ScaleOptions, csv, parse_sizes, run_scale, svg_plot, table};
     let sizes = parse_sizes(&a.sizes).map_err(|e| anyhow::anyhow!("--sizes: {e}"))?;
     let tmp;
     let scenario_dir = match &a.out {
@@ -308,7 +308,7 @@ fn bench_coherent(
     optimal_budget: usize,
     out: Option<PathBuf>,
 ) -> anyhow::Result<bool> {
-    use hbt::bench::coherent::{CoherentOptions, run_files, summarize, table};
+    use hbt_bench::coherent::{CoherentOptions, run_files, summarize, table};
     let mut opts = CoherentOptions {
         run_hbt: false,
         run_optimal: false,
@@ -323,7 +323,12 @@ fn bench_coherent(
     }
     let files = files
         .iter()
-        .map(|f| Ok((hbt::coherent::file_stem(f), hbt::coherent::read_tasks(f)?)))
+        .map(|f| {
+            Ok((
+                hbt_bench::coherent::file_stem(f),
+                hbt_bench::coherent::read_tasks(f)?,
+            ))
+        })
         .collect::<anyhow::Result<Vec<_>>>()?;
     let t0 = std::time::Instant::now();
     let mut bar = Progress::default();

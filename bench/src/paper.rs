@@ -1,7 +1,7 @@
 //! Running the benchmark: every suite x task x trial x method.
 
-use crate::mission::{MissionOptions, planner_for, run_in_process};
 use hbt_baselines::{MctsConfig, Model, Optimum, optimal_actions, optimal_ticks, run_mcts};
+use hbt_deploy::mission::{MissionOptions, planner_for, run_in_process};
 use hbt_protocol::Scenario;
 use hbt_protocol::scenario::{Disturbance, DisturbanceEffect, Trigger};
 use hbt_sim::Sim;
@@ -59,7 +59,7 @@ pub struct BenchOptions {
     pub distributed: Option<std::path::PathBuf>,
     /// The LLM for `hbt-llm`; its `record`/`replay` are folders holding one
     /// transcript per run (`<scenario>_<task>_t<trial>.jsonl`).
-    pub llm: Option<crate::mission::LlmOptions>,
+    pub llm: Option<hbt_deploy::mission::LlmOptions>,
 }
 
 /// One run: a task, a trial, a method.
@@ -183,9 +183,9 @@ pub fn run_one(s: &Arc<Scenario>, trial: u32, method: Method, opts: &BenchOption
             } else {
                 s.clone()
             };
-            let result = match (&opts.distributed, crate::builtin::task_arg(&s)) {
+            let result = match (&opts.distributed, hbt_deploy::builtin::task_arg(&s)) {
                 (Some(exe), Some(arg)) if !opts.disturb && llm.is_none() => {
-                    let launch = crate::net::LaunchOptions {
+                    let launch = hbt_deploy::net::LaunchOptions {
                         scenario_arg: arg,
                         seed,
                         max_ticks: None,
@@ -200,7 +200,7 @@ pub fn run_one(s: &Arc<Scenario>, trial: u32, method: Method, opts: &BenchOption
                     tokio::runtime::Runtime::new()
                         .map_err(|e| e.to_string())
                         .and_then(|rt| {
-                            rt.block_on(crate::net::run_distributed(s.clone(), &launch))
+                            rt.block_on(hbt_deploy::net::run_distributed(s.clone(), &launch))
                                 .map_err(|e| format!("{e:#}"))
                         })
                 }

@@ -1,4 +1,4 @@
-//! The `hbt` command line: one file per command, the flags as typed values
+//! The `hbt` command: one file per command, the flags as typed values
 //! (`ValueEnum`s, not strings matched by hand).
 
 mod args;
@@ -29,8 +29,8 @@ use tree::TreeCommand;
 struct Cli {
     /// How log lines look: `human` (the line alone) or `json` (one object
     /// per line with its kind and fields; a mission event's `event` typed).
-    #[arg(long, global = true, value_enum, env = "HBT_LOG_FORMAT", default_value_t = hbt::log::LogFormat::Human)]
-    log_format: hbt::log::LogFormat,
+    #[arg(long, global = true, value_enum, env = "HBT_LOG_FORMAT", default_value_t = hbt_deploy::log::LogFormat::Human)]
+    log_format: hbt_deploy::log::LogFormat,
     #[command(subcommand)]
     command: Command,
 }
@@ -76,7 +76,7 @@ enum Command {
 
 /// Exit codes: 0 the mission succeeded, 1 it failed, 2 bad input or a
 /// process that could not do its part.
-pub fn main() -> ExitCode {
+fn main() -> ExitCode {
     let cli = Cli::parse();
     // Rust ignores SIGPIPE, so `hbt replay DIR | head` would panic on the
     // closed pipe; for the commands that print for a reader, the default
@@ -106,7 +106,7 @@ pub fn main() -> ExitCode {
         Command::Bench { .. } => ("hbt".to_string(), true),
         _ => ("hbt".to_string(), false),
     };
-    hbt::log::init(format, &role, quiet);
+    hbt_deploy::log::init(format, &role, quiet);
     let rt = match tokio::runtime::Runtime::new() {
         Ok(rt) => rt,
         Err(e) => {
@@ -137,11 +137,11 @@ pub fn main() -> ExitCode {
 
 /// Why the command failed, on stderr: `hbt: error: ...`, or as a JSON
 /// record of kind `error` with `--log-format json`.
-fn report_error(format: hbt::log::LogFormat, error: &str) {
+fn report_error(format: hbt_deploy::log::LogFormat, error: &str) {
     match format {
-        hbt::log::LogFormat::Human => eprintln!("hbt: error: {error}"),
-        hbt::log::LogFormat::Json => {
-            tracing::error!(target: "hbt::note", kind = "error", error, "hbt: error: {error}")
+        hbt_deploy::log::LogFormat::Human => eprintln!("hbt: error: {error}"),
+        hbt_deploy::log::LogFormat::Json => {
+            tracing::error!(target: "hbt_deploy::note", kind = "error", error, "hbt: error: {error}")
         }
     }
 }

@@ -9,9 +9,11 @@
 
 pub mod convert;
 pub mod format;
+pub mod run;
 
 pub use convert::{ImportError, scenario_name, to_scenario_text};
 pub use format::{Task, read_tasks};
+pub use run::*;
 
 use hbt_protocol::Scenario;
 use hbt_protocol::load::{LoadError, LoadOptions, load_scenario_text};
@@ -19,11 +21,7 @@ use std::path::{Path, PathBuf};
 
 /// The COHERENT robot kinds, shipped in the binary and written next to
 /// imported scenarios.
-pub const KINDS: &[(&str, &str)] = &[
-    ("quadruped", include_str!("../../robots/coherent/quadruped.toml")),
-    ("drone", include_str!("../../robots/coherent/drone.toml")),
-    ("arm", include_str!("../../robots/coherent/arm.toml")),
-];
+pub const KINDS: &[(&str, &str)] = hbt_deploy::builtin::COHERENT_KINDS;
 
 pub fn options() -> LoadOptions<'static> {
     LoadOptions { builtin_kinds: KINDS }

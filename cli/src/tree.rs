@@ -36,7 +36,7 @@ pub fn tree(what: TreeCommand) -> anyhow::Result<bool> {
         scenario,
         format,
     } = what;
-    let scn = hbt::builtin::load(&scenario)?;
+    let scn = hbt_deploy::builtin::load(&scenario)?;
     let d = &scn.domain;
     let text = std::fs::read_to_string(&file).with_context(|| format!("cannot read {}", file.display()))?;
     let trees = from_btcpp_xml(&text, d).map_err(|e| anyhow::anyhow!("{}:{e}", file.display()))?;
@@ -45,7 +45,7 @@ pub fn tree(what: TreeCommand) -> anyhow::Result<bool> {
             for (robot, t) in &trees {
                 println!(
                     "{robot} ({}):",
-                    hbt::report::count(t.len() as u64, "node", "nodes")
+                    hbt_deploy::report::count(t.len() as u64, "node", "nodes")
                 );
                 print!("{}", hbt_protocol::render::tree_text(t, d));
             }

@@ -20,7 +20,7 @@ pub enum ImportCommand {
 
 pub fn import(what: ImportCommand) -> anyhow::Result<bool> {
     let ImportCommand::Coherent { file, task, out } = what;
-    let hbt::coherent::Imported { written, failed } = hbt::coherent::import(&file, &task, &out)?;
+    let hbt_bench::coherent::Imported { written, failed } = hbt_bench::coherent::import(&file, &task, &out)?;
     for f in &written {
         println!("wrote {}", f.display());
     }

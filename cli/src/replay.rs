@@ -6,10 +6,10 @@ use anyhow::Context;
 /// Reads `DIR/record.jsonl` and prints the run again: its events in order,
 /// every robot's last tree, the summary.
 pub fn replay(dir: &std::path::Path, ui: &UiArgs, rt: &tokio::runtime::Runtime) -> anyhow::Result<bool> {
-    use hbt::record::RecordEntry;
-    let file = dir.join(hbt::record::RECORD_FILE);
-    let record = hbt::record::read(&file)?;
-    let scn = hbt::builtin::load(&record.header.scenario)?;
+    use hbt_deploy::record::RecordEntry;
+    let file = dir.join(hbt_deploy::record::RECORD_FILE);
+    let record = hbt_deploy::record::read(&file)?;
+    let scn = hbt_deploy::builtin::load(&record.header.scenario)?;
     let d = &scn.domain;
     println!("replay of {} (seed {})", scn.name, record.header.seed);
     let mut trees: std::collections::BTreeMap<String, (u64, hbt_protocol::Subtree)> = Default::default();
@@ -36,7 +36,7 @@ pub fn replay(dir: &std::path::Path, ui: &UiArgs, rt: &tokio::runtime::Runtime) 
         println!(
             "{} (version {version}, {}):",
             r.name,
-            hbt::report::count(tree.len() as u64, "node", "nodes")
+            hbt_deploy::report::count(tree.len() as u64, "node", "nodes")
         );
         for line in hbt_protocol::render::tree_text(&tree, d).lines() {
             println!("  {line}");
@@ -52,13 +52,13 @@ pub fn replay(dir: &std::path::Path, ui: &UiArgs, rt: &tokio::runtime::Runtime) 
     );
     println!("{messages} messages and {versions} tree versions recorded");
     if ui.ui {
-        let mut view = hbt::ui::View::new(&scn.name, d);
+        let mut view = hbt_deploy::ui::View::new(&scn.name, d);
         for e in &record.entries {
             view.add_entry(d, e);
         }
         view.done = true;
         view.result = Some(result.reason.clone());
-        let server = hbt::ui::Ui::start(view, ui.ui_port)
+        let server = hbt_deploy::ui::Ui::start(view, ui.ui_port)
             .with_context(|| format!("cannot serve the view on 127.0.0.1:{}", ui.ui_port))?;
         println!("view: {}", server.url);
         use std::io::Write;

@@ -3,8 +3,8 @@
 //! `ground_truth_step_num`.
 
 use crate::coherent::{self, Task};
-use crate::mission::{MissionOptions, planner_for, run_in_process};
 use hbt_baselines::{Model, Optimum, optimal_action_plan};
+use hbt_deploy::mission::{MissionOptions, planner_for, run_in_process};
 use hbt_sim::Sim;
 use serde::Serialize;
 use std::sync::Arc;
@@ -144,9 +144,9 @@ pub fn run_files(
         .flat_map(|(stem, tasks)| tasks.iter().map(move |t| (stem.as_str(), t)))
         .filter(|(_, t)| opts.tasks.is_empty() || opts.tasks.contains(&t.task_id))
         .collect();
-    super::parallel::run_parallel(
+    crate::parallel::run_parallel(
         &jobs,
-        super::parallel::cores(),
+        crate::parallel::cores(),
         |&(stem, task)| run_task(stem, task, opts),
         progress,
     )

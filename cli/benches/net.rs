@@ -19,8 +19,8 @@
 //!    round trip (goal: p99 <= 3x), a lock-step tick over the cross-process
 //!    round trip (goal: <= 3x; a tick needs about two).
 
-use hbt::mission::Team;
 use hbt_coordinator::Alex;
+use hbt_deploy::mission::Team;
 use hbt_protocol::codec::{decode, encode};
 use hbt_protocol::message::{Message, TickReport};
 use hbt_protocol::{RobotIdx, Scenario, Tree};
@@ -238,7 +238,7 @@ fn ticks_per_second(floor: &Floor) {
     let scenarios = dir.path().join("scenarios");
     std::fs::create_dir_all(&robots).unwrap();
     std::fs::create_dir_all(&scenarios).unwrap();
-    let src = concat!(env!("CARGO_MANIFEST_DIR"), "/robots");
+    let src = concat!(env!("CARGO_MANIFEST_DIR"), "/../deploy/robots");
     for k in ["arm", "quadruped", "drone"] {
         let mut t = std::fs::read_to_string(format!("{src}/{k}.toml")).unwrap();
         if k == "quadruped" {
@@ -251,7 +251,7 @@ fn ticks_per_second(floor: &Floor) {
     }
     let s = std::fs::read_to_string(concat!(
         env!("CARGO_MANIFEST_DIR"),
-        "/scenarios/apple_handover.toml"
+        "/../deploy/scenarios/apple_handover.toml"
     ))
     .unwrap()
     .replace("max_ticks = 80", "max_ticks = 20000");
@@ -296,9 +296,10 @@ fn main() {
         rt.block_on(echo(&args[i + 1]));
         return;
     }
-    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/scenarios/cafe.toml");
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../deploy/scenarios/cafe.toml");
     let scn = Arc::new(
-        hbt_protocol::load::load_scenario(std::path::Path::new(path), hbt::builtin::options()).unwrap(),
+        hbt_protocol::load::load_scenario(std::path::Path::new(path), hbt_deploy::builtin::options())
+            .unwrap(),
     );
     let rt = tokio::runtime::Runtime::new().unwrap();
     let floor = rt.block_on(report_to_patch(scn));

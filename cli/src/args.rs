@@ -123,7 +123,7 @@ pub struct LlmArgs {
 
 impl LlmArgs {
     /// The benchmark's LLM methods: record and replay are folders.
-    pub fn bench_options(&self) -> anyhow::Result<Option<hbt::mission::LlmOptions>> {
+    pub fn bench_options(&self) -> anyhow::Result<Option<hbt_deploy::mission::LlmOptions>> {
         if let Some(d) = &self.llm_record {
             std::fs::create_dir_all(d).with_context(|| format!("cannot create {}", d.display()))?;
         }
@@ -159,7 +159,10 @@ impl LlmArgs {
         out
     }
 
-    pub fn options(&self, instruction: Option<&String>) -> anyhow::Result<Option<hbt::mission::LlmOptions>> {
+    pub fn options(
+        &self,
+        instruction: Option<&String>,
+    ) -> anyhow::Result<Option<hbt_deploy::mission::LlmOptions>> {
         use hbt_coordinator::llm::Fallback;
         let fallback = match self.llm_fallback {
             FallbackArg::Symbolic => Fallback::Symbolic,
@@ -177,7 +180,7 @@ impl LlmArgs {
         ) else {
             return Ok(None);
         };
-        Ok(Some(hbt::mission::LlmOptions {
+        Ok(Some(hbt_deploy::mission::LlmOptions {
             config,
             record: self.llm_record.clone(),
             replay: self.llm_replay.clone(),

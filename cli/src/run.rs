@@ -4,8 +4,8 @@
 use super::args::{LlmArgs, UiArgs};
 use anyhow::Context;
 use clap::Args;
-use hbt::mission::{MissionOptions, MissionResult};
-use hbt::net::LaunchOptions;
+use hbt_deploy::mission::{MissionOptions, MissionResult};
+use hbt_deploy::net::LaunchOptions;
 use hbt_protocol::Scenario;
 use std::path::PathBuf;
 use std::sync::Arc;
@@ -64,7 +64,7 @@ pub struct RunArgs {
 /// `hbt run`: the options checked, the scenario loaded, the mission run.
 pub fn command(a: RunArgs, rt: &tokio::runtime::Runtime) -> anyhow::Result<bool> {
     let llm = a.llm.options(a.instruction.as_ref())?;
-    let scn = Arc::new(hbt::builtin::load(&a.scenario)?);
+    let scn = Arc::new(hbt_deploy::builtin::load(&a.scenario)?);
     let launch = LaunchOptions {
         scenario_arg: a.scenario,
         seed: a.seed,
@@ -97,7 +97,7 @@ pub struct RunOutput {
     pub quiet: bool,
     pub export: Option<PathBuf>,
     pub record: Option<PathBuf>,
-    pub llm: Option<hbt::mission::LlmOptions>,
+    pub llm: Option<hbt_deploy::mission::LlmOptions>,
     pub ui: UiArgs,
     /// With the view: the pace of the in-process run.
     pub tick_ms: u64,
@@ -137,8 +137,8 @@ pub async fn run(scn: Arc<Scenario>, launch: &LaunchOptions, out: RunOutput) -> 
             }
         );
     }
-    let mut ui_server: Option<hbt::ui::Ui> = if ui.ui {
-        let s = hbt::ui::Ui::start(hbt::ui::View::new(&scn.name, &d), ui.ui_port)
+    let mut ui_server: Option<hbt_deploy::ui::Ui> = if ui.ui {
+        let s = hbt_deploy::ui::Ui::start(hbt_deploy::ui::View::new(&scn.name, &d), ui.ui_port)
             .with_context(|| format!("cannot serve the view on 127.0.0.1:{}", ui.ui_port))?;
         println!("view: {}", s.url);
         Some(s)
@@ -155,10 +155,10 @@ pub async fn run(scn: Arc<Scenario>, launch: &LaunchOptions, out: RunOutput) -> 
         let server = ui_server.take();
         let view = server.as_ref().map(|s| s.view.clone());
         let mut last_tick = 0;
-        let r = hbt::mission::run_in_process_observed(
+        let r = hbt_deploy::mission::run_in_process_observed(
             scn.clone(),
             &opts,
-            // The driver logs every event (hbt::log; `--quiet` hides them).
+            // The driver logs every event (hbt_deploy::log; `--quiet` hides them).
             &mut |e| {
                 if let Some(v) = &view {
                     v.lock().expect("view").add_event(&d, e);
@@ -167,7 +167,7 @@ pub async fn run(scn: Arc<Scenario>, launch: &LaunchOptions, out: RunOutput) -> 
             &mut |e| {
                 if let Some(v) = &view {
                     v.lock().expect("view").add_entry(&d, e);
-                    if let hbt::record::RecordEntry::Message { tick, .. } = e
+                    if let hbt_deploy::record::RecordEntry::Message { tick, .. } = e
                         && *tick > last_tick
                     {
                         // A watchable pace: one tick every --tick-ms.
@@ -188,7 +188,7 @@ pub async fn run(scn: Arc<Scenario>, launch: &LaunchOptions, out: RunOutput) -> 
     } else {
         let mut launch = launch.clone();
         launch.view = ui_server.as_ref().map(|s| s.view.clone());
-        let r = hbt::net::run_distributed(scn.clone(), &launch).await?;
+        let r = hbt_deploy::net::run_distributed(scn.clone(), &launch).await?;
         if let Some(s) = &ui_server {
             let mut v = s.view.lock().expect("view");
             v.done = true;
@@ -196,13 +196,13 @@ pub async fn run(scn: Arc<Scenario>, launch: &LaunchOptions, out: RunOutput) -> 
         }
         r
     };
-    print!("{}", hbt::report::final_report(&result, &d));
+    print!("{}", hbt_deploy::report::final_report(&result, &d));
     if let Some(dir) = record {
-        let header = hbt::record::RecordHeader {
+        let header = hbt_deploy::record::RecordHeader {
             scenario: launch.scenario_arg.clone(),
             seed: launch.seed,
         };
-        let file = hbt::record::write(&dir, &header, &result)?;
+        let file = hbt_deploy::record::write(&dir, &header, &result)?;
         for t in &result.final_trees {
             let f = dir.join(format!("{}.svg", t.robot));
             let svg = hbt_interchange::to_svg(&format!("{}: final tree", t.robot), &t.tree, &d);
@@ -243,7 +243,7 @@ pub async fn run(scn: Arc<Scenario>, launch: &LaunchOptions, out: RunOutput) -> 
     if json {
         let mut result = result.clone();
         if in_process {
-            result.peak_rss_mb = hbt::timing::peak_rss_mb();
+            result.peak_rss_mb = hbt_deploy::timing::peak_rss_mb();
         }
         println!("{}", serde_json::to_string(&result)?);
     }

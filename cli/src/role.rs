@@ -2,8 +2,8 @@
 
 use super::args::{LlmArgs, RoleArgs};
 use clap::Args;
-use hbt::net::AdapterKind;
-use hbt::net::{Bus, NetOptions};
+use hbt_deploy::net::AdapterKind;
+use hbt_deploy::net::{Bus, NetOptions};
 use hbt_protocol::Scenario;
 use std::path::PathBuf;
 use std::sync::Arc;
@@ -22,7 +22,7 @@ pub fn role(
         &'a mut dyn FnMut(&hbt_protocol::Event),
     ) -> RoleFuture<'a>,
 ) -> anyhow::Result<bool> {
-    let scn = Arc::new(hbt::builtin::load(&a.scenario)?);
+    let scn = Arc::new(hbt_deploy::builtin::load(&a.scenario)?);
     if a.stdin_lifeline {
         std::thread::spawn(|| {
             let _ = std::io::copy(&mut std::io::stdin(), &mut std::io::sink());
@@ -63,7 +63,7 @@ pub fn role(
         let mut bus = Bus::open(&net, label).await?;
         bus.validate_against(d.clone());
         let role = label.to_string();
-        let mut print = |e: &hbt_protocol::Event| hbt::log::event(&role, e, &d);
+        let mut print = |e: &hbt_protocol::Event| hbt_deploy::log::event(&role, e, &d);
         let r = body(&mut bus, scn, &mut print).await;
         bus.log_traffic();
         bus.close().await;
@@ -109,11 +109,11 @@ pub struct AgentArgs {
 pub fn sim(rt: &tokio::runtime::Runtime, a: RoleArgs) -> anyhow::Result<bool> {
     role(rt, &a, "sim", |bus, scn, print| {
         Box::pin(async move {
-            hbt::net::run_sim(
+            hbt_deploy::net::run_sim(
                 bus,
                 scn,
                 a.seed,
-                hbt::net::SimClock {
+                hbt_deploy::net::SimClock {
                     max_ticks: a.max_ticks,
                     realtime: a.realtime.then(|| Duration::from_millis(a.tick_ms)),
                     pace: Duration::from_millis(a.pace_ms),
@@ -128,20 +128,24 @@ pub fn sim(rt: &tokio::runtime::Runtime, a: RoleArgs) -> anyhow::Result<bool> {
 
 /// `hbt coordinator`: Alex.
 pub fn coordinator(rt: &tokio::runtime::Runtime, a: CoordinatorArgs) -> anyhow::Result<bool> {
-    let opts = hbt::net::AlexOptions {
+    let opts = hbt_deploy::net::AlexOptions {
         realtime: a.role.realtime,
         llm: a.llm.options(None)?,
         state_dir: a.state_dir,
     };
     role(rt, &a.role, "alex", |bus, scn, print| {
-        Box::pin(async move { hbt::net::run_alex(bus, scn, &opts, print).await.map(|_| true) })
+        Box::pin(async move {
+            hbt_deploy::net::run_alex(bus, scn, &opts, print)
+                .await
+                .map(|_| true)
+        })
     })
 }
 
 /// `hbt agent --robot R`: one robot.
 pub fn agent(rt: &tokio::runtime::Runtime, a: AgentArgs) -> anyhow::Result<bool> {
     // A wrong robot name is bad input: say so before touching the network.
-    let scn = hbt::builtin::load(&a.role.scenario)?;
+    let scn = hbt_deploy::builtin::load(&a.role.scenario)?;
     if scn.domain.robot(&a.robot).is_none() {
         let names: Vec<&str> = scn.domain.robots.iter().map(|r| r.name.as_str()).collect();
         anyhow::bail!(
@@ -151,7 +155,7 @@ pub fn agent(rt: &tokio::runtime::Runtime, a: AgentArgs) -> anyhow::Result<bool>
             names.join(", ")
         );
     }
-    let opts = hbt::net::AgentOptions {
+    let opts = hbt_deploy::net::AgentOptions {
         adapter: a.adapter,
         drop_acks: a.drop_acks,
         crash_on_join: a.crash_on_join,
@@ -159,7 +163,7 @@ pub fn agent(rt: &tokio::runtime::Runtime, a: AgentArgs) -> anyhow::Result<bool>
     let name = a.robot.clone();
     role(rt, &a.role, &a.robot, move |bus, scn, print| {
         Box::pin(async move {
-            hbt::net::run_agent(bus, scn, &name, &opts, print)
+            hbt_deploy::net::run_agent(bus, scn, &name, &opts, print)
                 .await
                 .map(|_| true)
         })

@@ -38,7 +38,7 @@ pub enum SecureCommand {
 }
 
 pub fn secure(what: SecureCommand) -> anyhow::Result<bool> {
-    use hbt::net::secure::{RouterFiles, client_config, router_config};
+    use hbt_deploy::net::secure::{RouterFiles, client_config, router_config};
     let config = match what {
         SecureCommand::RouterConfig {
             scenario,
@@ -48,7 +48,7 @@ pub fn secure(what: SecureCommand) -> anyhow::Result<bool> {
             dictionary,
             listen,
         } => {
-            let scn = hbt::builtin::load(&scenario)?;
+            let scn = hbt_deploy::builtin::load(&scenario)?;
             let files = RouterFiles {
                 ca,
                 certificate: cert,

@@ -5,8 +5,8 @@
 //! memory (peak RSS is the child's) and can be repeated by hand.
 
 use super::warehouse::WarehouseSpec;
-use crate::timing::{Percentiles, PlanningTimes, Traffic};
 use anyhow::{Context, bail};
+use hbt_deploy::timing::{Percentiles, PlanningTimes, Traffic};
 use serde::Serialize;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
