@@ -22,11 +22,9 @@ use hbt_protocol::{Atom, GroundAction, Literal, RobotIdx};
 use std::collections::BTreeMap;
 use std::fmt::Write;
 
-fn esc(s: &str) -> String {
-    s.replace('&', "&amp;")
-        .replace('<', "&lt;")
-        .replace('>', "&gt;")
-        .replace('"', "&quot;")
+/// XML's escaping, quick-xml's (the parser the import uses).
+fn esc(s: &str) -> std::borrow::Cow<'_, str> {
+    quick_xml::escape::escape(s)
 }
 
 #[derive(Default)]
@@ -38,7 +36,7 @@ struct Model {
 
 fn write_node(n: &Subtree, d: &Domain, depth: usize, model: &mut Model, out: &mut String) {
     let pad = "  ".repeat(depth);
-    let name = esc(&name_of(n, d));
+    let name = esc(&name_of(n, d)).into_owned();
     let composite = |tag: &str, extra: String, out: &mut String, model: &mut Model| {
         let _ = writeln!(out, "{pad}<{tag} name=\"{name}\"{extra}>");
         if n.children.is_empty() {

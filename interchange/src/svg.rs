@@ -12,11 +12,9 @@ use std::fmt::Write;
 const ROW: usize = 20;
 const INDENT: usize = 18;
 
-fn esc(s: &str) -> String {
-    s.replace('&', "&amp;")
-        .replace('<', "&lt;")
-        .replace('>', "&gt;")
-        .replace('"', "&quot;")
+/// XML's escaping, quick-xml's (the parser the import uses).
+fn esc(s: &str) -> std::borrow::Cow<'_, str> {
+    quick_xml::escape::escape(s)
 }
 
 /// `root` drawn as an SVG document titled `title`.

@@ -17,6 +17,7 @@ pub mod patch;
 pub mod planning;
 pub mod presence;
 pub mod render;
+pub mod sample;
 pub mod scenario;
 pub mod state;
 pub mod symbols;
