@@ -347,7 +347,7 @@ pub fn svg(summary: &[Summary]) -> String {
 /// One page for the benchmark's results: the chart, both tables, and links
 /// to the data files written beside it.
 pub fn html_report(table_iii: &str, table_iv: &str, trees: &[String]) -> String {
-    let esc = |s: &str| s.replace('&', "&amp;").replace('<', "&lt;").replace('>', "&gt;");
+    let esc = hbt_interchange::escape_xml;
     format!(
         "<!doctype html>\n<html lang=\"en\"><head><meta charset=\"utf-8\"><title>hbt bench</title>\n\
 <style>body{{font:14px system-ui,sans-serif;margin:1em}} pre{{font-size:12px}}</style></head><body>\n\

@@ -22,10 +22,7 @@ use hbt_protocol::{Atom, GroundAction, Literal, RobotIdx};
 use std::collections::BTreeMap;
 use std::fmt::Write;
 
-/// XML's escaping, quick-xml's (the parser the import uses).
-fn esc(s: &str) -> std::borrow::Cow<'_, str> {
-    quick_xml::escape::escape(s)
-}
+use crate::escape_xml as esc;
 
 #[derive(Default)]
 struct Model {

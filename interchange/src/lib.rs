@@ -12,6 +12,12 @@ pub use svg::to_svg;
 use hbt_protocol::Domain;
 use hbt_protocol::tree::{ExpandedBy, NodeTag, Subtree};
 
+/// Text made safe for XML, SVG and HTML (quick-xml's escaping, the crate
+/// the BT.CPP import parses with).
+pub fn escape_xml(s: &str) -> std::borrow::Cow<'_, str> {
+    quick_xml::escape::escape(s)
+}
+
 /// A node's id and provenance as one `name` attribute / label:
 /// `r0.5`, `a3 goal`, `r0.7 local: on(bottle, counter)`,
 /// `a9 delegated d2 from arm: on(bottle, counter)`.

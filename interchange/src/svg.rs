@@ -12,10 +12,7 @@ use std::fmt::Write;
 const ROW: usize = 20;
 const INDENT: usize = 18;
 
-/// XML's escaping, quick-xml's (the parser the import uses).
-fn esc(s: &str) -> std::borrow::Cow<'_, str> {
-    quick_xml::escape::escape(s)
-}
+use crate::escape_xml as esc;
 
 /// `root` drawn as an SVG document titled `title`.
 pub fn to_svg(title: &str, root: &Subtree, d: &Domain) -> String {
