@@ -227,6 +227,9 @@ impl<A: RobotAdapter + SimCommands> AgentNode<A> {
         let tick_key = key == self.key("tick");
         let robot = self.robot;
         match msg {
+            // The sim passes on that Alex is still deciding: the tick is
+            // late, not lost (the wait above starts again).
+            Message::AlexBusy(_) if tick_key => Ok(Ok(())),
             Message::Join(j) if j.robot == robot && tick_key && self.epoch.is_none_or(|e| j.epoch > e) => {
                 self.epoch = Some(j.epoch);
                 if self.agent.is_none() {

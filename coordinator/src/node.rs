@@ -24,7 +24,9 @@
 use crate::journal::{Entry, Step, count_halt, end_of_tick, initialize_task, replay, take_roster};
 use crate::{Alex, Answer, AskJob, JournaledReasoner, Reasoner};
 use hbt_protocol::keys::Keys;
-use hbt_protocol::message::{AlexDone, AlexSummary, Join, Message, PatchMsg, Roster, TickReport, TreeState};
+use hbt_protocol::message::{
+    AlexBusy, AlexDone, AlexSummary, Join, Message, PatchMsg, Roster, TickReport, TreeState,
+};
 use hbt_protocol::note::{Note, NoteKind};
 use hbt_protocol::planning::Planner;
 use hbt_protocol::presence::{SimChange, SimWatch, sim_went_note};
@@ -123,6 +125,9 @@ enum Phase {
         back: Box<Phase>,
         since: Instant,
         deadline: Instant,
+        /// Lock-step: the tick the sim waits on, and when to tell it again
+        /// that Alex is still deciding it ([`AlexBusy`]).
+        busy: Option<(Option<u64>, Instant)>,
     },
     Ended,
 }
@@ -337,7 +342,7 @@ impl AlexNode {
             Phase::Joining { deadline, .. } | Phase::FreeRun { deadline } => *deadline,
             Phase::Collect(c) => c.deadline,
             Phase::Acks(a) => a.deadline.min(a.resend_at),
-            Phase::Asking { deadline, .. } => *deadline,
+            Phase::Asking { deadline, busy, .. } => busy.map_or(*deadline, |(_, at)| at.min(*deadline)),
             Phase::NotStarted | Phase::Ended => return None,
         };
         Some(self.sim.until(at, self.cfg.grace))
@@ -366,8 +371,18 @@ impl AlexNode {
         match &mut self.phase {
             // The reasoner has its own time limits (an LLM's timeout, then
             // its fallback): only a sim gone past its grace ends the wait.
-            Phase::Asking { deadline, .. } => {
+            Phase::Asking { deadline, busy, .. } => {
                 *deadline = now + idle;
+                if let Some((tick, at)) = busy
+                    && now >= *at
+                {
+                    *at = now + self.cfg.timeout / 3;
+                    let msg = Message::AlexBusy(AlexBusy { tick: *tick });
+                    self.out.push_back(AlexOutput::Send {
+                        key: keys.alex("done"),
+                        msg,
+                    });
+                }
                 Ok(())
             }
             Phase::Acks(a) if now < a.deadline => {
@@ -685,15 +700,31 @@ impl AlexNode {
         let out = call(&mut copy);
         if let Some(q) = copy.waiting_question().cloned() {
             let job = alex.reasoner().job(q);
-            let (back, since) = match std::mem::replace(&mut self.phase, Phase::NotStarted) {
-                Phase::Asking { back, since, .. } => (back, since),
-                other => (Box::new(other), now),
+            let (back, since, busy) = match std::mem::replace(&mut self.phase, Phase::NotStarted) {
+                Phase::Asking {
+                    back, since, busy, ..
+                } => (back, since, busy),
+                other => {
+                    // Lock-step, the sim waits for this step's answer:
+                    // tell it, a third of its timeout from now and then
+                    // again each third, that Alex is still at it.
+                    let waits_on = match w {
+                        _ if self.cfg.free_running => None,
+                        Work::Initialize => Some(None),
+                        Work::EndTick { tick, .. } | Work::Round { tick } => Some(Some(*tick)),
+                        Work::Losses { roster } => Some(Some(roster.tick)),
+                        Work::FreeTick { .. } => None,
+                    };
+                    let busy = waits_on.map(|t| (t, now + self.cfg.timeout / 3));
+                    (Box::new(other), now, busy)
+                }
             };
             self.phase = Phase::Asking {
                 work: w.clone(),
                 back,
                 since,
                 deadline: now + self.idle(),
+                busy,
             };
             self.out.push_back(AlexOutput::Ask(job));
             return None;

@@ -190,6 +190,16 @@ pub struct AlexDone {
     pub protect: Vec<(RobotIdx, Vec<Literal>)>,
 }
 
+/// Alex -> sim, on `alex/done`: Alex is still deciding `tick` (`None`:
+/// task initialization); its reasoner takes its time (an LLM). The sim's
+/// wait for Alex's answer starts again, so a slow model does not end the
+/// mission as a silent Alex would. Sent every third of the timeout while
+/// Alex waits.
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct AlexBusy {
+    pub tick: Option<u64>,
+}
+
 /// Sim -> all: the mission is over.
 #[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
 pub struct MissionEnd {
@@ -275,6 +285,7 @@ pub enum Message {
     AlexSummary(AlexSummary),
     Roster(Roster),
     TreeState(TreeState),
+    AlexBusy(AlexBusy),
 }
 
 /// `d` in whole microseconds (saturating), as the wire carries decision

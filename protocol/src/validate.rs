@@ -93,7 +93,7 @@ pub fn validate(msg: &Message, d: &Domain) -> Check {
             robot("final_tree.robot", f.robot, d)?;
             subtree("final_tree.tree", &f.tree, d, 0)
         }
-        Message::AlexSummary(_) => Ok(()),
+        Message::AlexSummary(_) | Message::AlexBusy(_) => Ok(()),
         Message::Roster(r) => {
             for (i, x) in r.absent.iter().chain(&r.lost).enumerate() {
                 robot(&format!("roster.robots[{i}]"), *x, d)?;

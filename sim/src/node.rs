@@ -17,7 +17,7 @@
 
 use crate::Sim;
 use hbt_protocol::keys::Keys;
-use hbt_protocol::message::{ActionCommand, AlexDone, Message, MissionEnd, Roster};
+use hbt_protocol::message::{ActionCommand, AlexBusy, AlexDone, Message, MissionEnd, Roster};
 use hbt_protocol::note::{Note, NoteKind};
 use hbt_protocol::{Domain, Event, RobotIdx, Scenario};
 use std::collections::VecDeque;
@@ -430,6 +430,12 @@ impl SimNode {
                 self.begin_tick(now);
                 Ok(())
             }
+            // Alex is still deciding (a slow reasoner): its wait starts again.
+            (Phase::Init { deadline }, Message::AlexBusy(b)) if b.tick.is_none() && alex_done => {
+                *deadline = now + self.cfg.timeout;
+                self.pass_on(b.clone());
+                Ok(())
+            }
             (Phase::Init { .. }, _) => Err("not expected by the sim before the first tick".into()),
             // Between ticks nothing is awaited (no tick has been sent yet).
             (Phase::Boundary { .. } | Phase::Pace { .. }, _) => {
@@ -458,6 +464,13 @@ impl SimNode {
                 self.try_complete(now);
                 Ok(())
             }
+            (Phase::Collect(c), Message::AlexBusy(b))
+                if b.tick == Some(tick) && alex_done && c.done.is_none() =>
+            {
+                c.deadline = now + self.cfg.timeout;
+                self.pass_on(b.clone());
+                Ok(())
+            }
             (Phase::Collect(_), _) => Err(format!("not expected by the sim at tick {tick}")),
             (Phase::FreeRun { .. }, Message::Commands(cmd)) if from_robot(cmd.robot) => {
                 if self.roll.absent[cmd.robot.index()] {
@@ -476,6 +489,8 @@ impl SimNode {
                 }
                 Ok(())
             }
+            // Free-running, the clock waits for nobody.
+            (Phase::FreeRun { .. }, Message::AlexBusy(_)) if alex_done => Ok(()),
             (Phase::FreeRun { .. }, _) => Err("not expected by the sim".into()),
             (Phase::Ended(_), _) => Err("the mission has ended".into()),
         }
@@ -674,6 +689,17 @@ impl SimNode {
 
     fn event(&mut self, event: Event) {
         self.out.push_back(SimOutput::Event(event));
+    }
+
+    /// Tells every robot there that Alex is still deciding: they wait for
+    /// their next tick, and would give up on a sim that says nothing.
+    fn pass_on(&mut self, busy: AlexBusy) {
+        for r in 0..self.roll.names.len() {
+            if !self.roll.absent[r] {
+                let key = self.keys.robot(&self.roll.names[r], "tick");
+                self.send(key, Message::AlexBusy(busy.clone()));
+            }
+        }
     }
 
     fn note(&mut self, note: Note) {

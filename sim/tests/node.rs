@@ -4,7 +4,7 @@
 
 use hbt_protocol::keys::Keys;
 use hbt_protocol::load::{LoadOptions, load_scenario_text};
-use hbt_protocol::message::{ActionCommand, ActionHandle, AlexDone, Commands, Message, Roster};
+use hbt_protocol::message::{ActionCommand, ActionHandle, AlexBusy, AlexDone, Commands, Message, Roster};
 use hbt_protocol::{GroundAction, RobotIdx, Scenario};
 use hbt_sim::{SimNode, SimNodeConfig, SimOutput};
 use std::sync::Arc;
@@ -279,6 +279,39 @@ fn alex_is_waited_for_until_init_times_out() {
         why,
         format!("timed out waiting for Alex's answer on {}", keys().alex("done"))
     );
+}
+
+#[test]
+fn a_busy_alex_is_waited_for_again_at_each_word() {
+    // Initialization: Alex says it is still deciding (a slow reasoner) a
+    // moment before the timeout; the wait starts again from then.
+    let t0 = Instant::now();
+    let mut n = node(t0);
+    sent(&mut n);
+    let busy = |tick| Message::AlexBusy(AlexBusy { tick });
+    let almost = t0 + TIMEOUT - Duration::from_secs(1);
+    n.handle_message(&keys().alex("done"), &busy(None), almost)
+        .unwrap();
+    assert_eq!(n.poll_timeout(), Some(almost + TIMEOUT));
+    n.handle_timeout(t0 + TIMEOUT);
+    assert!(n.outcome().is_none(), "still waiting for Alex");
+    answered(&mut n, None, t0 + TIMEOUT);
+    // In a tick too, for that tick only; a word for another tick is refused.
+    idle(&mut n, 0, 0, t0 + TIMEOUT);
+    idle(&mut n, 1, 0, t0 + TIMEOUT);
+    assert!(
+        n.handle_message(&keys().alex("done"), &busy(Some(7)), t0 + TIMEOUT)
+            .is_err()
+    );
+    let later = t0 + TIMEOUT * 2 - Duration::from_secs(1);
+    n.handle_message(&keys().alex("done"), &busy(Some(0)), later)
+        .unwrap();
+    n.handle_timeout(t0 + TIMEOUT * 2);
+    assert!(n.outcome().is_none(), "the tick waits on");
+    sent(&mut n);
+    answered(&mut n, Some(0), later);
+    assert!(n.outcome().is_none(), "tick 0 is done, tick 1 goes");
+    assert_eq!(ticked(&sent(&mut n)).len(), 2, "both robots get tick 1");
 }
 
 #[test]

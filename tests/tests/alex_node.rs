@@ -396,7 +396,15 @@ fn a_slow_reasoner_is_asked_from_outside_and_alex_goes_on_meanwhile() {
     // reasoner has its own limits), and messages are held, not lost.
     let later = t0 + TIMEOUT * 10;
     h.node.handle_timeout(later).unwrap();
+    h.drain();
     assert!(h.node.poll_timeout().is_some());
+    // And it tells the sim, which waits for its answer, that it is at it.
+    assert!(
+        h.sent.iter().any(|(k, m)| *k == keys().alex("done")
+            && *m == Message::AlexBusy(hbt_protocol::message::AlexBusy { tick: None })),
+        "Alex says it is busy: {:?}",
+        h.sent
+    );
     let roster = Message::Roster(Roster {
         tick: 0,
         absent: vec![],

@@ -415,3 +415,45 @@ fn the_distributed_run_passes_the_llm_to_the_coordinator_process() {
         "the goal's question and the rover's"
     );
 }
+
+#[test]
+fn a_model_slower_than_the_timeout_does_not_end_a_distributed_run() {
+    // Every answer takes 1.2 s; the processes give up on a silent peer
+    // after 400 ms (the sim) or 1.2 s (the robots). Alex asks the model off
+    // its loop and tells the sim it is deciding, which tells the robots:
+    // the run waits for the model instead of ending for a silence.
+    let server = MockLlm::start(
+        &["mock"],
+        vec![Reply::Slow(Duration::from_millis(1200), GOOD.into())],
+    );
+    let t0 = std::time::Instant::now();
+    let out = std::process::Command::new(hbt_tests::hbt_binary())
+        .args([
+            "run",
+            "cafe",
+            "--json",
+            "-q",
+            "--timeout-ms",
+            "400",
+            "--llm",
+            &server.url,
+            "--llm-model",
+            "mock",
+        ])
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{stdout}\n{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_str(stdout.lines().last().unwrap()).unwrap();
+    assert_eq!(v["success"], true, "{v}");
+    let asked = server.chat_requests().len();
+    assert!(asked >= 2, "the model was asked: {asked}");
+    assert!(
+        t0.elapsed() >= Duration::from_millis(1200) * asked as u32,
+        "each of the {asked} answers took 1.2 s, three times the timeout"
+    );
+}
