@@ -387,28 +387,18 @@ fn llm_mcts_asks_once_per_decision_step_and_follows_the_choice() {
     assert_eq!((a.success, a.ticks, a.actions), (b.success, b.ticks, b.actions));
 }
 
+/// `hbt run cafe` (one process per role) on the model at `url`, with
+/// `extra` flags: asserts it exits 0 and returns its `--json` summary.
+fn distributed_cafe(url: &str, extra: &[&str]) -> serde_json::Value {
+    let mut args = vec!["run", "cafe", "--json", "-q", "--llm", url, "--llm-model", "mock"];
+    args.extend_from_slice(extra);
+    hbt_tests::run_json(&args)
+}
+
 #[test]
 fn the_distributed_run_passes_the_llm_to_the_coordinator_process() {
     let server = MockLlm::start(&["mock"], vec![answers(GOOD)]);
-    let out = std::process::Command::new(hbt_tests::hbt_binary())
-        .args([
-            "run",
-            "cafe",
-            "--json",
-            "-q",
-            "--llm",
-            &server.url,
-            "--llm-model",
-            "mock",
-        ])
-        .output()
-        .unwrap();
-    let stdout = String::from_utf8_lossy(&out.stdout);
-    assert!(
-        out.status.success(),
-        "{stdout}\n{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    distributed_cafe(&server.url, &[]);
     assert_eq!(
         server.chat_requests().len(),
         2,
@@ -427,28 +417,7 @@ fn a_model_slower_than_the_timeout_does_not_end_a_distributed_run() {
         vec![Reply::Slow(Duration::from_millis(1200), GOOD.into())],
     );
     let t0 = std::time::Instant::now();
-    let out = std::process::Command::new(hbt_tests::hbt_binary())
-        .args([
-            "run",
-            "cafe",
-            "--json",
-            "-q",
-            "--timeout-ms",
-            "400",
-            "--llm",
-            &server.url,
-            "--llm-model",
-            "mock",
-        ])
-        .output()
-        .unwrap();
-    let stdout = String::from_utf8_lossy(&out.stdout);
-    assert!(
-        out.status.success(),
-        "{stdout}\n{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let v: serde_json::Value = serde_json::from_str(stdout.lines().last().unwrap()).unwrap();
+    let v = distributed_cafe(&server.url, &["--timeout-ms", "400"]);
     assert_eq!(v["success"], true, "{v}");
     let asked = server.chat_requests().len();
     assert!(asked >= 2, "the model was asked: {asked}");
