@@ -26,6 +26,9 @@ pub enum NoteKind {
     ClockWaiting,
     /// Alex's liveliness token went (sim).
     AlexGone,
+    /// Alex says it is still deciding a tick (sim): its reasoner takes its
+    /// time, and the clock waits for it.
+    AlexDeciding,
     /// Alex came back (sim, robots): what it may have missed goes again.
     AlexBack,
     /// The sim's liveliness token went (robots, Alex).
@@ -55,6 +58,7 @@ impl NoteKind {
             NoteKind::ClockWaitsForReturn => "clock_waits_for_return",
             NoteKind::ClockWaiting => "clock_waiting",
             NoteKind::AlexGone => "alex_gone",
+            NoteKind::AlexDeciding => "alex_deciding",
             NoteKind::AlexBack => "alex_back",
             NoteKind::SimGone => "sim_gone",
             NoteKind::SimBack => "sim_back",

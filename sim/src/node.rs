@@ -206,6 +206,9 @@ pub struct SimNode {
     tick_start: Instant,
     /// When the first tick began (the tick rate counts from there).
     started: Option<Instant>,
+    /// The tick (`None`: initialization) whose "Alex is still deciding"
+    /// was noted: once per tick, however often Alex says it.
+    busy_noted: Option<Option<u64>>,
     out: VecDeque<SimOutput>,
 }
 
@@ -222,6 +225,7 @@ impl SimNode {
             phase: Phase::Init { deadline: now },
             tick_start: now,
             started: None,
+            busy_noted: None,
             out: VecDeque::new(),
         }
     }
@@ -694,6 +698,15 @@ impl SimNode {
     /// Tells every robot there that Alex is still deciding: they wait for
     /// their next tick, and would give up on a sim that says nothing.
     fn pass_on(&mut self, busy: AlexBusy) {
+        if self.busy_noted != Some(busy.tick) {
+            self.busy_noted = Some(busy.tick);
+            let tick = self.sim.tick();
+            let line = match busy.tick {
+                None => "sim: Alex is still initializing the task (its reasoner takes its time); the clock waits for it".to_string(),
+                Some(t) => format!("sim: tick {t}: Alex is still deciding (its reasoner takes its time); the clock waits for it"),
+            };
+            self.note(Note::new(NoteKind::AlexDeciding, line).at(tick));
+        }
         for r in 0..self.roll.names.len() {
             if !self.roll.absent[r] {
                 let key = self.keys.robot(&self.roll.names[r], "tick");

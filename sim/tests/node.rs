@@ -293,6 +293,18 @@ fn a_busy_alex_is_waited_for_again_at_each_word() {
     n.handle_message(&keys().alex("done"), &busy(None), almost)
         .unwrap();
     assert_eq!(n.poll_timeout(), Some(almost + TIMEOUT));
+    // It says so, and passes the word on to every robot.
+    let mut noted = false;
+    let mut passed = Vec::new();
+    while let Some(o) = n.poll_output() {
+        match o {
+            SimOutput::Note(x) => noted |= x.kind == hbt_protocol::note::NoteKind::AlexDeciding,
+            SimOutput::Send { key, msg } if msg == busy(None) => passed.push(key),
+            _ => {}
+        }
+    }
+    assert!(noted, "the sim says Alex is deciding");
+    assert_eq!(passed, vec![keys().robot("a", "tick"), keys().robot("b", "tick")]);
     n.handle_timeout(t0 + TIMEOUT);
     assert!(n.outcome().is_none(), "still waiting for Alex");
     answered(&mut n, None, t0 + TIMEOUT);
@@ -309,6 +321,17 @@ fn a_busy_alex_is_waited_for_again_at_each_word() {
     n.handle_timeout(t0 + TIMEOUT * 2);
     assert!(n.outcome().is_none(), "the tick waits on");
     sent(&mut n);
+    n.handle_message(&keys().alex("done"), &busy(Some(0)), later)
+        .unwrap();
+    let mut deciding = 0;
+    while let Some(o) = n.poll_output() {
+        if let SimOutput::Note(x) = o
+            && x.kind == hbt_protocol::note::NoteKind::AlexDeciding
+        {
+            deciding += 1;
+        }
+    }
+    assert_eq!(deciding, 0, "noted once per tick, and tick 0's was");
     answered(&mut n, Some(0), later);
     assert!(n.outcome().is_none(), "tick 0 is done, tick 1 goes");
     assert_eq!(ticked(&sent(&mut n)).len(), 2, "both robots get tick 1");
