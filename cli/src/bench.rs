@@ -89,7 +89,7 @@ pub enum BenchCommand {
     Scale(ScaleArgs),
     /// The paper's experiment: S1-S3, 20 tasks each, seeded trials, per method.
     Paper(PaperArgs),
-    /// COHERENT's tasks (a task file such as ../shared/coherent/env0.json):
+    /// COHERENT's tasks (a task file such as env0.json from COHERENT's repository):
     /// hbt and the optimum against each task's ground truth.
     Coherent {
         /// COHERENT task files (JSON).

@@ -110,7 +110,7 @@ fn main() -> ExitCode {
     let rt = match tokio::runtime::Runtime::new() {
         Ok(rt) => rt,
         Err(e) => {
-            report_error(format, &format!("cannot start the async runtime: {e}"));
+            hbt_deploy::log::error(&format!("cannot start the async runtime: {e}"));
             return ExitCode::from(2);
         }
     };
@@ -129,19 +129,8 @@ fn main() -> ExitCode {
         Ok(true) => ExitCode::SUCCESS,
         Ok(false) => ExitCode::from(1),
         Err(e) => {
-            report_error(format, &format!("{e:#}"));
+            hbt_deploy::log::error(&format!("{e:#}"));
             ExitCode::from(2)
-        }
-    }
-}
-
-/// Why the command failed, on stderr: `hbt: error: ...`, or as a JSON
-/// record of kind `error` with `--log-format json`.
-fn report_error(format: hbt_deploy::log::LogFormat, error: &str) {
-    match format {
-        hbt_deploy::log::LogFormat::Human => eprintln!("hbt: error: {error}"),
-        hbt_deploy::log::LogFormat::Json => {
-            tracing::error!(target: "hbt_deploy::note", kind = "error", error, "hbt: error: {error}")
         }
     }
 }

@@ -345,3 +345,18 @@ fn the_shipped_secure_configs_are_what_hbt_secure_prints() {
     assert_eq!(v["access_control"]["default_permission"], "deny");
     assert_eq!(v["transport"]["link"]["protocols"][0], "tls");
 }
+
+#[test]
+fn with_json_logs_an_error_is_one_record_whatever_rust_log_hides() {
+    let o = Command::new(env!("CARGO_BIN_EXE_hbt"))
+        .args(["run", "nosuch"])
+        .env("HBT_LOG_FORMAT", "json")
+        .env("RUST_LOG", "hbt=off")
+        .output()
+        .expect("run hbt");
+    assert_eq!(o.status.code(), Some(2));
+    let err = stderr(&o);
+    let v: serde_json::Value = serde_json::from_str(err.lines().last().unwrap()).unwrap();
+    assert_eq!(v["kind"], "error", "{err}");
+    assert!(v["error"].as_str().unwrap().contains("nosuch"), "{err}");
+}

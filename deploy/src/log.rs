@@ -42,6 +42,7 @@ const OURS: &str = "hbt=info,hbt_protocol=info,hbt_agent=info,hbt_coordinator=in
 /// A second call changes nothing.
 pub fn init(format: LogFormat, role: &str, quiet: bool) {
     let _ = FORMAT.set(format);
+    let _ = ROLE.set(role.to_string());
     let mut directives = OURS.to_string();
     if quiet {
         directives.push_str(",hbt::event=warn,hbt::note=warn");
@@ -69,6 +70,7 @@ pub fn init(format: LogFormat, role: &str, quiet: bool) {
 }
 
 static FORMAT: std::sync::OnceLock<LogFormat> = std::sync::OnceLock::new();
+static ROLE: std::sync::OnceLock<String> = std::sync::OnceLock::new();
 
 /// The format [`init`] installed (human if none was): the launcher gives it
 /// to the processes it starts.
@@ -85,17 +87,37 @@ impl LogFormat {
     }
 }
 
-/// Logs a mission event that `role` emitted.
+/// Logs a mission event that `role` emitted. Only the JSON format shows
+/// the event itself: the human one is not made to encode it.
 pub fn event(role: &str, e: &Event, d: &Domain) {
     tracing::info!(
         target: "hbt::event",
         role,
         kind = e.kind(),
         tick = e.tick(),
-        event = serde_json::to_string(e).unwrap_or_default(),
+        event = (format() == LogFormat::Json).then(|| serde_json::to_string(e).unwrap_or_default()),
         "{}",
         e.describe(d)
     );
+}
+
+/// Why a command failed, on stderr: `hbt: error: ...`, or with the JSON
+/// format a record of kind `error`. Written directly, not through the
+/// filters: a `RUST_LOG` that hides hbt's log must not hide the error.
+pub fn error(message: &str) {
+    let line = match format() {
+        LogFormat::Human => format!("hbt: error: {message}"),
+        LogFormat::Json => serde_json::json!({
+            "level": "ERROR",
+            "target": "hbt",
+            "role": ROLE.get().map_or("hbt", String::as_str),
+            "kind": "error",
+            "error": message,
+            "message": format!("hbt: error: {message}"),
+        })
+        .to_string(),
+    };
+    let _ = writeln!(std::io::stderr().lock(), "{line}");
 }
 
 /// Logs a node's note.
@@ -132,7 +154,11 @@ struct Lines {
 impl<S: tracing::Subscriber> Layer<S> for Lines {
     fn on_event(&self, event: &tracing::Event<'_>, _: Context<'_, S>) {
         let meta = event.metadata();
-        let mut fields = Fields::default();
+        // hbt's own lines in the human format are their message alone.
+        let mut fields = Fields {
+            keep: self.format == LogFormat::Json || !is_ours(meta.target()),
+            ..Fields::default()
+        };
         event.record(&mut fields);
         let message = fields.message.take().unwrap_or_default();
         let line = match self.format {
@@ -184,6 +210,8 @@ fn is_ours(target: &str) -> bool {
 /// An event's fields, in the order they were given.
 #[derive(Default)]
 struct Fields {
+    /// Keep the fields besides the message.
+    keep: bool,
     message: Option<String>,
     map: serde_json::Map<String, serde_json::Value>,
 }
@@ -221,7 +249,7 @@ impl Fields {
                 serde_json::Value::String(s) => s,
                 other => other.to_string(),
             });
-        } else {
+        } else if self.keep {
             self.map.insert(f.name().to_string(), v);
         }
     }

@@ -9,6 +9,27 @@ use crate::message::TickReport;
 use crate::{Domain, GroundAction, Literal, RobotIdx};
 use serde::{Deserialize, Serialize};
 
+/// `$with` on the tick of an event that has one (bound to `$tick`), else
+/// `$without`: the one list of the variants that carry a tick.
+macro_rules! ticked {
+    ($e:expr, $tick:ident => $with:expr, $without:expr) => {
+        match $e {
+            Event::Initialized { .. } => $without,
+            Event::Disturbance { $tick, .. }
+            | Event::FailureNode { $tick, .. }
+            | Event::LocalExtension { $tick, .. }
+            | Event::CallHelp { $tick, .. }
+            | Event::Delegated { $tick, .. }
+            | Event::Retired { $tick, .. }
+            | Event::ActionStarted { $tick, .. }
+            | Event::ActionFinished { $tick, .. }
+            | Event::PatchRefused { $tick, .. }
+            | Event::GoalMoved { $tick, .. }
+            | Event::RobotLost { $tick, .. } => $with,
+        }
+    };
+}
+
 /// Something that happened during a run, in order.
 #[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
 pub enum Event {
@@ -242,39 +263,13 @@ impl Event {
 
     /// The tick it happened in (task initialization: before the first, 0).
     pub fn tick(&self) -> u64 {
-        match self {
-            Event::Initialized { .. } => 0,
-            Event::Disturbance { tick, .. }
-            | Event::FailureNode { tick, .. }
-            | Event::LocalExtension { tick, .. }
-            | Event::CallHelp { tick, .. }
-            | Event::Delegated { tick, .. }
-            | Event::Retired { tick, .. }
-            | Event::ActionStarted { tick, .. }
-            | Event::ActionFinished { tick, .. }
-            | Event::PatchRefused { tick, .. }
-            | Event::GoalMoved { tick, .. }
-            | Event::RobotLost { tick, .. } => *tick,
-        }
+        ticked!(self, tick => *tick, 0)
     }
 
     /// The same event at `tick`: a role that decides without knowing the
     /// mission's clock (Alex) has its events stamped by its node.
     pub fn at(mut self, at: u64) -> Event {
-        match &mut self {
-            Event::Initialized { .. } => {}
-            Event::Disturbance { tick, .. }
-            | Event::FailureNode { tick, .. }
-            | Event::LocalExtension { tick, .. }
-            | Event::CallHelp { tick, .. }
-            | Event::Delegated { tick, .. }
-            | Event::Retired { tick, .. }
-            | Event::ActionStarted { tick, .. }
-            | Event::ActionFinished { tick, .. }
-            | Event::PatchRefused { tick, .. }
-            | Event::GoalMoved { tick, .. }
-            | Event::RobotLost { tick, .. } => *tick = at,
-        }
+        ticked!(&mut self, tick => *tick = at, ());
         self
     }
 

@@ -1,6 +1,6 @@
 //! The COHERENT benchmark's task files as written (`env/*.json` upstream):
 //! a JSON array of tasks, each an initial scene graph, goal keys and the
-//! optimal action count. See `../shared/coherent/README.md`.
+//! optimal action count. See COHERENT's own documentation.
 
 use serde::Deserialize;
 

@@ -2,7 +2,7 @@
 //! to hbt scenarios for the COHERENT robot kinds, and `hbt bench coherent`.
 //!
 //! The kinds (`deploy/robots/coherent/`) encode the rules of COHERENT's
-//! environment as `../shared/coherent/README.md` states them; an exhaustive
+//! environment as COHERENT's documentation states them; an exhaustive
 //! search over a converted task reproduces the task's `ground_truth_step_num`
 //! (the test suite checks that on fixtures, `hbt bench coherent` on the
 //! benchmark's own files).
