@@ -87,6 +87,12 @@ impl RobotAdapter for SimAdapter {
 pub trait SimCommands {
     /// The commands for the sim since the last call.
     fn take_commands(&mut self) -> Vec<ActionCommand>;
+
+    /// The link to the robot's own executor, for an adapter whose actions
+    /// run there instead of on the sim (`--adapter exec`).
+    fn executor(&mut self) -> Option<&mut crate::exec_adapter::ExecAdapter> {
+        None
+    }
 }
 
 impl SimCommands for SimAdapter {
@@ -169,5 +175,9 @@ impl<A: RobotAdapter> RobotAdapter for LoggingAdapter<A> {
 impl<A: SimCommands> SimCommands for LoggingAdapter<A> {
     fn take_commands(&mut self) -> Vec<ActionCommand> {
         self.inner.take_commands()
+    }
+
+    fn executor(&mut self) -> Option<&mut crate::exec_adapter::ExecAdapter> {
+        self.inner.executor()
     }
 }

@@ -5,10 +5,12 @@
 pub mod adapter;
 pub mod agent;
 pub mod engine;
+pub mod exec_adapter;
 pub mod extension;
 pub mod node;
 
 pub use adapter::{LoggingAdapter, RobotAdapter, SimAdapter, SimCommands};
 pub use agent::Agent;
 pub use engine::{Engine, TickOutcome};
+pub use exec_adapter::{EXEC_TIMEOUT, ExecAdapter};
 pub use node::{AgentNode, AgentNodeConfig, AgentNodeError, AgentOutput};

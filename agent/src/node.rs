@@ -38,6 +38,9 @@ pub enum AgentOutput {
     Event(Event),
     /// A note for the operator.
     Note(Note),
+    /// Publish `payload` (JSON, `hbt_protocol::exec`) on `key` for the
+    /// robot's own executor (`--adapter exec`).
+    ToExecutor { key: String, payload: String },
 }
 
 /// How long a robot waits for the others.
@@ -167,13 +170,38 @@ impl<A: RobotAdapter + SimCommands> AgentNode<A> {
     }
 
     /// When the node next needs [`AgentNode::handle_timeout`].
-    pub fn poll_timeout(&self) -> Instant {
-        self.sim.until(self.deadline, self.cfg.grace)
+    pub fn poll_timeout(&mut self) -> Instant {
+        let sim = self.sim.until(self.deadline, self.cfg.grace);
+        match self.executor().and_then(|x| x.next_deadline()) {
+            Some(t) => t.min(sim),
+            None => sim,
+        }
     }
 
-    /// The time [`AgentNode::poll_timeout`] named has come: the sim is gone.
+    /// The time [`AgentNode::poll_timeout`] named has come: an executor
+    /// that said nothing in time fails its action; a silent sim ends the
+    /// robot.
     pub fn handle_timeout(&mut self, now: Instant) -> Result<(), AgentNodeError> {
-        if now < self.poll_timeout() {
+        let late = self.executor().map(|x| x.expire(now)).unwrap_or_default();
+        if !late.is_empty() {
+            let line = format!(
+                "{}: the executor said nothing about run {} in time: the action fails (is the robot's executor running on {}?)",
+                self.name,
+                late.iter()
+                    .map(|h| h.0.to_string())
+                    .collect::<Vec<_>>()
+                    .join(", "),
+                self.key("exec/command")
+            );
+            let name = self.name.clone();
+            self.note(
+                Note::new(NoteKind::ExecutorSilent, line)
+                    .at(self.tick)
+                    .about(&name),
+            );
+            self.flush_executor();
+        }
+        if now < self.sim.until(self.deadline, self.cfg.grace) {
             return Ok(());
         }
         Err(AgentNodeError::Silence(
@@ -188,7 +216,23 @@ impl<A: RobotAdapter + SimCommands> AgentNode<A> {
 
     /// A liveliness token appeared (`up`) or went on `key`.
     pub fn handle_presence(&mut self, key: &str, up: bool, now: Instant) {
-        if key == self.keys.alive("sim") {
+        if key == self.keys.alive_executor(&self.name) {
+            let tick = self.tick;
+            let name = self.name.clone();
+            let Some(x) = self.executor() else { return };
+            if up {
+                // A restarted executor says again what the robot perceives.
+                x.sync();
+                self.flush_executor();
+                return;
+            }
+            let failed = x.fail_running("the robot's executor is gone (its liveliness token went)");
+            let line = format!(
+                "{name}: the executor's liveliness token is gone; {} running action(s) fail",
+                failed.len()
+            );
+            self.note(Note::new(NoteKind::ExecutorSilent, line).at(tick).about(&name));
+        } else if key == self.keys.alive("sim") {
             match self.sim.on_presence(up, now) {
                 Some(SimChange::Back) => self.note(Note::new(
                     NoteKind::SimBack,
@@ -249,6 +293,11 @@ impl<A: RobotAdapter + SimCommands> AgentNode<A> {
                 }
                 let agent = self.agent.as_mut().expect("made above");
                 self.joining = Some(agent.join(j));
+                // The executor says what the robot perceives now.
+                if let Some(x) = agent.adapter_mut().executor() {
+                    x.sync();
+                }
+                self.flush_executor();
                 // The tree is Alex's copy: empty the first time, as it was
                 // (with every patch sent meanwhile) after a restart.
                 self.out.push_back(AgentOutput::FetchTree {
@@ -266,17 +315,33 @@ impl<A: RobotAdapter + SimCommands> AgentNode<A> {
                 self.tick = t.tick;
                 self.last_tick = Some(t.tick);
                 let t0 = Instant::now();
-                let rep = agent.on_tick(t);
+                let rep = match agent.adapter_mut().executor() {
+                    Some(x) => {
+                        // What the robot perceived itself is laid over the
+                        // clock's view of it.
+                        let mut t = t.clone();
+                        x.set_now(now);
+                        x.overlay(&mut t.observation);
+                        agent.on_tick(&t)
+                    }
+                    None => agent.on_tick(t),
+                };
                 if !rep.failures.is_empty() {
                     self.decisions_us
                         .push(hbt_protocol::message::micros(t0.elapsed()));
                 }
+                let adapter = agent.adapter_mut();
                 let batch = Commands {
                     robot,
                     tick: t.tick,
                     after_patch: false,
-                    cmds: agent.adapter_mut().take_commands(),
+                    cmds: adapter.take_commands(),
+                    embodied: adapter
+                        .executor()
+                        .map(|x| x.take_embodied(true))
+                        .unwrap_or_default(),
                 };
+                self.flush_executor();
                 self.events(&rep);
                 self.send(self.key("cmd"), Message::Commands(batch));
                 let rep = Message::Report(rep);
@@ -290,10 +355,19 @@ impl<A: RobotAdapter + SimCommands> AgentNode<A> {
                     && self.agent.is_some() =>
             {
                 let agent = self.agent.as_mut().expect("checked above");
+                if let Some(x) = agent.adapter_mut().executor() {
+                    x.set_now(now);
+                }
                 let duplicates = agent.duplicate_patches();
                 let ack = agent.on_patch(p);
                 let again = agent.duplicate_patches() > duplicates;
-                let cmds = agent.adapter_mut().take_commands();
+                let adapter = agent.adapter_mut();
+                let cmds = adapter.take_commands();
+                let embodied = adapter
+                    .executor()
+                    .map(|x| x.take_embodied(false))
+                    .unwrap_or_default();
+                self.flush_executor();
                 if !again && let Some(pass) = &ack.pass {
                     self.events(pass);
                 }
@@ -311,19 +385,24 @@ impl<A: RobotAdapter + SimCommands> AgentNode<A> {
                         error: e.to_string(),
                     }));
                 }
-                if !cmds.is_empty() {
+                if !cmds.is_empty() || !embodied.is_empty() {
                     let batch = Commands {
                         robot,
                         tick: self.tick,
                         after_patch: true,
                         cmds,
+                        embodied,
                     };
                     self.send(self.key("cmd"), Message::Commands(batch));
                 }
                 self.send(self.key("ack"), Message::Ack(ack));
                 Ok(Ok(()))
             }
-            Message::End(_) if key == self.keys.sim_end() => {
+            Message::End(end) if key == self.keys.sim_end() => {
+                if let Some(x) = self.agent.as_mut().and_then(|a| a.adapter_mut().executor()) {
+                    x.end(end.success);
+                }
+                self.flush_executor();
                 if let Some(a) = &self.agent {
                     let fin = FinalTree {
                         robot,
@@ -339,6 +418,36 @@ impl<A: RobotAdapter + SimCommands> AgentNode<A> {
             Message::Tick(_) => Ok(Err("a tick already done (stale or a duplicate)")),
             Message::Join(_) => Ok(Err("a join of an epoch already joined (a duplicate)")),
             _ => Ok(Err("not expected by this agent now")),
+        }
+    }
+
+    /// A report of the robot's executor on `robot/<name>/exec/report` (the
+    /// raw JSON). `Err` says why it was refused (the driver logs, counts and
+    /// drops it); so is any report for a robot without an executor.
+    pub fn handle_executor(&mut self, payload: &[u8], now: Instant) -> Result<(), String> {
+        let Some(x) = self.executor() else {
+            return Err("this robot runs its actions on the sim, not on an executor".into());
+        };
+        x.on_report(payload, now)
+    }
+
+    /// The executor adapter, before or after the first join.
+    fn executor(&mut self) -> Option<&mut crate::exec_adapter::ExecAdapter> {
+        match self.agent.as_mut() {
+            Some(a) => a.adapter_mut().executor(),
+            None => self.adapter.as_mut().and_then(|a| a.executor()),
+        }
+    }
+
+    /// What the adapter has for the executor goes out, in order.
+    fn flush_executor(&mut self) {
+        let key = self.key("exec/command");
+        let cmds = self.executor().map(|x| x.take_outgoing()).unwrap_or_default();
+        for c in cmds {
+            self.out.push_back(AgentOutput::ToExecutor {
+                key: key.clone(),
+                payload: c.to_json(),
+            });
         }
     }
 

@@ -196,6 +196,7 @@ pub fn run_one(s: &Arc<Scenario>, trial: u32, method: Method, opts: &BenchOption
                         coordinator_args: vec![],
                         record: false,
                         view: None,
+                        ..hbt_deploy::net::LaunchOptions::new("", std::time::Duration::ZERO)
                     };
                     tokio::runtime::Runtime::new()
                         .map_err(|e| e.to_string())

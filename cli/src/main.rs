@@ -68,6 +68,11 @@ enum Command {
     },
     /// Run the simulated world (the mission's clock) as its own process.
     Sim(RoleArgs),
+    /// Run a mission's clock with no simulated world, for robots that
+    /// perceive for themselves (every agent on `--adapter exec`): it keeps
+    /// the team's view from what their executors perceive, decides presence
+    /// from liveliness, checks the goal on the view and ends the mission.
+    Mission(RoleArgs),
     /// Run Alex, the coordinator, as its own process.
     Coordinator(role::CoordinatorArgs),
     /// Run one robot as its own process.
@@ -99,6 +104,7 @@ fn main() -> ExitCode {
     let format = cli.log_format;
     let (role, quiet) = match &cli.command {
         Command::Sim(_) => ("sim".to_string(), false),
+        Command::Mission(_) => ("mission".to_string(), false),
         Command::Coordinator(_) => ("alex".to_string(), false),
         Command::Agent(a) => (a.robot.clone(), false),
         Command::Run(a) => ("hbt".to_string(), a.quiet),
@@ -121,7 +127,8 @@ fn main() -> ExitCode {
         Command::Tree { what } => tree::tree(what),
         Command::Secure { what } => secure::secure(what),
         Command::Replay { dir, ui } => replay::replay(&dir, &ui, &rt),
-        Command::Sim(a) => role::sim(&rt, a),
+        Command::Sim(a) => role::sim(&rt, a, true),
+        Command::Mission(a) => role::sim(&rt, a, false),
         Command::Coordinator(a) => role::coordinator(&rt, a),
         Command::Agent(a) => role::agent(&rt, a),
     };

@@ -91,10 +91,15 @@ pub struct AgentArgs {
     /// The robot's name in the scenario.
     #[arg(long)]
     pub robot: String,
-    /// How actions run: `sim` (commands to the sim) or `logging` (the
-    /// same, with a line per adapter call in the log: the worked example).
+    /// How actions run: `sim` (commands to the sim), `logging` (the same,
+    /// with a line per adapter call in the log: the worked example), or
+    /// `exec` (the robot's own executor, JSON on robot/<name>/exec/...).
     #[arg(long, value_enum, default_value_t = AdapterKind::Sim)]
     pub adapter: AdapterKind,
+    /// With `--adapter exec`: how long the executor may say nothing about
+    /// a running action before the action fails.
+    #[arg(long, default_value_t = 3_000)]
+    pub exec_timeout_ms: u64,
     /// Fault injection for tests: do not send the first N acks.
     #[arg(long, default_value_t = 0, hide = true)]
     pub drop_acks: u32,
@@ -105,23 +110,20 @@ pub struct AgentArgs {
     pub role: RoleArgs,
 }
 
-/// `hbt sim`: the world, the mission's clock.
-pub fn sim(rt: &tokio::runtime::Runtime, a: RoleArgs) -> anyhow::Result<bool> {
-    role(rt, &a, "sim", |bus, scn, print| {
+/// `hbt sim`: the world, the mission's clock; `hbt mission` (`simulated`
+/// false): the clock and the team's view, no world.
+pub fn sim(rt: &tokio::runtime::Runtime, a: RoleArgs, simulated: bool) -> anyhow::Result<bool> {
+    let clock = hbt_deploy::net::SimClock {
+        max_ticks: a.max_ticks,
+        realtime: a.realtime.then(|| Duration::from_millis(a.tick_ms)),
+        pace: Duration::from_millis(a.pace_ms),
+        simulated,
+    };
+    role(rt, &a, clock.role(), |bus, scn, print| {
         Box::pin(async move {
-            hbt_deploy::net::run_sim(
-                bus,
-                scn,
-                a.seed,
-                hbt_deploy::net::SimClock {
-                    max_ticks: a.max_ticks,
-                    realtime: a.realtime.then(|| Duration::from_millis(a.tick_ms)),
-                    pace: Duration::from_millis(a.pace_ms),
-                },
-                print,
-            )
-            .await
-            .map(|e| e.success)
+            hbt_deploy::net::run_sim(bus, scn, a.seed, clock, print)
+                .await
+                .map(|e| e.success)
         })
     })
 }
@@ -159,6 +161,7 @@ pub fn agent(rt: &tokio::runtime::Runtime, a: AgentArgs) -> anyhow::Result<bool>
         adapter: a.adapter,
         drop_acks: a.drop_acks,
         crash_on_join: a.crash_on_join,
+        exec_timeout: Duration::from_millis(a.exec_timeout_ms),
     };
     let name = a.robot.clone();
     role(rt, &a.role, &a.robot, move |bus, scn, print| {

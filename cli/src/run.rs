@@ -59,6 +59,25 @@ pub struct RunArgs {
     /// The web view (in-process: a tick every --tick-ms).
     #[command(flatten)]
     pub ui: UiArgs,
+    /// Lock-step: each tick lasts at least this long (robots on executors
+    /// act in real time: give their actions ticks to take).
+    #[arg(long, default_value_t = 0)]
+    pub pace_ms: u64,
+    /// Robots whose own executor runs their actions, and the command that
+    /// starts it: `rover='python3 rover.py'`, or `arm,rover=CMD` for one
+    /// process that runs both (repeatable). Their agents use `--adapter
+    /// exec`; the command finds the mission in HBT_CONNECT, HBT_MISSION,
+    /// HBT_ROBOTS and HBT_SEED.
+    #[arg(long, value_name = "ROBOTS=COMMAND", conflicts_with = "in_process")]
+    pub executor: Vec<hbt_deploy::net::ExecutorLaunch>,
+    /// No simulated world: `hbt mission` keeps the clock and the team's view
+    /// from what the executors perceive (every robot needs --executor).
+    #[arg(long, requires = "executor")]
+    pub no_sim: bool,
+    /// How long an executor may say nothing about a running action before
+    /// the action fails.
+    #[arg(long, default_value_t = 3_000)]
+    pub exec_timeout_ms: u64,
 }
 
 /// `hbt run`: the options checked, the scenario loaded, the mission run.
@@ -76,6 +95,10 @@ pub fn command(a: RunArgs, rt: &tokio::runtime::Runtime) -> anyhow::Result<bool>
         coordinator_args: a.llm.child_args(),
         record: a.record.is_some(),
         view: None,
+        pace: Duration::from_millis(a.pace_ms),
+        executors: a.executor,
+        no_sim: a.no_sim,
+        exec_timeout: Duration::from_millis(a.exec_timeout_ms),
     };
     let out = RunOutput {
         in_process: a.in_process,

@@ -221,6 +221,12 @@ impl Exchange {
                     on_event(&e)
                 }
                 AgentOutput::Note(n) => crate::log::note(&self.names[r], &n),
+                // In one process every robot is on the sim adapter.
+                AgentOutput::ToExecutor { key, .. } => {
+                    return Err(MissionError::Driver(format!(
+                        "{key}: robots on executors need the distributed run (without --in-process)"
+                    )));
+                }
             }
         }
         Ok(())
@@ -329,6 +335,7 @@ pub fn run(
         pace: Duration::ZERO,
         timeout: STALL,
         grace: STALL,
+        simulated: true,
     };
     let sim = SimNode::new(scenario.clone(), opts.seed, keys.clone(), sim_cfg, now);
     // The joins carry the sim's facts: the planner and the reasoner made

@@ -25,7 +25,8 @@ macro_rules! ticked {
             | Event::ActionFinished { $tick, .. }
             | Event::PatchRefused { $tick, .. }
             | Event::GoalMoved { $tick, .. }
-            | Event::RobotLost { $tick, .. } => $with,
+            | Event::RobotLost { $tick, .. }
+            | Event::Perceived { $tick, .. } => $with,
         }
     };
 }
@@ -106,6 +107,14 @@ pub enum Event {
         robot: RobotIdx,
         goals_to: Vec<(Literal, RobotIdx)>,
         redelegated: Vec<Literal>,
+    },
+    /// A robot's executor perceived the world other than the team's view
+    /// had it: what changed (a positive literal now holds, a negative one
+    /// no longer does), as the clock took it in.
+    Perceived {
+        tick: u64,
+        robot: RobotIdx,
+        changed: Vec<Literal>,
     },
 }
 
@@ -237,6 +246,15 @@ impl Event {
                 };
                 format!("[t={tick}] alex: {} is lost; {handed}", name(robot))
             }
+            Event::Perceived { tick, robot, changed } => format!(
+                "[t={tick}] {} perceived: {}",
+                name(robot),
+                changed
+                    .iter()
+                    .map(|l| d.fmt_lit(l))
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            ),
         }
     }
 }
@@ -258,6 +276,7 @@ impl Event {
             Event::PatchRefused { .. } => "patch_refused",
             Event::GoalMoved { .. } => "goal_moved",
             Event::RobotLost { .. } => "robot_lost",
+            Event::Perceived { .. } => "perceived",
         }
     }
 

@@ -14,7 +14,9 @@
 //! | `alex/summary` | Alex -> launcher | `AlexSummary` (when the mission ends) |
 //! | `sim/roster` | sim -> Alex | `Roster` (each tick, and when a robot goes) |
 //! | `sim/end` | sim -> all | `End` |
-//! | `alive/<role>[/<name>]` | liveliness tokens: `sim`, `alex`, `robot/<name>`, `launcher` |
+//! | `robot/<name>/exec/command` | agent -> the robot's executor | JSON (`crate::exec`): `start`, `halt`, `sync`, `end` |
+//! | `robot/<name>/exec/report` | the robot's executor -> agent | JSON (`crate::exec`): `status`, `perception` |
+//! | `alive/<role>[/<name>]` | liveliness tokens: `sim` (also `hbt mission`), `alex`, `robot/<name>`, `robot/<name>/exec` (its executor), `launcher` |
 
 /// The keys of one mission.
 #[derive(Clone, Debug, PartialEq, Eq)]
@@ -71,6 +73,11 @@ impl Keys {
 
     pub fn alive_robot(&self, name: &str) -> String {
         format!("{}/alive/robot/{name}", self.prefix)
+    }
+
+    /// The liveliness token of a robot's executor (`--adapter exec`).
+    pub fn alive_executor(&self, name: &str) -> String {
+        format!("{}/alive/robot/{name}/exec", self.prefix)
     }
 
     pub fn all_alive(&self) -> String {

@@ -9,6 +9,7 @@ pub mod belief;
 pub mod codec;
 pub mod domain;
 pub mod event;
+pub mod exec;
 pub mod keys;
 pub mod load;
 pub mod message;

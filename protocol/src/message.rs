@@ -174,7 +174,36 @@ pub struct Commands {
     pub robot: RobotIdx,
     pub tick: u64,
     pub after_patch: bool,
+    /// Actions for the sim to run.
     pub cmds: Vec<ActionCommand>,
+    /// A robot whose own executor runs its actions (`hbt agent --adapter
+    /// exec`): what it started and halted, and what its executor reported
+    /// since the last batch, in order. The clock keeps the record of the
+    /// actions from these and takes the perceptions into the team's view.
+    #[serde(default)]
+    pub embodied: Vec<Embodied>,
+}
+
+/// What happened at a robot whose own executor runs its actions, as its
+/// agent passes it on to the clock.
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub enum Embodied {
+    Started {
+        handle: ActionHandle,
+        action: GroundAction,
+    },
+    Halted {
+        handle: ActionHandle,
+    },
+    /// The run ended: by the executor's word, or failed by the agent when
+    /// the executor said nothing about it for its timeout.
+    Finished {
+        handle: ActionHandle,
+        ok: bool,
+        reason: Option<String>,
+    },
+    /// Ground atoms the robot observed, each with its truth.
+    Perceived(Vec<(Atom, bool)>),
 }
 
 /// Alex -> sim: Alex has answered every report of `tick` (`None`: task

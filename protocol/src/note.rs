@@ -45,6 +45,9 @@ pub enum NoteKind {
     Recovered,
     /// How the mission ended (sim).
     MissionEnded,
+    /// A robot's executor said nothing about a running action for its
+    /// timeout: the action failed (robot).
+    ExecutorSilent,
 }
 
 impl NoteKind {
@@ -67,6 +70,7 @@ impl NoteKind {
             NoteKind::PatchAgain => "patch_again",
             NoteKind::Recovered => "recovered",
             NoteKind::MissionEnded => "mission_ended",
+            NoteKind::ExecutorSilent => "executor_silent",
         }
     }
 }

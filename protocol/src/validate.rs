@@ -13,7 +13,7 @@ use crate::action::GroundAction;
 use crate::atom::{Atom, Literal};
 use crate::domain::Domain;
 use crate::message::{
-    ActionCommand, CallHelp, Join, LocalExtension, Message, Observation, PatchAck, TickReport,
+    ActionCommand, CallHelp, Embodied, Join, LocalExtension, Message, Observation, PatchAck, TickReport,
 };
 use crate::patch::{Patch, PatchOp};
 use crate::symbols::{ObjId, RobotIdx};
@@ -69,6 +69,23 @@ pub fn validate(msg: &Message, d: &Domain) -> Check {
             robot("commands.robot", c.robot, d)?;
             for (i, cmd) in c.cmds.iter().enumerate() {
                 command(&format!("commands.cmds[{i}]"), cmd, d)?;
+            }
+            for (i, e) in c.embodied.iter().enumerate() {
+                let f = format!("commands.embodied[{i}]");
+                match e {
+                    Embodied::Started { action: a, .. } => {
+                        action(&f, a, d)?;
+                        if a.robot != c.robot {
+                            return Err(bad(&f, "an action of another robot"));
+                        }
+                    }
+                    Embodied::Perceived(atoms) => {
+                        for (j, (a, _)) in atoms.iter().enumerate() {
+                            atom(&format!("{f}[{j}]"), a, d)?;
+                        }
+                    }
+                    Embodied::Halted { .. } | Embodied::Finished { .. } => {}
+                }
             }
             Ok(())
         }

@@ -17,7 +17,7 @@
 
 use crate::Sim;
 use hbt_protocol::keys::Keys;
-use hbt_protocol::message::{ActionCommand, AlexBusy, AlexDone, Message, MissionEnd, Roster};
+use hbt_protocol::message::{ActionCommand, AlexBusy, AlexDone, Embodied, Message, MissionEnd, Roster};
 use hbt_protocol::note::{Note, NoteKind};
 use hbt_protocol::{Domain, Event, RobotIdx, Scenario};
 use std::collections::VecDeque;
@@ -40,6 +40,10 @@ pub struct SimNodeConfig {
     pub timeout: Duration,
     /// How long a process whose liveliness token went may take to come back.
     pub grace: Duration,
+    /// False for a mission with no sim (`hbt mission`): the world is the
+    /// team's view, changed only by what the robots' executors perceive
+    /// (see `Sim::perceived`).
+    pub simulated: bool,
 }
 
 /// What the node asks its driver to do.
@@ -166,6 +170,8 @@ struct Collect {
     cmds: Vec<Option<Vec<ActionCommand>>>,
     /// The commands robots gave after Alex's patches (halts, starts).
     halts: Vec<Vec<ActionCommand>>,
+    /// What robots on their own executors passed on this tick.
+    embodied: Vec<Vec<Embodied>>,
     halt_batches: Vec<u32>,
     done: Option<AlexDone>,
     deadline: Instant,
@@ -217,7 +223,11 @@ impl SimNode {
     /// [`SimNode::start`].
     pub fn new(scenario: Arc<Scenario>, seed: u64, keys: Keys, cfg: SimNodeConfig, now: Instant) -> SimNode {
         SimNode {
-            sim: Sim::new(scenario.clone(), seed),
+            sim: if cfg.simulated {
+                Sim::new(scenario.clone(), seed)
+            } else {
+                Sim::perceived(scenario.clone())
+            },
             roll: Roll::new(&scenario.domain),
             scenario,
             keys,
@@ -449,7 +459,11 @@ impl SimNode {
                 let r = cmd.robot.index();
                 if self.roll.absent[r] {
                     return Err("commands from a robot that is gone (its action was stopped)".into());
-                } else if cmd.after_patch {
+                }
+                if cmd.after_patch || c.cmds[r].is_none() {
+                    c.embodied[r].extend(cmd.embodied.iter().cloned());
+                }
+                if cmd.after_patch {
                     c.halts[r].extend(cmd.cmds.iter().cloned());
                     c.halt_batches[r] += 1;
                 } else if c.cmds[r].is_none() {
@@ -479,6 +493,9 @@ impl SimNode {
             (Phase::FreeRun { .. }, Message::Commands(cmd)) if from_robot(cmd.robot) => {
                 if self.roll.absent[cmd.robot.index()] {
                     return Err("commands from a robot that is gone (its action was stopped)".into());
+                }
+                for e in self.sim.on_embodied(cmd.robot, &cmd.embodied) {
+                    self.event(e);
                 }
                 for c in cmd.cmds.iter().cloned() {
                     for e in self.sim.on_command(c) {
@@ -602,6 +619,7 @@ impl SimNode {
             None => Phase::Collect(Collect {
                 cmds: vec![None; n],
                 halts: vec![Vec::new(); n],
+                embodied: vec![Vec::new(); n],
                 halt_batches: vec![0; n],
                 done: None,
                 deadline: now + self.cfg.timeout,
@@ -629,10 +647,17 @@ impl SimNode {
         }
         let cmds = std::mem::take(&mut c.cmds);
         let mut halts = std::mem::take(&mut c.halts);
+        let mut embodied = std::mem::take(&mut c.embodied);
         let done = c.done.take();
         for (r, batch) in cmds.into_iter().enumerate() {
             if self.roll.absent[r] {
                 continue;
+            }
+            for e in self
+                .sim
+                .on_embodied(RobotIdx(r as u16), &std::mem::take(&mut embodied[r]))
+            {
+                self.event(e);
             }
             for cmd in batch.into_iter().flatten().chain(std::mem::take(&mut halts[r])) {
                 for e in self.sim.on_command(cmd) {

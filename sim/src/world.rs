@@ -4,7 +4,7 @@
 
 use crate::rng::SplitMix64;
 use hbt_protocol::message::{
-    ActionCommand, ActionHandle, ActionState, ActionStatus, Join, Observation, TickMsg,
+    ActionCommand, ActionHandle, ActionState, ActionStatus, Embodied, Join, Observation, TickMsg,
 };
 use hbt_protocol::scenario::{DisturbanceEffect, Trigger};
 use hbt_protocol::{Atom, AtomSet, Domain, Event, GroundAction, ObjId, RobotIdx, Scenario, action::holds};
@@ -38,18 +38,38 @@ pub struct Sim {
     actions_completed: u64,
     actions_failed: u64,
     completed: Vec<(u64, GroundAction)>,
+    /// False for a mission with no sim (`hbt mission`): nothing is
+    /// simulated, the world is the team's view, changed only by what the
+    /// robots' executors perceive.
+    simulated: bool,
+    /// Per robot, the actions its own executor runs (`Embodied`), for the
+    /// record of starts and ends.
+    embodied: Vec<Vec<(ActionHandle, GroundAction)>>,
 }
 
 impl Sim {
     /// The world of `scenario`, with initial positions drawn from `seed`.
     pub fn new(scenario: Arc<Scenario>, seed: u64) -> Sim {
+        Sim::with_world(scenario, seed, true)
+    }
+
+    /// The team's view of a world that nobody simulates (a mission with no
+    /// sim): it starts from the scenario's `init` (no draws: the robots
+    /// perceive where things really are), and changes only with what the
+    /// robots' executors perceive. Scripted disturbances and random
+    /// failures do not apply; a start sent to it fails with the reason.
+    pub fn perceived(scenario: Arc<Scenario>) -> Sim {
+        Sim::with_world(scenario, 0, false)
+    }
+
+    fn with_world(scenario: Arc<Scenario>, seed: u64, simulated: bool) -> Sim {
         let domain = scenario.domain.clone();
         let mut state = domain.empty_set();
         for a in &scenario.init {
             state.insert(a);
         }
         let mut rng = SplitMix64::new(seed);
-        for r in &scenario.randomize {
+        for r in scenario.randomize.iter().filter(|_| simulated) {
             // Drop the atoms this draw replaces: same predicate, same other arguments.
             let same_shape = |a: &Atom| {
                 a.pred == r.template.pred
@@ -79,7 +99,14 @@ impl Sim {
             actions_completed: 0,
             actions_failed: 0,
             completed: Vec::new(),
+            simulated,
+            embodied: vec![Vec::new(); n],
         }
+    }
+
+    /// Whether this world is simulated (`false`: the team's view only).
+    pub fn simulated(&self) -> bool {
+        self.simulated
     }
 
     pub fn tick(&self) -> u64 {
@@ -111,7 +138,7 @@ impl Sim {
     pub fn begin_tick(&mut self) -> Vec<Event> {
         let mut events = Vec::new();
         for (i, d) in self.scenario.disturbances.iter().enumerate() {
-            if self.fired[i] {
+            if self.fired[i] || !self.simulated {
                 continue;
             }
             let due = match &d.trigger {
@@ -235,18 +262,88 @@ impl Sim {
             return Vec::new();
         }
         self.statuses[i].clear();
-        match self.running[i].take() {
-            Some(r) => {
-                self.actions_failed += 1;
-                vec![Event::ActionFinished {
-                    tick: self.tick,
-                    action: r.action,
-                    ok: false,
-                    reason: Some("the robot's process or link is gone".into()),
-                }]
-            }
-            None => Vec::new(),
+        let stopped: Vec<GroundAction> = self.running[i]
+            .take()
+            .map(|r| r.action)
+            .into_iter()
+            .chain(std::mem::take(&mut self.embodied[i]).into_iter().map(|(_, a)| a))
+            .collect();
+        self.actions_failed += stopped.len() as u64;
+        stopped
+            .into_iter()
+            .map(|action| Event::ActionFinished {
+                tick: self.tick,
+                action,
+                ok: false,
+                reason: Some("the robot's process or link is gone".into()),
+            })
+            .collect()
+    }
+
+    /// What a robot whose own executor runs its actions passed on (see
+    /// `Embodied`): its starts and ends go into the record as the sim's own
+    /// do, and what it perceived into the world (the team's view). Returns
+    /// the events: actions started and finished, and a `Perceived` with
+    /// what the perception changed, when it changed something.
+    pub fn on_embodied(&mut self, robot: RobotIdx, items: &[Embodied]) -> Vec<Event> {
+        let i = robot.index();
+        let mut events = Vec::new();
+        if i >= self.embodied.len() {
+            return events;
         }
+        for item in items {
+            match item {
+                Embodied::Started { handle, action } => {
+                    self.embodied[i].push((*handle, action.clone()));
+                    events.push(Event::ActionStarted {
+                        tick: self.tick,
+                        action: action.clone(),
+                    });
+                }
+                Embodied::Halted { handle } => self.embodied[i].retain(|(h, _)| h != handle),
+                Embodied::Finished { handle, ok, reason } => {
+                    let Some(at) = self.embodied[i].iter().position(|(h, _)| h == handle) else {
+                        continue;
+                    };
+                    let (_, action) = self.embodied[i].remove(at);
+                    if *ok {
+                        self.actions_completed += 1;
+                        self.completed.push((self.tick, action.clone()));
+                    } else {
+                        self.actions_failed += 1;
+                    }
+                    events.push(Event::ActionFinished {
+                        tick: self.tick,
+                        action,
+                        ok: *ok,
+                        reason: reason.clone(),
+                    });
+                }
+                Embodied::Perceived(atoms) => {
+                    let mut changed = Vec::new();
+                    for &(a, holds) in atoms {
+                        if self.domain.is_static(a.pred) || self.state.contains(&a) == holds {
+                            continue;
+                        }
+                        if holds {
+                            self.state.insert(&a);
+                            changed.push(hbt_protocol::Literal::pos(a));
+                        } else {
+                            self.state.remove(&a);
+                            changed.push(hbt_protocol::Literal::neg(a));
+                        }
+                    }
+                    if !changed.is_empty() {
+                        events.push(Event::Perceived {
+                            tick: self.tick,
+                            robot,
+                            changed,
+                        });
+                    }
+                }
+            }
+        }
+        events
     }
 
     /// The join for a robot coming back after `abandon`: the next epoch.
@@ -292,6 +389,13 @@ impl Sim {
                     self.status(robot, handle, ActionState::Failure, Some(reason));
                     return Vec::new();
                 }
+                if !self.simulated {
+                    let reason = format!(
+                        "this mission has no sim: {} must run its actions on its executor (hbt agent --adapter exec)",
+                        self.domain.robots[robot.index()].name
+                    );
+                    return self.refuse_start(robot, handle, action, reason);
+                }
                 if let Some(r) = &self.running[robot.index()] {
                     let busy = format!("busy with {}", self.domain.fmt_action(&r.action));
                     self.status(robot, handle, ActionState::Failure, Some(busy));
@@ -299,14 +403,7 @@ impl Sim {
                 }
                 if let Some(l) = action.unmet_pre(&self.domain, &self.state) {
                     let reason = format!("precondition {} does not hold", self.domain.fmt_lit(&l));
-                    self.actions_failed += 1;
-                    self.status(robot, handle, ActionState::Failure, Some(reason.clone()));
-                    return vec![Event::ActionFinished {
-                        tick: self.tick,
-                        action,
-                        ok: false,
-                        reason: Some(reason),
-                    }];
+                    return self.refuse_start(robot, handle, action, reason);
                 }
                 self.started[robot.index()] += 1;
                 let n = self.started[robot.index()];
@@ -328,6 +425,24 @@ impl Sim {
                 }]
             }
         }
+    }
+
+    /// A start that fails at once (counted as a failed action).
+    fn refuse_start(
+        &mut self,
+        robot: RobotIdx,
+        handle: ActionHandle,
+        action: GroundAction,
+        reason: String,
+    ) -> Vec<Event> {
+        self.actions_failed += 1;
+        self.status(robot, handle, ActionState::Failure, Some(reason.clone()));
+        vec![Event::ActionFinished {
+            tick: self.tick,
+            action,
+            ok: false,
+            reason: Some(reason),
+        }]
     }
 
     /// Advances every running action by one tick; those that complete are

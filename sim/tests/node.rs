@@ -63,6 +63,7 @@ fn node(t0: Instant) -> SimNode {
         pace: Duration::ZERO,
         timeout: TIMEOUT,
         grace: GRACE,
+        simulated: true,
     };
     let mut n = SimNode::new(scenario(), 0, keys(), cfg, t0);
     n.start(t0);
@@ -107,6 +108,7 @@ fn cmds(robot: u16, tick: u64, after_patch: bool, cmds: Vec<ActionCommand>) -> M
         tick,
         after_patch,
         cmds,
+        embodied: vec![],
     })
 }
 

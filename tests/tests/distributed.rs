@@ -25,6 +25,7 @@ fn distributed(name: &str, seed: u64) -> MissionResult {
         coordinator_args: vec![],
         record: false,
         view: None,
+        ..LaunchOptions::new("", Duration::ZERO)
     };
     let rt = tokio::runtime::Runtime::new().unwrap();
     rt.block_on(run_distributed(scn, &opts)).expect("distributed run")

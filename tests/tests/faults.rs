@@ -648,6 +648,7 @@ async fn forge_out_of_domain(endpoint: &str, mission: &str) -> usize {
                 robot: RobotIdx(7),
                 handle: ActionHandle(1),
             }],
+            embodied: vec![],
         });
         for (k, m) in [
             (

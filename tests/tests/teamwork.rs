@@ -331,6 +331,7 @@ fn a_distributed_warehouse_equals_the_in_process_one() {
         coordinator_args: vec![],
         record: false,
         view: None,
+        ..LaunchOptions::new("", Duration::ZERO)
     };
     let rt = tokio::runtime::Runtime::new().unwrap();
     let dist = rt.block_on(run_distributed(scn, &opts)).expect("distributed run");

@@ -4,7 +4,8 @@
 use super::bus::Bus;
 use anyhow::anyhow;
 use hbt_agent::{
-    AgentNode, AgentNodeConfig, AgentOutput, LoggingAdapter, RobotAdapter, SimAdapter, SimCommands,
+    AgentNode, AgentNodeConfig, AgentOutput, ExecAdapter, LoggingAdapter, RobotAdapter, SimAdapter,
+    SimCommands,
 };
 use hbt_protocol::Event;
 use hbt_protocol::Scenario;
@@ -21,10 +22,13 @@ pub enum AdapterKind {
     Sim,
     /// The same, with a log line per adapter call (the worked example).
     Logging,
+    /// The robot's own executor, over the JSON protocol on
+    /// `robot/<name>/exec/...` (`hbt_protocol::exec`).
+    Exec,
 }
 
 /// How an agent process runs.
-#[derive(Clone, Debug, Default)]
+#[derive(Clone, Debug)]
 pub struct AgentOptions {
     pub adapter: AdapterKind,
     /// Fault injection for tests: the first this many acks are not sent
@@ -33,6 +37,20 @@ pub struct AgentOptions {
     /// Fault injection for tests: the process exits at once when the sim's
     /// join arrives, as a robot that dies during task initialization.
     pub crash_on_join: bool,
+    /// With the executor adapter: how long the executor may say nothing
+    /// about a running action before it fails.
+    pub exec_timeout: std::time::Duration,
+}
+
+impl Default for AgentOptions {
+    fn default() -> AgentOptions {
+        AgentOptions {
+            adapter: AdapterKind::default(),
+            drop_acks: 0,
+            crash_on_join: false,
+            exec_timeout: hbt_agent::EXEC_TIMEOUT,
+        }
+    }
 }
 
 /// Runs the robot until the sim announces the end of the mission; then
@@ -57,6 +75,10 @@ pub async fn run_agent(
         AdapterKind::Sim => run_agent_with(bus, scn, robot_name, SimAdapter::new(robot), opts, print).await,
         AdapterKind::Logging => {
             let adapter = LoggingAdapter::new(SimAdapter::new(robot), robot_name, d.clone());
+            run_agent_with(bus, scn, robot_name, adapter, opts, print).await
+        }
+        AdapterKind::Exec => {
+            let adapter = ExecAdapter::new(d.clone(), opts.exec_timeout, std::time::Instant::now());
             run_agent_with(bus, scn, robot_name, adapter, opts, print).await
         }
     }
@@ -92,7 +114,25 @@ async fn run_agent_with<A: RobotAdapter + SimCommands>(
     let mut rx = bus
         .subscribe(&[tick_key.clone(), patch_key, bus.keys.sim_end()])
         .await?;
+    // The executor's reports (JSON); nothing comes there for a robot on the sim.
+    let mut exec_rx = bus
+        .subscribe_raw(
+            &bus.keys.robot(robot_name, "exec/report"),
+            hbt_protocol::exec::EXEC_MAX_BYTES,
+        )
+        .await?;
     let mut presence = bus.watch_alive().await?;
+    if opts.adapter == AdapterKind::Exec {
+        // The robot is there once its executor is: the sim starts the
+        // mission only when every robot's token is up.
+        let key = bus.keys.alive_executor(robot_name);
+        bus.wait_alive(std::slice::from_ref(&key)).await.map_err(|_| {
+            anyhow!(
+                "{robot_name}'s executor is not there: no liveliness token on {key} within {:?} (start the robot's executor, e.g. with hbt run --executor {robot_name}=COMMAND)",
+                bus.timeout
+            )
+        })?;
+    }
     let _token = bus.alive(&bus.keys.alive_robot(robot_name)).await?;
     loop {
         while let Some(out) = node.poll_output() {
@@ -124,6 +164,7 @@ async fn run_agent_with<A: RobotAdapter + SimCommands>(
                 }
                 AgentOutput::Event(e) => print(&e),
                 AgentOutput::Note(n) => crate::log::note(robot_name, &n),
+                AgentOutput::ToExecutor { key, payload } => bus.put_raw(&key, payload.into_bytes()).await?,
             }
         }
         if node.finished() {
@@ -134,6 +175,12 @@ async fn run_agent_with<A: RobotAdapter + SimCommands>(
                 let inc = inc.ok_or_else(|| anyhow!("the Zenoh session closed while waiting on {tick_key}"))?;
                 if let Err(why) = node.handle_message(&inc.key, &inc.msg, now())? {
                     bus.reject(&inc, why);
+                }
+            }
+            raw = exec_rx.recv() => {
+                let raw = raw.ok_or_else(|| anyhow!("the Zenoh session closed while waiting on the executor"))?;
+                if let Err(why) = node.handle_executor(&raw.payload, now()) {
+                    bus.reject_raw(&raw, &why);
                 }
             }
             p = presence.recv() => {

@@ -48,6 +48,13 @@ pub struct Incoming {
     pub msg: Message,
 }
 
+/// A payload as it came, for a receiver that decodes it itself.
+#[derive(Debug)]
+pub struct Raw {
+    pub key: String,
+    pub payload: Vec<u8>,
+}
+
 /// Payloads dropped, in all and per key.
 #[derive(Default)]
 struct Dropped {
@@ -262,6 +269,77 @@ impl Bus {
             self.subscribers.push(sub);
         }
         Ok(rx)
+    }
+
+    /// Publishes a payload that is not one of hbt's messages (the executor
+    /// protocol's JSON).
+    pub async fn put_raw(&self, key: &str, payload: Vec<u8>) -> anyhow::Result<()> {
+        self.sent_messages.fetch_add(1, Ordering::Relaxed);
+        self.sent_bytes.fetch_add(payload.len() as u64, Ordering::Relaxed);
+        self.session
+            .put(key, payload)
+            .congestion_control(zenoh::qos::CongestionControl::Block)
+            .await
+            .map_err(zerr)
+            .with_context(|| format!("publishing on {key}"))
+    }
+
+    /// Subscribes to `key` for payloads that are not hbt's messages (the
+    /// executor protocol's JSON): they arrive undecoded, the receiver checks
+    /// them. Bounded as [`Bus::subscribe`]; a payload over `max_bytes` is
+    /// refused here, unread.
+    pub async fn subscribe_raw(
+        &mut self,
+        key: &str,
+        max_bytes: usize,
+    ) -> anyhow::Result<mpsc::Receiver<Raw>> {
+        let (tx, rx) = mpsc::channel(QUEUE);
+        let dropped = self.dropped.clone();
+        let role = self.role.clone();
+        let sub = self
+            .session
+            .declare_subscriber(key)
+            .callback(move |sample| {
+                let key = sample.key_expr().as_str().to_string();
+                let len = sample.payload().len();
+                let why = if len > max_bytes {
+                    format!("{len} bytes: larger than the limit of {max_bytes}")
+                } else {
+                    match tx.try_send(Raw {
+                        key: key.clone(),
+                        payload: sample.payload().to_bytes().into_owned(),
+                    }) {
+                        Ok(()) | Err(mpsc::error::TrySendError::Closed(_)) => return,
+                        Err(mpsc::error::TrySendError::Full(_)) => format!("the queue of {QUEUE} is full"),
+                    }
+                };
+                let n = dropped.count(&key);
+                if n.is_power_of_two() {
+                    crate::log::refused(&role, &key, &format!("{why} ({n} dropped so far)"));
+                }
+            })
+            .await
+            .map_err(zerr)
+            .with_context(|| format!("subscribing to {key}"))?;
+        self.subscribers.push(sub);
+        Ok(rx)
+    }
+
+    /// A raw payload refused by its receiver: logged, counted, dropped.
+    pub fn reject_raw(&self, raw: &Raw, why: &str) {
+        let n = self.dropped.count(&raw.key);
+        tracing::warn!(
+            target: "hbt::note",
+            role = self.role.as_str(),
+            kind = "message_refused",
+            key = raw.key.as_str(),
+            bytes = raw.payload.len(),
+            reason = why,
+            "{}: dropped {} bytes on {}: {why} ({n} dropped so far)",
+            self.role,
+            raw.payload.len(),
+            raw.key
+        );
     }
 
     /// Counts every sample published on `key` (messages, payload bytes) as

@@ -37,6 +37,105 @@ pub struct LaunchOptions {
     /// Feed the web view as messages arrive (trees, ticks, and the failure
     /// nodes, extensions and calls for help the reports carry).
     pub view: Option<std::sync::Arc<std::sync::Mutex<crate::ui::View>>>,
+    /// Lock-step: each tick lasts at least this long.
+    pub pace: Duration,
+    /// Robots whose own executors run their actions, and the commands that
+    /// start those executors (`hbt run --executor ROBOTS=CMD`).
+    pub executors: Vec<ExecutorLaunch>,
+    /// No simulated world: `hbt mission` keeps the clock and the team's
+    /// view (every robot must be on an executor).
+    pub no_sim: bool,
+    /// With executors: how long one may say nothing about a running action.
+    pub exec_timeout: Duration,
+}
+
+/// One executor process: the robots it runs and the shell command that
+/// starts it. It finds the mission in its environment: `HBT_CONNECT` (the
+/// Zenoh endpoint), `HBT_MISSION`, `HBT_ROBOTS` (comma-separated), `HBT_SEED`
+/// and `HBT_LOG_FORMAT`.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct ExecutorLaunch {
+    pub robots: Vec<String>,
+    pub command: String,
+}
+
+impl std::str::FromStr for ExecutorLaunch {
+    type Err = String;
+
+    /// `rover=python3 cafe.py` or `arm,rover=python3 cafe.py`.
+    fn from_str(s: &str) -> Result<ExecutorLaunch, String> {
+        let (robots, command) = s
+            .split_once('=')
+            .ok_or_else(|| format!("`{s}`: expected ROBOTS=COMMAND, e.g. rover='python3 rover.py'"))?;
+        let robots: Vec<String> = robots.split(',').map(|r| r.trim().to_string()).collect();
+        if robots.iter().any(String::is_empty) || command.trim().is_empty() {
+            return Err(format!(
+                "`{s}`: expected ROBOTS=COMMAND, e.g. rover='python3 rover.py'"
+            ));
+        }
+        Ok(ExecutorLaunch {
+            robots,
+            command: command.to_string(),
+        })
+    }
+}
+
+impl LaunchOptions {
+    /// The options for `scenario_arg` with every default: lock-step, no
+    /// executors, nothing recorded.
+    pub fn new(scenario_arg: &str, timeout: Duration) -> LaunchOptions {
+        LaunchOptions {
+            scenario_arg: scenario_arg.to_string(),
+            seed: 0,
+            max_ticks: None,
+            verbose: false,
+            timeout,
+            exe: None,
+            realtime: None,
+            coordinator_args: Vec::new(),
+            record: false,
+            view: None,
+            pace: Duration::ZERO,
+            executors: Vec::new(),
+            no_sim: false,
+            exec_timeout: hbt_agent::EXEC_TIMEOUT,
+        }
+    }
+
+    /// Checks the executors against the team: every robot named exists and
+    /// has one executor, and with `no_sim` every robot has one.
+    pub fn check_executors(&self, d: &hbt_protocol::Domain) -> anyhow::Result<()> {
+        let mut on: Vec<&str> = Vec::new();
+        for x in &self.executors {
+            for r in &x.robots {
+                if d.robot(r).is_none() {
+                    let names: Vec<&str> = d.robots.iter().map(|r| r.name.as_str()).collect();
+                    bail!(
+                        "--executor {r}=...: no robot `{r}` in the scenario (robots: {})",
+                        names.join(", ")
+                    );
+                }
+                if on.contains(&r.as_str()) {
+                    bail!("--executor: robot `{r}` is given two executors");
+                }
+                on.push(r);
+            }
+        }
+        if self.no_sim
+            && let Some(r) = d.robots.iter().find(|r| !on.contains(&r.name.as_str()))
+        {
+            bail!(
+                "--no-sim: robot `{}` has no executor, and with no sim nothing would run its actions (give --executor {}=COMMAND)",
+                r.name,
+                r.name
+            );
+        }
+        Ok(())
+    }
+
+    fn on_executor(&self, robot: &str) -> bool {
+        self.executors.iter().any(|x| x.robots.iter().any(|r| r == robot))
+    }
 }
 
 struct Proc {
@@ -63,16 +162,52 @@ fn free_port() -> anyhow::Result<u16> {
 }
 
 fn spawn(exe: &std::path::Path, label: &str, args: &[String], verbose: bool) -> anyhow::Result<Proc> {
+    let mut cmd = Command::new(exe);
+    cmd.args(args);
+    spawn_command(cmd, label, verbose)
+        .with_context(|| format!("cannot start {} {}", exe.display(), args.join(" ")))
+}
+
+/// Starts an executor: its command through `sh -c` (exec'd, so that ending
+/// it ends the program), with the mission in its environment.
+fn spawn_executor(x: &ExecutorLaunch, env: &[(&str, String)], verbose: bool) -> anyhow::Result<Proc> {
+    let mut cmd = Command::new("sh");
+    cmd.arg("-c").arg(format!("exec {}", x.command));
+    for (k, v) in env {
+        cmd.env(k, v);
+    }
+    cmd.env("HBT_ROBOTS", x.robots.join(","));
+    cmd.env("HBT_STDIN_LIFELINE", "1");
+    let label = format!("exec:{}", x.robots.join(","));
+    spawn_command(cmd, &label, verbose).with_context(|| format!("cannot start the executor `{}`", x.command))
+}
+
+/// A line of a child's output as the launcher shows it in JSON mode: JSON
+/// records pass through; any other line (an executor's own print) becomes
+/// a record of kind `output`, so the stream stays one JSON object per line.
+fn as_json_line(label: &str, line: &str, level: &str) -> String {
+    if line.trim_start().starts_with('{') && serde_json::from_str::<serde_json::Value>(line).is_ok() {
+        return line.to_string();
+    }
+    serde_json::json!({
+        "level": level,
+        "target": "hbt::output",
+        "role": label,
+        "kind": "output",
+        "message": line,
+    })
+    .to_string()
+}
+
+fn spawn_command(mut cmd: Command, label: &str, verbose: bool) -> anyhow::Result<Proc> {
     let json = crate::log::format() == crate::log::LogFormat::Json;
-    let mut child = Command::new(exe)
-        .args(args)
+    let mut child = cmd
         .env("HBT_LOG_FORMAT", crate::log::format().name())
         .stdin(Stdio::piped())
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())
         .kill_on_drop(true)
-        .spawn()
-        .with_context(|| format!("cannot start {} {}", exe.display(), args.join(" ")))?;
+        .spawn()?;
     let out = child.stdout.take().expect("piped");
     let err = child.stderr.take().expect("piped");
     let l = label.to_string();
@@ -83,7 +218,7 @@ fn spawn(exe: &std::path::Path, label: &str, args: &[String], verbose: bool) -> 
             match (verbose, json) {
                 (false, _) => {}
                 (true, false) => println!("{l:>8} | {line}"),
-                (true, true) => println!("{line}"),
+                (true, true) => println!("{}", as_json_line(&l, &line, "INFO")),
             }
         }
     });
@@ -92,7 +227,7 @@ fn spawn(exe: &std::path::Path, label: &str, args: &[String], verbose: bool) -> 
         let mut lines = BufReader::new(err).lines();
         while let Ok(Some(line)) = lines.next_line().await {
             if json {
-                eprintln!("{line}");
+                eprintln!("{}", as_json_line(&l, &line, "WARN"));
             } else {
                 eprintln!("{l:>8} ! {line}");
             }
@@ -173,9 +308,9 @@ pub async fn run_distributed(scn: Arc<Scenario>, opts: &LaunchOptions) -> anyhow
     let mut common = vec![
         opts.scenario_arg.clone(),
         "--mission".into(),
-        mission,
+        mission.clone(),
         "--connect".into(),
-        endpoint,
+        endpoint.clone(),
         "--seed".into(),
         opts.seed.to_string(),
         "--timeout-ms".into(),
@@ -188,6 +323,12 @@ pub async fn run_distributed(scn: Arc<Scenario>, opts: &LaunchOptions) -> anyhow
     if let Some(p) = opts.realtime {
         common.extend(["--realtime".into(), "--tick-ms".into(), p.as_millis().to_string()]);
     }
+    opts.check_executors(&d)?;
+    let exec_env = [
+        ("HBT_CONNECT", endpoint.clone()),
+        ("HBT_MISSION", mission.clone()),
+        ("HBT_SEED", opts.seed.to_string()),
+    ];
     let with =
         |role: &[&str]| -> Vec<String> { role.iter().map(|s| s.to_string()).chain(common.clone()).collect() };
     let exe = match &opts.exe {
@@ -197,15 +338,25 @@ pub async fn run_distributed(scn: Arc<Scenario>, opts: &LaunchOptions) -> anyhow
     let mut alex_args = vec!["coordinator"];
     alex_args.extend(opts.coordinator_args.iter().map(String::as_str));
     let mut procs = vec![spawn(&exe, "alex", &with(&alex_args), opts.verbose)?];
+    let exec_timeout = opts.exec_timeout.as_millis().to_string();
     for r in &d.robots {
-        procs.push(spawn(
-            &exe,
-            &r.name,
-            &with(&["agent", "--robot", &r.name]),
-            opts.verbose,
-        )?);
+        let mut args = vec!["agent", "--robot", &r.name];
+        if opts.on_executor(&r.name) {
+            args.extend(["--adapter", "exec", "--exec-timeout-ms", &exec_timeout]);
+        }
+        procs.push(spawn(&exe, &r.name, &with(&args), opts.verbose)?);
     }
-    procs.push(spawn(&exe, "sim", &with(&["sim"]), opts.verbose)?);
+    for x in &opts.executors {
+        procs.push(spawn_executor(x, &exec_env, opts.verbose)?);
+    }
+    let pace = opts.pace.as_millis().to_string();
+    let clock = if opts.no_sim { "mission" } else { "sim" };
+    procs.push(spawn(
+        &exe,
+        clock,
+        &with(&[clock, "--pace-ms", &pace]),
+        opts.verbose,
+    )?);
 
     let launched = std::time::Instant::now();
     let result = gather(&mut rx, &keys, &d, &mut procs, opts).await;

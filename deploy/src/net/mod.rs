@@ -22,8 +22,8 @@ mod sim_node;
 
 pub use agent_node::{AdapterKind, AgentOptions, run_agent};
 pub use alex_node::{AlexOptions, run_alex};
-pub use bus::{Bus, Incoming, NetOptions, Presence};
-pub use launcher::{LaunchOptions, run_distributed};
+pub use bus::{Bus, Incoming, NetOptions, Presence, Raw};
+pub use launcher::{ExecutorLaunch, LaunchOptions, run_distributed};
 pub use recorder::NetRecorder;
 pub use sim_node::{SimClock, run_sim};
 

@@ -33,6 +33,7 @@ pub async fn run_sim(
         pace: clock.pace,
         timeout: bus.timeout,
         grace: bus.grace,
+        simulated: clock.simulated,
     };
     let mut node = SimNode::new(
         scn.clone(),
@@ -41,7 +42,8 @@ pub async fn run_sim(
         cfg,
         std::time::Instant::now(),
     );
-    if let Err(e) = pump(bus, &scn, &mut node, print).await {
+    let role = clock.role();
+    if let Err(e) = pump(bus, &scn, &mut node, role, print).await {
         node.abort(format!("{e:#}"));
     }
     let sim = node.sim();
@@ -49,11 +51,11 @@ pub async fn run_sim(
         let secs = t0.elapsed().as_secs_f64();
         tracing::info!(
             target: "hbt::note",
-            role = "sim",
+            role,
             kind = "clock_rate",
             ticks = sim.tick(),
             ms = secs * 1e3,
-            "sim: {} ticks in {:.1} ms ({:.0} ticks/s)",
+            "{role}: {} ticks in {:.1} ms ({:.0} ticks/s)",
             sim.tick(),
             secs * 1e3,
             sim.tick() as f64 / secs
@@ -65,11 +67,11 @@ pub async fn run_sim(
         .clone();
     tracing::info!(
         target: "hbt::note",
-        role = "sim",
+        role,
         kind = "mission_ended",
         success = outcome.success,
         reason = outcome.reason.as_str(),
-        "sim: the mission {}: {}",
+        "{role}: the mission {}: {}",
         if outcome.success { "succeeded" } else { "failed" },
         outcome.reason
     );
@@ -90,6 +92,16 @@ pub struct SimClock {
     pub realtime: Option<Duration>,
     /// Lock-step: every tick lasts at least this long.
     pub pace: Duration,
+    /// False for `hbt mission`: no world is simulated; the clock keeps the
+    /// team's view from what the robots' executors perceive.
+    pub simulated: bool,
+}
+
+impl SimClock {
+    /// The role's name in logs: `sim`, or `mission` when nothing is simulated.
+    pub fn role(&self) -> &'static str {
+        if self.simulated { "sim" } else { "mission" }
+    }
 }
 
 /// Carries the node's outputs out and what arrives in, until it has ended.
@@ -97,6 +109,7 @@ async fn pump(
     bus: &mut Bus,
     scn: &Scenario,
     node: &mut SimNode,
+    role: &str,
     print: &mut dyn FnMut(&Event),
 ) -> anyhow::Result<()> {
     let mut rx = bus
@@ -112,7 +125,7 @@ async fn pump(
             match out {
                 SimOutput::Send { key, msg } => bus.put(&key, &msg).await?,
                 SimOutput::Event(e) => print(&e),
-                SimOutput::Note(n) => crate::log::note("sim", &n),
+                SimOutput::Note(n) => crate::log::note(role, &n),
             }
         }
         if node.outcome().is_some() {

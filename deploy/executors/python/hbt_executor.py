@@ -1,0 +1,84 @@
+"""hbt's executor protocol, version 1, for Python robots.
+
+An executor is the robot's own software as hbt sees it: the robot's agent
+(`hbt agent --adapter exec`) sends it JSON commands on
+`hbt/<mission>/robot/<name>/exec/command` and it answers on
+`.../exec/report` (schema: ../exec.v1.schema.json):
+
+    agent -> executor   {"v":1,"type":"start","handle":7,"action":"Grab","args":["bottle","human"],"text":"rover.Grab(bottle, human)"}
+                        {"v":1,"type":"halt","handle":7}   {"v":1,"type":"sync"}   {"v":1,"type":"end","success":true}
+    executor -> agent   {"v":1,"type":"status","handle":7,"state":"running"|"success"|"failure","reason":"..."}
+                        {"v":1,"type":"perception","atoms":[{"atom":"holding(rover, bottle)","holds":true}]}
+
+Send what the robot perceives after an action before its `success`, and
+`running` at least once a second while it runs (the agent fails an action
+its executor says nothing about for --exec-timeout-ms). Only eclipse-zenoh.
+"""
+import json
+import os
+import queue
+import sys
+import threading
+
+import zenoh
+
+VERSION = 1
+
+
+class Link:
+    """One robot's two keys. Commands arrive on `commands` (a queue of dicts)."""
+
+    def __init__(self, session, mission, robot):
+        self.robot = robot
+        base = f"hbt/{mission}/robot/{robot}/exec"
+        self.commands = queue.Queue()
+        self._pub = session.declare_publisher(f"{base}/report")
+        self._sub = session.declare_subscriber(f"{base}/command", self._on_sample)
+        # The agent waits for this token before the robot joins the mission.
+        self._token = session.liveliness().declare_token(f"hbt/{mission}/alive/robot/{robot}/exec")
+
+    def _on_sample(self, sample):
+        try:
+            msg = json.loads(sample.payload.to_bytes())
+        except ValueError as e:
+            log(self.robot, f"a command that is no JSON: {e}")
+            return
+        if msg.get("v") != VERSION:
+            log(self.robot, f"a command of version {msg.get('v')}: this executor speaks v{VERSION}")
+            return
+        self.commands.put(msg)
+
+    def _put(self, msg):
+        self._pub.put(json.dumps({"v": VERSION, **msg}))
+
+    def status(self, handle, state, reason=None):
+        msg = {"type": "status", "handle": handle, "state": state}
+        if reason:
+            msg["reason"] = reason
+        self._put(msg)
+
+    def perceive(self, atoms):
+        """atoms: {"holding(rover, bottle)": True, ...}"""
+        self._put({"type": "perception", "atoms": [{"atom": a, "holds": h} for a, h in atoms.items()]})
+
+
+def log(robot, message):
+    """One line of the executor's log, as hbt's own (JSON with --log-format json)."""
+    if os.environ.get("HBT_LOG_FORMAT") == "json":
+        print(json.dumps({"level": "INFO", "target": "hbt::executor", "role": f"exec:{robot}",
+                          "kind": "executor", "message": message}), flush=True)
+    else:
+        print(f"{robot}: {message}", flush=True)
+
+
+def open_session():
+    """A Zenoh client session to HBT_CONNECT (set by `hbt run --executor`)."""
+    config = zenoh.Config()
+    config.insert_json5("mode", '"client"')
+    config.insert_json5("connect/endpoints", json.dumps([os.environ.get("HBT_CONNECT", "tcp/127.0.0.1:7447")]))
+    config.insert_json5("scouting/multicast/enabled", "false")
+    session = zenoh.open(config)
+    if os.environ.get("HBT_STDIN_LIFELINE"):
+        # Started by `hbt run`: end with it (its pipe to our stdin closes).
+        threading.Thread(target=lambda: (sys.stdin.read(), os._exit(3)), daemon=True).start()
+    return session
