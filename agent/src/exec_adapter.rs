@@ -56,8 +56,14 @@ pub struct ExecAdapter {
     /// Ends of runs and perceptions not yet passed on to the clock.
     reports: Vec<Embodied>,
     overlay: Vec<Overlay>,
+    /// Runs halted whose executor may still say how they ended (the newest
+    /// [`HALTED_KEPT`]).
+    halted: Vec<ActionHandle>,
     timed_out: u64,
 }
+
+/// How many halted runs an executor's last word is taken for.
+const HALTED_KEPT: usize = 16;
 
 impl ExecAdapter {
     pub fn new(domain: Arc<Domain>, timeout: Duration, now: Instant) -> ExecAdapter {
@@ -70,6 +76,7 @@ impl ExecAdapter {
             actions: Vec::new(),
             reports: Vec::new(),
             overlay: Vec::new(),
+            halted: Vec::new(),
             timed_out: 0,
         }
     }
@@ -119,9 +126,23 @@ impl ExecAdapter {
                 state,
                 reason,
             } => {
+                if let Some(at) = self.halted.iter().position(|h| *h == handle) {
+                    // The tree moved on (what the action was for already
+                    // holds, as perceived), but the run's end still goes
+                    // into the record.
+                    if state != ActionState::Running {
+                        self.halted.remove(at);
+                        self.reports.push(Embodied::Finished {
+                            handle,
+                            ok: state == ActionState::Success,
+                            reason,
+                        });
+                    }
+                    return Ok(());
+                }
                 let Some(run) = self.runs.get_mut(&handle) else {
                     return Err(format!(
-                        "a status of run {}, which this robot did not start or has halted",
+                        "a status of run {}, which this robot did not start",
                         handle.0
                     ));
                 };
@@ -278,6 +299,10 @@ impl RobotAdapter for ExecAdapter {
         {
             self.outgoing.push(ExecCommand::halt(handle));
             self.actions.push(Embodied::Halted { handle });
+            if self.halted.len() == HALTED_KEPT {
+                self.halted.remove(0);
+            }
+            self.halted.push(handle);
         }
     }
 }

@@ -44,8 +44,19 @@ pub struct Sim {
     simulated: bool,
     /// Per robot, the actions its own executor runs (`Embodied`), for the
     /// record of starts and ends.
-    embodied: Vec<Vec<(ActionHandle, GroundAction)>>,
+    embodied: Vec<Vec<EmbodiedRun>>,
 }
+
+/// An action a robot's own executor runs, as the record knows it.
+#[derive(Clone, Debug)]
+struct EmbodiedRun {
+    handle: ActionHandle,
+    action: GroundAction,
+    halted: bool,
+}
+
+/// The most runs per robot whose end the record waits for.
+const EMBODIED_KEPT: usize = 16;
 
 impl Sim {
     /// The world of `scenario`, with initial positions drawn from `seed`.
@@ -266,7 +277,12 @@ impl Sim {
             .take()
             .map(|r| r.action)
             .into_iter()
-            .chain(std::mem::take(&mut self.embodied[i]).into_iter().map(|(_, a)| a))
+            .chain(
+                std::mem::take(&mut self.embodied[i])
+                    .into_iter()
+                    .filter(|r| !r.halted)
+                    .map(|r| r.action),
+            )
             .collect();
         self.actions_failed += stopped.len() as u64;
         stopped
@@ -294,18 +310,35 @@ impl Sim {
         for item in items {
             match item {
                 Embodied::Started { handle, action } => {
-                    self.embodied[i].push((*handle, action.clone()));
+                    // Runs whose end never came are dropped, oldest first.
+                    if self.embodied[i].len() == EMBODIED_KEPT {
+                        self.embodied[i].remove(0);
+                    }
+                    self.embodied[i].push(EmbodiedRun {
+                        handle: *handle,
+                        action: action.clone(),
+                        halted: false,
+                    });
                     events.push(Event::ActionStarted {
                         tick: self.tick,
                         action: action.clone(),
                     });
                 }
-                Embodied::Halted { handle } => self.embodied[i].retain(|(h, _)| h != handle),
+                // A halted run stays until its executor says how it ended:
+                // one that finished before the halt reached it did its work.
+                Embodied::Halted { handle } => {
+                    if let Some(run) = self.embodied[i].iter_mut().find(|r| r.handle == *handle) {
+                        run.halted = true;
+                    }
+                }
                 Embodied::Finished { handle, ok, reason } => {
-                    let Some(at) = self.embodied[i].iter().position(|(h, _)| h == handle) else {
+                    let Some(at) = self.embodied[i].iter().position(|r| r.handle == *handle) else {
                         continue;
                     };
-                    let (_, action) = self.embodied[i].remove(at);
+                    let EmbodiedRun { action, halted, .. } = self.embodied[i].remove(at);
+                    if halted && !ok {
+                        continue; // Stopped as asked: not a failure.
+                    }
                     if *ok {
                         self.actions_completed += 1;
                         self.completed.push((self.tick, action.clone()));

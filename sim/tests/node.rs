@@ -400,3 +400,90 @@ fn alex_gone_shortens_the_wait_to_the_grace_period() {
         )
     );
 }
+
+/// The node with no simulated world (`hbt mission`).
+fn mission(t0: Instant) -> SimNode {
+    let cfg = SimNodeConfig {
+        max_ticks: 5,
+        free_running: None,
+        pace: Duration::ZERO,
+        timeout: TIMEOUT,
+        grace: GRACE,
+        simulated: false,
+    };
+    let mut n = SimNode::new(scenario(), 0, keys(), cfg, t0);
+    n.start(t0);
+    n
+}
+
+fn events(n: &mut SimNode) -> Vec<hbt_protocol::Event> {
+    std::iter::from_fn(|| n.poll_output())
+        .filter_map(|o| match o {
+            SimOutput::Event(e) => Some(e),
+            _ => None,
+        })
+        .collect()
+}
+
+#[test]
+fn with_no_sim_the_robots_executors_change_the_view_and_the_goal_is_checked_on_it() {
+    use hbt_protocol::message::Embodied;
+    let t0 = Instant::now();
+    let k = keys();
+    let s = scenario();
+    let d = &s.domain;
+    let mut n = mission(t0);
+    answered(&mut n, None, t0);
+    sent(&mut n);
+    // A start for the sim: nobody would run it, so it fails, saying why.
+    n.handle_message(&k.robot("a", "cmd"), &cmds(0, 0, false, vec![walk(&s)]), t0)
+        .unwrap();
+    idle(&mut n, 1, 0, t0);
+    answered(&mut n, Some(0), t0);
+    let failed = events(&mut n);
+    assert!(
+        failed.iter().any(|e| matches!(e, hbt_protocol::Event::ActionFinished { ok: false, reason: Some(r), .. } if r.contains("no sim"))),
+        "{failed:?}"
+    );
+    // a's executor ran the walk: its start, its perception, its end.
+    let ActionCommand::Start { handle, action, .. } = walk(&s) else {
+        unreachable!()
+    };
+    let at = |p: &str| {
+        hbt_protocol::Atom::new(
+            d.predicate("at").unwrap(),
+            &[d.object("a").unwrap(), d.object(p).unwrap()],
+        )
+    };
+    let batch = Message::Commands(Commands {
+        robot: RobotIdx(0),
+        tick: 1,
+        after_patch: false,
+        cmds: vec![],
+        embodied: vec![
+            Embodied::Started {
+                handle,
+                action: action.clone(),
+            },
+            Embodied::Perceived(vec![(at("sofa"), true), (at("table"), false)]),
+            Embodied::Finished {
+                handle,
+                ok: true,
+                reason: None,
+            },
+        ],
+    });
+    n.handle_message(&k.robot("a", "cmd"), &batch, t0).unwrap();
+    idle(&mut n, 1, 1, t0);
+    answered(&mut n, Some(1), t0);
+    let ev = events(&mut n);
+    let kinds: Vec<&str> = ev.iter().map(|e| e.kind()).collect();
+    assert_eq!(
+        kinds,
+        vec!["action_started", "perceived", "action_finished"],
+        "{ev:?}"
+    );
+    let o = n.outcome().expect("the view has the goal: the mission ends");
+    assert!(o.success, "{o:?}");
+    assert_eq!(n.end_message().unwrap().completed, vec![(1, action)]);
+}

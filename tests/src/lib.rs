@@ -418,3 +418,39 @@ kind = "quadruped"
 name = "rover2"
 kind = "quadruped"
 "#;
+
+/// A Python with the `eclipse-zenoh` package, for the executors' tests:
+/// `$HBT_PYTHON`, or the repository's `.venv` (which `.ci/run` makes).
+/// Without one the caller skips its test, except under `CI=true`, where a
+/// check that cannot run is a failure.
+pub fn python_with_zenoh() -> Option<PathBuf> {
+    let venv = Path::new(env!("CARGO_MANIFEST_DIR")).join("../.venv/bin/python");
+    let candidates: Vec<PathBuf> = std::env::var_os("HBT_PYTHON")
+        .map(PathBuf::from)
+        .into_iter()
+        .chain([venv])
+        .collect();
+    let found = candidates.into_iter().find(|p| {
+        std::process::Command::new(p)
+            .args(["-c", "import zenoh"])
+            .output()
+            .is_ok_and(|o| o.status.success())
+    });
+    if found.is_none() {
+        assert!(
+            std::env::var("CI").as_deref() != Ok("true"),
+            "no Python with eclipse-zenoh (HBT_PYTHON or .venv/bin/python) under CI=true (.ci/run makes the venv)"
+        );
+        eprintln!("SKIPPED: no Python with eclipse-zenoh (set HBT_PYTHON, or make .venv as .ci/run does)");
+    }
+    found
+}
+
+/// The shipped Python executors (`deploy/executors/python/`).
+pub fn python_executor(name: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../deploy/executors/python")
+        .join(name)
+        .canonicalize()
+        .expect("a shipped executor")
+}

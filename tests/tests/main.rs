@@ -9,6 +9,8 @@ mod alex_node;
 mod bench;
 mod coherent;
 mod distributed;
+mod exec_node;
+mod executors;
 mod faults;
 mod fuzz;
 mod interchange;

@@ -1,0 +1,154 @@
+//! Robots on their own executors (issue 15): the café with the Python
+//! executor of `deploy/executors/python/cafe.py` (real durations, slips, a
+//! human who takes the bottle back, partial perception), the rover on it
+//! and the arm on the sim, and both on it with no sim (`hbt mission`).
+//! Every process is real: `hbt run` starts the roles and the executor.
+
+use hbt_protocol::Event;
+use hbt_tests::log::{Record, Records, records_among};
+use hbt_tests::{cafe_domain, hbt_binary, python_executor, python_with_zenoh};
+use std::path::Path;
+
+/// One run's summary (`--json`) and every record its processes logged.
+fn run_cafe(python: &Path, seed: u64, robots: &str, no_sim: bool) -> (serde_json::Value, Vec<Record>) {
+    let executor = format!(
+        "{robots}={} {}",
+        python.display(),
+        python_executor("cafe.py").display()
+    );
+    let seed_arg = seed.to_string();
+    let mut args = vec![
+        "run",
+        "cafe",
+        "--seed",
+        &seed_arg,
+        "--executor",
+        &executor,
+        "--pace-ms",
+        "5",
+        "--max-ticks",
+        "4000",
+        "--timeout-ms",
+        "10000",
+        "--json",
+    ];
+    if no_sim {
+        args.push("--no-sim");
+    }
+    let out = std::process::Command::new(hbt_binary())
+        .args(&args)
+        .env("HBT_LOG_FORMAT", "json")
+        // Actions of tens of milliseconds: the test waits for no robot.
+        .env("HBT_TIME_SCALE", "0.03")
+        .output()
+        .expect("run hbt");
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(0), "seed {seed}: {stderr}");
+    let summary: serde_json::Value =
+        serde_json::from_str(stdout.lines().last().expect("a last line")).expect("the JSON summary");
+    let mut records = records_among(&stdout);
+    records.extend(records_among(&stderr));
+    (summary, records)
+}
+
+/// Ten seeded runs: each succeeds, the rover's actions ran on the
+/// executor (its starts and ends are in the record, its perceptions in the
+/// team's view), and over the runs the noise showed and was recovered from.
+fn ten_runs(robots: &str, no_sim: bool) {
+    let Some(python) = python_with_zenoh() else { return };
+    let d = cafe_domain();
+    let (mut failed, mut taken_back) = (0, 0);
+    for seed in 0..10 {
+        let (summary, records) = run_cafe(&python, seed, robots, no_sim);
+        assert_eq!(summary["success"], true, "seed {seed}: {summary}");
+        assert!(records.ended(true), "seed {seed}: no successful end in the log");
+        assert!(records.did(&d, "rover.PutOn(bottle, counter)"), "seed {seed}");
+        assert!(records.did(&d, "arm.PutOn(bottle, counter_spot)"), "seed {seed}");
+        let events = records.events();
+        let perceived = |robot: &str| {
+            events
+                .iter()
+                .any(|e| matches!(e, Event::Perceived { robot: r, .. } if d.robots[r.index()].name == robot))
+        };
+        assert!(
+            perceived("rover"),
+            "seed {seed}: the rover's perceptions never reached the team's view"
+        );
+        assert_eq!(
+            perceived("arm"),
+            no_sim,
+            "seed {seed}: only an arm on the executor perceives"
+        );
+        failed += summary["actions_failed"].as_u64().expect("actions_failed");
+        // The human took the bottle back: the team's view has it in the
+        // human's hand again after the rover held it, and the run went on.
+        let back = events.iter().any(|e| match e {
+            Event::Perceived { changed, .. } => changed
+                .iter()
+                .any(|l| l.positive && d.fmt_lit(l) == "on(bottle, human)"),
+            _ => false,
+        });
+        taken_back += u32::from(back);
+    }
+    assert!(failed > 0, "ten noisy runs and no action failed");
+    assert!(
+        taken_back > 0,
+        "ten runs and the human never took the bottle back"
+    );
+}
+
+#[test]
+fn the_cafe_with_a_python_rover_and_the_arm_on_the_sim() {
+    ten_runs("rover", false);
+}
+
+#[test]
+fn the_cafe_with_no_sim_both_robots_on_a_python_executor() {
+    ten_runs("arm,rover", true);
+}
+
+#[test]
+fn a_missing_executor_is_named_and_no_sim_needs_every_robot_on_one() {
+    let out = std::process::Command::new(hbt_binary())
+        .args([
+            "run",
+            "cafe",
+            "--executor",
+            "rover=true",
+            "--no-sim",
+            "--timeout-ms",
+            "2000",
+        ])
+        .output()
+        .expect("run hbt");
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("robot `arm` has no executor"), "{err}");
+    let out = std::process::Command::new(hbt_binary())
+        .args(["run", "cafe", "--executor", "robot=true"])
+        .output()
+        .expect("run hbt");
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("no robot `robot`") && err.contains("arm, rover"),
+        "{err}"
+    );
+    // `true` exits at once and never declares its token: the agent says
+    // whose executor is missing.
+    let out = std::process::Command::new(hbt_binary())
+        .args([
+            "run",
+            "cafe",
+            "--executor",
+            "rover=sleep 30",
+            "--timeout-ms",
+            "1500",
+        ])
+        .output()
+        .expect("run hbt");
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("rover's executor is not there"), "{err}");
+}
