@@ -18,6 +18,14 @@
 //!    of (2) are. Reported as ratios: report -> patch over the in-process
 //!    round trip (goal: p99 <= 3x), a lock-step tick over the cross-process
 //!    round trip (goal: <= 3x; a tick needs about two).
+//! 4. Executor round trip: the agent's `ExecAdapter` starts an action (its
+//!    JSON start published on `robot/rover/exec/command`), an executor in
+//!    another process answers `success` on `robot/rover/exec/report`, and
+//!    the adapter takes the checked status in. Two executors: a Rust one
+//!    (`net --exec-echo ENDPOINT`, the floor) and the shipped Python one
+//!    (`deploy/executors/python/minimal.py` with actions of 0 s, on the
+//!    eclipse-zenoh package; `.venv/bin/python` or `$HBT_PYTHON`, skipped
+//!    when neither has it). p50 and p99 over 2000 rounds. Goal: p99 <= 2 ms.
 
 use hbt_coordinator::Alex;
 use hbt_deploy::mission::Team;
@@ -105,6 +113,134 @@ async fn echo(ep: &str) {
     while let Ok(sample) = sub.recv_async().await {
         publ.put(sample.payload().to_bytes().to_vec()).await.unwrap();
     }
+}
+
+/// The Rust executor of bench 4: every start answered `success` at once.
+async fn exec_echo(ep: &str) {
+    let s = zenoh::open(config("client", ep)).await.unwrap();
+    let keys = hbt_protocol::keys::Keys::new("bench").unwrap();
+    let sub = s
+        .declare_subscriber(keys.robot("rover", "exec/command"))
+        .await
+        .unwrap();
+    let publ = s
+        .declare_publisher(keys.robot("rover", "exec/report"))
+        .await
+        .unwrap();
+    let _token = s
+        .liveliness()
+        .declare_token(keys.alive_executor("rover"))
+        .await
+        .unwrap();
+    std::thread::spawn(|| {
+        let _ = std::io::copy(&mut std::io::stdin(), &mut std::io::sink());
+        std::process::exit(0);
+    });
+    while let Ok(sample) = sub.recv_async().await {
+        let cmd: serde_json::Value = serde_json::from_slice(&sample.payload().to_bytes()).unwrap();
+        if cmd["type"] == "start" {
+            let status =
+                serde_json::json!({"v": 1, "type": "status", "handle": cmd["handle"], "state": "success"});
+            publ.put(status.to_string()).await.unwrap();
+        }
+    }
+}
+
+/// Bench 4: start -> status through a real `ExecAdapter`, against the
+/// executor that `executor` starts (with the router's endpoint).
+async fn exec_round_trip(
+    scn: &Arc<Scenario>,
+    name: &str,
+    executor: impl FnOnce(&str) -> std::process::Command,
+) {
+    use hbt_agent::{ExecAdapter, RobotAdapter};
+    use hbt_protocol::message::{ActionHandle, ActionState};
+    let port = std::net::TcpListener::bind("127.0.0.1:0")
+        .unwrap()
+        .local_addr()
+        .unwrap()
+        .port();
+    let ep = format!("tcp/127.0.0.1:{port}");
+    let _router = zenoh::open(config("router", &ep)).await.unwrap();
+    let agent = zenoh::open(config("client", &ep)).await.unwrap();
+    let keys = hbt_protocol::keys::Keys::new("bench").unwrap();
+    let commands = agent
+        .declare_publisher(keys.robot("rover", "exec/command"))
+        .await
+        .unwrap();
+    let reports = agent
+        .declare_subscriber(keys.robot("rover", "exec/report"))
+        .await
+        .unwrap();
+    let alive = agent
+        .liveliness()
+        .declare_subscriber(keys.alive_executor("rover"))
+        .history(true)
+        .await
+        .unwrap();
+    let mut child = executor(&ep).stdin(std::process::Stdio::piped()).spawn().unwrap();
+    tokio::time::timeout(Duration::from_secs(20), alive.recv_async())
+        .await
+        .expect("the executor's liveliness token within 20 s")
+        .unwrap();
+    tokio::time::sleep(Duration::from_millis(300)).await; // its subscriber propagates
+    let d = scn.domain.clone();
+    let rover = d.robot("rover").unwrap();
+    let action = hbt_protocol::GroundAction {
+        robot: rover,
+        schema: d
+            .robot_kind(rover)
+            .actions
+            .iter()
+            .position(|a| a.name == "MoveToNoObject")
+            .unwrap() as u16,
+        args: vec![d.robots[rover.index()].object, d.object("human").unwrap()],
+    };
+    let mut x = ExecAdapter::new(d.clone(), Duration::from_secs(5), Instant::now());
+    let rounds = 2000;
+    let mut lat = Vec::with_capacity(rounds);
+    for i in 0..rounds + 100 {
+        let t0 = Instant::now();
+        let handle = ActionHandle(i as u64 + 1);
+        x.set_now(t0);
+        x.start(handle, &action);
+        for c in x.take_outgoing() {
+            commands.put(c.to_json()).await.unwrap();
+        }
+        let sample = reports.recv_async().await.unwrap();
+        x.on_report(&sample.payload().to_bytes(), Instant::now()).unwrap();
+        assert_eq!(x.poll(handle), ActionState::Success);
+        let dt = t0.elapsed();
+        x.take_embodied(true);
+        if i >= 100 {
+            lat.push(dt.as_nanos() as f64 / 1000.0);
+        }
+    }
+    drop(child.stdin.take());
+    let _ = child.kill();
+    let _ = child.wait();
+    let q = quantiles(lat);
+    println!(
+        "executor round trip (start -> status, JSON over Zenoh via a router) with the {name} executor, {rounds} rounds: p50 {:.0} us, p99 {:.0} us, max {:.0} us (goal: p99 <= 2000 us)",
+        q(0.5),
+        q(0.99),
+        q(1.0)
+    );
+}
+
+/// A Python with eclipse-zenoh for bench 4, if there is one.
+fn python() -> Option<std::path::PathBuf> {
+    let venv = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../.venv/bin/python");
+    std::env::var_os("HBT_PYTHON")
+        .map(std::path::PathBuf::from)
+        .into_iter()
+        .chain([venv])
+        .find(|p| {
+            std::process::Command::new(p)
+                .args(["-c", "import zenoh"])
+                .output()
+                .is_ok_and(|o| o.status.success())
+        })
 }
 
 /// The cross-process round trip, for the tick's ratio.
@@ -291,6 +427,11 @@ fn main() {
     if args.iter().any(|a| a == "--list") {
         return;
     }
+    if let Some(i) = args.iter().position(|a| a == "--exec-echo") {
+        let rt = tokio::runtime::Runtime::new().unwrap();
+        rt.block_on(exec_echo(&args[i + 1]));
+        return;
+    }
     if let Some(i) = args.iter().position(|a| a == "--echo") {
         let rt = tokio::runtime::Runtime::new().unwrap();
         rt.block_on(echo(&args[i + 1]));
@@ -302,6 +443,29 @@ fn main() {
             .unwrap(),
     );
     let rt = tokio::runtime::Runtime::new().unwrap();
-    let floor = rt.block_on(report_to_patch(scn));
+    let floor = rt.block_on(report_to_patch(scn.clone()));
     ticks_per_second(&floor);
+    rt.block_on(exec_round_trip(&scn, "Rust", |ep| {
+        let mut c = std::process::Command::new(std::env::current_exe().unwrap());
+        c.args(["--exec-echo", ep]);
+        c
+    }));
+    match python() {
+        Some(py) => rt.block_on(exec_round_trip(&scn, "Python (minimal.py)", |ep| {
+            let mut c = std::process::Command::new(py);
+            c.arg(concat!(
+                env!("CARGO_MANIFEST_DIR"),
+                "/../deploy/executors/python/minimal.py"
+            ))
+            .env("HBT_CONNECT", ep)
+            .env("HBT_MISSION", "bench")
+            .env("HBT_ROBOTS", "rover")
+            .env("HBT_ACTION_SECONDS", "0")
+            .stdout(std::process::Stdio::null());
+            c
+        })),
+        None => println!(
+            "executor round trip with the Python executor: skipped (no Python with eclipse-zenoh: make .venv as .ci/run does)"
+        ),
+    }
 }

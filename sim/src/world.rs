@@ -298,7 +298,8 @@ impl Sim {
 
     /// What a robot whose own executor runs its actions passed on (see
     /// `Embodied`): its starts and ends go into the record as the sim's own
-    /// do, and what it perceived into the world (the team's view). Returns
+    /// do, a success's effects and what it perceived into the world (the
+    /// team's view), in the order they came. Returns
     /// the events: actions started and finished, and a `Perceived` with
     /// what the perception changed, when it changed something.
     pub fn on_embodied(&mut self, robot: RobotIdx, items: &[Embodied]) -> Vec<Event> {
@@ -340,6 +341,11 @@ impl Sim {
                         continue; // Stopped as asked: not a failure.
                     }
                     if *ok {
+                        // A success means the action did what its schema
+                        // says (the executor's contract); what the executor
+                        // perceives comes on top, so one that perceives
+                        // nothing still moves the team's view on.
+                        action.apply(&self.domain, &mut self.state);
                         self.actions_completed += 1;
                         self.completed.push((self.tick, action.clone()));
                     } else {

@@ -152,3 +152,109 @@ fn a_missing_executor_is_named_and_no_sim_needs_every_robot_on_one() {
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(err.contains("rover's executor is not there"), "{err}");
 }
+
+/// Checks, in Python with the `jsonschema` package, that the commands the
+/// Rust agent sends and the reports `hbt_executor.py` sends follow the
+/// shipped schema (and that it refuses what it must).
+const SCHEMA_CHECK: &str = r##"
+import json, sys
+import jsonschema
+sys.path.insert(0, sys.argv[2])
+import hbt_executor
+
+schema = json.load(open(sys.argv[1]))
+jsonschema.Draft202012Validator.check_schema(schema)
+def validator(part):
+    return jsonschema.Draft202012Validator({"$defs": schema["$defs"], "$ref": f"#/$defs/{part}"})
+
+class Fake:
+    """Enough of a Zenoh session to capture what a Link publishes."""
+    sent = []
+    def declare_publisher(self, key): return self
+    def declare_subscriber(self, key, cb): return self
+    def liveliness(self): return self
+    def declare_token(self, key): return self
+    def put(self, payload): Fake.sent.append(json.loads(payload))
+
+link = hbt_executor.Link(Fake(), "m", "rover")
+link.status(7, "running")
+link.status(7, "failure", "the gripper slipped")
+link.perceive({"holding(rover, bottle)": True, "on(bottle, human)": False})
+commands = [json.loads(line) for line in sys.stdin if line.strip()]
+for part, msgs in (("command", commands), ("report", Fake.sent)):
+    for m in msgs:
+        validator(part).validate(m)
+bad = [("command", {"v": 2, "type": "sync"}), ("report", {"v": 1, "type": "status", "handle": 1, "state": "done"}),
+       ("report", {"v": 1, "type": "perception", "atoms": [{"atom": "holding(rover, bottle)"}]})]
+for part, m in bad:
+    if validator(part).is_valid(m):
+        sys.exit(f"the schema takes {m}")
+print(f"ok {len(commands)} {len(Fake.sent)}")
+"##;
+
+#[test]
+fn both_sides_speak_the_shipped_schema() {
+    use hbt_protocol::exec::ExecCommand;
+    use hbt_protocol::message::ActionHandle;
+    let Some(python) = python_with_zenoh() else { return };
+    let has_jsonschema = std::process::Command::new(&python)
+        .args(["-c", "import jsonschema"])
+        .output()
+        .is_ok_and(|o| o.status.success());
+    if !has_jsonschema {
+        assert!(
+            std::env::var("CI").as_deref() != Ok("true"),
+            "no jsonschema package beside eclipse-zenoh under CI=true (.ci/run installs it)"
+        );
+        eprintln!("SKIPPED: no jsonschema package in {}", python.display());
+        return;
+    }
+    let d = cafe_domain();
+    let rover = d.robot("rover").unwrap();
+    let action = hbt_protocol::GroundAction {
+        robot: rover,
+        schema: d
+            .robot_kind(rover)
+            .actions
+            .iter()
+            .position(|a| a.name == "Grab")
+            .unwrap() as u16,
+        args: vec![
+            d.robots[rover.index()].object,
+            d.object("bottle").unwrap(),
+            d.object("human").unwrap(),
+        ],
+    };
+    let commands = [
+        ExecCommand::start(ActionHandle(1 << 40), &action, &d),
+        ExecCommand::halt(ActionHandle(3)),
+        ExecCommand::sync(),
+        ExecCommand::end(true),
+    ];
+    let lines: String = commands.iter().map(|c| c.to_json() + "\n").collect();
+    assert!(
+        lines.contains(r#""action":"Grab","args":["bottle","human"]"#),
+        "{lines}"
+    );
+    let schema = python_executor("../exec.v1.schema.json");
+    let dir = python_executor("hbt_executor.py").parent().unwrap().to_path_buf();
+    let mut child = std::process::Command::new(&python)
+        .args(["-c", SCHEMA_CHECK])
+        .arg(&schema)
+        .arg(&dir)
+        .stdin(std::process::Stdio::piped())
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .expect("python");
+    use std::io::Write;
+    child.stdin.take().unwrap().write_all(lines.as_bytes()).unwrap();
+    let out = child.wait_with_output().unwrap();
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{stdout}{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert_eq!(stdout.trim(), "ok 4 3");
+}

@@ -26,12 +26,15 @@ VERSION = 1
 
 
 class Link:
-    """One robot's two keys. Commands arrive on `commands` (a queue of dicts)."""
+    """One robot's two keys. Its commands arrive on `commands`, a queue of
+    dicts (links may share one) that name the robot in "robot"."""
 
-    def __init__(self, session, mission, robot):
+    def __init__(self, session, mission, robot, commands=None):
+        """`commands`: a queue to share, or a function to call with each
+        command at once (on Zenoh's thread)."""
         self.robot = robot
         base = f"hbt/{mission}/robot/{robot}/exec"
-        self.commands = queue.Queue()
+        self.commands = commands if commands is not None else queue.Queue()
         self._pub = session.declare_publisher(f"{base}/report")
         self._sub = session.declare_subscriber(f"{base}/command", self._on_sample)
         # The agent waits for this token before the robot joins the mission.
@@ -46,7 +49,8 @@ class Link:
         if msg.get("v") != VERSION:
             log(self.robot, f"a command of version {msg.get('v')}: this executor speaks v{VERSION}")
             return
-        self.commands.put(msg)
+        msg["robot"] = self.robot
+        self.commands(msg) if callable(self.commands) else self.commands.put(msg)
 
     def _put(self, msg):
         self._pub.put(json.dumps({"v": VERSION, **msg}))
