@@ -318,11 +318,18 @@ impl<A: RobotAdapter + SimCommands> AgentNode<A> {
                 let rep = match agent.adapter_mut().executor() {
                     Some(x) => {
                         // What the robot perceived itself is laid over the
-                        // clock's view of it.
-                        let mut t = t.clone();
+                        // clock's view for its own tree. Alex still gets
+                        // the clock's view, as every other robot reports
+                        // it: one view for all in a tick, never two that
+                        // alternate (free-running, Alex takes each report
+                        // as it comes); the perception reaches it through
+                        // the clock a tick later.
+                        let mut own = t.clone();
                         x.set_now(now);
-                        x.overlay(&mut t.observation);
-                        agent.on_tick(&t)
+                        x.overlay(&mut own.observation);
+                        let mut rep = agent.on_tick(&own);
+                        rep.observation = t.observation.clone();
+                        rep
                     }
                     None => agent.on_tick(t),
                 };

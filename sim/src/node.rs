@@ -27,6 +27,10 @@ use std::time::{Duration, Instant};
 /// How often a stalled clock says what it waits for.
 pub const STALL_NOTE: Duration = Duration::from_secs(1);
 
+/// Once the goal holds, how long the clock waits for the last word of runs
+/// that robots' executors were told to halt.
+pub const HALTED_WAIT: Duration = Duration::from_secs(1);
+
 /// How the node's clock runs and how long it waits.
 #[derive(Clone, Debug)]
 pub struct SimNodeConfig {
@@ -215,6 +219,9 @@ pub struct SimNode {
     /// The tick (`None`: initialization) whose "Alex is still deciding"
     /// was noted: once per tick, however often Alex says it.
     busy_noted: Option<Option<u64>>,
+    /// When the goal was first seen to hold while a robot's executor still
+    /// ran an action.
+    goal_held_since: Option<Instant>,
     out: VecDeque<SimOutput>,
 }
 
@@ -236,6 +243,7 @@ impl SimNode {
             tick_start: now,
             started: None,
             busy_noted: None,
+            goal_held_since: None,
             out: VecDeque::new(),
         }
     }
@@ -532,8 +540,23 @@ impl SimNode {
             self.event(e);
         }
         if self.sim.goal_holds() {
-            self.finish(true, format!("every goal condition holds after {tick} ticks"));
-            return;
+            // An action a robot's executor still runs may have done its work
+            // (its perception came) before its status: the mission ends once
+            // every such run has ended, or a timeout after the goal held
+            // (a second for runs that were halted: their last word is
+            // optional).
+            let since = *self.goal_held_since.get_or_insert(now);
+            let wait = match self.sim.embodied_open() {
+                (0, 0) => Duration::ZERO,
+                (0, _) => HALTED_WAIT.min(self.cfg.timeout),
+                _ => self.cfg.timeout,
+            };
+            if now >= since + wait {
+                self.finish(true, format!("every goal condition holds after {tick} ticks"));
+                return;
+            }
+        } else {
+            self.goal_held_since = None;
         }
         let max_ticks = self.cfg.max_ticks;
         if tick >= max_ticks {

@@ -115,6 +115,15 @@ impl Sim {
         }
     }
 
+    /// The actions robots' executors may still be running, whose end has
+    /// not come: how many are running, and how many were halted (an
+    /// executor may still say that one finished before the halt reached it).
+    pub fn embodied_open(&self) -> (usize, usize) {
+        let runs = self.embodied.iter().flatten();
+        let halted = runs.clone().filter(|r| r.halted).count();
+        (runs.count() - halted, halted)
+    }
+
     /// Whether this world is simulated (`false`: the team's view only).
     pub fn simulated(&self) -> bool {
         self.simulated

@@ -1,6 +1,6 @@
 //! A robot on its executor (`ExecAdapter`) as a node, without processes:
 //! the start goes out as the protocol's JSON, the executor's status and
-//! perception come back into the tick and on to the clock, a report that is
+//! perception come back into the robot's tick and on to the clock, a report that is
 //! not valid is refused with the field at fault, and an executor that says
 //! nothing fails the action. Time is given, never slept.
 
@@ -79,9 +79,22 @@ fn rover(t0: Instant) -> (AgentNode<ExecAdapter>, hbt_deploy::mission::Team) {
         schema,
         args: vec![me, d.object("human").unwrap()],
     };
+    // Sequence(Fallback(at(rover, human), rover.MoveToNoObject(human))).
     let mut tree = Tree::new().snapshot();
-    tree.children
-        .push(Subtree::leaf(NodeId(tree.id.0 + 1), NodeKind::Action(action)));
+    let there = hbt_protocol::Literal::pos(hbt_protocol::Atom::new(
+        d.predicate("at").unwrap(),
+        &[me, d.object("human").unwrap()],
+    ));
+    let base = tree.id.0;
+    tree.children.push(Subtree {
+        id: NodeId(base + 1),
+        kind: NodeKind::Fallback,
+        tag: hbt_protocol::tree::NodeTag::None,
+        children: vec![
+            Subtree::leaf(NodeId(base + 2), NodeKind::Condition(there)),
+            Subtree::leaf(NodeId(base + 3), NodeKind::Action(action)),
+        ],
+    });
     let state = TreeState {
         robot: RobotIdx(1),
         version: 1,
@@ -121,11 +134,11 @@ fn a_start_goes_to_the_executor_and_its_words_come_back_into_the_tick() {
     let handle = start["handle"].as_u64().unwrap();
     assert!(matches!(embodied(&out)[..], [Embodied::Started { .. }]));
 
-    // The executor perceives the move's end, then says it succeeded.
+    // The executor perceives the robot at the human before the move's
+    // status comes: the robot's own tree sees it at once (the condition
+    // holds, the move's branch is abandoned and halted).
     let perception = br#"{"v":1,"type":"perception","atoms":[{"atom":"at(rover, human)","holds":true},{"atom":"at(rover, dock)","holds":false},{"atom":"at(rover, entrance)","holds":false}]}"#;
     n.handle_executor(perception, t0).unwrap();
-    let done = format!(r#"{{"v":1,"type":"status","handle":{handle},"state":"success"}}"#);
-    n.handle_executor(done.as_bytes(), t0).unwrap();
     let out = tick(&mut n, &mut team, t0 + Duration::from_millis(10));
     let d = hbt_tests::cafe_domain();
     let report = out
@@ -138,23 +151,31 @@ fn a_start_goes_to_the_executor_and_its_words_come_back_into_the_tick() {
             _ => None,
         })
         .expect("a report");
-    let seen: Vec<String> = report.observation.atoms.iter().map(|a| d.fmt_atom(a)).collect();
-    assert!(seen.contains(&"at(rover, human)".to_string()), "{seen:?}");
-    assert!(
-        !seen
-            .iter()
-            .any(|a| a.starts_with("at(rover, dock") || a.starts_with("at(rover, entrance")),
-        "{seen:?}"
-    );
     assert_eq!(
         report.status,
         hbt_protocol::Status::Success,
-        "the action's success is the tree's"
+        "the perceived condition holds for the robot's tree"
     );
+    let halt = to_executor(&out);
+    assert_eq!(halt.len(), 1, "{out:?}");
+    assert_eq!(halt[0].1["type"], "halt");
+    // Alex gets the clock's view, as every robot reports it (the
+    // perception reaches it through the clock).
+    let seen: Vec<String> = report.observation.atoms.iter().map(|a| d.fmt_atom(a)).collect();
+    assert!(!seen.contains(&"at(rover, human)".to_string()), "{seen:?}");
     match &embodied(&out)[..] {
-        [Embodied::Perceived(atoms), Embodied::Finished { ok: true, .. }] => assert_eq!(atoms.len(), 3),
+        [Embodied::Halted { .. }, Embodied::Perceived(atoms)] => assert_eq!(atoms.len(), 3),
         other => panic!("{other:?}"),
     }
+    // The move's success, after the halt: the run did its work, and the
+    // clock's record hears it.
+    let done = format!(r#"{{"v":1,"type":"status","handle":{handle},"state":"success"}}"#);
+    n.handle_executor(done.as_bytes(), t0).unwrap();
+    let out = tick(&mut n, &mut team, t0 + Duration::from_millis(20));
+    assert!(
+        matches!(&embodied(&out)[..], [Embodied::Finished { ok: true, .. }]),
+        "{out:?}"
+    );
     // A status of a run that is over, and reports that are not valid.
     let again = n.handle_executor(done.as_bytes(), t0).unwrap_err();
     assert!(again.contains("did not start"), "{again}");

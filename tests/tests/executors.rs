@@ -10,7 +10,7 @@ use hbt_tests::{cafe_domain, hbt_binary, python_executor, python_with_zenoh};
 use std::path::Path;
 
 /// One run's summary (`--json`) and every record its processes logged.
-fn run_cafe(python: &Path, seed: u64, robots: &str, no_sim: bool) -> (serde_json::Value, Vec<Record>) {
+fn run_cafe(python: &Path, seed: u64, robots: &str, clock: &[&str]) -> (serde_json::Value, Vec<Record>) {
     let executor = format!(
         "{robots}={} {}",
         python.display(),
@@ -24,17 +24,13 @@ fn run_cafe(python: &Path, seed: u64, robots: &str, no_sim: bool) -> (serde_json
         &seed_arg,
         "--executor",
         &executor,
-        "--pace-ms",
-        "5",
         "--max-ticks",
         "4000",
         "--timeout-ms",
         "10000",
         "--json",
     ];
-    if no_sim {
-        args.push("--no-sim");
-    }
+    args.extend(clock);
     let out = std::process::Command::new(hbt_binary())
         .args(&args)
         .env("HBT_LOG_FORMAT", "json")
@@ -52,15 +48,16 @@ fn run_cafe(python: &Path, seed: u64, robots: &str, no_sim: bool) -> (serde_json
     (summary, records)
 }
 
-/// Ten seeded runs: each succeeds, the rover's actions ran on the
+/// Seeded runs: each succeeds, the rover's actions ran on the
 /// executor (its starts and ends are in the record, its perceptions in the
 /// team's view), and over the runs the noise showed and was recovered from.
-fn ten_runs(robots: &str, no_sim: bool) {
+fn seeded_runs(runs: u64, robots: &str, clock: &[&str]) {
     let Some(python) = python_with_zenoh() else { return };
     let d = cafe_domain();
+    let no_sim = clock.contains(&"--no-sim");
     let (mut failed, mut taken_back) = (0, 0);
-    for seed in 0..10 {
-        let (summary, records) = run_cafe(&python, seed, robots, no_sim);
+    for seed in 0..runs {
+        let (summary, records) = run_cafe(&python, seed, robots, clock);
         assert_eq!(summary["success"], true, "seed {seed}: {summary}");
         assert!(records.ended(true), "seed {seed}: no successful end in the log");
         assert!(records.did(&d, "rover.PutOn(bottle, counter)"), "seed {seed}");
@@ -91,21 +88,27 @@ fn ten_runs(robots: &str, no_sim: bool) {
         });
         taken_back += u32::from(back);
     }
-    assert!(failed > 0, "ten noisy runs and no action failed");
+    assert!(failed > 0, "{runs} noisy runs and no action failed");
     assert!(
         taken_back > 0,
-        "ten runs and the human never took the bottle back"
+        "{runs} runs and the human never took the bottle back"
     );
 }
 
 #[test]
 fn the_cafe_with_a_python_rover_and_the_arm_on_the_sim() {
-    ten_runs("rover", false);
+    seeded_runs(10, "rover", &["--pace-ms", "5"]);
 }
 
 #[test]
 fn the_cafe_with_no_sim_both_robots_on_a_python_executor() {
-    ten_runs("arm,rover", true);
+    seeded_runs(10, "arm,rover", &["--pace-ms", "5", "--no-sim"]);
+}
+
+/// Free-running (`--realtime`): the clock waits for nobody.
+#[test]
+fn the_cafe_free_running_with_no_sim() {
+    seeded_runs(4, "arm,rover", &["--realtime", "--tick-ms", "5", "--no-sim"]);
 }
 
 #[test]
