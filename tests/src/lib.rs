@@ -293,6 +293,16 @@ impl Processes {
         log::records(whole)
     }
 
+    /// What a process has logged so far on stdout and stderr (warnings and
+    /// errors go to stderr), complete lines only.
+    pub fn all_records(&self, label: &str) -> Vec<log::Record> {
+        let mut r = self.records(label);
+        let err = std::fs::read_to_string(self.dir.path().join(format!("{label}.err"))).unwrap_or_default();
+        let whole = err.rfind('\n').map_or("", |i| &err[..i]);
+        r.extend(log::records(whole));
+        r
+    }
+
     /// Waits (polling, bounded) until a process has logged a record that
     /// `f` accepts.
     pub fn wait_for(

@@ -261,3 +261,111 @@ fn both_sides_speak_the_shipped_schema() {
     );
     assert_eq!(stdout.trim(), "ok 4 3");
 }
+
+/// The agent's side of the boundary, with a real process and a real Zenoh
+/// session as the executor: the agent waits for the executor's token, and
+/// a report that is no JSON, of another version or out of the domain is
+/// refused with its key and reason, and counted, while the agent runs on.
+#[test]
+fn bad_reports_from_an_executor_are_refused_logged_and_counted() {
+    let mut p = hbt_tests::Processes::new();
+    let port = hbt_tests::free_port();
+    let ep = format!("tcp/127.0.0.1:{port}");
+    let mission = format!("exec{port}");
+    p.spawn(
+        "rover",
+        &[
+            "agent",
+            "--robot",
+            "rover",
+            "--adapter",
+            "exec",
+            "cafe",
+            "--mission",
+            &mission,
+            "--listen",
+            &ep,
+            "--timeout-ms",
+            "20000",
+        ],
+    );
+    let keys = hbt_protocol::keys::Keys::new(&mission).unwrap();
+    let rt = tokio::runtime::Runtime::new().unwrap();
+    let report_key = keys.robot("rover", "exec/report");
+    rt.block_on(async {
+        let mut c = zenoh::Config::default();
+        c.insert_json5("mode", "\"client\"").unwrap();
+        c.insert_json5("connect/endpoints", &format!("[{ep:?}]")).unwrap();
+        c.insert_json5("scouting/multicast/enabled", "false").unwrap();
+        // The agent listens: retry until it does (bounded).
+        let mut session = None;
+        for _ in 0..100 {
+            if let Ok(s) = zenoh::open(c.clone()).await {
+                session = Some(s);
+                break;
+            }
+            tokio::time::sleep(std::time::Duration::from_millis(100)).await;
+        }
+        let s = session.expect("the agent's endpoint within 10 s");
+        let _token = s
+            .liveliness()
+            .declare_token(keys.alive_executor("rover"))
+            .await
+            .unwrap();
+        // The agent declares its own token once the executor's is up.
+        let alive = s
+            .liveliness()
+            .declare_subscriber(keys.alive_robot("rover"))
+            .history(true)
+            .await
+            .unwrap();
+        tokio::time::timeout(std::time::Duration::from_secs(10), alive.recv_async())
+            .await
+            .expect("the agent is up once its executor is")
+            .unwrap();
+        for payload in [
+            &b"not json"[..],
+            br#"{"v":9,"type":"status","handle":1,"state":"running"}"#,
+            br#"{"v":1,"type":"perception","atoms":[{"atom":"on(bottle, moon)","holds":true}]}"#,
+        ] {
+            s.put(&report_key, payload.to_vec()).await.unwrap();
+        }
+        let refused = |r: &hbt_tests::log::Record| {
+            r.kind() == "message_refused" && r.str("key") == Some(report_key.as_str())
+        };
+        assert!(
+            hbt_tests::wait_until(std::time::Duration::from_secs(10), || p
+                .all_records("rover")
+                .iter()
+                .filter(|r| refused(r))
+                .count()
+                == 3),
+            "three refusals on {report_key}: {:?}",
+            p.all_records("rover")
+                .iter()
+                .map(|r| r.message().to_string())
+                .collect::<Vec<_>>()
+        );
+        let reasons: Vec<String> = p
+            .all_records("rover")
+            .iter()
+            .filter(|r| refused(r))
+            .map(|r| r.str("reason").unwrap_or("").to_string())
+            .collect();
+        assert!(reasons[0].contains("not a JSON report"), "{reasons:?}");
+        assert!(reasons[1].contains("version 9"), "{reasons:?}");
+        assert!(
+            reasons[2].contains("atoms[0].atom") && reasons[2].contains("moon"),
+            "{reasons:?}"
+        );
+        let last = p
+            .all_records("rover")
+            .into_iter()
+            .filter(|r| refused(r))
+            .last()
+            .unwrap();
+        assert_eq!(last.u64("dropped"), Some(3), "counted per key");
+        assert!(!p.exited("rover"), "bad input does not end the robot");
+        s.close().await.unwrap();
+    });
+}

@@ -335,6 +335,7 @@ impl Bus {
             key = raw.key.as_str(),
             bytes = raw.payload.len(),
             reason = why,
+            dropped = n,
             "{}: dropped {} bytes on {}: {why} ({n} dropped so far)",
             self.role,
             raw.payload.len(),
