@@ -362,8 +362,7 @@ fn bad_reports_from_an_executor_are_refused_logged_and_counted() {
             .all_records("rover")
             .into_iter()
             .rev()
-            .filter(|r| refused(r))
-            .next()
+            .find(|r| refused(r))
             .unwrap();
         assert_eq!(last.u64("dropped"), Some(3), "counted per key");
         assert!(!p.exited("rover"), "bad input does not end the robot");
