@@ -41,6 +41,11 @@ pub enum AgentOutput {
     /// Publish `payload` (JSON, `hbt_protocol::exec`) on `key` for the
     /// robot's own executor (`--adapter exec`).
     ToExecutor { key: String, payload: String },
+    /// Declare (`up`) or withdraw the robot's liveliness token: a robot on
+    /// an executor is there for the team only while its executor is, so
+    /// the clock and Alex treat a dead executor as a robot gone (waited for,
+    /// then lost and its work handed on) and its return as a rejoin.
+    Presence { up: bool },
 }
 
 /// How long a robot waits for the others.
@@ -224,14 +229,16 @@ impl<A: RobotAdapter + SimCommands> AgentNode<A> {
                 // A restarted executor says again what the robot perceives.
                 x.sync();
                 self.flush_executor();
+                self.out.push_back(AgentOutput::Presence { up: true });
                 return;
             }
             let failed = x.fail_running("the robot's executor is gone (its liveliness token went)");
             let line = format!(
-                "{name}: the executor's liveliness token is gone; {} running action(s) fail",
+                "{name}: the executor's liveliness token is gone; {} running action(s) fail, and the robot leaves the team until it is back",
                 failed.len()
             );
             self.note(Note::new(NoteKind::ExecutorSilent, line).at(tick).about(&name));
+            self.out.push_back(AgentOutput::Presence { up: false });
         } else if key == self.keys.alive("sim") {
             match self.sim.on_presence(up, now) {
                 Some(SimChange::Back) => self.note(Note::new(

@@ -222,6 +222,7 @@ impl Exchange {
                 }
                 AgentOutput::Note(n) => crate::log::note(&self.names[r], &n),
                 // In one process every robot is on the sim adapter.
+                AgentOutput::Presence { .. } => {}
                 AgentOutput::ToExecutor { key, .. } => {
                     return Err(MissionError::Driver(format!(
                         "{key}: robots on executors need the distributed run (without --in-process)"

@@ -248,6 +248,14 @@ impl Processes {
         self.spawn_cmd(label, &mut cmd);
     }
 
+    /// Starts another program (a robot's executor) with extra environment
+    /// variables; its output goes to files named after `label`.
+    pub fn spawn_program(&mut self, label: &str, program: &Path, args: &[&str], env: &[(&str, &str)]) {
+        let mut cmd = std::process::Command::new(program);
+        cmd.args(args).envs(env.iter().copied());
+        self.spawn_cmd(label, &mut cmd);
+    }
+
     fn spawn_cmd(&mut self, label: &str, cmd: &mut std::process::Command) {
         let out = std::fs::File::create(self.dir.path().join(format!("{label}.out"))).unwrap();
         let err = std::fs::File::create(self.dir.path().join(format!("{label}.err"))).unwrap();

@@ -369,3 +369,119 @@ fn bad_reports_from_an_executor_are_refused_logged_and_counted() {
         s.close().await.unwrap();
     });
 }
+
+/// A robot on an executor is there for the team while its executor is: the
+/// rover's Python executor is killed (SIGKILL) while the rover acts, the
+/// clock sees the robot go (its agent withdraws its token), a new executor
+/// comes up within the grace period, the robot joins again and the mission
+/// completes. Every role is its own process, started by hand.
+#[test]
+fn a_dead_executor_takes_its_robot_out_until_a_new_one_is_up() {
+    let Some(python) = python_with_zenoh() else { return };
+    let port = hbt_tests::free_port();
+    let ep = format!("tcp/127.0.0.1:{port}");
+    let mission = format!("dead{port}");
+    let common = [
+        "cafe",
+        "--mission",
+        &mission,
+        "--timeout-ms",
+        "10000",
+        "--grace-ms",
+        "8000",
+        "--max-ticks",
+        "4000",
+    ];
+    let with = |role: &[&'static str], extra: &[&str]| -> Vec<String> {
+        role.iter()
+            .chain(&common)
+            .chain(extra)
+            .map(|s| s.to_string())
+            .collect()
+    };
+    let mut p = hbt_tests::Processes::new();
+    let spawn = |p: &mut hbt_tests::Processes, label: &str, args: Vec<String>| {
+        let args: Vec<&str> = args.iter().map(String::as_str).collect();
+        p.spawn(label, &args);
+    };
+    spawn(
+        &mut p,
+        "sim",
+        with(
+            &["sim"],
+            &["--mode", "router", "--listen", &ep, "--pace-ms", "20"],
+        ),
+    );
+    spawn(&mut p, "alex", with(&["coordinator"], &["--connect", &ep]));
+    spawn(
+        &mut p,
+        "arm",
+        with(&["agent", "--robot", "arm"], &["--connect", &ep]),
+    );
+    spawn(
+        &mut p,
+        "rover",
+        with(
+            &["agent", "--robot", "rover", "--adapter", "exec"],
+            &["--connect", &ep],
+        ),
+    );
+    let cafe = python_executor("cafe.py");
+    let cafe = cafe.to_str().unwrap();
+    // No slips or take-backs: the one fault here is the dead executor.
+    let env = [
+        ("HBT_CONNECT", ep.as_str()),
+        ("HBT_MISSION", mission.as_str()),
+        ("HBT_ROBOTS", "rover"),
+        ("HBT_TIME_SCALE", "0.5"),
+        ("HBT_SLIP_P", "0"),
+        ("HBT_TAKE_BACK_P", "0"),
+        ("HBT_LOG_FORMAT", "json"),
+    ];
+    p.spawn_program("executor", &python, &[cafe], &env);
+    let d = cafe_domain();
+    let rover_started = |r: &Record| matches!(r.event(), Some(Event::ActionStarted { action, .. }) if d.robots[action.robot.index()].name == "rover");
+    assert!(
+        p.wait_for("sim", std::time::Duration::from_secs(30), rover_started),
+        "the rover never started an action"
+    );
+    p.kill("executor");
+    assert!(
+        p.wait_for("sim", std::time::Duration::from_secs(10), |r| r.kind()
+            == "robot_gone"
+            && r.subject() == Some("rover")),
+        "the clock never saw the rover go"
+    );
+    p.spawn_program("executor again", &python, &[cafe], &env);
+    let sim_done = hbt_tests::wait_until(std::time::Duration::from_secs(60), || p.exited("sim"));
+    assert!(
+        sim_done,
+        "the mission did not end: {:?}",
+        p.all_records("sim")
+            .iter()
+            .map(|r| r.message().to_string())
+            .collect::<Vec<_>>()
+    );
+    let exec_done = hbt_tests::wait_until(std::time::Duration::from_secs(10), || p.exited("executor again"));
+    assert!(
+        exec_done,
+        "the executor did not exit at the end: {}",
+        p.stdout("executor again")
+    );
+    let out = p.wait(std::time::Duration::from_secs(20));
+    let by = |label: &str| out.iter().find(|f| f.label == label).expect("a process");
+    let sim = by("sim");
+    let ended: Vec<String> = sim
+        .log()
+        .of_kind("mission_ended")
+        .iter()
+        .map(|r| r.message().to_string())
+        .collect();
+    assert_eq!(sim.code, Some(0), "{ended:?} {}", sim.stderr);
+    let log = sim.log();
+    assert!(log.ended(true));
+    assert!(log.has("rejoined", Some("rover")), "{}", sim.stdout);
+    assert!(!log.has("robot_given_up", None), "back within the grace period");
+    assert!(log.did(&d, "rover.PutOn(bottle, counter)"));
+    assert!(by("rover").log().has("executor_silent", Some("rover")));
+}

@@ -39,10 +39,17 @@ class Link:
         self._sub = session.declare_subscriber(f"{base}/command", self._on_sample)
         # The agent waits for this token before the robot joins the mission.
         self._token = session.liveliness().declare_token(f"hbt/{mission}/alive/robot/{robot}/exec")
+        # The mission's clock gone (or our link to it) is the end as well:
+        # an `end` the agent sent may be lost with the router.
+        self._clock = session.liveliness().declare_subscriber(f"hbt/{mission}/alive/sim", self._on_clock)
 
-    def _on_sample(self, sample):
+    def _on_clock(self, sample):
+        if sample.kind == zenoh.SampleKind.DELETE:
+            self._on_sample(None, {"v": VERSION, "type": "end", "success": None})
+
+    def _on_sample(self, sample, msg=None):
         try:
-            msg = json.loads(sample.payload.to_bytes())
+            msg = msg or json.loads(sample.payload.to_bytes())
         except ValueError as e:
             log(self.robot, f"a command that is no JSON: {e}")
             return

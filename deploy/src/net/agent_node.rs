@@ -133,7 +133,7 @@ async fn run_agent_with<A: RobotAdapter + SimCommands>(
             )
         })?;
     }
-    let _token = bus.alive(&bus.keys.alive_robot(robot_name)).await?;
+    let mut token = Some(bus.alive(&bus.keys.alive_robot(robot_name)).await?);
     loop {
         while let Some(out) = node.poll_output() {
             match out {
@@ -165,6 +165,12 @@ async fn run_agent_with<A: RobotAdapter + SimCommands>(
                 AgentOutput::Event(e) => print(&e),
                 AgentOutput::Note(n) => crate::log::note(robot_name, &n),
                 AgentOutput::ToExecutor { key, payload } => bus.put_raw(&key, payload.into_bytes()).await?,
+                AgentOutput::Presence { up: false } => token = None,
+                AgentOutput::Presence { up: true } => {
+                    if token.is_none() {
+                        token = Some(bus.alive(&bus.keys.alive_robot(robot_name)).await?);
+                    }
+                }
             }
         }
         if node.finished() {
