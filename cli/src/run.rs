@@ -151,14 +151,18 @@ pub async fn run(scn: Arc<Scenario>, launch: &LaunchOptions, out: RunOutput) -> 
         println!("robots: {}", robots.join(", "));
         let goal: Vec<String> = scn.goal.iter().map(|g| d.fmt_lit(g)).collect();
         println!("goal: {}", goal.join(", "));
-        println!(
-            "mode: {}",
-            if in_process {
-                "in-process"
-            } else {
-                "one process per role over Zenoh"
-            }
-        );
+        let mut mode = if in_process {
+            "in-process".to_string()
+        } else {
+            "one process per role over Zenoh".to_string()
+        };
+        for x in &launch.executors {
+            mode += &format!("; {} on an executor ({})", x.robots.join(", "), x.command);
+        }
+        if launch.no_sim {
+            mode += "; no sim (hbt mission keeps the clock and the team's view)";
+        }
+        println!("mode: {mode}");
     }
     let mut ui_server: Option<hbt_deploy::ui::Ui> = if ui.ui {
         let s = hbt_deploy::ui::Ui::start(hbt_deploy::ui::View::new(&scn.name, &d), ui.ui_port)

@@ -194,18 +194,18 @@ impl Event {
                 name(requester)
             ),
             Event::ActionStarted { tick, action } => {
-                format!("[t={tick}] sim: start {}", d.fmt_action(action))
+                format!("[t={tick}] start {}", d.fmt_action(action))
             }
             Event::ActionFinished {
                 tick,
                 action,
                 ok: true,
                 ..
-            } => format!("[t={tick}] sim: done {}", d.fmt_action(action)),
+            } => format!("[t={tick}] done {}", d.fmt_action(action)),
             Event::ActionFinished {
                 tick, action, reason, ..
             } => format!(
-                "[t={tick}] sim: FAILED {}: {}",
+                "[t={tick}] FAILED {}: {}",
                 d.fmt_action(action),
                 reason.as_deref().unwrap_or("failed")
             ),

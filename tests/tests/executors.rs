@@ -1,4 +1,4 @@
-//! Robots on their own executors (issue 15): the café with the Python
+//! Robots on their own executors (issue 15), 46 seeded runs in all: the café with the Python
 //! executor of `deploy/executors/python/cafe.py` (real durations, slips, a
 //! human who takes the bottle back, partial perception), the rover on it
 //! and the arm on the sim, and both on it with no sim (`hbt mission`).
@@ -97,18 +97,18 @@ fn seeded_runs(runs: u64, robots: &str, clock: &[&str]) {
 
 #[test]
 fn the_cafe_with_a_python_rover_and_the_arm_on_the_sim() {
-    seeded_runs(10, "rover", &["--pace-ms", "5"]);
+    seeded_runs(20, "rover", &["--pace-ms", "5"]);
 }
 
 #[test]
 fn the_cafe_with_no_sim_both_robots_on_a_python_executor() {
-    seeded_runs(10, "arm,rover", &["--pace-ms", "5", "--no-sim"]);
+    seeded_runs(20, "arm,rover", &["--pace-ms", "5", "--no-sim"]);
 }
 
 /// Free-running (`--realtime`): the clock waits for nobody.
 #[test]
 fn the_cafe_free_running_with_no_sim() {
-    seeded_runs(4, "arm,rover", &["--realtime", "--tick-ms", "5", "--no-sim"]);
+    seeded_runs(6, "arm,rover", &["--realtime", "--tick-ms", "5", "--no-sim"]);
 }
 
 #[test]
