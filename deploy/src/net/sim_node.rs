@@ -77,11 +77,66 @@ pub async fn run_sim(
     );
     let end = node.end_message().expect("the mission has ended");
     bus.put(&bus.keys.sim_end(), &Message::End(end.clone())).await?;
+    linger(bus).await;
     match outcome.error {
         Some(e) => Err(anyhow!(e)),
         None => Ok(end),
     }
 }
+
+/// After the end, the clock leaves last (waiting at most [`LINGER`]): the
+/// other roles take the end, send their last messages (final trees, an
+/// executor's `end`) and exit, and none of them sees the clock's token go
+/// before the end has reached it (which it would note as the sim gone). A
+/// router in this process (`hbt sim --mode router`) carries those last
+/// messages too.
+async fn linger(bus: &mut Bus) {
+    let Ok(mut presence) = bus.watch_alive().await else {
+        return;
+    };
+    let mine = bus.keys.alive("sim");
+    let mut up: std::collections::BTreeSet<String> = std::collections::BTreeSet::new();
+    let deadline = tokio::time::Instant::now() + LINGER;
+    // The tokens there now come first (history), then their changes.
+    let mut settled = false;
+    loop {
+        let wait = if settled {
+            tokio::time::timeout_at(deadline, presence.recv()).await
+        } else {
+            // Nothing within a short while: the history is all in.
+            match tokio::time::timeout(Duration::from_millis(50), presence.recv()).await {
+                Err(_) => {
+                    settled = true;
+                    if up.is_empty() {
+                        return;
+                    }
+                    continue;
+                }
+                Ok(p) => Ok(p),
+            }
+        };
+        match wait {
+            Ok(Some(p)) => {
+                // The launcher watches from the start and leaves when all is done.
+                if p.key == mine || p.key.ends_with("/alive/launcher") {
+                    continue;
+                }
+                if p.up {
+                    up.insert(p.key);
+                } else {
+                    up.remove(&p.key);
+                }
+                if settled && up.is_empty() {
+                    return;
+                }
+            }
+            Ok(None) | Err(_) => return,
+        }
+    }
+}
+
+/// The longest the clock waits, after the end, for the others to leave.
+const LINGER: Duration = Duration::from_secs(3);
 
 /// How the sim's clock runs.
 #[derive(Clone, Debug, Default)]
