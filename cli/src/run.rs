@@ -151,6 +151,10 @@ pub async fn run(scn: Arc<Scenario>, launch: &LaunchOptions, out: RunOutput) -> 
         println!("robots: {}", robots.join(", "));
         let goal: Vec<String> = scn.goal.iter().map(|g| d.fmt_lit(g)).collect();
         println!("goal: {}", goal.join(", "));
+        let drawn = hbt_deploy::mission::drawn(&scn, launch.seed);
+        if !drawn.is_empty() && !launch.no_sim {
+            println!("drawn by seed {}: {}", launch.seed, drawn.join(", "));
+        }
         let mut mode = if in_process {
             "in-process".to_string()
         } else {

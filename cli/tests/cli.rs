@@ -62,6 +62,13 @@ fn cafe_succeeds_and_prints_json_last() {
     assert_eq!(v["success"], true);
     assert_eq!(v["delegations"], 1);
     assert!(v["tree_nodes"]["arm"].as_u64().unwrap() > 1);
+    // What the seed changed: the rover's start, drawn from the scenario's choices.
+    let drawn = v["drawn"].as_array().expect("drawn");
+    assert_eq!(drawn.len(), 1, "{last}");
+    assert!(
+        ["at(rover, dock)", "at(rover, entrance)"].contains(&drawn[0].as_str().unwrap()),
+        "{last}"
+    );
 }
 
 #[test]

@@ -125,6 +125,8 @@ pub struct MissionResult {
     pub llm: Option<hbt_coordinator::llm::LlmStats>,
     /// The goal conditions the mission pursued.
     pub goal: Vec<String>,
+    /// The start atoms the seed drew (the scenario's `[[randomize]]`).
+    pub drawn: Vec<String>,
     /// Nodes per robot in the final trees.
     pub tree_nodes: std::collections::BTreeMap<String, usize>,
     #[serde(skip)]
@@ -150,6 +152,16 @@ pub struct MissionResult {
     /// by the launcher every 100 ms while the process runs).
     #[serde(skip_serializing_if = "std::collections::BTreeMap::is_empty")]
     pub process_rss_mb: std::collections::BTreeMap<String, f64>,
+}
+
+/// The start atoms `seed` draws in `scenario`, as text.
+pub fn drawn(scenario: &Scenario, seed: u64) -> Vec<String> {
+    let scn = std::sync::Arc::new(scenario.clone());
+    hbt_sim::Sim::new(scn, seed)
+        .drawn()
+        .iter()
+        .map(|a| scenario.domain.fmt_atom(a))
+        .collect()
 }
 
 /// A mission's result from what its roles said at the end: the sim's end,
@@ -202,6 +214,7 @@ pub fn result_from_end(
         reasoner: summary.reasoner,
         llm: None,
         goal: scenario.goal.iter().map(|g| d.fmt_lit(g)).collect(),
+        drawn: drawn(scenario, seed),
         tree_nodes: final_trees.iter().map(|t| (t.robot.clone(), t.nodes)).collect(),
         final_trees,
         actions_by_robot: actions_by_robot(d, &end.completed),

@@ -115,6 +115,25 @@ impl Sim {
         }
     }
 
+    /// The atoms the seed drew (one per `[[randomize]]` of the scenario), as
+    /// they are at the start: what `--seed` changed.
+    pub fn drawn(&self) -> Vec<Atom> {
+        if !self.simulated {
+            return Vec::new();
+        }
+        self.scenario
+            .randomize
+            .iter()
+            .filter_map(|r| {
+                self.state.iter().find(|a| {
+                    a.pred == r.template.pred
+                        && (0..a.args.len()).all(|i| i == r.slot || a.args[i] == r.template.args[i])
+                        && r.choices.contains(&a.args[r.slot])
+                })
+            })
+            .collect()
+    }
+
     /// The actions robots' executors may still be running, whose end has
     /// not come: how many are running, and how many were halted (an
     /// executor may still say that one finished before the halt reached it).
