@@ -21,6 +21,15 @@ pub struct Summary {
     pub ticks_vs_optimal: Option<f64>,
     pub planning_ms_total: f64,
     pub skipped: Option<String>,
+    /// Runs of the scenario whose `optimal` ticks are only a proven lower
+    /// bound (its search budget ran out): the optimum's AS is then at least
+    /// what is shown, and a method's ratio to it at most.
+    pub optimal_bounds: usize,
+}
+
+/// Whether an `optimal` run's ticks are only a lower bound.
+fn ticks_bound(r: &PaperRun) -> bool {
+    r.method == Method::Optimal && r.note.contains("ticks: a lower bound")
 }
 
 fn scenarios(records: &[PaperRun]) -> Vec<String> {
@@ -70,7 +79,12 @@ pub fn summarize(records: &[PaperRun]) -> Vec<Summary> {
                 })?;
                 Some(r.ticks? as f64 / opt.ticks?.max(1) as f64)
             }));
+            let optimal_bounds = records
+                .iter()
+                .filter(|r| r.scenario == s && ticks_bound(r))
+                .count();
             out.push(Summary {
+                optimal_bounds,
                 scenario: s.clone(),
                 method: m,
                 runs: runs.len(),
@@ -125,10 +139,15 @@ pub fn table_iv(records: &[PaperRun]) -> String {
                     "x".to_string()
                 } else {
                     let avg = ok.iter().sum::<f64>() / ok.len() as f64;
-                    if ok.len() == runs.len() {
-                        format!("{avg:.1}")
+                    let at_least = if runs.iter().any(|r| ticks_bound(r)) {
+                        ">="
                     } else {
-                        format!("{avg:.1}*{}", ok.len())
+                        ""
+                    };
+                    if ok.len() == runs.len() {
+                        format!("{at_least}{avg:.1}")
+                    } else {
+                        format!("{at_least}{avg:.1}*{}", ok.len())
                     }
                 };
                 let _ = write!(out, " {cell:>6}");
@@ -137,7 +156,7 @@ pub fn table_iv(records: &[PaperRun]) -> String {
         }
         out.push('\n');
     }
-    out.push_str("cells: mean ticks over the trials; x: no trial succeeded; 5.0*3: only 3 trials succeeded; -: skipped\n");
+    out.push_str("cells: mean ticks over the trials; x: no trial succeeded; 5.0*3: only 3 trials succeeded; -: skipped; >=9.0: optimal's search budget ran out, a proven lower bound\n");
     out
 }
 
@@ -155,7 +174,7 @@ pub fn table_iii(summary: &[Summary]) -> String {
     };
     let _ = write!(out, "{:<9}", "method");
     for s in &scen {
-        let _ = write!(out, " | {s:>5} SR%   AS  /opt");
+        let _ = write!(out, " | {s:>5} SR%      AS   /opt");
     }
     out.push('\n');
     let mut ms: Vec<Method> = Vec::new();
@@ -164,6 +183,7 @@ pub fn table_iii(summary: &[Summary]) -> String {
             ms.push(s.method);
         }
     }
+    let mut any_bound = false;
     for m in ms {
         let _ = write!(out, "{:<9}", m.name());
         for sc in &scen {
@@ -174,16 +194,25 @@ pub fn table_iii(summary: &[Summary]) -> String {
                 let _ = write!(out, " | {:>22}", "skipped");
                 continue;
             }
-            let f = |v: Option<f64>, p: usize| v.map(|v| format!("{v:.p$}")).unwrap_or_else(|| "-".into());
+            let f = |v: Option<f64>, p: usize, mark: &str| {
+                v.map(|v| format!("{mark}{v:.p$}")).unwrap_or_else(|| "-".into())
+            };
+            let bound = x.optimal_bounds > 0;
+            let steps_mark = if bound && m == Method::Optimal { ">=" } else { "" };
+            let ratio_mark = if bound { "<=" } else { "" };
             let _ = write!(
                 out,
-                " | {:>9.0} {:>5} {:>5}",
+                " | {:>9.0} {:>7} {:>6}",
                 x.sr_percent,
-                f(x.avg_steps, 2),
-                f(x.ticks_vs_optimal, 2)
+                f(x.avg_steps, 2, steps_mark),
+                f(x.ticks_vs_optimal, 2, ratio_mark)
             );
+            any_bound |= bound;
         }
         out.push('\n');
+    }
+    if any_bound {
+        out.push_str("optimal's search budget ran out on some runs: its AS there is a proven lower bound (>=), so the ratios to it are upper bounds (<=)\n");
     }
     for s in summary
         .iter()
