@@ -395,3 +395,56 @@ pub fn html_report(table_iii: &str, table_iv: &str, trees: &[String]) -> String 
             .join(" · ")
     )
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn run(method: Method, task: &str, ticks: u64, note: &str) -> PaperRun {
+        PaperRun {
+            scenario: "S3".into(),
+            task: task.into(),
+            trial: 0,
+            seed: 0,
+            method,
+            success: true,
+            ticks: Some(ticks),
+            actions: Some(ticks),
+            extensions: 0,
+            delegations: 0,
+            reasoner_calls: 0,
+            planning_ms: 0.0,
+            tree_nodes: 0,
+            llm: None,
+            note: note.into(),
+            tree_svgs: vec![],
+        }
+    }
+
+    #[test]
+    fn a_lower_bound_of_the_optimum_is_marked_where_it_shows() {
+        let records = vec![
+            run(Method::Hbt, "T1", 5, ""),
+            run(Method::Optimal, "T1", 5, ""),
+            run(Method::Hbt, "T2", 12, ""),
+            run(
+                Method::Optimal,
+                "T2",
+                10,
+                "ticks: a lower bound (search budget reached)",
+            ),
+        ];
+        let iv = table_iv(&records);
+        let optimal = iv.lines().find(|l| l.starts_with("optimal")).unwrap();
+        assert_eq!(
+            optimal.split_whitespace().collect::<Vec<_>>(),
+            ["optimal", "5.0", ">=10.0"]
+        );
+        let iii = table_iii(&summarize(&records));
+        assert!(iii.contains(">=7.50") && iii.contains("<=1.10"), "{iii}");
+        assert!(iii.contains("proven lower bound"), "{iii}");
+        // Without a bound, nothing is marked.
+        let exact = table_iii(&summarize(&records[..2]));
+        assert!(!exact.contains(">=") && !exact.contains("<="), "{exact}");
+    }
+}
