@@ -81,6 +81,37 @@ fn a_scenario_file_path_works_too() {
     assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
 }
 
+/// docs/first-scenario.md: its scenario runs as the page says, and its
+/// misspelling gives the error the page shows.
+#[test]
+fn the_first_scenario_guide_is_true() {
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../docs/first-scenario/kitchen.toml");
+    let o = hbt(&["run", path, "--in-process", "--json", "-q"]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let v: serde_json::Value = serde_json::from_str(stdout(&o).lines().last().unwrap()).unwrap();
+    assert_eq!(
+        (v["ticks"].as_u64(), v["delegations"].as_u64()),
+        (Some(6), Some(1)),
+        "{v}"
+    );
+    let guide =
+        std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../docs/first-scenario.md")).unwrap();
+    assert!(guide.contains("6 ticks, 6 actions (0 failed), 6 local extensions, 1 delegation"));
+    let dir = tempfile::tempdir().unwrap();
+    let bad = dir.path().join("kitchen.toml");
+    let text = std::fs::read_to_string(path)
+        .unwrap()
+        .replace("\"on(cup, table)\"", "\"on(cupp, table)\"");
+    std::fs::write(&bad, text).unwrap();
+    let o = hbt(&["run", bad.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(2));
+    let err = stderr(&o);
+    let shown =
+        "kitchen.toml:17:3: unknown object `cupp` (objects: arm, dog, cup, table, counter, shelf, dock)";
+    assert!(err.contains(shown), "{err}");
+    assert!(guide.contains(shown), "the guide shows the error as it is");
+}
+
 #[test]
 fn failed_mission_exits_1() {
     let o = hbt(&["run", "cafe", "--max-ticks", "2", "--json"]);
