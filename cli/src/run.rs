@@ -78,6 +78,10 @@ pub struct RunArgs {
     /// the action fails.
     #[arg(long, default_value_t = 3_000)]
     pub exec_timeout_ms: u64,
+    /// Alex journals the mission here (alex-<mission>.journal, each change
+    /// synced to disk), as `hbt coordinator --state-dir` does.
+    #[arg(long, conflicts_with = "in_process")]
+    pub state_dir: Option<PathBuf>,
 }
 
 /// `hbt run`: the options checked, the scenario loaded, the mission run.
@@ -92,7 +96,13 @@ pub fn command(a: RunArgs, rt: &tokio::runtime::Runtime) -> anyhow::Result<bool>
         timeout: Duration::from_millis(a.timeout_ms),
         exe: None,
         realtime: a.realtime.then(|| Duration::from_millis(a.tick_ms)),
-        coordinator_args: a.llm.child_args(),
+        coordinator_args: {
+            let mut args = a.llm.child_args();
+            if let Some(dir) = &a.state_dir {
+                args.extend(["--state-dir".to_string(), dir.display().to_string()]);
+            }
+            args
+        },
         record: a.record.is_some(),
         view: None,
         pace: Duration::from_millis(a.pace_ms),

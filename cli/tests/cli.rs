@@ -112,6 +112,22 @@ fn the_first_scenario_guide_is_true() {
     assert!(guide.contains(shown), "the guide shows the error as it is");
 }
 
+/// `hbt run --state-dir DIR`: Alex, a child of the launcher, journals there.
+#[test]
+fn run_passes_the_state_dir_to_alex() {
+    let dir = tempfile::tempdir().unwrap();
+    let o = hbt(&["run", "cafe", "-q", "--state-dir", dir.path().to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let journals: Vec<String> = std::fs::read_dir(dir.path())
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .filter(|n| n.starts_with("alex-") && n.ends_with(".journal"))
+        .collect();
+    assert_eq!(journals.len(), 1, "{journals:?}");
+    let len = std::fs::metadata(dir.path().join(&journals[0])).unwrap().len();
+    assert!(len > 0, "the journal has the mission's entries");
+}
+
 #[test]
 fn failed_mission_exits_1() {
     let o = hbt(&["run", "cafe", "--max-ticks", "2", "--json"]);
