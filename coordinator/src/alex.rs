@@ -312,7 +312,13 @@ impl Alex {
         let ids: Vec<DelegationId> = self.active.keys().copied().collect();
         for id in ids {
             let del = self.active[&id].clone();
-            if del.helper == robot && del.requester != robot {
+            // A condition the lost robot has served, or that holds now, is
+            // no work to hand on: the requester checks it itself again.
+            let served = self.to_retire.contains(&id) || holds(self.view.state(), &del.condition);
+            if del.helper == robot && del.requester != robot && served {
+                self.to_retire.retain(|x| *x != id);
+                self.retire(id);
+            } else if del.helper == robot && del.requester != robot {
                 self.active.remove(&id);
                 self.to_retire.retain(|x| *x != id);
                 let req = &self.mirrors[del.requester.index()];
@@ -961,6 +967,24 @@ impl Alex {
         let d = self.planner.domain().clone();
         if !self.mirrors[requester.index()].contains(help.node) || self.lost[requester.index()] {
             return Ok(()); // The node is gone already (patched away), or its robot: nothing to do.
+        }
+        // A requester's wait handed back by a lost helper whose condition
+        // holds (the helper served it before it could say so): nothing to
+        // achieve; the requester checks the condition itself again.
+        let req = &self.mirrors[requester.index()];
+        let waits = req
+            .find(help.node)
+            .is_some_and(|s| matches!(req.slot(s).kind, NodeKind::Wait { .. }));
+        if waits && holds(self.view.state(), &help.condition) {
+            let subtree = Subtree::leaf(self.ids.node(), NodeKind::Condition(help.condition));
+            self.send(
+                requester,
+                vec![PatchOp::Replace {
+                    target: help.node,
+                    subtree,
+                }],
+            );
+            return Ok(());
         }
         let n = self.per_condition.entry(help.condition).or_insert(0);
         *n += 1;
