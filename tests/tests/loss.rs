@@ -7,11 +7,21 @@
 
 use hbt_protocol::{GroundAction, RobotIdx};
 
-/// Runs the café with the rover lost at the start of tick `lost_at`.
-/// Returns whether the goal held, and the failure if Alex gave one.
-fn cafe_with_the_rover_lost_at(lost_at: u64) -> (bool, Option<String>, Vec<(u64, GroundAction)>) {
-    let (scn, mut team) = hbt_tests::cafe_initialized();
-    let rover = scn.domain.robot("rover").unwrap();
+/// A run with `robot` lost at the start of tick `lost_at`: whether the goal
+/// held, the failure if Alex gave one, the completed actions.
+type Outcome = (bool, Option<String>, Vec<(u64, GroundAction)>);
+
+/// Steps `scenario` (seed 0) with its roles' state machines, in lock-step,
+/// `robot` lost at the start of tick `lost_at` (`u64::MAX`: never).
+fn run_with_loss(scenario: &str, robot: &str, lost_at: u64) -> Outcome {
+    let path = hbt_tests::scenarios_dir().join(format!("{scenario}.toml"));
+    let scn = std::sync::Arc::new(hbt_deploy::builtin::load(path.to_str().unwrap()).unwrap());
+    let mut team = hbt_deploy::mission::Team::assemble(&scn, 0).expect("plannable");
+    for p in team.alex.initialize().expect("initializes") {
+        let ack = team.agents[p.robot.index()].on_patch(&p);
+        team.alex.on_ack(&ack);
+    }
+    let gone = scn.domain.robot(robot).unwrap();
     let mut lost = false;
     for tick in 0..scn.max_ticks as u64 {
         if team.sim.goal_holds() {
@@ -19,14 +29,14 @@ fn cafe_with_the_rover_lost_at(lost_at: u64) -> (bool, Option<String>, Vec<(u64,
         }
         if tick == lost_at {
             lost = true;
-            team.sim.abandon(rover);
-            if let Err(f) = team.alex.on_robot_lost(rover) {
+            team.sim.abandon(gone);
+            if let Err(f) = team.alex.on_robot_lost(gone) {
                 return (false, Some(f.reason), team.sim.completed().to_vec());
             }
         }
         for r in 0..scn.domain.robots.len() {
             let r = RobotIdx(r as u16);
-            if lost && r == rover {
+            if lost && r == gone {
                 continue;
             }
             let msg = team.sim.tick_msg(r);
@@ -41,7 +51,7 @@ fn cafe_with_the_rover_lost_at(lost_at: u64) -> (bool, Option<String>, Vec<(u64,
             Err(f) => return (false, Some(f.reason), team.sim.completed().to_vec()),
         };
         for p in patches {
-            if lost && p.robot == rover {
+            if lost && p.robot == gone {
                 continue;
             }
             let ack = team.agents[p.robot.index()].on_patch(&p);
@@ -53,6 +63,10 @@ fn cafe_with_the_rover_lost_at(lost_at: u64) -> (bool, Option<String>, Vec<(u64,
         team.sim.end_tick();
     }
     (team.sim.goal_holds(), None, team.sim.completed().to_vec())
+}
+
+fn cafe_with_the_rover_lost_at(lost_at: u64) -> Outcome {
+    run_with_loss("cafe", "rover", lost_at)
 }
 
 #[test]
@@ -81,6 +95,45 @@ fn the_rover_lost_at_any_tick_fails_the_cafe_only_while_its_work_is_needed() {
                 why.contains("rover") || why.contains("no robot"),
                 "tick {k}: {why}"
             );
+        }
+    }
+}
+
+/// The three-robot scenario, each robot lost at the start of every tick:
+/// wherever the lost robot had nothing left to do (in the run where nobody
+/// is lost, its last action was done), the others finish.
+#[test]
+fn in_a_three_robot_team_a_robot_lost_once_its_part_is_done_leaves_the_others_to_finish() {
+    let (ok, why, reference) = run_with_loss("apple_handover", "arm", u64::MAX);
+    assert!(ok, "{why:?}");
+    let d = hbt_deploy::builtin::load(
+        hbt_tests::scenarios_dir()
+            .join("apple_handover.toml")
+            .to_str()
+            .unwrap(),
+    )
+    .unwrap()
+    .domain;
+    let end = reference.last().unwrap().0 + 1;
+    for robot in &d.robots {
+        let idx = d.robot(&robot.name).unwrap();
+        let last = reference
+            .iter()
+            .filter(|(_, a)| a.robot == idx)
+            .map(|(t, _)| *t)
+            .max();
+        for k in 0..=end {
+            let (ok, why, _) = run_with_loss("apple_handover", &robot.name, k);
+            if last.is_none_or(|l| k > l) {
+                assert!(ok, "{} lost at tick {k}, its part done: {why:?}", robot.name);
+            } else if !ok {
+                // It had work left: a failure must say why.
+                assert!(
+                    why.is_some_and(|w| !w.is_empty()),
+                    "{} lost at tick {k}: no reason",
+                    robot.name
+                );
+            }
         }
     }
 }
