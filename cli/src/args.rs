@@ -78,6 +78,7 @@ pub fn llm_config(
     replay: &Option<PathBuf>,
     key_env: &Option<String>,
     timeout_ms: u64,
+    max_tokens: u32,
 ) -> Option<hbt_llm::LlmConfig> {
     use hbt_llm::LlmConfig;
     let mut config = match (url, replay) {
@@ -87,6 +88,7 @@ pub fn llm_config(
     };
     config.api_key_env = key_env.clone();
     config.timeout = Duration::from_millis(timeout_ms);
+    config.max_tokens = max_tokens;
     Some(config)
 }
 
@@ -105,6 +107,9 @@ pub struct LlmArgs {
     /// How long one request may take.
     #[arg(long, default_value_t = 60_000)]
     llm_timeout_ms: u64,
+    /// The most tokens one answer may take (the request's `max_tokens`).
+    #[arg(long, default_value_t = 256)]
+    llm_max_tokens: u32,
     /// Write every exchange with the model here (JSONL; for `hbt bench`, a
     /// folder of one transcript per run).
     #[arg(long)]
@@ -143,6 +148,7 @@ impl LlmArgs {
         put("--llm-model", self.llm_model.clone());
         put("--llm-key-env", self.llm_key_env.clone());
         put("--llm-timeout-ms", Some(self.llm_timeout_ms.to_string()));
+        put("--llm-max-tokens", Some(self.llm_max_tokens.to_string()));
         put(
             "--llm-record",
             self.llm_record.as_ref().map(|p| p.display().to_string()),
@@ -177,6 +183,7 @@ impl LlmArgs {
             &self.llm_replay,
             &self.llm_key_env,
             self.llm_timeout_ms,
+            self.llm_max_tokens,
         ) else {
             return Ok(None);
         };

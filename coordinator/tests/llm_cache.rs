@@ -20,6 +20,7 @@ impl ChatBackend for Counting {
             prompt_tokens: 1,
             completion_tokens: 1,
             latency_ms: 0.0,
+            finish_reason: None,
         })
     }
 }

@@ -20,6 +20,38 @@ pub struct LlmConfig {
     pub retries: u32,
     /// First backoff; doubled each retry.
     pub backoff: Duration,
+    /// The most tokens one answer may take (`max_tokens`): an answer is
+    /// one small JSON object, and a model that loops inside it under a
+    /// grammar is stopped here rather than by the timeout.
+    pub max_tokens: u32,
+}
+
+/// How the request asks for JSON: with the schema (`json_schema`), as any
+/// JSON object (`json_object`), or not at all. A server that refuses one is
+/// asked with the next (llama-cpp-python's server answers HTTP 500 to
+/// `json_schema`; others 400), and the reply's first JSON object is read.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum ResponseFormat {
+    JsonSchema,
+    JsonObject,
+    Plain,
+}
+
+impl ResponseFormat {
+    fn next(self) -> ResponseFormat {
+        match self {
+            ResponseFormat::JsonSchema => ResponseFormat::JsonObject,
+            _ => ResponseFormat::Plain,
+        }
+    }
+}
+
+/// Whether an error answer refuses the request's `response_format`.
+fn refuses_format(status: u16, body: &str) -> bool {
+    (400..600).contains(&status)
+        && ["response_format", "json_schema", "json_object"]
+            .iter()
+            .any(|w| body.contains(w))
 }
 
 impl LlmConfig {
@@ -31,6 +63,7 @@ impl LlmConfig {
             timeout: Duration::from_secs(60),
             retries: 2,
             backoff: Duration::from_millis(200),
+            max_tokens: 256,
         }
     }
 }
@@ -127,9 +160,9 @@ fn worker(config: LlmConfig, key: Option<String>, jobs: mpsc::Receiver<Job>) {
     let client = reqwest::blocking::Client::builder()
         .timeout(config.timeout)
         .build();
-    // Whether the server took `response_format` with a JSON schema; once it
-    // refuses (HTTP 400 naming it), ask without and read the first JSON object.
-    let mut schema_ok = true;
+    // What the server takes of `response_format`: stepped down at each
+    // refusal, for the rest of the run.
+    let mut format = ResponseFormat::JsonSchema;
     for job in jobs {
         let client = match &client {
             Ok(c) => c,
@@ -152,13 +185,24 @@ fn worker(config: LlmConfig, key: Option<String>, jobs: mpsc::Receiver<Job>) {
             Job::Chat(messages, schema, tx) => {
                 let mut attempt = 0;
                 let result = loop {
-                    let s = schema.as_ref().filter(|_| schema_ok);
-                    let r = chat_once(client, &config, key.as_deref(), &messages, s);
+                    let asked = if schema.is_some() {
+                        format
+                    } else {
+                        ResponseFormat::Plain
+                    };
+                    let r = chat_once(client, &config, key.as_deref(), &messages, schema.as_ref(), asked);
                     match &r {
-                        Err(LlmError::Http {
-                            status: 400, body, ..
-                        }) if s.is_some() && body.contains("response_format") => {
-                            schema_ok = false;
+                        Err(LlmError::Http { status, body, .. })
+                            if asked != ResponseFormat::Plain && refuses_format(*status, body) =>
+                        {
+                            format = asked.next();
+                            tracing::warn!(
+                                target: "hbt::note",
+                                kind = "llm_format_refused",
+                                status = *status,
+                                now = ?format,
+                                "the LLM server refused response_format {asked:?} (HTTP {status}); asking with {format:?} from now on"
+                            );
                             continue;
                         }
                         Err(LlmError::Unreachable { .. } | LlmError::Timeout { .. })
@@ -238,18 +282,26 @@ fn chat_once(
     key: Option<&str>,
     messages: &[ChatMessage],
     schema: Option<&serde_json::Value>,
+    format: ResponseFormat,
 ) -> Result<ChatReply, LlmError> {
     let url = format!("{}/chat/completions", config.base_url);
     let mut body = serde_json::json!({
         "model": config.model,
         "messages": messages,
         "temperature": 0,
+        "max_tokens": config.max_tokens,
     });
-    if let Some(s) = schema {
-        body["response_format"] = serde_json::json!({
-            "type": "json_schema",
-            "json_schema": { "name": "answer", "strict": true, "schema": s },
-        });
+    match (format, schema) {
+        (ResponseFormat::JsonSchema, Some(s)) => {
+            body["response_format"] = serde_json::json!({
+                "type": "json_schema",
+                "json_schema": { "name": "answer", "strict": true, "schema": s },
+            });
+        }
+        (ResponseFormat::JsonObject, Some(_)) => {
+            body["response_format"] = serde_json::json!({"type": "json_object"});
+        }
+        _ => {}
     }
     let mut req = client.post(&url).json(&body);
     if let Some(k) = key {
@@ -273,5 +325,6 @@ fn chat_once(
         prompt_tokens: v["usage"]["prompt_tokens"].as_u64().unwrap_or(0),
         completion_tokens: v["usage"]["completion_tokens"].as_u64().unwrap_or(0),
         latency_ms: t0.elapsed().as_secs_f64() * 1e3,
+        finish_reason: v["choices"][0]["finish_reason"].as_str().map(String::from),
     })
 }

@@ -21,6 +21,9 @@ pub enum Reply {
     /// The content paired with the first substring the last message holds
     /// (the last pair when none does).
     ByPrompt(Vec<(String, String)>),
+    /// HTTP 200 with this content, cut at the token limit
+    /// (`finish_reason: "length"`).
+    Truncated(String),
 }
 
 pub struct MockLlm {
@@ -129,8 +132,14 @@ fn serve(
                 .cloned()
                 .unwrap_or(Reply::Status(500, "empty script".into()))
         };
+        let finish = if matches!(reply, Reply::Truncated(_)) {
+            "length"
+        } else {
+            "stop"
+        };
         let content = match reply {
             Reply::Status(code, body) => return respond(conn, code, &body),
+            Reply::Truncated(c) => c,
             Reply::Slow(d, c) => {
                 std::thread::sleep(d);
                 c
@@ -147,7 +156,7 @@ fn serve(
             "id": "chatcmpl-test",
             "object": "chat.completion",
             "model": "mock",
-            "choices": [{"index": 0, "message": {"role": "assistant", "content": content}, "finish_reason": "stop"}],
+            "choices": [{"index": 0, "message": {"role": "assistant", "content": content}, "finish_reason": finish}],
             "usage": {"prompt_tokens": 100, "completion_tokens": 20, "total_tokens": 120}
         });
         (200, resp.to_string())

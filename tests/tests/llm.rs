@@ -185,6 +185,91 @@ fn server_errors_are_retried_then_fall_back() {
     );
 }
 
+/// A server that refuses `json_schema` (llama-cpp-python's answers HTTP
+/// 500, naming `json_object`) is asked with `json_object`, one that refuses
+/// that too without `response_format`: each refusal once, for the rest of
+/// the run, and no answer is lost to it.
+#[test]
+fn a_server_that_refuses_the_schema_is_asked_with_json_object_then_plainly() {
+    let server = MockLlm::start(
+        &["mock"],
+        vec![
+            Reply::Status(
+                500,
+                r#"{"detail": "Input should be 'text' or 'json_object'"}"#.into(),
+            ),
+            Reply::Status(400, r#"{"error": "response_format is not supported"}"#.into()),
+            answers(GOOD),
+        ],
+    );
+    let r = cafe(options(&server.url)).0.unwrap();
+    let llm = r.llm.unwrap();
+    assert_eq!((llm.calls, llm.errors, llm.fallbacks), (2, 0, 0), "{llm:?}");
+    let formats: Vec<serde_json::Value> = server
+        .chat_requests()
+        .iter()
+        .map(|r| r["response_format"]["type"].clone())
+        .collect();
+    assert_eq!(
+        formats,
+        vec![
+            serde_json::json!("json_schema"),
+            serde_json::json!("json_object"),
+            serde_json::Value::Null,
+            serde_json::Value::Null
+        ]
+    );
+}
+
+/// The request bounds the answer (`max_tokens`) and its schema names the
+/// team's robots, actions and objects (`enum`), the robot first; an answer
+/// cut at the token limit is sent back saying so.
+#[test]
+fn answers_are_bounded_by_the_schema_and_a_cut_answer_is_named() {
+    let server = MockLlm::start(
+        &["mock"],
+        vec![
+            Reply::Truncated(r#"{"robot": "arm", "action": "PutOn", "args": ["bottle", "#.into()),
+            Reply::Content(GOAL.into()),
+            answers(GOOD),
+        ],
+    );
+    let r = cafe(options(&server.url)).0.unwrap();
+    let llm = r.llm.unwrap();
+    assert_eq!(
+        (llm.calls, llm.invalid_answers, llm.fallbacks),
+        (3, 1, 0),
+        "{llm:?}"
+    );
+    let reqs = server.chat_requests();
+    assert_eq!(reqs[0]["max_tokens"], 256);
+    let schema = &reqs[0]["response_format"]["json_schema"]["schema"];
+    let keys: Vec<&String> = schema["properties"].as_object().unwrap().keys().collect();
+    assert_eq!(keys, ["robot", "action", "args", "reason"], "the robot first");
+    assert_eq!(
+        schema["properties"]["robot"]["enum"],
+        serde_json::json!(["arm", "rover"])
+    );
+    let actions = schema["properties"]["action"]["enum"].as_array().unwrap();
+    assert!(
+        actions.contains(&serde_json::json!("PutOn"))
+            && actions.contains(&serde_json::json!("MoveToWithObject"))
+    );
+    assert!(
+        schema["properties"]["args"]["items"]["enum"]
+            .as_array()
+            .unwrap()
+            .contains(&serde_json::json!("counter_spot"))
+    );
+    assert_eq!(schema["properties"]["args"]["maxItems"], 2);
+    // The second request carries the cut answer back with why.
+    let back = reqs[1]["messages"].as_array().unwrap().last().unwrap()["content"]
+        .as_str()
+        .unwrap()
+        .to_string();
+    assert!(back.contains("cut at the token limit"), "{back}");
+}
+
 #[test]
 fn a_slow_reply_times_out_and_fail_mode_says_so() {
     let server = MockLlm::start(

@@ -38,6 +38,9 @@ pub struct ChatReply {
     pub prompt_tokens: u64,
     pub completion_tokens: u64,
     pub latency_ms: f64,
+    /// Why the model stopped (`stop`; `length`: cut at the token limit).
+    #[serde(default)]
+    pub finish_reason: Option<String>,
 }
 
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]

@@ -87,6 +87,10 @@ pub fn converse<T>(
         stats.completion_tokens += reply.completion_tokens;
         stats.latency_ms += reply.latency_ms;
         let verdict = match chat::first_json_object(&reply.content) {
+            _ if reply.finish_reason.as_deref() == Some("length") => Err(
+                "the answer was cut at the token limit (finish_reason \"length\"): give the JSON object alone, with a short reason"
+                    .to_string(),
+            ),
             None => Err("the answer holds no JSON object".to_string()),
             Some(v) => check(&v),
         };

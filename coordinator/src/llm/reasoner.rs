@@ -217,23 +217,51 @@ impl LlmReasoner {
     }
 
     fn ask(&mut self, req: &AssignRequest<'_>) -> Result<Assignment, String> {
-        let schema = serde_json::json!({
-            "type": "object",
-            "properties": {
-                "robot": {"type": "string"},
-                "action": {"type": "string"},
-                "args": {"type": "array", "items": {"type": "string"}},
-                "reason": {"type": "string"}
-            },
-            "required": ["robot", "action", "args", "reason"],
-            "additionalProperties": false
-        });
+        let schema = answer_schema(self.planner.domain(), req);
         let prompt = self.prompt(req);
         let planner = &self.planner;
         super::converse(&mut *self.backend, &mut self.stats, &prompt, &schema, |v| {
             validate_answer(planner, v, req)
         })
     }
+}
+
+/// The answer's JSON Schema, as tight as the domain allows, so that a
+/// server that constrains decoding to it (llama.cpp's grammars) can only
+/// produce a robot of the team that is there, an action of the team's
+/// libraries and objects of the scene: `enum`s, `maxItems`, `maxLength`.
+/// The robot comes first (the keys keep this order on the wire), so the
+/// model names the robot before it picks its action.
+pub fn answer_schema(d: &hbt_protocol::Domain, req: &AssignRequest<'_>) -> serde_json::Value {
+    let robots: Vec<&str> = d
+        .robots
+        .iter()
+        .enumerate()
+        .filter(|(i, _)| req.alive.get(*i).copied().unwrap_or(true))
+        .map(|(_, r)| r.name.as_str())
+        .collect();
+    let mut actions: Vec<&str> = Vec::new();
+    let mut arity = 0;
+    for k in &d.kinds {
+        for a in &k.actions {
+            if !actions.contains(&a.name.as_str()) {
+                actions.push(&a.name);
+            }
+            arity = arity.max(a.params.len().saturating_sub(1));
+        }
+    }
+    let objects: Vec<&str> = d.objects.iter().map(|o| o.name.as_str()).collect();
+    serde_json::json!({
+        "type": "object",
+        "properties": {
+            "robot": {"type": "string", "enum": robots},
+            "action": {"type": "string", "enum": actions},
+            "args": {"type": "array", "items": {"type": "string", "enum": objects}, "maxItems": arity},
+            "reason": {"type": "string", "maxLength": 200}
+        },
+        "required": ["robot", "action", "args", "reason"],
+        "additionalProperties": false
+    })
 }
 
 impl LlmReasoner {
