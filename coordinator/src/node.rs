@@ -1076,6 +1076,7 @@ impl AlexNode {
             delegations: s.delegations,
             local_extensions: s.local_extensions,
             decisions_us: std::mem::take(&mut self.decisions_us),
+            llm: alex.llm_stats(),
         };
         self.send(self.keys.alex("summary"), Message::AlexSummary(summary));
         self.phase = Phase::Ended;

@@ -453,6 +453,7 @@ pub fn run(
             delegations: stats.delegations,
             local_extensions: stats.local_extensions,
             decisions_us: vec![],
+            llm: None,
         }
     });
     let llm = alex.and_then(|a| a.llm_stats());

@@ -212,7 +212,7 @@ pub fn result_from_end(
         delegations: summary.delegations,
         reasoner_calls: summary.reasoner_calls,
         reasoner: summary.reasoner,
-        llm: None,
+        llm: summary.llm,
         goal: scenario.goal.iter().map(|g| d.fmt_lit(g)).collect(),
         drawn: drawn(scenario, seed),
         tree_nodes: final_trees.iter().map(|t| (t.robot.clone(), t.nodes)).collect(),

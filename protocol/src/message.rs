@@ -253,8 +253,27 @@ pub struct FinalTree {
     pub decisions_us: Vec<u32>,
 }
 
+/// What the LLM reasoner did over a mission.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct LlmStats {
+    /// Requests answered by the model (each retry after an invalid answer counts).
+    pub calls: u64,
+    /// Questions answered from the cache, without a call.
+    pub cache_hits: u64,
+    pub prompt_tokens: u64,
+    pub completion_tokens: u64,
+    pub latency_ms: f64,
+    /// Answers that failed validation (unknown robot or action, wrong
+    /// arguments, not an achiever, not JSON).
+    pub invalid_answers: u64,
+    /// Requests that failed (HTTP error, timeout, unreachable).
+    pub errors: u64,
+    /// Questions the symbolic reasoner answered instead.
+    pub fallbacks: u64,
+}
+
 /// Alex -> launcher when the mission ends.
-#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct AlexSummary {
     pub reasoner: String,
     pub reasoner_calls: u64,
@@ -263,6 +282,9 @@ pub struct AlexSummary {
     /// How long each of Alex's decisions took (a task initialization or a
     /// round of a tick that asked the reasoner), in microseconds.
     pub decisions_us: Vec<u32>,
+    /// With an LLM reasoner: its counters.
+    #[serde(default)]
+    pub llm: Option<LlmStats>,
 }
 
 /// Alex -> agent.

@@ -483,12 +483,16 @@ fn distributed_cafe(url: &str, extra: &[&str]) -> serde_json::Value {
 #[test]
 fn the_distributed_run_passes_the_llm_to_the_coordinator_process() {
     let server = MockLlm::start(&["mock"], vec![answers(GOOD)]);
-    distributed_cafe(&server.url, &[]);
+    let v = distributed_cafe(&server.url, &[]);
     assert_eq!(
         server.chat_requests().len(),
         2,
         "the goal's question and the rover's"
     );
+    // The coordinator process's LLM counters reach the run's summary.
+    assert_eq!(v["llm"]["calls"], 2, "{v}");
+    assert_eq!(v["llm"]["fallbacks"], 0, "{v}");
+    assert_eq!(v["llm"]["prompt_tokens"], 200, "{v}");
 }
 
 #[test]

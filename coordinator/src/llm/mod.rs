@@ -17,8 +17,6 @@ pub mod reasoner;
 pub use chat::{ChatBackend, ChatMessage, ChatReply, LlmError, first_json_object};
 pub use reasoner::{Fallback, LlmReasoner};
 
-use serde::Serialize;
-
 /// The built-in prompt for choosing a helper (`{{...}}` are filled in).
 pub const ASSIGN_PROMPT_V1: &str = include_str!("../../prompts/assign.v1.md");
 
@@ -28,24 +26,9 @@ pub const GOAL_PROMPT_V1: &str = include_str!("../../prompts/goal.v1.md");
 /// The built-in prompt for LLM-MCTS's prior over a decision step's moves.
 pub const MCTS_PRIOR_PROMPT_V1: &str = include_str!("../../prompts/mcts_prior.v1.md");
 
-/// What the LLM reasoner did over a mission.
-#[derive(Clone, Debug, Default, PartialEq, Serialize)]
-pub struct LlmStats {
-    /// Requests answered by the model (each retry after an invalid answer counts).
-    pub calls: u64,
-    /// Questions answered from the cache, without a call.
-    pub cache_hits: u64,
-    pub prompt_tokens: u64,
-    pub completion_tokens: u64,
-    pub latency_ms: f64,
-    /// Answers that failed validation (unknown robot or action, wrong
-    /// arguments, not an achiever, not JSON).
-    pub invalid_answers: u64,
-    /// Requests that failed (HTTP error, timeout, unreachable).
-    pub errors: u64,
-    /// Questions the symbolic reasoner answered instead.
-    pub fallbacks: u64,
-}
+/// What the LLM reasoner did over a mission (in protocol: Alex's summary
+/// carries it to the launcher of a distributed run).
+pub use hbt_protocol::message::LlmStats;
 
 /// What is true in `state`, for a prompt: every atom that is not a fixed
 /// fact, comma-separated.
