@@ -44,6 +44,7 @@ fn ask(
             g.pending.get_or_insert_with(|| Question::of(req));
             Err(NoAchiever {
                 why: "(waiting for the reasoner's answer)".into(),
+                gave_up: false,
             })
         }),
     }
@@ -589,11 +590,19 @@ impl Alex {
                 self.reasoner.choose_for_goal(&req, &estimates[gi])
             };
             let (robot, cost) = choice.map_err(|e| MissionFailure {
-                reason: format!(
-                    "this task cannot be completed: goal {} cannot be achieved: {}",
-                    d.fmt_lit(&g),
-                    e.why
-                ),
+                reason: if e.gave_up {
+                    format!(
+                        "the mission stopped: no robot was chosen for goal {}: {}",
+                        d.fmt_lit(&g),
+                        e.why
+                    )
+                } else {
+                    format!(
+                        "this task cannot be completed: goal {} cannot be achieved: {}",
+                        d.fmt_lit(&g),
+                        e.why
+                    )
+                },
             })?;
             let r = robot.index();
             let cost = match estimates[gi].get(r) {
@@ -1032,13 +1041,19 @@ impl Alex {
             } else {
                 format!(" (lost: {})", lost.join(", "))
             };
+            let (who, what) = (&d.robots[requester.index()].name, d.fmt_lit(&help.condition));
             MissionFailure {
-                reason: format!(
-                    "this task cannot be completed: {} needs {}, and {}{lost}",
-                    d.robots[requester.index()].name,
-                    d.fmt_lit(&help.condition),
-                    e.why
-                ),
+                reason: if e.gave_up {
+                    format!(
+                        "the mission stopped: no helper was chosen for {who}'s {what}: {}{lost}",
+                        e.why
+                    )
+                } else {
+                    format!(
+                        "this task cannot be completed: {who} needs {what}, and {}{lost}",
+                        e.why
+                    )
+                },
             }
         })?;
         let delegation = DelegationId(self.next_delegation);

@@ -41,10 +41,14 @@ pub struct Assignment {
 }
 
 /// No robot of the team can achieve the condition; `why` says what is missing.
+/// `gave_up`: not an impossible task but a reasoner that gave no answer it
+/// may use (an LLM with `--llm-fallback fail`): the mission says so.
 #[derive(Clone, Debug, PartialEq, Eq, thiserror::Error, serde::Serialize, serde::Deserialize)]
 #[error("{why}")]
 pub struct NoAchiever {
     pub why: String,
+    #[serde(default)]
+    pub gave_up: bool,
 }
 
 /// Send: a reasoner that waits on a model is asked on a thread of the

@@ -67,6 +67,7 @@ impl Reasoner for SymbolicReasoner {
             Some((_, c, r)) => Ok((RobotIdx(r as u16), c)),
             None => Err(NoAchiever {
                 why: self.explain(req),
+                gave_up: false,
             }),
         }
     }
@@ -134,6 +135,7 @@ impl Reasoner for SymbolicReasoner {
         }
         best.map(|(_, a)| a).ok_or_else(|| NoAchiever {
             why: self.explain(req),
+            gave_up: false,
         })
     }
 }

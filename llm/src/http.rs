@@ -267,10 +267,14 @@ fn send(config: &LlmConfig, url: &str, req: reqwest::blocking::RequestBuilder) -
     let status = resp.status().as_u16();
     let body = resp.text().map_err(|e| transport_error(config, e))?;
     if status != 200 {
+        let mut body: String = body.chars().take(300).collect();
+        if status == 404 && !config.base_url.ends_with("/v1") {
+            body.push_str(" (no such path: OpenAI-compatible servers serve under /v1, e.g. http://127.0.0.1:8080/v1; is that the base URL given?)");
+        }
         return Err(LlmError::Http {
             url: url.to_string(),
             status,
-            body: body.chars().take(300).collect(),
+            body,
         });
     }
     Ok(body)

@@ -282,6 +282,32 @@ fn a_slow_reply_times_out_and_fail_mode_says_so() {
     let r = cafe(o).0.unwrap();
     assert!(!r.success);
     assert!(r.reason.contains("did not answer within 1500 ms"), "{}", r.reason);
+    // Not the words of an impossible task: the mission stopped because the
+    // model gave nothing it could use.
+    assert!(
+        r.reason
+            .starts_with("the mission stopped: no robot was chosen for goal on(bottle, counter_spot)")
+            && r.reason.contains("--llm-fallback is fail"),
+        "{}",
+        r.reason
+    );
+}
+
+/// A base URL without `/v1` (or any wrong path) gives a 404 that says
+/// where OpenAI-compatible servers serve.
+#[test]
+fn a_wrong_base_url_is_named_with_the_v1_hint() {
+    let server = MockLlm::start(&["mock"], vec![Reply::Status(404, "Not Found".into())]);
+    let url = server.url.trim_end_matches("/v1").to_string();
+    let mut o = options(&url);
+    o.fallback = Fallback::Fail;
+    let r = cafe(o).0.unwrap();
+    assert!(!r.success);
+    assert!(
+        r.reason.contains("HTTP 404") && r.reason.contains("/v1"),
+        "{}",
+        r.reason
+    );
 }
 
 #[test]

@@ -359,7 +359,8 @@ impl Reasoner for LlmReasoner {
                 }
                 Fallback::Fail => {
                     return Err(NoAchiever {
-                        why: format!("the LLM gave no valid answer ({why})"),
+                        why: format!("the LLM gave no valid answer ({why}) and --llm-fallback is fail"),
+                        gave_up: true,
                     });
                 }
             },
