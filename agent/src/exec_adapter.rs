@@ -59,7 +59,6 @@ pub struct ExecAdapter {
     /// Runs halted whose executor may still say how they ended (the newest
     /// [`HALTED_KEPT`]).
     halted: Vec<ActionHandle>,
-    timed_out: u64,
 }
 
 /// How many halted runs an executor's last word is taken for.
@@ -77,7 +76,6 @@ impl ExecAdapter {
             reports: Vec::new(),
             overlay: Vec::new(),
             halted: Vec::new(),
-            timed_out: 0,
         }
     }
 
@@ -111,11 +109,6 @@ impl ExecAdapter {
             out.append(&mut self.reports);
         }
         out
-    }
-
-    /// Actions failed because the executor said nothing in time, so far.
-    pub fn timed_out(&self) -> u64 {
-        self.timed_out
     }
 
     /// A report from the executor. `Err` says why it was refused.
@@ -205,7 +198,6 @@ impl ExecAdapter {
                     self.timeout
                 )),
             });
-            self.timed_out += 1;
         }
         late
     }

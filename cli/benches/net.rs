@@ -65,6 +65,18 @@ fn cafe_state(scn: &Arc<Scenario>) -> (Alex, Tree, TickReport) {
     (alex, agents[0].tree().clone(), report)
 }
 
+/// A Zenoh router on a free loopback port, and its endpoint.
+async fn router() -> (String, zenoh::Session) {
+    let port = std::net::TcpListener::bind("127.0.0.1:0")
+        .unwrap()
+        .local_addr()
+        .unwrap()
+        .port();
+    let ep = format!("tcp/127.0.0.1:{port}");
+    let session = zenoh::open(config("router", &ep)).await.unwrap();
+    (ep, session)
+}
+
 /// Percentiles of microsecond samples.
 fn quantiles(mut v: Vec<f64>) -> impl Fn(f64) -> f64 {
     v.sort_by(|a, b| a.partial_cmp(b).unwrap());
@@ -155,13 +167,7 @@ async fn exec_round_trip(
 ) {
     use hbt_agent::{ExecAdapter, RobotAdapter};
     use hbt_protocol::message::{ActionHandle, ActionState};
-    let port = std::net::TcpListener::bind("127.0.0.1:0")
-        .unwrap()
-        .local_addr()
-        .unwrap()
-        .port();
-    let ep = format!("tcp/127.0.0.1:{port}");
-    let _router = zenoh::open(config("router", &ep)).await.unwrap();
+    let (ep, _router) = router().await;
     let agent = zenoh::open(config("client", &ep)).await.unwrap();
     let keys = hbt_protocol::keys::Keys::new("bench").unwrap();
     let commands = agent
@@ -249,13 +255,7 @@ struct Floor {
 }
 
 async fn report_to_patch(scn: Arc<Scenario>) -> Floor {
-    let port = std::net::TcpListener::bind("127.0.0.1:0")
-        .unwrap()
-        .local_addr()
-        .unwrap()
-        .port();
-    let ep = format!("tcp/127.0.0.1:{port}");
-    let _router = zenoh::open(config("router", &ep)).await.unwrap();
+    let (ep, _router) = router().await;
     let agent = zenoh::open(config("client", &ep)).await.unwrap();
     let alex_s = zenoh::open(config("client", &ep)).await.unwrap();
     let report_key = "hbt/bench/robot/arm/report";

@@ -156,9 +156,7 @@ pub struct MissionResult {
 
 /// The start atoms `seed` draws in `scenario`, as text.
 pub fn drawn(scenario: &Scenario, seed: u64) -> Vec<String> {
-    let scn = std::sync::Arc::new(scenario.clone());
-    hbt_sim::Sim::new(scn, seed)
-        .drawn()
+    hbt_sim::drawn_start(scenario, seed)
         .iter()
         .map(|a| scenario.domain.fmt_atom(a))
         .collect()

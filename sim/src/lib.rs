@@ -10,4 +10,4 @@ mod world;
 pub use node::{STALL_NOTE, SimNode, SimNodeConfig, SimOutcome, SimOutput};
 pub use observation::visible_objects;
 pub use rng::SplitMix64;
-pub use world::Sim;
+pub use world::{Sim, drawn_start};

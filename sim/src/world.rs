@@ -80,19 +80,22 @@ impl Sim {
             state.insert(a);
         }
         let mut rng = SplitMix64::new(seed);
-        for r in scenario.randomize.iter().filter(|_| simulated) {
+        let drawn = if simulated {
+            draw(&scenario, &mut rng)
+        } else {
+            Vec::new()
+        };
+        for (r, a) in scenario.randomize.iter().zip(&drawn) {
             // Drop the atoms this draw replaces: same predicate, same other arguments.
-            let same_shape = |a: &Atom| {
-                a.pred == r.template.pred
-                    && (0..a.args.len()).all(|i| i == r.slot || a.args[i] == r.template.args[i])
+            let same_shape = |x: &Atom| {
+                x.pred == r.template.pred
+                    && (0..x.args.len()).all(|i| i == r.slot || x.args[i] == r.template.args[i])
             };
             let old: Vec<Atom> = state.iter().filter(same_shape).collect();
-            for a in &old {
-                state.remove(a);
+            for x in &old {
+                state.remove(x);
             }
-            let mut a = r.template;
-            a.args[r.slot] = r.choices[rng.below(r.choices.len() as u64) as usize];
-            state.insert(&a);
+            state.insert(a);
         }
         let n = domain.robots.len();
         Sim {
@@ -113,25 +116,6 @@ impl Sim {
             simulated,
             embodied: vec![Vec::new(); n],
         }
-    }
-
-    /// The atoms the seed drew (one per `[[randomize]]` of the scenario), as
-    /// they are at the start: what `--seed` changed.
-    pub fn drawn(&self) -> Vec<Atom> {
-        if !self.simulated {
-            return Vec::new();
-        }
-        self.scenario
-            .randomize
-            .iter()
-            .filter_map(|r| {
-                self.state.iter().find(|a| {
-                    a.pred == r.template.pred
-                        && (0..a.args.len()).all(|i| i == r.slot || a.args[i] == r.template.args[i])
-                        && r.choices.contains(&a.args[r.slot])
-                })
-            })
-            .collect()
     }
 
     /// The actions robots' executors may still be running, whose end has
@@ -568,6 +552,25 @@ impl Sim {
         self.tick += 1;
         events
     }
+}
+
+/// The atoms `seed` draws for the scenario's `[[randomize]]` entries, in
+/// order (one each): what `--seed` changes at the start. `Sim::new` draws
+/// these from the same generator before the run's random failures.
+pub fn drawn_start(scenario: &Scenario, seed: u64) -> Vec<Atom> {
+    draw(scenario, &mut SplitMix64::new(seed))
+}
+
+fn draw(scenario: &Scenario, rng: &mut SplitMix64) -> Vec<Atom> {
+    scenario
+        .randomize
+        .iter()
+        .map(|r| {
+            let mut a = r.template;
+            a.args[r.slot] = r.choices[rng.below(r.choices.len() as u64) as usize];
+            a
+        })
+        .collect()
 }
 
 fn ordinal(n: u32) -> String {

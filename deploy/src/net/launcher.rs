@@ -164,7 +164,7 @@ fn free_port() -> anyhow::Result<u16> {
 fn spawn(exe: &std::path::Path, label: &str, args: &[String], verbose: bool) -> anyhow::Result<Proc> {
     let mut cmd = Command::new(exe);
     cmd.args(args);
-    spawn_command(cmd, label, verbose)
+    spawn_command(cmd, label, verbose, false)
         .with_context(|| format!("cannot start {} {}", exe.display(), args.join(" ")))
 }
 
@@ -179,14 +179,16 @@ fn spawn_executor(x: &ExecutorLaunch, env: &[(&str, String)], verbose: bool) -> 
     cmd.env("HBT_ROBOTS", x.robots.join(","));
     cmd.env("HBT_STDIN_LIFELINE", "1");
     let label = format!("exec:{}", x.robots.join(","));
-    spawn_command(cmd, &label, verbose).with_context(|| format!("cannot start the executor `{}`", x.command))
+    spawn_command(cmd, &label, verbose, true)
+        .with_context(|| format!("cannot start the executor `{}`", x.command))
 }
 
-/// A line of a child's output as the launcher shows it in JSON mode: JSON
-/// records pass through; any other line (an executor's own print) becomes
-/// a record of kind `output`, so the stream stays one JSON object per line.
-fn as_json_line(label: &str, line: &str, level: &str) -> String {
-    if line.trim_start().starts_with('{') && serde_json::from_str::<serde_json::Value>(line).is_ok() {
+/// A line of an executor's output as the launcher shows it in JSON mode:
+/// JSON records pass through; any other line (the executor's own print)
+/// becomes a record of kind `output`, so the stream stays one JSON object
+/// per line. hbt's own roles write JSON records only, and are not read.
+fn as_json_line(label: &str, line: &str, level: &str, foreign: bool) -> String {
+    if !foreign || serde_json::from_str::<serde_json::Value>(line).is_ok_and(|v| v.is_object()) {
         return line.to_string();
     }
     serde_json::json!({
@@ -199,7 +201,9 @@ fn as_json_line(label: &str, line: &str, level: &str) -> String {
     .to_string()
 }
 
-fn spawn_command(mut cmd: Command, label: &str, verbose: bool) -> anyhow::Result<Proc> {
+/// Starts a child with its output shown as one stream; `foreign`: not one
+/// of hbt's roles (an executor), whose lines may be no JSON records.
+fn spawn_command(mut cmd: Command, label: &str, verbose: bool, foreign: bool) -> anyhow::Result<Proc> {
     let json = crate::log::format() == crate::log::LogFormat::Json;
     let mut child = cmd
         .env("HBT_LOG_FORMAT", crate::log::format().name())
@@ -218,7 +222,7 @@ fn spawn_command(mut cmd: Command, label: &str, verbose: bool) -> anyhow::Result
             match (verbose, json) {
                 (false, _) => {}
                 (true, false) => println!("{l:>8} | {line}"),
-                (true, true) => println!("{}", as_json_line(&l, &line, "INFO")),
+                (true, true) => println!("{}", as_json_line(&l, &line, "INFO", foreign)),
             }
         }
     });
@@ -227,7 +231,7 @@ fn spawn_command(mut cmd: Command, label: &str, verbose: bool) -> anyhow::Result
         let mut lines = BufReader::new(err).lines();
         while let Ok(Some(line)) = lines.next_line().await {
             if json {
-                eprintln!("{}", as_json_line(&l, &line, "WARN"));
+                eprintln!("{}", as_json_line(&l, &line, "WARN", foreign));
             } else {
                 eprintln!("{l:>8} ! {line}");
             }
