@@ -23,7 +23,7 @@ use crate::model::Model;
 use hbt_protocol::action::holds;
 use hbt_protocol::{AtomSet, Literal};
 use std::cmp::Reverse;
-use std::collections::{BinaryHeap, HashMap};
+use std::collections::HashMap;
 
 const INF: u32 = u32::MAX;
 /// No precondition chosen: the operator has none (it hangs off the state).
@@ -62,9 +62,31 @@ pub struct Bound {
     /// release is the earliest tick at which any of its actions can start
     /// (the least h_max of their preconditions, from the state).
     pub landmarks: Vec<(u32, u32, Option<u16>)>,
+    /// h_max of the goal (the costliest goal literal, one tick an action):
+    /// the critical path, which the landmarks alone may not show.
+    pub h_max: u32,
+    /// Every landmark was found (else the search stopped at `enough`).
+    pub complete: bool,
+}
+
+/// What a bound is asked for.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Measure {
+    /// Actions, one at a time.
+    Actions,
+    /// Ticks, one action per robot a tick.
+    Ticks,
 }
 
 impl Bound {
+    /// The bound on `measure`.
+    pub fn of(&self, measure: Measure) -> u32 {
+        match measure {
+            Measure::Actions => self.actions.max(self.h_max),
+            Measure::Ticks => self.ticks(),
+        }
+    }
+
     /// Ticks any plan needs: one action per robot a tick.
     ///
     /// With release times, the single-machine bound of scheduling: the
@@ -76,7 +98,7 @@ impl Bound {
     pub fn ticks(&self) -> u32 {
         let r = self.per_robot.len().max(1) as u32;
         let own = self.per_robot.iter().copied().max().unwrap_or(0);
-        let mut best = own.max(self.actions.div_ceil(r));
+        let mut best = own.max(self.actions.div_ceil(r)).max(self.h_max);
         let mut by_release = self.landmarks.clone();
         by_release.sort_unstable_by_key(|l| Reverse(l.0));
         let mut total = 0u32;
@@ -205,6 +227,13 @@ impl RelaxedTask {
 
     /// LM-cut from `state`; `None` when the goal is unreachable even relaxed.
     pub fn bound(&self, state: &AtomSet) -> Option<Bound> {
+        self.bound_until(state, Measure::Actions, u32::MAX)
+    }
+
+    /// [`RelaxedTask::bound`], stopped as soon as the landmarks found prove
+    /// `enough` ticks (a search that only needs to know whether a state can
+    /// beat a known plan asks no more; [`Bound::complete`] says which).
+    pub fn bound_until(&self, state: &AtomSet, measure: Measure, enough: u32) -> Option<Bound> {
         if self.goal_unmade.iter().any(|g| !holds(state, g)) {
             return None;
         }
@@ -214,17 +243,19 @@ impl RelaxedTask {
             actions: 0,
             per_robot: vec![0; self.robots],
             landmarks: Vec::new(),
+            h_max: 0,
+            complete: false,
         };
         // Per operator, the earliest tick it can start (h_max of its
         // preconditions at the original costs).
         let mut release: Vec<u32> = Vec::new();
-        let (mut h, mut pcf) = (Vec::new(), Vec::new());
+        let (mut h, mut pcf, mut buckets) = (Vec::new(), Vec::new(), Vec::new());
         let mut zone = vec![false; self.lits.len()];
         let mut before = vec![false; self.lits.len()];
         // Each round removes at least one unit of cost: bounded by the
         // total cost of the operators.
         loop {
-            self.h_max(&init, &cost, &mut h, &mut pcf);
+            self.h_max(&init, &cost, &mut h, &mut pcf, &mut buckets);
             if release.is_empty() {
                 release = self
                     .ops
@@ -233,11 +264,16 @@ impl RelaxedTask {
                     .collect();
             }
             let Some(&top) = self.goal.iter().max_by_key(|&&g| h[g as usize]) else {
+                bound.complete = true;
                 return Some(bound);
             };
             match h[top as usize] {
-                0 => return Some(bound),
+                0 => {
+                    bound.complete = true;
+                    return Some(bound);
+                }
                 INF => return None,
+                v if bound.landmarks.is_empty() => bound.h_max = v,
                 _ => {}
             }
             // The goal zone: facts from which the top goal is reached over
@@ -311,51 +347,78 @@ impl RelaxedTask {
             for &o in &cut {
                 cost[o] -= m;
             }
+            if enough != u32::MAX && bound.of(measure) >= enough {
+                return Some(bound);
+            }
         }
     }
 
     /// h_max of every fact under `cost` (Dijkstra with max), and each
     /// reached operator's precondition choice (its costliest precondition).
-    fn h_max(&self, init: &[bool], cost: &[u32], h: &mut Vec<u32>, pcf: &mut Vec<u32>) {
+    ///
+    /// Costs start at 0 or 1 and each round of the cut lowers some by the
+    /// cut's least cost, so values stay small integers: a bucket queue per
+    /// value (Dial's algorithm) instead of a binary heap, which was a
+    /// quarter of the optimal tick search's time.
+    fn h_max(
+        &self,
+        init: &[bool],
+        cost: &[u32],
+        h: &mut Vec<u32>,
+        pcf: &mut Vec<u32>,
+        buckets: &mut Vec<Vec<u32>>,
+    ) {
         h.clear();
         h.resize(self.lits.len(), INF);
         pcf.clear();
         pcf.resize(self.ops.len(), NONE);
+        buckets.iter_mut().for_each(Vec::clear);
         let mut unmet: Vec<u32> = self.ops.iter().map(|o| o.pre.len() as u32).collect();
-        let mut heap = BinaryHeap::new();
+        let push = |buckets: &mut Vec<Vec<u32>>, v: u32, f: u32| {
+            let v = v as usize;
+            if buckets.len() <= v {
+                buckets.resize_with(v + 1, Vec::new);
+            }
+            buckets[v].push(f);
+        };
         for (f, &t) in init.iter().enumerate() {
             if t {
                 h[f] = 0;
-                heap.push(Reverse((0u32, f as u32)));
+                push(buckets, 0, f as u32);
             }
         }
-        let relax = |o: usize, v: u32, h: &mut Vec<u32>, heap: &mut BinaryHeap<Reverse<(u32, u32)>>| {
+        let relax = |o: usize, v: u32, h: &mut Vec<u32>, buckets: &mut Vec<Vec<u32>>| {
             let val = v.saturating_add(cost[o]);
             for &e in &self.ops[o].eff {
                 if val < h[e as usize] {
                     h[e as usize] = val;
-                    heap.push(Reverse((val, e)));
+                    push(buckets, val, e);
                 }
             }
         };
         for (o, op) in self.ops.iter().enumerate() {
             if op.pre.is_empty() {
-                relax(o, 0, h, &mut heap);
+                relax(o, 0, h, buckets);
             }
         }
-        while let Some(Reverse((v, f))) = heap.pop() {
-            if v > h[f as usize] {
-                continue;
-            }
-            for &o in &self.pre_of[f as usize] {
-                let o = o as usize;
-                unmet[o] -= 1;
-                if unmet[o] == 0 {
-                    // Popped in order: the last precondition is the costliest.
-                    pcf[o] = f;
-                    relax(o, v, h, &mut heap);
+        let mut v = 0;
+        while v < buckets.len() {
+            // A zero-cost operator pushes into the bucket being emptied.
+            while let Some(f) = buckets[v].pop() {
+                if v as u32 > h[f as usize] {
+                    continue;
+                }
+                for &o in &self.pre_of[f as usize] {
+                    let o = o as usize;
+                    unmet[o] -= 1;
+                    if unmet[o] == 0 {
+                        // Popped in order: the last precondition is the costliest.
+                        pcf[o] = f;
+                        relax(o, v as u32, h, buckets);
+                    }
                 }
             }
+            v += 1;
         }
     }
 }
@@ -381,6 +444,8 @@ mod tests {
                 (5, 1, Some(1)),
                 (6, 1, Some(1)),
             ],
+            h_max: 0,
+            complete: true,
         };
         assert_eq!(b.ticks(), 8);
         // Shared landmarks count for the team: four released at tick 4 or
@@ -389,6 +454,8 @@ mod tests {
             actions: 4,
             per_robot: vec![0, 0],
             landmarks: vec![(4, 1, None), (4, 1, None), (4, 1, None), (4, 1, None)],
+            h_max: 0,
+            complete: true,
         };
         assert_eq!(shared.ticks(), 6);
         // Without release times it is the old bound.
@@ -396,7 +463,11 @@ mod tests {
             actions: 6,
             per_robot: vec![2, 4],
             landmarks: vec![],
+            h_max: 0,
+            complete: true,
         };
         assert_eq!(flat.ticks(), 4);
+        // The critical path counts where it is longer.
+        assert_eq!(Bound { h_max: 5, ..flat }.ticks(), 5);
     }
 }

@@ -3,22 +3,24 @@
 //! robot may act in the same tick). The lower bound every method is
 //! measured against.
 //!
-//! The tick search's estimate is the larger of h_max and LM-cut's bound
-//! (`lmcut.rs`: the landmarks' actions per robot, and the whole divided
-//! among the robots); the action search's is h_max. Both are admissible, so
+//! The tick search estimates with LM-cut (`lmcut.rs`): the landmarks per
+//! robot, the whole divided among the robots, each from its release time,
+//! and h_max. The action search with h_max, and with LM-cut's landmark cost
+//! where that runs out of budget (see [`optimum`]). Both are admissible, so
 //! the optimum found is exact, and where the budget runs out the least f
 //! still open is a proven lower bound. Both leave out the actions that
 //! cannot matter to the goal.
 
-use crate::lmcut::RelaxedTask;
+use crate::lmcut::{Measure, RelaxedTask};
 use crate::model::Model;
 use hbt_protocol::AtomSet;
+use std::cell::RefCell;
 use std::cmp::Reverse;
-use std::collections::{BinaryHeap, HashMap};
+use std::collections::{BinaryHeap, HashMap, HashSet};
 
-/// States A* may expand before it gives up and says so (the joint search of
-/// three robots branches by the product of their choices).
-pub const MAX_EXPANSIONS: usize = 100_000;
+/// States A* may expand (per search: the weighted one that finds a plan,
+/// the exact one that proves it) before it gives up and says so.
+pub const MAX_EXPANSIONS: usize = 250_000;
 
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub enum Optimum {
@@ -26,8 +28,8 @@ pub enum Optimum {
     Found { cost: u32, expanded: usize },
     /// The goal cannot be reached from here.
     Unreachable { expanded: usize },
-    /// The search stopped at [`MAX_EXPANSIONS`]; `bound` is the best lower
-    /// bound it proved (the least f of the open states).
+    /// The search stopped at its budget; `bound` is the best lower bound it
+    /// proved (the least f of the open states).
     Budget { bound: u32 },
 }
 
@@ -49,62 +51,6 @@ impl Optimum {
     }
 }
 
-/// A* over states; `successors` gives each next state with the action that
-/// leads there. Returns the optimum and, when found, one optimal plan.
-fn astar<L: Clone>(
-    model: &Model,
-    init: &AtomSet,
-    budget: usize,
-    successors: impl Fn(&Model, &AtomSet) -> Vec<(AtomSet, L)>,
-) -> (Optimum, Vec<L>) {
-    let model = &relevant_only(model);
-    // h_max: LM-cut proves no more here (the action searches of the suites
-    // and of COHERENT finish with h_max) and costs twice the time.
-    let estimate = |s: &AtomSet| model.h_max(s);
-    let mut best: HashMap<AtomSet, u32> = HashMap::new();
-    let mut open = BinaryHeap::new();
-    // Every state pushed, with its parent and the action from there.
-    let mut states: Vec<(AtomSet, Option<(usize, L)>)> = vec![(init.clone(), None)];
-    best.insert(init.clone(), 0);
-    open.push((Reverse(estimate(init)), 0u32, 0usize));
-    let mut expanded = 0;
-    while let Some((Reverse(f), g, i)) = open.pop() {
-        let s = states[i].0.clone();
-        if best.get(&s).is_some_and(|b| *b < g) {
-            continue; // A stale queue entry.
-        }
-        if model.goal_holds(&s) {
-            let mut plan = Vec::new();
-            let mut at = i;
-            while let Some((p, l)) = &states[at].1 {
-                plan.push(l.clone());
-                at = *p;
-            }
-            plan.reverse();
-            return (Optimum::Found { cost: g, expanded }, plan);
-        }
-        expanded += 1;
-        if expanded > budget {
-            // With a consistent heuristic the popped f is a lower bound.
-            return (Optimum::Budget { bound: f }, Vec::new());
-        }
-        for (n, label) in successors(model, &s) {
-            let g2 = g + 1;
-            if best.get(&n).is_some_and(|b| *b <= g2) {
-                continue;
-            }
-            let h = estimate(&n);
-            if h >= hbt_protocol::planning::INF {
-                continue;
-            }
-            best.insert(n.clone(), g2);
-            states.push((n, Some((i, label))));
-            open.push((Reverse(g2 + h), g2, states.len() - 1));
-        }
-    }
-    (Optimum::Unreachable { expanded }, Vec::new())
-}
-
 /// The fewest actions that reach the goal (one action a step).
 pub fn optimal_actions(model: &Model, init: &AtomSet) -> Optimum {
     optimal_actions_within(model, init, MAX_EXPANSIONS)
@@ -121,7 +67,7 @@ pub fn optimal_action_plan(
     init: &AtomSet,
     budget: usize,
 ) -> (Optimum, Vec<hbt_protocol::GroundAction>) {
-    astar(model, init, budget, |model, s| {
+    optimum(model, init, Measure::Actions, budget, |model, s| {
         let mut out = Vec::new();
         for r in 0..model.per_robot.len() {
             for a in model.applicable(s, r) {
@@ -133,25 +79,160 @@ pub fn optimal_action_plan(
 }
 
 /// The fewest ticks that reach the goal, every robot starting at most one
-/// (one-tick) action per tick.
-///
-/// Searching joint actions directly branches by the product of the robots'
-/// choices; instead a tick is built robot by robot, in robot order (so each
-/// set of actions is built once): an action of robot `r` costs nothing within
-/// the open tick, must be applicable in the state the tick started from (the
-/// sim checks starts against it) and in the state so far (the sim checks
-/// again at completion, in robot order). Opening a tick costs one.
-///
-/// A weighted search (f = g + 3h) first finds a plan; its ticks are an
-/// upper bound, and the exact search stops as soon as the least f still
-/// open reaches it (then that plan is optimal: the bound is proved from
-/// both sides). Where the budget runs out first, the least f open is the
-/// lower bound reported.
+/// (one-tick) action per tick (see [`tick_successors`] for what a tick may
+/// hold).
 pub fn optimal_ticks(model: &Model, init: &AtomSet) -> Optimum {
+    optimal_ticks_within(model, init, MAX_EXPANSIONS)
+}
+
+/// [`optimal_ticks`] with a budget of `budget` expanded states.
+pub fn optimal_ticks_within(model: &Model, init: &AtomSet, budget: usize) -> Optimum {
+    let succ = |model: &Model, s: &AtomSet| tick_successors(model, s).into_iter().map(|n| (n, ())).collect();
+    optimum(model, init, Measure::Ticks, budget, succ).0
+}
+
+/// The optimum of `measure` over the steps `successors` gives (each costs
+/// one), and a plan that achieves it.
+///
+/// For ticks, and for actions where A* with h_max runs out of budget (S3's
+/// two-item tasks; on COHERENT's scenes h_max is enough and LM-cut costs
+/// three times as much per state): a weighted search (f = g + 3h) first
+/// finds a plan; its cost is an upper bound. The exact search then only has
+/// to show that no cheaper plan exists: it drops every state whose f
+/// reaches the known cost (asking LM-cut no more than that), and when
+/// nothing is left open the plan is proved optimal from both sides. Where
+/// the budget runs out first, the least f open is the lower bound
+/// reported. Expansions are counted over every search.
+fn optimum<L: Clone>(
+    model: &Model,
+    init: &AtomSet,
+    measure: Measure,
+    budget: usize,
+    successors: impl Fn(&Model, &AtomSet) -> Vec<(AtomSet, L)>,
+) -> (Optimum, Vec<L>) {
     let model = &relevant_only(model);
-    let est = TickEstimate::new(model);
-    let upper = tick_search(model, init, &est, 3, None).cost();
-    tick_search(model, init, &est, 1, upper)
+    let step = |s: &AtomSet| successors(model, s);
+    let mut spent = 0;
+    if measure == Measure::Actions {
+        match astar(model, init, &Estimate::h_max(model), 1, None, budget, &step) {
+            (Optimum::Budget { .. }, _) => spent = budget,
+            done => return done,
+        }
+    }
+    let est = Estimate::lm_cut(model, measure);
+    let (first, plan) = astar(model, init, &est, 3, None, budget, &step);
+    let (found, plan) = match first {
+        Optimum::Found { cost, expanded } => {
+            spent += expanded;
+            match astar(model, init, &est, 1, Some(cost), budget, &step) {
+                // Nothing cheaper: the weighted search's plan is optimal.
+                (Optimum::Found { cost: c, expanded }, cheaper) => (
+                    Optimum::Found { cost: c, expanded },
+                    if c == cost { plan } else { cheaper },
+                ),
+                other => other,
+            }
+        }
+        Optimum::Unreachable { expanded } => (Optimum::Unreachable { expanded }, Vec::new()),
+        // The weighted search's f proves nothing: search exactly.
+        Optimum::Budget { .. } => {
+            spent += budget;
+            astar(model, init, &est, 1, None, budget, &step)
+        }
+    };
+    let found = match found {
+        Optimum::Found { cost, expanded } => Optimum::Found {
+            cost,
+            expanded: spent + expanded,
+        },
+        Optimum::Unreachable { expanded } => Optimum::Unreachable {
+            expanded: spent + expanded,
+        },
+        bound => bound,
+    };
+    (found, plan)
+}
+
+/// A* with f = g + `weight` x h (1: exact; else the first plan found, and
+/// no bound). With `upper` (the cost of a plan known) and `weight` 1, it
+/// proves that cost optimal (found, at that cost, with no plan) or finds a
+/// cheaper plan.
+fn astar<L: Clone>(
+    model: &Model,
+    init: &AtomSet,
+    est: &Estimate<'_>,
+    weight: u32,
+    upper: Option<u32>,
+    budget: usize,
+    successors: &dyn Fn(&AtomSet) -> Vec<(AtomSet, L)>,
+) -> (Optimum, Vec<L>) {
+    let proving = upper.filter(|_| weight == 1);
+    let mut best: HashMap<AtomSet, u32> = HashMap::new();
+    // Every state pushed, with its parent and the step from there.
+    let mut states: Vec<(AtomSet, Option<(usize, L)>)> = vec![(init.clone(), None)];
+    best.insert(init.clone(), 0);
+    let mut open = BinaryHeap::new();
+    // Among equal f the deepest first, then the newest (toward the goal).
+    open.push((Reverse(est.of(init)), 0u32, 0usize));
+    let mut expanded = 0;
+    while let Some((Reverse(f), g, i)) = open.pop() {
+        if best.get(&states[i].0).is_some_and(|b| *b < g) {
+            continue; // A stale queue entry.
+        }
+        if model.goal_holds(&states[i].0) {
+            let mut plan = Vec::new();
+            let mut at = i;
+            while let Some((p, l)) = &states[at].1 {
+                plan.push(l.clone());
+                at = *p;
+            }
+            plan.reverse();
+            return (Optimum::Found { cost: g, expanded }, plan);
+        }
+        if let Some(u) = proving
+            && f >= u
+        {
+            return (Optimum::Found { cost: u, expanded }, Vec::new());
+        }
+        expanded += 1;
+        if expanded > budget {
+            // With an admissible estimate the least f open is a lower bound.
+            return (Optimum::Budget { bound: f }, Vec::new());
+        }
+        let g2 = g + 1;
+        for (next, label) in successors(&states[i].0) {
+            if best.get(&next).is_some_and(|b| *b <= g2) {
+                continue;
+            }
+            let h = match proving {
+                // Only a plan cheaper than the one known matters: a state
+                // that is not the goal needs a step more, and one whose
+                // estimate reaches the known cost is dropped unopened.
+                Some(u) => {
+                    if g2 + 1 >= u && !model.goal_holds(&next) {
+                        continue;
+                    }
+                    let h = est.at_least(&next, u - g2);
+                    if g2 + h >= u {
+                        continue;
+                    }
+                    h
+                }
+                None => est.of(&next),
+            };
+            if h >= hbt_protocol::planning::INF {
+                continue;
+            }
+            best.insert(next.clone(), g2);
+            states.push((next, Some((i, label))));
+            open.push((Reverse(g2 + weight * h), g2, states.len() - 1));
+        }
+    }
+    match proving {
+        // Nothing cheaper is left: the known cost is optimal.
+        Some(u) => (Optimum::Found { cost: u, expanded }, Vec::new()),
+        None => (Optimum::Unreachable { expanded }, Vec::new()),
+    }
 }
 
 /// `model` without the actions that cannot matter to its goal (see
@@ -177,144 +258,89 @@ fn relevant_only(model: &Model) -> Model {
     }
 }
 
-/// The tick search's estimate per state (see the module doc), remembered:
-/// many nodes share a state (at different points of a tick), and both
-/// searches see the same states.
-struct TickEstimate<'a> {
+/// The searches' estimate per state, remembered: both searches see the
+/// same states.
+struct Estimate<'a> {
     model: &'a Model,
-    lm: RelaxedTask,
-    cache: std::cell::RefCell<HashMap<AtomSet, u32>>,
+    /// `None`: h_max alone. Else LM-cut's bound on this measure.
+    lm: Option<(RelaxedTask, Measure)>,
+    /// Per state, its estimate and whether it is the whole estimate
+    /// (`false`: LM-cut stopped once it proved what was asked).
+    cache: RefCell<HashMap<AtomSet, (u32, bool)>>,
 }
 
-impl<'a> TickEstimate<'a> {
-    fn new(model: &'a Model) -> TickEstimate<'a> {
-        TickEstimate {
+impl<'a> Estimate<'a> {
+    fn h_max(model: &'a Model) -> Estimate<'a> {
+        Estimate {
             model,
-            lm: RelaxedTask::new(model),
+            lm: None,
+            cache: Default::default(),
+        }
+    }
+
+    fn lm_cut(model: &'a Model, measure: Measure) -> Estimate<'a> {
+        Estimate {
+            model,
+            lm: Some((RelaxedTask::new(model), measure)),
             cache: Default::default(),
         }
     }
 
     fn of(&self, s: &AtomSet) -> u32 {
-        *self
-            .cache
-            .borrow_mut()
-            .entry(s.clone())
-            .or_insert_with(|| match self.lm.bound(s) {
-                Some(b) => self.model.h_max(s).max(b.ticks()),
-                None => hbt_protocol::planning::INF,
-            })
+        self.at_least(s, u32::MAX)
+    }
+
+    /// The estimate of `s`, or any value of at least `enough` that it
+    /// proves (LM-cut stops there: a state that cannot beat a known plan
+    /// need not be estimated further).
+    fn at_least(&self, s: &AtomSet, enough: u32) -> u32 {
+        if let Some(&(h, complete)) = self.cache.borrow().get(s)
+            && (complete || h >= enough)
+        {
+            return h;
+        }
+        let (h, complete) = match &self.lm {
+            None => (self.model.h_max(s), true),
+            Some((lm, measure)) => match lm.bound_until(s, *measure, enough) {
+                Some(b) => (b.of(*measure), b.complete),
+                None => (hbt_protocol::planning::INF, true),
+            },
+        };
+        self.cache.borrow_mut().insert(s.clone(), (h, complete));
+        h
     }
 }
 
-/// A* over ticks with f = g + `weight` x h (1: exact; else the first plan
-/// found, and no bound). With `upper` (the ticks of a plan known), a
-/// popped f at `upper` proves that plan optimal: found, at that cost.
-fn tick_search(
-    model: &Model,
-    init: &AtomSet,
-    est: &TickEstimate<'_>,
-    weight: u32,
-    upper: Option<u32>,
-) -> Optimum {
-    #[derive(Clone, PartialEq, Eq, Hash)]
-    struct Node {
-        cur: AtomSet,
-        /// The state the open tick started from; `None`: no tick is open.
-        start: Option<AtomSet>,
-        next_robot: usize,
-    }
-    let n_robots = model.per_robot.len();
-    let d = model.planner.domain().clone();
-    let h = |n: &Node| {
-        let hm = est.of(&n.cur);
-        if n.start.is_some() && n.next_robot < n_robots {
-            hm.saturating_sub(1)
-        } else {
-            hm
-        }
-    };
-    let root = Node {
-        cur: init.clone(),
-        start: None,
-        next_robot: 0,
-    };
-    let mut best: HashMap<Node, u32> = HashMap::new();
-    let mut nodes = vec![root.clone()];
-    let mut open = BinaryHeap::new();
-    best.insert(root.clone(), 0);
-    open.push((Reverse(h(&root)), 0u32, 0usize));
-    let mut expanded = 0;
-    while let Some((Reverse(f), g, i)) = open.pop() {
-        // Among equal f, the deepest node first (ties broken toward the goal).
-        let node = nodes[i].clone();
-        if best.get(&node).is_some_and(|b| *b < g) {
+/// Every distinct state one tick can lead to from `s`: each robot idles or
+/// starts one action applicable in `s` (the sim checks starts against the
+/// tick's first state) and still applicable when its turn comes (the sim
+/// applies effects in robot order and checks each action again; one that
+/// fails has no effect, which is the same as idling). Built robot by
+/// robot, so each set of actions is tried once; `s` itself is left out
+/// (a tick that changes nothing never shortens a plan).
+fn tick_successors(model: &Model, s: &AtomSet) -> Vec<AtomSet> {
+    let d = model.planner.domain();
+    let options = model.applicable_all(s);
+    let mut seen: HashSet<AtomSet> = HashSet::new();
+    let mut out = Vec::new();
+    let mut stack: Vec<(AtomSet, usize)> = vec![(s.clone(), 0)];
+    while let Some((cur, r)) = stack.pop() {
+        if r == options.len() {
+            if cur != *s && seen.insert(cur.clone()) {
+                out.push(cur);
+            }
             continue;
         }
-        if model.goal_holds(&node.cur) {
-            return Optimum::Found { cost: g, expanded };
-        }
-        if weight == 1
-            && let Some(u) = upper
-            && f >= u
-        {
-            return Optimum::Found { cost: u, expanded };
-        }
-        expanded += 1;
-        if expanded > MAX_EXPANSIONS {
-            return Optimum::Budget { bound: f };
-        }
-        let mut succ: Vec<(Node, u32)> = Vec::new();
-        let start = node.start.clone().unwrap_or_else(|| node.cur.clone());
-        let open_cost = if node.start.is_some() { 0 } else { 1 };
-        for r in node.next_robot..n_robots {
-            for a in model.applicable(&start, r) {
-                if a.unmet_pre(&d, &node.cur).is_none() {
-                    let mut cur = node.cur.clone();
-                    a.apply(&d, &mut cur);
-                    let next = if r + 1 < n_robots {
-                        Node {
-                            cur,
-                            start: Some(start.clone()),
-                            next_robot: r + 1,
-                        }
-                    } else {
-                        Node {
-                            cur,
-                            start: None,
-                            next_robot: 0,
-                        }
-                    };
-                    succ.push((next, open_cost));
-                }
+        for a in &options[r] {
+            if a.unmet_pre(d, &cur).is_none() {
+                let mut next = cur.clone();
+                a.apply(d, &mut next);
+                stack.push((next, r + 1));
             }
         }
-        if node.start.is_some() {
-            // Close the tick: the rest of the robots idle.
-            succ.push((
-                Node {
-                    cur: node.cur.clone(),
-                    start: None,
-                    next_robot: 0,
-                },
-                0,
-            ));
-        }
-        for (nx, c) in succ {
-            let g2 = g + c;
-            if best.get(&nx).is_some_and(|b| *b <= g2) {
-                continue;
-            }
-            let hx = h(&nx);
-            if hx >= hbt_protocol::planning::INF {
-                continue;
-            }
-            best.insert(nx.clone(), g2);
-            nodes.push(nx);
-            open.push((Reverse(g2 + weight * hx), g2, nodes.len() - 1));
-        }
+        stack.push((cur, r + 1)); // Robot r idles.
     }
-    Optimum::Unreachable { expanded }
+    out
 }
 
 /// Calls `f` with every joint choice (each robot: idle or one of its options).
