@@ -82,6 +82,16 @@ pub struct RunArgs {
     /// synced to disk), as `hbt coordinator --state-dir` does.
     #[arg(long, conflicts_with = "in_process")]
     pub state_dir: Option<PathBuf>,
+    /// TLS on every link, a password per role made for this run, and access
+    /// rules that give each role only its own keys (as
+    /// deploy/config/secure/ sets up by hand). The certificates are made
+    /// for the run unless --certs names them.
+    #[arg(long, conflicts_with_all = ["in_process", "executor"])]
+    pub secure: bool,
+    /// With --secure: a folder with ca.pem, router.pem and router.key (the
+    /// router's certificate must name 127.0.0.1).
+    #[arg(long, requires = "secure")]
+    pub certs: Option<PathBuf>,
 }
 
 /// `hbt run`: the options checked, the scenario loaded, the mission run.
@@ -109,6 +119,9 @@ pub fn command(a: RunArgs, rt: &tokio::runtime::Runtime) -> anyhow::Result<bool>
         executors: a.executor,
         no_sim: a.no_sim,
         exec_timeout: Duration::from_millis(a.exec_timeout_ms),
+        secure: a
+            .secure
+            .then_some(hbt_deploy::net::SecureLaunch { certs: a.certs }),
     };
     let out = RunOutput {
         in_process: a.in_process,
@@ -175,6 +188,9 @@ pub async fn run(scn: Arc<Scenario>, launch: &LaunchOptions, out: RunOutput) -> 
         }
         if launch.no_sim {
             mode += "; no sim (hbt mission keeps the clock and the team's view)";
+        }
+        if launch.secure.is_some() {
+            mode += "; TLS, a password per role, access rules";
         }
         println!("mode: {mode}");
     }

@@ -64,16 +64,7 @@ impl Secure {
             &endpoint,
         ]);
         std::fs::write(&router, text).unwrap();
-        let client = dir.path().join("client.json5");
-        let text = hbt(&[
-            "secure",
-            "client-config",
-            "--ca",
-            &s(&certs.ca),
-            "--connect",
-            &endpoint,
-        ]);
-        std::fs::write(&client, text).unwrap();
+        let client = client_config(dir.path(), &certs.ca, &endpoint);
         Secure {
             ca: certs.ca,
             router,
@@ -149,6 +140,37 @@ impl Secure {
             .unwrap();
         zenoh::open(c).await
     }
+}
+
+/// `hbt secure client-config` for `endpoint`, written into `dir`.
+fn client_config(dir: &std::path::Path, ca: &std::path::Path, endpoint: &str) -> PathBuf {
+    let out = std::process::Command::new(hbt_tests::hbt_binary())
+        .args([
+            "secure",
+            "client-config",
+            "--ca",
+            ca.to_str().unwrap(),
+            "--connect",
+            endpoint,
+        ])
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let path = dir.join("client.json5");
+    std::fs::write(&path, out.stdout).unwrap();
+    path
+}
+
+/// A client configuration that dials the TLS endpoint's port on plain TCP.
+fn plain_tcp_config(dir: &std::path::Path, endpoint: &str) -> PathBuf {
+    let port = endpoint.rsplit(':').next().unwrap();
+    let path = dir.join("plain.json5");
+    std::fs::write(
+        &path,
+        format!("{{ mode: \"client\", connect: {{ endpoints: [\"tcp/127.0.0.1:{port}\"] }} }}"),
+    )
+    .unwrap();
+    path
 }
 
 /// Starts `hbt <role> cafe` with a Zenoh config file and, with `user`, its
@@ -244,13 +266,7 @@ fn a_session_without_the_right_credentials_cannot_join() {
     short("wrong password", &mut p, Some(("arm", "guess")), &s.client);
     short("unknown user", &mut p, Some(("mallory", "pw-arm-2")), &s.client);
     // Plain TCP to the TLS port, with the right password.
-    let plain = s.dir.path().join("plain.json5");
-    let port = s.endpoint.rsplit(':').next().unwrap();
-    std::fs::write(
-        &plain,
-        format!("{{ mode: \"client\", connect: {{ endpoints: [\"tcp/127.0.0.1:{port}\"] }} }}"),
-    )
-    .unwrap();
+    let plain = plain_tcp_config(s.dir.path(), &s.endpoint);
     short("plain tcp", &mut p, Some(("arm", password("arm"))), &plain);
     // The intruders give up; then the sim (which waits for the team) is stopped.
     let intruders = ["no user", "wrong password", "unknown user", "plain tcp"];
@@ -262,8 +278,13 @@ fn a_session_without_the_right_credentials_cannot_join() {
     );
     p.kill("sim");
     let out = p.wait(Duration::from_secs(20));
-    for l in intruders {
-        let f = by_label(&out, l);
+    assert_refused(&out, &intruders);
+}
+
+/// Each of `labels` gave up: no session could be opened.
+fn assert_refused(out: &[Finished], labels: &[&str]) {
+    for l in labels {
+        let f = by_label(out, l);
         assert_eq!(f.code, Some(2), "{l}: {}", f.stderr);
         assert!(
             f.error().contains("cannot open a Zenoh session"),
@@ -457,4 +478,116 @@ fn one_robots_credentials_cannot_patch_another_or_speak_for_alex_or_the_sim() {
         "no forged roster reached Alex: {}",
         alex.stdout
     );
+}
+
+/// `hbt run --secure` is the whole recipe in one command: a journaled
+/// mission whose router takes TLS only, a password per role made for the
+/// run, and the team's access rules; a stranger cannot open a session on it
+/// while it runs.
+#[test]
+fn hbt_run_secure_starts_a_journaled_mission_that_strangers_cannot_join() {
+    let dir = tempfile::tempdir().unwrap();
+    let certs = hbt_tests::certs::make(dir.path());
+    let state = dir.path().join("state");
+    let s = |p: &std::path::Path| p.to_str().unwrap().to_string();
+    let mut p = Processes::new();
+    p.spawn(
+        "run",
+        &[
+            "run",
+            "cafe",
+            "--secure",
+            "--certs",
+            &s(dir.path()),
+            "--state-dir",
+            &s(&state),
+            "--pace-ms",
+            "1000",
+            "--timeout-ms",
+            "20000",
+            "--json",
+        ],
+    );
+    let router_record = |p: &Processes| router_of(&p.stdout("run"));
+    assert!(
+        hbt_tests::wait_until(Duration::from_secs(20), || router_record(&p).is_some()),
+        "{}",
+        p.stdout("run")
+    );
+    let r = router_record(&p).unwrap();
+    let endpoint = r.str("endpoint").unwrap().to_string();
+    assert!(endpoint.starts_with("tls/127.0.0.1:"), "{endpoint}");
+    assert_eq!(r.0["secure"], true);
+    // Strangers: a client that trusts the CA but has no password or a
+    // wrong one, and one on plain TCP with a robot's name.
+    let client = client_config(dir.path(), &certs.ca, &endpoint);
+    let plain = plain_tcp_config(dir.path(), &endpoint);
+    let intruders = [
+        ("no user", None, &client),
+        ("wrong password", Some(("arm", "guess")), &client),
+        ("plain tcp", Some(("arm", "guess")), &plain),
+    ];
+    for (label, user, config) in intruders {
+        spawn_role(
+            &mut p,
+            label,
+            &["agent", "--robot", "arm"],
+            "any",
+            user,
+            config,
+            "1500",
+        );
+    }
+    assert!(
+        hbt_tests::wait_until(Duration::from_secs(20), || {
+            intruders.iter().all(|(l, _, _)| p.exited(l))
+        }),
+        "the intruders end"
+    );
+    assert!(
+        !p.exited("run"),
+        "the mission still runs while the strangers are refused"
+    );
+    let out = p.wait(Duration::from_secs(60));
+    assert_refused(&out, &intruders.map(|(l, _, _)| l));
+    let run = by_label(&out, "run");
+    assert_eq!(run.code, Some(0), "{}\n{}", run.stdout, run.stderr);
+    let summary: serde_json::Value = serde_json::from_str(run.stdout.lines().last().unwrap()).unwrap();
+    assert_eq!(summary["success"], true, "{summary}");
+    let journals: Vec<_> = std::fs::read_dir(&state)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().into_string().unwrap())
+        .collect();
+    assert!(
+        journals.len() == 1 && journals[0].starts_with("alex-") && journals[0].ends_with(".journal"),
+        "{journals:?}"
+    );
+}
+
+/// Without --certs the run makes its own certificate authority, and leaves
+/// none of its files behind.
+#[test]
+fn hbt_run_secure_makes_its_own_certificates_and_removes_them() {
+    let mut p = Processes::new();
+    p.spawn("run", &["run", "cafe", "--secure", "--json"]);
+    let out = p.wait(Duration::from_secs(60));
+    let run = by_label(&out, "run");
+    assert_eq!(run.code, Some(0), "{}\n{}", run.stdout, run.stderr);
+    let router = router_of(&run.stdout).expect("the router's record");
+    let files = router
+        .str("files")
+        .expect("the router's record names the run's files");
+    assert!(files.contains("hbt-secure-"), "{files}");
+    assert!(!std::path::Path::new(files).exists(), "{files} is removed");
+    let summary: serde_json::Value = serde_json::from_str(run.stdout.lines().last().unwrap()).unwrap();
+    assert_eq!(summary["success"], true, "{summary}");
+}
+
+/// The launcher's `router` record among `hbt run`'s output (its report lines
+/// are text, its log lines JSON records).
+fn router_of(stdout: &str) -> Option<hbt_tests::log::Record> {
+    let json: Vec<&str> = stdout.lines().filter(|l| l.starts_with("{\"")).collect();
+    hbt_tests::log::records(&json.join("\n"))
+        .into_iter()
+        .find(|r| r.kind() == "router")
 }

@@ -6,6 +6,8 @@
 //! (each child watches its stdin, a pipe from here: EOF means we are gone).
 
 use super::bus::{Bus, NetOptions};
+use super::secure::{ALEX_USER, SIM_USER};
+use super::secure_run::SecureRun;
 use crate::mission::MissionResult;
 use anyhow::{Context, anyhow, bail};
 use hbt_protocol::Scenario;
@@ -47,6 +49,15 @@ pub struct LaunchOptions {
     pub no_sim: bool,
     /// With executors: how long one may say nothing about a running action.
     pub exec_timeout: Duration,
+    /// TLS, a password per role and the team's access rules (`hbt run
+    /// --secure`; see `secure_run.rs`).
+    pub secure: Option<SecureLaunch>,
+}
+
+/// `hbt run --secure`: where the certificates are, or none (made for the run).
+#[derive(Clone, Debug, Default)]
+pub struct SecureLaunch {
+    pub certs: Option<std::path::PathBuf>,
 }
 
 /// One executor process: the robots it runs and the shell command that
@@ -99,6 +110,7 @@ impl LaunchOptions {
             executors: Vec::new(),
             no_sim: false,
             exec_timeout: hbt_agent::EXEC_TIMEOUT,
+            secure: None,
         }
     }
 
@@ -161,9 +173,18 @@ fn free_port() -> anyhow::Result<u16> {
     Ok(l.local_addr()?.port())
 }
 
-fn spawn(exe: &std::path::Path, label: &str, args: &[String], verbose: bool) -> anyhow::Result<Proc> {
+fn spawn(
+    exe: &std::path::Path,
+    label: &str,
+    args: &[String],
+    env: &[(&str, &str)],
+    verbose: bool,
+) -> anyhow::Result<Proc> {
     let mut cmd = Command::new(exe);
     cmd.args(args);
+    for (k, v) in env {
+        cmd.env(k, v);
+    }
     spawn_command(cmd, label, verbose, false)
         .with_context(|| format!("cannot start {} {}", exe.display(), args.join(" ")))
 }
@@ -262,9 +283,21 @@ pub async fn run_distributed(scn: Arc<Scenario>, opts: &LaunchOptions) -> anyhow
     let d = scn.domain.clone();
     let mission = uuid::Uuid::new_v4().simple().to_string();
     let port = free_port()?;
-    let endpoint = format!("tcp/127.0.0.1:{port}");
+    if opts.secure.is_some() && (!opts.executors.is_empty() || opts.no_sim) {
+        bail!("--secure does not cover executors yet: their keys have no access rules");
+    }
+    // Removed (with its passwords) when the run ends.
+    let secure = match &opts.secure {
+        Some(s) => Some(SecureRun::create(&d, s.certs.as_deref(), port)?),
+        None => None,
+    };
+    let endpoint = match &secure {
+        Some(s) => s.endpoint.clone(),
+        None => format!("tcp/127.0.0.1:{port}"),
+    };
     let net = NetOptions {
         mission: mission.clone(),
+        zenoh_config: secure.as_ref().map(|s| s.router_config.clone()),
         listen: vec![endpoint.clone()],
         mode: Some("router".into()),
         timeout: opts.timeout,
@@ -272,6 +305,14 @@ pub async fn run_distributed(scn: Arc<Scenario>, opts: &LaunchOptions) -> anyhow
         ..NetOptions::default()
     };
     let mut bus = Bus::open(&net, "launcher").await?;
+    tracing::info!(
+        kind = "router",
+        endpoint = %endpoint,
+        secure = secure.is_some(),
+        files = secure.as_ref().map(|s| s.dir().display().to_string()),
+        "the mission's router listens on {endpoint}{}",
+        if secure.is_some() { " (TLS, a password per role, access rules)" } else { "" }
+    );
     bus.validate_against(d.clone());
     let keys = bus.keys.clone();
     let recorder = (opts.record || opts.view.is_some())
@@ -328,39 +369,56 @@ pub async fn run_distributed(scn: Arc<Scenario>, opts: &LaunchOptions) -> anyhow
         common.extend(["--realtime".into(), "--tick-ms".into(), p.as_millis().to_string()]);
     }
     opts.check_executors(&d)?;
+    let exe = match &opts.exe {
+        Some(e) => e.clone(),
+        None => std::env::current_exe().context("cannot find the hbt executable")?,
+    };
     let exec_env = [
         ("HBT_CONNECT", endpoint.clone()),
         ("HBT_MISSION", mission.clone()),
         ("HBT_SEED", opts.seed.to_string()),
     ];
-    let with =
-        |role: &[&str]| -> Vec<String> { role.iter().map(|s| s.to_string()).chain(common.clone()).collect() };
-    let exe = match &opts.exe {
-        Some(e) => e.clone(),
-        None => std::env::current_exe().context("cannot find the hbt executable")?,
+    // A role's arguments, and under --secure its configuration, user and
+    // password (in the environment, never on the command line).
+    let with = |role: &[&str], user: &str| -> (Vec<String>, Vec<(&'static str, String)>) {
+        let mut args: Vec<String> = role.iter().map(|s| s.to_string()).chain(common.clone()).collect();
+        let mut env = Vec::new();
+        if let Some(s) = &secure {
+            args.extend([
+                "--zenoh-config".into(),
+                s.client_config.display().to_string(),
+                "--zenoh-user".into(),
+                user.to_string(),
+            ]);
+            env.push((
+                "HBT_ZENOH_PASSWORD",
+                s.password(user).unwrap_or_default().to_string(),
+            ));
+        }
+        (args, env)
+    };
+    let start = |label: &str, role: &[&str], user: &str| -> anyhow::Result<Proc> {
+        let (args, env) = with(role, user);
+        let env: Vec<(&str, &str)> = env.iter().map(|(k, v)| (*k, v.as_str())).collect();
+        spawn(&exe, label, &args, &env, opts.verbose)
     };
     let mut alex_args = vec!["coordinator"];
     alex_args.extend(opts.coordinator_args.iter().map(String::as_str));
-    let mut procs = vec![spawn(&exe, "alex", &with(&alex_args), opts.verbose)?];
+    let mut procs = vec![start("alex", &alex_args, ALEX_USER)?];
     let exec_timeout = opts.exec_timeout.as_millis().to_string();
     for r in &d.robots {
         let mut args = vec!["agent", "--robot", &r.name];
         if opts.on_executor(&r.name) {
             args.extend(["--adapter", "exec", "--exec-timeout-ms", &exec_timeout]);
         }
-        procs.push(spawn(&exe, &r.name, &with(&args), opts.verbose)?);
+        procs.push(start(&r.name, &args, &r.name)?);
     }
     for x in &opts.executors {
         procs.push(spawn_executor(x, &exec_env, opts.verbose)?);
     }
     let pace = opts.pace.as_millis().to_string();
     let clock = if opts.no_sim { "mission" } else { "sim" };
-    procs.push(spawn(
-        &exe,
-        clock,
-        &with(&[clock, "--pace-ms", &pace]),
-        opts.verbose,
-    )?);
+    procs.push(start(clock, &[clock, "--pace-ms", &pace], SIM_USER)?);
 
     let launched = std::time::Instant::now();
     let result = gather(&mut rx, &keys, &d, &mut procs, opts).await;

@@ -6,12 +6,15 @@
 //! |---|---|---|
 //! | `alex` | `robot/*/patch`, `alex/**`, tree answers | reports, acks, `sim/roster`, `sim/end` |
 //! | a robot `<name>` | its own `cmd`, `report`, `ack`, `final`, tree query | its own `tick`, `patch`, `sim/end` |
-//! | (the sim is the router: its own session) | ticks, `sim/**` | commands, `alex/done` |
+//! | `sim` (or the router's own session) | ticks, `sim/**` | commands, `alex/done` |
 //!
 //! Everyone may declare its own liveliness token (`alive/alex`,
 //! `alive/robot/<name>`) and watch the others'. Everything else is denied:
 //! robot A's credentials cannot patch robot B, answer for Alex or speak for
 //! the sim. The rules cover every mission on the router (`hbt/*/...`).
+//!
+//! In the recipe of `deploy/config/secure/` the sim is the router; under
+//! `hbt run --secure` the launcher is, and the sim joins as user `sim`.
 //!
 //! Decision: the ACL is generated from the scenario's team (`hbt secure
 //! router-config`), since Zenoh's rules name users and keys literally and a
@@ -23,6 +26,9 @@ use serde_json::{Value, json};
 
 /// The user name Alex authenticates with.
 pub const ALEX_USER: &str = "alex";
+
+/// The user name the sim authenticates with where it is not the router.
+pub const SIM_USER: &str = "sim";
 
 /// Where the router's files are (as Zenoh will open them: absolute, or
 /// relative to the sim's working directory).
@@ -36,8 +42,8 @@ pub struct RouterFiles {
 }
 
 #[derive(Debug, thiserror::Error)]
-#[error("robot `{0}` has the name Alex authenticates with; rename the robot")]
-pub struct NameClash(String);
+#[error("robot `{0}` has the name that {1} authenticates with; rename the robot")]
+pub struct NameClash(String, &'static str);
 
 const ALL_MESSAGES: [&str; 9] = [
     "put",
@@ -63,8 +69,10 @@ fn rule(id: &str, messages: &[&str], flow: &str, keys: &[String]) -> Value {
 
 /// The `access_control` section for the team of `d`.
 pub fn access_control(d: &Domain) -> Result<Value, NameClash> {
-    if let Some(r) = d.robots.iter().find(|r| r.name == ALEX_USER) {
-        return Err(NameClash(r.name.clone()));
+    for (user, role) in [(ALEX_USER, "Alex"), (SIM_USER, "the sim")] {
+        if let Some(r) = d.robots.iter().find(|r| r.name == user) {
+            return Err(NameClash(r.name.clone(), role));
+        }
     }
     let k = |rest: &str| format!("hbt/*/{rest}");
     let mut rules = vec![
@@ -101,13 +109,36 @@ pub fn access_control(d: &Domain) -> Result<Value, NameClash> {
             &[k("robot/*/tree")],
         ),
         rule("alex_alive", &["liveliness_token"], "ingress", &[k("alive/alex")]),
+        rule(
+            "sim_publish",
+            &["put"],
+            "ingress",
+            &[k("robot/*/tick"), k("sim/**")],
+        ),
+        rule(
+            "sim_subscribe",
+            &["declare_subscriber"],
+            "ingress",
+            &[k("robot/*/cmd"), k("alex/done")],
+        ),
+        rule("sim_alive", &["liveliness_token"], "ingress", &[k("alive/sim")]),
     ];
-    let mut subjects = vec![json!({"id": "alex", "usernames": [ALEX_USER]})];
-    let mut policies = vec![json!({
-        "id": "alex",
-        "rules": ["receive", "watch_liveliness", "alex_publish", "alex_subscribe", "alex_trees", "alex_alive"],
-        "subjects": ["alex"],
-    })];
+    let mut subjects = vec![
+        json!({"id": "alex", "usernames": [ALEX_USER]}),
+        json!({"id": "sim", "usernames": [SIM_USER]}),
+    ];
+    let mut policies = vec![
+        json!({
+            "id": "alex",
+            "rules": ["receive", "watch_liveliness", "alex_publish", "alex_subscribe", "alex_trees", "alex_alive"],
+            "subjects": ["alex"],
+        }),
+        json!({
+            "id": "sim",
+            "rules": ["receive", "watch_liveliness", "sim_publish", "sim_subscribe", "sim_alive"],
+            "subjects": ["sim"],
+        }),
+    ];
     for r in &d.robots {
         let n = &r.name;
         let own = |leaf: &str| k(&format!("robot/{n}/{leaf}"));
@@ -190,7 +221,7 @@ mod tests {
         let scn = crate::builtin::load("apple_handover").unwrap();
         let acl = access_control(&scn.domain).unwrap();
         let policies = acl["policies"].as_array().unwrap();
-        assert_eq!(policies.len(), 1 + scn.domain.robots.len());
+        assert_eq!(policies.len(), 2 + scn.domain.robots.len());
         let dog_publish = acl["rules"]
             .as_array()
             .unwrap()
@@ -206,5 +237,7 @@ mod tests {
                 .to_string()
                 .contains("robot `alex`")
         );
+        d.robots[0].name = "sim".into();
+        assert!(access_control(&d).unwrap_err().to_string().contains("the sim"));
     }
 }

@@ -1,0 +1,218 @@
+//! `hbt run --secure`: the files of one secure mission, made for the run.
+//!
+//! The launcher's router listens on TLS only, knows one password per role
+//! (made here, at random, for this run) and enforces the team's access rules
+//! ([`super::secure::router_config`]); every child joins as a TLS client under
+//! its own user, its password in `HBT_ZENOH_PASSWORD` (never on a command
+//! line). The certificates are the user's (`--certs DIR` with `ca.pem`,
+//! `router.pem` and `router.key`, as deploy/config/secure/README.md makes
+//! them) or a certificate authority and router certificate for 127.0.0.1
+//! made for this run alone.
+//!
+//! Decision: the files live in a folder of their own under the system's
+//! temporary directory, readable by this user only, and are removed when the
+//! run ends: nothing secret is left in the work tree or outlives the run.
+
+use super::secure::{ALEX_USER, RouterFiles, SIM_USER, client_config, router_config};
+use anyhow::Context;
+use hbt_protocol::Domain;
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+/// The certificate files a router needs, as [`make_certificates`] writes them.
+#[derive(Clone, Debug)]
+pub struct Certificates {
+    pub ca: PathBuf,
+    pub certificate: PathBuf,
+    pub private_key: PathBuf,
+}
+
+impl Certificates {
+    /// The files `ca.pem`, `router.pem` and `router.key` in `dir`, each
+    /// checked to be there.
+    pub fn in_dir(dir: &Path) -> anyhow::Result<Certificates> {
+        let c = Certificates {
+            ca: dir.join("ca.pem"),
+            certificate: dir.join("router.pem"),
+            private_key: dir.join("router.key"),
+        };
+        for f in [&c.ca, &c.certificate, &c.private_key] {
+            if !f.is_file() {
+                anyhow::bail!(
+                    "{}: not found (--certs needs ca.pem, router.pem and router.key; \
+                     deploy/config/secure/README.md shows how to make them)",
+                    f.display()
+                );
+            }
+        }
+        Ok(c)
+    }
+}
+
+/// Writes a new certificate authority (`ca.pem`) and a router certificate
+/// for `localhost` and 127.0.0.1 signed by it (`router.pem`, `router.key`)
+/// into `dir`.
+pub fn make_certificates(dir: &Path) -> anyhow::Result<Certificates> {
+    use rcgen::{BasicConstraints, CertificateParams, DnType, IsCa, KeyPair};
+    let ca_key = KeyPair::generate().context("cannot make the CA's key")?;
+    let mut ca_params = CertificateParams::new(Vec::<String>::new())?;
+    ca_params.is_ca = IsCa::Ca(BasicConstraints::Unconstrained);
+    ca_params
+        .distinguished_name
+        .push(DnType::CommonName, "hbt run CA");
+    let ca = ca_params.self_signed(&ca_key)?;
+    let key = KeyPair::generate().context("cannot make the router's key")?;
+    let mut params = CertificateParams::new(vec!["localhost".to_string(), "127.0.0.1".to_string()])?;
+    params.distinguished_name.push(DnType::CommonName, "localhost");
+    let cert = params.signed_by(&key, &ca, &ca_key)?;
+    let c = Certificates {
+        ca: dir.join("ca.pem"),
+        certificate: dir.join("router.pem"),
+        private_key: dir.join("router.key"),
+    };
+    write_private(&c.ca, &ca.pem())?;
+    write_private(&c.certificate, &cert.pem())?;
+    write_private(&c.private_key, &key.serialize_pem())?;
+    Ok(c)
+}
+
+/// One secure mission's configuration files and passwords; the folder is
+/// removed when this is dropped.
+pub struct SecureRun {
+    dir: PathBuf,
+    /// The launcher's (the router's) Zenoh configuration.
+    pub router_config: PathBuf,
+    /// Every child's Zenoh configuration.
+    pub client_config: PathBuf,
+    /// Where the router listens and the children connect.
+    pub endpoint: String,
+    passwords: BTreeMap<String, String>,
+}
+
+impl SecureRun {
+    /// The files for the team of `d`, the router on 127.0.0.1:`port`.
+    pub fn create(d: &Domain, certs: Option<&Path>, port: u16) -> anyhow::Result<SecureRun> {
+        let dir = std::env::temp_dir().join(format!("hbt-secure-{}", uuid::Uuid::new_v4().simple()));
+        make_private_dir(&dir)?;
+        // From here on the folder is removed on any error.
+        let mut run = SecureRun {
+            router_config: dir.join("router.json5"),
+            client_config: dir.join("client.json5"),
+            dir,
+            endpoint: format!("tls/127.0.0.1:{port}"),
+            passwords: BTreeMap::new(),
+        };
+        let certs = match certs {
+            Some(c) => {
+                let c = Certificates::in_dir(c)?;
+                Certificates {
+                    ca: absolute(&c.ca)?,
+                    certificate: absolute(&c.certificate)?,
+                    private_key: absolute(&c.private_key)?,
+                }
+            }
+            None => make_certificates(&run.dir)?,
+        };
+        let users = std::iter::once(ALEX_USER.to_string())
+            .chain(std::iter::once(SIM_USER.to_string()))
+            .chain(d.robots.iter().map(|r| r.name.clone()));
+        for u in users {
+            // 122 random bits from the OS (uuid v4 reads getrandom).
+            run.passwords.insert(u, uuid::Uuid::new_v4().simple().to_string());
+        }
+        let dictionary = run.dir.join("users.txt");
+        let lines: String = run.passwords.iter().map(|(u, p)| format!("{u}:{p}\n")).collect();
+        write_private(&dictionary, &lines)?;
+        let s = |p: &Path| p.display().to_string();
+        let files = RouterFiles {
+            ca: s(&certs.ca),
+            certificate: s(&certs.certificate),
+            private_key: s(&certs.private_key),
+            dictionary: s(&dictionary),
+        };
+        let endpoints = [run.endpoint.clone()];
+        let router = router_config(d, &files, &endpoints)?;
+        write_private(&run.router_config, &serde_json::to_string_pretty(&router)?)?;
+        let client = client_config(&files.ca, &endpoints);
+        write_private(&run.client_config, &serde_json::to_string_pretty(&client)?)?;
+        Ok(run)
+    }
+
+    /// The folder of the run's files (removed with this).
+    pub fn dir(&self) -> &Path {
+        &self.dir
+    }
+
+    /// The password made for `user` (Alex, the sim or a robot).
+    pub fn password(&self, user: &str) -> Option<&str> {
+        self.passwords.get(user).map(String::as_str)
+    }
+}
+
+impl Drop for SecureRun {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_dir_all(&self.dir);
+    }
+}
+
+fn absolute(p: &Path) -> anyhow::Result<PathBuf> {
+    std::fs::canonicalize(p).with_context(|| format!("{}: cannot resolve", p.display()))
+}
+
+fn make_private_dir(dir: &Path) -> anyhow::Result<()> {
+    let mut b = std::fs::DirBuilder::new();
+    #[cfg(unix)]
+    std::os::unix::fs::DirBuilderExt::mode(&mut b, 0o700);
+    b.create(dir)
+        .with_context(|| format!("{}: cannot create", dir.display()))
+}
+
+/// Writes a file only this user may read.
+fn write_private(path: &Path, text: &str) -> anyhow::Result<()> {
+    use std::io::Write;
+    let mut o = std::fs::OpenOptions::new();
+    o.write(true).create_new(true);
+    #[cfg(unix)]
+    std::os::unix::fs::OpenOptionsExt::mode(&mut o, 0o600);
+    let mut f = o
+        .open(path)
+        .with_context(|| format!("{}: cannot create", path.display()))?;
+    f.write_all(text.as_bytes())
+        .with_context(|| format!("{}: cannot write", path.display()))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_files_are_private_name_every_role_and_go_with_the_run() {
+        let scn = crate::builtin::load("cafe").unwrap();
+        let run = SecureRun::create(&scn.domain, None, 7447).unwrap();
+        let dir = run.dir.clone();
+        for u in ["alex", "sim", "arm", "rover"] {
+            assert_eq!(run.password(u).map(str::len), Some(32), "{u}");
+        }
+        assert_ne!(run.password("arm"), run.password("rover"));
+        let router: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(&run.router_config).unwrap()).unwrap();
+        assert_eq!(router["listen"]["endpoints"][0], "tls/127.0.0.1:7447");
+        #[cfg(unix)]
+        {
+            use std::os::unix::fs::PermissionsExt;
+            let mode = |p: &Path| std::fs::metadata(p).unwrap().permissions().mode() & 0o777;
+            assert_eq!(mode(&dir), 0o700);
+            assert_eq!(mode(&dir.join("users.txt")), 0o600);
+            assert_eq!(mode(&dir.join("router.key")), 0o600);
+        }
+        drop(run);
+        assert!(!dir.exists());
+        let missing = SecureRun::create(&scn.domain, Some(Path::new("/nonexistent")), 1)
+            .err()
+            .unwrap();
+        assert!(
+            missing.to_string().contains("/nonexistent/ca.pem: not found"),
+            "{missing}"
+        );
+    }
+}
