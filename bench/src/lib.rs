@@ -3,7 +3,8 @@
 //! the optimum and MCTS, with the paper's tables, JSON, CSV and an SVG
 //! chart), `hbt bench scale` (warehouse teams up to 100 robots) and
 //! COHERENT (its task files, their conversion to hbt scenarios for
-//! `hbt import coherent`, and `hbt bench coherent`).
+//! `hbt import coherent`, and `hbt bench coherent`), and `hbt bench soak`
+//! (many missions against one router).
 
 pub mod coherent;
 pub mod llm_mcts;
@@ -11,6 +12,7 @@ pub mod output;
 pub mod paper;
 pub mod parallel;
 pub mod scale;
+pub mod soak;
 pub mod warehouse;
 
 pub use paper::{BenchOptions, Method, PaperRun, run_paper};

@@ -82,8 +82,35 @@ pub struct ScaleArgs {
     pub out: Option<PathBuf>,
 }
 
+/// `hbt bench soak`'s options.
+#[derive(Args)]
+pub struct SoakArgs {
+    /// A scenario file, or a built-in scenario.
+    #[arg(default_value = "cafe")]
+    pub scenario: String,
+    /// Missions to run, one after another.
+    #[arg(long, default_value_t = 1000)]
+    pub missions: u32,
+    /// Sample memory and file descriptors after every this many missions.
+    #[arg(long, default_value_t = 50)]
+    pub every: u32,
+    /// How long a role may stay silent before its mission fails.
+    #[arg(long, default_value_t = 10_000)]
+    pub timeout_ms: u64,
+    /// Write soak.json and soak.csv here.
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Give each mission a router of its own instead (to tell the shared
+    /// router's growth from the launcher's).
+    #[arg(long)]
+    pub router_per_mission: bool,
+}
+
 #[derive(Subcommand)]
 pub enum BenchCommand {
+    /// Many missions in a row against one Zenoh router (every role its own
+    /// process): the long-lived process's memory and open files, sampled.
+    Soak(SoakArgs),
     /// Teams from 1 to 100 robots on generated warehouses: makespan against
     /// a lower bound, planning time, time per tick, memory, traffic.
     Scale(ScaleArgs),
@@ -126,6 +153,7 @@ pub fn bench(what: BenchCommand) -> anyhow::Result<bool> {
     } = match what {
         BenchCommand::Paper(a) => a,
         BenchCommand::Scale(a) => return bench_scale(a),
+        BenchCommand::Soak(a) => return bench_soak(a),
         BenchCommand::Coherent {
             files,
             methods,
@@ -267,6 +295,36 @@ fn bench_scale(a: ScaleArgs) -> anyhow::Result<bool> {
         );
     }
     Ok(records.iter().all(|r| r.success))
+}
+
+fn bench_soak(a: SoakArgs) -> anyhow::Result<bool> {
+    use hbt_bench::soak::{SoakOptions, csv, run_soak, table};
+    let opts = SoakOptions {
+        scenario: a.scenario,
+        missions: a.missions,
+        every: a.every,
+        timeout: Duration::from_millis(a.timeout_ms),
+        exe: std::env::current_exe()?,
+        router_per_mission: a.router_per_mission,
+    };
+    let rt = tokio::runtime::Runtime::new()?;
+    let mut bar = Progress::default();
+    let report = rt.block_on(run_soak(&opts, &mut |done, total| {
+        bar.report(done as usize, total as usize, "missions")
+    }))?;
+    bar.finish();
+    print!("{}", table(&report));
+    if let Some(dir) = &a.out {
+        std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
+        let write = |name: &str, text: String| {
+            std::fs::write(dir.join(name), text)
+                .with_context(|| format!("cannot write {}", dir.join(name).display()))
+        };
+        write("soak.json", serde_json::to_string_pretty(&report)?)?;
+        write("soak.csv", csv(&report)?)?;
+        println!("wrote soak.json and soak.csv to {}", dir.display());
+    }
+    Ok(report.failures.is_empty())
 }
 
 /// A progress bar on stderr (indicatif: drawn only on a terminal, at most

@@ -122,6 +122,7 @@ pub fn command(a: RunArgs, rt: &tokio::runtime::Runtime) -> anyhow::Result<bool>
         secure: a
             .secure
             .then_some(hbt_deploy::net::SecureLaunch { certs: a.certs }),
+        router: None,
     };
     let out = RunOutput {
         in_process: a.in_process,

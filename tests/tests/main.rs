@@ -22,6 +22,7 @@ mod partition;
 mod planning_equivalence;
 mod resync;
 mod secure;
+mod soak;
 mod teamwork;
 mod ui;
 mod validate;

@@ -52,6 +52,10 @@ pub struct LaunchOptions {
     /// TLS, a password per role and the team's access rules (`hbt run
     /// --secure`; see `secure_run.rs`).
     pub secure: Option<SecureLaunch>,
+    /// A Zenoh router that is already up (`tcp/HOST:PORT`): every role, and
+    /// the launcher, join it instead of a router of the launcher's own
+    /// (`hbt bench soak` runs many missions against one router).
+    pub router: Option<String>,
 }
 
 /// `hbt run --secure`: where the certificates are, or none (made for the run).
@@ -111,6 +115,7 @@ impl LaunchOptions {
             no_sim: false,
             exec_timeout: hbt_agent::EXEC_TIMEOUT,
             secure: None,
+            router: None,
         }
     }
 
@@ -291,28 +296,37 @@ pub async fn run_distributed(scn: Arc<Scenario>, opts: &LaunchOptions) -> anyhow
         Some(s) => Some(SecureRun::create(&d, s.certs.as_deref(), port)?),
         None => None,
     };
-    let endpoint = match &secure {
-        Some(s) => s.endpoint.clone(),
-        None => format!("tcp/127.0.0.1:{port}"),
+    let endpoint = match (&secure, &opts.router) {
+        (Some(s), _) => s.endpoint.clone(),
+        (None, Some(r)) => r.clone(),
+        (None, None) => format!("tcp/127.0.0.1:{port}"),
+    };
+    let (listen, connect, mode) = match &opts.router {
+        Some(r) => (vec![], vec![r.clone()], "client"),
+        None => (vec![endpoint.clone()], vec![], "router"),
     };
     let net = NetOptions {
         mission: mission.clone(),
         zenoh_config: secure.as_ref().map(|s| s.router_config.clone()),
-        listen: vec![endpoint.clone()],
-        mode: Some("router".into()),
+        listen,
+        connect,
+        mode: Some(mode.into()),
         timeout: opts.timeout,
         grace: opts.timeout,
         ..NetOptions::default()
     };
     let mut bus = Bus::open(&net, "launcher").await?;
-    tracing::info!(
-        kind = "router",
-        endpoint = %endpoint,
-        secure = secure.is_some(),
-        files = secure.as_ref().map(|s| s.dir().display().to_string()),
-        "the mission's router listens on {endpoint}{}",
-        if secure.is_some() { " (TLS, a password per role, access rules)" } else { "" }
-    );
+    // A router of the run's own is news; one shared by many missions is not.
+    if opts.router.is_none() {
+        tracing::info!(
+            kind = "router",
+            endpoint = %endpoint,
+            secure = secure.is_some(),
+            files = secure.as_ref().map(|s| s.dir().display().to_string()),
+            "the mission's router listens on {endpoint}{}",
+            if secure.is_some() { " (TLS, a password per role, access rules)" } else { "" }
+        );
+    }
     bus.validate_against(d.clone());
     let keys = bus.keys.clone();
     let recorder = (opts.record || opts.view.is_some())

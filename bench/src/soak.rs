@@ -1,0 +1,165 @@
+//! `hbt bench soak`: many missions in a row against one Zenoh router, each
+//! with every role its own process, to show that what lives across missions
+//! does not grow: the router (in this process, as a fleet's long-lived
+//! router would be) and the launcher that opens and closes a session per
+//! mission. Samples this process's resident memory and open file
+//! descriptors every `every` missions.
+//!
+//! Measured (1000 café missions, release): open descriptors flat (37);
+//! resident memory +12 MB over 1000 missions with the shared router, flat
+//! (+0.7 MB over 500) with a router per mission. So the growth is the
+//! router's: Zenoh keeps routing state for each key expression ever
+//! declared, and every mission's keys carry its own id (zenoh issues #1518
+//! and #2393, open).
+
+use anyhow::Context;
+use hbt_deploy::net::{Bus, LaunchOptions, NetOptions, run_distributed};
+use serde::Serialize;
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+pub struct SoakOptions {
+    /// A scenario file or a built-in scenario (short ones: the café).
+    pub scenario: String,
+    pub missions: u32,
+    /// Sample after every this many missions (and after the first).
+    pub every: u32,
+    /// How long a role may stay silent before its mission fails.
+    pub timeout: Duration,
+    /// The hbt executable that runs the roles.
+    pub exe: std::path::PathBuf,
+    /// Each mission opens a router of its own (the long-lived one stays
+    /// idle): what grows then is this process's, not the shared router's.
+    pub router_per_mission: bool,
+}
+
+/// The state of the long-lived process after `missions` missions.
+#[derive(Clone, Debug, Serialize)]
+pub struct SoakSample {
+    pub missions: u32,
+    pub succeeded: u32,
+    /// Resident memory now (VmRSS), MB.
+    pub rss_mb: f64,
+    pub open_fds: usize,
+    /// Wall time of the missions since the last sample, per mission.
+    pub ms_per_mission: f64,
+}
+
+#[derive(Clone, Debug, Serialize)]
+pub struct SoakReport {
+    pub scenario: String,
+    pub router: String,
+    pub samples: Vec<SoakSample>,
+    /// Why missions failed, the first few.
+    pub failures: Vec<String>,
+}
+
+/// Runs the missions; `progress` is told after each one.
+pub async fn run_soak(opts: &SoakOptions, progress: &mut dyn FnMut(u32, u32)) -> anyhow::Result<SoakReport> {
+    let scn = Arc::new(hbt_deploy::builtin::load(&opts.scenario)?);
+    let port = std::net::TcpListener::bind("127.0.0.1:0")
+        .and_then(|l| l.local_addr())
+        .context("no free loopback port")?
+        .port();
+    let router = format!("tcp/127.0.0.1:{port}");
+    let net = NetOptions {
+        mission: "soak".into(),
+        listen: vec![router.clone()],
+        mode: Some("router".into()),
+        timeout: opts.timeout,
+        grace: opts.timeout,
+        ..NetOptions::default()
+    };
+    // The long-lived router: one session for every mission.
+    let bus = Bus::open(&net, "router").await?;
+    let mut report = SoakReport {
+        scenario: scn.name.clone(),
+        router: router.clone(),
+        samples: Vec::new(),
+        failures: Vec::new(),
+    };
+    let launch = LaunchOptions {
+        scenario_arg: opts.scenario.clone(),
+        exe: Some(opts.exe.clone()),
+        router: (!opts.router_per_mission).then_some(router),
+        ..LaunchOptions::new("", opts.timeout)
+    };
+    let (mut succeeded, mut since) = (0u32, Instant::now());
+    let mut last_sampled = 0u32;
+    for m in 1..=opts.missions {
+        match run_distributed(scn.clone(), &launch).await {
+            Ok(r) if r.success => succeeded += 1,
+            Ok(r) => note_failure(&mut report, m, r.reason),
+            Err(e) => note_failure(&mut report, m, format!("{e:#}")),
+        }
+        progress(m, opts.missions);
+        if m == 1 || m % opts.every.max(1) == 0 || m == opts.missions {
+            report.samples.push(SoakSample {
+                missions: m,
+                succeeded,
+                rss_mb: rss_mb().unwrap_or(f64::NAN),
+                open_fds: open_fds(),
+                ms_per_mission: since.elapsed().as_secs_f64() * 1e3 / f64::from(m - last_sampled),
+            });
+            since = Instant::now();
+            last_sampled = m;
+        }
+    }
+    bus.close().await;
+    Ok(report)
+}
+
+fn note_failure(report: &mut SoakReport, mission: u32, why: String) {
+    if report.failures.len() < 10 {
+        report.failures.push(format!("mission {mission}: {why}"));
+    }
+}
+
+/// This process's resident memory now (VmRSS), where Linux tells it.
+fn rss_mb() -> Option<f64> {
+    let status = std::fs::read_to_string("/proc/self/status").ok()?;
+    let line = status.lines().find(|l| l.starts_with("VmRSS:"))?;
+    let kb: f64 = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kb / 1024.0)
+}
+
+/// File descriptors this process holds open (0 where /proc is missing).
+fn open_fds() -> usize {
+    std::fs::read_dir("/proc/self/fd").map(|d| d.count()).unwrap_or(0)
+}
+
+/// The samples as a table, and the growth from the first to the last.
+pub fn table(r: &SoakReport) -> String {
+    let mut out = format!(
+        "{:>8} {:>9} {:>8} {:>8} {:>10}\n",
+        "missions", "succeeded", "RSS MB", "open fds", "ms/mission"
+    );
+    for s in &r.samples {
+        out += &format!(
+            "{:>8} {:>9} {:>8.1} {:>8} {:>10.0}\n",
+            s.missions, s.succeeded, s.rss_mb, s.open_fds, s.ms_per_mission
+        );
+    }
+    if let (Some(a), Some(b)) = (r.samples.first(), r.samples.last()) {
+        out += &format!(
+            "from mission {} to {}: RSS {:+.1} MB, open fds {:+}\n",
+            a.missions,
+            b.missions,
+            b.rss_mb - a.rss_mb,
+            b.open_fds as i64 - a.open_fds as i64
+        );
+    }
+    for f in &r.failures {
+        out += &format!("failed: {f}\n");
+    }
+    out
+}
+
+/// The samples as CSV.
+pub fn csv(r: &SoakReport) -> anyhow::Result<String> {
+    let mut w = ::csv::Writer::from_writer(Vec::new());
+    for s in &r.samples {
+        w.serialize(s)?;
+    }
+    Ok(String::from_utf8(w.into_inner()?)?)
+}

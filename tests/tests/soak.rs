@@ -1,0 +1,50 @@
+//! `hbt bench soak`: missions one after another against one router, every
+//! role its own process; the samples say how the long-lived process fares.
+
+#[test]
+fn missions_in_a_row_share_one_router_and_are_sampled() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = std::process::Command::new(hbt_tests::hbt_binary())
+        .args([
+            "bench",
+            "soak",
+            "cafe",
+            "--missions",
+            "4",
+            "--every",
+            "2",
+            "--out",
+        ])
+        .arg(dir.path())
+        .output()
+        .unwrap();
+    assert_eq!(
+        out.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let report: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.path().join("soak.json")).unwrap()).unwrap();
+    assert!(report["router"].as_str().unwrap().starts_with("tcp/127.0.0.1:"));
+    let samples = report["samples"].as_array().unwrap();
+    let at: Vec<u64> = samples.iter().map(|s| s["missions"].as_u64().unwrap()).collect();
+    assert_eq!(at, [1, 2, 4], "after the first, then every 2nd");
+    for s in samples {
+        assert_eq!(s["succeeded"], s["missions"], "{s}");
+        assert!(s["rss_mb"].as_f64().unwrap() > 0.0 && s["open_fds"].as_u64().unwrap() > 0);
+    }
+    assert!(report["failures"].as_array().unwrap().is_empty());
+    let csv = std::fs::read_to_string(dir.path().join("soak.csv")).unwrap();
+    assert_eq!(csv.lines().count(), 4, "a header and three samples: {csv}");
+}
+
+#[test]
+fn an_unknown_scenario_is_named() {
+    let out = std::process::Command::new(hbt_tests::hbt_binary())
+        .args(["bench", "soak", "no_such_scenario", "--missions", "1"])
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("no_such_scenario"));
+}
