@@ -49,7 +49,8 @@ pub fn write_variant(text: &str) -> (tempfile::TempDir, PathBuf) {
 
 /// Runs `hbt <args>` (which must include `--json`), asserts it exits 0, and
 /// returns the JSON summary on the last line of its stdout.
-pub fn run_json(args: &[&str]) -> serde_json::Value {
+/// Runs `hbt <args>` to its end; it must exit 0 (else its stderr is shown).
+pub fn hbt_ok<S: AsRef<std::ffi::OsStr>>(args: &[S]) -> std::process::Output {
     let out = std::process::Command::new(hbt_binary())
         .args(args)
         .output()
@@ -57,10 +58,20 @@ pub fn run_json(args: &[&str]) -> serde_json::Value {
     assert_eq!(
         out.status.code(),
         Some(0),
-        "hbt {}: {}",
-        args.join(" "),
+        "{}",
         String::from_utf8_lossy(&out.stderr)
     );
+    out
+}
+
+/// A JSON file read whole.
+pub fn read_json(path: &Path) -> serde_json::Value {
+    let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    serde_json::from_str(&text).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
+}
+
+pub fn run_json(args: &[&str]) -> serde_json::Value {
+    let out = hbt_ok(args);
     let stdout = String::from_utf8_lossy(&out.stdout);
     serde_json::from_str(stdout.lines().last().expect("a last line")).expect("JSON on the last line")
 }

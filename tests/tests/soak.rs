@@ -4,28 +4,19 @@
 #[test]
 fn missions_in_a_row_share_one_router_and_are_sampled() {
     let dir = tempfile::tempdir().unwrap();
-    let out = std::process::Command::new(hbt_tests::hbt_binary())
-        .args([
-            "bench",
-            "soak",
-            "cafe",
-            "--missions",
-            "4",
-            "--every",
-            "2",
-            "--out",
-        ])
-        .arg(dir.path())
-        .output()
-        .unwrap();
-    assert_eq!(
-        out.status.code(),
-        Some(0),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let report: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(dir.path().join("soak.json")).unwrap()).unwrap();
+    let d = dir.path().to_str().unwrap();
+    hbt_tests::hbt_ok(&[
+        "bench",
+        "soak",
+        "cafe",
+        "--missions",
+        "4",
+        "--every",
+        "2",
+        "--out",
+        d,
+    ]);
+    let report = hbt_tests::read_json(&dir.path().join("soak.json"));
     assert!(report["router"].as_str().unwrap().starts_with("tcp/127.0.0.1:"));
     let samples = report["samples"].as_array().unwrap();
     let at: Vec<u64> = samples.iter().map(|s| s["missions"].as_u64().unwrap()).collect();

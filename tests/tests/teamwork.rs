@@ -402,27 +402,18 @@ fn a_100_robot_500_item_warehouse_loads_and_is_allocated() {
 #[test]
 fn bench_scale_writes_its_scenarios_and_figures_and_names_a_bad_size() {
     let dir = tempfile::tempdir().unwrap();
-    let out = std::process::Command::new(hbt_tests::hbt_binary())
-        .args([
-            "bench",
-            "scale",
-            "--sizes",
-            "2x4",
-            "--distributed-up-to",
-            "2",
-            "--out",
-        ])
-        .arg(dir.path())
-        .output()
-        .unwrap();
-    assert_eq!(
-        out.status.code(),
-        Some(0),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let records: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(dir.path().join("scale.json")).unwrap()).unwrap();
+    let d = dir.path().to_str().unwrap();
+    hbt_tests::hbt_ok(&[
+        "bench",
+        "scale",
+        "--sizes",
+        "2x4",
+        "--distributed-up-to",
+        "2",
+        "--out",
+        d,
+    ]);
+    let records = hbt_tests::read_json(&dir.path().join("scale.json"));
     let modes: Vec<&str> = records
         .as_array()
         .unwrap()
