@@ -183,6 +183,13 @@ pub struct AlexNode {
     /// Per robot, the epoch it last joined with: a join of that epoch or an
     /// older one again is a replay (or a duplicate) and refused.
     epochs: Vec<Option<u32>>,
+    /// Per robot, whether it joined again since Alex last answered a tick:
+    /// its first report may then be for a tick already answered (the sim
+    /// counted it absent and went on), and what that report says of the
+    /// robot's tree (local extensions, calls for help) is not to be lost.
+    rejoined_since_answer: Vec<bool>,
+    /// Such a report, kept to go with the robot's next one.
+    carried: Vec<Option<TickReport>>,
     /// How long each decision took (sent with the summary; replays are not
     /// decisions).
     decisions_us: Vec<u32>,
@@ -218,6 +225,8 @@ impl AlexNode {
             last_done: None,
             served: vec![false; n],
             epochs: vec![None; n],
+            rejoined_since_answer: vec![false; n],
+            carried: vec![None; n],
             decisions_us: Vec::new(),
             last_tick: None,
             phase: Phase::NotStarted,
@@ -552,6 +561,7 @@ impl AlexNode {
         let new = e.is_none_or(|e| j.epoch > e);
         if new {
             *e = Some(j.epoch);
+            self.rejoined_since_answer[j.robot.index()] = true;
         }
         new
     }
@@ -828,6 +838,7 @@ impl AlexNode {
         self.last_done = Some(msg);
         if done.tick.is_some() {
             self.last_tick = done.tick;
+            self.rejoined_since_answer.iter_mut().for_each(|r| *r = false);
         }
         self.phase = if self.cfg.free_running {
             Phase::FreeRun {
@@ -945,7 +956,28 @@ impl AlexNode {
                     return Err("a second report for this tick (a duplicate)");
                 }
                 c.tick = Some(r.tick);
-                c.reports[r.robot.index()] = Some(r.clone());
+                let i = r.robot.index();
+                let mut r = r.clone();
+                if let Some(old) = self.carried[i].take() {
+                    r = carry_into(old, r);
+                }
+                c.reports[i] = Some(r);
+            }
+            Message::Report(r) if from_sender && self.rejoined_since_answer[r.robot.index()] => {
+                let i = r.robot.index();
+                let kept = match self.carried[i].take() {
+                    Some(old) => carry_into(old, r.clone()),
+                    None => r.clone(),
+                };
+                self.carried[i] = Some(kept);
+                let name = self.domain.robots[i].name.clone();
+                let line = format!(
+                    "alex: {name} joined again and reported tick {}, already answered: its failures, \
+                     extensions and calls for help go with its next report",
+                    r.tick
+                );
+                self.note(Note::new(NoteKind::ReportCarried, line).about(&name));
+                return Ok(());
             }
             Message::Report(_) => return Err("a report for a tick already answered (stale)"),
             Message::Join(j) if fresh_join => {
@@ -1166,4 +1198,21 @@ impl AlexNode {
     fn note(&mut self, note: Note) {
         self.out.push_back(AlexOutput::Note(note));
     }
+}
+
+/// `old`'s account of the robot's tree put before `new`'s: a report for a
+/// tick Alex had answered (the robot joined again) and the robot's next one,
+/// as if the first had come in time. Status, observation and version are
+/// the newer report's.
+fn carry_into(old: TickReport, mut new: TickReport) -> TickReport {
+    fn before<T>(mut old: Vec<T>, new: &mut Vec<T>) {
+        old.append(new);
+        *new = old;
+    }
+    before(old.failures, &mut new.failures);
+    before(old.local, &mut new.local);
+    before(old.call_help, &mut new.call_help);
+    before(old.served, &mut new.served);
+    before(old.started, &mut new.started);
+    new
 }

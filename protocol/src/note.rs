@@ -20,6 +20,9 @@ pub enum NoteKind {
     RobotGivenUp,
     /// A robot that was gone joined again (sim, Alex, the robot itself).
     Rejoined,
+    /// A robot that joined again reported a tick Alex had answered: its
+    /// report goes with its next one (Alex).
+    ReportCarried,
     /// The lock-step clock waits for robots that went to come back (sim).
     ClockWaitsForReturn,
     /// The lock-step clock has waited long for a message (sim, every few s).
@@ -58,6 +61,7 @@ impl NoteKind {
             NoteKind::RobotBack => "robot_back",
             NoteKind::RobotGivenUp => "robot_given_up",
             NoteKind::Rejoined => "rejoined",
+            NoteKind::ReportCarried => "report_carried",
             NoteKind::ClockWaitsForReturn => "clock_waits_for_return",
             NoteKind::ClockWaiting => "clock_waiting",
             NoteKind::AlexGone => "alex_gone",

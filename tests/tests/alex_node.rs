@@ -121,6 +121,27 @@ impl Harness {
         self.scn.domain.robots[r.index()].name.clone()
     }
 
+    /// A node whose task is initialized: every robot joined, every patch
+    /// acknowledged.
+    fn initialized(t0: Instant) -> Harness {
+        let mut h = Harness::new(&[], t0);
+        h.join_all(t0);
+        let patches = h.patches_since(0);
+        h.ack(&patches, t0);
+        h
+    }
+
+    /// The sim's roster of `tick`, with `absent` counted absent.
+    fn roster_with_absent(&mut self, tick: u64, absent: Vec<RobotIdx>, now: Instant) {
+        let roster = Roster {
+            tick,
+            absent,
+            lost: vec![],
+        };
+        self.give(&keys().sim_roster(), &Message::Roster(roster), now)
+            .unwrap();
+    }
+
     /// Every robot joins.
     fn join_all(&mut self, now: Instant) {
         for r in 0..self.scn.domain.robots.len() as u16 {
@@ -332,17 +353,8 @@ fn a_restarted_node_replays_the_journal_and_sends_again_what_was_not_acknowledge
 #[test]
 fn a_robot_the_roster_calls_absent_is_not_waited_for() {
     let t0 = Instant::now();
-    let mut h = Harness::new(&[], t0);
-    h.join_all(t0);
-    let patches = h.patches_since(0);
-    h.ack(&patches, t0);
-    let roster = Roster {
-        tick: 0,
-        absent: vec![RobotIdx(1)],
-        lost: vec![],
-    };
-    h.give(&keys().sim_roster(), &Message::Roster(roster), t0)
-        .unwrap();
+    let mut h = Harness::initialized(t0);
+    h.roster_with_absent(0, vec![RobotIdx(1)], t0);
     let msg = h.team.sim.tick_msg(RobotIdx(0));
     let rep = h.team.agents[0].on_tick(&msg);
     h.give(&keys().robot("arm", "report"), &Message::Report(rep), t0)
@@ -438,4 +450,62 @@ fn a_slow_reasoner_is_asked_from_outside_and_alex_goes_on_meanwhile() {
     }
     assert_eq!(h.answers(), quick.answers(), "the same answers to the sim");
     assert_eq!(h.patches_since(0), quick.patches_since(0));
+}
+
+/// Everyone's token went at tick 0 and came back (a link's hiccup): the sim
+/// counted both robots absent, Alex answered tick 0 without them, and the
+/// robots joined again and reported tick 0. That report holds the arm's
+/// call for help, which it makes once: refused as stale, the mission
+/// stalled (CI saw 60 ticks and no action). It goes with the arm's next
+/// report instead, and the rover is sent to help.
+#[test]
+fn a_rejoined_robots_report_of_an_answered_tick_is_not_lost() {
+    let t0 = Instant::now();
+    let mut h = Harness::initialized(t0);
+    h.roster_with_absent(0, vec![RobotIdx(0), RobotIdx(1)], t0);
+    assert_eq!(
+        h.answers().last().unwrap().tick,
+        Some(0),
+        "tick 0 answered without reports"
+    );
+    for r in 0..2u16 {
+        let again = h.team.sim.rejoin_msg(RobotIdx(r));
+        let j = h.team.agents[r as usize].join(&again);
+        assert_eq!(j.epoch, 1);
+        let key = keys().robot(&h.name(RobotIdx(r)), "report");
+        h.give(&key, &Message::Join(j), t0).unwrap();
+    }
+    let sent = h.sent.len();
+    let msg = h.team.sim.tick_msg(RobotIdx(0));
+    let late = h.team.agents[0].on_tick(&msg);
+    assert_eq!(late.tick, 0);
+    assert!(
+        !late.call_help.is_empty(),
+        "the arm calls for help at its first tick"
+    );
+    h.give(&keys().robot("arm", "report"), &Message::Report(late), t0)
+        .unwrap();
+    let msg = h.team.sim.tick_msg(RobotIdx(1));
+    let late = h.team.agents[1].on_tick(&msg);
+    h.give(&keys().robot("rover", "report"), &Message::Report(late), t0)
+        .unwrap();
+    h.team.sim.end_tick();
+    h.tick(1, t0);
+    let tick1 = h.journal.iter().rev().find_map(|e| match e {
+        Entry::Tick { tick: 1, reports } => Some(reports.clone()),
+        _ => None,
+    });
+    let arm = tick1
+        .expect("tick 1 complete")
+        .into_iter()
+        .find(|r| r.robot == RobotIdx(0))
+        .unwrap();
+    assert!(
+        !arm.call_help.is_empty(),
+        "the call for help went with the next report"
+    );
+    assert!(
+        h.patches_since(sent).iter().any(|p| p.robot == RobotIdx(1)),
+        "the rover is sent to help"
+    );
 }
