@@ -173,6 +173,8 @@ impl El {
     }
 }
 
+use hbt_protocol::validate::MAX_TREE_DEPTH;
+
 fn parse(xml: &str) -> Result<Vec<El>, XmlError> {
     use quick_xml::events::Event;
     let mut reader = quick_xml::Reader::from_str(xml);
@@ -220,6 +222,16 @@ fn parse(xml: &str) -> Result<Vec<El>, XmlError> {
             })
         };
         match ev {
+            // The document, <root> and <BehaviorTree> above the tree's own
+            // levels. Deeper is refused here, before anything recurses
+            // (reading or dropping 10 000 nested elements overflowed the
+            // stack); BT.CPP stops at the same depth.
+            Event::Start(_) if stack.len() >= MAX_TREE_DEPTH + 3 => {
+                return Err(XmlError {
+                    line: line_at(pos),
+                    message: format!("elements nested deeper than {MAX_TREE_DEPTH} levels"),
+                });
+            }
             Event::Start(e) => stack.push(element(&e)?),
             Event::Empty(e) => {
                 let el = element(&e)?;

@@ -155,3 +155,30 @@ fn svg_draws_every_node_as_well_formed_xml() {
         "the delegated subtree is filled"
     );
 }
+
+/// 10 000 nested Sequences (a file anyone can write) aborted `hbt tree
+/// show` with a stack overflow; deeper than BT.CPP's 256 levels is now an
+/// error naming the line, and a deep tree within the limit still reads.
+#[test]
+fn nesting_beyond_256_levels_is_refused_with_its_line() {
+    let (scn, _) = cafe_mid_run();
+    let d = &scn.domain;
+    let nested = |n: usize| {
+        format!(
+            "<root BTCPP_format=\"4\">\n<BehaviorTree ID=\"arm\">\n{}<handempty a1=\"arm\"/>{}</BehaviorTree>\n</root>\n",
+            "<Sequence>\n".repeat(n),
+            "</Sequence>".repeat(n)
+        )
+    };
+    let e = from_btcpp_xml(&nested(10_000), d).unwrap_err();
+    assert!(e.message.contains("deeper than 256 levels"), "{e}");
+    assert_eq!(e.line, 3 + 256, "the first element past the limit");
+    let t = from_btcpp_xml(&nested(200), d).unwrap();
+    let mut depth = 0;
+    let mut at = &t[0].1;
+    while let Some(c) = at.children.first() {
+        depth += 1;
+        at = c;
+    }
+    assert_eq!(depth, 200);
+}
