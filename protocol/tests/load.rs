@@ -125,3 +125,51 @@ fn ground_literals_parse_against_the_domain() {
             .contains("takes 2 arguments")
     );
 }
+
+/// Names an exported BehaviorTree.CPP file cannot carry are refused where
+/// they are declared: `?name` gave `<Grab name="r0.11" ... name="counter"/>`
+/// (malformed XML), `Sleep` is one of BT.CPP's own nodes, `?_p` a reserved
+/// port, and a robot named `Root`, `Sequence` or like an action or a
+/// condition would clash with them as a `<BehaviorTree ID>`.
+#[test]
+fn names_an_exported_tree_cannot_carry_are_refused_with_their_place() {
+    use hbt_protocol::load::{LoadOptions, load_scenario_text};
+    let with_kind = |kind: &str| {
+        load_scenario_text(
+            "test.toml".into(),
+            BASIC.to_string(),
+            LoadOptions {
+                builtin_kinds: &[("mover", kind)],
+            },
+        )
+        .unwrap_err()
+        .to_string()
+    };
+    let e = with_kind(
+        &common::MOVER
+            .replace("?p - place\"]", "?name - place\"]")
+            .replace("?p)", "?name)"),
+    );
+    assert!(
+        e.starts_with("<built-in>/robots/mover.toml:") && e.contains("`?name`"),
+        "{e}"
+    );
+    let e = with_kind(&common::MOVER.replace("name = \"Grab\"", "name = \"Sleep\""));
+    assert!(
+        e.contains("`Sleep` is the name of a BehaviorTree.CPP node"),
+        "{e}"
+    );
+    let e = with_kind(
+        &common::MOVER
+            .replace("?p - place\"]", "?_p - place\"]")
+            .replace("?p)", "?_p)"),
+    );
+    assert!(e.contains("reserves ports that begin with `_`"), "{e}");
+    for robot in ["Root", "Sequence", "Grab", "on"] {
+        let e = err(&BASIC.replace("r1", robot));
+        assert!(
+            e.starts_with("test.toml:") && e.contains(&format!("a robot cannot be called `{robot}`")),
+            "{e}"
+        );
+    }
+}

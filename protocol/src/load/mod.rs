@@ -4,6 +4,7 @@
 //! lists the valid names. See `deploy/robots/*.toml` and
 //! `deploy/scenarios/*.toml` for the format; each file documents itself.
 
+mod btcpp_names;
 mod error;
 mod raw;
 mod syntax;
@@ -283,6 +284,9 @@ impl<'a> Builder<'a> {
                 &self.kinds[i].0
             };
             let syn = syntax::parse_literal(decl.get_ref()).map_err(|m| f.err_at(decl.span(), m))?;
+            if let Some(why) = btcpp_names::node_name_refused(syn.name) {
+                return Err(f.err_at(decl.span(), why));
+            }
             if !syn.positive {
                 return Err(f.err_at(decl.span(), "a predicate declaration cannot be negated"));
             }
@@ -352,6 +356,24 @@ impl<'a> Builder<'a> {
                 return Err(self
                     .file
                     .err_at(r.span(), format!("`{}` is not a valid robot name", r.get_ref())));
+            }
+            if let Some(why) = btcpp_names::tree_name_refused(r.get_ref()) {
+                return Err(self.file.err_at(r.span(), why));
+            }
+            let name = r.get_ref().as_str();
+            let leaf = self.predicates.iter().any(|p| p.name == name)
+                || self
+                    .kinds
+                    .iter()
+                    .any(|(_, k)| k.actions.iter().any(|a| a.name.get_ref() == name));
+            if leaf {
+                return Err(self.file.err_at(
+                    r.span(),
+                    format!(
+                        "a robot cannot be called `{name}`: an action or condition has that name, and the \
+                         exported tree (`<BehaviorTree ID=\"{name}\">`) would clash with it; rename it"
+                    ),
+                ));
             }
             self.add_object(r.get_ref(), 1, r.span())?;
         }
@@ -485,6 +507,14 @@ impl<'a> Builder<'a> {
             ty: TypeId(0),
         }];
         self.params(f, &a.params, &mut params)?;
+        if let Some(why) = btcpp_names::node_name_refused(a.name.get_ref()) {
+            return Err(f.err_at(a.name.span(), why));
+        }
+        for (p, s) in params[1..].iter().zip(&a.params) {
+            if let Some(why) = btcpp_names::port_name_refused(&p.name) {
+                return Err(f.err_at(s.span(), why));
+            }
+        }
         let lits = |list: &[S], ps: &[Param]| {
             list.iter()
                 .map(|s| self.lit_template(f, s, ps))
