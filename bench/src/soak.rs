@@ -12,7 +12,6 @@
 //! declared, and every mission's keys carry its own id (zenoh issues #1518
 //! and #2393, open).
 
-use anyhow::Context;
 use hbt_deploy::net::{Bus, LaunchOptions, NetOptions, run_distributed};
 use serde::Serialize;
 use std::sync::Arc;
@@ -57,11 +56,7 @@ pub struct SoakReport {
 /// Runs the missions; `progress` is told after each one.
 pub async fn run_soak(opts: &SoakOptions, progress: &mut dyn FnMut(u32, u32)) -> anyhow::Result<SoakReport> {
     let scn = Arc::new(hbt_deploy::builtin::load(&opts.scenario)?);
-    let port = std::net::TcpListener::bind("127.0.0.1:0")
-        .and_then(|l| l.local_addr())
-        .context("no free loopback port")?
-        .port();
-    let router = format!("tcp/127.0.0.1:{port}");
+    let router = format!("tcp/127.0.0.1:{}", hbt_deploy::net::free_port()?);
     let net = NetOptions {
         mission: "soak".into(),
         listen: vec![router.clone()],
@@ -97,7 +92,7 @@ pub async fn run_soak(opts: &SoakOptions, progress: &mut dyn FnMut(u32, u32)) ->
             report.samples.push(SoakSample {
                 missions: m,
                 succeeded,
-                rss_mb: rss_mb().unwrap_or(f64::NAN),
+                rss_mb: hbt_deploy::timing::rss_mb().unwrap_or(f64::NAN),
                 open_fds: open_fds(),
                 ms_per_mission: since.elapsed().as_secs_f64() * 1e3 / f64::from(m - last_sampled),
             });
@@ -113,14 +108,6 @@ fn note_failure(report: &mut SoakReport, mission: u32, why: String) {
     if report.failures.len() < 10 {
         report.failures.push(format!("mission {mission}: {why}"));
     }
-}
-
-/// This process's resident memory now (VmRSS), where Linux tells it.
-fn rss_mb() -> Option<f64> {
-    let status = std::fs::read_to_string("/proc/self/status").ok()?;
-    let line = status.lines().find(|l| l.starts_with("VmRSS:"))?;
-    let kb: f64 = line.split_whitespace().nth(1)?.parse().ok()?;
-    Some(kb / 1024.0)
 }
 
 /// File descriptors this process holds open (0 where /proc is missing).

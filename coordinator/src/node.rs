@@ -560,8 +560,11 @@ impl AlexNode {
         };
         let new = e.is_none_or(|e| j.epoch > e);
         if new {
+            // A join after the first is a rejoin.
+            if e.is_some() {
+                self.rejoined_since_answer[j.robot.index()] = true;
+            }
             *e = Some(j.epoch);
-            self.rejoined_since_answer[j.robot.index()] = true;
         }
         new
     }

@@ -68,17 +68,23 @@ pub use hbt_protocol::message::micros;
 
 /// This process's peak resident set size (VmHWM), where Linux tells it.
 pub fn peak_rss_mb() -> Option<f64> {
-    peak_rss_mb_at("/proc/self/status")
+    status_mb("/proc/self/status", "VmHWM:")
+}
+
+/// This process's resident set size now (VmRSS), where Linux tells it.
+pub fn rss_mb() -> Option<f64> {
+    status_mb("/proc/self/status", "VmRSS:")
 }
 
 /// The peak resident set size of process `pid`, while it runs.
 pub fn peak_rss_mb_of(pid: u32) -> Option<f64> {
-    peak_rss_mb_at(&format!("/proc/{pid}/status"))
+    status_mb(&format!("/proc/{pid}/status"), "VmHWM:")
 }
 
-fn peak_rss_mb_at(path: &str) -> Option<f64> {
+/// A `kB` field of a /proc status file, in MB.
+fn status_mb(path: &str, field: &str) -> Option<f64> {
     let status = std::fs::read_to_string(path).ok()?;
-    let line = status.lines().find(|l| l.starts_with("VmHWM:"))?;
+    let line = status.lines().find(|l| l.starts_with(field))?;
     let kb: f64 = line.split_whitespace().nth(1)?.parse().ok()?;
     Some(kb / 1024.0)
 }

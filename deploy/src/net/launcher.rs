@@ -173,7 +173,7 @@ impl Proc {
 }
 
 /// A free TCP port on 127.0.0.1 (the OS picks it; we release it for the router).
-fn free_port() -> anyhow::Result<u16> {
+pub fn free_port() -> anyhow::Result<u16> {
     let l = std::net::TcpListener::bind("127.0.0.1:0").context("no free loopback port")?;
     Ok(l.local_addr()?.port())
 }

@@ -24,7 +24,7 @@ mod sim_node;
 pub use agent_node::{AdapterKind, AgentOptions, run_agent};
 pub use alex_node::{AlexOptions, run_alex};
 pub use bus::{Bus, Incoming, NetOptions, Presence, Raw};
-pub use launcher::{ExecutorLaunch, LaunchOptions, SecureLaunch, run_distributed};
+pub use launcher::{ExecutorLaunch, LaunchOptions, SecureLaunch, free_port, run_distributed};
 pub use recorder::NetRecorder;
 pub use sim_node::{SimClock, run_sim};
 
