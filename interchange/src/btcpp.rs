@@ -13,6 +13,12 @@
 //! - Every node's `name` carries its hbt id and provenance (`r0.5 local:
 //!   on(bottle, counter)`), so an import gives back the same tree.
 //! - `<TreeNodesModel>` declares every leaf type with its ports.
+//!
+//! The reader also takes what BT.CPP users write by hand (the explicit
+//! `<Action ID=...>` forms, `AlwaysSuccess`, Parallel's negative counts) and
+//! refuses, with the line, whatever hbt's tree cannot hold as BT.CPP means
+//! it (scripts, extra ports, Parallel counts hbt's Parallel is not, another
+//! robot's action): an import never changes a tree's meaning silently.
 
 use crate::name_of;
 use hbt_protocol::Domain;
@@ -337,43 +343,176 @@ impl Importer<'_> {
             .ok_or_else(|| self.err(el, format!("unknown object `{v}`")))
     }
 
-    fn condition(&self, el: &El) -> Result<Option<Literal>, XmlError> {
-        let Some(pred) = self.d.predicate(&el.name) else {
+    /// Refuses every attribute of `el` outside `ports` (and `name`, and
+    /// `ID` in the explicit forms): an extra port, or one of BT.CPP's
+    /// scripts (`_skipIf`, `_onSuccess`, ...), would change what the node
+    /// does in BT.CPP, and hbt would drop it without a word.
+    fn only_ports(&self, el: &El, ty: &str, ports: &[&str]) -> Result<(), XmlError> {
+        for (a, _) in &el.attrs {
+            let a = a.as_str();
+            if a == "name" || (a == "ID" && el.name != ty) || ports.contains(&a) {
+                continue;
+            }
+            return Err(if a.starts_with('_') {
+                self.err(
+                    el,
+                    format!("<{ty}> has `{a}`: BT.CPP's pre- and post-condition scripts have no hbt counterpart, and dropping it would change the tree"),
+                )
+            } else {
+                self.err(
+                    el,
+                    format!(
+                        "<{ty}> has no port `{a}` (its ports: {})",
+                        if ports.is_empty() {
+                            "none".to_string()
+                        } else {
+                            ports.join(", ")
+                        }
+                    ),
+                )
+            });
+        }
+        Ok(())
+    }
+
+    /// The node's type: the element's name, or the `ID` of the explicit
+    /// forms `<Action ID=...>`, `<Condition ID=...>`, `<Control ID=...>`,
+    /// `<Decorator ID=...>` that BT.CPP also reads.
+    fn type_of<'e>(&self, el: &'e El) -> Result<&'e str, XmlError> {
+        match el.name.as_str() {
+            form @ ("Action" | "Condition" | "Control" | "Decorator") => {
+                let ty = el
+                    .attr("ID")
+                    .filter(|t| !t.is_empty())
+                    .ok_or_else(|| self.err(el, format!("<{form}> needs an `ID`: the node's type")))?;
+                let predicate = self.d.predicate(ty).is_some();
+                let fits = match form {
+                    "Condition" => predicate,
+                    "Action" => !predicate && !is_control(ty) && ty != "Inverter",
+                    "Control" => is_control(ty) || hbt_protocol::load::is_btcpp_node(ty),
+                    _ => ty == "Inverter" || (hbt_protocol::load::is_btcpp_node(ty) && !is_control(ty)),
+                };
+                if !fits {
+                    return Err(self.err(
+                        el,
+                        format!(
+                            "<{form} ID=\"{ty}\">: `{ty}` is not a{} {}",
+                            if form == "Action" { "n" } else { "" },
+                            form.to_lowercase()
+                        ),
+                    ));
+                }
+                Ok(ty)
+            }
+            ty => Ok(ty),
+        }
+    }
+
+    fn condition(&self, el: &El, ty: &str) -> Result<Option<Literal>, XmlError> {
+        let Some(pred) = self.d.predicate(ty) else {
             return Ok(None);
         };
         let n = self.d.predicates[pred.0 as usize].params.len();
-        let args = (1..=n)
-            .map(|i| self.object(el, &format!("a{i}")))
+        let ports: Vec<String> = (1..=n).map(|i| format!("a{i}")).collect();
+        self.only_ports(el, ty, &ports.iter().map(String::as_str).collect::<Vec<_>>())?;
+        let args = ports
+            .iter()
+            .map(|p| self.object(el, p))
             .collect::<Result<Vec<_>, _>>()?;
         Ok(Some(Literal::pos(Atom::new(pred, &args))))
     }
 
+    /// BT.CPP's Parallel counts, read as BT.CPP reads them (a negative
+    /// count is counted from the number of children, -1 = all; by default
+    /// all must succeed and one failure fails). hbt's Parallel fails as soon
+    /// as its success count can no longer be reached, so only
+    /// `failure_count = children - success_count + 1` is that node; any
+    /// other pair is refused rather than changed.
+    fn parallel(&self, el: &El, n: usize) -> Result<u32, XmlError> {
+        let count = |port: &str, default: i64| -> Result<i64, XmlError> {
+            let c: i64 = match el.attr(port) {
+                None => default,
+                Some(v) => v.trim().parse().map_err(|_| {
+                    self.err(el, format!("<Parallel> `{port}=\"{v}\"` is not a whole number"))
+                })?,
+            };
+            Ok(if c < 0 { n as i64 + c + 1 } else { c })
+        };
+        let (k, f) = (count("success_count", -1)?, count("failure_count", 1)?);
+        if k < 0 || k > n as i64 {
+            return Err(self.err(
+                el,
+                format!("<Parallel> needs {k} successes but has {n} children: it could never succeed"),
+            ));
+        }
+        let fails_at = n as i64 - k + 1;
+        if f != fails_at {
+            return Err(self.err(
+                el,
+                format!(
+                    "<Parallel> with success_count {k} and failure_count {f} of {n} children: hbt's Parallel fails when {k} successes can no longer be reached (failure_count {fails_at}); it cannot be another"
+                ),
+            ));
+        }
+        Ok(k as u32)
+    }
+
     fn node(&mut self, el: &El) -> Result<Subtree, XmlError> {
         let (id, tag) = self.ident(el)?;
-        let children = |me: &mut Self| -> Result<Vec<Subtree>, XmlError> {
-            el.children
-                .iter()
-                .filter(|c| !(c.name == "AlwaysSuccess" && c.attr("name") == Some("empty")))
-                .map(|c| me.node(c))
-                .collect()
+        let ty = self.type_of(el)?;
+        // The one `<AlwaysSuccess name="empty"/>` an export puts into an
+        // empty composite (BT.CPP wants a child).
+        let children: Vec<&El> = match el.children.as_slice() {
+            [c] if c.name == "AlwaysSuccess" && c.attr("name") == Some("empty") => vec![],
+            cs => cs.iter().collect(),
         };
-        let kind = match el.name.as_str() {
-            "Sequence" | "ReactiveSequence" => NodeKind::Sequence,
-            "Fallback" | "ReactiveFallback" => NodeKind::Fallback,
+        let kind = match ty {
+            // hbt ticks every composite from its first child each tick (the
+            // paper's semantics), which is BT.CPP's reactive one; a plain
+            // BT.CPP Sequence is read as the same structure.
+            "Sequence" | "ReactiveSequence" => {
+                self.only_ports(el, ty, &[])?;
+                NodeKind::Sequence
+            }
+            "Fallback" | "ReactiveFallback" => {
+                self.only_ports(el, ty, &[])?;
+                NodeKind::Fallback
+            }
             "Parallel" => {
-                let k = el
-                    .attr("success_count")
-                    .and_then(|v| v.parse().ok())
-                    .unwrap_or(el.children.len() as u32);
-                NodeKind::Parallel { success_threshold: k }
+                self.only_ports(el, ty, &["success_count", "failure_count"])?;
+                NodeKind::Parallel {
+                    success_threshold: self.parallel(el, children.len())?,
+                }
+            }
+            // What always succeeds is hbt's empty Sequence, what always
+            // fails its empty Fallback (an export writes them back as a
+            // composite holding the `empty` marker: the same node in BT.CPP).
+            "AlwaysSuccess" | "AlwaysFailure" => {
+                self.only_ports(el, ty, &[])?;
+                let kind = if ty == "AlwaysSuccess" {
+                    NodeKind::Sequence
+                } else {
+                    NodeKind::Fallback
+                };
+                return Ok(Subtree {
+                    id,
+                    kind,
+                    tag,
+                    children: vec![],
+                });
             }
             "Inverter" => {
+                self.only_ports(el, ty, &[])?;
                 let [inner] = el.children.as_slice() else {
                     return Err(self.err(el, "an <Inverter> holds exactly one condition"));
                 };
-                let l = self
-                    .condition(inner)?
-                    .ok_or_else(|| self.err(inner, format!("<{}> is not a predicate", inner.name)))?;
+                let inner_ty = self.type_of(inner)?;
+                let l = self.condition(inner, inner_ty)?.ok_or_else(|| {
+                    self.err(
+                        inner,
+                        format!("<{inner_ty}> is not a predicate: hbt inverts conditions only"),
+                    )
+                })?;
                 return Ok(Subtree {
                     id,
                     kind: NodeKind::Condition(l.negated()),
@@ -382,6 +521,7 @@ impl Importer<'_> {
                 });
             }
             "WaitFor" => {
+                self.only_ports(el, ty, &["condition", "helper", "delegation"])?;
                 let c = el
                     .attr("condition")
                     .ok_or_else(|| self.err(el, "<WaitFor> needs `condition`"))?;
@@ -400,34 +540,22 @@ impl Importer<'_> {
                 }
             }
             other => {
-                if let Some(l) = self.condition(el)? {
+                if let Some(l) = self.condition(el, other)? {
                     NodeKind::Condition(l)
                 } else {
-                    let kind = self.d.robot_kind(self.robot);
-                    let Some(si) = kind.actions.iter().position(|a| a.name == other) else {
-                        let mut known: Vec<&str> =
-                            self.d.predicates.iter().map(|p| p.name.as_str()).collect();
-                        known.extend(kind.actions.iter().map(|a| a.name.as_str()));
-                        return Err(self.err(el, format!("unknown node type <{other}> (known: Sequence, Fallback, Parallel, Inverter, WaitFor, {})", known.join(", "))));
-                    };
-                    let schema = &kind.actions[si];
-                    let mut args = vec![self.d.robots[self.robot.index()].object];
-                    for p in &schema.params[1..] {
-                        args.push(self.object(el, &p.name)?);
-                    }
-                    let a = GroundAction {
-                        robot: self.robot,
-                        schema: si as u16,
-                        args,
-                    };
-                    self.d.check_action(&a).map_err(|m| self.err(el, m))?;
-                    NodeKind::Action(a)
+                    NodeKind::Action(self.action(el, other)?)
                 }
             }
         };
         let children = if kind.is_composite() {
-            children(self)?
+            children
+                .into_iter()
+                .map(|c| self.node(c))
+                .collect::<Result<_, _>>()?
         } else {
+            if !el.children.is_empty() {
+                return Err(self.err(el, format!("<{ty}> is a leaf: it holds no nodes")));
+            }
             vec![]
         };
         Ok(Subtree {
@@ -437,6 +565,69 @@ impl Importer<'_> {
             children,
         })
     }
+
+    /// An action of this tree's robot: one port per parameter, and `robot`,
+    /// if given, this robot (a tree runs only its own robot's actions).
+    fn action(&self, el: &El, ty: &str) -> Result<GroundAction, XmlError> {
+        let me = &self.d.robots[self.robot.index()];
+        let kind = self.d.robot_kind(self.robot);
+        let Some(si) = kind.actions.iter().position(|a| a.name == ty) else {
+            if hbt_protocol::load::is_btcpp_node(ty) {
+                return Err(self.err(
+                    el,
+                    format!("BT.CPP's <{ty}> has no hbt counterpart (hbt reads Sequence, Fallback, Parallel, Inverter, AlwaysSuccess, AlwaysFailure, WaitFor, conditions and actions)"),
+                ));
+            }
+            if let Some(other) = self
+                .d
+                .robots
+                .iter()
+                .find(|r| r.name != me.name && self.d.kinds[r.kind].actions.iter().any(|a| a.name == ty))
+            {
+                return Err(self.err(
+                    el,
+                    format!("`{ty}` is not an action of `{}` (robot `{}` has it): a tree runs only its own robot's actions", me.name, other.name),
+                ));
+            }
+            let mut known: Vec<&str> = self.d.predicates.iter().map(|p| p.name.as_str()).collect();
+            known.extend(kind.actions.iter().map(|a| a.name.as_str()));
+            return Err(self.err(el, format!("unknown node type <{ty}> (known: Sequence, Fallback, Parallel, Inverter, AlwaysSuccess, AlwaysFailure, WaitFor, {})", known.join(", "))));
+        };
+        let schema = &kind.actions[si];
+        let mut ports: Vec<&str> = schema.params[1..].iter().map(|p| p.name.as_str()).collect();
+        ports.push("robot");
+        self.only_ports(el, ty, &ports)?;
+        if let Some(r) = el.attr("robot")
+            && r != me.name
+        {
+            return Err(self.err(
+                el,
+                match self.d.robot(r) {
+                    Some(_) => format!("<{ty} robot=\"{r}\"> in the tree of `{}`: a tree runs only its own robot's actions (put it in <BehaviorTree ID=\"{r}\">)", me.name),
+                    None => format!("unknown robot `{r}`"),
+                },
+            ));
+        }
+        let mut args = vec![me.object];
+        for p in &schema.params[1..] {
+            args.push(self.object(el, &p.name)?);
+        }
+        let a = GroundAction {
+            robot: self.robot,
+            schema: si as u16,
+            args,
+        };
+        self.d.check_action(&a).map_err(|m| self.err(el, m))?;
+        Ok(a)
+    }
+}
+
+/// BT.CPP's control nodes that hbt reads.
+fn is_control(ty: &str) -> bool {
+    matches!(
+        ty,
+        "Sequence" | "ReactiveSequence" | "Fallback" | "ReactiveFallback" | "Parallel"
+    )
 }
 
 /// Reads trees back: (robot name, root) per `<BehaviorTree>`.

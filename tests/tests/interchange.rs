@@ -182,3 +182,125 @@ fn nesting_beyond_256_levels_is_refused_with_its_line() {
     }
     assert_eq!(depth, 200);
 }
+
+/// One `<BehaviorTree ID="arm">` around `body`, as a BT.CPP user writes it.
+fn arm_tree(body: &str) -> String {
+    format!("<root BTCPP_format=\"4\">\n<BehaviorTree ID=\"arm\">\n{body}\n</BehaviorTree>\n</root>\n")
+}
+
+#[test]
+fn import_refuses_what_hbt_cannot_represent_with_its_line() {
+    let (scn, _) = cafe_mid_run();
+    let d = &scn.domain;
+    let two = "<handempty a1=\"arm\"/><reaches a1=\"arm\" a2=\"counter\"/>";
+    let refused = [
+        // BT.CPP: one success succeeds, one failure fails; hbt's Parallel
+        // of 1 of 2 fails only when both fail.
+        (
+            format!("<Parallel success_count=\"1\" failure_count=\"1\">\n{two}</Parallel>"),
+            "failure_count 1",
+        ),
+        (
+            format!("<Parallel success_count=\"3\">\n{two}</Parallel>"),
+            "needs 3 successes but has 2 children",
+        ),
+        (
+            format!("<Parallel success_count=\"x\">\n{two}</Parallel>"),
+            "not a whole number",
+        ),
+        (
+            "<Sequence _onSuccess=\"done:=true\">\n<handempty a1=\"arm\"/></Sequence>".into(),
+            "`_onSuccess`",
+        ),
+        (
+            "<Sequence>\n<PutOn o=\"bottle\" p=\"counter\" _skipIf=\"busy\"/></Sequence>".into(),
+            "`_skipIf`",
+        ),
+        (
+            "<Sequence>\n<PutOn o=\"bottle\" p=\"counter\" speed=\"3\"/></Sequence>".into(),
+            "no port `speed` (its ports: o, p, robot)",
+        ),
+        (
+            "<Sequence>\n<handempty a1=\"arm\" a2=\"rover\"/></Sequence>".into(),
+            "no port `a2`",
+        ),
+        (
+            "<Sequence>\n<PutOn robot=\"rover\" o=\"bottle\" p=\"counter\"/></Sequence>".into(),
+            "<PutOn robot=\"rover\"> in the tree of `arm`",
+        ),
+        (
+            "<Sequence>\n<MoveToNoObject to=\"counter\"/></Sequence>".into(),
+            "robot `rover` has it",
+        ),
+        (
+            "<Sequence>\n<ForceSuccess><handempty a1=\"arm\"/></ForceSuccess></Sequence>".into(),
+            "BT.CPP's <ForceSuccess> has no hbt counterpart",
+        ),
+        (
+            "<Sequence>\n<Condition ID=\"PutOn\"/></Sequence>".into(),
+            "`PutOn` is not a condition",
+        ),
+        (
+            "<Sequence>\n<Action/></Sequence>".into(),
+            "<Action> needs an `ID`",
+        ),
+        (
+            "<Sequence>\n<handempty a1=\"arm\"><Sequence/></handempty></Sequence>".into(),
+            "is a leaf",
+        ),
+    ];
+    for (body, why) in refused {
+        let e = from_btcpp_xml(&arm_tree(&body), d).unwrap_err();
+        assert!(e.message.contains(why), "{body}: {e}");
+        // The composite's own line when it is at fault, else its child's.
+        let line = if body.starts_with("<Parallel") || body.contains("_onSuccess") {
+            3
+        } else {
+            4
+        };
+        assert_eq!(e.line, line, "the node's line: {body}: {e}");
+    }
+}
+
+#[test]
+fn import_keeps_what_bt_cpp_users_write() {
+    let (scn, _) = cafe_mid_run();
+    let d = &scn.domain;
+    let read = |body: &str| from_btcpp_xml(&arm_tree(body), d).unwrap().remove(0).1;
+    // The explicit forms are the short ones.
+    let explicit = read(
+        "<Sequence>\n<Condition ID=\"handempty\" a1=\"arm\"/><Inverter><Condition ID=\"on\" a1=\"bottle\" a2=\"counter\"/></Inverter><Action ID=\"PutOn\" robot=\"arm\" o=\"bottle\" p=\"counter\"/></Sequence>",
+    );
+    let short = read(
+        "<Sequence>\n<handempty a1=\"arm\"/><Inverter><on a1=\"bottle\" a2=\"counter\"/></Inverter><PutOn o=\"bottle\" p=\"counter\"/></Sequence>",
+    );
+    let kinds = |t: &Subtree| t.children.iter().map(|c| c.kind.clone()).collect::<Vec<_>>();
+    assert_eq!(kinds(&explicit), kinds(&short));
+    assert!(matches!(&kinds(&short)[1], NodeKind::Condition(l) if !l.positive));
+    assert!(matches!(&kinds(&short)[2], NodeKind::Action(_)));
+    let control = read("<Control ID=\"Fallback\">\n<handempty a1=\"arm\"/></Control>");
+    assert_eq!(
+        (control.kind.clone(), control.children.len()),
+        (NodeKind::Fallback, 1)
+    );
+    // AlwaysSuccess is the empty Sequence, AlwaysFailure the empty
+    // Fallback; both export as such and read back the same.
+    let t = read("<Fallback>\n<AlwaysFailure/><AlwaysSuccess/></Fallback>");
+    assert_eq!(kinds(&t), vec![NodeKind::Fallback, NodeKind::Sequence], "{t:?}");
+    assert!(t.children.iter().all(|c| c.children.is_empty()));
+    let xml = to_btcpp_xml(&[("arm", &t)], d);
+    assert_eq!(from_btcpp_xml(&xml, d).unwrap()[0].1, t);
+    // Parallel counts as BT.CPP reads them: -1 is all, the default.
+    let two = "<handempty a1=\"arm\"/><reaches a1=\"arm\" a2=\"counter\"/>";
+    for (attrs, k) in [
+        ("", 2),
+        (" success_count=\"-1\" failure_count=\"1\"", 2),
+        (" success_count=\"1\" failure_count=\"2\"", 1),
+        (" success_count=\"1\" failure_count=\"-1\"", 1),
+    ] {
+        let t = read(&format!("<Parallel{attrs}>\n{two}</Parallel>"));
+        assert_eq!(t.kind, NodeKind::Parallel { success_threshold: k }, "{attrs}");
+        let xml = to_btcpp_xml(&[("arm", &t)], d);
+        assert_eq!(from_btcpp_xml(&xml, d).unwrap()[0].1, t, "{xml}");
+    }
+}

@@ -52,6 +52,12 @@ const RESERVED_NODES: &[&str] = &[
     "WaitFor",
 ];
 
+/// Whether `name` is one of BT.CPP 4's built-in nodes (or hbt's WaitFor):
+/// the importer names such a node as BT.CPP's when hbt has no counterpart.
+pub fn is_btcpp_node(name: &str) -> bool {
+    RESERVED_NODES.contains(&name)
+}
+
 /// Why an action or predicate may not be called `name`, if it may not.
 pub(crate) fn node_name_refused(name: &str) -> Option<String> {
     RESERVED_NODES.contains(&name).then(|| {

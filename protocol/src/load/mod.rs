@@ -9,6 +9,7 @@ mod error;
 mod raw;
 mod syntax;
 
+pub use btcpp_names::is_btcpp_node;
 pub use error::LoadError;
 
 /// The literal syntax `not name(arg, ...)`, for `Domain::parse_literal`.
