@@ -81,6 +81,9 @@ pub struct AgentNode<A: RobotAdapter + SimCommands> {
     /// What Alex last had from this robot: sent again when Alex comes back.
     last_join: Option<Message>,
     last_report: Option<Message>,
+    /// This tick's command batches, sent again when the sim comes back (a
+    /// restarted sim continues the tick from its journal, without them).
+    tick_batches: Vec<Message>,
     alex_gone: bool,
     sim: SimWatch,
     /// The sim waits up to the timeout for each process, so a silent
@@ -139,6 +142,7 @@ impl<A: RobotAdapter + SimCommands> AgentNode<A> {
             joining: None,
             last_join: None,
             last_report: None,
+            tick_batches: Vec::new(),
             alex_gone: false,
             sim: SimWatch::default(),
             deadline: now + cfg.timeout * 3,
@@ -241,10 +245,19 @@ impl<A: RobotAdapter + SimCommands> AgentNode<A> {
             self.out.push_back(AgentOutput::Presence { up: false });
         } else if key == self.keys.alive("sim") {
             match self.sim.on_presence(up, now) {
-                Some(SimChange::Back) => self.note(Note::new(
-                    NoteKind::SimBack,
-                    format!("{}: the sim is back", self.name),
-                )),
+                Some(SimChange::Back) => {
+                    let line = match self.tick_batches.len() {
+                        0 => format!("{}: the sim is back", self.name),
+                        n => format!(
+                            "{}: the sim is back: sending it tick {}'s {n} command batch(es) again",
+                            self.name, self.tick
+                        ),
+                    };
+                    self.note(Note::new(NoteKind::SimBack, line).at(self.tick));
+                    for m in self.tick_batches.clone() {
+                        self.send(self.key("cmd"), m);
+                    }
+                }
                 Some(SimChange::Went) => self.note(sim_went_note(&self.name, self.cfg.grace)),
                 None => {}
             }
@@ -349,6 +362,7 @@ impl<A: RobotAdapter + SimCommands> AgentNode<A> {
                     robot,
                     tick: t.tick,
                     after_patch: false,
+                    batch: 0,
                     cmds: adapter.take_commands(),
                     embodied: adapter
                         .executor()
@@ -357,7 +371,9 @@ impl<A: RobotAdapter + SimCommands> AgentNode<A> {
                 };
                 self.flush_executor();
                 self.events(&rep);
-                self.send(self.key("cmd"), Message::Commands(batch));
+                let batch = Message::Commands(batch);
+                self.tick_batches = vec![batch.clone()];
+                self.send(self.key("cmd"), batch);
                 let rep = Message::Report(rep);
                 self.send(self.key("report"), rep.clone());
                 self.last_report = Some(rep);
@@ -404,10 +420,13 @@ impl<A: RobotAdapter + SimCommands> AgentNode<A> {
                         robot,
                         tick: self.tick,
                         after_patch: true,
+                        batch: self.tick_batches.len().max(1) as u32,
                         cmds,
                         embodied,
                     };
-                    self.send(self.key("cmd"), Message::Commands(batch));
+                    let batch = Message::Commands(batch);
+                    self.tick_batches.push(batch.clone());
+                    self.send(self.key("cmd"), batch);
                 }
                 self.send(self.key("ack"), Message::Ack(ack));
                 Ok(Ok(()))

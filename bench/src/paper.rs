@@ -194,6 +194,7 @@ pub fn run_one(s: &Arc<Scenario>, trial: u32, method: Method, opts: &BenchOption
                         exe: Some(exe.clone()),
                         realtime: None,
                         coordinator_args: vec![],
+                        sim_args: vec![],
                         record: false,
                         view: None,
                         ..hbt_deploy::net::LaunchOptions::new("", std::time::Duration::ZERO)

@@ -10,7 +10,7 @@ mod run;
 mod secure;
 mod tree;
 
-use args::{RoleArgs, UiArgs};
+use args::UiArgs;
 use bench::BenchCommand;
 use clap::{Parser, Subcommand};
 
@@ -67,12 +67,12 @@ enum Command {
         what: BenchCommand,
     },
     /// Run the simulated world (the mission's clock) as its own process.
-    Sim(RoleArgs),
+    Sim(role::SimArgs),
     /// Run a mission's clock with no simulated world, for robots that
     /// perceive for themselves (every agent on `--adapter exec`): it keeps
     /// the team's view from what their executors perceive, decides presence
     /// from liveliness, checks the goal on the view and ends the mission.
-    Mission(RoleArgs),
+    Mission(role::SimArgs),
     /// Run Alex, the coordinator, as its own process.
     Coordinator(role::CoordinatorArgs),
     /// Run one robot as its own process.

@@ -110,14 +110,28 @@ pub struct AgentArgs {
     pub role: RoleArgs,
 }
 
+/// `hbt sim`'s and `hbt mission`'s options.
+#[derive(Args)]
+pub struct SimArgs {
+    /// Journal the world here (sim-<mission>.journal, each tick synced to
+    /// disk); a sim restarted with the same folder, mission and seed
+    /// continues the mission where it stopped.
+    #[arg(long)]
+    pub state_dir: Option<PathBuf>,
+    #[command(flatten)]
+    pub role: RoleArgs,
+}
+
 /// `hbt sim`: the world, the mission's clock; `hbt mission` (`simulated`
 /// false): the clock and the team's view, no world.
-pub fn sim(rt: &tokio::runtime::Runtime, a: RoleArgs, simulated: bool) -> anyhow::Result<bool> {
+pub fn sim(rt: &tokio::runtime::Runtime, s: SimArgs, simulated: bool) -> anyhow::Result<bool> {
+    let a = s.role;
     let clock = hbt_deploy::net::SimClock {
         max_ticks: a.max_ticks,
         realtime: a.realtime.then(|| Duration::from_millis(a.tick_ms)),
         pace: Duration::from_millis(a.pace_ms),
         simulated,
+        state_dir: s.state_dir,
     };
     role(rt, &a, clock.role(), |bus, scn, print| {
         Box::pin(async move {

@@ -78,8 +78,9 @@ pub struct RunArgs {
     /// the action fails.
     #[arg(long, default_value_t = 3_000)]
     pub exec_timeout_ms: u64,
-    /// Alex journals the mission here (alex-<mission>.journal, each change
-    /// synced to disk), as `hbt coordinator --state-dir` does.
+    /// Alex and the sim journal the mission here (alex-<mission>.journal,
+    /// sim-<mission>.journal, each change synced to disk), as `hbt
+    /// coordinator --state-dir` and `hbt sim --state-dir` do.
     #[arg(long, conflicts_with = "in_process")]
     pub state_dir: Option<PathBuf>,
     /// TLS on every link, a password per role made for this run, and access
@@ -113,6 +114,11 @@ pub fn command(a: RunArgs, rt: &tokio::runtime::Runtime) -> anyhow::Result<bool>
             }
             args
         },
+        sim_args: a
+            .state_dir
+            .iter()
+            .flat_map(|dir| ["--state-dir".to_string(), dir.display().to_string()])
+            .collect(),
         record: a.record.is_some(),
         view: None,
         pace: Duration::from_millis(a.pace_ms),

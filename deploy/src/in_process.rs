@@ -155,6 +155,8 @@ impl Exchange {
                     on_event(&e)
                 }
                 SimOutput::Note(n) => crate::log::note("sim", &n),
+                // In one process the sim is not restarted: nothing to journal.
+                SimOutput::Journal(_) => {}
             }
         }
         if !self.end_sent

@@ -174,6 +174,12 @@ pub struct Commands {
     pub robot: RobotIdx,
     pub tick: u64,
     pub after_patch: bool,
+    /// Which batch of its tick this is: 0 the tick's own, 1, 2, ... the
+    /// after-patch ones in order. A robot sends its tick's batches again
+    /// when the sim comes back (a restarted sim has lost them); the sim
+    /// takes each (tick, batch) once.
+    #[serde(default)]
+    pub batch: u32,
     /// Actions for the sim to run.
     pub cmds: Vec<ActionCommand>,
     /// A robot whose own executor runs its actions (`hbt agent --adapter

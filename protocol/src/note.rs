@@ -44,7 +44,7 @@ pub enum NoteKind {
     AcksLate,
     /// A patch came again: acknowledged, not applied twice (robot).
     PatchAgain,
-    /// Alex recovered from its journal.
+    /// Alex or the sim recovered from its journal.
     Recovered,
     /// How the mission ended (sim).
     MissionEnded,

@@ -16,8 +16,9 @@
 //! and nobody is waited for.
 
 use crate::Sim;
+use crate::journal::SimEntry;
 use hbt_protocol::keys::Keys;
-use hbt_protocol::message::{ActionCommand, AlexBusy, AlexDone, Embodied, Message, MissionEnd, Roster};
+use hbt_protocol::message::{AlexBusy, AlexDone, Commands, Message, MissionEnd, Roster};
 use hbt_protocol::note::{Note, NoteKind};
 use hbt_protocol::{Domain, Event, RobotIdx, Scenario};
 use std::collections::VecDeque;
@@ -59,6 +60,8 @@ pub enum SimOutput {
     Event(Event),
     /// A note for the operator.
     Note(Note),
+    /// Append to the journal and sync, before carrying out what comes after.
+    Journal(SimEntry),
 }
 
 /// How the mission ended, as the node saw it.
@@ -170,13 +173,10 @@ impl Roll {
 
 /// What one lock-step tick has collected so far.
 struct Collect {
-    /// Each present robot's command batch for the tick.
-    cmds: Vec<Option<Vec<ActionCommand>>>,
-    /// The commands robots gave after Alex's patches (halts, starts).
-    halts: Vec<Vec<ActionCommand>>,
-    /// What robots on their own executors passed on this tick.
-    embodied: Vec<Vec<Embodied>>,
-    halt_batches: Vec<u32>,
+    /// Each present robot's batches for the tick as they came: the tick's
+    /// own (commands, and what its executor passed on) and those its
+    /// patches caused (halts, starts).
+    batches: Vec<Vec<Commands>>,
     done: Option<AlexDone>,
     deadline: Instant,
     next_note: Instant,
@@ -222,6 +222,14 @@ pub struct SimNode {
     /// When the goal was first seen to hold while a robot's executor still
     /// ran an action.
     goal_held_since: Option<Instant>,
+    /// What the last boundary sent (the roster, the ticks): sent again by
+    /// a sim restarted inside that tick.
+    tick_sends: Vec<(String, Message)>,
+    /// Free-running: per robot, the last (tick, batch) taken.
+    free_taken: Vec<Option<(u64, u32)>>,
+    /// Replaying a journal: nothing is journaled again, and no decision is
+    /// made by the time (see [`SimNode::recover`]).
+    replaying: bool,
     out: VecDeque<SimOutput>,
 }
 
@@ -229,6 +237,7 @@ impl SimNode {
     /// The node, its world seeded with `seed`. Nothing is sent until
     /// [`SimNode::start`].
     pub fn new(scenario: Arc<Scenario>, seed: u64, keys: Keys, cfg: SimNodeConfig, now: Instant) -> SimNode {
+        let n = scenario.domain.robots.len();
         SimNode {
             sim: if cfg.simulated {
                 Sim::new(scenario.clone(), seed)
@@ -244,6 +253,9 @@ impl SimNode {
             started: None,
             busy_noted: None,
             goal_held_since: None,
+            tick_sends: Vec::new(),
+            free_taken: vec![None; n],
+            replaying: false,
             out: VecDeque::new(),
         }
     }
@@ -258,6 +270,110 @@ impl SimNode {
         self.phase = Phase::Init {
             deadline: now + self.cfg.timeout,
         };
+    }
+
+    /// Continues the mission of a journal instead of [`SimNode::start`]:
+    /// replays its entries into this fresh world (of the journal's seed),
+    /// then takes up where the last life stopped. Inside a tick, what its
+    /// boundary sent (the roster, the ticks) goes again, and the tick is
+    /// collected again from its start (the robots send their batches and
+    /// Alex its answer again when the sim's token is back; copies of
+    /// what a robot already had are dropped on its side).
+    pub fn recover(&mut self, entries: &[SimEntry], now: Instant) -> Result<(), String> {
+        let n = self.roll.names.len();
+        self.replaying = true;
+        for (i, e) in entries.iter().enumerate() {
+            let bad = |why: String| format!("journal record {i}: {why}");
+            let tick = self.sim.tick();
+            match e {
+                SimEntry::Header { .. } | SimEntry::Ended => {}
+                SimEntry::Initialized(a) => {
+                    if !matches!(self.phase, Phase::Init { .. }) {
+                        return Err(bad("a second task initialization".into()));
+                    }
+                    self.take_initialization(a, now);
+                }
+                SimEntry::Presence { robot, up } => {
+                    let Some(name) = self.roll.names.get(robot.index()) else {
+                        return Err(bad(format!("robot index {} of {n}", robot.index())));
+                    };
+                    let key = self.keys.alive_robot(name);
+                    self.handle_presence(&key, *up, now);
+                }
+                SimEntry::Boundary { tick: t, lost } => {
+                    if !matches!(self.phase, Phase::Boundary { .. }) || *t != tick {
+                        return Err(bad(format!("the boundary of tick {t}, at tick {tick}")));
+                    }
+                    if let Some(r) = lost.iter().find(|r| r.index() >= n) {
+                        return Err(bad(format!("robot index {} of {n}", r.index())));
+                    }
+                    self.cross_boundary(lost.clone(), now);
+                }
+                SimEntry::Applied {
+                    tick: t,
+                    batches,
+                    done,
+                } => {
+                    if !matches!(self.phase, Phase::Collect(_)) || *t != tick || batches.len() != n {
+                        return Err(bad(format!(
+                            "tick {t}'s commands ({} robots), at tick {tick} of {n} robots",
+                            batches.len()
+                        )));
+                    }
+                    self.apply_tick(batches, done.clone(), now);
+                }
+                SimEntry::FreeBatch(cmd) => {
+                    if !matches!(self.phase, Phase::FreeRun { .. }) || cmd.robot.index() >= n {
+                        return Err(bad("a free-running batch out of place".into()));
+                    }
+                    self.take_free_batch(cmd);
+                }
+                SimEntry::FreeTickEnded => {
+                    if !matches!(self.phase, Phase::FreeRun { .. }) {
+                        return Err(bad("a free-running tick's end out of place".into()));
+                    }
+                    self.end_tick();
+                    self.begin_tick(now);
+                }
+            }
+        }
+        self.replaying = false;
+        // What the replay said was said by the last life.
+        self.out.clear();
+        let tick = self.sim.tick();
+        let line = format!(
+            "sim: recovered from the journal ({} records): {}",
+            entries.len(),
+            match &self.phase {
+                Phase::Init { .. } => "waiting for Alex's task initialization".to_string(),
+                Phase::Ended(_) => "the mission had ended".to_string(),
+                _ => format!(
+                    "at tick {tick}, {} actions completed",
+                    self.sim.actions_completed()
+                ),
+            }
+        );
+        self.note(Note::new(NoteKind::Recovered, line).at(tick));
+        match &mut self.phase {
+            Phase::Init { .. } => self.start(now),
+            Phase::Boundary { .. } => self.boundary(now),
+            Phase::Collect(c) => {
+                c.deadline = now + self.cfg.timeout;
+                c.next_note = now + STALL_NOTE;
+                self.tick_start = now;
+                for (key, msg) in self.tick_sends.clone() {
+                    self.send(key, msg);
+                }
+            }
+            Phase::FreeRun { until } => {
+                *until = now + self.cfg.free_running.unwrap_or_default();
+                for (key, msg) in self.tick_sends.clone() {
+                    self.send(key, msg);
+                }
+            }
+            Phase::Pace { .. } | Phase::Ended(_) => {}
+        }
+        Ok(())
     }
 
     pub fn sim(&self) -> &Sim {
@@ -340,6 +456,7 @@ impl SimNode {
                 }
             }
             Phase::FreeRun { until } if now >= *until => {
+                self.journal(SimEntry::FreeTickEnded);
                 self.end_tick();
                 self.begin_tick(now);
             }
@@ -354,7 +471,21 @@ impl SimNode {
             return;
         }
         let tick = self.sim.tick();
+        let robot = self
+            .roll
+            .names
+            .iter()
+            .position(|n| self.keys.alive_robot(n) == key);
+        let before = robot.map(|r| (self.roll.absent[r], self.roll.back[r]));
         let change = self.roll.apply(&self.keys, key, up, now);
+        if let Some(r) = robot
+            && before != Some((self.roll.absent[r], self.roll.back[r]))
+        {
+            self.journal(SimEntry::Presence {
+                robot: RobotIdx(r as u16),
+                up,
+            });
+        }
         let lockstep = self.cfg.free_running.is_none();
         let grace = self.cfg.grace;
         match change {
@@ -379,7 +510,7 @@ impl SimNode {
                 };
                 self.send(self.keys.sim_roster(), Message::Roster(roster));
                 if let Phase::Collect(c) = &mut self.phase {
-                    c.cmds[r.index()] = None;
+                    c.batches[r.index()].clear();
                 }
             }
             Change::RobotBack(r) => {
@@ -433,23 +564,29 @@ impl SimNode {
                 .is_some_and(|r| self.keys.robot_of(key) == Some(r.name.as_str()))
         };
         let alex_done = key == self.keys.alex("done");
+        // (Lock-step only: free-running, a batch may be of an older tick,
+        // and is taken once by its (tick, batch) below.)
+        let started = self.started.is_some() && self.cfg.free_running.is_none();
+        // What was applied already comes again after the sim came back (a
+        // robot sends its tick's batches again, Alex its last answer): taken
+        // once, the copies dropped and counted as every refused message.
+        let stale = match msg {
+            Message::Commands(cmd) if from_robot(cmd.robot) => started && cmd.tick < tick,
+            Message::AlexDone(a) if alex_done => started && a.tick.is_none_or(|t| t < tick),
+            _ => false,
+        };
+        if stale && !matches!(self.phase, Phase::Ended(_)) {
+            return Err(format!(
+                "a copy of what an earlier tick applied (now tick {tick}): not applied twice"
+            ));
+        }
         match (&mut self.phase, msg) {
             (Phase::Init { .. }, Message::AlexDone(a)) if a.tick.is_none() && alex_done => {
                 if !a.halts.is_empty() {
                     self.stop_with_error("Alex reported halts during initialization".into());
                     return Ok(());
                 }
-                if let Some(f) = &a.failure {
-                    self.finish(false, f.clone());
-                    return Ok(());
-                }
-                // Cross-robot protection needs Alex's view of each tick:
-                // free-running, the robots keep only what was delegated to them.
-                if self.cfg.free_running.is_none() {
-                    self.sim.set_protections(&a.protect);
-                }
-                self.started = Some(now);
-                self.begin_tick(now);
+                self.take_initialization(a, now);
                 Ok(())
             }
             // Alex is still deciding (a slow reasoner): its wait starts again.
@@ -468,23 +605,25 @@ impl SimNode {
                 if self.roll.absent[r] {
                     return Err("commands from a robot that is gone (its action was stopped)".into());
                 }
-                if cmd.after_patch || c.cmds[r].is_none() {
-                    c.embodied[r].extend(cmd.embodied.iter().cloned());
+                let taken = |b: &&Commands| (b.after_patch, b.batch) == (cmd.after_patch, cmd.batch);
+                if let Some(b) = c.batches[r].iter().find(taken) {
+                    return Err(if b != cmd {
+                        format!("a second, different command batch {} for this tick", cmd.batch)
+                    } else {
+                        format!("command batch {} of this tick came again: taken once", cmd.batch)
+                    });
                 }
-                if cmd.after_patch {
-                    c.halts[r].extend(cmd.cmds.iter().cloned());
-                    c.halt_batches[r] += 1;
-                } else if c.cmds[r].is_none() {
-                    c.cmds[r] = Some(cmd.cmds.clone());
-                } else {
-                    return Err("a second command batch for this tick".into());
-                }
+                c.batches[r].push(cmd.clone());
                 self.try_complete(now);
                 Ok(())
             }
             (Phase::Collect(c), Message::AlexDone(a)) if a.tick == Some(tick) && alex_done => {
-                if c.done.is_some() {
-                    return Err("a second answer from Alex for this tick".into());
+                if let Some(d) = &c.done {
+                    return Err(if d != a {
+                        "a second, different answer from Alex for this tick".into()
+                    } else {
+                        "Alex's answer for this tick came again: taken once".into()
+                    });
                 }
                 c.done = Some(a.clone());
                 self.try_complete(now);
@@ -502,14 +641,14 @@ impl SimNode {
                 if self.roll.absent[cmd.robot.index()] {
                     return Err("commands from a robot that is gone (its action was stopped)".into());
                 }
-                for e in self.sim.on_embodied(cmd.robot, &cmd.embodied) {
-                    self.event(e);
+                if self.free_taken[cmd.robot.index()].is_some_and(|t| (cmd.tick, cmd.batch) <= t) {
+                    return Err(format!(
+                        "command batch {} of tick {} came again (or late): taken once",
+                        cmd.batch, cmd.tick
+                    ));
                 }
-                for c in cmd.cmds.iter().cloned() {
-                    for e in self.sim.on_command(c) {
-                        self.event(e);
-                    }
-                }
+                self.journal(SimEntry::FreeBatch(cmd.clone()));
+                self.take_free_batch(cmd);
                 Ok(())
             }
             (Phase::FreeRun { .. }, Message::AlexDone(a)) if alex_done => {
@@ -522,6 +661,35 @@ impl SimNode {
             (Phase::FreeRun { .. }, Message::AlexBusy(_)) if alex_done => Ok(()),
             (Phase::FreeRun { .. }, _) => Err("not expected by the sim".into()),
             (Phase::Ended(_), _) => Err("the mission has ended".into()),
+        }
+    }
+
+    /// Alex's task initialization: the first tick begins.
+    fn take_initialization(&mut self, a: &AlexDone, now: Instant) {
+        self.journal(SimEntry::Initialized(a.clone()));
+        if let Some(f) = &a.failure {
+            self.finish(false, f.clone());
+            return;
+        }
+        // Cross-robot protection needs Alex's view of each tick:
+        // free-running, the robots keep only what was delegated to them.
+        if self.cfg.free_running.is_none() {
+            self.sim.set_protections(&a.protect);
+        }
+        self.started = Some(now);
+        self.begin_tick(now);
+    }
+
+    /// Free-running: one robot's batch, applied as it came.
+    fn take_free_batch(&mut self, cmd: &Commands) {
+        self.free_taken[cmd.robot.index()] = Some((cmd.tick, cmd.batch));
+        for e in self.sim.on_embodied(cmd.robot, &cmd.embodied) {
+            self.event(e);
+        }
+        for c in cmd.cmds.iter().cloned() {
+            for e in self.sim.on_command(c) {
+                self.event(e);
+            }
         }
     }
 
@@ -574,6 +742,10 @@ impl SimNode {
     /// period for robots that went; then marks lost those whose grace is
     /// over, joins again those that came back, and begins the tick proper.
     fn boundary(&mut self, now: Instant) {
+        // A replay crosses a boundary where the journal says it did.
+        if self.replaying {
+            return;
+        }
         let Phase::Boundary { said } = &mut self.phase else {
             return;
         };
@@ -597,10 +769,25 @@ impl SimNode {
             }
             return;
         }
-        let mut lost = Vec::new();
-        for (r, _) in awaited.into_iter().filter(|(_, until)| *until <= now) {
+        let lost: Vec<RobotIdx> = awaited
+            .into_iter()
+            .filter(|(_, until)| *until <= now)
+            .map(|(r, _)| RobotIdx(r as u16))
+            .collect();
+        self.cross_boundary(lost, now);
+    }
+
+    /// The tick proper begins: `lost` are given up, robots that came back
+    /// join again, the roster goes to Alex and a tick to every robot there.
+    fn cross_boundary(&mut self, lost: Vec<RobotIdx>, now: Instant) {
+        let tick = self.sim.tick();
+        self.journal(SimEntry::Boundary {
+            tick,
+            lost: lost.clone(),
+        });
+        self.tick_sends.clear();
+        for r in lost.iter().map(|r| r.index()) {
             self.roll.lost[r] = true;
-            lost.push(RobotIdx(r as u16));
             let name = self.roll.names[r].clone();
             let line = format!(
                 "sim: tick {tick}: {name} has been gone for {:?}: lost (Alex hands its work on)",
@@ -621,7 +808,7 @@ impl SimNode {
                     join.epoch
                 );
                 self.note(Note::new(NoteKind::Rejoined, line).at(tick).about(&name));
-                self.send(self.keys.robot(&self.roll.names[r], "tick"), Message::Join(join));
+                self.send_for_tick(self.keys.robot(&self.roll.names[r], "tick"), Message::Join(join));
             }
         }
         let roster = Roster {
@@ -629,21 +816,18 @@ impl SimNode {
             absent: self.roll.absent_list(),
             lost,
         };
-        self.send(self.keys.sim_roster(), Message::Roster(roster));
+        self.send_for_tick(self.keys.sim_roster(), Message::Roster(roster));
         let n = self.roll.names.len();
         for i in 0..n {
             if !self.roll.absent[i] {
                 let msg = Message::Tick(self.sim.tick_msg(RobotIdx(i as u16)));
-                self.send(self.keys.robot(&self.roll.names[i], "tick"), msg);
+                self.send_for_tick(self.keys.robot(&self.roll.names[i], "tick"), msg);
             }
         }
         self.phase = match self.cfg.free_running {
             Some(period) => Phase::FreeRun { until: now + period },
             None => Phase::Collect(Collect {
-                cmds: vec![None; n],
-                halts: vec![Vec::new(); n],
-                embodied: vec![Vec::new(); n],
-                halt_batches: vec![0; n],
+                batches: vec![Vec::new(); n],
                 done: None,
                 deadline: now + self.cfg.timeout,
                 next_note: now + STALL_NOTE,
@@ -659,30 +843,42 @@ impl SimNode {
             return;
         };
         let absent = &self.roll.absent;
+        let after_patch = |r: usize| c.batches[r].iter().filter(|b| b.after_patch).count() as u32;
         let halts_in = c.done.as_ref().is_some_and(|a| {
             a.halts.iter().all(|(r, k)| {
-                absent.get(r.index()) != Some(&false) || c.halt_batches.get(r.index()) >= Some(k)
+                absent.get(r.index()) != Some(&false)
+                    || (r.index() < absent.len() && after_patch(r.index()) >= *k)
             })
         });
-        let cmds_in = (0..absent.len()).all(|r| absent[r] || c.cmds[r].is_some());
+        let cmds_in = (0..absent.len()).all(|r| absent[r] || c.batches[r].iter().any(|b| !b.after_patch));
         if !(cmds_in && halts_in) {
             return;
         }
-        let cmds = std::mem::take(&mut c.cmds);
-        let mut halts = std::mem::take(&mut c.halts);
-        let mut embodied = std::mem::take(&mut c.embodied);
+        let batches: Vec<Option<Vec<Commands>>> = std::mem::take(&mut c.batches)
+            .into_iter()
+            .enumerate()
+            .map(|(r, b)| (!absent[r]).then_some(b))
+            .collect();
         let done = c.done.take();
-        for (r, batch) in cmds.into_iter().enumerate() {
-            if self.roll.absent[r] {
-                continue;
-            }
-            for e in self
-                .sim
-                .on_embodied(RobotIdx(r as u16), &std::mem::take(&mut embodied[r]))
-            {
+        let tick = self.sim.tick();
+        self.journal(SimEntry::Applied {
+            tick,
+            batches: batches.clone(),
+            done: done.clone(),
+        });
+        self.apply_tick(&batches, done, now);
+    }
+
+    /// Applies a lock-step tick's batches (`None`: the robot is absent) and
+    /// Alex's answer, and ends the tick.
+    fn apply_tick(&mut self, batches: &[Option<Vec<Commands>>], done: Option<AlexDone>, now: Instant) {
+        for (r, b) in batches.iter().enumerate() {
+            let Some(b) = b else { continue };
+            let (embodied, cmds) = SimEntry::commands(b);
+            for e in self.sim.on_embodied(RobotIdx(r as u16), &embodied) {
                 self.event(e);
             }
-            for cmd in batch.into_iter().flatten().chain(std::mem::take(&mut halts[r])) {
+            for cmd in cmds {
                 for e in self.sim.on_command(cmd) {
                     self.event(e);
                 }
@@ -697,8 +893,8 @@ impl SimNode {
         }
         self.end_tick();
         let until = self.tick_start + self.cfg.pace;
-        // Only a pace that has not passed yet waits.
-        if now < until {
+        // Only a pace that has not passed yet waits (a replay waits for none).
+        if now < until && !self.replaying {
             self.phase = Phase::Pace { until };
         } else {
             self.begin_tick(now);
@@ -720,6 +916,7 @@ impl SimNode {
     }
 
     fn finish(&mut self, success: bool, reason: String) {
+        self.journal(SimEntry::Ended);
         self.phase = Phase::Ended(SimOutcome {
             success,
             reason,
@@ -728,6 +925,7 @@ impl SimNode {
     }
 
     fn stop_with_error(&mut self, why: String) {
+        self.journal(SimEntry::Ended);
         self.phase = Phase::Ended(SimOutcome {
             success: false,
             reason: format!("the sim stopped the mission: {why}"),
@@ -737,6 +935,18 @@ impl SimNode {
 
     fn send(&mut self, key: String, msg: Message) {
         self.out.push_back(SimOutput::Send { key, msg });
+    }
+
+    /// Sends what a boundary sends, and keeps it for a restart in the tick.
+    fn send_for_tick(&mut self, key: String, msg: Message) {
+        self.tick_sends.push((key.clone(), msg.clone()));
+        self.send(key, msg);
+    }
+
+    fn journal(&mut self, entry: SimEntry) {
+        if !self.replaying {
+            self.out.push_back(SimOutput::Journal(entry));
+        }
     }
 
     fn event(&mut self, event: Event) {
@@ -774,7 +984,7 @@ fn awaited(keys: &Keys, d: &Domain, roll: &Roll, c: &Collect) -> String {
         .robots
         .iter()
         .enumerate()
-        .filter(|(i, _)| !roll.absent[*i] && c.cmds[*i].is_none())
+        .filter(|(i, _)| !roll.absent[*i] && !c.batches[*i].iter().any(|b| !b.after_patch))
         .map(|(_, r)| keys.robot(&r.name, "cmd"))
         .chain(c.done.is_none().then(|| keys.alex("done")))
         .collect();

@@ -56,7 +56,8 @@ fn keys() -> Keys {
     Keys::new("m").unwrap()
 }
 
-fn node(t0: Instant) -> SimNode {
+/// A lock-step clock of 5 ticks, unpaced, seed 0, not started.
+fn fresh_node(t0: Instant) -> SimNode {
     let cfg = SimNodeConfig {
         max_ticks: 5,
         free_running: None,
@@ -65,7 +66,11 @@ fn node(t0: Instant) -> SimNode {
         grace: GRACE,
         simulated: true,
     };
-    let mut n = SimNode::new(scenario(), 0, keys(), cfg, t0);
+    SimNode::new(scenario(), 0, keys(), cfg, t0)
+}
+
+fn node(t0: Instant) -> SimNode {
+    let mut n = fresh_node(t0);
     n.start(t0);
     n
 }
@@ -107,6 +112,8 @@ fn cmds(robot: u16, tick: u64, after_patch: bool, cmds: Vec<ActionCommand>) -> M
         robot: RobotIdx(robot),
         tick,
         after_patch,
+        // One after-patch batch per tick in these tests.
+        batch: after_patch as u32,
         cmds,
         embodied: vec![],
     })
@@ -202,11 +209,34 @@ fn messages_out_of_place_are_refused_with_the_reason() {
     let forged = n.handle_message(&k.robot("b", "cmd"), &cmds(0, 0, false, vec![]), t0);
     assert!(forged.is_err(), "a's commands on b's key are refused");
     idle(&mut n, 0, 0, t0);
+    // A copy (a robot sends its batches again when the sim is back) is
+    // taken once, another batch under the same number refused.
     let again = n.handle_message(&k.robot("a", "cmd"), &cmds(0, 0, false, vec![]), t0);
-    assert_eq!(again.unwrap_err(), "a second command batch for this tick");
+    assert_eq!(
+        again.unwrap_err(),
+        "command batch 0 of this tick came again: taken once"
+    );
+    let s = scenario();
+    let other = n.handle_message(&k.robot("a", "cmd"), &cmds(0, 0, false, vec![walk(&s)]), t0);
+    assert_eq!(
+        other.unwrap_err(),
+        "a second, different command batch 0 for this tick"
+    );
+    let mut failed = done(Some(0));
+    if let Message::AlexDone(d) = &mut failed {
+        d.failure = Some("no".into());
+    }
     answered(&mut n, Some(0), t0);
-    let twice = n.handle_message(&k.alex("done"), &done(Some(0)), t0);
-    assert_eq!(twice.unwrap_err(), "a second answer from Alex for this tick");
+    let copy = n.handle_message(&k.alex("done"), &done(Some(0)), t0);
+    assert_eq!(
+        copy.unwrap_err(),
+        "Alex's answer for this tick came again: taken once"
+    );
+    let twice = n.handle_message(&k.alex("done"), &failed, t0);
+    assert_eq!(
+        twice.unwrap_err(),
+        "a second, different answer from Alex for this tick"
+    );
     assert_eq!(n.sim().tick(), 0, "nothing refused counted for the tick");
 }
 
@@ -459,6 +489,7 @@ fn with_no_sim_the_robots_executors_change_the_view_and_the_goal_is_checked_on_i
         robot: RobotIdx(0),
         tick: 1,
         after_patch: false,
+        batch: 0,
         cmds: vec![],
         embodied: vec![
             Embodied::Started {
@@ -486,4 +517,109 @@ fn with_no_sim_the_robots_executors_change_the_view_and_the_goal_is_checked_on_i
     let o = n.outcome().expect("the view has the goal: the mission ends");
     assert!(o.success, "{o:?}");
     assert_eq!(n.end_message().unwrap().completed, vec![(1, action)]);
+}
+
+/// What a test feeds the node: a message on its key, or a liveliness change.
+#[derive(Clone)]
+enum Input {
+    Msg(String, Box<Message>),
+    Presence(String, bool),
+}
+
+fn feed(n: &mut SimNode, i: &Input, at: Instant) -> Result<(), String> {
+    match i {
+        Input::Msg(k, m) => n.handle_message(k, m, at),
+        Input::Presence(k, up) => {
+            n.handle_presence(k, *up, at);
+            Ok(())
+        }
+    }
+}
+
+/// The journal entries the node gave since the last call.
+fn journaled(n: &mut SimNode, into: &mut Vec<hbt_sim::SimEntry>) {
+    while let Some(o) = n.poll_output() {
+        if let SimOutput::Journal(e) = o {
+            into.push(e);
+        }
+    }
+}
+
+#[test]
+fn a_restarted_sim_replays_its_journal_and_ends_the_mission_as_it_would_have() {
+    let t0 = Instant::now();
+    let k = keys();
+    let s = scenario();
+    let walk_a = walk(&s);
+    // Tick 0 idle; at tick 1 b's token goes and comes back; at tick 2 a
+    // walks; the goal holds at tick 3.
+    let mut inputs = vec![Input::Msg(k.alex("done"), Box::new(done(None)))];
+    for tick in 0..3u64 {
+        if tick == 1 {
+            inputs.push(Input::Presence(k.alive_robot("b"), false));
+            inputs.push(Input::Presence(k.alive_robot("b"), true));
+        }
+        let a_cmds = if tick == 2 { vec![walk_a.clone()] } else { vec![] };
+        inputs.push(Input::Msg(
+            k.robot("a", "cmd"),
+            Box::new(cmds(0, tick, false, a_cmds)),
+        ));
+        if tick != 1 {
+            inputs.push(Input::Msg(
+                k.robot("b", "cmd"),
+                Box::new(cmds(1, tick, false, vec![])),
+            ));
+        }
+        inputs.push(Input::Msg(k.alex("done"), Box::new(done(Some(tick)))));
+    }
+    // The run without a crash, its journal after every input.
+    let mut whole = node(t0);
+    let mut journal = vec![hbt_sim::SimEntry::Header {
+        mission: "m".into(),
+        scenario: "walk".into(),
+        seed: 0,
+    }];
+    let mut after = vec![journal.clone()];
+    let mut ticks = vec![0];
+    for i in &inputs {
+        feed(&mut whole, i, t0).unwrap();
+        journaled(&mut whole, &mut journal);
+        after.push(journal.clone());
+        ticks.push(whole.sim().tick());
+    }
+    let end = whole.end_message().expect("the mission ended");
+    assert!(end.success && end.ticks == 3, "{end:?}");
+    assert_eq!(journal.last(), Some(&hbt_sim::SimEntry::Ended));
+    // A crash after every input: the new life replays what was journaled,
+    // gets again what the others resend (every message so far: copies and
+    // what earlier ticks applied are taken once), and then the rest.
+    for cut in 0..inputs.len() {
+        let mut again = fresh_node(t0);
+        again.recover(&after[cut], t0).unwrap();
+        assert_eq!(
+            again.sim().tick(),
+            ticks[cut],
+            "cut after input {cut}: the tick replayed"
+        );
+        // What the others send again when the sim is back: the robots
+        // their batches of the tick they last had, Alex its last answer.
+        let tick = again.sim().tick();
+        let resent = inputs[..cut].iter().filter(|i| match i {
+            Input::Msg(_, m) => match m.as_ref() {
+                Message::Commands(c) => c.tick == tick,
+                Message::AlexDone(d) => d.tick.is_none_or(|t| t + 1 >= tick),
+                _ => false,
+            },
+            _ => false,
+        });
+        for i in resent {
+            // Copies of what the replay applied are refused, the rest taken.
+            let _ = feed(&mut again, i, t0);
+        }
+        for i in &inputs[cut..] {
+            feed(&mut again, i, t0).unwrap_or_else(|e| panic!("cut {cut}: {e}"));
+        }
+        assert_eq!(again.end_message().as_ref(), Some(&end), "cut after input {cut}");
+        assert_eq!(again.sim().state(), whole.sim().state(), "cut after input {cut}");
+    }
 }

@@ -23,6 +23,7 @@ fn distributed(name: &str, seed: u64) -> MissionResult {
         exe: Some(hbt_binary()),
         realtime: None,
         coordinator_args: vec![],
+        sim_args: vec![],
         record: false,
         view: None,
         ..LaunchOptions::new("", Duration::ZERO)

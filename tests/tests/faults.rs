@@ -293,6 +293,80 @@ fn a_dead_sim_is_noticed_within_the_grace_period() {
     }
 }
 
+/// Runs the café with the sim journaling to a folder (Alex is the router,
+/// so that the sim can die), kills the sim once tick `kill_at` has begun,
+/// starts it again on the same folder, and checks that it recovered and the
+/// mission did the same actions at the same ticks as a run without a fault.
+fn sim_restarts(m: &Mission, kill_at: u64) {
+    let reference = reference_actions();
+    let state = tempfile::tempdir().unwrap();
+    let state_dir = state.path().to_str().unwrap().to_string();
+    let mut p = Processes::new();
+    let mut alex: Vec<String> = vec!["coordinator".into()];
+    alex.extend(m.common());
+    alex.extend(["--mode", "router", "--listen", &m.endpoint].map(String::from));
+    spawn(&mut p, "alex", &alex);
+    let sim = |p: &mut Processes, label: &str| {
+        let mut args: Vec<String> = vec!["sim".into()];
+        args.extend(m.common());
+        args.extend(
+            [
+                "--connect",
+                &m.endpoint,
+                "--pace-ms",
+                "300",
+                "--state-dir",
+                &state_dir,
+            ]
+            .map(String::from),
+        );
+        spawn(p, label, &args);
+    };
+    sim(&mut p, "sim before");
+    m.agent(&mut p, "arm", "arm");
+    m.agent(&mut p, "rover", "rover");
+    assert!(
+        p.wait_for("sim before", Duration::from_secs(30), |r| r
+            .event()
+            .is_some_and(|e| e.tick() >= kill_at)),
+        "{}",
+        p.stdout("sim before")
+    );
+    p.kill("sim before");
+    let journal = state.path().join(format!("sim-{}.journal", m.name));
+    assert!(journal.metadata().unwrap().len() > 0, "the journal is on disk");
+    sim(&mut p, "sim");
+    let out = p.wait(Duration::from_secs(60));
+    let sim = succeeded(&out);
+    assert!(sim.log().has("recovered", None), "{}", sim.stdout);
+    for f in out.iter().filter(|f| f.label != "sim before") {
+        assert_eq!(f.code, Some(0), "{}: {}\n{}", f.label, f.stdout, f.stderr);
+    }
+    for robot in ["arm", "rover"] {
+        let log = by_label(&out, robot).log();
+        assert!(
+            log.has("sim_gone", None) && log.has("sim_back", None),
+            "{robot}: {log:?}"
+        );
+    }
+    // The two lives of the sim together: every action once, at its tick.
+    let mut actions = action_events(&by_label(&out, "sim before").log());
+    actions.extend(action_events(&sim.log()));
+    assert_eq!(actions, reference, "the same actions at the same ticks");
+    assert_no_patch_refused(&out);
+}
+
+#[test]
+fn a_restarted_sim_continues_the_mission_from_its_journal() {
+    // Once while the delegation is made, once while the arm finishes.
+    for kill_at in [1, 4] {
+        sim_restarts(
+            &Mission::new(&cafe(), &format!("simrestarts{kill_at}"), 5000),
+            kill_at,
+        );
+    }
+}
+
 /// The café's actions, run in process without faults: what a faulted run
 /// must do too, at the same ticks.
 fn reference_actions() -> Vec<Event> {
@@ -644,6 +718,7 @@ async fn forge_out_of_domain(endpoint: &str, mission: &str) -> usize {
             robot: RobotIdx(7),
             tick: rep.tick,
             after_patch: false,
+            batch: 0,
             cmds: vec![ActionCommand::Halt {
                 robot: RobotIdx(7),
                 handle: ActionHandle(1),

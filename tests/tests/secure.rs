@@ -554,13 +554,17 @@ fn hbt_run_secure_starts_a_journaled_mission_that_strangers_cannot_join() {
     assert_eq!(run.code, Some(0), "{}\n{}", run.stdout, run.stderr);
     let summary: serde_json::Value = serde_json::from_str(run.stdout.lines().last().unwrap()).unwrap();
     assert_eq!(summary["success"], true, "{summary}");
-    let journals: Vec<_> = std::fs::read_dir(&state)
+    let mut journals: Vec<_> = std::fs::read_dir(&state)
         .unwrap()
         .map(|e| e.unwrap().file_name().into_string().unwrap())
         .collect();
+    journals.sort();
     assert!(
-        journals.len() == 1 && journals[0].starts_with("alex-") && journals[0].ends_with(".journal"),
-        "{journals:?}"
+        journals.len() == 2
+            && journals[0].starts_with("alex-")
+            && journals[1].starts_with("sim-")
+            && journals.iter().all(|j| j.ends_with(".journal")),
+        "Alex and the sim journal the mission: {journals:?}"
     );
 }
 

@@ -329,6 +329,7 @@ fn a_distributed_warehouse_equals_the_in_process_one() {
         exe: Some(hbt_tests::hbt_binary()),
         realtime: None,
         coordinator_args: vec![],
+        sim_args: vec![],
         record: false,
         view: None,
         ..LaunchOptions::new("", Duration::ZERO)

@@ -5,7 +5,7 @@
 //! between the node and Zenoh, and writes the journal.
 
 use super::bus::Bus;
-use super::journal::Journal;
+use super::journal::{Entry, Journal};
 use anyhow::{Context, anyhow, bail};
 use hbt_coordinator::node::{AlexNode, AlexNodeConfig, AlexOutput, MakeReasoner};
 use hbt_coordinator::{Reasoner, SymbolicReasoner};
@@ -39,7 +39,11 @@ pub async fn run_alex(
 ) -> anyhow::Result<()> {
     let (mut journal, old) = match &opts.state_dir {
         Some(dir) => {
-            let (j, old) = Journal::open(dir, bus.keys.mission(), &scn.name)?;
+            let header = Entry::Header {
+                mission: bus.keys.mission().to_string(),
+                scenario: scn.name.clone(),
+            };
+            let (j, old) = Journal::open(dir, bus.keys.mission(), header)?;
             (Some(j), old)
         }
         None => (None, Vec::new()),

@@ -469,6 +469,25 @@ impl Bus {
         Ok(rx)
     }
 
+    /// The keys of every live token now (a liveliness query: it ends once
+    /// the router has answered, at most after the timeout).
+    pub async fn alive_now(&self) -> anyhow::Result<std::collections::BTreeSet<String>> {
+        let replies = self
+            .session
+            .liveliness()
+            .get(self.keys.all_alive())
+            .timeout(self.timeout)
+            .await
+            .map_err(zerr)?;
+        let mut alive = std::collections::BTreeSet::new();
+        while let Ok(reply) = replies.recv_async().await {
+            if let Ok(sample) = reply.result() {
+                alive.insert(sample.key_expr().as_str().to_string());
+            }
+        }
+        Ok(alive)
+    }
+
     /// Waits until every key in `expected` has a live token, or says which
     /// are missing after the timeout.
     pub async fn wait_alive(&self, expected: &[String]) -> anyhow::Result<()> {

@@ -1,10 +1,13 @@
-//! Alex's journal: an append-only file of everything that changed Alex's
-//! state, in order, each entry synced to disk before Alex acts on it (the
-//! write-ahead rule). After a restart Alex replays it into a fresh
-//! coordinator and is where it was: the same trees and versions, failure
-//! queue, delegations, unacknowledged patches and ids.
+//! The journals of Alex and the sim: an append-only file of everything that
+//! changed the role's state, in order, each entry synced to disk before the
+//! role acts on it (the write-ahead rule). After a restart Alex replays it
+//! into a fresh coordinator and is where it was (the same trees and
+//! versions, failure queue, delegations, unacknowledged patches and ids);
+//! the sim replays it into a fresh world of the same seed and continues the
+//! same mission.
 //!
-//! What the entries are and how they are replayed: `hbt_coordinator::journal`.
+//! What the entries are and how they are replayed: `hbt_coordinator::journal`
+//! and `hbt_sim::journal`.
 //!
 //! On disk: a sequence of records, each a little-endian `u32` length and
 //! that many bytes of postcard. A record cut short by a crash mid-write can
@@ -12,6 +15,9 @@
 //! to the last whole record.
 
 pub use hbt_coordinator::journal::Entry;
+pub use hbt_sim::SimEntry;
+use serde::Serialize;
+use serde::de::DeserializeOwned;
 use std::fs::{File, OpenOptions};
 use std::io::{Read, Write};
 use std::path::{Path, PathBuf};
@@ -39,17 +45,55 @@ pub enum JournalError {
 /// tick's reports at most).
 const MAX_RECORD: usize = 16 << 20;
 
-pub struct Journal {
+/// A journal's record: Alex's [`Entry`] or the sim's [`SimEntry`].
+pub trait Record: Serialize + DeserializeOwned {
+    /// The role whose journal this is: the file is `<role>-<mission>.journal`.
+    const ROLE: &'static str;
+    /// The mission a header (the first record) names.
+    fn header_mission(&self) -> Option<&str>;
+    /// Whether this record ends the mission (a new start begins afresh).
+    fn is_end(&self) -> bool;
+}
+
+impl Record for Entry {
+    const ROLE: &'static str = "alex";
+    fn header_mission(&self) -> Option<&str> {
+        match self {
+            Entry::Header { mission, .. } => Some(mission),
+            _ => None,
+        }
+    }
+    fn is_end(&self) -> bool {
+        matches!(self, Entry::Ended)
+    }
+}
+
+impl Record for SimEntry {
+    const ROLE: &'static str = "sim";
+    fn header_mission(&self) -> Option<&str> {
+        match self {
+            SimEntry::Header { mission, .. } => Some(mission),
+            _ => None,
+        }
+    }
+    fn is_end(&self) -> bool {
+        matches!(self, SimEntry::Ended)
+    }
+}
+
+pub struct Journal<E: Record = Entry> {
     path: PathBuf,
     file: File,
     appended: u64,
+    _records: std::marker::PhantomData<fn(E)>,
 }
 
-impl Journal {
-    /// `<dir>/alex-<mission>.journal`: opens it and returns what it holds, or
-    /// starts it (also when the mission it holds has ended).
-    pub fn open(dir: &Path, mission: &str, scenario: &str) -> Result<(Journal, Vec<Entry>), JournalError> {
-        let path = dir.join(format!("alex-{mission}.journal"));
+impl<E: Record> Journal<E> {
+    /// `<dir>/<role>-<mission>.journal`: opens it and returns what it
+    /// holds, or starts it with `header` (also when the mission it holds
+    /// has ended).
+    pub fn open(dir: &Path, mission: &str, header: E) -> Result<(Journal<E>, Vec<E>), JournalError> {
+        let path = dir.join(format!("{}-{mission}.journal", E::ROLE));
         let io = |source| JournalError::Io {
             path: path.clone(),
             source,
@@ -57,30 +101,31 @@ impl Journal {
         std::fs::create_dir_all(dir).map_err(io)?;
         let mut entries = Vec::new();
         if path.exists() {
-            let (read, good_len, torn) = read_all(&path)?;
-            if let Some(Entry::Header { mission: m, .. }) = read.first()
+            let (read, good_len, torn) = read_all::<E>(&path)?;
+            if let Some(m) = read.first().and_then(E::header_mission)
                 && m != mission
             {
                 return Err(JournalError::OtherMission {
                     path,
-                    found: m.clone(),
+                    found: m.to_string(),
                     expected: mission.to_string(),
                 });
             }
             if torn > 0 {
                 tracing::warn!(
                     target: "hbt::note",
-                    role = "alex",
+                    role = E::ROLE,
                     kind = "journal_torn",
                     bytes = torn,
-                    "alex: {}: dropped a torn last record ({torn} bytes, cut short by a crash)",
+                    "{}: {}: dropped a torn last record ({torn} bytes, cut short by a crash)",
+                    E::ROLE,
                     path.display()
                 );
                 let f = OpenOptions::new().write(true).open(&path).map_err(io)?;
                 f.set_len(good_len).map_err(io)?;
                 f.sync_all().map_err(io)?;
             }
-            if !matches!(read.last(), Some(Entry::Ended) | None) {
+            if !read.last().is_none_or(E::is_end) {
                 entries = read;
             }
         }
@@ -97,12 +142,10 @@ impl Journal {
             path,
             file,
             appended: 0,
+            _records: std::marker::PhantomData,
         };
         if fresh {
-            j.append(&Entry::Header {
-                mission: mission.to_string(),
-                scenario: scenario.to_string(),
-            })?;
+            j.append(&header)?;
         }
         Ok((j, entries))
     }
@@ -112,7 +155,7 @@ impl Journal {
     }
 
     /// Appends one entry and syncs it to disk before returning.
-    pub fn append(&mut self, e: &Entry) -> Result<(), JournalError> {
+    pub fn append(&mut self, e: &E) -> Result<(), JournalError> {
         let body = postcard::to_allocvec(e).map_err(|err| JournalError::Bad {
             path: self.path.clone(),
             index: self.appended as usize,
@@ -134,7 +177,7 @@ impl Journal {
 
 /// Every whole record, the length of the file up to the last of them, and
 /// how many bytes after it are a torn record.
-fn read_all(path: &Path) -> Result<(Vec<Entry>, u64, u64), JournalError> {
+fn read_all<E: Record>(path: &Path) -> Result<(Vec<E>, u64, u64), JournalError> {
     let mut bytes = Vec::new();
     File::open(path)
         .and_then(|mut f| f.read_to_end(&mut bytes))
@@ -163,7 +206,7 @@ fn read_all(path: &Path) -> Result<(Vec<Entry>, u64, u64), JournalError> {
         let Some(body) = bytes.get(at + 4..at + 4 + len) else {
             break; // a torn body
         };
-        let e: Entry = postcard::from_bytes(body).map_err(|e| bad(e.to_string()))?;
+        let e: E = postcard::from_bytes(body).map_err(|e| bad(e.to_string()))?;
         entries.push(e);
         at += 4 + len;
     }
@@ -175,10 +218,17 @@ mod tests {
     use super::*;
     use hbt_protocol::RobotIdx;
 
+    fn header(mission: &str) -> Entry {
+        Entry::Header {
+            mission: mission.into(),
+            scenario: "cafe".into(),
+        }
+    }
+
     #[test]
     fn entries_come_back_and_a_torn_tail_is_dropped() {
         let dir = tempfile::tempdir().unwrap();
-        let (mut j, old) = Journal::open(dir.path(), "m", "cafe").unwrap();
+        let (mut j, old) = Journal::open(dir.path(), "m", header("m")).unwrap();
         assert!(old.is_empty());
         j.append(&Entry::Initialized).unwrap();
         j.append(&Entry::Served(RobotIdx(1))).unwrap();
@@ -187,7 +237,7 @@ mod tests {
         let mut f = OpenOptions::new().append(true).open(&path).unwrap();
         f.write_all(&[9, 0, 0, 0, 1, 2]).unwrap(); // a record cut short
         drop(f);
-        let (_j, back) = Journal::open(dir.path(), "m", "cafe").unwrap();
+        let (_j, back) = Journal::open(dir.path(), "m", header("m")).unwrap();
         assert_eq!(
             back,
             vec![
@@ -199,24 +249,24 @@ mod tests {
                 Entry::Served(RobotIdx(1)),
             ]
         );
-        let (_, _, torn) = read_all(&path).unwrap();
+        let (_, _, torn) = read_all::<Entry>(&path).unwrap();
         assert_eq!(torn, 0, "the torn record was cut off");
     }
 
     #[test]
     fn an_ended_mission_starts_afresh_and_another_mission_is_refused() {
         let dir = tempfile::tempdir().unwrap();
-        let (mut j, _) = Journal::open(dir.path(), "m", "cafe").unwrap();
+        let (mut j, _) = Journal::open(dir.path(), "m", header("m")).unwrap();
         j.append(&Entry::Ended).unwrap();
         drop(j);
-        let (_, back) = Journal::open(dir.path(), "m", "cafe").unwrap();
+        let (_, back) = Journal::open(dir.path(), "m", header("m")).unwrap();
         assert!(back.is_empty());
         std::fs::rename(
             dir.path().join("alex-m.journal"),
             dir.path().join("alex-n.journal"),
         )
         .unwrap();
-        let e = Journal::open(dir.path(), "n", "cafe").err().unwrap();
+        let e = Journal::open(dir.path(), "n", header("n")).err().unwrap();
         assert!(
             e.to_string().contains("is the journal of mission `m`, not `n`"),
             "{e}"
@@ -228,7 +278,10 @@ mod tests {
         let dir = tempfile::tempdir().unwrap();
         let path = dir.path().join("alex-m.journal");
         std::fs::write(&path, [2, 0, 0, 0, 0xff, 0xff]).unwrap();
-        let e = Journal::open(dir.path(), "m", "cafe").err().unwrap().to_string();
+        let e = Journal::open(dir.path(), "m", header("m"))
+            .err()
+            .unwrap()
+            .to_string();
         assert!(e.contains("alex-m.journal: record 0 at byte 0"), "{e}");
     }
 }

@@ -34,6 +34,8 @@ pub struct LaunchOptions {
     pub realtime: Option<Duration>,
     /// Extra arguments for the coordinator (the LLM flags).
     pub coordinator_args: Vec<String>,
+    /// Extra arguments for the sim (or `hbt mission`), e.g. `--state-dir DIR`.
+    pub sim_args: Vec<String>,
     /// Keep a record of every message and tree version (`MissionResult::record`).
     pub record: bool,
     /// Feed the web view as messages arrive (trees, ticks, and the failure
@@ -108,6 +110,7 @@ impl LaunchOptions {
             exe: None,
             realtime: None,
             coordinator_args: Vec::new(),
+            sim_args: Vec::new(),
             record: false,
             view: None,
             pace: Duration::ZERO,
@@ -432,7 +435,9 @@ pub async fn run_distributed(scn: Arc<Scenario>, opts: &LaunchOptions) -> anyhow
     }
     let pace = opts.pace.as_millis().to_string();
     let clock = if opts.no_sim { "mission" } else { "sim" };
-    procs.push(start(clock, &[clock, "--pace-ms", &pace], SIM_USER)?);
+    let mut sim_args = vec![clock, "--pace-ms", &pace];
+    sim_args.extend(opts.sim_args.iter().map(String::as_str));
+    procs.push(start(clock, &sim_args, SIM_USER)?);
 
     let launched = std::time::Instant::now();
     let result = gather(&mut rx, &keys, &d, &mut procs, opts).await;

@@ -2,10 +2,11 @@
 //!
 //! A pump over [`hbt_sim::SimNode`], which holds the roll call, the waits
 //! and the end rule: this file only carries messages, liveliness changes and
-//! the time between the node and Zenoh.
+//! the time between the node and Zenoh, and writes the journal.
 
 use super::bus::Bus;
-use anyhow::{anyhow, bail};
+use super::journal::{Journal, SimEntry};
+use anyhow::{Context, anyhow, bail};
 use hbt_protocol::Event;
 use hbt_protocol::Scenario;
 use hbt_protocol::message::{Message, MissionEnd};
@@ -26,7 +27,26 @@ pub async fn run_sim(
     clock: SimClock,
     print: &mut dyn FnMut(&Event),
 ) -> anyhow::Result<MissionEnd> {
-    let _token = bus.alive(&bus.keys.alive("sim")).await?;
+    let (journal, old) = match &clock.state_dir {
+        Some(dir) => {
+            let header = SimEntry::Header {
+                mission: bus.keys.mission().to_string(),
+                scenario: scn.name.clone(),
+                seed,
+            };
+            let (j, old) = Journal::open(dir, bus.keys.mission(), header)?;
+            if let Some(SimEntry::Header { seed: s, .. }) = old.first()
+                && *s != seed
+            {
+                bail!(
+                    "{}: the journal's world is of seed {s}, not {seed}: restart the sim with --seed {s}",
+                    j.path().display()
+                );
+            }
+            (Some(j), old)
+        }
+        None => (None, Vec::new()),
+    };
     let cfg = SimNodeConfig {
         max_ticks: clock.max_ticks.unwrap_or(scn.max_ticks) as u64,
         free_running: clock.realtime,
@@ -43,8 +63,26 @@ pub async fn run_sim(
         std::time::Instant::now(),
     );
     let role = clock.role();
-    if let Err(e) = pump(bus, &scn, &mut node, role, print).await {
+    let mut journal = journal;
+    let started = match start(bus, &scn, &mut node, &old, journal.as_ref()).await {
+        Ok(token) => Some(token),
+        Err(e) => {
+            node.abort(format!("{e:#}"));
+            None
+        }
+    };
+    if let Some(token) = started
+        && let Err(e) = pump(bus, &mut node, token, &mut journal, role, print).await
+    {
         node.abort(format!("{e:#}"));
+    }
+    // The end is journaled too (a restart then begins a new mission).
+    if let Some(j) = journal.as_mut() {
+        while let Some(out) = node.poll_output() {
+            if let SimOutput::Journal(e) = out {
+                j.append(&e)?;
+            }
+        }
     }
     let sim = node.sim();
     if let Some(t0) = node.started() {
@@ -150,6 +188,9 @@ pub struct SimClock {
     /// False for `hbt mission`: no world is simulated; the clock keeps the
     /// team's view from what the robots' executors perceive.
     pub simulated: bool,
+    /// Journal the world here (`sim-<mission>.journal`) and continue the
+    /// mission it holds after a restart.
+    pub state_dir: Option<std::path::PathBuf>,
 }
 
 impl SimClock {
@@ -159,28 +200,92 @@ impl SimClock {
     }
 }
 
-/// Carries the node's outputs out and what arrives in, until it has ended.
-async fn pump(
+/// What the sim listens to, and its liveliness token once it listens.
+struct Listening {
+    rx: tokio::sync::mpsc::Receiver<super::bus::Incoming>,
+    presence: tokio::sync::mpsc::Receiver<super::bus::Presence>,
+    _token: zenoh::liveliness::LivelinessToken,
+}
+
+/// A fresh mission: the token, the roll call, the joins. A journal's
+/// mission: replayed, then the token once the sim listens (the robots and
+/// Alex send again what it lost when they see the token back), and the
+/// robots whose token went while the sim was down are told as gone.
+async fn start(
     bus: &mut Bus,
     scn: &Scenario,
     node: &mut SimNode,
+    old: &[SimEntry],
+    journal: Option<&Journal<SimEntry>>,
+) -> anyhow::Result<Listening> {
+    let now = std::time::Instant::now;
+    if old.is_empty() {
+        let token = bus.alive(&bus.keys.alive("sim")).await?;
+        let rx = bus
+            .subscribe(&[bus.keys.all_robots("cmd"), bus.keys.alex("done")])
+            .await?;
+        let mut expected = vec![bus.keys.alive("alex")];
+        expected.extend(scn.domain.robots.iter().map(|r| bus.keys.alive_robot(&r.name)));
+        bus.wait_alive(&expected).await?;
+        let presence = bus.watch_alive().await?;
+        node.start(now());
+        return Ok(Listening {
+            rx,
+            presence,
+            _token: token,
+        });
+    }
+    let path = journal
+        .map(|j| j.path().display().to_string())
+        .unwrap_or_default();
+    node.recover(old, now())
+        .map_err(|e| anyhow!("{path}: {e}"))
+        .context("recovering the sim from its journal")?;
+    let rx = bus
+        .subscribe(&[bus.keys.all_robots("cmd"), bus.keys.alex("done")])
+        .await?;
+    let alive = bus.alive_now().await?;
+    let presence = bus.watch_alive().await?;
+    for r in &scn.domain.robots {
+        let key = bus.keys.alive_robot(&r.name);
+        if !alive.contains(&key) {
+            node.handle_presence(&key, false, now());
+        }
+    }
+    let token = bus.alive(&bus.keys.alive("sim")).await?;
+    Ok(Listening {
+        rx,
+        presence,
+        _token: token,
+    })
+}
+
+/// Carries the node's outputs out (each journal entry written before what
+/// follows it) and what arrives in, until it has ended.
+async fn pump(
+    bus: &mut Bus,
+    node: &mut SimNode,
+    listening: Listening,
+    journal: &mut Option<Journal<SimEntry>>,
     role: &str,
     print: &mut dyn FnMut(&Event),
 ) -> anyhow::Result<()> {
-    let mut rx = bus
-        .subscribe(&[bus.keys.all_robots("cmd"), bus.keys.alex("done")])
-        .await?;
-    let mut expected = vec![bus.keys.alive("alex")];
-    expected.extend(scn.domain.robots.iter().map(|r| bus.keys.alive_robot(&r.name)));
-    bus.wait_alive(&expected).await?;
-    let mut presence = bus.watch_alive().await?;
-    node.start(std::time::Instant::now());
+    let Listening {
+        mut rx,
+        mut presence,
+        _token,
+    } = listening;
     loop {
         while let Some(out) = node.poll_output() {
             match out {
                 SimOutput::Send { key, msg } => bus.put(&key, &msg).await?,
                 SimOutput::Event(e) => print(&e),
                 SimOutput::Note(n) => crate::log::note(role, &n),
+                SimOutput::Journal(e) => {
+                    if let Some(j) = journal.as_mut() {
+                        j.append(&e)?;
+                    }
+                }
             }
         }
         if node.outcome().is_some() {
