@@ -83,6 +83,11 @@ pub struct CoordinatorArgs {
     /// recovers and the mission goes on.
     #[arg(long)]
     pub state_dir: Option<PathBuf>,
+    /// With --state-dir: once the journal holds this many records, it is
+    /// compacted at the next answered tick (a snapshot of Alex's state
+    /// replaces the records it stands for); 0: never.
+    #[arg(long, default_value_t = 10_000, requires = "state_dir")]
+    pub compact_every: u64,
 }
 
 /// `hbt agent`'s options.
@@ -148,6 +153,7 @@ pub fn coordinator(rt: &tokio::runtime::Runtime, a: CoordinatorArgs) -> anyhow::
         realtime: a.role.realtime,
         llm: a.llm.options(None)?,
         state_dir: a.state_dir,
+        compact_every: (a.compact_every > 0).then_some(a.compact_every),
     };
     role(rt, &a.role, "alex", |bus, scn, print| {
         Box::pin(async move {

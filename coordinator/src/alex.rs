@@ -11,6 +11,7 @@ use hbt_protocol::tree::{DelegationId, ExpandedBy, IdAllocator, NodeTag, expansi
 use hbt_protocol::{
     Event, GroundAction, Literal, NodeId, NodeKind, Patch, PatchId, PatchOp, RobotIdx, Subtree, Tree,
 };
+use serde::{Deserialize, Serialize};
 use std::collections::{BTreeMap, HashMap, HashSet, VecDeque};
 use std::sync::Arc;
 
@@ -64,7 +65,7 @@ pub struct MissionFailure {
     pub reason: String,
 }
 
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
 struct Delegation {
     condition: Literal,
     requester: RobotIdx,
@@ -78,7 +79,7 @@ struct Delegation {
 }
 
 /// Counters for the run's summary.
-#[derive(Clone, Debug, Default, PartialEq, Eq)]
+#[derive(Clone, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
 pub struct AlexStats {
     pub reasoner_calls: u64,
     pub delegations: u64,
@@ -163,6 +164,15 @@ impl Alex {
 
     pub fn stats(&self) -> &AlexStats {
         &self.stats
+    }
+
+    /// The number of robots in the team.
+    pub fn robots(&self) -> usize {
+        self.mirrors.len()
+    }
+
+    pub fn planner(&self) -> &Arc<Planner> {
+        &self.planner
     }
 
     /// The reasoner Alex asks (a driver runs [`SharedReasoner::job`]s on it).
@@ -1244,5 +1254,123 @@ impl Alex {
             .into_iter()
             .map(|e| e.at(tick))
             .collect()
+    }
+}
+
+/// Everything of Alex's state but its planner and reasoner (which a
+/// restart makes again from the joins), for the snapshot that compacts its
+/// journal (see `crate::journal::Snapshot`). Maps are kept sorted, so that
+/// equal states are equal values and equal bytes.
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct AlexState {
+    goals: Vec<Literal>,
+    mirrors: Vec<Tree>,
+    view: Vec<hbt_protocol::Atom>,
+    joined: Vec<bool>,
+    lost: Vec<bool>,
+    assigned: Vec<Vec<(Literal, u32)>>,
+    queue: Vec<(RobotIdx, CallHelp)>,
+    failure: Option<String>,
+    active: Vec<(DelegationId, Delegation)>,
+    to_retire: Vec<DelegationId>,
+    next_delegation: u64,
+    ids: IdAllocator,
+    per_condition: Vec<(Literal, u32)>,
+    moves_per_goal: Vec<(Literal, u32)>,
+    seen_states: Vec<(u64, u32)>,
+    last_state: Option<u64>,
+    outbox: Vec<PatchMsg>,
+    unacked: Vec<PatchMsg>,
+    events: Vec<Event>,
+    stats: AlexStats,
+    protect: Vec<(RobotIdx, Vec<Literal>)>,
+}
+
+impl Alex {
+    /// Alex's state, or `None` while answers from outside are pending (a
+    /// question the reasoner has not answered yet is no state to keep).
+    pub fn snapshot(&self) -> Option<AlexState> {
+        if self
+            .given
+            .as_ref()
+            .is_some_and(|g| g.pending.is_some() || !g.answers.is_empty())
+        {
+            return None;
+        }
+        let sorted = |m: &HashMap<Literal, u32>| {
+            let mut v: Vec<(Literal, u32)> = m.iter().map(|(k, v)| (*k, *v)).collect();
+            v.sort();
+            v
+        };
+        let mut seen_states: Vec<(u64, u32)> = self.seen_states.iter().map(|(k, v)| (*k, *v)).collect();
+        seen_states.sort();
+        Some(AlexState {
+            goals: self.goals.clone(),
+            mirrors: self.mirrors.clone(),
+            view: self.view.state().iter().collect(),
+            joined: self.joined.clone(),
+            lost: self.lost.clone(),
+            assigned: self.assigned.clone(),
+            queue: self.queue.iter().cloned().collect(),
+            failure: self.failure.as_ref().map(|f| f.reason.clone()),
+            active: self.active.iter().map(|(k, v)| (*k, v.clone())).collect(),
+            to_retire: self.to_retire.clone(),
+            next_delegation: self.next_delegation,
+            ids: self.ids.clone(),
+            per_condition: sorted(&self.per_condition),
+            moves_per_goal: sorted(&self.moves_per_goal),
+            seen_states,
+            last_state: self.last_state,
+            outbox: self.outbox.clone(),
+            unacked: self.unacked.values().cloned().collect(),
+            events: self.events.clone(),
+            stats: self.stats.clone(),
+            protect: self.protect.clone(),
+        })
+    }
+
+    /// Takes the state of a snapshot (this Alex's planner and reasoner
+    /// stay). `Err` names what does not fit this mission's team.
+    pub fn restore(&mut self, s: &AlexState) -> Result<(), String> {
+        let n = self.planner.domain().robots.len();
+        if [s.mirrors.len(), s.joined.len(), s.lost.len(), s.assigned.len()] != [n; 4] {
+            return Err(format!(
+                "a snapshot of {} robots for a team of {n}",
+                s.mirrors.len()
+            ));
+        }
+        let d = self.planner.domain();
+        if let Some(a) = s.view.iter().find(|a| !d.is_valid_atom(a)) {
+            return Err(format!(
+                "a snapshot whose view holds {a:?}, not an atom of this domain"
+            ));
+        }
+        let mut view = d.empty_set();
+        for a in &s.view {
+            view.insert(a);
+        }
+        self.view = Belief::new(view);
+        self.goals = s.goals.clone();
+        self.mirrors = s.mirrors.clone();
+        self.joined = s.joined.clone();
+        self.lost = s.lost.clone();
+        self.assigned = s.assigned.clone();
+        self.queue = s.queue.iter().cloned().collect();
+        self.failure = s.failure.clone().map(|reason| MissionFailure { reason });
+        self.active = s.active.iter().cloned().collect();
+        self.to_retire = s.to_retire.clone();
+        self.next_delegation = s.next_delegation;
+        self.ids = s.ids.clone();
+        self.per_condition = s.per_condition.iter().cloned().collect();
+        self.moves_per_goal = s.moves_per_goal.iter().cloned().collect();
+        self.seen_states = s.seen_states.iter().cloned().collect();
+        self.last_state = s.last_state;
+        self.outbox = s.outbox.clone();
+        self.unacked = s.unacked.iter().map(|p| (p.patch.id, p.clone())).collect();
+        self.events = s.events.clone();
+        self.stats = s.stats.clone();
+        self.protect = s.protect.clone();
+        self.given = None;
+        Ok(())
     }
 }

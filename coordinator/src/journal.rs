@@ -8,7 +8,13 @@
 //! rebuilds every part of its state exactly, with no second serialization of
 //! each internal table to keep in step with the code; and the reasoner's
 //! recorded answers make the rebuild exact even with an LLM.
+//!
+//! So that the journal does not grow with the mission, it is compacted
+//! (see [`compact`]): the entries up to an answered tick are replayed into a
+//! fresh Alex and replaced by one [`Snapshot`] of the state they rebuilt;
+//! the entries after it replay on top of it.
 
+use crate::alex::AlexState;
 use crate::{Alex, Answer, MissionFailure};
 use hbt_protocol::RobotIdx;
 use hbt_protocol::message::{AlexDone, Join, PatchAck, PatchMsg, Roster, TickReport};
@@ -50,12 +56,29 @@ pub enum Entry {
     /// Every ack of a round is in, and Alex answered the calls for help
     /// their passes made (`Alex::answer_calls`).
     Round,
+    /// What every entry before it rebuilt (see [`compact`]).
+    Snapshot(Box<Snapshot>),
     /// The mission is over: a new start begins a new journal.
     Ended,
 }
 
+/// The state a journal's entries rebuilt, standing for them: Alex's state,
+/// where the replay stopped, and what Alex's node takes from the entries
+/// (each robot's last join epoch, whether it joined again, whether the task
+/// initialization was answered).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Snapshot {
+    pub alex: AlexState,
+    pub step: Option<Step>,
+    /// A roster's losses that failed, for the tick that comes next.
+    pub failure: Option<String>,
+    pub epochs: Vec<Option<u32>>,
+    pub rejoined: Vec<bool>,
+    pub initialization_answered: bool,
+}
+
 /// Where Alex is in the lock-step cycle.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub enum Step {
     /// Patches are out: wait for their acks (`halts` counted so far), then
     /// answer `tick` (`None`: task initialization).
@@ -121,11 +144,21 @@ pub fn end_of_tick(alex: &mut Alex, tick: u64, reports: &[TickReport], failure: 
 /// Replays a journal into a fresh Alex (decisions dropped: they were
 /// given the first time); returns where it stopped (`None`: joined, not
 /// initialized).
-pub fn replay(alex: &mut Alex, entries: &[Entry]) -> Option<Step> {
+pub fn replay(alex: &mut Alex, entries: &[Entry]) -> Result<Option<Step>, String> {
+    replay_all(alex, entries).map(|r| r.0)
+}
+
+/// [`replay`], with a roster's failure not yet taken by a tick.
+fn replay_all(alex: &mut Alex, entries: &[Entry]) -> Result<(Option<Step>, Option<String>), String> {
     let mut step = None;
     let mut failure = None;
     for e in entries {
         match e {
+            Entry::Snapshot(s) => {
+                alex.restore(&s.alex)?;
+                step = s.step.clone();
+                failure = s.failure.clone();
+            }
             Entry::Header { .. } | Entry::Joins(_) | Entry::Answers(_) | Entry::Ended => {}
             Entry::Initialized => step = Some(initialize_task(alex)),
             Entry::Rejoined(j) => alex.on_join(j),
@@ -161,7 +194,79 @@ pub fn replay(alex: &mut Alex, entries: &[Entry]) -> Option<Step> {
         }
     }
     alex.take_events(0);
-    step
+    Ok((step, failure))
+}
+
+/// A join's epoch, as Alex's node takes it: `true` if it is newer than the
+/// robot's last (a join after the first marks the robot as joined again).
+pub fn take_epoch(epochs: &mut [Option<u32>], rejoined: &mut [bool], j: &Join) -> bool {
+    let Some(e) = epochs.get_mut(j.robot.index()) else {
+        return false;
+    };
+    let new = e.is_none_or(|e| j.epoch > e);
+    if new {
+        if e.is_some()
+            && let Some(r) = rejoined.get_mut(j.robot.index())
+        {
+            *r = true;
+        }
+        *e = Some(j.epoch);
+    }
+    new
+}
+
+/// Compacts a journal that ends with an answered tick (its last entry a
+/// `Done`, so that every answer its replay asks for is in it): `fresh`, a
+/// new Alex of the mission's joins, replays the entries, and the journal
+/// becomes its header, the joins and one [`Snapshot`]. `None` if the
+/// journal does not end so, or Alex's state cannot be kept now.
+pub fn compact(fresh: &mut Alex, entries: &[Entry]) -> Result<Option<Vec<Entry>>, String> {
+    if !matches!(entries.last(), Some(Entry::Done(_))) {
+        return Ok(None);
+    }
+    let (Some(header), Some(joins)) = (
+        entries.iter().find(|e| matches!(e, Entry::Header { .. })),
+        entries.iter().find(|e| matches!(e, Entry::Joins(_))),
+    ) else {
+        return Ok(None);
+    };
+    let (step, failure) = replay_all(fresh, entries)?;
+    let Some(alex) = fresh.snapshot() else {
+        return Ok(None);
+    };
+    let n = fresh.robots();
+    let (mut epochs, mut rejoined) = (vec![None; n], vec![false; n]);
+    let mut initialization_answered = false;
+    for e in entries {
+        match e {
+            Entry::Joins(js) => js.iter().for_each(|j| {
+                take_epoch(&mut epochs, &mut rejoined, j);
+            }),
+            Entry::Rejoined(j) => {
+                take_epoch(&mut epochs, &mut rejoined, j);
+            }
+            Entry::Snapshot(s) => {
+                epochs.clone_from(&s.epochs);
+                rejoined.clone_from(&s.rejoined);
+                initialization_answered |= s.initialization_answered;
+            }
+            Entry::Done(d) if d.tick.is_none() => initialization_answered = true,
+            _ => {}
+        }
+    }
+    let snapshot = Snapshot {
+        alex,
+        step,
+        failure,
+        epochs,
+        rejoined,
+        initialization_answered,
+    };
+    Ok(Some(vec![
+        header.clone(),
+        joins.clone(),
+        Entry::Snapshot(Box::new(snapshot)),
+    ]))
 }
 
 /// One more ack of `robot` that said it sent commands to the sim.

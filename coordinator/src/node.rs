@@ -21,7 +21,9 @@
 //! fresh Alex (see [`crate::journal`]), sends again what may not have
 //! arrived, and goes on where it was.
 
-use crate::journal::{Entry, Step, count_halt, end_of_tick, initialize_task, replay, take_roster};
+use crate::journal::{
+    Entry, Step, count_halt, end_of_tick, initialize_task, replay, take_epoch, take_roster,
+};
 use crate::{Alex, Answer, AskJob, JournaledReasoner, Reasoner};
 use hbt_protocol::keys::Keys;
 use hbt_protocol::message::{
@@ -271,15 +273,7 @@ impl AlexNode {
             };
             return Ok(());
         };
-        let answers: Vec<Answer> = old
-            .iter()
-            .filter_map(|e| match e {
-                Entry::Answers(a) => Some(a.clone()),
-                _ => None,
-            })
-            .flatten()
-            .collect();
-        self.make_alex(&joins, answers)?;
+        self.make_alex(&joins, recorded_answers(old))?;
         for e in old {
             match e {
                 Entry::Joins(js) => js.iter().for_each(|j| {
@@ -288,10 +282,22 @@ impl AlexNode {
                 Entry::Rejoined(j) => {
                     self.new_join(j);
                 }
+                Entry::Snapshot(s) => {
+                    if s.epochs.len() != self.epochs.len() || s.rejoined.len() != self.epochs.len() {
+                        return Err(AlexNodeError::Setup(format!(
+                            "{journal}: a snapshot of {} robots for a team of {}",
+                            s.epochs.len(),
+                            self.epochs.len()
+                        )));
+                    }
+                    self.epochs.clone_from(&s.epochs);
+                    self.rejoined_since_answer.clone_from(&s.rejoined);
+                }
                 _ => {}
             }
         }
-        let step = replay(self.alex_mut(), old);
+        let step =
+            replay(self.alex_mut(), old).map_err(|e| AlexNodeError::Setup(format!("{journal}: {e}")))?;
         let line = format!(
             "alex: recovered from {journal} ({} records): {}",
             old.len(),
@@ -327,9 +333,11 @@ impl AlexNode {
         // acknowledged and go on. Then probe every robot's tree: the reports
         // lost while Alex was down carried the robots' own extensions.
         if self.cfg.free_running
-            && old
-                .iter()
-                .any(|e| matches!(e, Entry::Done(d) if d.tick.is_none()))
+            && old.iter().any(|e| match e {
+                Entry::Done(d) => d.tick.is_none(),
+                Entry::Snapshot(s) => s.initialization_answered,
+                _ => false,
+            })
         {
             let unacked = self.alex_mut().unacked();
             self.publish(&unacked);
@@ -555,18 +563,45 @@ impl AlexNode {
     /// Whether `j` is a new join of its robot (then it is taken as the
     /// robot's epoch).
     fn new_join(&mut self, j: &Join) -> bool {
-        let Some(e) = self.epochs.get_mut(j.robot.index()) else {
-            return false;
+        take_epoch(&mut self.epochs, &mut self.rejoined_since_answer, j)
+    }
+
+    /// The journal `entries` (as they are on disk) compacted to a snapshot
+    /// of what they rebuild, replayed into a fresh Alex of the same joins
+    /// and planner; `None` if they cannot be now (see
+    /// [`crate::journal::compact`]).
+    pub fn compact(&mut self, entries: &[Entry]) -> Result<Option<Vec<Entry>>, AlexNodeError> {
+        let (Some(alex), Some(joins)) = (
+            self.alex.as_ref(),
+            entries.iter().find_map(|e| match e {
+                Entry::Joins(j) => Some(j),
+                _ => None,
+            }),
+        ) else {
+            return Ok(None);
         };
-        let new = e.is_none_or(|e| j.epoch > e);
-        if new {
-            // A join after the first is a rejoin.
-            if e.is_some() {
-                self.rejoined_since_answer[j.robot.index()] = true;
-            }
-            *e = Some(j.epoch);
+        let planner = alex.planner().clone();
+        let answers = recorded_answers(entries);
+        // Every answer the replay asks for is in the journal, but a
+        // deterministic reasoner's choices at initialization, which are
+        // asked again (see `JournaledReasoner`).
+        let inner: Box<dyn Reasoner> = if alex.reasoner().deterministic() {
+            (self.make_reasoner)(planner.clone()).map_err(AlexNodeError::Setup)?
+        } else {
+            Box::new(crate::reasoner::Unrecorded)
+        };
+        let (reasoner, asked) = JournaledReasoner::new(inner, answers);
+        let mut fresh = Alex::new(planner, Box::new(reasoner), self.scenario.goal.clone());
+        for j in joins {
+            fresh.on_join(j);
         }
-        new
+        let compacted = crate::journal::compact(&mut fresh, entries).map_err(AlexNodeError::Setup)?;
+        // An answer the journal lacked was asked for: the replay is not the
+        // state the entries stand for, so they stay as they are.
+        if !asked.lock().expect("answers").is_empty() {
+            return Ok(None);
+        }
+        Ok(compacted)
     }
 
     /// Once every robot not absent has joined: the task is initialized. A
@@ -1218,4 +1253,16 @@ fn carry_into(old: TickReport, mut new: TickReport) -> TickReport {
     before(old.served, &mut new.served);
     before(old.started, &mut new.started);
     new
+}
+
+/// Every answer of the reasoner a journal holds, in order.
+fn recorded_answers(entries: &[Entry]) -> Vec<Answer> {
+    entries
+        .iter()
+        .filter_map(|e| match e {
+            Entry::Answers(a) => Some(a.clone()),
+            _ => None,
+        })
+        .flatten()
+        .collect()
 }

@@ -210,6 +210,23 @@ impl AskJob {
 /// an LLM (which might answer differently the second time), so that its
 /// copies of the trees match the robots' trees. Once the recorded answers
 /// are used up, the inner reasoner answers (and those answers are recorded).
+/// The reasoner of a replay whose every answer is recorded (a journal's
+/// compaction): asked, it has no answer, and the compaction is given up.
+pub struct Unrecorded;
+
+impl Reasoner for Unrecorded {
+    fn name(&self) -> &str {
+        "unrecorded"
+    }
+
+    fn assign(&mut self, _: &AssignRequest<'_>) -> Result<Assignment, NoAchiever> {
+        Err(NoAchiever {
+            why: "no answer recorded in the journal".into(),
+            gave_up: false,
+        })
+    }
+}
+
 pub struct JournaledReasoner {
     inner: Box<dyn Reasoner>,
     replay: std::collections::VecDeque<Answer>,

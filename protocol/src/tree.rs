@@ -49,7 +49,7 @@ impl fmt::Display for DelegationId {
 }
 
 /// Hands out ids for one creator (Alex or one robot): node ids, patch ids.
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
 pub struct IdAllocator {
     creator: u16,
     next: u64,
@@ -190,7 +190,7 @@ impl Subtree {
 const NO_PARENT: u32 = u32::MAX;
 
 /// One node in the arena.
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
 pub struct Slot {
     pub id: NodeId,
     pub kind: NodeKind,
@@ -209,8 +209,10 @@ pub struct Applied {
     pub version: u64,
 }
 
-/// A behavior tree with stable node ids, a version and a log of applied patches.
-#[derive(Clone, Debug)]
+/// A behavior tree with stable node ids, a version and a log of applied
+/// patches. Serialized as it is (arena, free list and all) for Alex's
+/// journal snapshot, so that a restored mirror is the same value.
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
 pub struct Tree {
     version: u64,
     slots: Vec<Slot>,

@@ -509,3 +509,83 @@ fn a_rejoined_robots_report_of_an_answered_tick_is_not_lost() {
         "the rover is sent to help"
     );
 }
+
+#[test]
+fn a_compacted_journal_recovers_the_same_alex_as_the_whole_one() {
+    let t0 = Instant::now();
+    let mut h = Harness::initialized(t0);
+    let header = Entry::Header {
+        mission: "m".into(),
+        scenario: "cafe".into(),
+    };
+    let mut compactions = 0;
+    let mut compacted: Option<Vec<Entry>> = None;
+    for tick in 0..4 {
+        let from = h.sent.len();
+        h.tick(tick, t0);
+        let patches = h.patches_since(from);
+        h.ack(&patches, t0);
+        assert!(matches!(h.journal.last(), Some(Entry::Done(d)) if d.tick == Some(tick)));
+        // The world moves on with what the robots started.
+        for a in h.team.agents.iter_mut() {
+            for c in a.adapter_mut().take_commands() {
+                h.team.sim.on_command(c);
+            }
+        }
+        h.team.sim.end_tick();
+        h.team.sim.begin_tick();
+        let mut whole = vec![header.clone()];
+        whole.extend(h.journal.iter().cloned());
+        // Compacted from the whole journal, and from the last compaction
+        // and the entries after it: both stand for the same state.
+        let tail: Vec<Entry> = match &compacted {
+            Some(c) => {
+                let done_before = h.journal.iter().filter(|e| matches!(e, Entry::Done(_))).count() - 1;
+                let mut seen = 0;
+                let at = h
+                    .journal
+                    .iter()
+                    .position(|e| {
+                        seen += matches!(e, Entry::Done(_)) as usize;
+                        seen == done_before
+                    })
+                    .unwrap();
+                c.iter()
+                    .cloned()
+                    .chain(h.journal[at + 1..].iter().cloned())
+                    .collect()
+            }
+            None => whole.clone(),
+        };
+        let from_whole = h
+            .node
+            .compact(&whole)
+            .unwrap()
+            .expect("a journal ending in an answer compacts");
+        let from_tail = h.node.compact(&tail).unwrap().expect("so does a compacted one");
+        assert_eq!(from_whole, from_tail, "tick {tick}");
+        assert_eq!(from_whole.len(), 3, "header, joins, snapshot");
+        assert!(matches!(&from_whole[2], Entry::Snapshot(_)));
+        let (a, b) = (Harness::new(&whole, t0), Harness::new(&from_whole, t0));
+        let state = |h: &Harness| h.node.alex().unwrap().snapshot().unwrap();
+        assert_eq!(state(&a), state(&b), "tick {tick}: the same Alex");
+        assert_eq!(state(&a), state(&h), "tick {tick}: the Alex that ran");
+        assert_eq!(
+            a.answers(),
+            b.answers(),
+            "tick {tick}: the same answer sent again"
+        );
+        compacted = Some(from_whole);
+        compactions += 1;
+    }
+    assert_eq!(compactions, 4);
+    assert!(
+        h.node.alex().unwrap().stats().delegations >= 1,
+        "the snapshots held a delegation"
+    );
+    // A journal that does not end with an answer is left as it is.
+    let mut open = vec![header];
+    open.extend(h.journal.iter().cloned());
+    open.push(Entry::Probed);
+    assert_eq!(h.node.compact(&open).unwrap(), None);
+}

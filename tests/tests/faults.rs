@@ -406,22 +406,30 @@ fn action_events(log: &[Record]) -> Vec<Event> {
 /// Runs the café with Alex journaling to a folder, kills Alex once it has
 /// delegated the bottle, starts it again on the same folder, and checks that
 /// it recovered, did not delegate twice, and the mission succeeded.
-fn alex_restarts(m: &Mission, pace_ms: u64) -> Vec<hbt_tests::Finished> {
+fn alex_restarts(m: &Mission, pace_ms: u64, compact_every: Option<&str>) -> Vec<hbt_tests::Finished> {
     let state = tempfile::tempdir().unwrap();
     let state_dir = state.path().to_str().unwrap();
     let mut p = Processes::new();
     m.sim(&mut p, pace_ms);
-    m.role(&mut p, "alex", &["coordinator", "--state-dir", state_dir]);
+    let mut alex = vec!["coordinator", "--state-dir", state_dir];
+    if let Some(n) = compact_every {
+        alex.extend(["--compact-every", n]);
+    }
+    m.role(&mut p, "alex", &alex);
     m.agent(&mut p, "arm", "arm");
     m.agent(&mut p, "rover", "rover");
     assert_eq!(delegated_helper(m, &p), "rover");
     p.kill("alex");
     let journal = state.path().join(format!("alex-{}.journal", m.name));
     assert!(journal.metadata().unwrap().len() > 0, "the journal is on disk");
-    m.role(&mut p, "alex again", &["coordinator", "--state-dir", state_dir]);
+    m.role(&mut p, "alex again", &alex);
     let out = p.wait(Duration::from_secs(60));
     let sim = succeeded(&out);
     assert!(did(m, sim, "arm.PutOn(bottle, counter_spot)"), "{}", sim.stdout);
+    if compact_every.is_some() {
+        let first = by_label(&out, "alex");
+        assert!(first.log().has("journal_compacted", None), "{}", first.stdout);
+    }
     let log = sim.log();
     assert!(log.has("alex_gone", None), "{}", sim.stdout);
     assert!(log.has("alex_back", None), "{}", sim.stdout);
@@ -437,10 +445,11 @@ fn alex_restarts(m: &Mission, pace_ms: u64) -> Vec<hbt_tests::Finished> {
     out
 }
 
-#[test]
-fn a_restarted_alex_recovers_from_its_journal_and_the_mission_ends_as_it_would_have() {
+/// [`alex_restarts`] on the café, paced, and the same actions at the same
+/// ticks as a run without a fault.
+fn alex_restarts_as_if_nothing_happened(name: &str, compact_every: Option<&str>) {
     let reference = reference_actions();
-    let out = alex_restarts(&Mission::new(&cafe(), "alexdies", 5000), 300);
+    let out = alex_restarts(&Mission::new(&cafe(), name, 5000), 300, compact_every);
     let sim = by_label(&out, "sim");
     assert_eq!(
         action_events(&sim.log()),
@@ -448,6 +457,17 @@ fn a_restarted_alex_recovers_from_its_journal_and_the_mission_ends_as_it_would_h
         "the same actions at the same ticks"
     );
     assert_no_patch_refused(&out);
+}
+
+#[test]
+fn a_restarted_alex_recovers_from_its_journal_and_the_mission_ends_as_it_would_have() {
+    alex_restarts_as_if_nothing_happened("alexdies", None);
+}
+
+#[test]
+fn a_restarted_alex_recovers_from_its_compacted_journal_and_the_mission_ends_as_it_would_have() {
+    // Compacted at every answered tick once it holds 5 records.
+    alex_restarts_as_if_nothing_happened("alexcompacts", Some("5"));
 }
 
 #[test]
@@ -663,7 +683,7 @@ fn free_running_a_restarted_alex_recovers_and_the_mission_completes() {
     m.extra = ["--realtime", "--tick-ms", "150"].map(String::from).to_vec();
     // The clock ran on while Alex was down: what the robots reported then
     // is lost; Alex probes their trees and resyncs its copies.
-    alex_restarts(&m, 0);
+    alex_restarts(&m, 0, None);
 }
 
 /// Publishes, on every robot's report, patch, tick and cmd key, messages

@@ -24,6 +24,31 @@ pub struct AlexOptions {
     /// Journal the mission here (`alex-<mission>.journal`) and recover from
     /// it after a restart.
     pub state_dir: Option<PathBuf>,
+    /// Compact the journal once it holds this many records (at the next
+    /// answered tick); `None`: never.
+    pub compact_every: Option<u64>,
+}
+
+/// Replaces the journal's records by a snapshot of the state they rebuild
+/// (see `hbt_coordinator::journal::compact`), if they can be now.
+fn compact(node: &mut AlexNode, j: &mut Journal) -> anyhow::Result<()> {
+    let entries = j.read()?;
+    let before = entries.len();
+    let Some(compacted) = node.compact(&entries)? else {
+        return Ok(());
+    };
+    j.rewrite(&compacted)?;
+    tracing::info!(
+        target: "hbt::note",
+        role = "alex",
+        kind = "journal_compacted",
+        before,
+        after = compacted.len(),
+        "alex: {}: compacted {before} records into {} (a snapshot of Alex's state)",
+        j.path().display(),
+        compacted.len()
+    );
+    Ok(())
 }
 
 /// Runs Alex until the sim announces the end; then publishes a summary.
@@ -94,7 +119,15 @@ pub async fn run_alex(
     // The reasoner's answers, from the blocking threads that ask it.
     let (answer_tx, mut answers) = tokio::sync::mpsc::channel(4);
     loop {
-        carry_out(bus, &mut node, &mut journal, &answer_tx, print).await?;
+        carry_out(
+            bus,
+            &mut node,
+            &mut journal,
+            opts.compact_every,
+            &answer_tx,
+            print,
+        )
+        .await?;
         if node.finished() {
             return Ok(());
         }
@@ -114,7 +147,7 @@ pub async fn run_alex(
                 let key = q.key_expr().as_str().to_string();
                 let state = node.handle_tree_query(&key, now());
                 // The query is journaled (served) before it is answered.
-                carry_out(bus, &mut node, &mut journal, &answer_tx, print).await?;
+                carry_out(bus, &mut node, &mut journal, opts.compact_every, &answer_tx, print).await?;
                 let Some(state) = state else {
                     crate::log::refused("alex", &key, "a tree query that names no robot of this mission: not answered");
                     continue;
@@ -143,6 +176,7 @@ async fn carry_out(
     bus: &Bus,
     node: &mut AlexNode,
     journal: &mut Option<Journal>,
+    compact_every: Option<u64>,
     answers: &tokio::sync::mpsc::Sender<hbt_coordinator::Answer>,
     print: &mut dyn FnMut(&Event),
 ) -> anyhow::Result<()> {
@@ -152,6 +186,9 @@ async fn carry_out(
             AlexOutput::Journal(e) => {
                 if let Some(j) = journal.as_mut() {
                     j.append(&e)?;
+                    if matches!(e, Entry::Done(_)) && compact_every.is_some_and(|n| j.records() >= n) {
+                        compact(node, j)?;
+                    }
                 }
             }
             AlexOutput::Event(e) => print(&e),

@@ -85,6 +85,8 @@ pub struct Journal<E: Record = Entry> {
     path: PathBuf,
     file: File,
     appended: u64,
+    /// Records in the file.
+    records: u64,
     _records: std::marker::PhantomData<fn(E)>,
 }
 
@@ -138,10 +140,12 @@ impl<E: Record> Journal<E> {
         if fresh {
             file.set_len(0).map_err(io)?;
         }
+        let records = entries.len() as u64;
         let mut j = Journal {
             path,
             file,
             appended: 0,
+            records,
             _records: std::marker::PhantomData,
         };
         if fresh {
@@ -171,6 +175,51 @@ impl<E: Record> Journal<E> {
         self.file.write_all(&rec).map_err(io)?;
         self.file.sync_data().map_err(io)?;
         self.appended += 1;
+        self.records += 1;
+        Ok(())
+    }
+
+    /// The number of records in the file.
+    pub fn records(&self) -> u64 {
+        self.records
+    }
+
+    /// Every record in the file, as a restart would read it.
+    pub fn read(&self) -> Result<Vec<E>, JournalError> {
+        Ok(read_all::<E>(&self.path)?.0)
+    }
+
+    /// Replaces the file's records with `entries` (a compaction): they are
+    /// written to a file beside it and synced, which then takes its place
+    /// in one rename, so that a crash leaves the old journal or the new
+    /// one, never a part of either.
+    pub fn rewrite(&mut self, entries: &[E]) -> Result<(), JournalError> {
+        let io = |source| JournalError::Io {
+            path: self.path.clone(),
+            source,
+        };
+        let tmp = self.path.with_extension("journal.new");
+        let mut bytes = Vec::new();
+        for (index, e) in entries.iter().enumerate() {
+            let body = postcard::to_allocvec(e).map_err(|err| JournalError::Bad {
+                path: tmp.clone(),
+                index,
+                offset: bytes.len() as u64,
+                message: err.to_string(),
+            })?;
+            bytes.extend_from_slice(&(body.len() as u32).to_le_bytes());
+            bytes.extend_from_slice(&body);
+        }
+        let mut f = File::create(&tmp).map_err(io)?;
+        f.write_all(&bytes).map_err(io)?;
+        f.sync_all().map_err(io)?;
+        drop(f);
+        std::fs::rename(&tmp, &self.path).map_err(io)?;
+        if let Some(dir) = self.path.parent() {
+            File::open(dir).and_then(|d| d.sync_all()).map_err(io)?;
+        }
+        self.file = OpenOptions::new().append(true).open(&self.path).map_err(io)?;
+        self.records = entries.len() as u64;
         Ok(())
     }
 }
