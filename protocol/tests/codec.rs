@@ -58,9 +58,13 @@ fn oversized_messages_are_not_encoded() {
 }
 
 #[test]
-fn garbage_never_panics() {
-    // A seeded stream of random byte strings (xorshift), all decoded.
+fn garbage_is_refused_as_malformed_or_decodes_to_a_message_that_encodes_back() {
+    // A seeded stream of random byte strings (xorshift) behind the right
+    // version byte, all decoded: each is a typed error that says what is
+    // wrong, or a message whose encoding decodes to itself (a random
+    // string can be a valid message).
     let mut x: u64 = 0x2545_f491_4f6c_dd1d;
+    let (mut refused, mut decoded) = (0, 0);
     for len in 0..2000usize {
         let mut buf = vec![FORMAT_VERSION];
         for _ in 0..len % 97 {
@@ -69,6 +73,30 @@ fn garbage_never_panics() {
             x ^= x << 17;
             buf.push(x as u8);
         }
-        let _ = decode(&buf);
+        match decode(&buf) {
+            Err(CodecError::Malformed(why)) => {
+                assert!(!why.is_empty(), "{buf:?}");
+                refused += 1;
+            }
+            Err(e) => panic!("{buf:?}: {e} (only Malformed fits a short string behind the version)"),
+            Ok(m) => {
+                let again = encode(&m).unwrap();
+                let back = decode(&again).unwrap();
+                assert_eq!(encode(&back).unwrap(), again, "{buf:?}");
+                decoded += 1;
+            }
+        }
+    }
+    assert_eq!(refused + decoded, 2000);
+    assert!(refused > 1000, "most random strings are refused: {refused}");
+    // Behind a wrong version byte, the same strings are refused for it.
+    for v in [0u8, FORMAT_VERSION + 1, 0xff] {
+        assert_eq!(
+            decode(&[v, 1, 2, 3]).unwrap_err(),
+            CodecError::Version {
+                found: v,
+                expected: FORMAT_VERSION
+            }
+        );
     }
 }

@@ -193,50 +193,64 @@ fn the_tick_bound_ends_a_mission_whose_goal_never_holds() {
     assert_eq!(o.reason, "the tick bound (5) was reached before the goal held");
 }
 
+/// Gives the node a message it must refuse: the reason, and the world and
+/// the clock as they were, nothing sent or journaled.
+fn refused(n: &mut SimNode, key: &str, msg: &Message, at: Instant) -> String {
+    let world = |n: &SimNode| {
+        (
+            n.sim().state().clone(),
+            n.sim().tick(),
+            n.sim().actions_completed(),
+        )
+    };
+    let before = world(n);
+    let why = n.handle_message(key, msg, at).unwrap_err();
+    assert_eq!(world(n), before, "{why}");
+    while let Some(o) = n.poll_output() {
+        assert!(
+            !matches!(o, SimOutput::Send { .. } | SimOutput::Journal(_)),
+            "{why}: {o:?}"
+        );
+    }
+    why
+}
+
 #[test]
 fn messages_out_of_place_are_refused_with_the_reason() {
     let t0 = Instant::now();
     let k = keys();
     let mut n = node(t0);
-    let early = n.handle_message(&k.robot("a", "cmd"), &cmds(0, 0, false, vec![]), t0);
-    assert_eq!(
-        early.unwrap_err(),
-        "not expected by the sim before the first tick"
-    );
+    sent(&mut n);
+    let early = refused(&mut n, &k.robot("a", "cmd"), &cmds(0, 0, false, vec![]), t0);
+    assert_eq!(early, "not expected by the sim before the first tick");
     answered(&mut n, None, t0);
-    let stale = n.handle_message(&k.robot("a", "cmd"), &cmds(0, 7, false, vec![]), t0);
-    assert_eq!(stale.unwrap_err(), "not expected by the sim at tick 0");
-    let forged = n.handle_message(&k.robot("b", "cmd"), &cmds(0, 0, false, vec![]), t0);
-    assert!(forged.is_err(), "a's commands on b's key are refused");
+    sent(&mut n);
+    let stale = refused(&mut n, &k.robot("a", "cmd"), &cmds(0, 7, false, vec![]), t0);
+    assert_eq!(stale, "not expected by the sim at tick 0");
+    // a's commands on b's key
+    refused(&mut n, &k.robot("b", "cmd"), &cmds(0, 0, false, vec![]), t0);
     idle(&mut n, 0, 0, t0);
     // A copy (a robot sends its batches again when the sim is back) is
     // taken once, another batch under the same number refused.
-    let again = n.handle_message(&k.robot("a", "cmd"), &cmds(0, 0, false, vec![]), t0);
-    assert_eq!(
-        again.unwrap_err(),
-        "command batch 0 of this tick came again: taken once"
-    );
+    let again = refused(&mut n, &k.robot("a", "cmd"), &cmds(0, 0, false, vec![]), t0);
+    assert_eq!(again, "command batch 0 of this tick came again: taken once");
     let s = scenario();
-    let other = n.handle_message(&k.robot("a", "cmd"), &cmds(0, 0, false, vec![walk(&s)]), t0);
-    assert_eq!(
-        other.unwrap_err(),
-        "a second, different command batch 0 for this tick"
+    let other = refused(
+        &mut n,
+        &k.robot("a", "cmd"),
+        &cmds(0, 0, false, vec![walk(&s)]),
+        t0,
     );
+    assert_eq!(other, "a second, different command batch 0 for this tick");
     let mut failed = done(Some(0));
     if let Message::AlexDone(d) = &mut failed {
         d.failure = Some("no".into());
     }
     answered(&mut n, Some(0), t0);
-    let copy = n.handle_message(&k.alex("done"), &done(Some(0)), t0);
-    assert_eq!(
-        copy.unwrap_err(),
-        "Alex's answer for this tick came again: taken once"
-    );
-    let twice = n.handle_message(&k.alex("done"), &failed, t0);
-    assert_eq!(
-        twice.unwrap_err(),
-        "a second, different answer from Alex for this tick"
-    );
+    let copy = refused(&mut n, &k.alex("done"), &done(Some(0)), t0);
+    assert_eq!(copy, "Alex's answer for this tick came again: taken once");
+    let twice = refused(&mut n, &k.alex("done"), &failed, t0);
+    assert_eq!(twice, "a second, different answer from Alex for this tick");
     assert_eq!(n.sim().tick(), 0, "nothing refused counted for the tick");
 }
 

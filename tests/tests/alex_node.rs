@@ -111,9 +111,20 @@ impl Harness {
         }
     }
 
+    /// Gives the node a message; one it refuses leaves it as it was (the
+    /// same Alex, nothing journaled, nothing sent).
     fn give(&mut self, key: &str, msg: &Message, now: Instant) -> Result<(), &'static str> {
+        let state = |h: &Harness| h.node.alex().map(|a| a.snapshot());
+        let before = (state(self), self.journal.len(), self.sent.len());
         let r = self.node.handle_message(key, msg, now).unwrap();
         self.drain();
+        if r.is_err() {
+            assert_eq!(
+                (state(self), self.journal.len(), self.sent.len()),
+                before,
+                "a refused message on {key} changed the node: {msg:?}"
+            );
+        }
         r
     }
 

@@ -236,7 +236,8 @@ fn mutated_scenario_and_robot_files_load_or_say_why() {
 /// Mutated messages of a real run that still decode are checked against the
 /// domain (`hbt_protocol::validate`); those it refuses never reach a role,
 /// and those it passes are fed to the sim, an agent and Alex, which must
-/// take them without panicking (refusing what does not fit their state).
+/// take them without panicking (refusing what does not fit their state,
+/// and then unchanged: a refused patch leaves the tree as it was).
 #[test]
 fn valid_mutated_messages_never_crash_the_roles() {
     use hbt_deploy::mission::Team;
@@ -274,7 +275,12 @@ fn valid_mutated_messages_never_crash_the_roles() {
                 team.agents[r].on_tick(t);
             }
             Message::Patch(p) => {
-                team.agents[p.robot.index()].on_patch(p);
+                let agent = &mut team.agents[p.robot.index()];
+                let before = agent.tree().clone();
+                let ack = agent.on_patch(p);
+                if ack.result.is_err() {
+                    assert_eq!(*agent.tree(), before, "a refused patch changed the tree: {p:?}");
+                }
             }
             Message::Report(r) => {
                 team.alex.on_report(r);
@@ -282,13 +288,19 @@ fn valid_mutated_messages_never_crash_the_roles() {
             }
             Message::Ack(a) => team.alex.on_ack(a),
             Message::Join(j) => team.alex.on_join(j),
+            // A command changes nothing of the world until its tick ends
+            // (a refused one never does).
             Message::Commands(c) => {
                 for cmd in &c.cmds {
+                    let before = team.sim.state().clone();
                     team.sim.on_command(cmd.clone());
+                    assert_eq!(*team.sim.state(), before);
                 }
             }
             Message::Command(c) => {
+                let before = team.sim.state().clone();
                 team.sim.on_command(c.clone());
+                assert_eq!(*team.sim.state(), before);
             }
             _ => {}
         }));
