@@ -87,7 +87,7 @@ pub struct RunArgs {
     /// rules that give each role only its own keys (as
     /// deploy/config/secure/ sets up by hand). The certificates are made
     /// for the run unless --certs names them.
-    #[arg(long, conflicts_with_all = ["in_process", "executor"])]
+    #[arg(long, conflicts_with = "in_process")]
     pub secure: bool,
     /// With --secure: a folder with ca.pem, router.pem and router.key (the
     /// router's certificate must name 127.0.0.1).

@@ -23,7 +23,7 @@ pub enum SecureCommand {
         #[arg(long, default_value = "users.txt")]
         dictionary: String,
         /// Endpoints to listen on.
-        #[arg(long, default_value = "tls/0.0.0.0:7447")]
+        #[arg(long, default_value = "quic/0.0.0.0:7447")]
         listen: Vec<String>,
     },
     /// Print a role's Zenoh configuration: a client over TLS.
@@ -32,13 +32,13 @@ pub enum SecureCommand {
         #[arg(long, default_value = "certs/ca.pem")]
         ca: String,
         /// The router's endpoint.
-        #[arg(long, default_value = "tls/localhost:7447")]
+        #[arg(long, default_value = "quic/localhost:7447")]
         connect: Vec<String>,
     },
 }
 
 pub fn secure(what: SecureCommand) -> anyhow::Result<bool> {
-    use hbt_deploy::net::secure::{RouterFiles, client_config, router_config};
+    use hbt_deploy::net::secure::{RouterFiles, client_config, one_executor_per_robot, router_config};
     let config = match what {
         SecureCommand::RouterConfig {
             scenario,
@@ -55,7 +55,9 @@ pub fn secure(what: SecureCommand) -> anyhow::Result<bool> {
                 private_key: key,
                 dictionary,
             };
-            router_config(&scn.domain, &files, &listen)?
+            // One executor per robot (`exec.<robot>`), for robots on
+            // `hbt agent --adapter exec`.
+            router_config(&scn.domain, &files, &listen, &one_executor_per_robot(&scn.domain))?
         }
         SecureCommand::ClientConfig { ca, connect } => client_config(&ca, &connect),
     };

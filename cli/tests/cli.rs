@@ -397,7 +397,7 @@ fn the_shipped_secure_configs_are_what_hbt_secure_prints() {
     let o = hbt(&["secure", "router-config", "cafe"]);
     let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
     assert_eq!(v["access_control"]["default_permission"], "deny");
-    assert_eq!(v["transport"]["link"]["protocols"][0], "tls");
+    assert_eq!(v["transport"]["link"]["protocols"][0], "quic");
 }
 
 #[test]

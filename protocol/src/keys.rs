@@ -84,6 +84,12 @@ impl Keys {
         format!("{}/alive/**", self.prefix)
     }
 
+    /// A key nobody answers queries on: a query there comes back once the
+    /// router has taken everything sent before it (see `Bus::close`).
+    pub fn flush(&self) -> String {
+        format!("{}/flush", self.prefix)
+    }
+
     /// Every key of the mission.
     pub fn everything(&self) -> String {
         format!("{}/**", self.prefix)

@@ -37,7 +37,7 @@ impl Secure {
         let lines: Vec<String> = USERS.iter().map(|(u, p)| format!("{u}:{p}")).collect();
         std::fs::write(&dictionary, lines.join("\n") + "\n").unwrap();
         let port = free_port();
-        let endpoint = format!("tls/127.0.0.1:{port}");
+        let endpoint = format!("quic/127.0.0.1:{port}");
         let hbt = |args: &[&str]| {
             let out = std::process::Command::new(hbt_tests::hbt_binary())
                 .args(args)
@@ -161,7 +161,7 @@ fn client_config(dir: &std::path::Path, ca: &std::path::Path, endpoint: &str) ->
     path
 }
 
-/// A client configuration that dials the TLS endpoint's port on plain TCP.
+/// A client configuration that dials the secure (QUIC) endpoint's port on plain TCP.
 fn plain_tcp_config(dir: &std::path::Path, endpoint: &str) -> PathBuf {
     let port = endpoint.rsplit(':').next().unwrap();
     let path = dir.join("plain.json5");
@@ -228,7 +228,7 @@ fn assert_succeeded(out: &[Finished]) {
 }
 
 #[test]
-fn the_cafe_runs_over_tls_with_passwords_and_access_rules() {
+fn the_cafe_runs_over_quic_with_passwords_and_access_rules() {
     let s = Secure::new();
     let p = s.start("secure");
     let out = p.wait(Duration::from_secs(60));
@@ -265,7 +265,7 @@ fn a_session_without_the_right_credentials_cannot_join() {
     short("no user", &mut p, None, &s.client);
     short("wrong password", &mut p, Some(("arm", "guess")), &s.client);
     short("unknown user", &mut p, Some(("mallory", "pw-arm-2")), &s.client);
-    // Plain TCP to the TLS port, with the right password.
+    // Plain TCP to the secure (QUIC) port, with the right password.
     let plain = plain_tcp_config(s.dir.path(), &s.endpoint);
     short("plain tcp", &mut p, Some(("arm", password("arm"))), &plain);
     // The intruders give up; then the sim (which waits for the team) is stopped.
@@ -516,7 +516,7 @@ fn hbt_run_secure_starts_a_journaled_mission_that_strangers_cannot_join() {
     );
     let r = router_record(&p).unwrap();
     let endpoint = r.str("endpoint").unwrap().to_string();
-    assert!(endpoint.starts_with("tls/127.0.0.1:"), "{endpoint}");
+    assert!(endpoint.starts_with("quic/127.0.0.1:"), "{endpoint}");
     assert_eq!(r.0["secure"], true);
     // Strangers: a client that trusts the CA but has no password or a
     // wrong one, and one on plain TCP with a robot's name.
@@ -594,4 +594,54 @@ fn router_of(stdout: &str) -> Option<hbt_tests::log::Record> {
     hbt_tests::log::records(&json.join("\n"))
         .into_iter()
         .find(|r| r.kind() == "router")
+}
+
+/// Robots on their own executors under --secure: the Python executor joins
+/// over TLS as `exec.arm.rover`, with its password in the environment, and
+/// the mission with no sim succeeds.
+#[test]
+fn hbt_run_secure_covers_robots_on_their_own_executors() {
+    let Some(python) = hbt_tests::python_with_zenoh() else {
+        return;
+    };
+    let executor = format!(
+        "arm,rover={} {}",
+        python.display(),
+        hbt_tests::python_executor("cafe.py").display()
+    );
+    let out = std::process::Command::new(hbt_tests::hbt_binary())
+        .args([
+            "run",
+            "cafe",
+            "--secure",
+            "--executor",
+            &executor,
+            "--no-sim",
+            "--max-ticks",
+            "4000",
+            "--timeout-ms",
+            "10000",
+            "--json",
+        ])
+        .env("HBT_LOG_FORMAT", "json")
+        .env("HBT_TIME_SCALE", "0.03")
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert_eq!(
+        out.status.code(),
+        Some(0),
+        "{stdout}\n{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let router = router_of(&stdout).expect("the router's record");
+    assert_eq!(router.0["secure"], true);
+    assert!(router.str("endpoint").unwrap().starts_with("quic/"));
+    let summary: serde_json::Value = serde_json::from_str(stdout.lines().last().unwrap()).unwrap();
+    assert_eq!(summary["success"], true, "{summary}");
+    let records = hbt_tests::log::records_among(&stdout);
+    let d = hbt_tests::cafe_domain();
+    use hbt_tests::log::Records;
+    assert!(records.did(&d, "rover.PutOn(bottle, counter)"));
+    assert!(records.did(&d, "arm.PutOn(bottle, counter_spot)"));
 }

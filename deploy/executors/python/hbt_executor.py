@@ -83,11 +83,18 @@ def log(robot, message):
 
 
 def open_session():
-    """A Zenoh client session to HBT_CONNECT (set by `hbt run --executor`)."""
-    config = zenoh.Config()
+    """A Zenoh client session to HBT_CONNECT (set by `hbt run --executor`).
+    Under `hbt run --secure`: HBT_ZENOH_CONFIG (TLS, the CA to trust),
+    HBT_ZENOH_USER and HBT_ZENOH_PASSWORD as well."""
+    path = os.environ.get("HBT_ZENOH_CONFIG")
+    config = zenoh.Config.from_file(path) if path else zenoh.Config()
     config.insert_json5("mode", '"client"')
     config.insert_json5("connect/endpoints", json.dumps([os.environ.get("HBT_CONNECT", "tcp/127.0.0.1:7447")]))
     config.insert_json5("scouting/multicast/enabled", "false")
+    user = os.environ.get("HBT_ZENOH_USER")
+    if user:
+        config.insert_json5("transport/auth/usrpwd/user", json.dumps(user))
+        config.insert_json5("transport/auth/usrpwd/password", json.dumps(os.environ.get("HBT_ZENOH_PASSWORD", "")))
     session = zenoh.open(config)
     if os.environ.get("HBT_STDIN_LIFELINE"):
         # Started by `hbt run`: end with it (its pipe to our stdin closes).

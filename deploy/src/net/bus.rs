@@ -531,9 +531,23 @@ impl Bus {
         Ok(())
     }
 
+    /// Closes the session once what it sent has reached the router: a
+    /// query on [`Keys::flush`] travels behind the last messages on the same
+    /// link and is answered (with nothing) when it arrives. Without it a
+    /// QUIC link, which drops what is not acknowledged yet when it closes,
+    /// lost a role's last words (a final tree, Alex's summary) one run in
+    /// five. Bounded by the timeout.
     pub async fn close(self) {
         drop(self.subscribers);
         drop(self.liveliness);
+        if let Ok(replies) = self
+            .session
+            .get(self.keys.flush())
+            .timeout(self.timeout.min(Duration::from_secs(2)))
+            .await
+        {
+            while replies.recv_async().await.is_ok() {}
+        }
         let _ = self.session.close().await;
     }
 }

@@ -291,12 +291,13 @@ pub async fn run_distributed(scn: Arc<Scenario>, opts: &LaunchOptions) -> anyhow
     let d = scn.domain.clone();
     let mission = uuid::Uuid::new_v4().simple().to_string();
     let port = free_port()?;
-    if opts.secure.is_some() && (!opts.executors.is_empty() || opts.no_sim) {
-        bail!("--secure does not cover executors yet: their keys have no access rules");
-    }
+
     // Removed (with its passwords) when the run ends.
     let secure = match &opts.secure {
-        Some(s) => Some(SecureRun::create(&d, s.certs.as_deref(), port)?),
+        Some(s) => {
+            let executors: Vec<Vec<String>> = opts.executors.iter().map(|x| x.robots.clone()).collect();
+            Some(SecureRun::create(&d, s.certs.as_deref(), port, &executors)?)
+        }
         None => None,
     };
     let endpoint = match (&secure, &opts.router) {
@@ -431,7 +432,19 @@ pub async fn run_distributed(scn: Arc<Scenario>, opts: &LaunchOptions) -> anyhow
         procs.push(start(&r.name, &args, &r.name)?);
     }
     for x in &opts.executors {
-        procs.push(spawn_executor(x, &exec_env, opts.verbose)?);
+        // Under --secure: the client configuration (TLS), its user and
+        // password, in the environment.
+        let mut env = exec_env.to_vec();
+        if let Some(s) = &secure {
+            let user = super::secure::executor_user(&x.robots);
+            env.push(("HBT_ZENOH_CONFIG", s.client_config.display().to_string()));
+            env.push((
+                "HBT_ZENOH_PASSWORD",
+                s.password(&user).unwrap_or_default().to_string(),
+            ));
+            env.push(("HBT_ZENOH_USER", user));
+        }
+        procs.push(spawn_executor(x, &env, opts.verbose)?);
     }
     let pace = opts.pace.as_millis().to_string();
     let clock = if opts.no_sim { "mission" } else { "sim" };

@@ -1,4 +1,4 @@
-//! Zenoh's security for one team: TLS on every link, user/password
+//! Zenoh's security for one team: TLS 1.3 on every link (QUIC), user/password
 //! authentication, and access-control rules on the router (the sim) that
 //! give each role only the keys its part of the protocol needs:
 //!
@@ -7,9 +7,10 @@
 //! | `alex` | `robot/*/patch`, `alex/**`, tree answers | reports, acks, `sim/roster`, `sim/end` |
 //! | a robot `<name>` | its own `cmd`, `report`, `ack`, `final`, tree query | its own `tick`, `patch`, `sim/end` |
 //! | `sim` (or the router's own session) | ticks, `sim/**` | commands, `alex/done` |
+//! | an executor `exec.<name>[.<name>...]` | its robots' `exec/report` | its robots' `exec/command` |
 //!
 //! Everyone may declare its own liveliness token (`alive/alex`,
-//! `alive/robot/<name>`) and watch the others'. Everything else is denied:
+//! `alive/robot/<name>`, `alive/robot/<name>/exec`) and watch the others'. Everything else is denied:
 //! robot A's credentials cannot patch robot B, answer for Alex or speak for
 //! the sim. The rules cover every mission on the router (`hbt/*/...`).
 //!
@@ -23,6 +24,18 @@
 
 use hbt_protocol::Domain;
 use serde_json::{Value, json};
+
+/// The link every secure session uses: QUIC, whose TLS 1.3 takes the
+/// certificates of Zenoh's `transport/link/tls` section.
+///
+/// Decision: not Zenoh's `tls/` link. Zenoh 1.10's TLS link reads and
+/// writes one rustls stream from two tasks at once (eclipse-zenoh/zenoh
+/// #2557, open), and under load a link fails now and then ("TX task
+/// failed: handshake not complete" on the router): every liveliness token
+/// of the session goes and comes back, which in one of six secure runs with
+/// executors cost the mission a robot. QUIC's send and receive streams are
+/// separate, and the same runs did not flap in 60 tries.
+pub const SECURE_PROTOCOL: &str = "quic";
 
 /// The user name Alex authenticates with.
 pub const ALEX_USER: &str = "alex";
@@ -41,9 +54,27 @@ pub struct RouterFiles {
     pub dictionary: String,
 }
 
+/// A team the access rules cannot be written for.
 #[derive(Debug, thiserror::Error)]
-#[error("robot `{0}` has the name that {1} authenticates with; rename the robot")]
-pub struct NameClash(String, &'static str);
+pub enum AclError {
+    #[error("robot `{0}` has the name that {1} authenticates with; rename the robot")]
+    NameClash(String, &'static str),
+    #[error("an executor for `{0}`, which is no robot of the team")]
+    NoSuchRobot(String),
+}
+
+/// The user an executor of `robots` authenticates with: `exec.` and their
+/// names joined by dots (robot names have no dot, so it is nobody else's).
+pub fn executor_user<S: AsRef<str>>(robots: &[S]) -> String {
+    let names: Vec<&str> = robots.iter().map(AsRef::as_ref).collect();
+    format!("exec.{}", names.join("."))
+}
+
+/// One executor per robot: the executors `hbt secure router-config` gives
+/// rules for.
+pub fn one_executor_per_robot(d: &Domain) -> Vec<Vec<String>> {
+    d.robots.iter().map(|r| vec![r.name.clone()]).collect()
+}
 
 const ALL_MESSAGES: [&str; 9] = [
     "put",
@@ -67,11 +98,12 @@ fn rule(id: &str, messages: &[&str], flow: &str, keys: &[String]) -> Value {
     })
 }
 
-/// The `access_control` section for the team of `d`.
-pub fn access_control(d: &Domain) -> Result<Value, NameClash> {
+/// The `access_control` section for the team of `d`, with the robots'
+/// executors (`executors`: the robots each executor process serves).
+pub fn access_control(d: &Domain, executors: &[Vec<String>]) -> Result<Value, AclError> {
     for (user, role) in [(ALEX_USER, "Alex"), (SIM_USER, "the sim")] {
         if let Some(r) = d.robots.iter().find(|r| r.name == user) {
-            return Err(NameClash(r.name.clone(), role));
+            return Err(AclError::NameClash(r.name.clone(), role));
         }
     }
     let k = |rest: &str| format!("hbt/*/{rest}");
@@ -79,6 +111,9 @@ pub fn access_control(d: &Domain) -> Result<Value, NameClash> {
         // What the router sends each session is bounded by what that session
         // was allowed to subscribe to or query.
         rule("receive", &ALL_MESSAGES, "egress", &[k("**")]),
+        // A query nobody answers: a session's last act, so that what it
+        // sent before has reached the router when it closes (`Bus::close`).
+        rule("flush", &["query"], "ingress", &[k("flush")]),
         rule(
             "watch_liveliness",
             &["declare_liveliness_subscriber", "liveliness_query"],
@@ -130,12 +165,12 @@ pub fn access_control(d: &Domain) -> Result<Value, NameClash> {
     let mut policies = vec![
         json!({
             "id": "alex",
-            "rules": ["receive", "watch_liveliness", "alex_publish", "alex_subscribe", "alex_trees", "alex_alive"],
+            "rules": ["receive", "flush", "watch_liveliness", "alex_publish", "alex_subscribe", "alex_trees", "alex_alive"],
             "subjects": ["alex"],
         }),
         json!({
             "id": "sim",
-            "rules": ["receive", "watch_liveliness", "sim_publish", "sim_subscribe", "sim_alive"],
+            "rules": ["receive", "flush", "watch_liveliness", "sim_publish", "sim_subscribe", "sim_alive"],
             "subjects": ["sim"],
         }),
     ];
@@ -147,13 +182,38 @@ pub fn access_control(d: &Domain) -> Result<Value, NameClash> {
             &id("publish"),
             &["put"],
             "ingress",
-            &[own("cmd"), own("report"), own("ack"), own("final")],
+            &[
+                own("cmd"),
+                own("report"),
+                own("ack"),
+                own("final"),
+                own("exec/command"),
+            ],
         ));
         rules.push(rule(
             &id("subscribe"),
             &["declare_subscriber"],
             "ingress",
-            &[own("tick"), own("patch"), k("sim/end")],
+            &[own("tick"), own("patch"), k("sim/end"), own("exec/report")],
+        ));
+        // What the robot's executor may do (see `executor_user`).
+        rules.push(rule(
+            &id("exec_publish"),
+            &["put"],
+            "ingress",
+            &[own("exec/report")],
+        ));
+        rules.push(rule(
+            &id("exec_subscribe"),
+            &["declare_subscriber"],
+            "ingress",
+            &[own("exec/command")],
+        ));
+        rules.push(rule(
+            &id("exec_alive"),
+            &["liveliness_token"],
+            "ingress",
+            &[k(&format!("alive/robot/{n}/exec"))],
         ));
         rules.push(rule(&id("tree"), &["query"], "ingress", &[own("tree")]));
         rules.push(rule(
@@ -165,9 +225,28 @@ pub fn access_control(d: &Domain) -> Result<Value, NameClash> {
         subjects.push(json!({"id": format!("robot_{n}"), "usernames": [n]}));
         policies.push(json!({
             "id": format!("robot_{n}"),
-            "rules": ["receive", "watch_liveliness", id("publish"), id("subscribe"), id("tree"), id("alive")],
+            "rules": ["receive", "flush", "watch_liveliness", id("publish"), id("subscribe"), id("tree"), id("alive")],
             "subjects": [format!("robot_{n}")],
         }));
+    }
+    for robots in executors {
+        let user = executor_user(robots);
+        let mut allowed = vec![
+            "receive".to_string(),
+            "flush".to_string(),
+            "watch_liveliness".to_string(),
+        ];
+        for n in robots {
+            if d.robot(n).is_none() {
+                return Err(AclError::NoSuchRobot(n.clone()));
+            }
+            for what in ["exec_publish", "exec_subscribe", "exec_alive"] {
+                allowed.push(format!("robot_{n}_{what}"));
+            }
+        }
+        let id = user.replace('.', "_");
+        subjects.push(json!({"id": id, "usernames": [user]}));
+        policies.push(json!({"id": id, "rules": allowed, "subjects": [id]}));
     }
     Ok(json!({
         "enabled": true,
@@ -178,17 +257,23 @@ pub fn access_control(d: &Domain) -> Result<Value, NameClash> {
     }))
 }
 
-/// The sim's Zenoh configuration: a router that listens on TLS only (with
+/// The sim's Zenoh configuration: a router that listens on QUIC only (TLS
+/// 1.3 inside; see [`SECURE_PROTOCOL`] for why not Zenoh's `tls/`) (with
 /// client certificates not required: users authenticate with their
 /// password), knows every role's password, and enforces [`access_control`].
-pub fn router_config(d: &Domain, files: &RouterFiles, listen: &[String]) -> Result<Value, NameClash> {
+pub fn router_config(
+    d: &Domain,
+    files: &RouterFiles,
+    listen: &[String],
+    executors: &[Vec<String>],
+) -> Result<Value, AclError> {
     Ok(json!({
         "mode": "router",
         "listen": {"endpoints": listen},
         "scouting": {"multicast": {"enabled": false}},
         "transport": {
             "link": {
-                "protocols": ["tls"],
+                "protocols": [SECURE_PROTOCOL],
                 "tls": {
                     "root_ca_certificate": files.ca,
                     "listen_certificate": files.certificate,
@@ -197,11 +282,11 @@ pub fn router_config(d: &Domain, files: &RouterFiles, listen: &[String]) -> Resu
             },
             "auth": {"usrpwd": {"dictionary_file": files.dictionary}},
         },
-        "access_control": access_control(d)?,
+        "access_control": access_control(d, executors)?,
     }))
 }
 
-/// A role's Zenoh configuration: a client over TLS that trusts `ca`. The
+/// A role's Zenoh configuration: a client over QUIC (TLS 1.3) that trusts `ca`. The
 /// user and password come with `--zenoh-user` and `HBT_ZENOH_PASSWORD`.
 pub fn client_config(ca: &str, connect: &[String]) -> Value {
     json!({
@@ -219,7 +304,7 @@ mod tests {
     #[test]
     fn each_robot_gets_its_own_rules_and_a_robot_named_alex_is_refused() {
         let scn = crate::builtin::load("apple_handover").unwrap();
-        let acl = access_control(&scn.domain).unwrap();
+        let acl = access_control(&scn.domain, &[]).unwrap();
         let policies = acl["policies"].as_array().unwrap();
         assert_eq!(policies.len(), 2 + scn.domain.robots.len());
         let dog_publish = acl["rules"]
@@ -232,12 +317,72 @@ mod tests {
         let mut d = (*scn.domain).clone();
         d.robots[0].name = "alex".into();
         assert!(
-            access_control(&d)
+            access_control(&d, &[])
                 .unwrap_err()
                 .to_string()
                 .contains("robot `alex`")
         );
         d.robots[0].name = "sim".into();
-        assert!(access_control(&d).unwrap_err().to_string().contains("the sim"));
+        assert!(
+            access_control(&d, &[])
+                .unwrap_err()
+                .to_string()
+                .contains("the sim")
+        );
+    }
+
+    #[test]
+    fn an_executor_may_speak_only_for_its_robots_executor_keys() {
+        let scn = crate::builtin::load("apple_handover").unwrap();
+        let d = &scn.domain;
+        let names: Vec<String> = d.robots.iter().map(|r| r.name.clone()).collect();
+        let group = vec![names[0].clone(), names[1].clone()];
+        let acl = access_control(d, std::slice::from_ref(&group)).unwrap();
+        let user = executor_user(&group);
+        assert_eq!(user, format!("exec.{}.{}", names[0], names[1]));
+        let subject = acl["subjects"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|s| s["usernames"][0] == user.as_str())
+            .unwrap();
+        let policy = acl["policies"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|p| p["subjects"][0] == subject["id"])
+            .unwrap();
+        let rules: Vec<&str> = policy["rules"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|r| r.as_str().unwrap())
+            .collect();
+        let rule_keys = |id: &str| -> Vec<String> {
+            let r = acl["rules"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .find(|r| r["id"] == id)
+                .unwrap();
+            r["key_exprs"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .map(|k| k.as_str().unwrap().to_string())
+                .collect()
+        };
+        let keys: Vec<String> = rules
+            .iter()
+            .filter(|r| r.starts_with("robot_"))
+            .flat_map(|r| rule_keys(r))
+            .collect();
+        assert!(keys.iter().all(|k| k.contains("/exec")), "{keys:?}");
+        assert!(
+            !keys.iter().any(|k| k.contains(&format!("robot/{}/", names[2]))),
+            "nothing of the third robot: {keys:?}"
+        );
+        assert!(keys.contains(&format!("hbt/*/robot/{}/exec/report", names[1])));
+        assert!(access_control(d, &[vec!["ghost".into()]]).is_err());
     }
 }

@@ -13,7 +13,7 @@
 //! temporary directory, readable by this user only, and are removed when the
 //! run ends: nothing secret is left in the work tree or outlives the run.
 
-use super::secure::{ALEX_USER, RouterFiles, SIM_USER, client_config, router_config};
+use super::secure::{ALEX_USER, RouterFiles, SIM_USER, client_config, executor_user, router_config};
 use anyhow::Context;
 use hbt_protocol::Domain;
 use std::collections::BTreeMap;
@@ -91,7 +91,14 @@ pub struct SecureRun {
 
 impl SecureRun {
     /// The files for the team of `d`, the router on 127.0.0.1:`port`.
-    pub fn create(d: &Domain, certs: Option<&Path>, port: u16) -> anyhow::Result<SecureRun> {
+    /// `executors`: the robots of each executor process (each joins as
+    /// [`super::secure::executor_user`] of them).
+    pub fn create(
+        d: &Domain,
+        certs: Option<&Path>,
+        port: u16,
+        executors: &[Vec<String>],
+    ) -> anyhow::Result<SecureRun> {
         let dir = std::env::temp_dir().join(format!("hbt-secure-{}", uuid::Uuid::new_v4().simple()));
         make_private_dir(&dir)?;
         // From here on the folder is removed on any error.
@@ -99,7 +106,7 @@ impl SecureRun {
             router_config: dir.join("router.json5"),
             client_config: dir.join("client.json5"),
             dir,
-            endpoint: format!("tls/127.0.0.1:{port}"),
+            endpoint: format!("{}/127.0.0.1:{port}", super::secure::SECURE_PROTOCOL),
             passwords: BTreeMap::new(),
         };
         let certs = match certs {
@@ -115,7 +122,8 @@ impl SecureRun {
         };
         let users = std::iter::once(ALEX_USER.to_string())
             .chain(std::iter::once(SIM_USER.to_string()))
-            .chain(d.robots.iter().map(|r| r.name.clone()));
+            .chain(d.robots.iter().map(|r| r.name.clone()))
+            .chain(executors.iter().map(|x| executor_user(x)));
         for u in users {
             // 122 random bits from the OS (uuid v4 reads getrandom).
             run.passwords.insert(u, uuid::Uuid::new_v4().simple().to_string());
@@ -131,7 +139,7 @@ impl SecureRun {
             dictionary: s(&dictionary),
         };
         let endpoints = [run.endpoint.clone()];
-        let router = router_config(d, &files, &endpoints)?;
+        let router = router_config(d, &files, &endpoints, executors)?;
         write_private(&run.router_config, &serde_json::to_string_pretty(&router)?)?;
         let client = client_config(&files.ca, &endpoints);
         write_private(&run.client_config, &serde_json::to_string_pretty(&client)?)?;
@@ -188,15 +196,15 @@ mod tests {
     #[test]
     fn the_files_are_private_name_every_role_and_go_with_the_run() {
         let scn = crate::builtin::load("cafe").unwrap();
-        let run = SecureRun::create(&scn.domain, None, 7447).unwrap();
+        let run = SecureRun::create(&scn.domain, None, 7447, &[vec!["rover".into()]]).unwrap();
         let dir = run.dir.clone();
-        for u in ["alex", "sim", "arm", "rover"] {
+        for u in ["alex", "sim", "arm", "rover", "exec.rover"] {
             assert_eq!(run.password(u).map(str::len), Some(32), "{u}");
         }
         assert_ne!(run.password("arm"), run.password("rover"));
         let router: serde_json::Value =
             serde_json::from_str(&std::fs::read_to_string(&run.router_config).unwrap()).unwrap();
-        assert_eq!(router["listen"]["endpoints"][0], "tls/127.0.0.1:7447");
+        assert_eq!(router["listen"]["endpoints"][0], "quic/127.0.0.1:7447");
         #[cfg(unix)]
         {
             use std::os::unix::fs::PermissionsExt;
@@ -207,7 +215,7 @@ mod tests {
         }
         drop(run);
         assert!(!dir.exists());
-        let missing = SecureRun::create(&scn.domain, Some(Path::new("/nonexistent")), 1)
+        let missing = SecureRun::create(&scn.domain, Some(Path::new("/nonexistent")), 1, &[])
             .err()
             .unwrap();
         assert!(
