@@ -57,6 +57,9 @@ pub struct AgentNodeConfig {
     pub grace: Duration,
     /// Record which nodes each tick visits (`Agent::last_trace`), for records.
     pub trace: bool,
+    /// And publish them after each tick on `robot/<name>/trace` (for the
+    /// view or record of a distributed run; implies `trace`).
+    pub publish_trace: bool,
 }
 
 /// One robot's node.
@@ -308,7 +311,7 @@ impl<A: RobotAdapter + SimCommands> AgentNode<A> {
                     };
                     let adapter = self.adapter.take().expect("the adapter waits for the first join");
                     let mut agent = Agent::new(robot, planner, adapter);
-                    agent.set_tracing(self.cfg.trace);
+                    agent.set_tracing(self.cfg.trace || self.cfg.publish_trace);
                     self.agent = Some(agent);
                 }
                 let agent = self.agent.as_mut().expect("made above");
@@ -377,6 +380,16 @@ impl<A: RobotAdapter + SimCommands> AgentNode<A> {
                 let rep = Message::Report(rep);
                 self.send(self.key("report"), rep.clone());
                 self.last_report = Some(rep);
+                if self.cfg.publish_trace
+                    && let Some(a) = &self.agent
+                {
+                    let trace = hbt_protocol::message::TickTrace {
+                        robot,
+                        tick: t.tick,
+                        statuses: a.last_trace().to_vec(),
+                    };
+                    self.send(self.key("trace"), Message::Trace(trace));
+                }
                 Ok(Ok(()))
             }
             Message::Patch(p)

@@ -211,7 +211,8 @@ pub fn run_one(s: &Arc<Scenario>, trial: u32, method: Method, opts: &BenchOption
                     &MissionOptions {
                         seed,
                         max_ticks: None,
-                        record: false,
+                        // The first trial's trees are drawn at their largest.
+                        record: trial == 0,
                         llm,
                     },
                     &mut |_| {},
@@ -233,12 +234,16 @@ pub fn run_one(s: &Arc<Scenario>, trial: u32, method: Method, opts: &BenchOption
                             .final_trees
                             .iter()
                             .map(|f| {
-                                let title =
+                                let head =
                                     format!("{} {} ({}): {}", rec.scenario, rec.task, method.name(), f.robot);
-                                (
-                                    f.robot.clone(),
-                                    hbt_interchange::to_svg(&title, &f.tree, &s.domain),
-                                )
+                                let (title, tree) = match largest_version(&r.record, &f.robot) {
+                                    Some((tick, version, t)) if t.len() > f.tree.len() => (
+                                        format!("{head} at its largest (version {version}, tick {tick})"),
+                                        t,
+                                    ),
+                                    _ => (format!("{head}, final"), &f.tree),
+                                };
+                                (f.robot.clone(), hbt_interchange::to_svg(&title, tree, &s.domain))
                             })
                             .collect();
                     }
@@ -336,4 +341,28 @@ pub fn run_paper(
         |&(t, trial, m)| run_one(&tasks[t], trial, m, opts),
         progress,
     )
+}
+
+/// A robot's tree at its largest in a run's record (the first version with
+/// the most nodes), with its tick and version: served subtrees are retired,
+/// so a final tree is often a lone Sequence.
+fn largest_version<'a>(
+    record: &'a [hbt_deploy::record::RecordEntry],
+    robot: &str,
+) -> Option<(u64, u64, &'a hbt_protocol::Subtree)> {
+    let mut best: Option<(u64, u64, &hbt_protocol::Subtree)> = None;
+    for e in record {
+        if let hbt_deploy::record::RecordEntry::Tree {
+            tick,
+            robot: r,
+            version,
+            tree,
+        } = e
+            && r == robot
+            && best.is_none_or(|(_, _, b)| tree.len() > b.len())
+        {
+            best = Some((*tick, *version, tree));
+        }
+    }
+    best
 }

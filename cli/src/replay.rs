@@ -56,8 +56,7 @@ pub fn replay(dir: &std::path::Path, ui: &UiArgs, rt: &tokio::runtime::Runtime) 
         for e in &record.entries {
             view.add_entry(d, e);
         }
-        view.done = true;
-        view.result = Some(result.reason.clone());
+        view.finish(&result.reason, result.ticks);
         let server = hbt_deploy::ui::Ui::start(view, ui.ui_port)
             .with_context(|| format!("cannot serve the view on 127.0.0.1:{}", ui.ui_port))?;
         println!("view: {}", server.url);

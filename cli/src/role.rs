@@ -111,6 +111,11 @@ pub struct AgentArgs {
     /// Fault injection for tests: exit when the sim's join arrives.
     #[arg(long, hide = true)]
     pub crash_on_join: bool,
+    /// Publish what each node of the tree returned at each tick on
+    /// robot/<name>/trace (`hbt run` asks for it when it records or shows
+    /// the run).
+    #[arg(long)]
+    pub trace: bool,
     #[command(flatten)]
     pub role: RoleArgs,
 }
@@ -182,6 +187,7 @@ pub fn agent(rt: &tokio::runtime::Runtime, a: AgentArgs) -> anyhow::Result<bool>
         drop_acks: a.drop_acks,
         crash_on_join: a.crash_on_join,
         exec_timeout: Duration::from_millis(a.exec_timeout_ms),
+        trace: a.trace,
     };
     let name = a.robot.clone();
     role(rt, &a.role, &a.robot, move |bus, scn, print| {

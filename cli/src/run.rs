@@ -243,9 +243,7 @@ pub async fn run(scn: Arc<Scenario>, launch: &LaunchOptions, out: RunOutput) -> 
         )
         .with_context(|| format!("cannot run {}", scn.source.display()))?;
         if let Some(s) = &server {
-            let mut v = s.view.lock().expect("view");
-            v.done = true;
-            v.result = Some(r.reason.clone());
+            s.view.lock().expect("view").finish(&r.reason, r.ticks);
         }
         ui_server = server;
         r
@@ -254,9 +252,7 @@ pub async fn run(scn: Arc<Scenario>, launch: &LaunchOptions, out: RunOutput) -> 
         launch.view = ui_server.as_ref().map(|s| s.view.clone());
         let r = hbt_deploy::net::run_distributed(scn.clone(), &launch).await?;
         if let Some(s) = &ui_server {
-            let mut v = s.view.lock().expect("view");
-            v.done = true;
-            v.result = Some(r.reason.clone());
+            s.view.lock().expect("view").finish(&r.reason, r.ticks);
         }
         r
     };

@@ -363,6 +363,7 @@ pub fn run(
         timeout: STALL,
         grace: STALL,
         trace: opts.record,
+        publish_trace: false,
     };
     let agents = d
         .robots

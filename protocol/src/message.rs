@@ -343,6 +343,16 @@ pub enum Message {
     Roster(Roster),
     TreeState(TreeState),
     AlexBusy(AlexBusy),
+    Trace(TickTrace),
+}
+
+/// Agent -> whoever watches (a launcher's view or record): what each node
+/// of the robot's tree returned at a tick (`hbt agent --trace`).
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct TickTrace {
+    pub robot: RobotIdx,
+    pub tick: u64,
+    pub statuses: Vec<(crate::tree::NodeId, Status)>,
 }
 
 /// `d` in whole microseconds (saturating), as the wire carries decision

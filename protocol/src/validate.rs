@@ -54,6 +54,7 @@ pub fn validate(msg: &Message, d: &Domain) -> Check {
             literals("tick.protect", &t.protect, d)
         }
         Message::Command(c) => command("command", c, d),
+        Message::Trace(t) => robot("trace.robot", t.robot, d),
         Message::Report(r) => report("report", r, d),
         Message::Join(j) => join(j, d),
         Message::Patch(p) => {

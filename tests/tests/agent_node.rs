@@ -27,6 +27,7 @@ fn node_for(scn: &hbt_protocol::Scenario, t0: Instant) -> AgentNode<SimAdapter> 
         timeout: TIMEOUT,
         grace: GRACE,
         trace: false,
+        publish_trace: false,
     };
     AgentNode::new(
         scn.domain.clone(),

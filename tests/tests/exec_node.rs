@@ -55,6 +55,7 @@ fn rover(t0: Instant) -> (AgentNode<ExecAdapter>, hbt_deploy::mission::Team) {
         timeout: Duration::from_secs(10),
         grace: Duration::from_secs(3),
         trace: false,
+        publish_trace: false,
     };
     let adapter = ExecAdapter::new(d.clone(), EXEC_TIMEOUT, t0);
     let mut n = AgentNode::new(d.clone(), "rover", adapter, keys(), cfg, t0).unwrap();

@@ -104,7 +104,13 @@ fn dom(browser: &Path, url: &str, screenshot: Option<&Path>) -> String {
     out
 }
 
+/// The nodes drawn in the graph (the page's default drawing).
 fn node_count(dom: &str) -> usize {
+    dom.matches("<g class=\"gnode").count()
+}
+
+/// The rows of the outline (`?mode=outline`).
+fn outline_count(dom: &str) -> usize {
     dom.matches("<div class=\"node").count()
 }
 
@@ -188,30 +194,79 @@ fn a_recorded_run_in_the_browser() {
         node_count(&grown),
         node_count(&end)
     );
+    // Drawn as a graph: boxes shaped by kind, the delegated subtree and
+    // the local extensions marked, what each node returned at that tick.
     assert!(
-        grown.contains("node delegated"),
+        grown.contains("gnode fallback delegated"),
         "the rover's delegated subtree is marked: {grown}"
     );
-    assert!(grown.contains("[delegated by arm]"));
-    assert!(grown.contains("node local"));
-    // The nodes ticked at that tick show what they returned.
+    assert!(grown.contains("<ellipse class=\"shape\"") && grown.contains("class=\"edge"));
+    assert!(grown.contains(" local"), "local extensions are marked");
     assert!(
         grown.contains("st-success") && grown.contains("st-running"),
         "statuses shown: {grown}"
     );
     assert!(end.contains("every goal condition holds"), "the result is shown");
-    let shot = dir.path().join("view.png");
-    dom(
+    // The outline, the second drawing, shows the same nodes.
+    let outline = dom(
         &browser,
-        &format!("http://127.0.0.1:{port}/?tick=end"),
-        Some(&shot),
+        &format!("http://127.0.0.1:{port}/?tick={peak}&mode=outline"),
+        None,
     );
+    assert_eq!(outline_count(&outline), nodes_at(&json, peak));
+    assert!(outline.contains("node delegated") && outline.contains("[delegated by arm]"));
+    // Alex's panels: the call for help answered, the delegation with its reason.
     assert!(
-        std::fs::metadata(&shot).unwrap().len() > 10_000,
-        "a screenshot at {}",
-        shot.display()
+        grown.contains("id=\"decisions\"")
+            && grown.contains("alex: delegated on(bottle, counter) from arm to rover"),
+        "{grown}"
     );
-    eprintln!("screenshot: {}", shot.display());
+    // A screenshot per drawing, each well above a blank page's.
+    let blank = dir.path().join("blank.png");
+    dom(&browser, "about:blank", Some(&blank));
+    let blank = std::fs::metadata(&blank).unwrap().len();
+    for m in ["graph", "outline"] {
+        let shot = dir.path().join(format!("view-{m}.png"));
+        dom(
+            &browser,
+            &format!("http://127.0.0.1:{port}/?tick={peak}&mode={m}"),
+            Some(&shot),
+        );
+        let len = std::fs::metadata(&shot).unwrap().len();
+        assert!(
+            len > 5 * blank && len > 10_000,
+            "{m}: {len} bytes (blank: {blank})"
+        );
+        eprintln!("screenshot: {}", shot.display());
+    }
+    // By keyboard alone: the timeline, the drawings, a node's provenance.
+    let walk = dom(
+        &browser,
+        &format!("http://127.0.0.1:{port}/?tick=0&selftest=keys"),
+        None,
+    );
+    let at = walk.find("<pre id=\"selftest\">").expect("the walk ran") + "<pre id=\"selftest\">".len();
+    let steps: serde_json::Value =
+        serde_json::from_str(&walk[at..at + walk[at..].find("</pre>").unwrap()]).unwrap();
+    let step = |i: usize| &steps[i];
+    assert_eq!(step(0)["tick"], 0);
+    assert_eq!(step(1)["tick"], 1.min(last));
+    assert_eq!(step(2)["tick"], last);
+    assert_eq!(
+        (step(3)["mode"].as_str(), step(3)["drawn"].as_u64()),
+        (Some("outline"), Some(nodes_at(&json, last) as u64))
+    );
+    assert_eq!(
+        (step(4)["mode"].as_str(), step(4)["drawn"].as_u64()),
+        (Some("graph"), Some(nodes_at(&json, last) as u64))
+    );
+    assert_eq!(step(5)["tick"], last - 1);
+    assert!(
+        step(6)["details"]
+            .as_str()
+            .is_some_and(|d| d.starts_with("Sequence")),
+        "Enter on the root shows its provenance: {steps}"
+    );
 }
 
 #[test]
@@ -280,10 +335,13 @@ fn a_distributed_run_in_the_browser() {
         nodes_at(&json, peak),
         "the page shows the trees of that tick"
     );
+    assert!(page.contains(" delegated"), "{page}");
+    // The agents publish what their nodes returned: statuses, as in process.
     assert!(
-        page.contains("node delegated") && page.contains("[delegated by arm]"),
-        "{page}"
+        page.contains("st-success") || page.contains("st-running") || page.contains("st-failure"),
+        "node statuses in a distributed run: {page}"
     );
+    assert!(json.contains("\"ticked\":[{"), "the view has the robots' traces");
     assert!(
         page.contains("arm: failure node on(bottle, counter_spot)"),
         "the reports' events are shown"

@@ -40,6 +40,8 @@ pub struct AgentOptions {
     /// With the executor adapter: how long the executor may say nothing
     /// about a running action before it fails.
     pub exec_timeout: std::time::Duration,
+    /// Publish what each node returned at each tick (`robot/<name>/trace`).
+    pub trace: bool,
 }
 
 impl Default for AgentOptions {
@@ -49,6 +51,7 @@ impl Default for AgentOptions {
             drop_acks: 0,
             crash_on_join: false,
             exec_timeout: hbt_agent::EXEC_TIMEOUT,
+            trace: false,
         }
     }
 }
@@ -97,6 +100,7 @@ async fn run_agent_with<A: RobotAdapter + SimCommands>(
         timeout: bus.timeout,
         grace: bus.grace,
         trace: false,
+        publish_trace: opts.trace,
     };
     let now = std::time::Instant::now;
     let mut node = AgentNode::new(

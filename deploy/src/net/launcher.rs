@@ -429,6 +429,10 @@ pub async fn run_distributed(scn: Arc<Scenario>, opts: &LaunchOptions) -> anyhow
         if opts.on_executor(&r.name) {
             args.extend(["--adapter", "exec", "--exec-timeout-ms", &exec_timeout]);
         }
+        // The view and the record show what each node returned.
+        if opts.record || opts.view.is_some() {
+            args.push("--trace");
+        }
         procs.push(start(&r.name, &args, &r.name)?);
     }
     for x in &opts.executors {

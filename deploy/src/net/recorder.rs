@@ -2,7 +2,8 @@
 //! `--in-process`): the launcher listens to every robot key and `alex/done`
 //! and keeps each message in arrival order with the tick it belongs to, plus
 //! every tree version, rebuilt as Alex rebuilds his mirrors (a robot's own
-//! patches from its reports, Alex's patches as they go out). Events are not
+//! patches from its reports, Alex's patches as they go out), and what each
+//! robot's tree returned at each tick (the agents' `trace`). Events are not
 //! in it: each role prints its own.
 
 use crate::record::{RecordEntry, TreeMirrors};
@@ -29,7 +30,7 @@ impl NetRecorder {
 
     /// The keys to listen on.
     pub fn keys(&self) -> Vec<String> {
-        ["tick", "cmd", "report", "patch", "ack"]
+        ["tick", "cmd", "report", "patch", "ack", "trace"]
             .iter()
             .map(|leaf| self.keys.all_robots(leaf))
             .chain(std::iter::once(self.keys.alex("done")))
@@ -38,6 +39,17 @@ impl NetRecorder {
 
     /// Takes one message seen on `key`.
     pub fn on_message(&mut self, key: &str, msg: &Message) {
+        // What a robot's tree returned, node by node (`hbt agent --trace`).
+        if let Message::Trace(t) = msg {
+            if let Some(robot) = self.keys.robot_of(key) {
+                self.entries.push(RecordEntry::Ticked {
+                    tick: t.tick,
+                    robot: robot.to_string(),
+                    statuses: t.statuses.clone(),
+                });
+            }
+            return;
+        }
         match msg {
             Message::Tick(t) => self.tick = self.tick.max(t.tick),
             Message::Report(r) => self.tick = self.tick.max(r.tick),

@@ -187,6 +187,7 @@ pub fn access_control(d: &Domain, executors: &[Vec<String>]) -> Result<Value, Ac
                 own("report"),
                 own("ack"),
                 own("final"),
+                own("trace"),
                 own("exec/command"),
             ],
         ));

@@ -24,8 +24,16 @@ pub fn router(view: Arc<Mutex<View>>) -> Router {
         .with_state(view)
 }
 
-async fn page() -> impl IntoResponse {
-    ([(header::CACHE_CONTROL, "no-store")], Html(PAGE))
+/// The page, with the run as it is now inside it: the page draws it at
+/// once instead of after its first poll.
+async fn page(State(view): State<Arc<Mutex<View>>>) -> impl IntoResponse {
+    let json = {
+        let v = view.lock().unwrap_or_else(|e| e.into_inner());
+        serde_json::to_string(&*v).unwrap_or_else(|_| "null".into())
+    };
+    // Inside <script>, a "</" would end it.
+    let page = PAGE.replacen("/*VIEW*/", &json.replace("</", "<\\/"), 1);
+    ([(header::CACHE_CONTROL, "no-store")], Html(page))
 }
 
 async fn view_json(State(view): State<Arc<Mutex<View>>>) -> impl IntoResponse {

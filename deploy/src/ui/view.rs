@@ -7,7 +7,7 @@ use crate::record::RecordEntry;
 use hbt_protocol::Event;
 use hbt_protocol::render::node_label;
 use hbt_protocol::tree::{ExpandedBy, NodeTag};
-use hbt_protocol::{Domain, Subtree};
+use hbt_protocol::{Domain, NodeKind, Subtree};
 use serde::Serialize;
 use std::collections::{BTreeMap, HashSet};
 
@@ -46,7 +46,17 @@ pub struct TreeFrame {
 pub struct NodeRow {
     pub id: String,
     pub depth: usize,
+    /// `sequence`, `fallback`, `parallel`, `condition`, `action` or
+    /// `wait`: the shape the graph draws.
+    pub kind: String,
+    /// The node's own text (`on(bottle, counter)`, `rover.Grab(bottle,
+    /// human)`, `Sequence`), without its provenance.
+    pub text: String,
     pub label: String,
+    /// Why the node is there: the failed condition its branch extends,
+    /// and for a delegated one the delegation (`d1`).
+    pub why: Option<String>,
+    pub delegation: Option<String>,
     /// `goal`, `local`, `delegated` (an expansion) or empty.
     pub tag: String,
     /// For a delegated expansion: who asked.
@@ -61,6 +71,11 @@ pub struct EventLine {
     /// The event's kind (`FailureNode`, `LocalExtension`, `Delegated`, ...).
     pub kind: String,
     pub text: String,
+    /// For a call for help, a delegation and its retirement: the robot
+    /// that asked, and the condition (so the page can tell which calls
+    /// Alex has not answered yet).
+    pub robot: Option<String>,
+    pub condition: Option<String>,
 }
 
 impl View {
@@ -127,11 +142,37 @@ impl View {
     pub fn add_event(&mut self, d: &Domain, e: &Event) {
         let (kind, tick) = event_kind_tick(e);
         self.last_tick = self.last_tick.max(tick);
+        let name = |r: &hbt_protocol::RobotIdx| d.robots.get(r.index()).map(|x| x.name.clone());
+        let (robot, condition) = match e {
+            Event::CallHelp { robot, condition, .. }
+            | Event::Delegated {
+                requester: robot,
+                condition,
+                ..
+            }
+            | Event::Retired {
+                requester: robot,
+                condition,
+                ..
+            } => (name(robot), Some(d.fmt_lit(condition))),
+            _ => (None, None),
+        };
         self.events.push(EventLine {
             tick,
             kind,
             text: e.describe(d),
+            robot,
+            condition,
         });
+    }
+
+    /// The run ended after `ticks` ticks: the timeline reaches the world as
+    /// it ended (the tick the goal was seen to hold, one past the last
+    /// ticked), so that the slider ends where the result says.
+    pub fn finish(&mut self, reason: &str, ticks: u64) {
+        self.done = true;
+        self.result = Some(reason.to_string());
+        self.last_tick = self.last_tick.max(ticks);
     }
 
     /// Node counts per robot in their last version at `tick`.
@@ -156,26 +197,46 @@ fn event_kind_tick(e: &Event) -> (String, u64) {
 
 fn rows(d: &Domain, n: &Subtree, depth: usize, before: &HashSet<String>, out: &mut Vec<NodeRow>) {
     let id = format!("{:x}", n.id.0);
-    let (tag, requester) = match &n.tag {
-        NodeTag::Goal => ("goal", None),
+    let (tag, requester, delegation) = match &n.tag {
+        NodeTag::Goal => ("goal", None, None),
         NodeTag::Expansion {
             by: ExpandedBy::Local,
             ..
-        } => ("local", None),
+        } => ("local", None, None),
         NodeTag::Expansion {
-            by: ExpandedBy::Delegated { requester, .. },
+            by: ExpandedBy::Delegated {
+                requester,
+                delegation,
+            },
             ..
         } => (
             "delegated",
             d.robots.get(requester.index()).map(|r| r.name.clone()),
+            Some(delegation.to_string()),
         ),
-        NodeTag::None => ("", None),
+        NodeTag::None => ("", None, None),
+    };
+    let why = match &n.tag {
+        NodeTag::Expansion { condition, .. } => Some(d.fmt_lit(condition)),
+        _ => None,
+    };
+    let (kind, text) = match &n.kind {
+        NodeKind::Sequence => ("sequence", "Sequence".to_string()),
+        NodeKind::Fallback => ("fallback", "Fallback".to_string()),
+        NodeKind::Parallel { success_threshold } => ("parallel", format!("Parallel {success_threshold}")),
+        NodeKind::Condition(l) => ("condition", d.fmt_lit(l)),
+        NodeKind::Action(a) => ("action", d.fmt_action(a)),
+        NodeKind::Wait { condition, .. } => ("wait", format!("wait {}", d.fmt_lit(condition))),
     };
     out.push(NodeRow {
         new: !before.is_empty() && !before.contains(&id),
         id,
         depth,
+        kind: kind.to_string(),
+        text,
         label: node_label(n, d),
+        why,
+        delegation,
         tag: tag.to_string(),
         requester,
     });
