@@ -217,6 +217,8 @@ fn processes_started_by_hand_complete_the_mission() {
     let out = p.wait(Duration::from_secs(60));
     for f in &out {
         assert_eq!(f.code, Some(0), "{}: {}", f.label, f.stderr);
+        // The sim leaves last: nobody sees it go after a successful end.
+        assert!(!f.log().has("sim_gone", None), "{}: {}", f.label, f.stdout);
     }
     let d = cafe_domain();
     assert!(

@@ -64,15 +64,17 @@ pub async fn run_sim(
     );
     let role = clock.role();
     let mut journal = journal;
-    let started = match start(bus, &scn, &mut node, &old, journal.as_ref()).await {
-        Ok(token) => Some(token),
+    // Held to the end of this function: the sim's token goes last, after
+    // the end is announced and the others have left (see `linger`).
+    let mut listening = match start(bus, &scn, &mut node, &old, journal.as_ref()).await {
+        Ok(l) => Some(l),
         Err(e) => {
             node.abort(format!("{e:#}"));
             None
         }
     };
-    if let Some(token) = started
-        && let Err(e) = pump(bus, &mut node, token, &mut journal, role, print).await
+    if let Some(l) = listening.as_mut()
+        && let Err(e) = pump(bus, &mut node, l, &mut journal, role, print).await
     {
         node.abort(format!("{e:#}"));
     }
@@ -265,16 +267,12 @@ async fn start(
 async fn pump(
     bus: &mut Bus,
     node: &mut SimNode,
-    listening: Listening,
+    listening: &mut Listening,
     journal: &mut Option<Journal<SimEntry>>,
     role: &str,
     print: &mut dyn FnMut(&Event),
 ) -> anyhow::Result<()> {
-    let Listening {
-        mut rx,
-        mut presence,
-        _token,
-    } = listening;
+    let Listening { rx, presence, .. } = listening;
     loop {
         while let Some(out) = node.poll_output() {
             match out {
