@@ -517,3 +517,28 @@ fn two_missions_on_one_router_stay_apart() {
     );
     assert!(out[1].log().did(&apple_domain, "arm.Grab(apple, counter)"));
 }
+
+/// `hbt run`'s one stream of every process's lines is in tick order (each
+/// process's pipe is read on its own, so it was not), and the end lines
+/// come last.
+#[test]
+fn the_launchers_stream_is_in_tick_order() {
+    for seed in ["0", "1"] {
+        let out = hbt_tests::hbt_ok(&["run", "cafe", "--seed", seed]);
+        let text = String::from_utf8_lossy(&out.stdout);
+        let ticks: Vec<u64> = text
+            .lines()
+            .filter_map(hbt_deploy::net::stream::tick_of)
+            .collect();
+        assert!(ticks.len() > 10, "{text}");
+        assert!(
+            ticks.windows(2).all(|w| w[0] <= w[1]),
+            "out of tick order: {ticks:?}\n{text}"
+        );
+        let succeeded = text.find("the mission succeeded").expect("the end is shown");
+        assert!(
+            text[succeeded..].lines().all(|l| !l.contains("[t=")),
+            "nothing of a tick after the end: {text}"
+        );
+    }
+}

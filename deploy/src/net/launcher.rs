@@ -186,20 +186,20 @@ fn spawn(
     label: &str,
     args: &[String],
     env: &[(&str, &str)],
-    verbose: bool,
+    out: Option<&Stream>,
 ) -> anyhow::Result<Proc> {
     let mut cmd = Command::new(exe);
     cmd.args(args);
     for (k, v) in env {
         cmd.env(k, v);
     }
-    spawn_command(cmd, label, verbose, false)
+    spawn_command(cmd, label, out, false)
         .with_context(|| format!("cannot start {} {}", exe.display(), args.join(" ")))
 }
 
 /// Starts an executor: its command through `sh -c` (exec'd, so that ending
 /// it ends the program), with the mission in its environment.
-fn spawn_executor(x: &ExecutorLaunch, env: &[(&str, String)], verbose: bool) -> anyhow::Result<Proc> {
+fn spawn_executor(x: &ExecutorLaunch, env: &[(&str, String)], out: Option<&Stream>) -> anyhow::Result<Proc> {
     let mut cmd = Command::new("sh");
     cmd.arg("-c").arg(format!("exec {}", x.command));
     for (k, v) in env {
@@ -208,7 +208,7 @@ fn spawn_executor(x: &ExecutorLaunch, env: &[(&str, String)], verbose: bool) -> 
     cmd.env("HBT_ROBOTS", x.robots.join(","));
     cmd.env("HBT_STDIN_LIFELINE", "1");
     let label = format!("exec:{}", x.robots.join(","));
-    spawn_command(cmd, &label, verbose, true)
+    spawn_command(cmd, &label, out, true)
         .with_context(|| format!("cannot start the executor `{}`", x.command))
 }
 
@@ -230,9 +230,20 @@ fn as_json_line(label: &str, line: &str, level: &str, foreign: bool) -> String {
     .to_string()
 }
 
-/// Starts a child with its output shown as one stream; `foreign`: not one
-/// of hbt's roles (an executor), whose lines may be no JSON records.
-fn spawn_command(mut cmd: Command, label: &str, verbose: bool, foreign: bool) -> anyhow::Result<Proc> {
+/// Where the children's standard output goes: the launcher's stream, in
+/// tick order (see [`super::stream`]).
+type Stream = tokio::sync::mpsc::UnboundedSender<String>;
+
+/// Starts a child with its output shown as one stream (`out`; `None`: not
+/// shown); `foreign`: not one of hbt's roles (an executor), whose lines may
+/// be no JSON records.
+fn spawn_command(
+    mut cmd: Command,
+    label: &str,
+    out_to: Option<&Stream>,
+    foreign: bool,
+) -> anyhow::Result<Proc> {
+    let stream = out_to.cloned();
     let json = crate::log::format() == crate::log::LogFormat::Json;
     let mut child = cmd
         .env("HBT_LOG_FORMAT", crate::log::format().name())
@@ -248,11 +259,12 @@ fn spawn_command(mut cmd: Command, label: &str, verbose: bool, foreign: bool) ->
         let mut lines = BufReader::new(out).lines();
         while let Ok(Some(line)) = lines.next_line().await {
             // JSON lines name their role already and stay parseable.
-            match (verbose, json) {
-                (false, _) => {}
-                (true, false) => println!("{l:>8} | {line}"),
-                (true, true) => println!("{}", as_json_line(&l, &line, "INFO", foreign)),
-            }
+            let Some(stream) = &stream else { continue };
+            let text = match json {
+                false => format!("{l:>8} | {line}"),
+                true => as_json_line(&l, &line, "INFO", foreign),
+            };
+            let _ = stream.send(text);
         }
     });
     let l = label.to_string();
@@ -391,6 +403,14 @@ pub async fn run_distributed(scn: Arc<Scenario>, opts: &LaunchOptions) -> anyhow
         Some(e) => e.clone(),
         None => std::env::current_exe().context("cannot find the hbt executable")?,
     };
+    // The children's lines, merged into one stream in tick order.
+    let (stream, printer) = match opts.verbose {
+        true => {
+            let (tx, task) = super::stream::printer();
+            (Some(tx), Some(task))
+        }
+        false => (None, None),
+    };
     let exec_env = [
         ("HBT_CONNECT", endpoint.clone()),
         ("HBT_MISSION", mission.clone()),
@@ -418,7 +438,7 @@ pub async fn run_distributed(scn: Arc<Scenario>, opts: &LaunchOptions) -> anyhow
     let start = |label: &str, role: &[&str], user: &str| -> anyhow::Result<Proc> {
         let (args, env) = with(role, user);
         let env: Vec<(&str, &str)> = env.iter().map(|(k, v)| (*k, v.as_str())).collect();
-        spawn(&exe, label, &args, &env, opts.verbose)
+        spawn(&exe, label, &args, &env, stream.as_ref())
     };
     let mut alex_args = vec!["coordinator"];
     alex_args.extend(opts.coordinator_args.iter().map(String::as_str));
@@ -448,7 +468,7 @@ pub async fn run_distributed(scn: Arc<Scenario>, opts: &LaunchOptions) -> anyhow
             ));
             env.push(("HBT_ZENOH_USER", user));
         }
-        procs.push(spawn_executor(x, &env, opts.verbose)?);
+        procs.push(spawn_executor(x, &env, stream.as_ref())?);
     }
     let pace = opts.pace.as_millis().to_string();
     let clock = if opts.no_sim { "mission" } else { "sim" };
@@ -467,6 +487,12 @@ pub async fn run_distributed(scn: Arc<Scenario>, opts: &LaunchOptions) -> anyhow
         .filter_map(|p| p.peak_rss_mb.map(|mb| (p.label.clone(), mb)))
         .collect();
     end_all(&mut procs, Duration::from_secs(5)).await;
+    // The children are gone: their readers end, and with them the stream,
+    // whose last lines are printed before the launcher's summary.
+    drop(stream);
+    if let Some(p) = printer {
+        let _ = tokio::time::timeout(Duration::from_secs(3), p).await;
+    }
     bus.close().await;
     // The session is closed: the recorder's channel ends once drained.
     if let Some(task) = recording {

@@ -20,6 +20,7 @@ mod recorder;
 pub mod secure;
 pub mod secure_run;
 mod sim_node;
+pub mod stream;
 
 pub use agent_node::{AdapterKind, AgentOptions, run_agent};
 pub use alex_node::{AlexOptions, run_alex};
