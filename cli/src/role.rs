@@ -88,6 +88,10 @@ pub struct CoordinatorArgs {
     /// replaces the records it stands for); 0: never.
     #[arg(long, default_value_t = 10_000, requires = "state_dir")]
     pub compact_every: u64,
+    /// Publish every decision on alex/events as it is made (`hbt run`
+    /// asks for it when it records or shows the run).
+    #[arg(long)]
+    pub events: bool,
 }
 
 /// `hbt agent`'s options.
@@ -159,6 +163,7 @@ pub fn coordinator(rt: &tokio::runtime::Runtime, a: CoordinatorArgs) -> anyhow::
         llm: a.llm.options(None)?,
         state_dir: a.state_dir,
         compact_every: (a.compact_every > 0).then_some(a.compact_every),
+        publish_events: a.events,
     };
     role(rt, &a.role, "alex", |bus, scn, print| {
         Box::pin(async move {

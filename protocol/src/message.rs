@@ -344,6 +344,9 @@ pub enum Message {
     TreeState(TreeState),
     AlexBusy(AlexBusy),
     Trace(TickTrace),
+    /// Alex -> whoever watches: one of Alex's decisions as it is made
+    /// (`hbt coordinator --events`, for a distributed run's view or record).
+    Event(crate::event::Event),
 }
 
 /// Agent -> whoever watches (a launcher's view or record): what each node

@@ -55,6 +55,7 @@ pub fn validate(msg: &Message, d: &Domain) -> Check {
         }
         Message::Command(c) => command("command", c, d),
         Message::Trace(t) => robot("trace.robot", t.robot, d),
+        Message::Event(e) => event(e, d),
         Message::Report(r) => report("report", r, d),
         Message::Join(j) => join(j, d),
         Message::Patch(p) => {
@@ -121,6 +122,89 @@ pub fn validate(msg: &Message, d: &Domain) -> Check {
         Message::TreeState(t) => {
             robot("tree_state.robot", t.robot, d)?;
             subtree("tree_state.tree", &t.tree, d, 0)
+        }
+    }
+}
+
+/// Every robot, literal and action an event names.
+fn event(e: &crate::event::Event, d: &Domain) -> Check {
+    use crate::event::Event as E;
+    match e {
+        E::Initialized { robot: r, goals, .. } => {
+            robot("event.robot", *r, d)?;
+            literals("event.goals", goals, d)
+        }
+        E::Disturbance { .. } => Ok(()),
+        E::FailureNode {
+            robot: r, condition, ..
+        }
+        | E::CallHelp {
+            robot: r, condition, ..
+        } => {
+            robot("event.robot", *r, d)?;
+            literal("event.condition", condition, d)
+        }
+        E::LocalExtension {
+            robot: r,
+            condition,
+            action: a,
+            moved_before,
+            ..
+        } => {
+            robot("event.robot", *r, d)?;
+            literal("event.condition", condition, d)?;
+            action("event.action", a, d)?;
+            literals("event.moved_before", moved_before.as_slice(), d)
+        }
+        E::Delegated {
+            requester,
+            helper,
+            condition,
+            action: a,
+            ..
+        } => {
+            robot("event.requester", *requester, d)?;
+            robot("event.helper", *helper, d)?;
+            literal("event.condition", condition, d)?;
+            action("event.action", a, d)
+        }
+        E::Retired {
+            helper,
+            requester,
+            condition,
+            ..
+        } => {
+            robot("event.requester", *requester, d)?;
+            robot("event.helper", *helper, d)?;
+            literal("event.condition", condition, d)
+        }
+        E::ActionStarted { action: a, .. } | E::ActionFinished { action: a, .. } => {
+            action("event.action", a, d)
+        }
+        E::PatchRefused { robot: r, .. } => robot("event.robot", *r, d),
+        E::GoalMoved { goal, from, to, .. } => {
+            robot("event.from", *from, d)?;
+            robot("event.to", *to, d)?;
+            literal("event.goal", goal, d)
+        }
+        E::RobotLost {
+            robot: r,
+            goals_to,
+            redelegated,
+            ..
+        } => {
+            robot("event.robot", *r, d)?;
+            for (i, (g, to)) in goals_to.iter().enumerate() {
+                literal(&format!("event.goals_to[{i}]"), g, d)?;
+                robot(&format!("event.goals_to[{i}]"), *to, d)?;
+            }
+            literals("event.redelegated", redelegated, d)
+        }
+        E::Perceived {
+            robot: r, changed, ..
+        } => {
+            robot("event.robot", *r, d)?;
+            literals("event.changed", changed, d)
         }
     }
 }

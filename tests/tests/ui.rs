@@ -342,6 +342,11 @@ fn a_distributed_run_in_the_browser() {
         "node statuses in a distributed run: {page}"
     );
     assert!(json.contains("\"ticked\":[{"), "the view has the robots' traces");
+    // Alex publishes its decisions: the panel shows them with their reasons.
+    assert!(
+        page.contains("alex: delegated on(bottle, counter) from arm to rover"),
+        "Alex's decisions in a distributed run: {page}"
+    );
     assert!(
         page.contains("arm: failure node on(bottle, counter_spot)"),
         "the reports' events are shown"

@@ -27,6 +27,9 @@ pub struct AlexOptions {
     /// Compact the journal once it holds this many records (at the next
     /// answered tick); `None`: never.
     pub compact_every: Option<u64>,
+    /// Publish every decision on `alex/events` as it is made (for the
+    /// view or record of a distributed run).
+    pub publish_events: bool,
 }
 
 /// Replaces the journal's records by a snapshot of the state they rebuild
@@ -124,6 +127,7 @@ pub async fn run_alex(
             &mut node,
             &mut journal,
             opts.compact_every,
+            opts.publish_events,
             &answer_tx,
             print,
         )
@@ -147,7 +151,7 @@ pub async fn run_alex(
                 let key = q.key_expr().as_str().to_string();
                 let state = node.handle_tree_query(&key, now());
                 // The query is journaled (served) before it is answered.
-                carry_out(bus, &mut node, &mut journal, opts.compact_every, &answer_tx, print).await?;
+                carry_out(bus, &mut node, &mut journal, opts.compact_every, opts.publish_events, &answer_tx, print).await?;
                 let Some(state) = state else {
                     crate::log::refused("alex", &key, "a tree query that names no robot of this mission: not answered");
                     continue;
@@ -177,6 +181,7 @@ async fn carry_out(
     node: &mut AlexNode,
     journal: &mut Option<Journal>,
     compact_every: Option<u64>,
+    publish_events: bool,
     answers: &tokio::sync::mpsc::Sender<hbt_coordinator::Answer>,
     print: &mut dyn FnMut(&Event),
 ) -> anyhow::Result<()> {
@@ -191,7 +196,12 @@ async fn carry_out(
                     }
                 }
             }
-            AlexOutput::Event(e) => print(&e),
+            AlexOutput::Event(e) => {
+                print(&e);
+                if publish_events {
+                    bus.put(&bus.keys.alex("events"), &Message::Event(e)).await?;
+                }
+            }
             AlexOutput::Note(n) => crate::log::note("alex", &n),
             // The reasoner takes its time (an LLM): asked on a blocking
             // thread, while this loop goes on with presence, tree queries

@@ -442,6 +442,10 @@ pub async fn run_distributed(scn: Arc<Scenario>, opts: &LaunchOptions) -> anyhow
     };
     let mut alex_args = vec!["coordinator"];
     alex_args.extend(opts.coordinator_args.iter().map(String::as_str));
+    // The view and the record show Alex's decisions with their reasons.
+    if opts.record || opts.view.is_some() {
+        alex_args.push("--events");
+    }
     let mut procs = vec![start("alex", &alex_args, ALEX_USER)?];
     let exec_timeout = opts.exec_timeout.as_millis().to_string();
     for r in &d.robots {

@@ -3,8 +3,9 @@
 //! and keeps each message in arrival order with the tick it belongs to, plus
 //! every tree version, rebuilt as Alex rebuilds his mirrors (a robot's own
 //! patches from its reports, Alex's patches as they go out), and what each
-//! robot's tree returned at each tick (the agents' `trace`). Events are not
-//! in it: each role prints its own.
+//! robot's tree returned at each tick (the agents' `trace`), and Alex's
+//! decisions (its `events`). The robots' events stay in their own output
+//! (the view takes them from their reports).
 
 use crate::record::{RecordEntry, TreeMirrors};
 use hbt_protocol::Domain;
@@ -33,7 +34,7 @@ impl NetRecorder {
         ["tick", "cmd", "report", "patch", "ack", "trace"]
             .iter()
             .map(|leaf| self.keys.all_robots(leaf))
-            .chain(std::iter::once(self.keys.alex("done")))
+            .chain([self.keys.alex("done"), self.keys.alex("events")])
             .collect()
     }
 
@@ -48,6 +49,11 @@ impl NetRecorder {
                     statuses: t.statuses.clone(),
                 });
             }
+            return;
+        }
+        // One of Alex's decisions (`hbt coordinator --events`).
+        if let Message::Event(e) = msg {
+            self.entries.push(RecordEntry::Event { event: e.clone() });
             return;
         }
         match msg {
