@@ -25,6 +25,23 @@ pub struct Summary {
     /// bound (its search budget ran out): the optimum's AS is then at least
     /// what is shown, and a method's ratio to it at most.
     pub optimal_bounds: usize,
+    /// An LLM method's counters over the runs: who decided.
+    pub llm: Option<LlmTotals>,
+}
+
+/// What an LLM method's model did over a scenario's runs.
+#[derive(Clone, Debug, Default, Serialize, PartialEq)]
+pub struct LlmTotals {
+    /// Questions Alex asked the reasoner.
+    pub questions: u64,
+    /// Those the symbolic fallback answered (the rest the model did).
+    pub fallbacks: u64,
+    /// Requests made (retries after an invalid answer count).
+    pub calls: u64,
+    pub invalid_answers: u64,
+    pub errors: u64,
+    /// Runs that succeeded only with the fallback's help (not counted in SR).
+    pub fallback_successes: usize,
 }
 
 /// Whether an `optimal` run's ticks are only a lower bound.
@@ -83,7 +100,22 @@ pub fn summarize(records: &[PaperRun]) -> Vec<Summary> {
                 .iter()
                 .filter(|r| r.scenario == s && ticks_bound(r))
                 .count();
+            let llm = runs.iter().any(|r| r.llm.is_some()).then(|| {
+                let mut t = LlmTotals::default();
+                for r in &runs {
+                    if let Some(l) = &r.llm {
+                        t.questions += r.reasoner_calls;
+                        t.fallbacks += l.fallbacks;
+                        t.calls += l.calls;
+                        t.invalid_answers += l.invalid_answers;
+                        t.errors += l.errors;
+                        t.fallback_successes += usize::from(r.note.contains("not the model's success"));
+                    }
+                }
+                t
+            });
             out.push(Summary {
+                llm,
                 optimal_bounds,
                 scenario: s.clone(),
                 method: m,
@@ -222,6 +254,25 @@ pub fn table_iii(summary: &[Summary]) -> String {
         .map(|(m, w)| format!("{}: skipped, {w}", m.name()))
     {
         let _ = writeln!(out, "{s}");
+    }
+    // Who decided an LLM method's runs: SR counts the model's decisions
+    // only (a run the fallback rescued is not a success of the model).
+    for s in summary.iter().filter(|s| s.skipped.is_none()) {
+        if let Some(t) = &s.llm {
+            let _ = writeln!(
+                out,
+                "{} {}: {} questions, {} decided by the model, {} by the symbolic fallback ({} runs it rescued, not counted in SR); {} requests, {} invalid answers, {} request errors",
+                s.method.name(),
+                s.scenario,
+                t.questions,
+                t.questions.saturating_sub(t.fallbacks),
+                t.fallbacks,
+                t.fallback_successes,
+                t.calls,
+                t.invalid_answers,
+                t.errors
+            );
+        }
     }
     out
 }
@@ -446,5 +497,42 @@ mod tests {
         // Without a bound, nothing is marked.
         let exact = table_iii(&summarize(&records[..2]));
         assert!(!exact.contains(">=") && !exact.contains("<="), "{exact}");
+    }
+
+    #[test]
+    fn an_llm_methods_row_says_who_decided() {
+        let mut decided = run(Method::HbtLlm, "T1", 5, "");
+        decided.reasoner_calls = 3;
+        decided.llm = Some(hbt_coordinator::llm::LlmStats {
+            calls: 4,
+            invalid_answers: 1,
+            ..Default::default()
+        });
+        let (ok, why) = crate::paper::llm_success(
+            true,
+            Some(&hbt_coordinator::llm::LlmStats {
+                fallbacks: 2,
+                ..Default::default()
+            }),
+        );
+        let mut rescued = run(Method::HbtLlm, "T2", 6, &why.unwrap());
+        rescued.success = ok;
+        rescued.reasoner_calls = 2;
+        rescued.llm = Some(hbt_coordinator::llm::LlmStats {
+            calls: 6,
+            invalid_answers: 6,
+            fallbacks: 2,
+            ..Default::default()
+        });
+        let summary = summarize(&[decided, rescued]);
+        assert_eq!(
+            summary[0].sr_percent, 50.0,
+            "the rescued run is no success of the model"
+        );
+        let iii = table_iii(&summary);
+        assert!(
+            iii.contains("hbt-llm S3: 5 questions, 3 decided by the model, 2 by the symbolic fallback (1 runs it rescued, not counted in SR); 10 requests, 7 invalid answers, 0 request errors"),
+            "{iii}"
+        );
     }
 }

@@ -221,9 +221,13 @@ pub fn run_one(s: &Arc<Scenario>, trial: u32, method: Method, opts: &BenchOption
             };
             match result {
                 Ok(r) => {
-                    rec.success = r.success;
-                    rec.ticks = r.success.then_some(r.ticks);
-                    rec.actions = r.success.then_some(r.actions);
+                    // hbt-llm succeeds only where the model decided: a run
+                    // whose questions the symbolic fallback answered is the
+                    // symbolic reasoner's success, not the LLM's.
+                    let (success, why) = llm_success(r.success, r.llm.as_ref());
+                    rec.success = success;
+                    rec.ticks = success.then_some(r.ticks);
+                    rec.actions = success.then_some(r.actions);
                     rec.extensions = r.local_extensions + r.delegations;
                     rec.delegations = r.delegations;
                     rec.reasoner_calls = r.reasoner_calls;
@@ -247,7 +251,9 @@ pub fn run_one(s: &Arc<Scenario>, trial: u32, method: Method, opts: &BenchOption
                             })
                             .collect();
                     }
-                    if !r.success {
+                    if let Some(why) = why {
+                        rec.note = why;
+                    } else if !r.success {
                         rec.note = r.reason;
                     }
                 }
@@ -365,4 +371,38 @@ fn largest_version<'a>(
         }
     }
     best
+}
+
+/// Whether a run counts as a success of its method: an LLM's run (`llm`
+/// counters present) only if the model answered every question (no
+/// fallback), and why not.
+pub fn llm_success(success: bool, llm: Option<&hbt_coordinator::llm::LlmStats>) -> (bool, Option<String>) {
+    match llm {
+        Some(l) if success && l.fallbacks > 0 => (
+            false,
+            Some(format!(
+                "succeeded, but the symbolic fallback answered {} question(s) (invalid answers {}, request errors {}): not the model's success",
+                l.fallbacks, l.invalid_answers, l.errors
+            )),
+        ),
+        _ => (success, None),
+    }
+}
+
+#[cfg(test)]
+mod llm_rows {
+    use super::*;
+
+    #[test]
+    fn a_run_the_fallback_decided_is_no_llm_success() {
+        let mut l = hbt_coordinator::llm::LlmStats::default();
+        assert_eq!(llm_success(true, Some(&l)), (true, None), "the model decided");
+        l.fallbacks = 2;
+        l.invalid_answers = 6;
+        let (ok, why) = llm_success(true, Some(&l));
+        assert!(!ok);
+        assert!(why.unwrap().contains("fallback answered 2"));
+        assert_eq!(llm_success(true, None), (true, None), "not an LLM's run");
+        assert!(!llm_success(false, Some(&l)).0);
+    }
 }

@@ -120,6 +120,9 @@ fn main() -> ExitCode {
             return ExitCode::from(2);
         }
     };
+    // `hbt run --json` prints one JSON object whatever happens: on an error
+    // too, so that a script reading stdout gets why rather than nothing.
+    let json_run = matches!(&cli.command, Command::Run(a) if a.json);
     let outcome = match cli.command {
         Command::Run(args) => run::command(args, &rt),
         Command::Bench { what } => bench::bench(what),
@@ -137,6 +140,12 @@ fn main() -> ExitCode {
         Ok(false) => ExitCode::from(1),
         Err(e) => {
             hbt_deploy::log::error(&format!("{e:#}"));
+            if json_run {
+                println!(
+                    "{}",
+                    serde_json::json!({"success": false, "error": format!("{e:#}")})
+                );
+            }
             ExitCode::from(2)
         }
     }

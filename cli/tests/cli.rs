@@ -414,3 +414,18 @@ fn with_json_logs_an_error_is_one_record_whatever_rust_log_hides() {
     assert_eq!(v["kind"], "error", "{err}");
     assert!(v["error"].as_str().unwrap().contains("nosuch"), "{err}");
 }
+
+#[test]
+fn run_json_prints_the_error_as_json_on_exit_2() {
+    let o = hbt(&["run", "nosuch", "--json"]);
+    assert_eq!(o.status.code(), Some(2));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).expect("one JSON object on stdout");
+    assert_eq!(v["success"], false);
+    assert!(
+        v["error"]
+            .as_str()
+            .unwrap()
+            .contains("no built-in scenario of that name"),
+        "{v}"
+    );
+}
