@@ -383,6 +383,25 @@ fn an_instruction_becomes_checked_goal_conditions() {
         prompt.contains("put the bottle on the counter spot") && prompt.contains("- on(item, place)"),
         "{prompt}"
     );
+    // A real fact as the example, no placeholders to copy, and the facts a
+    // goal can name as the schema's choices.
+    assert!(
+        !prompt.contains("<predicate>") && !prompt.contains("<object>"),
+        "{prompt}"
+    );
+    let schema = &server.chat_requests()[0]["response_format"]["json_schema"]["schema"];
+    let choices = schema["properties"]["goal"]["items"]["enum"]
+        .as_array()
+        .expect("an enum of facts");
+    assert!(
+        choices.iter().any(|c| c == "on(bottle, counter_spot)"),
+        "{schema}"
+    );
+    assert!(choices.iter().any(|c| c == "not on(bottle, human)"), "{schema}");
+    assert!(
+        prompt.contains(choices[0].as_str().unwrap()),
+        "the first fact is the example"
+    );
 
     // Nothing valid: the mission does not start, and says why.
     let server = MockLlm::start(&["mock"], vec![Reply::Content(goal("flying(bottle)"))]);
@@ -418,14 +437,16 @@ fn the_benchmark_runs_hbt_llm_and_records_each_run() {
     };
     let r = run_one(&task, 0, Method::HbtLlm, &opts);
     assert!(r.note.starts_with("skipped: no LLM is configured"), "{}", r.note);
-    // The model only says nonsense: every question falls back, the run succeeds.
+    // The model only says nonsense: every question falls back; the mission
+    // is done, by the fallback, so it is no success of the model.
     let server = MockLlm::start(&["mock"], vec![Reply::Content("no idea".into())]);
     let dir = tempfile::tempdir().unwrap();
     let mut o = options(&server.url);
     o.record = Some(dir.path().to_path_buf());
     opts.llm = Some(o);
     let r = run_one(&task, 0, Method::HbtLlm, &opts);
-    assert!(r.success, "{}", r.note);
+    assert!(!r.success, "{}", r.note);
+    assert!(r.note.contains("not the model's success"), "{}", r.note);
     let llm = r.llm.unwrap();
     assert!(
         llm.fallbacks >= 1 && llm.invalid_answers == 3 * llm.fallbacks,

@@ -295,16 +295,35 @@ impl LlmReasoner {
                 format!("{} ({})", o.name, types.join(" "))
             })
             .collect();
+        // The facts a goal can name, as a constrained decoder takes them: a
+        // list of every one while it is short, else their shape. And a real
+        // one as the example (a small model copied `<predicate>(<object>)`
+        // placeholders literally).
+        let facts = goal_facts(&d);
+        let example = facts.first().cloned().unwrap_or_default();
+        let item = if facts.len() <= GOAL_ENUM_MAX {
+            let mut all: Vec<String> = facts.clone();
+            all.extend(facts.iter().map(|f| format!("not {f}")));
+            serde_json::json!({"type": "string", "enum": all})
+        } else {
+            let names: Vec<&str> = d.predicates.iter().map(|p| p.name.as_str()).collect();
+            serde_json::json!({
+                "type": "string",
+                "pattern": format!("^(not )?({})\\(.*\\)$", names.join("|")),
+                "maxLength": 200
+            })
+        };
         let prompt = GOAL_PROMPT_V1
             .replace("{{predicates}}", &predicates.join("\n"))
             .replace("{{objects}}", &objects.join(", "))
             .replace("{{state}}", &super::facts(&d, state))
+            .replace("{{example}}", &example)
             .replace("{{instruction}}", instruction);
         let schema = serde_json::json!({
             "type": "object",
             "properties": {
-                "goal": {"type": "array", "items": {"type": "string"}},
-                "reason": {"type": "string"}
+                "goal": {"type": "array", "items": item, "minItems": 1, "maxItems": 16},
+                "reason": {"type": "string", "maxLength": 300}
             },
             "required": ["goal", "reason"],
             "additionalProperties": false
@@ -375,6 +394,52 @@ impl Reasoner for LlmReasoner {
     fn llm_stats(&self) -> Option<LlmStats> {
         Some(self.stats.clone())
     }
+}
+
+/// The most ground facts the goal schema lists one by one (each also with
+/// `not `); past it the schema gives their shape.
+const GOAL_ENUM_MAX: usize = 256;
+
+/// Every fact of `d` a goal may name (dynamic predicates on objects of the
+/// right types), in the domain's order, as text; at most
+/// `GOAL_ENUM_MAX + 1` (enough to tell the schema's form).
+fn goal_facts(d: &hbt_protocol::Domain) -> Vec<String> {
+    let mut out = Vec::new();
+    for (pi, p) in d.predicates.iter().enumerate() {
+        if d.is_static(hbt_protocol::PredId(pi as u16)) {
+            continue;
+        }
+        let choices: Vec<Vec<&str>> = p
+            .params
+            .iter()
+            .map(|t| d.objects_of(*t).map(|o| d.obj_name(o)).collect())
+            .collect();
+        if choices.iter().any(Vec::is_empty) {
+            continue;
+        }
+        // Every combination, the last argument fastest (an odometer).
+        let mut idx = vec![0usize; choices.len()];
+        'combinations: loop {
+            let args: Vec<&str> = idx.iter().zip(&choices).map(|(i, c)| c[*i]).collect();
+            out.push(format!("{}({})", p.name, args.join(", ")));
+            if out.len() > GOAL_ENUM_MAX {
+                return out;
+            }
+            let mut k = idx.len();
+            loop {
+                if k == 0 {
+                    break 'combinations;
+                }
+                k -= 1;
+                idx[k] += 1;
+                if idx[k] < choices[k].len() {
+                    break;
+                }
+                idx[k] = 0;
+            }
+        }
+    }
+    out
 }
 
 /// See [`LlmReasoner::validate`].
