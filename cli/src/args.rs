@@ -212,6 +212,11 @@ pub struct RoleArgs {
     /// Override the scenario's tick bound (the sim's).
     #[arg(long)]
     pub max_ticks: Option<u32>,
+    /// The mission's goal instead of the scenario's: literals separated
+    /// by `;` (what `hbt run --instruction` hands its children once the
+    /// model has named the goal).
+    #[arg(long, value_name = "LITERALS")]
+    pub goal: Option<String>,
     /// A Zenoh JSON5 configuration file (see deploy/config/).
     #[arg(long)]
     pub zenoh_config: Option<PathBuf>,

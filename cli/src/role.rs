@@ -22,7 +22,23 @@ pub fn role(
         &'a mut dyn FnMut(&hbt_protocol::Event),
     ) -> RoleFuture<'a>,
 ) -> anyhow::Result<bool> {
-    let scn = Arc::new(hbt_deploy::builtin::load(&a.scenario)?);
+    let mut scn = hbt_deploy::builtin::load(&a.scenario)?;
+    if let Some(goal) = &a.goal {
+        scn.goal = goal
+            .split(';')
+            .map(str::trim)
+            .filter(|g| !g.is_empty())
+            .map(|g| {
+                scn.domain
+                    .parse_literal(g)
+                    .map_err(|e| anyhow::anyhow!("--goal: `{g}`: {e}"))
+            })
+            .collect::<anyhow::Result<_>>()?;
+        if scn.goal.is_empty() {
+            anyhow::bail!("--goal {goal:?}: no literal in it");
+        }
+    }
+    let scn = Arc::new(scn);
     if a.stdin_lifeline {
         std::thread::spawn(|| {
             let _ = std::io::copy(&mut std::io::stdin(), &mut std::io::sink());

@@ -54,7 +54,7 @@ pub struct RunArgs {
     /// The task as a sentence: the LLM turns it into goal conditions
     /// (checked against the scenario's predicates and objects), which
     /// replace the scenario's goal.
-    #[arg(long, requires = "in_process")]
+    #[arg(long)]
     pub instruction: Option<String>,
     /// The web view (in-process: a tick every --tick-ms).
     #[command(flatten)]
@@ -98,8 +98,18 @@ pub struct RunArgs {
 /// `hbt run`: the options checked, the scenario loaded, the mission run.
 pub fn command(a: RunArgs, rt: &tokio::runtime::Runtime) -> anyhow::Result<bool> {
     let llm = a.llm.options(a.instruction.as_ref())?;
-    let scn = Arc::new(hbt_deploy::builtin::load(&a.scenario)?);
+    let mut scn = Arc::new(hbt_deploy::builtin::load(&a.scenario)?);
+    // One process per role: the launcher asks the model for the goal once
+    // and hands it to every role (`--goal`); in process the team does.
+    let goal = match (&llm, a.in_process) {
+        (Some(o), false) if o.instruction.is_some() => {
+            scn = hbt_deploy::in_process::reasoner_for(&scn, a.seed, Some(o))?.scenario;
+            Some(scn.goal.iter().map(|g| scn.domain.fmt_lit(g)).collect())
+        }
+        _ => None,
+    };
     let launch = LaunchOptions {
+        goal,
         scenario_arg: a.scenario,
         seed: a.seed,
         max_ticks: a.max_ticks,

@@ -562,3 +562,21 @@ fn a_model_slower_than_the_timeout_does_not_end_a_distributed_run() {
         "each of the {asked} answers took 1.2 s, three times the timeout"
     );
 }
+
+#[test]
+fn a_distributed_run_takes_its_goal_from_the_instruction() {
+    // The launcher asks for the goal once and hands it to every role.
+    let goal = r#"{"goal": ["on(bottle, counter)"], "reason": "the counter's edge is where it goes"}"#;
+    let server = MockLlm::start(&["mock"], vec![Reply::Content(goal.into()), answers(GOOD)]);
+    let v = distributed_cafe(
+        &server.url,
+        &["--instruction", "put the bottle on the counter's edge"],
+    );
+    assert_eq!(v["success"], true, "{v}");
+    assert_eq!(v["goal"], serde_json::json!(["on(bottle, counter)"]), "{v}");
+    let first = server.chat_requests()[0]["messages"][0]["content"]
+        .as_str()
+        .unwrap()
+        .to_string();
+    assert!(first.contains("put the bottle on the counter's edge"), "{first}");
+}

@@ -36,6 +36,9 @@ pub struct LaunchOptions {
     pub coordinator_args: Vec<String>,
     /// Extra arguments for the sim (or `hbt mission`), e.g. `--state-dir DIR`.
     pub sim_args: Vec<String>,
+    /// Every role's goal instead of the scenario's (`--goal`): the goal
+    /// the model named from `hbt run --instruction`.
+    pub goal: Option<Vec<String>>,
     /// Keep a record of every message and tree version (`MissionResult::record`).
     pub record: bool,
     /// Feed the web view as messages arrive (trees, ticks, and the failure
@@ -111,6 +114,7 @@ impl LaunchOptions {
             realtime: None,
             coordinator_args: Vec::new(),
             sim_args: Vec::new(),
+            goal: None,
             record: false,
             view: None,
             pace: Duration::ZERO,
@@ -394,6 +398,9 @@ pub async fn run_distributed(scn: Arc<Scenario>, opts: &LaunchOptions) -> anyhow
     ];
     if let Some(m) = opts.max_ticks {
         common.extend(["--max-ticks".into(), m.to_string()]);
+    }
+    if let Some(g) = &opts.goal {
+        common.extend(["--goal".into(), g.join("; ")]);
     }
     if let Some(p) = opts.realtime {
         common.extend(["--realtime".into(), "--tick-ms".into(), p.as_millis().to_string()]);
