@@ -197,6 +197,43 @@ fn replay_all(alex: &mut Alex, entries: &[Entry]) -> Result<(Option<Step>, Optio
     Ok((step, failure))
 }
 
+/// Each robot's last join epoch after `entries` (of a team of `n`), and
+/// whether it joined again, as Alex's node takes joins.
+pub fn epochs_of(entries: &[Entry], n: usize) -> Result<(Vec<Option<u32>>, Vec<bool>), String> {
+    let (mut epochs, mut rejoined) = (vec![None; n], vec![false; n]);
+    for e in entries {
+        match e {
+            Entry::Joins(js) => js.iter().for_each(|j| {
+                take_epoch(&mut epochs, &mut rejoined, j);
+            }),
+            Entry::Rejoined(j) => {
+                take_epoch(&mut epochs, &mut rejoined, j);
+            }
+            Entry::Snapshot(s) => {
+                if s.epochs.len() != n || s.rejoined.len() != n {
+                    return Err(format!(
+                        "a snapshot of {} robots for a team of {n}",
+                        s.epochs.len()
+                    ));
+                }
+                epochs.clone_from(&s.epochs);
+                rejoined.clone_from(&s.rejoined);
+            }
+            _ => {}
+        }
+    }
+    Ok((epochs, rejoined))
+}
+
+/// Whether `entries` hold Alex's answer to the task initialization.
+pub fn initialization_answered(entries: &[Entry]) -> bool {
+    entries.iter().any(|e| match e {
+        Entry::Done(d) => d.tick.is_none(),
+        Entry::Snapshot(s) => s.initialization_answered,
+        _ => false,
+    })
+}
+
 /// A join's epoch, as Alex's node takes it: `true` if it is newer than the
 /// robot's last (a join after the first marks the robot as joined again).
 pub fn take_epoch(epochs: &mut [Option<u32>], rejoined: &mut [bool], j: &Join) -> bool {
@@ -234,33 +271,14 @@ pub fn compact(fresh: &mut Alex, entries: &[Entry]) -> Result<Option<Vec<Entry>>
     let Some(alex) = fresh.snapshot() else {
         return Ok(None);
     };
-    let n = fresh.robots();
-    let (mut epochs, mut rejoined) = (vec![None; n], vec![false; n]);
-    let mut initialization_answered = false;
-    for e in entries {
-        match e {
-            Entry::Joins(js) => js.iter().for_each(|j| {
-                take_epoch(&mut epochs, &mut rejoined, j);
-            }),
-            Entry::Rejoined(j) => {
-                take_epoch(&mut epochs, &mut rejoined, j);
-            }
-            Entry::Snapshot(s) => {
-                epochs.clone_from(&s.epochs);
-                rejoined.clone_from(&s.rejoined);
-                initialization_answered |= s.initialization_answered;
-            }
-            Entry::Done(d) if d.tick.is_none() => initialization_answered = true,
-            _ => {}
-        }
-    }
+    let (epochs, rejoined) = epochs_of(entries, fresh.robots())?;
     let snapshot = Snapshot {
         alex,
         step,
         failure,
         epochs,
         rejoined,
-        initialization_answered,
+        initialization_answered: initialization_answered(entries),
     };
     Ok(Some(vec![
         header.clone(),

@@ -22,7 +22,8 @@
 //! arrived, and goes on where it was.
 
 use crate::journal::{
-    Entry, Step, count_halt, end_of_tick, initialize_task, replay, take_epoch, take_roster,
+    Entry, Step, count_halt, end_of_tick, epochs_of, initialization_answered, initialize_task, replay,
+    take_epoch, take_roster,
 };
 use crate::{Alex, Answer, AskJob, JournaledReasoner, Reasoner};
 use hbt_protocol::keys::Keys;
@@ -274,28 +275,8 @@ impl AlexNode {
             return Ok(());
         };
         self.make_alex(&joins, recorded_answers(old))?;
-        for e in old {
-            match e {
-                Entry::Joins(js) => js.iter().for_each(|j| {
-                    self.new_join(j);
-                }),
-                Entry::Rejoined(j) => {
-                    self.new_join(j);
-                }
-                Entry::Snapshot(s) => {
-                    if s.epochs.len() != self.epochs.len() || s.rejoined.len() != self.epochs.len() {
-                        return Err(AlexNodeError::Setup(format!(
-                            "{journal}: a snapshot of {} robots for a team of {}",
-                            s.epochs.len(),
-                            self.epochs.len()
-                        )));
-                    }
-                    self.epochs.clone_from(&s.epochs);
-                    self.rejoined_since_answer.clone_from(&s.rejoined);
-                }
-                _ => {}
-            }
-        }
+        (self.epochs, self.rejoined_since_answer) =
+            epochs_of(old, self.epochs.len()).map_err(|e| AlexNodeError::Setup(format!("{journal}: {e}")))?;
         let step =
             replay(self.alex_mut(), old).map_err(|e| AlexNodeError::Setup(format!("{journal}: {e}")))?;
         let line = format!(
@@ -332,13 +313,7 @@ impl AlexNode {
         // Free-running and past initialization: send again every patch not
         // acknowledged and go on. Then probe every robot's tree: the reports
         // lost while Alex was down carried the robots' own extensions.
-        if self.cfg.free_running
-            && old.iter().any(|e| match e {
-                Entry::Done(d) => d.tick.is_none(),
-                Entry::Snapshot(s) => s.initialization_answered,
-                _ => false,
-            })
-        {
+        if self.cfg.free_running && initialization_answered(old) {
             let unacked = self.alex_mut().unacked();
             self.publish(&unacked);
             self.record(Entry::Probed);

@@ -155,7 +155,7 @@ impl Exchange {
                     on_event(&e)
                 }
                 SimOutput::Note(n) => crate::log::note("sim", &n),
-                // In one process the sim is not restarted: nothing to journal.
+                // Not asked for (`journaled: false`).
                 SimOutput::Journal(_) => {}
             }
         }
@@ -339,6 +339,8 @@ pub fn run(
         timeout: STALL,
         grace: STALL,
         simulated: true,
+        // In one process the sim is not restarted.
+        journaled: false,
     };
     let sim = SimNode::new(scenario.clone(), opts.seed, keys.clone(), sim_cfg, now);
     // The joins carry the sim's facts: the planner and the reasoner made

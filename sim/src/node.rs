@@ -49,6 +49,10 @@ pub struct SimNodeConfig {
     /// team's view, changed only by what the robots' executors perceive
     /// (see `Sim::perceived`).
     pub simulated: bool,
+    /// The driver keeps a journal (`SimOutput::Journal`): only then are
+    /// entries made, and what a boundary sends kept for a restart (work a
+    /// run without a journal need not do every tick).
+    pub journaled: bool,
 }
 
 /// What the node asks its driver to do.
@@ -456,7 +460,7 @@ impl SimNode {
                 }
             }
             Phase::FreeRun { until } if now >= *until => {
-                self.journal(SimEntry::FreeTickEnded);
+                self.journal(|| SimEntry::FreeTickEnded);
                 self.end_tick();
                 self.begin_tick(now);
             }
@@ -481,7 +485,7 @@ impl SimNode {
         if let Some(r) = robot
             && before != Some((self.roll.absent[r], self.roll.back[r]))
         {
-            self.journal(SimEntry::Presence {
+            self.journal(|| SimEntry::Presence {
                 robot: RobotIdx(r as u16),
                 up,
             });
@@ -647,7 +651,7 @@ impl SimNode {
                         cmd.batch, cmd.tick
                     ));
                 }
-                self.journal(SimEntry::FreeBatch(cmd.clone()));
+                self.journal(|| SimEntry::FreeBatch(cmd.clone()));
                 self.take_free_batch(cmd);
                 Ok(())
             }
@@ -666,7 +670,7 @@ impl SimNode {
 
     /// Alex's task initialization: the first tick begins.
     fn take_initialization(&mut self, a: &AlexDone, now: Instant) {
-        self.journal(SimEntry::Initialized(a.clone()));
+        self.journal(|| SimEntry::Initialized(a.clone()));
         if let Some(f) = &a.failure {
             self.finish(false, f.clone());
             return;
@@ -781,7 +785,7 @@ impl SimNode {
     /// join again, the roster goes to Alex and a tick to every robot there.
     fn cross_boundary(&mut self, lost: Vec<RobotIdx>, now: Instant) {
         let tick = self.sim.tick();
-        self.journal(SimEntry::Boundary {
+        self.journal(|| SimEntry::Boundary {
             tick,
             lost: lost.clone(),
         });
@@ -861,7 +865,7 @@ impl SimNode {
             .collect();
         let done = c.done.take();
         let tick = self.sim.tick();
-        self.journal(SimEntry::Applied {
+        self.journal(|| SimEntry::Applied {
             tick,
             batches: batches.clone(),
             done: done.clone(),
@@ -916,7 +920,7 @@ impl SimNode {
     }
 
     fn finish(&mut self, success: bool, reason: String) {
-        self.journal(SimEntry::Ended);
+        self.journal(|| SimEntry::Ended);
         self.phase = Phase::Ended(SimOutcome {
             success,
             reason,
@@ -925,7 +929,7 @@ impl SimNode {
     }
 
     fn stop_with_error(&mut self, why: String) {
-        self.journal(SimEntry::Ended);
+        self.journal(|| SimEntry::Ended);
         self.phase = Phase::Ended(SimOutcome {
             success: false,
             reason: format!("the sim stopped the mission: {why}"),
@@ -939,13 +943,17 @@ impl SimNode {
 
     /// Sends what a boundary sends, and keeps it for a restart in the tick.
     fn send_for_tick(&mut self, key: String, msg: Message) {
-        self.tick_sends.push((key.clone(), msg.clone()));
+        if self.cfg.journaled {
+            self.tick_sends.push((key.clone(), msg.clone()));
+        }
         self.send(key, msg);
     }
 
-    fn journal(&mut self, entry: SimEntry) {
-        if !self.replaying {
-            self.out.push_back(SimOutput::Journal(entry));
+    /// Journals what `entry` makes, if the driver keeps a journal and this
+    /// is not its replay.
+    fn journal(&mut self, entry: impl FnOnce() -> SimEntry) {
+        if self.cfg.journaled && !self.replaying {
+            self.out.push_back(SimOutput::Journal(entry()));
         }
     }
 

@@ -65,6 +65,7 @@ fn fresh_node(t0: Instant) -> SimNode {
         timeout: TIMEOUT,
         grace: GRACE,
         simulated: true,
+        journaled: true,
     };
     SimNode::new(scenario(), 0, keys(), cfg, t0)
 }
@@ -454,6 +455,7 @@ fn mission(t0: Instant) -> SimNode {
         timeout: TIMEOUT,
         grace: GRACE,
         simulated: false,
+        journaled: false,
     };
     let mut n = SimNode::new(scenario(), 0, keys(), cfg, t0);
     n.start(t0);
@@ -636,4 +638,22 @@ fn a_restarted_sim_replays_its_journal_and_ends_the_mission_as_it_would_have() {
         assert_eq!(again.end_message().as_ref(), Some(&end), "cut after input {cut}");
         assert_eq!(again.sim().state(), whole.sim().state(), "cut after input {cut}");
     }
+}
+
+#[test]
+fn a_node_without_a_journal_makes_no_entries() {
+    let t0 = Instant::now();
+    let mut n = mission(t0);
+    answered(&mut n, None, t0);
+    let mut entries = Vec::new();
+    journaled(&mut n, &mut entries);
+    assert!(entries.is_empty(), "{entries:?}");
+    // With one, the same start is journaled.
+    let mut j = node(t0);
+    answered(&mut j, None, t0);
+    journaled(&mut j, &mut entries);
+    assert!(
+        matches!(entries[0], hbt_sim::SimEntry::Initialized(_)),
+        "{entries:?}"
+    );
 }

@@ -54,6 +54,7 @@ pub async fn run_sim(
         timeout: bus.timeout,
         grace: bus.grace,
         simulated: clock.simulated,
+        journaled: journal.is_some(),
     };
     let mut node = SimNode::new(
         scn.clone(),
