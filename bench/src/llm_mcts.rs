@@ -50,9 +50,13 @@ impl Prior for LlmPrior {
             .replace("{{goal}}", &goal.join(", "))
             .replace("{{state}}", &hbt_coordinator::llm::facts(d, state))
             .replace("{{options}}", &lines.join("\n"));
+        // The moves shown are the only choices; the reason is bounded.
         let schema = serde_json::json!({
             "type": "object",
-            "properties": {"choice": {"type": "integer"}, "reason": {"type": "string"}},
+            "properties": {
+                "choice": {"type": "integer", "enum": (0..shown).collect::<Vec<_>>()},
+                "reason": {"type": "string", "maxLength": 200}
+            },
             "required": ["choice", "reason"],
             "additionalProperties": false
         });

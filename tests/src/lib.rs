@@ -10,6 +10,7 @@ use hbt_deploy::mission::{MissionOptions, MissionResult, run_in_process};
 use hbt_protocol::Event;
 use hbt_protocol::{Domain, Scenario};
 pub mod mock_llm;
+pub mod real_llm;
 
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
@@ -74,6 +75,26 @@ pub fn run_json(args: &[&str]) -> serde_json::Value {
     let out = hbt_ok(args);
     let stdout = String::from_utf8_lossy(&out.stdout);
     serde_json::from_str(stdout.lines().last().expect("a last line")).expect("JSON on the last line")
+}
+
+/// The café in process with Alex on an LLM, and its events.
+pub fn cafe_with_llm(
+    llm: hbt_deploy::mission::LlmOptions,
+) -> (
+    Result<MissionResult, hbt_deploy::mission::MissionError>,
+    Vec<Event>,
+) {
+    let s = Arc::new(hbt_deploy::builtin::load("cafe").expect("the built-in café"));
+    let mut events = Vec::new();
+    let r = run_in_process(
+        s,
+        &MissionOptions {
+            llm: Some(llm),
+            ..Default::default()
+        },
+        &mut |e: &Event| events.push(e.clone()),
+    );
+    (r, events)
 }
 
 /// The shipped café's domain (names for the events of its runs).

@@ -6,7 +6,7 @@
 //! recorded run replays offline with the same result.
 
 use hbt_coordinator::llm::Fallback;
-use hbt_deploy::mission::{LlmOptions, MissionOptions, MissionResult, run_in_process};
+use hbt_deploy::mission::{LlmOptions, MissionResult};
 use hbt_llm::LlmConfig;
 use hbt_protocol::Event;
 use hbt_tests::mock_llm::{MockLlm, Reply};
@@ -45,17 +45,7 @@ fn cafe(
     Result<MissionResult, hbt_deploy::mission::MissionError>,
     Vec<Event>,
 ) {
-    let s = std::sync::Arc::new(hbt_deploy::builtin::load("cafe").unwrap());
-    let mut events = Vec::new();
-    let r = run_in_process(
-        s,
-        &MissionOptions {
-            llm: Some(llm),
-            ..Default::default()
-        },
-        &mut |e: &Event| events.push(e.clone()),
-    );
-    (r, events)
+    hbt_tests::cafe_with_llm(llm)
 }
 
 /// The reasons Alex gave for its delegations.
@@ -221,8 +211,9 @@ fn a_server_that_refuses_the_schema_is_asked_with_json_object_then_plainly() {
     );
 }
 
-/// The request bounds the answer (`max_tokens`) and its schema names the
-/// team's robots, actions and objects (`enum`), the robot first; an answer
+/// The request bounds the answer (`max_tokens`) and its schema's only
+/// choices are the listed ground actions (`anyOf` of `const`s), the robot
+/// first; an answer
 /// cut at the token limit is sent back saying so.
 #[test]
 fn answers_are_bounded_by_the_schema_and_a_cut_answer_is_named() {
@@ -243,25 +234,29 @@ fn answers_are_bounded_by_the_schema_and_a_cut_answer_is_named() {
     );
     let reqs = server.chat_requests();
     assert_eq!(reqs[0]["max_tokens"], 256);
+    // The choices are the ground actions the prompt lists, each whole:
+    // the goal's only achiever here.
     let schema = &reqs[0]["response_format"]["json_schema"]["schema"];
-    let keys: Vec<&String> = schema["properties"].as_object().unwrap().keys().collect();
+    let choices = schema["anyOf"].as_array().expect("a choice per candidate");
+    assert_eq!(choices.len(), 1, "{schema}");
+    let choice = &choices[0]["properties"];
+    let keys: Vec<&String> = choice.as_object().unwrap().keys().collect();
     assert_eq!(keys, ["robot", "action", "args", "reason"], "the robot first");
     assert_eq!(
-        schema["properties"]["robot"]["enum"],
-        serde_json::json!(["arm", "rover"])
+        (
+            &choice["robot"]["const"],
+            &choice["action"]["const"],
+            &choice["args"]["const"]
+        ),
+        (
+            &serde_json::json!("arm"),
+            &serde_json::json!("PutOn"),
+            &serde_json::json!(["bottle", "counter_spot"])
+        )
     );
-    let actions = schema["properties"]["action"]["enum"].as_array().unwrap();
-    assert!(
-        actions.contains(&serde_json::json!("PutOn"))
-            && actions.contains(&serde_json::json!("MoveToWithObject"))
-    );
-    assert!(
-        schema["properties"]["args"]["items"]["enum"]
-            .as_array()
-            .unwrap()
-            .contains(&serde_json::json!("counter_spot"))
-    );
-    assert_eq!(schema["properties"]["args"]["maxItems"], 2);
+    assert_eq!(choice["reason"]["maxLength"], 200);
+    let prompt = reqs[0]["messages"][0]["content"].as_str().unwrap();
+    assert!(prompt.contains("- arm.PutOn(bottle, counter_spot)"), "{prompt}");
     // The second request carries the cut answer back with why.
     let back = reqs[1]["messages"].as_array().unwrap().last().unwrap()["content"]
         .as_str()

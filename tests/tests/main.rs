@@ -15,6 +15,7 @@ mod faults;
 mod fuzz;
 mod interchange;
 mod llm;
+mod llm_real;
 mod loss;
 mod missions;
 mod multihost;

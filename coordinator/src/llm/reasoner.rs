@@ -143,24 +143,36 @@ impl LlmReasoner {
         out
     }
 
-    fn prompt(&self, req: &AssignRequest<'_>) -> String {
+    /// The ground actions that make the condition true and that validation
+    /// would accept (of a robot that is there, preconditions reachable, no
+    /// cycle), cheapest first, at most [`MAX_CANDIDATES`]: listed in the
+    /// prompt and, as the answer's only choices, in its schema.
+    fn candidates(&self, req: &AssignRequest<'_>) -> Vec<Candidate> {
         let d = self.planner.domain();
         let costs = self.planner.h_add(req.view);
-        let mut candidates: Vec<(u32, String)> = Vec::new();
+        let mut candidates: Vec<Candidate> = Vec::new();
         for op in self.planner.achievers(&req.condition) {
+            if req.alive.get(op.action.robot.index()) == Some(&false) {
+                continue;
+            }
             let c = self.planner.op_cost(&op, req.view, &costs);
+            // Only what validation would take: reachable preconditions and
+            // none the condition is itself needed for (a cycle).
+            if c >= INF
+                || op
+                    .pre
+                    .iter()
+                    .any(|p| req.ancestors.contains(p) && !holds(req.view, p))
+            {
+                continue;
+            }
             // The same information the symbolic reasoner decides by: what
             // the robot has queued, and so when it would be done.
             let load = req.load.get(op.action.robot.index()).copied().unwrap_or(0);
             let line = format!(
-                "- {} (estimated cost {}{})",
+                "- {} (estimated cost {c}{})",
                 d.fmt_action(&op.action),
-                if c >= INF {
-                    "unreachable".into()
-                } else {
-                    c.to_string()
-                },
-                if load > 0 && c < INF {
+                if load > 0 {
                     format!(
                         "; {} has {load} queued, done by about {}",
                         d.robots[op.action.robot.index()].name,
@@ -170,12 +182,21 @@ impl LlmReasoner {
                     String::new()
                 }
             );
-            if !candidates.iter().any(|(_, l)| *l == line) {
-                candidates.push((c, line));
+            if !candidates.iter().any(|c| c.line == line) {
+                candidates.push(Candidate {
+                    cost: c,
+                    line,
+                    action: op.action,
+                });
             }
         }
-        candidates.sort();
+        candidates.sort_by(|a, b| (a.cost, &a.line).cmp(&(b.cost, &b.line)));
         candidates.truncate(MAX_CANDIDATES);
+        candidates
+    }
+
+    fn prompt(&self, req: &AssignRequest<'_>, candidates: &[Candidate]) -> String {
+        let d = self.planner.domain();
         let requester = req
             .requester
             .map(|r| d.robots[r.index()].name.clone())
@@ -194,11 +215,12 @@ impl LlmReasoner {
                     ancestors.join(" <- ")
                 },
             )
+            .replace("{{example}}", &example(d, candidates))
             .replace(
                 "{{candidates}}",
                 &candidates
-                    .into_iter()
-                    .map(|(_, l)| l)
+                    .iter()
+                    .map(|c| c.line.as_str())
                     .collect::<Vec<_>>()
                     .join("\n"),
             )
@@ -217,8 +239,9 @@ impl LlmReasoner {
     }
 
     fn ask(&mut self, req: &AssignRequest<'_>) -> Result<Assignment, String> {
-        let schema = answer_schema(self.planner.domain(), req);
-        let prompt = self.prompt(req);
+        let candidates = self.candidates(req);
+        let schema = answer_schema(self.planner.domain(), req, &candidates);
+        let prompt = self.prompt(req, &candidates);
         let planner = &self.planner;
         super::converse(&mut *self.backend, &mut self.stats, &prompt, &schema, |v| {
             validate_answer(planner, v, req)
@@ -226,13 +249,64 @@ impl LlmReasoner {
     }
 }
 
-/// The answer's JSON Schema, as tight as the domain allows, so that a
+/// The answer that names the first candidate (the prompt's example, so a
+/// model that copies it copies a valid answer, not a placeholder).
+fn example(d: &hbt_protocol::Domain, candidates: &[Candidate]) -> String {
+    let Some(c) = candidates.first() else {
+        return r#"{"robot": "", "action": "", "args": [], "reason": "no listed action fits"}"#.into();
+    };
+    serde_json::json!({
+        "robot": d.robots[c.action.robot.index()].name,
+        "action": d.schema(&c.action).name,
+        "args": c.action.args[1..].iter().map(|o| d.obj_name(*o)).collect::<Vec<_>>(),
+        "reason": "why this robot and action",
+    })
+    .to_string()
+}
+
+/// A ground action the prompt offers.
+#[derive(Clone, Debug)]
+pub struct Candidate {
+    cost: u32,
+    line: String,
+    action: GroundAction,
+}
+
+/// The answer's JSON Schema, as tight as the question allows, so that a
 /// server that constrains decoding to it (llama.cpp's grammars) can only
-/// produce a robot of the team that is there, an action of the team's
-/// libraries and objects of the scene: `enum`s, `maxItems`, `maxLength`.
+/// produce a valid choice: one of the listed ground actions (`anyOf`, each
+/// with its robot, action and arguments as `const`s), with a bounded reason.
+/// With no candidate listed it falls back to the team's robots that are
+/// there, the libraries' action names and the scene's objects as `enum`s.
 /// The robot comes first (the keys keep this order on the wire), so the
 /// model names the robot before it picks its action.
-pub fn answer_schema(d: &hbt_protocol::Domain, req: &AssignRequest<'_>) -> serde_json::Value {
+pub fn answer_schema(
+    d: &hbt_protocol::Domain,
+    req: &AssignRequest<'_>,
+    candidates: &[Candidate],
+) -> serde_json::Value {
+    let reason = serde_json::json!({"type": "string", "maxLength": 200});
+    if !candidates.is_empty() {
+        let choices: Vec<serde_json::Value> = candidates
+            .iter()
+            .map(|c| {
+                let robot = &d.robots[c.action.robot.index()];
+                let args: Vec<&str> = c.action.args[1..].iter().map(|o| d.obj_name(*o)).collect();
+                serde_json::json!({
+                    "type": "object",
+                    "properties": {
+                        "robot": {"const": robot.name},
+                        "action": {"const": d.schema(&c.action).name},
+                        "args": {"const": args},
+                        "reason": reason,
+                    },
+                    "required": ["robot", "action", "args", "reason"],
+                    "additionalProperties": false
+                })
+            })
+            .collect();
+        return serde_json::json!({ "anyOf": choices });
+    }
     let robots: Vec<&str> = d
         .robots
         .iter()
@@ -257,7 +331,7 @@ pub fn answer_schema(d: &hbt_protocol::Domain, req: &AssignRequest<'_>) -> serde
             "robot": {"type": "string", "enum": robots},
             "action": {"type": "string", "enum": actions},
             "args": {"type": "array", "items": {"type": "string", "enum": objects}, "maxItems": arity},
-            "reason": {"type": "string", "maxLength": 200}
+            "reason": reason
         },
         "required": ["robot", "action", "args", "reason"],
         "additionalProperties": false
