@@ -1,9 +1,37 @@
 //! Independent extension (PA-BT): a failed condition `c` that the robot's own
 //! library can achieve is replaced by `Fallback(c, Sequence(pre(a)..., a))`.
 
-use hbt_protocol::planning::{Costs, Planner};
+use hbt_protocol::action::holds;
+use hbt_protocol::planning::{Costs, Operator, Planner};
 use hbt_protocol::tree::{ExpandedBy, IdAllocator, NodeTag, expansion_subtree};
 use hbt_protocol::{AtomSet, GroundAction, Literal, NodeKind, Patch, PatchOp, RobotIdx, Tree};
+
+/// The penalty of an achiever for slot `s` that undoes what this tick
+/// already passed (a goal that holds): such achievers come after every one
+/// that does not (putting the first turf back on the lawn to free the
+/// gripper for the second would go round).
+fn undo_penalty<'a>(tree: &Tree, s: u32, belief: &AtomSet) -> impl Fn(&Operator) -> u32 + 'a {
+    let passed: Vec<Literal> = tree
+        .passed_before(s)
+        .into_iter()
+        .filter(|l| holds(belief, l))
+        .collect();
+    move |op: &Operator| {
+        if op.effects.iter().any(|e| {
+            passed
+                .iter()
+                .any(|p| p.atom == e.atom && p.positive != e.positive)
+        }) {
+            UNDO_PENALTY
+        } else {
+            0
+        }
+    }
+}
+
+/// What an achiever that undoes a condition already passed costs on top:
+/// more than any plan here, less than unreachable.
+const UNDO_PENALTY: u32 = 1_000_000;
 
 /// The local extension of the failed condition at slot `s`, if the robot's own
 /// library achieves it without a cycle: the patch and the chosen action.
@@ -27,7 +55,8 @@ pub fn extend_locally(
     };
     let mut exclude = tree.ancestor_conditions(s);
     exclude.push(condition);
-    let (op, _) = planner.best_achiever(robot, &condition, belief, costs, &exclude)?;
+    let undoes = undo_penalty(tree, s, belief);
+    let (op, _) = planner.best_achiever_penalized(robot, &condition, belief, costs, &exclude, &undoes)?;
     let patch = local_expansion(planner, tree, tree.slot(s).id, condition, &op, belief, costs, ids);
     Some((patch, op.action.clone()))
 }
@@ -62,14 +91,15 @@ pub fn reground(
     };
     let mut exclude = tree.ancestor_conditions(e);
     exclude.push(condition);
-    let (op, cost) = planner.best_achiever(robot, &condition, belief, costs, &exclude)?;
+    let undoes = undo_penalty(tree, e, belief);
+    let (op, cost) = planner.best_achiever_penalized(robot, &condition, belief, costs, &exclude, &undoes)?;
     if op.action == *old {
         return None;
     }
     let old_cost = planner
         .operators_of(old, &condition)
         .iter()
-        .map(|o| planner.op_cost(o, belief, costs))
+        .map(|o| planner.op_cost(o, belief, costs).saturating_add(undoes(o)))
         .min()
         .unwrap_or(u32::MAX);
     if cost >= old_cost {

@@ -345,6 +345,27 @@ impl Tree {
         }
     }
 
+    /// The conditions this tick has passed before reaching slot `s`: those
+    /// of the earlier children of every Sequence above it. The next tick
+    /// checks them again, so an achiever for `s` that undoes one that holds
+    /// makes work (or, done over and over, a livelock).
+    pub fn passed_before(&self, s: u32) -> Vec<crate::Literal> {
+        let mut out = Vec::new();
+        let mut child = s;
+        while let Some(p) = self.parent(child) {
+            if matches!(self.slot(p).kind, NodeKind::Sequence) {
+                for &c in &self.slot(p).children {
+                    if c == child {
+                        break;
+                    }
+                    out.extend(self.checked_condition(c));
+                }
+            }
+            child = p;
+        }
+        out
+    }
+
     /// The conditions that the expansions above slot `s` achieve, nearest
     /// first: an achiever for `s` that needs one of them undone would go round
     /// in a cycle.

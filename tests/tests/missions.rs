@@ -220,3 +220,31 @@ fn random_action_failures_are_seeded_and_survived() {
     }
     assert!(failed > 0, "p = 0.3 over 8 runs fails some action");
 }
+
+/// Clearing a place one object at a time: to free its gripper for the
+/// second turf the quadruped must not put the first back where it came
+/// from (which undoes a goal already passed, and went round as a livelock,
+/// BEHAVIOR-1K's `remove_sod`); it carries each one to the floor.
+#[test]
+fn clearing_a_place_puts_each_object_elsewhere_not_back() {
+    let (_dir, s) = hbt_tests::load_variant(
+        r#"
+name = "clear_the_lawn"
+objects = ["turf_1 turf_2 turf_3 - item", "floor lawn - place"]
+init = ["at(dog, floor)", "handempty(dog)", "on(turf_1, lawn)", "on(turf_2, lawn)", "on(turf_3, lawn)"]
+goal = ["not on(turf_1, lawn)", "not on(turf_2, lawn)", "not on(turf_3, lawn)"]
+
+[[robot]]
+name = "dog"
+kind = "quadruped"
+"#,
+    );
+    let r = hbt_tests::run(s.unwrap(), 0);
+    assert!(r.result.success, "{}", r.result.reason);
+    let puts: Vec<String> = r
+        .completed()
+        .into_iter()
+        .filter(|a| a.contains("PutOn"))
+        .collect();
+    assert!(puts.iter().all(|p| p.ends_with(", floor)")), "{puts:?}");
+}
