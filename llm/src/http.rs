@@ -205,7 +205,11 @@ fn worker(config: LlmConfig, key: Option<String>, jobs: mpsc::Receiver<Job>) {
                             );
                             continue;
                         }
-                        Err(LlmError::Unreachable { .. } | LlmError::Timeout { .. })
+                        // A timeout is not retried: a model that used the
+                        // whole of it once (a grammar it loops in, a long
+                        // prompt on a slow machine) will again, and the
+                        // question goes to the fallback instead.
+                        Err(LlmError::Unreachable { .. })
                         | Err(LlmError::Http {
                             status: 500..=599, ..
                         }) if attempt < config.retries => {

@@ -272,11 +272,12 @@ fn a_slow_reply_times_out_and_fail_mode_says_so() {
         vec![Reply::Slow(Duration::from_millis(2500), GOOD.into())],
     );
     let mut o = options(&server.url);
-    o.config.retries = 0;
     o.fallback = Fallback::Fail;
     let r = cafe(o).0.unwrap();
     assert!(!r.success);
     assert!(r.reason.contains("did not answer within 1500 ms"), "{}", r.reason);
+    // A timeout is not retried (retries are for errors, which are quick).
+    assert_eq!(server.chat_requests().len(), 1);
     // Not the words of an impossible task: the mission stopped because the
     // model gave nothing it could use.
     assert!(
