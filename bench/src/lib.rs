@@ -6,6 +6,7 @@
 //! `hbt import coherent`, and `hbt bench coherent`), and `hbt bench soak`
 //! (many missions against one router).
 
+pub mod behavior;
 pub mod coherent;
 pub mod llm_mcts;
 pub mod output;

@@ -116,6 +116,9 @@ pub enum BenchCommand {
     Scale(ScaleArgs),
     /// The paper's experiment: S1-S3, 20 tasks each, seeded trials, per method.
     Paper(PaperArgs),
+    /// BEHAVIOR-1K's activities (the `bddl` package) for the paper's three
+    /// teams: hbt and the optimum on every expressible one, MCTS on a sample.
+    Behavior(crate::bench_behavior::BehaviorArgs),
     /// COHERENT's tasks (a task file such as env0.json from COHERENT's repository):
     /// hbt and the optimum against each task's ground truth.
     Coherent {
@@ -154,6 +157,7 @@ pub fn bench(what: BenchCommand) -> anyhow::Result<bool> {
         BenchCommand::Paper(a) => a,
         BenchCommand::Scale(a) => return bench_scale(a),
         BenchCommand::Soak(a) => return bench_soak(a),
+        BenchCommand::Behavior(a) => return crate::bench_behavior::bench_behavior(a),
         BenchCommand::Coherent {
             files,
             methods,
@@ -190,17 +194,7 @@ pub fn bench(what: BenchCommand) -> anyhow::Result<bool> {
     let t0 = std::time::Instant::now();
     let mut bar = Progress::default();
     let records = run_paper(&suites, &opts, &mut |done, total, r| {
-        bar.report(
-            done,
-            total,
-            &format!(
-                "{}/{} trial {} {:<8}",
-                r.scenario,
-                r.task,
-                r.trial,
-                r.method.name()
-            ),
-        )
+        bar.report_run(done, total, r)
     });
     bar.finish();
     eprintln!("{} runs in {:.1} s", records.len(), t0.elapsed().as_secs_f64());
@@ -330,10 +324,22 @@ fn bench_soak(a: SoakArgs) -> anyhow::Result<bool> {
 /// A progress bar on stderr (indicatif: drawn only on a terminal, at most
 /// 20 times a second), made at the first report, when the total is known.
 #[derive(Default)]
-struct Progress(Option<indicatif::ProgressBar>);
+pub struct Progress(Option<indicatif::ProgressBar>);
 
 impl Progress {
-    fn report(&mut self, done: usize, total: usize, what: &str) {
+    /// A paper-style run finished: its scenario, task, trial and method.
+    pub fn report_run(&mut self, done: usize, total: usize, r: &hbt_bench::PaperRun) {
+        let what = format!(
+            "{}/{} trial {} {:<8}",
+            r.scenario,
+            r.task,
+            r.trial,
+            r.method.name()
+        );
+        self.report(done, total, &what);
+    }
+
+    pub fn report(&mut self, done: usize, total: usize, what: &str) {
         let bar = self.0.get_or_insert_with(|| {
             let bar = indicatif::ProgressBar::new(total as u64);
             if let Ok(style) = indicatif::ProgressStyle::with_template("[{bar:30}] {pos}/{len} {msg}") {
@@ -345,7 +351,7 @@ impl Progress {
         bar.set_message(what.to_string());
     }
 
-    fn finish(&mut self) {
+    pub fn finish(&mut self) {
         if let Some(bar) = self.0.take() {
             bar.finish();
         }
@@ -353,7 +359,7 @@ impl Progress {
 }
 
 /// A fresh folder under the system's temporary directory.
-fn tempfile_dir() -> anyhow::Result<PathBuf> {
+pub fn tempfile_dir() -> anyhow::Result<PathBuf> {
     let d = std::env::temp_dir().join(format!("hbt-scale-{}", std::process::id()));
     std::fs::create_dir_all(&d).with_context(|| format!("cannot create {}", d.display()))?;
     Ok(d)

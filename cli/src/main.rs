@@ -3,6 +3,7 @@
 
 mod args;
 mod bench;
+mod bench_behavior;
 mod import;
 mod replay;
 mod role;

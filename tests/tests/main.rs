@@ -6,6 +6,7 @@
 
 mod agent_node;
 mod alex_node;
+mod behavior;
 mod bench;
 mod coherent;
 mod distributed;

@@ -1,0 +1,248 @@
+//! BEHAVIOR-1K's activities as hbt scenarios (`hbt import bddl`,
+//! `hbt bench behavior`): our own activity files in the `bddl` package's
+//! format (`tests/fixtures/behavior/bddl/`), each a case of the conversion,
+//! and the real package's 1016 activities, which `.ci/run` installs into
+//! `.venv` (`pip install --no-deps bddl==3.6.0`: only its files are read).
+
+use hbt_bench::behavior::{self, BehaviorOptions, Knowledge, Team};
+use hbt_bench::{BenchOptions, Method, PaperRun};
+use hbt_tests::hbt_binary;
+use std::path::{Path, PathBuf};
+
+fn fixtures() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("fixtures/behavior/bddl")
+}
+
+fn options(trials: u32) -> BehaviorOptions {
+    BehaviorOptions {
+        bench: BenchOptions {
+            methods: vec![Method::Hbt, Method::Optimal],
+            trials,
+            mcts: Default::default(),
+            disturb: false,
+            tasks: Vec::new(),
+            distributed: None,
+            llm: None,
+        },
+        sample_size: 20,
+        sample_seed: 0,
+        mcts: false,
+    }
+}
+
+fn runs<'a>(records: &'a [PaperRun], team: &str, activity: &str, m: Method) -> Vec<&'a PaperRun> {
+    records
+        .iter()
+        .filter(|r| r.scenario == team && r.task == activity && r.method == m)
+        .collect()
+}
+
+#[test]
+fn each_case_converts_as_decided_and_hbt_matches_the_optimum() {
+    let dir = behavior::activity_dir(&fixtures());
+    let kb = Knowledge::read(&Knowledge::beside(&dir)).unwrap();
+    let converted = behavior::convert_all(&dir, &kb, &Team::ALL, &[]).unwrap();
+    let report = behavior::run_behavior(converted, &options(2), &mut |_, _, _| {});
+
+    // What cannot be expressed says why, with the line at fault.
+    let why = |activity: &str| {
+        report
+            .conversions
+            .iter()
+            .find(|c| c.activity == activity && c.team == "S1")
+            .and_then(|c| Some((c.class.clone()?, c.not_expressible.clone()?)))
+    };
+    let (class, reason) = why("cooking_an_egg").expect("cooked is refused");
+    assert_eq!(class, "predicate cooked");
+    assert!(reason.starts_with("line 18: `cooked`"), "{reason}");
+    let (class, reason) = why("boxing_and_storing").expect("nesting is refused");
+    assert_eq!(class, "nesting", "{reason}");
+    let (class, reason) = why("opening_the_bin").expect("an ashcan does not open");
+    assert_eq!(
+        (class.as_str(), reason.as_str()),
+        ("cannot open", "line 14: `ashcan_1` cannot be opened")
+    );
+    assert!(why("pairing_socks").is_none());
+
+    for team in ["S1", "S2", "S3"] {
+        for activity in ["stocking_the_pantry", "pairing_socks", "shelving_a_book"] {
+            let opt = runs(&report.records, team, activity, Method::Optimal);
+            let hbt = runs(&report.records, team, activity, Method::Hbt);
+            assert_eq!((opt.len(), hbt.len()), (2, 2), "{team} {activity}");
+            for (o, h) in opt.iter().zip(&hbt) {
+                // The quadruped alone never reaches the shelf; with the
+                // drone the book comes by air.
+                let possible = !(team == "S1" && activity == "shelving_a_book");
+                assert_eq!(o.success, possible, "{team} {activity}: {}", o.note);
+                assert_eq!(h.success, possible, "{team} {activity}: {}", h.note);
+                assert_eq!(h.ticks, o.ticks, "{team} {activity} trial {}", h.trial);
+            }
+        }
+    }
+    let figures = behavior::figures(&report);
+    let s1 = figures.iter().find(|f| f.team == "S1").unwrap();
+    assert_eq!(
+        (
+            s1.activities,
+            s1.expressible,
+            s1.optimum_solved,
+            s1.hbt_solved,
+            s1.impossible
+        ),
+        (6, 3, 2, 2, 1)
+    );
+    assert_eq!(s1.hbt_over_optimal, Some(1.0));
+}
+
+#[test]
+fn quantifiers_expand_over_the_objects_and_choices_fit_together() {
+    let dir = behavior::activity_dir(&fixtures());
+    let kb = Knowledge::read(&Knowledge::beside(&dir)).unwrap();
+    let p = behavior::read_problem(&dir.join("pairing_socks/problem0.bddl")).unwrap();
+    let c = behavior::convert(&p, &kb, Team::Quadruped, None).unwrap();
+    // forpairs: each sock beside its own shoe; forn (2): the two shoes
+    // already on the floor stay (they become places); or: the hamper.
+    assert_eq!(
+        c.goal,
+        [
+            "on(shoe_3, hamper_1)",
+            "on(sock_1, shoe_1_side)",
+            "on(sock_2, shoe_2_side)"
+        ]
+    );
+    let p = behavior::read_problem(&dir.join("stocking_the_pantry/problem0.bddl")).unwrap();
+    let c = behavior::convert(&p, &kb, Team::QuadrupedDroneArm, None).unwrap();
+    // exists: the first cabinet for both cans (no choice contradicts);
+    // forall not open: every cabinet closed, as it starts.
+    assert_eq!(
+        c.goal,
+        [
+            "closed(cabinet_1)",
+            "closed(cabinet_2)",
+            "on(can_1, cabinet_1)",
+            "on(can_2, cabinet_1)"
+        ]
+    );
+    assert!(c.text.contains("\"closed(cabinet_1)\""), "{}", c.text);
+    assert!(
+        c.text.contains("\"at(dog, floor_2)\""),
+        "the agent's floor: {}",
+        c.text
+    );
+    assert!(c.text.contains("\"reaches(arm, countertop_1)\""), "{}", c.text);
+    // The water the can holds is a substance: not an object here.
+    assert!(!c.text.contains("water"), "{}", c.text);
+}
+
+#[test]
+fn hbt_import_bddl_writes_scenarios_that_run_and_names_what_is_wrong() {
+    let out = tempfile::tempdir().unwrap();
+    let o = hbt_tests::hbt_ok(&[
+        "import".as_ref(),
+        "bddl".as_ref(),
+        "stocking_the_pantry".as_ref(),
+        "--bddl".as_ref(),
+        fixtures().as_os_str(),
+        "--team".as_ref(),
+        "S1".as_ref(),
+        "--out".as_ref(),
+        out.path().as_os_str(),
+    ]);
+    assert!(String::from_utf8_lossy(&o.stdout).contains("S1-stocking_the_pantry.toml"));
+    let file = out.path().join("S1-stocking_the_pantry.toml");
+    let r = hbt_tests::run_json(&["run", file.to_str().unwrap(), "--in-process", "--json"]);
+    assert_eq!(r["success"], true, "{r}");
+
+    let fail = |args: &[&str]| {
+        let o = std::process::Command::new(hbt_binary())
+            .args(args)
+            .output()
+            .unwrap();
+        (o.status.code(), String::from_utf8_lossy(&o.stderr).into_owned())
+    };
+    let fx = fixtures();
+    let fx = fx.to_str().unwrap();
+    let o = out.path().to_str().unwrap();
+    let (code, err) = fail(&["import", "bddl", "no_such_activity", "--bddl", fx, "--out", o]);
+    assert_eq!(code, Some(2), "{err}");
+    assert!(err.contains("no activity `no_such_activity`"), "{err}");
+    let (code, err) = fail(&["import", "bddl", "cooking_an_egg", "--bddl", fx, "--out", o]);
+    assert_eq!(code, Some(1), "{err}");
+    assert!(err.contains("cooking_an_egg: line 18: `cooked`"), "{err}");
+    let bad = out.path().join("bad.bddl");
+    std::fs::write(
+        &bad,
+        "(define (problem bad-0)\n  (:objects a.n.01_1 - a.n.01)\n  (:init (ontop a.n.01_1\n",
+    )
+    .unwrap();
+    let (code, err) = fail(&["import", "bddl", bad.to_str().unwrap(), "--bddl", fx, "--out", o]);
+    assert_eq!(code, Some(2), "{err}");
+    assert!(
+        err.contains("bad.bddl: line 3: this `(` is never closed"),
+        "{err}"
+    );
+}
+
+/// The `bddl` package in `.venv` (or `$HBT_BDDL`).
+fn bddl_package() -> Option<PathBuf> {
+    if let Some(d) = std::env::var_os("HBT_BDDL") {
+        return Some(PathBuf::from(d));
+    }
+    let lib = Path::new(env!("CARGO_MANIFEST_DIR")).join("../.venv/lib");
+    let found = std::fs::read_dir(&lib).ok().and_then(|d| {
+        d.filter_map(Result::ok)
+            .map(|e| e.path().join("site-packages/bddl"))
+            .find(|p| p.join("activity_definitions").is_dir())
+    });
+    if found.is_none() {
+        let why = "no bddl package in .venv (`.venv/bin/pip install --no-deps bddl==3.6.0`, as .ci/run does) or HBT_BDDL";
+        assert!(
+            std::env::var("CI").as_deref() != Ok("true"),
+            "{why} under CI=true"
+        );
+        eprintln!("SKIPPED: {why}");
+    }
+    found
+}
+
+#[test]
+fn every_behavior_1k_activity_converts_or_says_why() {
+    let Some(pkg) = bddl_package() else {
+        return;
+    };
+    let dir = behavior::activity_dir(&pkg);
+    let kb = Knowledge::read(&Knowledge::beside(&dir)).unwrap();
+    let converted = behavior::convert_all(&dir, &kb, &Team::ALL, &[]).unwrap();
+    assert_eq!(converted.conversions.len(), 3 * 1016);
+    for c in &converted.conversions {
+        match (&c.not_expressible, &c.class) {
+            (None, None) => assert!(c.goal_literals > 0, "{}", c.activity),
+            (Some(why), Some(class)) => assert!(!why.is_empty() && !class.is_empty()),
+            _ => panic!("{c:?}"),
+        }
+    }
+    for (team, suite) in &converted.suites {
+        // Every one loaded; as many as the libraries allow (173 with 3.6.0).
+        assert!(suite.len() >= 150, "{team:?}: {}", suite.len());
+    }
+    // hbt on S3's seeded sample: every run ends, and a failure says why.
+    let s3: Vec<String> = converted.suites[&Team::QuadrupedDroneArm]
+        .iter()
+        .map(|s| s.name.split_once('/').unwrap().1.to_string())
+        .collect();
+    let sample = behavior::sample(&s3, 20, 0);
+    assert_eq!(sample.len(), 20);
+    assert_eq!(sample, behavior::sample(&s3, 20, 0), "seeded");
+    let only = behavior::convert_all(&dir, &kb, &[Team::QuadrupedDroneArm], &sample).unwrap();
+    let mut opts = options(1);
+    opts.bench.methods = vec![Method::Hbt];
+    let report = behavior::run_behavior(only, &opts, &mut |_, _, _| {});
+    assert_eq!(report.records.len(), 20);
+    for r in &report.records {
+        assert!(
+            r.success || !r.note.is_empty(),
+            "{}: failed without a reason",
+            r.task
+        );
+    }
+}
