@@ -48,6 +48,7 @@ fn setup() -> (Scenario, Agent<SimAdapter>) {
         SCN.into(),
         LoadOptions {
             builtin_kinds: &[("mover", MOVER)],
+            ..Default::default()
         },
     )
     .unwrap();

@@ -17,7 +17,7 @@ fn main() {
 #[divan::bench]
 fn cafe_from_scratch(bencher: Bencher) {
     let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../deploy/scenarios/cafe.toml");
-    let s = load_scenario(std::path::Path::new(path), LoadOptions { builtin_kinds: &[] })
+    let s = load_scenario(std::path::Path::new(path), LoadOptions::default())
         .expect("the café loads with its robot files");
     let d = s.domain.clone();
     let mut view = d.empty_set();

@@ -48,7 +48,10 @@ pub fn paper_suites() -> Result<Vec<Vec<Scenario>>, LoadError> {
 }
 
 pub fn options() -> LoadOptions<'static> {
-    LoadOptions { builtin_kinds: KINDS }
+    LoadOptions {
+        builtin_kinds: KINDS,
+        ..Default::default()
+    }
 }
 
 /// How a process names one task of a suite: `SUITE#TASK`, where SUITE is a

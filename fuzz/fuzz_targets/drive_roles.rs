@@ -6,12 +6,12 @@
 
 use hbt_agent::{Agent, SimAdapter};
 use hbt_coordinator::{Alex, SymbolicReasoner};
+use hbt_protocol::RobotIdx;
 use hbt_protocol::codec::decode;
 use hbt_protocol::load::{LoadOptions, load_scenario_text};
 use hbt_protocol::message::Message;
 use hbt_protocol::planning::Planner;
 use hbt_protocol::validate::validate;
-use hbt_protocol::RobotIdx;
 use hbt_sim::Sim;
 use libfuzzer_sys::fuzz_target;
 use std::sync::Arc;
@@ -32,7 +32,15 @@ struct Roles {
 fn roles() -> Roles {
     let text = include_str!("../../deploy/scenarios/cafe.toml").to_string();
     let s = Arc::new(
-        load_scenario_text("cafe.toml".into(), text, LoadOptions { builtin_kinds: KINDS }).expect("the café loads"),
+        load_scenario_text(
+            "cafe.toml".into(),
+            text,
+            LoadOptions {
+                builtin_kinds: KINDS,
+                ..Default::default()
+            },
+        )
+        .expect("the café loads"),
     );
     let d = s.domain.clone();
     let sim = Sim::new(s.clone(), 0);
@@ -40,7 +48,11 @@ fn roles() -> Roles {
     let mut agents: Vec<Agent<SimAdapter>> = (0..d.robots.len() as u16)
         .map(|r| Agent::new(RobotIdx(r), planner.clone(), SimAdapter::new(RobotIdx(r))))
         .collect();
-    let mut alex = Alex::new(planner.clone(), Box::new(SymbolicReasoner::new(planner)), s.goal.clone());
+    let mut alex = Alex::new(
+        planner.clone(),
+        Box::new(SymbolicReasoner::new(planner)),
+        s.goal.clone(),
+    );
     for (r, a) in agents.iter_mut().enumerate() {
         alex.on_join(&a.join(&sim.join_msg(RobotIdx(r as u16))));
     }

@@ -15,7 +15,10 @@ fuzz_target!(|data: &[u8]| {
     let Ok(text) = std::str::from_utf8(data) else {
         return;
     };
-    let opts = LoadOptions { builtin_kinds: KINDS };
+    let opts = LoadOptions {
+        builtin_kinds: KINDS,
+        ..Default::default()
+    };
     if let Err(e) = load_scenario_text("fuzz.toml".into(), text.to_string(), opts) {
         assert!(e.to_string().contains("fuzz.toml"), "{e}");
     }

@@ -85,6 +85,7 @@ fn kind_file_errors_name_the_kind_file() {
         BASIC.to_string(),
         LoadOptions {
             builtin_kinds: &[("mover", &bad)],
+            ..Default::default()
         },
     )
     .unwrap_err()
@@ -140,6 +141,7 @@ fn names_an_exported_tree_cannot_carry_are_refused_with_their_place() {
             BASIC.to_string(),
             LoadOptions {
                 builtin_kinds: &[("mover", kind)],
+                ..Default::default()
             },
         )
         .unwrap_err()

@@ -6,7 +6,15 @@ use hbt_protocol::planning::{INF, Planner};
 use hbt_protocol::{Literal, RobotIdx, action::holds};
 
 fn planner(text: &str, kinds: &[(&str, &str)]) -> (Planner, hbt_protocol::Scenario) {
-    let s = load_scenario_text("t.toml".into(), text.into(), LoadOptions { builtin_kinds: kinds }).unwrap();
+    let s = load_scenario_text(
+        "t.toml".into(),
+        text.into(),
+        LoadOptions {
+            builtin_kinds: kinds,
+            ..Default::default()
+        },
+    )
+    .unwrap();
     (Planner::with_statics(s.domain.clone(), &s.init).unwrap(), s)
 }
 

@@ -46,6 +46,7 @@ fn scenario() -> Arc<Scenario> {
             SCN.into(),
             LoadOptions {
                 builtin_kinds: &[("walker", KIND)],
+                ..Default::default()
             },
         )
         .unwrap(),

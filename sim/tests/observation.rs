@@ -60,6 +60,7 @@ fn load(text: &str) -> Arc<Scenario> {
             text.into(),
             LoadOptions {
                 builtin_kinds: &[("walker", KIND)],
+                ..Default::default()
             },
         )
         .unwrap(),

@@ -137,3 +137,59 @@ fn bad_task_files_are_named() {
         "task 0: goal `near_<cup>(6)`: expected two `<name>(id)`s, found 1"
     );
 }
+
+/// Cases of COHERENT's other scenes, made from the fixture's task 0 (the
+/// cup onto the coffee table, 8 actions): a node listed twice (COHERENT's
+/// own data has such scenes) is one node; two different nodes under one id
+/// are refused with the id; an `inside` goal of a plain surface is the cup
+/// on it (goals hold on or inside); and a kind's library is named as the
+/// COHERENT one in messages.
+#[test]
+fn other_scenes_cases_convert_by_the_rules() {
+    let text = std::fs::read_to_string(fixture()).unwrap();
+    let tasks: serde_json::Value = serde_json::from_str(&text).unwrap();
+    let base = tasks[0].clone();
+    let mut repeated = base.clone();
+    let cup = repeated["init_graph"]["nodes"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|n| n["id"] == 6)
+        .unwrap()
+        .clone();
+    repeated["task_id"] = 10.into();
+    repeated["init_graph"]["nodes"].as_array_mut().unwrap().push(cup.clone());
+    let mut clash = repeated.clone();
+    clash["task_id"] = 11.into();
+    let mut other = cup.clone();
+    other["class_name"] = "mug".into();
+    clash["init_graph"]["nodes"].as_array_mut().unwrap().push(other);
+    let mut inside = base.clone();
+    inside["task_id"] = 12.into();
+    inside["task_goal"] = serde_json::json!({"inside_<cup>(6)_<coffee table>(7)": [1, []]});
+    let dir = tempfile::tempdir().unwrap();
+    let f = dir.path().join("cases.json");
+    std::fs::write(&f, serde_json::to_string(&vec![repeated, clash, inside]).unwrap()).unwrap();
+    let cases = coherent::read_tasks(&f).unwrap();
+
+    let opts = CoherentOptions::default();
+    for t in [&cases[0], &cases[2]] {
+        let r = run_task("cases", t, &opts);
+        assert!(r.import_error.is_none(), "{r:?}");
+        assert_eq!(r.optimal_actions, Some(8), "task {}", t.task_id);
+        assert!(r.hbt_success, "task {}: {}", t.task_id, r.hbt_note);
+    }
+    let s = coherent::scenario("cases", &cases[2]).unwrap();
+    let goals: Vec<String> = s.goal.iter().map(|g| s.domain.fmt_lit(g)).collect();
+    assert_eq!(goals, ["on(cup_6, coffee_table_7)"]);
+    assert!(
+        s.domain
+            .kinds
+            .iter()
+            .all(|k| k.source.starts_with("<built-in>/robots/coherent/")),
+        "{:?}",
+        s.domain.kinds.iter().map(|k| &k.source).collect::<Vec<_>>()
+    );
+    let err = coherent::scenario("cases", &cases[1]).unwrap_err().to_string();
+    assert_eq!(err, "task 11: node 6 (`mug`): the id is also node `cup`, which differs");
+}

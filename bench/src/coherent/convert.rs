@@ -9,7 +9,9 @@
 //! or standing on or in something high).
 //!
 //! Goal keys become the relation they name, `on(a, b)` or `inside(a, b)`, and
-//! `landed_on(d, s)` for the drone. The README says a goal holds when the
+//! `landed_on(d, s)` for the drone; where `b` cannot take the named one (an
+//! `inside` of a plain surface, an `on` of a container that is no surface),
+//! the other. The README says a goal holds when the
 //! object is on *or* inside the named one; read that way, env0's task 14
 //! ("put the sunglasses into the cabinet", a closed cabinet that is also a
 //! surface) takes 12 actions (put them on top) against its ground truth of
@@ -123,12 +125,20 @@ struct RobotEntry<'a> {
 /// `robot_dir` (relative to the file).
 pub fn to_scenario_text(file_stem: &str, task: &Task, robot_dir: &str) -> Result<String, ImportError> {
     let tid = task.task_id;
-    let nodes: BTreeMap<i64, &Node> = task.init_graph.nodes.iter().map(|n| (n.id, n)).collect();
-    if nodes.len() != task.init_graph.nodes.len() {
-        return Err(ImportError::Task {
-            task: tid,
-            reason: "two nodes share an id".into(),
-        });
+    // COHERENT's own scenes list some nodes twice; a copy is one node, two
+    // different nodes under one id are an error.
+    let mut nodes: BTreeMap<i64, &Node> = BTreeMap::new();
+    for n in &task.init_graph.nodes {
+        if let Some(prev) = nodes.insert(n.id, n)
+            && prev != n
+        {
+            return Err(ImportError::Node {
+                task: tid,
+                id: n.id,
+                class: n.class_name.clone(),
+                reason: format!("the id is also node `{}`, which differs", prev.class_name),
+            });
+        }
     }
     let name = |id: i64| object_name(nodes[&id]);
     let node_err = |n: &Node, reason: &str| ImportError::Node {
@@ -390,7 +400,20 @@ pub fn to_scenario_text(file_stem: &str, task: &Task, robot_dir: &str) -> Result
                     "a robot can only be the subject of the drone's `on`".into(),
                 ));
             }
-            ("on" | "inside", None) => format!("{}({}, {})", k.relation, name(a.id), name(b.id)),
+            // The named relation, or the other where the named one cannot
+            // be made: COHERENT's goals hold when the object is on or inside
+            // the named one, so `inside_<cup>_<tray>` of a tray that is only
+            // a surface is the cup on it.
+            ("on" | "inside", None) => {
+                let container = b.has_property("CONTAINERS") || b.category == "AgentTool";
+                let surface = b.has_property("SURFACES") || b.category == "Floor";
+                let rel = match k.relation.as_str() {
+                    "inside" if !container && surface => "on",
+                    "on" if !surface && container => "inside",
+                    r => r,
+                };
+                format!("{rel}({}, {})", name(a.id), name(b.id))
+            }
             (other, None) => {
                 return Err(goal_err(format!(
                     "unknown relation `{other}` (known: on, inside)"

@@ -24,7 +24,10 @@ use std::path::{Path, PathBuf};
 pub const KINDS: &[(&str, &str)] = hbt_deploy::builtin::COHERENT_KINDS;
 
 pub fn options() -> LoadOptions<'static> {
-    LoadOptions { builtin_kinds: KINDS }
+    LoadOptions {
+        builtin_kinds: KINDS,
+        builtin_dir: "robots/coherent",
+    }
 }
 
 /// Where a task file's stem names its tasks (`env0` for `.../env0.json`).

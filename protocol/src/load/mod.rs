@@ -38,6 +38,9 @@ pub struct LoadOptions<'a> {
     /// `(kind name, file text)` pairs shipped inside the binary, used when the
     /// kind's file is not found on disk.
     pub builtin_kinds: &'a [(&'a str, &'a str)],
+    /// Where those kinds live in the repository, under `deploy/` (messages
+    /// name `<built-in>/<dir>/<kind>.toml`); `robots` when empty.
+    pub builtin_dir: &'a str,
 }
 
 /// Loads a scenario file and the robot kind files it names.
@@ -154,7 +157,14 @@ fn load_kinds(
             SourceFile { path: on_disk, text }
         } else if let Some((_, text)) = opts.builtin_kinds.iter().find(|(k, _)| k == name) {
             SourceFile {
-                path: PathBuf::from(format!("<built-in>/robots/{name}.toml")),
+                path: PathBuf::from(format!(
+                    "<built-in>/{}/{name}.toml",
+                    if opts.builtin_dir.is_empty() {
+                        "robots"
+                    } else {
+                        opts.builtin_dir
+                    }
+                )),
                 text: text.to_string(),
             }
         } else {

@@ -30,6 +30,7 @@ pub fn scenario(text: &str) -> Result<Scenario, hbt_protocol::load::LoadError> {
         text.to_string(),
         LoadOptions {
             builtin_kinds: &[("mover", MOVER)],
+            ..Default::default()
         },
     )
 }
