@@ -1,6 +1,6 @@
 //! Running the benchmark: every suite x task x trial x method.
 
-use hbt_baselines::{MctsConfig, Model, Optimum, optimal_actions, optimal_ticks, run_mcts};
+use hbt_baselines::{MctsConfig, Model, Optimum, optimal_actions_within, optimal_ticks_within, run_mcts};
 use hbt_deploy::mission::{MissionOptions, planner_for, run_in_process};
 use hbt_protocol::Scenario;
 use hbt_protocol::scenario::{Disturbance, DisturbanceEffect, Trigger};
@@ -60,6 +60,10 @@ pub struct BenchOptions {
     /// The LLM for `hbt-llm`; its `record`/`replay` are folders holding one
     /// transcript per run (`<scenario>_<task>_t<trial>.jsonl`).
     pub llm: Option<hbt_deploy::mission::LlmOptions>,
+    /// States the optimal search may expand per measure
+    /// ([`hbt_baselines::MAX_EXPANSIONS`] by default); past it the run
+    /// reports the lower bound proved.
+    pub optimal_budget: usize,
 }
 
 /// One run: a task, a trial, a method.
@@ -262,8 +266,8 @@ pub fn run_one(s: &Arc<Scenario>, trial: u32, method: Method, opts: &BenchOption
         }
         Method::Optimal => {
             let (m, init) = model_for(s, seed);
-            let a = optimal_actions(&m, &init);
-            let t = optimal_ticks(&m, &init);
+            let a = optimal_actions_within(&m, &init, opts.optimal_budget);
+            let t = optimal_ticks_within(&m, &init, opts.optimal_budget);
             rec.success = a.lower_bound().is_some() && t.lower_bound().is_some();
             rec.ticks = t.lower_bound().map(u64::from);
             rec.actions = a.lower_bound().map(u64::from);

@@ -190,6 +190,7 @@ pub fn bench(what: BenchCommand) -> anyhow::Result<bool> {
             None
         },
         llm: llm.bench_options()?,
+        optimal_budget: hbt_baselines::MAX_EXPANSIONS,
     };
     let t0 = std::time::Instant::now();
     let mut bar = Progress::default();

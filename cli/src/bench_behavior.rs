@@ -39,6 +39,11 @@ pub struct BehaviorArgs {
     /// mcts on the sample only.
     #[arg(long, value_delimiter = ',', default_value = "hbt,optimal,mcts")]
     pub methods: Vec<BehaviorMethod>,
+    /// States the optimal search may expand per measure and activity; past
+    /// it the run reports the lower bound proved (smaller than `hbt bench
+    /// paper`'s 250 000: the largest activities would take hours).
+    #[arg(long, default_value_t = 50_000)]
+    pub optimal_budget: usize,
     /// MCTS rollouts per decision step.
     #[arg(long, default_value_t = 500)]
     pub rollouts: u32,
@@ -83,6 +88,7 @@ pub fn bench_behavior(a: BehaviorArgs) -> anyhow::Result<bool> {
             tasks: Vec::new(),
             distributed: None,
             llm: None,
+            optimal_budget: a.optimal_budget,
         },
         sample_size: a.sample,
         sample_seed: a.sample_seed,

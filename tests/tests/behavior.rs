@@ -23,6 +23,7 @@ fn options(trials: u32) -> BehaviorOptions {
             tasks: Vec::new(),
             distributed: None,
             llm: None,
+            optimal_budget: hbt_baselines::MAX_EXPANSIONS,
         },
         sample_size: 20,
         sample_seed: 0,

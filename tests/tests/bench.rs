@@ -32,6 +32,7 @@ fn opts() -> BenchOptions {
         tasks: vec![],
         distributed: None,
         llm: None,
+        optimal_budget: hbt_baselines::MAX_EXPANSIONS,
     }
 }
 

@@ -430,6 +430,7 @@ fn the_benchmark_runs_hbt_llm_and_records_each_run() {
         tasks: vec![],
         distributed: None,
         llm: None,
+        optimal_budget: hbt_baselines::MAX_EXPANSIONS,
     };
     let r = run_one(&task, 0, Method::HbtLlm, &opts);
     assert!(r.note.starts_with("skipped: no LLM is configured"), "{}", r.note);
@@ -497,6 +498,7 @@ fn llm_mcts_asks_once_per_decision_step_and_follows_the_choice() {
         tasks: vec![],
         distributed: None,
         llm: Some(options(&server.url)),
+        optimal_budget: hbt_baselines::MAX_EXPANSIONS,
     };
     let a = run_one(&task, 0, Method::LlmMcts, &opts);
     let llm = a.llm.clone().unwrap();

@@ -143,7 +143,48 @@ pub fn run_behavior(
         sample_of.insert(team.scenario().to_string(), chosen);
     }
     let suites: Vec<Vec<Scenario>> = converted.suites.into_values().collect();
-    let mut records = run_paper(&suites, &opts.bench, progress);
+    // The optimum of an activity whose start no seed changes (one floor) is
+    // the same in every trial: searched once, its record given to each.
+    let optimal = opts.bench.methods.contains(&Method::Optimal);
+    let others = BenchOptions {
+        methods: opts
+            .bench
+            .methods
+            .iter()
+            .copied()
+            .filter(|m| *m != Method::Optimal)
+            .collect(),
+        ..opts.bench.clone()
+    };
+    let mut records = run_paper(&suites, &others, progress);
+    if optimal {
+        let (fixed, drawn): (Vec<Vec<Scenario>>, Vec<Vec<Scenario>>) = suites
+            .iter()
+            .map(|suite| {
+                let (f, d): (Vec<Scenario>, Vec<Scenario>) =
+                    suite.iter().cloned().partition(|s| s.randomize.is_empty());
+                (f, d)
+            })
+            .unzip();
+        let once = BenchOptions {
+            methods: vec![Method::Optimal],
+            trials: opts.bench.trials.min(1),
+            ..opts.bench.clone()
+        };
+        for r in run_paper(&fixed, &once, progress) {
+            for trial in 0..opts.bench.trials {
+                let mut copy = r.clone();
+                copy.trial = trial;
+                copy.seed = trial as u64;
+                records.push(copy);
+            }
+        }
+        let every = BenchOptions {
+            methods: vec![Method::Optimal],
+            ..opts.bench.clone()
+        };
+        records.extend(run_paper(&drawn, &every, progress));
+    }
     if opts.mcts {
         let mcts = BenchOptions {
             methods: vec![Method::Mcts],
