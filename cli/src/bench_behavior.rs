@@ -40,9 +40,10 @@ pub struct BehaviorArgs {
     #[arg(long, value_delimiter = ',', default_value = "hbt,optimal,mcts")]
     pub methods: Vec<BehaviorMethod>,
     /// States the optimal search may expand per measure and activity; past
-    /// it the run reports the lower bound proved (smaller than `hbt bench
-    /// paper`'s 250 000: the largest activities would take hours).
-    #[arg(long, default_value_t = 50_000)]
+    /// it the run reports the lower bound proved. Smaller than `hbt bench
+    /// paper`'s 250 000: with it the largest activities take minutes each
+    /// (the whole bench takes about 15 minutes on 2 cores at 5 000).
+    #[arg(long, default_value_t = 5_000)]
     pub optimal_budget: usize,
     /// MCTS rollouts per decision step.
     #[arg(long, default_value_t = 500)]
