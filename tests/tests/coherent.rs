@@ -158,7 +158,10 @@ fn other_scenes_cases_convert_by_the_rules() {
         .unwrap()
         .clone();
     repeated["task_id"] = 10.into();
-    repeated["init_graph"]["nodes"].as_array_mut().unwrap().push(cup.clone());
+    repeated["init_graph"]["nodes"]
+        .as_array_mut()
+        .unwrap()
+        .push(cup.clone());
     let mut clash = repeated.clone();
     clash["task_id"] = 11.into();
     let mut other = cup.clone();
@@ -191,5 +194,8 @@ fn other_scenes_cases_convert_by_the_rules() {
         s.domain.kinds.iter().map(|k| &k.source).collect::<Vec<_>>()
     );
     let err = coherent::scenario("cases", &cases[1]).unwrap_err().to_string();
-    assert_eq!(err, "task 11: node 6 (`mug`): the id is also node `cup`, which differs");
+    assert_eq!(
+        err,
+        "task 11: node 6 (`mug`): the id is also node `cup`, which differs"
+    );
 }
