@@ -6,13 +6,13 @@ use hbt_protocol::planning::{Costs, Operator, Planner};
 use hbt_protocol::tree::{ExpandedBy, IdAllocator, NodeTag, expansion_subtree};
 use hbt_protocol::{AtomSet, GroundAction, Literal, NodeKind, Patch, PatchOp, RobotIdx, Tree};
 
-/// The penalty of an achiever for slot `s` that undoes what this tick
-/// already passed (a goal that holds): such achievers come after every one
-/// that does not (putting the first turf back on the lawn to free the
-/// gripper for the second would go round).
+/// The penalty of an achiever for slot `s` that undoes a goal this tick
+/// already passed (one that holds, earlier in the root Sequence): such
+/// achievers come after every one that does not (putting the first turf
+/// back on the lawn to free the gripper for the second would go round).
 fn undo_penalty<'a>(tree: &Tree, s: u32, belief: &AtomSet) -> impl Fn(&Operator) -> u32 + 'a {
     let passed: Vec<Literal> = tree
-        .passed_before(s)
+        .goals_passed_before(s)
         .into_iter()
         .filter(|l| holds(belief, l))
         .collect();

@@ -345,25 +345,30 @@ impl Tree {
         }
     }
 
-    /// The conditions this tick has passed before reaching slot `s`: those
-    /// of the earlier children of every Sequence above it. The next tick
-    /// checks them again, so an achiever for `s` that undoes one that holds
-    /// makes work (or, done over and over, a livelock).
-    pub fn passed_before(&self, s: u32) -> Vec<crate::Literal> {
-        let mut out = Vec::new();
+    /// The goals this tick has passed before reaching slot `s`: the
+    /// conditions of the root Sequence's children before the one `s` is
+    /// under (goals met earlier in the tree's order). The next tick checks
+    /// them again, so an achiever for `s` that undoes one makes work (or,
+    /// done over and over, a livelock). Conditions passed deeper down are
+    /// left out: undoing one of those (putting down what the robot holds to
+    /// open a door) is how a branch makes room for its next step.
+    pub fn goals_passed_before(&self, s: u32) -> Vec<crate::Literal> {
         let mut child = s;
         while let Some(p) = self.parent(child) {
-            if matches!(self.slot(p).kind, NodeKind::Sequence) {
-                for &c in &self.slot(p).children {
-                    if c == child {
-                        break;
-                    }
-                    out.extend(self.checked_condition(c));
-                }
+            if p == Self::ROOT_SLOT {
+                break;
             }
             child = p;
         }
-        out
+        let root = self.slot(Self::ROOT_SLOT);
+        if child == Self::ROOT_SLOT || !matches!(root.kind, NodeKind::Sequence) {
+            return Vec::new();
+        }
+        root.children
+            .iter()
+            .take_while(|c| **c != child)
+            .filter_map(|c| self.checked_condition(*c))
+            .collect()
     }
 
     /// The conditions that the expansions above slot `s` achieve, nearest
