@@ -15,6 +15,7 @@ fuzz_target!(|data: &[u8]| {
     let kinds = [("arm", ARM), ("quadruped", text)];
     let opts = LoadOptions {
         builtin_kinds: &kinds,
+        ..Default::default()
     };
     if let Err(e) = load_scenario_text("/nonexistent/cafe.toml".into(), CAFE.to_string(), opts) {
         let m = e.to_string();
