@@ -64,7 +64,15 @@ build() {
   echo "built $SERVER and unpacked $MODEL"
 }
 
+need_built() {
+  if ! [ -x "$SERVER" ] || ! [ -f "$MODEL" ]; then
+    echo "real-model.sh: no llama-server and model in $DIR (run: $0 build)" >&2
+    exit 1
+  fi
+}
+
 serve() {
+  need_built
   exec "$SERVER" -m "$MODEL" --alias smollm2 --host 127.0.0.1 --port "$PORT" \
     -c 4096 --threads "$(nproc)" --parallel 1 --no-webui
 }
@@ -75,10 +83,20 @@ bench() {
     -c 4096 --threads "$(nproc)" --parallel 1 --no-webui >"$DIR/server.log" 2>&1 &
   SERVER_PID=$!
   trap 'kill $SERVER_PID 2>/dev/null; wait $SERVER_PID 2>/dev/null || true' EXIT
+  local ready=""
   for _ in $(seq 1 120); do
-    curl -sf "http://127.0.0.1:$PORT/health" >/dev/null && break
+    if python3 -c 'import sys, urllib.request; urllib.request.urlopen(sys.argv[1], timeout=2)' \
+      "http://127.0.0.1:$PORT/health" 2>/dev/null; then
+      ready=1
+      break
+    fi
     sleep 0.5
   done
+  if [ -z "$ready" ]; then
+    echo "real-model.sh: llama-server did not answer on port $PORT within 60 s:" >&2
+    tail -20 "$DIR/server.log" >&2
+    exit 1
+  fi
   local url="http://127.0.0.1:$PORT/v1"
   cd "$ROOT"
   cargo build -q --release -p hbt

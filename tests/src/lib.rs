@@ -77,6 +77,18 @@ pub fn run_json(args: &[&str]) -> serde_json::Value {
     serde_json::from_str(stdout.lines().last().expect("a last line")).expect("JSON on the last line")
 }
 
+/// Alex on `config`'s server, symbolic fallback, nothing recorded.
+pub fn llm_options(config: hbt_llm::LlmConfig) -> hbt_deploy::mission::LlmOptions {
+    hbt_deploy::mission::LlmOptions {
+        config,
+        record: None,
+        replay: None,
+        fallback: hbt_coordinator::llm::Fallback::Symbolic,
+        prompt: None,
+        instruction: None,
+    }
+}
+
 /// The café in process with Alex on an LLM, and its events.
 pub fn cafe_with_llm(
     llm: hbt_deploy::mission::LlmOptions,

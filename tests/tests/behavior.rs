@@ -223,7 +223,7 @@ fn every_behavior_1k_activity_converts_or_says_why() {
         }
     }
     for (team, suite) in &converted.suites {
-        // Every one loaded; as many as the libraries allow (173 with 3.6.0).
+        // Every one loaded; as many as the libraries allow (172 with 3.6.0).
         assert!(suite.len() >= 150, "{team:?}: {}", suite.len());
     }
     // hbt on S3's seeded sample: every run ends, and a failure says why.

@@ -29,14 +29,7 @@ fn options(url: &str) -> LlmOptions {
     let mut config = LlmConfig::new(url, "mock");
     config.timeout = Duration::from_millis(1500);
     config.backoff = Duration::from_millis(10);
-    LlmOptions {
-        config,
-        record: None,
-        replay: None,
-        fallback: Fallback::Symbolic,
-        prompt: None,
-        instruction: None,
-    }
+    hbt_tests::llm_options(config)
 }
 
 fn cafe(

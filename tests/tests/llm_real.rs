@@ -11,7 +11,6 @@
 //! same run offline. How often the model itself decided is a figure, printed
 //! here and reported by `deploy/llm/real-model.sh bench`, not asserted.
 
-use hbt_coordinator::llm::Fallback;
 use hbt_deploy::mission::{LlmOptions, MissionResult};
 use hbt_llm::LlmConfig;
 use hbt_protocol::Event;
@@ -23,14 +22,7 @@ fn options(url: &str) -> LlmOptions {
     let mut config = LlmConfig::new(url, "smollm2");
     // A cold CPU and two cores: a question may take seconds.
     config.timeout = Duration::from_secs(120);
-    LlmOptions {
-        config,
-        record: None,
-        replay: None,
-        fallback: Fallback::Symbolic,
-        prompt: None,
-        instruction: None,
-    }
+    hbt_tests::llm_options(config)
 }
 
 fn cafe(llm: LlmOptions) -> (MissionResult, Vec<Event>) {

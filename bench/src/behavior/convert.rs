@@ -532,41 +532,6 @@ pub fn convert(
             .map(|(a, _)| (a.pred.clone(), a.args.clone()))
             .collect(),
     };
-    let mut goal = Vec::new();
-    choose(&ground, &start, &mut goal);
-    goal.sort();
-    goal.dedup();
-    // "On the floor, next to the fireplace": the side of a thing is on the
-    // floor, so the floor says nothing more.
-    let beside: BTreeSet<String> = goal
-        .iter()
-        .filter(|l| l.pred == "nextto" && l.positive)
-        .flat_map(|l| l.args.iter().cloned())
-        .collect();
-    goal.retain(|l| {
-        !(l.pred == "ontop"
-            && l.positive
-            && l.args.len() == 2
-            && beside.contains(&l.args[0])
-            && category(synset.get(l.args[1].as_str()).copied().unwrap_or("")) == "floor")
-    });
-    for l in &goal {
-        for a in &l.args {
-            if !synset.contains_key(a.as_str()) {
-                return Err(fail(
-                    "unknown object",
-                    format!("line {}: `{a}` is not among the `:objects`", l.line),
-                ));
-            }
-            if kb.substance(synset[a.as_str()]) {
-                return Err(fail(
-                    "substance",
-                    format!("line {}: `{a}` is a substance; the robots carry objects", l.line),
-                ));
-            }
-        }
-    }
-
     // Where things are at the start, and which are the scene's.
     let mut room: BTreeMap<&str, &str> = BTreeMap::new();
     let mut location: BTreeMap<&str, (&str, &str)> = BTreeMap::new();
@@ -592,6 +557,49 @@ pub fn convert(
         }
     }
     let fixed = |o: &str| room.contains_key(o);
+
+    let mut goal = Vec::new();
+    choose(&ground, &start, &mut goal);
+    goal.sort();
+    goal.dedup();
+    // "On the floor, next to the fireplace": the side of a thing is on the
+    // floor, so the floor says nothing more of what moves there (`nextto`
+    // is symmetric: the one that can move moves).
+    let beside: BTreeSet<String> = goal
+        .iter()
+        .filter(|l| l.pred == "nextto" && l.positive && l.args.len() == 2)
+        .map(|l| {
+            let (x, y) = (&l.args[0], &l.args[1]);
+            if fixed(x) && !fixed(y) {
+                y.clone()
+            } else {
+                x.clone()
+            }
+        })
+        .collect();
+    goal.retain(|l| {
+        !(l.pred == "ontop"
+            && l.positive
+            && l.args.len() == 2
+            && beside.contains(&l.args[0])
+            && category(synset.get(l.args[1].as_str()).copied().unwrap_or("")) == "floor")
+    });
+    for l in &goal {
+        for a in &l.args {
+            if !synset.contains_key(a.as_str()) {
+                return Err(fail(
+                    "unknown object",
+                    format!("line {}: `{a}` is not among the `:objects`", l.line),
+                ));
+            }
+            if kb.substance(synset[a.as_str()]) {
+                return Err(fail(
+                    "substance",
+                    format!("line {}: `{a}` is a substance; the robots carry objects", l.line),
+                ));
+            }
+        }
+    }
 
     // Roles: the goal's movers and the places.
     let mut movers: BTreeSet<&str> = BTreeSet::new();

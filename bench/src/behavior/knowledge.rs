@@ -60,17 +60,6 @@ impl Knowledge {
             .join("generated_data/properties_to_synsets.json")
     }
 
-    /// Given lists, for tests and for activities written by hand.
-    pub fn new<'a>(
-        openable: impl IntoIterator<Item = &'a str>,
-        substance: impl IntoIterator<Item = &'a str>,
-    ) -> Knowledge {
-        Knowledge {
-            openable: openable.into_iter().map(str::to_string).collect(),
-            substance: substance.into_iter().map(str::to_string).collect(),
-        }
-    }
-
     pub fn openable(&self, synset: &str) -> bool {
         self.openable.contains(synset)
     }

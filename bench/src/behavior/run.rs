@@ -229,13 +229,8 @@ pub struct TeamFigures {
 /// Per team, from the records.
 pub fn figures(report: &BehaviorReport) -> Vec<TeamFigures> {
     let mut out = Vec::new();
-    let teams: Vec<String> = {
-        let mut t: Vec<String> = report.conversions.iter().map(|c| c.team.clone()).collect();
-        t.dedup();
-        t.sort();
-        t.dedup();
-        t
-    };
+    let teams: std::collections::BTreeSet<String> =
+        report.conversions.iter().map(|c| c.team.clone()).collect();
     for team in teams {
         let rows: Vec<&Conversion> = report.conversions.iter().filter(|c| c.team == team).collect();
         let expressible: Vec<&str> = rows
