@@ -56,9 +56,65 @@ pub fn extend_locally(
     let mut exclude = tree.ancestor_conditions(s);
     exclude.push(condition);
     let undoes = undo_penalty(tree, s, belief);
-    let (op, _) = planner.best_achiever_penalized(robot, &condition, belief, costs, &exclude, &undoes)?;
+    let (mut op, cost) =
+        planner.best_achiever_penalized(robot, &condition, belief, costs, &exclude, &undoes)?;
+    // Among equally cheap achievers, one that also achieves a condition the
+    // tick needs next: walking to the counter reaches the cup *and* the
+    // tray the cup goes on, walking to the cup reaches the cup alone.
+    let next = needed_after(tree, s, belief);
+    let helps = |op: &Operator| {
+        let (add, del) = op.action.effects(planner.domain(), belief);
+        next.iter().any(|l| {
+            if l.positive {
+                add.contains(&l.atom)
+            } else {
+                del.contains(&l.atom) && !add.contains(&l.atom)
+            }
+        })
+    };
+    if !next.is_empty() && !helps(&op) {
+        let only_helpful = |o: &Operator| {
+            if helps(o) {
+                undoes(o)
+            } else {
+                hbt_protocol::planning::INF
+            }
+        };
+        if let Some((o, c)) =
+            planner.best_achiever_penalized(robot, &condition, belief, costs, &exclude, &only_helpful)
+            && c <= cost
+        {
+            op = o;
+        }
+    }
     let patch = local_expansion(planner, tree, tree.slot(s).id, condition, &op, belief, costs, ids);
     Some((patch, op.action.clone()))
+}
+
+/// The conditions that do not hold and that the Sequences around slot `s`
+/// check after the branch holding it, up to (not across) the goal it
+/// belongs to: what the tick needs once `s` is achieved.
+fn needed_after(tree: &Tree, s: u32, belief: &AtomSet) -> Vec<Literal> {
+    let mut out = Vec::new();
+    let mut child = s;
+    while let Some(p) = tree.parent(child) {
+        if p == Tree::ROOT_SLOT {
+            break;
+        }
+        let node = tree.slot(p);
+        if matches!(node.kind, NodeKind::Sequence) {
+            for &c in node.children.iter().skip_while(|c| **c != child).skip(1) {
+                if let Some(l) = tree.checked_condition(c)
+                    && !holds(belief, &l)
+                    && !out.contains(&l)
+                {
+                    out.push(l);
+                }
+            }
+        }
+        child = p;
+    }
+    out
 }
 
 /// Re-grounding a stale extension. The failed condition at slot `s` is a

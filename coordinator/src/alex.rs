@@ -108,6 +108,9 @@ pub struct Alex {
     /// when a lost robot's goals were handed on), each with the robot's
     /// estimated cost of it then.
     assigned: Vec<Vec<(Literal, u32)>>,
+    /// Goals held back until the goals listed with them hold (stacked
+    /// goals, see [`crate::stacking`]); given out by `end_tick`.
+    deferred: Vec<(Literal, Vec<Literal>)>,
     queue: VecDeque<(RobotIdx, CallHelp)>,
     /// Why the mission cannot be completed, found by `answer_calls`, for
     /// the next `end_tick` to report.
@@ -144,6 +147,7 @@ impl Alex {
             joined: vec![false; n],
             lost: vec![false; n],
             assigned: vec![Vec::new(); n],
+            deferred: Vec::new(),
             queue: VecDeque::new(),
             failure: None,
             active: BTreeMap::new(),
@@ -571,7 +575,33 @@ impl Alex {
                     .collect()
             })
             .collect();
-        let awards = crate::allocation::auction(&estimates, &mut vec![0; n]);
+        // Stacked goals: one that moves what others put something on or in
+        // waits for them (those nobody can achieve are reported below).
+        let waits = crate::stacking::waits(&self.planner, &self.goals, self.view.state());
+        let deferred: Vec<bool> = (0..self.goals.len())
+            .map(|g| !waits[g].is_empty() && estimates[g].iter().any(|&c| c < hbt_protocol::planning::INF))
+            .collect();
+        for (g, w) in waits.iter().enumerate().filter(|(g, _)| deferred[*g]) {
+            let after: Vec<Literal> = w.iter().map(|&p| self.goals[p]).collect();
+            self.events.push(Event::GoalDeferred {
+                tick: 0,
+                goal: self.goals[g],
+                after: after.clone(),
+            });
+            self.deferred.push((self.goals[g], after));
+        }
+        let open: Vec<Vec<u32>> = estimates
+            .iter()
+            .enumerate()
+            .map(|(g, e)| {
+                if deferred[g] {
+                    vec![hbt_protocol::planning::INF; n]
+                } else {
+                    e.clone()
+                }
+            })
+            .collect();
+        let awards = crate::allocation::auction(&open, &mut vec![0; n]);
         // The auction's order, then the goals nobody can achieve (the
         // reasoner says why).
         let mut order: Vec<usize> = awards.iter().map(|a| a.goal).collect();
@@ -579,7 +609,7 @@ impl Alex {
         for &g in &order {
             awarded[g] = true;
         }
-        order.extend((0..self.goals.len()).filter(|g| !awarded[*g]));
+        order.extend((0..self.goals.len()).filter(|g| !awarded[*g] && !deferred[*g]));
         let mut per_robot: Vec<Vec<(Literal, u32)>> = vec![Vec::new(); n];
         let mut load = vec![0u32; n];
         for gi in order {
@@ -742,6 +772,7 @@ impl Alex {
         while let Some((requester, help)) = self.queue.pop_front() {
             self.delegate(requester, help)?;
         }
+        self.release_deferred()?;
         self.rebalance();
         // Livelock: the world keeps coming back to a state it left.
         let fp = self.view.state().fingerprint();
@@ -791,6 +822,50 @@ impl Alex {
         }
         self.update_protections();
         self.take_outbox()
+    }
+
+    /// Gives out each held-back goal whose goals it waits for hold, to the
+    /// robot the reasoner picks with the loads of now (the symbolic one: the
+    /// earliest estimated finish), at the end of its root Sequence.
+    fn release_deferred(&mut self) -> Result<(), MissionFailure> {
+        let mut k = 0;
+        while k < self.deferred.len() {
+            let (g, after) = self.deferred[k].clone();
+            if !after.iter().all(|p| holds(self.view.state(), p)) {
+                k += 1;
+                continue;
+            }
+            let load = self.loads();
+            match self.assign_goal(g, &load) {
+                Ok(a) => {
+                    self.deferred.remove(k);
+                    self.append_goal(a.robot, g, a.cost);
+                    self.events.push(Event::GoalReleased {
+                        tick: 0,
+                        goal: g,
+                        robot: a.robot,
+                        cost: a.cost,
+                    });
+                }
+                // The answer comes from outside: this step is taken again with it.
+                Err(_) if self.given.as_ref().is_some_and(|x| x.pending.is_some()) => return Ok(()),
+                Err(e) => {
+                    return Err(MissionFailure {
+                        reason: format!(
+                            "this task cannot be completed: goal {} cannot be achieved once {} hold: {}",
+                            self.planner.domain().fmt_lit(&g),
+                            after
+                                .iter()
+                                .map(|l| self.planner.domain().fmt_lit(l))
+                                .collect::<Vec<_>>()
+                                .join(", "),
+                            e.why
+                        ),
+                    });
+                }
+            }
+        }
+        Ok(())
     }
 
     /// Work moves while the mission runs: a robot with nothing left to do
@@ -934,8 +1009,11 @@ impl Alex {
     }
 
     /// Whether the requester of a delegation still needs its condition: its
-    /// Wait node is in its tree and the nearest extension above it (the step
-    /// that needed the condition) is not achieved yet. A Wait with no
+    /// Wait node is in its tree and no extension above it is achieved yet
+    /// (the step that needed the condition, and every step that one leads
+    /// to: once any of them holds, the tick no longer reaches the Wait; the
+    /// arm that has put the book on the tray needs the tray in the basket no
+    /// more, whatever its plan for getting the tray was). A Wait with no
     /// extension above it is needed no longer once served.
     fn still_needed(&self, id: DelegationId) -> bool {
         let Some(del) = self.active.get(&id) else {
@@ -945,13 +1023,17 @@ impl Alex {
         let Some(mut s) = tree.find(del.wait) else {
             return false;
         };
+        let mut under_extension = false;
         while let Some(p) = tree.parent(s) {
             if let hbt_protocol::tree::NodeTag::Expansion { condition, .. } = &tree.slot(p).tag {
-                return !holds(self.view.state(), condition);
+                if holds(self.view.state(), condition) {
+                    return false;
+                }
+                under_extension = true;
             }
             s = p;
         }
-        false
+        under_extension
     }
 
     fn retire(&mut self, id: DelegationId) {
@@ -1269,6 +1351,7 @@ pub struct AlexState {
     joined: Vec<bool>,
     lost: Vec<bool>,
     assigned: Vec<Vec<(Literal, u32)>>,
+    deferred: Vec<(Literal, Vec<Literal>)>,
     queue: Vec<(RobotIdx, CallHelp)>,
     failure: Option<String>,
     active: Vec<(DelegationId, Delegation)>,
@@ -1311,6 +1394,7 @@ impl Alex {
             joined: self.joined.clone(),
             lost: self.lost.clone(),
             assigned: self.assigned.clone(),
+            deferred: self.deferred.clone(),
             queue: self.queue.iter().cloned().collect(),
             failure: self.failure.as_ref().map(|f| f.reason.clone()),
             active: self.active.iter().map(|(k, v)| (*k, v.clone())).collect(),
@@ -1355,6 +1439,7 @@ impl Alex {
         self.joined = s.joined.clone();
         self.lost = s.lost.clone();
         self.assigned = s.assigned.clone();
+        self.deferred = s.deferred.clone();
         self.queue = s.queue.iter().cloned().collect();
         self.failure = s.failure.clone().map(|reason| MissionFailure { reason });
         self.active = s.active.iter().cloned().collect();

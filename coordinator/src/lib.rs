@@ -8,6 +8,7 @@ pub mod llm;
 pub mod node;
 pub mod protection;
 pub mod reasoner;
+pub mod stacking;
 pub mod symbolic;
 
 pub use alex::{Alex, AlexStats, MissionFailure};

@@ -12,7 +12,8 @@ use hbt_protocol::RobotIdx;
 use hbt_protocol::planning::{Costs, INF, Planner};
 use std::sync::Arc;
 
-/// Cost added per condition the robots rely on that an achiever may undo:
+/// Cost added per condition the robots rely on that an achiever, or the
+/// relaxed plan of its unmet preconditions, may undo:
 /// more than a detour of a few actions, so that the drone lands where the dog
 /// waits rather than in the next room.
 pub const PROTECT_PENALTY: u32 = 10;
@@ -96,11 +97,28 @@ impl Reasoner for SymbolicReasoner {
                 if p.relies_on(op, req.view, costs, &exclude) {
                     return INF;
                 }
-                req.protected
+                let relied: Vec<&hbt_protocol::Literal> = req
+                    .protected
                     .iter()
-                    .filter(|l| {
-                        hbt_protocol::action::holds(req.view, l) && p.may_undo(&op.action, l, req.view)
-                    })
+                    .filter(|l| hbt_protocol::action::holds(req.view, l))
+                    .collect();
+                if relied.is_empty() {
+                    return 0;
+                }
+                // The achiever and the relaxed plan of its unmet
+                // preconditions: the drone asked to land low flies into the
+                // next room on its way, away from the dog waiting for it.
+                let mut acts = vec![op.action.clone()];
+                for l in op
+                    .pre
+                    .iter()
+                    .filter(|l| !hbt_protocol::action::holds(req.view, l))
+                {
+                    acts.extend(p.relaxed_plan_actions(l, req.view, costs));
+                }
+                relied
+                    .iter()
+                    .filter(|l| acts.iter().any(|a| p.may_undo(a, l, req.view)))
                     .count() as u32
                     * PROTECT_PENALTY
             };

@@ -25,6 +25,8 @@ macro_rules! ticked {
             | Event::ActionFinished { $tick, .. }
             | Event::PatchRefused { $tick, .. }
             | Event::GoalMoved { $tick, .. }
+            | Event::GoalDeferred { $tick, .. }
+            | Event::GoalReleased { $tick, .. }
             | Event::RobotLost { $tick, .. }
             | Event::Perceived { $tick, .. } => $with,
         }
@@ -100,6 +102,24 @@ pub enum Event {
         from: RobotIdx,
         to: RobotIdx,
         reason: String,
+    },
+    /// A goal held back at task initialization until the goals it waits
+    /// for hold: it moves a thing that they put something on or in (the
+    /// tray goes to the counter once the cup is on it; see
+    /// `hbt_coordinator::stacking`).
+    GoalDeferred {
+        tick: u64,
+        goal: Literal,
+        after: Vec<Literal>,
+    },
+    /// A goal held back is given out: what it waited for holds, and
+    /// `robot` bid best for it then.
+    GoalReleased {
+        tick: u64,
+        goal: Literal,
+        robot: RobotIdx,
+        /// The robot's estimated cost of it.
+        cost: u32,
     },
     /// Alex was told a robot is lost and handed its work on.
     RobotLost {
@@ -224,6 +244,21 @@ impl Event {
                 name(from),
                 name(to)
             ),
+            Event::GoalDeferred { tick, goal, after } => format!(
+                "[t={tick}] alex: goal {} waits for {} (it moves what they put something on or in)",
+                d.fmt_lit(goal),
+                after.iter().map(|l| d.fmt_lit(l)).collect::<Vec<_>>().join(", ")
+            ),
+            Event::GoalReleased {
+                tick,
+                goal,
+                robot,
+                cost,
+            } => format!(
+                "[t={tick}] alex: goal {} to {} (what it waited for holds; estimated cost {cost})",
+                d.fmt_lit(goal),
+                name(robot)
+            ),
             Event::RobotLost {
                 tick,
                 robot,
@@ -275,6 +310,8 @@ impl Event {
             Event::ActionFinished { ok: false, .. } => "action_failed",
             Event::PatchRefused { .. } => "patch_refused",
             Event::GoalMoved { .. } => "goal_moved",
+            Event::GoalDeferred { .. } => "goal_deferred",
+            Event::GoalReleased { .. } => "goal_released",
             Event::RobotLost { .. } => "robot_lost",
             Event::Perceived { .. } => "perceived",
         }

@@ -187,6 +187,17 @@ fn event(e: &crate::event::Event, d: &Domain) -> Check {
             robot("event.to", *to, d)?;
             literal("event.goal", goal, d)
         }
+        E::GoalDeferred { goal, after, .. } => {
+            literal("event.goal", goal, d)?;
+            for (i, l) in after.iter().enumerate() {
+                literal(&format!("event.after[{i}]"), l, d)?;
+            }
+            Ok(())
+        }
+        E::GoalReleased { goal, robot: r, .. } => {
+            robot("event.robot", *r, d)?;
+            literal("event.goal", goal, d)
+        }
         E::RobotLost {
             robot: r,
             goals_to,

@@ -59,6 +59,17 @@ fn import_writes_loadable_scenarios_and_names_what_it_cannot_express() {
     assert!(String::from_utf8_lossy(&only.stderr).contains("no task 7 (tasks: 0, 1, 2, 3)"));
 }
 
+/// The optimal search found the task's hand-counted ground truth.
+fn assert_optimum_is_ground_truth(t: &coherent::Task, r: &coherent::CoherentRun) {
+    assert_eq!(
+        r.optimal_actions,
+        t.ground_truth(),
+        "task {}: {:?}",
+        t.task_id,
+        r.optimal_plan
+    );
+}
+
 #[test]
 fn optimal_matches_the_hand_count_and_hbt_solves_every_task() {
     let tasks = coherent::read_tasks(&fixture()).unwrap();
@@ -66,13 +77,7 @@ fn optimal_matches_the_hand_count_and_hbt_solves_every_task() {
     for t in tasks.iter().filter(|t| t.task_id != 2) {
         let r = run_task("two_rooms", t, &opts);
         assert!(r.import_error.is_none(), "{r:?}");
-        assert_eq!(
-            r.optimal_actions,
-            t.ground_truth(),
-            "task {}: {:?}",
-            t.task_id,
-            r.optimal_plan
-        );
+        assert_optimum_is_ground_truth(t, &r);
         assert_eq!(r.optimal_plan.len() as u32, r.optimal_actions.unwrap());
         assert!(r.hbt_success, "task {}: {}", t.task_id, r.hbt_note);
         assert!(r.hbt_actions.unwrap() >= u64::from(r.optimal_actions.unwrap()));
@@ -197,5 +202,76 @@ fn other_scenes_cases_convert_by_the_rules() {
     assert_eq!(
         err,
         "task 11: node 6 (`mug`): the id is also node `cup`, which differs"
+    );
+}
+
+/// The kinds of task the other COHERENT scenes fail on, rebuilt in our own
+/// fixture (`tests/fixtures/coherent/other_scenes.json`: the two rooms with a
+/// counter, a trash can that does not open, a tray, an apple in the fridge
+/// and a high dining table no arm stands on), each hand-counted by the
+/// README's rules:
+/// - 0: into a container that cannot be opened (5 actions);
+/// - 1, 6, 7: onto the arm's own table, through the drone's basket;
+/// - 4: the drone landed on a high table without an arm;
+/// - 5: from the arm's table down to the kitchen counter;
+/// - 2, 3, 7: stacked goals (the cup on the tray, the tray somewhere): the
+///   tray's goal waits until what goes on it is there, then the tray carries
+///   it. Task 3 spans the three robots (the book comes from the arm's table)
+///   and livelocked before.
+///
+/// hbt solves every task; it takes the optimum's actions on all but task 3
+/// (20 against 18: the arm puts the book on the tray in the basket, and the
+/// tray is taken out again), where its three robots work in parallel
+/// (17 ticks).
+#[test]
+fn other_scenes_kinds_of_task_are_solved() {
+    let f = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("fixtures/coherent/other_scenes.json");
+    let tasks = coherent::read_tasks(&f).unwrap();
+    assert_eq!(tasks.len(), 8);
+    for t in &tasks {
+        // Task 3's optimum takes ~10 s of search: its count is checked by
+        // `hbt bench coherent`, not here.
+        let opts = CoherentOptions {
+            run_optimal: t.task_id != 3,
+            ..CoherentOptions::default()
+        };
+        let r = run_task("other_scenes", t, &opts);
+        assert!(r.import_error.is_none(), "{r:?}");
+        assert!(r.hbt_success, "task {}: {}", t.task_id, r.hbt_note);
+        let gt = u64::from(t.ground_truth().unwrap());
+        if t.task_id != 3 {
+            assert_optimum_is_ground_truth(t, &r);
+            assert_eq!(r.hbt_actions, Some(gt), "task {}", t.task_id);
+        } else {
+            let (a, ticks) = (r.hbt_actions.unwrap(), r.hbt_ticks.unwrap());
+            assert!(
+                a >= gt && a <= gt + 2 && ticks < gt,
+                "task 3: {a} actions in {ticks} ticks"
+            );
+        }
+    }
+    // The stacked goals: the tray's goal is held back, then given out once
+    // the cup is on it.
+    let scn = std::sync::Arc::new(coherent::scenario("other_scenes", &tasks[2]).unwrap());
+    let mut order = Vec::new();
+    let run = hbt_deploy::mission::run_in_process(scn.clone(), &Default::default(), &mut |e| match e {
+        hbt_protocol::Event::GoalDeferred { goal, after, .. } => order.push(format!(
+            "deferred {} after {}",
+            scn.domain.fmt_lit(goal),
+            scn.domain.fmt_lit(&after[0])
+        )),
+        hbt_protocol::Event::GoalReleased { goal, .. } => {
+            order.push(format!("released {}", scn.domain.fmt_lit(goal)))
+        }
+        _ => {}
+    })
+    .unwrap();
+    assert!(run.success, "{}", run.reason);
+    assert_eq!(
+        order,
+        [
+            "deferred on(tray_20, coffee_table_7) after on(cup_6, tray_20)",
+            "released on(tray_20, coffee_table_7)"
+        ]
     );
 }

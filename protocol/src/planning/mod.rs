@@ -191,6 +191,19 @@ impl Planner {
             .any(|op| !op.pre.iter().any(|p| !holds(state, p) && !self.can_achieve(p)))
     }
 
+    /// Every operator of the team (any robot, any grounding whose static
+    /// preconditions hold) that makes `lit` true.
+    pub fn all_operators_making(&self, lit: &Literal) -> Vec<Operator> {
+        let mut out = Vec::new();
+        for src in self.sources(lit).iter() {
+            self.for_each_binding(src, None, &mut |b| {
+                out.push(self.operator(src, b));
+                true
+            });
+        }
+        out
+    }
+
     /// The operators of `action` (its own effects, its conditional effects'
     /// groundings) that make `lit` true; none when its static preconditions
     /// fail.
@@ -417,11 +430,30 @@ impl Planner {
             .iter()
             .map(|l| (*l, self.relaxed_plan_actions(l, state, costs)))
             .collect();
+        // The literals each plan achieves on its way (its steps' own).
+        let achieved: Vec<(Literal, Vec<Literal>)> = order
+            .iter()
+            .map(|l| {
+                let mut got = vec![*l];
+                self.walk_relaxed_plan(l, state, costs, &mut |y, _| got.push(y));
+                (*l, got)
+            })
+            .collect();
         // Lost for good: some action of the plan may undo it and none puts it
-        // back (a grab empties the hand, the put that follows fills it).
-        let lost = |acts: &[GroundAction], x: &Literal| {
+        // back (a grab empties the hand, the put that follows fills it). A
+        // conditional effect puts it back only where its condition holds
+        // now or the plan makes it hold: walking to the counter reaches what
+        // stands on it, not the tray the dog has left elsewhere.
+        let acts_of = |l: &Literal| &plans.iter().find(|(x, _)| x == l).expect("planned").1;
+        let lost = |l: &Literal, x: &Literal| {
+            let acts = acts_of(l);
+            let got = &achieved.iter().find(|(y, _)| y == l).expect("planned").1;
             acts.iter().any(|a| self.may_undo(a, x, state))
-                && !acts.iter().any(|a| self.may_undo(a, &x.negated(), state))
+                && !acts.iter().any(|a| {
+                    self.operators_of(a, x)
+                        .iter()
+                        .any(|op| op.pre.iter().all(|p| holds(state, p) || got.contains(p)))
+                })
         };
         let undone_by = |p: &Literal, q: &Literal| {
             plans
@@ -436,17 +468,17 @@ impl Planner {
             .iter()
             .map(|l| (*l, self.relaxed_plan_steps(l, state, costs)))
             .collect();
-        // (A fact that both plans use up is no conflict between them, nor is
-        // one needed for a step both plans share: the door both must open.)
-        let acts_of = |l: &Literal| &plans.iter().find(|(x, _)| x == l).expect("planned").1;
+        // (A fact that both plans need and use up is no conflict between
+        // them, nor is one needed for a step both plans share: the door both
+        // must open. One that only the later plan uses up still is: the dog
+        // near the tray must grab it before it walks to the counter.)
         let steps_of = |l: &Literal| &steps.iter().find(|(x, _)| x == l).expect("planned").1;
         let spoils = |p: &Literal, q: &Literal| {
-            let (p_acts, q_acts) = (acts_of(p), acts_of(q));
             let p_steps = steps_of(p);
             steps_of(q).iter().any(|(x, y)| {
                 holds(state, x)
-                    && lost(p_acts, x)
-                    && !lost(q_acts, x)
+                    && lost(p, x)
+                    && !(lost(q, x) && p_steps.iter().any(|(px, _)| px == x))
                     && !p_steps.iter().any(|(_, py)| py == y)
             })
         };
