@@ -52,15 +52,16 @@ fn walk(tree: &Tree, s: u32, state: &AtomSet, needs: &mut Needs<'_>, out: &mut V
         NodeKind::Action(_) => Outcome::Running,
         NodeKind::Sequence => {
             let mut active = None;
-            for &c in &n.children {
-                if let Some(l) = tree.checked_condition(c)
-                    && holds(state, &l)
-                    && !out.contains(&(l, None))
-                {
-                    out.push((l, None));
-                }
-            }
-            for &c in &n.children {
+            let held: Vec<(usize, Literal)> = n
+                .children
+                .iter()
+                .enumerate()
+                .filter_map(|(i, &c)| tree.checked_condition(c).map(|l| (i, l)))
+                .filter(|(_, l)| holds(state, l))
+                .collect();
+            let at = out.len();
+            let mut active_at = n.children.len();
+            for (i, &c) in n.children.iter().enumerate() {
                 let o = walk(tree, c, state, needs, out);
                 if o != Outcome::Success {
                     // A failed condition nobody has extended yet: what its
@@ -75,9 +76,21 @@ fn walk(tree: &Tree, s: u32, state: &AtomSet, needs: &mut Needs<'_>, out: &mut V
                         }
                     }
                     active = Some(o);
+                    active_at = i;
                     break;
                 }
             }
+            // A later step that holds now is needed once the active one is
+            // done, unless the active one's branch is to make it false on
+            // its way: the toolbox that is to end closed must be open while
+            // the tools go in.
+            let kept: Vec<Use> = held
+                .into_iter()
+                .filter(|(i, l)| *i <= active_at || !wants(tree, n.children[active_at], &l.negated(), state))
+                .map(|(_, l)| (l, None))
+                .filter(|u| !out.contains(u))
+                .collect();
+            out.splice(at..at, kept);
             active.unwrap_or(Outcome::Success)
         }
         NodeKind::Fallback => {
@@ -102,6 +115,22 @@ fn walk(tree: &Tree, s: u32, state: &AtomSet, needs: &mut Needs<'_>, out: &mut V
             }
         }
     }
+}
+
+/// Whether the subtree at slot `s` checks `lit` where it does not hold yet
+/// (a step of its branch is to make it true).
+fn wants(tree: &Tree, s: u32, lit: &Literal, state: &AtomSet) -> bool {
+    let mut stack = vec![s];
+    while let Some(x) = stack.pop() {
+        if let NodeKind::Condition(l) = &tree.slot(x).kind
+            && l == lit
+            && !holds(state, l)
+        {
+            return true;
+        }
+        stack.extend(tree.slot(x).children.iter().copied());
+    }
+    false
 }
 
 /// The conditions `tree` relies on in `state` (see the module doc); nothing

@@ -80,6 +80,31 @@ fn each_case_converts_as_decided_and_hbt_matches_the_optimum() {
             }
         }
     }
+    // A closed container and the objects far from it: the robot must open
+    // it before its hands are full (and, for the tool kit, close it after
+    // the last tool is in). These livelocked before: the dog grabbed first,
+    // then put down to open. hbt solves what the optimum solves, within two
+    // ticks of it.
+    for team in ["S1", "S2", "S3"] {
+        for activity in ["storing_spare_batteries", "packing_the_tool_kit"] {
+            let opt = runs(&report.records, team, activity, Method::Optimal);
+            let hbt = runs(&report.records, team, activity, Method::Hbt);
+            assert_eq!((opt.len(), hbt.len()), (2, 2), "{team} {activity}");
+            for (o, h) in opt.iter().zip(&hbt) {
+                // The batteries are on a high shelf: only the arm reaches it.
+                let possible = team == "S3" || activity == "packing_the_tool_kit";
+                assert_eq!(o.success, possible, "{team} {activity}: {}", o.note);
+                assert_eq!(h.success, possible, "{team} {activity}: {}", h.note);
+                if possible {
+                    let (h_ticks, o_ticks) = (h.ticks.unwrap(), o.ticks.unwrap());
+                    assert!(
+                        h_ticks <= o_ticks + 2,
+                        "{team} {activity}: {h_ticks} against {o_ticks}"
+                    );
+                }
+            }
+        }
+    }
     let figures = behavior::figures(&report);
     let s1 = figures.iter().find(|f| f.team == "S1").unwrap();
     assert_eq!(
@@ -90,7 +115,7 @@ fn each_case_converts_as_decided_and_hbt_matches_the_optimum() {
             s1.hbt_solved,
             s1.impossible
         ),
-        (6, 3, 2, 2, 1)
+        (8, 5, 3, 3, 2)
     );
     assert_eq!(s1.hbt_over_optimal, Some(1.0));
 }
@@ -246,4 +271,16 @@ fn every_behavior_1k_activity_converts_or_says_why() {
             r.task
         );
     }
+    // With the arm, every expressible activity is solved (two livelocked
+    // until the dog learnt to open a container before its hands are full).
+    let all = behavior::convert_all(&dir, &kb, &[Team::QuadrupedDroneArm], &[]).unwrap();
+    let report = behavior::run_behavior(all, &opts, &mut |_, _, _| {});
+    assert_eq!(report.records.len(), s3.len());
+    let failed: Vec<String> = report
+        .records
+        .iter()
+        .filter(|r| !r.success)
+        .map(|r| format!("{}: {}", r.task, r.note))
+        .collect();
+    assert!(failed.is_empty(), "{failed:#?}");
 }

@@ -482,6 +482,34 @@ impl Planner {
                     && !p_steps.iter().any(|(_, py)| py == y)
             })
         };
+        // Where each spoils the other, the one whose loss can only be made
+        // good by undoing it goes second: with the battery in its gripper,
+        // the dog gets its hand free for the cabinet door only by putting the
+        // battery down; with the door open first, it only walks back to the
+        // battery. `must_undo(p, q)`: some fact `q`'s plan needs and `p`'s
+        // plan destroys is achieved most cheaply, once `p`'s achiever has
+        // run, by an action that undoes `p`.
+        let must_undo = |p: &Literal, q: &Literal| {
+            let Some((op, _)) = self.best_any(p, costs) else {
+                return false;
+            };
+            let mut after = state.clone();
+            op.action.apply(&self.domain, &mut after);
+            if p.positive {
+                after.insert(&p.atom);
+            } else {
+                after.remove(&p.atom);
+            }
+            let after_costs = self.h_add(&after);
+            steps_of(q).iter().any(|(x, _)| {
+                holds(state, x)
+                    && !holds(&after, x)
+                    && lost(p, x)
+                    && self
+                        .best_any(x, &after_costs)
+                        .is_some_and(|(fix, _)| self.may_undo(&fix.action, p, &after))
+            })
+        };
         for _ in 0..order.len() * order.len() {
             let mut moved = false;
             'scan: for i in 0..order.len() {
@@ -493,7 +521,13 @@ impl Planner {
                         moved = true;
                         break 'scan;
                     }
-                    if spoils(&p, &q) && !undone_by(&q, &p) && !spoils(&q, &p) {
+                    let first = || {
+                        if !spoils(&p, &q) || undone_by(&q, &p) {
+                            return false;
+                        }
+                        !spoils(&q, &p) || (must_undo(&p, &q) && !must_undo(&q, &p))
+                    };
+                    if first() {
                         let l = order.remove(j);
                         order.insert(i, l);
                         moved = true;
