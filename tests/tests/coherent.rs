@@ -214,6 +214,9 @@ fn other_scenes_cases_convert_by_the_rules() {
 /// - 1, 6, 7: onto the arm's own table, through the drone's basket;
 /// - 4: the drone landed on a high table without an arm;
 /// - 5: from the arm's table down to the kitchen counter;
+/// - 8: onto the arm's table behind a closed door two rooms away: the dog
+///   fills the basket before it walks off to open the door (it opened the
+///   door first and walked back: 15 actions against 14);
 /// - 2, 3, 7: stacked goals (the cup on the tray, the tray somewhere): the
 ///   tray's goal waits until what goes on it is there, then the tray carries
 ///   it. Task 3 spans the three robots (the book comes from the arm's table)
@@ -227,7 +230,7 @@ fn other_scenes_cases_convert_by_the_rules() {
 fn other_scenes_kinds_of_task_are_solved() {
     let f = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("fixtures/coherent/other_scenes.json");
     let tasks = coherent::read_tasks(&f).unwrap();
-    assert_eq!(tasks.len(), 8);
+    assert_eq!(tasks.len(), 9);
     for t in &tasks {
         // Task 3's optimum takes ~10 s of search: its count is checked by
         // `hbt bench coherent`, not here.

@@ -553,7 +553,6 @@ impl Planner {
         let all_actions: Vec<&GroundAction> = plans.iter().flat_map(|(_, a)| a.iter()).collect();
         let mut hoisted: Vec<Literal> = Vec::new();
         for (i, p) in order.iter().enumerate() {
-            let p_actions = &plans.iter().find(|(l, _)| l == p).expect("planned").1;
             for q in &order[i + 1..] {
                 for (x, y) in self.relaxed_plan_steps(q, state, costs) {
                     if holds(state, &x)
@@ -562,7 +561,7 @@ impl Planner {
                         && y != *q
                         && !order.contains(&y)
                         && !hoisted.contains(&y)
-                        && p_actions.iter().any(|a| self.may_undo(a, &x, state))
+                        && lost(p, &x)
                         && !all_actions.iter().any(|a| self.may_undo(a, &y, state))
                     {
                         hoisted.push(y);
