@@ -39,6 +39,18 @@ pub enum PlanningError {
     TooLarge { limit: usize, schema: String },
 }
 
+/// The relaxed plan of one literal (see `Planner::walk_relaxed_plan`), as
+/// the conflict rule reads it.
+struct RelaxedPlan {
+    /// Its actions, each once, in the walk's order.
+    actions: Vec<GroundAction>,
+    /// Its steps: (a precondition of the step's action, the literal the
+    /// step achieves).
+    steps: Vec<(Literal, Literal)>,
+    /// The literal itself and each literal a step achieves on the way.
+    achieved: Vec<Literal>,
+}
+
 /// One relaxed operator: a ground action, or one of its conditional effects.
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub struct Operator {
@@ -426,28 +438,22 @@ impl Planner {
         // after it (the arm needs the drone on its table *and* the knife in
         // the basket: the basket is filled first, since the drone must fly
         // off for that). Mutual conflicts stay as they are; bounded.
-        let plans: Vec<(Literal, Vec<GroundAction>)> = order
+        // Each condition's relaxed plan, walked once.
+        let plans: Vec<(Literal, RelaxedPlan)> = order
             .iter()
-            .map(|l| (*l, self.relaxed_plan_actions(l, state, costs)))
+            .map(|l| (*l, self.relaxed_plan(l, state, costs)))
             .collect();
-        // The literals each plan achieves on its way (its steps' own).
-        let achieved: Vec<(Literal, Vec<Literal>)> = order
-            .iter()
-            .map(|l| {
-                let mut got = vec![*l];
-                self.walk_relaxed_plan(l, state, costs, &mut |y, _| got.push(y));
-                (*l, got)
-            })
-            .collect();
+        let plan_of = |l: &Literal| &plans.iter().find(|(x, _)| x == l).expect("planned").1;
+        let acts_of = |l: &Literal| &plan_of(l).actions;
+        let steps_of = |l: &Literal| &plan_of(l).steps;
         // Lost for good: some action of the plan may undo it and none puts it
         // back (a grab empties the hand, the put that follows fills it). A
         // conditional effect puts it back only where its condition holds
         // now or the plan makes it hold: walking to the counter reaches what
         // stands on it, not the tray the dog has left elsewhere.
-        let acts_of = |l: &Literal| &plans.iter().find(|(x, _)| x == l).expect("planned").1;
         let lost = |l: &Literal, x: &Literal| {
             let acts = acts_of(l);
-            let got = &achieved.iter().find(|(y, _)| y == l).expect("planned").1;
+            let got = &plan_of(l).achieved;
             acts.iter().any(|a| self.may_undo(a, x, state))
                 && !acts.iter().any(|a| {
                     self.operators_of(a, x)
@@ -455,24 +461,15 @@ impl Planner {
                         .any(|op| op.pre.iter().all(|p| holds(state, p) || got.contains(p)))
                 })
         };
-        let undone_by = |p: &Literal, q: &Literal| {
-            plans
-                .iter()
-                .any(|(l, acts)| l == q && acts.iter().any(|a| self.may_undo(a, p, state)))
-        };
+        let undone_by = |p: &Literal, q: &Literal| acts_of(q).iter().any(|a| self.may_undo(a, p, state));
         // And a later precondition whose plan needs a fact that holds now and
         // that an earlier one's plan destroys goes first, when the earlier
         // one's plan does not undo it in turn (the dog fills the basket
         // while it is low, before the drone takes it up to the arm).
-        let steps: Vec<(Literal, Vec<(Literal, Literal)>)> = order
-            .iter()
-            .map(|l| (*l, self.relaxed_plan_steps(l, state, costs)))
-            .collect();
         // (A fact that both plans need and use up is no conflict between
         // them, nor is one needed for a step both plans share: the door both
         // must open. One that only the later plan uses up still is: the dog
         // near the tray must grab it before it walks to the counter.)
-        let steps_of = |l: &Literal| &steps.iter().find(|(x, _)| x == l).expect("planned").1;
         let spoils = |p: &Literal, q: &Literal| {
             let p_steps = steps_of(p);
             steps_of(q).iter().any(|(x, y)| {
@@ -550,11 +547,11 @@ impl Planner {
         if !hoist {
             return order;
         }
-        let all_actions: Vec<&GroundAction> = plans.iter().flat_map(|(_, a)| a.iter()).collect();
+        let all_actions: Vec<&GroundAction> = plans.iter().flat_map(|(_, p)| p.actions.iter()).collect();
         let mut hoisted: Vec<Literal> = Vec::new();
         for (i, p) in order.iter().enumerate() {
             for q in &order[i + 1..] {
-                for (x, y) in self.relaxed_plan_steps(q, state, costs) {
+                for &(x, y) in steps_of(q) {
                     if holds(state, &x)
                         && !y.positive
                         && !holds(state, &y)
@@ -573,14 +570,21 @@ impl Planner {
         hoisted
     }
 
-    /// The steps of the relaxed plan for `lit`: (a precondition of the
-    /// step's action, the literal the step achieves), for every step.
-    fn relaxed_plan_steps(&self, lit: &Literal, state: &AtomSet, costs: &Costs) -> Vec<(Literal, Literal)> {
-        let mut out = Vec::new();
+    /// The relaxed plan for `lit`, walked once (see [`RelaxedPlan`]).
+    fn relaxed_plan(&self, lit: &Literal, state: &AtomSet, costs: &Costs) -> RelaxedPlan {
+        let mut plan = RelaxedPlan {
+            actions: Vec::new(),
+            steps: Vec::new(),
+            achieved: vec![*lit],
+        };
         self.walk_relaxed_plan(lit, state, costs, &mut |l, op| {
-            out.extend(op.pre.iter().map(|p| (*p, l)));
+            plan.steps.extend(op.pre.iter().map(|p| (*p, l)));
+            plan.achieved.push(l);
+            if !plan.actions.contains(&op.action) {
+                plan.actions.push(op.action.clone());
+            }
         });
-        out
+        plan
     }
 
     /// Calls `f(literal, achiever)` for each step of the relaxed plan for
@@ -611,13 +615,7 @@ impl Planner {
     /// The actions of the relaxed plan for `lit` from `state` (see
     /// `walk_relaxed_plan`).
     pub fn relaxed_plan_actions(&self, lit: &Literal, state: &AtomSet, costs: &Costs) -> Vec<GroundAction> {
-        let mut out: Vec<GroundAction> = Vec::new();
-        self.walk_relaxed_plan(lit, state, costs, &mut |_, op| {
-            if !out.contains(&op.action) {
-                out.push(op.action.clone());
-            }
-        });
-        out
+        self.relaxed_plan(lit, state, costs).actions
     }
 
     /// A set holding the static facts and `atoms`.
