@@ -2,9 +2,12 @@
 //! condition true, the one that would be done first: the robot's queued
 //! work (`AssignRequest::load`) plus the action's estimated cost (its
 //! duration plus h_add of its preconditions from Alex's view, plus a
-//! penalty per condition the robots rely on that it may undo). Ties go to
-//! the cheaper action, then the earlier robot, then the earlier action in
-//! its file.
+//! penalty per condition the robots rely on that it may undo), plus what
+//! the requester has left to do from where the action leaves the world
+//! (its nearest ancestor's h_add there, `Planner::project`): the helper's
+//! finish alone would land the drone next to itself, not where the dog
+//! waits. Ties go to the earlier finish, the cheaper action, then the
+//! earlier robot, then the earlier action in its file.
 
 use crate::reasoner::{AssignRequest, Assignment, NoAchiever, Reasoner};
 use hbt_protocol::AtomSet;
@@ -17,6 +20,11 @@ use std::sync::Arc;
 /// more than a detour of a few actions, so that the drone lands where the dog
 /// waits rather than in the next room.
 pub const PROTECT_PENALTY: u32 = 10;
+
+/// The most that what the requester has left after an achiever counts: an
+/// estimate that finds no way on (the projection is no plan) must not make
+/// an achiever look impossible, only late.
+pub const REQUESTER_CAP: u32 = 1_000;
 
 pub struct SymbolicReasoner {
     planner: Arc<Planner>,
@@ -84,7 +92,27 @@ impl Reasoner for SymbolicReasoner {
         let d = p.domain();
         let mut exclude = req.ancestors.to_vec();
         exclude.push(req.condition);
-        let mut best: Option<(u32, Assignment)> = None;
+        // What the requester still has to do once the achiever is done: its
+        // nearest ancestor (the condition its blocked action achieves) from
+        // where the achiever leaves the world. Among achievers, the one that
+        // leaves the basket in the dog's room, not the one next to the
+        // drone, when landing costs the drone the same either way. Where
+        // the sums tie, the requester's part decides: it is the nearer
+        // estimate (h_add counts the drone's take-off twice on one way and
+        // not on the other).
+        let goal_after = req.requester.and(req.ancestors.first().copied());
+        let after_memo: std::cell::RefCell<Vec<(hbt_protocol::planning::Operator, u32)>> = Default::default();
+        let requester_after = |op: &hbt_protocol::planning::Operator| {
+            let Some(g) = goal_after else { return 0 };
+            if let Some((_, a)) = after_memo.borrow().iter().find(|(o, _)| o == op) {
+                return *a;
+            }
+            let after = p.project(op, req.view, costs);
+            let a = p.cost(&p.h_add(&after), &after, &g).min(REQUESTER_CAP);
+            after_memo.borrow_mut().push((op.clone(), a));
+            a
+        };
+        let mut best: Option<((u32, u32, u32, u32), Assignment)> = None;
         for r in 0..d.robots.len() {
             if req.alive.get(r) == Some(&false) {
                 continue;
@@ -122,29 +150,50 @@ impl Reasoner for SymbolicReasoner {
                     .count() as u32
                     * PROTECT_PENALTY
             };
-            let Some((op, c)) =
-                p.best_achiever_penalized(robot, &req.condition, req.view, costs, &exclude, &undoes)
-            else {
+            let penalty =
+                |op: &hbt_protocol::planning::Operator| undoes(op).saturating_add(requester_after(op));
+            let Some((op, total)) = p.best_achiever_ranked(
+                robot,
+                &req.condition,
+                req.view,
+                costs,
+                &exclude,
+                &penalty,
+                &requester_after,
+            ) else {
                 continue;
             };
+            // The helper's own estimate, for its load and the log: the
+            // requester's part was only there to choose.
+            let after = requester_after(&op);
+            let c = total.saturating_sub(after);
             let load = req.load.get(r).copied().unwrap_or(0);
             let finish = crate::allocation::finish_time(req, robot, c);
-            if best.as_ref().is_none_or(|(f, b)| (finish, c) < (*f, b.cost)) {
+            let key = (finish.saturating_add(after), after, finish, c);
+            if best.as_ref().is_none_or(|(k, _)| key < *k) {
                 best = Some((
-                    finish,
+                    key,
                     Assignment {
                         robot,
                         action: op.action.clone(),
                         pre: p.ordered_pre(&op, req.view, costs),
                         cost: c,
                         reason: format!(
-                            "{} makes {} true at estimated cost {c}{}",
+                            "{} makes {} true at estimated cost {c}{}{}",
                             d.fmt_action(&op.action),
                             d.fmt_lit(&req.condition),
                             if load > 0 {
                                 format!(", done by about {finish} after the {load} it has queued")
                             } else {
                                 String::new()
+                            },
+                            match (req.requester, goal_after) {
+                                (Some(q), Some(g)) if q != robot => format!(
+                                    ", leaving {} about {after} for {}",
+                                    d.robots[q.index()].name,
+                                    d.fmt_lit(&g)
+                                ),
+                                _ => String::new(),
                             }
                         ),
                     },

@@ -106,3 +106,65 @@ fn forall_when_effects_apply_and_count_as_achievers() {
     assert!(!holds(&state, &lit(&s, "near(r, cup)")));
     assert_eq!(p.cost(&p.h_add(&state), &state, &lit(&s, "at(r, c)")), INF);
 }
+
+const FLIER: &str = r#"
+kind = "flier"
+types = ["robot", "place", "item"]
+predicates = ["at(robot, place)", "in(item, place)", "carries(robot, item)", "landed(robot)", "link(place, place)"]
+
+[[action]]
+name = "Fly"
+params = ["?from - place", "?to - place"]
+pre = ["at(?self, ?from)", "link(?from, ?to)"]
+add = ["at(?self, ?to)"]
+del = ["at(?self, ?from)", "landed(?self)"]
+  [[action.when]]
+  forall = ["?i - item"]
+  if = ["carries(?self, ?i)"]
+  add = ["in(?i, ?to)"]
+  del = ["in(?i, ?from)"]
+
+[[action]]
+name = "Land"
+params = ["?p - place"]
+pre = ["at(?self, ?p)"]
+add = ["landed(?self)"]
+"#;
+
+/// Where an achiever leaves the world: the drone asked to land in the next
+/// room but one flies there first, and its basket with it.
+#[test]
+fn projection_applies_the_relaxed_plan_then_the_achiever() {
+    let (p, s) = planner(
+        r#"
+name = "fly"
+objects = ["a b c - place", "basket - item"]
+init = ["at(d, a)", "landed(d)", "carries(d, basket)", "in(basket, a)", "link(a, b)", "link(b, c)"]
+goal = ["landed(d)"]
+
+[[robot]]
+name = "d"
+kind = "flier"
+"#,
+        &[("flier", FLIER)],
+    );
+    let state = p.state_with(s.init.iter().copied());
+    let costs = p.h_add(&state);
+    let land_c = p
+        .achievers(&lit(&s, "landed(d)"))
+        .into_iter()
+        .find(|op| s.domain.fmt_action(&op.action) == "d.Land(c)")
+        .expect("Land(c) achieves landed(d)");
+    let after = p.project(&land_c, &state, &costs);
+    for (l, want) in [
+        ("at(d, c)", true),
+        ("at(d, a)", false),
+        ("landed(d)", true),
+        ("in(basket, c)", true),
+        ("in(basket, a)", false),
+    ] {
+        assert_eq!(holds(&after, &lit(&s, l)), want, "{l} after d.Land(c)");
+    }
+    // The state asked about is left as it was.
+    assert!(holds(&state, &lit(&s, "in(basket, a)")));
+}

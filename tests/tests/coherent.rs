@@ -217,6 +217,10 @@ fn other_scenes_cases_convert_by_the_rules() {
 /// - 8: onto the arm's table behind a closed door two rooms away: the dog
 ///   fills the basket before it walks off to open the door (it opened the
 ///   door first and walked back: 15 actions against 14);
+/// - 9: from the arm's table into the cabinet of the dog's room (COHERENT
+///   env0's tasks 14, 15 and 17): the drone lands with the basket in the
+///   dog's room, not back in its own, where landing costs it as much and
+///   the dog would walk there and back (16 actions against 14);
 /// - 2, 3, 7: stacked goals (the cup on the tray, the tray somewhere): the
 ///   tray's goal waits until what goes on it is there, then the tray carries
 ///   it. Task 3 spans the three robots (the book comes from the arm's table)
@@ -230,7 +234,7 @@ fn other_scenes_cases_convert_by_the_rules() {
 fn other_scenes_kinds_of_task_are_solved() {
     let f = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("fixtures/coherent/other_scenes.json");
     let tasks = coherent::read_tasks(&f).unwrap();
-    assert_eq!(tasks.len(), 9);
+    assert_eq!(tasks.len(), 10);
     for t in &tasks {
         // Task 3's optimum takes ~10 s of search: its count is checked by
         // `hbt bench coherent`, not here.
@@ -277,4 +281,20 @@ fn other_scenes_kinds_of_task_are_solved() {
             "released on(tray_20, coffee_table_7)"
         ]
     );
+    // Task 9: the drone asked to bring the book down lands in the kitchen,
+    // where the dog waits.
+    let scn = std::sync::Arc::new(coherent::scenario("other_scenes", &tasks[9]).unwrap());
+    let mut landings = Vec::new();
+    let run = hbt_deploy::mission::run_in_process(scn.clone(), &Default::default(), &mut |e| {
+        if let hbt_protocol::Event::Delegated {
+            condition, action, ..
+        } = e
+            && scn.domain.fmt_lit(condition) == "not high(book_13)"
+        {
+            landings.push(scn.domain.fmt_action(action));
+        }
+    })
+    .unwrap();
+    assert!(run.success, "{}", run.reason);
+    assert_eq!(landings, ["quadrotor_10.land_on(kitchen_floor_1)"]);
 }

@@ -14,6 +14,7 @@
 
 mod achievers;
 mod grounding;
+mod projection;
 mod relaxed;
 
 pub use grounding::GROUND_LIMIT;
@@ -247,8 +248,8 @@ impl Planner {
 
     /// The cheapest operator making `lit` true among `robot`'s (or anyone's
     /// with `None`), with its value plus `penalty(op)`, skipping operators
-    /// with an unmet precondition among `exclude`. Ties go to the earlier
-    /// operator (see [`Operator::order_key`]).
+    /// with an unmet precondition among `exclude`. Ties go to the lower
+    /// `tie(op)`, then the earlier operator (see [`Operator::order_key`]).
     fn cheapest(
         &self,
         robot: Option<RobotIdx>,
@@ -256,6 +257,7 @@ impl Planner {
         costs: &Costs,
         exclude: &[Literal],
         penalty: &dyn Fn(&Operator) -> u32,
+        tie: &dyn Fn(&Operator) -> u32,
     ) -> Option<(Operator, u32)> {
         let state = costs.state();
         let sources = self.sources(lit);
@@ -278,7 +280,9 @@ impl Planner {
             }
             let better = match best {
                 None => true,
-                Some((b, c)) => (total, op.order_key()) < (*c, b.order_key()),
+                Some((b, c)) => {
+                    total < *c || (total == *c && (tie(&op), op.order_key()) < (tie(b), b.order_key()))
+                }
             };
             if better {
                 *best = Some((op, total));
@@ -342,13 +346,30 @@ impl Planner {
         exclude: &[Literal],
         penalty: &dyn Fn(&Operator) -> u32,
     ) -> Option<(Operator, u32)> {
+        self.best_achiever_ranked(robot, lit, state, costs, exclude, penalty, &|_| 0)
+    }
+
+    /// [`Planner::best_achiever_penalized`], equally cheap operators ranked
+    /// by `tie(op)`, the lower first (say, what the requester has left to do
+    /// after it), before the team's order.
+    #[allow(clippy::too_many_arguments)]
+    pub fn best_achiever_ranked(
+        &self,
+        robot: RobotIdx,
+        lit: &Literal,
+        state: &AtomSet,
+        costs: &Costs,
+        exclude: &[Literal],
+        penalty: &dyn Fn(&Operator) -> u32,
+        tie: &dyn Fn(&Operator) -> u32,
+    ) -> Option<(Operator, u32)> {
         debug_assert!(costs.state() == state, "costs of another state");
-        self.cheapest(Some(robot), lit, costs, exclude, penalty)
+        self.cheapest(Some(robot), lit, costs, exclude, penalty, tie)
     }
 
     /// The cheapest operator of anyone that makes `lit` true.
     pub fn best_any(&self, lit: &Literal, costs: &Costs) -> Option<(Operator, u32)> {
-        self.cheapest(None, lit, costs, &[], &|_| 0)
+        self.cheapest(None, lit, costs, &[], &|_| 0, &|_| 0)
     }
 
     /// The preconditions that hold in `state` along the relaxed plan for
