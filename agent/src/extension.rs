@@ -2,7 +2,7 @@
 //! library can achieve is replaced by `Fallback(c, Sequence(pre(a)..., a))`.
 
 use hbt_protocol::action::holds;
-use hbt_protocol::planning::{Costs, Operator, Planner};
+use hbt_protocol::planning::{Costs, Operator, Planner, Rank};
 use hbt_protocol::tree::{ExpandedBy, IdAllocator, NodeTag, expansion_subtree};
 use hbt_protocol::{AtomSet, GroundAction, Literal, NodeKind, Patch, PatchOp, RobotIdx, Tree};
 
@@ -80,8 +80,14 @@ pub fn extend_locally(
                 hbt_protocol::planning::INF
             }
         };
-        if let Some((o, c)) =
-            planner.best_achiever_penalized(robot, &condition, belief, costs, &exclude, &only_helpful)
+        // Only as cheap as the first choice: the search stops where nothing
+        // can be (a free hand has thousands of achievers in a warehouse).
+        let rank = Rank {
+            penalty: &only_helpful,
+            below: cost.saturating_add(1),
+            ..Rank::default()
+        };
+        if let Some((o, c)) = planner.best_achiever_by(robot, &condition, belief, costs, &exclude, &rank)
             && c <= cost
         {
             op = o;

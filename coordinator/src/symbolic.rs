@@ -12,7 +12,7 @@
 use crate::reasoner::{AssignRequest, Assignment, NoAchiever, Reasoner};
 use hbt_protocol::AtomSet;
 use hbt_protocol::RobotIdx;
-use hbt_protocol::planning::{Costs, INF, Planner};
+use hbt_protocol::planning::{Costs, INF, Planner, Rank};
 use std::sync::Arc;
 
 /// Cost added per condition the robots rely on that an achiever, or the
@@ -152,15 +152,14 @@ impl Reasoner for SymbolicReasoner {
             };
             let penalty =
                 |op: &hbt_protocol::planning::Operator| undoes(op).saturating_add(requester_after(op));
-            let Some((op, total)) = p.best_achiever_ranked(
-                robot,
-                &req.condition,
-                req.view,
-                costs,
-                &exclude,
-                &penalty,
-                &requester_after,
-            ) else {
+            let rank = Rank {
+                penalty: &penalty,
+                tie: &requester_after,
+                below: INF,
+            };
+            let Some((op, total)) =
+                p.best_achiever_by(robot, &req.condition, req.view, costs, &exclude, &rank)
+            else {
                 continue;
             };
             // The helper's own estimate, for its load and the log: the

@@ -168,3 +168,29 @@ kind = "flier"
     // The state asked about is left as it was.
     assert!(holds(&state, &lit(&s, "in(basket, a)")));
 }
+
+/// A search bounded by `Rank::below` finds only what is cheaper than the
+/// bound: nothing when the cheapest achiever costs as much.
+#[test]
+fn a_bounded_search_finds_only_cheaper_achievers() {
+    use hbt_protocol::planning::Rank;
+    let (p, s) = planner(common::BASIC, &[("mover", common::MOVER)]);
+    let state = p.state_with(s.init.iter().copied());
+    let costs = p.h_add(&state);
+    let goal = lit(&s, "holding(r1, box)");
+    let with = |below| Rank {
+        below,
+        ..Rank::default()
+    };
+    assert!(
+        p.best_achiever_by(RobotIdx(0), &goal, &state, &costs, &[], &with(2))
+            .is_none()
+    );
+    let (op, c) = p
+        .best_achiever_by(RobotIdx(0), &goal, &state, &costs, &[], &with(3))
+        .expect("the achiever of cost 2");
+    assert_eq!(
+        (s.domain.fmt_action(&op.action).as_str(), c),
+        ("r1.Grab(box, b)", 2)
+    );
+}

@@ -52,6 +52,31 @@ struct RelaxedPlan {
     achieved: Vec<Literal>,
 }
 
+/// How [`Planner::best_achiever_by`] ranks the operators that make a
+/// literal true.
+#[derive(Clone, Copy)]
+pub struct Rank<'a> {
+    /// Added to an operator's value (say, for undoing what another robot
+    /// relies on).
+    pub penalty: &'a dyn Fn(&Operator) -> u32,
+    /// Among equal totals, the lower first (say, what the requester has left
+    /// to do after it), before the team's order.
+    pub tie: &'a dyn Fn(&Operator) -> u32,
+    /// Only totals below this count: a search for something at least as
+    /// cheap as a known operator stops as soon as nothing can be.
+    pub below: u32,
+}
+
+impl Default for Rank<'_> {
+    fn default() -> Self {
+        Rank {
+            penalty: &|_| 0,
+            tie: &|_| 0,
+            below: INF,
+        }
+    }
+}
+
 /// One relaxed operator: a ground action, or one of its conditional effects.
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub struct Operator {
@@ -247,18 +272,19 @@ impl Planner {
     }
 
     /// The cheapest operator making `lit` true among `robot`'s (or anyone's
-    /// with `None`), with its value plus `penalty(op)`, skipping operators
-    /// with an unmet precondition among `exclude`. Ties go to the lower
-    /// `tie(op)`, then the earlier operator (see [`Operator::order_key`]).
+    /// with `None`), with its value plus `rank.penalty(op)` below
+    /// `rank.below`, skipping operators with an unmet precondition among
+    /// `exclude`. Ties go to the lower `rank.tie(op)`, then the earlier
+    /// operator (see [`Operator::order_key`]).
     fn cheapest(
         &self,
         robot: Option<RobotIdx>,
         lit: &Literal,
         costs: &Costs,
         exclude: &[Literal],
-        penalty: &dyn Fn(&Operator) -> u32,
-        tie: &dyn Fn(&Operator) -> u32,
+        rank: &Rank<'_>,
     ) -> Option<(Operator, u32)> {
+        let Rank { penalty, tie, below } = *rank;
         let state = costs.state();
         let sources = self.sources(lit);
         let mut best: Option<(Operator, u32)> = None;
@@ -266,7 +292,7 @@ impl Planner {
             if op.pre.iter().any(|p| exclude.contains(p) && !holds(state, p)) {
                 return;
             }
-            let cap = best.as_ref().map(|(_, c)| c.saturating_add(1)).unwrap_or(INF);
+            let cap = best.as_ref().map(|(_, c)| c.saturating_add(1)).unwrap_or(below);
             if self.op_lower_bound(costs, &op) >= cap {
                 return;
             }
@@ -275,7 +301,7 @@ impl Planner {
                 return;
             }
             let total = v.saturating_add(penalty(&op));
-            if total >= INF {
+            if total >= INF || total >= below {
                 return;
             }
             let better = match best {
@@ -305,7 +331,7 @@ impl Planner {
         }
         for (src, coverage) in sources.iter().filter(mine).zip(coverage) {
             let bound = self.unsupported_bound_now(costs, src, coverage);
-            if bound >= INF || best.as_ref().is_some_and(|(_, c)| bound > *c) {
+            if bound >= INF || bound >= below || best.as_ref().is_some_and(|(_, c)| bound > *c) {
                 continue;
             }
             let mut ops = Vec::new();
@@ -346,30 +372,31 @@ impl Planner {
         exclude: &[Literal],
         penalty: &dyn Fn(&Operator) -> u32,
     ) -> Option<(Operator, u32)> {
-        self.best_achiever_ranked(robot, lit, state, costs, exclude, penalty, &|_| 0)
+        let rank = Rank {
+            penalty,
+            ..Rank::default()
+        };
+        self.best_achiever_by(robot, lit, state, costs, exclude, &rank)
     }
 
-    /// [`Planner::best_achiever_penalized`], equally cheap operators ranked
-    /// by `tie(op)`, the lower first (say, what the requester has left to do
-    /// after it), before the team's order.
-    #[allow(clippy::too_many_arguments)]
-    pub fn best_achiever_ranked(
+    /// [`Planner::best_achiever`] ranked by `rank`: a penalty, a tie-break
+    /// and a bound.
+    pub fn best_achiever_by(
         &self,
         robot: RobotIdx,
         lit: &Literal,
         state: &AtomSet,
         costs: &Costs,
         exclude: &[Literal],
-        penalty: &dyn Fn(&Operator) -> u32,
-        tie: &dyn Fn(&Operator) -> u32,
+        rank: &Rank<'_>,
     ) -> Option<(Operator, u32)> {
         debug_assert!(costs.state() == state, "costs of another state");
-        self.cheapest(Some(robot), lit, costs, exclude, penalty, tie)
+        self.cheapest(Some(robot), lit, costs, exclude, rank)
     }
 
     /// The cheapest operator of anyone that makes `lit` true.
     pub fn best_any(&self, lit: &Literal, costs: &Costs) -> Option<(Operator, u32)> {
-        self.cheapest(None, lit, costs, &[], &|_| 0, &|_| 0)
+        self.cheapest(None, lit, costs, &[], &Rank::default())
     }
 
     /// The preconditions that hold in `state` along the relaxed plan for
