@@ -8,6 +8,7 @@ pub mod llm;
 pub mod node;
 pub mod protection;
 pub mod reasoner;
+pub mod remainder;
 pub mod stacking;
 pub mod symbolic;
 

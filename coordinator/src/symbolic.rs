@@ -10,6 +10,7 @@
 //! earlier robot, then the earlier action in its file.
 
 use crate::reasoner::{AssignRequest, Assignment, NoAchiever, Reasoner};
+use crate::remainder::requester_remainder;
 use hbt_protocol::AtomSet;
 use hbt_protocol::RobotIdx;
 use hbt_protocol::planning::{Costs, INF, Planner, Rank};
@@ -20,11 +21,6 @@ use std::sync::Arc;
 /// more than a detour of a few actions, so that the drone lands where the dog
 /// waits rather than in the next room.
 pub const PROTECT_PENALTY: u32 = 10;
-
-/// The most that what the requester has left after an achiever counts: an
-/// estimate that finds no way on (the projection is no plan) must not make
-/// an achiever look impossible, only late.
-pub const REQUESTER_CAP: u32 = 1_000;
 
 pub struct SymbolicReasoner {
     planner: Arc<Planner>,
@@ -103,12 +99,10 @@ impl Reasoner for SymbolicReasoner {
         let goal_after = req.requester.and(req.ancestors.first().copied());
         let after_memo: std::cell::RefCell<Vec<(hbt_protocol::planning::Operator, u32)>> = Default::default();
         let requester_after = |op: &hbt_protocol::planning::Operator| {
-            let Some(g) = goal_after else { return 0 };
             if let Some((_, a)) = after_memo.borrow().iter().find(|(o, _)| o == op) {
                 return *a;
             }
-            let after = p.project(op, req.view, costs);
-            let a = p.cost(&p.h_add(&after), &after, &g).min(REQUESTER_CAP);
+            let a = requester_remainder(p, req, op, costs).unwrap_or(0);
             after_memo.borrow_mut().push((op.clone(), a));
             a
         };

@@ -80,6 +80,13 @@ fn a_good_answer_is_used_and_the_request_is_well_formed() {
         prompt.contains("arm needs: on(bottle, counter)") && prompt.contains("rover.PutOn(bottle, counter)"),
         "{prompt}"
     );
+    // Each candidate says what the requester has left after it, as the
+    // symbolic reasoner weighs it.
+    assert!(
+        prompt.lines().any(|l| l
+            == "- rover.PutOn(bottle, counter) (estimated cost 4; leaves arm about 1 for holding(arm, bottle))"),
+        "{prompt}"
+    );
 }
 
 #[test]

@@ -150,7 +150,7 @@ impl LlmReasoner {
     fn candidates(&self, req: &AssignRequest<'_>) -> Vec<Candidate> {
         let d = self.planner.domain();
         let costs = self.planner.h_add(req.view);
-        let mut candidates: Vec<Candidate> = Vec::new();
+        let mut candidates: Vec<(Candidate, hbt_protocol::planning::Operator)> = Vec::new();
         for op in self.planner.achievers(&req.condition) {
             if req.alive.get(op.action.robot.index()) == Some(&false) {
                 continue;
@@ -182,17 +182,41 @@ impl LlmReasoner {
                     String::new()
                 }
             );
-            if !candidates.iter().any(|c| c.line == line) {
-                candidates.push(Candidate {
-                    cost: c,
-                    line,
-                    action: op.action,
-                });
+            if !candidates.iter().any(|(c, _)| c.line == line) {
+                candidates.push((
+                    Candidate {
+                        cost: c,
+                        line,
+                        action: op.action.clone(),
+                    },
+                    op,
+                ));
             }
         }
-        candidates.sort_by(|a, b| (a.cost, &a.line).cmp(&(b.cost, &b.line)));
+        candidates.sort_by(|(a, _), (b, _)| (a.cost, &a.line).cmp(&(b.cost, &b.line)));
         candidates.truncate(MAX_CANDIDATES);
+        // And what the requester has left after each, as the symbolic
+        // reasoner weighs it.
         candidates
+            .into_iter()
+            .map(|(mut c, op)| {
+                if let (Some(q), Some(g), Some(n)) = (
+                    req.requester,
+                    req.ancestors.first(),
+                    crate::remainder::requester_remainder(&self.planner, req, &op, &costs),
+                ) && q != op.action.robot
+                {
+                    // Inside the line's parentheses.
+                    let open = c.line.strip_suffix(')').unwrap_or(&c.line);
+                    c.line = format!(
+                        "{open}; leaves {} about {n} for {})",
+                        d.robots[q.index()].name,
+                        d.fmt_lit(g)
+                    );
+                }
+                c
+            })
+            .collect()
     }
 
     fn prompt(&self, req: &AssignRequest<'_>, candidates: &[Candidate]) -> String {
