@@ -200,11 +200,11 @@ impl LlmReasoner {
         candidates
             .into_iter()
             .map(|(mut c, op)| {
-                if let (Some(q), Some(g), Some(n)) = (
-                    req.requester,
-                    req.ancestors.first(),
-                    crate::remainder::requester_remainder(&self.planner, req, &op, &costs),
-                ) && q != op.action.robot
+                // Not for the requester's own actions (it is not waiting
+                // for itself); the remainder is only computed for the others.
+                if let (Some(q), Some(g)) = (req.requester, req.ancestors.first())
+                    && q != op.action.robot
+                    && let Some(n) = crate::remainder::requester_remainder(&self.planner, req, &op, &costs)
                 {
                     // Inside the line's parentheses.
                     let open = c.line.strip_suffix(')').unwrap_or(&c.line);
