@@ -8,6 +8,7 @@
 
 pub mod behavior;
 pub mod coherent;
+pub mod depot;
 pub mod llm_mcts;
 pub mod output;
 pub mod paper;

@@ -1,9 +1,10 @@
 //! `hbt bench scale`: teams from 1 to 100 robots on generated warehouses
-//! ([`super::warehouse`]). Each size is written as a scenario file and run
+//! ([`super::warehouse`]) and staged depots ([`super::depot`]). Each size is written as a scenario file and run
 //! by a child `hbt run FILE --json` (in-process, and for the smaller teams
 //! also one process per role over Zenoh), so that every run has its own
 //! memory (peak RSS is the child's) and can be repeated by hand.
 
+use super::depot::DepotSpec;
 use super::warehouse::WarehouseSpec;
 use anyhow::{Context, bail};
 use hbt_deploy::timing::{Percentiles, PlanningTimes, Traffic};
@@ -19,6 +20,8 @@ pub const DEFAULT_SIZES: &[(u32, u32)] = &[(1, 10), (3, 10), (10, 30), (30, 100)
 #[derive(Clone, Debug)]
 pub struct ScaleOptions {
     pub sizes: Vec<(u32, u32)>,
+    /// Staged depots to run after the warehouses.
+    pub depots: Vec<DepotSpec>,
     /// Packing stations with an arm (0: quadrupeds only).
     pub arms: u32,
     pub seed: u64,
@@ -49,9 +52,42 @@ impl Mode {
     }
 }
 
+/// One generated world of the bench.
+#[derive(Clone, Copy, Debug)]
+enum Layout {
+    Warehouse(WarehouseSpec),
+    Depot(DepotSpec),
+}
+
+impl Layout {
+    /// (name, scenario text, makespan lower bound)
+    fn generate(&self) -> (String, String, u64) {
+        match self {
+            Layout::Warehouse(w) => {
+                let g = w.generate();
+                (g.name, g.text, g.makespan_bound)
+            }
+            Layout::Depot(d) => {
+                let g = d.generate();
+                (g.name, g.text, g.makespan_bound)
+            }
+        }
+    }
+
+    /// (robots, items, arms) as the table shows them.
+    fn counts(&self) -> (u32, u32, u32) {
+        match self {
+            Layout::Warehouse(w) => (w.robots, w.items, w.arms),
+            Layout::Depot(d) => (d.quadrupeds + d.drones, d.items + d.drones, d.stations),
+        }
+    }
+}
+
 /// One size, one mode.
 #[derive(Clone, Debug, Serialize)]
 pub struct ScaleRun {
+    /// The generated scenario's name (`warehouse_...`, `depot_...`).
+    pub layout: String,
     pub robots: u32,
     pub items: u32,
     pub arms: u32,
@@ -87,14 +123,26 @@ pub struct ScaleRun {
 #[derive(serde::Deserialize)]
 struct ChildResult {
     success: bool,
+    #[serde(default)]
     reason: String,
+    /// Set instead of the rest when the run could not start (a bad file).
+    #[serde(default)]
+    error: Option<String>,
+    #[serde(default)]
     ticks: u64,
+    #[serde(default)]
     actions: u64,
+    #[serde(default)]
     delegations: u64,
+    #[serde(default)]
     local_extensions: u64,
+    #[serde(default)]
     actions_by_robot: std::collections::BTreeMap<String, u64>,
+    #[serde(default)]
     timing: Option<PlanningTimes>,
+    #[serde(default)]
     peak_rss_mb: Option<f64>,
+    #[serde(default)]
     traffic: Option<Traffic>,
     #[serde(default)]
     process_rss_mb: std::collections::BTreeMap<String, f64>,
@@ -107,25 +155,33 @@ pub fn run_scale(
 ) -> anyhow::Result<Vec<ScaleRun>> {
     std::fs::create_dir_all(&opts.scenario_dir)
         .with_context(|| format!("cannot create {}", opts.scenario_dir.display()))?;
-    let mut jobs: Vec<(WarehouseSpec, Mode)> = Vec::new();
-    for &(robots, items) in &opts.sizes {
-        let spec = WarehouseSpec {
-            robots,
-            items,
-            arms: opts.arms,
-            seed: opts.seed,
-        };
-        jobs.push((spec, Mode::InProcess));
-        if robots <= opts.distributed_up_to {
-            jobs.push((spec, Mode::Distributed));
+    let mut layouts: Vec<Layout> = opts
+        .sizes
+        .iter()
+        .map(|&(robots, items)| {
+            Layout::Warehouse(WarehouseSpec {
+                robots,
+                items,
+                arms: opts.arms,
+                seed: opts.seed,
+            })
+        })
+        .collect();
+    layouts.extend(opts.depots.iter().map(|d| Layout::Depot(*d)));
+    let mut jobs: Vec<(Layout, Mode)> = Vec::new();
+    for l in layouts {
+        jobs.push((l, Mode::InProcess));
+        let (robots, _, arms) = l.counts();
+        if robots + arms <= opts.distributed_up_to {
+            jobs.push((l, Mode::Distributed));
         }
     }
     let mut out = Vec::new();
-    for (i, (spec, mode)) in jobs.iter().enumerate() {
-        let w = spec.generate();
-        let file = opts.scenario_dir.join(format!("{}.toml", w.name));
-        std::fs::write(&file, &w.text).with_context(|| format!("cannot write {}", file.display()))?;
-        let r = run_one(opts, spec, *mode, &file, w.makespan_bound)?;
+    for (i, (layout, mode)) in jobs.iter().enumerate() {
+        let (name, text, bound) = layout.generate();
+        let file = opts.scenario_dir.join(format!("{name}.toml"));
+        std::fs::write(&file, &text).with_context(|| format!("cannot write {}", file.display()))?;
+        let r = run_one(opts, layout, name, *mode, &file, bound)?;
         progress(i + 1, jobs.len(), &r);
         out.push(r);
     }
@@ -134,13 +190,18 @@ pub fn run_scale(
 
 fn run_one(
     opts: &ScaleOptions,
-    spec: &WarehouseSpec,
+    layout: &Layout,
+    name: String,
     mode: Mode,
     file: &Path,
     bound: u64,
 ) -> anyhow::Result<ScaleRun> {
     let mut cmd = Command::new(&opts.exe);
     cmd.arg("run").arg(file).args(["--json", "-q", "--seed", "0"]);
+    cmd.env(
+        "HBT_DECISION_BUDGET",
+        hbt_protocol::planning::default_budget().to_string(),
+    );
     if mode == Mode::InProcess {
         cmd.arg("--in-process");
     } else {
@@ -157,10 +218,12 @@ fn run_one(
         .with_context(|| format!("cannot start {}", opts.exe.display()))?;
     let output = wait_bounded(child, opts.timeout)?;
     let wall_s = t0.elapsed().as_secs_f64();
+    let (robots, items, arms) = layout.counts();
     let mut rec = ScaleRun {
-        robots: spec.robots,
-        items: spec.items,
-        arms: spec.arms,
+        layout: name,
+        robots,
+        items,
+        arms,
         mode,
         scenario: file.to_path_buf(),
         success: false,
@@ -205,7 +268,7 @@ fn run_one(
         }
     };
     rec.success = c.success;
-    rec.reason = c.reason;
+    rec.reason = c.error.unwrap_or(c.reason);
     rec.actions = c.actions;
     rec.delegations = c.delegations;
     rec.local_extensions = c.local_extensions;
@@ -288,7 +351,8 @@ pub fn table(records: &[ScaleRun]) -> String {
     let mut t = String::new();
     let _ = writeln!(
         t,
-        "{:>6} {:>6} {:<11} {:<4} {:>6} {:>6} {:>6} {:>8} {:>8} {:>10} {:>10} {:>9} {:>8} {:>8} {:>9}",
+        "{:<28} {:>6} {:>6} {:<11} {:<4} {:>6} {:>6} {:>6} {:>8} {:>8} {:>10} {:>10} {:>10} {:>10} {:>10} {:>9} {:>8} {:>8} {:>9}",
+        "world",
         "robots",
         "items",
         "mode",
@@ -300,6 +364,9 @@ pub fn table(records: &[ScaleRun]) -> String {
         "actions",
         "plan p50us",
         "plan p99us",
+        "plan maxus",
+        "alex p99us",
+        "alex maxus",
         "tick ms",
         "wall s",
         "RSS MB",
@@ -314,7 +381,8 @@ pub fn table(records: &[ScaleRun]) -> String {
         let p = plan.first();
         let _ = writeln!(
             t,
-            "{:>6} {:>6} {:<11} {:<4} {:>6} {:>6} {:>6} {:>8} {:>8} {:>10} {:>10} {:>9} {:>8.1} {:>8} {:>9}",
+            "{:<28} {:>6} {:>6} {:<11} {:<4} {:>6} {:>6} {:>6} {:>8} {:>8} {:>10} {:>10} {:>10} {:>10} {:>10} {:>9} {:>8.1} {:>8} {:>9}",
+            r.layout,
             r.robots,
             r.items,
             r.mode.name(),
@@ -326,20 +394,28 @@ pub fn table(records: &[ScaleRun]) -> String {
             r.actions,
             opt(p.map(|p| p.median_us), 0),
             opt(p.map(|p| p.p99_us), 0),
+            opt(p.map(|p| p.max_us), 0),
+            opt(r.alex_decisions.as_ref().map(|p| p.p99_us), 0),
+            opt(r.alex_decisions.as_ref().map(|p| p.max_us), 0),
             opt(r.per_tick_ms, 2),
             r.wall_s,
             opt(r.peak_rss_mb, 0),
             opt(r.messages_per_tick, 0),
         );
     }
-    let _ = writeln!(t, "bound: {}", super::warehouse::BOUND_NOTE);
+    if records.iter().any(|r| r.layout.starts_with("warehouse")) {
+        let _ = writeln!(t, "warehouse bound: {}", super::warehouse::BOUND_NOTE);
+    }
+    if records.iter().any(|r| r.layout.starts_with("depot")) {
+        let _ = writeln!(t, "depot bound: {}", super::depot::BOUND_NOTE);
+    }
     let _ = writeln!(
         t,
-        "plan us: the robots' decisions (each process times its own); RSS: in-process the process's peak, \
+        "plan us: a robot's decisions in a tick (each process times its own); alex us: Alex's per tick; RSS: in-process the process's peak, \
          distributed the sum of every process's peak"
     );
     for r in records.iter().filter(|r| !r.success) {
-        let _ = writeln!(t, "{}x{} {}: {}", r.robots, r.items, r.mode.name(), r.reason);
+        let _ = writeln!(t, "{} {}: {}", r.layout, r.mode.name(), r.reason);
     }
     t
 }
@@ -347,12 +423,13 @@ pub fn table(records: &[ScaleRun]) -> String {
 /// CSV, one row per record.
 pub fn csv(records: &[ScaleRun]) -> String {
     let f = |v: Option<f64>| v.map(|x| format!("{x:.3}")).unwrap_or_default();
-    let header = "robots,items,arms,mode,success,ticks,bound,ratio,robots_working,actions,delegations,local_extensions,\
+    let header = "world,robots,items,arms,mode,success,ticks,bound,ratio,robots_working,actions,delegations,local_extensions,\
                   robot_plan_median_us,robot_plan_p99_us,alex_plan_median_us,alex_plan_p99_us,per_tick_ms,wall_s,peak_rss_mb,\
                   largest_process_rss_mb,messages_per_tick,bytes_per_tick";
     let header: Vec<&str> = header.split(',').collect();
     let rows = records.iter().map(|r| {
         vec![
+            r.layout.clone(),
             r.robots.to_string(),
             r.items.to_string(),
             r.arms.to_string(),
@@ -484,6 +561,50 @@ pub fn parse_sizes(s: &str) -> Result<Vec<(u32, u32)>, String> {
                 return Err(format!("size `{p}`: robots and items must be at least 1"));
             }
             Ok((n, m))
+        })
+        .collect()
+}
+
+/// Parses `5/10/5/40,10/30/10/150` (stations/quadrupeds/drones/items; a
+/// trailing `/shelf` parks the drones on a landable shelf).
+pub fn parse_depots(s: &str, seed: u64) -> Result<Vec<DepotSpec>, String> {
+    s.split(',')
+        .map(|p| {
+            let p = p.trim();
+            let mut parts: Vec<&str> = p.split('/').collect();
+            let on_shelf = parts.last() == Some(&"shelf");
+            if on_shelf {
+                parts.pop();
+            }
+            let [a, b, c, d] = parts[..] else {
+                return Err(format!(
+                    "depot `{p}`: write stations/quadrupeds/drones/items[/shelf], e.g. 5/10/5/40"
+                ));
+            };
+            let num = |x: &str, what: &str| {
+                x.parse::<u32>()
+                    .map_err(|_| format!("depot `{p}`: `{x}` is not a number of {what}"))
+            };
+            let spec = DepotSpec {
+                stations: num(a, "stations")?,
+                quadrupeds: num(b, "quadrupeds")?,
+                drones: num(c, "drones")?,
+                items: num(d, "items")?,
+                drones_on_shelf: on_shelf,
+                seed,
+            };
+            if spec.stations == 0 {
+                return Err(format!("depot `{p}`: at least one station"));
+            }
+            if spec.items > 0 && spec.quadrupeds == 0 {
+                return Err(format!(
+                    "depot `{p}`: items on shelves need a quadruped to fetch them"
+                ));
+            }
+            if spec.items + spec.drones == 0 {
+                return Err(format!("depot `{p}`: nothing to put away (no items, no drones)"));
+            }
+            Ok(spec)
         })
         .collect()
 }

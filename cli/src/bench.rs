@@ -59,9 +59,15 @@ pub struct PaperArgs {
 /// `hbt bench scale`'s options.
 #[derive(Args)]
 pub struct ScaleArgs {
-    /// Team sizes as robots x items, comma-separated.
-    #[arg(long, default_value = "1x10,3x10,10x30,30x100,100x500")]
-    pub sizes: String,
+    /// Warehouse sizes as robots x items, comma-separated (default
+    /// 1x10,3x10,10x30,30x100,100x500 when no --depots are given).
+    #[arg(long)]
+    pub sizes: Option<String>,
+    /// Staged depots as stations/quadrupeds/drones/items, comma-separated
+    /// (e.g. 5/10/5/40,10/30/10/150): each station's arm puts away what
+    /// quadrupeds fetch from shelves and drones land on its table.
+    #[arg(long)]
+    pub depots: Option<String>,
     /// Packing stations, each with an arm that alone reaches its high bin
     /// (every 5th item goes there, so robots need the arms' help).
     #[arg(long, default_value_t = 0)]
@@ -238,8 +244,16 @@ pub fn bench(what: BenchCommand) -> anyhow::Result<bool> {
 }
 
 fn bench_scale(a: ScaleArgs) -> anyhow::Result<bool> {
-    use hbt_bench::scale::{ScaleOptions, csv, parse_sizes, run_scale, svg_plot, table};
-    let sizes = parse_sizes(&a.sizes).map_err(|e| anyhow::anyhow!("--sizes: {e}"))?;
+    use hbt_bench::scale::{ScaleOptions, csv, parse_depots, parse_sizes, run_scale, svg_plot, table};
+    let sizes = match (&a.sizes, &a.depots) {
+        (Some(s), _) => parse_sizes(s).map_err(|e| anyhow::anyhow!("--sizes: {e}"))?,
+        (None, Some(_)) => Vec::new(),
+        (None, None) => hbt_bench::scale::DEFAULT_SIZES.to_vec(),
+    };
+    let depots = match &a.depots {
+        Some(s) => parse_depots(s, a.seed).map_err(|e| anyhow::anyhow!("--depots: {e}"))?,
+        None => Vec::new(),
+    };
     let tmp;
     let scenario_dir = match &a.out {
         Some(d) => d.join("scenarios"),
@@ -250,6 +264,7 @@ fn bench_scale(a: ScaleArgs) -> anyhow::Result<bool> {
     };
     let opts = ScaleOptions {
         sizes,
+        depots,
         arms: a.arms,
         seed: a.seed,
         distributed_up_to: a.distributed_up_to,
@@ -260,11 +275,7 @@ fn bench_scale(a: ScaleArgs) -> anyhow::Result<bool> {
     let t0 = std::time::Instant::now();
     let mut bar = Progress::default();
     let records = run_scale(&opts, &mut |done, total, r| {
-        bar.report(
-            done,
-            total,
-            &format!("{}x{} {:<12}", r.robots, r.items, r.mode.name()),
-        )
+        bar.report(done, total, &format!("{} {:<12}", r.layout, r.mode.name()))
     })?;
     bar.finish();
     eprintln!("{} runs in {:.1} s", records.len(), t0.elapsed().as_secs_f64());

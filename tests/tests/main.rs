@@ -7,7 +7,9 @@
 mod agent_node;
 mod alex_node;
 mod behavior;
+
 mod bench;
+mod bounded;
 mod coherent;
 mod distributed;
 mod exec_node;

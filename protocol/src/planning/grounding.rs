@@ -1,14 +1,30 @@
-//! The team's actions grounded up front, and the relaxed fixpoint over them:
-//! the planner's fast path for small worlds.
+//! The team's actions grounded up front, and the relaxed costs over them
+//! computed forwards: the planner's path for every world small enough.
 //!
-//! For a world of a few thousand operators (the paper's suites, COHERENT's
-//! scenes), one Bellman-Ford pass over every operator from a state is
-//! cheaper than backward searches, and the exhaustive baselines ask for
-//! h_max in tens of thousands of states. Past [`GROUND_LIMIT`] operators
-//! the planner does not ground (a warehouse of 100 robots and 500 items
-//! would need millions) and works backwards from each literal asked about.
-//! Both give the same numbers (a test holds them to it), so the choice is
-//! only one of speed.
+//! The costs from a state are the classical planners' queue-driven pass
+//! (Bonet & Geffner's h_add and h_max by a generalized Dijkstra, as FF and
+//! Fast Downward compute them): the literals that hold start at 0; the
+//! cheapest literal not yet settled is settled next; an operator whose
+//! preconditions are all settled offers its duration plus their sum (or
+//! maximum) to its effects. Each literal is settled once and each operator
+//! is looked at once per precondition, so a whole pass is linear in the
+//! grounded task (times the queue's log), and it is *lazy*: a question
+//! runs the pass only until the literal asked about is settled, and the
+//! next question in the same state goes on from there ([`Frontier`]).
+//! Every question asked in one state shares one pass (the planner keeps
+//! the last few, see `Planner::frontier`), so the robots of an in-process
+//! team that see the same world share it too.
+//!
+//! Past [`GROUND_LIMIT`] operators the planner does not ground (a warehouse
+//! of 100 robots and 500 items would need millions) and works backwards
+//! from each literal asked about (`relaxed.rs`). Both give the same numbers
+//! (a test holds them to it), so the choice is only one of speed.
+//!
+//! Conditional effects that only make literals true that nothing needs
+//! (moving deletes the robot's old place for every place, and no action
+//! needs "not at") are not grounded: they would be most of the operators.
+//! A question about such a literal (a goal "not at(r, p)") is answered by
+//! the backward search, over the forward costs of its preconditions.
 
 use super::{INF, Operator, Planner};
 use crate::action::holds;
@@ -16,33 +32,45 @@ use crate::action::{GroundAction, for_each_binding};
 use crate::atom::Literal;
 use crate::state::AtomSet;
 use crate::symbols::RobotIdx;
-use std::collections::HashMap;
+use std::cmp::Reverse;
+use std::collections::{BinaryHeap, HashMap};
 
-/// The most operators the planner grounds up front.
+/// The most operators the planner grounds up front (about 40 bytes each,
+/// and as many more per state being asked about).
 pub const GROUND_LIMIT: usize = 250_000;
 
-#[derive(Clone, Debug)]
-struct GroundOp {
-    pre: Vec<u32>,
-    effects: Vec<u32>,
-    duration: u32,
-}
-
-/// Every operator of the team over literal ids.
+/// Every operator of the team over literal ids, in flat arrays.
 #[derive(Debug)]
 pub(super) struct Grounding {
-    ops: Vec<GroundOp>,
     lits: Vec<Literal>,
     ids: HashMap<Literal, u32>,
-    /// For each literal id, the operators that make it true.
-    achievers: Vec<Vec<u32>>,
-    /// The operators the fixpoint runs over: those with an effect that some
-    /// operator needs. (Moving deletes the robot's old place for every
-    /// place, and nothing needs "not at": those operators only slow the
-    /// fixpoint down; a literal no operator needs gets its cost from its
-    /// achievers in one step, see `cost`.)
-    relevant: Vec<u32>,
-    op_relevant: Vec<bool>,
+    /// Operator `o`'s preconditions are `pre[pre_start[o]..pre_start[o + 1]]`.
+    pre_start: Vec<u32>,
+    pre: Vec<u32>,
+    eff_start: Vec<u32>,
+    eff: Vec<u32>,
+    duration: Vec<u32>,
+    /// For each literal id, the operators that need it, once per mention.
+    cons_start: Vec<u32>,
+    cons: Vec<u32>,
+    /// Operators with no precondition to wait for.
+    free: Vec<u32>,
+    /// (predicate, positive) pairs some of whose achievers were left out
+    /// (see the module doc): their literals are not answered here.
+    incomplete: Vec<bool>,
+}
+
+/// The forward pass from one state, as far as it has gone.
+#[derive(Debug)]
+pub(super) struct Frontier {
+    max: bool,
+    cost: Vec<u32>,
+    settled: Vec<bool>,
+    /// Per operator: preconditions not settled yet, and the sum (or
+    /// maximum) of those settled.
+    waiting: Vec<u32>,
+    acc: Vec<u32>,
+    queue: BinaryHeap<Reverse<(u32, u32)>>,
 }
 
 impl Planner {
@@ -51,6 +79,12 @@ impl Planner {
     /// action's preconditions and the effect's condition). Non-static
     /// preconditions only; effects as literals (a deletion negative).
     pub fn ground_operators(&self, a: &GroundAction) -> Vec<Operator> {
+        self.ground_operators_skipping(a, &[])
+    }
+
+    /// [`Planner::ground_operators`] without the conditional effects whose
+    /// index `skip` marks.
+    fn ground_operators_skipping(&self, a: &GroundAction, skip: &[bool]) -> Vec<Operator> {
         let d = self.domain();
         let schema = d.schema(a);
         let pre: Vec<Literal> = schema
@@ -73,6 +107,9 @@ impl Planner {
             cond: None,
         }];
         for (wi, w) in schema.when.iter().enumerate() {
+            if skip.get(wi).copied().unwrap_or(false) {
+                continue;
+            }
             let mut b = a.args.clone();
             for_each_binding(d, &w.forall, &mut b, &mut |b| {
                 let cond: Vec<Literal> = w.cond.iter().map(|c| c.ground(b)).collect();
@@ -106,39 +143,99 @@ impl Grounding {
     /// Grounds every action of every robot; `None` past `limit` operators.
     pub(super) fn new(planner: &Planner, limit: usize) -> Option<Grounding> {
         let d = planner.domain();
+        let np = d.predicates.len();
+        // What some action needs, by (predicate, polarity).
+        let mut needed = vec![false; np * 2];
+        for k in &d.kinds {
+            for a in &k.actions {
+                for t in a.pre.iter().chain(a.when.iter().flat_map(|w| w.cond.iter())) {
+                    needed[t.atom.pred.0 as usize * 2 + t.positive as usize] = true;
+                }
+            }
+        }
         let mut g = Grounding {
-            ops: Vec::new(),
             lits: Vec::new(),
             ids: HashMap::new(),
-            achievers: Vec::new(),
-            relevant: Vec::new(),
-            op_relevant: Vec::new(),
+            pre_start: vec![0],
+            pre: Vec::new(),
+            eff_start: vec![0],
+            eff: Vec::new(),
+            duration: Vec::new(),
+            cons_start: Vec::new(),
+            cons: Vec::new(),
+            free: Vec::new(),
+            incomplete: vec![false; np * 2],
         };
+        // A conditional effect is left out when nothing needs what it does.
+        let mut skip: Vec<Vec<Vec<bool>>> = Vec::new();
+        for k in &d.kinds {
+            skip.push(
+                k.actions
+                    .iter()
+                    .map(|a| {
+                        a.when
+                            .iter()
+                            .map(|w| {
+                                let useless = w
+                                    .add
+                                    .iter()
+                                    .map(|t| (t.pred, true))
+                                    .chain(w.del.iter().map(|t| (t.pred, false)))
+                                    .all(|(p, pos)| !needed[p.0 as usize * 2 + pos as usize]);
+                                if useless {
+                                    for (p, pos) in w
+                                        .add
+                                        .iter()
+                                        .map(|t| (t.pred, true))
+                                        .chain(w.del.iter().map(|t| (t.pred, false)))
+                                    {
+                                        g.incomplete[p.0 as usize * 2 + pos as usize] = true;
+                                    }
+                                }
+                                useless
+                            })
+                            .collect()
+                    })
+                    .collect(),
+            );
+        }
         for r in 0..d.robots.len() {
-            let acts = planner.ground_actions(RobotIdx(r as u16), limit).ok()?;
+            let robot = RobotIdx(r as u16);
+            let kind = d.robots[r].kind;
+            let acts = planner.ground_actions(robot, limit).ok()?;
             for a in &acts {
-                for op in planner.ground_operators(a) {
+                for op in planner.ground_operators_skipping(a, &skip[kind][a.schema as usize]) {
                     g.push(&op.pre, &op.effects, op.duration);
                 }
-                if g.ops.len() > limit {
+                if g.duration.len() > limit {
                     return None;
                 }
             }
         }
-        let mut needed = vec![false; g.lits.len()];
-        for op in &g.ops {
-            for &l in &op.pre {
-                needed[l as usize] = true;
+        // The consumers of each literal, counted then filled.
+        let n = g.lits.len();
+        let mut count = vec![0u32; n + 1];
+        for &l in &g.pre {
+            count[l as usize + 1] += 1;
+        }
+        for i in 0..n {
+            count[i + 1] += count[i];
+        }
+        let mut fill = count.clone();
+        g.cons = vec![0; g.pre.len()];
+        for o in 0..g.duration.len() {
+            for &l in &g.pre[g.pre_start[o] as usize..g.pre_start[o + 1] as usize] {
+                g.cons[fill[l as usize] as usize] = o as u32;
+                fill[l as usize] += 1;
             }
         }
-        g.relevant = (0..g.ops.len() as u32)
-            .filter(|&i| g.ops[i as usize].effects.iter().any(|&e| needed[e as usize]))
-            .collect();
-        g.op_relevant = vec![false; g.ops.len()];
-        for &o in &g.relevant {
-            g.op_relevant[o as usize] = true;
-        }
+        g.cons_start = count;
         Some(g)
+    }
+
+    /// How many operators were grounded.
+    pub(super) fn len(&self) -> usize {
+        self.duration.len()
     }
 
     fn id(&mut self, l: Literal) -> u32 {
@@ -148,7 +245,6 @@ impl Grounding {
         let i = self.lits.len() as u32;
         self.lits.push(l);
         self.ids.insert(l, i);
-        self.achievers.push(Vec::new());
         i
     }
 
@@ -156,78 +252,92 @@ impl Grounding {
         if eff.is_empty() {
             return;
         }
-        let pre = pre.iter().map(|l| self.id(*l)).collect();
-        let effects: Vec<u32> = eff.iter().map(|l| self.id(*l)).collect();
-        let o = self.ops.len() as u32;
-        for &e in &effects {
-            self.achievers[e as usize].push(o);
+        for l in pre {
+            let i = self.id(*l);
+            self.pre.push(i);
         }
-        self.ops.push(GroundOp {
-            pre,
-            effects,
-            duration,
-        });
+        for l in eff {
+            let i = self.id(*l);
+            self.eff.push(i);
+        }
+        if pre.is_empty() {
+            self.free.push(self.duration.len() as u32);
+        }
+        self.pre_start.push(self.pre.len() as u32);
+        self.eff_start.push(self.eff.len() as u32);
+        self.duration.push(duration);
     }
 
-    /// The least fixpoint from `state` (h_max with `max`, else h_add) over
-    /// the relevant operators, per literal id; operators of `without` do
-    /// not count.
-    pub(super) fn fixpoint(&self, state: &AtomSet, max: bool) -> Vec<u32> {
-        let mut cost: Vec<u32> = self
-            .lits
-            .iter()
-            .map(|l| if holds(state, l) { 0 } else { INF })
-            .collect();
-        for _ in 0..=self.lits.len() {
-            let mut changed = false;
-            for &o in &self.relevant {
-                let op = &self.ops[o as usize];
-                let Some(v) = self.value(op, &cost, max) else {
-                    continue;
+    /// Whether the forward costs answer for `lit` (every operator making it
+    /// true is grounded).
+    pub(super) fn answers(&self, lit: &Literal) -> bool {
+        !self.incomplete[lit.atom.pred.0 as usize * 2 + lit.positive as usize]
+    }
+
+    /// A pass from `state` that has not started yet (h_max with `max`).
+    pub(super) fn frontier(&self, state: &AtomSet, max: bool) -> Frontier {
+        let n = self.lits.len();
+        let mut f = Frontier {
+            max,
+            cost: vec![INF; n],
+            settled: vec![false; n],
+            waiting: self.pre_start.windows(2).map(|w| w[1] - w[0]).collect(),
+            acc: vec![0; self.duration.len()],
+            queue: BinaryHeap::new(),
+        };
+        for (i, l) in self.lits.iter().enumerate() {
+            if holds(state, l) {
+                f.cost[i] = 0;
+                f.queue.push(Reverse((0, i as u32)));
+            }
+        }
+        for &o in &self.free {
+            self.offer(&mut f, o, self.duration[o as usize]);
+        }
+        f
+    }
+
+    fn offer(&self, f: &mut Frontier, o: u32, v: u32) {
+        let o = o as usize;
+        for &e in &self.eff[self.eff_start[o] as usize..self.eff_start[o + 1] as usize] {
+            if v < f.cost[e as usize] {
+                f.cost[e as usize] = v;
+                f.queue.push(Reverse((v, e)));
+            }
+        }
+    }
+
+    /// Runs `f` until `lit` is settled (or nothing more can be); its cost.
+    /// `None` when the grounding does not mention it (no operator needs or
+    /// makes it): it can only hold or not.
+    pub(super) fn cost(&self, f: &mut Frontier, lit: &Literal) -> Option<u32> {
+        let &i = self.ids.get(lit)?;
+        let i = i as usize;
+        while !f.settled[i] {
+            let Some(Reverse((c, x))) = f.queue.pop() else {
+                break;
+            };
+            let x = x as usize;
+            if f.settled[x] || c > f.cost[x] {
+                continue;
+            }
+            f.settled[x] = true;
+            for &o in &self.cons[self.cons_start[x] as usize..self.cons_start[x + 1] as usize] {
+                let ou = o as usize;
+                f.acc[ou] = if f.max {
+                    f.acc[ou].max(c)
+                } else {
+                    f.acc[ou].saturating_add(c)
                 };
-                for &e in &op.effects {
-                    if v < cost[e as usize] {
-                        cost[e as usize] = v;
-                        changed = true;
+                f.waiting[ou] -= 1;
+                if f.waiting[ou] == 0 {
+                    let v = self.duration[ou].saturating_add(f.acc[ou]);
+                    if v < INF {
+                        self.offer(f, o, v);
                     }
                 }
             }
-            if !changed {
-                break;
-            }
         }
-        cost
-    }
-
-    fn value(&self, op: &GroundOp, cost: &[u32], max: bool) -> Option<u32> {
-        let mut pre = 0u32;
-        for &p in &op.pre {
-            let c = cost[p as usize];
-            pre = if max { pre.max(c) } else { pre.saturating_add(c) };
-            if pre >= INF {
-                return None;
-            }
-        }
-        Some(pre.saturating_add(op.duration))
-    }
-
-    /// A literal's cost given a fixpoint from `state`; `None` when the
-    /// grounding does not mention it (no operator needs or makes it).
-    pub(super) fn cost(&self, fixpoint: &[u32], lit: &Literal, max: bool) -> Option<u32> {
-        let &i = self.ids.get(lit)?;
-        let c = fixpoint[i as usize];
-        if c == 0
-            || self.achievers[i as usize]
-                .iter()
-                .all(|o| self.op_relevant[*o as usize])
-        {
-            return Some(c);
-        }
-        // Achieved by operators the fixpoint skipped: one step from theirs.
-        let best = self.achievers[i as usize]
-            .iter()
-            .filter_map(|o| self.value(&self.ops[*o as usize], fixpoint, max))
-            .fold(c, u32::min);
-        Some(best)
+        Some(f.cost[i].min(INF))
     }
 }

@@ -27,6 +27,7 @@ use crate::domain::Domain;
 use crate::state::AtomSet;
 use crate::symbols::{ObjId, RobotIdx};
 use std::collections::HashMap;
+use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
 
 /// "Unreachable" cost.
@@ -120,7 +121,41 @@ pub struct Planner {
     achievable: Mutex<HashMap<Literal, bool>>,
     /// The whole grounding, for worlds small enough (see `grounding.rs`).
     grounding: Option<grounding::Grounding>,
+    /// The forward passes of the last few states asked about (h_max or
+    /// not), newest last: the robots and Alex ask in the same states.
+    frontiers: Mutex<Vec<KeptFrontier>>,
+    /// Operators one backward estimate may value (see [`DEFAULT_BUDGET`]).
+    budget: AtomicU64,
+    /// Estimates that reached the budget.
+    budget_hits: AtomicU64,
 }
+
+/// How many operators one backward estimate values at most by default.
+/// Every estimate on the shipped, paper, COHERENT and BEHAVIOR worlds and
+/// the generated warehouses and depots stays far below it (the most seen
+/// is a few tens of thousands); one that reaches it ends with the best
+/// value found and a `decision_budget` event, instead of running on.
+pub const DEFAULT_BUDGET: u64 = 1_000_000;
+
+/// The budget of planners made from now on in this process (`hbt
+/// --decision-budget`; the launcher hands it to every role it starts).
+static PROCESS_BUDGET: AtomicU64 = AtomicU64::new(DEFAULT_BUDGET);
+
+/// Sets the budget of the planners this process makes from now on.
+pub fn set_default_budget(operators: u64) {
+    PROCESS_BUDGET.store(operators.max(1), Ordering::Relaxed);
+}
+
+/// The budget new planners of this process get.
+pub fn default_budget() -> u64 {
+    PROCESS_BUDGET.load(Ordering::Relaxed)
+}
+
+/// A state, whether the pass is h_max, and the pass.
+type KeptFrontier = (AtomSet, bool, Arc<Mutex<grounding::Frontier>>);
+
+/// How many states' forward passes the planner keeps.
+const FRONTIERS_KEPT: usize = 8;
 
 impl Planner {
     /// The team's planner over fixed facts given as atoms (a `Join` carries
@@ -156,7 +191,66 @@ impl Planner {
             sources: Mutex::new(HashMap::new()),
             achievable: Mutex::new(HashMap::new()),
             grounding: None,
+            frontiers: Mutex::new(Vec::new()),
+            budget: AtomicU64::new(default_budget()),
+            budget_hits: AtomicU64::new(0),
         }
+    }
+
+    /// Sets how many operators one backward estimate may value (at least 1).
+    pub fn set_budget(&self, operators: u64) {
+        self.budget.store(operators.max(1), Ordering::Relaxed);
+    }
+
+    pub fn budget(&self) -> u64 {
+        self.budget.load(Ordering::Relaxed)
+    }
+
+    /// How many estimates have reached the budget so far.
+    pub fn budget_hits(&self) -> u64 {
+        self.budget_hits.load(Ordering::Relaxed)
+    }
+
+    /// An estimate reached the budget: counted, and told as a structured
+    /// event (`kind = "decision_budget"`).
+    fn note_budget_hit(&self, work: u64) {
+        let hits = self.budget_hits.fetch_add(1, Ordering::Relaxed) + 1;
+        tracing::warn!(
+            kind = "decision_budget",
+            operators = work,
+            budget = self.budget(),
+            hits,
+            "an estimate reached its budget of {} operators; the best value found so far stands",
+            self.budget()
+        );
+    }
+
+    /// The forward pass from `state` over `g`, shared with every earlier
+    /// question in the same state while it is among the last few.
+    fn frontier(
+        &self,
+        g: &grounding::Grounding,
+        state: &AtomSet,
+        max: bool,
+    ) -> Arc<Mutex<grounding::Frontier>> {
+        let mut kept = self.frontiers.lock().expect("frontier cache");
+        if let Some(i) = kept.iter().position(|(s, m, _)| *m == max && s == state) {
+            let hit = kept.remove(i);
+            let f = hit.2.clone();
+            kept.push(hit);
+            return f;
+        }
+        let f = Arc::new(Mutex::new(g.frontier(state, max)));
+        if kept.len() >= FRONTIERS_KEPT {
+            kept.remove(0);
+        }
+        kept.push((state.clone(), max, f.clone()));
+        f
+    }
+
+    /// How many operators are grounded up front (0 for a world too large).
+    pub fn grounded_operators(&self) -> usize {
+        self.grounding.as_ref().map_or(0, |g| g.len())
     }
 
     /// Whether the whole grounding is kept (a small world).

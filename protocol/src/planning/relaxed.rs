@@ -24,13 +24,14 @@
 //!   scenarios).
 
 use super::achievers::Coverage;
+use super::grounding::Frontier;
 use super::{INF, Operator, Planner};
 use crate::action::holds;
 use crate::atom::Literal;
 use crate::state::AtomSet;
 use crate::symbols::RobotIdx;
 use std::collections::HashMap;
-use std::sync::Mutex;
+use std::sync::{Arc, Mutex};
 
 /// How deep one estimate may recurse; deeper is treated as a cut (not
 /// remembered), a guard against pathological domains.
@@ -56,15 +57,15 @@ pub struct Costs {
     /// Robots whose actions do not count (for "could the others do it").
     without: Vec<RobotIdx>,
     memo: Mutex<HashMap<Literal, Memo>>,
-    /// With a grounded planner (and every robot counted): the fixpoint of
-    /// every literal from this state, computed at once.
-    fixed: Option<Vec<u32>>,
+    /// With a grounded planner (and every robot counted): the forward pass
+    /// from this state, shared with every other question in it.
+    frontier: Option<Arc<Mutex<Frontier>>>,
 }
 
 impl Costs {
     pub(super) fn new(planner: &Planner, state: &AtomSet, max: bool, without: &[RobotIdx]) -> Costs {
-        let fixed = match &planner.grounding {
-            Some(g) if without.is_empty() => Some(g.fixpoint(state, max)),
+        let frontier = match &planner.grounding {
+            Some(g) if without.is_empty() => Some(planner.frontier(g, state, max)),
             _ => None,
         };
         Costs {
@@ -72,7 +73,7 @@ impl Costs {
             max,
             without: without.to_vec(),
             memo: Mutex::new(HashMap::new()),
-            fixed,
+            frontier,
         }
     }
 
@@ -88,30 +89,47 @@ struct Eval<'a> {
     memo: &'a mut HashMap<Literal, Memo>,
     stack: Vec<Literal>,
     on_stack: HashMap<Literal, usize>,
+    /// Operators valued in this estimate, against the planner's budget.
+    work: u64,
+    budget: u64,
+    /// The budget ran out: values from here on are the best found so far.
+    exhausted: bool,
+    /// Some branch was cut by a bound in this round (so a value at or above
+    /// the round's bound is not known to be unreachable).
+    pruned: bool,
 }
 
 impl Planner {
     /// Runs `f` with a fresh path over `costs`' memo (one top-level estimate).
     fn session<R>(&self, costs: &Costs, f: impl FnOnce(&mut Eval<'_>) -> R) -> R {
         let mut memo = costs.memo.lock().expect("costs memo");
-        f(&mut Eval {
+        let mut e = Eval {
             planner: self,
             costs,
             memo: &mut memo,
             stack: Vec::new(),
             on_stack: HashMap::new(),
-        })
+            work: 0,
+            budget: self.budget(),
+            exhausted: false,
+            pruned: false,
+        };
+        let r = f(&mut e);
+        if e.exhausted {
+            self.note_budget_hit(e.work);
+        }
+        r
     }
 
     /// The estimate of `lit` (h_add or h_max, as `costs` was made).
     pub(super) fn estimate(&self, costs: &Costs, lit: &Literal) -> u32 {
-        self.session(costs, |e| e.eval(lit, INF).0.min(INF))
+        self.session(costs, |e| e.deepening(INF, |e, cap| e.eval(lit, cap).0).min(INF))
     }
 
     /// The value of `op` if it is below `limit`, else some number at least
     /// `limit` (then not exact).
     pub(super) fn op_value_below(&self, costs: &Costs, op: &Operator, limit: u32) -> u32 {
-        self.session(costs, |e| e.op_value(op, limit).0)
+        self.session(costs, |e| e.deepening(limit, |e, cap| e.op_value(op, cap).0))
     }
 
     /// A lower bound of `op`'s value from what is known (see `Eval::lb1`).
@@ -147,7 +165,47 @@ fn lower_bound(p: &Planner, costs: &Costs, memo: &HashMap<Literal, Memo>, op: &O
     op.duration.saturating_add(acc)
 }
 
+/// The first bound of an estimate's deepening (see `Eval::deepening`).
+const FIRST_BOUND: u32 = 4;
+
 impl Eval<'_> {
+    /// Runs `round(cap)` (a value exact below `cap`, else at least `cap`)
+    /// with caps 4, 8, 16, ... up to `limit`, until a round finds a value
+    /// below its cap or cuts nothing (then even INF is exact). A depth-first
+    /// search under a loose bound dives along long chains before it finds
+    /// any plan (a parcel passed from quadruped to quadruped over every
+    /// shelf, 60 levels deep, where the drone lands it in 3); under a tight
+    /// one it looks only at chains that could be that cheap, and what a
+    /// round proves (`Memo::AtLeast`) the next one reuses. When the budget
+    /// runs out, the best value found stands; with none, the last cap
+    /// proven: late, never impossible (only a search that cut nothing
+    /// says INF).
+    fn deepening(&mut self, limit: u32, mut round: impl FnMut(&mut Self, u32) -> u32) -> u32 {
+        let mut cap = FIRST_BOUND.min(limit);
+        let mut proven = 0;
+        loop {
+            self.pruned = false;
+            let v = round(self, cap);
+            if self.exhausted && v >= cap {
+                return proven.max(1).min(limit.saturating_sub(1));
+            }
+            if v < cap || cap >= limit || !self.pruned || self.exhausted {
+                return v;
+            }
+            proven = cap;
+            cap = cap.saturating_mul(2).min(limit);
+        }
+    }
+
+    /// Counts one operator valued; false once the budget is spent.
+    fn spend(&mut self) -> bool {
+        self.work += 1;
+        if self.work > self.budget {
+            self.exhausted = true;
+        }
+        !self.exhausted
+    }
+
     /// The cost of `l` if below `bound` (exact), else a number at least
     /// `bound`; and the shallowest stack depth a cut below it reached.
     fn eval(&mut self, l: &Literal, bound: u32) -> (u32, usize) {
@@ -158,18 +216,25 @@ impl Eval<'_> {
         if holds(&self.costs.state, l) {
             return (0, NO_CUT);
         }
-        if let (Some(g), Some(fixed)) = (&p.grounding, &self.costs.fixed) {
-            return (g.cost(fixed, l, self.costs.max).unwrap_or(INF), NO_CUT);
+        if let (Some(g), Some(frontier)) = (&p.grounding, &self.costs.frontier)
+            && g.answers(l)
+        {
+            let mut f = frontier.lock().expect("forward pass");
+            return (g.cost(&mut f, l).unwrap_or(INF), NO_CUT);
         }
         match self.memo.get(l) {
             Some(Memo::Exact(v)) => return (*v, NO_CUT),
-            Some(Memo::AtLeast(b)) if *b >= bound => return (*b, NO_CUT),
+            Some(Memo::AtLeast(b)) if *b >= bound => {
+                self.pruned = true;
+                return (*b, NO_CUT);
+            }
             _ => {}
         }
         if let Some(&k) = self.on_stack.get(l) {
             return (INF, k);
         }
-        if self.stack.len() >= MAX_DEPTH {
+        if self.stack.len() >= MAX_DEPTH || self.exhausted {
+            self.pruned = true;
             return (INF, 0);
         }
         let depth = self.stack.len();
@@ -178,6 +243,8 @@ impl Eval<'_> {
         let (best, low) = self.best_value(l, bound);
         self.stack.pop();
         self.on_stack.remove(l);
+        // A value the budget cut short is not remembered.
+        let low = if self.exhausted { 0 } else { low };
         if low >= depth {
             let m = if best < bound {
                 Memo::Exact(best)
@@ -217,6 +284,7 @@ impl Eval<'_> {
         rest.sort_by_key(|(lb, _)| *lb);
         for (lb, si) in rest {
             if lb >= best.min(bound) {
+                self.pruned |= lb >= bound && best >= bound;
                 break;
             }
             let src = &sources[si];
@@ -238,6 +306,11 @@ impl Eval<'_> {
         for (lb, op) in &ops {
             let limit = (*best).min(bound);
             if *lb >= limit {
+                self.pruned |= *lb >= bound && *best >= bound;
+                break;
+            }
+            if !self.spend() {
+                self.pruned = true;
                 break;
             }
             let (v, lo) = self.op_value(op, limit);
@@ -273,11 +346,13 @@ impl Eval<'_> {
                 .saturating_sub(if max { 0 } else { acc })
                 .saturating_sub(later);
             if *lb >= cap {
+                self.pruned = true;
                 return (INF, low);
             }
             let (v, lo) = self.eval(l, cap);
             low = low.min(lo);
             if v >= cap {
+                self.pruned |= v < INF;
                 return (INF, low);
             }
             acc = if max { acc.max(v) } else { acc.saturating_add(v) };
