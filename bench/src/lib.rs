@@ -13,6 +13,7 @@ pub mod llm_mcts;
 pub mod output;
 pub mod paper;
 pub mod parallel;
+pub mod random_world;
 pub mod scale;
 pub mod soak;
 pub mod warehouse;

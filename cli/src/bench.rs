@@ -144,6 +144,37 @@ pub enum BenchCommand {
         #[arg(long)]
         out: Option<PathBuf>,
     },
+    /// Seeded random worlds (rooms and doors, tables high and low,
+    /// containers open and closed, 1-6 robots of COHERENT's kinds, 1-8
+    /// goals): hbt against the optimal ticks on each; every world at fault
+    /// is printed and written as a task file and a scenario.
+    Random(RandomArgs),
+}
+
+/// `hbt bench random`'s options.
+#[derive(Args)]
+pub struct RandomArgs {
+    /// How many worlds.
+    #[arg(long, default_value_t = 200)]
+    pub worlds: u32,
+    /// The first world's seed; world i has seed + i.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    #[arg(long, default_value_t = 6)]
+    pub max_robots: u32,
+    #[arg(long, default_value_t = 8)]
+    pub max_goals: u32,
+    /// States the optimal tick search may expand per world.
+    #[arg(long, default_value_t = 20_000)]
+    pub optimal_budget: usize,
+    /// A world where hbt takes more ticks than this times the optimum's is
+    /// at fault.
+    #[arg(long, default_value_t = 1.5)]
+    pub max_ratio: f64,
+    /// Write checks.json and every world at fault (<world>.json, the COHERENT
+    /// task; <world>.toml, the scenario) here.
+    #[arg(long)]
+    pub out: Option<PathBuf>,
 }
 
 pub fn bench(what: BenchCommand) -> anyhow::Result<bool> {
@@ -171,6 +202,7 @@ pub fn bench(what: BenchCommand) -> anyhow::Result<bool> {
             optimal_budget,
             out,
         } => return bench_coherent(files, &methods, tasks, optimal_budget, out),
+        BenchCommand::Random(a) => return bench_random(a),
     };
     let suites = if suite.is_empty() {
         hbt_deploy::builtin::paper_suites()?
@@ -424,4 +456,42 @@ fn bench_coherent(
         println!("wrote records.json and summary.json to {}", dir.display());
     }
     Ok(true)
+}
+
+fn bench_random(a: RandomArgs) -> anyhow::Result<bool> {
+    use hbt_bench::random_world::{WorldSpec, check, summary, write_world};
+    let specs: Vec<WorldSpec> = (0..a.worlds as u64)
+        .map(|i| WorldSpec::draw(a.seed + i, a.max_robots, a.max_goals))
+        .collect();
+    let t0 = std::time::Instant::now();
+    let mut bar = Progress::default();
+    let checks = hbt_bench::parallel::run_parallel(
+        &specs,
+        hbt_bench::parallel::cores(),
+        |spec| check(spec, a.optimal_budget),
+        &mut |done, total, c: &hbt_bench::random_world::WorldCheck| bar.report(done, total, &c.world),
+    );
+    bar.finish();
+    eprintln!("{} worlds in {:.1} s", checks.len(), t0.elapsed().as_secs_f64());
+    let mut faults = 0;
+    for (spec, c) in specs.iter().zip(&checks) {
+        if let Some(why) = c.fault(a.max_ratio) {
+            faults += 1;
+            println!("{}: {why}", c.world);
+            if let Some(dir) = &a.out {
+                for f in write_world(spec, dir)? {
+                    println!("  wrote {}", f.display());
+                }
+            }
+        }
+    }
+    println!("{}", summary(&checks, a.max_ratio));
+    if let Some(dir) = &a.out {
+        std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
+        let path = dir.join("checks.json");
+        std::fs::write(&path, serde_json::to_string_pretty(&checks)?)
+            .with_context(|| format!("cannot write {}", path.display()))?;
+        println!("wrote {}", path.display());
+    }
+    Ok(faults == 0)
 }

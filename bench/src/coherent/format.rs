@@ -2,10 +2,10 @@
 //! a JSON array of tasks, each an initial scene graph, goal keys and the
 //! optimal action count. See COHERENT's own documentation.
 
-use serde::Deserialize;
+use serde::{Deserialize, Serialize};
 
 /// One task of a COHERENT task file.
-#[derive(Clone, Debug, Deserialize)]
+#[derive(Clone, Debug, Deserialize, Serialize)]
 pub struct Task {
     pub task_id: u32,
     #[serde(default)]
@@ -22,13 +22,13 @@ pub struct Task {
     pub goal_instruction: Vec<String>,
 }
 
-#[derive(Clone, Debug, Deserialize)]
+#[derive(Clone, Debug, Deserialize, Serialize)]
 pub struct Graph {
     pub nodes: Vec<Node>,
     pub edges: Vec<Edge>,
 }
 
-#[derive(Clone, Debug, PartialEq, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Deserialize, Serialize)]
 pub struct Node {
     pub id: i64,
     pub category: String,
@@ -49,7 +49,7 @@ impl Node {
     }
 }
 
-#[derive(Clone, Debug, Deserialize)]
+#[derive(Clone, Debug, Deserialize, Serialize)]
 pub struct Edge {
     pub from_id: i64,
     pub to_id: i64,

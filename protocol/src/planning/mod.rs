@@ -141,6 +141,18 @@ pub const DEFAULT_BUDGET: u64 = 1_000_000;
 /// --decision-budget`; the launcher hands it to every role it starts).
 static PROCESS_BUDGET: AtomicU64 = AtomicU64::new(DEFAULT_BUDGET);
 
+thread_local! {
+    /// Estimates made on this thread that reached their budget.
+    static THREAD_BUDGET_HITS: std::cell::Cell<u64> = const { std::cell::Cell::new(0) };
+}
+
+/// How many estimates made on this thread (by any planner) have reached
+/// their budget: an in-process run's roles all plan on the thread that runs
+/// it, so a benchmark that runs missions side by side counts each its own.
+pub fn budget_hits_on_this_thread() -> u64 {
+    THREAD_BUDGET_HITS.with(|c| c.get())
+}
+
 /// Sets the budget of the planners this process makes from now on.
 pub fn set_default_budget(operators: u64) {
     PROCESS_BUDGET.store(operators.max(1), Ordering::Relaxed);
@@ -215,6 +227,7 @@ impl Planner {
     /// event (`kind = "decision_budget"`).
     fn note_budget_hit(&self, work: u64) {
         let hits = self.budget_hits.fetch_add(1, Ordering::Relaxed) + 1;
+        THREAD_BUDGET_HITS.with(|c| c.set(c.get() + 1));
         tracing::warn!(
             kind = "decision_budget",
             operators = work,
