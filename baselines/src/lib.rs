@@ -10,6 +10,6 @@ pub mod optimal;
 pub use mcts::{Joint, MctsConfig, MctsOutcome, Prior, run_mcts, run_mcts_with};
 pub use model::Model;
 pub use optimal::{
-    MAX_EXPANSIONS, Optimum, optimal_action_plan, optimal_actions, optimal_actions_within, optimal_ticks,
-    optimal_ticks_within,
+    Limits, MAX_EXPANSIONS, Optimum, optimal_action_plan, optimal_actions, optimal_actions_within,
+    optimal_ticks, optimal_ticks_limited, optimal_ticks_within,
 };

@@ -67,15 +67,21 @@ pub fn optimal_action_plan(
     init: &AtomSet,
     budget: usize,
 ) -> (Optimum, Vec<hbt_protocol::GroundAction>) {
-    optimum(model, init, Measure::Actions, budget, |model, s| {
-        let mut out = Vec::new();
-        for r in 0..model.per_robot.len() {
-            for a in model.applicable(s, r) {
-                out.push((model.step(s, &[Some(a)]).0, a.clone()));
+    optimum(
+        model,
+        init,
+        Measure::Actions,
+        Limits::expanded(budget),
+        |model, s| {
+            let mut out = Vec::new();
+            for r in 0..model.per_robot.len() {
+                for a in model.applicable(s, r) {
+                    out.push((model.step(s, &[Some(a)]).0, a.clone()));
+                }
             }
-        }
-        out
-    })
+            out
+        },
+    )
 }
 
 /// The fewest ticks that reach the goal, every robot starting at most one
@@ -87,8 +93,36 @@ pub fn optimal_ticks(model: &Model, init: &AtomSet) -> Optimum {
 
 /// [`optimal_ticks`] with a budget of `budget` expanded states.
 pub fn optimal_ticks_within(model: &Model, init: &AtomSet, budget: usize) -> Optimum {
+    optimal_ticks_limited(model, init, Limits::expanded(budget))
+}
+
+/// [`optimal_ticks`] within `limits`: with many robots a state has
+/// thousands of joint successors, so a bound on expansions alone does not
+/// bound the time (three drones in three rooms: 20 000 expansions took
+/// four minutes); one on the states generated does.
+pub fn optimal_ticks_limited(model: &Model, init: &AtomSet, limits: Limits) -> Optimum {
     let succ = |model: &Model, s: &AtomSet| tick_successors(model, s).into_iter().map(|n| (n, ())).collect();
-    optimum(model, init, Measure::Ticks, budget, succ).0
+    optimum(model, init, Measure::Ticks, limits, succ).0
+}
+
+/// How far one search (each of [`optimum`]'s phases) may go before it
+/// stops with the lower bound proved so far.
+#[derive(Clone, Copy, Debug)]
+pub struct Limits {
+    /// States expanded.
+    pub expanded: usize,
+    /// Successor states generated (every joint step of every expansion).
+    pub generated: usize,
+}
+
+impl Limits {
+    /// A bound on expansions alone.
+    pub fn expanded(expanded: usize) -> Limits {
+        Limits {
+            expanded,
+            generated: usize::MAX,
+        }
+    }
 }
 
 /// The optimum of `measure` over the steps `successors` gives (each costs
@@ -107,24 +141,25 @@ fn optimum<L: Clone>(
     model: &Model,
     init: &AtomSet,
     measure: Measure,
-    budget: usize,
+    limits: Limits,
     successors: impl Fn(&Model, &AtomSet) -> Vec<(AtomSet, L)>,
 ) -> (Optimum, Vec<L>) {
+    let budget = limits.expanded;
     let model = &relevant_only(model);
     let step = |s: &AtomSet| successors(model, s);
     let mut spent = 0;
     if measure == Measure::Actions {
-        match astar(model, init, &Estimate::h_max(model), 1, None, budget, &step) {
+        match astar(model, init, &Estimate::h_max(model), 1, None, limits, &step) {
             (Optimum::Budget { .. }, _) => spent = budget,
             done => return done,
         }
     }
     let est = Estimate::lm_cut(model, measure);
-    let (first, plan) = astar(model, init, &est, 3, None, budget, &step);
+    let (first, plan) = astar(model, init, &est, 3, None, limits, &step);
     let (found, plan) = match first {
         Optimum::Found { cost, expanded } => {
             spent += expanded;
-            match astar(model, init, &est, 1, Some(cost), budget, &step) {
+            match astar(model, init, &est, 1, Some(cost), limits, &step) {
                 // Nothing cheaper: the weighted search's plan is optimal.
                 (Optimum::Found { cost: c, expanded }, cheaper) => (
                     Optimum::Found { cost: c, expanded },
@@ -137,7 +172,7 @@ fn optimum<L: Clone>(
         // The weighted search's f proves nothing: search exactly.
         Optimum::Budget { .. } => {
             spent += budget;
-            astar(model, init, &est, 1, None, budget, &step)
+            astar(model, init, &est, 1, None, limits, &step)
         }
     };
     let found = match found {
@@ -163,9 +198,10 @@ fn astar<L: Clone>(
     est: &Estimate<'_>,
     weight: u32,
     upper: Option<u32>,
-    budget: usize,
+    limits: Limits,
     successors: &dyn Fn(&AtomSet) -> Vec<(AtomSet, L)>,
 ) -> (Optimum, Vec<L>) {
+    let mut generated = 0usize;
     let proving = upper.filter(|_| weight == 1);
     let mut best: HashMap<AtomSet, u32> = HashMap::new();
     // Every state pushed, with its parent and the step from there.
@@ -195,12 +231,14 @@ fn astar<L: Clone>(
             return (Optimum::Found { cost: u, expanded }, Vec::new());
         }
         expanded += 1;
-        if expanded > budget {
+        if expanded > limits.expanded || generated > limits.generated {
             // With an admissible estimate the least f open is a lower bound.
             return (Optimum::Budget { bound: f }, Vec::new());
         }
         let g2 = g + 1;
-        for (next, label) in successors(&states[i].0) {
+        let next_states = successors(&states[i].0);
+        generated = generated.saturating_add(next_states.len());
+        for (next, label) in next_states {
             if best.get(&next).is_some_and(|b| *b <= g2) {
                 continue;
             }

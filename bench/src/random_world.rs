@@ -303,7 +303,18 @@ impl<'a> World<'a> {
                     break;
                 };
                 used_drones.push(d);
-                let target = self.pick(&landable);
+                // Somewhere it is not: a goal true from the start asks nothing.
+                let at: Vec<i64> = self
+                    .edges
+                    .iter()
+                    .filter(|e| e.from_id == d && e.relation_type == "ON")
+                    .map(|e| e.to_id)
+                    .collect();
+                let targets: Vec<i64> = landable.iter().copied().filter(|t| !at.contains(t)).collect();
+                if targets.is_empty() {
+                    continue;
+                }
+                let target = self.pick(&targets);
                 goal.insert(self.key("on", d, target), serde_json::json!([1, []]));
                 continue;
             }
@@ -367,7 +378,12 @@ pub struct WorldCheck {
 impl WorldCheck {
     /// hbt's ticks over the optimum's, where both are known.
     pub fn ratio(&self) -> Option<f64> {
-        Some(self.hbt_ticks? as f64 / self.optimal_ticks?.max(1) as f64)
+        let (h, o) = (self.hbt_ticks?, self.optimal_ticks?);
+        Some(if o == 0 {
+            if h == 0 { 1.0 } else { f64::INFINITY }
+        } else {
+            h as f64 / o as f64
+        })
     }
 
     /// What is wrong with hbt on this world (`max_ratio` per world), if
@@ -407,10 +423,17 @@ pub fn scenario_of(spec: &WorldSpec, task: &Task) -> Result<hbt_protocol::Scenar
     super::coherent::scenario(&spec.name(), task).map_err(|e| e.to_string())
 }
 
+/// Successor states the optimal search may generate per expansion of its
+/// budget: many robots give a state thousands of joint successors, and a
+/// world the search cannot finish in its budget of states generated is
+/// reported with its lower bound, not waited for.
+pub const GENERATED_PER_EXPANSION: usize = 25;
+
 /// Runs hbt (in process) and the optimal tick search (`optimal_budget`
-/// expansions) on the world of `spec`.
+/// expansions, [`GENERATED_PER_EXPANSION`] times as many states generated)
+/// on the world of `spec`.
 pub fn check(spec: &WorldSpec, optimal_budget: usize) -> WorldCheck {
-    use hbt_baselines::{Model, Optimum, optimal_ticks_within};
+    use hbt_baselines::{Limits, Model, Optimum, optimal_ticks_limited};
     use hbt_deploy::mission::{MissionOptions, planner_for, run_in_process};
     use std::sync::Arc;
     let task = spec.generate();
@@ -439,7 +462,14 @@ pub fn check(spec: &WorldSpec, optimal_budget: usize) -> WorldCheck {
     let t0 = std::time::Instant::now();
     let sim = hbt_sim::Sim::new(s.clone(), 0);
     match planner_for(&s.domain, &sim.statics()).and_then(|p| Model::new(Arc::new(p), &s)) {
-        Ok(m) => match optimal_ticks_within(&m, sim.state(), optimal_budget) {
+        Ok(m) => match optimal_ticks_limited(
+            &m,
+            sim.state(),
+            Limits {
+                expanded: optimal_budget,
+                generated: optimal_budget.saturating_mul(GENERATED_PER_EXPANSION),
+            },
+        ) {
             Optimum::Found { cost, .. } => rec.optimal_ticks = Some(cost),
             Optimum::Budget { bound } => rec.optimal_bound = Some(bound),
             Optimum::Unreachable { .. } => rec.unreachable = true,
@@ -474,8 +504,9 @@ pub fn check(spec: &WorldSpec, optimal_budget: usize) -> WorldCheck {
 }
 
 /// The world of `spec` as files a user can run: the COHERENT task
-/// (`<name>.json`, for `hbt bench coherent` and `hbt import coherent`) and
-/// the scenario it converts to (`<name>.toml`, with the built-in kinds).
+/// (`<name>.json`, for `hbt bench coherent` and `hbt import coherent`), the
+/// scenario it converts to (`<name>_t0.toml`) and the COHERENT kinds under
+/// `robots/`, as `hbt import coherent` writes them.
 pub fn write_world(spec: &WorldSpec, dir: &std::path::Path) -> anyhow::Result<Vec<std::path::PathBuf>> {
     use anyhow::Context;
     let task = spec.generate();
@@ -483,12 +514,14 @@ pub fn write_world(spec: &WorldSpec, dir: &std::path::Path) -> anyhow::Result<Ve
     let json = dir.join(format!("{}.json", spec.name()));
     std::fs::write(&json, serde_json::to_string_pretty(&vec![&task])?)
         .with_context(|| format!("cannot write {}", json.display()))?;
+    let imported = super::coherent::import(&json, &[], dir)?;
     let mut out = vec![json];
-    if let Ok(text) = super::coherent::to_scenario_text(&spec.name(), &task, "<built-in>/robots/coherent") {
-        let toml = dir.join(format!("{}.toml", spec.name()));
-        std::fs::write(&toml, text).with_context(|| format!("cannot write {}", toml.display()))?;
-        out.push(toml);
-    }
+    out.extend(
+        imported
+            .written
+            .into_iter()
+            .filter(|p| p.extension().is_some_and(|e| e == "toml") && p.parent() == Some(dir)),
+    );
     Ok(out)
 }
 

@@ -975,15 +975,15 @@ impl Alex {
 
     /// Per robot, what its tree relies on now (see [`crate::protection`]).
     fn in_use(&self) -> Vec<Vec<crate::protection::Use>> {
-        let state = self.view.state();
-        let mut costs = None;
-        let mut needs = |l: &Literal| {
-            let c = costs.get_or_insert_with(|| self.planner.h_add(state));
-            self.planner.relaxed_needs_by(l, state, c)
+        let mut foresight = RelaxedForesight {
+            planner: &self.planner,
+            state: self.view.state(),
+            costs: None,
+            plans: HashMap::new(),
         };
         self.mirrors
             .iter()
-            .map(|t| crate::protection::in_use(t, state, &mut needs))
+            .map(|t| crate::protection::in_use(t, self.view.state(), &mut foresight))
             .collect()
     }
 
@@ -1459,3 +1459,51 @@ impl Alex {
         Ok(())
     }
 }
+
+/// [`crate::protection::Foresight`] from the relaxed plans of Alex's planner
+/// in one state: the costs computed once, each condition's plan once.
+struct RelaxedForesight<'a> {
+    planner: &'a Planner,
+    state: &'a hbt_protocol::AtomSet,
+    costs: Option<hbt_protocol::planning::Costs>,
+    plans: HashMap<Literal, Vec<hbt_protocol::GroundAction>>,
+}
+
+impl crate::protection::Foresight for RelaxedForesight<'_> {
+    fn needs(&mut self, c: &Literal) -> Vec<(Literal, RobotIdx)> {
+        let costs = self.costs.get_or_insert_with(|| self.planner.h_add(self.state));
+        self.planner.relaxed_needs_by(c, self.state, costs)
+    }
+
+    /// Every way to `c` undoes `l`: each achiever of `c` (at most
+    /// [`MAX_WAYS`] of them; more, and the answer is no) undoes it itself
+    /// or on the relaxed plan to one of its unmet preconditions. One way
+    /// that keeps `l` is enough to keep protecting it: the drone that is to
+    /// land in the dog's room for it lands there, not where the dog's next
+    /// step would have it fly through the door.
+    fn undoes_on_way(&mut self, c: &Literal, l: &Literal) -> bool {
+        let (planner, state) = (self.planner, self.state);
+        let costs = self.costs.get_or_insert_with(|| planner.h_add(state));
+        let ways: Vec<_> = planner
+            .all_operators_making(c)
+            .into_iter()
+            .filter(|op| planner.op_cost(op, state, costs) < hbt_protocol::planning::INF)
+            .collect();
+        if ways.is_empty() || ways.len() > MAX_WAYS {
+            return false;
+        }
+        ways.iter().all(|op| {
+            op.effects.contains(&l.negated())
+                || op.pre.iter().filter(|p| !holds(state, p)).any(|p| {
+                    self.plans
+                        .entry(*p)
+                        .or_insert_with(|| planner.relaxed_plan_actions(p, state, costs))
+                        .iter()
+                        .any(|a| a.undoes(planner.domain(), state, l))
+                })
+        })
+    }
+}
+
+/// The most achievers [`RelaxedForesight::undoes_on_way`] looks through.
+const MAX_WAYS: usize = 32;

@@ -11,11 +11,13 @@
 //!
 //! Each such condition comes with whose it is: `None` for the tree's own
 //! conditions, `Some(r)` for what robot `r`'s action in the relaxed plan of
-//! a failed condition needs. Robot `r` is not held back by the latter: it
+//! a failed condition needs, and for what the tree achieved at robot `r`'s
+//! request (`r` may consume it: that is what it asked for). Robot `r` is not held back by the latter: it
 //! is its own step to take (the drone need not stay landed because the
 //! relaxed plan for the letter on the porch has the drone take off).
 
 use hbt_protocol::action::holds;
+use hbt_protocol::tree::{ExpandedBy, NodeTag};
 use hbt_protocol::{AtomSet, Literal, NodeKind, RobotIdx, Tree};
 
 /// How a node would come out of a tick, as far as conditions tell (an action
@@ -30,9 +32,17 @@ enum Outcome {
 /// A condition relied on, and whose step needs it (see the module doc).
 pub type Use = (Literal, Option<RobotIdx>);
 
-pub type Needs<'a> = dyn FnMut(&Literal) -> Vec<(Literal, RobotIdx)> + 'a;
+/// What the relaxed plans (Alex's planner) say about conditions not met yet.
+pub trait Foresight {
+    /// What achieving the failed, not yet extended condition `c` will rely
+    /// on, each with whose action needs it (a relaxed plan's preconditions).
+    fn needs(&mut self, c: &Literal) -> Vec<(Literal, RobotIdx)>;
+    /// Whether achieving the unmet condition `c` takes an action that
+    /// undoes `l` (an action of its relaxed plan, whoever's it is).
+    fn undoes_on_way(&mut self, c: &Literal, l: &Literal) -> bool;
+}
 
-fn walk(tree: &Tree, s: u32, state: &AtomSet, needs: &mut Needs<'_>, out: &mut Vec<Use>) -> Outcome {
+fn walk(tree: &Tree, s: u32, state: &AtomSet, needs: &mut dyn Foresight, out: &mut Vec<Use>) -> Outcome {
     let n = tree.slot(s);
     match &n.kind {
         NodeKind::Condition(l) => {
@@ -59,6 +69,16 @@ fn walk(tree: &Tree, s: u32, state: &AtomSet, needs: &mut Needs<'_>, out: &mut V
                 .filter_map(|(i, &c)| tree.checked_condition(c).map(|l| (i, l)))
                 .filter(|(_, l)| holds(state, l))
                 .collect();
+            // Work done for another robot is kept from everyone but that
+            // robot: the bottle the arm put into the basket for the other
+            // arm is that arm's to take out.
+            let whose = |i: usize| match &tree.slot(n.children[i]).tag {
+                NodeTag::Expansion {
+                    by: ExpandedBy::Delegated { requester, .. },
+                    ..
+                } => Some(*requester),
+                _ => None,
+            };
             let at = out.len();
             let mut active_at = n.children.len();
             for (i, &c) in n.children.iter().enumerate() {
@@ -69,7 +89,7 @@ fn walk(tree: &Tree, s: u32, state: &AtomSet, needs: &mut Needs<'_>, out: &mut V
                     if o == Outcome::Failure
                         && let NodeKind::Condition(l) = &tree.slot(c).kind
                     {
-                        for (x, r) in needs(l) {
+                        for (x, r) in needs.needs(l) {
                             if !out.contains(&(x, Some(r))) {
                                 out.push((x, Some(r)));
                             }
@@ -83,11 +103,19 @@ fn walk(tree: &Tree, s: u32, state: &AtomSet, needs: &mut Needs<'_>, out: &mut V
             // A later step that holds now is needed once the active one is
             // done, unless the active one's branch is to make it false on
             // its way: the toolbox that is to end closed must be open while
-            // the tools go in.
+            // the tools go in; the arm waiting for the drone's basket on its
+            // table needs the drone to take off, though its last goal is the
+            // drone landed where it stands (the plan for what it waits for
+            // undoes the later step: holding that step back would only
+            // stall the team until the hold runs out).
             let kept: Vec<Use> = held
                 .into_iter()
-                .filter(|(i, l)| *i <= active_at || !wants(tree, n.children[active_at], &l.negated(), state))
-                .map(|(_, l)| (l, None))
+                .filter(|(i, l)| {
+                    *i <= active_at
+                        || !(wants(tree, n.children[active_at], &l.negated(), state)
+                            || undone_on_way(tree, n.children[active_at], l, state, needs))
+                })
+                .map(|(i, l)| (l, whose(i)))
                 .filter(|u| !out.contains(u))
                 .collect();
             out.splice(at..at, kept);
@@ -133,10 +161,28 @@ fn wants(tree: &Tree, s: u32, lit: &Literal, state: &AtomSet) -> bool {
     false
 }
 
+/// Whether achieving a condition the subtree at slot `s` checks or waits
+/// for, unmet now, takes an action that undoes `lit` (see
+/// [`Foresight::undoes_on_way`]).
+fn undone_on_way(tree: &Tree, s: u32, lit: &Literal, state: &AtomSet, foresight: &mut dyn Foresight) -> bool {
+    let mut stack = vec![s];
+    while let Some(x) = stack.pop() {
+        let n = tree.slot(x);
+        if let NodeKind::Condition(c) | NodeKind::Wait { condition: c, .. } = &n.kind
+            && !holds(state, c)
+            && foresight.undoes_on_way(c, lit)
+        {
+            return true;
+        }
+        stack.extend(n.children.iter().copied());
+    }
+    false
+}
+
 /// The conditions `tree` relies on in `state` (see the module doc); nothing
-/// once the whole tree succeeds. `needs(c)` gives what achieving a failed,
-/// not yet extended condition `c` will rely on (a relaxed plan's).
-pub fn in_use(tree: &Tree, state: &AtomSet, needs: &mut Needs<'_>) -> Vec<Use> {
+/// once the whole tree succeeds. `foresight` says what achieving a failed,
+/// not yet extended condition will rely on and undo (a relaxed plan's).
+pub fn in_use(tree: &Tree, state: &AtomSet, needs: &mut dyn Foresight) -> Vec<Use> {
     let mut out = Vec::new();
     if walk(tree, Tree::ROOT_SLOT, state, needs, &mut out) == Outcome::Success {
         out.clear();
