@@ -33,6 +33,10 @@ fn undo_penalty<'a>(tree: &Tree, s: u32, belief: &AtomSet) -> impl Fn(&Operator)
 /// more than any plan here, less than unreachable.
 const UNDO_PENALTY: u32 = 1_000_000;
 
+/// What a stuck achiever costs on top when re-grounding (see [`reground`]):
+/// more than one that undoes a condition passed.
+const STUCK_PENALTY: u32 = 100_000_000;
+
 /// The local extension of the failed condition at slot `s`, if the robot's own
 /// library achieves it without a cycle: the patch and the chosen action.
 ///
@@ -93,7 +97,17 @@ pub fn extend_locally(
             op = o;
         }
     }
-    let patch = local_expansion(planner, tree, tree.slot(s).id, condition, &op, belief, costs, ids);
+    let patch = local_expansion(
+        planner,
+        tree,
+        tree.slot(s).id,
+        condition,
+        &op,
+        belief,
+        costs,
+        &exclude,
+        ids,
+    );
     Some((patch, op.action.clone()))
 }
 
@@ -128,8 +142,10 @@ fn needed_after(tree: &Tree, s: u32, belief: &AtomSet) -> Vec<Literal> {
 /// it, grounded when the world was different (`takeoff_from(floor)` for
 /// `flying`, while the drone has since landed on a table). When another
 /// action of the robot now achieves `c` more cheaply (h_add from the belief)
-/// than `E`'s action with its failed precondition, `E` is replaced by the
-/// extension of `c` with that action, instead of extending the precondition.
+/// than `E`'s action with its failed precondition, or `E`'s action is stuck
+/// (nobody achieves its failed precondition without a condition above it),
+/// `E` is replaced by the extension of `c` with that action, instead of
+/// extending the precondition.
 pub fn reground(
     planner: &Planner,
     robot: RobotIdx,
@@ -154,25 +170,44 @@ pub fn reground(
     let mut exclude = tree.ancestor_conditions(e);
     exclude.push(condition);
     let undoes = undo_penalty(tree, e, belief);
-    let (op, cost) = planner.best_achiever_penalized(robot, &condition, belief, costs, &exclude, &undoes)?;
-    if op.action == *old {
+    // An action with an unmet precondition that nobody can achieve without
+    // one of the conditions above it (`landed_on(drone, table)` needs
+    // `flying`, the very condition `E` is for) is stuck: any other achiever
+    // beats it, even one that undoes a goal passed.
+    let stuck = |o: &Operator| {
+        o.pre
+            .iter()
+            .any(|p| !holds(belief, p) && !planner.achievable_without(p, costs, &exclude))
+    };
+    let penalty = |o: &Operator| undoes(o).saturating_add(if stuck(o) { STUCK_PENALTY } else { 0 });
+    let (op, cost) = planner.best_achiever_penalized(robot, &condition, belief, costs, &exclude, &penalty)?;
+    if op.action == *old || stuck(&op) {
         return None;
     }
-    let old_cost = planner
-        .operators_of(old, &condition)
-        .iter()
-        .map(|o| planner.op_cost(o, belief, costs).saturating_add(undoes(o)))
-        .min()
-        .unwrap_or(u32::MAX);
-    if cost >= old_cost {
-        return None;
+    let old_stuck = tree
+        .checked_condition(s)
+        .is_some_and(|failed| !planner.achievable_without(&failed, costs, &exclude));
+    if !old_stuck {
+        let old_cost = planner
+            .operators_of(old, &condition)
+            .iter()
+            .map(|o| planner.op_cost(o, belief, costs).saturating_add(undoes(o)))
+            .min()
+            .unwrap_or(u32::MAX);
+        if cost >= old_cost {
+            return None;
+        }
     }
-    let patch = local_expansion(planner, tree, tree.slot(e).id, condition, &op, belief, costs, ids);
+    let target = tree.slot(e).id;
+    let patch = local_expansion(
+        planner, tree, target, condition, &op, belief, costs, &exclude, ids,
+    );
     Some((patch, op.action.clone(), condition))
 }
 
 /// The patch that replaces node `target` by the local extension of
-/// `condition` with `op`'s action, its preconditions in order.
+/// `condition` with `op`'s action, its preconditions in order; `above` are
+/// the conditions being achieved above it (`condition` among them).
 #[allow(clippy::too_many_arguments)]
 fn local_expansion(
     planner: &Planner,
@@ -182,9 +217,10 @@ fn local_expansion(
     op: &hbt_protocol::planning::Operator,
     belief: &AtomSet,
     costs: &Costs,
+    above: &[Literal],
     ids: &mut IdAllocator,
 ) -> Patch {
-    let pre = planner.ordered_pre(op, belief, costs);
+    let pre = planner.ordered_pre_within(op, belief, costs, above);
     let subtree = expansion_subtree(condition, &pre, &op.action, ExpandedBy::Local, ids);
     Patch {
         id: ids.patch(),

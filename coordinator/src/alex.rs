@@ -659,10 +659,10 @@ impl Alex {
             // A robot's goals in an order where achieving one does not spoil
             // the next (the plate goes into the sink after the fruit is out).
             let lits: Vec<Literal> = goals.iter().map(|(g, _)| *g).collect();
-            let lits = self
-                .planner
-                .order_by_conflicts(lits, self.view.state(), &costs, false);
             let robot = RobotIdx(r as u16);
+            let lits =
+                self.planner
+                    .order_by_conflicts(lits, self.view.state(), &costs, Some((robot, &[])), false);
             let ops = lits
                 .iter()
                 .enumerate()

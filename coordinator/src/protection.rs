@@ -108,8 +108,18 @@ fn walk(tree: &Tree, s: u32, state: &AtomSet, needs: &mut dyn Foresight, out: &m
             // drone landed where it stands (the plan for what it waits for
             // undoes the later step: holding that step back would only
             // stall the team until the hold runs out).
+            // Nor is a condition whose undoing is what this Sequence is for
+            // (`closed(cabinet)` in the extension of `not closed(cabinet)`):
+            // whoever undoes it does the step's work. Held, two dogs that
+            // both mean to open the cabinet would each wait for the other.
+            let serves = |l: &Literal| {
+                tree.parent(s).is_some_and(|p| {
+                    matches!(&tree.slot(p).tag, NodeTag::Expansion { condition, .. } if *condition == l.negated())
+                })
+            };
             let kept: Vec<Use> = held
                 .into_iter()
+                .filter(|(_, l)| !serves(l))
                 .filter(|(i, l)| {
                     *i <= active_at
                         || !(wants(tree, n.children[active_at], &l.negated(), state)

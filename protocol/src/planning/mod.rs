@@ -53,6 +53,11 @@ struct RelaxedPlan {
     achieved: Vec<Literal>,
 }
 
+/// Who will achieve the conditions being ordered (see
+/// [`Planner::order_by_conflicts`]): a robot, and literals its achievers may
+/// not need (those it is achieving them for).
+pub type By<'a> = Option<(RobotIdx, &'a [Literal])>;
+
 /// How [`Planner::best_achiever_by`] ranks the operators that make a
 /// literal true.
 #[derive(Clone, Copy)]
@@ -501,6 +506,43 @@ impl Planner {
         self.cheapest(Some(robot), lit, costs, exclude, rank)
     }
 
+    /// The cheapest operator of `by`'s robot that makes `lit` true (with no
+    /// unmet precondition among `by`'s literals), or of anyone's where it
+    /// has none (or `by` is `None`).
+    fn best_preferring(&self, by: By<'_>, lit: &Literal, costs: &Costs) -> Option<(Operator, u32)> {
+        self.best_preferring_without(by, lit, costs, &[])
+    }
+
+    /// [`Planner::best_preferring`], where `by`'s own achiever must also not
+    /// need one of `also` unmet (the literals a relaxed plan is already
+    /// achieving: the arm's own way to put the tray in the basket is to grab
+    /// it out of the basket, a cycle; the dog's is the plan).
+    fn best_preferring_without(
+        &self,
+        by: By<'_>,
+        lit: &Literal,
+        costs: &Costs,
+        also: &[Literal],
+    ) -> Option<(Operator, u32)> {
+        by.and_then(|(r, exclude)| {
+            if also.is_empty() {
+                self.cheapest(Some(r), lit, costs, exclude, &Rank::default())
+            } else {
+                let all: Vec<Literal> = exclude.iter().chain(also).copied().collect();
+                self.cheapest(Some(r), lit, costs, &all, &Rank::default())
+            }
+        })
+        .or_else(|| self.best_any(lit, costs))
+    }
+
+    /// Whether some robot's operator makes `lit` true with no unmet
+    /// precondition among `exclude`: false where every achiever needs one of
+    /// the conditions being achieved above (a cycle).
+    pub fn achievable_without(&self, lit: &Literal, costs: &Costs, exclude: &[Literal]) -> bool {
+        self.cheapest(None, lit, costs, exclude, &Rank::default())
+            .is_some()
+    }
+
     /// The cheapest operator of anyone that makes `lit` true.
     pub fn best_any(&self, lit: &Literal, costs: &Costs) -> Option<(Operator, u32)> {
         self.cheapest(None, lit, costs, &[], &Rank::default())
@@ -565,6 +607,21 @@ impl Planner {
     /// `not closed(counter)` for a counter that is no container) is left out,
     /// like a static fact: only a disturbance could change it.
     pub fn ordered_pre(&self, op: &Operator, state: &AtomSet, costs: &Costs) -> Vec<Literal> {
+        self.ordered_pre_within(op, state, costs, &[])
+    }
+
+    /// [`Planner::ordered_pre`] for an extension under the conditions
+    /// `above` (being achieved by the branches around it): the robot's own
+    /// achievers that the order weighs need none of them, as its own
+    /// extension's would not (the dog does not put the book into the basket
+    /// in order to reach it).
+    pub fn ordered_pre_within(
+        &self,
+        op: &Operator,
+        state: &AtomSet,
+        costs: &Costs,
+        above: &[Literal],
+    ) -> Vec<Literal> {
         let mut pre: Vec<(u32, usize, Literal)> = op
             .pre
             .iter()
@@ -574,18 +631,34 @@ impl Planner {
             .collect();
         pre.sort_by(|a, b| b.0.cmp(&a.0).then(a.1.cmp(&b.1)));
         let order: Vec<Literal> = pre.into_iter().map(|(_, _, l)| l).collect();
-        self.order_by_conflicts(order, state, costs, true)
+        // The robot's own achievers, but none that needs what `op` is to
+        // make (the arm does not put the apple into the basket to grab it)
+        // or what is being achieved above.
+        let mut not_needing: Vec<Literal> = op.effects.clone();
+        for l in above {
+            if !not_needing.contains(l) {
+                not_needing.push(*l);
+            }
+        }
+        self.order_by_conflicts(order, state, costs, Some((op.action.robot, &not_needing)), true)
     }
 
     /// Orders conditions to be achieved one after the other (an extension's
     /// preconditions, a robot's goals) so that achieving one does not spoil
     /// another (see the rules below); with `hoist`, obstacles that a later
     /// one must remove first come in front.
+    ///
+    /// `by`: the robot that will achieve them (see [`By`]). Its own achievers are the
+    /// ones its extensions will use, so each condition's relaxed plan takes
+    /// them where it has one (the dog that must open the cabinet and carry
+    /// the cup into it opens it itself, with its own empty hand, not with
+    /// the idle dog's); anyone's cheapest elsewhere.
     pub fn order_by_conflicts(
         &self,
         mut order: Vec<Literal>,
         state: &AtomSet,
         costs: &Costs,
+        by: By<'_>,
         hoist: bool,
     ) -> Vec<Literal> {
         // PA-BT's conflict rule, applied when the extension is built: a
@@ -596,7 +669,7 @@ impl Planner {
         // Each condition's relaxed plan, walked once.
         let plans: Vec<(Literal, RelaxedPlan)> = order
             .iter()
-            .map(|l| (*l, self.relaxed_plan(l, state, costs)))
+            .map(|l| (*l, self.relaxed_plan(l, state, costs, by)))
             .collect();
         let plan_of = |l: &Literal| &plans.iter().find(|(x, _)| x == l).expect("planned").1;
         let acts_of = |l: &Literal| &plan_of(l).actions;
@@ -642,7 +715,7 @@ impl Planner {
         // plan destroys is achieved most cheaply, once `p`'s achiever has
         // run, by an action that undoes `p`.
         let must_undo = |p: &Literal, q: &Literal| {
-            let Some((op, _)) = self.best_any(p, costs) else {
+            let Some((op, _)) = self.best_preferring(by, p, costs) else {
                 return false;
             };
             let mut after = state.clone();
@@ -658,10 +731,47 @@ impl Planner {
                     && !holds(&after, x)
                     && lost(p, x)
                     && self
-                        .best_any(x, &after_costs)
+                        .best_preferring(by, x, &after_costs)
                         .is_some_and(|(fix, _)| self.may_undo(&fix.action, p, &after))
             })
         };
+        // Achieved first, `p` must be undone for `q`: from the state its
+        // achiever leaves, `q`'s relaxed plan undoes `p` (the basket must be
+        // on the arm's own table and hold the apple, which only the other
+        // arm reaches: the drone landed at the first table has to fly to the
+        // second, so the apple goes in first). This sees what the plans from
+        // the state now hide: two plans that share their first steps (the
+        // drone's take-off) and then need the same robot in two places.
+        // One estimate per pair, so only for a few conditions.
+        // The state after `p` is taken as its relaxed plan's actions run
+        // from the first step on (a robot's moves in turn), so that the
+        // robot that achieved `p` is there and nowhere else: its achiever
+        // alone would leave the drone landed on two tables at once.
+        let undone_after = |p: &Literal, q: &Literal| {
+            let plan = self.relaxed_plan(p, state, costs, by);
+            if plan.actions.is_empty() {
+                return false;
+            }
+            let mut after = state.clone();
+            for a in plan.actions.iter().rev() {
+                a.apply(&self.domain, &mut after);
+            }
+            if p.positive {
+                after.insert(&p.atom);
+            } else {
+                after.remove(&p.atom);
+            }
+            if holds(&after, q) {
+                return false;
+            }
+            let after_costs = self.h_add(&after);
+            self.relaxed_plan(q, &after, &after_costs, by)
+                .actions
+                .iter()
+                .any(|a| self.may_undo(a, p, &after))
+        };
+        const FEW: usize = 4;
+        let few = order.len() <= FEW;
         for _ in 0..order.len() * order.len() {
             let mut moved = false;
             'scan: for i in 0..order.len() {
@@ -679,7 +789,7 @@ impl Planner {
                         }
                         !spoils(&q, &p) || (must_undo(&p, &q) && !must_undo(&q, &p))
                     };
-                    if first() {
+                    if first() || (few && undone_after(&p, &q) && !undone_after(&q, &p)) {
                         let l = order.remove(j);
                         order.insert(i, l);
                         moved = true;
@@ -725,14 +835,15 @@ impl Planner {
         hoisted
     }
 
-    /// The relaxed plan for `lit`, walked once (see [`RelaxedPlan`]).
-    fn relaxed_plan(&self, lit: &Literal, state: &AtomSet, costs: &Costs) -> RelaxedPlan {
+    /// The relaxed plan for `lit`, walked once (see [`RelaxedPlan`]), with
+    /// `by`'s own achievers where it has one.
+    fn relaxed_plan(&self, lit: &Literal, state: &AtomSet, costs: &Costs, by: By<'_>) -> RelaxedPlan {
         let mut plan = RelaxedPlan {
             actions: Vec::new(),
             steps: Vec::new(),
             achieved: vec![*lit],
         };
-        self.walk_relaxed_plan(lit, state, costs, &mut |l, op| {
+        self.walk_relaxed_plan_by(by, lit, state, costs, &mut |l, op| {
             plan.steps.extend(op.pre.iter().map(|p| (*p, l)));
             plan.achieved.push(l);
             if !plan.actions.contains(&op.action) {
@@ -752,6 +863,19 @@ impl Planner {
         costs: &Costs,
         f: &mut dyn FnMut(Literal, &Operator),
     ) {
+        self.walk_relaxed_plan_by(None, lit, state, costs, f)
+    }
+
+    /// [`Planner::walk_relaxed_plan`] with `by`'s own achievers where it
+    /// has one.
+    fn walk_relaxed_plan_by(
+        &self,
+        by: By<'_>,
+        lit: &Literal,
+        state: &AtomSet,
+        costs: &Costs,
+        f: &mut dyn FnMut(Literal, &Operator),
+    ) {
         const DEPTH: usize = 6;
         let mut seen: Vec<Literal> = Vec::new();
         let mut stack = vec![(*lit, 0usize)];
@@ -760,7 +884,7 @@ impl Planner {
                 continue;
             }
             seen.push(l);
-            if let Some((op, _)) = self.best_any(&l, costs) {
+            if let Some((op, _)) = self.best_preferring_without(by, &l, costs, &seen) {
                 f(l, &op);
                 stack.extend(op.pre.iter().map(|p| (*p, depth + 1)));
             }
@@ -770,7 +894,7 @@ impl Planner {
     /// The actions of the relaxed plan for `lit` from `state` (see
     /// `walk_relaxed_plan`).
     pub fn relaxed_plan_actions(&self, lit: &Literal, state: &AtomSet, costs: &Costs) -> Vec<GroundAction> {
-        self.relaxed_plan(lit, state, costs).actions
+        self.relaxed_plan(lit, state, costs, None).actions
     }
 
     /// A set holding the static facts and `atoms`.
