@@ -73,6 +73,25 @@ impl WorldSpec {
         )
     }
 
+    /// The spec a world's [`name`](Self::name) stands for
+    /// (`random_r2_d1_q0_a1_o4_g3_s7013`), so a world reported at fault can
+    /// be run again on its own; `None` if `name` is not such a name.
+    pub fn parse(name: &str) -> Option<WorldSpec> {
+        let rest = name.strip_prefix("random_")?;
+        let mut fields = rest.split('_');
+        let mut field = |tag: char| fields.next()?.strip_prefix(tag)?.parse::<u64>().ok();
+        let spec = WorldSpec {
+            rooms: field('r')? as u32,
+            dogs: field('d')? as u32,
+            drones: field('q')? as u32,
+            arms: field('a')? as u32,
+            objects: field('o')? as u32,
+            goals: field('g')? as u32,
+            seed: field('s')?,
+        };
+        fields.next().is_none().then_some(spec)
+    }
+
     pub fn robots(&self) -> u32 {
         self.dogs + self.drones + self.arms
     }
@@ -201,6 +220,22 @@ impl<'a> World<'a> {
                 ]);
                 self.furnish(kind, r);
             }
+        }
+        // Enough to ask of whoever carries: two low pieces a dog reaches,
+        // and a high table a drone lands on besides the floor it stands on
+        // (else a world could draw no goal at all).
+        let low = self
+            .furniture
+            .iter()
+            .filter(|f| f.1 != Furniture::HighTable)
+            .count();
+        for _ in low..2 {
+            if spec.dogs > 0 {
+                self.furnish(Furniture::LowTable, 0);
+            }
+        }
+        if spec.drones > 0 && !self.furniture.iter().any(|f| f.1 == Furniture::HighTable) {
+            self.furnish(Furniture::HighTable, rooms - 1);
         }
         // The robots: an arm on a high table of its own.
         let mut arm_tables = Vec::new();
@@ -534,13 +569,18 @@ pub fn summary(checks: &[WorldCheck], max_ratio: f64) -> String {
         .filter(|c| c.optimal_ticks.is_some() && c.hbt_success)
         .count();
     let ratios: Vec<f64> = expressible.iter().filter_map(|c| c.ratio()).collect();
-    let mean = ratios.iter().sum::<f64>() / ratios.len().max(1) as f64;
-    let worst = ratios.iter().copied().fold(0.0, f64::max);
+    let (mean, worst) = if ratios.is_empty() {
+        ("-".to_string(), "-".to_string())
+    } else {
+        let mean = ratios.iter().sum::<f64>() / ratios.len() as f64;
+        let worst = ratios.iter().copied().fold(0.0, f64::max);
+        (format!("{mean:.3}"), format!("{worst:.2}"))
+    };
     let at_opt = ratios.iter().filter(|r| **r <= 1.0 + 1e-9).count();
     let faults = checks.iter().filter(|c| c.fault(max_ratio).is_some()).count();
     format!(
         "{} worlds: {} expressible, {} with an optimum found ({} over its search budget, {} unreachable); \
-         hbt solved {solved}/{solvable}; ticks/optimum mean {mean:.3}, worst {worst:.2}, at the optimum {at_opt}/{}; \
+         hbt solved {solved}/{solvable}; ticks/optimum mean {mean}, worst {worst}, at the optimum {at_opt}/{}; \
          {faults} world(s) at fault (ratio > {max_ratio}, a failure, or a budget reached)",
         checks.len(),
         expressible.len(),

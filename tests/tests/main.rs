@@ -24,6 +24,7 @@ mod missions;
 mod multihost;
 mod partition;
 mod planning_equivalence;
+mod random_worlds;
 mod resync;
 mod secure;
 mod soak;

@@ -1,0 +1,128 @@
+//! Random worlds against the optimum: seeded scenes in COHERENT's format
+//! (`hbt_bench::random_world`: rooms and doors, tables high and low,
+//! containers open and closed, a mixed team of COHERENT's kinds, a few
+//! goals), each run by hbt in process and searched by the optimal tick
+//! search. Wherever the optimum finds a plan hbt must succeed, within 1.5x
+//! its ticks, with no decision over its budget; over a fixed sample the
+//! mean must stay within 1.1x.
+//!
+//! The property test draws its worlds with proptest, from a fixed seed (the
+//! same worlds on every run), and shrinks a failing one towards fewer rooms,
+//! robots, objects and goals, so a failure comes back as a small world; its
+//! name (`random_r.._s..`) is the world: `hbt bench random` writes it as a
+//! task file and a scenario. `hbt bench random --worlds 2000` runs more,
+//! with larger teams.
+
+use hbt_bench::random_world::{WorldCheck, WorldSpec, check};
+use proptest::prelude::*;
+use proptest::test_runner::{Config, RngSeed};
+
+/// States the optimal search may expand per world (and 25 times as many
+/// generated): enough for most of these small worlds; one it cannot finish
+/// in that is checked for success only. (The search's time goes almost all
+/// to the worlds it cannot finish: hbt runs all 60 of the fixed sample in
+/// under a second.)
+const OPTIMAL_BUDGET: usize = 1_000;
+
+/// The worst ratio to the optimum's ticks allowed on one world.
+const MAX_RATIO: f64 = 1.5;
+
+/// Small worlds: 1-3 rooms, up to two dogs, a drone, two arms (someone
+/// who carries things among them), 1-6 objects, 1-4 goals.
+fn small_world() -> impl Strategy<Value = WorldSpec> {
+    (
+        1u32..=3,
+        0u32..=2,
+        0u32..=1,
+        0u32..=2,
+        1u32..=6,
+        1u32..=4,
+        any::<u64>(),
+    )
+        .prop_filter("someone carries things", |w| w.1 + w.2 > 0)
+        .prop_map(|(rooms, dogs, drones, arms, objects, goals, seed)| WorldSpec {
+            rooms,
+            dogs,
+            drones,
+            arms,
+            objects,
+            goals,
+            seed,
+        })
+}
+
+fn describe(c: &WorldCheck) -> String {
+    format!(
+        "{}: hbt {:?} ticks (success {}, {}), optimum {:?} (bound {:?})",
+        c.world, c.hbt_ticks, c.hbt_success, c.hbt_note, c.optimal_ticks, c.optimal_bound
+    )
+}
+
+proptest! {
+    #![proptest_config(Config {
+        cases: 160,
+        rng_seed: RngSeed::Fixed(30),
+        failure_persistence: None,
+        max_shrink_iters: 200,
+        ..Config::default()
+    })]
+
+    #[test]
+    fn hbt_holds_against_the_optimum_on_random_worlds(spec in small_world()) {
+        let c = check(&spec, OPTIMAL_BUDGET);
+        prop_assert!(c.not_expressible.is_none(), "{}: not expressible: {:?}", c.world, c.not_expressible);
+        if let Some(fault) = c.fault(MAX_RATIO) {
+            prop_assert!(false, "{}: {fault}", describe(&c));
+        }
+    }
+}
+
+/// A fixed sample drawn as `hbt bench random` draws (up to 3 robots and 4
+/// goals): none at fault, the mean ratio within 1.1x, and about half of
+/// them with an optimum found (31 of the 60 at this budget; 12 have no plan
+/// at all; a sample the search cannot finish proves nothing).
+#[test]
+fn random_worlds_average_near_the_optimum() {
+    let checks: Vec<WorldCheck> = (0..60)
+        .map(|seed| check(&WorldSpec::draw(7_000 + seed, 3, 4), OPTIMAL_BUDGET))
+        .collect();
+    let faults: Vec<String> = checks
+        .iter()
+        .filter_map(|c| c.fault(MAX_RATIO).map(|f| format!("{}: {f}", describe(c))))
+        .collect();
+    assert!(
+        faults.is_empty(),
+        "{} world(s) at fault:\n{}",
+        faults.len(),
+        faults.join("\n")
+    );
+    let ratios: Vec<f64> = checks.iter().filter_map(WorldCheck::ratio).collect();
+    assert!(
+        ratios.len() >= 28,
+        "only {} of 60 worlds with an optimum",
+        ratios.len()
+    );
+    let mean = ratios.iter().sum::<f64>() / ratios.len() as f64;
+    assert!(mean <= 1.1, "mean ratio {mean:.3} over {} worlds", ratios.len());
+}
+
+/// Worlds that random sampling once found at fault, by name (see
+/// docs/benchmarks.md#random-worlds-against-the-optimum for what each
+/// taught): a drone held for an arm that needed it elsewhere first, a dog
+/// ordering its steps by another dog's hands, an extension grounded where
+/// the drone was before, two dogs each waiting for the other to open the
+/// cabinet.
+#[test]
+fn worlds_once_at_fault_hold() {
+    for name in [
+        "random_r3_d0_q1_a2_o4_g3_s7013",
+        "random_r2_d1_q1_a1_o6_g2_s7035",
+        "random_r2_d2_q0_a2_o2_g2_s17659635059806370031",
+        "random_r2_d2_q0_a0_o2_g2_s17659635027506998374",
+    ] {
+        let spec = WorldSpec::parse(name).unwrap_or_else(|| panic!("{name}: not a world name"));
+        let c = check(&spec, OPTIMAL_BUDGET);
+        assert!(c.hbt_success, "{}", describe(&c));
+        assert!(c.fault(MAX_RATIO).is_none(), "{}", describe(&c));
+    }
+}
