@@ -142,12 +142,7 @@ pub fn summarize(records: &[PaperRun]) -> Vec<Summary> {
 pub fn table_iv(records: &[PaperRun]) -> String {
     let mut out = String::new();
     for s in scenarios(records) {
-        let mut tasks: Vec<String> = Vec::new();
-        for r in records.iter().filter(|r| r.scenario == s) {
-            if !tasks.contains(&r.task) {
-                tasks.push(r.task.clone());
-            }
-        }
+        let tasks = tasks_of(records, &s);
         let _ = write!(out, "{s:<9}");
         for t in &tasks {
             let _ = write!(out, " {t:>6}");
@@ -156,40 +151,89 @@ pub fn table_iv(records: &[PaperRun]) -> String {
         for m in methods(records) {
             let _ = write!(out, "{:<9}", m.name());
             for t in &tasks {
-                let runs: Vec<&PaperRun> = records
-                    .iter()
-                    .filter(|r| r.scenario == s && &r.task == t && r.method == m)
-                    .collect();
-                let ok: Vec<f64> = runs
-                    .iter()
-                    .filter(|r| r.success)
-                    .filter_map(|r| r.ticks.map(|x| x as f64))
-                    .collect();
-                let cell = if runs.first().is_some_and(|r| r.note.starts_with("skipped")) {
-                    "-".to_string()
-                } else if ok.is_empty() {
-                    "x".to_string()
-                } else {
-                    let avg = ok.iter().sum::<f64>() / ok.len() as f64;
-                    let at_least = if runs.iter().any(|r| ticks_bound(r)) {
-                        ">="
-                    } else {
-                        ""
-                    };
-                    if ok.len() == runs.len() {
-                        format!("{at_least}{avg:.1}")
-                    } else {
-                        format!("{at_least}{avg:.1}*{}", ok.len())
-                    }
-                };
-                let _ = write!(out, " {cell:>6}");
+                let _ = write!(out, " {:>6}", cell(records, &s, t, m));
             }
             out.push('\n');
         }
         out.push('\n');
     }
-    out.push_str("cells: mean ticks over the trials; x: no trial succeeded; 5.0*3: only 3 trials succeeded; -: skipped; >=9.0: optimal's search budget ran out, a proven lower bound\n");
+    out.push_str(CELLS);
     out
+}
+
+/// Table IV turned for a user's scenario files (`hbt bench scenarios`): a
+/// row per file, a column per method, the same cells.
+pub fn table_by_task(records: &[PaperRun]) -> String {
+    let mut out = String::new();
+    let rows: Vec<(String, String)> = scenarios(records)
+        .into_iter()
+        .flat_map(|s| tasks_of(records, &s).into_iter().map(move |t| (s.clone(), t)))
+        .collect();
+    let width = rows
+        .iter()
+        .map(|(_, t)| t.len())
+        .max()
+        .unwrap_or(0)
+        .max("scenario".len());
+    let _ = write!(out, "{:<width$}", "scenario");
+    let ms = methods(records);
+    for m in &ms {
+        let _ = write!(out, " {:>9}", m.name());
+    }
+    out.push('\n');
+    for (s, t) in &rows {
+        let _ = write!(out, "{t:<width$}");
+        for &m in &ms {
+            let _ = write!(out, " {:>9}", cell(records, s, t, m));
+        }
+        out.push('\n');
+    }
+    out.push('\n');
+    out.push_str(CELLS);
+    out
+}
+
+const CELLS: &str = "cells: mean ticks over the trials; x: no trial succeeded; 5.0*3: only 3 trials succeeded; -: skipped; >=9.0: optimal's search budget ran out, a proven lower bound\n";
+
+/// The tasks of scenario `s`, in the records' order.
+fn tasks_of(records: &[PaperRun], s: &str) -> Vec<String> {
+    let mut tasks: Vec<String> = Vec::new();
+    for r in records.iter().filter(|r| r.scenario == s) {
+        if !tasks.contains(&r.task) {
+            tasks.push(r.task.clone());
+        }
+    }
+    tasks
+}
+
+/// One cell of Table IV: method `m` on task `t` of scenario `s`.
+fn cell(records: &[PaperRun], s: &str, t: &str, m: Method) -> String {
+    let runs: Vec<&PaperRun> = records
+        .iter()
+        .filter(|r| r.scenario == s && r.task == t && r.method == m)
+        .collect();
+    let ok: Vec<f64> = runs
+        .iter()
+        .filter(|r| r.success)
+        .filter_map(|r| r.ticks.map(|x| x as f64))
+        .collect();
+    if runs.first().is_some_and(|r| r.note.starts_with("skipped")) {
+        "-".to_string()
+    } else if ok.is_empty() {
+        "x".to_string()
+    } else {
+        let avg = ok.iter().sum::<f64>() / ok.len() as f64;
+        let at_least = if runs.iter().any(|r| ticks_bound(r)) {
+            ">="
+        } else {
+            ""
+        };
+        if ok.len() == runs.len() {
+            format!("{at_least}{avg:.1}")
+        } else {
+            format!("{at_least}{avg:.1}*{}", ok.len())
+        }
+    }
 }
 
 /// Table III: SR and AS per scenario and method, with the ratio to the optimum.

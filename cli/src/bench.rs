@@ -149,6 +149,45 @@ pub enum BenchCommand {
     /// goals): hbt against the optimal ticks on each; every world at fault
     /// is printed and written as a task file and a scenario.
     Random(RandomArgs),
+    /// Your own scenario files (or suites): hbt and, with `--methods`, the
+    /// optimum and MCTS on each, with the paper bench's tables, chart and
+    /// report
+    Scenarios(ScenariosArgs),
+}
+
+/// `hbt bench scenarios`'s options.
+#[derive(Args)]
+pub struct ScenariosArgs {
+    /// Scenario files as `hbt run` takes them, or suites (`[[task]]`
+    /// entries: every task is run)
+    #[arg(required = true)]
+    pub files: Vec<PathBuf>,
+    /// Methods to run (the optimum and MCTS compare; hbt-llm needs --llm)
+    #[arg(long, value_enum, value_delimiter = ',', default_value = "hbt")]
+    pub methods: Vec<Method>,
+    /// Seeded trials per scenario and method (a scenario's `[[randomize]]`
+    /// draws and disturbances differ per trial)
+    #[arg(long, default_value_t = 1)]
+    pub trials: u32,
+    /// States the optimal search may expand per measure; past it the cell
+    /// shows the lower bound proved (`>=`)
+    #[arg(long, default_value_t = hbt_baselines::MAX_EXPANSIONS)]
+    pub optimal_budget: usize,
+    /// MCTS rollouts per decision
+    #[arg(long, default_value_t = 500)]
+    pub rollouts: u32,
+    /// MCTS rollout depth
+    #[arg(long, default_value_t = 20)]
+    pub depth: u32,
+    /// Run hbt with every role its own process over Zenoh
+    #[arg(long)]
+    pub distributed: bool,
+    /// Write records.json, summary.json, records.csv, chart.svg, index.html
+    /// and the trees here
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    #[command(flatten)]
+    pub llm: LlmArgs,
 }
 
 /// `hbt bench random`'s options.
@@ -160,6 +199,10 @@ pub struct RandomArgs {
     /// The first world's seed; world i has seed + i.
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
+    /// Run these worlds instead of drawing (a name as a report gives it:
+    /// `random_r2_d1_q0_a1_o4_g3_s7013`); repeatable.
+    #[arg(long = "world", value_name = "NAME")]
+    pub world: Vec<String>,
     #[arg(long, default_value_t = 6)]
     pub max_robots: u32,
     #[arg(long, default_value_t = 8)]
@@ -203,6 +246,7 @@ pub fn bench(what: BenchCommand) -> anyhow::Result<bool> {
             out,
         } => return bench_coherent(files, &methods, tasks, optimal_budget, out),
         BenchCommand::Random(a) => return bench_random(a),
+        BenchCommand::Scenarios(a) => return bench_scenarios(a),
     };
     let suites = if suite.is_empty() {
         hbt_deploy::builtin::paper_suites()?
@@ -241,36 +285,103 @@ pub fn bench(what: BenchCommand) -> anyhow::Result<bool> {
     println!("{}", output::table_iv(&records));
     println!("{}", output::table_iii(&summary));
     if let Some(dir) = out {
-        std::fs::create_dir_all(&dir).with_context(|| format!("cannot create {}", dir.display()))?;
-        let write = |name: &str, text: String| {
-            std::fs::write(dir.join(name), text)
-                .with_context(|| format!("cannot write {}", dir.join(name).display()))
-        };
-        write("records.json", serde_json::to_string_pretty(&records)?)?;
-        write("summary.json", serde_json::to_string_pretty(&summary)?)?;
-        write("records.csv", output::csv(&records))?;
-        write("chart.svg", output::svg(&summary))?;
-        let mut trees = Vec::new();
-        let tree_dir = dir.join("trees");
-        for r in records.iter().filter(|r| !r.tree_svgs.is_empty()) {
-            std::fs::create_dir_all(&tree_dir)
-                .with_context(|| format!("cannot create {}", tree_dir.display()))?;
-            for (robot, svg) in &r.tree_svgs {
-                let name = format!("{}_{}_{}_{robot}.svg", r.scenario, r.task, r.method.name());
-                std::fs::write(tree_dir.join(&name), svg)
-                    .with_context(|| format!("cannot write {}", tree_dir.join(&name).display()))?;
-                trees.push(name);
-            }
+        write_report(&dir, &records, &summary, &output::table_iv(&records))?;
+    }
+    Ok(true)
+}
+
+/// Writes a paper-style bench's records, summary, CSV, chart, trees and
+/// HTML report (with `table`, its per-task table) to `dir`.
+fn write_report(
+    dir: &std::path::Path,
+    records: &[hbt_bench::PaperRun],
+    summary: &[hbt_bench::output::Summary],
+    table: &str,
+) -> anyhow::Result<()> {
+    use hbt_bench::output;
+    std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
+    let write = |name: &str, text: String| {
+        std::fs::write(dir.join(name), text)
+            .with_context(|| format!("cannot write {}", dir.join(name).display()))
+    };
+    write("records.json", serde_json::to_string_pretty(records)?)?;
+    write("summary.json", serde_json::to_string_pretty(summary)?)?;
+    write("records.csv", output::csv(records))?;
+    write("chart.svg", output::svg(summary))?;
+    let mut trees = Vec::new();
+    let tree_dir = dir.join("trees");
+    for r in records.iter().filter(|r| !r.tree_svgs.is_empty()) {
+        std::fs::create_dir_all(&tree_dir)
+            .with_context(|| format!("cannot create {}", tree_dir.display()))?;
+        for (robot, svg) in &r.tree_svgs {
+            let name = format!("{}_{}_{}_{robot}.svg", r.scenario, r.task, r.method.name());
+            std::fs::write(tree_dir.join(&name), svg)
+                .with_context(|| format!("cannot write {}", tree_dir.join(&name).display()))?;
+            trees.push(name);
         }
-        write(
-            "index.html",
-            output::html_report(&output::table_iii(&summary), &output::table_iv(&records), &trees),
-        )?;
-        println!(
-            "wrote records.json, summary.json, records.csv, chart.svg, index.html and {} tree pictures to {}",
-            trees.len(),
-            dir.display()
-        );
+    }
+    write(
+        "index.html",
+        output::html_report(&output::table_iii(summary), table, &trees),
+    )?;
+    println!(
+        "wrote records.json, summary.json, records.csv, chart.svg, index.html and {} tree pictures to {}",
+        trees.len(),
+        dir.display()
+    );
+    Ok(())
+}
+
+/// `hbt bench scenarios`: the paper bench's runs on a user's files, every
+/// scenario a task of one suite named `scenarios` (Table III's summary is
+/// over all of them; the per-file table has a row each).
+fn bench_scenarios(a: ScenariosArgs) -> anyhow::Result<bool> {
+    use hbt_bench::{BenchOptions, output, run_paper};
+    let mut tasks = Vec::new();
+    for f in &a.files {
+        for mut s in hbt_protocol::load::load_scenarios(f, hbt_deploy::builtin::options())? {
+            // Two files may hold scenarios of one name: the file tells them apart.
+            if tasks
+                .iter()
+                .any(|t: &hbt_protocol::Scenario| t.name == format!("scenarios/{}", s.name))
+            {
+                s.name = format!("{} ({})", s.name, f.display());
+            }
+            s.name = format!("scenarios/{}", s.name);
+            tasks.push(s);
+        }
+    }
+    let opts = BenchOptions {
+        methods: a.methods,
+        trials: a.trials,
+        mcts: hbt_baselines::MctsConfig {
+            rollouts: a.rollouts,
+            depth: a.depth,
+            ..Default::default()
+        },
+        disturb: false,
+        tasks: Vec::new(),
+        distributed: if a.distributed {
+            Some(std::env::current_exe()?)
+        } else {
+            None
+        },
+        llm: a.llm.bench_options()?,
+        optimal_budget: a.optimal_budget,
+    };
+    let t0 = std::time::Instant::now();
+    let mut bar = Progress::default();
+    let records = run_paper(&[tasks], &opts, &mut |done, total, r| {
+        bar.report_run(done, total, r)
+    });
+    bar.finish();
+    eprintln!("{} runs in {:.1} s", records.len(), t0.elapsed().as_secs_f64());
+    let summary = output::summarize(&records);
+    let table = output::table_by_task(&records);
+    println!("{table}");
+    println!("{}", output::table_iii(&summary));
+    if let Some(dir) = a.out {
+        write_report(&dir, &records, &summary, &table)?;
     }
     Ok(true)
 }
@@ -460,9 +571,20 @@ fn bench_coherent(
 
 fn bench_random(a: RandomArgs) -> anyhow::Result<bool> {
     use hbt_bench::random_world::{WorldSpec, check, summary, write_world};
-    let specs: Vec<WorldSpec> = (0..a.worlds as u64)
-        .map(|i| WorldSpec::draw(a.seed + i, a.max_robots, a.max_goals))
-        .collect();
+    let specs: Vec<WorldSpec> = if a.world.is_empty() {
+        (0..a.worlds as u64)
+            .map(|i| WorldSpec::draw(a.seed + i, a.max_robots, a.max_goals))
+            .collect()
+    } else {
+        a.world
+            .iter()
+            .map(|n| {
+                WorldSpec::parse(n).with_context(|| {
+                    format!("--world {n}: not a world's name (random_r<rooms>_d<dogs>_q<drones>_a<arms>_o<objects>_g<goals>_s<seed>)")
+                })
+            })
+            .collect::<anyhow::Result<_>>()?
+    };
     let t0 = std::time::Instant::now();
     let mut bar = Progress::default();
     let checks = hbt_bench::parallel::run_parallel(

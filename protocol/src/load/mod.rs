@@ -65,6 +65,25 @@ pub fn load_scenario_text(path: PathBuf, text: String, opts: LoadOptions<'_>) ->
     Builder::new(&file, raw, kinds)?.build()
 }
 
+/// Loads a scenario file or a suite (see [`load_suite`]), whichever it is:
+/// one scenario, or a suite's tasks (for benches that take either).
+pub fn load_scenarios(path: &Path, opts: LoadOptions<'_>) -> Result<Vec<Scenario>, LoadError> {
+    let text = std::fs::read_to_string(path).map_err(|source| LoadError::Io {
+        file: path.to_path_buf(),
+        source,
+    })?;
+    let raw: RawScenario = SourceFile {
+        path: path.to_path_buf(),
+        text: text.clone(),
+    }
+    .parse()?;
+    if raw.tasks.is_empty() {
+        Ok(vec![load_scenario_text(path.to_path_buf(), text, opts)?])
+    } else {
+        load_suite_text(path.to_path_buf(), text, opts)
+    }
+}
+
 /// Loads a suite: a scenario file whose `[[task]]` entries each give a name, a
 /// goal and atoms to add to the world's `init`. Every task becomes a scenario
 /// named `<suite>/<task>`; an error names the file and the task's line.
