@@ -147,14 +147,29 @@ fn main() -> ExitCode {
         Ok(true) => ExitCode::SUCCESS,
         Ok(false) => ExitCode::from(1),
         Err(e) => {
-            hbt_deploy::log::error(&format!("{e:#}"));
+            let message = error_chain(&e);
+            hbt_deploy::log::error(&message);
             if json_run {
-                println!(
-                    "{}",
-                    serde_json::json!({"success": false, "error": format!("{e:#}")})
-                );
+                println!("{}", serde_json::json!({"success": false, "error": message}));
             }
             ExitCode::from(2)
         }
     }
+}
+
+/// The error and its causes, each once: a library error whose message
+/// already quotes its source (`cannot read: No such file ...`) does not
+/// have that source printed again after it, as anyhow's `{:#}` would.
+fn error_chain(e: &anyhow::Error) -> String {
+    let mut message = String::new();
+    for cause in e.chain() {
+        let text = cause.to_string();
+        if !message.contains(&text) {
+            if !message.is_empty() {
+                message.push_str(": ");
+            }
+            message.push_str(&text);
+        }
+    }
+    message
 }
