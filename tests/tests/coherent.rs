@@ -298,3 +298,35 @@ fn other_scenes_kinds_of_task_are_solved() {
     assert!(run.success, "{}", run.reason);
     assert_eq!(landings, ["quadrotor_10.land_on(kitchen_floor_1)"]);
 }
+
+/// What a scene leaves unmarked is read from the data, as COHERENT's own
+/// environment acts on it (env3's trash can has no properties, yet its task
+/// 0 puts cups into it; env3's closed toaster oven has no `CAN_OPEN`, yet
+/// its task 12 opens it): a closed container opens by its state, and the
+/// target of an `inside_` goal marked neither container nor surface holds
+/// things. Our two-room tasks with those marks struck out take the same
+/// actions as with them.
+#[test]
+fn unmarked_containers_and_lids_are_read_from_the_data() {
+    let tasks = coherent::read_tasks(&fixture()).unwrap();
+    let opts = CoherentOptions {
+        run_optimal: false,
+        ..CoherentOptions::default()
+    };
+    for id in [0, 1] {
+        let mut t = tasks.iter().find(|t| t.task_id == id).unwrap().clone();
+        let marked = run_task("two_rooms", &t, &opts);
+        assert!(marked.hbt_success, "task {id}: {}", marked.hbt_note);
+        for n in &mut t.init_graph.nodes {
+            n.properties.retain(|p| p != "CAN_OPEN");
+            // Task 1's goal is the book inside the cabinet.
+            if id == 1 && n.class_name == "cabinet" {
+                n.properties.retain(|p| p != "CONTAINERS" && p != "SURFACES");
+            }
+        }
+        let r = run_task("two_rooms", &t, &opts);
+        assert!(r.import_error.is_none(), "task {id}: {r:?}");
+        assert!(r.hbt_success, "task {id}: {}", r.hbt_note);
+        assert_eq!(r.hbt_actions, marked.hbt_actions, "task {id}");
+    }
+}

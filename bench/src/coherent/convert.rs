@@ -87,9 +87,45 @@ fn is_agent(n: &Node) -> bool {
     n.category == "Agents"
 }
 
-/// Can be opened and closed (not open forever).
-fn openable(n: &Node) -> bool {
-    n.has_property("CAN_OPEN") && !n.has_state("OPEN_FOREVER")
+/// Can be opened and closed (not open forever): marked `CAN_OPEN`, or a
+/// container the scene gives as `CLOSED` or `OPEN` (COHERENT's `open` and
+/// `close` act on a container's state, not on the mark: env3's closed
+/// toaster oven has no `CAN_OPEN`, and its task 12's ground truth opens it).
+fn openable(n: &Node, container: bool) -> bool {
+    (n.has_property("CAN_OPEN") || (container && (n.has_state("CLOSED") || n.has_state("OPEN"))))
+        && !n.has_state("OPEN_FOREVER")
+}
+
+/// The nodes that hold things without a `CONTAINERS` mark: the target of
+/// an `INSIDE` edge from an object, or of an `inside_` goal where the
+/// target is marked neither a container nor a surface (env3's trash can has
+/// no properties at all; its task 0 puts two paper cups into it in 8
+/// actions). A goal into a mere surface stays `on` it (see the goals).
+fn implied_containers(task: &Task, nodes: &BTreeMap<i64, &Node>) -> BTreeSet<i64> {
+    let mut out = BTreeSet::new();
+    for e in &task.init_graph.edges {
+        if e.relation_type == "INSIDE"
+            && let (Some(from), Some(to)) = (nodes.get(&e.from_id), nodes.get(&e.to_id))
+            && !is_room(to)
+            && !is_agent(from)
+        {
+            out.insert(to.id);
+        }
+    }
+    for key in task.task_goal.keys() {
+        if let Ok(k) = parse_goal_key(key)
+            && k.relation == "inside"
+            && let Some(b) = nodes.get(&k.object)
+            && !b.has_property("SURFACES")
+            && !b.has_property("CONTAINERS")
+            && b.category != "Floor"
+            && !is_room(b)
+            && !is_agent(b)
+        {
+            out.insert(b.id);
+        }
+    }
+    out
 }
 
 /// The scenario's suite-independent name: `coherent_<file stem>_t<task id>`.
@@ -148,6 +184,10 @@ pub fn to_scenario_text(file_stem: &str, task: &Task, robot_dir: &str) -> Result
         reason: reason.to_string(),
     };
 
+    let implied = implied_containers(task, &nodes);
+    let is_container =
+        |n: &Node| n.has_property("CONTAINERS") || n.category == "AgentTool" || implied.contains(&n.id);
+
     // Objects with their type tags.
     let mut objects = Vec::new();
     let mut robots = Vec::new();
@@ -179,7 +219,7 @@ pub fn to_scenario_text(file_stem: &str, task: &Task, robot_dir: &str) -> Result
             if n.has_property("SURFACES") && !tags.contains(&"surface") {
                 tags.push("surface");
             }
-            if n.has_property("CONTAINERS") && !tags.contains(&"container") {
+            if is_container(n) && !tags.contains(&"container") {
                 tags.push("container");
             }
             if n.has_property("LANDABLE") && !tags.contains(&"landable") {
@@ -189,7 +229,7 @@ pub fn to_scenario_text(file_stem: &str, task: &Task, robot_dir: &str) -> Result
                 tags.extend(["grabable", "movable"]);
                 tags.dedup();
             }
-            if openable(n) {
+            if openable(n, is_container(n)) {
                 tags.push("openable");
             }
         }
@@ -405,7 +445,7 @@ pub fn to_scenario_text(file_stem: &str, task: &Task, robot_dir: &str) -> Result
             // the named one, so `inside_<cup>_<tray>` of a tray that is only
             // a surface is the cup on it.
             ("on" | "inside", None) => {
-                let container = b.has_property("CONTAINERS") || b.category == "AgentTool";
+                let container = is_container(b);
                 let surface = b.has_property("SURFACES") || b.category == "Floor";
                 let rel = match k.relation.as_str() {
                     "inside" if !container && surface => "on",
