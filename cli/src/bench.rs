@@ -41,12 +41,8 @@ pub struct PaperArgs {
     /// container closed again, actions failing with p = 0.1.
     #[arg(long)]
     pub disturb: bool,
-    /// MCTS rollouts per decision step.
-    #[arg(long, default_value_t = 500)]
-    pub rollouts: u32,
-    /// MCTS maximum search depth.
-    #[arg(long, default_value_t = 20)]
-    pub depth: u32,
+    #[command(flatten)]
+    pub mcts: MctsArgs,
     /// Run hbt's tasks as `hbt run` does by default, every role its own process.
     #[arg(long)]
     pub distributed: bool,
@@ -155,6 +151,27 @@ pub enum BenchCommand {
     Scenarios(ScenariosArgs),
 }
 
+/// MCTS's options, shared by the benches that run it.
+#[derive(Args, Clone, Copy)]
+pub struct MctsArgs {
+    /// MCTS rollouts per decision step.
+    #[arg(long, default_value_t = 500)]
+    pub rollouts: u32,
+    /// MCTS maximum search depth.
+    #[arg(long, default_value_t = 20)]
+    pub depth: u32,
+}
+
+impl MctsArgs {
+    pub fn config(self) -> hbt_baselines::MctsConfig {
+        hbt_baselines::MctsConfig {
+            rollouts: self.rollouts,
+            depth: self.depth,
+            ..Default::default()
+        }
+    }
+}
+
 /// `hbt bench scenarios`'s options.
 #[derive(Args)]
 pub struct ScenariosArgs {
@@ -173,12 +190,8 @@ pub struct ScenariosArgs {
     /// shows the lower bound proved (`>=`)
     #[arg(long, default_value_t = hbt_baselines::MAX_EXPANSIONS)]
     pub optimal_budget: usize,
-    /// MCTS rollouts per decision
-    #[arg(long, default_value_t = 500)]
-    pub rollouts: u32,
-    /// MCTS rollout depth
-    #[arg(long, default_value_t = 20)]
-    pub depth: u32,
+    #[command(flatten)]
+    pub mcts: MctsArgs,
     /// Run hbt with every role its own process over Zenoh
     #[arg(long)]
     pub distributed: bool,
@@ -229,8 +242,7 @@ pub fn bench(what: BenchCommand) -> anyhow::Result<bool> {
         suite,
         out,
         disturb,
-        rollouts,
-        depth,
+        mcts,
         distributed,
         llm,
     } = match what {
@@ -259,11 +271,7 @@ pub fn bench(what: BenchCommand) -> anyhow::Result<bool> {
     let opts = BenchOptions {
         methods,
         trials,
-        mcts: hbt_baselines::MctsConfig {
-            rollouts,
-            depth,
-            ..Default::default()
-        },
+        mcts: mcts.config(),
         disturb,
         tasks,
         distributed: if distributed {
@@ -354,11 +362,7 @@ fn bench_scenarios(a: ScenariosArgs) -> anyhow::Result<bool> {
     let opts = BenchOptions {
         methods: a.methods,
         trials: a.trials,
-        mcts: hbt_baselines::MctsConfig {
-            rollouts: a.rollouts,
-            depth: a.depth,
-            ..Default::default()
-        },
+        mcts: a.mcts.config(),
         disturb: false,
         tasks: Vec::new(),
         distributed: if a.distributed {

@@ -45,12 +45,8 @@ pub struct BehaviorArgs {
     /// (the whole bench takes about 15 minutes on 2 cores at 5 000).
     #[arg(long, default_value_t = 5_000)]
     pub optimal_budget: usize,
-    /// MCTS rollouts per decision step.
-    #[arg(long, default_value_t = 500)]
-    pub rollouts: u32,
-    /// MCTS maximum search depth.
-    #[arg(long, default_value_t = 20)]
-    pub depth: u32,
+    #[command(flatten)]
+    pub mcts: crate::bench::MctsArgs,
     /// Write behavior.json (conversions, the sample, every run), figures.json,
     /// records.csv, sample.html, chart.svg and reasons.csv here.
     #[arg(long)]
@@ -80,11 +76,7 @@ pub fn bench_behavior(a: BehaviorArgs) -> anyhow::Result<bool> {
                 })
                 .collect(),
             trials: a.trials,
-            mcts: hbt_baselines::MctsConfig {
-                rollouts: a.rollouts,
-                depth: a.depth,
-                ..Default::default()
-            },
+            mcts: a.mcts.config(),
             disturb: false,
             tasks: Vec::new(),
             distributed: None,
