@@ -553,6 +553,12 @@ impl Alex {
         let n = self.mirrors.len();
         let alive = self.alive();
         let costs = self.planner.h_add(self.view.state());
+        let holding: Vec<Literal> = self
+            .goals
+            .iter()
+            .copied()
+            .filter(|g| holds(self.view.state(), g))
+            .collect();
         let estimates: Vec<Vec<u32>> = self
             .goals
             .iter()
@@ -560,13 +566,14 @@ impl Alex {
                 (0..n)
                     .map(|r| {
                         if alive[r] {
-                            crate::allocation::estimate(
+                            crate::allocation::estimate_keeping(
                                 &self.planner,
                                 &costs,
                                 self.view.state(),
                                 RobotIdx(r as u16),
                                 g,
                                 &[*g],
+                                &holding,
                             )
                         } else {
                             hbt_protocol::planning::INF
@@ -1269,9 +1276,14 @@ impl Alex {
             .planner
             .relaxed_plan_actions(condition, state, &self.planner.h_add(state));
         let needs_others = plan.iter().any(|a| a.robot != helper);
+        // The job's own action counts too: the drone that took off for the
+        // dog's basket and is asked to land back where it was for the arm
+        // would undo the flight it holds in hand, and the two jobs would
+        // take turns undoing each other (COHERENT env3, task 9).
         let undoes = plan
             .iter()
-            .filter(|a| a.robot == helper && **a != *action)
+            .chain(std::iter::once(action))
+            .filter(|a| a.robot == helper)
             .any(|a| in_hand.iter().any(|l| self.planner.may_undo(a, l, state)));
         let slot = if undoes || needs_others { i + 1 } else { i };
         // Among the same requester's jobs, the order in which its tree needs

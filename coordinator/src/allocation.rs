@@ -34,13 +34,49 @@ pub fn estimate(
     goal: &Literal,
     exclude: &[Literal],
 ) -> u32 {
+    estimate_keeping(planner, costs, view, robot, goal, exclude, &[])
+}
+
+/// [`estimate`], where an achiever that undoes one of `keep` (the goals
+/// that hold now) on its way counts its cost twice: what it undoes must be
+/// made good again. The arm holding the cup would have the tray flown over
+/// to put the cup on it, and the tray must stay where it stands; the arm
+/// beside the tray gets the cup flown to it instead (COHERENT env3, task
+/// 5). "On its way": the achiever's own effects, or an action of the relaxed
+/// plan for one of its unmet preconditions.
+pub fn estimate_keeping(
+    planner: &Planner,
+    costs: &Costs,
+    view: &AtomSet,
+    robot: RobotIdx,
+    goal: &Literal,
+    exclude: &[Literal],
+    keep: &[Literal],
+) -> u32 {
     if hbt_protocol::action::holds(view, goal) {
         return 0;
     }
+    let undoes_kept = |op: &hbt_protocol::planning::Operator| {
+        keep.iter().any(|k| {
+            planner.may_undo(&op.action, k, view)
+                || op
+                    .pre
+                    .iter()
+                    .filter(|p| !hbt_protocol::action::holds(view, p))
+                    .any(|p| {
+                        planner
+                            .relaxed_plan_actions(p, view, costs)
+                            .iter()
+                            .any(|a| planner.may_undo(a, k, view))
+                    })
+        })
+    };
     planner
         .best_achiever_penalized(robot, goal, view, costs, exclude, &|op| {
             if planner.relies_on(op, view, costs, exclude) {
                 INF
+            } else if undoes_kept(op) {
+                planner.op_cost(op, view, costs)
             } else {
                 0
             }

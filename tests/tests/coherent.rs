@@ -330,3 +330,27 @@ fn unmarked_containers_and_lids_are_read_from_the_data() {
         assert_eq!(r.hbt_actions, marked.hbt_actions, "task {id}");
     }
 }
+
+/// A goal that holds already is kept, or given back, while the others are
+/// worked on (`tests/fixtures/coherent/kept_goal.json`, ours, both 10
+/// actions by the optimum):
+/// - 0: the mug on one arm's workbench goes onto the tray on the other's,
+///   and the tray stays there. The arm holding the mug would have the tray
+///   flown over and never get it back (refused before); the arm beside the
+///   tray gets the mug flown to it (COHERENT env3's task 5 is this kind).
+/// - 1: the mug into the basket of the drone landed on a high shelf, where
+///   it must end. The drone takes off for the dog; asked to land back for
+///   the arm whose goal that is, it went before the dog's job, and the two
+///   jobs undid each other (a livelock before; env3's task 9).
+#[test]
+fn a_goal_that_holds_is_not_undone_to_reach_another() {
+    let f = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("fixtures/coherent/kept_goal.json");
+    let tasks = coherent::read_tasks(&f).unwrap();
+    assert_eq!(tasks.len(), 2);
+    for t in &tasks {
+        let r = run_task("kept_goal", t, &CoherentOptions::default());
+        assert!(r.hbt_success, "task {}: {}", t.task_id, r.hbt_note);
+        assert_optimum_is_ground_truth(t, &r);
+        assert_eq!(r.hbt_actions, Some(10), "task {}", t.task_id);
+    }
+}
