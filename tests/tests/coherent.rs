@@ -175,9 +175,34 @@ fn other_scenes_cases_convert_by_the_rules() {
     let mut inside = base.clone();
     inside["task_id"] = 12.into();
     inside["task_goal"] = serde_json::json!({"inside_<cup>(6)_<coffee table>(7)": [1, []]});
+    // Two nodes under the fridge's id (5, not in the goal): alike but for
+    // the name, the later one stands; with other properties, refused.
+    let fridge = base["init_graph"]["nodes"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|n| n["id"] == 5)
+        .unwrap()
+        .clone();
+    let mut renamed = base.clone();
+    renamed["task_id"] = 13.into();
+    let mut icebox = fridge.clone();
+    icebox["class_name"] = "icebox".into();
+    renamed["init_graph"]["nodes"]
+        .as_array_mut()
+        .unwrap()
+        .push(icebox.clone());
+    let mut unlike = base.clone();
+    unlike["task_id"] = 14.into();
+    icebox["properties"] = serde_json::json!(["SURFACES"]);
+    unlike["init_graph"]["nodes"].as_array_mut().unwrap().push(icebox);
     let dir = tempfile::tempdir().unwrap();
     let f = dir.path().join("cases.json");
-    std::fs::write(&f, serde_json::to_string(&vec![repeated, clash, inside]).unwrap()).unwrap();
+    std::fs::write(
+        &f,
+        serde_json::to_string(&vec![repeated, clash, inside, renamed, unlike]).unwrap(),
+    )
+    .unwrap();
     let cases = coherent::read_tasks(&f).unwrap();
 
     let opts = CoherentOptions::default();
@@ -201,7 +226,19 @@ fn other_scenes_cases_convert_by_the_rules() {
     let err = coherent::scenario("cases", &cases[1]).unwrap_err().to_string();
     assert_eq!(
         err,
-        "task 11: node 6 (`mug`): the id is also node `cup`, which differs"
+        "task 11: node 6 (`mug`): the id is also node `cup`, and the goal names the id"
+    );
+    let r = run_task("cases", &cases[3], &opts);
+    assert!(r.import_error.is_none(), "{r:?}");
+    assert!(r.hbt_success, "task 13: {}", r.hbt_note);
+    assert_eq!(r.hbt_actions, r.optimal_actions.map(u64::from), "task 13");
+    let s = coherent::scenario("cases", &cases[3]).unwrap();
+    assert!(s.domain.object("icebox_5").is_some(), "the later node stands");
+    assert!(s.domain.object("fridge_5").is_none());
+    let err = coherent::scenario("cases", &cases[4]).unwrap_err().to_string();
+    assert_eq!(
+        err,
+        "task 14: node 5 (`icebox`): the id is also node `fridge`, and they differ in more than their names"
     );
 }
 

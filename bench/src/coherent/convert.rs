@@ -161,19 +161,42 @@ struct RobotEntry<'a> {
 /// `robot_dir` (relative to the file).
 pub fn to_scenario_text(file_stem: &str, task: &Task, robot_dir: &str) -> Result<String, ImportError> {
     let tid = task.task_id;
-    // COHERENT's own scenes list some nodes twice; a copy is one node, two
-    // different nodes under one id are an error.
+    // COHERENT's own scenes list some nodes twice; a copy is one node. Two
+    // different nodes under one id (env3's task 18: `jam` and `hot dog`,
+    // both id 24) are one node to the environment, whose scene graph is
+    // keyed by id: the later one listed stands, and every edge of the id is
+    // its. That is taken where nothing hangs on which one it is: the goal
+    // does not name the id and the two differ only in name (category,
+    // properties and states alike). Otherwise the task is refused, naming
+    // both.
+    let goal_ids: BTreeSet<i64> = task
+        .task_goal
+        .keys()
+        .filter_map(|k| parse_goal_key(k).ok())
+        .flat_map(|k| [k.subject, k.object])
+        .collect();
     let mut nodes: BTreeMap<i64, &Node> = BTreeMap::new();
+    let mut merged: Vec<(i64, String, String)> = Vec::new();
     for n in &task.init_graph.nodes {
         if let Some(prev) = nodes.insert(n.id, n)
             && prev != n
         {
-            return Err(ImportError::Node {
-                task: tid,
-                id: n.id,
-                class: n.class_name.clone(),
-                reason: format!("the id is also node `{}`, which differs", prev.class_name),
-            });
+            let alike =
+                prev.category == n.category && prev.properties == n.properties && prev.states == n.states;
+            if goal_ids.contains(&n.id) || !alike {
+                let why = if alike {
+                    "the goal names the id"
+                } else {
+                    "they differ in more than their names"
+                };
+                return Err(ImportError::Node {
+                    task: tid,
+                    id: n.id,
+                    class: n.class_name.clone(),
+                    reason: format!("the id is also node `{}`, and {why}", prev.class_name),
+                });
+            }
+            merged.push((n.id, prev.class_name.clone(), n.class_name.clone()));
         }
     }
     let name = |id: i64| object_name(nodes[&id]);
@@ -479,6 +502,11 @@ pub fn to_scenario_text(file_stem: &str, task: &Task, robot_dir: &str) -> Result
     }
     if let Some(gt) = task.ground_truth() {
         out.push_str(&format!("# ground_truth_step_num: {gt}\n"));
+    }
+    for (id, dropped, kept) in &merged {
+        out.push_str(&format!(
+            "# node {id} is listed as `{dropped}` and as `{kept}`: kept the later, as the environment's graph keyed by id does\n"
+        ));
     }
     let file = ScenarioFile {
         name: scenario_name(file_stem, task),
