@@ -5,11 +5,11 @@
 use crate::adapter::RobotAdapter;
 use crate::engine::{Engine, StartRules};
 use crate::extension::{extend_locally, reground, resolve_conflict};
+use hbt_planning::Planner;
 use hbt_protocol::belief::Belief;
 use hbt_protocol::message::{
     CallHelp, FailureNode, Join, LocalExtension, PatchAck, PatchMsg, TickMsg, TickReport, TreeState,
 };
-use hbt_protocol::planning::Planner;
 use hbt_protocol::tree::{DelegationId, IdAllocator};
 use hbt_protocol::{NodeId, NodeKind, PatchError, PatchOp, RobotIdx, Status, Subtree, Tree};
 use std::collections::HashSet;

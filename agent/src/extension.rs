@@ -1,8 +1,8 @@
 //! Independent extension (PA-BT): a failed condition `c` that the robot's own
 //! library can achieve is replaced by `Fallback(c, Sequence(pre(a)..., a))`.
 
+use hbt_planning::{Costs, Operator, Planner, Rank};
 use hbt_protocol::action::holds;
-use hbt_protocol::planning::{Costs, Operator, Planner, Rank};
 use hbt_protocol::tree::{ExpandedBy, IdAllocator, NodeTag, expansion_subtree};
 use hbt_protocol::{AtomSet, GroundAction, Literal, NodeKind, Patch, PatchOp, RobotIdx, Tree};
 
@@ -78,11 +78,7 @@ pub fn extend_locally(
     };
     if !next.is_empty() && !helps(&op) {
         let only_helpful = |o: &Operator| {
-            if helps(o) {
-                undoes(o)
-            } else {
-                hbt_protocol::planning::INF
-            }
+            if helps(o) { undoes(o) } else { hbt_planning::INF }
         };
         // Only as cheap as the first choice: the search stops where nothing
         // can be (a free hand has thousands of achievers in a warehouse).
@@ -214,7 +210,7 @@ fn local_expansion(
     tree: &Tree,
     target: hbt_protocol::NodeId,
     condition: Literal,
-    op: &hbt_protocol::planning::Operator,
+    op: &hbt_planning::Operator,
     belief: &AtomSet,
     costs: &Costs,
     above: &[Literal],

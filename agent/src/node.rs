@@ -14,10 +14,10 @@
 
 use crate::adapter::{RobotAdapter, SimCommands};
 use crate::agent::Agent;
+use hbt_planning::Planner;
 use hbt_protocol::keys::Keys;
 use hbt_protocol::message::{Commands, FinalTree, Join, Message, TickReport, TreeState};
 use hbt_protocol::note::{Note, NoteKind};
-use hbt_protocol::planning::Planner;
 use hbt_protocol::presence::{SimChange, SimWatch, sim_went_note};
 use hbt_protocol::{Domain, Event, RobotIdx};
 use std::collections::VecDeque;

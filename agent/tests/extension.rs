@@ -3,9 +3,9 @@
 //! reported once, and what it cannot do becomes a call for help.
 
 use hbt_agent::{Agent, SimAdapter};
+use hbt_planning::Planner;
 use hbt_protocol::load::{LoadOptions, load_scenario_text};
 use hbt_protocol::message::{Observation, PatchMsg, TickMsg};
-use hbt_protocol::planning::Planner;
 use hbt_protocol::tree::NodeTag;
 use hbt_protocol::{
     NodeId, NodeKind, Patch, PatchError, PatchId, PatchOp, RobotIdx, Scenario, Status, Subtree,

@@ -3,8 +3,8 @@
 //! state at the start of the tick, effects applied in robot order, each action
 //! checked again before it applies; every shipped action takes one tick).
 
+use hbt_planning::{Planner, PlanningError};
 use hbt_protocol::action::holds;
-use hbt_protocol::planning::{Planner, PlanningError};
 use hbt_protocol::{AtomSet, GroundAction, Literal, RobotIdx, Scenario};
 
 /// The most ground actions one robot may have for the exhaustive searches.

@@ -258,7 +258,7 @@ fn astar<L: Clone>(
                 }
                 None => est.of(&next),
             };
-            if h >= hbt_protocol::planning::INF {
+            if h >= hbt_planning::INF {
                 continue;
             }
             best.insert(next.clone(), g2);
@@ -341,7 +341,7 @@ impl<'a> Estimate<'a> {
             None => (self.model.h_max(s), true),
             Some((lm, measure)) => match lm.bound_until(s, *measure, enough) {
                 Some(b) => (b.of(*measure), b.complete),
-                None => (hbt_protocol::planning::INF, true),
+                None => (hbt_planning::INF, true),
             },
         };
         self.cache.borrow_mut().insert(s.clone(), (h, complete));

@@ -5,9 +5,9 @@
 //! choice).
 
 use hbt_baselines::{Model, Optimum, optimal_actions, optimal_ticks};
+use hbt_planning::Planner;
 use hbt_protocol::AtomSet;
 use hbt_protocol::load::{LoadOptions, load_scenario};
-use hbt_protocol::planning::Planner;
 use hbt_sim::Sim;
 use std::collections::{HashSet, VecDeque};
 use std::sync::Arc;

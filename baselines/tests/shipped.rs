@@ -2,8 +2,8 @@
 //! gives, hbt is never below it, MCTS is deterministic for a seed.
 
 use hbt_baselines::{MctsConfig, Model, Optimum, optimal_actions, optimal_ticks, run_mcts};
+use hbt_planning::Planner;
 use hbt_protocol::load::{LoadOptions, load_scenario};
-use hbt_protocol::planning::Planner;
 use hbt_protocol::{AtomSet, Scenario};
 use hbt_sim::Sim;
 use std::sync::Arc;

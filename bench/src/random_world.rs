@@ -516,7 +516,7 @@ pub fn check(spec: &WorldSpec, optimal_budget: usize) -> WorldCheck {
     }
     rec.optimal_ms = t0.elapsed().as_secs_f64() * 1e3;
     let t0 = std::time::Instant::now();
-    let hits = hbt_protocol::planning::budget_hits_on_this_thread();
+    let hits = hbt_planning::budget_hits_on_this_thread();
     let opts = MissionOptions {
         seed: 0,
         max_ticks: None,
@@ -533,7 +533,7 @@ pub fn check(spec: &WorldSpec, optimal_budget: usize) -> WorldCheck {
         }
         Err(e) => rec.hbt_note = e.to_string(),
     }
-    rec.budget_hits = hbt_protocol::planning::budget_hits_on_this_thread() - hits;
+    rec.budget_hits = hbt_planning::budget_hits_on_this_thread() - hits;
     rec.hbt_ms = t0.elapsed().as_secs_f64() * 1e3;
     rec
 }

@@ -198,10 +198,7 @@ fn run_one(
 ) -> anyhow::Result<ScaleRun> {
     let mut cmd = Command::new(&opts.exe);
     cmd.arg("run").arg(file).args(["--json", "-q", "--seed", "0"]);
-    cmd.env(
-        "HBT_DECISION_BUDGET",
-        hbt_protocol::planning::default_budget().to_string(),
-    );
+    cmd.env("HBT_DECISION_BUDGET", hbt_planning::default_budget().to_string());
     if mode == Mode::InProcess {
         cmd.arg("--in-process");
     } else {

@@ -36,7 +36,7 @@ struct Cli {
     /// extension, Alex's choice of helper, the order of preconditions ask
     /// for many): one that reaches it takes the best value found so far and
     /// logs a `decision_budget` event, instead of running on.
-    #[arg(long, global = true, env = "HBT_DECISION_BUDGET", default_value_t = hbt_protocol::planning::DEFAULT_BUDGET, value_parser = clap::value_parser!(u64).range(1..))]
+    #[arg(long, global = true, env = "HBT_DECISION_BUDGET", default_value_t = hbt_planning::DEFAULT_BUDGET, value_parser = clap::value_parser!(u64).range(1..))]
     decision_budget: u64,
     #[command(subcommand)]
     command: Command,
@@ -109,7 +109,7 @@ fn main() -> ExitCode {
         }
     }
     let format = cli.log_format;
-    hbt_protocol::planning::set_default_budget(cli.decision_budget);
+    hbt_planning::set_default_budget(cli.decision_budget);
     let (role, quiet) = match &cli.command {
         Command::Sim(_) => ("sim".to_string(), false),
         Command::Mission(_) => ("mission".to_string(), false),

@@ -5,8 +5,8 @@
 
 use divan::{Bencher, black_box};
 use hbt_coordinator::{AssignRequest, Reasoner, SymbolicReasoner};
+use hbt_planning::Planner;
 use hbt_protocol::load::{LoadOptions, load_scenario};
-use hbt_protocol::planning::Planner;
 use hbt_protocol::{Atom, Literal};
 use std::sync::Arc;
 

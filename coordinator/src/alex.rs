@@ -3,10 +3,10 @@
 //! robot's tree, and the mission-level failure checks (no achiever, livelock).
 
 use crate::reasoner::{Answer, AssignRequest, NoAchiever, Question, Reasoner, SharedReasoner};
+use hbt_planning::Planner;
 use hbt_protocol::action::holds;
 use hbt_protocol::belief::Belief;
 use hbt_protocol::message::{CallHelp, Join, PatchAck, PatchMsg, TickReport, TreeState};
-use hbt_protocol::planning::Planner;
 use hbt_protocol::tree::{DelegationId, ExpandedBy, IdAllocator, NodeTag, expansion_subtree};
 use hbt_protocol::{
     Event, GroundAction, Literal, NodeId, NodeKind, Patch, PatchId, PatchOp, RobotIdx, Subtree, Tree,
@@ -576,7 +576,7 @@ impl Alex {
                                 &holding,
                             )
                         } else {
-                            hbt_protocol::planning::INF
+                            hbt_planning::INF
                         }
                     })
                     .collect()
@@ -586,7 +586,7 @@ impl Alex {
         // waits for them (those nobody can achieve are reported below).
         let waits = crate::stacking::waits(&self.planner, &self.goals, self.view.state());
         let deferred: Vec<bool> = (0..self.goals.len())
-            .map(|g| !waits[g].is_empty() && estimates[g].iter().any(|&c| c < hbt_protocol::planning::INF))
+            .map(|g| !waits[g].is_empty() && estimates[g].iter().any(|&c| c < hbt_planning::INF))
             .collect();
         for (g, w) in waits.iter().enumerate().filter(|(g, _)| deferred[*g]) {
             let after: Vec<Literal> = w.iter().map(|&p| self.goals[p]).collect();
@@ -602,7 +602,7 @@ impl Alex {
             .enumerate()
             .map(|(g, e)| {
                 if deferred[g] {
-                    vec![hbt_protocol::planning::INF; n]
+                    vec![hbt_planning::INF; n]
                 } else {
                     e.clone()
                 }
@@ -653,7 +653,7 @@ impl Alex {
             })?;
             let r = robot.index();
             let cost = match estimates[gi].get(r) {
-                Some(&c) if c < hbt_protocol::planning::INF => c,
+                Some(&c) if c < hbt_planning::INF => c,
                 _ => cost,
             };
             load[r] = load[r].saturating_add(cost);
@@ -1477,7 +1477,7 @@ impl Alex {
 struct RelaxedForesight<'a> {
     planner: &'a Planner,
     state: &'a hbt_protocol::AtomSet,
-    costs: Option<hbt_protocol::planning::Costs>,
+    costs: Option<hbt_planning::Costs>,
     plans: HashMap<Literal, Vec<hbt_protocol::GroundAction>>,
 }
 
@@ -1499,7 +1499,7 @@ impl crate::protection::Foresight for RelaxedForesight<'_> {
         let ways: Vec<_> = planner
             .all_operators_making(c)
             .into_iter()
-            .filter(|op| planner.op_cost(op, state, costs) < hbt_protocol::planning::INF)
+            .filter(|op| planner.op_cost(op, state, costs) < hbt_planning::INF)
             .collect();
         if ways.is_empty() || ways.len() > MAX_WAYS {
             return false;

@@ -20,7 +20,7 @@
 //! loads add up.
 
 use crate::reasoner::AssignRequest;
-use hbt_protocol::planning::{Costs, INF, Planner};
+use hbt_planning::{Costs, INF, Planner};
 use hbt_protocol::{AtomSet, Literal, RobotIdx};
 
 /// A robot's estimated cost of achieving `goal` from `view` with its own
@@ -56,7 +56,7 @@ pub fn estimate_keeping(
     if hbt_protocol::action::holds(view, goal) {
         return 0;
     }
-    let undoes_kept = |op: &hbt_protocol::planning::Operator| {
+    let undoes_kept = |op: &hbt_planning::Operator| {
         keep.iter().any(|k| {
             planner.may_undo(&op.action, k, view)
                 || op

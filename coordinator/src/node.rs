@@ -26,12 +26,12 @@ use crate::journal::{
     take_epoch, take_roster,
 };
 use crate::{Alex, Answer, AskJob, JournaledReasoner, Reasoner};
+use hbt_planning::Planner;
 use hbt_protocol::keys::Keys;
 use hbt_protocol::message::{
     AlexBusy, AlexDone, AlexSummary, Join, Message, PatchMsg, Roster, TickReport, TreeState,
 };
 use hbt_protocol::note::{Note, NoteKind};
-use hbt_protocol::planning::Planner;
 use hbt_protocol::presence::{SimChange, SimWatch, sim_went_note};
 use hbt_protocol::{Domain, Event, PatchId, RobotIdx, Scenario, Tree};
 use std::collections::VecDeque;

@@ -4,7 +4,7 @@
 //! reasoners use it: the symbolic one to choose, the LLM's prompt to show.
 
 use crate::reasoner::AssignRequest;
-use hbt_protocol::planning::{Costs, Operator, Planner};
+use hbt_planning::{Costs, Operator, Planner};
 
 /// The most the remainder counts: an estimate that finds no way on (the
 /// projection is no plan) must not make an achiever look impossible, only

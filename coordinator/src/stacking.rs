@@ -21,10 +21,10 @@
 //! that clears it) gets no waiting. Waits that form a cycle are dropped:
 //! such goals are planned as before.
 
+use hbt_planning::Planner;
 use hbt_protocol::AtomSet;
 use hbt_protocol::Literal;
 use hbt_protocol::action::holds;
-use hbt_protocol::planning::Planner;
 
 /// For each of `goals`, the indices of the goals it waits for (empty: it is
 /// given out at once).

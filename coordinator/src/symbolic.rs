@@ -11,9 +11,9 @@
 
 use crate::reasoner::{AssignRequest, Assignment, NoAchiever, Reasoner};
 use crate::remainder::requester_remainder;
+use hbt_planning::{Costs, INF, Planner, Rank};
 use hbt_protocol::AtomSet;
 use hbt_protocol::RobotIdx;
-use hbt_protocol::planning::{Costs, INF, Planner, Rank};
 use std::sync::Arc;
 
 /// Cost added per condition the robots rely on that an achiever, or the
@@ -97,8 +97,8 @@ impl Reasoner for SymbolicReasoner {
         // estimate (h_add counts the drone's take-off twice on one way and
         // not on the other).
         let goal_after = req.requester.and(req.ancestors.first().copied());
-        let after_memo: std::cell::RefCell<Vec<(hbt_protocol::planning::Operator, u32)>> = Default::default();
-        let requester_after = |op: &hbt_protocol::planning::Operator| {
+        let after_memo: std::cell::RefCell<Vec<(hbt_planning::Operator, u32)>> = Default::default();
+        let requester_after = |op: &hbt_planning::Operator| {
             if let Some((_, a)) = after_memo.borrow().iter().find(|(o, _)| o == op) {
                 return *a;
             }
@@ -115,7 +115,7 @@ impl Reasoner for SymbolicReasoner {
             // An achiever whose cost is a cycle's (its relaxed plan goes
             // through the condition itself or one being achieved above) is
             // no candidate: its estimate says nothing about when it is done.
-            let undoes = |op: &hbt_protocol::planning::Operator| {
+            let undoes = |op: &hbt_planning::Operator| {
                 if p.relies_on(op, req.view, costs, &exclude) {
                     return INF;
                 }
@@ -144,8 +144,7 @@ impl Reasoner for SymbolicReasoner {
                     .count() as u32
                     * PROTECT_PENALTY
             };
-            let penalty =
-                |op: &hbt_protocol::planning::Operator| undoes(op).saturating_add(requester_after(op));
+            let penalty = |op: &hbt_planning::Operator| undoes(op).saturating_add(requester_after(op));
             let rank = Rank {
                 penalty: &penalty,
                 tie: &requester_after,

@@ -4,8 +4,8 @@
 
 use hbt_coordinator::llm::{ChatBackend, ChatMessage, ChatReply, Fallback, LlmError, LlmReasoner};
 use hbt_coordinator::{AssignRequest, Reasoner};
+use hbt_planning::Planner;
 use hbt_protocol::load::{LoadOptions, load_scenario_text};
-use hbt_protocol::planning::Planner;
 use std::path::PathBuf;
 use std::sync::{Arc, Mutex};
 

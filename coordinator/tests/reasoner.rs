@@ -2,8 +2,8 @@
 //! and action, the queued-work rule, and a clear reason when nobody can.
 
 use hbt_coordinator::{AssignRequest, Reasoner, SymbolicReasoner};
+use hbt_planning::Planner;
 use hbt_protocol::load::{LoadOptions, load_scenario_text};
-use hbt_protocol::planning::Planner;
 use hbt_protocol::{Literal, Scenario};
 use std::path::PathBuf;
 use std::sync::Arc;

@@ -12,7 +12,7 @@
 use crate::record::RecordEntry;
 use hbt_agent::{Agent, SimAdapter};
 use hbt_coordinator::Alex;
-use hbt_protocol::planning::{Planner, PlanningError};
+use hbt_planning::{Planner, PlanningError};
 use hbt_protocol::{Domain, Event, GroundAction, RobotIdx, Scenario, Subtree};
 use hbt_sim::Sim;
 use serde::Serialize;

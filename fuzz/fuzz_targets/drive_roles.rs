@@ -10,7 +10,7 @@ use hbt_protocol::RobotIdx;
 use hbt_protocol::codec::decode;
 use hbt_protocol::load::{LoadOptions, load_scenario_text};
 use hbt_protocol::message::Message;
-use hbt_protocol::planning::Planner;
+use hbt_planning::Planner;
 use hbt_protocol::validate::validate;
 use hbt_sim::Sim;
 use libfuzzer_sys::fuzz_target;

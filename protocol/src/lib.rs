@@ -1,7 +1,8 @@
 //! The shared language of hbt: the domain model (objects, predicates, atoms,
 //! action schemas), the behavior tree as data, tree patches, wire messages and
-//! their codec, and the relaxed-planning estimates that the agent and Alex both
-//! use. Pure: no I/O beyond reading the files it is asked to load.
+//! their codec. The relaxed-planning estimates that the agent and Alex both
+//! use are the `hbt-planning` crate's. Pure: no I/O beyond reading the files
+//! it is asked to load.
 
 pub mod action;
 pub mod atom;
@@ -15,7 +16,6 @@ pub mod load;
 pub mod message;
 pub mod note;
 pub mod patch;
-pub mod planning;
 pub mod presence;
 pub mod render;
 pub mod sample;

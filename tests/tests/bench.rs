@@ -153,7 +153,7 @@ fn tasks_really_need_the_kinds_they_name() {
         for s in suite {
             let d = &s.domain;
             let sim = hbt_sim::Sim::new(Arc::new(s.clone()), 0);
-            let planner = hbt_protocol::planning::Planner::with_statics(d.clone(), &sim.statics()).unwrap();
+            let planner = hbt_planning::Planner::with_statics(d.clone(), &sim.statics()).unwrap();
             assert!(
                 planner.relaxed_reachable_without(sim.state(), &s.goal, &[]),
                 "{} is solvable",

@@ -13,8 +13,8 @@
 
 use hbt_deploy::mission::{LlmOptions, MissionResult};
 use hbt_llm::LlmConfig;
+use hbt_planning::Planner;
 use hbt_protocol::Event;
-use hbt_protocol::planning::Planner;
 use hbt_tests::real_llm::LlamaServer;
 use std::time::Duration;
 

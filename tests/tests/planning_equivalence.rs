@@ -8,8 +8,8 @@
 //! literal, from the start of every shipped scenario, paper task and COHERENT
 //! fixture task, and from states a seeded random walk reaches from there.
 
+use hbt_planning::Planner;
 use hbt_protocol::action::for_each_binding;
-use hbt_protocol::planning::Planner;
 use hbt_protocol::{AtomSet, Literal, RobotIdx, Scenario};
 use hbt_sim::{Sim, SplitMix64};
 use std::sync::Arc;

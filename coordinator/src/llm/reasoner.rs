@@ -5,8 +5,8 @@ use super::chat::ChatBackend;
 use super::{ASSIGN_PROMPT_V1, GOAL_PROMPT_V1, LlmStats};
 use crate::reasoner::{AssignRequest, Assignment, NoAchiever, Reasoner};
 use crate::symbolic::SymbolicReasoner;
+use hbt_planning::{INF, Planner};
 use hbt_protocol::action::{LitTemplate, Term, holds};
-use hbt_protocol::planning::{INF, Planner};
 use hbt_protocol::{GroundAction, Literal, ObjId, RobotIdx};
 use std::collections::VecDeque;
 use std::sync::Arc;
@@ -150,7 +150,7 @@ impl LlmReasoner {
     fn candidates(&self, req: &AssignRequest<'_>) -> Vec<Candidate> {
         let d = self.planner.domain();
         let costs = self.planner.h_add(req.view);
-        let mut candidates: Vec<(Candidate, hbt_protocol::planning::Operator)> = Vec::new();
+        let mut candidates: Vec<(Candidate, hbt_planning::Operator)> = Vec::new();
         for op in self.planner.achievers(&req.condition) {
             if req.alive.get(op.action.robot.index()) == Some(&false) {
                 continue;

@@ -251,10 +251,7 @@ fn spawn_command(
     let json = crate::log::format() == crate::log::LogFormat::Json;
     let mut child = cmd
         .env("HBT_LOG_FORMAT", crate::log::format().name())
-        .env(
-            "HBT_DECISION_BUDGET",
-            hbt_protocol::planning::default_budget().to_string(),
-        )
+        .env("HBT_DECISION_BUDGET", hbt_planning::default_budget().to_string())
         .stdin(Stdio::piped())
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())

@@ -26,10 +26,10 @@
 use super::achievers::Coverage;
 use super::grounding::Frontier;
 use super::{INF, Operator, Planner};
-use crate::action::holds;
-use crate::atom::Literal;
-use crate::state::AtomSet;
-use crate::symbols::RobotIdx;
+use hbt_protocol::action::holds;
+use hbt_protocol::atom::Literal;
+use hbt_protocol::state::AtomSet;
+use hbt_protocol::symbols::RobotIdx;
 use std::collections::HashMap;
 use std::sync::{Arc, Mutex};
 
@@ -405,12 +405,12 @@ impl Planner {
     ) -> u32 {
         let schema = &self.domain.robot_kind(src.robot).actions[src.schema as usize];
         let n = schema.params.len();
-        let bound = |t: &crate::action::LitTemplate, b: &[crate::symbols::ObjId]| {
+        let bound = |t: &hbt_protocol::action::LitTemplate, b: &[hbt_protocol::symbols::ObjId]| {
             t.atom.args.iter().all(|a| match a {
-                crate::action::Term::Param(i) => b
+                hbt_protocol::action::Term::Param(i) => b
                     .get(*i as usize)
-                    .is_some_and(|o| *o != crate::symbols::ObjId::NONE),
-                crate::action::Term::Const(_) => true,
+                    .is_some_and(|o| *o != hbt_protocol::symbols::ObjId::NONE),
+                hbt_protocol::action::Term::Const(_) => true,
             })
         };
         let mut acc = 0u32;

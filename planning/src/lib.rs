@@ -21,11 +21,11 @@ pub use grounding::GROUND_LIMIT;
 
 pub use relaxed::Costs;
 
-use crate::action::{GroundAction, holds};
-use crate::atom::{Atom, Literal};
-use crate::domain::Domain;
-use crate::state::AtomSet;
-use crate::symbols::{ObjId, RobotIdx};
+use hbt_protocol::action::{GroundAction, holds};
+use hbt_protocol::atom::{Atom, Literal};
+use hbt_protocol::domain::Domain;
+use hbt_protocol::state::AtomSet;
+use hbt_protocol::symbols::{ObjId, RobotIdx};
 use std::collections::HashMap;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};

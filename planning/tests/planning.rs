@@ -1,8 +1,10 @@
 //! Grounding, h_add, achiever choice, and conditional/quantified effects.
 
+// The scenario texts the protocol crate's tests share.
+#[path = "../../protocol/tests/common/mod.rs"]
 mod common;
+use hbt_planning::{INF, Planner};
 use hbt_protocol::load::{LoadOptions, load_scenario_text};
-use hbt_protocol::planning::{INF, Planner};
 use hbt_protocol::{Literal, RobotIdx, action::holds};
 
 fn planner(text: &str, kinds: &[(&str, &str)]) -> (Planner, hbt_protocol::Scenario) {
@@ -173,7 +175,7 @@ kind = "flier"
 /// bound: nothing when the cheapest achiever costs as much.
 #[test]
 fn a_bounded_search_finds_only_cheaper_achievers() {
-    use hbt_protocol::planning::Rank;
+    use hbt_planning::Rank;
     let (p, s) = planner(common::BASIC, &[("mover", common::MOVER)]);
     let state = p.state_with(s.init.iter().copied());
     let costs = p.h_add(&state);

@@ -15,10 +15,10 @@
 //! `relaxed.rs`).
 
 use super::{Operator, Planner};
-use crate::action::{LitTemplate, Term};
-use crate::atom::{Literal, MAX_ARITY};
-use crate::state::AtomSet;
-use crate::symbols::{ObjId, RobotIdx, TypeId};
+use hbt_protocol::action::{LitTemplate, Term};
+use hbt_protocol::atom::{Literal, MAX_ARITY};
+use hbt_protocol::state::AtomSet;
+use hbt_protocol::symbols::{ObjId, RobotIdx, TypeId};
 
 /// How the supported bindings of a source relate to the others.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -330,7 +330,7 @@ impl Planner {
     pub(super) fn operator(&self, src: &Source, binding: &[ObjId]) -> Operator {
         let schema = &self.domain.robot_kind(src.robot).actions[src.schema as usize];
         let n = schema.params.len();
-        let action = crate::action::GroundAction {
+        let action = hbt_protocol::action::GroundAction {
             robot: src.robot,
             schema: src.schema,
             args: binding[..n].to_vec(),
@@ -417,7 +417,7 @@ impl Planner {
         &self,
         robot: RobotIdx,
         limit: usize,
-    ) -> Result<Vec<crate::action::GroundAction>, super::PlanningError> {
+    ) -> Result<Vec<hbt_protocol::action::GroundAction>, super::PlanningError> {
         let d = &*self.domain;
         let r = &d.robots[robot.index()];
         let mut out = Vec::new();
@@ -432,7 +432,7 @@ impl Planner {
             };
             let mut over = false;
             self.for_each_binding(&src, None, &mut |b| {
-                out.push(crate::action::GroundAction {
+                out.push(hbt_protocol::action::GroundAction {
                     robot,
                     schema: si as u16,
                     args: b.to_vec(),

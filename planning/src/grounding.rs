@@ -27,11 +27,11 @@
 //! the backward search, over the forward costs of its preconditions.
 
 use super::{INF, Operator, Planner};
-use crate::action::holds;
-use crate::action::{GroundAction, for_each_binding};
-use crate::atom::Literal;
-use crate::state::AtomSet;
-use crate::symbols::RobotIdx;
+use hbt_protocol::action::holds;
+use hbt_protocol::action::{GroundAction, for_each_binding};
+use hbt_protocol::atom::Literal;
+use hbt_protocol::state::AtomSet;
+use hbt_protocol::symbols::RobotIdx;
 use std::cmp::Reverse;
 use std::collections::{BinaryHeap, HashMap};
 

@@ -4,8 +4,8 @@
 //! basket in the dog's room spares the dog a walk there and back).
 
 use super::{Costs, Operator, Planner};
-use crate::action::holds;
-use crate::state::AtomSet;
+use hbt_protocol::action::holds;
+use hbt_protocol::state::AtomSet;
 
 impl Planner {
     /// The state after `op` from `state`, estimated: the relaxed plan of
