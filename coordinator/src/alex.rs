@@ -132,6 +132,9 @@ pub struct Alex {
     stats: AlexStats,
     /// Per robot, what the others' trees rely on (after the last `end_tick`).
     protect: Vec<(RobotIdx, Vec<Literal>)>,
+    /// What the relaxed plans said about the view, kept while the view
+    /// stays the same (see [`ForesightCache`]).
+    foresight: std::cell::RefCell<ForesightCache>,
 }
 
 impl Alex {
@@ -163,6 +166,7 @@ impl Alex {
             events: Vec::new(),
             stats: AlexStats::default(),
             protect: Vec::new(),
+            foresight: Default::default(),
         }
     }
 
@@ -982,15 +986,22 @@ impl Alex {
 
     /// Per robot, what its tree relies on now (see [`crate::protection`]).
     fn in_use(&self) -> Vec<Vec<crate::protection::Use>> {
+        let state = self.view.state();
+        let mut cache = self.foresight.borrow_mut();
+        if cache.state.as_ref() != Some(state) {
+            *cache = ForesightCache {
+                state: Some(state.clone()),
+                ..ForesightCache::default()
+            };
+        }
         let mut foresight = RelaxedForesight {
             planner: &self.planner,
-            state: self.view.state(),
-            costs: None,
-            plans: HashMap::new(),
+            state,
+            cache: &mut cache,
         };
         self.mirrors
             .iter()
-            .map(|t| crate::protection::in_use(t, self.view.state(), &mut foresight))
+            .map(|t| crate::protection::in_use(t, state, &mut foresight))
             .collect()
     }
 
@@ -1477,14 +1488,41 @@ impl Alex {
 struct RelaxedForesight<'a> {
     planner: &'a Planner,
     state: &'a hbt_protocol::AtomSet,
+    cache: &'a mut ForesightCache,
+}
+
+/// The answers of [`RelaxedForesight`] in one view. Alex asks what the
+/// trees rely on after every delegation and every tick, and the view only
+/// changes with the robots' reports: on the staged depot two thirds of
+/// Alex's time went into asking the same relaxed plans again within a tick.
+/// Not carried over by a clone (a cache, empty is always right).
+#[derive(Default)]
+struct ForesightCache {
+    /// The view these answers are for.
+    state: Option<hbt_protocol::AtomSet>,
     costs: Option<hbt_planning::Costs>,
     plans: HashMap<Literal, Vec<hbt_protocol::GroundAction>>,
+    needs: HashMap<Literal, Vec<(Literal, RobotIdx)>>,
+    undoes: HashMap<(Literal, Literal), bool>,
+}
+
+impl Clone for ForesightCache {
+    fn clone(&self) -> Self {
+        ForesightCache::default()
+    }
 }
 
 impl crate::protection::Foresight for RelaxedForesight<'_> {
     fn needs(&mut self, c: &Literal) -> Vec<(Literal, RobotIdx)> {
-        let costs = self.costs.get_or_insert_with(|| self.planner.h_add(self.state));
-        self.planner.relaxed_needs_by(c, self.state, costs)
+        let (planner, state) = (self.planner, self.state);
+        let cache = &mut *self.cache;
+        if let Some(n) = cache.needs.get(c) {
+            return n.clone();
+        }
+        let costs = cache.costs.get_or_insert_with(|| planner.h_add(state));
+        let n = planner.relaxed_needs_by(c, state, costs);
+        cache.needs.insert(*c, n.clone());
+        n
     }
 
     /// Every way to `c` undoes `l`: each achiever of `c` (at most
@@ -1495,25 +1533,31 @@ impl crate::protection::Foresight for RelaxedForesight<'_> {
     /// step would have it fly through the door.
     fn undoes_on_way(&mut self, c: &Literal, l: &Literal) -> bool {
         let (planner, state) = (self.planner, self.state);
-        let costs = self.costs.get_or_insert_with(|| planner.h_add(state));
+        let cache = &mut *self.cache;
+        if let Some(&u) = cache.undoes.get(&(*c, *l)) {
+            return u;
+        }
+        let costs = cache.costs.get_or_insert_with(|| planner.h_add(state));
         let ways: Vec<_> = planner
             .all_operators_making(c)
             .into_iter()
             .filter(|op| planner.op_cost(op, state, costs) < hbt_planning::INF)
             .collect();
-        if ways.is_empty() || ways.len() > MAX_WAYS {
-            return false;
-        }
-        ways.iter().all(|op| {
-            op.effects.contains(&l.negated())
-                || op.pre.iter().filter(|p| !holds(state, p)).any(|p| {
-                    self.plans
-                        .entry(*p)
-                        .or_insert_with(|| planner.relaxed_plan_actions(p, state, costs))
-                        .iter()
-                        .any(|a| a.undoes(planner.domain(), state, l))
-                })
-        })
+        let u = !ways.is_empty()
+            && ways.len() <= MAX_WAYS
+            && ways.iter().all(|op| {
+                op.effects.contains(&l.negated())
+                    || op.pre.iter().filter(|p| !holds(state, p)).any(|p| {
+                        cache
+                            .plans
+                            .entry(*p)
+                            .or_insert_with(|| planner.relaxed_plan_actions(p, state, costs))
+                            .iter()
+                            .any(|a| a.undoes(planner.domain(), state, l))
+                    })
+            });
+        cache.undoes.insert((*c, *l), u);
+        u
     }
 }
 
