@@ -557,12 +557,7 @@ impl Alex {
         let n = self.mirrors.len();
         let alive = self.alive();
         let costs = self.planner.h_add(self.view.state());
-        let holding: Vec<Literal> = self
-            .goals
-            .iter()
-            .copied()
-            .filter(|g| holds(self.view.state(), g))
-            .collect();
+        let kept = crate::allocation::KeptGoals::new(&self.planner, self.view.state(), &costs, &self.goals);
         let estimates: Vec<Vec<u32>> = self
             .goals
             .iter()
@@ -577,7 +572,7 @@ impl Alex {
                                 RobotIdx(r as u16),
                                 g,
                                 &[*g],
-                                &holding,
+                                Some(&kept),
                             )
                         } else {
                             hbt_planning::INF

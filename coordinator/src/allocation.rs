@@ -34,16 +34,65 @@ pub fn estimate(
     goal: &Literal,
     exclude: &[Literal],
 ) -> u32 {
-    estimate_keeping(planner, costs, view, robot, goal, exclude, &[])
+    estimate_keeping(planner, costs, view, robot, goal, exclude, None)
 }
 
-/// [`estimate`], where an achiever that undoes one of `keep` (the goals
-/// that hold now) on its way counts its cost twice: what it undoes must be
-/// made good again. The arm holding the cup would have the tray flown over
-/// to put the cup on it, and the tray must stay where it stands; the arm
-/// beside the tray gets the cup flown to it instead (COHERENT env3, task
-/// 5). "On its way": the achiever's own effects, or an action of the relaxed
-/// plan for one of its unmet preconditions.
+/// The goals that hold now, for [`estimate_keeping`], with the relaxed
+/// plans of the preconditions looked at so far: one initialization asks
+/// about the same preconditions for every goal and robot.
+pub struct KeptGoals<'a> {
+    planner: &'a Planner,
+    view: &'a AtomSet,
+    costs: &'a Costs,
+    goals: Vec<Literal>,
+    plans: std::cell::RefCell<std::collections::HashMap<Literal, Vec<hbt_protocol::GroundAction>>>,
+}
+
+impl<'a> KeptGoals<'a> {
+    /// Those of `goals` that hold in `view`.
+    pub fn new(planner: &'a Planner, view: &'a AtomSet, costs: &'a Costs, goals: &[Literal]) -> Self {
+        KeptGoals {
+            planner,
+            view,
+            costs,
+            goals: goals
+                .iter()
+                .copied()
+                .filter(|g| hbt_protocol::action::holds(view, g))
+                .collect(),
+            plans: Default::default(),
+        }
+    }
+
+    /// Whether `op` undoes a kept goal on its way: by its own effects, or by
+    /// an action of the relaxed plan for one of its unmet preconditions.
+    fn undone_by(&self, op: &hbt_planning::Operator) -> bool {
+        let (p, view) = (self.planner, self.view);
+        if self.goals.is_empty() {
+            return false;
+        }
+        let mut plans = self.plans.borrow_mut();
+        let mut ways = vec![op.action.clone()];
+        for l in op.pre.iter().filter(|l| !hbt_protocol::action::holds(view, l)) {
+            ways.extend(
+                plans
+                    .entry(*l)
+                    .or_insert_with(|| p.relaxed_plan_actions(l, view, self.costs))
+                    .iter()
+                    .cloned(),
+            );
+        }
+        self.goals
+            .iter()
+            .any(|k| ways.iter().any(|a| p.may_undo(a, k, view)))
+    }
+}
+
+/// [`estimate`], where an achiever that undoes one of the goals `kept` on
+/// its way counts its cost twice: what it undoes must be made good again.
+/// The arm holding the cup would have the tray flown over to put the cup on
+/// it, and the tray must stay where it stands; the arm beside the tray gets
+/// the cup flown to it instead (COHERENT env3, task 5).
 pub fn estimate_keeping(
     planner: &Planner,
     costs: &Costs,
@@ -51,31 +100,16 @@ pub fn estimate_keeping(
     robot: RobotIdx,
     goal: &Literal,
     exclude: &[Literal],
-    keep: &[Literal],
+    kept: Option<&KeptGoals<'_>>,
 ) -> u32 {
     if hbt_protocol::action::holds(view, goal) {
         return 0;
     }
-    let undoes_kept = |op: &hbt_planning::Operator| {
-        keep.iter().any(|k| {
-            planner.may_undo(&op.action, k, view)
-                || op
-                    .pre
-                    .iter()
-                    .filter(|p| !hbt_protocol::action::holds(view, p))
-                    .any(|p| {
-                        planner
-                            .relaxed_plan_actions(p, view, costs)
-                            .iter()
-                            .any(|a| planner.may_undo(a, k, view))
-                    })
-        })
-    };
     planner
         .best_achiever_penalized(robot, goal, view, costs, exclude, &|op| {
             if planner.relies_on(op, view, costs, exclude) {
                 INF
-            } else if undoes_kept(op) {
+            } else if kept.is_some_and(|k| k.undone_by(op)) {
                 planner.op_cost(op, view, costs)
             } else {
                 0

@@ -506,18 +506,12 @@ impl Planner {
         self.cheapest(Some(robot), lit, costs, exclude, rank)
     }
 
-    /// The cheapest operator of `by`'s robot that makes `lit` true (with no
-    /// unmet precondition among `by`'s literals), or of anyone's where it
-    /// has none (or `by` is `None`).
-    fn best_preferring(&self, by: By<'_>, lit: &Literal, costs: &Costs) -> Option<(Operator, u32)> {
-        self.best_preferring_without(by, lit, costs, &[])
-    }
-
-    /// [`Planner::best_preferring`], where `by`'s own achiever must also not
-    /// need one of `also` unmet (the literals a relaxed plan is already
-    /// achieving: the arm's own way to put the tray in the basket is to grab
-    /// it out of the basket, a cycle; the dog's is the plan).
-    fn best_preferring_without(
+    /// The cheapest operator of `by`'s robot that makes `lit` true with no
+    /// unmet precondition among `by`'s literals or `also` (the literals a
+    /// relaxed plan is already achieving: the arm's own way to put the tray
+    /// in the basket is to grab it out of the basket, a cycle; the dog's is
+    /// the plan), or of anyone's where it has none (or `by` is `None`).
+    fn best_preferring(
         &self,
         by: By<'_>,
         lit: &Literal,
@@ -525,12 +519,8 @@ impl Planner {
         also: &[Literal],
     ) -> Option<(Operator, u32)> {
         by.and_then(|(r, exclude)| {
-            if also.is_empty() {
-                self.cheapest(Some(r), lit, costs, exclude, &Rank::default())
-            } else {
-                let all: Vec<Literal> = exclude.iter().chain(also).copied().collect();
-                self.cheapest(Some(r), lit, costs, &all, &Rank::default())
-            }
+            let all: Vec<Literal> = exclude.iter().chain(also).copied().collect();
+            self.cheapest(Some(r), lit, costs, &all, &Rank::default())
         })
         .or_else(|| self.best_any(lit, costs))
     }
@@ -715,7 +705,7 @@ impl Planner {
         // plan destroys is achieved most cheaply, once `p`'s achiever has
         // run, by an action that undoes `p`.
         let must_undo = |p: &Literal, q: &Literal| {
-            let Some((op, _)) = self.best_preferring(by, p, costs) else {
+            let Some((op, _)) = self.best_preferring(by, p, costs, &[]) else {
                 return false;
             };
             let mut after = state.clone();
@@ -731,44 +721,48 @@ impl Planner {
                     && !holds(&after, x)
                     && lost(p, x)
                     && self
-                        .best_preferring(by, x, &after_costs)
+                        .best_preferring(by, x, &after_costs, &[])
                         .is_some_and(|(fix, _)| self.may_undo(&fix.action, p, &after))
             })
         };
-        // Achieved first, `p` must be undone for `q`: from the state its
-        // achiever leaves, `q`'s relaxed plan undoes `p` (the basket must be
-        // on the arm's own table and hold the apple, which only the other
-        // arm reaches: the drone landed at the first table has to fly to the
-        // second, so the apple goes in first). This sees what the plans from
-        // the state now hide: two plans that share their first steps (the
-        // drone's take-off) and then need the same robot in two places.
-        // One estimate per pair, so only for a few conditions.
-        // The state after `p` is taken as its relaxed plan's actions run
-        // from the first step on (a robot's moves in turn), so that the
-        // robot that achieved `p` is there and nowhere else: its achiever
-        // alone would leave the drone landed on two tables at once.
+        // Achieved first, `p` must be undone for `q`: from the state that
+        // `p`'s relaxed plan leaves, `q`'s relaxed plan undoes `p` (the
+        // basket must be on the arm's own table and hold the apple, which
+        // only the other arm reaches: the drone landed at the first table has
+        // to fly to the second, so the apple goes in first). This sees what
+        // the plans from the state now hide: two plans that share their first
+        // steps (the drone's take-off) and then need the same robot in two
+        // places. The state after `p` is its plan's actions run from the
+        // first step on (a robot's moves in turn), so that the robot that
+        // achieved `p` is there and nowhere else: its achiever alone would
+        // leave the drone landed on two tables at once. One estimate per
+        // ordered pair, kept, and only for a few conditions.
+        let undone_after_memo: std::cell::RefCell<Vec<((Literal, Literal), bool)>> = Default::default();
         let undone_after = |p: &Literal, q: &Literal| {
-            let plan = self.relaxed_plan(p, state, costs, by);
-            if plan.actions.is_empty() {
-                return false;
+            if let Some((_, u)) = undone_after_memo.borrow().iter().find(|(k, _)| *k == (*p, *q)) {
+                return *u;
             }
-            let mut after = state.clone();
-            for a in plan.actions.iter().rev() {
-                a.apply(&self.domain, &mut after);
-            }
-            if p.positive {
-                after.insert(&p.atom);
-            } else {
-                after.remove(&p.atom);
-            }
-            if holds(&after, q) {
-                return false;
-            }
-            let after_costs = self.h_add(&after);
-            self.relaxed_plan(q, &after, &after_costs, by)
-                .actions
-                .iter()
-                .any(|a| self.may_undo(a, p, &after))
+            let acts = acts_of(p);
+            let u = !acts.is_empty() && {
+                let mut after = state.clone();
+                for a in acts.iter().rev() {
+                    a.apply(&self.domain, &mut after);
+                }
+                if p.positive {
+                    after.insert(&p.atom);
+                } else {
+                    after.remove(&p.atom);
+                }
+                !holds(&after, q) && {
+                    let after_costs = self.h_add(&after);
+                    self.relaxed_plan(q, &after, &after_costs, by)
+                        .actions
+                        .iter()
+                        .any(|a| self.may_undo(a, p, &after))
+                }
+            };
+            undone_after_memo.borrow_mut().push(((*p, *q), u));
+            u
         };
         const FEW: usize = 4;
         let few = order.len() <= FEW;
@@ -884,7 +878,7 @@ impl Planner {
                 continue;
             }
             seen.push(l);
-            if let Some((op, _)) = self.best_preferring_without(by, &l, costs, &seen) {
+            if let Some((op, _)) = self.best_preferring(by, &l, costs, &seen) {
                 f(l, &op);
                 stack.extend(op.pre.iter().map(|p| (*p, depth + 1)));
             }

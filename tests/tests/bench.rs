@@ -193,3 +193,89 @@ fn the_optimum_is_exact_where_one_robot_must_do_all_the_work() {
     let hbt = run_one(&s, 0, Method::Hbt, &opts());
     assert_eq!(hbt.ticks, Some(12));
 }
+
+/// `hbt bench scenarios` on files a user has: every scenario run by each
+/// method asked for, the tables printed and the report written. The
+/// shipped café takes hbt 6 ticks and the optimum 6; the rooftop parcel 6
+/// both.
+#[test]
+fn bench_scenarios_runs_a_users_files_with_the_methods_asked_for() {
+    let root = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..");
+    let dir = tempfile::tempdir().unwrap();
+    let out = std::process::Command::new(hbt_tests::hbt_binary())
+        .args(["bench", "scenarios"])
+        .arg(root.join("deploy/scenarios/cafe.toml"))
+        .arg(root.join("deploy/scenarios/rooftop_parcel.toml"))
+        .args(["--methods", "hbt,optimal", "--out"])
+        .arg(dir.path())
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{stderr}");
+    for f in [
+        "records.json",
+        "summary.json",
+        "records.csv",
+        "chart.svg",
+        "index.html",
+    ] {
+        assert!(dir.path().join(f).is_file(), "{f} not written: {stderr}");
+    }
+    let records: Vec<serde_json::Value> =
+        serde_json::from_str(&std::fs::read_to_string(dir.path().join("records.json")).unwrap()).unwrap();
+    let ticks = |task: &str, method: &str| {
+        let r = records
+            .iter()
+            .find(|r| r["task"] == task && r["method"] == method)
+            .unwrap_or_else(|| panic!("no {method} run of {task}: {records:?}"));
+        assert_eq!(r["success"], true, "{r}");
+        r["ticks"].as_u64().unwrap()
+    };
+    assert_eq!(records.len(), 4);
+    for task in ["cafe", "rooftop_parcel"] {
+        assert_eq!(ticks(task, "hbt"), 6, "{task}");
+        assert_eq!(ticks(task, "optimal"), 6, "{task}");
+    }
+
+    // A file that is not there is named, and nothing runs.
+    let missing = std::process::Command::new(hbt_tests::hbt_binary())
+        .args(["bench", "scenarios", "no_such_world.toml"])
+        .output()
+        .unwrap();
+    assert_eq!(missing.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&missing.stderr).contains("no_such_world.toml: cannot read"));
+}
+
+/// `hbt bench random --world NAME` runs the named world again and writes it
+/// as a COHERENT task and a scenario that `hbt run` takes; a name that is
+/// none is refused with the form names take.
+#[test]
+fn bench_random_writes_a_named_world_that_runs() {
+    let dir = tempfile::tempdir().unwrap();
+    let name = "random_r2_d2_q0_a0_o2_g2_s17659635027506998374";
+    let out = std::process::Command::new(hbt_tests::hbt_binary())
+        .args(["bench", "random", "--world", name, "--max-ratio", "1.0", "--out"])
+        .arg(dir.path())
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    // 8 ticks against the optimum's 6: at fault under a ratio of 1.0, so
+    // written out, and the exit says so.
+    assert_eq!(out.status.code(), Some(1), "{stderr}");
+    let scenario = dir.path().join(format!("coherent_{name}_t0.toml"));
+    assert!(dir.path().join(format!("{name}.json")).is_file(), "{stderr}");
+    assert!(scenario.is_file(), "{stderr}");
+    let run = std::process::Command::new(hbt_tests::hbt_binary())
+        .args(["run", "--in-process", "-q", "--json"])
+        .arg(&scenario)
+        .output()
+        .unwrap();
+    assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
+
+    let bad = std::process::Command::new(hbt_tests::hbt_binary())
+        .args(["bench", "random", "--world", "random_r2"])
+        .output()
+        .unwrap();
+    assert_eq!(bad.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&bad.stderr).contains("--world random_r2: not a world's name"));
+}
