@@ -14,6 +14,19 @@ use hbt_protocol::tree::{DelegationId, ExpandedBy, NodeTag};
 use hbt_protocol::{AtomSet, GroundAction, Literal, NodeId, NodeKind, Status, Tree};
 use std::collections::{HashMap, HashSet};
 
+/// How many later goals in progress (planned, or waiting for help asked
+/// ahead) the look-ahead passes before it stops: the robot asks for help
+/// with a goal while the one before it is still on its way, so a helper's
+/// trip overlaps two of the robot's own goals (double buffering: the arm
+/// puts one load away while the next lies on its table and a quadruped
+/// brings the one after). One (asking only for the next goal) left each arm
+/// of the staged depot idle a tick in three (1.43x its lower bound); two
+/// brings every depot of `hbt bench scale` within 1.05x; three or more commit
+/// helpers to jobs far ahead that a helper freed later would do sooner
+/// (1.30x at 5 stations / 10 quadrupeds / 80 items). The paper's, COHERENT's
+/// and the random worlds' figures are the same with one and with two.
+pub const LOOKAHEAD_GOALS: usize = 2;
+
 /// What one tick of a tree gave.
 #[derive(Clone, Debug, Default)]
 pub struct TickOutcome {
@@ -159,8 +172,9 @@ impl Engine {
     /// starts there, and the first condition that fails is
     /// `lookahead_failure`, which the robot extends or asks help for now
     /// (the arm asks for its second item while the first is on its way, so
-    /// the carriers deliver both at once). The tree's status is the
-    /// current goal's, as in any Sequence.
+    /// the carriers deliver both at once). The look-ahead passes up to
+    /// [`LOOKAHEAD_GOALS`] later goals in progress. The tree's status is
+    /// the current goal's, as in any Sequence.
     pub fn tick_with(
         &mut self,
         tree: &Tree,
@@ -448,16 +462,23 @@ impl Engine {
     }
 
     /// Ticks the later goals `rest` to plan them (see `tick_with`), until
-    /// one does not succeed.
+    /// one fails or [`LOOKAHEAD_GOALS`] of them are in progress.
     fn look_ahead(&mut self, cx: &mut Ctx<'_>, rest: &[u32]) {
         cx.lookahead = true;
+        let mut pending = 0;
         for &d in rest {
             let (st, cause) = self.tick_node(cx, d);
             if st == Status::Failure && cx.out.lookahead_failure.is_none() {
                 cx.out.lookahead_failure = cause;
             }
-            if st != Status::Success {
+            if st == Status::Failure {
                 break;
+            }
+            if st == Status::Running {
+                pending += 1;
+                if pending >= LOOKAHEAD_GOALS {
+                    break;
+                }
             }
         }
         cx.lookahead = false;

@@ -11,6 +11,6 @@ pub mod node;
 
 pub use adapter::{LoggingAdapter, RobotAdapter, SimAdapter, SimCommands};
 pub use agent::Agent;
-pub use engine::{Engine, TickOutcome};
+pub use engine::{Engine, LOOKAHEAD_GOALS, TickOutcome};
 pub use exec_adapter::{EXEC_TIMEOUT, ExecAdapter};
 pub use node::{AgentNode, AgentNodeConfig, AgentNodeError, AgentOutput};

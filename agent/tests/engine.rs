@@ -241,6 +241,25 @@ fn later_goals_are_planned_ahead_but_nothing_of_them_starts() {
     assert_eq!(a.started.len(), 1);
 }
 
+#[test]
+fn the_look_ahead_passes_later_goals_in_progress_up_to_its_depth() {
+    // The current goal runs (1); later goals in progress (planned actions)
+    // are passed up to `LOOKAHEAD_GOALS` of them; a goal done does not count.
+    assert_eq!(hbt_agent::LOOKAHEAD_GOALS, 2);
+    let failing = |goals: Vec<Subtree>| {
+        let t = tree(goals);
+        let (mut a, mut e) = (Recorder::default(), Engine::new(0));
+        let out = e.tick(&t, &set(&[5]), &mut a);
+        assert_eq!(out.status, Some(Status::Running));
+        assert_eq!(a.started.len(), 1, "only the current goal acts");
+        out.lookahead_failure.map(|f| t.slot(f).id)
+    };
+    assert_eq!(failing(vec![act(1), c(3, 3)]), Some(NodeId(3)));
+    assert_eq!(failing(vec![act(1), act(2), c(3, 3)]), Some(NodeId(3)));
+    assert_eq!(failing(vec![act(1), c(5, 5), act(2), c(3, 3)]), Some(NodeId(3)));
+    assert_eq!(failing(vec![act(1), act(2), act(4), c(3, 3)]), None);
+}
+
 fn wait(id: u64, k: u16) -> Subtree {
     Subtree::leaf(
         NodeId(id),

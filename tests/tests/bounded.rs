@@ -51,7 +51,10 @@ fn a_depot_whose_drones_park_on_a_shelf_is_planned_within_a_small_budget() {
         !records.iter().any(|r| r.kind() == "decision_budget"),
         "an estimate reached the budget"
     );
-    assert_eq!(summary["ticks"], 50, "{summary}");
+    // Staged teams keep every stage busy: the lower bound is 35 ticks (3 +
+    // 2 x the 16 loads of each arm); the issue asks for <= 1.25x (43).
+    let ticks = summary["ticks"].as_u64().unwrap();
+    assert!(ticks <= 43, "{ticks} ticks against a lower bound of 35");
 }
 
 #[test]
