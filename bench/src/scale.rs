@@ -107,6 +107,9 @@ pub struct ScaleRun {
     pub local_extensions: u64,
     pub robot_decisions: Option<Percentiles>,
     pub alex_decisions: Option<Percentiles>,
+    /// Each of Alex's assignments alone (a call for help answered).
+    #[serde(default)]
+    pub alex_assignments: Option<Percentiles>,
     pub per_tick_ms: Option<f64>,
     pub wall_s: f64,
     /// Peak resident memory: in-process the child's; distributed the sum of
@@ -234,6 +237,7 @@ fn run_one(
         local_extensions: 0,
         robot_decisions: None,
         alex_decisions: None,
+        alex_assignments: None,
         per_tick_ms: None,
         wall_s,
         peak_rss_mb: None,
@@ -277,6 +281,7 @@ fn run_one(
     if let Some(t) = c.timing {
         rec.robot_decisions = Some(t.robot_decisions);
         rec.alex_decisions = Some(t.alex_decisions);
+        rec.alex_assignments = Some(t.alex_assignments);
         rec.per_tick_ms = Some(t.per_tick_ms);
     }
     rec.peak_rss_mb = c.peak_rss_mb;
@@ -348,7 +353,7 @@ pub fn table(records: &[ScaleRun]) -> String {
     let mut t = String::new();
     let _ = writeln!(
         t,
-        "{:<28} {:>6} {:>6} {:<11} {:<4} {:>6} {:>6} {:>6} {:>8} {:>8} {:>10} {:>10} {:>10} {:>10} {:>10} {:>9} {:>8} {:>8} {:>9}",
+        "{:<28} {:>6} {:>6} {:<11} {:<4} {:>6} {:>6} {:>6} {:>8} {:>8} {:>10} {:>10} {:>10} {:>10} {:>10} {:>10} {:>10} {:>9} {:>8} {:>8} {:>9}",
         "world",
         "robots",
         "items",
@@ -364,6 +369,8 @@ pub fn table(records: &[ScaleRun]) -> String {
         "plan maxus",
         "alex p99us",
         "alex maxus",
+        "asgn p99us",
+        "asgn maxus",
         "tick ms",
         "wall s",
         "RSS MB",
@@ -378,7 +385,7 @@ pub fn table(records: &[ScaleRun]) -> String {
         let p = plan.first();
         let _ = writeln!(
             t,
-            "{:<28} {:>6} {:>6} {:<11} {:<4} {:>6} {:>6} {:>6} {:>8} {:>8} {:>10} {:>10} {:>10} {:>10} {:>10} {:>9} {:>8.1} {:>8} {:>9}",
+            "{:<28} {:>6} {:>6} {:<11} {:<4} {:>6} {:>6} {:>6} {:>8} {:>8} {:>10} {:>10} {:>10} {:>10} {:>10} {:>10} {:>10} {:>9} {:>8.1} {:>8} {:>9}",
             r.layout,
             r.robots,
             r.items,
@@ -394,6 +401,8 @@ pub fn table(records: &[ScaleRun]) -> String {
             opt(p.map(|p| p.max_us), 0),
             opt(r.alex_decisions.as_ref().map(|p| p.p99_us), 0),
             opt(r.alex_decisions.as_ref().map(|p| p.max_us), 0),
+            opt(r.alex_assignments.as_ref().map(|p| p.p99_us), 0),
+            opt(r.alex_assignments.as_ref().map(|p| p.max_us), 0),
             opt(r.per_tick_ms, 2),
             r.wall_s,
             opt(r.peak_rss_mb, 0),
@@ -408,7 +417,8 @@ pub fn table(records: &[ScaleRun]) -> String {
     }
     let _ = writeln!(
         t,
-        "plan us: a robot's decisions in a tick (each process times its own); alex us: Alex's per tick; RSS: in-process the process's peak, \
+        "plan us: a robot's decisions in a tick (each process times its own); alex us: Alex's per tick; asgn us: \
+         each of Alex's assignments (a call for help answered); RSS: in-process the process's peak, \
          distributed the sum of every process's peak"
     );
     for r in records.iter().filter(|r| !r.success) {
@@ -421,7 +431,7 @@ pub fn table(records: &[ScaleRun]) -> String {
 pub fn csv(records: &[ScaleRun]) -> String {
     let f = |v: Option<f64>| v.map(|x| format!("{x:.3}")).unwrap_or_default();
     let header = "world,robots,items,arms,mode,success,ticks,bound,ratio,robots_working,actions,delegations,local_extensions,\
-                  robot_plan_median_us,robot_plan_p99_us,alex_plan_median_us,alex_plan_p99_us,per_tick_ms,wall_s,peak_rss_mb,\
+                  robot_plan_median_us,robot_plan_p99_us,alex_plan_median_us,alex_plan_p99_us,alex_assignment_p99_us,alex_assignment_max_us,per_tick_ms,wall_s,peak_rss_mb,\
                   largest_process_rss_mb,messages_per_tick,bytes_per_tick";
     let header: Vec<&str> = header.split(',').collect();
     let rows = records.iter().map(|r| {
@@ -443,6 +453,8 @@ pub fn csv(records: &[ScaleRun]) -> String {
             f(r.robot_decisions.as_ref().map(|p| p.p99_us)),
             f(r.alex_decisions.as_ref().map(|p| p.median_us)),
             f(r.alex_decisions.as_ref().map(|p| p.p99_us)),
+            f(r.alex_assignments.as_ref().map(|p| p.p99_us)),
+            f(r.alex_assignments.as_ref().map(|p| p.max_us)),
             f(r.per_tick_ms),
             format!("{:.3}", r.wall_s),
             f(r.peak_rss_mb),

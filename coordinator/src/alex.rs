@@ -135,6 +135,8 @@ pub struct Alex {
     /// What the relaxed plans said about the view, kept while the view
     /// stays the same (see [`ForesightCache`]).
     foresight: std::cell::RefCell<ForesightCache>,
+    /// Each delegation's time (see [`Alex::take_assignment_times`]).
+    assignment_us: Vec<u32>,
 }
 
 impl Alex {
@@ -167,6 +169,7 @@ impl Alex {
             stats: AlexStats::default(),
             protect: Vec::new(),
             foresight: Default::default(),
+            assignment_us: Vec::new(),
         }
     }
 
@@ -558,27 +561,41 @@ impl Alex {
         let alive = self.alive();
         let costs = self.planner.h_add(self.view.state());
         let kept = crate::allocation::KeptGoals::new(&self.planner, self.view.state(), &costs, &self.goals);
+        // A robot interchangeable with an earlier one for every goal (see
+        // `crate::symmetry`) has that one's estimates.
+        let rep = hbt_planning::symmetry::representatives(
+            &d,
+            self.planner.static_signatures(),
+            self.view.state(),
+            &[],
+            &[],
+            &alive,
+            &hbt_planning::symmetry::named_robots(&d, &self.goals),
+        );
         let estimates: Vec<Vec<u32>> = self
             .goals
             .iter()
             .map(|g| {
-                (0..n)
-                    .map(|r| {
-                        if alive[r] {
-                            crate::allocation::estimate_keeping(
-                                &self.planner,
-                                &costs,
-                                self.view.state(),
-                                RobotIdx(r as u16),
-                                g,
-                                &[*g],
-                                Some(&kept),
-                            )
-                        } else {
-                            hbt_planning::INF
-                        }
-                    })
-                    .collect()
+                let mut row: Vec<u32> = Vec::with_capacity(n);
+                for r in 0..n {
+                    let e = if rep[r] != r {
+                        row[rep[r]]
+                    } else if alive[r] {
+                        crate::allocation::estimate_keeping(
+                            &self.planner,
+                            &costs,
+                            self.view.state(),
+                            RobotIdx(r as u16),
+                            g,
+                            &[*g],
+                            Some(&kept),
+                        )
+                    } else {
+                        hbt_planning::INF
+                    };
+                    row.push(e);
+                }
+                row
             })
             .collect();
         // Stacked goals: one that moves what others put something on or in
@@ -1002,20 +1019,25 @@ impl Alex {
 
     fn update_protections(&mut self) {
         let uses = self.in_use();
+        let d = self.planner.domain().clone();
         self.protect = (0..uses.len())
             .map(|r| {
+                let robot = RobotIdx(r as u16);
                 let mut lits: Vec<Literal> = Vec::new();
                 for (s, u) in uses.iter().enumerate() {
                     if s != r {
-                        // Not what only `r`'s own step needs (see protection.rs).
+                        // Not what only `r`'s own step needs (see
+                        // protection.rs), nor what no action of `r` could
+                        // undo: the lists stay as long as what each robot
+                        // could disturb, not the whole team's.
                         for (l, whose) in u {
-                            if *whose != Some(RobotIdx(r as u16)) && !lits.contains(l) {
+                            if *whose != Some(robot) && !lits.contains(l) && d.may_ever_undo(robot, l) {
                                 lits.push(*l);
                             }
                         }
                     }
                 }
-                (RobotIdx(r as u16), lits)
+                (robot, lits)
             })
             .filter(|(_, l)| !l.is_empty())
             .collect();
@@ -1077,7 +1099,26 @@ impl Alex {
         });
     }
 
+    /// [`Alex::delegate_once`], timed as an assignment when it asked the
+    /// reasoner (see [`Alex::take_assignment_times`]).
     fn delegate(&mut self, requester: RobotIdx, help: CallHelp) -> Result<(), MissionFailure> {
+        let (calls, t0) = (self.stats.reasoner_calls, std::time::Instant::now());
+        let out = self.delegate_once(requester, help);
+        if self.stats.reasoner_calls > calls {
+            self.assignment_us
+                .push(hbt_protocol::message::micros(t0.elapsed()));
+        }
+        out
+    }
+
+    /// How long each assignment took since the last call, in microseconds:
+    /// a call for help answered (the protections, the reasoner's choice,
+    /// the patches), one decision each however many come in a tick.
+    pub fn take_assignment_times(&mut self) -> Vec<u32> {
+        std::mem::take(&mut self.assignment_us)
+    }
+
+    fn delegate_once(&mut self, requester: RobotIdx, help: CallHelp) -> Result<(), MissionFailure> {
         let d = self.planner.domain().clone();
         if !self.mirrors[requester.index()].contains(help.node) || self.lost[requester.index()] {
             return Ok(()); // The node is gone already (patched away), or its robot: nothing to do.
@@ -1499,6 +1540,9 @@ struct ForesightCache {
     plans: HashMap<Literal, Vec<hbt_protocol::GroundAction>>,
     needs: HashMap<Literal, Vec<(Literal, RobotIdx)>>,
     undoes: HashMap<(Literal, Literal), bool>,
+    /// The achievers of a condition that can be done from the view.
+    /// (`None`: more than [`MAX_WAYS`].)
+    ways: HashMap<Literal, Option<Vec<hbt_planning::Operator>>>,
 }
 
 impl Clone for ForesightCache {
@@ -1533,13 +1577,26 @@ impl crate::protection::Foresight for RelaxedForesight<'_> {
             return u;
         }
         let costs = cache.costs.get_or_insert_with(|| planner.h_add(state));
-        let ways: Vec<_> = planner
-            .all_operators_making(c)
-            .into_iter()
-            .filter(|op| planner.op_cost(op, state, costs) < hbt_planning::INF)
-            .collect();
+        // The ways to `c` are the same whatever `l` is asked about; past
+        // MAX_WAYS the rest are not valued (the answer is no): an idle robot
+        // more that could also achieve `c` costs nothing here.
+        let ways = cache.ways.entry(*c).or_insert_with(|| {
+            let mut ways = Vec::new();
+            for op in planner.all_operators_making(c) {
+                if planner.op_cost(&op, state, costs) < hbt_planning::INF {
+                    if ways.len() == MAX_WAYS {
+                        return None;
+                    }
+                    ways.push(op);
+                }
+            }
+            Some(ways)
+        });
+        let Some(ways) = ways else {
+            cache.undoes.insert((*c, *l), false);
+            return false;
+        };
         let u = !ways.is_empty()
-            && ways.len() <= MAX_WAYS
             && ways.iter().all(|op| {
                 op.effects.contains(&l.negated())
                     || op.pre.iter().filter(|p| !holds(state, p)).any(|p| {

@@ -1113,6 +1113,11 @@ impl AlexNode {
     /// The sim announced the end: the journal says so, the summary goes out.
     fn end(&mut self) {
         self.record(Entry::Ended);
+        let assignments_us = self
+            .alex
+            .as_mut()
+            .map(Alex::take_assignment_times)
+            .unwrap_or_default();
         let alex = self.alex.as_ref().expect("Alex exists once the robots joined");
         let s = alex.stats();
         let summary = AlexSummary {
@@ -1121,6 +1126,7 @@ impl AlexNode {
             delegations: s.delegations,
             local_extensions: s.local_extensions,
             decisions_us: std::mem::take(&mut self.decisions_us),
+            assignments_us,
             llm: alex.llm_stats(),
         };
         self.send(self.keys.alex("summary"), Message::AlexSummary(summary));

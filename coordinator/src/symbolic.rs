@@ -11,6 +11,7 @@
 
 use crate::reasoner::{AssignRequest, Assignment, NoAchiever, Reasoner};
 use crate::remainder::requester_remainder;
+use hbt_planning::symmetry::{named_robots, representatives};
 use hbt_planning::{Costs, INF, Planner, Rank};
 use hbt_protocol::AtomSet;
 use hbt_protocol::RobotIdx;
@@ -107,8 +108,11 @@ impl Reasoner for SymbolicReasoner {
             a
         };
         let mut best: Option<((u32, u32, u32, u32), Assignment)> = None;
-        for r in 0..d.robots.len() {
-            if req.alive.get(r) == Some(&false) {
+        // A robot interchangeable with an earlier one would come out the
+        // same, names swapped, and lose the tie (see `twins`).
+        let twin = twins(p, req);
+        for (r, &is_twin) in twin.iter().enumerate() {
+            if req.alive.get(r) == Some(&false) || is_twin {
                 continue;
             }
             let robot = RobotIdx(r as u16);
@@ -304,4 +308,27 @@ impl SymbolicReasoner {
         }
         why
     }
+}
+
+/// Per robot, whether an earlier robot is interchangeable with it for `req`
+/// (see [`hbt_planning::symmetry`]: the view, the fixed facts, the
+/// protected conditions, its load and whether it is alive; neither named by
+/// the condition, its ancestors nor the requester): it would come out the
+/// same as that one, names swapped, and lose the tie, so it is not valued.
+fn twins(p: &Planner, req: &AssignRequest<'_>) -> Vec<bool> {
+    let d = p.domain();
+    let mut named = named_robots(d, std::iter::once(&req.condition).chain(req.ancestors));
+    if let Some(r) = req.requester {
+        named[r.index()] = true;
+    }
+    let first = representatives(
+        d,
+        p.static_signatures(),
+        req.view,
+        req.protected,
+        req.load,
+        req.alive,
+        &named,
+    );
+    first.iter().enumerate().map(|(r, f)| *f != r).collect()
 }

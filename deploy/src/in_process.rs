@@ -458,6 +458,7 @@ pub fn run(
             delegations: stats.delegations,
             local_extensions: stats.local_extensions,
             decisions_us: vec![],
+            assignments_us: vec![],
             llm: None,
         }
     });

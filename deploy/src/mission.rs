@@ -182,9 +182,11 @@ pub fn result_from_end(
         .flat_map(|f| f.decisions_us.iter().map(micros))
         .collect();
     let alex_decisions: Vec<std::time::Duration> = summary.decisions_us.iter().map(micros).collect();
+    let alex_assignments: Vec<std::time::Duration> = summary.assignments_us.iter().map(micros).collect();
     let timing = crate::timing::PlanningTimes {
         robot_decisions: crate::timing::Percentiles::of(&robot_decisions),
         alex_decisions: crate::timing::Percentiles::of(&alex_decisions),
+        alex_assignments: crate::timing::Percentiles::of(&alex_assignments),
         setup_ms,
         loop_ms,
         per_tick_ms: loop_ms / end.ticks.max(1) as f64,

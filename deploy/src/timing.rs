@@ -46,6 +46,10 @@ impl Percentiles {
 pub struct PlanningTimes {
     pub robot_decisions: Percentiles,
     pub alex_decisions: Percentiles,
+    /// Each of Alex's assignments alone (a call for help answered; an
+    /// `alex_decisions` entry holds every call of its tick).
+    #[serde(default)]
+    pub alex_assignments: Percentiles,
     /// In-process: building the team (loading excluded): the sim, the
     /// planner, the agents, Alex. Distributed: `None` (each process builds
     /// its own, and its start-up is in `loop_ms`).

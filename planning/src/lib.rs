@@ -16,6 +16,7 @@ mod achievers;
 mod grounding;
 mod projection;
 mod relaxed;
+pub mod symmetry;
 
 pub use grounding::GROUND_LIMIT;
 
@@ -133,6 +134,14 @@ pub struct Planner {
     budget: AtomicU64,
     /// Estimates that reached the budget.
     budget_hits: AtomicU64,
+    /// Each robot's fixed facts, for telling interchangeable robots apart
+    /// (see [`symmetry`]).
+    static_signatures: symmetry::StaticSignatures,
+    /// The robot each object is, if any.
+    robot_of_object: Vec<Option<u16>>,
+    /// The interchangeable robots of the last state asked about (every
+    /// robot counted): the questions of one tick share a state.
+    last_twins: Mutex<Option<(AtomSet, Arc<Vec<usize>>)>>,
 }
 
 /// How many operators one backward estimate values at most by default.
@@ -203,6 +212,9 @@ impl Planner {
     /// (the estimates are the same; tests and benchmarks compare the two).
     pub fn lazy(domain: Arc<Domain>, statics: AtomSet) -> Planner {
         Planner {
+            static_signatures: symmetry::StaticSignatures::new(&domain, &statics),
+            robot_of_object: symmetry::robot_of_objects(&domain),
+            last_twins: Mutex::new(None),
             domain,
             statics,
             sources: Mutex::new(HashMap::new()),
@@ -284,6 +296,39 @@ impl Planner {
         &self.statics
     }
 
+    /// Per robot, the first robot interchangeable with it in `state` (see
+    /// [`symmetry`]); those in `without` are only themselves.
+    fn twins_in(&self, state: &AtomSet, without: &[RobotIdx]) -> Arc<Vec<usize>> {
+        if without.is_empty()
+            && let Some((s, t)) = &*self.last_twins.lock().expect("twins cache")
+            && s == state
+        {
+            return t.clone();
+        }
+        let mut named = vec![false; self.domain.robots.len()];
+        for r in without {
+            named[r.index()] = true;
+        }
+        let t = Arc::new(symmetry::representatives(
+            &self.domain,
+            &self.static_signatures,
+            state,
+            &[],
+            &[],
+            &[],
+            &named,
+        ));
+        if without.is_empty() {
+            *self.last_twins.lock().expect("twins cache") = Some((state.clone(), t.clone()));
+        }
+        t
+    }
+
+    /// Each robot's fixed facts with its name taken out (see [`symmetry`]).
+    pub fn static_signatures(&self) -> &symmetry::StaticSignatures {
+        &self.static_signatures
+    }
+
     fn sources(&self, lit: &Literal) -> Arc<Vec<achievers::Source>> {
         if let Some(s) = self.sources.lock().expect("sources cache").get(lit) {
             return s.clone();
@@ -336,6 +381,9 @@ impl Planner {
     /// operator needs a literal that is false in `state` and that no action
     /// can make true (a conditional effect that can never fire).
     pub fn may_undo(&self, action: &GroundAction, lit: &Literal, state: &AtomSet) -> bool {
+        if !self.domain().action_may_ever_undo(action, lit) {
+            return false;
+        }
         self.operators_of(action, &lit.negated())
             .iter()
             .any(|op| !op.pre.iter().any(|p| !holds(state, p) && !self.can_achieve(p)))

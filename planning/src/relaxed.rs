@@ -60,6 +60,10 @@ pub struct Costs {
     /// With a grounded planner (and every robot counted): the forward pass
     /// from this state, shared with every other question in it.
     frontier: Option<Arc<Mutex<Frontier>>>,
+    /// Per robot, the first robot interchangeable with it in this state
+    /// (see [`crate::symmetry`]; the robots left out are only themselves),
+    /// found when first needed.
+    twins: std::sync::OnceLock<Arc<Vec<usize>>>,
 }
 
 impl Costs {
@@ -74,11 +78,17 @@ impl Costs {
             without: without.to_vec(),
             memo: Mutex::new(HashMap::new()),
             frontier,
+            twins: std::sync::OnceLock::new(),
         }
     }
 
     pub fn state(&self) -> &AtomSet {
         &self.state
+    }
+
+    fn twins(&self, planner: &Planner) -> &[usize] {
+        self.twins
+            .get_or_init(|| planner.twins_in(&self.state, &self.without))
     }
 }
 
@@ -89,6 +99,10 @@ struct Eval<'a> {
     memo: &'a mut HashMap<Literal, Memo>,
     stack: Vec<Literal>,
     on_stack: HashMap<Literal, usize>,
+    /// Per robot, how many literals on the path name it: an achiever of
+    /// an interchangeable robot is skipped only where the path names
+    /// neither (a cut on the path could tell them apart).
+    named_on_stack: Vec<u32>,
     /// Operators valued in this estimate, against the planner's budget.
     work: u64,
     budget: u64,
@@ -109,6 +123,7 @@ impl Planner {
             memo: &mut memo,
             stack: Vec::new(),
             on_stack: HashMap::new(),
+            named_on_stack: vec![0; self.domain.robots.len()],
             work: 0,
             budget: self.budget(),
             exhausted: false,
@@ -197,6 +212,19 @@ impl Eval<'_> {
         }
     }
 
+    /// Counts the robots `l` names on the path (`push`) or off it.
+    fn count_named(&mut self, l: &Literal, push: bool) {
+        let of = &self.planner.robot_of_object;
+        for (k, o) in l.atom.args.iter().enumerate() {
+            if let Some(Some(r)) = of.get(o.0 as usize)
+                && !l.atom.args[..k].contains(o)
+            {
+                let n = &mut self.named_on_stack[*r as usize];
+                *n = if push { *n + 1 } else { *n - 1 };
+            }
+        }
+    }
+
     /// Counts one operator valued; false once the budget is spent.
     fn spend(&mut self) -> bool {
         self.work += 1;
@@ -240,7 +268,9 @@ impl Eval<'_> {
         let depth = self.stack.len();
         self.stack.push(*l);
         self.on_stack.insert(*l, depth);
+        self.count_named(l, true);
         let (best, low) = self.best_value(l, bound);
+        self.count_named(l, false);
         self.stack.pop();
         self.on_stack.remove(l);
         // A value the budget cut short is not remembered.
@@ -268,8 +298,16 @@ impl Eval<'_> {
         // the bound of each source's other bindings.
         let mut cands: Vec<(u32, Operator)> = Vec::new();
         let mut rest: Vec<(u32, usize)> = Vec::new();
+        let twins = self.costs.twins(p);
         for (si, src) in sources.iter().enumerate() {
             if self.costs.without.contains(&src.robot) {
+                continue;
+            }
+            // An earlier robot interchangeable with this one has the same
+            // achievers, names swapped, at the same costs (see
+            // `crate::symmetry`): where the path names neither, they are its.
+            let (b, a) = (src.robot.index(), twins[src.robot.index()]);
+            if a != b && self.named_on_stack[a] == 0 && self.named_on_stack[b] == 0 {
                 continue;
             }
             let state = &self.costs.state;

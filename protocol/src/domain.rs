@@ -200,6 +200,50 @@ impl Domain {
         &self.robot_kind(action.robot).actions[action.schema as usize]
     }
 
+    /// Whether some action of `robot`'s library could ever make `lit` false
+    /// (in some state, with some arguments). Schema-level and sound: false
+    /// means no ground action of the robot undoes `lit`, whatever the state
+    /// (a quadruped cannot undo `handempty(arm0)` nor another's `at`), so
+    /// the conditions others rely on need not be sent to it.
+    pub fn may_ever_undo(&self, robot: RobotIdx, lit: &Literal) -> bool {
+        let me = [self.robots[robot.index()].object];
+        self.robot_kind(robot)
+            .actions
+            .iter()
+            .any(|a| self.schema_may_undo(a, &me, lit))
+    }
+
+    /// Whether `action` could make `lit` false in some state: an effect of
+    /// its schema of the opposite sign (plain or conditional) unifies with
+    /// `lit` under its arguments. A cheap test before the planner grounds
+    /// the action's operators (false: it never does).
+    pub fn action_may_ever_undo(&self, action: &GroundAction, lit: &Literal) -> bool {
+        self.schema_may_undo(self.schema(action), &action.args, lit)
+    }
+
+    /// `schema`'s effects of the opposite sign to `lit`, with the first
+    /// parameters bound to `bound` (the rest free, of their types), unify
+    /// with it.
+    fn schema_may_undo(&self, schema: &ActionSchema, bound: &[ObjId], lit: &Literal) -> bool {
+        let fits = |forall: &[crate::action::Param], t: &crate::action::AtomTemplate| {
+            let mut binding = vec![ObjId::NONE; schema.params.len() + forall.len()];
+            binding[..bound.len()].copy_from_slice(bound);
+            t.unify(&lit.atom, &mut binding)
+                && schema
+                    .params
+                    .iter()
+                    .chain(forall)
+                    .zip(&binding)
+                    .all(|(p, o)| *o == ObjId::NONE || self.has_type(*o, p.ty))
+        };
+        let plain = if lit.positive { &schema.del } else { &schema.add };
+        plain.iter().any(|t| fits(&[], t))
+            || schema.when.iter().any(|w| {
+                let cond = if lit.positive { &w.del } else { &w.add };
+                cond.iter().any(|t| fits(&w.forall, t))
+            })
+    }
+
     pub fn obj_name(&self, o: ObjId) -> &str {
         self.objects
             .get(o.0 as usize)

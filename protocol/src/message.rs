@@ -288,6 +288,11 @@ pub struct AlexSummary {
     /// How long each of Alex's decisions took (a task initialization or a
     /// round of a tick that asked the reasoner), in microseconds.
     pub decisions_us: Vec<u32>,
+    /// How long each assignment took (a call for help answered: the
+    /// protections, the reasoner's choice, the patches), in microseconds;
+    /// a tick's decision above holds one per call that came in it.
+    #[serde(default)]
+    pub assignments_us: Vec<u32>,
     /// With an LLM reasoner: its counters.
     #[serde(default)]
     pub llm: Option<LlmStats>,

@@ -126,3 +126,38 @@ fn a_generated_warehouse_with_arms() {
     let (_dir, s) = hbt_tests::load_variant(&w.text);
     check(&w.name, &s.unwrap());
 }
+
+#[test]
+fn a_depot_of_interchangeable_robots() {
+    // Several idle quadrupeds at one dock and drones side by side on one
+    // shelf: the on-demand estimates value one of each interchangeable
+    // group (`hbt_planning::symmetry`), and must still give the fixpoint's
+    // cost for every literal, also once the random walk has told some of
+    // them apart.
+    let w = hbt_bench::depot::DepotSpec {
+        stations: 1,
+        quadrupeds: 4,
+        drones: 2,
+        items: 2,
+        drones_on_shelf: true,
+        seed: 0,
+    }
+    .generate();
+    let (_dir, s) = hbt_tests::load_variant(&w.text);
+    let s = s.unwrap();
+    let p = Planner::with_statics(s.domain.clone(), &Sim::new(Arc::new(s.clone()), 0).statics()).unwrap();
+    let twins = hbt_planning::symmetry::representatives(
+        &s.domain,
+        p.static_signatures(),
+        Sim::new(Arc::new(s.clone()), 0).state(),
+        &[],
+        &[],
+        &[],
+        &[],
+    );
+    assert!(
+        twins.iter().enumerate().any(|(r, f)| *f != r),
+        "some robots start interchangeable: {twins:?}"
+    );
+    check(&w.name, &s);
+}
