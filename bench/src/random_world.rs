@@ -421,6 +421,24 @@ impl WorldCheck {
         })
     }
 
+    /// hbt failed where the optimum neither found a plan nor proved there
+    /// is none within its search budget: not a fault (the world may be
+    /// impossible), but a world to look at, printed and written as the
+    /// faults are.
+    pub fn undecided_failure(&self) -> Option<String> {
+        if self.not_expressible.is_some()
+            || self.unreachable
+            || self.hbt_success
+            || self.optimal_ticks.is_some()
+        {
+            return None;
+        }
+        Some(format!(
+            "hbt failed, and the optimum neither found a plan nor proved none within its budget: {}",
+            self.hbt_note
+        ))
+    }
+
     /// What is wrong with hbt on this world (`max_ratio` per world), if
     /// anything: failing where the optimum found a plan, too many ticks, an
     /// estimate over its budget.
@@ -578,10 +596,12 @@ pub fn summary(checks: &[WorldCheck], max_ratio: f64) -> String {
     };
     let at_opt = ratios.iter().filter(|r| **r <= 1.0 + 1e-9).count();
     let faults = checks.iter().filter(|c| c.fault(max_ratio).is_some()).count();
+    let undecided = checks.iter().filter(|c| c.undecided_failure().is_some()).count();
     format!(
         "{} worlds: {} expressible, {} with an optimum found ({} over its search budget, {} unreachable); \
          hbt solved {solved}/{solvable}; ticks/optimum mean {mean}, worst {worst}, at the optimum {at_opt}/{}; \
-         {faults} world(s) at fault (ratio > {max_ratio}, a failure, or a budget reached)",
+         {faults} world(s) at fault (ratio > {max_ratio}, a failure, or a budget reached); \
+         {undecided} failure(s) where the optimum decided nothing",
         checks.len(),
         expressible.len(),
         solvable,
@@ -589,4 +609,40 @@ pub fn summary(checks: &[WorldCheck], max_ratio: f64) -> String {
         expressible.iter().filter(|c| c.unreachable).count(),
         ratios.len(),
     )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::WorldCheck;
+
+    fn check(optimal: Option<u32>, unreachable: bool, hbt: bool) -> WorldCheck {
+        WorldCheck {
+            world: "w".into(),
+            robots: 2,
+            goals: 1,
+            not_expressible: None,
+            optimal_ticks: optimal,
+            optimal_bound: optimal.is_none().then_some(5),
+            unreachable,
+            hbt_success: hbt,
+            hbt_ticks: hbt.then_some(optimal.unwrap_or(5) as u64),
+            hbt_note: if hbt { String::new() } else { "livelock".into() },
+            budget_hits: 0,
+            hbt_ms: 1.0,
+            optimal_ms: 1.0,
+        }
+    }
+
+    #[test]
+    fn a_failure_the_optimum_did_not_decide_is_reported_but_no_fault() {
+        let undecided = check(None, false, false);
+        assert!(undecided.fault(1.5).is_none());
+        assert!(undecided.undecided_failure().unwrap().contains("livelock"));
+        // Where the optimum has a plan it is a fault; where it proved none,
+        // or hbt succeeded, nothing.
+        assert!(check(Some(4), false, false).fault(1.5).is_some());
+        assert!(check(Some(4), false, false).undecided_failure().is_none());
+        assert!(check(None, true, false).undecided_failure().is_none());
+        assert!(check(None, false, true).undecided_failure().is_none());
+    }
 }

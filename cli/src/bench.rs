@@ -601,8 +601,9 @@ fn bench_random(a: RandomArgs) -> anyhow::Result<bool> {
     eprintln!("{} worlds in {:.1} s", checks.len(), t0.elapsed().as_secs_f64());
     let mut faults = 0;
     for (spec, c) in specs.iter().zip(&checks) {
-        if let Some(why) = c.fault(a.max_ratio) {
-            faults += 1;
+        let fault = c.fault(a.max_ratio);
+        faults += usize::from(fault.is_some());
+        if let Some(why) = fault.or_else(|| c.undecided_failure()) {
             println!("{}: {why}", c.world);
             if let Some(dir) = &a.out {
                 for f in write_world(spec, dir)? {
