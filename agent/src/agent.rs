@@ -419,7 +419,13 @@ impl<A: RobotAdapter> Agent<A> {
                     };
                     let mut patches = vec![patch];
                     let mut moved_before = None;
-                    let conflict = if ahead {
+                    // Not for a later goal or a later step planned ahead
+                    // (their branch acts later), but for work past a wait
+                    // in the goal in progress: it acts as soon as the wait
+                    // ends (the drone's take-off for the plate, planned
+                    // while the arm puts it in the basket, would undo the
+                    // landing of its own earlier goal).
+                    let conflict = if ahead && !waiting {
                         None
                     } else {
                         resolve_conflict(

@@ -126,3 +126,18 @@ fn worlds_once_at_fault_hold() {
         assert!(c.fault(MAX_RATIO).is_none(), "{}", describe(&c));
     }
 }
+
+/// A larger world (3 arms, a dog and a drone, 6 goals) hbt once livelocked
+/// on where the optimum decides nothing in reach: the drone's job of flying
+/// the plate to the dog, planned while it waited for the arm to load it,
+/// took off from the table its own earlier goal had it land on, and the
+/// drone landed back every other tick. Work planned past a wait now gets
+/// PA-BT's conflict rule as well: the job moves before the goal it undoes.
+#[test]
+fn a_job_planned_past_a_wait_goes_before_the_goal_it_undoes() {
+    let spec = WorldSpec::parse("random_r3_d1_q1_a3_o5_g7_s9012").expect("a world name");
+    // The optimum is only asked briefly: hbt is what is checked here.
+    let c = check(&spec, 50);
+    assert!(c.hbt_success, "{}", describe(&c));
+    assert_eq!(c.budget_hits, 0, "{}", describe(&c));
+}
