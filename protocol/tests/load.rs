@@ -40,6 +40,8 @@ fn unknown_object_and_wrong_type() {
         e.contains("must be of type `item`") && e.contains("objects of that type: box"),
         "{e}"
     );
+    // And the way out: the object with both types.
+    assert!(e.contains("declare it as `a - item place`"), "{e}");
 }
 
 #[test]

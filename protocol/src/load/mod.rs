@@ -614,14 +614,23 @@ impl<'a> Builder<'a> {
             let o = self.object(f, a, s.span())?;
             let ty = decl.params[i];
             if self.objects[o.0 as usize].types & (1 << ty.0) == 0 {
+                // The way out: an object may have several types.
+                let has: Vec<&str> = (0..self.types.len())
+                    .filter(|t| self.objects[o.0 as usize].types & (1 << t) != 0)
+                    .map(|t| self.types[t].as_str())
+                    .collect();
+                let want = &self.types[ty.0 as usize];
                 return Err(f.err_at(
                     s.span(),
                     format!(
-                        "argument {} of `{}` must be of type `{}`, and `{a}` is not (objects of that type: {})",
+                        "argument {} of `{}` must be of type `{want}`, and `{a}` is not (objects of that type: {}); \
+                         `{a}` is of type {}: to give it type `{want}` too, declare it as `{a} - {want} {}` in `objects` \
+                         (an object may have several types)",
                         i + 1,
                         syn.name,
-                        self.types[ty.0 as usize],
-                        self.object_names_of(ty)
+                        self.object_names_of(ty),
+                        has.join(" and "),
+                        has.join(" "),
                     ),
                 ));
             }
