@@ -145,11 +145,12 @@ fn a_depot_of_interchangeable_robots() {
     .generate();
     let (_dir, s) = hbt_tests::load_variant(&w.text);
     let s = s.unwrap();
-    let p = Planner::with_statics(s.domain.clone(), &Sim::new(Arc::new(s.clone()), 0).statics()).unwrap();
+    let sim = Sim::new(Arc::new(s.clone()), 0);
+    let p = Planner::with_statics(s.domain.clone(), &sim.statics()).unwrap();
     let twins = hbt_planning::symmetry::representatives(
         &s.domain,
         p.static_signatures(),
-        Sim::new(Arc::new(s.clone()), 0).state(),
+        sim.state(),
         &[],
         &[],
         &[],
