@@ -101,7 +101,12 @@ pub fn optimal_ticks_within(model: &Model, init: &AtomSet, budget: usize) -> Opt
 /// bound the time (three drones in three rooms: 20 000 expansions took
 /// four minutes); one on the states generated does.
 pub fn optimal_ticks_limited(model: &Model, init: &AtomSet, limits: Limits) -> Optimum {
-    let succ = |model: &Model, s: &AtomSet| tick_successors(model, s).into_iter().map(|n| (n, ())).collect();
+    let succ = |model: &Model, s: &AtomSet| {
+        tick_successors(model, s, limits.generated)
+            .into_iter()
+            .map(|n| (n, ()))
+            .collect()
+    };
     optimum(model, init, Measure::Ticks, limits, succ).0
 }
 
@@ -113,6 +118,8 @@ pub struct Limits {
     pub expanded: usize,
     /// Successor states generated (every joint step of every expansion).
     pub generated: usize,
+    /// States costed by the estimate (LM-cut: most of the search's time).
+    pub estimated: usize,
 }
 
 impl Limits {
@@ -121,6 +128,7 @@ impl Limits {
         Limits {
             expanded,
             generated: usize::MAX,
+            estimated: usize::MAX,
         }
     }
 }
@@ -192,6 +200,15 @@ fn optimum<L: Clone>(
 /// no bound). With `upper` (the cost of a plan known) and `weight` 1, it
 /// proves that cost optimal (found, at that cost, with no plan) or finds a
 /// cheaper plan.
+///
+/// Estimates are deferred (lazy A*): a successor is queued with its
+/// parent's estimate less one step, which is admissible wherever the
+/// parent's is (one step lowers the true cost by one at most), and costed
+/// only when it comes off the queue; one whose estimate then raises its f
+/// goes back in. A state of six robots has thousands of joint successors
+/// and LM-cut costs most of the search's time: only the states that reach
+/// the front are costed, and they are few. The least f open stays a lower
+/// bound, so a budget's bound and the optimum are what they were.
 fn astar<L: Clone>(
     model: &Model,
     init: &AtomSet,
@@ -202,16 +219,18 @@ fn astar<L: Clone>(
     successors: &dyn Fn(&AtomSet) -> Vec<(AtomSet, L)>,
 ) -> (Optimum, Vec<L>) {
     let mut generated = 0usize;
+    let mut estimated = 0usize;
     let proving = upper.filter(|_| weight == 1);
     let mut best: HashMap<AtomSet, u32> = HashMap::new();
     // Every state pushed, with its parent and the step from there.
     let mut states: Vec<(AtomSet, Option<(usize, L)>)> = vec![(init.clone(), None)];
     best.insert(init.clone(), 0);
     let mut open = BinaryHeap::new();
-    // Among equal f the deepest first, then the newest (toward the goal).
-    open.push((Reverse(est.of(init)), 0u32, 0usize));
+    // Among equal f the deepest first, then the newest (toward the goal);
+    // the last field is the state's estimate once it is costed.
+    open.push((Reverse(0u32), 0u32, 0usize, None::<u32>));
     let mut expanded = 0;
-    while let Some((Reverse(f), g, i)) = open.pop() {
+    while let Some((Reverse(f), g, i, known)) = open.pop() {
         if best.get(&states[i].0).is_some_and(|b| *b < g) {
             continue; // A stale queue entry.
         }
@@ -225,45 +244,65 @@ fn astar<L: Clone>(
             plan.reverse();
             return (Optimum::Found { cost: g, expanded }, plan);
         }
+        let h = match known {
+            Some(h) => h,
+            None => {
+                estimated += 1;
+                if estimated > limits.estimated {
+                    return (Optimum::Budget { bound: f }, Vec::new());
+                }
+                let h = match proving {
+                    Some(u) => est.at_least(&states[i].0, u.saturating_sub(g)),
+                    None => est.of(&states[i].0),
+                };
+                if h >= hbt_planning::INF {
+                    continue;
+                }
+                let f2 = g + weight * h;
+                if f2 > f {
+                    // Only a plan cheaper than the one known matters.
+                    if proving.is_none_or(|u| g + h < u) {
+                        open.push((Reverse(f2), g, i, Some(h)));
+                    }
+                    continue;
+                }
+                h
+            }
+        };
         if let Some(u) = proving
             && f >= u
         {
             return (Optimum::Found { cost: u, expanded }, Vec::new());
         }
         expanded += 1;
-        if expanded > limits.expanded || generated > limits.generated {
+        if expanded > limits.expanded {
             // With an admissible estimate the least f open is a lower bound.
             return (Optimum::Budget { bound: f }, Vec::new());
         }
         let g2 = g + 1;
-        let next_states = successors(&states[i].0);
-        generated = generated.saturating_add(next_states.len());
-        for (next, label) in next_states {
+        // A successor's estimate until it is costed: one step less than
+        // this state's, and a step at least unless it is the goal.
+        let deferred = h.saturating_sub(1).max(1);
+        for (next, label) in successors(&states[i].0) {
+            generated += 1;
+            if generated > limits.generated {
+                return (Optimum::Budget { bound: f }, Vec::new());
+            }
             if best.get(&next).is_some_and(|b| *b <= g2) {
                 continue;
             }
-            let h = match proving {
-                // Only a plan cheaper than the one known matters: a state
-                // that is not the goal needs a step more, and one whose
-                // estimate reaches the known cost is dropped unopened.
-                Some(u) => {
-                    if g2 + 1 >= u && !model.goal_holds(&next) {
-                        continue;
-                    }
-                    let h = est.at_least(&next, u - g2);
-                    if g2 + h >= u {
-                        continue;
-                    }
-                    h
-                }
-                None => est.of(&next),
-            };
-            if h >= hbt_planning::INF {
+            let goal = model.goal_holds(&next);
+            // Only a plan cheaper than the one known matters.
+            if let Some(u) = proving
+                && g2 + deferred >= u
+                && !goal
+            {
                 continue;
             }
+            let (h, known) = if goal { (0, Some(0)) } else { (deferred, None) };
             best.insert(next.clone(), g2);
             states.push((next, Some((i, label))));
-            open.push((Reverse(g2 + weight * h), g2, states.len() - 1));
+            open.push((Reverse(g2 + weight * h), g2, states.len() - 1, known));
         }
     }
     match proving {
@@ -355,8 +394,10 @@ impl<'a> Estimate<'a> {
 /// applies effects in robot order and checks each action again; one that
 /// fails has no effect, which is the same as idling). Built robot by
 /// robot, so each set of actions is tried once; `s` itself is left out
-/// (a tick that changes nothing never shortens a plan).
-fn tick_successors(model: &Model, s: &AtomSet) -> Vec<AtomSet> {
+/// (a tick that changes nothing never shortens a plan). At most `max` of
+/// them: the search stops at its budget of generated states anyway, and
+/// the joint choices of six robots run to millions.
+fn tick_successors(model: &Model, s: &AtomSet, max: usize) -> Vec<AtomSet> {
     let d = model.planner.domain();
     let options = model.applicable_all(s);
     let mut seen: HashSet<AtomSet> = HashSet::new();
@@ -366,6 +407,9 @@ fn tick_successors(model: &Model, s: &AtomSet) -> Vec<AtomSet> {
         if r == options.len() {
             if cur != *s && seen.insert(cur.clone()) {
                 out.push(cur);
+                if out.len() > max {
+                    break;
+                }
             }
             continue;
         }

@@ -480,7 +480,12 @@ pub fn scenario_of(spec: &WorldSpec, task: &Task) -> Result<hbt_protocol::Scenar
 /// budget: many robots give a state thousands of joint successors, and a
 /// world the search cannot finish in its budget of states generated is
 /// reported with its lower bound, not waited for.
-pub const GENERATED_PER_EXPANSION: usize = 25;
+pub const GENERATED_PER_EXPANSION: usize = 200;
+
+/// States the optimal search may cost with LM-cut per expansion of its
+/// budget (its estimates are deferred: only the states that reach the
+/// front of its queue are costed).
+pub const ESTIMATED_PER_EXPANSION: usize = 2;
 
 /// Runs hbt (in process) and the optimal tick search (`optimal_budget`
 /// expansions, [`GENERATED_PER_EXPANSION`] times as many states generated)
@@ -521,6 +526,7 @@ pub fn check(spec: &WorldSpec, optimal_budget: usize) -> WorldCheck {
             Limits {
                 expanded: optimal_budget,
                 generated: optimal_budget.saturating_mul(GENERATED_PER_EXPANSION),
+                estimated: optimal_budget.saturating_mul(ESTIMATED_PER_EXPANSION),
             },
         ) {
             Optimum::Found { cost, .. } => rec.optimal_ticks = Some(cost),

@@ -16,6 +16,7 @@
 use hbt_bench::random_world::{WorldCheck, WorldSpec, check};
 use proptest::prelude::*;
 use proptest::test_runner::{Config, RngSeed};
+use std::ops::RangeInclusive;
 
 /// States the optimal search may expand per world (and 25 times as many
 /// generated): enough for most of these small worlds; one it cannot finish
@@ -27,19 +28,21 @@ const OPTIMAL_BUDGET: usize = 1_000;
 /// The worst ratio to the optimum's ticks allowed on one world.
 const MAX_RATIO: f64 = 1.5;
 
-/// Small worlds: 1-3 rooms, up to two dogs, a drone, two arms (someone
-/// who carries things among them), 1-6 objects, 1-4 goals.
-fn small_world() -> impl Strategy<Value = WorldSpec> {
-    (
-        1u32..=3,
-        0u32..=2,
-        0u32..=1,
-        0u32..=2,
-        1u32..=6,
-        1u32..=4,
-        any::<u64>(),
-    )
-        .prop_filter("someone carries things", |w| w.1 + w.2 > 0)
+/// Worlds of `robots` robots among `dogs`, `drones` and `arms` (someone
+/// who carries things among them), with `objects` objects and `goals`
+/// goals, in 1-3 rooms.
+fn worlds(
+    dogs: RangeInclusive<u32>,
+    drones: RangeInclusive<u32>,
+    arms: RangeInclusive<u32>,
+    robots: RangeInclusive<u32>,
+    objects: RangeInclusive<u32>,
+    goals: RangeInclusive<u32>,
+) -> impl Strategy<Value = WorldSpec> {
+    (1u32..=3, dogs, drones, arms, objects, goals, any::<u64>())
+        .prop_filter("a team of that size, someone carries things", move |w| {
+            robots.contains(&(w.1 + w.2 + w.3)) && w.1 + w.2 > 0
+        })
         .prop_map(|(rooms, dogs, drones, arms, objects, goals, seed)| WorldSpec {
             rooms,
             dogs,
@@ -49,6 +52,34 @@ fn small_world() -> impl Strategy<Value = WorldSpec> {
             goals,
             seed,
         })
+}
+
+/// Small worlds: up to two dogs, a drone, two arms, 1-6 objects, 1-4 goals.
+fn small_world() -> impl Strategy<Value = WorldSpec> {
+    worlds(0..=2, 0..=1, 0..=2, 1..=5, 1..=6, 1..=4)
+}
+
+/// Larger worlds: 4-6 robots of mixed kinds (at most one drone, as in
+/// COHERENT), 3-8 objects, 5-8 goals.
+fn larger_world() -> impl Strategy<Value = WorldSpec> {
+    worlds(0..=4, 0..=1, 0..=4, 4..=6, 3..=8, 5..=8)
+}
+
+/// The optimum's budget on the larger worlds: about a third of them it
+/// solves within it, most of the rest it cannot (six robots' joint steps);
+/// where it solves one it does so in well under a second.
+const LARGER_OPTIMAL_BUDGET: usize = 200;
+
+/// What is wrong with hbt on the world checked, if anything: besides
+/// [`WorldCheck::fault`], a failure where the optimum neither found a plan
+/// nor proved that none exists (hbt's refusal at tick 0 is a proof too, by
+/// delete relaxation, but it is not taken on its own word here).
+fn wrong(c: &WorldCheck) -> Option<String> {
+    if let Some(why) = &c.not_expressible {
+        return Some(format!("{}: not expressible: {why}", c.world));
+    }
+    let fault = c.fault(MAX_RATIO).or_else(|| c.undecided_failure())?;
+    Some(format!("{}: {fault}", describe(c)))
 }
 
 fn describe(c: &WorldCheck) -> String {
@@ -70,9 +101,29 @@ proptest! {
     #[test]
     fn hbt_holds_against_the_optimum_on_random_worlds(spec in small_world()) {
         let c = check(&spec, OPTIMAL_BUDGET);
-        prop_assert!(c.not_expressible.is_none(), "{}: not expressible: {:?}", c.world, c.not_expressible);
-        if let Some(fault) = c.fault(MAX_RATIO) {
-            prop_assert!(false, "{}: {fault}", describe(&c));
+        if let Some(wrong) = wrong(&c) {
+            prop_assert!(false, "{wrong}");
+        }
+    }
+}
+
+proptest! {
+    #![proptest_config(Config {
+        cases: 40,
+        rng_seed: RngSeed::Fixed(31),
+        failure_persistence: None,
+        max_shrink_iters: 100,
+        ..Config::default()
+    })]
+
+    /// On the larger worlds the optimum often decides nothing within its
+    /// budget; hbt must then succeed all the same, unless the optimum proved
+    /// that no plan exists.
+    #[test]
+    fn hbt_holds_on_larger_random_worlds(spec in larger_world()) {
+        let c = check(&spec, LARGER_OPTIMAL_BUDGET);
+        if let Some(wrong) = wrong(&c) {
+            prop_assert!(false, "{wrong}");
         }
     }
 }
