@@ -5,6 +5,7 @@ mod args;
 mod bench;
 mod bench_behavior;
 mod import;
+mod reference;
 mod replay;
 mod role;
 mod run;
@@ -13,7 +14,7 @@ mod tree;
 
 use args::UiArgs;
 use bench::BenchCommand;
-use clap::{Parser, Subcommand};
+use clap::{CommandFactory, Parser, Subcommand};
 
 use import::ImportCommand;
 use secure::SecureCommand;
@@ -84,6 +85,9 @@ enum Command {
     Coordinator(role::CoordinatorArgs),
     /// Run one robot as its own process.
     Agent(role::AgentArgs),
+    /// Print this command-line reference (every command and flag) as
+    /// Markdown: the page docs/cli.md is this output.
+    Reference,
 }
 
 /// Exit codes: 0 the mission succeeded, 1 it failed, 2 bad input or a
@@ -98,7 +102,11 @@ fn main() -> ExitCode {
     // TLS links on shutdown); those get EPIPE as an error instead.
     let for_a_reader = matches!(
         cli.command,
-        Command::Replay { .. } | Command::Tree { .. } | Command::Import { .. } | Command::Secure { .. }
+        Command::Replay { .. }
+            | Command::Tree { .. }
+            | Command::Import { .. }
+            | Command::Secure { .. }
+            | Command::Reference
     );
     #[cfg(unix)]
     if for_a_reader {
@@ -142,6 +150,10 @@ fn main() -> ExitCode {
         Command::Mission(a) => role::sim(&rt, a, false),
         Command::Coordinator(a) => role::coordinator(&rt, a),
         Command::Agent(a) => role::agent(&rt, a),
+        Command::Reference => {
+            print!("{}", reference::markdown(Cli::command()));
+            Ok(true)
+        }
     };
     match outcome {
         Ok(true) => ExitCode::SUCCESS,

@@ -429,3 +429,26 @@ fn run_json_prints_the_error_as_json_on_exit_2() {
         "{v}"
     );
 }
+
+/// docs/cli.md is `hbt reference`'s output: a flag added, renamed or
+/// reworded without the page regenerated fails here.
+#[test]
+fn the_cli_reference_in_docs_matches_the_binary() {
+    let o = hbt(&["reference"]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let page = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../docs/cli.md");
+    let checked_in = std::fs::read_to_string(&page).unwrap_or_else(|e| panic!("{}: {e}", page.display()));
+    let generated = stdout(&o);
+    if checked_in != generated {
+        let line = checked_in
+            .lines()
+            .zip(generated.lines())
+            .position(|(a, b)| a != b)
+            .unwrap_or_else(|| checked_in.lines().count().min(generated.lines().count()))
+            + 1;
+        panic!(
+            "{} differs from `hbt reference` from line {line}: run `cargo run -p hbt -- reference > docs/cli.md`",
+            page.display()
+        );
+    }
+}
