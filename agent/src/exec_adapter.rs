@@ -59,6 +59,9 @@ pub struct ExecAdapter {
     /// Runs halted whose executor may still say how they ended (the newest
     /// [`HALTED_KEPT`]).
     halted: Vec<ActionHandle>,
+    /// A `sync` went out and its answer (the first perception after it) has
+    /// not come (`Some(None)`), or has (`Some(Some(atoms))`).
+    sync_answer: Option<Option<Vec<(Atom, bool)>>>,
 }
 
 /// How many halted runs an executor's last word is taken for.
@@ -76,6 +79,7 @@ impl ExecAdapter {
             reports: Vec::new(),
             overlay: Vec::new(),
             halted: Vec::new(),
+            sync_answer: None,
         }
     }
 
@@ -87,6 +91,25 @@ impl ExecAdapter {
     /// Asks the executor for everything it perceives (when the robot joins).
     pub fn sync(&mut self) {
         self.outgoing.push(ExecCommand::sync());
+        self.sync_answer = Some(None);
+    }
+
+    /// Whether the last `sync`'s answer is still awaited.
+    pub fn awaiting_sync(&self) -> bool {
+        matches!(self.sync_answer, Some(None))
+    }
+
+    /// The last `sync`'s answer, once, when it has come.
+    pub fn take_sync_answer(&mut self) -> Option<Vec<(Atom, bool)>> {
+        if matches!(self.sync_answer, Some(Some(_))) {
+            return self.sync_answer.take().flatten();
+        }
+        None
+    }
+
+    /// The answer to `sync` is no longer waited for (it came too late).
+    pub fn stop_awaiting_sync(&mut self) {
+        self.sync_answer = None;
     }
 
     /// Tells the executor the mission is over.
@@ -154,6 +177,9 @@ impl ExecAdapter {
                 Ok(())
             }
             ExecReport::Perception(atoms) => {
+                if self.awaiting_sync() {
+                    self.sync_answer = Some(Some(atoms.clone()));
+                }
                 for &(atom, holds) in &atoms {
                     self.overlay.retain(|o| o.atom != atom);
                     self.overlay.push(Overlay {

@@ -16,7 +16,7 @@ use crate::adapter::{RobotAdapter, SimCommands};
 use crate::agent::Agent;
 use hbt_planning::Planner;
 use hbt_protocol::keys::Keys;
-use hbt_protocol::message::{Commands, FinalTree, Join, Message, TickReport, TreeState};
+use hbt_protocol::message::{Commands, FinalTree, Join, Message, Perception, TickReport, TreeState};
 use hbt_protocol::note::{Note, NoteKind};
 use hbt_protocol::presence::{SimChange, SimWatch, sim_went_note};
 use hbt_protocol::{Domain, Event, RobotIdx};
@@ -81,6 +81,10 @@ pub struct AgentNode<A: RobotAdapter + SimCommands> {
     epoch: Option<u32>,
     /// The robot's join, waiting for Alex's tree.
     joining: Option<Join>,
+    /// The join, with Alex's tree taken, waiting for the executor's answer
+    /// to `sync` (until `sync_deadline`).
+    perceiving: Option<Join>,
+    sync_deadline: Option<Instant>,
     /// What Alex last had from this robot: sent again when Alex comes back.
     last_join: Option<Message>,
     last_report: Option<Message>,
@@ -143,6 +147,8 @@ impl<A: RobotAdapter + SimCommands> AgentNode<A> {
             last_tick: None,
             epoch: None,
             joining: None,
+            perceiving: None,
+            sync_deadline: None,
             last_join: None,
             last_report: None,
             tick_batches: Vec::new(),
@@ -184,6 +190,7 @@ impl<A: RobotAdapter + SimCommands> AgentNode<A> {
     /// When the node next needs [`AgentNode::handle_timeout`].
     pub fn poll_timeout(&mut self) -> Instant {
         let sim = self.sim.until(self.deadline, self.cfg.grace);
+        let sim = self.sync_deadline.map_or(sim, |t| t.min(sim));
         match self.executor().and_then(|x| x.next_deadline()) {
             Some(t) => t.min(sim),
             None => sim,
@@ -194,6 +201,19 @@ impl<A: RobotAdapter + SimCommands> AgentNode<A> {
     /// that said nothing in time fails its action; a silent sim ends the
     /// robot.
     pub fn handle_timeout(&mut self, now: Instant) -> Result<(), AgentNodeError> {
+        if self.sync_deadline.is_some_and(|t| now >= t) {
+            self.sync_deadline = None;
+            let line = format!(
+                "{}: the executor did not answer `sync` within {:?}: the robot joins with the clock's view alone (an executor answers `sync` with a perception, empty if it perceives nothing)",
+                self.name, self.cfg.timeout
+            );
+            let name = self.name.clone();
+            self.note(Note::new(NoteKind::ExecutorSilent, line).about(&name));
+            if let Some(x) = self.executor() {
+                x.stop_awaiting_sync();
+            }
+            self.join_when_perceived(true);
+        }
         let late = self.executor().map(|x| x.expire(now)).unwrap_or_default();
         if !late.is_empty() {
             let line = format!(
@@ -316,9 +336,11 @@ impl<A: RobotAdapter + SimCommands> AgentNode<A> {
                 }
                 let agent = self.agent.as_mut().expect("made above");
                 self.joining = Some(agent.join(j));
-                // The executor says what the robot perceives now.
+                // The executor says what the robot perceives now; the join
+                // to Alex waits for that (up to the timeout).
                 if let Some(x) = agent.adapter_mut().executor() {
                     x.sync();
+                    self.sync_deadline = Some(now + self.cfg.timeout);
                 }
                 self.flush_executor();
                 // The tree is Alex's copy: empty the first time, as it was
@@ -474,7 +496,9 @@ impl<A: RobotAdapter + SimCommands> AgentNode<A> {
         let Some(x) = self.executor() else {
             return Err("this robot runs its actions on the sim, not on an executor".into());
         };
-        x.on_report(payload, now)
+        x.on_report(payload, now)?;
+        self.join_when_perceived(false);
+        Ok(())
     }
 
     /// The executor adapter, before or after the first join.
@@ -517,11 +541,43 @@ impl<A: RobotAdapter + SimCommands> AgentNode<A> {
             );
             self.note(Note::new(NoteKind::Rejoined, line).about(&self.name.clone()));
         }
+        self.perceiving = Some(join);
+        self.join_when_perceived(false);
+        Ok(())
+    }
+
+    /// Sends the join waiting in `perceiving` once the executor answered
+    /// `sync` (or at once, on the sim): its perception first to the clock
+    /// (`Message::Perception`, for the team's view before the first tick),
+    /// then the join to Alex with it. With `expired`, the answer is no
+    /// longer waited for.
+    fn join_when_perceived(&mut self, expired: bool) {
+        if self.perceiving.is_none() {
+            return;
+        }
+        let (waiting, answer) = match self.executor() {
+            Some(x) => (x.awaiting_sync(), x.take_sync_answer()),
+            None => (false, None),
+        };
+        if waiting && !expired {
+            return;
+        }
+        let mut join = self.perceiving.take().expect("checked above");
+        self.sync_deadline = None;
+        if let Some(atoms) = answer {
+            self.send(
+                self.key("cmd"),
+                Message::Perception(Perception {
+                    robot: self.robot,
+                    atoms: atoms.clone(),
+                }),
+            );
+            join.perceived = atoms;
+        }
         let join = Message::Join(join);
         self.send(self.key("report"), join.clone());
         self.last_join = Some(join);
         self.last_report = None;
-        Ok(())
     }
 
     fn key(&self, leaf: &str) -> String {

@@ -256,6 +256,16 @@ impl Alex {
             *x = true;
             self.lost[j.robot.index()] = false;
             self.view.update(self.planner.domain(), &j.observation);
+            self.view.perceive(self.planner.domain(), &j.perceived);
+        }
+    }
+
+    /// What the robots' executors perceived, laid over the view again once
+    /// every join is in: a later join's observation (the clock's view) must
+    /// not undo what an earlier robot saw.
+    pub fn perceived_at_joins(&mut self, joins: &[Join]) {
+        for j in joins {
+            self.view.perceive(self.planner.domain(), &j.perceived);
         }
     }
 

@@ -570,6 +570,7 @@ impl AlexNode {
         for j in joins {
             fresh.on_join(j);
         }
+        fresh.perceived_at_joins(joins);
         let compacted = crate::journal::compact(&mut fresh, entries).map_err(AlexNodeError::Setup)?;
         // An answer the journal lacked was asked for: the replay is not the
         // state the entries stand for, so they stay as they are.
@@ -792,6 +793,7 @@ impl AlexNode {
         for j in joins {
             alex.on_join(j);
         }
+        alex.perceived_at_joins(joins);
         self.alex = Some(alex);
         self.answers = Some(handle);
         Ok(())

@@ -47,6 +47,20 @@ impl Belief {
         }
     }
 
+    /// Takes in what a robot perceived: each dynamic atom as it was seen.
+    pub fn perceive(&mut self, domain: &Domain, atoms: &[(Atom, bool)]) {
+        for (a, holds) in atoms {
+            if !domain.is_valid_atom(a) || domain.is_static(a.pred) {
+                continue;
+            }
+            if *holds {
+                self.known.insert(a);
+            } else {
+                self.known.remove(a);
+            }
+        }
+    }
+
     pub fn state(&self) -> &AtomSet {
         &self.known
     }

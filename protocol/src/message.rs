@@ -139,6 +139,11 @@ pub struct Join {
     pub epoch: u32,
     pub observation: Observation,
     pub statics: Vec<Atom>,
+    /// The robot's join to Alex, on its own executor: what the executor
+    /// answered to `sync`, laid over every join's observation (the clock's
+    /// view of a world nobody simulates lacks what only the robots see).
+    /// Empty from the sim.
+    pub perceived: Vec<(Atom, bool)>,
 }
 
 /// Sim -> Alex on `sim/roster`, before the ticks of `tick` go out, and again
@@ -352,6 +357,19 @@ pub enum Message {
     /// Alex -> whoever watches: one of Alex's decisions as it is made
     /// (`hbt coordinator --events`, for a distributed run's view or record).
     Event(crate::event::Event),
+    Perception(Perception),
+}
+
+/// Agent -> sim, on `robot/<name>/cmd`, before the robot's join goes to
+/// Alex: what the robot's executor answered to `sync` (everything it
+/// perceives). The clock lays it over the team's view before the first
+/// tick, and Alex has it in the join's observation, so a mission whose
+/// world nobody simulates starts from what the robots see (where the
+/// scenario leaves a fact to a draw, nothing else says it).
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Perception {
+    pub robot: RobotIdx,
+    pub atoms: Vec<(Atom, bool)>,
 }
 
 /// Agent -> whoever watches (a launcher's view or record): what each node

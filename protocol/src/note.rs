@@ -51,6 +51,9 @@ pub enum NoteKind {
     /// A robot's executor said nothing about a running action for its
     /// timeout: the action failed (robot).
     ExecutorSilent,
+    /// A mission with no sim: a fact the scenario leaves to a draw that no
+    /// robot's executor perceived (sim, at the first tick).
+    NotPerceived,
 }
 
 impl NoteKind {
@@ -75,6 +78,7 @@ impl NoteKind {
             NoteKind::Recovered => "recovered",
             NoteKind::MissionEnded => "mission_ended",
             NoteKind::ExecutorSilent => "executor_silent",
+            NoteKind::NotPerceived => "not_perceived",
         }
     }
 }

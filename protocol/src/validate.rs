@@ -112,6 +112,13 @@ pub fn validate(msg: &Message, d: &Domain) -> Check {
             robot("final_tree.robot", f.robot, d)?;
             subtree("final_tree.tree", &f.tree, d, 0)
         }
+        Message::Perception(p) => {
+            robot("perception.robot", p.robot, d)?;
+            for (i, (a, _)) in p.atoms.iter().enumerate() {
+                atom(&format!("perception.atoms[{i}]"), a, d)?;
+            }
+            Ok(())
+        }
         Message::AlexSummary(_) | Message::AlexBusy(_) => Ok(()),
         Message::Roster(r) => {
             for (i, x) in r.absent.iter().chain(&r.lost).enumerate() {

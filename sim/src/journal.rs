@@ -17,7 +17,7 @@
 //! robots' and Alex's messages, which they send again when the sim is back.
 
 use hbt_protocol::RobotIdx;
-use hbt_protocol::message::{ActionCommand, AlexDone, Commands, Embodied};
+use hbt_protocol::message::{ActionCommand, AlexDone, Commands, Embodied, Perception};
 use serde::{Deserialize, Serialize};
 
 /// One change of the sim's world or roll call.
@@ -46,6 +46,8 @@ pub enum SimEntry {
     FreeBatch(Commands),
     /// Free-running: a tick's period ended.
     FreeTickEnded,
+    /// A robot's executor's answer to `sync`, taken into the view.
+    Perceived(Perception),
     /// The mission is over: a new start begins a new journal.
     Ended,
 }

@@ -18,7 +18,9 @@
 use crate::Sim;
 use crate::journal::SimEntry;
 use hbt_protocol::keys::Keys;
-use hbt_protocol::message::{AlexBusy, AlexDone, Commands, Message, MissionEnd, Roster};
+use hbt_protocol::message::{
+    AlexBusy, AlexDone, Commands, Embodied, Message, MissionEnd, Perception, Roster,
+};
 use hbt_protocol::note::{Note, NoteKind};
 use hbt_protocol::{Domain, Event, RobotIdx, Scenario};
 use std::collections::VecDeque;
@@ -234,6 +236,12 @@ pub struct SimNode {
     /// Replaying a journal: nothing is journaled again, and no decision is
     /// made by the time (see [`SimNode::recover`]).
     replaying: bool,
+    /// Per robot, whether its executor's answer to `sync` came
+    /// (`Message::Perception`): with no sim, the first tick waits for it.
+    perceived: Vec<bool>,
+    /// Alex's task initialization, held (with no sim) until every robot
+    /// present has said what it perceives, or the timeout.
+    held_init: Option<AlexDone>,
     out: VecDeque<SimOutput>,
 }
 
@@ -260,6 +268,8 @@ impl SimNode {
             tick_sends: Vec::new(),
             free_taken: vec![None; n],
             replaying: false,
+            perceived: vec![false; n],
+            held_init: None,
             out: VecDeque::new(),
         }
     }
@@ -291,6 +301,12 @@ impl SimNode {
             let tick = self.sim.tick();
             match e {
                 SimEntry::Header { .. } | SimEntry::Ended => {}
+                SimEntry::Perceived(p) => {
+                    if p.robot.index() >= n {
+                        return Err(bad(format!("robot index {} of {n}", p.robot.index())));
+                    }
+                    self.take_perception(p, now);
+                }
                 SimEntry::Initialized(a) => {
                     if !matches!(self.phase, Phase::Init { .. }) {
                         return Err(bad("a second task initialization".into()));
@@ -428,6 +444,20 @@ impl SimNode {
     /// The time the node waited for has come.
     pub fn handle_timeout(&mut self, now: Instant) {
         match &mut self.phase {
+            Phase::Init { deadline } if now >= *deadline && self.held_init.is_some() => {
+                let silent: Vec<&str> = (0..self.perceived.len())
+                    .filter(|r| !self.perceived[*r] && !self.roll.absent[*r])
+                    .map(|r| self.roll.names[r].as_str())
+                    .collect();
+                let line = format!(
+                    "sim: no perception from {} within {:?}: the first tick starts from what the others perceive",
+                    silent.join(", "),
+                    self.cfg.timeout
+                );
+                self.note(Note::new(NoteKind::ClockWaiting, line));
+                let a = self.held_init.take().expect("checked above");
+                self.take_initialization(&a, now);
+            }
             Phase::Init { deadline } if now >= *deadline => {
                 let why = format!(
                     "timed out waiting for Alex's answer on {}",
@@ -584,13 +614,33 @@ impl SimNode {
                 "a copy of what an earlier tick applied (now tick {tick}): not applied twice"
             ));
         }
+        let all_perceived = self.all_perceived();
         match (&mut self.phase, msg) {
-            (Phase::Init { .. }, Message::AlexDone(a)) if a.tick.is_none() && alex_done => {
+            (Phase::Init { deadline }, Message::AlexDone(a)) if a.tick.is_none() && alex_done => {
                 if !a.halts.is_empty() {
                     self.stop_with_error("Alex reported halts during initialization".into());
                     return Ok(());
                 }
+                if !self.cfg.simulated && !all_perceived {
+                    // What a robot perceives may come after Alex's answer
+                    // (another path through the network): the first tick
+                    // waits for it, up to the timeout.
+                    *deadline = now + self.cfg.timeout;
+                    self.held_init = Some(a.clone());
+                    return Ok(());
+                }
                 self.take_initialization(a, now);
+                Ok(())
+            }
+            (_, Message::Perception(p))
+                if from_robot(p.robot)
+                    && key == self.keys.robot(&self.roll.names[p.robot.index()], "cmd") =>
+            {
+                if matches!(self.phase, Phase::Ended(_)) {
+                    return Err("the mission has ended".into());
+                }
+                self.journal(|| SimEntry::Perceived(p.clone()));
+                self.take_perception(p, now);
                 Ok(())
             }
             // Alex is still deciding (a slow reasoner): its wait starts again.
@@ -668,11 +718,54 @@ impl SimNode {
         }
     }
 
+    /// Whether every robot present has said what it perceives.
+    fn all_perceived(&self) -> bool {
+        (0..self.perceived.len()).all(|r| self.perceived[r] || self.roll.absent[r])
+    }
+
+    /// What a robot's executor answered to `sync`, laid over the team's
+    /// view; the first tick, held for it, begins once every robot's came.
+    fn take_perception(&mut self, p: &Perception, now: Instant) {
+        let r = p.robot.index();
+        for e in self
+            .sim
+            .on_embodied(p.robot, &[Embodied::Perceived(p.atoms.clone())])
+        {
+            self.event(e);
+        }
+        if let Some(seen) = self.perceived.get_mut(r) {
+            *seen = true;
+        }
+        if matches!(self.phase, Phase::Init { .. })
+            && self.all_perceived()
+            && !self.replaying
+            && let Some(a) = self.held_init.take()
+        {
+            self.take_initialization(&a, now);
+        }
+    }
+
     /// Alex's task initialization: the first tick begins.
     fn take_initialization(&mut self, a: &AlexDone, now: Instant) {
         self.journal(|| SimEntry::Initialized(a.clone()));
+        // A world nobody simulates has only what the scenario and the
+        // robots say: a fact the scenario leaves to a draw that nobody
+        // perceived is named (and is why Alex found the task impossible,
+        // if it did).
+        let undrawn = if self.cfg.simulated {
+            Vec::new()
+        } else {
+            self.sim.undrawn()
+        };
+        for line in &undrawn {
+            self.note(Note::new(NoteKind::NotPerceived, format!("sim: {line}")));
+        }
         if let Some(f) = &a.failure {
-            self.finish(false, f.clone());
+            let why = match undrawn.is_empty() {
+                true => f.clone(),
+                false => format!("{}; so {f}", undrawn.join("; ")),
+            };
+            self.finish(false, why);
             return;
         }
         // Cross-robot protection needs Alex's view of each tick:

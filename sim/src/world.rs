@@ -241,6 +241,7 @@ impl Sim {
             epoch: self.epochs.get(robot.index()).copied().unwrap_or(0),
             observation: self.observe(robot),
             statics: self.statics(),
+            perceived: Vec::new(),
         }
     }
 
@@ -395,6 +396,40 @@ impl Sim {
             }
         }
         events
+    }
+
+    /// What the scenario leaves to a draw (`[[randomize]]`) and the view
+    /// has nothing of: in a world nobody simulates, only a robot's
+    /// perception says it. One line each, for a person.
+    pub fn undrawn(&self) -> Vec<String> {
+        let d = &self.domain;
+        self.scenario
+            .randomize
+            .iter()
+            .filter(|r| {
+                !self.state.iter().any(|x| {
+                    x.pred == r.template.pred
+                        && (0..x.args.len()).all(|i| i == r.slot || x.args[i] == r.template.args[i])
+                })
+            })
+            .map(|r| {
+                let mut template = r.template;
+                template.args[r.slot] = ObjId::NONE; // Shown as `?`.
+                let named: Vec<&str> = r
+                    .template
+                    .args
+                    .iter()
+                    .enumerate()
+                    .filter(|(i, o)| *i != r.slot && **o != ObjId::NONE)
+                    .map(|(_, o)| d.obj_name(*o))
+                    .collect();
+                format!(
+                    "nothing says where `{}` is: `{}` is drawn by the scenario, which a mission without the sim does not draw; an executor must perceive it",
+                    named.join("`, `"),
+                    d.fmt_atom(&template)
+                )
+            })
+            .collect()
     }
 
     /// The join for a robot coming back after `abandon`: the next epoch.

@@ -4,7 +4,9 @@
 
 use hbt_protocol::keys::Keys;
 use hbt_protocol::load::{LoadOptions, load_scenario_text};
-use hbt_protocol::message::{ActionCommand, ActionHandle, AlexBusy, AlexDone, Commands, Message, Roster};
+use hbt_protocol::message::{
+    ActionCommand, ActionHandle, AlexBusy, AlexDone, Commands, Message, Perception, Roster,
+};
 use hbt_protocol::{GroundAction, RobotIdx, Scenario};
 use hbt_sim::{SimNode, SimNodeConfig, SimOutput};
 use std::sync::Arc;
@@ -449,6 +451,11 @@ fn alex_gone_shortens_the_wait_to_the_grace_period() {
 
 /// The node with no simulated world (`hbt mission`).
 fn mission(t0: Instant) -> SimNode {
+    mission_of(scenario(), t0)
+}
+
+/// A mission of `s` with no sim, started.
+fn mission_of(s: Arc<Scenario>, t0: Instant) -> SimNode {
     let cfg = SimNodeConfig {
         max_ticks: 5,
         free_running: None,
@@ -458,9 +465,151 @@ fn mission(t0: Instant) -> SimNode {
         simulated: false,
         journaled: false,
     };
-    let mut n = SimNode::new(scenario(), 0, keys(), cfg, t0);
+    let mut n = SimNode::new(s, 0, keys(), cfg, t0);
     n.start(t0);
     n
+}
+
+/// Each robot's executor answers `sync` with nothing.
+fn perceive_nothing(n: &mut SimNode, at: Instant) {
+    for (i, name) in ["a", "b"].iter().enumerate() {
+        let p = Message::Perception(Perception {
+            robot: RobotIdx(i as u16),
+            atoms: vec![],
+        });
+        n.handle_message(&keys().robot(name, "cmd"), &p, at).unwrap();
+    }
+}
+
+fn notes(n: &mut SimNode) -> Vec<hbt_protocol::note::Note> {
+    std::iter::from_fn(|| n.poll_output())
+        .filter_map(|o| match o {
+            SimOutput::Note(note) => Some(note),
+            _ => None,
+        })
+        .collect()
+}
+
+/// With no sim the first tick waits for what every robot perceives, even
+/// when Alex's answer comes first; it starts once the last robot's came
+/// (b perceives itself at the table, which the first ticks then show).
+#[test]
+fn with_no_sim_the_first_tick_waits_for_every_robots_perception() {
+    let t0 = Instant::now();
+    let k = keys();
+    let d = scenario().domain.clone();
+    let mut n = mission(t0);
+    sent(&mut n);
+    answered(&mut n, None, t0);
+    assert!(
+        sent(&mut n).iter().all(|(_, m)| !matches!(m, Message::Tick(_))),
+        "a tick before any perception"
+    );
+    let at = |r: &str, p: &str| {
+        hbt_protocol::Atom::new(
+            d.predicate("at").unwrap(),
+            &[d.object(r).unwrap(), d.object(p).unwrap()],
+        )
+    };
+    let a = Message::Perception(Perception {
+        robot: RobotIdx(0),
+        atoms: vec![],
+    });
+    n.handle_message(&k.robot("a", "cmd"), &a, t0).unwrap();
+    assert!(
+        sent(&mut n).iter().all(|(_, m)| !matches!(m, Message::Tick(_))),
+        "a tick before b's perception"
+    );
+    let b = Message::Perception(Perception {
+        robot: RobotIdx(1),
+        atoms: vec![(at("b", "table"), true), (at("b", "sofa"), false)],
+    });
+    // Only from b's own key.
+    assert!(n.handle_message(&k.robot("a", "cmd"), &b, t0).is_err());
+    n.handle_message(&k.robot("b", "cmd"), &b, t0).unwrap();
+    let ticks: Vec<_> = sent(&mut n)
+        .into_iter()
+        .filter_map(|(_, m)| match m {
+            Message::Tick(t) => Some(t),
+            _ => None,
+        })
+        .collect();
+    assert_eq!(ticks.len(), 2, "tick 0 for both robots");
+    assert!(
+        ticks
+            .iter()
+            .all(|t| t.tick == 0 && t.observation.atoms.contains(&at("b", "table")))
+    );
+}
+
+/// A robot whose executor never says what it perceives holds the first
+/// tick for the timeout, then the mission starts without it, with a note.
+#[test]
+fn with_no_sim_a_robot_that_perceives_nothing_holds_the_first_tick_for_the_timeout() {
+    let t0 = Instant::now();
+    let k = keys();
+    let mut n = mission(t0);
+    sent(&mut n);
+    let a = Message::Perception(Perception {
+        robot: RobotIdx(0),
+        atoms: vec![],
+    });
+    n.handle_message(&k.robot("a", "cmd"), &a, t0).unwrap();
+    answered(&mut n, None, t0);
+    let later = t0 + TIMEOUT;
+    assert_eq!(n.poll_timeout(), Some(later));
+    n.handle_timeout(later);
+    let out: Vec<SimOutput> = std::iter::from_fn(|| n.poll_output()).collect();
+    assert!(out.iter().any(|o| matches!(o, SimOutput::Note(note) if note.kind == hbt_protocol::note::NoteKind::ClockWaiting && note.text.contains('b'))));
+    assert!(out.iter().any(|o| matches!(
+        o,
+        SimOutput::Send {
+            msg: Message::Tick(_),
+            ..
+        }
+    )));
+    assert!(n.outcome().is_none(), "the mission goes on");
+}
+
+/// A fact the scenario leaves to a draw that nobody perceived is named,
+/// and is the reason given when Alex finds the task impossible for it.
+#[test]
+fn with_no_sim_a_drawn_fact_nobody_perceived_is_named() {
+    let t0 = Instant::now();
+    let text = SCN.replace(
+        r#"init = ["at(a, table)", "at(b, sofa)"]"#,
+        r#"init = ["at(b, sofa)"]"#,
+    ) + "[[randomize]]\natom = \"at(a, ?)\"\nchoices = [\"table\", \"sofa\"]\n";
+    let s = Arc::new(
+        load_scenario_text(
+            "walk.toml".into(),
+            text,
+            LoadOptions {
+                builtin_kinds: &[("walker", KIND)],
+                ..Default::default()
+            },
+        )
+        .unwrap(),
+    );
+    let mut n = mission_of(s, t0);
+    perceive_nothing(&mut n, t0);
+    sent(&mut n);
+    let refused = Message::AlexDone(AlexDone {
+        tick: None,
+        failure: Some("this task cannot be completed".into()),
+        halts: vec![],
+        protect: vec![],
+    });
+    n.handle_message(&keys().alex("done"), &refused, t0).unwrap();
+    let named: Vec<_> = notes(&mut n)
+        .into_iter()
+        .filter(|note| note.kind == hbt_protocol::note::NoteKind::NotPerceived)
+        .collect();
+    assert_eq!(named.len(), 1, "{named:?}");
+    assert!(named[0].text.contains("`at(a, ?)`"), "{}", named[0].text);
+    let o = n.outcome().expect("the mission ended");
+    assert!(!o.success);
+    assert!(o.reason.starts_with("nothing says where `a` is"), "{}", o.reason);
 }
 
 fn events(n: &mut SimNode) -> Vec<hbt_protocol::Event> {
@@ -480,6 +629,7 @@ fn with_no_sim_the_robots_executors_change_the_view_and_the_goal_is_checked_on_i
     let s = scenario();
     let d = &s.domain;
     let mut n = mission(t0);
+    perceive_nothing(&mut n, t0);
     answered(&mut n, None, t0);
     sent(&mut n);
     // A start for the sim: nobody would run it, so it fails, saying why.

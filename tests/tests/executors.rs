@@ -485,3 +485,82 @@ fn a_dead_executor_takes_its_robot_out_until_a_new_one_is_up() {
     assert!(log.did(&d, "rover.PutOn(bottle, counter)"));
     assert!(by("rover").log().has("executor_silent", Some("rover")));
 }
+
+/// apple_handover with every robot on an executor and no sim: the
+/// scenario leaves where the apple is to a draw, which nobody draws here.
+/// With the dog's executor perceiving the apple on the table when it
+/// joins, the first tick waits for that and the mission succeeds; with no
+/// executor perceiving it, the mission fails at once with the fact named
+/// (a `not_perceived` note), not as an impossible goal alone.
+#[test]
+fn apple_handover_with_no_sim_starts_from_what_the_robots_perceive() {
+    let Some(python) = python_with_zenoh() else { return };
+    let run = |perceive: &str| {
+        let executor = format!(
+            "arm,dog,drone={} {}",
+            python.display(),
+            python_executor("minimal.py").display()
+        );
+        let out = std::process::Command::new(hbt_binary())
+            .args([
+                "run",
+                "apple_handover",
+                "--executor",
+                &executor,
+                "--no-sim",
+                "--pace-ms",
+                "5",
+                "--max-ticks",
+                "2000",
+                "--timeout-ms",
+                "10000",
+                "--json",
+            ])
+            .env("HBT_LOG_FORMAT", "json")
+            .env("HBT_ACTION_SECONDS", "0.01")
+            .env("HBT_PERCEIVE", perceive)
+            .output()
+            .expect("run hbt");
+        let stdout = String::from_utf8_lossy(&out.stdout).into_owned();
+        let stderr = String::from_utf8_lossy(&out.stderr).into_owned();
+        let summary: serde_json::Value = serde_json::from_str(stdout.lines().last().unwrap_or("{}"))
+            .unwrap_or_else(|e| panic!("no JSON summary ({e}): {stderr}"));
+        let mut records = records_among(&stdout);
+        records.extend(records_among(&stderr));
+        (out.status.code(), summary, records)
+    };
+    let (code, summary, records) = run("dog=on(apple, table)");
+    assert_eq!(code, Some(0), "{summary}");
+    assert_eq!(summary["success"], true, "{summary}");
+    assert!(records.iter().all(|r| r.kind() != "not_perceived"));
+    let d = hbt_deploy::builtin::load("apple_handover")
+        .expect("built in")
+        .domain;
+    let saw_the_apple = records.events().iter().any(|e| match e {
+        Event::Perceived { robot, changed, .. } => {
+            d.robots[robot.index()].name == "dog"
+                && changed
+                    .iter()
+                    .any(|l| l.positive && d.fmt_lit(l) == "on(apple, table)")
+        }
+        _ => false,
+    });
+    assert!(
+        saw_the_apple,
+        "the dog's perception is not in the team's view: {summary}"
+    );
+    let (code, summary, records) = run("");
+    assert_eq!(code, Some(1), "{summary}");
+    assert_eq!(summary["success"], false, "{summary}");
+    let named: Vec<&Record> = records.iter().filter(|r| r.kind() == "not_perceived").collect();
+    assert_eq!(
+        named.len(),
+        1,
+        "one fact is left to a draw and nobody saw it: {summary}"
+    );
+    assert!(
+        named[0].message().contains("on(apple, ?)"),
+        "{}",
+        named[0].message()
+    );
+}

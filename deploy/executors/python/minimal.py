@@ -1,6 +1,8 @@
 """The smallest executor: every action of the robots in HBT_ROBOTS takes
-HBT_ACTION_SECONDS (default 1) and succeeds; it perceives nothing. A starting
-point for a new robot: replace the start with a call to the robot's stack.
+HBT_ACTION_SECONDS (default 1) and succeeds. It answers `sync` with the
+atoms HBT_PERCEIVE gives its robot (`dog=on(apple, table);arm=...`, none
+by default): what a real robot would see when it joins. A starting point
+for a new robot: replace the start with a call to the robot's stack.
 With HBT_ACTION_SECONDS=0 it is the protocol's floor (`cargo bench -p hbt
 --bench net` measures the start -> status round trip with it).
 """
@@ -11,6 +13,10 @@ import time
 from hbt_executor import Link, log, open_session
 
 seconds = float(os.environ.get("HBT_ACTION_SECONDS", "1"))
+perceives = {}  # robot -> {atom: True}
+for item in filter(None, os.environ.get("HBT_PERCEIVE", "").split(";")):
+    robot, _, atom = item.partition("=")
+    perceives.setdefault(robot.strip(), {})[atom.strip()] = True
 session, commands = open_session(), queue.Queue()
 
 
@@ -33,6 +39,8 @@ while len(ended) < len(links):
     if cmd["type"] == "start":
         log(link.robot, f"start {cmd['text']}")
         running[link.robot] = [cmd["handle"], time.monotonic() + seconds, 0]
+    elif cmd["type"] == "sync":
+        link.perceive(perceives.get(link.robot, {}))
     elif cmd["type"] == "halt":
         running.pop(link.robot, None)
     elif cmd["type"] == "end":
