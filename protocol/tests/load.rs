@@ -54,6 +54,25 @@ fn unknown_robot_kind_lists_kinds() {
     );
 }
 
+/// A near-miss name gets the name it likely meant; a path where a kind's
+/// name belongs gets the name and where its file is looked for.
+#[test]
+fn near_miss_names_and_kind_paths_suggest_the_fix() {
+    let e = err(&BASIC.replace("\"on(box, b)\"", "\"onn(box, b)\""));
+    assert!(e.contains("unknown predicate `onn`: did you mean `on`?"), "{e}");
+    let e = err(&BASIC.replace("holding(r1, box)", "holding(r1, bxo)"));
+    assert!(e.contains("unknown object `bxo`: did you mean `box`?"), "{e}");
+    let e = err(&BASIC.replace("kind = \"mover\"", "kind = \"mvoer\""));
+    assert!(e.contains("did you mean `mover`?"), "{e}");
+    let e = err(&BASIC.replace("holding(r1, box)", "holding(r1, table)"));
+    assert!(!e.contains("did you mean"), "nothing is near `table`: {e}");
+    let e = err(&BASIC.replace("kind = \"mover\"", "kind = \"robots/mover.toml\""));
+    assert!(
+        e.contains("not a valid kind name") && e.contains("`kind = \"mover\"`") && e.contains("mover.toml"),
+        "{e}"
+    );
+}
+
 #[test]
 fn malformed_toml_gives_position() {
     let e = err("name = \"x\"\ngoal = [\n");

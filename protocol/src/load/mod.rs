@@ -7,6 +7,7 @@
 mod btcpp_names;
 mod error;
 mod raw;
+mod suggest;
 mod syntax;
 
 pub use btcpp_names::is_btcpp_node;
@@ -28,6 +29,7 @@ use raw::{RawAction, RawKind, RawScenario, S};
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
+use suggest::did_you_mean;
 
 /// The largest atom space (in bits) a scenario may have: 64 Mbit = 8 MiB per state.
 const MAX_ATOM_SPACE: u64 = 1 << 26;
@@ -169,7 +171,18 @@ fn load_kinds(
             continue;
         }
         if !syntax::is_ident(name) {
-            return Err(file.err_at(r.kind.span(), format!("`{name}` is not a valid kind name")));
+            // A path where a name belongs: say which name and where its
+            // file is looked for.
+            let stem = Path::new(name).file_stem().and_then(|s| s.to_str()).unwrap_or("");
+            let hint = if syntax::is_ident(stem) {
+                format!(
+                    ": a kind is named by its file's name without `.toml` (`kind = \"{stem}\"`), looked for as {} (or set `robot_dir` to the folder of its file)",
+                    dir.join(format!("{stem}.toml")).display()
+                )
+            } else {
+                String::new()
+            };
+            return Err(file.err_at(r.kind.span(), format!("`{name}` is not a valid kind name{hint}")));
         }
         let on_disk = dir.join(format!("{name}.toml"));
         let src = if let Ok(text) = std::fs::read_to_string(&on_disk) {
@@ -202,8 +215,9 @@ fn load_kinds(
             return Err(file.err_at(
                 r.kind.span(),
                 format!(
-                    "unknown robot kind `{name}`: no file {} and no built-in kind of that name (known kinds: {})",
+                    "unknown robot kind `{name}`: no file {} and no built-in kind of that name{} (known kinds: {})",
                     on_disk.display(),
+                    did_you_mean(name, known.iter().map(String::as_str)).replacen(": ", "; ", 1),
                     known.join(", ")
                 ),
             ));
@@ -293,7 +307,8 @@ impl<'a> Builder<'a> {
                 f.err_at(
                     span,
                     format!(
-                        "unknown type `{name}` (declared types: {})",
+                        "unknown type `{name}`{} (declared types: {})",
+                        did_you_mean(name, self.types.iter().map(String::as_str)),
                         self.types.join(", ")
                     ),
                 )
@@ -442,7 +457,8 @@ impl<'a> Builder<'a> {
                 f.err_at(
                     span,
                     format!(
-                        "unknown predicate `{name}` (declared predicates: {})",
+                        "unknown predicate `{name}`{} (declared predicates: {})",
+                        did_you_mean(name, names.iter().copied()),
                         names.join(", ")
                     ),
                 )
@@ -454,7 +470,11 @@ impl<'a> Builder<'a> {
             let names: Vec<&str> = self.objects.iter().map(|o| o.name.as_str()).collect();
             f.err_at(
                 span,
-                format!("unknown object `{name}` (objects: {})", names.join(", ")),
+                format!(
+                    "unknown object `{name}`{} (objects: {})",
+                    did_you_mean(name, names.iter().copied()),
+                    names.join(", ")
+                ),
             )
         })
     }
@@ -485,8 +505,9 @@ impl<'a> Builder<'a> {
                         return Err(f.err_at(
                             s.span(),
                             format!(
-                                "unknown parameter `?{p}` in `{}` (parameters in scope: {})",
+                                "unknown parameter `?{p}` in `{}`{} (parameters in scope: {})",
                                 s.get_ref(),
+                                did_you_mean(&format!("?{p}"), names.iter().map(String::as_str)),
                                 names.join(", ")
                             ),
                         ));
@@ -772,7 +793,12 @@ impl<'a> Builder<'a> {
                     let names: Vec<&str> = robots.iter().map(|r| r.name.as_str()).collect();
                     self.file.err_at(
                         s.span(),
-                        format!("unknown robot `{}` (robots: {})", s.get_ref(), names.join(", ")),
+                        format!(
+                            "unknown robot `{}`{} (robots: {})",
+                            s.get_ref(),
+                            did_you_mean(s.get_ref(), names.iter().copied()),
+                            names.join(", ")
+                        ),
                     )
                 })
         };
