@@ -115,6 +115,11 @@ pub struct ScaleRun {
     /// Peak resident memory: in-process the child's; distributed the sum of
     /// every process's own peak (an upper bound on the team's at any one time).
     pub peak_rss_mb: Option<f64>,
+    /// Distributed: the team's memory with the binary's shared code
+    /// counted once (`hbt_deploy::mission::team_memory_mb`); in-process
+    /// the same as `peak_rss_mb`.
+    #[serde(default)]
+    pub memory_mb: Option<f64>,
     /// Distributed: the largest peak of one process, and whose it is.
     pub largest_process_rss_mb: Option<(String, f64)>,
     /// Distributed runs: messages and bytes on the mission's keys per tick.
@@ -149,6 +154,8 @@ struct ChildResult {
     traffic: Option<Traffic>,
     #[serde(default)]
     process_rss_mb: std::collections::BTreeMap<String, f64>,
+    #[serde(default)]
+    process_file_rss_mb: std::collections::BTreeMap<String, f64>,
 }
 
 /// Runs every size (and mode), calling `progress(done, total, record)`.
@@ -241,6 +248,7 @@ fn run_one(
         per_tick_ms: None,
         wall_s,
         peak_rss_mb: None,
+        memory_mb: None,
         largest_process_rss_mb: None,
         messages_per_tick: None,
         bytes_per_tick: None,
@@ -285,8 +293,13 @@ fn run_one(
         rec.per_tick_ms = Some(t.per_tick_ms);
     }
     rec.peak_rss_mb = c.peak_rss_mb;
+    rec.memory_mb = c.peak_rss_mb;
     if !c.process_rss_mb.is_empty() {
         rec.peak_rss_mb = Some(c.process_rss_mb.values().sum());
+        rec.memory_mb = Some(hbt_deploy::mission::team_memory_mb(
+            &c.process_rss_mb,
+            &c.process_file_rss_mb,
+        ));
         rec.largest_process_rss_mb = c
             .process_rss_mb
             .iter()
@@ -353,7 +366,7 @@ pub fn table(records: &[ScaleRun]) -> String {
     let mut t = String::new();
     let _ = writeln!(
         t,
-        "{:<28} {:>6} {:>6} {:<11} {:<4} {:>6} {:>6} {:>6} {:>8} {:>8} {:>10} {:>10} {:>10} {:>10} {:>10} {:>10} {:>10} {:>9} {:>8} {:>8} {:>9}",
+        "{:<28} {:>6} {:>6} {:<11} {:<4} {:>6} {:>6} {:>6} {:>8} {:>8} {:>10} {:>10} {:>10} {:>10} {:>10} {:>10} {:>10} {:>9} {:>8} {:>8} {:>8} {:>9}",
         "world",
         "robots",
         "items",
@@ -374,6 +387,7 @@ pub fn table(records: &[ScaleRun]) -> String {
         "tick ms",
         "wall s",
         "RSS MB",
+        "mem MB",
         "msgs/tick"
     );
     for r in records {
@@ -385,7 +399,7 @@ pub fn table(records: &[ScaleRun]) -> String {
         let p = plan.first();
         let _ = writeln!(
             t,
-            "{:<28} {:>6} {:>6} {:<11} {:<4} {:>6} {:>6} {:>6} {:>8} {:>8} {:>10} {:>10} {:>10} {:>10} {:>10} {:>10} {:>10} {:>9} {:>8.1} {:>8} {:>9}",
+            "{:<28} {:>6} {:>6} {:<11} {:<4} {:>6} {:>6} {:>6} {:>8} {:>8} {:>10} {:>10} {:>10} {:>10} {:>10} {:>10} {:>10} {:>9} {:>8.1} {:>8} {:>8} {:>9}",
             r.layout,
             r.robots,
             r.items,
@@ -406,6 +420,7 @@ pub fn table(records: &[ScaleRun]) -> String {
             opt(r.per_tick_ms, 2),
             r.wall_s,
             opt(r.peak_rss_mb, 0),
+            opt(r.memory_mb, 0),
             opt(r.messages_per_tick, 0),
         );
     }
@@ -419,7 +434,7 @@ pub fn table(records: &[ScaleRun]) -> String {
         t,
         "plan us: a robot's decisions in a tick (each process times its own); alex us: Alex's per tick; asgn us: \
          each of Alex's assignments (a call for help answered); RSS: in-process the process's peak, \
-         distributed the sum of every process's peak"
+         distributed the sum of every process's peak; mem: the same with hbt's code (shared by the processes) counted once"
     );
     for r in records.iter().filter(|r| !r.success) {
         let _ = writeln!(t, "{} {}: {}", r.layout, r.mode.name(), r.reason);
@@ -431,7 +446,7 @@ pub fn table(records: &[ScaleRun]) -> String {
 pub fn csv(records: &[ScaleRun]) -> String {
     let f = |v: Option<f64>| v.map(|x| format!("{x:.3}")).unwrap_or_default();
     let header = "world,robots,items,arms,mode,success,ticks,bound,ratio,robots_working,actions,delegations,local_extensions,\
-                  robot_plan_median_us,robot_plan_p99_us,alex_plan_median_us,alex_plan_p99_us,alex_assignment_p99_us,alex_assignment_max_us,per_tick_ms,wall_s,peak_rss_mb,\
+                  robot_plan_median_us,robot_plan_p99_us,alex_plan_median_us,alex_plan_p99_us,alex_assignment_p99_us,alex_assignment_max_us,per_tick_ms,wall_s,peak_rss_mb,memory_mb,\
                   largest_process_rss_mb,messages_per_tick,bytes_per_tick";
     let header: Vec<&str> = header.split(',').collect();
     let rows = records.iter().map(|r| {
@@ -458,6 +473,7 @@ pub fn csv(records: &[ScaleRun]) -> String {
             f(r.per_tick_ms),
             format!("{:.3}", r.wall_s),
             f(r.peak_rss_mb),
+            f(r.memory_mb),
             f(r.largest_process_rss_mb.as_ref().map(|(_, mb)| *mb)),
             f(r.messages_per_tick),
             f(r.bytes_per_tick),

@@ -152,6 +152,27 @@ pub struct MissionResult {
     /// by the launcher every 100 ms while the process runs).
     #[serde(skip_serializing_if = "std::collections::BTreeMap::is_empty")]
     pub process_rss_mb: std::collections::BTreeMap<String, f64>,
+    /// Distributed: of that, each process's pages mapped from files (the
+    /// binary's code, shared libraries) at the end: shared among the
+    /// processes of one binary (see `team_memory_mb`).
+    #[serde(skip_serializing_if = "std::collections::BTreeMap::is_empty")]
+    pub process_file_rss_mb: std::collections::BTreeMap<String, f64>,
+}
+
+/// The team's memory on one machine from its processes' peaks (`peak`)
+/// and file-backed pages (`file`), by role: each process's own pages
+/// (peak less file-backed) plus the largest file-backed set once, since
+/// the roles run one binary and share its code. The plain sum of peaks
+/// counts hbt's code (about 15 MB here) once per process.
+pub fn team_memory_mb(
+    peak: &std::collections::BTreeMap<String, f64>,
+    file: &std::collections::BTreeMap<String, f64>,
+) -> f64 {
+    let own: f64 = peak
+        .iter()
+        .map(|(role, mb)| (mb - file.get(role).copied().unwrap_or(0.0)).max(0.0))
+        .sum();
+    own + file.values().copied().fold(0.0, f64::max)
 }
 
 /// The start atoms `seed` draws in `scenario`, as text.
@@ -223,6 +244,7 @@ pub fn result_from_end(
         peak_rss_mb: None,
         traffic: None,
         process_rss_mb: Default::default(),
+        process_file_rss_mb: Default::default(),
         record: Vec::new(),
     }
 }
@@ -323,4 +345,24 @@ pub fn run_in_process_observed(
     on_entry: &mut dyn FnMut(&RecordEntry),
 ) -> Result<MissionResult, MissionError> {
     crate::in_process::run(scenario, opts, on_event, on_entry)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::team_memory_mb;
+    use std::collections::BTreeMap;
+
+    /// Each process's own pages, and the code they share once.
+    #[test]
+    fn a_teams_memory_counts_the_shared_code_once() {
+        let peak: BTreeMap<String, f64> = [("a", 30.0), ("b", 25.0), ("exec", 12.0)]
+            .map(|(k, v)| (k.to_string(), v))
+            .into();
+        let file: BTreeMap<String, f64> = [("a", 15.0), ("b", 15.0), ("exec", 5.0)]
+            .map(|(k, v)| (k.to_string(), v))
+            .into();
+        assert_eq!(team_memory_mb(&peak, &file), 15.0 + 10.0 + 7.0 + 15.0);
+        // A process whose file-backed pages were not read counts whole.
+        assert_eq!(team_memory_mb(&peak, &BTreeMap::new()), 67.0);
+    }
 }

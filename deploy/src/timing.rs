@@ -85,6 +85,13 @@ pub fn peak_rss_mb_of(pid: u32) -> Option<f64> {
     status_mb(&format!("/proc/{pid}/status"), "VmHWM:")
 }
 
+/// The resident pages of process `pid` that are mapped from files (its
+/// binary's code and the shared libraries): shared with every process of
+/// the same binary, so a team's memory counts them once.
+pub fn file_rss_mb_of(pid: u32) -> Option<f64> {
+    status_mb(&format!("/proc/{pid}/status"), "RssFile:")
+}
+
 /// A `kB` field of a /proc status file, in MB.
 fn status_mb(path: &str, field: &str) -> Option<f64> {
     let status = std::fs::read_to_string(path).ok()?;

@@ -167,6 +167,8 @@ struct Proc {
     child: Child,
     /// The highest peak resident memory read while it ran.
     peak_rss_mb: Option<f64>,
+    /// Its file-backed resident pages at the last sample.
+    file_rss_mb: Option<f64>,
 }
 
 impl Proc {
@@ -175,6 +177,7 @@ impl Proc {
             && let Some(mb) = crate::timing::peak_rss_mb_of(pid)
         {
             self.peak_rss_mb = Some(self.peak_rss_mb.map_or(mb, |p| p.max(mb)));
+            self.file_rss_mb = crate::timing::file_rss_mb_of(pid).or(self.file_rss_mb);
         }
     }
 }
@@ -287,6 +290,7 @@ fn spawn_command(
         label: label.to_string(),
         child,
         peak_rss_mb: None,
+        file_rss_mb: None,
     })
 }
 
@@ -498,6 +502,10 @@ pub async fn run_distributed(scn: Arc<Scenario>, opts: &LaunchOptions) -> anyhow
         .iter()
         .filter_map(|p| p.peak_rss_mb.map(|mb| (p.label.clone(), mb)))
         .collect();
+    let process_file_rss_mb = procs
+        .iter()
+        .filter_map(|p| p.file_rss_mb.map(|mb| (p.label.clone(), mb)))
+        .collect();
     end_all(&mut procs, Duration::from_secs(5)).await;
     // The children are gone: their readers end, and with them the stream,
     // whose last lines are printed before the launcher's summary.
@@ -522,6 +530,7 @@ pub async fn run_distributed(scn: Arc<Scenario>, opts: &LaunchOptions) -> anyhow
     });
     result.record = record;
     result.process_rss_mb = process_rss_mb;
+    result.process_file_rss_mb = process_file_rss_mb;
     Ok(result)
 }
 
