@@ -87,6 +87,13 @@ fn dom(browser: &Path, url: &str, screenshot: Option<&Path>) -> String {
         .spawn()
         .unwrap();
     let mut child = Killed(child);
+    // Read as it comes: a DOM larger than the pipe's buffer would block
+    // Chromium's write, and it would never exit.
+    let mut stdout = child.0.stdout.take().unwrap();
+    let reader = std::thread::spawn(move || {
+        let mut out = String::new();
+        stdout.read_to_string(&mut out).map(|_| out)
+    });
     let t0 = Instant::now();
     loop {
         if let Some(status) = child.0.try_wait().unwrap() {
@@ -99,9 +106,30 @@ fn dom(browser: &Path, url: &str, screenshot: Option<&Path>) -> String {
         );
         std::thread::sleep(Duration::from_millis(50));
     }
-    let mut out = String::new();
-    child.0.stdout.take().unwrap().read_to_string(&mut out).unwrap();
-    out
+    reader.join().unwrap().unwrap()
+}
+
+/// `hbt replay REC --ui` on a free port, once its view is done: the port,
+/// the server (ended when dropped) and the view's JSON.
+fn replay_server(rec: &Path) -> (u16, Killed, String) {
+    let port = free_port();
+    let server = Killed(
+        Command::new(hbt_binary())
+            .arg("replay")
+            .arg(rec)
+            .args(["--ui", "--ui-port", &port.to_string(), "--ui-for-ms", "120000"])
+            .stdout(Stdio::null())
+            .spawn()
+            .unwrap(),
+    );
+    let json = wait_for(port, |b| b.contains("\"done\":true"));
+    (port, server, json)
+}
+
+/// What a page's `?selftest=...` wrote into its `#selftest`.
+fn selftest(page: &str) -> serde_json::Value {
+    let at = page.find("<pre id=\"selftest\">").expect("the self-test ran") + "<pre id=\"selftest\">".len();
+    serde_json::from_str(&page[at..at + page[at..].find("</pre>").unwrap()]).unwrap()
 }
 
 /// The nodes drawn in the graph (the page's default drawing).
@@ -154,17 +182,7 @@ fn a_recorded_run_in_the_browser() {
         .output()
         .unwrap();
     assert!(st.status.success());
-    let port = free_port();
-    let _server = Killed(
-        Command::new(hbt_binary())
-            .arg("replay")
-            .arg(&rec)
-            .args(["--ui", "--ui-port", &port.to_string(), "--ui-for-ms", "120000"])
-            .stdout(Stdio::null())
-            .spawn()
-            .unwrap(),
-    );
-    let json = wait_for(port, |b| b.contains("\"done\":true"));
+    let (port, _server, json) = replay_server(&rec);
     let peak = peak_tick(&json);
     let start = dom(&browser, &format!("http://127.0.0.1:{port}/?tick=0"), None);
     let grown = dom(&browser, &format!("http://127.0.0.1:{port}/?tick={peak}"), None);
@@ -245,9 +263,7 @@ fn a_recorded_run_in_the_browser() {
         &format!("http://127.0.0.1:{port}/?tick=0&selftest=keys"),
         None,
     );
-    let at = walk.find("<pre id=\"selftest\">").expect("the walk ran") + "<pre id=\"selftest\">".len();
-    let steps: serde_json::Value =
-        serde_json::from_str(&walk[at..at + walk[at..].find("</pre>").unwrap()]).unwrap();
+    let steps = selftest(&walk);
     let step = |i: usize| &steps[i];
     assert_eq!(step(0)["tick"], 0);
     assert_eq!(step(1)["tick"], 1.min(last));
@@ -351,4 +367,67 @@ fn a_distributed_run_in_the_browser() {
         page.contains("arm: failure node on(bottle, counter_spot)"),
         "the reports' events are shown"
     );
+}
+
+/// A tree of more than 500 nodes (one quadruped with 25 warehouse items):
+/// it does not fit its box as drawn, "f" fits the whole of it, "c" on a
+/// node folds its subtree away (the nodes below are no longer drawn, the
+/// node says how many it hides), "+" zooms.
+#[test]
+fn a_500_node_tree_is_fitted_and_folded_in_the_browser() {
+    let Some(browser) = chromium() else {
+        return;
+    };
+    let dir = tempfile::tempdir().unwrap();
+    let spec = hbt_bench::warehouse::WarehouseSpec {
+        robots: 1,
+        items: 25,
+        arms: 0,
+        seed: 0,
+    };
+    let scenario = dir.path().join("warehouse.toml");
+    std::fs::write(&scenario, spec.generate().text).unwrap();
+    let rec = dir.path().join("rec");
+    let st = Command::new(hbt_binary())
+        .arg("run")
+        .arg(&scenario)
+        .args(["--in-process", "-q", "--record"])
+        .arg(&rec)
+        .output()
+        .unwrap();
+    assert!(st.status.success(), "{}", String::from_utf8_lossy(&st.stderr));
+    let (port, _server, json) = replay_server(&rec);
+    let last = serde_json::from_str::<serde_json::Value>(&json).unwrap()["last_tick"]
+        .as_u64()
+        .unwrap();
+    let nodes = nodes_at(&json, last);
+    assert!(nodes > 500, "a big tree: {nodes} nodes");
+    let page = dom(
+        &browser,
+        &format!("http://127.0.0.1:{port}/?tick=end&selftest=big"),
+        None,
+    );
+    let t = selftest(&page);
+    let r = t["biggest"].as_str().unwrap();
+    assert_eq!(
+        t["before"][r].as_u64(),
+        Some(nodes as u64),
+        "every node drawn: {t}"
+    );
+    assert_eq!(
+        t["fitBefore"][r], false,
+        "drawn at full size it overflows its box: {t}"
+    );
+    assert_eq!(
+        t["fitAfter"][r], true,
+        "after \"f\" the whole tree is in its box: {t}"
+    );
+    let hidden = t["hidden"].as_u64().unwrap();
+    assert!(hidden > 0, "{t}");
+    assert_eq!(
+        t["after"][r].as_u64(),
+        Some(nodes as u64 - hidden),
+        "the folded subtree's nodes are not drawn: {t}"
+    );
+    assert_eq!(t["zoomed"], true, "{t}");
 }
