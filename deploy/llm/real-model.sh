@@ -38,7 +38,9 @@ build() {
   mkdir -p "$DIR"
   local work
   work="$(mktemp -d)"
-  trap 'rm -rf "$work"' RETURN
+  # A RETURN trap outlives the function in bash (it would fire again on
+  # the next function's return, with $work gone): it removes itself.
+  trap 'rm -rf "${work:-}"; trap - RETURN' RETURN
   python3 -m venv "$work/venv"
   "$work/venv/bin/pip" install -q cmake ninja
   # PyPI has only the source package of llama-cpp-python (no wheels).
