@@ -106,8 +106,7 @@ fn the_first_scenario_guide_is_true() {
     let o = hbt(&["run", bad.to_str().unwrap()]);
     assert_eq!(o.status.code(), Some(2));
     let err = stderr(&o);
-    let shown =
-        "kitchen.toml:17:3: unknown object `cupp` (objects: arm, dog, cup, table, counter, shelf, dock)";
+    let shown = "kitchen.toml:17:3: unknown object `cupp`: did you mean `cup`? (objects: arm, dog, cup, table, counter, shelf, dock)";
     assert!(err.contains(shown), "{err}");
     assert!(guide.contains(shown), "the guide shows the error as it is");
 }
@@ -451,4 +450,62 @@ fn the_cli_reference_in_docs_matches_the_binary() {
             page.display()
         );
     }
+}
+
+/// The docs as a reader follows them: every relative link in the README,
+/// CONTRIBUTING.md, deploy/README.md and docs/ names a file that exists,
+/// and no page points outside the repository.
+#[test]
+fn every_link_in_the_docs_resolves_inside_the_repository() {
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+    let mut pages = vec![
+        root.join("README.md"),
+        root.join("CONTRIBUTING.md"),
+        root.join("deploy/README.md"),
+    ];
+    let mut dirs = vec![root.join("docs")];
+    while let Some(d) = dirs.pop() {
+        for e in std::fs::read_dir(&d).unwrap_or_else(|e| panic!("{}: {e}", d.display())) {
+            let p = e.unwrap().path();
+            if p.is_dir() {
+                dirs.push(p);
+            } else if p.extension().is_some_and(|x| x == "md") {
+                pages.push(p);
+            }
+        }
+    }
+    let repo = root.canonicalize().unwrap();
+    let mut bad = Vec::new();
+    for page in &pages {
+        let text = std::fs::read_to_string(page).unwrap_or_else(|e| panic!("{}: {e}", page.display()));
+        for outside in ["../shared/", "DESIGN.md"] {
+            if text.contains(outside) {
+                bad.push(format!(
+                    "{}: names `{outside}`, outside the repository",
+                    page.display()
+                ));
+            }
+        }
+        // Markdown links `[text](target)`: the target up to `)`, `#` or a space.
+        for (i, _) in text.match_indices("](") {
+            let target: String = text[i + 2..]
+                .chars()
+                .take_while(|c| !matches!(c, ')' | '#' | ' '))
+                .collect();
+            if target.is_empty() || target.contains("://") || target.starts_with("mailto:") {
+                continue;
+            }
+            let path = page.parent().unwrap().join(&target);
+            match path.canonicalize() {
+                Ok(p) if p.starts_with(&repo) => {}
+                Ok(_) => bad.push(format!(
+                    "{}: `{target}` is outside the repository",
+                    page.display()
+                )),
+                Err(_) => bad.push(format!("{}: `{target}` does not exist", page.display())),
+            }
+        }
+    }
+    assert!(pages.len() > 10, "only {} pages found", pages.len());
+    assert!(bad.is_empty(), "{}", bad.join("\n"));
 }
