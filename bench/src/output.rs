@@ -42,6 +42,14 @@ pub struct LlmTotals {
     pub errors: u64,
     /// Runs that succeeded only with the fallback's help (not counted in SR).
     pub fallback_successes: usize,
+    /// The model's own choices: decided (valid answers), with more than
+    /// one candidate, the symbolic reasoner's choice, the first listed
+    /// (with more than one), the example's reason copied (`LlmStats`).
+    pub decided: u64,
+    pub among_several: u64,
+    pub same_as_symbolic: u64,
+    pub first_listed: u64,
+    pub reason_copied: u64,
 }
 
 /// Whether an `optimal` run's ticks are only a lower bound.
@@ -109,6 +117,11 @@ pub fn summarize(records: &[PaperRun]) -> Vec<Summary> {
                         t.calls += l.calls;
                         t.invalid_answers += l.invalid_answers;
                         t.errors += l.errors;
+                        t.decided += l.decided;
+                        t.among_several += l.among_several;
+                        t.same_as_symbolic += l.same_as_symbolic;
+                        t.first_listed += l.first_listed;
+                        t.reason_copied += l.reason_copied;
                         t.fallback_successes += usize::from(r.note.contains("not the model's success"));
                     }
                 }
@@ -315,6 +328,17 @@ pub fn table_iii(summary: &[Summary]) -> String {
                 t.calls,
                 t.invalid_answers,
                 t.errors
+            );
+            let _ = writeln!(
+                out,
+                "{} {}: of the model's {} choices, {} among several candidates, {} the symbolic reasoner's, {} the first listed (of those among several), {} with the example's reason copied",
+                s.method.name(),
+                s.scenario,
+                t.decided,
+                t.among_several,
+                t.same_as_symbolic,
+                t.first_listed,
+                t.reason_copied
             );
         }
     }

@@ -124,6 +124,11 @@ pub struct LlmArgs {
     /// A prompt template instead of the built-in coordinator/prompts/assign.v1.md.
     #[arg(long)]
     llm_prompt: Option<PathBuf>,
+    /// List the model's candidates in an order drawn from this seed instead
+    /// of cheapest first, so that a model that copies a position is seen as
+    /// such (the bench's `first listed` count).
+    #[arg(long, value_name = "SEED")]
+    llm_shuffle: Option<u64>,
 }
 
 impl LlmArgs {
@@ -162,6 +167,7 @@ impl LlmArgs {
             "--llm-prompt",
             self.llm_prompt.as_ref().map(|p| p.display().to_string()),
         );
+        put("--llm-shuffle", self.llm_shuffle.map(|s| s.to_string()));
         out
     }
 
@@ -194,6 +200,7 @@ impl LlmArgs {
             fallback,
             prompt: self.llm_prompt.clone(),
             instruction: instruction.cloned(),
+            shuffle: self.llm_shuffle,
         }))
     }
 }

@@ -96,3 +96,112 @@ fn a_robot_that_is_not_there_is_refused() {
     let e = r.validate(&answer, &req).unwrap_err();
     assert!(e.contains("robot `rover` is not there to help"), "{e}");
 }
+
+/// Answers with the first candidate the prompt lists, giving the prompt
+/// example's reason, and keeps every prompt.
+struct CopiesTheFirst(Arc<Mutex<Vec<String>>>);
+
+/// The candidate lines of a prompt, in order.
+fn candidate_lines(prompt: &str) -> Vec<String> {
+    let at = prompt
+        .find("# Ground actions that have the condition")
+        .expect("a candidate list");
+    prompt[at..]
+        .lines()
+        .skip(1)
+        .skip_while(|l| l.is_empty())
+        .take_while(|l| l.starts_with("- "))
+        .map(String::from)
+        .collect()
+}
+
+impl ChatBackend for CopiesTheFirst {
+    fn chat(&mut self, m: &[ChatMessage], _: Option<&serde_json::Value>) -> Result<ChatReply, LlmError> {
+        let prompt = m[0].content.clone();
+        let first = candidate_lines(&prompt)[0].clone();
+        // `- rover.MoveToNoObject(counter) (estimated cost ...)`
+        let call = first[2..].split(" (").next().unwrap();
+        let (who, rest) = call.split_once('.').unwrap();
+        let (action, args) = rest.trim_end_matches(')').split_once('(').unwrap();
+        let args: Vec<&str> = args.split(", ").filter(|a| !a.is_empty()).collect();
+        let reason = "the crane is free and needs 3 ticks, the forklift would be done only at 8";
+        self.0.lock().unwrap().push(prompt);
+        Ok(ChatReply {
+            content: serde_json::json!({"robot": who, "action": action, "args": args, "reason": reason})
+                .to_string(),
+            prompt_tokens: 1,
+            completion_tokens: 1,
+            latency_ms: 0.0,
+            finish_reason: None,
+        })
+    }
+}
+
+/// A model that copies the first candidate and the example's reason is
+/// counted as such; `--llm-shuffle` lists the same candidates in a seeded
+/// order (the same seed the same order), and the example names none of
+/// them.
+#[test]
+fn copying_is_counted_and_the_candidates_can_be_shuffled() {
+    let (s, view, planner) = cafe();
+    let condition = s.domain.parse_literal("at(rover, counter)").unwrap();
+    let ask = |shuffle: Option<u64>| {
+        let prompts = Arc::new(Mutex::new(Vec::new()));
+        let mut r = LlmReasoner::new(
+            planner.clone(),
+            Box::new(CopiesTheFirst(prompts.clone())),
+            Fallback::Symbolic,
+        );
+        if let Some(seed) = shuffle {
+            r = r.with_shuffle(seed);
+        }
+        r.assign(&AssignRequest {
+            condition,
+            requester: s.domain.robot("arm"),
+            ancestors: &[],
+            view: &view,
+            load: &[0, 0],
+            alive: &[],
+            protected: &[],
+        })
+        .unwrap();
+        let prompt = prompts.lock().unwrap()[0].clone();
+        (r.stats().clone(), prompt)
+    };
+    let (stats, prompt) = ask(None);
+    let listed = candidate_lines(&prompt);
+    assert!(listed.len() > 1, "several candidates: {listed:?}");
+    assert_eq!(
+        (
+            stats.decided,
+            stats.among_several,
+            stats.first_listed,
+            stats.reason_copied
+        ),
+        (1, 1, 1, 1),
+        "{stats:?}"
+    );
+    // The example is another team's: no candidate of this one in it.
+    let example = &prompt[prompt.find("For example,").unwrap()..];
+    assert!(
+        example.contains("crane") && !example.contains("rover"),
+        "{example}"
+    );
+    let mut sorted = listed.clone();
+    sorted.sort();
+    let mut orders = Vec::new();
+    for seed in 1..=8 {
+        let (_, p) = ask(Some(seed));
+        let order = candidate_lines(&p);
+        let mut same = order.clone();
+        same.sort();
+        assert_eq!(same, sorted, "seed {seed}: the same candidates");
+        assert_eq!(
+            candidate_lines(&ask(Some(seed)).1),
+            order,
+            "seed {seed}: the same order again"
+        );
+        orders.push(order);
+    }
+    assert!(orders.iter().any(|o| *o != listed), "no seed changed the order");
+}

@@ -44,6 +44,8 @@ pub struct LlmOptions {
     /// Task initialization from this sentence: the model names the goal
     /// conditions, which replace the scenario's goal.
     pub instruction: Option<String>,
+    /// List the candidates in an order drawn from this seed (`--llm-shuffle`).
+    pub shuffle: Option<u64>,
 }
 
 impl LlmOptions {
@@ -57,6 +59,9 @@ impl LlmOptions {
             let text = std::fs::read_to_string(p)
                 .map_err(|e| LlmError::Transcript(format!("cannot read the prompt {}: {e}", p.display())))?;
             r = r.with_template(text);
+        }
+        if let Some(seed) = self.shuffle {
+            r = r.with_shuffle(seed);
         }
         Ok(r)
     }

@@ -281,6 +281,21 @@ pub struct LlmStats {
     pub errors: u64,
     /// Questions the symbolic reasoner answered instead.
     pub fallbacks: u64,
+    /// Questions the model decided (a valid answer), and of those: with
+    /// more than one candidate listed, the same ground action as the
+    /// symbolic reasoner's choice, the first candidate listed (among those
+    /// with more than one), and a reason copied from the prompt's example.
+    /// They tell a model's own judgement from copying (issue 34).
+    #[serde(default)]
+    pub decided: u64,
+    #[serde(default)]
+    pub among_several: u64,
+    #[serde(default)]
+    pub same_as_symbolic: u64,
+    #[serde(default)]
+    pub first_listed: u64,
+    #[serde(default)]
+    pub reason_copied: u64,
 }
 
 /// Alex -> launcher when the mission ends.

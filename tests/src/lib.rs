@@ -86,6 +86,7 @@ pub fn llm_options(config: hbt_llm::LlmConfig) -> hbt_deploy::mission::LlmOption
         fallback: hbt_coordinator::llm::Fallback::Symbolic,
         prompt: None,
         instruction: None,
+        shuffle: None,
     }
 }
 

@@ -34,6 +34,10 @@ pub struct LlmReasoner {
     template: String,
     cache: VecDeque<(CacheKey, Assignment)>,
     stats: LlmStats,
+    /// Lists the candidates in an order drawn from this seed instead of
+    /// cheapest first (`--llm-shuffle`): a model that copies a position is
+    /// then seen as such.
+    shuffle: Option<u64>,
 }
 
 #[derive(Clone, PartialEq, Eq)]
@@ -54,7 +58,14 @@ impl LlmReasoner {
             template: ASSIGN_PROMPT_V1.to_string(),
             cache: VecDeque::new(),
             stats: LlmStats::default(),
+            shuffle: None,
         }
+    }
+
+    /// Candidates in an order drawn from `seed` (see `shuffle`).
+    pub fn with_shuffle(mut self, seed: u64) -> LlmReasoner {
+        self.shuffle = Some(seed);
+        self
     }
 
     /// A user's prompt template instead of the built-in one.
@@ -195,6 +206,11 @@ impl LlmReasoner {
         }
         candidates.sort_by(|(a, _), (b, _)| (a.cost, &a.line).cmp(&(b.cost, &b.line)));
         candidates.truncate(MAX_CANDIDATES);
+        if let Some(seed) = self.shuffle {
+            // The same question gets the same order on every run.
+            let salt = seed ^ req.view.fingerprint() ^ u64::from(req.condition.atom.pred.0);
+            candidates.sort_by_cached_key(|(c, _)| mix(salt, &c.line));
+        }
         // And what the requester has left after each, as the symbolic
         // reasoner weighs it.
         candidates
@@ -239,7 +255,7 @@ impl LlmReasoner {
                     ancestors.join(" <- ")
                 },
             )
-            .replace("{{example}}", &example(d, candidates))
+            .replace("{{example}}", EXAMPLE)
             .replace(
                 "{{candidates}}",
                 &candidates
@@ -262,30 +278,53 @@ impl LlmReasoner {
         validate_answer(&self.planner, answer, req)
     }
 
-    fn ask(&mut self, req: &AssignRequest<'_>) -> Result<Assignment, String> {
+    fn ask(&mut self, req: &AssignRequest<'_>, symbolic: &Assignment) -> Result<Assignment, String> {
         let candidates = self.candidates(req);
         let schema = answer_schema(self.planner.domain(), req, &candidates);
         let prompt = self.prompt(req, &candidates);
         let planner = &self.planner;
-        super::converse(&mut *self.backend, &mut self.stats, &prompt, &schema, |v| {
+        let answer = super::converse(&mut *self.backend, &mut self.stats, &prompt, &schema, |v| {
             validate_answer(planner, v, req)
-        })
+        })?;
+        // What the choice was: the model's own, or a copy.
+        let s = &mut self.stats;
+        s.decided += 1;
+        s.same_as_symbolic += u64::from(answer.action == symbolic.action);
+        if candidates.len() > 1 {
+            s.among_several += 1;
+            s.first_listed += u64::from(answer.action == candidates[0].action);
+        }
+        let reason = answer.reason.strip_prefix("LLM: ").unwrap_or(&answer.reason);
+        s.reason_copied += u64::from(reason.trim().trim_end_matches('.') == EXAMPLE_REASON);
+        Ok(answer)
     }
 }
 
-/// The answer that names the first candidate (the prompt's example, so a
-/// model that copies it copies a valid answer, not a placeholder).
-fn example(d: &hbt_protocol::Domain, candidates: &[Candidate]) -> String {
-    let Some(c) = candidates.first() else {
-        return r#"{"robot": "", "action": "", "args": [], "reason": "no listed action fits"}"#.into();
-    };
-    serde_json::json!({
-        "robot": d.robots[c.action.robot.index()].name,
-        "action": d.schema(&c.action).name,
-        "args": c.action.args[1..].iter().map(|o| d.obj_name(*o)).collect::<Vec<_>>(),
-        "reason": "why this robot and action",
-    })
-    .to_string()
+/// The prompt's example: a worked answer from another team, so that it
+/// shows the form without naming any candidate (it used to be the first
+/// candidate, which a small model copied 124 times in 129, reason and
+/// all; the constrained decoding's schema already keeps answers valid).
+const EXAMPLE: &str = "in a warehouse where robot `crane` needs `on(crate, truck)` and the candidates are\n\
+- forklift.Load(crate, truck) (estimated cost 6; forklift has 2 queued, done by about 8)\n\
+- crane.Lift(crate, truck) (estimated cost 3)\n\
+one answer is\n\
+{\"robot\": \"crane\", \"action\": \"Lift\", \"args\": [\"crate\", \"truck\"], \"reason\": \"the crane is free and needs 3 ticks, the forklift would be done only at 8\"}";
+
+/// The example's reason: an answer that repeats it copied it.
+const EXAMPLE_REASON: &str = "the crane is free and needs 3 ticks, the forklift would be done only at 8";
+
+/// A seeded hash of `line` (FNV-1a, then SplitMix64's finalizer): the order
+/// `--llm-shuffle` lists candidates in.
+fn mix(seed: u64, line: &str) -> u64 {
+    let mut h = 0xcbf2_9ce4_8422_2325u64 ^ seed;
+    for b in line.bytes() {
+        h = (h ^ u64::from(b)).wrapping_mul(0x0100_0000_01b3);
+    }
+    h ^= h >> 30;
+    h = h.wrapping_mul(0xbf58_476d_1ce4_e5b9);
+    h ^= h >> 27;
+    h = h.wrapping_mul(0x94d0_49bb_1331_11eb);
+    h ^ (h >> 31)
 }
 
 /// A ground action the prompt offers.
@@ -464,7 +503,7 @@ impl Reasoner for LlmReasoner {
             self.stats.cache_hits += 1;
             return Ok(a.clone());
         }
-        let answer = match self.ask(req) {
+        let answer = match self.ask(req, &symbolic) {
             Ok(a) => a,
             Err(why) => match self.fallback {
                 Fallback::Symbolic => {
