@@ -212,7 +212,7 @@ impl<A: RobotAdapter + SimCommands> AgentNode<A> {
             if let Some(x) = self.executor() {
                 x.stop_awaiting_sync();
             }
-            self.join_when_perceived(true);
+            self.join_when_perceived();
         }
         let late = self.executor().map(|x| x.expire(now)).unwrap_or_default();
         if !late.is_empty() {
@@ -497,7 +497,7 @@ impl<A: RobotAdapter + SimCommands> AgentNode<A> {
             return Err("this robot runs its actions on the sim, not on an executor".into());
         };
         x.on_report(payload, now)?;
-        self.join_when_perceived(false);
+        self.join_when_perceived();
         Ok(())
     }
 
@@ -542,26 +542,24 @@ impl<A: RobotAdapter + SimCommands> AgentNode<A> {
             self.note(Note::new(NoteKind::Rejoined, line).about(&self.name.clone()));
         }
         self.perceiving = Some(join);
-        self.join_when_perceived(false);
+        self.join_when_perceived();
         Ok(())
     }
 
     /// Sends the join waiting in `perceiving` once the executor answered
-    /// `sync` (or at once, on the sim): its perception first to the clock
-    /// (`Message::Perception`, for the team's view before the first tick),
-    /// then the join to Alex with it. With `expired`, the answer is no
-    /// longer waited for.
-    fn join_when_perceived(&mut self, expired: bool) {
+    /// `sync` or is no longer waited for (or at once, on the sim): on an
+    /// executor its perception first to the clock (`Message::Perception`,
+    /// empty past the timeout, so the clock does not wait for it as well),
+    /// then the join to Alex with it.
+    fn join_when_perceived(&mut self) {
         if self.perceiving.is_none() {
             return;
         }
-        let (waiting, answer) = match self.executor() {
-            Some(x) => (x.awaiting_sync(), x.take_sync_answer()),
-            None => (false, None),
+        let answer = match self.executor() {
+            Some(x) if x.awaiting_sync() => return,
+            Some(x) => Some(x.take_sync_answer().unwrap_or_default()),
+            None => None,
         };
-        if waiting && !expired {
-            return;
-        }
         let mut join = self.perceiving.take().expect("checked above");
         self.sync_deadline = None;
         if let Some(atoms) = answer {

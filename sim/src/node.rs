@@ -582,6 +582,8 @@ impl SimNode {
         match &self.phase {
             Phase::Boundary { .. } => self.boundary(now),
             Phase::Collect(_) => self.try_complete(now),
+            // A robot that went is not waited for.
+            Phase::Init { .. } => self.release_held_init(now),
             _ => {}
         }
     }
@@ -736,6 +738,12 @@ impl SimNode {
         if let Some(seen) = self.perceived.get_mut(r) {
             *seen = true;
         }
+        self.release_held_init(now);
+    }
+
+    /// Alex's initialization, held for the robots' perceptions, once every
+    /// robot present has given its own (or gone).
+    fn release_held_init(&mut self, now: Instant) {
         if matches!(self.phase, Phase::Init { .. })
             && self.all_perceived()
             && !self.replaying

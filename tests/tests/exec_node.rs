@@ -230,3 +230,56 @@ fn an_executor_that_says_nothing_fails_the_action() {
         "{finished:?}"
     );
 }
+
+/// What the node sent, by key and kind, in order: `(key, "Perception")`.
+fn sent(out: &[AgentOutput]) -> Vec<(String, Message)> {
+    out.iter()
+        .filter_map(|o| match o {
+            AgentOutput::Send { key, msg } => Some((key.clone(), msg.clone())),
+            _ => None,
+        })
+        .collect()
+}
+
+/// The join to Alex waits for the executor's answer to `sync`: the
+/// perception goes to the clock first, then the join with it. An executor
+/// that never answers holds it for the timeout; then an empty perception
+/// goes to the clock (which would otherwise wait for it too), the join,
+/// and an `executor_silent` note.
+#[test]
+fn the_join_waits_for_the_executors_answer_to_sync() {
+    let t0 = Instant::now();
+    let (mut n, _team) = rover(t0);
+    // Answered: the perception, then the join carrying it.
+    let answer = br#"{"v":1,"type":"perception","atoms":[{"atom":"on(bottle, human)","holds":true}]}"#;
+    n.handle_executor(answer, t0).unwrap();
+    let out = sent(&outputs(&mut n));
+    assert_eq!(out.len(), 2, "{out:?}");
+    assert_eq!(out[0].0, "hbt/m/robot/rover/cmd");
+    let Message::Perception(p) = &out[0].1 else {
+        panic!("the perception first: {out:?}")
+    };
+    assert_eq!(p.atoms.len(), 1);
+    assert_eq!(out[1].0, "hbt/m/robot/rover/report");
+    let Message::Join(j) = &out[1].1 else {
+        panic!("then the join: {out:?}")
+    };
+    assert_eq!(j.perceived, p.atoms);
+
+    // Never answered: held until the timeout.
+    let t0 = Instant::now();
+    let (mut n, _team) = rover(t0);
+    let deadline = n.poll_timeout();
+    assert!(deadline <= t0 + Duration::from_secs(10), "the wait is bounded");
+    n.handle_timeout(t0 + Duration::from_secs(1)).unwrap();
+    assert!(sent(&outputs(&mut n)).is_empty(), "nothing before the timeout");
+    n.handle_timeout(t0 + Duration::from_secs(10)).unwrap();
+    let out = outputs(&mut n);
+    assert!(out.iter().any(|o| matches!(o, AgentOutput::Note(note)
+        if note.kind == hbt_protocol::note::NoteKind::ExecutorSilent)));
+    let out = sent(&out);
+    assert!(
+        matches!(&out[..], [(_, Message::Perception(p)), (_, Message::Join(j))] if p.atoms.is_empty() && j.perceived.is_empty()),
+        "{out:?}"
+    );
+}
