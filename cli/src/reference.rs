@@ -3,13 +3,13 @@
 //! (`cli/tests/cli.rs`) fails when the checked-in page and the binary
 //! differ, so the page cannot fall behind a flag.
 //!
-//! Written here rather than with clap-markdown: about sixty lines, and the
+//! Written here rather than with clap-markdown: a hundred-odd lines, and the
 //! page keeps our layout (one section per command, a table of its flags).
 
 use clap::{Arg, ArgAction, Command};
 use std::fmt::Write;
 
-/// The whole reference: every command, visible or not hidden, in order.
+/// The whole reference: every command that is not hidden, in order.
 pub fn markdown(mut root: Command) -> String {
     root.build();
     let mut out = String::new();
