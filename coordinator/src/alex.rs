@@ -514,6 +514,7 @@ impl Alex {
             return Vec::new();
         };
         *mirror = tree;
+        self.foresight.borrow_mut().uses.clear();
         let Some(refused) = self.unacked.remove(&refused) else {
             return Vec::new();
         };
@@ -1016,15 +1017,30 @@ impl Alex {
                 ..ForesightCache::default()
             };
         }
+        // A tree unchanged since it was last walked in this view relies on
+        // the same: one delegation patches two trees, not the team's.
+        let mut uses = std::mem::take(&mut cache.uses);
+        uses.resize(self.mirrors.len(), None);
         let mut foresight = RelaxedForesight {
             planner: &self.planner,
             state,
             cache: &mut cache,
         };
-        self.mirrors
+        let out = self
+            .mirrors
             .iter()
-            .map(|t| crate::protection::in_use(t, state, &mut foresight))
-            .collect()
+            .zip(uses.iter_mut())
+            .map(|(t, u)| match u {
+                Some((v, x)) if *v == t.version() => x.clone(),
+                _ => {
+                    let x = crate::protection::in_use(t, state, &mut foresight);
+                    *u = Some((t.version(), x.clone()));
+                    x
+                }
+            })
+            .collect();
+        cache.uses = uses;
+        out
     }
 
     fn update_protections(&mut self) {
@@ -1505,6 +1521,7 @@ impl Alex {
         self.view = Belief::new(view);
         self.goals = s.goals.clone();
         self.mirrors = s.mirrors.clone();
+        self.foresight.borrow_mut().uses.clear();
         self.joined = s.joined.clone();
         self.lost = s.lost.clone();
         self.assigned = s.assigned.clone();
@@ -1553,6 +1570,10 @@ struct ForesightCache {
     /// The achievers of a condition that can be done from the view.
     /// (`None`: more than [`MAX_WAYS`].)
     ways: HashMap<Literal, Option<Vec<hbt_planning::Operator>>>,
+    /// Per robot, what its mirror relied on at the version it had
+    /// (`Alex::in_use`). A mirror replaced by another (a resync, a
+    /// restore) may have the same version: those clear the cache.
+    uses: Vec<Option<(u64, Vec<crate::protection::Use>)>>,
 }
 
 impl Clone for ForesightCache {

@@ -10,7 +10,7 @@
 //! earlier robot, then the earlier action in its file.
 
 use crate::reasoner::{AssignRequest, Assignment, NoAchiever, Reasoner};
-use crate::remainder::requester_remainder;
+use crate::remainder::{remainder_lower_bound, requester_remainder};
 use hbt_planning::symmetry::{named_robots, representatives};
 use hbt_planning::{Costs, INF, Planner, Rank};
 use hbt_protocol::AtomSet;
@@ -107,15 +107,14 @@ impl Reasoner for SymbolicReasoner {
             after_memo.borrow_mut().push((op.clone(), a));
             a
         };
-        let mut best: Option<((u32, u32, u32, u32), Assignment)> = None;
-        // A robot interchangeable with an earlier one would come out the
-        // same, names swapped, and lose the tie (see `twins`).
-        let twin = twins(p, req);
-        for (r, &is_twin) in twin.iter().enumerate() {
-            if req.alive.get(r) == Some(&false) || is_twin {
-                continue;
+        let mut best: Option<(Key, Assignment)> = None;
+        for (bound, robot) in candidates(p, req, costs, &exclude) {
+            // Sorted by their bounds: once one cannot beat the best, none
+            // after it can.
+            if best.as_ref().is_some_and(|(k, _)| bound > *k) {
+                break;
             }
-            let robot = RobotIdx(r as u16);
+            let r = robot.index();
             // An achiever whose cost is a cycle's (its relaxed plan goes
             // through the condition itself or one being achieved above) is
             // no candidate: its estimate says nothing about when it is done.
@@ -149,10 +148,15 @@ impl Reasoner for SymbolicReasoner {
                     * PROTECT_PENALTY
             };
             let penalty = |op: &hbt_planning::Operator| undoes(op).saturating_add(requester_after(op));
+            // Only a total that could still tie the best finish counts.
+            let load = req.load.get(r).copied().unwrap_or(0);
+            let below = best
+                .as_ref()
+                .map_or(INF, |(k, _)| k.0.saturating_add(1).saturating_sub(load));
             let rank = Rank {
                 penalty: &penalty,
                 tie: &requester_after,
-                below: INF,
+                below,
             };
             let Some((op, total)) =
                 p.best_achiever_by(robot, &req.condition, req.view, costs, &exclude, &rank)
@@ -163,9 +167,8 @@ impl Reasoner for SymbolicReasoner {
             // requester's part was only there to choose.
             let after = requester_after(&op);
             let c = total.saturating_sub(after);
-            let load = req.load.get(r).copied().unwrap_or(0);
             let finish = crate::allocation::finish_time(req, robot, c);
-            let key = (finish.saturating_add(after), after, finish, c);
+            let key = (finish.saturating_add(after), after, finish, c, r);
             if best.as_ref().is_none_or(|(k, _)| key < *k) {
                 best = Some((
                     key,
@@ -308,6 +311,53 @@ impl SymbolicReasoner {
         }
         why
     }
+}
+
+/// How the symbolic reasoner ranks a robot's best achiever, the lowest
+/// first: its finish plus what the requester has left after it, that
+/// remainder, the finish, the helper's own estimate, the robot.
+type Key = (u32, u32, u32, u32, usize);
+
+/// The robots worth valuing for `req` (alive, not a twin of an earlier
+/// one, with an achiever), each with a lower bound of its [`Key`], the
+/// lowest first. The bound is the robot's load plus its cheapest
+/// achiever's value `v` without the penalties (which only add), plus the
+/// requester's remainder's lower bound `a` (see [`remainder_lower_bound`]):
+/// `(load + v + a, a, load + v, v, r)`.
+///
+/// Branch and bound over the candidates: the penalties are the costly part
+/// of valuing a robot (the cycle check, the projection and the requester's
+/// estimate from it, per achiever), and a robot whose bound is above the
+/// best key found is not valued; the one valued after a best is found is
+/// asked only for achievers that could still tie it (`Rank::below`). An
+/// idle robot more, no better than one valued, costs one estimate of its
+/// cheapest achiever (shared with every other question in the view, see
+/// `Planner::memo`) and no penalties.
+fn candidates(
+    p: &Planner,
+    req: &AssignRequest<'_>,
+    costs: &Costs,
+    exclude: &[hbt_protocol::Literal],
+) -> Vec<(Key, RobotIdx)> {
+    let a = remainder_lower_bound(p, req);
+    let mut out: Vec<(Key, RobotIdx)> = Vec::new();
+    for (r, &is_twin) in twins(p, req).iter().enumerate() {
+        // A robot interchangeable with an earlier one would come out the
+        // same, names swapped, and lose the tie (see `twins`).
+        if req.alive.get(r) == Some(&false) || is_twin {
+            continue;
+        }
+        let robot = RobotIdx(r as u16);
+        let Some((_, v)) =
+            p.best_achiever_by(robot, &req.condition, req.view, costs, exclude, &Rank::default())
+        else {
+            continue;
+        };
+        let finish = crate::allocation::finish_time(req, robot, v);
+        out.push(((finish.saturating_add(a), a, finish, v, r), robot));
+    }
+    out.sort();
+    out
 }
 
 /// Per robot, whether an earlier robot is interchangeable with it for `req`

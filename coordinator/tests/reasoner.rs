@@ -132,3 +132,83 @@ fn nobody_can_gives_the_reason() {
         "{e}"
     );
 }
+
+/// The café with `extra` more rovers, idle at the entrance and the dock in
+/// turn (neither nearer the bottle, at the human, than the first rover).
+fn cafe_with_rovers(extra: usize) -> Scenario {
+    let places = ["entrance", "dock"];
+    let mut facts = String::from("\"at(rover, dock)\",");
+    let mut robots = String::new();
+    for i in 0..extra {
+        facts += &format!(" \"at(rover{i}, {})\", \"handempty(rover{i})\",", places[i % 2]);
+        robots += &format!("[[robot]]\nname = \"rover{i}\"\nkind = \"quadruped\"\n\n");
+    }
+    load(
+        cafe()
+            .replace("\"at(rover, dock)\",", &facts)
+            .replace("[[randomize]]", &format!("{robots}[[randomize]]")),
+    )
+}
+
+#[test]
+fn idle_robots_change_neither_the_choice_nor_its_cost() {
+    let base = cafe_with_rovers(0);
+    let (mut r, view) = setup(&base);
+    let anc = [lit(&base, "holding(arm, bottle)")];
+    let req = AssignRequest {
+        condition: lit(&base, "on(bottle, counter)"),
+        requester: base.domain.robot("arm"),
+        ancestors: &anc,
+        view: &view,
+        load: &[0, 0],
+        alive: &[],
+        protected: &[],
+    };
+    let alone = r.assign(&req).unwrap();
+    // The arm's remainder after any helper's put is at least its grab.
+    assert_eq!(
+        hbt_coordinator::remainder::remainder_lower_bound(
+            &Planner::with_statics(base.domain.clone(), &base.init).unwrap(),
+            &req
+        ),
+        1
+    );
+    for extra in [3, 12] {
+        let s = cafe_with_rovers(extra);
+        let (mut r, view) = setup(&s);
+        let anc = [lit(&s, "holding(arm, bottle)")];
+        let idle = vec![0; s.domain.robots.len()];
+        let mut busy = idle.clone();
+        busy[s.domain.robot("rover").unwrap().index()] = 5;
+        let mut req = AssignRequest {
+            condition: lit(&s, "on(bottle, counter)"),
+            requester: s.domain.robot("arm"),
+            ancestors: &anc,
+            view: &view,
+            load: &idle,
+            alive: &[],
+            protected: &[],
+        };
+        let a = r.assign(&req).unwrap();
+        assert_eq!(
+            s.domain.robots[a.robot.index()].name,
+            "rover",
+            "{extra} more rovers"
+        );
+        assert_eq!(
+            s.domain.fmt_action(&a.action),
+            base.domain.fmt_action(&alone.action)
+        );
+        assert_eq!(a.cost, alone.cost);
+        // The first rover busy: the earliest idle one that finishes as early,
+        // and none is left unvalued that would have finished earlier.
+        req.load = &busy;
+        let b = r.assign(&req).unwrap();
+        assert_eq!(
+            s.domain.robots[b.robot.index()].name,
+            "rover0",
+            "{extra} more rovers"
+        );
+        assert_eq!(b.cost, alone.cost);
+    }
+}

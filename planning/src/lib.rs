@@ -130,6 +130,9 @@ pub struct Planner {
     /// The forward passes of the last few states asked about (h_max or
     /// not), newest last: the robots and Alex ask in the same states.
     frontiers: Mutex<Vec<KeptFrontier>>,
+    /// The backward estimates' memos of the last few states, shared like
+    /// the forward passes (see [`Planner::memo`]).
+    memos: Mutex<Vec<KeptMemo>>,
     /// Operators one backward estimate may value (see [`DEFAULT_BUDGET`]).
     budget: AtomicU64,
     /// Estimates that reached the budget.
@@ -183,6 +186,10 @@ type KeptFrontier = (AtomSet, bool, Arc<Mutex<grounding::Frontier>>);
 /// How many states' forward passes the planner keeps.
 const FRONTIERS_KEPT: usize = 8;
 
+/// A state, whether the costs are h_max, and what the backward estimates
+/// have learnt of the literals' costs there.
+type KeptMemo = (AtomSet, bool, Arc<Mutex<HashMap<Literal, relaxed::Memo>>>);
+
 impl Planner {
     /// The team's planner over fixed facts given as atoms (a `Join` carries
     /// them; a scenario's `init` holds them). Atoms of predicates that are not
@@ -221,6 +228,7 @@ impl Planner {
             achievable: Mutex::new(HashMap::new()),
             grounding: None,
             frontiers: Mutex::new(Vec::new()),
+            memos: Mutex::new(Vec::new()),
             budget: AtomicU64::new(default_budget()),
             budget_hits: AtomicU64::new(0),
         }
@@ -276,6 +284,27 @@ impl Planner {
         }
         kept.push((state.clone(), max, f.clone()));
         f
+    }
+
+    /// The memo of the backward estimates from `state` (see `relaxed.rs`),
+    /// shared by every [`Costs`] of that state and kind made while it is
+    /// among the last [`FRONTIERS_KEPT`] asked about: one estimate per
+    /// literal and state, whoever asks (the values do not depend on who
+    /// asks; a value a budget or a cut on the path made is not kept).
+    fn memo(&self, state: &AtomSet, max: bool) -> Arc<Mutex<HashMap<Literal, relaxed::Memo>>> {
+        let mut kept = self.memos.lock().expect("memo cache");
+        if let Some(i) = kept.iter().position(|(s, m, _)| *m == max && s == state) {
+            let hit = kept.remove(i);
+            let memo = hit.2.clone();
+            kept.push(hit);
+            return memo;
+        }
+        let memo: Arc<Mutex<HashMap<Literal, relaxed::Memo>>> = Arc::default();
+        if kept.len() >= FRONTIERS_KEPT {
+            kept.remove(0);
+        }
+        kept.push((state.clone(), max, memo.clone()));
+        memo
     }
 
     /// How many operators are grounded up front (0 for a world too large).

@@ -41,7 +41,7 @@ const MAX_DEPTH: usize = 256;
 const NO_CUT: usize = usize::MAX;
 
 #[derive(Clone, Copy, Debug)]
-enum Memo {
+pub(super) enum Memo {
     Exact(u32),
     /// The cost is at least this.
     AtLeast(u32),
@@ -56,7 +56,10 @@ pub struct Costs {
     pub(super) max: bool,
     /// Robots whose actions do not count (for "could the others do it").
     without: Vec<RobotIdx>,
-    memo: Mutex<HashMap<Literal, Memo>>,
+    /// Shared with every other `Costs` of the same state and kind (see
+    /// `Planner::memo`): Alex's protections, his reasoner's choice and the
+    /// robots of an in-process team ask about one view many times.
+    memo: Arc<Mutex<HashMap<Literal, Memo>>>,
     /// With a grounded planner (and every robot counted): the forward pass
     /// from this state, shared with every other question in it.
     frontier: Option<Arc<Mutex<Frontier>>>,
@@ -72,11 +75,16 @@ impl Costs {
             Some(g) if without.is_empty() => Some(planner.frontier(g, state, max)),
             _ => None,
         };
+        let memo = if without.is_empty() {
+            planner.memo(state, max)
+        } else {
+            Arc::default()
+        };
         Costs {
             state: state.clone(),
             max,
             without: without.to_vec(),
-            memo: Mutex::new(HashMap::new()),
+            memo,
             frontier,
             twins: std::sync::OnceLock::new(),
         }
