@@ -149,6 +149,32 @@ pub enum BenchCommand {
     /// optimum and MCTS on each, with the paper bench's tables, chart and
     /// report
     Scenarios(ScenariosArgs),
+    /// Instructions to goals: a model reads each task's instruction
+    /// (COHERENT's `goal_instruction`, a suite task's description) and names
+    /// the goal; scored against the task's goal (exact, precision, recall,
+    /// F1), then hbt's mission to that goal is checked against the true one
+    Instructions(InstructionsArgs),
+}
+
+/// `hbt bench instructions`'s options.
+#[derive(Args)]
+pub struct InstructionsArgs {
+    /// COHERENT task files (JSON), suites (TOML, `[[task]]` entries), or the
+    /// built-in suites `s1`, `s2`, `s3` (the paper's: each task's
+    /// description is its instruction)
+    #[arg(required = true)]
+    pub files: Vec<String>,
+    /// Only the first N tasks of each file
+    #[arg(long)]
+    pub limit: Option<usize>,
+    /// The seed of each mission (a scenario's `[[randomize]]` draws)
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Write records.json and summary.json here
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    #[command(flatten)]
+    pub llm: LlmArgs,
 }
 
 /// MCTS's options, shared by the benches that run it.
@@ -259,6 +285,7 @@ pub fn bench(what: BenchCommand) -> anyhow::Result<bool> {
         } => return bench_coherent(files, &methods, tasks, optimal_budget, out),
         BenchCommand::Random(a) => return bench_random(a),
         BenchCommand::Scenarios(a) => return bench_scenarios(a),
+        BenchCommand::Instructions(a) => return bench_instructions(a),
     };
     let suites = if suite.is_empty() {
         hbt_deploy::builtin::paper_suites()?
@@ -621,4 +648,89 @@ fn bench_random(a: RandomArgs) -> anyhow::Result<bool> {
         println!("wrote {}", path.display());
     }
     Ok(faults == 0)
+}
+
+/// `hbt bench instructions`: every task's instruction to the model, its
+/// goal scored and run (see `hbt_bench::instructions`).
+fn bench_instructions(a: InstructionsArgs) -> anyhow::Result<bool> {
+    use hbt_bench::instructions::{SharedBackend, coherent_tasks, run_task, suite_tasks, summarize, table};
+    let Some(mut llm) = a.llm.options(None)? else {
+        anyhow::bail!(
+            "hbt bench instructions needs a model: give --llm URL --llm-model M (or --llm-replay FILE)"
+        );
+    };
+    // One transcript for the whole bench: a file, not a folder of runs.
+    if let Some(dir) = &llm.record {
+        std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
+        llm.record = Some(dir.join("instructions.jsonl"));
+    }
+    if let Some(p) = &llm.replay
+        && p.is_dir()
+    {
+        llm.replay = Some(p.join("instructions.jsonl"));
+    }
+    let mut tasks = Vec::new();
+    for f in &a.files {
+        let mut these =
+            if let Some((_, text)) = hbt_deploy::builtin::PAPER_SUITES.iter().find(|(n, _)| n == f) {
+                let suite = hbt_protocol::load::load_suite_text(
+                    PathBuf::from(format!("<built-in>/bench/paper/{f}.toml")),
+                    text.to_string(),
+                    hbt_deploy::builtin::options(),
+                )?;
+                suite_tasks(&suite)
+            } else if f.ends_with(".json") {
+                let (ok, failed) = coherent_tasks(std::path::Path::new(f))?;
+                for (name, why) in failed {
+                    eprintln!("{name}: not converted: {why}");
+                }
+                ok
+            } else {
+                let suite =
+                    hbt_protocol::load::load_suite(std::path::Path::new(f), hbt_deploy::builtin::options())?;
+                suite_tasks(&suite)
+            };
+        if let Some(n) = a.limit {
+            these.truncate(n);
+        }
+        tasks.extend(these);
+    }
+    let backend = SharedBackend(std::sync::Arc::new(std::sync::Mutex::new(llm.backend()?)));
+    let t0 = std::time::Instant::now();
+    let mut runs = Vec::new();
+    for (i, t) in tasks.iter().enumerate() {
+        let r = run_task(t, backend.clone(), a.seed);
+        eprintln!(
+            "[{}/{}] {}: {}",
+            i + 1,
+            tasks.len(),
+            r.name,
+            if r.invalid.is_some() {
+                "no valid goal"
+            } else if r.exact {
+                "exact"
+            } else {
+                "not exact"
+            }
+        );
+        runs.push(r);
+    }
+    eprintln!(
+        "{} instructions in {:.1} s",
+        runs.len(),
+        t0.elapsed().as_secs_f64()
+    );
+    let summary = summarize(&runs);
+    println!("{}", table(&runs, &summary));
+    if let Some(dir) = a.out {
+        std::fs::create_dir_all(&dir).with_context(|| format!("cannot create {}", dir.display()))?;
+        let write = |name: &str, v: String| {
+            let f = dir.join(name);
+            std::fs::write(&f, v).with_context(|| format!("writing {}", f.display()))
+        };
+        write("records.json", serde_json::to_string_pretty(&runs)?)?;
+        write("summary.json", serde_json::to_string_pretty(&summary)?)?;
+        eprintln!("wrote records.json and summary.json to {}", dir.display());
+    }
+    Ok(true)
 }

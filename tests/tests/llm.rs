@@ -379,8 +379,8 @@ fn an_instruction_becomes_checked_goal_conditions() {
         prompt.contains("put the bottle on the counter spot") && prompt.contains("- on(item, place)"),
         "{prompt}"
     );
-    // A real fact as the example, no placeholders to copy, and the facts a
-    // goal can name as the schema's choices.
+    // An example from another scene, no placeholders to copy, and the
+    // facts a goal can name as the schema's choices.
     assert!(
         !prompt.contains("<predicate>") && !prompt.contains("<object>"),
         "{prompt}"
@@ -395,8 +395,9 @@ fn an_instruction_becomes_checked_goal_conditions() {
     );
     assert!(choices.iter().any(|c| c == "not on(bottle, human)"), "{schema}");
     assert!(
-        prompt.contains(choices[0].as_str().unwrap()),
-        "the first fact is the example"
+        prompt.contains("inside(mug, sink)")
+            && !prompt.contains(&format!("[\"{}\"]", choices[0].as_str().unwrap())),
+        "the example names none of this scene's facts: {prompt}"
     );
 
     // Nothing valid: the mission does not start, and says why.
@@ -577,4 +578,78 @@ fn a_distributed_run_takes_its_goal_from_the_instruction() {
         .unwrap()
         .to_string();
     assert!(first.contains("put the bottle on the counter's edge"), "{first}");
+}
+
+#[test]
+fn the_instructions_bench_scores_each_goal_and_checks_its_mission() {
+    let goal = |g: &str| format!(r#"{{"goal": ["{g}"], "reason": "r"}}"#);
+    let server = MockLlm::start(
+        &["mock"],
+        vec![Reply::ByPrompt(vec![
+            ("Pick up the remote.".into(), goal("holding(dog, remote)")),
+            ("Pick up the apple.".into(), goal("holding(dog, cup)")),
+            // The fridge's instruction, and every answer sent back: no JSON.
+            ("".into(), "the fridge, I think".into()),
+        ])],
+    );
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("out");
+    let url = server.url.clone();
+    let o = hbt_tests::hbt_ok(&[
+        "bench",
+        "instructions",
+        "s1",
+        "--limit",
+        "3",
+        "--llm",
+        &url,
+        "--llm-model",
+        "mock",
+        "--llm-timeout-ms",
+        "2000",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    let runs = hbt_tests::read_json(&out.join("records.json"));
+    let runs = runs.as_array().unwrap();
+    assert_eq!(runs.len(), 3, "{stdout}");
+    let (t1, t2, t3) = (&runs[0], &runs[1], &runs[2]);
+    assert_eq!(
+        (t1["exact"].as_bool(), t1["f1"].as_f64()),
+        (Some(true), Some(1.0))
+    );
+    assert_eq!(t1["mission_meets_truth"], serde_json::json!(true));
+    assert_eq!(
+        (t2["exact"].as_bool(), t2["recall"].as_f64()),
+        (Some(false), Some(0.0))
+    );
+    assert_eq!(t2["mission_meets_truth"], serde_json::json!(false), "{t2}");
+    assert!(
+        t2["mission_note"]
+            .as_str()
+            .unwrap()
+            .contains("holding(dog, apple)"),
+        "{t2}"
+    );
+    assert!(t3["invalid"].is_string(), "{t3}");
+    assert_eq!(t3["invalid_answers"], 3, "{t3}");
+    assert_eq!(t3["mission_meets_truth"], serde_json::Value::Null);
+    let s = hbt_tests::read_json(&out.join("summary.json"));
+    assert_eq!(
+        (
+            &s["exact"],
+            &s["invalid"],
+            &s["missions"],
+            &s["missions_meet_truth"]
+        ),
+        (
+            &serde_json::json!(1),
+            &serde_json::json!(1),
+            &serde_json::json!(2),
+            &serde_json::json!(1)
+        ),
+        "{s}"
+    );
+    assert!(stdout.contains("3 tasks: 1 exact"), "{stdout}");
 }

@@ -433,11 +433,12 @@ impl LlmReasoner {
             })
             .collect();
         // The facts a goal can name, as a constrained decoder takes them: a
-        // list of every one while it is short, else their shape. And a real
-        // one as the example (a small model copied `<predicate>(<object>)`
-        // placeholders literally).
+        // list of every one while it is short, else their shape. The
+        // prompt's example is from another scene: a small model copied
+        // `<predicate>(<object>)` placeholders literally, and then, given
+        // this scene's first fact as the example, answered that fact for
+        // every instruction (SmolLM2-135M, `hbt bench instructions`).
         let facts = goal_facts(&d);
-        let example = facts.first().cloned().unwrap_or_default();
         let item = if facts.len() <= GOAL_ENUM_MAX {
             let mut all: Vec<String> = facts.clone();
             all.extend(facts.iter().map(|f| format!("not {f}")));
@@ -454,7 +455,6 @@ impl LlmReasoner {
             .replace("{{predicates}}", &predicates.join("\n"))
             .replace("{{objects}}", &objects.join(", "))
             .replace("{{state}}", &super::facts(&d, state))
-            .replace("{{example}}", &example)
             .replace("{{instruction}}", instruction);
         let schema = serde_json::json!({
             "type": "object",
