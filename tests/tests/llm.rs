@@ -588,6 +588,15 @@ fn the_instructions_bench_scores_each_goal_and_checks_its_mission() {
         vec![Reply::ByPrompt(vec![
             ("Pick up the remote.".into(), goal("holding(dog, remote)")),
             ("Pick up the apple.".into(), goal("holding(dog, cup)")),
+            (
+                "Put the book on the bed.".into(),
+                r#"{"goal": ["on(book, bed)", "not on(book, bed)"], "reason": "r"}"#.into(),
+            ),
+            // The error sent back for it: the same answer again.
+            (
+                "cannot both hold".into(),
+                r#"{"goal": ["on(book, bed)", "not on(book, bed)"], "reason": "r"}"#.into(),
+            ),
             // The fridge's instruction, and every answer sent back: no JSON.
             ("".into(), "the fridge, I think".into()),
         ])],
@@ -600,7 +609,7 @@ fn the_instructions_bench_scores_each_goal_and_checks_its_mission() {
         "instructions",
         "s1",
         "--limit",
-        "3",
+        "4",
         "--llm",
         &url,
         "--llm-model",
@@ -613,8 +622,8 @@ fn the_instructions_bench_scores_each_goal_and_checks_its_mission() {
     let stdout = String::from_utf8_lossy(&o.stdout);
     let runs = hbt_tests::read_json(&out.join("records.json"));
     let runs = runs.as_array().unwrap();
-    assert_eq!(runs.len(), 3, "{stdout}");
-    let (t1, t2, t3) = (&runs[0], &runs[1], &runs[2]);
+    assert_eq!(runs.len(), 4, "{stdout}");
+    let (t1, t2, t3, t4) = (&runs[0], &runs[1], &runs[2], &runs[3]);
     assert_eq!(
         (t1["exact"].as_bool(), t1["f1"].as_f64()),
         (Some(true), Some(1.0))
@@ -635,6 +644,11 @@ fn the_instructions_bench_scores_each_goal_and_checks_its_mission() {
     assert!(t3["invalid"].is_string(), "{t3}");
     assert_eq!(t3["invalid_answers"], 3, "{t3}");
     assert_eq!(t3["mission_meets_truth"], serde_json::Value::Null);
+    // A fact and its negation: no goal, said so.
+    assert!(
+        t4["invalid"].as_str().unwrap().contains("cannot both hold"),
+        "{t4}"
+    );
     let s = hbt_tests::read_json(&out.join("summary.json"));
     assert_eq!(
         (
@@ -645,11 +659,11 @@ fn the_instructions_bench_scores_each_goal_and_checks_its_mission() {
         ),
         (
             &serde_json::json!(1),
-            &serde_json::json!(1),
+            &serde_json::json!(2),
             &serde_json::json!(2),
             &serde_json::json!(1)
         ),
         "{s}"
     );
-    assert!(stdout.contains("3 tasks: 1 exact"), "{stdout}");
+    assert!(stdout.contains("4 tasks: 1 exact"), "{stdout}");
 }

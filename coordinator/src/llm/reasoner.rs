@@ -444,10 +444,9 @@ impl LlmReasoner {
             all.extend(facts.iter().map(|f| format!("not {f}")));
             serde_json::json!({"type": "string", "enum": all})
         } else {
-            let names: Vec<&str> = d.predicates.iter().map(|p| p.name.as_str()).collect();
             serde_json::json!({
                 "type": "string",
-                "pattern": format!("^(not )?({})\\(.*\\)$", names.join("|")),
+                "pattern": goal_pattern(&d),
                 "maxLength": 200
             })
         };
@@ -459,7 +458,7 @@ impl LlmReasoner {
         let schema = serde_json::json!({
             "type": "object",
             "properties": {
-                "goal": {"type": "array", "items": item, "minItems": 1, "maxItems": 16},
+                "goal": {"type": "array", "items": item, "minItems": 1, "maxItems": GOAL_MAX_FACTS, "uniqueItems": true},
                 "reason": {"type": "string", "maxLength": 300}
             },
             "required": ["goal", "reason"],
@@ -473,13 +472,25 @@ impl LlmReasoner {
             if goals.is_empty() {
                 return Err("the goal list is empty".to_string());
             }
-            goals
-                .iter()
-                .map(|g| {
-                    let s = g.as_str().ok_or("every goal must be a string")?;
-                    d.parse_literal(s).map_err(|e| format!("`{s}`: {e}"))
-                })
-                .collect::<Result<Vec<Literal>, String>>()
+            let mut out: Vec<Literal> = Vec::new();
+            for g in goals {
+                let s = g.as_str().ok_or("every goal must be a string")?;
+                let l = d.parse_literal(s).map_err(|e| format!("`{s}`: {e}"))?;
+                // A fact and its negation cannot both hold: no mission
+                // reaches such a goal (a small model lists `on(book, bed)`
+                // and `not on(book, bed)`). A repeated fact is the same goal.
+                if out.contains(&l.negated()) {
+                    return Err(format!(
+                        "`{}` and `{}` cannot both hold",
+                        d.fmt_lit(&l.negated()),
+                        d.fmt_lit(&l)
+                    ));
+                }
+                if !out.contains(&l) {
+                    out.push(l);
+                }
+            }
+            Ok(out)
         })
     }
 }
@@ -534,8 +545,15 @@ impl Reasoner for LlmReasoner {
 }
 
 /// The most ground facts the goal schema lists one by one (each also with
-/// `not `); past it the schema gives their shape.
-const GOAL_ENUM_MAX: usize = 256;
+/// `not `); past it the schema gives their shape (a pattern, which
+/// llama-server's constrained decoding did not hold SmolLM2 to: it
+/// answered the prompt's example's objects). COHERENT's scenes have about
+/// 2 000.
+const GOAL_ENUM_MAX: usize = 4096;
+
+/// The most facts a goal answer may list: COHERENT's goals have at most 4,
+/// the paper's 6; a small model otherwise fills the list to the token limit.
+const GOAL_MAX_FACTS: usize = 8;
 
 /// Every fact of `d` a goal may name (dynamic predicates on objects of the
 /// right types), in the domain's order, as text; at most
@@ -577,6 +595,43 @@ fn goal_facts(d: &hbt_protocol::Domain) -> Vec<String> {
         }
     }
     out
+}
+
+/// The most characters [`goal_pattern`] spells out objects in; past it,
+/// only the predicates are (a decoder's grammar grows with the pattern).
+const GOAL_PATTERN_MAX: usize = 16_000;
+
+/// The shape of a goal fact for a scene with too many to list: each
+/// dynamic predicate with, per argument, the alternatives of the objects
+/// of its type, so a constrained decoder can only name this scene's
+/// objects (SmolLM2 otherwise answered the prompt's example's objects).
+fn goal_pattern(d: &hbt_protocol::Domain) -> String {
+    let mut alts: Vec<String> = Vec::new();
+    for (pi, p) in d.predicates.iter().enumerate() {
+        if d.is_static(hbt_protocol::PredId(pi as u16)) {
+            continue;
+        }
+        let args: Vec<Vec<&str>> = p
+            .params
+            .iter()
+            .map(|t| d.objects_of(*t).map(|o| d.obj_name(o)).collect())
+            .collect();
+        if args.iter().any(Vec::is_empty) {
+            continue;
+        }
+        let args: Vec<String> = args.iter().map(|a| format!("({})", a.join("|"))).collect();
+        alts.push(format!("{}\\({}\\)", p.name, args.join(", ")));
+    }
+    let full = format!("^(not )?({})$", alts.join("|"));
+    if full.len() <= GOAL_PATTERN_MAX
+        && full
+            .chars()
+            .all(|c| c.is_ascii_alphanumeric() || "_^$()|\\, ".contains(c))
+    {
+        return full;
+    }
+    let names: Vec<&str> = d.predicates.iter().map(|p| p.name.as_str()).collect();
+    format!("^(not )?({})\\(.*\\)$", names.join("|"))
 }
 
 /// See [`LlmReasoner::validate`].
