@@ -113,3 +113,93 @@ fn the_cafe_on_smollm2_keeps_every_rule_and_replays() {
         (stats.calls, stats.invalid_answers, stats.fallbacks)
     );
 }
+
+/// `hbt bench instructions` on the real model, S1's first three tasks: every
+/// answer scored or counted invalid, nothing lost, and the transcript gives
+/// the same figures offline. What the model gets right is printed, not
+/// asserted (docs/llm.md has the whole bench).
+#[test]
+fn instructions_on_smollm2_are_scored_and_replay_to_the_same_figures() {
+    let Some(server) = LlamaServer::start() else {
+        return;
+    };
+    let dir = tempfile::tempdir().unwrap();
+    let (rec, live, replay) = (
+        dir.path().join("rec"),
+        dir.path().join("live"),
+        dir.path().join("replay"),
+    );
+    let bench = |extra: &[&str], out: &std::path::Path| {
+        let mut args = vec![
+            "bench",
+            "instructions",
+            "s1",
+            "--limit",
+            "3",
+            "--out",
+            out.to_str().unwrap(),
+        ];
+        args.extend_from_slice(extra);
+        hbt_tests::hbt_ok(&args)
+    };
+    let url = server.url.clone();
+    bench(
+        &[
+            "--llm",
+            &url,
+            "--llm-model",
+            "smollm2",
+            "--llm-timeout-ms",
+            "120000",
+            "--llm-record",
+            rec.to_str().unwrap(),
+        ],
+        &live,
+    );
+    drop(server);
+    let runs = hbt_tests::read_json(&live.join("records.json"));
+    let runs = runs.as_array().unwrap();
+    assert_eq!(runs.len(), 3);
+    for r in runs {
+        let f1 = r["f1"].as_f64().unwrap();
+        assert!((0.0..=1.0).contains(&f1), "{r}");
+        // A valid goal was run; none was dropped without a reason.
+        assert_eq!(
+            r["invalid"].is_null(),
+            !r["answer"].as_array().unwrap().is_empty(),
+            "{r}"
+        );
+        assert_eq!(r["invalid"].is_null(), !r["mission_meets_truth"].is_null(), "{r}");
+    }
+    let summary = hbt_tests::read_json(&live.join("summary.json"));
+    eprintln!("smollm2 instructions, S1 T1-T3: {summary}");
+    bench(&["--llm-replay", rec.to_str().unwrap()], &replay);
+    // The same figures; latencies are the recorded ones, summed again
+    // (floating point: compared to the microsecond).
+    let rounded = |mut v: serde_json::Value| {
+        fn walk(v: &mut serde_json::Value) {
+            match v {
+                serde_json::Value::Object(m) => {
+                    for (k, x) in m.iter_mut() {
+                        if k.contains("latency") {
+                            *x = serde_json::json!((x.as_f64().unwrap_or(0.0) * 1000.0).round() as i64);
+                        } else {
+                            walk(x);
+                        }
+                    }
+                }
+                serde_json::Value::Array(a) => a.iter_mut().for_each(walk),
+                _ => {}
+            }
+        }
+        walk(&mut v);
+        v
+    };
+    for f in ["summary.json", "records.json"] {
+        assert_eq!(
+            rounded(hbt_tests::read_json(&replay.join(f))),
+            rounded(hbt_tests::read_json(&live.join(f))),
+            "{f}"
+        );
+    }
+}
