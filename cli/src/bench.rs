@@ -671,25 +671,19 @@ fn bench_instructions(a: InstructionsArgs) -> anyhow::Result<bool> {
     }
     let mut tasks = Vec::new();
     for f in &a.files {
-        let mut these =
-            if let Some((_, text)) = hbt_deploy::builtin::PAPER_SUITES.iter().find(|(n, _)| n == f) {
-                let suite = hbt_protocol::load::load_suite_text(
-                    PathBuf::from(format!("<built-in>/bench/paper/{f}.toml")),
-                    text.to_string(),
-                    hbt_deploy::builtin::options(),
-                )?;
-                suite_tasks(&suite)
-            } else if f.ends_with(".json") {
-                let (ok, failed) = coherent_tasks(std::path::Path::new(f))?;
-                for (name, why) in failed {
-                    eprintln!("{name}: not converted: {why}");
-                }
-                ok
-            } else {
-                let suite =
-                    hbt_protocol::load::load_suite(std::path::Path::new(f), hbt_deploy::builtin::options())?;
-                suite_tasks(&suite)
-            };
+        let mut these = if let Some(i) = hbt_deploy::builtin::PAPER_SUITES.iter().position(|(n, _)| n == f) {
+            suite_tasks(&hbt_deploy::builtin::paper_suites()?[i])
+        } else if f.ends_with(".json") {
+            let (ok, failed) = coherent_tasks(std::path::Path::new(f))?;
+            for (name, why) in failed {
+                eprintln!("{name}: not converted: {why}");
+            }
+            ok
+        } else {
+            let suite =
+                hbt_protocol::load::load_suite(std::path::Path::new(f), hbt_deploy::builtin::options())?;
+            suite_tasks(&suite)
+        };
         if let Some(n) = a.limit {
             these.truncate(n);
         }

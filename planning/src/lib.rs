@@ -190,6 +190,28 @@ const FRONTIERS_KEPT: usize = 8;
 /// have learnt of the literals' costs there.
 type KeptMemo = (AtomSet, bool, Arc<Mutex<HashMap<Literal, relaxed::Memo>>>);
 
+/// What `kept` holds for `state` and `max` (moved to the newest end), or
+/// `make`'s, kept in place of the oldest past [`FRONTIERS_KEPT`].
+fn recent<T: Clone>(
+    kept: &mut Vec<(AtomSet, bool, T)>,
+    state: &AtomSet,
+    max: bool,
+    make: impl FnOnce() -> T,
+) -> T {
+    if let Some(i) = kept.iter().position(|(s, m, _)| *m == max && s == state) {
+        let hit = kept.remove(i);
+        let t = hit.2.clone();
+        kept.push(hit);
+        return t;
+    }
+    let t = make();
+    if kept.len() >= FRONTIERS_KEPT {
+        kept.remove(0);
+    }
+    kept.push((state.clone(), max, t.clone()));
+    t
+}
+
 impl Planner {
     /// The team's planner over fixed facts given as atoms (a `Join` carries
     /// them; a scenario's `init` holds them). Atoms of predicates that are not
@@ -272,18 +294,9 @@ impl Planner {
         max: bool,
     ) -> Arc<Mutex<grounding::Frontier>> {
         let mut kept = self.frontiers.lock().expect("frontier cache");
-        if let Some(i) = kept.iter().position(|(s, m, _)| *m == max && s == state) {
-            let hit = kept.remove(i);
-            let f = hit.2.clone();
-            kept.push(hit);
-            return f;
-        }
-        let f = Arc::new(Mutex::new(g.frontier(state, max)));
-        if kept.len() >= FRONTIERS_KEPT {
-            kept.remove(0);
-        }
-        kept.push((state.clone(), max, f.clone()));
-        f
+        recent(&mut kept, state, max, || {
+            Arc::new(Mutex::new(g.frontier(state, max)))
+        })
     }
 
     /// The memo of the backward estimates from `state` (see `relaxed.rs`),
@@ -293,18 +306,7 @@ impl Planner {
     /// asks; a value a budget or a cut on the path made is not kept).
     fn memo(&self, state: &AtomSet, max: bool) -> Arc<Mutex<HashMap<Literal, relaxed::Memo>>> {
         let mut kept = self.memos.lock().expect("memo cache");
-        if let Some(i) = kept.iter().position(|(s, m, _)| *m == max && s == state) {
-            let hit = kept.remove(i);
-            let memo = hit.2.clone();
-            kept.push(hit);
-            return memo;
-        }
-        let memo: Arc<Mutex<HashMap<Literal, relaxed::Memo>>> = Arc::default();
-        if kept.len() >= FRONTIERS_KEPT {
-            kept.remove(0);
-        }
-        kept.push((state.clone(), max, memo.clone()));
-        memo
+        recent(&mut kept, state, max, Arc::default)
     }
 
     /// How many operators are grounded up front (0 for a world too large).

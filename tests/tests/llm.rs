@@ -667,3 +667,54 @@ fn the_instructions_bench_scores_each_goal_and_checks_its_mission() {
     );
     assert!(stdout.contains("4 tasks: 1 exact"), "{stdout}");
 }
+
+#[test]
+fn a_scene_too_large_to_list_gets_its_objects_spelled_out() {
+    // 70 items on 70 more places: more goal facts than the schema lists.
+    let items: Vec<String> = (0..70).map(|i| format!("box{i}")).collect();
+    let places: Vec<String> = (0..70).map(|i| format!("shelf{i}")).collect();
+    let text = hbt_tests::shipped("cafe").replace(
+        "\"bottle - item\",",
+        &format!(
+            "\"bottle {} - item\", \"{} - place\",",
+            items.join(" "),
+            places.join(" ")
+        ),
+    );
+    let (_dir, s) = hbt_tests::load_variant(&text);
+    let s = s.unwrap();
+    let goal = |g: &str| format!(r#"{{"goal": ["{g}"], "reason": "r"}}"#);
+    let server = MockLlm::start(
+        &["mock"],
+        vec![
+            Reply::Content(goal("inside(mug, sink)")),
+            Reply::Content(goal("on(box3, shelf7)")),
+        ],
+    );
+    let mut state = s.domain.empty_set();
+    for a in &s.init {
+        state.insert(a);
+    }
+    let planner =
+        std::sync::Arc::new(hbt_planning::Planner::with_statics(s.domain.clone(), &s.init).unwrap());
+    let mut r = options(&server.url).reasoner(planner).unwrap();
+    let g = r.goals_from_instruction(&state, "put box 3 on shelf 7").unwrap();
+    assert_eq!(s.domain.fmt_lit(&g[0]), "on(box3, shelf7)");
+    let reqs = server.chat_requests();
+    let item = &reqs[0]["response_format"]["json_schema"]["schema"]["properties"]["goal"]["items"];
+    assert!(item["enum"].is_null(), "{item}");
+    let pattern = item["pattern"].as_str().expect("a pattern");
+    assert!(
+        pattern.starts_with("^(not )?(")
+            && pattern.contains("on\\((")
+            && pattern.contains("|box69)")
+            && pattern.contains("|shelf69|"),
+        "{pattern}"
+    );
+    // What the pattern would not let through is refused by the check too.
+    let feedback = reqs[1]["messages"][2]["content"].as_str().unwrap();
+    assert!(
+        feedback.contains("unknown predicate `inside`") || feedback.contains("`inside(mug, sink)`"),
+        "{feedback}"
+    );
+}

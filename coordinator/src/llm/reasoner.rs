@@ -560,23 +560,12 @@ const GOAL_MAX_FACTS: usize = 8;
 /// `GOAL_ENUM_MAX + 1` (enough to tell the schema's form).
 fn goal_facts(d: &hbt_protocol::Domain) -> Vec<String> {
     let mut out = Vec::new();
-    for (pi, p) in d.predicates.iter().enumerate() {
-        if d.is_static(hbt_protocol::PredId(pi as u16)) {
-            continue;
-        }
-        let choices: Vec<Vec<&str>> = p
-            .params
-            .iter()
-            .map(|t| d.objects_of(*t).map(|o| d.obj_name(o)).collect())
-            .collect();
-        if choices.iter().any(Vec::is_empty) {
-            continue;
-        }
+    for (name, choices) in goal_arguments(d) {
         // Every combination, the last argument fastest (an odometer).
         let mut idx = vec![0usize; choices.len()];
         'combinations: loop {
             let args: Vec<&str> = idx.iter().zip(&choices).map(|(i, c)| c[*i]).collect();
-            out.push(format!("{}({})", p.name, args.join(", ")));
+            out.push(format!("{name}({})", args.join(", ")));
             if out.len() > GOAL_ENUM_MAX {
                 return out;
             }
@@ -597,6 +586,26 @@ fn goal_facts(d: &hbt_protocol::Domain) -> Vec<String> {
     out
 }
 
+/// The predicates a goal may name (the dynamic ones), each with, per
+/// argument, the names of the objects of its type; those with an argument
+/// no object fits are left out.
+fn goal_arguments(d: &hbt_protocol::Domain) -> Vec<(&str, Vec<Vec<&str>>)> {
+    d.predicates
+        .iter()
+        .enumerate()
+        .filter(|(pi, _)| !d.is_static(hbt_protocol::PredId(*pi as u16)))
+        .map(|(_, p)| {
+            let args: Vec<Vec<&str>> = p
+                .params
+                .iter()
+                .map(|t| d.objects_of(*t).map(|o| d.obj_name(o)).collect())
+                .collect();
+            (p.name.as_str(), args)
+        })
+        .filter(|(_, args)| !args.iter().any(Vec::is_empty))
+        .collect()
+}
+
 /// The most characters [`goal_pattern`] spells out objects in; past it,
 /// only the predicates are (a decoder's grammar grows with the pattern).
 const GOAL_PATTERN_MAX: usize = 16_000;
@@ -606,28 +615,21 @@ const GOAL_PATTERN_MAX: usize = 16_000;
 /// of its type, so a constrained decoder can only name this scene's
 /// objects (SmolLM2 otherwise answered the prompt's example's objects).
 fn goal_pattern(d: &hbt_protocol::Domain) -> String {
-    let mut alts: Vec<String> = Vec::new();
-    for (pi, p) in d.predicates.iter().enumerate() {
-        if d.is_static(hbt_protocol::PredId(pi as u16)) {
-            continue;
-        }
-        let args: Vec<Vec<&str>> = p
-            .params
-            .iter()
-            .map(|t| d.objects_of(*t).map(|o| d.obj_name(o)).collect())
-            .collect();
-        if args.iter().any(Vec::is_empty) {
-            continue;
-        }
-        let args: Vec<String> = args.iter().map(|a| format!("({})", a.join("|"))).collect();
-        alts.push(format!("{}\\({}\\)", p.name, args.join(", ")));
-    }
+    let arguments = goal_arguments(d);
+    // Names are spelled into the regex as they are: only plain ones.
+    let plain = |n: &str| n.chars().all(|c| c.is_ascii_alphanumeric() || c == '_');
+    let all_plain = arguments
+        .iter()
+        .all(|(name, args)| plain(name) && args.iter().flatten().all(|o| plain(o)));
+    let alts: Vec<String> = arguments
+        .into_iter()
+        .map(|(name, args)| {
+            let args: Vec<String> = args.iter().map(|a| format!("({})", a.join("|"))).collect();
+            format!("{name}\\({}\\)", args.join(", "))
+        })
+        .collect();
     let full = format!("^(not )?({})$", alts.join("|"));
-    if full.len() <= GOAL_PATTERN_MAX
-        && full
-            .chars()
-            .all(|c| c.is_ascii_alphanumeric() || "_^$()|\\, ".contains(c))
-    {
+    if all_plain && full.len() <= GOAL_PATTERN_MAX {
         return full;
     }
     let names: Vec<&str> = d.predicates.iter().map(|p| p.name.as_str()).collect();
