@@ -2,9 +2,12 @@
 //! assign`): who brings the bottle to the counter in the café, a fresh
 //! reasoner each time (the planner keeps the view's costs, as in a run).
 //! Goal: under 100 us. `cafe_with_idle_rovers`: the same with N more
-//! rovers, each idle at a place of its own (none interchangeable with
-//! another): the branch and bound values one fully, so the time should
-//! grow by one cheap estimate per rover, not by a full valuation.
+//! rovers, each idle at a spot of its own; the spots are alike, so the
+//! rovers are one candidate (`hbt_planning::symmetry`) and what grows is
+//! the world's places (each one more place to move from).
+//! `cafe_with_idle_rovers_at_one_spot`: N more rovers idle at one spot, the
+//! places the same: more idle robots should cost nothing but reading the
+//! view.
 
 use divan::{Bencher, black_box};
 use hbt_coordinator::{AssignRequest, Reasoner, SymbolicReasoner};
@@ -72,11 +75,22 @@ fn cafe_from_scratch(bencher: Bencher) {
 
 #[divan::bench(args = [0, 8, 32, 128])]
 fn cafe_with_idle_rovers(bencher: Bencher, idle: usize) {
+    cafe_with_idle(bencher, idle, idle);
+}
+
+#[divan::bench(args = [0, 8, 32, 128])]
+fn cafe_with_idle_rovers_at_one_spot(bencher: Bencher, idle: usize) {
+    cafe_with_idle(bencher, idle, 1);
+}
+
+/// The café with `idle` more rovers spread over `spots` more places.
+fn cafe_with_idle(bencher: Bencher, idle: usize, spots: usize) {
     let text = std::fs::read_to_string(CAFE).expect("the café's file");
-    let spots: Vec<String> = (0..idle).map(|i| format!("spot{i}")).collect();
+    let spots: Vec<String> = (0..spots).map(|i| format!("spot{i}")).collect();
     let mut facts = String::from("\"at(rover, dock)\",");
     let mut robots = String::new();
-    for (i, spot) in spots.iter().enumerate() {
+    for i in 0..idle {
+        let spot = &spots[i % spots.len()];
         facts += &format!(" \"at(idle{i}, {spot})\", \"handempty(idle{i})\",");
         robots += &format!("[[robot]]\nname = \"idle{i}\"\nkind = \"quadruped\"\n\n");
     }

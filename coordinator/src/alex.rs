@@ -582,7 +582,9 @@ impl Alex {
             &[],
             &alive,
             &hbt_planning::symmetry::named_robots(&d, &self.goals),
+            &hbt_planning::symmetry::named_objects(&self.goals),
         );
+        let rep = rep.first();
         let estimates: Vec<Vec<u32>> = self
             .goals
             .iter()

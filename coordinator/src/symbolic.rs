@@ -11,7 +11,7 @@
 
 use crate::reasoner::{AssignRequest, Assignment, NoAchiever, Reasoner};
 use crate::remainder::{remainder_lower_bound, requester_remainder};
-use hbt_planning::symmetry::{named_robots, representatives};
+use hbt_planning::symmetry::{named_objects, named_robots, representatives};
 use hbt_planning::{Costs, INF, Planner, Rank};
 use hbt_protocol::AtomSet;
 use hbt_protocol::RobotIdx;
@@ -371,7 +371,7 @@ fn twins(p: &Planner, req: &AssignRequest<'_>) -> Vec<bool> {
     if let Some(r) = req.requester {
         named[r.index()] = true;
     }
-    let first = representatives(
+    let twins = representatives(
         d,
         p.static_signatures(),
         req.view,
@@ -379,6 +379,7 @@ fn twins(p: &Planner, req: &AssignRequest<'_>) -> Vec<bool> {
         req.load,
         req.alive,
         &named,
+        &named_objects(std::iter::once(&req.condition).chain(req.ancestors)),
     );
-    first.iter().enumerate().map(|(r, f)| *f != r).collect()
+    (0..d.robots.len()).map(|r| twins.is_twin(r)).collect()
 }

@@ -140,11 +140,9 @@ pub struct Planner {
     /// Each robot's fixed facts, for telling interchangeable robots apart
     /// (see [`symmetry`]).
     static_signatures: symmetry::StaticSignatures,
-    /// The robot each object is, if any.
-    robot_of_object: Vec<Option<u16>>,
     /// The interchangeable robots of the last state asked about (every
     /// robot counted): the questions of one tick share a state.
-    last_twins: Mutex<Option<(AtomSet, Arc<Vec<usize>>)>>,
+    last_twins: Mutex<Option<(AtomSet, Arc<symmetry::Twins>)>>,
 }
 
 /// How many operators one backward estimate values at most by default.
@@ -242,7 +240,6 @@ impl Planner {
     pub fn lazy(domain: Arc<Domain>, statics: AtomSet) -> Planner {
         Planner {
             static_signatures: symmetry::StaticSignatures::new(&domain, &statics),
-            robot_of_object: symmetry::robot_of_objects(&domain),
             last_twins: Mutex::new(None),
             domain,
             statics,
@@ -329,7 +326,7 @@ impl Planner {
 
     /// Per robot, the first robot interchangeable with it in `state` (see
     /// [`symmetry`]); those in `without` are only themselves.
-    fn twins_in(&self, state: &AtomSet, without: &[RobotIdx]) -> Arc<Vec<usize>> {
+    fn twins_in(&self, state: &AtomSet, without: &[RobotIdx]) -> Arc<symmetry::Twins> {
         if without.is_empty()
             && let Some((s, t)) = &*self.last_twins.lock().expect("twins cache")
             && s == state
@@ -348,6 +345,7 @@ impl Planner {
             &[],
             &[],
             &named,
+            &[],
         ));
         if without.is_empty() {
             *self.last_twins.lock().expect("twins cache") = Some((state.clone(), t.clone()));
@@ -478,6 +476,20 @@ impl Planner {
         let Rank { penalty, tie, below } = *rank;
         let state = costs.state();
         let sources = self.sources(lit);
+        // Anyone's cheapest (the default rank: no penalty, no tie-break
+        // but the team's order): a robot interchangeable with an earlier
+        // one (see [`symmetry`]) has that one's operators, names swapped,
+        // at the same values, and loses the tie, where neither `lit` nor
+        // `exclude` names what the renaming moves.
+        let twins = robot.is_none().then(|| costs.twins(self));
+        let kept_apart = |o: &ObjId| {
+            let names = |l: &Literal| l.atom.args.contains(o);
+            names(lit) || exclude.iter().any(names)
+        };
+        let twin_of_earlier = |src: &achievers::Source| {
+            let r = src.robot.index();
+            twins.is_some_and(|t| t.is_twin(r) && !t.moved(r).iter().any(kept_apart))
+        };
         let mut best: Option<(Operator, u32)> = None;
         let consider = |op: Operator, best: &mut Option<(Operator, u32)>| {
             if op.pre.iter().any(|p| exclude.contains(p) && !holds(state, p)) {
@@ -505,7 +517,7 @@ impl Planner {
                 *best = Some((op, total));
             }
         };
-        let mine = |src: &&achievers::Source| robot.is_none_or(|r| src.robot == r);
+        let mine = |src: &&achievers::Source| robot.is_none_or(|r| src.robot == r) && !twin_of_earlier(src);
         // The supported bindings first (they set a bound cheaply), then the
         // others, where they could still be as cheap (ties count: the
         // earlier operator wins).

@@ -29,7 +29,7 @@ use super::{INF, Operator, Planner};
 use hbt_protocol::action::holds;
 use hbt_protocol::atom::Literal;
 use hbt_protocol::state::AtomSet;
-use hbt_protocol::symbols::RobotIdx;
+use hbt_protocol::symbols::{ObjId, RobotIdx};
 use std::collections::HashMap;
 use std::sync::{Arc, Mutex};
 
@@ -66,7 +66,7 @@ pub struct Costs {
     /// Per robot, the first robot interchangeable with it in this state
     /// (see [`crate::symmetry`]; the robots left out are only themselves),
     /// found when first needed.
-    twins: std::sync::OnceLock<Arc<Vec<usize>>>,
+    twins: std::sync::OnceLock<Arc<crate::symmetry::Twins>>,
 }
 
 impl Costs {
@@ -94,7 +94,7 @@ impl Costs {
         &self.state
     }
 
-    fn twins(&self, planner: &Planner) -> &[usize] {
+    pub(crate) fn twins(&self, planner: &Planner) -> &crate::symmetry::Twins {
         self.twins
             .get_or_init(|| planner.twins_in(&self.state, &self.without))
     }
@@ -107,9 +107,10 @@ struct Eval<'a> {
     memo: &'a mut HashMap<Literal, Memo>,
     stack: Vec<Literal>,
     on_stack: HashMap<Literal, usize>,
-    /// Per robot, how many literals on the path name it: an achiever of
+    /// Per object, how many literals on the path name it: an achiever of
     /// an interchangeable robot is skipped only where the path names
-    /// neither (a cut on the path could tell them apart).
+    /// nothing the renaming between the two moves (a cut on the path could
+    /// tell them apart).
     named_on_stack: Vec<u32>,
     /// Operators valued in this estimate, against the planner's budget.
     work: u64,
@@ -131,7 +132,7 @@ impl Planner {
             memo: &mut memo,
             stack: Vec::new(),
             on_stack: HashMap::new(),
-            named_on_stack: vec![0; self.domain.robots.len()],
+            named_on_stack: vec![0; self.domain.objects.len()],
             work: 0,
             budget: self.budget(),
             exhausted: false,
@@ -220,14 +221,13 @@ impl Eval<'_> {
         }
     }
 
-    /// Counts the robots `l` names on the path (`push`) or off it.
+    /// Counts the objects `l` names on the path (`push`) or off it.
     fn count_named(&mut self, l: &Literal, push: bool) {
-        let of = &self.planner.robot_of_object;
         for (k, o) in l.atom.args.iter().enumerate() {
-            if let Some(Some(r)) = of.get(o.0 as usize)
+            if *o != ObjId::NONE
                 && !l.atom.args[..k].contains(o)
+                && let Some(n) = self.named_on_stack.get_mut(o.0 as usize)
             {
-                let n = &mut self.named_on_stack[*r as usize];
                 *n = if push { *n + 1 } else { *n - 1 };
             }
         }
@@ -313,9 +313,15 @@ impl Eval<'_> {
             }
             // An earlier robot interchangeable with this one has the same
             // achievers, names swapped, at the same costs (see
-            // `crate::symmetry`): where the path names neither, they are its.
-            let (b, a) = (src.robot.index(), twins[src.robot.index()]);
-            if a != b && self.named_on_stack[a] == 0 && self.named_on_stack[b] == 0 {
+            // `crate::symmetry`): where the path names nothing the renaming
+            // moves, they are its.
+            let b = src.robot.index();
+            if twins.is_twin(b)
+                && twins
+                    .moved(b)
+                    .iter()
+                    .all(|o| self.named_on_stack.get(o.0 as usize) == Some(&0))
+            {
                 continue;
             }
             let state = &self.costs.state;

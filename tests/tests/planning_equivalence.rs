@@ -127,6 +127,23 @@ fn a_generated_warehouse_with_arms() {
     check(&w.name, &s.unwrap());
 }
 
+/// The scenario's start in the sim, and its interchangeable robots there.
+fn starting_twins(s: &Scenario) -> (Sim, hbt_planning::symmetry::Twins) {
+    let sim = Sim::new(Arc::new(s.clone()), 0);
+    let p = Planner::with_statics(s.domain.clone(), &sim.statics()).unwrap();
+    let twins = hbt_planning::symmetry::representatives(
+        &s.domain,
+        p.static_signatures(),
+        sim.state(),
+        &[],
+        &[],
+        &[],
+        &[],
+        &[],
+    );
+    (sim, twins)
+}
+
 #[test]
 fn a_depot_of_interchangeable_robots() {
     // Several idle quadrupeds at one dock and drones side by side on one
@@ -145,20 +162,45 @@ fn a_depot_of_interchangeable_robots() {
     .generate();
     let (_dir, s) = hbt_tests::load_variant(&w.text);
     let s = s.unwrap();
-    let sim = Sim::new(Arc::new(s.clone()), 0);
-    let p = Planner::with_statics(s.domain.clone(), &sim.statics()).unwrap();
-    let twins = hbt_planning::symmetry::representatives(
-        &s.domain,
-        p.static_signatures(),
-        sim.state(),
-        &[],
-        &[],
-        &[],
-        &[],
-    );
+    let (_, twins) = starting_twins(&s);
     assert!(
-        twins.iter().enumerate().any(|(r, f)| *f != r),
+        (0..s.domain.robots.len()).any(|r| twins.is_twin(r)),
         "some robots start interchangeable: {twins:?}"
+    );
+    check(&w.name, &s);
+}
+
+#[test]
+fn a_depot_of_docks_alike() {
+    // Twelve idle quadrupeds over three docks, so some stand at docks alike
+    // (as many robots, each the same): the renaming swaps the docks and
+    // their robots too (`hbt_planning::symmetry`), and the on-demand
+    // estimates must still give the fixpoint's cost for every literal,
+    // also once the random walk has moved some of them.
+    let w = hbt_bench::depot::DepotSpec {
+        stations: 1,
+        quadrupeds: 12,
+        drones: 1,
+        items: 3,
+        drones_on_shelf: false,
+        seed: 3,
+    }
+    .generate();
+    let (_dir, s) = hbt_tests::load_variant(&w.text);
+    let s = s.unwrap();
+    let (sim, twins) = starting_twins(&s);
+    let d = &s.domain;
+    let place = |r: usize| {
+        let at = d.predicate("at").expect("at");
+        sim.state()
+            .iter()
+            .find(|a| a.pred == at && a.args[0] == d.robots[r].object)
+            .map(|a| a.args[1])
+    };
+    assert!(
+        (0..d.robots.len()).any(|r| twins.is_twin(r) && place(r) != place(twins.first()[r])),
+        "some robots at two docks alike are one: {twins:?}\n{}",
+        w.text
     );
     check(&w.name, &s);
 }
