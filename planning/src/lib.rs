@@ -626,7 +626,7 @@ impl Planner {
 
     /// The cheapest operator of anyone that makes `lit` true.
     pub fn best_any(&self, lit: &Literal, costs: &Costs) -> Option<(Operator, u32)> {
-        self.cheapest(None, lit, costs, &[], &Rank::default())
+        costs.anyone(lit, || self.cheapest(None, lit, costs, &[], &Rank::default()))
     }
 
     /// The preconditions that hold in `state` along the relaxed plan for

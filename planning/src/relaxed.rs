@@ -67,6 +67,10 @@ pub struct Costs {
     /// (see [`crate::symmetry`]; the robots left out are only themselves),
     /// found when first needed.
     twins: std::sync::OnceLock<Arc<crate::symmetry::Twins>>,
+    /// Anyone's cheapest achiever of each literal asked about
+    /// (`Planner::best_any`): relaxed plans walked from this state share
+    /// their steps (task initialization walks one per goal and robot).
+    anyone: Mutex<HashMap<Literal, Option<(Operator, u32)>>>,
 }
 
 impl Costs {
@@ -87,11 +91,29 @@ impl Costs {
             memo,
             frontier,
             twins: std::sync::OnceLock::new(),
+            anyone: Mutex::default(),
         }
     }
 
     pub fn state(&self) -> &AtomSet {
         &self.state
+    }
+
+    /// `f`'s answer for `lit`, remembered (see `Costs::anyone`).
+    pub(crate) fn anyone(
+        &self,
+        lit: &Literal,
+        f: impl FnOnce() -> Option<(Operator, u32)>,
+    ) -> Option<(Operator, u32)> {
+        if let Some(v) = self.anyone.lock().expect("cheapest cache").get(lit) {
+            return v.clone();
+        }
+        let v = f();
+        self.anyone
+            .lock()
+            .expect("cheapest cache")
+            .insert(*lit, v.clone());
+        v
     }
 
     pub(crate) fn twins(&self, planner: &Planner) -> &crate::symmetry::Twins {
