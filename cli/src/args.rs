@@ -270,3 +270,15 @@ pub struct RoleArgs {
     #[arg(long, hide = true)]
     pub stdin_lifeline: bool,
 }
+
+/// `--zenoh-cfg KEY:VALUE` flags as (key, JSON5 value) pairs.
+pub fn zenoh_overrides(flags: &[String]) -> anyhow::Result<Vec<(String, String)>> {
+    flags
+        .iter()
+        .map(|kv| {
+            kv.split_once(':')
+                .map(|(k, v)| (k.to_string(), v.to_string()))
+                .ok_or_else(|| anyhow::anyhow!("--zenoh-cfg {kv}: expected KEY:VALUE"))
+        })
+        .collect()
+}

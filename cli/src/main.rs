@@ -8,6 +8,7 @@ mod import;
 mod reference;
 mod replay;
 mod role;
+mod router;
 mod run;
 mod secure;
 mod tree;
@@ -85,6 +86,10 @@ enum Command {
     Coordinator(role::CoordinatorArgs),
     /// Run one robot as its own process.
     Agent(role::AgentArgs),
+    /// Run a Zenoh router for missions: alone, or one of a mesh of routers
+    /// that dial each other (robots then connect to the nearest, with the
+    /// others as their fallbacks).
+    Router(router::RouterArgs),
     /// Print this command-line reference (every command and flag) as
     /// Markdown: the page docs/cli.md is this output.
     Reference,
@@ -123,6 +128,7 @@ fn main() -> ExitCode {
         Command::Mission(_) => ("mission".to_string(), false),
         Command::Coordinator(_) => ("alex".to_string(), false),
         Command::Agent(a) => (a.robot.clone(), false),
+        Command::Router(_) => ("router".to_string(), false),
         Command::Run(a) => ("hbt".to_string(), a.quiet),
         // The benchmarks run many missions: their events would drown the tables.
         Command::Bench { .. } => ("hbt".to_string(), true),
@@ -150,6 +156,7 @@ fn main() -> ExitCode {
         Command::Mission(a) => role::sim(&rt, a, false),
         Command::Coordinator(a) => role::coordinator(&rt, a),
         Command::Agent(a) => role::agent(&rt, a),
+        Command::Router(a) => router::router(&rt, a),
         Command::Reference => {
             print!("{}", reference::markdown(Cli::command()));
             Ok(true)

@@ -45,15 +45,7 @@ pub fn role(
             std::process::exit(3);
         });
     }
-    let cfg = a
-        .zenoh_cfg
-        .iter()
-        .map(|kv| {
-            kv.split_once(':')
-                .map(|(k, v)| (k.to_string(), v.to_string()))
-                .ok_or_else(|| anyhow::anyhow!("--zenoh-cfg {kv}: expected KEY:VALUE"))
-        })
-        .collect::<anyhow::Result<Vec<_>>>()?;
+    let cfg = crate::args::zenoh_overrides(&a.zenoh_cfg)?;
     let user = match &a.zenoh_user {
         Some(u) => {
             let pw = std::env::var("HBT_ZENOH_PASSWORD").map_err(|_| {

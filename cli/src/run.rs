@@ -89,6 +89,15 @@ pub struct RunArgs {
     /// for the run unless --certs names them.
     #[arg(long, conflicts_with = "in_process")]
     pub secure: bool,
+    /// A mesh of N Zenoh routers on loopback instead of one: the
+    /// launcher's own router and N - 1 `hbt router` processes, each
+    /// dialling every one before it; the sim and Alex on the first, the
+    /// robots spread over the others, each with the rest as fallbacks.
+    #[arg(long, value_name = "N", conflicts_with_all = ["in_process", "secure"])]
+    pub mesh: Option<usize>,
+    /// With --mesh: each router dials only the one before it (a line).
+    #[arg(long, requires = "mesh")]
+    pub mesh_line: bool,
     /// With --secure: a folder with ca.pem, router.pem and router.key (the
     /// router's certificate must name 127.0.0.1).
     #[arg(long, requires = "secure")]
@@ -139,6 +148,10 @@ pub fn command(a: RunArgs, rt: &tokio::runtime::Runtime) -> anyhow::Result<bool>
             .secure
             .then_some(hbt_deploy::net::SecureLaunch { certs: a.certs }),
         router: None,
+        mesh: a.mesh.map(|routers| hbt_deploy::net::Mesh {
+            routers,
+            line: a.mesh_line,
+        }),
     };
     let out = RunOutput {
         in_process: a.in_process,

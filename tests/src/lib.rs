@@ -517,3 +517,36 @@ pub fn python_executor(name: &str) -> PathBuf {
         .canonicalize()
         .expect("a shipped executor")
 }
+
+/// Asserts that two runs of one mission are the same run: both succeed,
+/// with the same ticks, actions at the same ticks, extensions, delegations,
+/// reasoner calls and final trees (lock-step over any network against in
+/// process).
+pub fn assert_same_run(
+    what: &str,
+    a: &hbt_deploy::mission::MissionResult,
+    b: &hbt_deploy::mission::MissionResult,
+) {
+    assert!(a.success && b.success, "{what}: {} / {}", a.reason, b.reason);
+    assert_eq!(
+        (a.ticks, a.actions, &a.reason),
+        (b.ticks, b.actions, &b.reason),
+        "{what}"
+    );
+    assert_eq!(
+        a.completed, b.completed,
+        "{what}: the same actions at the same ticks"
+    );
+    assert_eq!(
+        (a.local_extensions, a.delegations, a.reasoner_calls),
+        (b.local_extensions, b.delegations, b.reasoner_calls),
+        "{what}"
+    );
+    let trees = |r: &hbt_deploy::mission::MissionResult| {
+        r.final_trees
+            .iter()
+            .map(|t| (t.robot.clone(), t.version, t.tree.clone()))
+            .collect::<Vec<_>>()
+    };
+    assert_eq!(trees(a), trees(b), "{what}: the same final trees");
+}

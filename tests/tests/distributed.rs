@@ -53,29 +53,7 @@ fn lockstep_runs_match_in_process_runs() {
     for name in ["cafe", "apple_handover", "rooftop_parcel"] {
         for seed in 0..3 {
             let (a, b) = (in_process(name, seed), distributed(name, seed));
-            let what = format!("{name} seed {seed}");
-            assert!(a.success && b.success, "{what}: {} / {}", a.reason, b.reason);
-            assert_eq!(
-                (a.ticks, a.actions, &a.reason),
-                (b.ticks, b.actions, &b.reason),
-                "{what}"
-            );
-            assert_eq!(
-                a.completed, b.completed,
-                "{what}: the same actions at the same ticks"
-            );
-            assert_eq!(
-                (a.local_extensions, a.delegations, a.reasoner_calls),
-                (b.local_extensions, b.delegations, b.reasoner_calls),
-                "{what}"
-            );
-            let trees = |r: &MissionResult| {
-                r.final_trees
-                    .iter()
-                    .map(|t| (t.robot.clone(), t.version, t.tree.clone()))
-                    .collect::<Vec<_>>()
-            };
-            assert_eq!(trees(&a), trees(&b), "{what}: the same final trees");
+            hbt_tests::assert_same_run(&format!("{name} seed {seed}"), &a, &b);
         }
     }
 }

@@ -20,6 +20,7 @@ mod interchange;
 mod llm;
 mod llm_real;
 mod loss;
+mod mesh;
 mod missions;
 mod multihost;
 mod partition;

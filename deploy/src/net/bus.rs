@@ -100,59 +100,67 @@ fn zerr(e: zenoh::Error) -> anyhow::Error {
     anyhow!("{e}")
 }
 
+/// The Zenoh configuration `opts` asks for: the file, then the mode,
+/// endpoints, overrides and user on top. Multicast scouting is always off:
+/// endpoints are dialled explicitly (dora-rs found gossip racy in tests).
+pub fn zenoh_config(opts: &NetOptions) -> anyhow::Result<zenoh::Config> {
+    let mut config = match &opts.zenoh_config {
+        Some(p) => zenoh::Config::from_file(p).map_err(|e| anyhow!("{}: {e}", p.display()))?,
+        None => zenoh::Config::default(),
+    };
+    let mode = opts.mode.clone().unwrap_or_else(|| {
+        if opts.listen.is_empty() && !opts.connect.is_empty() {
+            "client".into()
+        } else {
+            "peer".into()
+        }
+    });
+    let set = |c: &mut zenoh::Config, k: &str, v: String| {
+        c.insert_json5(k, &v)
+            .map_err(|e| anyhow!("zenoh config {k} = {v}: {e}"))
+    };
+    if opts.zenoh_config.is_none() || opts.mode.is_some() {
+        set(&mut config, "mode", format!("{mode:?}"))?;
+    }
+    if !opts.connect.is_empty() {
+        set(
+            &mut config,
+            "connect/endpoints",
+            serde_json::to_string(&opts.connect)?,
+        )?;
+    }
+    if !opts.listen.is_empty() {
+        set(
+            &mut config,
+            "listen/endpoints",
+            serde_json::to_string(&opts.listen)?,
+        )?;
+    }
+    set(&mut config, "scouting/multicast/enabled", "false".into())?;
+    for (k, v) in &opts.cfg {
+        set(&mut config, k, v.clone())?;
+    }
+    if let Some((user, password)) = &opts.user {
+        set(
+            &mut config,
+            "transport/auth/usrpwd/user",
+            serde_json::to_string(user)?,
+        )?;
+        set(
+            &mut config,
+            "transport/auth/usrpwd/password",
+            serde_json::to_string(password)?,
+        )?;
+    }
+    Ok(config)
+}
+
 impl Bus {
     /// Opens the session. Multicast scouting is always off: endpoints are
     /// dialled explicitly (dora-rs found gossip racy in tests).
     pub async fn open(opts: &NetOptions, role: &str) -> anyhow::Result<Bus> {
         let keys = Keys::new(&opts.mission).map_err(|e| anyhow!(e))?;
-        let mut config = match &opts.zenoh_config {
-            Some(p) => zenoh::Config::from_file(p).map_err(|e| anyhow!("{}: {e}", p.display()))?,
-            None => zenoh::Config::default(),
-        };
-        let mode = opts.mode.clone().unwrap_or_else(|| {
-            if opts.listen.is_empty() && !opts.connect.is_empty() {
-                "client".into()
-            } else {
-                "peer".into()
-            }
-        });
-        let set = |c: &mut zenoh::Config, k: &str, v: String| {
-            c.insert_json5(k, &v)
-                .map_err(|e| anyhow!("zenoh config {k} = {v}: {e}"))
-        };
-        if opts.zenoh_config.is_none() || opts.mode.is_some() {
-            set(&mut config, "mode", format!("{mode:?}"))?;
-        }
-        if !opts.connect.is_empty() {
-            set(
-                &mut config,
-                "connect/endpoints",
-                serde_json::to_string(&opts.connect)?,
-            )?;
-        }
-        if !opts.listen.is_empty() {
-            set(
-                &mut config,
-                "listen/endpoints",
-                serde_json::to_string(&opts.listen)?,
-            )?;
-        }
-        set(&mut config, "scouting/multicast/enabled", "false".into())?;
-        for (k, v) in &opts.cfg {
-            set(&mut config, k, v.clone())?;
-        }
-        if let Some((user, password)) = &opts.user {
-            set(
-                &mut config,
-                "transport/auth/usrpwd/user",
-                serde_json::to_string(user)?,
-            )?;
-            set(
-                &mut config,
-                "transport/auth/usrpwd/password",
-                serde_json::to_string(password)?,
-            )?;
-        }
+        let config = zenoh_config(opts)?;
         // Processes start in any order: a client whose router is not up yet
         // tries again until the timeout, then says what it could not reach.
         let deadline = tokio::time::Instant::now() + opts.timeout;

@@ -61,6 +61,38 @@ pub struct LaunchOptions {
     /// the launcher, join it instead of a router of the launcher's own
     /// (`hbt bench soak` runs many missions against one router).
     pub router: Option<String>,
+    /// A mesh of routers instead of one (`hbt run --mesh N`): see [`Mesh`].
+    pub mesh: Option<Mesh>,
+}
+
+/// A mesh of Zenoh routers on loopback for one mission: the launcher's own
+/// router and `routers - 1` more (`hbt router` children), each dialling the
+/// ones before it (`line`: only the one before it). The sim and Alex join
+/// the first router; the robots the others in turn, each with every other
+/// router after its own as a fallback (`--connect` in that order), so a
+/// robot whose router goes dials the next.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Mesh {
+    pub routers: usize,
+    pub line: bool,
+}
+
+impl Mesh {
+    /// The routers that router `i` dials.
+    pub fn dials(&self, i: usize) -> std::ops::Range<usize> {
+        if self.line { i.saturating_sub(1)..i } else { 0..i }
+    }
+
+    /// Robot `k`'s routers, its own first: the robots' routers in turn (all
+    /// but the first when there are two or more), then the others.
+    pub fn robot_routers(&self, k: usize) -> Vec<usize> {
+        let n = self.routers.max(1);
+        let spread = if n > 1 { 1 } else { 0 };
+        let own = spread + k % (n - spread);
+        let mut order = vec![own];
+        order.extend((0..n).map(|j| (own + j) % n).filter(|&j| j != own));
+        order
+    }
 }
 
 /// `hbt run --secure`: where the certificates are, or none (made for the run).
@@ -123,6 +155,7 @@ impl LaunchOptions {
             exec_timeout: hbt_agent::EXEC_TIMEOUT,
             secure: None,
             router: None,
+            mesh: None,
         }
     }
 
@@ -306,6 +339,63 @@ async fn end_all(procs: &mut [Proc], grace: Duration) {
     }
 }
 
+/// Waits until every `tcp/HOST:PORT` endpoint accepts a connection (the
+/// mesh's routers are up), at most `timeout`.
+async fn wait_listening(endpoints: &[String], timeout: Duration) -> anyhow::Result<()> {
+    let deadline = tokio::time::Instant::now() + timeout;
+    for ep in endpoints {
+        let addr = ep.strip_prefix("tcp/").unwrap_or(ep);
+        while tokio::net::TcpStream::connect(addr).await.is_err() {
+            if tokio::time::Instant::now() >= deadline {
+                bail!("the mesh's router on {ep} is not up after {timeout:?}");
+            }
+            tokio::time::sleep(Duration::from_millis(20)).await;
+        }
+    }
+    Ok(())
+}
+
+/// Waits until data published on each router of the mesh reaches the
+/// launcher's (the first): the routers have dialled each other and routes
+/// between them. What a role declares before its router has joined the
+/// mesh may not reach the rest (seen: a robot's liveliness token, so that
+/// Alex never started), so the roles start only then.
+async fn wait_linked(bus: &Bus, mission: &str, routers: &[String], timeout: Duration) -> anyhow::Result<()> {
+    let zerr = |e: zenoh::Error| anyhow!("{e}");
+    let prefix = format!("hbt_mesh_probe/{mission}");
+    let sub = bus
+        .session
+        .declare_subscriber(format!("{prefix}/*"))
+        .await
+        .map_err(zerr)?;
+    let deadline = tokio::time::Instant::now() + timeout;
+    for (i, ep) in routers.iter().enumerate().skip(1) {
+        let net = NetOptions {
+            connect: vec![ep.clone()],
+            mode: Some("client".into()),
+            ..NetOptions::default()
+        };
+        let probe = zenoh::open(super::bus::zenoh_config(&net)?).await.map_err(zerr)?;
+        let key = format!("{prefix}/{i}");
+        let reached = loop {
+            probe.put(&key, "probe").await.map_err(zerr)?;
+            match tokio::time::timeout(Duration::from_millis(50), sub.recv_async()).await {
+                Ok(Ok(s)) if s.key_expr().as_str() == key => break true,
+                _ if tokio::time::Instant::now() >= deadline => break false,
+                _ => {}
+            }
+        };
+        probe.close().await.map_err(zerr)?;
+        if !reached {
+            bail!(
+                "the mesh's router on {ep} does not route to {} after {timeout:?}",
+                routers[0]
+            );
+        }
+    }
+    Ok(())
+}
+
 /// Runs a mission as separate processes and gathers the same result the
 /// in-process driver gives.
 pub async fn run_distributed(scn: Arc<Scenario>, opts: &LaunchOptions) -> anyhow::Result<MissionResult> {
@@ -326,6 +416,15 @@ pub async fn run_distributed(scn: Arc<Scenario>, opts: &LaunchOptions) -> anyhow
         (None, Some(r)) => r.clone(),
         (None, None) => format!("tcp/127.0.0.1:{port}"),
     };
+    let mesh = opts.mesh.filter(|m| m.routers > 1);
+    if mesh.is_some() && (secure.is_some() || opts.router.is_some()) {
+        bail!("a mesh of routers (--mesh) with --secure or an outside router is not built yet");
+    }
+    // The mesh's endpoints: the launcher's router first.
+    let mut routers = vec![endpoint.clone()];
+    for _ in 1..mesh.map_or(1, |m| m.routers) {
+        routers.push(format!("tcp/127.0.0.1:{}", free_port()?));
+    }
     let (listen, connect, mode) = match &opts.router {
         Some(r) => (vec![], vec![r.clone()], "client"),
         None => (vec![endpoint.clone()], vec![], "router"),
@@ -393,8 +492,6 @@ pub async fn run_distributed(scn: Arc<Scenario>, opts: &LaunchOptions) -> anyhow
         opts.scenario_arg.clone(),
         "--mission".into(),
         mission.clone(),
-        "--connect".into(),
-        endpoint.clone(),
         "--seed".into(),
         opts.seed.to_string(),
         "--timeout-ms".into(),
@@ -430,8 +527,11 @@ pub async fn run_distributed(scn: Arc<Scenario>, opts: &LaunchOptions) -> anyhow
     ];
     // A role's arguments, and under --secure its configuration, user and
     // password (in the environment, never on the command line).
-    let with = |role: &[&str], user: &str| -> (Vec<String>, Vec<(&'static str, String)>) {
+    let with = |role: &[&str], user: &str, to: &[usize]| -> (Vec<String>, Vec<(&'static str, String)>) {
         let mut args: Vec<String> = role.iter().map(|s| s.to_string()).chain(common.clone()).collect();
+        for &r in to {
+            args.extend(["--connect".into(), routers[r].clone()]);
+        }
         let mut env = Vec::new();
         if let Some(s) = &secure {
             args.extend([
@@ -447,8 +547,8 @@ pub async fn run_distributed(scn: Arc<Scenario>, opts: &LaunchOptions) -> anyhow
         }
         (args, env)
     };
-    let start = |label: &str, role: &[&str], user: &str| -> anyhow::Result<Proc> {
-        let (args, env) = with(role, user);
+    let start = |label: &str, role: &[&str], user: &str, to: &[usize]| -> anyhow::Result<Proc> {
+        let (args, env) = with(role, user, to);
         let env: Vec<(&str, &str)> = env.iter().map(|(k, v)| (*k, v.as_str())).collect();
         spawn(&exe, label, &args, &env, stream.as_ref())
     };
@@ -458,9 +558,35 @@ pub async fn run_distributed(scn: Arc<Scenario>, opts: &LaunchOptions) -> anyhow
     if opts.record || opts.view.is_some() {
         alex_args.push("--events");
     }
-    let mut procs = vec![start("alex", &alex_args, ALEX_USER)?];
+    let mut mesh_routers = Vec::new();
+    if let Some(m) = mesh {
+        for (i, ep) in routers.iter().enumerate().skip(1) {
+            let mut args = vec![
+                "router".to_string(),
+                "--listen".into(),
+                ep.clone(),
+                "--stdin-lifeline".into(),
+            ];
+            for j in m.dials(i) {
+                args.extend(["--connect".into(), routers[j].clone()]);
+            }
+            mesh_routers.push(spawn(&exe, &format!("router{i}"), &args, &[], stream.as_ref())?);
+        }
+        wait_listening(&routers[1..], opts.timeout).await?;
+        wait_linked(&bus, &mission, &routers, opts.timeout).await?;
+        tracing::info!(
+            kind = "mesh",
+            routers = ?routers,
+            line = m.line,
+            "a mesh of {} routers ({}): {}",
+            m.routers,
+            if m.line { "a line" } else { "each dials every one before it" },
+            routers.join(", ")
+        );
+    }
+    let mut procs = vec![start("alex", &alex_args, ALEX_USER, &[0])?];
     let exec_timeout = opts.exec_timeout.as_millis().to_string();
-    for r in &d.robots {
+    for (k, r) in d.robots.iter().enumerate() {
         let mut args = vec!["agent", "--robot", &r.name];
         if opts.on_executor(&r.name) {
             args.extend(["--adapter", "exec", "--exec-timeout-ms", &exec_timeout]);
@@ -469,7 +595,11 @@ pub async fn run_distributed(scn: Arc<Scenario>, opts: &LaunchOptions) -> anyhow
         if opts.record || opts.view.is_some() {
             args.push("--trace");
         }
-        procs.push(start(&r.name, &args, &r.name)?);
+        let to = match mesh {
+            Some(m) => m.robot_routers(k),
+            None => vec![0],
+        };
+        procs.push(start(&r.name, &args, &r.name, &to)?);
     }
     for x in &opts.executors {
         // Under --secure: the client configuration (TLS), its user and
@@ -490,7 +620,7 @@ pub async fn run_distributed(scn: Arc<Scenario>, opts: &LaunchOptions) -> anyhow
     let clock = if opts.no_sim { "mission" } else { "sim" };
     let mut sim_args = vec![clock, "--pace-ms", &pace];
     sim_args.extend(opts.sim_args.iter().map(String::as_str));
-    procs.push(start(clock, &sim_args, SIM_USER)?);
+    procs.push(start(clock, &sim_args, SIM_USER, &[0])?);
 
     let launched = std::time::Instant::now();
     let result = gather(&mut rx, &keys, &d, &mut procs, opts).await;
@@ -507,6 +637,10 @@ pub async fn run_distributed(scn: Arc<Scenario>, opts: &LaunchOptions) -> anyhow
         .filter_map(|p| p.file_rss_mb.map(|mb| (p.label.clone(), mb)))
         .collect();
     end_all(&mut procs, Duration::from_secs(5)).await;
+    // The mesh's routers wait for no one: ended once the roles have.
+    for r in &mut mesh_routers {
+        let _ = r.child.kill().await;
+    }
     // The children are gone: their readers end, and with them the stream,
     // whose last lines are printed before the launcher's summary.
     drop(stream);

@@ -17,6 +17,7 @@ mod bus;
 pub mod journal;
 mod launcher;
 mod recorder;
+mod router;
 pub mod secure;
 pub mod secure_run;
 mod sim_node;
@@ -24,9 +25,10 @@ pub mod stream;
 
 pub use agent_node::{AdapterKind, AgentOptions, run_agent};
 pub use alex_node::{AlexOptions, run_alex};
-pub use bus::{Bus, Incoming, NetOptions, Presence, Raw};
-pub use launcher::{ExecutorLaunch, LaunchOptions, SecureLaunch, free_port, run_distributed};
+pub use bus::{Bus, Incoming, NetOptions, Presence, Raw, zenoh_config};
+pub use launcher::{ExecutorLaunch, LaunchOptions, Mesh, SecureLaunch, free_port, run_distributed};
 pub use recorder::NetRecorder;
+pub use router::open_router;
 pub use sim_node::{SimClock, run_sim};
 
 /// Sleeps until a node's next timer, or forever when it has none (it waits
