@@ -537,12 +537,19 @@ impl SimNode {
                 for e in self.sim.abandon(r) {
                     self.event(e);
                 }
-                let roster = Roster {
-                    tick,
-                    absent: self.roll.absent_list(),
-                    lost: vec![],
-                };
-                self.send(self.keys.sim_roster(), Message::Roster(roster));
+                // Mid-tick, Alex stops waiting for its report. Between two
+                // lock-step ticks no roster goes: one named after the next
+                // tick would tell Alex that tick began (with everyone gone,
+                // Alex would answer it before it did); the next tick's own
+                // roster says who is absent.
+                if !self.between_ticks() {
+                    let roster = Roster {
+                        tick,
+                        absent: self.roll.absent_list(),
+                        lost: vec![],
+                    };
+                    self.send(self.keys.sim_roster(), Message::Roster(roster));
+                }
                 if let Phase::Collect(c) = &mut self.phase {
                     c.batches[r.index()].clear();
                 }
@@ -567,14 +574,23 @@ impl SimNode {
             }
             Change::AlexBack => {
                 // A restarted Alex may have missed this tick's roster.
-                let line = format!("sim: tick {tick}: Alex is back: sending it this tick's roster again");
-                self.note(Note::new(NoteKind::AlexBack, line).at(tick));
-                let roster = Roster {
-                    tick,
-                    absent: self.roll.absent_list(),
-                    lost: self.roll.lost_list(),
+                // (Between two lock-step ticks there is none yet: the next
+                // tick's comes with it.)
+                let between = self.between_ticks();
+                let line = if between {
+                    format!("sim: tick {tick}: Alex is back; the next tick's roster goes with it")
+                } else {
+                    format!("sim: tick {tick}: Alex is back: sending it this tick's roster again")
                 };
-                self.send(self.keys.sim_roster(), Message::Roster(roster));
+                self.note(Note::new(NoteKind::AlexBack, line).at(tick));
+                if !between {
+                    let roster = Roster {
+                        tick,
+                        absent: self.roll.absent_list(),
+                        lost: self.roll.lost_list(),
+                    };
+                    self.send(self.keys.sim_roster(), Message::Roster(roster));
+                }
                 self.set_deadline(now + self.cfg.timeout);
             }
             Change::Other => {}
@@ -718,6 +734,12 @@ impl SimNode {
             (Phase::FreeRun { .. }, _) => Err("not expected by the sim".into()),
             (Phase::Ended(_), _) => Err("the mission has ended".into()),
         }
+    }
+
+    /// Lock-step, between two ticks: the last one applied, the next not
+    /// begun (its pace, or its boundary's wait for robots gone).
+    fn between_ticks(&self) -> bool {
+        matches!(self.phase, Phase::Boundary { .. } | Phase::Pace { .. })
     }
 
     /// Whether every robot present has said what it perceives.

@@ -89,3 +89,92 @@ fn each_robot_dials_its_own_router_first_then_the_others() {
     };
     assert_eq!(one.robot_routers(4), vec![0]);
 }
+
+#[test]
+fn a_router_lost_mid_mission_hands_its_robots_to_another() {
+    use hbt_tests::log::Records;
+    let cafe = hbt_tests::scenarios_dir().join("cafe.toml");
+    let cafe = cafe.to_str().unwrap();
+    let ep: Vec<String> = (0..3)
+        .map(|_| format!("tcp/127.0.0.1:{}", hbt_tests::free_port()))
+        .collect();
+    // A triangle: B dials A, C dials A and B.
+    let mut routers = hbt_tests::Processes::new();
+    routers.spawn("a", &["router", "--listen", &ep[0]]);
+    routers.spawn("b", &["router", "--listen", &ep[1], "--connect", &ep[0]]);
+    routers.spawn(
+        "c",
+        &[
+            "router",
+            "--listen",
+            &ep[2],
+            "--connect",
+            &ep[0],
+            "--connect",
+            &ep[1],
+        ],
+    );
+    for r in ["a", "b", "c"] {
+        assert!(
+            routers.wait_for(r, Duration::from_secs(10), |x| x.kind() == "router_up"),
+            "router {r} up"
+        );
+    }
+    let mut p = hbt_tests::Processes::new();
+    let common = ["--mission", "failover", "--timeout-ms", "20000"];
+    let role = |args: &[&str], to: &[&String]| -> Vec<String> {
+        let mut v: Vec<String> = args
+            .iter()
+            .chain(&[cafe])
+            .chain(&common)
+            .map(|s| s.to_string())
+            .collect();
+        for e in to {
+            v.extend(["--connect".to_string(), e.to_string()]);
+        }
+        v
+    };
+    let spawn = |p: &mut hbt_tests::Processes, label: &str, args: Vec<String>| {
+        let args: Vec<&str> = args.iter().map(String::as_str).collect();
+        p.spawn(label, &args);
+    };
+    // The clock paced, so that the router goes while the mission runs.
+    spawn(&mut p, "sim", role(&["sim", "--pace-ms", "300"], &[&ep[0]]));
+    spawn(&mut p, "alex", role(&["coordinator"], &[&ep[0]]));
+    for robot in ["arm", "rover"] {
+        spawn(
+            &mut p,
+            robot,
+            role(&["agent", "--robot", robot], &[&ep[1], &ep[2]]),
+        );
+    }
+    assert!(
+        p.wait_for("sim", Duration::from_secs(30), |r| r.kind() == "action_finished"
+            && r.tick() >= Some(1)),
+        "the mission got going"
+    );
+    routers.kill("b");
+    let out = p.wait(Duration::from_secs(60));
+    for f in &out {
+        assert_eq!(f.code, Some(0), "{} exited {:?}: {}", f.label, f.code, f.stderr);
+    }
+    let sim = out[0].log();
+    let d = hbt_tests::cafe_domain();
+    assert!(
+        sim.did(&d, "arm.PutOn(bottle, counter_spot)"),
+        "{}",
+        out[0].stdout
+    );
+    // Both robots' links went with the router, and both came back (through
+    // the third router) within the grace: none was lost.
+    for robot in ["arm", "rover"] {
+        let about = |kind: &str| sim.iter().any(|r| r.kind() == kind && r.subject() == Some(robot));
+        assert!(
+            about("robot_gone") && about("rejoined"),
+            "{robot}: {}",
+            out[0].stdout
+        );
+    }
+    assert!(!sim.iter().any(|r| r.kind() == "robot_lost"), "no robot lost");
+    drop(routers);
+}
