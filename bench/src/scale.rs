@@ -33,6 +33,9 @@ pub struct ScaleOptions {
     pub scenario_dir: PathBuf,
     /// A child run that takes longer is ended and recorded as failed.
     pub timeout: Duration,
+    /// Each distributed run again on a mesh of this many routers (`hbt run
+    /// --mesh N`), the same run against one router and against the mesh.
+    pub mesh: Option<usize>,
 }
 
 /// How a run was spread over processes.
@@ -41,6 +44,8 @@ pub struct ScaleOptions {
 pub enum Mode {
     InProcess,
     Distributed,
+    /// Distributed, on a mesh of routers (`ScaleOptions::mesh`).
+    Mesh,
 }
 
 impl Mode {
@@ -48,6 +53,7 @@ impl Mode {
         match self {
             Mode::InProcess => "in-process",
             Mode::Distributed => "distributed",
+            Mode::Mesh => "mesh",
         }
     }
 }
@@ -184,6 +190,9 @@ pub fn run_scale(
         let (robots, _, arms) = l.counts();
         if robots + arms <= opts.distributed_up_to {
             jobs.push((l, Mode::Distributed));
+            if opts.mesh.is_some_and(|n| n > 1) {
+                jobs.push((l, Mode::Mesh));
+            }
         }
     }
     let mut out = Vec::new();
@@ -215,6 +224,9 @@ fn run_one(
         // A tick of a big team waits for every robot's report: give the
         // processes room on a busy machine.
         cmd.args(["--timeout-ms", "60000"]);
+    }
+    if let (Mode::Mesh, Some(n)) = (mode, opts.mesh) {
+        cmd.args(["--mesh".to_string(), n.to_string()]);
     }
     let t0 = Instant::now();
     let child = cmd
@@ -534,10 +546,12 @@ pub fn svg_plot(records: &[ScaleRun], title: &str, value: &dyn Fn(&ScaleRun) -> 
             y(v) + 4.0
         );
     }
-    for (i, (mode, color)) in [(Mode::InProcess, "#4e79a7"), (Mode::Distributed, "#f28e2b")]
-        .iter()
-        .enumerate()
-    {
+    let modes = [
+        (Mode::InProcess, "#4e79a7"),
+        (Mode::Distributed, "#f28e2b"),
+        (Mode::Mesh, "#59a14f"),
+    ];
+    for (i, (mode, color)) in modes.iter().enumerate() {
         let mut line: Vec<(f64, f64)> = pts
             .iter()
             .filter(|p| p.0 == *mode)

@@ -74,6 +74,10 @@ pub struct ScaleArgs {
     /// Also run one process per role, for teams up to this many robots.
     #[arg(long, default_value_t = 30)]
     pub distributed_up_to: u32,
+    /// Each distributed run again on a mesh of N routers (`hbt run --mesh
+    /// N`): one router against the mesh, the same run.
+    #[arg(long, value_name = "N")]
+    pub mesh: Option<usize>,
     /// A run that takes longer (seconds) is ended and counted as failed.
     #[arg(long, default_value_t = 600)]
     pub timeout_s: u64,
@@ -445,6 +449,7 @@ fn bench_scale(a: ScaleArgs) -> anyhow::Result<bool> {
         exe: std::env::current_exe()?,
         scenario_dir,
         timeout: Duration::from_secs(a.timeout_s),
+        mesh: a.mesh,
     };
     let t0 = std::time::Instant::now();
     let mut bar = Progress::default();

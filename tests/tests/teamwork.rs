@@ -411,6 +411,8 @@ fn bench_scale_writes_its_scenarios_and_figures_and_names_a_bad_size() {
         "2x4",
         "--distributed-up-to",
         "2",
+        "--mesh",
+        "3",
         "--out",
         d,
     ]);
@@ -421,7 +423,8 @@ fn bench_scale_writes_its_scenarios_and_figures_and_names_a_bad_size() {
         .iter()
         .map(|r| r["mode"].as_str().unwrap())
         .collect();
-    assert_eq!(modes, ["in-process", "distributed"]);
+    assert_eq!(modes, ["in-process", "distributed", "mesh"]);
+    assert!(records[2]["messages_per_tick"].as_f64().unwrap() > 0.0);
     for r in records.as_array().unwrap() {
         assert_eq!(r["success"], true, "{r}");
         assert_eq!(r["ticks"], 8, "{r}");
