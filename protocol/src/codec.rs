@@ -1,14 +1,19 @@
 //! The wire codec: one format-version byte, then the message in postcard.
 //! Messages larger than [`MAX_MESSAGE_BYTES`] are refused both ways, so a peer
-//! cannot make us allocate without bound, and the low-latency path stays small.
+//! cannot make us allocate without bound.
 
 use crate::message::Message;
 
 /// Bumped whenever a message's layout changes.
 pub const FORMAT_VERSION: u8 = 3;
 
-/// 64 KiB: Zenoh's low-latency path and dora-rs's advice.
-pub const MAX_MESSAGE_BYTES: usize = 64 * 1024;
+/// 1 MiB. It was 64 KiB (Zenoh's low-latency path, which hbt does not use,
+/// and dora-rs's advice), but Alex's answer at the task initialization of
+/// 100 robots and 500 goals carries 85 KB of protections (the conditions
+/// each robot's work relies on), and the mission stopped there. Zenoh
+/// fragments a large message; the bound still caps what a peer can make us
+/// allocate.
+pub const MAX_MESSAGE_BYTES: usize = 1024 * 1024;
 
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
 pub enum CodecError {
