@@ -52,7 +52,7 @@ fn bad_input_is_an_error() {
 #[test]
 fn oversized_messages_are_not_encoded() {
     assert!(matches!(
-        encode(&tick_msg(20_000)).unwrap_err(),
+        encode(&tick_msg(MAX_MESSAGE_BYTES / 2)).unwrap_err(),
         CodecError::TooLarge { .. }
     ));
 }
