@@ -1,8 +1,9 @@
-//! `hbt bench soak`: many missions in a row against one Zenoh router, each
-//! with every role its own process, to show that what lives across missions
-//! does not grow: the router (in this process, as a fleet's long-lived
-//! router would be) and the launcher that opens and closes a session per
-//! mission. Samples this process's resident memory and open file
+//! `hbt bench soak`: many missions in a row against one Zenoh router (or a
+//! mesh of them, `--mesh N`; several missions at a time with
+//! `--concurrent K`), each with every role its own process, to show that
+//! what lives across missions does not grow: the routers (in this process,
+//! as a fleet's long-lived routers would be) and the launcher that opens
+//! and closes a session per mission. Samples this process's resident memory and open file
 //! descriptors every `every` missions.
 //!
 //! Measured (1000 café missions, release): open descriptors flat (37);
@@ -12,7 +13,7 @@
 //! declared, and every mission's keys carry its own id (zenoh issues #1518
 //! and #2393, open).
 
-use hbt_deploy::net::{Bus, LaunchOptions, NetOptions, run_distributed};
+use hbt_deploy::net::{LaunchOptions, RouterMesh, run_distributed};
 use serde::Serialize;
 use std::sync::Arc;
 use std::time::{Duration, Instant};
@@ -30,6 +31,12 @@ pub struct SoakOptions {
     /// Each mission opens a router of its own (the long-lived one stays
     /// idle): what grows then is this process's, not the shared router's.
     pub router_per_mission: bool,
+    /// The long-lived routers: a mesh of this many (in this process, each
+    /// dialling every one before it); the sim and Alex of every mission on
+    /// the first, the robots spread over the others.
+    pub mesh: usize,
+    /// Missions at a time (each with its own id, so its own keys).
+    pub concurrent: u32,
 }
 
 /// The state of the long-lived process after `missions` missions.
@@ -48,6 +55,8 @@ pub struct SoakSample {
 pub struct SoakReport {
     pub scenario: String,
     pub router: String,
+    /// Every router of the mesh (the first is `router`).
+    pub routers: Vec<String>,
     pub samples: Vec<SoakSample>,
     /// Why missions failed, the first few.
     pub failures: Vec<String>,
@@ -56,39 +65,48 @@ pub struct SoakReport {
 /// Runs the missions; `progress` is told after each one.
 pub async fn run_soak(opts: &SoakOptions, progress: &mut dyn FnMut(u32, u32)) -> anyhow::Result<SoakReport> {
     let scn = Arc::new(hbt_deploy::builtin::load(&opts.scenario)?);
-    let router = format!("tcp/127.0.0.1:{}", hbt_deploy::net::free_port()?);
-    let net = NetOptions {
-        mission: "soak".into(),
-        listen: vec![router.clone()],
-        mode: Some("router".into()),
-        timeout: opts.timeout,
-        grace: opts.timeout,
-        ..NetOptions::default()
-    };
-    // The long-lived router: one session for every mission.
-    let bus = Bus::open(&net, "router").await?;
+    // The long-lived routers: one session each for every mission.
+    let mesh = RouterMesh::open(opts.mesh.max(1), opts.timeout).await?;
+    let routers = mesh.endpoints().to_vec();
+    let router = routers[0].clone();
     let mut report = SoakReport {
         scenario: scn.name.clone(),
         router: router.clone(),
+        routers: routers.clone(),
         samples: Vec::new(),
         failures: Vec::new(),
     };
+    let shared = !opts.router_per_mission;
     let launch = LaunchOptions {
         scenario_arg: opts.scenario.clone(),
         exe: Some(opts.exe.clone()),
-        router: (!opts.router_per_mission).then_some(router),
+        router: shared.then_some(router),
+        mesh_routers: if shared { routers[1..].to_vec() } else { vec![] },
         ..LaunchOptions::new("", opts.timeout)
     };
     let (mut succeeded, mut since) = (0u32, Instant::now());
     let mut last_sampled = 0u32;
-    for m in 1..=opts.missions {
-        match run_distributed(scn.clone(), &launch).await {
-            Ok(r) if r.success => succeeded += 1,
-            Ok(r) => note_failure(&mut report, m, r.reason),
-            Err(e) => note_failure(&mut report, m, format!("{e:#}")),
+    let mut m = 0u32;
+    while m < opts.missions {
+        // A batch of missions at once, each its own id (run_distributed
+        // makes one per run).
+        let batch = opts.concurrent.max(1).min(opts.missions - m);
+        let mut runs = tokio::task::JoinSet::new();
+        for _ in 0..batch {
+            let (scn, launch) = (scn.clone(), launch.clone());
+            runs.spawn(async move { run_distributed(scn, &launch).await });
+        }
+        while let Some(r) = runs.join_next().await {
+            let r = r.map_err(anyhow::Error::from).and_then(|r| r);
+            m += 1;
+            match r {
+                Ok(r) if r.success => succeeded += 1,
+                Ok(r) => note_failure(&mut report, m, r.reason),
+                Err(e) => note_failure(&mut report, m, format!("{e:#}")),
+            }
         }
         progress(m, opts.missions);
-        if m == 1 || m % opts.every.max(1) == 0 || m == opts.missions {
+        if m == batch || m % opts.every.max(1) < batch || m == opts.missions {
             report.samples.push(SoakSample {
                 missions: m,
                 succeeded,
@@ -100,7 +118,7 @@ pub async fn run_soak(opts: &SoakOptions, progress: &mut dyn FnMut(u32, u32)) ->
             last_sampled = m;
         }
     }
-    bus.close().await;
+    mesh.close().await?;
     Ok(report)
 }
 

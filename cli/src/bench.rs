@@ -110,6 +110,14 @@ pub struct SoakArgs {
     /// router's growth from the launcher's).
     #[arg(long)]
     pub router_per_mission: bool,
+    /// The long-lived routers as a mesh of N (each dialling every one
+    /// before it): the sim and Alex on the first, the robots spread over
+    /// the others.
+    #[arg(long, value_name = "N", default_value_t = 1)]
+    pub mesh: usize,
+    /// Missions at a time, each with its own id.
+    #[arg(long, default_value_t = 1)]
+    pub concurrent: u32,
 }
 
 #[derive(Subcommand)]
@@ -491,6 +499,8 @@ fn bench_soak(a: SoakArgs) -> anyhow::Result<bool> {
         timeout: Duration::from_millis(a.timeout_ms),
         exe: std::env::current_exe()?,
         router_per_mission: a.router_per_mission,
+        mesh: a.mesh,
+        concurrent: a.concurrent,
     };
     let rt = tokio::runtime::Runtime::new()?;
     let mut bar = Progress::default();

@@ -148,6 +148,7 @@ pub fn command(a: RunArgs, rt: &tokio::runtime::Runtime) -> anyhow::Result<bool>
             .secure
             .then_some(hbt_deploy::net::SecureLaunch { certs: a.certs }),
         router: None,
+        mesh_routers: Vec::new(),
         mesh: a.mesh.map(|routers| hbt_deploy::net::Mesh {
             routers,
             line: a.mesh_line,

@@ -31,6 +31,38 @@ fn missions_in_a_row_share_one_router_and_are_sampled() {
 }
 
 #[test]
+fn missions_at_once_on_a_mesh_all_succeed() {
+    // Three missions at a time, each with its own id, on three routers
+    // (the sim and Alex on the first, the robots on the others).
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path().to_str().unwrap();
+    hbt_tests::hbt_ok(&[
+        "bench",
+        "soak",
+        "cafe",
+        "--missions",
+        "6",
+        "--concurrent",
+        "3",
+        "--mesh",
+        "3",
+        "--every",
+        "3",
+        "--out",
+        d,
+    ]);
+    let report = hbt_tests::read_json(&dir.path().join("soak.json"));
+    assert_eq!(report["routers"].as_array().unwrap().len(), 3);
+    let samples = report["samples"].as_array().unwrap();
+    let at: Vec<u64> = samples.iter().map(|s| s["missions"].as_u64().unwrap()).collect();
+    assert_eq!(at, [3, 6], "after each batch of three");
+    for s in samples {
+        assert_eq!(s["succeeded"], s["missions"], "{s}");
+    }
+    assert!(report["failures"].as_array().unwrap().is_empty(), "{report}");
+}
+
+#[test]
 fn an_unknown_scenario_is_named() {
     let out = std::process::Command::new(hbt_tests::hbt_binary())
         .args(["bench", "soak", "no_such_scenario", "--missions", "1"])

@@ -61,6 +61,10 @@ pub struct LaunchOptions {
     /// the launcher, join it instead of a router of the launcher's own
     /// (`hbt bench soak` runs many missions against one router).
     pub router: Option<String>,
+    /// With `router`: the other routers of a mesh that is already up. The
+    /// sim and Alex join `router`; the robots are spread over these, each
+    /// with the rest (and `router`) as fallbacks, as with [`Mesh`].
+    pub mesh_routers: Vec<String>,
     /// A mesh of routers instead of one (`hbt run --mesh N`): see [`Mesh`].
     pub mesh: Option<Mesh>,
 }
@@ -155,6 +159,7 @@ impl LaunchOptions {
             exec_timeout: hbt_agent::EXEC_TIMEOUT,
             secure: None,
             router: None,
+            mesh_routers: Vec::new(),
             mesh: None,
         }
     }
@@ -420,11 +425,20 @@ pub async fn run_distributed(scn: Arc<Scenario>, opts: &LaunchOptions) -> anyhow
     if mesh.is_some() && (secure.is_some() || opts.router.is_some()) {
         bail!("a mesh of routers (--mesh) with --secure or an outside router is not built yet");
     }
-    // The mesh's endpoints: the launcher's router first.
+    if !opts.mesh_routers.is_empty() && (secure.is_some() || opts.router.is_none()) {
+        bail!("an outside mesh needs its first router (and no --secure yet)");
+    }
+    // The mesh's endpoints: the launcher's (or the outside) router first.
     let mut routers = vec![endpoint.clone()];
+    routers.extend(opts.mesh_routers.iter().cloned());
     for _ in 1..mesh.map_or(1, |m| m.routers) {
         routers.push(format!("tcp/127.0.0.1:{}", free_port()?));
     }
+    // Where the robots go: over the mesh, whoever started it.
+    let spread = (routers.len() > 1).then_some(Mesh {
+        routers: routers.len(),
+        line: mesh.is_some_and(|m| m.line),
+    });
     let (listen, connect, mode) = match &opts.router {
         Some(r) => (vec![], vec![r.clone()], "client"),
         None => (vec![endpoint.clone()], vec![], "router"),
@@ -595,7 +609,7 @@ pub async fn run_distributed(scn: Arc<Scenario>, opts: &LaunchOptions) -> anyhow
         if opts.record || opts.view.is_some() {
             args.push("--trace");
         }
-        let to = match mesh {
+        let to = match spread {
             Some(m) => m.robot_routers(k),
             None => vec![0],
         };

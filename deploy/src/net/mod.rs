@@ -28,7 +28,7 @@ pub use alex_node::{AlexOptions, run_alex};
 pub use bus::{Bus, Incoming, NetOptions, Presence, Raw, zenoh_config};
 pub use launcher::{ExecutorLaunch, LaunchOptions, Mesh, SecureLaunch, free_port, run_distributed};
 pub use recorder::NetRecorder;
-pub use router::open_router;
+pub use router::{RouterMesh, open_router};
 pub use sim_node::{SimClock, run_sim};
 
 /// Sleeps until a node's next timer, or forever when it has none (it waits

@@ -39,3 +39,72 @@ pub async fn open_router(opts: &NetOptions) -> anyhow::Result<zenoh::Session> {
         )
     })
 }
+
+/// Routers in this process on loopback, each dialling every one before it
+/// (a long-lived mesh for many missions: `hbt bench soak --mesh N`).
+pub struct RouterMesh {
+    sessions: Vec<zenoh::Session>,
+    endpoints: Vec<String>,
+}
+
+impl RouterMesh {
+    /// Opens `n` routers on free loopback ports and waits, at most
+    /// `timeout`, until data put on each reaches the first.
+    pub async fn open(n: usize, timeout: std::time::Duration) -> anyhow::Result<RouterMesh> {
+        let mut mesh = RouterMesh {
+            sessions: Vec::new(),
+            endpoints: Vec::new(),
+        };
+        for _ in 0..n.max(1) {
+            let ep = format!("tcp/127.0.0.1:{}", super::free_port()?);
+            let net = NetOptions {
+                listen: vec![ep.clone()],
+                connect: mesh.endpoints.clone(),
+                ..NetOptions::default()
+            };
+            mesh.sessions.push(open_router(&net).await?);
+            mesh.endpoints.push(ep);
+        }
+        mesh.wait_linked(timeout).await?;
+        Ok(mesh)
+    }
+
+    /// The routers' endpoints, the first first.
+    pub fn endpoints(&self) -> &[String] {
+        &self.endpoints
+    }
+
+    async fn wait_linked(&self, timeout: std::time::Duration) -> anyhow::Result<()> {
+        let zerr = |e: zenoh::Error| anyhow!("{e}");
+        let sub = self.sessions[0]
+            .declare_subscriber("hbt_mesh_probe/local/*")
+            .await
+            .map_err(zerr)?;
+        let deadline = tokio::time::Instant::now() + timeout;
+        for (i, s) in self.sessions.iter().enumerate().skip(1) {
+            let key = format!("hbt_mesh_probe/local/{i}");
+            loop {
+                s.put(&key, "probe").await.map_err(zerr)?;
+                let got = tokio::time::timeout(std::time::Duration::from_millis(50), sub.recv_async()).await;
+                if matches!(&got, Ok(Ok(x)) if x.key_expr().as_str() == key) {
+                    break;
+                }
+                if tokio::time::Instant::now() >= deadline {
+                    anyhow::bail!(
+                        "router {} of the mesh does not route to {} after {timeout:?}",
+                        self.endpoints[i],
+                        self.endpoints[0]
+                    );
+                }
+            }
+        }
+        Ok(())
+    }
+
+    pub async fn close(self) -> anyhow::Result<()> {
+        for s in self.sessions {
+            s.close().await.map_err(|e| anyhow!("{e}"))?;
+        }
+        Ok(())
+    }
+}
