@@ -9,6 +9,7 @@
 pub mod behavior;
 pub mod coherent;
 pub mod depot;
+pub mod failover;
 pub mod instructions;
 pub mod llm_mcts;
 pub mod output;

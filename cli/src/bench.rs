@@ -120,11 +120,38 @@ pub struct SoakArgs {
     pub concurrent: u32,
 }
 
+#[derive(Args)]
+pub struct FailoverArgs {
+    /// A scenario file, or a built-in scenario.
+    #[arg(default_value = "cafe")]
+    pub scenario: String,
+    /// Runs, each with the router killed at its own seeded moment.
+    #[arg(long, default_value_t = 20)]
+    pub runs: u32,
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Routers in the mesh (at least 3).
+    #[arg(long, default_value_t = 3)]
+    pub routers: usize,
+    /// Each tick lasts at least this long, so that the kill lands mid-mission.
+    #[arg(long, default_value_t = 300)]
+    pub pace_ms: u64,
+    #[arg(long, default_value_t = 20_000)]
+    pub timeout_ms: u64,
+    /// Write failover.json here.
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+}
+
 #[derive(Subcommand)]
 pub enum BenchCommand {
     /// Many missions in a row against one Zenoh router (every role its own
     /// process): the long-lived process's memory and open files, sampled.
     Soak(SoakArgs),
+    /// A mission on a mesh of routers with one router killed mid-mission,
+    /// run after run: how many succeed, and with the same actions at the
+    /// same ticks as in process.
+    Failover(FailoverArgs),
     /// Teams from 1 to 100 robots on generated warehouses: makespan against
     /// a lower bound, planning time, time per tick, memory, traffic.
     Scale(ScaleArgs),
@@ -287,6 +314,7 @@ pub fn bench(what: BenchCommand) -> anyhow::Result<bool> {
         BenchCommand::Paper(a) => a,
         BenchCommand::Scale(a) => return bench_scale(a),
         BenchCommand::Soak(a) => return bench_soak(a),
+        BenchCommand::Failover(a) => return bench_failover(a),
         BenchCommand::Behavior(a) => return crate::bench_behavior::bench_behavior(a),
         BenchCommand::Coherent {
             files,
@@ -488,6 +516,34 @@ fn bench_scale(a: ScaleArgs) -> anyhow::Result<bool> {
         );
     }
     Ok(records.iter().all(|r| r.success))
+}
+
+fn bench_failover(a: FailoverArgs) -> anyhow::Result<bool> {
+    use hbt_bench::failover::{FailoverOptions, run_failover, table};
+    let opts = FailoverOptions {
+        scenario: a.scenario,
+        runs: a.runs,
+        seed: a.seed,
+        routers: a.routers,
+        pace: Duration::from_millis(a.pace_ms),
+        timeout: Duration::from_millis(a.timeout_ms),
+        exe: std::env::current_exe()?,
+    };
+    let rt = tokio::runtime::Runtime::new()?;
+    let mut bar = Progress::default();
+    let report = rt.block_on(run_failover(&opts, &mut |done, total| {
+        bar.report(done as usize, total as usize, "runs")
+    }))?;
+    bar.finish();
+    print!("{}", table(&report));
+    if let Some(dir) = &a.out {
+        std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
+        let file = dir.join("failover.json");
+        std::fs::write(&file, serde_json::to_string_pretty(&report)?)
+            .with_context(|| format!("cannot write {}", file.display()))?;
+        println!("wrote failover.json to {}", dir.display());
+    }
+    Ok(report.runs.iter().all(|r| r.success))
 }
 
 fn bench_soak(a: SoakArgs) -> anyhow::Result<bool> {

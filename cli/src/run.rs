@@ -98,6 +98,10 @@ pub struct RunArgs {
     /// With --mesh: each router dials only the one before it (a line).
     #[arg(long, requires = "mesh")]
     pub mesh_line: bool,
+    /// With --mesh: kill the second router (the first robots' own) this
+    /// many ms after the roles start; its robots dial the next router.
+    #[arg(long, value_name = "MS", requires = "mesh")]
+    pub kill_router_after_ms: Option<u64>,
     /// With --secure: a folder with ca.pem, router.pem and router.key (the
     /// router's certificate must name 127.0.0.1).
     #[arg(long, requires = "secure")]
@@ -152,6 +156,7 @@ pub fn command(a: RunArgs, rt: &tokio::runtime::Runtime) -> anyhow::Result<bool>
         mesh: a.mesh.map(|routers| hbt_deploy::net::Mesh {
             routers,
             line: a.mesh_line,
+            kill_after: a.kill_router_after_ms.map(Duration::from_millis),
         }),
     };
     let out = RunOutput {

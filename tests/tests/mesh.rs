@@ -46,6 +46,7 @@ fn the_cafe_on_a_line_of_three_routers_is_the_cafe() {
     let mesh = Mesh {
         routers: 3,
         line: true,
+        kill_after: None,
     };
     assert_eq!((mesh.robot_routers(0)[0], mesh.robot_routers(1)[0]), (1, 2));
     same_on_mesh("café, a line of 3", cafe.to_str().unwrap(), mesh);
@@ -64,6 +65,7 @@ fn a_warehouse_on_a_triangle_of_routers_is_the_warehouse() {
     let mesh = Mesh {
         routers: 3,
         line: false,
+        kill_after: None,
     };
     same_on_mesh("warehouse of 12, a triangle", file.to_str().unwrap(), mesh);
 }
@@ -73,6 +75,7 @@ fn each_robot_dials_its_own_router_first_then_the_others() {
     let m = Mesh {
         routers: 3,
         line: false,
+        kill_after: None,
     };
     assert_eq!(m.robot_routers(0), vec![1, 2, 0]);
     assert_eq!(m.robot_routers(1), vec![2, 0, 1]);
@@ -81,11 +84,13 @@ fn each_robot_dials_its_own_router_first_then_the_others() {
     let line = Mesh {
         routers: 3,
         line: true,
+        kill_after: None,
     };
     assert_eq!(line.dials(2), 1..2);
     let one = Mesh {
         routers: 1,
         line: false,
+        kill_after: None,
     };
     assert_eq!(one.robot_routers(4), vec![0]);
 }
@@ -177,4 +182,19 @@ fn a_router_lost_mid_mission_hands_its_robots_to_another() {
     }
     assert!(!sim.iter().any(|r| r.kind() == "robot_lost"), "no robot lost");
     drop(routers);
+}
+
+#[test]
+fn bench_failover_kills_a_router_in_each_run_and_counts_the_outcomes() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path().to_str().unwrap();
+    hbt_tests::hbt_ok(&["bench", "failover", "--runs", "2", "--pace-ms", "200", "--out", d]);
+    let report = hbt_tests::read_json(&dir.path().join("failover.json"));
+    assert_eq!(report["reference_ticks"], 6, "the café in process");
+    let runs = report["runs"].as_array().unwrap();
+    assert_eq!(runs.len(), 2);
+    for r in runs {
+        assert_eq!(r["success"], true, "{r}");
+        assert!(r["kill_after_ms"].as_u64().unwrap() < 6 * 200, "{r}");
+    }
 }

@@ -79,6 +79,10 @@ pub struct LaunchOptions {
 pub struct Mesh {
     pub routers: usize,
     pub line: bool,
+    /// A fault: the second router (the first robots' own) is killed
+    /// (SIGKILL) this long after the roles start; its robots dial the next
+    /// router of their list (`hbt run --mesh N --kill-router-after-ms T`).
+    pub kill_after: Option<Duration>,
 }
 
 impl Mesh {
@@ -438,6 +442,7 @@ pub async fn run_distributed(scn: Arc<Scenario>, opts: &LaunchOptions) -> anyhow
     let spread = (routers.len() > 1).then_some(Mesh {
         routers: routers.len(),
         line: mesh.is_some_and(|m| m.line),
+        kill_after: None,
     });
     let (listen, connect, mode) = match &opts.router {
         Some(r) => (vec![], vec![r.clone()], "client"),
@@ -637,6 +642,14 @@ pub async fn run_distributed(scn: Arc<Scenario>, opts: &LaunchOptions) -> anyhow
     procs.push(start(clock, &sim_args, SIM_USER, &[0])?);
 
     let launched = std::time::Instant::now();
+    if let (Some(after), false) = (mesh.and_then(|m| m.kill_after), mesh_routers.is_empty()) {
+        let mut victim = mesh_routers.remove(0);
+        tokio::spawn(async move {
+            tokio::time::sleep(after).await;
+            tracing::info!(kind = "router_killed", label = %victim.label, "killing {} (the fault asked for)", victim.label);
+            let _ = victim.child.kill().await;
+        });
+    }
     let result = gather(&mut rx, &keys, &d, &mut procs, opts).await;
     let loop_ms = launched.elapsed().as_secs_f64() * 1e3;
     for p in procs.iter_mut() {
