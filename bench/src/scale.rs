@@ -117,6 +117,10 @@ pub struct ScaleRun {
     #[serde(default)]
     pub alex_assignments: Option<Percentiles>,
     pub per_tick_ms: Option<f64>,
+    /// Distributed: each tick's wall time (p50, p99, max), as the launcher
+    /// saw the sim's rosters.
+    #[serde(default)]
+    pub tick_times: Option<Percentiles>,
     pub wall_s: f64,
     /// Peak resident memory: in-process the child's; distributed the sum of
     /// every process's own peak (an upper bound on the team's at any one time).
@@ -258,6 +262,7 @@ fn run_one(
         alex_decisions: None,
         alex_assignments: None,
         per_tick_ms: None,
+        tick_times: None,
         wall_s,
         peak_rss_mb: None,
         memory_mb: None,
@@ -303,6 +308,7 @@ fn run_one(
         rec.alex_decisions = Some(t.alex_decisions);
         rec.alex_assignments = Some(t.alex_assignments);
         rec.per_tick_ms = Some(t.per_tick_ms);
+        rec.tick_times = (t.ticks.count > 0).then_some(t.ticks);
     }
     rec.peak_rss_mb = c.peak_rss_mb;
     rec.memory_mb = c.peak_rss_mb;
@@ -378,7 +384,7 @@ pub fn table(records: &[ScaleRun]) -> String {
     let mut t = String::new();
     let _ = writeln!(
         t,
-        "{:<28} {:>6} {:>6} {:<11} {:<4} {:>6} {:>6} {:>6} {:>8} {:>8} {:>10} {:>10} {:>10} {:>10} {:>10} {:>10} {:>10} {:>9} {:>8} {:>8} {:>8} {:>9}",
+        "{:<28} {:>6} {:>6} {:<11} {:<4} {:>6} {:>6} {:>6} {:>8} {:>8} {:>10} {:>10} {:>10} {:>10} {:>10} {:>10} {:>10} {:>9} {:>9} {:>9} {:>8} {:>8} {:>8} {:>9}",
         "world",
         "robots",
         "items",
@@ -397,6 +403,8 @@ pub fn table(records: &[ScaleRun]) -> String {
         "asgn p99us",
         "asgn maxus",
         "tick ms",
+        "tick p50",
+        "tick p99",
         "wall s",
         "RSS MB",
         "mem MB",
@@ -411,7 +419,7 @@ pub fn table(records: &[ScaleRun]) -> String {
         let p = plan.first();
         let _ = writeln!(
             t,
-            "{:<28} {:>6} {:>6} {:<11} {:<4} {:>6} {:>6} {:>6} {:>8} {:>8} {:>10} {:>10} {:>10} {:>10} {:>10} {:>10} {:>10} {:>9} {:>8.1} {:>8} {:>8} {:>9}",
+            "{:<28} {:>6} {:>6} {:<11} {:<4} {:>6} {:>6} {:>6} {:>8} {:>8} {:>10} {:>10} {:>10} {:>10} {:>10} {:>10} {:>10} {:>9} {:>9} {:>9} {:>8.1} {:>8} {:>8} {:>9}",
             r.layout,
             r.robots,
             r.items,
@@ -430,6 +438,8 @@ pub fn table(records: &[ScaleRun]) -> String {
             opt(r.alex_assignments.as_ref().map(|p| p.p99_us), 0),
             opt(r.alex_assignments.as_ref().map(|p| p.max_us), 0),
             opt(r.per_tick_ms, 2),
+            opt(r.tick_times.as_ref().map(|p| p.median_us / 1e3), 2),
+            opt(r.tick_times.as_ref().map(|p| p.p99_us / 1e3), 2),
             r.wall_s,
             opt(r.peak_rss_mb, 0),
             opt(r.memory_mb, 0),
@@ -445,7 +455,7 @@ pub fn table(records: &[ScaleRun]) -> String {
     let _ = writeln!(
         t,
         "plan us: a robot's decisions in a tick (each process times its own); alex us: Alex's per tick; asgn us: \
-         each of Alex's assignments (a call for help answered); RSS: in-process the process's peak, \
+         each of Alex's assignments (a call for help answered); tick p50/p99: ms, distributed, from one tick's roster to the next; RSS: in-process the process's peak, \
          distributed the sum of every process's peak; mem: the same with hbt's code (shared by the processes) counted once"
     );
     for r in records.iter().filter(|r| !r.success) {
@@ -458,7 +468,7 @@ pub fn table(records: &[ScaleRun]) -> String {
 pub fn csv(records: &[ScaleRun]) -> String {
     let f = |v: Option<f64>| v.map(|x| format!("{x:.3}")).unwrap_or_default();
     let header = "world,robots,items,arms,mode,success,ticks,bound,ratio,robots_working,actions,delegations,local_extensions,\
-                  robot_plan_median_us,robot_plan_p99_us,alex_plan_median_us,alex_plan_p99_us,alex_assignment_p99_us,alex_assignment_max_us,per_tick_ms,wall_s,peak_rss_mb,memory_mb,\
+                  robot_plan_median_us,robot_plan_p99_us,alex_plan_median_us,alex_plan_p99_us,alex_assignment_p99_us,alex_assignment_max_us,per_tick_ms,tick_p50_ms,tick_p99_ms,wall_s,peak_rss_mb,memory_mb,\
                   largest_process_rss_mb,messages_per_tick,bytes_per_tick";
     let header: Vec<&str> = header.split(',').collect();
     let rows = records.iter().map(|r| {
@@ -483,6 +493,8 @@ pub fn csv(records: &[ScaleRun]) -> String {
             f(r.alex_assignments.as_ref().map(|p| p.p99_us)),
             f(r.alex_assignments.as_ref().map(|p| p.max_us)),
             f(r.per_tick_ms),
+            f(r.tick_times.as_ref().map(|p| p.median_us / 1e3)),
+            f(r.tick_times.as_ref().map(|p| p.p99_us / 1e3)),
             format!("{:.3}", r.wall_s),
             f(r.peak_rss_mb),
             f(r.memory_mb),

@@ -216,6 +216,7 @@ pub fn result_from_end(
         setup_ms,
         loop_ms,
         per_tick_ms: loop_ms / end.ticks.max(1) as f64,
+        ticks: crate::timing::Percentiles::default(),
     };
     let final_trees: Vec<FinalTree> = finals
         .into_iter()

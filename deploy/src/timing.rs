@@ -59,6 +59,11 @@ pub struct PlanningTimes {
     pub loop_ms: f64,
     /// `loop_ms` per tick.
     pub per_tick_ms: f64,
+    /// Distributed, lock-step: each tick's wall time, from the sim's roster
+    /// of one tick to the next as the launcher saw them (the first tick's
+    /// start-up left out). In process: none (`count` 0).
+    #[serde(default)]
+    pub ticks: Percentiles,
 }
 
 /// Messages and bytes published on a mission's keys.

@@ -425,6 +425,10 @@ fn bench_scale_writes_its_scenarios_and_figures_and_names_a_bad_size() {
         .collect();
     assert_eq!(modes, ["in-process", "distributed", "mesh"]);
     assert!(records[2]["messages_per_tick"].as_f64().unwrap() > 0.0);
+    for r in &records.as_array().unwrap()[1..] {
+        // Each tick timed from the sim's rosters: 8 ticks, 7 intervals.
+        assert_eq!(r["tick_times"]["count"], 7, "{r}");
+    }
     for r in records.as_array().unwrap() {
         assert_eq!(r["success"], true, "{r}");
         assert_eq!(r["ticks"], 8, "{r}");

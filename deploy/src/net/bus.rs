@@ -370,6 +370,31 @@ impl Bus {
         Ok(counters)
     }
 
+    /// When each of the sim's rosters arrived, with its tick (one opens
+    /// every lock-step tick): for the launcher's tick times.
+    pub async fn tick_starts(
+        &mut self,
+    ) -> anyhow::Result<Arc<std::sync::Mutex<Vec<(u64, std::time::Instant)>>>> {
+        let starts = Arc::new(std::sync::Mutex::new(Vec::new()));
+        let s = starts.clone();
+        let key = self.keys.sim_roster();
+        let sub = self
+            .session
+            .declare_subscriber(key.as_str())
+            .callback(move |sample| {
+                if let Ok(Message::Roster(r)) = decode(&sample.payload().to_bytes()) {
+                    s.lock()
+                        .expect("tick starts")
+                        .push((r.tick, std::time::Instant::now()));
+                }
+            })
+            .await
+            .map_err(zerr)
+            .with_context(|| format!("subscribing to {key}"))?;
+        self.subscribers.push(sub);
+        Ok(starts)
+    }
+
     /// A message that decoded but has no place where it came (wrong key, wrong
     /// robot, wrong tick): logged, counted, dropped.
     pub fn reject(&self, inc: &Incoming, why: &str) {

@@ -348,6 +348,22 @@ async fn end_all(procs: &mut [Proc], grace: Duration) {
     }
 }
 
+/// The time from each tick's first roster to the next tick's, for ticks
+/// that follow one another (a roster sent again mid-tick is not a start).
+fn tick_intervals(starts: &[(u64, std::time::Instant)]) -> Vec<Duration> {
+    let mut first: Vec<(u64, std::time::Instant)> = Vec::new();
+    for &(t, at) in starts {
+        if first.last().is_none_or(|(l, _)| t > *l) {
+            first.push((t, at));
+        }
+    }
+    first
+        .windows(2)
+        .filter(|w| w[1].0 == w[0].0 + 1)
+        .map(|w| w[1].1 - w[0].1)
+        .collect()
+}
+
 /// Waits until every `tcp/HOST:PORT` endpoint accepts a connection (the
 /// mesh's routers are up), at most `timeout`.
 async fn wait_listening(endpoints: &[String], timeout: Duration) -> anyhow::Result<()> {
@@ -506,6 +522,7 @@ pub async fn run_distributed(scn: Arc<Scenario>, opts: &LaunchOptions) -> anyhow
         .subscribe(&[keys.sim_end(), keys.all_robots("final"), keys.alex("summary")])
         .await?;
     let traffic = bus.count_traffic(&keys.everything()).await?;
+    let tick_starts = bus.tick_starts().await?;
 
     let mut common = vec![
         opts.scenario_arg.clone(),
@@ -685,6 +702,9 @@ pub async fn run_distributed(scn: Arc<Scenario>, opts: &LaunchOptions) -> anyhow
         .unwrap_or_default();
     let (end, finals, summary) = result?;
     let mut result = crate::mission::result_from_end(&scn, opts.seed, end, finals, summary, None, loop_ms);
+    if let Some(t) = result.timing.as_mut() {
+        t.ticks = crate::timing::Percentiles::of(&tick_intervals(&tick_starts.lock().expect("tick starts")));
+    }
     result.traffic = Some(crate::timing::Traffic {
         messages: traffic.0.load(std::sync::atomic::Ordering::Relaxed),
         bytes: traffic.1.load(std::sync::atomic::Ordering::Relaxed),
