@@ -68,10 +68,33 @@ pub fn router(rt: &tokio::runtime::Runtime, a: RouterArgs) -> anyhow::Result<boo
             a.connect,
             file.unwrap_or_default()
         );
+        // Once linked to as many routers as it dials: from then on, what a
+        // role declares through it reaches the rest of the mesh (what was
+        // declared before may not: start the roles after this).
+        let dials = a.connect.len();
+        let linked = async {
+            if dials == 0 {
+                return std::future::pending().await;
+            }
+            loop {
+                let n = session.info().routers_zid().await.count();
+                if n >= dials {
+                    tracing::info!(
+                        kind = "router_linked",
+                        routers = n,
+                        "router {} is linked to {n} router(s)",
+                        session.zid()
+                    );
+                    return std::future::pending::<()>().await;
+                }
+                tokio::time::sleep(std::time::Duration::from_millis(50)).await;
+            }
+        };
         let mut term = tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate())?;
         tokio::select! {
             _ = tokio::signal::ctrl_c() => {}
             _ = term.recv() => {}
+            _ = linked => {}
         }
         tracing::info!(kind = "router_down", zid = %session.zid(), "router {} stops", session.zid());
         session.close().await.map_err(|e| anyhow::anyhow!("{e}"))?;

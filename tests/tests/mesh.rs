@@ -119,10 +119,11 @@ fn a_router_lost_mid_mission_hands_its_robots_to_another() {
             &ep[1],
         ],
     );
-    for r in ["a", "b", "c"] {
+    assert!(routers.wait_for("a", Duration::from_secs(10), |x| x.kind() == "router_up"));
+    for r in ["b", "c"] {
         assert!(
-            routers.wait_for(r, Duration::from_secs(10), |x| x.kind() == "router_up"),
-            "router {r} up"
+            routers.wait_for(r, Duration::from_secs(10), |x| x.kind() == "router_linked"),
+            "router {r} linked"
         );
     }
     let mut p = hbt_tests::Processes::new();
