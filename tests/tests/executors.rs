@@ -40,7 +40,12 @@ fn run_cafe(python: &Path, seed: u64, robots: &str, clock: &[&str]) -> (serde_js
         .expect("run hbt");
     let stdout = String::from_utf8_lossy(&out.stdout);
     let stderr = String::from_utf8_lossy(&out.stderr);
-    assert_eq!(out.status.code(), Some(0), "seed {seed}: {stderr}");
+    assert_eq!(
+        out.status.code(),
+        Some(0),
+        "seed {seed}: {stderr}\n{}",
+        stdout.lines().last().unwrap_or("no output")
+    );
     let summary: serde_json::Value =
         serde_json::from_str(stdout.lines().last().expect("a last line")).expect("the JSON summary");
     let mut records = records_among(&stdout);
