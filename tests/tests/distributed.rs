@@ -520,3 +520,61 @@ fn the_launchers_stream_is_in_tick_order() {
         );
     }
 }
+
+#[test]
+fn a_flood_of_large_messages_is_held_to_the_queues_byte_bound() {
+    use hbt_deploy::net::{Bus, NetOptions, QUEUE_BYTES};
+    use hbt_protocol::message::{Message, Observation, TickMsg};
+    use hbt_protocol::{Atom, ObjId, PredId};
+    let rt = tokio::runtime::Runtime::new().unwrap();
+    rt.block_on(async {
+        let ep = format!("tcp/127.0.0.1:{}", free_port());
+        let net = |listen: bool| NetOptions {
+            mission: "flood".into(),
+            listen: if listen { vec![ep.clone()] } else { vec![] },
+            connect: if listen { vec![] } else { vec![ep.clone()] },
+            timeout: Duration::from_secs(10),
+            ..NetOptions::default()
+        };
+        let mut receiver = Bus::open(&net(true), "receiver").await.unwrap();
+        let sender = Bus::open(&net(false), "sender").await.unwrap();
+        let key = receiver.keys.robot("arm", "tick");
+        let rx = receiver.subscribe(std::slice::from_ref(&key)).await.unwrap();
+        // About 0.9 MB each on the wire: 100 of them are past the bound.
+        let big = Message::Tick(TickMsg {
+            tick: 1,
+            observation: Observation {
+                robot: hbt_protocol::RobotIdx(0),
+                tick: 1,
+                visible: vec![],
+                atoms: (0..120_000u32)
+                    .map(|i| Atom::new(PredId(1), &[ObjId((i % 60_000) as u16), ObjId(2)]))
+                    .collect(),
+            },
+            statuses: vec![],
+            protect: vec![],
+        });
+        let size = hbt_protocol::codec::encode(&big).unwrap().len();
+        let n = QUEUE_BYTES / size + 20;
+        // The receiver takes nothing while they come.
+        for _ in 0..n {
+            sender.put(&key, &big).await.unwrap();
+        }
+        // Every one came: held in the queue or dropped.
+        assert!(
+            hbt_tests::wait_until(Duration::from_secs(30), || receiver.dropped() as usize + rx.len()
+                == n),
+            "{n} messages of {size} bytes: {} dropped, {} held",
+            receiver.dropped(),
+            rx.len()
+        );
+        let held = rx.len();
+        assert!(held * size <= QUEUE_BYTES, "{held} held of {size} bytes");
+        assert!(
+            held > 0 && receiver.dropped() > 0,
+            "the first ones kept, the rest dropped"
+        );
+        sender.close().await;
+        receiver.close().await;
+    });
+}

@@ -46,6 +46,23 @@ pub struct Presence {
 pub struct Incoming {
     pub key: String,
     pub msg: Message,
+    /// Its share of the subscription's [`QUEUE_BYTES`], given back when it
+    /// is dropped (handled).
+    _held: Held,
+}
+
+/// Wire bytes a subscription's queued messages hold, counted while they
+/// wait.
+#[derive(Debug)]
+struct Held {
+    bytes: usize,
+    total: Arc<std::sync::atomic::AtomicUsize>,
+}
+
+impl Drop for Held {
+    fn drop(&mut self) {
+        self.total.fetch_sub(self.bytes, Ordering::Relaxed);
+    }
 }
 
 /// A payload as it came, for a receiver that decodes it itself.
@@ -78,6 +95,12 @@ impl Dropped {
 /// Messages a subscription holds before it drops what comes (per
 /// [`Bus::subscribe`] call): a tick of a 100-robot team is a few hundred.
 pub const QUEUE: usize = 16_384;
+
+/// Wire bytes a subscription holds before it drops what comes: messages
+/// may be up to 1 MiB ([`hbt_protocol::codec::MAX_MESSAGE_BYTES`]), so the
+/// count alone ([`QUEUE`]) would let a flood make a role hold 16 GiB; a
+/// 100-robot tick is under 1 MB.
+pub const QUEUE_BYTES: usize = 64 << 20;
 
 /// The session, the mission's keys, and the count of dropped payloads.
 pub struct Bus {
@@ -225,8 +248,10 @@ impl Bus {
     /// process without limit.
     pub async fn subscribe(&mut self, keys: &[String]) -> anyhow::Result<mpsc::Receiver<Incoming>> {
         let (tx, rx) = mpsc::channel(QUEUE);
+        let queued = Arc::new(std::sync::atomic::AtomicUsize::new(0));
         for key in keys {
             let tx = tx.clone();
+            let queued = queued.clone();
             let dropped = self.dropped.clone();
             let role = self.role.clone();
             let domain = self.domain.clone();
@@ -242,16 +267,31 @@ impl Bus {
                             _ => Ok(m),
                         }
                     });
+                    let held = Held {
+                        bytes: bytes.len(),
+                        total: queued.clone(),
+                    };
+                    let over = queued.fetch_add(held.bytes, Ordering::Relaxed) + held.bytes > QUEUE_BYTES;
+                    let full = |key: &str, what: String| {
+                        let n = dropped.count(key);
+                        // A flood is reported as it grows, not line by line.
+                        if n.is_power_of_two() {
+                            crate::log::refused(&role, key, &format!("{what} ({n} dropped so far)"));
+                        }
+                    };
                     match msg {
-                        Ok(msg) => match tx.try_send(Incoming { key, msg }) {
+                        Ok(_) if over => {
+                            full(&key, format!("the queue holds {QUEUE_BYTES} bytes already"));
+                            drop(held);
+                        }
+                        Ok(msg) => match tx.try_send(Incoming {
+                            key,
+                            msg,
+                            _held: held,
+                        }) {
                             Ok(()) => {}
                             Err(mpsc::error::TrySendError::Full(inc)) => {
-                                let n = dropped.count(&inc.key);
-                                // A flood is reported as it grows, not line by line.
-                                if n.is_power_of_two() {
-                                    let why = format!("the queue of {QUEUE} is full ({n} dropped so far)");
-                                    crate::log::refused(&role, &inc.key, &why);
-                                }
+                                full(&inc.key, format!("the queue of {QUEUE} is full"));
                             }
                             // The receiver is gone: the role is ending.
                             Err(mpsc::error::TrySendError::Closed(_)) => {}

@@ -25,7 +25,7 @@ pub mod stream;
 
 pub use agent_node::{AdapterKind, AgentOptions, run_agent};
 pub use alex_node::{AlexOptions, run_alex};
-pub use bus::{Bus, Incoming, NetOptions, Presence, Raw, zenoh_config};
+pub use bus::{Bus, Incoming, NetOptions, Presence, QUEUE_BYTES, Raw, zenoh_config};
 pub use launcher::{ExecutorLaunch, LaunchOptions, Mesh, SecureLaunch, free_port, run_distributed};
 pub use recorder::NetRecorder;
 pub use router::{RouterMesh, open_router};
