@@ -106,7 +106,10 @@ pub async fn run_soak(opts: &SoakOptions, progress: &mut dyn FnMut(u32, u32)) ->
             }
         }
         progress(m, opts.missions);
-        if m == batch || m % opts.every.max(1) < batch || m == opts.missions {
+        // After the first batch, then whenever a multiple of `every` was
+        // passed, and at the end.
+        let every = opts.every.max(1);
+        if report.samples.is_empty() || m / every > last_sampled / every || m == opts.missions {
             report.samples.push(SoakSample {
                 missions: m,
                 succeeded,

@@ -26,6 +26,7 @@
 //! forty; a question whose path names any object the renaming moves
 //! ([`Twins::moved`]) tells them apart.
 
+use hbt_protocol::atom::MAX_ARITY;
 use hbt_protocol::{Atom, AtomSet, ObjId};
 use std::borrow::Cow;
 use std::collections::HashMap;
@@ -66,22 +67,42 @@ pub(crate) fn robot_of_objects(d: &hbt_protocol::Domain) -> Vec<Option<u16>> {
     of
 }
 
+/// At most [`MAX_ARITY`] distinct values, without allocating (`parts` runs
+/// for every fact of a view, several times a decision).
+#[derive(Clone, Copy)]
+struct Few<T> {
+    items: [T; MAX_ARITY],
+    len: usize,
+}
+
+impl<T: Copy + PartialEq> Few<T> {
+    fn new(fill: T) -> Few<T> {
+        Few {
+            items: [fill; MAX_ARITY],
+            len: 0,
+        }
+    }
+
+    fn push_unique(&mut self, x: T) {
+        if !self.as_slice().contains(&x) {
+            self.items[self.len] = x;
+            self.len += 1;
+        }
+    }
+
+    fn as_slice(&self) -> &[T] {
+        &self.items[..self.len]
+    }
+}
+
 /// The distinct robots and the distinct other objects an atom names.
-fn parts(atom: &Atom, robots: &[Option<u16>]) -> (Vec<u16>, Vec<ObjId>) {
-    let mut rs = Vec::new();
-    let mut os = Vec::new();
+fn parts(atom: &Atom, robots: &[Option<u16>]) -> (Few<u16>, Few<ObjId>) {
+    let mut rs = Few::new(0);
+    let mut os = Few::new(ObjId::NONE);
     for o in atom.used_args() {
         match robots.get(o.0 as usize) {
-            Some(Some(r)) => {
-                if !rs.contains(r) {
-                    rs.push(*r);
-                }
-            }
-            _ => {
-                if !os.contains(&o) {
-                    os.push(o);
-                }
-            }
+            Some(Some(r)) => rs.push_unique(*r),
+            _ => os.push_unique(o),
         }
     }
     (rs, os)
@@ -133,21 +154,21 @@ impl StaticSignatures {
             let (rs, os) = parts(&atom, &robots);
             match rs.as_slice() {
                 [] => {
-                    for o in &os {
+                    for o in os.as_slice() {
                         s.place[o.0 as usize].push((0, renamed(atom, *o, PLACE)));
                     }
                 }
                 [r] => {
-                    for o in &os {
+                    for o in os.as_slice() {
                         s.objects_of[*r as usize].push(*o);
                         s.robots_at[o.0 as usize].push(*r);
                     }
                 }
                 _ => {
-                    for r in &rs {
+                    for r in rs.as_slice() {
                         s.paired[*r as usize] = true;
                     }
-                    for o in &os {
+                    for o in os.as_slice() {
                         s.tangled[o.0 as usize] = true;
                     }
                 }
@@ -293,21 +314,21 @@ pub fn representatives(
         .map(|l| (if l.positive { 2u8 } else { 3 }, l.atom));
     for (tag, atom) in facts.chain(relied) {
         let (rs, os) = parts(&atom, robots);
-        for r in &rs {
+        for r in rs.as_slice() {
             sigs.push((*r, (tag, renamed(atom, d.robots[*r as usize].object, SELF))));
         }
         match rs.as_slice() {
             [] => {
-                for o in &os {
+                for o in os.as_slice() {
                     place_facts.push((*o, (tag, renamed(atom, *o, PLACE))));
                 }
             }
-            [r] => incidence.extend(os.iter().map(|o| (*r, *o))),
+            [r] => incidence.extend(os.as_slice().iter().map(|o| (*r, *o))),
             _ => {
-                for r in &rs {
+                for r in rs.as_slice() {
                     paired[*r as usize] = true;
                 }
-                for o in &os {
+                for o in os.as_slice() {
                     blocked[o.0 as usize] = true;
                 }
             }

@@ -386,13 +386,6 @@ async fn wait_listening(endpoints: &[String], timeout: Duration) -> anyhow::Resu
 /// mesh may not reach the rest (seen: a robot's liveliness token, so that
 /// Alex never started), so the roles start only then.
 async fn wait_linked(bus: &Bus, mission: &str, routers: &[String], timeout: Duration) -> anyhow::Result<()> {
-    let zerr = |e: zenoh::Error| anyhow!("{e}");
-    let prefix = format!("hbt_mesh_probe/{mission}");
-    let sub = bus
-        .session
-        .declare_subscriber(format!("{prefix}/*"))
-        .await
-        .map_err(zerr)?;
     let deadline = tokio::time::Instant::now() + timeout;
     for (i, ep) in routers.iter().enumerate().skip(1) {
         let net = NetOptions {
@@ -400,18 +393,13 @@ async fn wait_linked(bus: &Bus, mission: &str, routers: &[String], timeout: Dura
             mode: Some("client".into()),
             ..NetOptions::default()
         };
-        let probe = zenoh::open(super::bus::zenoh_config(&net)?).await.map_err(zerr)?;
-        let key = format!("{prefix}/{i}");
-        let reached = loop {
-            probe.put(&key, "probe").await.map_err(zerr)?;
-            match tokio::time::timeout(Duration::from_millis(50), sub.recv_async()).await {
-                Ok(Ok(s)) if s.key_expr().as_str() == key => break true,
-                _ if tokio::time::Instant::now() >= deadline => break false,
-                _ => {}
-            }
-        };
-        probe.close().await.map_err(zerr)?;
-        if !reached {
+        let probe = zenoh::open(super::bus::zenoh_config(&net)?)
+            .await
+            .map_err(|e| anyhow!("{e}"))?;
+        let key = format!("hbt_mesh_probe/{mission}/{i}");
+        let reached = super::router::routes_to(&bus.session, &probe, &key, deadline).await;
+        probe.close().await.map_err(|e| anyhow!("{e}"))?;
+        if !reached? {
             bail!(
                 "the mesh's router on {ep} does not route to {} after {timeout:?}",
                 routers[0]

@@ -75,27 +75,15 @@ impl RouterMesh {
     }
 
     async fn wait_linked(&self, timeout: std::time::Duration) -> anyhow::Result<()> {
-        let zerr = |e: zenoh::Error| anyhow!("{e}");
-        let sub = self.sessions[0]
-            .declare_subscriber("hbt_mesh_probe/local/*")
-            .await
-            .map_err(zerr)?;
         let deadline = tokio::time::Instant::now() + timeout;
         for (i, s) in self.sessions.iter().enumerate().skip(1) {
             let key = format!("hbt_mesh_probe/local/{i}");
-            loop {
-                s.put(&key, "probe").await.map_err(zerr)?;
-                let got = tokio::time::timeout(std::time::Duration::from_millis(50), sub.recv_async()).await;
-                if matches!(&got, Ok(Ok(x)) if x.key_expr().as_str() == key) {
-                    break;
-                }
-                if tokio::time::Instant::now() >= deadline {
-                    anyhow::bail!(
-                        "router {} of the mesh does not route to {} after {timeout:?}",
-                        self.endpoints[i],
-                        self.endpoints[0]
-                    );
-                }
+            if !routes_to(&self.sessions[0], s, &key, deadline).await? {
+                anyhow::bail!(
+                    "router {} of the mesh does not route to {} after {timeout:?}",
+                    self.endpoints[i],
+                    self.endpoints[0]
+                );
             }
         }
         Ok(())
@@ -106,5 +94,28 @@ impl RouterMesh {
             s.close().await.map_err(|e| anyhow!("{e}"))?;
         }
         Ok(())
+    }
+}
+
+/// Puts on `from` until a subscriber on `first` gets it, or `deadline`:
+/// whether the routers between them route (they have dialled each other,
+/// and what is declared through them from now on reaches the rest).
+pub(super) async fn routes_to(
+    first: &zenoh::Session,
+    from: &zenoh::Session,
+    key: &str,
+    deadline: tokio::time::Instant,
+) -> anyhow::Result<bool> {
+    let zerr = |e: zenoh::Error| anyhow!("{e}");
+    let sub = first.declare_subscriber(key).await.map_err(zerr)?;
+    loop {
+        from.put(key, "probe").await.map_err(zerr)?;
+        let got = tokio::time::timeout(std::time::Duration::from_millis(50), sub.recv_async()).await;
+        if matches!(got, Ok(Ok(_))) {
+            return Ok(true);
+        }
+        if tokio::time::Instant::now() >= deadline {
+            return Ok(false);
+        }
     }
 }
