@@ -19,8 +19,9 @@ pub struct BehaviorArgs {
     /// generated_data/): `python3 -c 'import bddl, os; print(os.path.dirname(bddl.__file__))'`.
     #[arg(long, env = "HBT_BDDL")]
     pub bddl: PathBuf,
-    /// Comma-separated: S1 (a quadruped), S2 (+ a drone), S3 (+ an arm).
-    #[arg(long, value_delimiter = ',', default_value = "S1,S2,S3")]
+    /// Comma-separated: S1 (a quadruped), S2 (+ a drone), S3 (+ an arm), B
+    /// (BEHAVIOR's mobile manipulator).
+    #[arg(long, value_delimiter = ',', default_value = "S1,S2,S3,B")]
     pub teams: Vec<Team>,
     /// Only these activities (comma-separated names).
     #[arg(long, value_delimiter = ',')]

@@ -17,7 +17,8 @@ pub enum ImportCommand {
         out: PathBuf,
     },
     /// BEHAVIOR-1K activities (the `bddl` package's problem0.bddl files) ->
-    /// hbt scenario files for one of the paper's teams (+ the robot kinds).
+    /// hbt scenario files for one of the paper's teams or BEHAVIOR's own
+    /// robot (+ the robot kinds).
     Bddl {
         /// Activity names (`bag_groceries`) or paths of .bddl files.
         #[arg(required = true)]
@@ -26,7 +27,8 @@ pub enum ImportCommand {
         /// generated_data/): `python3 -c 'import bddl, os; print(os.path.dirname(bddl.__file__))'`.
         #[arg(long, env = "HBT_BDDL")]
         bddl: PathBuf,
-        /// S1 (a quadruped), S2 (+ a drone) or S3 (+ an arm).
+        /// S1 (a quadruped), S2 (+ a drone), S3 (+ an arm) or B (BEHAVIOR's
+        /// mobile manipulator: cleaning, cooking, filling, switching, folding).
         #[arg(long, default_value = "S3")]
         team: hbt_bench::behavior::Team,
         /// The folder to write to.

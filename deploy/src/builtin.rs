@@ -10,6 +10,7 @@ pub const KINDS: &[(&str, &str)] = &[
     ("arm", include_str!("../robots/arm.toml")),
     ("quadruped", include_str!("../robots/quadruped.toml")),
     ("drone", include_str!("../robots/drone.toml")),
+    ("manipulator", include_str!("../robots/manipulator.toml")),
 ];
 
 /// The COHERENT benchmark's robot kinds (`hbt bench coherent`, `hbt import

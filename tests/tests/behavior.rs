@@ -284,3 +284,83 @@ fn every_behavior_1k_activity_converts_or_says_why() {
         .collect();
     assert!(failed.is_empty(), "{failed:#?}");
 }
+
+fn household() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("fixtures/behavior/household")
+}
+
+/// Team B, BEHAVIOR's own robot: one case of each family of household work
+/// (`tests/fixtures/behavior/household/`), each converted with the
+/// knowledge base's facts and solved by hbt within 5 % of the optimum's
+/// ticks over the family.
+#[test]
+fn the_manipulator_cleans_fills_cooks_switches_folds_and_carries_a_full_bowl() {
+    let dir = behavior::activity_dir(&household());
+    let kb = Knowledge::read(&Knowledge::beside(&dir)).unwrap();
+    let converted = behavior::convert_all(&dir, &kb, &[Team::Manipulator], &[]).unwrap();
+    let text = |activity: &str| {
+        let s = converted.suites[&Team::Manipulator]
+            .iter()
+            .find(|s| s.name == format!("B/{activity}"))
+            .unwrap_or_else(|| panic!("{activity} converts"));
+        s.init
+            .iter()
+            .map(|a| s.domain.fmt_atom(a))
+            .collect::<Vec<String>>()
+    };
+    // What the knowledge base says, as facts of the world.
+    let counter = text("clean_the_counter");
+    for fact in [
+        "removes(rag_1, dust_1)",
+        "removes_soaked(rag_1, stain_1, water_1)",
+        "source(sink_1, water_1)",
+        "closed(cabinet_1)",
+    ] {
+        assert!(counter.iter().any(|a| a == fact), "{fact}: {counter:?}");
+    }
+    let egg = text("fry_an_egg");
+    for fact in [
+        "heats(stove_1, frying_pan_1)",
+        "cookable(egg_1)",
+        "colocated(frying_pan_1, stove_1)",
+    ] {
+        assert!(egg.iter().any(|a| a == fact), "{fact}: {egg:?}");
+    }
+    // A bowl that receives the apples and is carried is an item and a place.
+    let bowl = text("serve_a_bowl_of_apples");
+    assert!(bowl.iter().any(|a| a == "on(bowl_1, countertop_1)"), "{bowl:?}");
+    let refused = converted
+        .conversions
+        .iter()
+        .find(|c| c.activity == "drain_the_sink")
+        .unwrap();
+    assert_eq!(refused.class.as_deref(), Some("emptying (filled)"), "{refused:?}");
+
+    let report = behavior::run_behavior(converted, &options(2), &mut |_, _, _| {});
+    let (mut h_sum, mut o_sum) = (0, 0);
+    for activity in [
+        "clean_the_counter",
+        "fill_the_bucket",
+        "fry_an_egg",
+        "light_the_lamp",
+        "fold_the_towels",
+        "serve_a_bowl_of_apples",
+        "water_the_plant",
+    ] {
+        let opt = runs(&report.records, "B", activity, Method::Optimal);
+        let hbt = runs(&report.records, "B", activity, Method::Hbt);
+        assert_eq!((opt.len(), hbt.len()), (2, 2), "{activity}");
+        for (o, h) in opt.iter().zip(&hbt) {
+            assert!(o.success, "{activity}: the optimum: {}", o.note);
+            assert!(h.success, "{activity}: hbt: {}", h.note);
+            let (h, o) = (h.ticks.unwrap(), o.ticks.unwrap());
+            assert!(h <= o + 1, "{activity}: {h} ticks against {o}");
+            h_sum += h;
+            o_sum += o;
+        }
+    }
+    assert!(
+        h_sum * 100 <= o_sum * 105,
+        "hbt {h_sum} ticks, the optimum {o_sum}"
+    );
+}

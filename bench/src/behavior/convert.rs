@@ -49,6 +49,9 @@ pub enum Team {
     QuadrupedDrone,
     /// S3: a quadruped, a drone and an arm.
     QuadrupedDroneArm,
+    /// B: BEHAVIOR's own robot, a mobile manipulator whose library is
+    /// OmniGibson's symbolic action set (`household.rs`).
+    Manipulator,
 }
 
 impl Team {
@@ -60,6 +63,7 @@ impl Team {
             Team::Quadruped => "S1",
             Team::QuadrupedDrone => "S2",
             Team::QuadrupedDroneArm => "S3",
+            Team::Manipulator => "B",
         }
     }
 
@@ -68,11 +72,12 @@ impl Team {
             Team::Quadruped => "a quadruped",
             Team::QuadrupedDrone => "a quadruped and a drone",
             Team::QuadrupedDroneArm => "a quadruped, a drone and an arm",
+            Team::Manipulator => "a mobile manipulator",
         }
     }
 
     fn drone(self) -> bool {
-        self != Team::Quadruped
+        matches!(self, Team::QuadrupedDrone | Team::QuadrupedDroneArm)
     }
 
     fn arm(self) -> bool {
@@ -87,8 +92,9 @@ impl std::str::FromStr for Team {
             "S1" | "s1" | "quadruped" => Ok(Team::Quadruped),
             "S2" | "s2" | "quadruped+drone" => Ok(Team::QuadrupedDrone),
             "S3" | "s3" | "quadruped+drone+arm" => Ok(Team::QuadrupedDroneArm),
+            "B" | "b" | "manipulator" => Ok(Team::Manipulator),
             _ => Err(format!(
-                "`{s}`: a team is S1 (quadruped), S2 (quadruped+drone) or S3 (quadruped+drone+arm)"
+                "`{s}`: a team is S1 (quadruped), S2 (quadruped+drone), S3 (quadruped+drone+arm) or B (manipulator)"
             )),
         }
     }
@@ -112,12 +118,12 @@ const RELATIONS: &[&str] = &["ontop", "inside", "nextto", "under"];
 /// Predicates BDDL's init holds that no goal the robots pursue depends on;
 /// they are dropped from the world. (Any predicate in a goal other than the
 /// relations and `open` makes the activity inexpressible.)
-fn is_relation(p: &str) -> bool {
+pub(super) fn is_relation(p: &str) -> bool {
     RELATIONS.contains(&p)
 }
 
 /// `apple.n.01` -> `apple`.
-fn category(synset: &str) -> &str {
+pub(super) fn category(synset: &str) -> &str {
     synset.split('.').next().unwrap_or(synset)
 }
 
@@ -153,16 +159,16 @@ const ARM_SURFACES: &[&str] = &[
 
 /// A ground literal of BDDL (after quantifiers are expanded).
 #[derive(Clone, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
-struct Lit {
-    pred: String,
-    args: Vec<String>,
-    positive: bool,
-    line: usize,
+pub(super) struct Lit {
+    pub(super) pred: String,
+    pub(super) args: Vec<String>,
+    pub(super) positive: bool,
+    pub(super) line: usize,
 }
 
 /// An expanded goal: ground literals under choices.
 #[derive(Clone, Debug)]
-enum Ground {
+pub(super) enum Ground {
     Lit(Lit),
     And(Vec<Ground>),
     Or(Vec<Ground>),
@@ -171,10 +177,10 @@ enum Ground {
     Pairs(Option<usize>, Vec<Vec<Ground>>),
 }
 
-struct Expander<'a> {
-    activity: &'a str,
+pub(super) struct Expander<'a> {
+    pub(super) activity: &'a str,
     /// Objects by type, in declaration order.
-    by_type: HashMap<&'a str, Vec<&'a str>>,
+    pub(super) by_type: HashMap<&'a str, Vec<&'a str>>,
 }
 
 impl<'a> Expander<'a> {
@@ -190,7 +196,7 @@ impl<'a> Expander<'a> {
         self.by_type.get(v.ty.as_str()).cloned().unwrap_or_default()
     }
 
-    fn ground(
+    pub(super) fn ground(
         &self,
         f: &Formula,
         env: &[(String, String)],
@@ -334,7 +340,7 @@ fn formula_line(f: &Formula) -> usize {
 }
 
 /// Every predicate a formula names, with a line.
-fn predicates(f: &Formula, out: &mut Vec<(String, usize)>) {
+pub(super) fn predicates(f: &Formula, out: &mut Vec<(String, usize)>) {
     match f {
         Formula::Atom(a) => out.push((a.pred.clone(), a.line)),
         Formula::Not(g) | Formula::Forall(_, g) | Formula::Exists(_, g) | Formula::ForN(_, _, g) => {
@@ -350,12 +356,12 @@ fn predicates(f: &Formula, out: &mut Vec<(String, usize)>) {
 }
 
 /// The start as BDDL atoms (for choosing branches that already hold).
-struct Start {
-    atoms: BTreeSet<(String, Vec<String>)>,
+pub(super) struct Start {
+    pub(super) atoms: BTreeSet<(String, Vec<String>)>,
 }
 
 impl Start {
-    fn holds(&self, l: &Lit) -> bool {
+    pub(super) fn holds(&self, l: &Lit) -> bool {
         let mut key = (l.pred.clone(), l.args.clone());
         let mut present = self.atoms.contains(&key);
         if !present && l.pred == "nextto" {
@@ -386,7 +392,7 @@ fn conflicts(l: &Lit, m: &Lit) -> bool {
 /// then the one with the fewest literals not holding at the start, then the
 /// first. An `and`'s plain literals are taken before its choices, so that
 /// choices fit around them.
-fn choose(g: &Ground, start: &Start, chosen: &mut Vec<Lit>) {
+pub(super) fn choose(g: &Ground, start: &Start, chosen: &mut Vec<Lit>) {
     let score = |option: &[Lit], chosen: &[Lit]| {
         let clashes = option
             .iter()
@@ -456,6 +462,90 @@ fn choose(g: &Ground, start: &Start, chosen: &mut Vec<Lit>) {
     }
 }
 
+/// The goal with its quantifiers expanded over the activity's objects by
+/// type (the agent is the team's own), and the start's atoms.
+pub(super) fn expand(p: &Problem, activity: &str) -> Result<(Ground, Start), NotExpressible> {
+    let mut by_type: HashMap<&str, Vec<&str>> = HashMap::new();
+    for (o, t) in &p.objects {
+        if category(t) != "agent" {
+            by_type.entry(t.as_str()).or_default().push(o.as_str());
+        }
+    }
+    let ex = Expander { activity, by_type };
+    let ground = ex.ground(&p.goal, &[], true)?;
+    let start = Start {
+        atoms: p
+            .init
+            .iter()
+            .filter(|(_, pos)| *pos)
+            .map(|(a, _)| (a.pred.clone(), a.args.clone()))
+            .collect(),
+    };
+    Ok((ground, start))
+}
+
+/// The scene at the start: which objects are the scene's (`inroom`), where
+/// each other thing is (the first relation of `:init` that places it), what
+/// is open, and the floor the agent stands on.
+pub(super) struct Scene<'a> {
+    pub(super) room: BTreeMap<&'a str, &'a str>,
+    pub(super) location: BTreeMap<&'a str, (&'a str, &'a str)>,
+    pub(super) open_at_start: BTreeSet<&'a str>,
+    pub(super) agent_floor: Option<&'a str>,
+}
+
+impl<'a> Scene<'a> {
+    /// `also` names predicates that place a thing besides the relations.
+    pub(super) fn read(p: &'a Problem, also: &[&str]) -> Scene<'a> {
+        let synset: HashMap<&str, &str> = p.objects.iter().map(|(o, t)| (o.as_str(), t.as_str())).collect();
+        let mut scene = Scene {
+            room: BTreeMap::new(),
+            location: BTreeMap::new(),
+            open_at_start: BTreeSet::new(),
+            agent_floor: None,
+        };
+        for (a, pos) in &p.init {
+            match (a.pred.as_str(), a.args.as_slice(), pos) {
+                ("inroom", [o, r], true) => {
+                    scene.room.insert(o, r);
+                }
+                ("open", [o], true) => {
+                    scene.open_at_start.insert(o);
+                }
+                (rel, [x, y], true) if is_relation(rel) || also.contains(&rel) => {
+                    if category(synset.get(x.as_str()).copied().unwrap_or("")) == "agent" {
+                        scene.agent_floor = Some(y.as_str());
+                    } else {
+                        scene.location.entry(x).or_insert((rel, y));
+                    }
+                }
+                _ => {}
+            }
+        }
+        scene
+    }
+}
+
+/// Sorts the goal's literals and refuses an empty or contradictory goal
+/// (the reason's class and text).
+pub(super) fn finish_goal(goal: &mut Vec<String>) -> Result<(), (&'static str, String)> {
+    goal.sort();
+    goal.dedup();
+    if goal.is_empty() {
+        return Err((
+            "empty goal",
+            "nothing of the goal is left for the robots to do".into(),
+        ));
+    }
+    if let Some(g) = goal.iter().find(|g| goal.contains(&format!("not {g}"))) {
+        return Err((
+            "contradiction",
+            format!("the goal asks for `{g}` and its negation"),
+        ));
+    }
+    Ok(())
+}
+
 /// What an activity became.
 #[derive(Debug, Clone)]
 pub struct Converted {
@@ -485,6 +575,9 @@ pub fn convert(
     team: Team,
     robot_dir: Option<&str>,
 ) -> Result<Converted, NotExpressible> {
+    if team == Team::Manipulator {
+        return super::household::convert(p, kb, robot_dir);
+    }
     let activity = p
         .name
         .trim_end_matches(|c: char| c.is_ascii_digit())
@@ -515,47 +608,15 @@ pub fn convert(
             ));
         }
     }
-    // The activity's objects by type (the agent is the team's own).
-    let mut by_type: HashMap<&str, Vec<&str>> = HashMap::new();
-    for (o, t) in &p.objects {
-        if category(t) != "agent" {
-            by_type.entry(t.as_str()).or_default().push(o.as_str());
-        }
-    }
-    let ex = Expander { activity, by_type };
-    let ground = ex.ground(&p.goal, &[], true)?;
-    let start = Start {
-        atoms: p
-            .init
-            .iter()
-            .filter(|(_, pos)| *pos)
-            .map(|(a, _)| (a.pred.clone(), a.args.clone()))
-            .collect(),
-    };
-    // Where things are at the start, and which are the scene's.
-    let mut room: BTreeMap<&str, &str> = BTreeMap::new();
-    let mut location: BTreeMap<&str, (&str, &str)> = BTreeMap::new();
-    let mut open_at_start: BTreeSet<&str> = BTreeSet::new();
-    let mut agent_floor = None;
-    for (a, pos) in &p.init {
-        match (a.pred.as_str(), a.args.as_slice(), pos) {
-            ("inroom", [o, r], true) => {
-                room.insert(o, r);
-            }
-            ("open", [o], true) => {
-                open_at_start.insert(o);
-            }
-            // A berry attached to its bush is picked from there.
-            (rel, [x, y], true) if is_relation(rel) || rel == "attached" => {
-                if category(synset.get(x.as_str()).copied().unwrap_or("")) == "agent" {
-                    agent_floor = Some(y.as_str());
-                } else {
-                    location.entry(x).or_insert((rel, y));
-                }
-            }
-            _ => {}
-        }
-    }
+    let (ground, start) = expand(p, activity)?;
+    // Where things are at the start, and which are the scene's. A berry
+    // attached to its bush is picked from there.
+    let Scene {
+        room,
+        location,
+        open_at_start,
+        agent_floor,
+    } = Scene::read(p, &["attached"]);
     let fixed = |o: &str| room.contains_key(o);
 
     let mut goal = Vec::new();
@@ -672,39 +733,7 @@ pub fn convert(
         }
     };
 
-    // Names: `apple.n.01_1` -> `apple_1` (`apple_n02_1` when two senses of
-    // one word meet; `_*`, BEHAVIOR's "and the others", -> `_more`).
-    let mut categories: HashMap<&str, BTreeSet<&str>> = HashMap::new();
-    for (_, t) in &p.objects {
-        categories.entry(category(t)).or_default().insert(t.as_str());
-    }
-    let mut names: BTreeMap<&str, String> = BTreeMap::new();
-    for (o, t) in &p.objects {
-        let c = category(t);
-        let sense = t.rsplit('.').next().unwrap_or("");
-        let base = if categories[c].len() > 1 {
-            format!("{c}_n{sense}")
-        } else {
-            c.to_string()
-        };
-        let inst = o.rsplit('_').next().unwrap_or("");
-        let inst = if inst == "*" { "more" } else { inst };
-        let mut name = format!("{base}_{inst}");
-        if !name.starts_with(|c: char| c.is_ascii_alphabetic()) {
-            name.insert(0, 'x');
-        }
-        name = name
-            .chars()
-            .map(|c| {
-                if c.is_ascii_alphanumeric() || c == '_' {
-                    c
-                } else {
-                    '_'
-                }
-            })
-            .collect();
-        names.insert(o, name);
-    }
+    let names = object_names(p);
     let name = |o: &str| {
         names
             .get(o)
@@ -869,20 +898,7 @@ pub fn convert(
             }
         }
     }
-    hbt_goal.sort();
-    hbt_goal.dedup();
-    if hbt_goal.is_empty() {
-        return Err(fail(
-            "empty goal",
-            "nothing of the goal is left for the robots to do".into(),
-        ));
-    }
-    if let Some(g) = hbt_goal.iter().find(|g| hbt_goal.contains(&format!("not {g}"))) {
-        return Err(fail(
-            "contradiction",
-            format!("the goal asks for `{g}` and its negation"),
-        ));
-    }
+    finish_goal(&mut hbt_goal).map_err(|(class, reason)| fail(class, reason))?;
 
     // Items: the movers; each at its start place (through what holds it,
     // when that is an item left out).
@@ -1096,7 +1112,45 @@ pub fn convert(
     })
 }
 
-fn fmt_lit(l: &Lit) -> String {
+/// hbt names of the activity's objects: `apple.n.01_1` -> `apple_1`
+/// (`apple_n02_1` when two senses of one word meet; `_*`, BEHAVIOR's "and
+/// the others", -> `_more`).
+pub(super) fn object_names(p: &Problem) -> BTreeMap<&str, String> {
+    let mut categories: HashMap<&str, BTreeSet<&str>> = HashMap::new();
+    for (_, t) in &p.objects {
+        categories.entry(category(t)).or_default().insert(t.as_str());
+    }
+    let mut names: BTreeMap<&str, String> = BTreeMap::new();
+    for (o, t) in &p.objects {
+        let c = category(t);
+        let sense = t.rsplit('.').next().unwrap_or("");
+        let base = if categories[c].len() > 1 {
+            format!("{c}_n{sense}")
+        } else {
+            c.to_string()
+        };
+        let inst = o.rsplit('_').next().unwrap_or("");
+        let inst = if inst == "*" { "more" } else { inst };
+        let mut name = format!("{base}_{inst}");
+        if !name.starts_with(|c: char| c.is_ascii_alphabetic()) {
+            name.insert(0, 'x');
+        }
+        name = name
+            .chars()
+            .map(|c| {
+                if c.is_ascii_alphanumeric() || c == '_' {
+                    c
+                } else {
+                    '_'
+                }
+            })
+            .collect();
+        names.insert(o, name);
+    }
+    names
+}
+
+pub(super) fn fmt_lit(l: &Lit) -> String {
     let a = Atom {
         pred: l.pred.clone(),
         args: l.args.clone(),

@@ -6,6 +6,7 @@
 
 pub mod bddl;
 pub mod convert;
+pub mod household;
 pub mod knowledge;
 pub mod run;
 

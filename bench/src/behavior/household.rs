@@ -1,0 +1,859 @@
+//! One BEHAVIOR-1K activity -> one hbt scenario for team B: BEHAVIOR's own
+//! robot, the mobile manipulator (`deploy/robots/manipulator.toml`), whose
+//! library is OmniGibson's symbolic action set. Beyond the relations and
+//! `open` of the paper's teams (see `convert.rs`, whose goal expansion and
+//! choices this shares), it reads the states BEHAVIOR's household tasks ask
+//! for:
+//!
+//! - `covered x s`: cleaning (`not covered`) with a tool the knowledge base
+//!   says removes `s`, dry or soaked in a liquid the activity has (a sink
+//!   running water, a bottle of detergent); spreading (`covered`) from a
+//!   container that holds `s` or a source that gives it;
+//! - `filled`, `contains`, `saturated` (`x s`): from a source (a sink) or a
+//!   container that holds `s`;
+//! - `hot`, `cooked`: at a heat source of the activity (on a stove, in an
+//!   oven, in a pan standing on the stove), switched on; `frozen`: at a cold
+//!   source (a fridge, a freezer);
+//! - `toggled_on`, `folded` / `unfolded`, `attached`, `draped`, `overlaid`.
+//!
+//! Which objects are kept: those the goal names (substances become objects
+//! of type `substance`), and those the goal needs as helpers: cleaning
+//! tools, the liquids and their sources or containers, heat and cold
+//! sources, containers that carry a substance from a source. Each at its
+//! place of `:init`, through what holds it. Objects made or used up
+//! (`real`, `future`: recipes, slicing) are not expressible yet, and neither
+//! is emptying a container (no action of the set empties one).
+//!
+//! The robot starts on the agent's floor and reaches every place it stands
+//! at (a Fetch lifts its torso to a shelf): there are no high places.
+
+use super::bddl::Problem;
+use super::convert::{
+    Converted, Lit, NotExpressible, Scene, category, choose, expand, finish_goal, fmt_lit, is_relation,
+    object_names, predicates,
+};
+use super::knowledge::{Knowledge, Removal};
+use std::collections::{BTreeMap, BTreeSet, HashMap};
+
+/// States of one thing.
+const UNARY: &[&str] = &["toggled_on", "hot", "cooked", "frozen", "folded", "unfolded"];
+/// States of a thing and a substance.
+const WITH_SUBSTANCE: &[&str] = &["covered", "filled", "contains", "saturated"];
+/// A thing put over or onto another: it stays located there.
+const OVER: &[&str] = &["attached", "draped", "overlaid"];
+
+/// The robot's name in the scenario.
+const ROBOT: &str = "robot";
+
+/// Converts one activity for the manipulator alone.
+pub fn convert(p: &Problem, kb: &Knowledge, robot_dir: Option<&str>) -> Result<Converted, NotExpressible> {
+    let activity = p
+        .name
+        .trim_end_matches(|c: char| c.is_ascii_digit())
+        .trim_end_matches('-');
+    let fail = |class: &str, reason: String| NotExpressible {
+        activity: activity.to_string(),
+        reason,
+        class: class.to_string(),
+    };
+    let synset: HashMap<&str, &str> = p.objects.iter().map(|(o, t)| (o.as_str(), t.as_str())).collect();
+    let syn = |o: &str| synset.get(o).copied().unwrap_or("");
+    for (pred, line) in {
+        let mut v = Vec::new();
+        predicates(&p.goal, &mut v);
+        v
+    } {
+        if pred == "real" || pred == "future" {
+            return Err(fail(
+                "objects made or used up",
+                format!(
+                    "line {line}: `{pred}`: the goal makes or uses up objects (a recipe, slicing), which the manipulator's actions do not yet"
+                ),
+            ));
+        }
+        if !(is_relation(&pred)
+            || pred == "open"
+            || UNARY.contains(&pred.as_str())
+            || WITH_SUBSTANCE.contains(&pred.as_str())
+            || OVER.contains(&pred.as_str()))
+        {
+            return Err(fail(
+                &format!("predicate {pred}"),
+                format!("line {line}: `{pred}`: no action of the manipulator changes it"),
+            ));
+        }
+    }
+    let (ground, start) = expand(p, activity)?;
+    let init_has = |pred: &str, args: &[&str]| {
+        start
+            .atoms
+            .iter()
+            .any(|(p, a)| p == pred && a.len() == args.len() && a.iter().zip(args).all(|(x, y)| x == y))
+    };
+
+    // Where things are at the start, which are the scene's, what is open.
+    let Scene {
+        room,
+        location,
+        open_at_start,
+        agent_floor,
+    } = Scene::read(p, OVER);
+    let fixed = |o: &str| room.contains_key(o);
+    let substance = |o: &str| kb.substance(syn(o));
+
+    let mut goal = Vec::new();
+    choose(&ground, &start, &mut goal);
+    goal.sort();
+    goal.dedup();
+    for l in &goal {
+        for a in &l.args {
+            if !synset.contains_key(a.as_str()) {
+                return Err(fail(
+                    "unknown object",
+                    format!("line {}: `{a}` is not among the `:objects`", l.line),
+                ));
+            }
+        }
+        // A substance is the second argument of a substance's state, and
+        // nothing else.
+        let with_substance = WITH_SUBSTANCE.contains(&l.pred.as_str());
+        for (i, a) in l.args.iter().enumerate() {
+            if substance(a) != (with_substance && i == 1) {
+                let (class, why) = if substance(a) {
+                    (
+                        "substance",
+                        format!("`{a}` is a substance; the robot carries objects"),
+                    )
+                } else {
+                    (
+                        "predicate takes a substance",
+                        format!("`{a}` is not a substance (the knowledge base's `substance`)"),
+                    )
+                };
+                return Err(fail(class, format!("line {}: {}: {why}", l.line, fmt_lit(l))));
+            }
+        }
+    }
+
+    // What the goal changes, and the helpers it needs for that.
+    let changes: Vec<&Lit> = goal.iter().filter(|l| !start.holds(l)).collect();
+    let mut keep: BTreeSet<&str> = BTreeSet::new();
+    // What the robot must carry: the tools.
+    let mut carried: BTreeSet<&str> = BTreeSet::new();
+    for l in &goal {
+        keep.extend(l.args.iter().map(String::as_str));
+    }
+    let objects: Vec<&str> = p
+        .objects
+        .iter()
+        .map(|(o, _)| o.as_str())
+        .filter(|o| category(syn(o)) != "agent")
+        .collect();
+    let same_category = |a: &str, cat: &str| category(syn(a)) == cat;
+    // Who gives a substance: (sources switched on, containers holding it).
+    let providers = |s: &str| -> (Vec<&str>, Vec<&str>) {
+        let sources = objects
+            .iter()
+            .copied()
+            .filter(|d| init_has("insource", &[d, s]))
+            .collect();
+        let holders = objects
+            .iter()
+            .copied()
+            .filter(|c| init_has("filled", &[c, s]) || init_has("contains", &[c, s]))
+            .collect();
+        (sources, holders)
+    };
+    // Movable things that carry a substance from a source.
+    let carriers: Vec<&str> = objects
+        .iter()
+        .copied()
+        .filter(|o| !fixed(o) && !substance(o) && kb.has("fillable", syn(o)))
+        .collect();
+    let mut removals: Vec<(&str, &str, Removal)> = Vec::new();
+    let mut optional: BTreeSet<&str> = BTreeSet::new();
+    // Washing machines, what they wash off, and the agents they have.
+    let mut washers: Vec<(&str, &str, Vec<&str>)> = Vec::new();
+    let mut heated = false;
+    let mut chilled = false;
+    for l in &changes {
+        let args: Vec<&str> = l.args.iter().map(String::as_str).collect();
+        match (l.pred.as_str(), args.as_slice(), l.positive) {
+            ("covered", [_, s], false) => {
+                if !kb.knows_removers() {
+                    return Err(fail(
+                        "cleaning",
+                        format!(
+                            "line {}: no remover_synset_mapping.json beside the knowledge base: which tool removes `{s}` is not known",
+                            l.line
+                        ),
+                    ));
+                }
+                let mut any = false;
+                // A washing machine washes it off what is put in it.
+                if let Some(agents) = kb.washing(syn(s)) {
+                    for w in objects.iter().copied().filter(|w| category(syn(w)) == "washer") {
+                        let usable: Vec<&str> = objects
+                            .iter()
+                            .copied()
+                            .filter(|a| substance(a) && agents.iter().any(|g| g == syn(a)))
+                            .filter(|a| {
+                                let (s, h) = providers(a);
+                                !s.is_empty() || !h.is_empty()
+                            })
+                            .collect();
+                        if agents.is_empty() || !usable.is_empty() {
+                            keep.insert(w);
+                            washers.push((w, *s, usable.clone()));
+                            any = true;
+                        }
+                        for a in usable {
+                            let (sources, holders) = providers(a);
+                            keep.insert(a);
+                            keep.extend(sources);
+                            keep.extend(holders);
+                        }
+                    }
+                }
+                // A thing does not clean itself, nor one cleaned of the same
+                // (a towel is a remover too: two dirty towels do not wipe
+                // each other clean).
+                let targets: Vec<&str> = changes
+                    .iter()
+                    .filter(|m| m.pred == "covered" && !m.positive && m.args.get(1) == l.args.get(1))
+                    .map(|m| m.args[0].as_str())
+                    .collect();
+                for t in objects
+                    .iter()
+                    .copied()
+                    .filter(|t| !fixed(t) && !substance(t) && !targets.contains(t))
+                {
+                    match kb.removal(syn(t), syn(s)) {
+                        Some(Removal::Dry) => {
+                            removals.push((t, s, Removal::Dry));
+                            keep.insert(t);
+                            carried.insert(t);
+                            any = true;
+                        }
+                        Some(Removal::Soaked(liquids)) => {
+                            let usable: Vec<&str> = objects
+                                .iter()
+                                .copied()
+                                .filter(|x| substance(x) && liquids.iter().any(|c| same_category(x, c)))
+                                .filter(|x| {
+                                    let (s, h) = providers(x);
+                                    !s.is_empty() || !h.is_empty()
+                                })
+                                .collect();
+                            for x in &usable {
+                                let (sources, holders) = providers(x);
+                                keep.insert(x);
+                                keep.extend(sources);
+                                keep.extend(holders);
+                                any = true;
+                            }
+                            if !usable.is_empty() {
+                                keep.insert(t);
+                                carried.insert(t);
+                                let names = usable.iter().map(|u| category(syn(u)).to_string()).collect();
+                                removals.push((t, s, Removal::Soaked(names)));
+                            }
+                        }
+                        None => {}
+                    }
+                }
+                if !any {
+                    return Err(fail(
+                        "cleaning without a tool",
+                        format!(
+                            "line {}: no object of the activity removes `{s}` (the knowledge base's removers, soaked in a liquid the activity has)",
+                            l.line
+                        ),
+                    ));
+                }
+            }
+            ("covered" | "filled" | "contains" | "saturated", [x, s], true) => {
+                let (sources, holders) = providers(s);
+                if sources.is_empty() && holders.is_empty() {
+                    return Err(fail(
+                        &format!("no source of a substance ({})", l.pred),
+                        format!("line {}: nothing of the activity gives or holds `{s}`", l.line),
+                    ));
+                }
+                keep.extend(&holders);
+                keep.extend(&sources);
+                if !sources.is_empty() && (fixed(x) || l.pred == "covered") {
+                    // A fixture is filled, and a thing covered, from a
+                    // container filled at the source.
+                    optional.extend(carriers.iter().copied().filter(|c| c != x));
+                }
+            }
+            ("filled" | "contains" | "saturated", [_, s], false) => {
+                return Err(fail(
+                    &format!("emptying ({})", l.pred),
+                    format!(
+                        "line {}: `{}`: no action of the manipulator empties a container or dries a thing (of `{s}`)",
+                        l.line,
+                        fmt_lit(l)
+                    ),
+                ));
+            }
+            ("hot" | "cooked", [_], true) => heated = true,
+            ("cooked", [x], false) => {
+                return Err(fail(
+                    "uncooking",
+                    format!(
+                        "line {}: `{x}` is cooked at the start and cannot be uncooked",
+                        l.line
+                    ),
+                ));
+            }
+            ("frozen", [_], true) | ("hot", [_], false) => chilled = true,
+            ("frozen", [_], false) => heated = true,
+            ("toggled_on", [x], _) if !kb.has("toggleable", syn(x)) => {
+                return Err(fail(
+                    "cannot toggle",
+                    format!("line {}: `{x}` cannot be switched on or off", l.line),
+                ));
+            }
+            _ => {}
+        }
+    }
+    // What heats what it holds when it stands on a heat source: a
+    // container (a pan, a pot, a kettle) that is not itself to be heated or
+    // a heat source.
+    let heated_things: BTreeSet<&str> = goal
+        .iter()
+        .filter(|l| matches!(l.pred.as_str(), "hot" | "cooked" | "frozen"))
+        .map(|l| l.args[0].as_str())
+        .collect();
+    let pan =
+        |o: &str| kb.has("fillable", syn(o)) && !kb.has("heatSource", syn(o)) && !heated_things.contains(o);
+    let heat_sources: Vec<&str> = objects
+        .iter()
+        .copied()
+        .filter(|o| kb.has("heatSource", syn(o)))
+        .collect();
+    let cold_sources: Vec<&str> = objects
+        .iter()
+        .copied()
+        .filter(|o| kb.has("coldSource", syn(o)))
+        .collect();
+    if heated {
+        if heat_sources.is_empty() {
+            return Err(fail(
+                "no heat source",
+                "the goal heats or cooks, and the activity has no heat source (the knowledge base's `heatSource`)".into(),
+            ));
+        }
+        keep.extend(&heat_sources);
+        // A pan standing on the stove is heated by it.
+        for (o, (_, y)) in &location {
+            if heat_sources.contains(y) && pan(o) {
+                keep.insert(o);
+            }
+        }
+    }
+    if chilled {
+        if cold_sources.is_empty() {
+            return Err(fail(
+                "no cold source",
+                "the goal freezes or cools, and the activity has no cold source (the knowledge base's `coldSource`)".into(),
+            ));
+        }
+        keep.extend(&cold_sources);
+    }
+    // Substances: the goal's and the liquids kept; a thing's substance
+    // states at the start are kept where both are.
+    let subs: BTreeSet<&str> = keep.iter().copied().filter(|o| substance(o)).collect();
+    keep.retain(|o| !substance(o));
+
+    // Places: the scene's, what the goal puts things at, what holds a kept
+    // thing at the start, heat and cold sources, and what a heat source
+    // heats (a pan on the stove).
+    let mut holders: BTreeSet<&str> = BTreeSet::new();
+    let mut movers: BTreeSet<&str> = carried;
+    for l in &goal {
+        if (is_relation(&l.pred) || OVER.contains(&l.pred.as_str())) && l.args.len() == 2 {
+            let (x, y) = (l.args[0].as_str(), l.args[1].as_str());
+            let (x, y) = if l.pred == "nextto" && fixed(x) && !fixed(y) {
+                (y, x)
+            } else {
+                (x, y)
+            };
+            holders.insert(y);
+            if !start.holds(l) {
+                movers.insert(x);
+            }
+        }
+    }
+    holders.extend(heat_sources.iter().copied().filter(|h| keep.contains(h)));
+    holders.extend(washers.iter().map(|(w, ..)| *w));
+    holders.extend(cold_sources.iter().copied().filter(|h| keep.contains(h)));
+    let mut pans: Vec<(&str, &str)> = Vec::new();
+    if heated {
+        for (o, (_, y)) in &location {
+            if heat_sources.contains(y) && pan(o) && !movers.contains(o) {
+                holders.insert(o);
+                pans.push((o, y));
+            }
+        }
+    }
+    // Containers that may carry a substance from a source, where they
+    // neither hold nor receive anything.
+    for c in optional {
+        if !holders.contains(c) {
+            keep.insert(c);
+        }
+    }
+    for m in &movers {
+        if fixed(m) {
+            return Err(fail(
+                "scene object moved",
+                format!("`{m}` belongs to the scene (inroom) and does not move"),
+            ));
+        }
+    }
+    // What holds a kept item at the start stays, as a place. A thing that
+    // holds or receives others and is carried too (a bowl of apples taken
+    // to the table) is an item and a place at once: what is at it goes
+    // where it goes.
+    let item = |o: &str, holders: &BTreeSet<&str>| !fixed(o) && (!holders.contains(o) || movers.contains(o));
+    for _ in 0..p.objects.len() + 1 {
+        let mut grew = false;
+        for o in keep.clone() {
+            if item(o, &holders)
+                && let Some((_, y)) = location.get(o)
+                && !fixed(y)
+            {
+                grew |= holders.insert(y);
+                keep.insert(y);
+            }
+        }
+        if !grew {
+            break;
+        }
+    }
+    keep.extend(holders.iter().copied());
+    let is_item = |o: &str| item(o, &holders);
+    let is_place = |o: &str| fixed(o) || holders.contains(o);
+
+    let names = object_names(p);
+    let name = |o: &str| {
+        names
+            .get(o)
+            .cloned()
+            .unwrap_or_else(|| o.replace(['.', '*'], "_"))
+    };
+    let openable = |o: &str| kb.openable(syn(o));
+    let inside_targets: BTreeSet<&str> = goal
+        .iter()
+        .filter(|l| l.pred == "inside" && l.args.len() == 2)
+        .map(|l| l.args[1].as_str())
+        .collect();
+    // Place name -> (container?, the object it belongs to).
+    let mut places: BTreeMap<String, (bool, String)> = BTreeMap::new();
+    let place_of = |rel: &str, y: &str, places: &mut BTreeMap<String, (bool, String)>| -> String {
+        let (n, container) = match rel {
+            "inside" => (name(y), true),
+            "under" => (format!("{}_under", name(y)), false),
+            "nextto" => (format!("{}_side", name(y)), false),
+            _ if openable(y) || inside_targets.contains(y) => (format!("{}_top", name(y)), false),
+            _ => (name(y), false),
+        };
+        places.entry(n.clone()).or_insert((false, y.to_string())).0 |= container;
+        n
+    };
+    // The place that is the thing itself (where the robot stands to work on
+    // it): its inside for what opens or receives, else its top.
+    let home = |y: &str| {
+        if openable(y) || inside_targets.contains(y) {
+            "inside"
+        } else {
+            "ontop"
+        }
+    };
+    for o in keep.iter().copied().filter(|o| is_place(o)) {
+        place_of(home(o), o, &mut places);
+    }
+
+    // The goal in hbt's terms.
+    let mut notes = Vec::new();
+    let mut hbt_goal: Vec<String> = Vec::new();
+    let mut goal_place: BTreeMap<&str, String> = BTreeMap::new();
+    let not = |l: &Lit| if l.positive { "" } else { "not " };
+    for l in &goal {
+        let args: Vec<&str> = l.args.iter().map(String::as_str).collect();
+        match (l.pred.as_str(), args.as_slice()) {
+            ("open", [c]) => {
+                if !openable(c) {
+                    if l.positive {
+                        return Err(fail(
+                            "cannot open",
+                            format!("line {}: `{}` cannot be opened", l.line, name(c)),
+                        ));
+                    }
+                    continue;
+                }
+                if !is_place(c) {
+                    if start.holds(l) {
+                        notes.push(format!("`{}` holds at the start: dropped", fmt_lit(l)));
+                        continue;
+                    }
+                    return Err(fail(
+                        "moved and opened",
+                        format!(
+                            "line {}: `{}` is carried and opened or closed: the robot opens containers that stay in place",
+                            l.line,
+                            name(c)
+                        ),
+                    ));
+                }
+                let c_place = place_of("inside", c, &mut places);
+                hbt_goal.push(format!(
+                    "{}closed({c_place})",
+                    if l.positive { "not " } else { "" }
+                ));
+            }
+            (rel, [x, y]) if is_relation(rel) || OVER.contains(&rel) => {
+                let (x, y) = if rel == "nextto" && fixed(x) && !fixed(y) {
+                    (*y, *x)
+                } else {
+                    (*x, *y)
+                };
+                if !is_item(x) {
+                    if start.holds(l) {
+                        notes.push(format!(
+                            "`{}` holds at the start and cannot change: dropped",
+                            fmt_lit(l)
+                        ));
+                        continue;
+                    }
+                    return Err(fail(
+                        "scene object moved",
+                        format!(
+                            "line {}: `{}` relates two objects that do not move",
+                            l.line,
+                            fmt_lit(l)
+                        ),
+                    ));
+                }
+                let at = place_of(if OVER.contains(&rel) { "ontop" } else { rel }, y, &mut places);
+                if l.positive
+                    && let Some(prev) = goal_place.insert(x, at.clone())
+                    && prev != at
+                {
+                    return Err(fail(
+                        "contradiction",
+                        format!(
+                            "line {}: the goal puts `{}` at `{prev}` and at `{at}`",
+                            l.line,
+                            name(x)
+                        ),
+                    ));
+                }
+                let pred = if OVER.contains(&rel) { rel } else { "on" };
+                hbt_goal.push(format!("{}{pred}({}, {at})", not(l), name(x)));
+            }
+            ("folded" | "unfolded", [x]) if !is_item(x) => {
+                return Err(fail(
+                    "folding a place",
+                    format!("line {}: `{}` holds things and cannot be folded", l.line, name(x)),
+                ));
+            }
+            ("unfolded", [x]) => hbt_goal.push(format!(
+                "{}folded({})",
+                if l.positive { "not " } else { "" },
+                name(x)
+            )),
+            (pred, [x]) => hbt_goal.push(format!("{}{pred}({})", not(l), name(x))),
+            (pred, [x, s]) => hbt_goal.push(format!("{}{pred}({}, {})", not(l), name(x), name(s))),
+            _ => {
+                return Err(fail(
+                    &format!("predicate {}", l.pred),
+                    format!("line {}: `{}` takes other arguments", l.line, fmt_lit(l)),
+                ));
+            }
+        }
+    }
+    finish_goal(&mut hbt_goal).map_err(|(class, reason)| fail(class, reason))?;
+
+    // Items, each at its start place (through what holds it, when that is
+    // left out).
+    let mut init: Vec<String> = Vec::new();
+    let mut items: Vec<&str> = Vec::new();
+    for m in keep.iter().copied().filter(|o| is_item(o)) {
+        let mut cur = m;
+        let mut at = None;
+        for _ in 0..8 {
+            match location.get(cur) {
+                Some((rel, y)) if is_place(y) => {
+                    let rel = if OVER.contains(rel) { "ontop" } else { rel };
+                    at = Some(place_of(rel, y, &mut places));
+                    break;
+                }
+                Some((_, y)) => cur = y,
+                None => break,
+            }
+        }
+        let Some(at) = at else {
+            return Err(fail(
+                "nowhere",
+                format!("`{}` is on, in, under or next to nothing at the start", name(m)),
+            ));
+        };
+        items.push(m);
+        init.push(format!("on({}, {at})", name(m)));
+    }
+    // Containers that open start closed unless `:init` says open.
+    for (n, (container, owner)) in &places {
+        if *container && openable(owner) && !open_at_start.contains(owner.as_str()) && *n == name(owner) {
+            init.push(format!("closed({n})"));
+        }
+    }
+    // The states of `:init` of what is kept.
+    let kept = |o: &str| keep.contains(o) || subs.contains(o);
+    for (a, pos) in &p.init {
+        let args: Vec<&str> = a.args.iter().map(String::as_str).collect();
+        if !pos || !args.iter().all(|o| kept(o)) {
+            continue;
+        }
+        match (a.pred.as_str(), args.as_slice()) {
+            ("folded", [x]) if !is_item(x) => {}
+            (pred, [x]) if UNARY.contains(&pred) && pred != "unfolded" => {
+                init.push(format!("{pred}({})", name(x)));
+            }
+            (pred, [x, s]) if WITH_SUBSTANCE.contains(&pred) => {
+                init.push(format!("{pred}({}, {})", name(x), name(s)));
+                // What is filled with a substance contains it.
+                if pred == "filled" {
+                    init.push(format!("contains({}, {})", name(x), name(s)));
+                }
+            }
+            // A fixture gives its substance while switched on (a sink); a
+            // source that is carried (an atomizer, a watering can) holds it.
+            ("insource", [d, s]) if !is_item(d) => init.push(format!("source({}, {})", name(d), name(s))),
+            ("insource", [d, s]) => init.push(format!("contains({}, {})", name(d), name(s))),
+            (pred, [x, y]) if OVER.contains(&pred) && is_place(y) && is_item(x) => {
+                init.push(format!(
+                    "{pred}({}, {})",
+                    name(x),
+                    place_of("ontop", y, &mut places)
+                ));
+            }
+            _ => {}
+        }
+    }
+    // What the knowledge base says of them.
+    for (t, s, how) in &removals {
+        match how {
+            Removal::Dry => init.push(format!("removes({}, {})", name(t), name(s))),
+            Removal::Soaked(liquids) => {
+                for l in subs
+                    .iter()
+                    .filter(|l| liquids.iter().any(|c| category(syn(l)) == c))
+                {
+                    init.push(format!("removes_soaked({}, {}, {})", name(t), name(s), name(l)));
+                }
+            }
+        }
+    }
+    let mut devices: BTreeSet<String> = BTreeSet::new();
+    for (w, s, agents) in &washers {
+        devices.insert(name(w));
+        init.push(format!("fillable({})", name(w)));
+        if agents.is_empty() {
+            init.push(format!("washes({}, {})", name(w), name(s)));
+        }
+        for a in agents {
+            init.push(format!("washes_with({}, {}, {})", name(w), name(s), name(a)));
+        }
+    }
+    for o in keep.iter().copied() {
+        if kb.has("toggleable", syn(o)) || heat_sources.contains(&o) {
+            devices.insert(name(o));
+        }
+        if kb.has("cookable", syn(o)) {
+            init.push(format!("cookable({})", name(o)));
+        }
+        if kb.has("fillable", syn(o)) {
+            init.push(format!("fillable({})", name(o)));
+        }
+        if is_item(o) && (kb.has("cloth", syn(o)) || kb.has("deformable", syn(o))) {
+            init.push(format!("foldable({})", name(o)));
+        }
+    }
+    for l in &goal {
+        if (l.pred == "folded" || l.pred == "unfolded") && is_item(&l.args[0]) {
+            init.push(format!("foldable({})", name(&l.args[0])));
+        }
+    }
+    for h in heat_sources.iter().copied().filter(|h| keep.contains(h)) {
+        let at = place_of(home(h), h, &mut places);
+        init.push(format!("heats({}, {at})", name(h)));
+    }
+    for (pan, stove) in &pans {
+        init.push(format!("heats({}, {})", name(stove), name(pan)));
+        place_of("inside", pan, &mut places);
+    }
+    for c in cold_sources.iter().copied().filter(|h| keep.contains(h)) {
+        init.push(format!("chills({})", place_of(home(c), c, &mut places)));
+    }
+
+    // Places at one spot: an object's own places (its top, its inside,
+    // beside it), and a place that never moves with the place it stands at.
+    let mut spot: BTreeMap<String, String> = BTreeMap::new();
+    fn root(spot: &BTreeMap<String, String>, mut p: String) -> String {
+        while let Some(q) = spot.get(&p) {
+            if *q == p {
+                break;
+            }
+            p = q.clone();
+        }
+        p
+    }
+    let union = |spot: &mut BTreeMap<String, String>, a: String, b: String| {
+        let (ra, rb) = (root(spot, a), root(spot, b));
+        if ra != rb {
+            spot.insert(ra, rb);
+        }
+    };
+    let owned: Vec<(String, String)> = places.iter().map(|(n, (_, o))| (n.clone(), o.clone())).collect();
+    for (n, owner) in &owned {
+        union(&mut spot, n.clone(), name(owner));
+        if is_place(owner)
+            && !is_item(owner)
+            && !fixed(owner)
+            && let Some((rel, y)) = location.get(owner.as_str())
+            && is_place(y)
+        {
+            let rel = if OVER.contains(rel) { "ontop" } else { rel };
+            let under = place_of(rel, y, &mut places);
+            union(&mut spot, n.clone(), under);
+        }
+    }
+    let mut groups: BTreeMap<String, Vec<String>> = BTreeMap::new();
+    for n in places.keys() {
+        groups.entry(root(&spot, n.clone())).or_default().push(n.clone());
+    }
+    for g in groups.values() {
+        for a in g {
+            for b in g.iter().filter(|b| *b != a) {
+                init.push(format!("colocated({a}, {b})"));
+            }
+        }
+    }
+
+    // The robot's start.
+    let floors: Vec<&str> = objects
+        .iter()
+        .copied()
+        .filter(|o| category(syn(o)) == "floor" && fixed(o))
+        .collect();
+    let start_place = match agent_floor.or(floors.first().copied()) {
+        Some(f) => place_of("ontop", f, &mut places),
+        None => match places.keys().next() {
+            Some(p) => p.clone(),
+            None => return Err(fail("no place", "the activity has no place to stand on".into())),
+        },
+    };
+    for f in &floors {
+        place_of("ontop", f, &mut places);
+    }
+    init.push(format!("handempty({ROBOT})"));
+    init.push(format!("at({ROBOT}, {start_place})"));
+    init.sort();
+    init.dedup();
+    let holds = |g: &String| match g.strip_prefix("not ") {
+        Some(a) => !init.contains(&a.to_string()),
+        None => init.contains(g),
+    };
+    if hbt_goal.iter().all(holds) {
+        return Err(fail(
+            "holds at the start",
+            format!(
+                "the goal holds at the start for this robot ({})",
+                hbt_goal.join(", ")
+            ),
+        ));
+    }
+
+    // The file: objects grouped by their types.
+    let mut types_of: BTreeMap<String, BTreeSet<&str>> = BTreeMap::new();
+    for m in &items {
+        types_of.entry(name(m)).or_default().extend(["item", "thing"]);
+    }
+    for (n, (container, _)) in &places {
+        let t = types_of.entry(n.clone()).or_default();
+        t.extend(["place", "thing"]);
+        if *container {
+            t.insert("container");
+        }
+    }
+    for d in &devices {
+        if let Some(t) = types_of.get_mut(d) {
+            t.insert("device");
+        }
+    }
+    for s in &subs {
+        types_of.entry(name(s)).or_default().insert("substance");
+    }
+    let mut typed: BTreeMap<String, Vec<String>> = BTreeMap::new();
+    for (n, t) in types_of {
+        // In the order the kind declares them.
+        let order = ["item", "place", "container", "thing", "device", "substance"];
+        let t: Vec<&str> = order.into_iter().filter(|x| t.contains(x)).collect();
+        typed.entry(t.join(" ")).or_default().push(n);
+    }
+    let q = |s: &str| format!("{s:?}");
+    let mut out = String::new();
+    out.push_str(&format!(
+        "# BEHAVIOR-1K activity `{activity}` for {}, converted by `hbt import bddl`.\n",
+        super::Team::Manipulator.describe()
+    ));
+    for n in &notes {
+        out.push_str(&format!("# {n}\n"));
+    }
+    out.push_str(&format!("name = {}\n", q(&format!("B/{activity}"))));
+    out.push_str(&format!(
+        "description = {}\n",
+        q(&format!(
+            "BEHAVIOR-1K `{activity}` for {}",
+            super::Team::Manipulator.describe()
+        ))
+    ));
+    if let Some(dir) = robot_dir {
+        out.push_str(&format!("robot_dir = {}\n", q(dir)));
+    }
+    out.push_str(&format!("max_ticks = {}\n", 40 + 12 * hbt_goal.len() as u64));
+    out.push_str("objects = [\n");
+    for (ty, names) in &typed {
+        out.push_str(&format!("  {},\n", q(&format!("{} - {ty}", names.join(" ")))));
+    }
+    out.push_str("]\ninit = [\n");
+    for a in &init {
+        out.push_str(&format!("  {},\n", q(a)));
+    }
+    out.push_str("]\ngoal = [\n");
+    for g in &hbt_goal {
+        out.push_str(&format!("  {},\n", q(g)));
+    }
+    out.push_str("]\n");
+    out.push_str(&format!(
+        "\n[[robot]]\nname = {}\nkind = \"manipulator\"\n",
+        q(ROBOT)
+    ));
+    if floors.len() > 1 {
+        let choices: Vec<String> = floors.iter().map(|f| q(&name(f))).collect();
+        out.push_str(&format!(
+            "\n[[randomize]]\natom = \"at({ROBOT}, ?)\"\nchoices = [{}]\n",
+            choices.join(", ")
+        ));
+    }
+    Ok(Converted {
+        activity: activity.to_string(),
+        text: out,
+        goal: hbt_goal,
+        notes,
+    })
+}
