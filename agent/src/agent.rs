@@ -4,7 +4,7 @@
 
 use crate::adapter::RobotAdapter;
 use crate::engine::{Engine, StartRules};
-use crate::extension::{extend_locally, reground, resolve_conflict};
+use crate::extension::{conflict_at_start, extend_locally, reground, resolve_conflict};
 use hbt_planning::Planner;
 use hbt_protocol::belief::Belief;
 use hbt_protocol::message::{
@@ -316,21 +316,48 @@ impl<A: RobotAdapter> Agent<A> {
             protected.extend(msg.protect.iter().copied());
         }
         let domain = self.planner.domain().clone();
-        let belief = &self.belief;
-        let may_start =
-            |a: &hbt_protocol::GroundAction| !protected.iter().any(|l| a.undoes(&domain, belief.state(), l));
-        // Work while waiting (see `StartRules::while_waiting`): an action
-        // past a step that waits for another robot starts when it can run
-        // now and undoes nothing that step relies on.
-        let while_waiting = |a: &hbt_protocol::GroundAction, keep: &[hbt_protocol::Literal]| {
-            a.unmet_pre(&domain, belief.state()).is_none()
-                && !keep.iter().any(|l| a.undoes(&domain, belief.state(), l))
-        };
-        let rules = StartRules {
-            may_start: &may_start,
-            while_waiting: Some(&while_waiting),
-        };
+        let me = self.robot;
         for round in 0..=MAX_EXTENSIONS_PER_TICK {
+            let belief = &self.belief;
+            let tree = &self.tree;
+            // PA-BT's conflict rule at the start of an action too, not only
+            // when its branch was made: a step grounded while the robot was
+            // elsewhere (walk to the counter to put the bottle down, planned
+            // at the fridge) would now undo a condition checked before it
+            // (being at the oven to open it). Such an action waits; its
+            // branch moves before that condition below, and the tick runs
+            // again.
+            let conflicts = std::cell::RefCell::new(Vec::new());
+            let may_start = |id: NodeId, a: &hbt_protocol::GroundAction| {
+                if protected.iter().any(|l| a.undoes(&domain, belief.state(), l)) {
+                    return false;
+                }
+                match conflict_at_start(
+                    &self.planner,
+                    tree,
+                    id,
+                    a,
+                    belief.state(),
+                    &mut IdAllocator::robot(me),
+                ) {
+                    Some(_) => {
+                        conflicts.borrow_mut().push((id, a.clone()));
+                        false
+                    }
+                    None => true,
+                }
+            };
+            // Work while waiting (see `StartRules::while_waiting`): an action
+            // past a step that waits for another robot starts when it can run
+            // now and undoes nothing that step relies on.
+            let while_waiting = |a: &hbt_protocol::GroundAction, keep: &[hbt_protocol::Literal]| {
+                a.unmet_pre(&domain, belief.state()).is_none()
+                    && !keep.iter().any(|l| a.undoes(&domain, belief.state(), l))
+            };
+            let rules = StartRules {
+                may_start: &may_start,
+                while_waiting: Some(&while_waiting),
+            };
             let out = self.engine.tick_with(
                 &self.tree,
                 self.belief.state(),
@@ -338,9 +365,33 @@ impl<A: RobotAdapter> Agent<A> {
                 rules,
                 &self.served,
             );
+            let conflicts = conflicts.into_inner();
             self.last_visited = out.visited;
             self.last_trace = out.trace;
-            held |= !out.held.is_empty();
+            held |= out.held.iter().any(|h| !conflicts.iter().any(|(c, _)| c == h));
+            if let Some((id, action)) = conflicts.first()
+                && round < MAX_EXTENSIONS_PER_TICK
+                && let Some((root, condition, mv, before)) = conflict_at_start(
+                    &self.planner,
+                    &self.tree,
+                    *id,
+                    action,
+                    self.belief.state(),
+                    &mut self.ids,
+                )
+            {
+                self.tree
+                    .apply(&mv)
+                    .expect("a move of the current version applies");
+                report.local.push(LocalExtension {
+                    node: root,
+                    condition,
+                    action: action.clone(),
+                    patches: vec![mv],
+                    moved_before: Some(before),
+                });
+                continue;
+            }
             report.status = out.status.unwrap_or(Status::Failure);
             for d in out.served {
                 if self.served.insert(d) {

@@ -79,7 +79,7 @@ pub type WhileWaiting<'a> = &'a dyn Fn(&GroundAction, &[Literal]) -> bool;
 pub struct StartRules<'a> {
     /// An action it refuses is not started this tick and counts as Running
     /// (it waits, see `Agent`'s protected conditions).
-    pub may_start: &'a dyn Fn(&GroundAction) -> bool,
+    pub may_start: &'a dyn Fn(NodeId, &GroundAction) -> bool,
     /// Work while waiting: with this, a Sequence whose step waits for
     /// another robot (it is Running, and nothing below it acts: only Wait
     /// nodes hold it) goes on to the steps after it, so that the robot does
@@ -97,7 +97,7 @@ impl StartRules<'_> {
     /// Every action may start; a Sequence stops at its first unfinished step.
     pub fn plain() -> StartRules<'static> {
         StartRules {
-            may_start: &|_| true,
+            may_start: &|_, _| true,
             while_waiting: None,
         }
     }
@@ -418,7 +418,7 @@ impl Engine {
                     {
                         ActionState::Running
                     }
-                    None if !(cx.rules.may_start)(action) => {
+                    None if !(cx.rules.may_start)(id, action) => {
                         cx.out.held.push(id);
                         ActionState::Running
                     }

@@ -225,6 +225,32 @@ fn local_expansion(
     }
 }
 
+/// The conflict rule for an action about to start (node `action_node`): the
+/// local extension it ends (its Sequence's Fallback), that extension's
+/// condition, and the move of [`resolve_conflict`] with the condition it
+/// moves before, if starting it would undo a condition checked before it.
+pub fn conflict_at_start(
+    planner: &Planner,
+    tree: &Tree,
+    action_node: hbt_protocol::NodeId,
+    action: &GroundAction,
+    belief: &AtomSet,
+    ids: &mut IdAllocator,
+) -> Option<(hbt_protocol::NodeId, Literal, Patch, Literal)> {
+    let seq = tree.parent(tree.find(action_node)?)?;
+    let root = tree.parent(seq)?;
+    let NodeTag::Expansion {
+        condition,
+        by: ExpandedBy::Local,
+    } = tree.slot(root).tag
+    else {
+        return None;
+    };
+    let id = tree.slot(root).id;
+    let (mv, before) = resolve_conflict(planner, tree, id, action, belief, ids)?;
+    Some((id, condition, mv, before))
+}
+
 /// PA-BT's conflict rule. The expansion rooted at `node` runs `action`; if
 /// the action would undo a condition that an enclosing Sequence checks before
 /// the branch holding `node` (and that holds now), the branch moves just

@@ -287,7 +287,7 @@ fn tick_waiting(
         !refuse.contains(&g.args[0].0)
     };
     let rules = hbt_agent::engine::StartRules {
-        may_start: &|_| true,
+        may_start: &|_, _| true,
         while_waiting: Some(&ok),
     };
     let out = e.tick_with(t, s, a, rules, &Default::default());

@@ -283,6 +283,27 @@ fn every_behavior_1k_activity_converts_or_says_why() {
         .map(|r| format!("{}: {}", r.task, r.note))
         .collect();
     assert!(failed.is_empty(), "{failed:#?}");
+
+    // Team B, BEHAVIOR's own robot: at least 70 % of the activities, every
+    // one left out named with its reason, and hbt solves each it expresses.
+    let b = behavior::convert_all(&dir, &kb, &[Team::Manipulator], &[]).unwrap();
+    let expressible = b.suites.get(&Team::Manipulator).map_or(0, Vec::len);
+    assert!(
+        expressible * 100 >= 70 * 1016,
+        "team B expresses {expressible} of 1016"
+    );
+    for c in &b.conversions {
+        assert_eq!(c.not_expressible.is_some(), c.class.is_some(), "{c:?}");
+    }
+    let report = behavior::run_behavior(b, &opts, &mut |_, _, _| {});
+    assert_eq!(report.records.len(), expressible);
+    let failed: Vec<String> = report
+        .records
+        .iter()
+        .filter(|r| !r.success)
+        .map(|r| format!("{}: {}", r.task, r.note))
+        .collect();
+    assert!(failed.is_empty(), "{failed:#?}");
 }
 
 fn household() -> PathBuf {

@@ -136,7 +136,14 @@ pub fn convert(p: &Problem, kb: &Knowledge, robot_dir: Option<&str>) -> Result<C
     }
 
     // What the goal changes, and the helpers it needs for that.
-    let changes: Vec<&Lit> = goal.iter().filter(|l| !start.holds(l)).collect();
+    // (What is filled with a substance contains it.)
+    let changes: Vec<&Lit> = goal
+        .iter()
+        .filter(|l| {
+            !start.holds(l)
+                || l.pred == "contains" && !l.positive && init_has("filled", &[&l.args[0], &l.args[1]])
+        })
+        .collect();
     let mut keep: BTreeSet<&str> = BTreeSet::new();
     // What the robot must carry: the tools.
     let mut carried: BTreeSet<&str> = BTreeSet::new();
@@ -287,6 +294,10 @@ pub fn convert(p: &Problem, kb: &Knowledge, robot_dir: Option<&str>) -> Result<C
                     // container filled at the source.
                     optional.extend(carriers.iter().copied().filter(|c| c != x));
                 }
+                if !sources.is_empty() && !fixed(x) && l.pred != "covered" {
+                    // A glass is filled, a sponge soaked, at the sink.
+                    carried.insert(x);
+                }
             }
             ("filled" | "contains" | "saturated", [_, s], false) => {
                 return Err(fail(
@@ -298,7 +309,37 @@ pub fn convert(p: &Problem, kb: &Knowledge, robot_dir: Option<&str>) -> Result<C
                     ),
                 ));
             }
-            ("hot" | "cooked", [_], true) => heated = true,
+            ("hot" | "cooked" | "frozen", [x], true)
+                if !kb.has(
+                    if l.pred == "cooked" {
+                        "cookable"
+                    } else {
+                        "heatable"
+                    },
+                    syn(x),
+                ) =>
+            {
+                // BEHAVIOR's `heatable` is also what freezes.
+                return Err(fail(
+                    &format!("cannot be {}", l.pred),
+                    format!(
+                        "line {}: `{x}` is not {} (the knowledge base)",
+                        l.line,
+                        if l.pred == "cooked" {
+                            "cookable"
+                        } else {
+                            "heatable"
+                        }
+                    ),
+                ));
+            }
+            ("hot" | "cooked", [x], true) => {
+                heated = true;
+                // What is heated goes to the heat source.
+                if !fixed(x) {
+                    carried.insert(x);
+                }
+            }
             ("cooked", [x], false) => {
                 return Err(fail(
                     "uncooking",
@@ -308,7 +349,13 @@ pub fn convert(p: &Problem, kb: &Knowledge, robot_dir: Option<&str>) -> Result<C
                     ),
                 ));
             }
-            ("frozen", [_], true) | ("hot", [_], false) => chilled = true,
+            ("frozen", [x], true) => {
+                chilled = true;
+                if !fixed(x) {
+                    carried.insert(x);
+                }
+            }
+            ("hot", [_], false) => chilled = true,
             ("frozen", [_], false) => heated = true,
             ("toggled_on", [x], _) if !kb.has("toggleable", syn(x)) => {
                 return Err(fail(
