@@ -49,7 +49,7 @@ pub struct BehaviorArgs {
     #[command(flatten)]
     pub mcts: crate::bench::MctsArgs,
     /// Write behavior.json (conversions, the sample, every run), figures.json,
-    /// records.csv, sample.html, chart.svg and reasons.csv here.
+    /// families.json, records.csv, sample.html, chart.svg and reasons.csv here.
     #[arg(long)]
     pub out: Option<PathBuf>,
 }
@@ -124,6 +124,9 @@ pub fn bench_behavior(a: BehaviorArgs) -> anyhow::Result<bool> {
         a.trials
     );
     print!("{}", behavior::figures_table(&figures));
+    let families = behavior::family_figures(&report);
+    println!("By family of work (an activity counts in each of its families):");
+    print!("{}", behavior::figures_table(&families));
     for f in &figures {
         if !f.hbt_failures.is_empty() {
             println!(
@@ -146,6 +149,7 @@ pub fn bench_behavior(a: BehaviorArgs) -> anyhow::Result<bool> {
         };
         write("behavior.json", serde_json::to_string_pretty(&report)?)?;
         write("figures.json", serde_json::to_string_pretty(&figures)?)?;
+        write("families.json", serde_json::to_string_pretty(&families)?)?;
         write("records.csv", output::csv(&report.records))?;
         write("chart.svg", output::svg(&summary))?;
         write("sample.html", output::html_report(&iii, &iv, &[]))?;
@@ -159,7 +163,7 @@ pub fn bench_behavior(a: BehaviorArgs) -> anyhow::Result<bool> {
             ),
         )?;
         println!(
-            "wrote behavior.json, figures.json, records.csv, chart.svg, sample.html and reasons.csv to {}",
+            "wrote behavior.json, figures.json, families.json, records.csv, chart.svg, sample.html and reasons.csv to {}",
             dir.display()
         );
     }

@@ -19,10 +19,12 @@
 //! Which objects are kept: those the goal names (substances become objects
 //! of type `substance`), and those the goal needs as helpers: cleaning
 //! tools, the liquids and their sources or containers, heat and cold
-//! sources, containers that carry a substance from a source. Each at its
-//! place of `:init`, through what holds it. Objects made or used up
-//! (`real`, `future`: recipes, slicing) are not expressible yet, and neither
-//! is emptying a container (no action of the set empties one).
+//! sources, containers that carry a substance from a source, knives. Each
+//! at its place of `:init`, through what holds it. What one thing becomes
+//! (`real` of a `future` object: halves, diced pieces, cooked water, melted
+//! butter) is made by the action that makes it; recipes of several inputs
+//! are not expressible yet, and neither is emptying a container (no action
+//! of the set empties one).
 //!
 //! The robot starts on the agent's floor and reaches every place it stands
 //! at (a Fetch lifts its torso to a shelf): there are no high places.
@@ -63,15 +65,14 @@ pub fn convert(p: &Problem, kb: &Knowledge, robot_dir: Option<&str>) -> Result<C
         predicates(&p.goal, &mut v);
         v
     } {
-        if pred == "real" || pred == "future" {
+        if pred == "future" {
             return Err(fail(
-                "objects made or used up",
-                format!(
-                    "line {line}: `{pred}`: the goal makes or uses up objects (a recipe, slicing), which the manipulator's actions do not yet"
-                ),
+                "objects used up",
+                format!("line {line}: `future`: the goal uses up objects, which no action does"),
             ));
         }
         if !(is_relation(&pred)
+            || pred == "real"
             || pred == "open"
             || UNARY.contains(&pred.as_str())
             || WITH_SUBSTANCE.contains(&pred.as_str())
@@ -118,7 +119,7 @@ pub fn convert(p: &Problem, kb: &Knowledge, robot_dir: Option<&str>) -> Result<C
         // nothing else.
         let with_substance = WITH_SUBSTANCE.contains(&l.pred.as_str());
         for (i, a) in l.args.iter().enumerate() {
-            if substance(a) != (with_substance && i == 1) {
+            if l.pred != "real" && substance(a) != (with_substance && i == 1) {
                 let (class, why) = if substance(a) {
                     (
                         "substance",
@@ -183,6 +184,127 @@ pub fn convert(p: &Problem, kb: &Knowledge, robot_dir: Option<&str>) -> Result<C
     let mut washers: Vec<(&str, &str, Vec<&str>)> = Vec::new();
     let mut heated = false;
     let mut chilled = false;
+    // What the goal makes: halves and diced pieces cut from a thing with a
+    // knife, what a thing or a substance becomes when heated (cooked
+    // water, melted butter). Recipes of several inputs are not expressible.
+    let future: BTreeSet<&str> = p
+        .init
+        .iter()
+        .filter(|(a, pos)| *pos && a.pred == "future")
+        .filter_map(|(a, _)| a.args.first().map(String::as_str))
+        .collect();
+    let mut made: Vec<(&'static str, &str, &str)> = Vec::new();
+    let slicers: Vec<&str> = objects
+        .iter()
+        .copied()
+        .filter(|o| !fixed(o) && kb.has("slicer", syn(o)))
+        .collect();
+    for l in goal.iter().filter(|l| l.pred == "real") {
+        let y = l.args[0].as_str();
+        if !l.positive {
+            return Err(fail(
+                "objects used up",
+                format!("line {}: `{}`: no action uses a thing up", l.line, fmt_lit(l)),
+            ));
+        }
+        if !future.contains(y) {
+            continue;
+        }
+        let cat = category(syn(y));
+        let recipe = || {
+            fail(
+                "objects made: a recipe",
+                format!(
+                    "line {}: `{}`: `{cat}` is made by a recipe of several inputs, which the manipulator's actions do not model",
+                    l.line,
+                    fmt_lit(l)
+                ),
+            )
+        };
+        let (how, from) = cat.split_once("__").ok_or_else(recipe)?;
+        let (kind, property) = match how {
+            "half" => ("slice", "sliceable"),
+            "diced" => ("dice", "diceable"),
+            "cooked" => ("cook", "cookable"),
+            "melted" => ("cook", "meltable"),
+            _ => return Err(recipe()),
+        };
+        let inputs: Vec<&str> = objects
+            .iter()
+            .copied()
+            .filter(|o| !future.contains(o) && category(syn(o)) == from && kb.has(property, syn(o)))
+            .collect();
+        if inputs.is_empty() {
+            return Err(fail(
+                "objects made from what is not here",
+                format!(
+                    "line {}: `{}`: nothing of the activity is a `{from}` that is {property}",
+                    l.line,
+                    fmt_lit(l)
+                ),
+            ));
+        }
+        if kind != "cook" && slicers.is_empty() {
+            return Err(fail(
+                "cutting without a knife",
+                format!("line {}: `{}`: no slicer among the objects", l.line, fmt_lit(l)),
+            ));
+        }
+        keep.insert(y);
+        for i in &inputs {
+            keep.insert(i);
+            if !fixed(i) && !substance(i) {
+                carried.insert(i);
+            }
+            if substance(i) {
+                // A substance is heated in what holds it (chickpeas in their
+                // bowl), or poured from there into a pot.
+                let (sources, holders) = providers(i);
+                keep.extend(&sources);
+                for h in holders {
+                    keep.insert(h);
+                    if !fixed(h) {
+                        carried.insert(h);
+                    }
+                }
+                optional.extend(carriers.iter().copied());
+            }
+            made.push((kind, i, y));
+        }
+        if kind == "cook" {
+            heated = true;
+        } else {
+            keep.extend(&slicers);
+            carried.extend(&slicers);
+        }
+    }
+    let is_made = |o: &str| made.iter().any(|(_, _, y)| *y == o);
+    // A pan that is to hold what the heat makes or cooks, and stands at no
+    // heat source, is carried to one.
+    let cooked_things: BTreeSet<&str> = goal
+        .iter()
+        .filter(|l| l.positive && matches!(l.pred.as_str(), "hot" | "cooked"))
+        .map(|l| l.args[0].as_str())
+        .collect();
+    for l in goal.iter().filter(|l| l.positive && l.args.len() == 2) {
+        let (x, c) = (l.args[0].as_str(), l.args[1].as_str());
+        let heated_in = match l.pred.as_str() {
+            "contains" | "filled" => made.iter().any(|(k, _, y)| *k == "cook" && *y == c),
+            "inside" | "ontop" => cooked_things.contains(x),
+            _ => false,
+        };
+        let pan = if matches!(l.pred.as_str(), "contains" | "filled") {
+            x
+        } else {
+            c
+        };
+        let on_heat = location
+            .get(pan)
+            .is_some_and(|(_, y)| kb.has("heatSource", syn(y)));
+        if heated_in && !fixed(pan) && !on_heat && kb.has("fillable", syn(pan)) {
+            carried.insert(pan);
+        }
+    }
     for l in &changes {
         let args: Vec<&str> = l.args.iter().map(String::as_str).collect();
         match (l.pred.as_str(), args.as_slice(), l.positive) {
@@ -279,6 +401,8 @@ pub fn convert(p: &Problem, kb: &Knowledge, robot_dir: Option<&str>) -> Result<C
                     ));
                 }
             }
+            // What is made where it is made (water boiled in the kettle).
+            ("covered" | "filled" | "contains" | "saturated", [_, s], true) if is_made(s) => {}
             ("covered" | "filled" | "contains" | "saturated", [x, s], true) => {
                 let (sources, holders) = providers(s);
                 if sources.is_empty() && holders.is_empty() {
@@ -608,6 +732,8 @@ pub fn convert(p: &Problem, kb: &Knowledge, robot_dir: Option<&str>) -> Result<C
                     format!("line {}: `{}` holds things and cannot be folded", l.line, name(x)),
                 ));
             }
+            // What exists at the start is real.
+            ("real", [y]) if !future.contains(y) => {}
             ("unfolded", [x]) => hbt_goal.push(format!(
                 "{}folded({})",
                 if l.positive { "not " } else { "" },
@@ -630,6 +756,11 @@ pub fn convert(p: &Problem, kb: &Knowledge, robot_dir: Option<&str>) -> Result<C
     let mut init: Vec<String> = Vec::new();
     let mut items: Vec<&str> = Vec::new();
     for m in keep.iter().copied().filter(|o| is_item(o)) {
+        if future.contains(m) {
+            // Nowhere until it is made.
+            items.push(m);
+            continue;
+        }
         let mut cur = m;
         let mut at = None;
         for _ in 0..8 {
@@ -704,6 +835,38 @@ pub fn convert(p: &Problem, kb: &Knowledge, robot_dir: Option<&str>) -> Result<C
                 }
             }
         }
+    }
+    for k in slicers.iter().copied().filter(|k| keep.contains(k)) {
+        init.push(format!("slicer({})", name(k)));
+    }
+    // A thing cut in halves makes two of them: the halves are dealt to the
+    // inputs in order, two each (the last input takes any left over).
+    for (kind, i, y) in &made {
+        let pred = match *kind {
+            "slice" => {
+                let inputs: Vec<&str> = made
+                    .iter()
+                    .filter(|(k, _, z)| *k == "slice" && z == y)
+                    .map(|(_, i, _)| *i)
+                    .collect();
+                let outputs: Vec<&str> = made
+                    .iter()
+                    .filter(|(k, _, z)| *k == "slice" && category(syn(z)) == category(syn(y)))
+                    .map(|(_, _, z)| *z)
+                    .collect::<BTreeSet<&str>>()
+                    .into_iter()
+                    .collect();
+                let at = outputs.iter().position(|z| z == y).unwrap_or(0);
+                if inputs.get((at / 2).min(inputs.len() - 1)) != Some(i) {
+                    continue;
+                }
+                "slices_into"
+            }
+            "dice" => "dices_into",
+            _ if substance(i) => "boils_into",
+            _ => "cooks_into",
+        };
+        init.push(format!("{pred}({}, {})", name(i), name(y)));
     }
     let mut devices: BTreeSet<String> = BTreeSet::new();
     for (w, s, agents) in &washers {
@@ -845,10 +1008,21 @@ pub fn convert(p: &Problem, kb: &Knowledge, robot_dir: Option<&str>) -> Result<C
     for s in &subs {
         types_of.entry(name(s)).or_default().insert("substance");
     }
+    for f in future.iter().filter(|f| keep.contains(*f) || subs.contains(*f)) {
+        types_of.entry(name(f)).or_default().insert("made");
+    }
     let mut typed: BTreeMap<String, Vec<String>> = BTreeMap::new();
     for (n, t) in types_of {
         // In the order the kind declares them.
-        let order = ["item", "place", "container", "thing", "device", "substance"];
+        let order = [
+            "item",
+            "place",
+            "container",
+            "thing",
+            "device",
+            "substance",
+            "made",
+        ];
         let t: Vec<&str> = order.into_iter().filter(|x| t.contains(x)).collect();
         typed.entry(t.join(" ")).or_default().push(n);
     }

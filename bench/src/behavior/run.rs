@@ -23,6 +23,43 @@ pub struct Conversion {
     pub class: Option<String>,
     /// Goal literals after expansion.
     pub goal_literals: usize,
+    /// The families of household work its goal asks for (see [`families`]).
+    pub families: Vec<String>,
+}
+
+/// The families of household work a goal asks for, from its literals:
+/// cleaning (`not covered`), spreading (`covered`), cooking (`cooked`,
+/// `hot`), freezing, filling (`filled`, `contains`, `saturated`),
+/// switching (`toggled_on`), folding, hanging (`attached`, `draped`,
+/// `overlaid`); a goal of places alone (`on`, `closed`) is pick and place.
+pub fn families(goal: &[String]) -> Vec<String> {
+    let mut out: Vec<&str> = Vec::new();
+    for g in goal {
+        let (positive, atom) = match g.strip_prefix("not ") {
+            Some(a) => (false, a),
+            None => (true, g.as_str()),
+        };
+        let pred = atom.split('(').next().unwrap_or("");
+        let family = match pred {
+            "covered" if positive => "spreading",
+            "covered" => "cleaning",
+            "cooked" | "hot" => "cooking",
+            "frozen" => "freezing",
+            "filled" | "contains" | "saturated" => "filling",
+            "toggled_on" => "switching",
+            "folded" => "folding",
+            "attached" | "draped" | "overlaid" => "hanging",
+            _ => continue,
+        };
+        if !out.contains(&family) {
+            out.push(family);
+        }
+    }
+    if out.is_empty() {
+        out.push("pick and place");
+    }
+    out.sort();
+    out.into_iter().map(str::to_string).collect()
 }
 
 /// The activities each team can run, and every conversion's outcome.
@@ -53,6 +90,7 @@ pub fn convert_all(dir: &Path, kb: &Knowledge, teams: &[Team], only: &[String]) 
                 not_expressible: None,
                 class: None,
                 goal_literals: 0,
+                families: Vec::new(),
             };
             let converted = match &problem {
                 Ok(p) => scenario(p, kb, team),
@@ -66,6 +104,8 @@ pub fn convert_all(dir: &Path, kb: &Knowledge, teams: &[Team], only: &[String]) 
             match converted {
                 Ok(s) => {
                     row.goal_literals = s.goal.len();
+                    let goal: Vec<String> = s.goal.iter().map(|l| s.domain.fmt_lit(l)).collect();
+                    row.families = families(&goal);
                     suites.entry(team).or_default().push(s);
                 }
                 Err(ActivityError::NotExpressible(e)) => {
@@ -228,11 +268,44 @@ pub struct TeamFigures {
 
 /// Per team, from the records.
 pub fn figures(report: &BehaviorReport) -> Vec<TeamFigures> {
-    let mut out = Vec::new();
     let teams: std::collections::BTreeSet<String> =
         report.conversions.iter().map(|c| c.team.clone()).collect();
-    for team in teams {
-        let rows: Vec<&Conversion> = report.conversions.iter().filter(|c| c.team == team).collect();
+    teams
+        .into_iter()
+        .map(|team| figures_of(report, &team, team.clone(), &|_| true))
+        .collect()
+}
+
+/// Per team and family of work (an activity counts in each of its
+/// families; `team` reads `B/cleaning`): the expressible activities only.
+pub fn family_figures(report: &BehaviorReport) -> Vec<TeamFigures> {
+    let mut keys: std::collections::BTreeSet<(String, String)> = std::collections::BTreeSet::new();
+    for c in &report.conversions {
+        for f in &c.families {
+            keys.insert((c.team.clone(), f.clone()));
+        }
+    }
+    keys.into_iter()
+        .map(|(team, family)| {
+            figures_of(report, &team, format!("{team}/{family}"), &|c: &Conversion| {
+                c.families.contains(&family)
+            })
+        })
+        .collect()
+}
+
+fn figures_of(
+    report: &BehaviorReport,
+    team: &str,
+    label: String,
+    keep: &dyn Fn(&Conversion) -> bool,
+) -> TeamFigures {
+    {
+        let rows: Vec<&Conversion> = report
+            .conversions
+            .iter()
+            .filter(|c| c.team == team && keep(c))
+            .collect();
         let expressible: Vec<&str> = rows
             .iter()
             .filter(|c| c.not_expressible.is_none())
@@ -246,7 +319,7 @@ pub fn figures(report: &BehaviorReport) -> Vec<TeamFigures> {
                 .collect()
         };
         let mut f = TeamFigures {
-            team: team.clone(),
+            team: label,
             activities: rows.len(),
             expressible: expressible.len(),
             optimum_solved: 0,
@@ -298,9 +371,8 @@ pub fn figures(report: &BehaviorReport) -> Vec<TeamFigures> {
             f.optimal_as = Some(o_sum as f64 / n as f64);
             f.hbt_over_optimal = (o_sum > 0).then(|| h_sum as f64 / o_sum as f64);
         }
-        out.push(f);
+        f
     }
-    out
 }
 
 /// Why activities are not expressible: per team, each class with its count
@@ -324,12 +396,12 @@ pub fn reasons(conversions: &[Conversion]) -> Vec<(String, String, usize, String
 /// The figures as a text table.
 pub fn figures_table(f: &[TeamFigures]) -> String {
     let mut out = String::from(
-        "team  activities  expressible  optimum solves  hbt solves  bounded  impossible  AS hbt  AS optimal  hbt/optimal\n",
+        "team              activities  expressible  optimum solves  hbt solves  bounded  impossible  AS hbt  AS optimal  hbt/optimal\n",
     );
     let fmt = |v: Option<f64>| v.map_or("-".into(), |v| format!("{v:.2}"));
     for t in f {
         out.push_str(&format!(
-            "{:<4}  {:>10}  {:>11}  {:>14}  {:>10}  {:>7}  {:>10}  {:>6}  {:>10}  {:>11}\n",
+            "{:<16}  {:>10}  {:>11}  {:>14}  {:>10}  {:>7}  {:>10}  {:>6}  {:>10}  {:>11}\n",
             t.team,
             t.activities,
             t.expressible,
