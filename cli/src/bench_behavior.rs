@@ -20,7 +20,8 @@ pub struct BehaviorArgs {
     #[arg(long, env = "HBT_BDDL")]
     pub bddl: PathBuf,
     /// Comma-separated: S1 (a quadruped), S2 (+ a drone), S3 (+ an arm), B
-    /// (BEHAVIOR's mobile manipulator).
+    /// (BEHAVIOR's mobile manipulator), B+S3 (the manipulator with the
+    /// paper's three).
     #[arg(long, value_delimiter = ',', default_value = "S1,S2,S3,B")]
     pub teams: Vec<Team>,
     /// Only these activities (comma-separated names).

@@ -27,8 +27,9 @@ pub enum ImportCommand {
         /// generated_data/): `python3 -c 'import bddl, os; print(os.path.dirname(bddl.__file__))'`.
         #[arg(long, env = "HBT_BDDL")]
         bddl: PathBuf,
-        /// S1 (a quadruped), S2 (+ a drone), S3 (+ an arm) or B (BEHAVIOR's
-        /// mobile manipulator: cleaning, cooking, filling, switching, folding).
+        /// S1 (a quadruped), S2 (+ a drone), S3 (+ an arm), B (BEHAVIOR's
+        /// mobile manipulator: cleaning, cooking, filling, switching, folding)
+        /// or B+S3 (the manipulator with the paper's three).
         #[arg(long, default_value = "S3")]
         team: hbt_bench::behavior::Team,
         /// The folder to write to.

@@ -409,4 +409,19 @@ fn the_manipulator_cleans_fills_cooks_switches_folds_and_carries_a_full_bowl() {
         h_sum * 100 <= o_sum * 110,
         "hbt {h_sum} ticks, the optimum {o_sum}"
     );
+
+    // With the paper's three beside it, every case is done, and in fewer
+    // ticks in all than by the manipulator alone (Alex hands the carrying
+    // to the quadruped and the arm).
+    let both = behavior::convert_all(&dir, &kb, &[Team::ManipulatorAndPaper], &[]).unwrap();
+    let mut opts = options(2);
+    opts.bench.methods = vec![Method::Hbt];
+    let team = behavior::run_behavior(both, &opts, &mut |_, _, _| {});
+    assert_eq!(team.records.len(), 20);
+    let mut team_sum = 0;
+    for r in &team.records {
+        assert!(r.success, "B+S3 {}: {}", r.task, r.note);
+        team_sum += r.ticks.unwrap();
+    }
+    assert!(team_sum < h_sum, "B+S3 {team_sum} ticks, B alone {h_sum}");
 }

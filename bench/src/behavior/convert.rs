@@ -52,6 +52,9 @@ pub enum Team {
     /// B: BEHAVIOR's own robot, a mobile manipulator whose library is
     /// OmniGibson's symbolic action set (`household.rs`).
     Manipulator,
+    /// B+S3: the manipulator with the paper's three (a quadruped, a drone
+    /// and an arm), on the manipulator's conversion.
+    ManipulatorAndPaper,
 }
 
 impl Team {
@@ -64,6 +67,7 @@ impl Team {
             Team::QuadrupedDrone => "S2",
             Team::QuadrupedDroneArm => "S3",
             Team::Manipulator => "B",
+            Team::ManipulatorAndPaper => "B+S3",
         }
     }
 
@@ -73,6 +77,7 @@ impl Team {
             Team::QuadrupedDrone => "a quadruped and a drone",
             Team::QuadrupedDroneArm => "a quadruped, a drone and an arm",
             Team::Manipulator => "a mobile manipulator",
+            Team::ManipulatorAndPaper => "a mobile manipulator, a quadruped, a drone and an arm",
         }
     }
 
@@ -93,8 +98,9 @@ impl std::str::FromStr for Team {
             "S2" | "s2" | "quadruped+drone" => Ok(Team::QuadrupedDrone),
             "S3" | "s3" | "quadruped+drone+arm" => Ok(Team::QuadrupedDroneArm),
             "B" | "b" | "manipulator" => Ok(Team::Manipulator),
+            "B+S3" | "b+s3" | "manipulator+paper" => Ok(Team::ManipulatorAndPaper),
             _ => Err(format!(
-                "`{s}`: a team is S1 (quadruped), S2 (quadruped+drone), S3 (quadruped+drone+arm) or B (manipulator)"
+                "`{s}`: a team is S1 (quadruped), S2 (quadruped+drone), S3 (quadruped+drone+arm), B (manipulator) or B+S3 (manipulator+paper)"
             )),
         }
     }
@@ -144,7 +150,7 @@ fn is_tall_category(c: &str) -> bool {
 }
 
 /// Where the arm stands, in this order of preference.
-const ARM_SURFACES: &[&str] = &[
+pub(super) const ARM_SURFACES: &[&str] = &[
     "countertop",
     "checkout",
     "table",
@@ -575,8 +581,8 @@ pub fn convert(
     team: Team,
     robot_dir: Option<&str>,
 ) -> Result<Converted, NotExpressible> {
-    if team == Team::Manipulator {
-        return super::household::convert(p, kb, robot_dir);
+    if matches!(team, Team::Manipulator | Team::ManipulatorAndPaper) {
+        return super::household::convert(p, kb, team, robot_dir);
     }
     let activity = p
         .name

@@ -48,7 +48,18 @@ const OVER: &[&str] = &["attached", "draped", "overlaid"];
 const ROBOT: &str = "robot";
 
 /// Converts one activity for the manipulator alone.
-pub fn convert(p: &Problem, kb: &Knowledge, robot_dir: Option<&str>) -> Result<Converted, NotExpressible> {
+/// Converts one activity for the manipulator alone (`Team::Manipulator`) or
+/// with the paper's three (`Team::ManipulatorAndPaper`): the quadruped and
+/// the drone start beside the manipulator, the drone lands on surfaces, the
+/// arm stands at the first countertop, table or desk and reaches it and
+/// the places at its spot. (No place is high here: the quadruped reaches
+/// what the manipulator reaches.)
+pub fn convert(
+    p: &Problem,
+    kb: &Knowledge,
+    team: super::Team,
+    robot_dir: Option<&str>,
+) -> Result<Converted, NotExpressible> {
     let activity = p
         .name
         .trim_end_matches(|c: char| c.is_ascii_digit())
@@ -972,6 +983,29 @@ pub fn convert(p: &Problem, kb: &Knowledge, robot_dir: Option<&str>) -> Result<C
     }
     init.push(format!("handempty({ROBOT})"));
     init.push(format!("at({ROBOT}, {start_place})"));
+    let paper = team == super::Team::ManipulatorAndPaper;
+    if paper {
+        init.push("handempty(dog)".into());
+        init.push(format!("at(dog, {start_place})"));
+        init.push(format!("at(drone, {start_place})"));
+        init.push("handempty(arm)".into());
+        for (n, (container, _)) in &places {
+            if !container {
+                init.push(format!("landable({n})"));
+            }
+        }
+        let stand = super::convert::ARM_SURFACES.iter().find_map(|c| {
+            objects
+                .iter()
+                .copied()
+                .find(|o| fixed(o) && category(syn(o)) == *c && places.contains_key(&name(o)))
+        });
+        let surface = stand.map_or(start_place.clone(), name);
+        let arm_spot = root(&spot, surface);
+        for n in places.keys().filter(|n| root(&spot, (*n).clone()) == arm_spot) {
+            init.push(format!("reaches(arm, {n})"));
+        }
+    }
     init.sort();
     init.dedup();
     let holds = |g: &String| match g.strip_prefix("not ") {
@@ -1030,18 +1064,18 @@ pub fn convert(p: &Problem, kb: &Knowledge, robot_dir: Option<&str>) -> Result<C
     let mut out = String::new();
     out.push_str(&format!(
         "# BEHAVIOR-1K activity `{activity}` for {}, converted by `hbt import bddl`.\n",
-        super::Team::Manipulator.describe()
+        team.describe()
     ));
     for n in &notes {
         out.push_str(&format!("# {n}\n"));
     }
-    out.push_str(&format!("name = {}\n", q(&format!("B/{activity}"))));
+    out.push_str(&format!(
+        "name = {}\n",
+        q(&format!("{}/{activity}", team.scenario()))
+    ));
     out.push_str(&format!(
         "description = {}\n",
-        q(&format!(
-            "BEHAVIOR-1K `{activity}` for {}",
-            super::Team::Manipulator.describe()
-        ))
+        q(&format!("BEHAVIOR-1K `{activity}` for {}", team.describe()))
     ));
     if let Some(dir) = robot_dir {
         out.push_str(&format!("robot_dir = {}\n", q(dir)));
@@ -1064,6 +1098,11 @@ pub fn convert(p: &Problem, kb: &Knowledge, robot_dir: Option<&str>) -> Result<C
         "\n[[robot]]\nname = {}\nkind = \"manipulator\"\n",
         q(ROBOT)
     ));
+    if paper {
+        for (r, kind) in [("dog", "quadruped"), ("drone", "drone"), ("arm", "arm")] {
+            out.push_str(&format!("\n[[robot]]\nname = {}\nkind = {}\n", q(r), q(kind)));
+        }
+    }
     if floors.len() > 1 {
         let choices: Vec<String> = floors.iter().map(|f| q(&name(f))).collect();
         out.push_str(&format!(
