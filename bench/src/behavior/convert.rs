@@ -552,6 +552,38 @@ pub(super) fn finish_goal(goal: &mut Vec<String>) -> Result<(), (&'static str, S
     Ok(())
 }
 
+/// A converted scenario file's first lines: what it is, the choices made
+/// (comments), its name, description, robot folder and tick bound.
+pub(super) fn file_header(
+    activity: &str,
+    team: Team,
+    notes: &[String],
+    robot_dir: Option<&str>,
+    goal_len: usize,
+) -> String {
+    let q = |s: &str| format!("{s:?}");
+    let mut out = format!(
+        "# BEHAVIOR-1K activity `{activity}` for {}, converted by `hbt import bddl`.\n",
+        team.describe()
+    );
+    for n in notes {
+        out.push_str(&format!("# {n}\n"));
+    }
+    out.push_str(&format!(
+        "name = {}\n",
+        q(&format!("{}/{activity}", team.scenario()))
+    ));
+    out.push_str(&format!(
+        "description = {}\n",
+        q(&format!("BEHAVIOR-1K `{activity}` for {}", team.describe()))
+    ));
+    if let Some(dir) = robot_dir {
+        out.push_str(&format!("robot_dir = {}\n", q(dir)));
+    }
+    out.push_str(&format!("max_ticks = {}\n", 40 + 12 * goal_len as u64));
+    out
+}
+
 /// What an activity became.
 #[derive(Debug, Clone)]
 pub struct Converted {
@@ -1051,27 +1083,7 @@ pub fn convert(
 
     // The file.
     let q = |s: &str| format!("{s:?}");
-    let mut out = String::new();
-    out.push_str(&format!(
-        "# BEHAVIOR-1K activity `{activity}` for {}, converted by `hbt import bddl`.\n",
-        team.describe()
-    ));
-    for n in &notes {
-        out.push_str(&format!("# {n}\n"));
-    }
-    out.push_str(&format!(
-        "name = {}\n",
-        q(&format!("{}/{activity}", team.scenario()))
-    ));
-    out.push_str(&format!(
-        "description = {}\n",
-        q(&format!("BEHAVIOR-1K `{activity}` for {}", team.describe()))
-    ));
-    if let Some(dir) = robot_dir {
-        out.push_str(&format!("robot_dir = {}\n", q(dir)));
-    }
-    let goal_len = hbt_goal.len() as u64;
-    out.push_str(&format!("max_ticks = {}\n", 40 + 12 * goal_len));
+    let mut out = file_header(activity, team, &notes, robot_dir, hbt_goal.len());
     let containers: Vec<&String> = places.all.iter().filter(|(_, v)| v.0).map(|(k, _)| k).collect();
     let surfaces: Vec<&String> = places.all.iter().filter(|(_, v)| !v.0).map(|(k, _)| k).collect();
     out.push_str("objects = [\n");

@@ -1061,26 +1061,7 @@ pub fn convert(
         typed.entry(t.join(" ")).or_default().push(n);
     }
     let q = |s: &str| format!("{s:?}");
-    let mut out = String::new();
-    out.push_str(&format!(
-        "# BEHAVIOR-1K activity `{activity}` for {}, converted by `hbt import bddl`.\n",
-        team.describe()
-    ));
-    for n in &notes {
-        out.push_str(&format!("# {n}\n"));
-    }
-    out.push_str(&format!(
-        "name = {}\n",
-        q(&format!("{}/{activity}", team.scenario()))
-    ));
-    out.push_str(&format!(
-        "description = {}\n",
-        q(&format!("BEHAVIOR-1K `{activity}` for {}", team.describe()))
-    ));
-    if let Some(dir) = robot_dir {
-        out.push_str(&format!("robot_dir = {}\n", q(dir)));
-    }
-    out.push_str(&format!("max_ticks = {}\n", 40 + 12 * hbt_goal.len() as u64));
+    let mut out = super::convert::file_header(activity, team, &notes, robot_dir, hbt_goal.len());
     out.push_str("objects = [\n");
     for (ty, names) in &typed {
         out.push_str(&format!("  {},\n", q(&format!("{} - {ty}", names.join(" ")))));
