@@ -329,8 +329,11 @@ impl<A: RobotAdapter> Agent<A> {
             // again.
             let conflicts = std::cell::RefCell::new(Vec::new());
             let may_start = |id: NodeId, a: &hbt_protocol::GroundAction| {
-                if protected.iter().any(|l| a.undoes(&domain, belief.state(), l)) {
-                    return false;
+                if !protected.is_empty() {
+                    let effects = a.effects(&domain, belief.state());
+                    if protected.iter().any(|l| effects.undoes(l)) {
+                        return false;
+                    }
                 }
                 match conflict_at_start(
                     &self.planner,
@@ -351,8 +354,10 @@ impl<A: RobotAdapter> Agent<A> {
             // past a step that waits for another robot starts when it can run
             // now and undoes nothing that step relies on.
             let while_waiting = |a: &hbt_protocol::GroundAction, keep: &[hbt_protocol::Literal]| {
-                a.unmet_pre(&domain, belief.state()).is_none()
-                    && !keep.iter().any(|l| a.undoes(&domain, belief.state(), l))
+                a.unmet_pre(&domain, belief.state()).is_none() && {
+                    let effects = a.effects(&domain, belief.state());
+                    !keep.iter().any(|l| effects.undoes(l))
+                }
             };
             let rules = StartRules {
                 may_start: &may_start,

@@ -67,7 +67,7 @@ pub fn extend_locally(
     // tray the cup goes on, walking to the cup reaches the cup alone.
     let next = needed_after(tree, s, belief);
     let helps = |op: &Operator| {
-        let (add, del) = op.action.effects(planner.domain(), belief);
+        let hbt_protocol::action::Effects { add, del } = op.action.effects(planner.domain(), belief);
         next.iter().any(|l| {
             if l.positive {
                 add.contains(&l.atom)
@@ -265,7 +265,9 @@ pub fn resolve_conflict(
     ids: &mut IdAllocator,
 ) -> Option<(Patch, Literal)> {
     let d = planner.domain();
-    let undone = |l: &Literal| action.undoes(d, belief, l);
+    // The action's effects, once for every condition looked at.
+    let effects = std::cell::OnceCell::new();
+    let undone = |l: &Literal| effects.get_or_init(|| action.effects(d, belief)).undoes(l);
     let mut child = tree.find(node)?;
     while let Some(p) = tree.parent(child) {
         let seq = tree.slot(p);

@@ -145,43 +145,134 @@ impl GroundAction {
 
     /// The atoms the action adds and deletes when it completes in `state`
     /// (conditional effects evaluated in `state`, before any change).
-    pub fn effects(&self, domain: &crate::Domain, state: &AtomSet) -> (Vec<Atom>, Vec<Atom>) {
+    pub fn effects(&self, domain: &crate::Domain, state: &AtomSet) -> Effects {
         let schema = domain.schema(self);
         let mut add: Vec<Atom> = schema.add.iter().map(|t| t.ground(&self.args)).collect();
         let mut del: Vec<Atom> = schema.del.iter().map(|t| t.ground(&self.args)).collect();
         for w in &schema.when {
-            let mut binding = self.args.clone();
-            for_each_binding(domain, &w.forall, &mut binding, &mut |b| {
-                if w.cond.iter().all(|c| holds(state, &c.ground(b))) {
-                    add.extend(w.add.iter().map(|t| t.ground(b)));
-                    del.extend(w.del.iter().map(|t| t.ground(b)));
-                }
-            });
+            for b in satisfying_bindings(domain, state, &self.args, w) {
+                add.extend(w.add.iter().map(|t| t.ground(&b)));
+                del.extend(w.del.iter().map(|t| t.ground(&b)));
+            }
         }
-        (add, del)
+        Effects { add, del }
     }
 
     /// Whether completing the action in `state` would make `lit` false.
+    /// (To test many literals, take [`GroundAction::effects`] once.)
     pub fn undoes(&self, domain: &crate::Domain, state: &AtomSet, lit: &Literal) -> bool {
-        let (add, del) = self.effects(domain, state);
-        if lit.positive {
-            del.contains(&lit.atom) && !add.contains(&lit.atom)
-        } else {
-            add.contains(&lit.atom)
-        }
+        self.effects(domain, state).undoes(lit)
     }
 
     /// Applies the effects to `state`: deletions first, then additions (PDDL's
     /// rule: an atom both added and deleted ends up true).
     pub fn apply(&self, domain: &crate::Domain, state: &mut AtomSet) {
-        let (add, del) = self.effects(domain, state);
-        for a in &del {
+        let e = self.effects(domain, state);
+        for a in &e.del {
             state.remove(a);
         }
-        for a in &add {
+        for a in &e.add {
             state.insert(a);
         }
     }
+}
+
+/// What a ground action does when it completes in one state: the atoms it
+/// adds and deletes, conditional effects evaluated.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Effects {
+    pub add: Vec<Atom>,
+    pub del: Vec<Atom>,
+}
+
+impl Effects {
+    /// Whether these effects make `lit` false (an atom both added and
+    /// deleted ends up true).
+    pub fn undoes(&self, lit: &Literal) -> bool {
+        if lit.positive {
+            self.del.contains(&lit.atom) && !self.add.contains(&lit.atom)
+        } else {
+            self.add.contains(&lit.atom)
+        }
+    }
+}
+
+/// The bindings of `w`'s `forall` variables (after `args`) under which its
+/// condition holds in `state`, in the order of nested loops over the
+/// variables' objects (lexicographic by object).
+///
+/// A variable that a positive literal of the condition names is bound by the
+/// atoms of `state` that match that literal, not by every object of its type:
+/// `forall ?p - place: if at(?self, ?p), del at(?self, ?p)` reads the robot's
+/// one place, not a thousand shelves. Any binding where the whole condition
+/// holds makes that literal true, so none is missed.
+fn satisfying_bindings(
+    domain: &crate::Domain,
+    state: &AtomSet,
+    args: &[ObjId],
+    w: &CondEffect,
+) -> Vec<Vec<ObjId>> {
+    let mut binding = args.to_vec();
+    binding.resize(args.len() + w.forall.len(), ObjId::NONE);
+    let mut found = Vec::new();
+    bind_rest(domain, state, args.len(), w, &mut binding, &mut found);
+    if found.len() > 1 {
+        found.sort_unstable_by(|a: &Vec<ObjId>, b: &Vec<ObjId>| a[args.len()..].cmp(&b[args.len()..]));
+    }
+    found
+}
+
+fn bind_rest(
+    domain: &crate::Domain,
+    state: &AtomSet,
+    first_var: usize,
+    w: &CondEffect,
+    binding: &mut Vec<ObjId>,
+    found: &mut Vec<Vec<ObjId>>,
+) {
+    let unbound = |t: &Term| matches!(t, Term::Param(i) if binding[*i as usize] == ObjId::NONE);
+    let Some(var) = (first_var..binding.len()).find(|&i| binding[i] == ObjId::NONE) else {
+        if w.cond.iter().all(|c| holds(state, &c.ground(binding))) {
+            found.push(binding.clone());
+        }
+        return;
+    };
+    if let Some(lit) = w
+        .cond
+        .iter()
+        .find(|c| c.positive && c.atom.args.iter().any(unbound))
+    {
+        let mut pattern = [None; MAX_ARITY];
+        for (slot, t) in pattern.iter_mut().zip(&lit.atom.args) {
+            *slot = match *t {
+                Term::Const(o) => Some(o),
+                Term::Param(i) => Some(binding[i as usize]).filter(|o| *o != ObjId::NONE),
+            };
+        }
+        let mut matches = Vec::new();
+        state.for_each_match(lit.atom.pred, pattern, &mut |a| matches.push(*a));
+        for a in matches {
+            let before = binding.clone();
+            let typed = lit.atom.unify(&a, binding)
+                && (first_var..binding.len()).all(|i| {
+                    before[i] != ObjId::NONE
+                        || binding[i] == ObjId::NONE
+                        || domain.has_type(binding[i], w.forall[i - first_var].ty)
+                });
+            if typed {
+                bind_rest(domain, state, first_var, w, binding, found);
+            }
+            binding.copy_from_slice(&before);
+        }
+        return;
+    }
+    // Named by no positive literal: every object of its type.
+    let ty = w.forall[var - first_var].ty;
+    for o in domain.objects_of(ty) {
+        binding[var] = o;
+        bind_rest(domain, state, first_var, w, binding, found);
+    }
+    binding[var] = ObjId::NONE;
 }
 
 /// Calls `f` with `binding` extended by every combination of objects for `vars`

@@ -49,6 +49,10 @@ pub struct Domain {
     pub kinds: Vec<RobotKind>,
     pub robots: Vec<Robot>,
     pub(crate) indexer: Arc<AtomIndexer>,
+    /// Per type, its objects in declaration order (a type's objects are
+    /// listed in every grounding; a scan over all objects per call cost a
+    /// thousand-robot warehouse most of its time).
+    pub(crate) by_type: Vec<Vec<ObjId>>,
 }
 
 impl Domain {
@@ -57,13 +61,16 @@ impl Domain {
         AtomSet::new(self.indexer.clone())
     }
 
-    pub fn atom_index(&self, atom: &Atom) -> usize {
+    /// The atom's place in the dense index (`None`: an argument of a type
+    /// its predicate never takes; such an atom is never true).
+    pub fn atom_index(&self, atom: &Atom) -> Option<usize> {
         self.indexer.index(atom)
     }
 
     /// Whether an atom that came from outside (a message) fits this domain:
-    /// a known predicate, that many arguments, known objects. Anything else
-    /// would index past the atom space.
+    /// a known predicate, that many arguments, known objects, each where
+    /// its predicate's argument can take it. Anything else has no place in
+    /// the atom index.
     pub fn is_valid_atom(&self, a: &Atom) -> bool {
         let Some(p) = self.predicates.get(a.pred.0 as usize) else {
             return false;
@@ -71,6 +78,7 @@ impl Domain {
         let n = p.params.len();
         a.args[..n].iter().all(|o| (o.0 as usize) < self.objects.len())
             && a.args[n..].iter().all(|o| *o == ObjId::NONE)
+            && self.indexer.index(a).is_some()
     }
 
     /// Whether a ground action from outside fits this domain: a known robot, one
@@ -183,9 +191,24 @@ impl Domain {
 
     /// The objects of a type, in declaration order.
     pub fn objects_of(&self, ty: TypeId) -> impl Iterator<Item = ObjId> + '_ {
-        (0..self.objects.len() as u16)
-            .map(ObjId)
-            .filter(move |o| self.has_type(*o, ty))
+        self.by_type
+            .get(ty.0 as usize)
+            .map(Vec::as_slice)
+            .unwrap_or_default()
+            .iter()
+            .copied()
+    }
+
+    /// Per type, its objects in declaration order.
+    pub(crate) fn objects_by_type(types: usize, objects: &[ObjectDecl]) -> Vec<Vec<ObjId>> {
+        (0..types)
+            .map(|t| {
+                (0..objects.len())
+                    .filter(|&o| objects[o].types & (1u64 << t) != 0)
+                    .map(|o| ObjId(o as u16))
+                    .collect()
+            })
+            .collect()
     }
 
     pub fn is_static(&self, pred: PredId) -> bool {

@@ -738,10 +738,14 @@ impl<'a> Builder<'a> {
                 }
             }
         }
-        let arities: Vec<u8> = predicates.iter().map(|p| p.params.len() as u8).collect();
-        let indexer = AtomIndexer::new(&arities, self.objects.len() as u32, MAX_ATOM_SPACE).map_err(|n| {
+        let indexer = AtomIndexer::typed(
+            self.objects.len() as u32,
+            &argument_ranges(&predicates, &kinds, &self.objects),
+            MAX_ATOM_SPACE,
+        )
+        .map_err(|n| {
             self.file.err(format!(
-                "the scenario has {n} possible ground atoms; at most {MAX_ATOM_SPACE} are supported (fewer objects or lower arities)"
+                "the scenario has {n} possible ground atoms (each predicate's arguments over the objects of their types); at most {MAX_ATOM_SPACE} are supported (fewer objects, narrower types or lower arities)"
             ))
         })?;
         // Scenario parts.
@@ -872,7 +876,9 @@ impl<'a> Builder<'a> {
                 "action_failure_p must be between 0 and 1",
             ));
         }
+        let by_type = Domain::objects_by_type(self.types.len(), &self.objects);
         let domain = Domain {
+            by_type,
             types: self.types,
             objects: self.objects,
             predicates,
@@ -895,4 +901,58 @@ impl<'a> Builder<'a> {
             needs: Vec::new(),
         })
     }
+}
+
+/// Per predicate and argument, the objects that can stand there: those of
+/// the argument's declared type, and those an action's template can bind
+/// there (a parameter's objects, a constant), so every atom an action makes
+/// has a place in the typed index.
+fn argument_ranges(
+    predicates: &[Predicate],
+    kinds: &[RobotKind],
+    objects: &[ObjectDecl],
+) -> Vec<Vec<Vec<ObjId>>> {
+    // Per predicate and argument: a mask of types, and constants.
+    let mut masks: Vec<Vec<(u64, Vec<ObjId>)>> = predicates
+        .iter()
+        .map(|p| p.params.iter().map(|t| (1u64 << t.0, Vec::new())).collect())
+        .collect();
+    let mut note = |t: &AtomTemplate, scope: &[&Param]| {
+        for (i, term) in t.args.iter().enumerate() {
+            let m = &mut masks[t.pred.0 as usize][i];
+            match *term {
+                Term::Param(j) => m.0 |= 1u64 << scope[j as usize].ty.0,
+                Term::Const(o) => m.1.push(o),
+            }
+        }
+    };
+    for a in kinds.iter().flat_map(|k| &k.actions) {
+        let scope: Vec<&Param> = a.params.iter().collect();
+        for t in a.pre.iter().map(|l| &l.atom).chain(&a.add).chain(&a.del) {
+            note(t, &scope);
+        }
+        for w in &a.when {
+            let scope: Vec<&Param> = a.params.iter().chain(&w.forall).collect();
+            for t in w.cond.iter().map(|l| &l.atom).chain(&w.add).chain(&w.del) {
+                note(t, &scope);
+            }
+        }
+    }
+    masks
+        .into_iter()
+        .map(|args| {
+            args.into_iter()
+                .map(|(mask, mut consts)| {
+                    consts.extend(
+                        (0..objects.len())
+                            .filter(|&o| objects[o].types & mask != 0)
+                            .map(|o| ObjId(o as u16)),
+                    );
+                    consts.sort_unstable();
+                    consts.dedup();
+                    consts
+                })
+                .collect()
+        })
+        .collect()
 }
