@@ -1045,27 +1045,74 @@ impl Alex {
         out
     }
 
+    /// Per robot, what the others' trees rely on and it could undo, in the
+    /// order the others list it (robot by robot), once each.
+    ///
+    /// Linear in the team's uses per robot: each distinct condition gets a
+    /// number, a robot marks the numbers it has taken, and whether a robot
+    /// could undo a condition that does not name it is the same for every
+    /// robot of its kind (its actions bind `?self` to itself), so that is
+    /// asked once per kind. A thousand robots relying on five thousand
+    /// conditions took over a minute a tick with a list search per robot.
     fn update_protections(&mut self) {
         let uses = self.in_use();
         let d = self.planner.domain().clone();
+        let mut ids: HashMap<Literal, u32> = HashMap::new();
+        let mut lits: Vec<Literal> = Vec::new();
+        let numbered: Vec<Vec<(u32, Option<RobotIdx>)>> = uses
+            .iter()
+            .map(|u| {
+                u.iter()
+                    .map(|(l, whose)| {
+                        let id = *ids.entry(*l).or_insert_with(|| {
+                            lits.push(*l);
+                            (lits.len() - 1) as u32
+                        });
+                        (id, *whose)
+                    })
+                    .collect()
+            })
+            .collect();
+        // Per kind and condition: may a robot of the kind that the
+        // condition does not name undo it (0 unknown, 1 no, 2 yes).
+        let mut by_kind: Vec<Vec<u8>> = vec![vec![0; lits.len()]; d.kinds.len()];
+        let mut seen: Vec<u32> = vec![0; lits.len()];
         self.protect = (0..uses.len())
             .map(|r| {
                 let robot = RobotIdx(r as u16);
-                let mut lits: Vec<Literal> = Vec::new();
-                for (s, u) in uses.iter().enumerate() {
-                    if s != r {
-                        // Not what only `r`'s own step needs (see
-                        // protection.rs), nor what no action of `r` could
-                        // undo: the lists stay as long as what each robot
-                        // could disturb, not the whole team's.
-                        for (l, whose) in u {
-                            if *whose != Some(robot) && !lits.contains(l) && d.may_ever_undo(robot, l) {
-                                lits.push(*l);
+                let me = d.robots[r].object;
+                let kind = d.robots[r].kind;
+                let stamp = r as u32 + 1;
+                let mut mine: Vec<Literal> = Vec::new();
+                for (s, u) in numbered.iter().enumerate() {
+                    if s == r {
+                        continue;
+                    }
+                    // Not what only `r`'s own step needs (see
+                    // protection.rs), nor what no action of `r` could
+                    // undo: the lists stay as long as what each robot
+                    // could disturb, not the whole team's.
+                    for &(id, whose) in u {
+                        if whose == Some(robot) || seen[id as usize] == stamp {
+                            continue;
+                        }
+                        seen[id as usize] = stamp;
+                        let l = &lits[id as usize];
+                        let may = if l.atom.used_args().any(|o| o == me) {
+                            d.may_ever_undo(robot, l)
+                        } else {
+                            let known = &mut by_kind[kind][id as usize];
+                            if *known == 0 {
+                                *known = if d.may_ever_undo(robot, l) { 2 } else { 1 };
                             }
+                            *known == 2
+                        };
+                        if may {
+                            mine.push(*l);
                         }
                     }
                 }
-                (robot, lits)
+                (robot, mine)
             })
             .filter(|(_, l)| !l.is_empty())
             .collect();
