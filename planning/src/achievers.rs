@@ -45,54 +45,204 @@ pub(super) struct Source {
     pub binding: Vec<ObjId>,
 }
 
+/// A source before its robot is known: what a schema of a kind gives any
+/// robot of that kind (`binding[0]`, `?self`, filled in per robot).
+#[derive(Clone, Debug)]
+pub(super) struct KindSource {
+    pub schema: u16,
+    pub cond: Option<u16>,
+    pub binding: Vec<ObjId>,
+}
+
+impl KindSource {
+    /// The source of `robot` (whose object is `me`).
+    pub fn of(&self, robot: RobotIdx, me: ObjId) -> Source {
+        let mut binding = self.binding.clone();
+        binding[0] = me;
+        Source {
+            robot,
+            schema: self.schema,
+            cond: self.cond,
+            binding,
+        }
+    }
+}
+
+/// Every source of one literal, kept once per kind, not once per robot:
+/// `on(item7, bin3)` comes from any quadruped's `PutOn(item7, bin3)`, the
+/// same for each of a thousand of them (kept per robot, the memo of a
+/// thousand-robot warehouse held gigabytes). Only a source whose effect
+/// names `?self` (`at(?self, ?to)`) belongs to one robot, the one the
+/// literal names.
+#[derive(Clone, Debug, Default)]
+pub(super) struct SourceSet {
+    /// Per kind, the sources every robot of it has.
+    any: Vec<Vec<KindSource>>,
+    /// The robots the literal names at `?self`, by robot: all their
+    /// sources (their kind's too), in order.
+    named: Vec<(RobotIdx, Vec<KindSource>)>,
+}
+
+impl SourceSet {
+    /// Every source, in the order of the team's operators (robot, schema,
+    /// the schema's own effects before its conditional ones); with
+    /// `robot`, that robot's alone.
+    pub fn entries<'a>(
+        &'a self,
+        d: &hbt_protocol::Domain,
+        robot: Option<RobotIdx>,
+    ) -> Vec<(RobotIdx, &'a KindSource)> {
+        let mut out: Vec<(RobotIdx, &'a KindSource)> = Vec::new();
+        let of_robot = |r: RobotIdx, out: &mut Vec<(RobotIdx, &'a KindSource)>| {
+            if let Ok(i) = self.named.binary_search_by_key(&r, |(n, _)| *n) {
+                out.extend(self.named[i].1.iter().map(|k| (r, k)));
+            } else if let Some(list) = self.any.get(d.robots[r.index()].kind) {
+                out.extend(list.iter().map(|k| (r, k)));
+            }
+        };
+        match robot {
+            Some(r) => of_robot(r, &mut out),
+            None if self.any.iter().all(Vec::is_empty) => {
+                for (r, list) in &self.named {
+                    out.extend(list.iter().map(|k| (*r, k)));
+                }
+            }
+            None => {
+                for r in 0..d.robots.len() {
+                    of_robot(RobotIdx(r as u16), &mut out);
+                }
+            }
+        }
+        out
+    }
+
+    /// Every source, each with its robot filled in.
+    pub fn expanded(&self, d: &hbt_protocol::Domain) -> Vec<Source> {
+        self.entries(d, None)
+            .into_iter()
+            .map(|(r, k)| k.of(r, d.robots[r.index()].object))
+            .collect()
+    }
+}
+
 impl Planner {
     /// Every source of `lit`, in the order of the team's operators (robot,
     /// schema, the schema's own effects before its conditional ones).
     pub(super) fn make_sources(&self, lit: &Literal) -> Vec<Source> {
+        self.make_source_set(lit).expanded(&self.domain)
+    }
+
+    /// [`Planner::make_sources`], kept per kind (see [`SourceSet`]).
+    pub(super) fn make_source_set(&self, lit: &Literal) -> SourceSet {
         let d = &*self.domain;
-        let mut out = Vec::new();
-        for (ri, robot) in d.robots.iter().enumerate() {
-            for (si, schema) in d.kinds[robot.kind].actions.iter().enumerate() {
-                let n = schema.params.len();
-                let own = if lit.positive { &schema.add } else { &schema.del };
-                for t in own.iter().filter(|t| t.pred == lit.atom.pred) {
-                    let mut b = vec![ObjId::NONE; n];
-                    b[0] = robot.object;
-                    if t.unify(&lit.atom, &mut b) && self.typed(&b, &|i| schema.params[i].ty) {
+        let mut set = SourceSet {
+            any: vec![Vec::new(); d.kinds.len()],
+            named: Vec::new(),
+        };
+        // Per kind, with `?self` unbound: what any of its robots gets;
+        // per robot the literal names, with `?self` bound: what it gets.
+        let mut named: Vec<RobotIdx> = lit
+            .atom
+            .used_args()
+            .filter_map(|o| d.robot_of_object(o))
+            .collect();
+        named.sort_unstable();
+        named.dedup();
+        for (ki, kind) in d.kinds.iter().enumerate() {
+            set.any[ki] = self.kind_sources(lit, &kind.actions, ObjId::NONE);
+        }
+        for r in named {
+            let robot = &d.robots[r.index()];
+            let own = self.kind_sources(lit, &d.kinds[robot.kind].actions, robot.object);
+            set.named.push((r, own));
+        }
+        // A kind's sources are its robots' only where `?self` may be
+        // each of them (its type).
+        for (ki, list) in set.any.iter_mut().enumerate() {
+            let self_ty = |k: &KindSource| d.kinds[ki].actions[k.schema as usize].params[0].ty;
+            if d.robots
+                .iter()
+                .filter(|r| r.kind == ki)
+                .any(|r| list.iter().any(|k| !d.has_type(r.object, self_ty(k))))
+            {
+                // Rare (a `?self` narrower than the robots): per robot.
+                let robots: Vec<RobotIdx> = (0..d.robots.len())
+                    .filter(|&r| d.robots[r].kind == ki)
+                    .map(|r| RobotIdx(r as u16))
+                    .collect();
+                for r in robots {
+                    if set.named.iter().any(|(n, _)| *n == r) {
+                        continue;
+                    }
+                    let robot = &d.robots[r.index()];
+                    let own = self.kind_sources(lit, &d.kinds[ki].actions, robot.object);
+                    set.named.push((r, own));
+                }
+                list.clear();
+            }
+        }
+        set.named.sort_by_key(|(r, _)| *r);
+        set
+    }
+
+    /// The sources of `lit` among `actions` with `?self` bound to `me`
+    /// (`ObjId::NONE`: unbound, and then no template naming `?self` gives
+    /// one), in order, each once.
+    fn kind_sources(
+        &self,
+        lit: &Literal,
+        actions: &[hbt_protocol::ActionSchema],
+        me: ObjId,
+    ) -> Vec<KindSource> {
+        let mut out: Vec<KindSource> = Vec::new();
+        let names_self = |t: &hbt_protocol::action::AtomTemplate| t.args.contains(&Term::Param(0));
+        for (si, schema) in actions.iter().enumerate() {
+            let first = out.len();
+            let n = schema.params.len();
+            let own = if lit.positive { &schema.add } else { &schema.del };
+            for t in own.iter().filter(|t| t.pred == lit.atom.pred) {
+                if me == ObjId::NONE && names_self(t) {
+                    continue;
+                }
+                let mut b = vec![ObjId::NONE; n];
+                b[0] = me;
+                if t.unify(&lit.atom, &mut b) && self.typed(&b, &|i| schema.params[i].ty) {
+                    push_unique(
+                        &mut out,
+                        first,
+                        KindSource {
+                            schema: si as u16,
+                            cond: None,
+                            binding: b,
+                        },
+                    );
+                }
+            }
+            for (wi, w) in schema.when.iter().enumerate() {
+                let eff = if lit.positive { &w.add } else { &w.del };
+                for t in eff.iter().filter(|t| t.pred == lit.atom.pred) {
+                    if me == ObjId::NONE && names_self(t) {
+                        continue;
+                    }
+                    let mut b = vec![ObjId::NONE; n + w.forall.len()];
+                    b[0] = me;
+                    let ty = |i: usize| {
+                        if i < n {
+                            schema.params[i].ty
+                        } else {
+                            w.forall[i - n].ty
+                        }
+                    };
+                    if t.unify(&lit.atom, &mut b) && self.typed(&b, &ty) {
                         push_unique(
                             &mut out,
-                            Source {
-                                robot: RobotIdx(ri as u16),
+                            first,
+                            KindSource {
                                 schema: si as u16,
-                                cond: None,
+                                cond: Some(wi as u16),
                                 binding: b,
                             },
                         );
-                    }
-                }
-                for (wi, w) in schema.when.iter().enumerate() {
-                    let eff = if lit.positive { &w.add } else { &w.del };
-                    for t in eff.iter().filter(|t| t.pred == lit.atom.pred) {
-                        let mut b = vec![ObjId::NONE; n + w.forall.len()];
-                        b[0] = robot.object;
-                        let ty = |i: usize| {
-                            if i < n {
-                                schema.params[i].ty
-                            } else {
-                                w.forall[i - n].ty
-                            }
-                        };
-                        if t.unify(&lit.atom, &mut b) && self.typed(&b, &ty) {
-                            push_unique(
-                                &mut out,
-                                Source {
-                                    robot: RobotIdx(ri as u16),
-                                    schema: si as u16,
-                                    cond: Some(wi as u16),
-                                    binding: b,
-                                },
-                            );
-                        }
                     }
                 }
             }
@@ -452,10 +602,12 @@ impl Planner {
     }
 }
 
-fn push_unique(out: &mut Vec<Source>, s: Source) {
-    if !out
+/// Adds `s` unless the same schema gave it already (only one schema's
+/// sources, from `first` on, can be the same).
+fn push_unique(out: &mut Vec<KindSource>, first: usize, s: KindSource) {
+    if !out[first..]
         .iter()
-        .any(|x| x.robot == s.robot && x.schema == s.schema && x.cond == s.cond && x.binding == s.binding)
+        .any(|x| x.schema == s.schema && x.cond == s.cond && x.binding == s.binding)
     {
         out.push(s);
     }

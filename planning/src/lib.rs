@@ -122,7 +122,7 @@ pub struct Planner {
     domain: Arc<Domain>,
     statics: AtomSet,
     /// Where each literal asked about can come from (`achievers.rs`).
-    sources: Mutex<HashMap<Literal, Arc<Vec<achievers::Source>>>>,
+    sources: Mutex<HashMap<Literal, Arc<achievers::SourceSet>>>,
     /// Whether each literal asked about can be made true by anyone.
     achievable: Mutex<HashMap<Literal, bool>>,
     /// The whole grounding, for worlds small enough (see `grounding.rs`).
@@ -358,11 +358,11 @@ impl Planner {
         &self.static_signatures
     }
 
-    fn sources(&self, lit: &Literal) -> Arc<Vec<achievers::Source>> {
+    fn sources(&self, lit: &Literal) -> Arc<achievers::SourceSet> {
         if let Some(s) = self.sources.lock().expect("sources cache").get(lit) {
             return s.clone();
         }
-        let s = Arc::new(self.make_sources(lit));
+        let s = Arc::new(self.make_source_set(lit));
         self.sources
             .lock()
             .expect("sources cache")
@@ -422,9 +422,9 @@ impl Planner {
     /// preconditions hold) that makes `lit` true.
     pub fn all_operators_making(&self, lit: &Literal) -> Vec<Operator> {
         let mut out = Vec::new();
-        for src in self.sources(lit).iter() {
-            self.for_each_binding(src, None, &mut |b| {
-                out.push(self.operator(src, b));
+        for src in self.sources(lit).expanded(&self.domain) {
+            self.for_each_binding(&src, None, &mut |b| {
+                out.push(self.operator(&src, b));
                 true
             });
         }
@@ -437,18 +437,20 @@ impl Planner {
     pub fn operators_of(&self, action: &GroundAction, lit: &Literal) -> Vec<Operator> {
         let n = action.args.len();
         let mut out = Vec::new();
-        for src in self.sources(lit).iter() {
-            if src.robot != action.robot
-                || src.schema != action.schema
+        let sources = self.sources(lit);
+        for (r, src) in sources.entries(&self.domain, Some(action.robot)) {
+            let me = self.domain.robots[r.index()].object;
+            if src.schema != action.schema
                 || src.binding.len() < n
-                || src.binding[..n]
+                || src.binding[1..n]
                     .iter()
-                    .zip(&action.args)
+                    .zip(&action.args[1..])
                     .any(|(b, a)| *b != ObjId::NONE && b != a)
+                || action.args[0] != me
             {
                 continue;
             }
-            let mut fixed = src.clone();
+            let mut fixed = src.of(r, me);
             fixed.binding[..n].copy_from_slice(&action.args);
             self.for_each_binding(&fixed, None, &mut |b| {
                 out.push(self.operator(&fixed, b));
@@ -486,8 +488,8 @@ impl Planner {
             let names = |l: &Literal| l.atom.args.contains(o);
             names(lit) || exclude.iter().any(names)
         };
-        let twin_of_earlier = |src: &achievers::Source| {
-            let r = src.robot.index();
+        let twin_of_earlier = |robot: RobotIdx| {
+            let r = robot.index();
             twins.is_some_and(|t| t.is_twin(r) && !t.moved(r).iter().any(kept_apart))
         };
         let mut best: Option<(Operator, u32)> = None;
@@ -517,12 +519,17 @@ impl Planner {
                 *best = Some((op, total));
             }
         };
-        let mine = |src: &&achievers::Source| robot.is_none_or(|r| src.robot == r) && !twin_of_earlier(src);
+        let mine: Vec<achievers::Source> = sources
+            .entries(&self.domain, robot)
+            .into_iter()
+            .filter(|(r, _)| !twin_of_earlier(*r))
+            .map(|(r, k)| k.of(r, self.domain.robots[r.index()].object))
+            .collect();
         // The supported bindings first (they set a bound cheaply), then the
         // others, where they could still be as cheap (ties count: the
         // earlier operator wins).
         let mut coverage = Vec::new();
-        for src in sources.iter().filter(mine) {
+        for src in &mine {
             let mut ops = Vec::new();
             coverage.push(self.for_each_binding(src, Some(state), &mut |b| {
                 ops.push(self.operator(src, b));
@@ -532,7 +539,7 @@ impl Planner {
                 consider(op, &mut best);
             }
         }
-        for (src, coverage) in sources.iter().filter(mine).zip(coverage) {
+        for (src, coverage) in mine.iter().zip(coverage) {
             let bound = self.unsupported_bound_now(costs, src, coverage);
             if bound >= INF || bound >= below || best.as_ref().is_some_and(|(_, c)| bound > *c) {
                 continue;

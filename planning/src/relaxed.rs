@@ -329,15 +329,16 @@ impl Eval<'_> {
         let mut cands: Vec<(u32, Operator)> = Vec::new();
         let mut rest: Vec<(u32, usize)> = Vec::new();
         let twins = self.costs.twins(p);
-        for (si, src) in sources.iter().enumerate() {
-            if self.costs.without.contains(&src.robot) {
+        let mut kept: Vec<super::achievers::Source> = Vec::new();
+        for (robot, kind_src) in sources.entries(p.domain(), None) {
+            if self.costs.without.contains(&robot) {
                 continue;
             }
             // An earlier robot interchangeable with this one has the same
             // achievers, names swapped, at the same costs (see
             // `crate::symmetry`): where the path names nothing the renaming
             // moves, they are its.
-            let b = src.robot.index();
+            let b = robot.index();
             if twins.is_twin(b)
                 && twins
                     .moved(b)
@@ -346,6 +347,9 @@ impl Eval<'_> {
             {
                 continue;
             }
+            let owned = kind_src.of(robot, p.domain().robots[b].object);
+            let src = &owned;
+            let si = kept.len();
             let state = &self.costs.state;
             let coverage = p.for_each_binding(src, Some(state), &mut |b| {
                 let op = p.operator(src, b);
@@ -353,6 +357,7 @@ impl Eval<'_> {
                 true
             });
             rest.push((p.unsupported_bound(self.costs, self.memo, src, coverage), si));
+            kept.push(owned);
         }
         self.try_ops(cands, bound, &mut best, &mut low);
         rest.sort_by_key(|(lb, _)| *lb);
@@ -361,7 +366,7 @@ impl Eval<'_> {
                 self.pruned |= lb >= bound && best >= bound;
                 break;
             }
-            let src = &sources[si];
+            let src = &kept[si];
             let mut ops: Vec<(u32, Operator)> = Vec::new();
             p.for_each_binding(src, None, &mut |b| {
                 let op = p.operator(src, b);
