@@ -1662,15 +1662,18 @@ impl crate::protection::Foresight for RelaxedForesight<'_> {
         // more that could also achieve `c` costs nothing here.
         let ways = cache.ways.entry(*c).or_insert_with(|| {
             let mut ways = Vec::new();
-            for op in planner.all_operators_making(c) {
+            let mut more = false;
+            planner.for_each_operator_making(c, &mut |op| {
                 if planner.op_cost(&op, state, costs) < hbt_planning::INF {
                     if ways.len() == MAX_WAYS {
-                        return None;
+                        more = true;
+                        return false;
                     }
                     ways.push(op);
                 }
-            }
-            Some(ways)
+                true
+            });
+            (!more).then_some(ways)
         });
         let Some(ways) = ways else {
             cache.undoes.insert((*c, *l), false);
@@ -1685,7 +1688,10 @@ impl crate::protection::Foresight for RelaxedForesight<'_> {
                             .entry(*p)
                             .or_insert_with(|| planner.relaxed_plan_actions(p, state, costs))
                             .iter()
-                            .any(|a| a.undoes(planner.domain(), state, l))
+                            .any(|a| {
+                                planner.domain().action_may_ever_undo(a, l)
+                                    && a.undoes(planner.domain(), state, l)
+                            })
                     })
             });
         cache.undoes.insert((*c, *l), u);

@@ -422,13 +422,29 @@ impl Planner {
     /// preconditions hold) that makes `lit` true.
     pub fn all_operators_making(&self, lit: &Literal) -> Vec<Operator> {
         let mut out = Vec::new();
-        for src in self.sources(lit).expanded(&self.domain) {
-            self.for_each_binding(&src, None, &mut |b| {
-                out.push(self.operator(&src, b));
-                true
-            });
-        }
+        self.for_each_operator_making(lit, &mut |op| {
+            out.push(op);
+            true
+        });
         out
+    }
+
+    /// [`Planner::all_operators_making`] one at a time, in the same order,
+    /// until `f` returns false (a thousand robots' `PutOn` need not all be
+    /// made to find that there are more than a few).
+    pub fn for_each_operator_making(&self, lit: &Literal, f: &mut dyn FnMut(Operator) -> bool) {
+        let sources = self.sources(lit);
+        let mut go_on = true;
+        for (r, k) in sources.entries(&self.domain, None) {
+            let src = k.of(r, self.domain.robots[r.index()].object);
+            self.for_each_binding(&src, None, &mut |b| {
+                go_on = f(self.operator(&src, b));
+                go_on
+            });
+            if !go_on {
+                return;
+            }
+        }
     }
 
     /// The operators of `action` (its own effects, its conditional effects'

@@ -11,12 +11,26 @@ use crate::state::AtomSet;
 #[derive(Clone, Debug)]
 pub struct Belief {
     known: AtomSet,
+    /// The dynamic atoms of `known`, each once, in no order (`None` until
+    /// the first update lists them): an observation replaces these, and
+    /// reading them from the list, not from the whole bitset, keeps a
+    /// thousand robots' updates to the atoms that hold.
+    dynamic: Option<Vec<Atom>>,
 }
 
 impl Belief {
     /// Starts from the static facts alone.
     pub fn new(statics: AtomSet) -> Belief {
-        Belief { known: statics }
+        Belief {
+            known: statics,
+            dynamic: None,
+        }
+    }
+
+    fn dynamic(&mut self, domain: &Domain) -> &mut Vec<Atom> {
+        let known = &self.known;
+        self.dynamic
+            .get_or_insert_with(|| known.iter().filter(|a| !domain.is_static(a.pred)).collect())
     }
 
     /// Takes in an observation: every dynamic atom about visible objects is
@@ -32,19 +46,21 @@ impl Belief {
             a.used_args()
                 .all(|o| visible.get(o.0 as usize).copied().unwrap_or(false))
         };
-        let stale: Vec<Atom> = self
-            .known
-            .iter()
-            .filter(|a| !domain.is_static(a.pred) && seen(a))
-            .collect();
-        for a in &stale {
-            self.known.remove(a);
-        }
+        let mut listed = std::mem::take(self.dynamic(domain));
+        listed.retain(|a| {
+            let stale = seen(a);
+            if stale {
+                self.known.remove(a);
+            }
+            !stale
+        });
         for a in &obs.atoms {
-            if domain.is_valid_atom(a) && !domain.is_static(a.pred) {
+            if domain.is_valid_atom(a) && !domain.is_static(a.pred) && !self.known.contains(a) {
                 self.known.insert(a);
+                listed.push(*a);
             }
         }
+        self.dynamic = Some(listed);
     }
 
     /// Takes in what a robot perceived: each dynamic atom as it was seen.
@@ -53,9 +69,15 @@ impl Belief {
             if !domain.is_valid_atom(a) || domain.is_static(a.pred) {
                 continue;
             }
+            if *holds == self.known.contains(a) {
+                continue;
+            }
+            let listed = self.dynamic(domain);
             if *holds {
+                listed.push(*a);
                 self.known.insert(a);
             } else {
+                listed.retain(|x| x != a);
                 self.known.remove(a);
             }
         }

@@ -45,6 +45,11 @@ pub struct Sim {
     /// Per robot, the actions its own executor runs (`Embodied`), for the
     /// record of starts and ends.
     embodied: Vec<Vec<EmbodiedRun>>,
+    /// The state's dynamic atoms, listed once for all the robots'
+    /// observations of a tick (`None` after any change): read from the
+    /// whole bitset per robot, a thousand robots' observations were a
+    /// tenth of a warehouse's time.
+    dynamic: Option<Vec<Atom>>,
 }
 
 /// An action a robot's own executor runs, as the record knows it.
@@ -115,6 +120,7 @@ impl Sim {
             completed: Vec::new(),
             simulated,
             embodied: vec![Vec::new(); n],
+            dynamic: None,
         }
     }
 
@@ -174,6 +180,7 @@ impl Sim {
             self.fired[i] = true;
             let description = match &d.effect {
                 DisturbanceEffect::Change { set, clear } => {
+                    self.dynamic = None;
                     for a in clear {
                         self.state.remove(a);
                     }
@@ -207,16 +214,38 @@ impl Sim {
     /// What `robot` sees now: the objects in its sight, and the dynamic atoms
     /// among them.
     pub fn observe(&self, robot: RobotIdx) -> Observation {
+        match &self.dynamic {
+            Some(listed) => self.observe_among(robot, listed),
+            None => self.observe_among(robot, &self.dynamic_atoms()),
+        }
+    }
+
+    /// [`Sim::observe`], the state's dynamic atoms listed once until it changes.
+    fn observe_listed(&mut self, robot: RobotIdx) -> Observation {
+        if self.dynamic.is_none() {
+            self.dynamic = Some(self.dynamic_atoms());
+        }
+        self.observe(robot)
+    }
+
+    fn dynamic_atoms(&self) -> Vec<Atom> {
+        self.state
+            .iter()
+            .filter(|a| !self.domain.is_static(a.pred))
+            .collect()
+    }
+
+    fn observe_among(&self, robot: RobotIdx, dynamic: &[Atom]) -> Observation {
         let seen =
             crate::observation::visible_objects(&self.domain, &self.scenario.visibility, &self.state, robot);
         let visible: Vec<ObjId> = (0..self.domain.objects.len() as u16)
             .map(ObjId)
             .filter(|o| seen[o.0 as usize])
             .collect();
-        let atoms = self
-            .state
+        let atoms = dynamic
             .iter()
-            .filter(|a| !self.domain.is_static(a.pred) && a.used_args().all(|o| seen[o.0 as usize]))
+            .filter(|a| a.used_args().all(|o| seen[o.0 as usize]))
+            .copied()
             .collect();
         Observation {
             robot,
@@ -250,7 +279,7 @@ impl Sim {
     pub fn tick_msg(&mut self, robot: RobotIdx) -> TickMsg {
         TickMsg {
             tick: self.tick,
-            observation: self.observe(robot),
+            observation: self.observe_listed(robot),
             statuses: std::mem::take(&mut self.statuses[robot.index()]),
             protect: self.protect[robot.index()].clone(),
         }
@@ -358,6 +387,7 @@ impl Sim {
                         // says (the executor's contract); what the executor
                         // perceives comes on top, so one that perceives
                         // nothing still moves the team's view on.
+                        self.dynamic = None;
                         action.apply(&self.domain, &mut self.state);
                         self.actions_completed += 1;
                         self.completed.push((self.tick, action.clone()));
@@ -377,6 +407,7 @@ impl Sim {
                         if self.domain.is_static(a.pred) || self.state.contains(&a) == holds {
                             continue;
                         }
+                        self.dynamic = None;
                         if holds {
                             self.state.insert(&a);
                             changed.push(hbt_protocol::Literal::pos(a));
@@ -561,6 +592,7 @@ impl Sim {
             };
             match failure {
                 None => {
+                    self.dynamic = None;
                     r.action.apply(&self.domain, &mut self.state);
                     self.actions_completed += 1;
                     self.completed.push((self.tick, r.action.clone()));
