@@ -400,6 +400,35 @@ fn a_100_robot_500_item_warehouse_loads_and_is_allocated() {
     );
 }
 
+/// 1000 robots and 5000 items: 7000 objects, so (objects)^2 atoms per
+/// binary predicate would be 98 million, over the loader's limit. Each
+/// argument ranges over its type's objects (decision 0028): `at(robot,
+/// place)`, `holding(robot, item)` and `on(item, place)` and the unary
+/// ones, about 11 million; an atom with an argument of a type its
+/// predicate never takes has no place, and a message naming one is refused.
+#[test]
+fn a_1000_robot_5000_item_warehouse_loads_with_atoms_indexed_by_type() {
+    let (_w, _dir, s) = warehouse(1000, 5000, 0);
+    let d = &s.domain;
+    let (robots, items) = (1000usize, 5000usize);
+    let places = d.objects.len() - robots - items;
+    let binary = robots * places + robots * items + items * places;
+    let atoms = d.empty_set().indexer().len();
+    assert!(
+        atoms >= binary && atoms <= binary + 4 * (robots + places + items),
+        "{atoms} atoms for {places} places"
+    );
+    let at = d.parse_literal("at(r0, shelf0)").expect("a robot at a shelf");
+    assert!(d.is_valid_atom(&at.atom));
+    let mut wrong = at.atom;
+    wrong.args[0] = d.object("item0").expect("an item");
+    assert!(
+        !d.is_valid_atom(&wrong),
+        "an item is never where `at` wants a robot"
+    );
+    assert!(!d.empty_set().contains(&wrong));
+}
+
 #[test]
 fn bench_scale_writes_its_scenarios_and_figures_and_names_a_bad_size() {
     let dir = tempfile::tempdir().unwrap();
