@@ -1,5 +1,6 @@
 //! `hbt secure`: Zenoh configurations for TLS, user/password and access control.
 
+use anyhow::Context;
 use clap::Subcommand;
 
 #[derive(Subcommand)]
@@ -8,8 +9,16 @@ pub enum SecureCommand {
     /// on TLS only, user/password authentication, and access-control rules
     /// that give each role only its own keys (see deploy/config/secure/).
     RouterConfig {
-        /// A scenario file, or a built-in scenario.
-        scenario: String,
+        /// A scenario file, or a built-in scenario: its team's rules, for
+        /// every mission on the router.
+        #[arg(required_unless_present = "missions", conflicts_with = "missions")]
+        scenario: Option<String>,
+        /// A router shared by missions: `ID=SCENARIO`, once per mission.
+        /// Each mission's users are `ID.alex`, `ID.sim`, `ID.<robot>` (and
+        /// `ID.exec.<robot>`), and their rules name `hbt/ID/...` alone, so
+        /// one mission's credentials cannot read or write another's.
+        #[arg(long = "mission", value_name = "ID=SCENARIO")]
+        missions: Vec<String>,
         /// The certificate authority's certificate (PEM).
         #[arg(long, default_value = "certs/ca.pem")]
         ca: String,
@@ -42,22 +51,42 @@ pub fn secure(what: SecureCommand) -> anyhow::Result<bool> {
     let config = match what {
         SecureCommand::RouterConfig {
             scenario,
+            missions,
             ca,
             cert,
             key,
             dictionary,
             listen,
         } => {
-            let scn = hbt_deploy::builtin::load(&scenario)?;
             let files = RouterFiles {
                 ca,
                 certificate: cert,
                 private_key: key,
                 dictionary,
             };
-            // One executor per robot (`exec.<robot>`), for robots on
-            // `hbt agent --adapter exec`.
-            router_config(&scn.domain, &files, &listen, &one_executor_per_robot(&scn.domain))?
+            match scenario {
+                Some(scenario) => {
+                    let scn = hbt_deploy::builtin::load(&scenario)?;
+                    // One executor per robot (`exec.<robot>`), for robots on
+                    // `hbt agent --adapter exec`.
+                    router_config(&scn.domain, &files, &listen, &one_executor_per_robot(&scn.domain))?
+                }
+                None => {
+                    let mut teams = Vec::new();
+                    for m in &missions {
+                        let Some((id, scenario)) = m.split_once('=') else {
+                            anyhow::bail!("--mission {m}: give it as ID=SCENARIO (e.g. m1=cafe)");
+                        };
+                        let scn =
+                            hbt_deploy::builtin::load(scenario).with_context(|| format!("--mission {m}"))?;
+                        teams.push((id.to_string(), scn.domain.clone()));
+                    }
+                    let teams: Vec<(String, &hbt_protocol::Domain)> =
+                        teams.iter().map(|(id, d)| (id.clone(), &**d)).collect();
+                    let acl = hbt_deploy::net::secure::access_control_for_missions(&teams)?;
+                    hbt_deploy::net::secure::router_config_with(acl, &files, &listen)
+                }
+            }
         }
         SecureCommand::ClientConfig { ca, connect } => client_config(&ca, &connect),
     };

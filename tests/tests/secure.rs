@@ -38,32 +38,7 @@ impl Secure {
         std::fs::write(&dictionary, lines.join("\n") + "\n").unwrap();
         let port = free_port();
         let endpoint = format!("quic/127.0.0.1:{port}");
-        let hbt = |args: &[&str]| {
-            let out = std::process::Command::new(hbt_tests::hbt_binary())
-                .args(args)
-                .output()
-                .unwrap();
-            assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
-            out.stdout
-        };
-        let s = |p: &PathBuf| p.to_str().unwrap().to_string();
-        let router = dir.path().join("router.json5");
-        let text = hbt(&[
-            "secure",
-            "router-config",
-            "cafe",
-            "--ca",
-            &s(&certs.ca),
-            "--cert",
-            &s(&certs.certificate),
-            "--key",
-            &s(&certs.private_key),
-            "--dictionary",
-            &s(&dictionary),
-            "--listen",
-            &endpoint,
-        ]);
-        std::fs::write(&router, text).unwrap();
+        let router = router_config(dir.path(), &certs, &dictionary, &endpoint, &["cafe"]);
         let client = client_config(dir.path(), &certs.ca, &endpoint);
         Secure {
             ca: certs.ca,
@@ -157,6 +132,41 @@ fn client_config(dir: &std::path::Path, ca: &std::path::Path, endpoint: &str) ->
         .unwrap();
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let path = dir.join("client.json5");
+    std::fs::write(&path, out.stdout).unwrap();
+    path
+}
+
+/// `hbt secure router-config TEAM... --listen endpoint` with the test's
+/// certificates and users, written into `dir`.
+fn router_config(
+    dir: &std::path::Path,
+    certs: &hbt_deploy::net::secure_run::Certificates,
+    dictionary: &std::path::Path,
+    endpoint: &str,
+    team: &[&str],
+) -> PathBuf {
+    let s = |p: &std::path::Path| p.to_str().unwrap().to_string();
+    let mut args = vec!["secure".to_string(), "router-config".to_string()];
+    args.extend(team.iter().map(|t| t.to_string()));
+    for (flag, file) in [
+        ("--ca", &certs.ca),
+        ("--cert", &certs.certificate),
+        ("--key", &certs.private_key),
+    ] {
+        args.extend([flag.to_string(), s(file)]);
+    }
+    args.extend([
+        "--dictionary".into(),
+        s(dictionary),
+        "--listen".into(),
+        endpoint.into(),
+    ]);
+    let out = std::process::Command::new(hbt_tests::hbt_binary())
+        .args(&args)
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let path = dir.join("router.json5");
     std::fs::write(&path, out.stdout).unwrap();
     path
 }
@@ -644,4 +654,127 @@ fn hbt_run_secure_covers_robots_on_their_own_executors() {
     use hbt_tests::log::Records;
     assert!(records.did(&d, "rover.PutOn(bottle, counter)"));
     assert!(records.did(&d, "arm.PutOn(bottle, counter_spot)"));
+}
+
+/// A router shared by two missions (`hbt secure router-config --mission
+/// m1=cafe --mission m2=cafe`), each team with its own users: both cafés
+/// run at once through it, and one mission's credentials read nothing of
+/// the other's keys, while they do read their own.
+#[test]
+fn two_missions_on_one_router_each_with_its_own_users_cannot_read_each_other() {
+    let dir = tempfile::tempdir().unwrap();
+    let certs = hbt_tests::certs::make(dir.path());
+    let missions = ["m1", "m2"];
+    let roles = ["alex", "sim", "arm", "rover"];
+    let pw = |m: &str, role: &str| format!("pw-{m}-{role}");
+    let mut lines = String::new();
+    for m in missions {
+        for r in roles {
+            lines.push_str(&format!("{m}.{r}:{}\n", pw(m, r)));
+        }
+    }
+    let dictionary = dir.path().join("users.txt");
+    std::fs::write(&dictionary, lines).unwrap();
+    let endpoint = format!("quic/127.0.0.1:{}", free_port());
+    let router_config = router_config(
+        dir.path(),
+        &certs,
+        &dictionary,
+        &endpoint,
+        &["--mission", "m1=cafe", "--mission", "m2=cafe"],
+    );
+    let client = client_config(dir.path(), &certs.ca, &endpoint);
+    // The router alone, ended with the test.
+    let mut router = Processes::new();
+    router.spawn(
+        "router",
+        &["router", "--zenoh-config", router_config.to_str().unwrap()],
+    );
+    let secure = Secure {
+        ca: certs.ca.clone(),
+        router: router_config.clone(),
+        client: client.clone(),
+        endpoint: endpoint.clone(),
+        dir,
+    };
+    let rt = tokio::runtime::Runtime::new().unwrap();
+    // m1's Alex watches the reports of m1 and of m2 (that subscription is
+    // refused) before either mission starts.
+    let (watcher, own, foreign, everything) = rt.block_on(async {
+        let mut session = None;
+        for _ in 0..100 {
+            if let Ok(x) = secure.session("m1.alex", &pw("m1", "alex")).await {
+                session = Some(x);
+                break;
+            }
+            tokio::time::sleep(Duration::from_millis(50)).await;
+        }
+        let watcher = session.expect("m1.alex's credentials open a session");
+        let own = watcher.declare_subscriber("hbt/m1/robot/*/report").await.unwrap();
+        let foreign = watcher.declare_subscriber("hbt/m2/robot/*/report").await.unwrap();
+        let everything = watcher.declare_subscriber("hbt/m2/**").await.unwrap();
+        (watcher, own, foreign, everything)
+    });
+    let mut teams = Vec::new();
+    for m in missions {
+        let mut p = Processes::new();
+        let user = |r: &str| (format!("{m}.{r}"), pw(m, r));
+        let (u, w) = user("sim");
+        spawn_role(
+            &mut p,
+            "sim",
+            &["sim", "--pace-ms", "100"],
+            m,
+            Some((&u, &w)),
+            &client,
+            "20000",
+        );
+        let (u, w) = user("alex");
+        spawn_role(
+            &mut p,
+            "alex",
+            &["coordinator"],
+            m,
+            Some((&u, &w)),
+            &client,
+            "20000",
+        );
+        for r in ["arm", "rover"] {
+            let (u, w) = user(r);
+            spawn_role(
+                &mut p,
+                r,
+                &["agent", "--robot", r],
+                m,
+                Some((&u, &w)),
+                &client,
+                "20000",
+            );
+        }
+        teams.push(p);
+    }
+    let finished: Vec<Vec<Finished>> = teams
+        .into_iter()
+        .map(|p| p.wait(Duration::from_secs(60)))
+        .collect();
+    for out in &finished {
+        assert_succeeded(out);
+    }
+    let (own, foreign, everything) = rt.block_on(async {
+        let count =
+            |s: &zenoh::pubsub::Subscriber<zenoh::handlers::FifoChannelHandler<zenoh::sample::Sample>>| {
+                let mut n = 0;
+                while let Ok(Some(_)) = s.try_recv() {
+                    n += 1;
+                }
+                n
+            };
+        let counts = (count(&own), count(&foreign), count(&everything));
+        watcher.close().await.unwrap();
+        counts
+    });
+    assert!(own > 0, "m1's credentials read m1's reports");
+    assert_eq!(foreign, 0, "m1's credentials read none of m2's reports");
+    assert_eq!(everything, 0, "nor anything else of m2's");
+    drop(router);
 }

@@ -61,6 +61,18 @@ pub enum AclError {
     NameClash(String, &'static str),
     #[error("an executor for `{0}`, which is no robot of the team")]
     NoSuchRobot(String),
+    #[error("mission id `{0}`: on a router shared by missions an id is letters, digits, `_` and `-` only")]
+    BadMission(String),
+    #[error("mission `{0}` is given twice")]
+    MissionTwice(String),
+}
+
+/// The user `role` (`alex`, `sim`, a robot, an executor) of mission
+/// `mission` authenticates with on a router shared by missions
+/// ([`access_control_for_missions`]): `<mission>.<role>`. Mission ids have
+/// no dot, so the name is no other mission's.
+pub fn mission_user(mission: &str, role: &str) -> String {
+    format!("{mission}.{role}")
 }
 
 /// The user an executor of `robots` authenticates with: `exec.` and their
@@ -99,163 +111,223 @@ fn rule(id: &str, messages: &[&str], flow: &str, keys: &[String]) -> Value {
 }
 
 /// The `access_control` section for the team of `d`, with the robots'
-/// executors (`executors`: the robots each executor process serves).
+/// executors (`executors`: the robots each executor process serves). The
+/// rules cover every mission on the router (`hbt/*/...`): one team's router.
 pub fn access_control(d: &Domain, executors: &[Vec<String>]) -> Result<Value, AclError> {
-    for (user, role) in [(ALEX_USER, "Alex"), (SIM_USER, "the sim")] {
-        if let Some(r) = d.robots.iter().find(|r| r.name == user) {
-            return Err(AclError::NameClash(r.name.clone(), role));
+    let mut acl = Acl::default();
+    acl.add_team(d, executors, None)?;
+    Ok(acl.into_value())
+}
+
+/// The `access_control` section for a router shared by several missions,
+/// each with its own team: a mission's users are `<mission>.<role>`
+/// ([`mission_user`]), and every rule of theirs names their mission's keys
+/// alone (`hbt/<mission>/...`), so one mission's credentials can neither
+/// read nor write another's. Each robot gets an executor of its own.
+pub fn access_control_for_missions(missions: &[(String, &Domain)]) -> Result<Value, AclError> {
+    let mut acl = Acl::default();
+    let mut seen = std::collections::BTreeSet::new();
+    for (m, d) in missions {
+        if m.is_empty()
+            || !m
+                .chars()
+                .all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-')
+        {
+            return Err(AclError::BadMission(m.clone()));
         }
+        if !seen.insert(m.as_str()) {
+            return Err(AclError::MissionTwice(m.clone()));
+        }
+        acl.add_team(d, &one_executor_per_robot(d), Some(m))?;
     }
-    let k = |rest: &str| format!("hbt/*/{rest}");
-    let mut rules = vec![
-        // What the router sends each session is bounded by what that session
-        // was allowed to subscribe to or query.
-        rule("receive", &ALL_MESSAGES, "egress", &[k("**")]),
-        // A query nobody answers: a session's last act, so that what it
-        // sent before has reached the router when it closes (`Bus::close`).
-        rule("flush", &["query"], "ingress", &[k("flush")]),
-        rule(
-            "watch_liveliness",
-            &["declare_liveliness_subscriber", "liveliness_query"],
-            "ingress",
-            &[k("alive/**")],
-        ),
-        rule(
-            "alex_publish",
-            &["put"],
-            "ingress",
-            &[k("robot/*/patch"), k("alex/**")],
-        ),
-        rule(
-            "alex_subscribe",
-            &["declare_subscriber"],
-            "ingress",
-            &[
-                k("robot/*/report"),
-                k("robot/*/ack"),
-                k("sim/roster"),
-                k("sim/end"),
-            ],
-        ),
-        rule(
-            "alex_trees",
-            &["declare_queryable", "reply"],
-            "ingress",
-            &[k("robot/*/tree")],
-        ),
-        rule("alex_alive", &["liveliness_token"], "ingress", &[k("alive/alex")]),
-        rule(
-            "sim_publish",
-            &["put"],
-            "ingress",
-            &[k("robot/*/tick"), k("sim/**")],
-        ),
-        rule(
-            "sim_subscribe",
-            &["declare_subscriber"],
-            "ingress",
-            &[k("robot/*/cmd"), k("alex/done")],
-        ),
-        rule("sim_alive", &["liveliness_token"], "ingress", &[k("alive/sim")]),
-    ];
-    let mut subjects = vec![
-        json!({"id": "alex", "usernames": [ALEX_USER]}),
-        json!({"id": "sim", "usernames": [SIM_USER]}),
-    ];
-    let mut policies = vec![
+    Ok(acl.into_value())
+}
+
+/// Rules, subjects and policies being gathered.
+#[derive(Default)]
+struct Acl {
+    rules: Vec<Value>,
+    subjects: Vec<Value>,
+    policies: Vec<Value>,
+}
+
+impl Acl {
+    fn into_value(self) -> Value {
         json!({
-            "id": "alex",
-            "rules": ["receive", "flush", "watch_liveliness", "alex_publish", "alex_subscribe", "alex_trees", "alex_alive"],
-            "subjects": ["alex"],
-        }),
-        json!({
-            "id": "sim",
-            "rules": ["receive", "flush", "watch_liveliness", "sim_publish", "sim_subscribe", "sim_alive"],
-            "subjects": ["sim"],
-        }),
-    ];
-    for r in &d.robots {
-        let n = &r.name;
-        let own = |leaf: &str| k(&format!("robot/{n}/{leaf}"));
-        let id = |what: &str| format!("robot_{n}_{what}");
-        rules.push(rule(
-            &id("publish"),
-            &["put"],
-            "ingress",
-            &[
-                own("cmd"),
-                own("report"),
-                own("ack"),
-                own("final"),
-                own("trace"),
-                own("exec/command"),
-            ],
-        ));
-        rules.push(rule(
-            &id("subscribe"),
-            &["declare_subscriber"],
-            "ingress",
-            &[own("tick"), own("patch"), k("sim/end"), own("exec/report")],
-        ));
-        // What the robot's executor may do (see `executor_user`).
-        rules.push(rule(
-            &id("exec_publish"),
-            &["put"],
-            "ingress",
-            &[own("exec/report")],
-        ));
-        rules.push(rule(
-            &id("exec_subscribe"),
-            &["declare_subscriber"],
-            "ingress",
-            &[own("exec/command")],
-        ));
-        rules.push(rule(
-            &id("exec_alive"),
-            &["liveliness_token"],
-            "ingress",
-            &[k(&format!("alive/robot/{n}/exec"))],
-        ));
-        rules.push(rule(&id("tree"), &["query"], "ingress", &[own("tree")]));
-        rules.push(rule(
-            &id("alive"),
-            &["liveliness_token"],
-            "ingress",
-            &[k(&format!("alive/robot/{n}"))],
-        ));
-        subjects.push(json!({"id": format!("robot_{n}"), "usernames": [n]}));
-        policies.push(json!({
-            "id": format!("robot_{n}"),
-            "rules": ["receive", "flush", "watch_liveliness", id("publish"), id("subscribe"), id("tree"), id("alive")],
-            "subjects": [format!("robot_{n}")],
-        }));
+            "enabled": true,
+            "default_permission": "deny",
+            "rules": self.rules,
+            "subjects": self.subjects,
+            "policies": self.policies,
+        })
     }
-    for robots in executors {
-        let user = executor_user(robots);
-        let mut allowed = vec![
-            "receive".to_string(),
-            "flush".to_string(),
-            "watch_liveliness".to_string(),
+
+    /// The team of `d`: for every mission (`hbt/*`, users by role) or for
+    /// `mission` alone (`hbt/<mission>`, users `<mission>.<role>`, ids
+    /// prefixed with the mission).
+    fn add_team(
+        &mut self,
+        d: &Domain,
+        executors: &[Vec<String>],
+        mission: Option<&str>,
+    ) -> Result<(), AclError> {
+        for (user, role) in [(ALEX_USER, "Alex"), (SIM_USER, "the sim")] {
+            if let Some(r) = d.robots.iter().find(|r| r.name == user) {
+                return Err(AclError::NameClash(r.name.clone(), role));
+            }
+        }
+        let scope = mission.unwrap_or("*");
+        let k = |rest: &str| format!("hbt/{scope}/{rest}");
+        let user = |role: &str| mission.map_or_else(|| role.to_string(), |m| mission_user(m, role));
+        let pre = |id: &str| mission.map_or_else(|| id.to_string(), |m| format!("{m}_{id}"));
+        let rule =
+            |id: &str, messages: &[&str], flow: &str, keys: &[String]| rule(&pre(id), messages, flow, keys);
+        let mut rules = vec![
+            // What the router sends each session is bounded by what that session
+            // was allowed to subscribe to or query.
+            rule("receive", &ALL_MESSAGES, "egress", &[k("**")]),
+            // A query nobody answers: a session's last act, so that what it
+            // sent before has reached the router when it closes (`Bus::close`).
+            rule("flush", &["query"], "ingress", &[k("flush")]),
+            rule(
+                "watch_liveliness",
+                &["declare_liveliness_subscriber", "liveliness_query"],
+                "ingress",
+                &[k("alive/**")],
+            ),
+            rule(
+                "alex_publish",
+                &["put"],
+                "ingress",
+                &[k("robot/*/patch"), k("alex/**")],
+            ),
+            rule(
+                "alex_subscribe",
+                &["declare_subscriber"],
+                "ingress",
+                &[
+                    k("robot/*/report"),
+                    k("robot/*/ack"),
+                    k("sim/roster"),
+                    k("sim/end"),
+                ],
+            ),
+            rule(
+                "alex_trees",
+                &["declare_queryable", "reply"],
+                "ingress",
+                &[k("robot/*/tree")],
+            ),
+            rule("alex_alive", &["liveliness_token"], "ingress", &[k("alive/alex")]),
+            rule(
+                "sim_publish",
+                &["put"],
+                "ingress",
+                &[k("robot/*/tick"), k("sim/**")],
+            ),
+            rule(
+                "sim_subscribe",
+                &["declare_subscriber"],
+                "ingress",
+                &[k("robot/*/cmd"), k("alex/done")],
+            ),
+            rule("sim_alive", &["liveliness_token"], "ingress", &[k("alive/sim")]),
         ];
-        for n in robots {
-            if d.robot(n).is_none() {
-                return Err(AclError::NoSuchRobot(n.clone()));
-            }
-            for what in ["exec_publish", "exec_subscribe", "exec_alive"] {
-                allowed.push(format!("robot_{n}_{what}"));
-            }
+        let ids = |list: &[&str]| list.iter().map(|x| pre(x)).collect::<Vec<String>>();
+        let mut subjects = vec![
+            json!({"id": pre("alex"), "usernames": [user(ALEX_USER)]}),
+            json!({"id": pre("sim"), "usernames": [user(SIM_USER)]}),
+        ];
+        let mut policies = vec![
+            json!({
+                "id": pre("alex"),
+                "rules": ids(&["receive", "flush", "watch_liveliness", "alex_publish", "alex_subscribe", "alex_trees", "alex_alive"]),
+                "subjects": [pre("alex")],
+            }),
+            json!({
+                "id": pre("sim"),
+                "rules": ids(&["receive", "flush", "watch_liveliness", "sim_publish", "sim_subscribe", "sim_alive"]),
+                "subjects": [pre("sim")],
+            }),
+        ];
+        for r in &d.robots {
+            let n = &r.name;
+            let own = |leaf: &str| k(&format!("robot/{n}/{leaf}"));
+            let id = |what: &str| format!("robot_{n}_{what}");
+            let pid = |what: &str| pre(&id(what));
+            rules.push(rule(
+                &id("publish"),
+                &["put"],
+                "ingress",
+                &[
+                    own("cmd"),
+                    own("report"),
+                    own("ack"),
+                    own("final"),
+                    own("trace"),
+                    own("exec/command"),
+                ],
+            ));
+            rules.push(rule(
+                &id("subscribe"),
+                &["declare_subscriber"],
+                "ingress",
+                &[own("tick"), own("patch"), k("sim/end"), own("exec/report")],
+            ));
+            // What the robot's executor may do (see `executor_user`).
+            rules.push(rule(
+                &id("exec_publish"),
+                &["put"],
+                "ingress",
+                &[own("exec/report")],
+            ));
+            rules.push(rule(
+                &id("exec_subscribe"),
+                &["declare_subscriber"],
+                "ingress",
+                &[own("exec/command")],
+            ));
+            rules.push(rule(
+                &id("exec_alive"),
+                &["liveliness_token"],
+                "ingress",
+                &[k(&format!("alive/robot/{n}/exec"))],
+            ));
+            rules.push(rule(&id("tree"), &["query"], "ingress", &[own("tree")]));
+            rules.push(rule(
+                &id("alive"),
+                &["liveliness_token"],
+                "ingress",
+                &[k(&format!("alive/robot/{n}"))],
+            ));
+            let me = pre(&format!("robot_{n}"));
+            subjects.push(json!({"id": me, "usernames": [user(n)]}));
+            policies.push(json!({
+            "id": me,
+            "rules": [pre("receive"), pre("flush"), pre("watch_liveliness"), pid("publish"), pid("subscribe"), pid("tree"), pid("alive")],
+            "subjects": [me],
+        }));
         }
-        let id = user.replace('.', "_");
-        subjects.push(json!({"id": id, "usernames": [user]}));
-        policies.push(json!({"id": id, "rules": allowed, "subjects": [id]}));
+        for robots in executors {
+            let exec = user(&executor_user(robots));
+            let mut allowed = vec![pre("receive"), pre("flush"), pre("watch_liveliness")];
+            for n in robots {
+                if d.robot(n).is_none() {
+                    return Err(AclError::NoSuchRobot(n.clone()));
+                }
+                for what in ["exec_publish", "exec_subscribe", "exec_alive"] {
+                    allowed.push(pre(&format!("robot_{n}_{what}")));
+                }
+            }
+            let id = exec.replace('.', "_");
+            subjects.push(json!({"id": id, "usernames": [exec]}));
+            policies.push(json!({"id": id, "rules": allowed, "subjects": [id]}));
+        }
+        self.rules.extend(rules);
+        self.subjects.extend(subjects);
+        self.policies.extend(policies);
+        Ok(())
     }
-    Ok(json!({
-        "enabled": true,
-        "default_permission": "deny",
-        "rules": rules,
-        "subjects": subjects,
-        "policies": policies,
-    }))
 }
 
 /// The sim's Zenoh configuration: a router that listens on QUIC only (TLS
@@ -268,7 +340,13 @@ pub fn router_config(
     listen: &[String],
     executors: &[Vec<String>],
 ) -> Result<Value, AclError> {
-    Ok(json!({
+    Ok(router_config_with(access_control(d, executors)?, files, listen))
+}
+
+/// [`router_config`] with the access rules given (as
+/// [`access_control_for_missions`] makes them for a shared router).
+pub fn router_config_with(acl: Value, files: &RouterFiles, listen: &[String]) -> Value {
+    json!({
         "mode": "router",
         "listen": {"endpoints": listen},
         "scouting": {"multicast": {"enabled": false}},
@@ -283,8 +361,8 @@ pub fn router_config(
             },
             "auth": {"usrpwd": {"dictionary_file": files.dictionary}},
         },
-        "access_control": access_control(d, executors)?,
-    }))
+        "access_control": acl,
+    })
 }
 
 /// A role's Zenoh configuration: a client over QUIC (TLS 1.3) that trusts `ca`. The
@@ -385,5 +463,54 @@ mod tests {
         );
         assert!(keys.contains(&format!("hbt/*/robot/{}/exec/report", names[1])));
         assert!(access_control(d, &[vec!["ghost".into()]]).is_err());
+    }
+
+    /// Two missions on one router: each one's users are prefixed with its
+    /// id and every rule of theirs names its keys alone.
+    #[test]
+    fn a_shared_routers_rules_keep_each_mission_to_its_own_keys() {
+        let scn = crate::builtin::load("cafe").unwrap();
+        let teams = vec![("m1".to_string(), &*scn.domain), ("m2".to_string(), &*scn.domain)];
+        let acl = access_control_for_missions(&teams).unwrap();
+        let users: Vec<&str> = acl["subjects"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|s| s["usernames"][0].as_str().unwrap())
+            .collect();
+        for u in ["m1.alex", "m1.sim", "m1.arm", "m2.rover", "m2.exec.rover"] {
+            assert!(users.contains(&u), "{u} in {users:?}");
+        }
+        assert!(!users.contains(&"alex"), "no user of every mission: {users:?}");
+        for r in acl["rules"].as_array().unwrap() {
+            let id = r["id"].as_str().unwrap();
+            let m = &id[..2];
+            assert!(m == "m1" || m == "m2", "{id}");
+            for k in r["key_exprs"].as_array().unwrap() {
+                assert!(k.as_str().unwrap().starts_with(&format!("hbt/{m}/")), "{id}: {k}");
+            }
+        }
+        // Each policy's rules are its mission's.
+        for p in acl["policies"].as_array().unwrap() {
+            let m = &p["id"].as_str().unwrap()[..2];
+            assert!(
+                p["rules"]
+                    .as_array()
+                    .unwrap()
+                    .iter()
+                    .all(|r| r.as_str().unwrap().starts_with(m)),
+                "{p}"
+            );
+        }
+        let bad = vec![("m.1".to_string(), &*scn.domain)];
+        assert!(matches!(
+            access_control_for_missions(&bad),
+            Err(AclError::BadMission(_))
+        ));
+        let twice = vec![("m1".to_string(), &*scn.domain), ("m1".to_string(), &*scn.domain)];
+        assert!(matches!(
+            access_control_for_missions(&twice),
+            Err(AclError::MissionTwice(_))
+        ));
     }
 }
