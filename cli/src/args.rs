@@ -282,3 +282,19 @@ pub fn zenoh_overrides(flags: &[String]) -> anyhow::Result<Vec<(String, String)>
         })
         .collect()
 }
+
+/// `--zenoh-user NAME` with its password from `HBT_ZENOH_PASSWORD` (never
+/// from the command line, which other users can see).
+pub fn zenoh_credentials(user: Option<&str>) -> anyhow::Result<Option<(String, String)>> {
+    match user {
+        Some(u) => {
+            let pw = std::env::var("HBT_ZENOH_PASSWORD").map_err(|_| {
+                anyhow::anyhow!(
+                    "--zenoh-user {u}: the password goes in the environment variable HBT_ZENOH_PASSWORD, which is not set"
+                )
+            })?;
+            Ok(Some((u.to_string(), pw)))
+        }
+        None => Ok(None),
+    }
+}

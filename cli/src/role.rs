@@ -46,15 +46,7 @@ pub fn role(
         });
     }
     let cfg = crate::args::zenoh_overrides(&a.zenoh_cfg)?;
-    let user = match &a.zenoh_user {
-        Some(u) => {
-            let pw = std::env::var("HBT_ZENOH_PASSWORD").map_err(|_| {
-                anyhow::anyhow!("--zenoh-user {u}: the password goes in the environment variable HBT_ZENOH_PASSWORD, which is not set")
-            })?;
-            Some((u.clone(), pw))
-        }
-        None => None,
-    };
+    let user = crate::args::zenoh_credentials(a.zenoh_user.as_deref())?;
     let net = NetOptions {
         mission: a.mission.clone(),
         zenoh_config: a.zenoh_config.clone(),

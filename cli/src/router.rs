@@ -25,6 +25,11 @@ pub struct RouterArgs {
     /// (repeatable; applied after --zenoh-config).
     #[arg(long, value_name = "KEY:VALUE")]
     pub zenoh_cfg: Vec<String>,
+    /// The user this router authenticates with where it dials another
+    /// router of a secure mesh (`hbt secure router-config --mesh-user`);
+    /// the password is read from HBT_ZENOH_PASSWORD.
+    #[arg(long)]
+    pub zenoh_user: Option<String>,
     /// Exit when standard input closes (for a parent that starts routers).
     #[arg(long)]
     pub stdin_lifeline: bool,
@@ -43,6 +48,7 @@ pub fn router(rt: &tokio::runtime::Runtime, a: RouterArgs) -> anyhow::Result<boo
         listen: listen.clone(),
         connect: a.connect.clone(),
         cfg,
+        user: crate::args::zenoh_credentials(a.zenoh_user.as_deref())?,
         ..NetOptions::default()
     };
     if a.stdin_lifeline {

@@ -19,6 +19,17 @@ pub enum SecureCommand {
         /// one mission's credentials cannot read or write another's.
         #[arg(long = "mission", value_name = "ID=SCENARIO")]
         missions: Vec<String>,
+        /// A router of a mesh: the user the other routers authenticate with
+        /// where they dial this one (`hbt router --zenoh-user`), allowed to
+        /// route every mission's messages. Give every router of the mesh
+        /// the same rules and users.
+        #[arg(long, requires = "mesh_cert_name")]
+        mesh_user: Option<String>,
+        /// With --mesh-user: the common name of the certificate of a router
+        /// this one dials (repeatable): how it knows the router at the other
+        /// end of the link.
+        #[arg(long, requires = "mesh_user")]
+        mesh_cert_name: Vec<String>,
         /// The certificate authority's certificate (PEM).
         #[arg(long, default_value = "certs/ca.pem")]
         ca: String,
@@ -52,6 +63,8 @@ pub fn secure(what: SecureCommand) -> anyhow::Result<bool> {
         SecureCommand::RouterConfig {
             scenario,
             missions,
+            mesh_user,
+            mesh_cert_name,
             ca,
             cert,
             key,
@@ -64,7 +77,7 @@ pub fn secure(what: SecureCommand) -> anyhow::Result<bool> {
                 private_key: key,
                 dictionary,
             };
-            match scenario {
+            let mut config = match scenario {
                 Some(scenario) => {
                     let scn = hbt_deploy::builtin::load(&scenario)?;
                     // One executor per robot (`exec.<robot>`), for robots on
@@ -86,7 +99,15 @@ pub fn secure(what: SecureCommand) -> anyhow::Result<bool> {
                     let acl = hbt_deploy::net::secure::access_control_for_missions(&teams)?;
                     hbt_deploy::net::secure::router_config_with(acl, &files, &listen)
                 }
+            };
+            if let Some(user) = mesh_user {
+                hbt_deploy::net::secure::allow_mesh_routers(
+                    &mut config["access_control"],
+                    &user,
+                    &mesh_cert_name,
+                );
             }
+            config
         }
         SecureCommand::ClientConfig { ca, connect } => client_config(&ca, &connect),
     };

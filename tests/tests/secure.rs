@@ -662,12 +662,25 @@ fn hbt_run_secure_covers_robots_on_their_own_executors() {
 /// the other's keys, while they do read their own.
 #[test]
 fn two_missions_on_one_router_each_with_its_own_users_cannot_read_each_other() {
+    two_missions_apart(1);
+}
+
+/// The same on a secure mesh of two routers that authenticate to each
+/// other (`--mesh-user`, `hbt router --zenoh-user`): each mission's sim and
+/// Alex on one router, its robots on the other, so every message crosses
+/// the link; still none of m2's reaches m1's credentials.
+#[test]
+fn two_missions_on_a_secure_mesh_of_two_routers_cannot_read_each_other() {
+    two_missions_apart(2);
+}
+
+fn two_missions_apart(routers: usize) {
     let dir = tempfile::tempdir().unwrap();
     let certs = hbt_tests::certs::make(dir.path());
     let missions = ["m1", "m2"];
     let roles = ["alex", "sim", "arm", "rover"];
     let pw = |m: &str, role: &str| format!("pw-{m}-{role}");
-    let mut lines = String::new();
+    let mut lines = String::from("mesh:pw-mesh\n");
     for m in missions {
         for r in roles {
             lines.push_str(&format!("{m}.{r}:{}\n", pw(m, r)));
@@ -675,31 +688,69 @@ fn two_missions_on_one_router_each_with_its_own_users_cannot_read_each_other() {
     }
     let dictionary = dir.path().join("users.txt");
     std::fs::write(&dictionary, lines).unwrap();
-    let endpoint = format!("quic/127.0.0.1:{}", free_port());
-    let router_config = router_config(
-        dir.path(),
-        &certs,
-        &dictionary,
-        &endpoint,
-        &["--mission", "m1=cafe", "--mission", "m2=cafe"],
-    );
-    let client = client_config(dir.path(), &certs.ca, &endpoint);
-    // The router alone, ended with the test.
-    let mut router = Processes::new();
-    router.spawn(
-        "router",
-        &["router", "--zenoh-config", router_config.to_str().unwrap()],
-    );
+    let endpoints: Vec<String> = (0..routers)
+        .map(|_| format!("quic/127.0.0.1:{}", free_port()))
+        .collect();
+    // The routers alone, ended with the test; each dials those before it.
+    let mut mesh = Processes::new();
+    for (i, ep) in endpoints.iter().enumerate() {
+        let sub = dir.path().join(format!("router{i}"));
+        std::fs::create_dir(&sub).unwrap();
+        let config = router_config(
+            &sub,
+            &certs,
+            &dictionary,
+            ep,
+            &[
+                "--mission",
+                "m1=cafe",
+                "--mission",
+                "m2=cafe",
+                "--mesh-user",
+                "mesh",
+                "--mesh-cert-name",
+                "localhost",
+            ],
+        );
+        let mut args = vec![
+            "router".to_string(),
+            "--zenoh-config".into(),
+            config.to_str().unwrap().into(),
+        ];
+        for before in &endpoints[..i] {
+            args.extend(["--connect".into(), before.clone()]);
+        }
+        args.extend(["--zenoh-user".into(), "mesh".into()]);
+        let args: Vec<&str> = args.iter().map(String::as_str).collect();
+        mesh.spawn_env(&format!("router{i}"), &args, &[("HBT_ZENOH_PASSWORD", "pw-mesh")]);
+    }
+    for i in 1..routers {
+        assert!(
+            mesh.wait_for(&format!("router{i}"), Duration::from_secs(10), |x| x.kind()
+                == "router_linked"),
+            "router{i} linked: {:?}",
+            mesh.all_records(&format!("router{i}"))
+        );
+    }
+    // Mission k's sim and Alex on router k, its robots on the next.
+    let client = |i: usize| {
+        client_config(
+            &dir.path().join(format!("router{}", i % routers)),
+            &certs.ca,
+            &endpoints[i % routers],
+        )
+    };
     let secure = Secure {
         ca: certs.ca.clone(),
-        router: router_config.clone(),
-        client: client.clone(),
-        endpoint: endpoint.clone(),
-        dir,
+        router: PathBuf::new(),
+        client: PathBuf::new(),
+        endpoint: endpoints[1 % routers].clone(),
+        // (the files are `dir`'s, kept to the end)
+        dir: tempfile::tempdir().unwrap(),
     };
     let rt = tokio::runtime::Runtime::new().unwrap();
-    // m1's Alex watches the reports of m1 and of m2 (that subscription is
-    // refused) before either mission starts.
+    // m1's Alex, where m1's robots are, watches the reports of m1 and of
+    // m2 (that subscription is refused) before either mission starts.
     let (watcher, own, foreign, everything) = rt.block_on(async {
         let mut session = None;
         for _ in 0..100 {
@@ -716,7 +767,8 @@ fn two_missions_on_one_router_each_with_its_own_users_cannot_read_each_other() {
         (watcher, own, foreign, everything)
     });
     let mut teams = Vec::new();
-    for m in missions {
+    for (k, m) in missions.iter().enumerate() {
+        let (home, away) = (client(k), client(k + 1));
         let mut p = Processes::new();
         let user = |r: &str| (format!("{m}.{r}"), pw(m, r));
         let (u, w) = user("sim");
@@ -726,7 +778,7 @@ fn two_missions_on_one_router_each_with_its_own_users_cannot_read_each_other() {
             &["sim", "--pace-ms", "100"],
             m,
             Some((&u, &w)),
-            &client,
+            &home,
             "20000",
         );
         let (u, w) = user("alex");
@@ -736,7 +788,7 @@ fn two_missions_on_one_router_each_with_its_own_users_cannot_read_each_other() {
             &["coordinator"],
             m,
             Some((&u, &w)),
-            &client,
+            &home,
             "20000",
         );
         for r in ["arm", "rover"] {
@@ -747,7 +799,7 @@ fn two_missions_on_one_router_each_with_its_own_users_cannot_read_each_other() {
                 &["agent", "--robot", r],
                 m,
                 Some((&u, &w)),
-                &client,
+                &away,
                 "20000",
             );
         }
@@ -776,5 +828,5 @@ fn two_missions_on_one_router_each_with_its_own_users_cannot_read_each_other() {
     assert!(own > 0, "m1's credentials read m1's reports");
     assert_eq!(foreign, 0, "m1's credentials read none of m2's reports");
     assert_eq!(everything, 0, "nor anything else of m2's");
-    drop(router);
+    drop(mesh);
 }

@@ -143,6 +143,38 @@ pub fn access_control_for_missions(missions: &[(String, &Domain)]) -> Result<Val
     Ok(acl.into_value())
 }
 
+/// Adds to `acl` (an `access_control` section) the other routers of a
+/// mesh, allowed to send and receive every message of every mission (what
+/// a router routes is its own clients', each held to their rules by the
+/// router they joined). A router knows another one of two ways: one that
+/// dials it authenticates as `user` (user/password, `hbt router
+/// --zenoh-user`); one it dials is the one whose TLS certificate, signed by
+/// the mesh's authority, has a common name among `cert_names` (a client
+/// presents no certificate, so no client is taken for a router). Without
+/// the second, the dialling router's own rules deny the link, and the mesh
+/// routes nothing (seen: roles on the dialling router stall).
+pub fn allow_mesh_routers(acl: &mut Value, user: &str, cert_names: &[String]) {
+    let everything = vec!["hbt/**".to_string()];
+    let mut r = rule("mesh_routers", &ALL_MESSAGES, "ingress", &everything);
+    r["flows"] = json!(["ingress", "egress"]);
+    if let Some(rules) = acl["rules"].as_array_mut() {
+        rules.push(r);
+    }
+    if let Some(s) = acl["subjects"].as_array_mut() {
+        s.push(json!({"id": "mesh_router_dialling", "usernames": [user]}));
+        if !cert_names.is_empty() {
+            s.push(json!({"id": "mesh_router_dialled", "cert_common_names": cert_names}));
+        }
+    }
+    if let Some(p) = acl["policies"].as_array_mut() {
+        let mut subjects = vec!["mesh_router_dialling"];
+        if !cert_names.is_empty() {
+            subjects.push("mesh_router_dialled");
+        }
+        p.push(json!({"id": "mesh_routers", "rules": ["mesh_routers"], "subjects": subjects}));
+    }
+}
+
 /// Rules, subjects and policies being gathered.
 #[derive(Default)]
 struct Acl {
