@@ -37,6 +37,22 @@ pub struct SoakOptions {
     pub mesh: usize,
     /// Missions at a time (each with its own id, so its own keys).
     pub concurrent: u32,
+    /// The routers take TLS (QUIC) only, users and passwords, and rules
+    /// per mission: each of the `concurrent` missions at a time has an id
+    /// (`s0`, `s1`, ...) and users of its own, and a session with the
+    /// first's credentials watches that none of the others' keys reach it.
+    pub secure: bool,
+}
+
+/// What the first mission's credentials saw of the missions (`--secure`).
+#[derive(Clone, Debug, Serialize)]
+pub struct Isolation {
+    /// Reports of its own mission's robots: > 0 (the watch works).
+    pub own_reports: u64,
+    /// Anything of the other missions (`hbt/<other>/**`): 0.
+    pub others_messages: u64,
+    /// The other missions watched.
+    pub others: Vec<String>,
 }
 
 /// The state of the long-lived process after `missions` missions.
@@ -60,13 +76,43 @@ pub struct SoakReport {
     pub samples: Vec<SoakSample>,
     /// Why missions failed, the first few.
     pub failures: Vec<String>,
+    /// With `--secure`: what one mission's credentials saw of the others.
+    pub isolation: Option<Isolation>,
 }
 
 /// Runs the missions; `progress` is told after each one.
 pub async fn run_soak(opts: &SoakOptions, progress: &mut dyn FnMut(u32, u32)) -> anyhow::Result<SoakReport> {
     let scn = Arc::new(hbt_deploy::builtin::load(&opts.scenario)?);
+    // With --secure: an id and users per mission slot, and their files.
+    let slots: Vec<String> = (0..opts.concurrent.max(1)).map(|k| format!("s{k}")).collect();
+    let secure_mesh = match opts.secure {
+        true => {
+            if opts.router_per_mission {
+                anyhow::bail!("--secure and --router-per-mission: a router per mission is not built secure");
+            }
+            let teams: Vec<(String, &hbt_protocol::Domain)> =
+                slots.iter().map(|m| (m.clone(), &*scn.domain)).collect();
+            Some(hbt_deploy::net::secure_run::SharedSecure::create(
+                &teams,
+                opts.mesh.max(1),
+            )?)
+        }
+        false => None,
+    };
     // The long-lived routers: one session each for every mission.
-    let mesh = RouterMesh::open(opts.mesh.max(1), opts.timeout).await?;
+    let mesh = match &secure_mesh {
+        Some(s) => RouterMesh::open_secure(&s.routers, &s.mesh_user, opts.timeout).await?,
+        None => RouterMesh::open(opts.mesh.max(1), opts.timeout).await?,
+    };
+    // The first slot's Alex watches its robots' reports and every key of
+    // the other slots (refused by the rules: nothing may come).
+    let watch = match &secure_mesh {
+        Some(s) => Some(
+            hbt_deploy::net::secure_run::IsolationWatch::open(s, &slots, &mesh.endpoints()[0], opts.timeout)
+                .await?,
+        ),
+        None => None,
+    };
     let routers = mesh.endpoints().to_vec();
     let router = routers[0].clone();
     let mut report = SoakReport {
@@ -75,6 +121,7 @@ pub async fn run_soak(opts: &SoakOptions, progress: &mut dyn FnMut(u32, u32)) ->
         routers: routers.clone(),
         samples: Vec::new(),
         failures: Vec::new(),
+        isolation: None,
     };
     let shared = !opts.router_per_mission;
     let launch = LaunchOptions {
@@ -92,8 +139,11 @@ pub async fn run_soak(opts: &SoakOptions, progress: &mut dyn FnMut(u32, u32)) ->
         // makes one per run).
         let batch = opts.concurrent.max(1).min(opts.missions - m);
         let mut runs = tokio::task::JoinSet::new();
-        for _ in 0..batch {
-            let (scn, launch) = (scn.clone(), launch.clone());
+        for k in 0..batch {
+            let (scn, mut launch) = (scn.clone(), launch.clone());
+            launch.credentials = secure_mesh
+                .as_ref()
+                .and_then(|s| s.credentials(&slots[k as usize]));
             runs.spawn(async move { run_distributed(scn, &launch).await });
         }
         while let Some(r) = runs.join_next().await {
@@ -120,6 +170,14 @@ pub async fn run_soak(opts: &SoakOptions, progress: &mut dyn FnMut(u32, u32)) ->
             since = Instant::now();
             last_sampled = m;
         }
+    }
+    if let Some(w) = watch {
+        let (own_reports, others_messages) = w.close().await?;
+        report.isolation = Some(Isolation {
+            own_reports,
+            others_messages,
+            others: slots[1..].to_vec(),
+        });
     }
     mesh.close().await?;
     Ok(report)
@@ -155,6 +213,14 @@ pub fn table(r: &SoakReport) -> String {
             b.missions,
             b.rss_mb - a.rss_mb,
             b.open_fds as i64 - a.open_fds as i64
+        );
+    }
+    if let Some(i) = &r.isolation {
+        out += &format!(
+            "isolation: s0's credentials read {} reports of its own robots and {} messages of {} (refused)\n",
+            i.own_reports,
+            i.others_messages,
+            i.others.join(", ")
         );
     }
     for f in &r.failures {

@@ -118,6 +118,13 @@ pub struct SoakArgs {
     /// Missions at a time, each with its own id.
     #[arg(long, default_value_t = 1)]
     pub concurrent: u32,
+    /// The routers take QUIC (TLS) only, a password per role, and rules
+    /// per mission: each of the missions at a time has an id (s0, s1, ...)
+    /// and users of its own, and the first one's credentials watch that
+    /// nothing of the others reaches them (certificates and passwords made
+    /// for the run, removed after it).
+    #[arg(long, conflicts_with = "router_per_mission")]
+    pub secure: bool,
 }
 
 #[derive(Args)]
@@ -557,6 +564,7 @@ fn bench_soak(a: SoakArgs) -> anyhow::Result<bool> {
         router_per_mission: a.router_per_mission,
         mesh: a.mesh,
         concurrent: a.concurrent,
+        secure: a.secure,
     };
     let rt = tokio::runtime::Runtime::new()?;
     let mut bar = Progress::default();
@@ -575,7 +583,11 @@ fn bench_soak(a: SoakArgs) -> anyhow::Result<bool> {
         write("soak.csv", csv(&report)?)?;
         println!("wrote soak.json and soak.csv to {}", dir.display());
     }
-    Ok(report.failures.is_empty())
+    let isolated = report
+        .isolation
+        .as_ref()
+        .is_none_or(|i| i.others_messages == 0 && i.own_reports > 0);
+    Ok(report.failures.is_empty() && isolated)
 }
 
 /// A progress bar on stderr (indicatif: drawn only on a terminal, at most

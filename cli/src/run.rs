@@ -158,6 +158,7 @@ pub fn command(a: RunArgs, rt: &tokio::runtime::Runtime) -> anyhow::Result<bool>
             line: a.mesh_line,
             kill_after: a.kill_router_after_ms.map(Duration::from_millis),
         }),
+        credentials: None,
     };
     let out = RunOutput {
         in_process: a.in_process,

@@ -71,3 +71,41 @@ fn an_unknown_scenario_is_named() {
     assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&out.stderr).contains("no_such_scenario"));
 }
+
+#[test]
+fn secure_missions_at_once_on_a_mesh_each_with_its_own_users_stay_apart() {
+    // Two missions at a time on a secure mesh of two routers (QUIC, a
+    // password per role, rules per mission): both succeed, and the first
+    // one's credentials read its own robots' reports and nothing of the
+    // other's keys.
+    let (_dir, report) = soak(&[
+        "--missions",
+        "4",
+        "--concurrent",
+        "2",
+        "--mesh",
+        "2",
+        "--secure",
+        "--every",
+        "2",
+    ]);
+    for s in report["samples"].as_array().unwrap() {
+        assert_eq!(s["succeeded"], s["missions"], "{s}");
+    }
+    let isolation = &report["isolation"];
+    assert!(isolation["own_reports"].as_u64().unwrap() > 0, "{isolation}");
+    assert_eq!(isolation["others_messages"], 0, "{isolation}");
+    assert_eq!(isolation["others"], serde_json::json!(["s1"]));
+}
+
+/// `hbt bench soak cafe ARGS --out DIR`, and its soak.json.
+fn soak(args: &[&str]) -> (tempfile::TempDir, serde_json::Value) {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path().to_str().unwrap().to_string();
+    let mut all = vec!["bench", "soak", "cafe"];
+    all.extend(args);
+    all.extend(["--out", &d]);
+    hbt_tests::hbt_ok(&all);
+    let report = hbt_tests::read_json(&dir.path().join("soak.json"));
+    (dir, report)
+}

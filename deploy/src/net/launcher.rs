@@ -67,6 +67,11 @@ pub struct LaunchOptions {
     pub mesh_routers: Vec<String>,
     /// A mesh of routers instead of one (`hbt run --mesh N`): see [`Mesh`].
     pub mesh: Option<Mesh>,
+    /// With `router`: a secure router (or mesh) shared by missions, and
+    /// this mission's id and users on it (`hbt bench soak --secure`; see
+    /// [`super::secure_run::SharedSecure`]). Every role, and the launcher,
+    /// joins as `<mission>.<role>`.
+    pub credentials: Option<super::secure_run::MissionCredentials>,
 }
 
 /// A mesh of Zenoh routers on loopback for one mission: the launcher's own
@@ -165,6 +170,7 @@ impl LaunchOptions {
             router: None,
             mesh_routers: Vec::new(),
             mesh: None,
+            credentials: None,
         }
     }
 
@@ -413,7 +419,24 @@ async fn wait_linked(bus: &Bus, mission: &str, routers: &[String], timeout: Dura
 /// in-process driver gives.
 pub async fn run_distributed(scn: Arc<Scenario>, opts: &LaunchOptions) -> anyhow::Result<MissionResult> {
     let d = scn.domain.clone();
-    let mission = uuid::Uuid::new_v4().simple().to_string();
+    let creds = opts.credentials.as_ref();
+    if creds.is_some() && (opts.router.is_none() || opts.secure.is_some() || !opts.executors.is_empty()) {
+        bail!(
+            "a mission's credentials on a shared secure router need that router (and no --secure, no executors yet)"
+        );
+    }
+    let mission = match creds {
+        Some(c) => c.mission.clone(),
+        None => uuid::Uuid::new_v4().simple().to_string(),
+    };
+    // A role's user and password on the shared router.
+    let shared_user = |role: &str| -> Option<(String, String)> {
+        let c = creds?;
+        Some((
+            super::secure::mission_user(&c.mission, role),
+            c.passwords.get(role).cloned().unwrap_or_default(),
+        ))
+    };
     let port = free_port()?;
 
     // Removed (with its passwords) when the run ends.
@@ -454,7 +477,11 @@ pub async fn run_distributed(scn: Arc<Scenario>, opts: &LaunchOptions) -> anyhow
     };
     let net = NetOptions {
         mission: mission.clone(),
-        zenoh_config: secure.as_ref().map(|s| s.router_config.clone()),
+        zenoh_config: match creds {
+            Some(c) => Some(c.client_config.clone()),
+            None => secure.as_ref().map(|s| s.router_config.clone()),
+        },
+        user: shared_user(super::secure::LAUNCHER_USER),
         listen,
         connect,
         mode: Some(mode.into()),
@@ -557,6 +584,15 @@ pub async fn run_distributed(scn: Arc<Scenario>, opts: &LaunchOptions) -> anyhow
             args.extend(["--connect".into(), routers[r].clone()]);
         }
         let mut env = Vec::new();
+        if let (Some(c), Some((u, pw))) = (creds, shared_user(user)) {
+            args.extend([
+                "--zenoh-config".into(),
+                c.client_config.display().to_string(),
+                "--zenoh-user".into(),
+                u,
+            ]);
+            env.push(("HBT_ZENOH_PASSWORD", pw));
+        }
         if let Some(s) = &secure {
             args.extend([
                 "--zenoh-config".into(),

@@ -69,6 +69,33 @@ impl RouterMesh {
         Ok(mesh)
     }
 
+    /// Opens the routers of a secure mesh (each with its configuration
+    /// file, dialling every one before it as `user`, password given) and
+    /// waits, at most `timeout`, until data put on each reaches the first.
+    pub async fn open_secure(
+        routers: &[(String, std::path::PathBuf)],
+        user: &(String, String),
+        timeout: std::time::Duration,
+    ) -> anyhow::Result<RouterMesh> {
+        let mut mesh = RouterMesh {
+            sessions: Vec::new(),
+            endpoints: Vec::new(),
+        };
+        for (ep, config) in routers {
+            let net = NetOptions {
+                zenoh_config: Some(config.clone()),
+                listen: vec![ep.clone()],
+                connect: mesh.endpoints.clone(),
+                user: Some(user.clone()),
+                ..NetOptions::default()
+            };
+            mesh.sessions.push(open_router(&net).await?);
+            mesh.endpoints.push(ep.clone());
+        }
+        mesh.wait_linked(timeout).await?;
+        Ok(mesh)
+    }
+
     /// The routers' endpoints, the first first.
     pub fn endpoints(&self) -> &[String] {
         &self.endpoints
@@ -77,7 +104,8 @@ impl RouterMesh {
     async fn wait_linked(&self, timeout: std::time::Duration) -> anyhow::Result<()> {
         let deadline = tokio::time::Instant::now() + timeout;
         for (i, s) in self.sessions.iter().enumerate().skip(1) {
-            let key = format!("hbt_mesh_probe/local/{i}");
+            // Under `hbt/`: a secure mesh's rules let its routers route that.
+            let key = format!("hbt/_mesh/probe/{i}");
             if !routes_to(&self.sessions[0], s, &key, deadline).await? {
                 anyhow::bail!(
                     "router {} of the mesh does not route to {} after {timeout:?}",
@@ -89,8 +117,12 @@ impl RouterMesh {
         Ok(())
     }
 
+    /// Closes the routers, the last first: a router closed while routers
+    /// that dial it are still up waited on their QUIC links (a secure mesh
+    /// after 30 missions: Zenoh's close timed out at 10 s; the last first,
+    /// each closes in milliseconds).
     pub async fn close(self) -> anyhow::Result<()> {
-        for s in self.sessions {
+        for s in self.sessions.into_iter().rev() {
             s.close().await.map_err(|e| anyhow!("{e}"))?;
         }
         Ok(())

@@ -138,10 +138,27 @@ pub fn access_control_for_missions(missions: &[(String, &Domain)]) -> Result<Val
         if !seen.insert(m.as_str()) {
             return Err(AclError::MissionTwice(m.clone()));
         }
+        if let Some(r) = d.robots.iter().find(|r| r.name == LAUNCHER_USER) {
+            return Err(AclError::NameClash(r.name.clone(), "the launcher"));
+        }
         acl.add_team(d, &one_executor_per_robot(d), Some(m))?;
+        // The mission's launcher (`hbt run` or `hbt bench soak` on the
+        // shared router): its owner, it may do anything within the
+        // mission's keys, nothing outside them.
+        let id = format!("{m}_launcher");
+        acl.rules
+            .push(rule(&id, &ALL_MESSAGES, "ingress", &[format!("hbt/{m}/**")]));
+        acl.subjects
+            .push(json!({"id": id, "usernames": [mission_user(m, LAUNCHER_USER)]}));
+        acl.policies
+            .push(json!({"id": id, "rules": [format!("{m}_receive"), id], "subjects": [id]}));
     }
     Ok(acl.into_value())
 }
+
+/// The role name of a mission's launcher on a shared router
+/// ([`access_control_for_missions`]).
+pub const LAUNCHER_USER: &str = "launcher";
 
 /// Adds to `acl` (an `access_control` section) the other routers of a
 /// mesh, allowed to send and receive every message of every mission (what

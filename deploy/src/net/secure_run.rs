@@ -131,13 +131,7 @@ impl SecureRun {
         let dictionary = run.dir.join("users.txt");
         let lines: String = run.passwords.iter().map(|(u, p)| format!("{u}:{p}\n")).collect();
         write_private(&dictionary, &lines)?;
-        let s = |p: &Path| p.display().to_string();
-        let files = RouterFiles {
-            ca: s(&certs.ca),
-            certificate: s(&certs.certificate),
-            private_key: s(&certs.private_key),
-            dictionary: s(&dictionary),
-        };
+        let files = router_files(&certs, &dictionary);
         let endpoints = [run.endpoint.clone()];
         let router = router_config(d, &files, &endpoints, executors)?;
         write_private(&run.router_config, &serde_json::to_string_pretty(&router)?)?;
@@ -160,6 +154,182 @@ impl SecureRun {
 impl Drop for SecureRun {
     fn drop(&mut self) {
         let _ = std::fs::remove_dir_all(&self.dir);
+    }
+}
+
+/// The files of a secure mesh of routers shared by missions (`hbt bench
+/// soak --mesh N --secure`): certificates made for it, one users file for
+/// every router (a router user for the mesh's links, and each mission's
+/// roles as `<mission>.<role>`), a configuration per router with the
+/// missions' rules ([`super::secure::access_control_for_missions`]) and
+/// the mesh's ([`super::secure::allow_mesh_routers`]), and a client
+/// configuration. Removed when dropped.
+pub struct SharedSecure {
+    dir: PathBuf,
+    /// Per router, where it listens and its configuration.
+    pub routers: Vec<(String, PathBuf)>,
+    pub client_config: PathBuf,
+    /// The user the routers dial each other as, and its password.
+    pub mesh_user: (String, String),
+    /// Per mission, per role (`alex`, `sim`, a robot, `launcher`), the password.
+    passwords: BTreeMap<String, BTreeMap<String, String>>,
+}
+
+/// What a mission's launcher needs to run it on a [`SharedSecure`] mesh.
+#[derive(Clone, Debug)]
+pub struct MissionCredentials {
+    pub mission: String,
+    pub client_config: PathBuf,
+    /// Per role (`alex`, `sim`, a robot, `launcher`), the password of the
+    /// role's user (`<mission>.<role>`).
+    pub passwords: BTreeMap<String, String>,
+}
+
+impl SharedSecure {
+    /// The files for `missions` (id and team) on `routers` routers on
+    /// loopback, each on a free port.
+    pub fn create(missions: &[(String, &Domain)], routers: usize) -> anyhow::Result<SharedSecure> {
+        use super::secure::{LAUNCHER_USER, access_control_for_missions, allow_mesh_routers, mission_user};
+        let dir = std::env::temp_dir().join(format!("hbt-mesh-{}", uuid::Uuid::new_v4().simple()));
+        make_private_dir(&dir)?;
+        let mut out = SharedSecure {
+            client_config: dir.join("client.json5"),
+            dir,
+            routers: Vec::new(),
+            mesh_user: ("mesh.router".into(), uuid::Uuid::new_v4().simple().to_string()),
+            passwords: BTreeMap::new(),
+        };
+        let certs = make_certificates(&out.dir)?;
+        let mut lines = format!("{}:{}\n", out.mesh_user.0, out.mesh_user.1);
+        for (m, d) in missions {
+            let roles = [
+                ALEX_USER.to_string(),
+                SIM_USER.to_string(),
+                LAUNCHER_USER.to_string(),
+            ]
+            .into_iter()
+            .chain(d.robots.iter().map(|r| r.name.clone()))
+            .chain(d.robots.iter().map(|r| executor_user(&[r.name.as_str()])));
+            let mine = out.passwords.entry(m.clone()).or_default();
+            for role in roles {
+                let pw = uuid::Uuid::new_v4().simple().to_string();
+                lines.push_str(&format!("{}:{pw}\n", mission_user(m, &role)));
+                mine.insert(role, pw);
+            }
+        }
+        let dictionary = out.dir.join("users.txt");
+        write_private(&dictionary, &lines)?;
+        let files = router_files(&certs, &dictionary);
+        let mut acl = access_control_for_missions(missions)?;
+        // The routers' certificates are the one made above, for `localhost`.
+        allow_mesh_routers(&mut acl, &out.mesh_user.0, &["localhost".to_string()]);
+        for i in 0..routers.max(1) {
+            let ep = format!(
+                "{}/127.0.0.1:{}",
+                super::secure::SECURE_PROTOCOL,
+                super::free_port()?
+            );
+            let config = super::secure::router_config_with(acl.clone(), &files, std::slice::from_ref(&ep));
+            let path = out.dir.join(format!("router{i}.json5"));
+            write_private(&path, &serde_json::to_string_pretty(&config)?)?;
+            out.routers.push((ep, path));
+        }
+        let endpoints: Vec<String> = out.routers.iter().map(|(e, _)| e.clone()).collect();
+        let client = client_config(&files.ca, &endpoints[..1]);
+        write_private(&out.client_config, &serde_json::to_string_pretty(&client)?)?;
+        Ok(out)
+    }
+
+    /// The credentials of mission `mission` (one of those given to `create`).
+    pub fn credentials(&self, mission: &str) -> Option<MissionCredentials> {
+        Some(MissionCredentials {
+            mission: mission.to_string(),
+            client_config: self.client_config.clone(),
+            passwords: self.passwords.get(mission)?.clone(),
+        })
+    }
+}
+
+impl Drop for SharedSecure {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_dir_all(&self.dir);
+    }
+}
+
+/// A session with the first mission's launcher credentials on a
+/// [`SharedSecure`] mesh, watching its own robots' reports and every key of
+/// the other missions (subscriptions the rules refuse: nothing may come).
+pub struct IsolationWatch {
+    session: zenoh::Session,
+    own: zenoh::pubsub::Subscriber<zenoh::handlers::FifoChannelHandler<zenoh::sample::Sample>>,
+    others: Vec<zenoh::pubsub::Subscriber<zenoh::handlers::FifoChannelHandler<zenoh::sample::Sample>>>,
+}
+
+impl IsolationWatch {
+    pub async fn open(
+        s: &SharedSecure,
+        slots: &[String],
+        router: &str,
+        timeout: std::time::Duration,
+    ) -> anyhow::Result<IsolationWatch> {
+        use super::secure::{LAUNCHER_USER, mission_user};
+        let zerr = |e: zenoh::Error| anyhow::anyhow!("{e}");
+        let first = &slots[0];
+        let creds = s.credentials(first).expect("a slot's credentials");
+        let net = super::NetOptions {
+            mission: first.clone(),
+            zenoh_config: Some(creds.client_config.clone()),
+            connect: vec![router.to_string()],
+            mode: Some("client".into()),
+            user: Some((
+                mission_user(first, LAUNCHER_USER),
+                creds.passwords.get(LAUNCHER_USER).cloned().unwrap_or_default(),
+            )),
+            timeout,
+            ..Default::default()
+        };
+        let session = zenoh::open(super::zenoh_config(&net)?).await.map_err(zerr)?;
+        let own = session
+            .declare_subscriber(format!("hbt/{first}/robot/*/report"))
+            .await
+            .map_err(zerr)?;
+        let mut others = Vec::new();
+        for m in &slots[1..] {
+            others.push(
+                session
+                    .declare_subscriber(format!("hbt/{m}/**"))
+                    .await
+                    .map_err(zerr)?,
+            );
+        }
+        Ok(IsolationWatch { session, own, others })
+    }
+
+    /// Its own robots' reports (> 0: the watch works) and the messages of
+    /// the other missions that reached it (0).
+    pub async fn close(self) -> anyhow::Result<(u64, u64)> {
+        let count =
+            |s: &zenoh::pubsub::Subscriber<zenoh::handlers::FifoChannelHandler<zenoh::sample::Sample>>| {
+                let mut n = 0u64;
+                while let Ok(Some(_)) = s.try_recv() {
+                    n += 1;
+                }
+                n
+            };
+        let counts = (count(&self.own), self.others.iter().map(count).sum());
+        self.session.close().await.map_err(|e| anyhow::anyhow!("{e}"))?;
+        Ok(counts)
+    }
+}
+
+/// The files a router's configuration names, as Zenoh will open them.
+fn router_files(certs: &Certificates, dictionary: &Path) -> RouterFiles {
+    let s = |p: &Path| p.display().to_string();
+    RouterFiles {
+        ca: s(&certs.ca),
+        certificate: s(&certs.certificate),
+        private_key: s(&certs.private_key),
+        dictionary: s(dictionary),
     }
 }
 
