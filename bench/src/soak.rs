@@ -101,7 +101,7 @@ pub async fn run_soak(opts: &SoakOptions, progress: &mut dyn FnMut(u32, u32)) ->
     };
     // The long-lived routers: one session each for every mission.
     let mesh = match &secure_mesh {
-        Some(s) => RouterMesh::open_secure(&s.routers, &s.mesh_user, opts.timeout).await?,
+        Some(s) => RouterMesh::open_secure(&s.routers, &s.mesh_user, false, opts.timeout).await?,
         None => RouterMesh::open(opts.mesh.max(1), opts.timeout).await?,
     };
     // The first slot's Alex watches its robots' reports and every key of

@@ -93,7 +93,10 @@ pub struct RunArgs {
     /// launcher's own router and N - 1 `hbt router` processes, each
     /// dialling every one before it; the sim and Alex on the first, the
     /// robots spread over the others, each with the rest as fallbacks.
-    #[arg(long, value_name = "N", conflicts_with_all = ["in_process", "secure"])]
+    /// With --secure: N routers in the launcher, QUIC only, a password per
+    /// role, the mission's rules and the routers authenticated to each
+    /// other (certificates made for the run).
+    #[arg(long, value_name = "N", conflicts_with = "in_process")]
     pub mesh: Option<usize>,
     /// With --mesh: each router dials only the one before it (a line).
     #[arg(long, requires = "mesh")]

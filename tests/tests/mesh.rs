@@ -22,10 +22,15 @@ fn in_process(file: &str) -> MissionResult {
 }
 
 fn on_mesh(file: &str, mesh: Mesh) -> MissionResult {
+    on_mesh_with(file, mesh, None)
+}
+
+fn on_mesh_with(file: &str, mesh: Mesh, secure: Option<hbt_deploy::net::SecureLaunch>) -> MissionResult {
     let scn = Arc::new(hbt_deploy::builtin::load(file).unwrap());
     let opts = LaunchOptions {
         exe: Some(hbt_tests::hbt_binary()),
         mesh: Some(mesh),
+        secure,
         ..LaunchOptions::new(file, Duration::from_secs(20))
     };
     let rt = tokio::runtime::Runtime::new().unwrap();
@@ -50,6 +55,26 @@ fn the_cafe_on_a_line_of_three_routers_is_the_cafe() {
     };
     assert_eq!((mesh.robot_routers(0)[0], mesh.robot_routers(1)[0]), (1, 2));
     same_on_mesh("café, a line of 3", cafe.to_str().unwrap(), mesh);
+}
+
+/// `hbt run --mesh 3 --mesh-line --secure`: the routers take QUIC only and
+/// authenticate to each other, every role joins under the mission's user
+/// for it, the rules are the mission's; still the same run.
+#[test]
+fn the_cafe_on_a_secure_line_of_three_routers_is_the_cafe() {
+    let cafe = hbt_tests::scenarios_dir().join("cafe.toml");
+    let file = cafe.to_str().unwrap();
+    let mesh = Mesh {
+        routers: 3,
+        line: true,
+        kill_after: None,
+    };
+    let secure = Some(hbt_deploy::net::SecureLaunch::default());
+    hbt_tests::assert_same_run(
+        "café, a secure line of 3",
+        &in_process(file),
+        &on_mesh_with(file, mesh, secure),
+    );
 }
 
 #[test]

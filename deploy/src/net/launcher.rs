@@ -415,9 +415,55 @@ async fn wait_linked(bus: &Bus, mission: &str, routers: &[String], timeout: Dura
     Ok(())
 }
 
+/// `hbt run --mesh N --secure`: N routers in this process (QUIC only, a
+/// password per role, the mission's rules and the mesh's links, the files
+/// made for the run: [`super::secure_run::SharedSecure`]), and the mission
+/// on them as on an outside mesh, each role under its mission's user.
+async fn run_on_secure_mesh(
+    scn: Arc<Scenario>,
+    opts: &LaunchOptions,
+    m: Mesh,
+) -> anyhow::Result<MissionResult> {
+    if opts.secure.as_ref().is_some_and(|s| s.certs.is_some()) {
+        bail!("--mesh with --secure makes its own certificates: --certs is not built for a mesh yet");
+    }
+    if m.kill_after.is_some() || !opts.executors.is_empty() || opts.router.is_some() {
+        bail!("--mesh with --secure: a router killed, executors or an outside router are not built yet");
+    }
+    let mission = uuid::Uuid::new_v4().simple().to_string();
+    let shared = super::secure_run::SharedSecure::create(&[(mission.clone(), &*scn.domain)], m.routers)?;
+    let mesh =
+        super::RouterMesh::open_secure(&shared.routers, &shared.mesh_user, m.line, opts.timeout).await?;
+    let routers = mesh.endpoints().to_vec();
+    tracing::info!(
+        kind = "mesh",
+        routers = ?routers,
+        line = m.line,
+        secure = true,
+        "a secure mesh of {} routers ({}; QUIC, a password per role, the mission's rules): {}",
+        m.routers,
+        if m.line { "a line" } else { "each dials every one before it" },
+        routers.join(", ")
+    );
+    let inner = LaunchOptions {
+        secure: None,
+        mesh: None,
+        router: Some(routers[0].clone()),
+        mesh_routers: routers[1..].to_vec(),
+        credentials: shared.credentials(&mission),
+        ..opts.clone()
+    };
+    let result = run_distributed(scn, &inner).await;
+    mesh.close().await?;
+    result
+}
+
 /// Runs a mission as separate processes and gathers the same result the
 /// in-process driver gives.
 pub async fn run_distributed(scn: Arc<Scenario>, opts: &LaunchOptions) -> anyhow::Result<MissionResult> {
+    if let (Some(_), Some(m)) = (&opts.secure, opts.mesh.filter(|m| m.routers > 1)) {
+        return Box::pin(run_on_secure_mesh(scn, opts, m)).await;
+    }
     let d = scn.domain.clone();
     let creds = opts.credentials.as_ref();
     if creds.is_some() && (opts.router.is_none() || opts.secure.is_some() || !opts.executors.is_empty()) {
@@ -454,7 +500,8 @@ pub async fn run_distributed(scn: Arc<Scenario>, opts: &LaunchOptions) -> anyhow
     };
     let mesh = opts.mesh.filter(|m| m.routers > 1);
     if mesh.is_some() && (secure.is_some() || opts.router.is_some()) {
-        bail!("a mesh of routers (--mesh) with --secure or an outside router is not built yet");
+        // (--mesh with --secure is `run_on_secure_mesh`.)
+        bail!("a mesh of routers (--mesh) with an outside router is not built yet");
     }
     if !opts.mesh_routers.is_empty() && (secure.is_some() || opts.router.is_none()) {
         bail!("an outside mesh needs its first router (and no --secure yet)");

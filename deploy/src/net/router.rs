@@ -70,11 +70,13 @@ impl RouterMesh {
     }
 
     /// Opens the routers of a secure mesh (each with its configuration
-    /// file, dialling every one before it as `user`, password given) and
+    /// file, dialling every one before it, or with `line` the one before
+    /// it, as `user`, password given) and
     /// waits, at most `timeout`, until data put on each reaches the first.
     pub async fn open_secure(
         routers: &[(String, std::path::PathBuf)],
         user: &(String, String),
+        line: bool,
         timeout: std::time::Duration,
     ) -> anyhow::Result<RouterMesh> {
         let mut mesh = RouterMesh {
@@ -85,7 +87,11 @@ impl RouterMesh {
             let net = NetOptions {
                 zenoh_config: Some(config.clone()),
                 listen: vec![ep.clone()],
-                connect: mesh.endpoints.clone(),
+                // Every one before it, or (a line) the one before it.
+                connect: match line {
+                    true => mesh.endpoints.last().cloned().into_iter().collect(),
+                    false => mesh.endpoints.clone(),
+                },
                 user: Some(user.clone()),
                 ..NetOptions::default()
             };
