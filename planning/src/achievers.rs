@@ -156,32 +156,8 @@ impl Planner {
             let own = self.kind_sources(lit, &d.kinds[robot.kind].actions, robot.object);
             set.named.push((r, own));
         }
-        // A kind's sources are its robots' only where `?self` may be
-        // each of them (its type).
-        for (ki, list) in set.any.iter_mut().enumerate() {
-            let self_ty = |k: &KindSource| d.kinds[ki].actions[k.schema as usize].params[0].ty;
-            if d.robots
-                .iter()
-                .filter(|r| r.kind == ki)
-                .any(|r| list.iter().any(|k| !d.has_type(r.object, self_ty(k))))
-            {
-                // Rare (a `?self` narrower than the robots): per robot.
-                let robots: Vec<RobotIdx> = (0..d.robots.len())
-                    .filter(|&r| d.robots[r].kind == ki)
-                    .map(|r| RobotIdx(r as u16))
-                    .collect();
-                for r in robots {
-                    if set.named.iter().any(|(n, _)| *n == r) {
-                        continue;
-                    }
-                    let robot = &d.robots[r.index()];
-                    let own = self.kind_sources(lit, &d.kinds[ki].actions, robot.object);
-                    set.named.push((r, own));
-                }
-                list.clear();
-            }
-        }
-        set.named.sort_by_key(|(r, _)| *r);
+        // A kind's sources are every one of its robots': `?self` is of
+        // type `robot`, which the loader gives every robot (and only them).
         set
     }
 

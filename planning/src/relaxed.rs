@@ -327,9 +327,8 @@ impl Eval<'_> {
         // Supported bindings first (cheap: anchored on what holds), with
         // the bound of each source's other bindings.
         let mut cands: Vec<(u32, Operator)> = Vec::new();
-        let mut rest: Vec<(u32, usize)> = Vec::new();
+        let mut rest: Vec<(u32, super::achievers::Source)> = Vec::new();
         let twins = self.costs.twins(p);
-        let mut kept: Vec<super::achievers::Source> = Vec::new();
         for (robot, kind_src) in sources.entries(p.domain(), None) {
             if self.costs.without.contains(&robot) {
                 continue;
@@ -347,26 +346,23 @@ impl Eval<'_> {
             {
                 continue;
             }
-            let owned = kind_src.of(robot, p.domain().robots[b].object);
-            let src = &owned;
-            let si = kept.len();
+            let src = kind_src.of(robot, p.domain().robots[b].object);
             let state = &self.costs.state;
-            let coverage = p.for_each_binding(src, Some(state), &mut |b| {
-                let op = p.operator(src, b);
+            let coverage = p.for_each_binding(&src, Some(state), &mut |b| {
+                let op = p.operator(&src, b);
                 cands.push((lower_bound(p, self.costs, self.memo, &op), op));
                 true
             });
-            rest.push((p.unsupported_bound(self.costs, self.memo, src, coverage), si));
-            kept.push(owned);
+            rest.push((p.unsupported_bound(self.costs, self.memo, &src, coverage), src));
         }
         self.try_ops(cands, bound, &mut best, &mut low);
         rest.sort_by_key(|(lb, _)| *lb);
-        for (lb, si) in rest {
+        for (lb, src) in rest {
             if lb >= best.min(bound) {
                 self.pruned |= lb >= bound && best >= bound;
                 break;
             }
-            let src = &kept[si];
+            let src = &src;
             let mut ops: Vec<(u32, Operator)> = Vec::new();
             p.for_each_binding(src, None, &mut |b| {
                 let op = p.operator(src, b);

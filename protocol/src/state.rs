@@ -29,17 +29,15 @@ struct Slot {
 }
 
 impl Slot {
+    /// The slot of `objects`, sorted and each once.
     fn new(n_objects: u32, objects: &[ObjId]) -> Slot {
         let mut local = vec![ABSENT; n_objects as usize];
-        let mut sorted = objects.to_vec();
-        sorted.sort_unstable();
-        sorted.dedup();
-        for (i, o) in sorted.iter().enumerate() {
+        for (i, o) in objects.iter().enumerate() {
             local[o.0 as usize] = i as u32;
         }
         Slot {
             local,
-            objects: sorted,
+            objects: objects.to_vec(),
         }
     }
 

@@ -250,16 +250,34 @@ fn atom(field: &str, a: &Atom, d: &Domain) -> Check {
     let Some(p) = d.predicates.get(a.pred.0 as usize) else {
         return Err(bad(field, format!("no predicate #{}", a.pred.0)));
     };
+    let n = p.params.len();
+    let known = a.args[..n].iter().all(|o| (o.0 as usize) < d.objects.len())
+        && a.args[n..].iter().all(|o| *o == ObjId::NONE);
+    if !known {
+        return Err(bad(
+            field,
+            format!(
+                "{} takes {} known objects, not {:?}",
+                p.name,
+                n,
+                a.args.iter().map(|o| o.0).collect::<Vec<_>>()
+            ),
+        ));
+    }
     if d.is_valid_atom(a) {
         Ok(())
     } else {
         Err(bad(
             field,
             format!(
-                "{} takes {} known objects, not {:?}",
+                "{}: an argument is an object that never stands there ({} takes {})",
+                d.fmt_atom(a),
                 p.name,
-                p.params.len(),
-                a.args.iter().map(|o| o.0).collect::<Vec<_>>()
+                p.params
+                    .iter()
+                    .map(|t| d.types[t.0 as usize].as_str())
+                    .collect::<Vec<_>>()
+                    .join(", ")
             ),
         ))
     }

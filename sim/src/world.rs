@@ -166,7 +166,8 @@ impl Sim {
     /// Fires the disturbances due at the start of this tick.
     pub fn begin_tick(&mut self) -> Vec<Event> {
         let mut events = Vec::new();
-        for (i, d) in self.scenario.disturbances.iter().enumerate() {
+        let scenario = self.scenario.clone();
+        for (i, d) in scenario.disturbances.iter().enumerate() {
             if self.fired[i] || !self.simulated {
                 continue;
             }
@@ -180,12 +181,12 @@ impl Sim {
             self.fired[i] = true;
             let description = match &d.effect {
                 DisturbanceEffect::Change { set, clear } => {
-                    self.dynamic = None;
+                    let state = self.state_mut();
                     for a in clear {
-                        self.state.remove(a);
+                        state.remove(a);
                     }
                     for a in set {
-                        self.state.insert(a);
+                        state.insert(a);
                     }
                     let f = |v: &[Atom]| {
                         v.iter()
@@ -226,6 +227,13 @@ impl Sim {
             self.dynamic = Some(self.dynamic_atoms());
         }
         self.observe(robot)
+    }
+
+    /// The state, to change it: every change goes through here, so the
+    /// list of its dynamic atoms is made again after one.
+    fn state_mut(&mut self) -> &mut AtomSet {
+        self.dynamic = None;
+        &mut self.state
     }
 
     fn dynamic_atoms(&self) -> Vec<Atom> {
@@ -387,8 +395,8 @@ impl Sim {
                         // says (the executor's contract); what the executor
                         // perceives comes on top, so one that perceives
                         // nothing still moves the team's view on.
-                        self.dynamic = None;
-                        action.apply(&self.domain, &mut self.state);
+                        let d = self.domain.clone();
+                        action.apply(&d, self.state_mut());
                         self.actions_completed += 1;
                         self.completed.push((self.tick, action.clone()));
                     } else {
@@ -407,12 +415,11 @@ impl Sim {
                         if self.domain.is_static(a.pred) || self.state.contains(&a) == holds {
                             continue;
                         }
-                        self.dynamic = None;
                         if holds {
-                            self.state.insert(&a);
+                            self.state_mut().insert(&a);
                             changed.push(hbt_protocol::Literal::pos(a));
                         } else {
-                            self.state.remove(&a);
+                            self.state_mut().remove(&a);
                             changed.push(hbt_protocol::Literal::neg(a));
                         }
                     }
@@ -592,8 +599,8 @@ impl Sim {
             };
             match failure {
                 None => {
-                    self.dynamic = None;
-                    r.action.apply(&self.domain, &mut self.state);
+                    let d = self.domain.clone();
+                    r.action.apply(&d, self.state_mut());
                     self.actions_completed += 1;
                     self.completed.push((self.tick, r.action.clone()));
                     self.status(robot, r.handle, ActionState::Success, None);

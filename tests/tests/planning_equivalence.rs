@@ -35,6 +35,31 @@ fn walk(p: &Planner, start: &AtomSet, steps: usize, seed: u64) -> Vec<AtomSet> {
     out
 }
 
+/// An action's effects by the rule itself: each `forall` variable over
+/// every object of its type, the condition checked for each binding.
+fn effects_by_enumeration(
+    d: &hbt_protocol::Domain,
+    a: &hbt_protocol::GroundAction,
+    state: &AtomSet,
+) -> hbt_protocol::action::Effects {
+    let schema = d.schema(a);
+    let mut add: Vec<_> = schema.add.iter().map(|t| t.ground(&a.args)).collect();
+    let mut del: Vec<_> = schema.del.iter().map(|t| t.ground(&a.args)).collect();
+    for w in &schema.when {
+        let mut b = a.args.clone();
+        for_each_binding(d, &w.forall, &mut b, &mut |b| {
+            if w.cond
+                .iter()
+                .all(|c| hbt_protocol::action::holds(state, &c.ground(b)))
+            {
+                add.extend(w.add.iter().map(|t| t.ground(b)));
+                del.extend(w.del.iter().map(|t| t.ground(b)));
+            }
+        });
+    }
+    hbt_protocol::action::Effects { add, del }
+}
+
 fn check(name: &str, s: &Scenario) {
     let s = Arc::new(s.clone());
     for seed in 0..2 {
@@ -68,7 +93,20 @@ fn check(name: &str, s: &Scenario) {
             "{name}: the actions mention {} literals",
             lits.len()
         );
+        let actions: Vec<_> = (0..s.domain.robots.len())
+            .flat_map(|r| g.ground_actions(RobotIdx(r as u16), 1_000_000).unwrap())
+            .collect();
         for (k, state) in walk(&p, sim.state(), 6, seed).iter().enumerate() {
+            // Conditional effects bound by matching the facts: the same
+            // atoms, in the same order, as every object of every type tried.
+            for a in &actions {
+                assert_eq!(
+                    a.effects(&s.domain, state),
+                    effects_by_enumeration(&s.domain, a, state),
+                    "{name} seed {seed} state {k}: the effects of {}",
+                    s.domain.fmt_action(a)
+                );
+            }
             for max in [false, true] {
                 let (fixed, lazy) = if max {
                     (g.h_max(state), p.h_max(state))

@@ -948,8 +948,7 @@ fn argument_ranges(
                             .filter(|&o| objects[o].types & mask != 0)
                             .map(|o| ObjId(o as u16)),
                     );
-                    consts.sort_unstable();
-                    consts.dedup();
+                    // (AtomIndexer::typed sorts them and keeps each once.)
                     consts
                 })
                 .collect()
