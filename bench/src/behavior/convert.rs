@@ -393,6 +393,14 @@ fn conflicts(l: &Lit, m: &Lit) -> bool {
         && l.args.first() == m.args.first()
 }
 
+/// Whether `l` relates a thing to itself (on, in, covered by, next to
+/// itself), which no BEHAVIOR predicate allows:
+/// `exists ?slice (ontop ?slice bread_slice_1)` may not pick
+/// `bread_slice_1` for `?slice`.
+pub(super) fn is_self_relation(l: &Lit) -> bool {
+    l.positive && l.args.len() == 2 && l.args[0] == l.args[1]
+}
+
 /// Appends a conjunction for `g` to `chosen`, choosing at every choice (see
 /// the module's doc): the branch that contradicts least of what is chosen,
 /// then the one with the fewest literals not holding at the start, then the
@@ -402,7 +410,7 @@ pub(super) fn choose(g: &Ground, start: &Start, chosen: &mut Vec<Lit>) {
     let score = |option: &[Lit], chosen: &[Lit]| {
         let clashes = option
             .iter()
-            .filter(|l| chosen.iter().any(|m| conflicts(l, m)))
+            .filter(|l| is_self_relation(l) || chosen.iter().any(|m| conflicts(l, m)))
             .count();
         (clashes, option.iter().filter(|l| !start.holds(l)).count())
     };
@@ -661,6 +669,12 @@ pub fn convert(
     choose(&ground, &start, &mut goal);
     goal.sort();
     goal.dedup();
+    if let Some(l) = goal.iter().find(|l| is_self_relation(l)) {
+        return Err(fail(
+            "contradiction",
+            format!("line {}: `{}` relates a thing to itself", l.line, fmt_lit(l)),
+        ));
+    }
     // "On the floor, next to the fireplace": the side of a thing is on the
     // floor, so the floor says nothing more of what moves there (`nextto`
     // is symmetric: the one that can move moves).

@@ -32,7 +32,7 @@
 use super::bddl::Problem;
 use super::convert::{
     Converted, Lit, NotExpressible, Scene, category, choose, expand, finish_goal, fmt_lit, is_relation,
-    object_names, predicates,
+    is_self_relation, object_names, predicates,
 };
 use super::knowledge::{Knowledge, Removal};
 use std::collections::{BTreeMap, BTreeSet, HashMap};
@@ -117,6 +117,12 @@ pub fn convert(
     choose(&ground, &start, &mut goal);
     goal.sort();
     goal.dedup();
+    if let Some(l) = goal.iter().find(|l| is_self_relation(l)) {
+        return Err(fail(
+            "contradiction",
+            format!("line {}: `{}` relates a thing to itself", l.line, fmt_lit(l)),
+        ));
+    }
     for l in &goal {
         for a in &l.args {
             if !synset.contains_key(a.as_str()) {
