@@ -4,7 +4,7 @@
 
 use crate::adapter::RobotAdapter;
 use crate::engine::{Engine, StartRules};
-use crate::extension::{conflict_at_start, extend_locally, reground, resolve_conflict};
+use crate::extension::{conflict_at_start, extend_locally, reground, reground_above, resolve_conflict};
 use hbt_planning::Planner;
 use hbt_protocol::belief::Belief;
 use hbt_protocol::message::{
@@ -461,6 +461,17 @@ impl<A: RobotAdapter> Agent<A> {
                     &mut self.ids,
                 )
                 .map(|(p, a)| (p, a, condition))
+            })
+            .or_else(|| {
+                reground_above(
+                    &self.planner,
+                    self.robot,
+                    &self.tree,
+                    s,
+                    self.belief.state(),
+                    costs,
+                    &mut self.ids,
+                )
             });
             match extension {
                 Some((patch, action, extended)) => {

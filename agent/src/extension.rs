@@ -201,6 +201,43 @@ pub fn reground(
     Some((patch, op.action.clone(), condition))
 }
 
+/// Re-grounding higher up, for a failed condition at slot `s` that the
+/// robot cannot achieve itself (it would call for help): each local
+/// extension above it, from the nearest, is tried as [`reground`] tries
+/// the one right above. The manipulator that chose to wipe with the paper
+/// filter, which the dog has since taken to the bin, would ask for the
+/// filter back; a rag at hand now wipes more cheaply, so the wiping is
+/// grounded again with the rag instead. The first replacement found wins;
+/// the walk is bounded by the tree's depth.
+pub fn reground_above(
+    planner: &Planner,
+    robot: RobotIdx,
+    tree: &Tree,
+    s: u32,
+    belief: &AtomSet,
+    costs: &Costs,
+    ids: &mut IdAllocator,
+) -> Option<(Patch, GroundAction, Literal)> {
+    // `s` sits in the Sequence of the extension `e`; `e` in turn sits in
+    // the Sequence of the extension above it, which `reground(e)` weighs.
+    let mut e = tree.parent(tree.parent(s)?)?;
+    loop {
+        if !matches!(
+            tree.slot(e).tag,
+            NodeTag::Expansion {
+                by: ExpandedBy::Local,
+                ..
+            }
+        ) {
+            return None;
+        }
+        if let Some(found) = reground(planner, robot, tree, e, belief, costs, ids) {
+            return Some(found);
+        }
+        e = tree.parent(tree.parent(e)?)?;
+    }
+}
+
 /// The patch that replaces node `target` by the local extension of
 /// `condition` with `op`'s action, its preconditions in order; `above` are
 /// the conditions being achieved above it (`condition` among them).
