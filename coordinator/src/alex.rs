@@ -613,7 +613,18 @@ impl Alex {
             .collect();
         // Stacked goals: one that moves what others put something on or in
         // waits for them (those nobody can achieve are reported below).
-        let waits = crate::stacking::waits(&self.planner, &self.goals, self.view.state());
+        // And a goal that achieving another would undo waits for that one
+        // (see `crate::ordering`). Waits that form a cycle are dropped.
+        let mut waits = crate::stacking::waits(&self.planner, &self.goals, self.view.state());
+        let reasonable = crate::ordering::waits(&self.planner, &self.goals, self.view.state());
+        for (w, r) in waits.iter_mut().zip(reasonable) {
+            for g in r {
+                if !w.contains(&g) {
+                    w.push(g);
+                }
+            }
+        }
+        crate::stacking::drop_cycles(&mut waits);
         let deferred: Vec<bool> = (0..self.goals.len())
             .map(|g| !waits[g].is_empty() && estimates[g].iter().any(|&c| c < hbt_planning::INF))
             .collect();
@@ -885,6 +896,28 @@ impl Alex {
                 }
                 // The answer comes from outside: this step is taken again with it.
                 Err(_) if self.given.as_ref().is_some_and(|x| x.pending.is_some()) => return Ok(()),
+                // Achieved on the way to what it waited for, by the only
+                // way there is (the half lemon that the slicing made): it
+                // is kept, by the least loaded robot, at no cost.
+                Err(_) if holds(self.view.state(), &g) => {
+                    let alive = self.alive();
+                    let Some(r) = (0..load.len())
+                        .filter(|&r| alive[r])
+                        .min_by_key(|&r| (load[r], r))
+                    else {
+                        k += 1;
+                        continue;
+                    };
+                    let robot = RobotIdx(r as u16);
+                    self.deferred.remove(k);
+                    self.append_goal(robot, g, 0);
+                    self.events.push(Event::GoalReleased {
+                        tick: 0,
+                        goal: g,
+                        robot,
+                        cost: 0,
+                    });
+                }
                 Err(e) => {
                     return Err(MissionFailure {
                         reason: format!(

@@ -27,7 +27,8 @@ use hbt_protocol::Literal;
 use hbt_protocol::action::holds;
 
 /// For each of `goals`, the indices of the goals it waits for (empty: it is
-/// given out at once).
+/// given out at once). Cycles are left in: the caller drops them with
+/// [`drop_cycles`] once every rule's waits are in.
 pub fn waits(planner: &Planner, goals: &[Literal], state: &AtomSet) -> Vec<Vec<usize>> {
     let binary = |g: &Literal| -> Option<[hbt_protocol::ObjId; 2]> {
         let args: Vec<_> = g.atom.used_args().collect();
@@ -59,12 +60,11 @@ pub fn waits(planner: &Planner, goals: &[Literal], state: &AtomSet) -> Vec<Vec<u
             }
         }
     }
-    drop_cycles(&mut out);
     out
 }
 
 /// Removes every wait of a goal that (through the waits) waits for itself.
-fn drop_cycles(waits: &mut [Vec<usize>]) {
+pub fn drop_cycles(waits: &mut [Vec<usize>]) {
     let n = waits.len();
     let on_cycle: Vec<bool> = (0..n)
         .map(|start| {

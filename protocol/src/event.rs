@@ -106,7 +106,9 @@ pub enum Event {
     /// A goal held back at task initialization until the goals it waits
     /// for hold: it moves a thing that they put something on or in (the
     /// tray goes to the counter once the cup is on it; see
-    /// `hbt_coordinator::stacking`).
+    /// `hbt_coordinator::stacking`), or achieving them would undo it or
+    /// achieve it on the way (the brisket goes to the board once cooked;
+    /// see `hbt_coordinator::ordering`).
     GoalDeferred {
         tick: u64,
         goal: Literal,
@@ -245,7 +247,7 @@ impl Event {
                 name(to)
             ),
             Event::GoalDeferred { tick, goal, after } => format!(
-                "[t={tick}] alex: goal {} waits for {} (it moves what they put something on or in)",
+                "[t={tick}] alex: goal {} waits for {} (it moves what they put something on, or they would undo it or do it on their way)",
                 d.fmt_lit(goal),
                 after.iter().map(|l| d.fmt_lit(l)).collect::<Vec<_>>().join(", ")
             ),

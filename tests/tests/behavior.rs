@@ -311,6 +311,24 @@ fn every_behavior_1k_activity_converts_or_says_why() {
         failed.iter().all(|f| f.contains("cannot be completed")),
         "{failed:#?}"
     );
+
+    // B+S3, the manipulator with the paper's three: the same activities,
+    // and the team as sure as the robot alone but for one livelock
+    // (`setting_up_living_room_for_guest`; 32 livelocked before goals were
+    // put in their reasonable order, see `hbt_coordinator::ordering`).
+    let team = behavior::convert_all(&dir, &kb, &[Team::ManipulatorAndPaper], &[]).unwrap();
+    assert_eq!(
+        team.suites.get(&Team::ManipulatorAndPaper).map_or(0, Vec::len),
+        expressible
+    );
+    let report = behavior::run_behavior(team, &opts, &mut |_, _, _| {});
+    let stuck: Vec<String> = report
+        .records
+        .iter()
+        .filter(|r| !r.success && !r.note.contains("cannot be completed"))
+        .map(|r| format!("{}: {}", r.task, r.note))
+        .collect();
+    assert!(stuck.len() <= 1, "{stuck:#?}");
 }
 
 fn household() -> PathBuf {
@@ -320,7 +338,7 @@ fn household() -> PathBuf {
 /// Team B, BEHAVIOR's own robot: one case of each family of household work
 /// (`tests/fixtures/behavior/household/`), each converted with the
 /// knowledge base's facts and solved by hbt within 10 % of the optimum's
-/// ticks over the families (91 against 85).
+/// ticks over the families (101 against 95).
 #[test]
 fn the_manipulator_cleans_fills_cooks_switches_folds_and_carries_a_full_bowl() {
     let dir = behavior::activity_dir(&household());
@@ -390,6 +408,7 @@ fn the_manipulator_cleans_fills_cooks_switches_folds_and_carries_a_full_bowl() {
         "roast_an_oiled_quail",
         "boil_water_in_a_pot",
         "slice_and_fry_an_apple",
+        "fry_and_plate_an_egg",
     ] {
         let opt = runs(&report.records, "B", activity, Method::Optimal);
         let hbt = runs(&report.records, "B", activity, Method::Hbt);
@@ -417,11 +436,27 @@ fn the_manipulator_cleans_fills_cooks_switches_folds_and_carries_a_full_bowl() {
     let mut opts = options(2);
     opts.bench.methods = vec![Method::Hbt];
     let team = behavior::run_behavior(both, &opts, &mut |_, _, _| {});
-    assert_eq!(team.records.len(), 20);
+    assert_eq!(team.records.len(), 22);
     let mut team_sum = 0;
     for r in &team.records {
         assert!(r.success, "B+S3 {}: {}", r.task, r.note);
         team_sum += r.ticks.unwrap();
     }
     assert!(team_sum < h_sum, "B+S3 {team_sum} ticks, B alone {h_sum}");
+    // The egg is plated once fried (see `hbt_coordinator::ordering`): given
+    // to the quadruped at once, it went to the counter while the
+    // manipulator wanted it in the pan, and each took it from the other
+    // until the holds ran out (33 ticks against 10).
+    let alone = runs(&report.records, "B", "fry_and_plate_an_egg", Method::Hbt);
+    for (r, a) in runs(&team.records, "B+S3", "fry_and_plate_an_egg", Method::Hbt)
+        .iter()
+        .zip(&alone)
+    {
+        assert!(
+            r.ticks <= a.ticks,
+            "B+S3 {:?} ticks, B alone {:?}",
+            r.ticks,
+            a.ticks
+        );
+    }
 }

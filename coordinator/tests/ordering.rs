@@ -1,0 +1,63 @@
+//! Goals in a reasonable order (see `hbt_coordinator::ordering`): a goal
+//! that achieving another would undo waits for it, on BEHAVIOR's robot
+//! kinds as shipped.
+
+use hbt_coordinator::ordering::waits;
+use hbt_planning::Planner;
+use hbt_protocol::Scenario;
+use hbt_protocol::load::{LoadOptions, load_scenario_text};
+use std::path::PathBuf;
+
+fn load(text: &str) -> Scenario {
+    // Anchored in deploy/scenarios so the shipped robot files are found on disk.
+    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../deploy/scenarios/test.toml");
+    load_scenario_text(path, text.to_string(), LoadOptions::default()).unwrap()
+}
+
+/// `cook_a_brisket` as `hbt import bddl --team B+S3` writes it, with a
+/// second thing that only moves.
+const BRISKET: &str = r#"
+name = "brisket"
+robot_dir = "../robots"
+max_ticks = 64
+objects = [
+  "brisket_1 bread_1 - item thing",
+  "electric_refrigerator_1 - place container thing",
+  "oven_1 - place container thing device",
+  "chopping_board_1 floor_1 - place thing",
+]
+init = [
+  "at(dog, floor_1)", "at(robot, floor_1)",
+  "closed(electric_refrigerator_1)", "closed(oven_1)",
+  "cookable(brisket_1)", "fillable(oven_1)", "heats(oven_1, oven_1)",
+  "handempty(dog)", "handempty(robot)",
+  "on(brisket_1, electric_refrigerator_1)", "on(bread_1, floor_1)",
+]
+goal = ["cooked(brisket_1)", "on(brisket_1, chopping_board_1)", "on(bread_1, chopping_board_1)"]
+
+[[robot]]
+name = "robot"
+kind = "manipulator"
+
+[[robot]]
+name = "dog"
+kind = "quadruped"
+"#;
+
+#[test]
+fn a_goal_that_achieving_another_would_undo_waits_for_it() {
+    let s = load(BRISKET);
+    let mut state = s.domain.empty_set();
+    for a in &s.init {
+        state.insert(a);
+    }
+    let planner = Planner::with_statics(s.domain.clone(), &s.init).unwrap();
+    let goals = s.goal.clone();
+    let w = waits(&planner, &goals, &state);
+    assert_eq!(s.domain.fmt_lit(&goals[1]), "on(brisket_1, chopping_board_1)");
+    // Cooking the brisket takes it off the board: it goes there after.
+    assert_eq!(w[1], vec![0]);
+    // Nothing undoes `cooked`, and the bread is another thing.
+    assert!(w[0].is_empty(), "{:?}", w[0]);
+    assert!(w[2].is_empty(), "{:?}", w[2]);
+}
