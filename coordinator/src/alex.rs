@@ -407,7 +407,21 @@ impl Alex {
     /// Gives `robot` goal `g` (estimated at `cost`) at the end of its root
     /// Sequence.
     fn append_goal(&mut self, robot: RobotIdx, g: Literal, cost: u32) {
-        let index = self.mirrors[robot.index()].slot(Tree::ROOT_SLOT).children.len() as u32;
+        self.give_goal_after(robot, g, cost, &[]);
+    }
+
+    /// Gives `robot` goal `g` (estimated at `cost`) in its root Sequence
+    /// right after the last of its goals among `after`, or at the end. A
+    /// goal held back for others comes next once they hold: the jar is
+    /// closed as soon as the sausages are in, while the dog is at it, not
+    /// after its other goals, walking back.
+    fn give_goal_after(&mut self, robot: RobotIdx, g: Literal, cost: u32, after: &[Literal]) {
+        let mirror = &self.mirrors[robot.index()];
+        let root = &mirror.slot(Tree::ROOT_SLOT).children;
+        let index = root
+            .iter()
+            .rposition(|&c| mirror.checked_condition(c).is_some_and(|l| after.contains(&l)))
+            .map_or(root.len(), |k| k + 1) as u32;
         let subtree = Subtree {
             id: self.ids.node(),
             kind: NodeKind::Condition(g),
@@ -886,7 +900,7 @@ impl Alex {
             match self.assign_goal(g, &load) {
                 Ok(a) => {
                     self.deferred.remove(k);
-                    self.append_goal(a.robot, g, a.cost);
+                    self.give_goal_after(a.robot, g, a.cost, &after);
                     self.events.push(Event::GoalReleased {
                         tick: 0,
                         goal: g,
@@ -910,7 +924,7 @@ impl Alex {
                     };
                     let robot = RobotIdx(r as u16);
                     self.deferred.remove(k);
-                    self.append_goal(robot, g, 0);
+                    self.give_goal_after(robot, g, 0, &after);
                     self.events.push(Event::GoalReleased {
                         tick: 0,
                         goal: g,

@@ -24,11 +24,24 @@
 //! it, one to freeze the quiche and one to put it away, and take it from
 //! each other.
 //!
+//!
+//! A goal that holds at the start waits as well when achieving another goal
+//! undoes it (the jar is closed, and the sausages go in it; the rag is on
+//! its shelf, and it wipes the table): it is achieved again after that one,
+//! instead of standing in its way as a goal already passed, which the
+//! robot's extension would go around at any price. Alex gives a goal held
+//! back to the robot that bids best once it may go, right after the goals
+//! it waited for in that robot's tree (the jar is closed while the robot is
+//! at it).
+//!
 //! Bounded on purpose, since a projection costs a relaxed pass over the
 //! team's actions: only goals that name a common object (not a robot) are
-//! compared, an object named by more than [`MAX_GOALS_PER_OBJECT`] goals
-//! (a bin every item goes to) pairs none, and at most [`MAX_PROJECTED`]
-//! goals are projected; the rest are given out at once, as before.
+//! compared, where an open goal also names what its cheapest achiever
+//! names (the rag it wipes with; not looked up beyond
+//! [`MAX_GOALS_WITH_ACHIEVERS`] open goals), an object named by more than
+//! [`MAX_GOALS_PER_OBJECT`] goals (a bin every item goes to) pairs none,
+//! and at most [`MAX_PROJECTED`] goals are projected; the rest are given
+//! out at once, as before.
 
 use hbt_planning::Planner;
 use hbt_protocol::AtomSet;
@@ -43,30 +56,46 @@ pub const MAX_GOALS_PER_OBJECT: usize = 8;
 /// At most this many goals are projected (each costs a relaxed pass).
 pub const MAX_PROJECTED: usize = 64;
 
+/// Open goals beyond this many are paired by the objects they name alone,
+/// not also by their cheapest achiever's (a lookup per goal).
+pub const MAX_GOALS_WITH_ACHIEVERS: usize = 1000;
+
 /// For each of `goals`, the indices of the goals it waits for: those whose
-/// achievement, estimated after its own, would undo it.
+/// achievement would undo it, or achieve it on the way.
 pub fn waits(planner: &Planner, goals: &[Literal], state: &AtomSet) -> Vec<Vec<usize>> {
     let d = planner.domain();
     let mut out: Vec<Vec<usize>> = vec![Vec::new(); goals.len()];
-    let open: Vec<usize> = (0..goals.len()).filter(|&g| !holds(state, &goals[g])).collect();
-    if open.len() < 2 {
+    let is_open: Vec<bool> = goals.iter().map(|g| !holds(state, g)).collect();
+    let open: Vec<usize> = (0..goals.len()).filter(|&g| is_open[g]).collect();
+    if open.is_empty() || goals.len() < 2 {
         return out;
     }
-    // Open goals by the objects they name (robots aside).
+    let costs = planner.h_add(state);
+    // The cheapest achiever of each open goal (any robot), while there are
+    // not too many.
+    let mut best: Vec<Option<hbt_planning::Operator>> = vec![None; goals.len()];
+    if open.len() <= MAX_GOALS_WITH_ACHIEVERS {
+        for &g in &open {
+            best[g] = planner.best_any(&goals[g], &costs).map(|(op, _)| op);
+        }
+    }
+    // Goals by the objects they name (robots aside); an open goal also by
+    // those its cheapest achiever names (the rag that wipes the table, whose
+    // own goal is to be back on the shelf).
     let mut by_object: HashMap<ObjId, Vec<usize>> = HashMap::new();
-    for &g in &open {
-        let mut named: Vec<ObjId> = goals[g]
-            .atom
-            .used_args()
-            .filter(|&o| d.robot_of_object(o).is_none())
-            .collect();
+    for g in 0..goals.len() {
+        let mut named: Vec<ObjId> = goals[g].atom.used_args().collect();
+        if let Some(op) = &best[g] {
+            named.extend(op.action.args.iter().copied());
+        }
+        named.retain(|&o| d.robot_of_object(o).is_none());
         named.sort_unstable();
         named.dedup();
         for o in named {
             by_object.entry(o).or_default().push(g);
         }
     }
-    // Per goal, the other goals it shares an object with.
+    // Per goal, the open goals it shares an object with.
     let mut partners: Vec<Vec<usize>> = vec![Vec::new(); goals.len()];
     let mut objects: Vec<_> = by_object.into_iter().collect();
     objects.sort_unstable_by_key(|(o, _)| *o);
@@ -75,32 +104,51 @@ pub fn waits(planner: &Planner, goals: &[Literal], state: &AtomSet) -> Vec<Vec<u
         .filter(|(_, gs)| gs.len() > 1 && gs.len() <= MAX_GOALS_PER_OBJECT)
     {
         for &a in gs {
-            for &b in gs.iter().filter(|&&b| b != a) {
+            for &b in gs.iter().filter(|&&b| b != a && is_open[b]) {
                 if !partners[a].contains(&b) {
                     partners[a].push(b);
                 }
             }
         }
     }
-    let costs = planner.h_add(state);
-    // Per goal with partners (at most `MAX_PROJECTED`), the state after it
-    // is achieved the cheapest way from now.
+    // Per open goal that is some goal's partner (at most `MAX_PROJECTED`),
+    // the state after it is achieved the cheapest way from now.
+    let mut wanted = vec![false; goals.len()];
+    for p in &partners {
+        for &i in p {
+            wanted[i] = true;
+        }
+    }
     let mut after: Vec<Option<AtomSet>> = vec![None; goals.len()];
-    for &g in open
-        .iter()
-        .filter(|&&g| !partners[g].is_empty())
-        .take(MAX_PROJECTED)
-    {
-        if let Some((op, _)) = planner.best_any(&goals[g], &costs) {
+    for &g in open.iter().filter(|&&g| wanted[g]).take(MAX_PROJECTED) {
+        let op = match &best[g] {
+            Some(op) => Some(op.clone()),
+            None => planner.best_any(&goals[g], &costs).map(|(op, _)| op),
+        };
+        if let Some(op) = op {
             let s = planner.project(&op, state, &costs);
             if holds(&s, &goals[g]) {
                 after[g] = Some(s);
             }
         }
     }
-    for &j in &open {
-        let Some(after2) = &after[j] else { continue };
+    let mut projected = 0usize;
+    for j in 0..goals.len() {
+        if partners[j].is_empty() {
+            continue;
+        }
         let g2 = goals[j];
+        if !is_open[j] {
+            // Holds now, and the other goal's achievement undoes it (the
+            // rag on its shelf, taken to wipe the table): it is achieved
+            // again after that one, not kept in the way of it.
+            for &i in &partners[j] {
+                if after[i].as_ref().is_some_and(|a| !holds(a, &g2)) {
+                    out[j].push(i);
+                }
+            }
+            continue;
+        }
         // Achieved on the way: the goal that gets `g2` done as a step of
         // its own goes first (the quiche is put in the freezer to be
         // frozen), so that two robots do not both set about it.
@@ -111,6 +159,11 @@ pub fn waits(planner: &Planner, goals: &[Literal], state: &AtomSet) -> Vec<Vec<u
         }
         // Undone on the way: the goal whose achievement, after `g2`'s,
         // would undo `g2` goes first.
+        let Some(after2) = &after[j] else { continue };
+        if projected == MAX_PROJECTED {
+            continue;
+        }
+        projected += 1;
         let costs2 = planner.h_add(after2);
         for &i in &partners[j] {
             let g1 = goals[i];

@@ -61,3 +61,46 @@ fn a_goal_that_achieving_another_would_undo_waits_for_it() {
     assert!(w[0].is_empty(), "{:?}", w[0]);
     assert!(w[2].is_empty(), "{:?}", w[2]);
 }
+
+/// A jar closed at the start that the sausage goes in, and a rag on its
+/// shelf that wipes the table: the goals that hold now wait for the ones
+/// that undo them, and the rag's goal is paired with the wiping through
+/// the achiever (the goals name no common object).
+const JAR_AND_RAG: &str = r#"
+name = "jar and rag"
+robot_dir = "../robots"
+max_ticks = 64
+objects = [
+  "sausage_1 rag_1 - item thing",
+  "jar_1 - place container thing",
+  "counter_1 shelf_1 table_1 floor_1 - place thing",
+  "dust_1 - substance",
+]
+init = [
+  "at(robot, floor_1)", "handempty(robot)",
+  "closed(jar_1)", "on(sausage_1, counter_1)",
+  "on(rag_1, shelf_1)", "covered(table_1, dust_1)", "removes(rag_1, dust_1)",
+]
+goal = ["closed(jar_1)", "on(sausage_1, jar_1)", "on(rag_1, shelf_1)", "not covered(table_1, dust_1)"]
+
+[[robot]]
+name = "robot"
+kind = "manipulator"
+"#;
+
+#[test]
+fn a_goal_that_holds_now_waits_for_the_one_that_undoes_it() {
+    let s = load(JAR_AND_RAG);
+    let mut state = s.domain.empty_set();
+    for a in &s.init {
+        state.insert(a);
+    }
+    let planner = Planner::with_statics(s.domain.clone(), &s.init).unwrap();
+    let goals = s.goal.clone();
+    let w = waits(&planner, &goals, &state);
+    let named: Vec<String> = goals.iter().map(|g| s.domain.fmt_lit(g)).collect();
+    assert_eq!(named[0], "closed(jar_1)");
+    assert_eq!(w[0], vec![1], "the jar opens for the sausage: {named:?}");
+    assert_eq!(w[2], vec![3], "the rag leaves its shelf to wipe: {named:?}");
+    assert!(w[1].is_empty() && w[3].is_empty(), "{w:?}");
+}
