@@ -409,6 +409,9 @@ fn the_manipulator_cleans_fills_cooks_switches_folds_and_carries_a_full_bowl() {
         "boil_water_in_a_pot",
         "slice_and_fry_an_apple",
         "fry_and_plate_an_egg",
+        // Pouring the can over each pot, not dipping each pot into the
+        // can: the robot holds the can for the next (6 ticks, was 13).
+        "water_three_pots",
     ] {
         let opt = runs(&report.records, "B", activity, Method::Optimal);
         let hbt = runs(&report.records, "B", activity, Method::Hbt);
@@ -436,7 +439,7 @@ fn the_manipulator_cleans_fills_cooks_switches_folds_and_carries_a_full_bowl() {
     let mut opts = options(2);
     opts.bench.methods = vec![Method::Hbt];
     let team = behavior::run_behavior(both, &opts, &mut |_, _, _| {});
-    assert_eq!(team.records.len(), 22);
+    assert_eq!(team.records.len(), 24);
     let mut team_sum = 0;
     for r in &team.records {
         assert!(r.success, "B+S3 {}: {}", r.task, r.note);
