@@ -14,6 +14,18 @@ fn load(text: &str) -> Scenario {
     load_scenario_text(path, text.to_string(), LoadOptions::default()).unwrap()
 }
 
+/// The scenario and, per goal, the goals it waits for at the start.
+fn waits_of(text: &str) -> (Scenario, Vec<Vec<usize>>) {
+    let s = load(text);
+    let mut state = s.domain.empty_set();
+    for a in &s.init {
+        state.insert(a);
+    }
+    let planner = Planner::with_statics(s.domain.clone(), &s.init).unwrap();
+    let w = waits(&planner, &s.goal, &state);
+    (s, w)
+}
+
 /// `cook_a_brisket` as `hbt import bddl --team B+S3` writes it, with a
 /// second thing that only moves.
 const BRISKET: &str = r#"
@@ -46,14 +58,8 @@ kind = "quadruped"
 
 #[test]
 fn a_goal_that_achieving_another_would_undo_waits_for_it() {
-    let s = load(BRISKET);
-    let mut state = s.domain.empty_set();
-    for a in &s.init {
-        state.insert(a);
-    }
-    let planner = Planner::with_statics(s.domain.clone(), &s.init).unwrap();
-    let goals = s.goal.clone();
-    let w = waits(&planner, &goals, &state);
+    let (s, w) = waits_of(BRISKET);
+    let goals = &s.goal;
     assert_eq!(s.domain.fmt_lit(&goals[1]), "on(brisket_1, chopping_board_1)");
     // Cooking the brisket takes it off the board: it goes there after.
     assert_eq!(w[1], vec![0]);
@@ -90,14 +96,8 @@ kind = "manipulator"
 
 #[test]
 fn a_goal_that_holds_now_waits_for_the_one_that_undoes_it() {
-    let s = load(JAR_AND_RAG);
-    let mut state = s.domain.empty_set();
-    for a in &s.init {
-        state.insert(a);
-    }
-    let planner = Planner::with_statics(s.domain.clone(), &s.init).unwrap();
-    let goals = s.goal.clone();
-    let w = waits(&planner, &goals, &state);
+    let (s, w) = waits_of(JAR_AND_RAG);
+    let goals = &s.goal;
     let named: Vec<String> = goals.iter().map(|g| s.domain.fmt_lit(g)).collect();
     assert_eq!(named[0], "closed(jar_1)");
     assert_eq!(w[0], vec![1], "the jar opens for the sausage: {named:?}");
