@@ -10,22 +10,49 @@ use hbt_protocol::{AtomSet, GroundAction, Literal, NodeKind, Patch, PatchOp, Rob
 /// already passed (one that holds, earlier in the root Sequence): such
 /// achievers come after every one that does not (putting the first turf
 /// back on the lawn to free the gripper for the second would go round).
-fn undo_penalty<'a>(tree: &Tree, s: u32, belief: &AtomSet) -> impl Fn(&Operator) -> u32 + 'a {
+///
+/// In a small world (a kept grounding) the relaxed plans of the achiever's
+/// unmet preconditions count too: taking the rag "from the bowl" undoes
+/// nothing by itself, but getting the rag into the bowl first takes it
+/// off the shelf, where a goal passed wants it; without this the robot
+/// kept asking the dog to move the rag into the bowl for it, put it back,
+/// and asked again.
+fn undo_penalty<'a>(
+    planner: &'a Planner,
+    tree: &Tree,
+    s: u32,
+    belief: &'a AtomSet,
+    costs: &'a Costs,
+) -> impl Fn(&Operator) -> u32 + 'a {
     let passed: Vec<Literal> = tree
         .goals_passed_before(s)
         .into_iter()
         .filter(|l| holds(belief, l))
         .collect();
+    let deep = planner.is_grounded() && !passed.is_empty();
+    // Per unmet precondition, whether its relaxed plan undoes a goal passed.
+    let memo: std::cell::RefCell<std::collections::HashMap<Literal, bool>> = Default::default();
     move |op: &Operator| {
-        if op.effects.iter().any(|e| {
-            passed
-                .iter()
-                .any(|p| p.atom == e.atom && p.positive != e.positive)
-        }) {
-            UNDO_PENALTY
-        } else {
-            0
+        let undoes = |atom: &hbt_protocol::Atom, positive: bool| {
+            passed.iter().any(|p| p.atom == *atom && p.positive != positive)
+        };
+        if op.effects.iter().any(|e| undoes(&e.atom, e.positive)) {
+            return UNDO_PENALTY;
         }
+        if deep {
+            for pre in op.pre.iter().filter(|l| !holds(belief, l)) {
+                let bad = *memo.borrow_mut().entry(*pre).or_insert_with(|| {
+                    planner.relaxed_plan_actions(pre, belief, costs).iter().any(|a| {
+                        let e = a.effects(planner.domain(), belief);
+                        passed.iter().any(|p| e.undoes(p))
+                    })
+                });
+                if bad {
+                    return UNDO_PENALTY;
+                }
+            }
+        }
+        0
     }
 }
 
@@ -59,7 +86,7 @@ pub fn extend_locally(
     };
     let mut exclude = tree.ancestor_conditions(s);
     exclude.push(condition);
-    let undoes = undo_penalty(tree, s, belief);
+    let undoes = undo_penalty(planner, tree, s, belief, costs);
     let (mut op, cost) =
         planner.best_achiever_penalized(robot, &condition, belief, costs, &exclude, &undoes)?;
     // Among equally cheap achievers, one that also achieves a condition the
@@ -271,7 +298,7 @@ pub fn reground(
     };
     let mut exclude = tree.ancestor_conditions(e);
     exclude.push(condition);
-    let undoes = undo_penalty(tree, e, belief);
+    let undoes = undo_penalty(planner, tree, e, belief, costs);
     // An action with an unmet precondition that nobody can achieve without
     // one of the conditions above it (`landed_on(drone, table)` needs
     // `flying`, the very condition `E` is for) is stuck: any other achiever

@@ -313,9 +313,9 @@ fn every_behavior_1k_activity_converts_or_says_why() {
     );
 
     // B+S3, the manipulator with the paper's three: the same activities,
-    // and the team as sure as the robot alone but for one livelock
-    // (`setting_up_living_room_for_guest`; 32 livelocked before goals were
-    // put in their reasonable order, see `hbt_coordinator::ordering`).
+    // and the team as sure as the robot alone (32 livelocked before goals
+    // were put in their reasonable order, see `hbt_coordinator::ordering`,
+    // and the robot's extension counted what its preconditions undo).
     let team = behavior::convert_all(&dir, &kb, &[Team::ManipulatorAndPaper], &[]).unwrap();
     assert_eq!(
         team.suites.get(&Team::ManipulatorAndPaper).map_or(0, Vec::len),
@@ -328,7 +328,7 @@ fn every_behavior_1k_activity_converts_or_says_why() {
         .filter(|r| !r.success && !r.note.contains("cannot be completed"))
         .map(|r| format!("{}: {}", r.task, r.note))
         .collect();
-    assert!(stuck.len() <= 1, "{stuck:#?}");
+    assert!(stuck.is_empty(), "{stuck:#?}");
 }
 
 fn household() -> PathBuf {
