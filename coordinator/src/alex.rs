@@ -721,9 +721,7 @@ impl Alex {
             // the next (the plate goes into the sink after the fruit is out).
             let lits: Vec<Literal> = goals.iter().map(|(g, _)| *g).collect();
             let robot = RobotIdx(r as u16);
-            let lits =
-                self.planner
-                    .order_by_conflicts(lits, self.view.state(), &costs, Some((robot, &[])), false);
+            let lits = crate::sequencing::best_order(&self.planner, robot, lits, self.view.state(), &costs);
             let ops = lits
                 .iter()
                 .enumerate()

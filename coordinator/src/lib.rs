@@ -10,6 +10,7 @@ pub mod ordering;
 pub mod protection;
 pub mod reasoner;
 pub mod remainder;
+pub mod sequencing;
 pub mod stacking;
 pub mod symbolic;
 
