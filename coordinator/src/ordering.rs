@@ -24,7 +24,6 @@
 //! it, one to freeze the quiche and one to put it away, and take it from
 //! each other.
 //!
-//!
 //! A goal that holds at the start waits as well when achieving another goal
 //! undoes it (the jar is closed, and the sausages go in it; the rag is on
 //! its shelf, and it wipes the table): it is achieved again after that one,
