@@ -120,8 +120,13 @@ pub fn extend_locally(
             op = o;
         }
     }
-    let later = later_goals(tree, s, belief);
-    if !later.is_empty() && planner.is_grounded() {
+    // Small worlds only: in a large one nothing of this runs per extension.
+    let later = if planner.is_grounded() {
+        later_goals(tree, s, belief)
+    } else {
+        Vec::new()
+    };
+    if !later.is_empty() {
         let eligible = |o: &Operator| next.is_empty() || helps(o);
         op = cheapest_for_later_goals(
             planner,

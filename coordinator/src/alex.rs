@@ -630,7 +630,7 @@ impl Alex {
         // And a goal that achieving another would undo waits for that one
         // (see `crate::ordering`). Waits that form a cycle are dropped.
         let mut waits = crate::stacking::waits(&self.planner, &self.goals, self.view.state());
-        let reasonable = crate::ordering::waits(&self.planner, &self.goals, self.view.state());
+        let reasonable = crate::ordering::waits(&self.planner, &self.goals, self.view.state(), &costs);
         for (w, r) in waits.iter_mut().zip(reasonable) {
             for g in r {
                 if !w.contains(&g) {

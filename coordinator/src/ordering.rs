@@ -42,7 +42,7 @@
 //! and at most [`MAX_PROJECTED`] goals are projected; the rest are given
 //! out at once, as before.
 
-use hbt_planning::Planner;
+use hbt_planning::{Costs, Planner};
 use hbt_protocol::AtomSet;
 use hbt_protocol::Literal;
 use hbt_protocol::ObjId;
@@ -60,8 +60,9 @@ pub const MAX_PROJECTED: usize = 64;
 pub const MAX_GOALS_WITH_ACHIEVERS: usize = 1000;
 
 /// For each of `goals`, the indices of the goals it waits for: those whose
-/// achievement would undo it, or achieve it on the way.
-pub fn waits(planner: &Planner, goals: &[Literal], state: &AtomSet) -> Vec<Vec<usize>> {
+/// achievement would undo it, or achieve it on the way. `costs`: h_add of
+/// `state` (task initialization has it already).
+pub fn waits(planner: &Planner, goals: &[Literal], state: &AtomSet, costs: &Costs) -> Vec<Vec<usize>> {
     let d = planner.domain();
     let mut out: Vec<Vec<usize>> = vec![Vec::new(); goals.len()];
     let is_open: Vec<bool> = goals.iter().map(|g| !holds(state, g)).collect();
@@ -69,13 +70,12 @@ pub fn waits(planner: &Planner, goals: &[Literal], state: &AtomSet) -> Vec<Vec<u
     if open.is_empty() || goals.len() < 2 {
         return out;
     }
-    let costs = planner.h_add(state);
     // The cheapest achiever of each open goal (any robot), while there are
     // not too many.
     let mut best: Vec<Option<hbt_planning::Operator>> = vec![None; goals.len()];
     if open.len() <= MAX_GOALS_WITH_ACHIEVERS {
         for &g in &open {
-            best[g] = planner.best_any(&goals[g], &costs).map(|(op, _)| op);
+            best[g] = planner.best_any(&goals[g], costs).map(|(op, _)| op);
         }
     }
     // Goals by the objects they name (robots aside); an open goal also by
@@ -122,10 +122,10 @@ pub fn waits(planner: &Planner, goals: &[Literal], state: &AtomSet) -> Vec<Vec<u
     for &g in open.iter().filter(|&&g| wanted[g]).take(MAX_PROJECTED) {
         let op = match &best[g] {
             Some(op) => Some(op.clone()),
-            None => planner.best_any(&goals[g], &costs).map(|(op, _)| op),
+            None => planner.best_any(&goals[g], costs).map(|(op, _)| op),
         };
         if let Some(op) = op {
-            let s = planner.project(&op, state, &costs);
+            let s = planner.project(&op, state, costs);
             if holds(&s, &goals[g]) {
                 after[g] = Some(s);
             }

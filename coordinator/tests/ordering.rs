@@ -22,7 +22,8 @@ fn waits_of(text: &str) -> (Scenario, Vec<Vec<usize>>) {
         state.insert(a);
     }
     let planner = Planner::with_statics(s.domain.clone(), &s.init).unwrap();
-    let w = waits(&planner, &s.goal, &state);
+    let costs = planner.h_add(&state);
+    let w = waits(&planner, &s.goal, &state, &costs);
     (s, w)
 }
 
