@@ -732,14 +732,14 @@ fn two_missions_apart(routers: usize) {
             mesh.all_records(&format!("router{i}"))
         );
     }
-    // Mission k's sim and Alex on router k, its robots on the next.
-    let client = |i: usize| {
-        client_config(
-            &dir.path().join(format!("router{}", i % routers)),
-            &certs.ca,
-            &endpoints[i % routers],
-        )
-    };
+    // Mission k's sim and Alex on router k, its robots on the next. Each
+    // router's client file is written once, before any role starts: with
+    // one router both missions share it, and rewriting it while a role
+    // reads it gave that role an empty file.
+    let clients: Vec<PathBuf> = (0..routers)
+        .map(|i| client_config(&dir.path().join(format!("router{i}")), &certs.ca, &endpoints[i]))
+        .collect();
+    let client = |i: usize| clients[i % routers].clone();
     let secure = Secure {
         ca: certs.ca.clone(),
         router: PathBuf::new(),
