@@ -396,7 +396,14 @@ fn write_report(
         std::fs::create_dir_all(&tree_dir)
             .with_context(|| format!("cannot create {}", tree_dir.display()))?;
         for (robot, svg) in &r.tree_svgs {
-            let name = format!("{}_{}_{}_{robot}.svg", r.scenario, r.task, r.method.name());
+            // A task may be named by its path ("B/cook_a_ham"): one file
+            // name per picture, whatever the names hold.
+            let name = file_name(&format!(
+                "{}_{}_{}_{robot}.svg",
+                r.scenario,
+                r.task,
+                r.method.name()
+            ));
             std::fs::write(tree_dir.join(&name), svg)
                 .with_context(|| format!("cannot write {}", tree_dir.join(&name).display()))?;
             trees.push(name);
@@ -810,4 +817,19 @@ fn bench_instructions(a: InstructionsArgs) -> anyhow::Result<bool> {
         eprintln!("wrote records.json and summary.json to {}", dir.display());
     }
     Ok(true)
+}
+
+/// `name` with every character that is not a letter, digit, `.`, `-` or
+/// `_` made a `_`, so that a scenario or task named with a `/` stays one
+/// file in its folder.
+fn file_name(name: &str) -> String {
+    name.chars()
+        .map(|c| {
+            if c.is_ascii_alphanumeric() || matches!(c, '.' | '-' | '_') {
+                c
+            } else {
+                '_'
+            }
+        })
+        .collect()
 }

@@ -237,6 +237,35 @@ fn bench_scenarios_runs_a_users_files_with_the_methods_asked_for() {
         assert_eq!(ticks(task, "optimal"), 6, "{task}");
     }
 
+    // A scenario named with a folder ("mine/cafe", as `hbt import bddl`
+    // names its "B/cook_a_ham") still gets its tree pictures.
+    let cafe = std::fs::read_to_string(root.join("deploy/scenarios/cafe.toml")).unwrap();
+    let named = dir.path().join("named.toml");
+    std::fs::write(
+        &named,
+        cafe.replacen("name = \"cafe\"", "name = \"mine/cafe\"", 1),
+    )
+    .unwrap();
+    let out_named = dir.path().join("named");
+    let o = std::process::Command::new(hbt_tests::hbt_binary())
+        .args(["bench", "scenarios"])
+        .arg(&named)
+        .arg("--out")
+        .arg(&out_named)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let pictures: Vec<String> = std::fs::read_dir(out_named.join("trees"))
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    assert!(
+        pictures
+            .iter()
+            .any(|f| f.contains("mine_cafe") && f.ends_with("_arm.svg")),
+        "{pictures:?}"
+    );
+
     // A file that is not there is named, and nothing runs.
     let missing = std::process::Command::new(hbt_tests::hbt_binary())
         .args(["bench", "scenarios", "no_such_world.toml"])
