@@ -629,7 +629,7 @@ impl Alex {
         // waits for them (those nobody can achieve are reported below).
         // And a goal that achieving another would undo waits for that one
         // (see `crate::ordering`). Waits that form a cycle are dropped.
-        let mut waits = crate::stacking::waits(&self.planner, &self.goals, self.view.state());
+        let mut waits = crate::stacking::waits(&self.planner, &self.goals, self.view.state(), &costs);
         let reasonable = crate::ordering::waits(&self.planner, &self.goals, self.view.state(), &costs);
         for (w, r) in waits.iter_mut().zip(reasonable) {
             for g in r {
@@ -894,6 +894,21 @@ impl Alex {
                 k += 1;
                 continue;
             }
+            // The world has moved since the goal was held back: it waits
+            // too for an open goal that would now undo it (the pie to go
+            // into the tupperware that is in the freezer by now, for the
+            // freezer to be closed), unless that one waits for it.
+            let more = self.undone_after_release(&g, k);
+            if !more.is_empty() {
+                self.deferred[k].1.extend(more.iter().copied());
+                self.events.push(Event::GoalDeferred {
+                    tick: 0,
+                    goal: g,
+                    after: self.deferred[k].1.clone(),
+                });
+                k += 1;
+                continue;
+            }
             let load = self.loads();
             match self.assign_goal(g, &load) {
                 Ok(a) => {
@@ -947,6 +962,27 @@ impl Alex {
             }
         }
         Ok(())
+    }
+
+    /// The open goals, other than the held-back `g` (the `k`th deferred),
+    /// that would undo `g` if achieved after it from the state of now (see
+    /// [`crate::ordering::undone_after`]); a goal that itself waits for `g`
+    /// is not one, so that no two wait for each other.
+    fn undone_after_release(&self, g: &Literal, k: usize) -> Vec<Literal> {
+        let state = self.view.state();
+        let waits_for_g = |h: &Literal| {
+            self.deferred
+                .iter()
+                .enumerate()
+                .any(|(j, (x, after))| j != k && x == h && after.contains(g))
+        };
+        let others: Vec<Literal> = self
+            .goals
+            .iter()
+            .filter(|h| *h != g && !holds(state, h) && !waits_for_g(h))
+            .copied()
+            .collect();
+        crate::ordering::undone_after(&self.planner, g, &others, state)
     }
 
     /// Work moves while the mission runs: a robot with nothing left to do

@@ -59,6 +59,48 @@ pub const MAX_PROJECTED: usize = 64;
 /// not also by their cheapest achiever's (a lookup per goal).
 pub const MAX_GOALS_WITH_ACHIEVERS: usize = 1000;
 
+/// Open goals beyond this many are not checked when a held-back goal is
+/// about to be given out (see [`undone_after`]).
+pub const MAX_CHECKED_AT_RELEASE: usize = 16;
+
+/// Of `others` (goals that do not hold in `state`), those whose cheapest
+/// achievement after `g`'s would undo `g`, judged from `state` when `g` is
+/// about to be given out. What `g` waited for holds by then and the world
+/// has moved: the tupperware is in the freezer now, so putting the pie in
+/// it opens the freezer that `closed(freezer)` is to keep closed, which no
+/// object the two goals name showed at the start. Empty when there are
+/// more than [`MAX_CHECKED_AT_RELEASE`] of them, or when `g` has no
+/// achiever (it then waits for nothing more).
+pub fn undone_after(planner: &Planner, g: &Literal, others: &[Literal], state: &AtomSet) -> Vec<Literal> {
+    if others.is_empty() || others.len() > MAX_CHECKED_AT_RELEASE {
+        return Vec::new();
+    }
+    let costs = planner.h_add(state);
+    let after_g = if holds(state, g) {
+        state.clone()
+    } else {
+        let Some((op, _)) = planner.best_any(g, &costs) else {
+            return Vec::new();
+        };
+        let s = planner.project(&op, state, &costs);
+        if !holds(&s, g) {
+            return Vec::new();
+        }
+        s
+    };
+    let costs_g = planner.h_add(&after_g);
+    others
+        .iter()
+        .filter(|h| !holds(&after_g, h))
+        .filter(|h| {
+            planner
+                .best_any(h, &costs_g)
+                .is_some_and(|(op, _)| !holds(&planner.project(&op, &after_g, &costs_g), g))
+        })
+        .copied()
+        .collect()
+}
+
 /// For each of `goals`, the indices of the goals it waits for: those whose
 /// achievement would undo it, or achieve it on the way. `costs`: h_add of
 /// `state` (task initialization has it already).

@@ -20,16 +20,30 @@
 //! where the carrier drops what is on it (say, an action "tip the tray"
 //! that clears it) gets no waiting. Waits that form a cycle are dropped:
 //! such goals are planned as before.
+//!
+//! And the carrier's goal waits only when moving the carrier first makes
+//! `g1` dearer: from the state the planner projects after `g2`'s cheapest
+//! achiever, `g1` costs more than it does now (the tray taken down to the
+//! counter is out of the arm's reach). Where it costs the same (BEHAVIOR's
+//! plastic wrap goes over the sandwich wherever the sandwich is), both are
+//! given out at once and two robots do them side by side. Bounded: beyond
+//! [`MAX_CHECKED`] carriers the wait is kept without the check.
 
-use hbt_planning::Planner;
+use hbt_planning::{Costs, Planner};
 use hbt_protocol::AtomSet;
 use hbt_protocol::Literal;
 use hbt_protocol::action::holds;
 
+/// At most this many carriers' goals are projected to check that moving
+/// the carrier first makes the other goal dearer (each costs a relaxed
+/// pass); past it, their waits are kept unchecked.
+pub const MAX_CHECKED: usize = 32;
+
 /// For each of `goals`, the indices of the goals it waits for (empty: it is
 /// given out at once). Cycles are left in: the caller drops them with
-/// [`drop_cycles`] once every rule's waits are in.
-pub fn waits(planner: &Planner, goals: &[Literal], state: &AtomSet) -> Vec<Vec<usize>> {
+/// [`drop_cycles`] once every rule's waits are in. `costs`: h_add of
+/// `state`.
+pub fn waits(planner: &Planner, goals: &[Literal], state: &AtomSet, costs: &Costs) -> Vec<Vec<usize>> {
     let binary = |g: &Literal| -> Option<[hbt_protocol::ObjId; 2]> {
         let args: Vec<_> = g.atom.used_args().collect();
         match args[..] {
@@ -59,6 +73,21 @@ pub fn waits(planner: &Planner, goals: &[Literal], state: &AtomSet) -> Vec<Vec<u
                 out[j].push(i);
             }
         }
+    }
+    // Keep a wait only where moving the carrier first makes what waits on
+    // it dearer.
+    let mut checked = 0usize;
+    for (j, w) in out.iter_mut().enumerate() {
+        if w.is_empty() || checked == MAX_CHECKED {
+            continue;
+        }
+        checked += 1;
+        let Some((op, _)) = planner.best_any(&goals[j], costs) else {
+            continue;
+        };
+        let after = planner.project(&op, state, costs);
+        let costs_after = planner.h_add(&after);
+        w.retain(|&i| planner.cost(&costs_after, &after, &goals[i]) > planner.cost(costs, state, &goals[i]));
     }
     out
 }

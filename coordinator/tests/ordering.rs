@@ -105,3 +105,48 @@ fn a_goal_that_holds_now_waits_for_the_one_that_undoes_it() {
     assert_eq!(w[2], vec![3], "the rag leaves its shelf to wipe: {named:?}");
     assert!(w[1].is_empty() && w[3].is_empty(), "{w:?}");
 }
+
+/// Mid-mission in `freeze_pies`: the tupperware is in the freezer by now,
+/// the pie frozen beside it. Closing the freezer is what waited for those;
+/// putting the pie in the tupperware would open it again, which no object
+/// the two goals name showed at the start.
+const FREEZER_NOW: &str = r#"
+name = "freezer now"
+robot_dir = "../robots"
+max_ticks = 64
+objects = [
+  "tupperware_1 - item place container thing",
+  "apple_pie_1 - item thing",
+  "electric_refrigerator_1 - place container thing",
+  "floor_1 - place thing",
+]
+init = [
+  "at(robot, floor_1)", "handempty(robot)", "chills(electric_refrigerator_1)",
+  "closed(electric_refrigerator_1)", "fillable(tupperware_1)",
+  "on(tupperware_1, electric_refrigerator_1)", "on(apple_pie_1, electric_refrigerator_1)",
+  "frozen(apple_pie_1)",
+]
+goal = ["closed(electric_refrigerator_1)", "on(apple_pie_1, tupperware_1)"]
+
+[[robot]]
+name = "robot"
+kind = "manipulator"
+"#;
+
+#[test]
+fn a_goal_about_to_be_given_out_waits_for_one_that_would_undo_it_now() {
+    let s = load(FREEZER_NOW);
+    let mut state = s.domain.empty_set();
+    for a in &s.init {
+        state.insert(a);
+    }
+    let planner = Planner::with_statics(s.domain.clone(), &s.init).unwrap();
+    let (closed, pie) = (s.goal[0], s.goal[1]);
+    assert_eq!(
+        hbt_coordinator::ordering::undone_after(&planner, &closed, &[pie], &state),
+        vec![pie],
+        "the pie goes in with the freezer open"
+    );
+    // The other way round nothing is undone: the pie stays in the tupperware.
+    assert!(hbt_coordinator::ordering::undone_after(&planner, &pie, &[closed], &state).is_empty());
+}

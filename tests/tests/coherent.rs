@@ -260,8 +260,11 @@ fn other_scenes_cases_convert_by_the_rules() {
 ///   the dog would walk there and back (16 actions against 14);
 /// - 2, 3, 7: stacked goals (the cup on the tray, the tray somewhere): the
 ///   tray's goal waits until what goes on it is there, then the tray carries
-///   it. Task 3 spans the three robots (the book comes from the arm's table)
-///   and livelocked before.
+///   it, where moving the tray first would make that dearer. Task 3 spans
+///   the three robots (the book comes from the arm's table, which the tray
+///   on the coffee table is out of) and livelocked before; in task 2 the
+///   dog alone puts the cup on the tray as easily on the coffee table, so
+///   nothing waits.
 ///
 /// hbt solves every task; it takes the optimum's actions on all but task 3
 /// (20 against 18: the arm puts the book on the tray in the basket, and the
@@ -295,29 +298,35 @@ fn other_scenes_kinds_of_task_are_solved() {
         }
     }
     // The stacked goals: the tray's goal is held back, then given out once
-    // the cup is on it.
-    let scn = std::sync::Arc::new(coherent::scenario("other_scenes", &tasks[2]).unwrap());
-    let mut order = Vec::new();
-    let run = hbt_deploy::mission::run_in_process(scn.clone(), &Default::default(), &mut |e| match e {
-        hbt_protocol::Event::GoalDeferred { goal, after, .. } => order.push(format!(
-            "deferred {} after {}",
-            scn.domain.fmt_lit(goal),
-            scn.domain.fmt_lit(&after[0])
-        )),
-        hbt_protocol::Event::GoalReleased { goal, .. } => {
-            order.push(format!("released {}", scn.domain.fmt_lit(goal)))
-        }
-        _ => {}
-    })
-    .unwrap();
-    assert!(run.success, "{}", run.reason);
+    // the book is on it, where the tray on the coffee table would be out of
+    // the arm's reach (task 3); not where the cup goes on it as easily
+    // there (task 2).
+    let order_of = |task: usize| {
+        let scn = std::sync::Arc::new(coherent::scenario("other_scenes", &tasks[task]).unwrap());
+        let mut order = Vec::new();
+        let run = hbt_deploy::mission::run_in_process(scn.clone(), &Default::default(), &mut |e| match e {
+            hbt_protocol::Event::GoalDeferred { goal, after, .. } => order.push(format!(
+                "deferred {} after {}",
+                scn.domain.fmt_lit(goal),
+                scn.domain.fmt_lit(&after[0])
+            )),
+            hbt_protocol::Event::GoalReleased { goal, .. } => {
+                order.push(format!("released {}", scn.domain.fmt_lit(goal)))
+            }
+            _ => {}
+        })
+        .unwrap();
+        assert!(run.success, "task {task}: {}", run.reason);
+        order
+    };
     assert_eq!(
-        order,
+        order_of(3),
         [
-            "deferred on(tray_20, coffee_table_7) after on(cup_6, tray_20)",
+            "deferred on(tray_20, coffee_table_7) after on(book_13, tray_20)",
             "released on(tray_20, coffee_table_7)"
         ]
     );
+    assert_eq!(order_of(2), Vec::<String>::new());
     // Task 9: the drone asked to bring the book down lands in the kitchen,
     // where the dog waits.
     let scn = std::sync::Arc::new(coherent::scenario("other_scenes", &tasks[9]).unwrap());
