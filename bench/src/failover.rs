@@ -25,6 +25,8 @@ pub struct FailoverOptions {
     pub pace: Duration,
     pub timeout: Duration,
     pub exe: std::path::PathBuf,
+    /// A secure mesh: its routers in the launcher, the second closed.
+    pub secure: bool,
 }
 
 /// One run: when the router went, and how the mission ended.
@@ -42,6 +44,7 @@ pub struct FailoverRun {
 pub struct FailoverReport {
     pub scenario: String,
     pub routers: usize,
+    pub secure: bool,
     pub pace_ms: u64,
     /// The mission in process: its ticks.
     pub reference_ticks: u64,
@@ -72,6 +75,7 @@ pub async fn run_failover(
     let mut report = FailoverReport {
         scenario: scn.name.clone(),
         routers: opts.routers,
+        secure: opts.secure,
         pace_ms: opts.pace.as_millis() as u64,
         reference_ticks: reference.ticks,
         runs: Vec::new(),
@@ -86,6 +90,7 @@ pub async fn run_failover(
                 line: false,
                 kill_after: Some(Duration::from_millis(kill_after_ms)),
             }),
+            secure: opts.secure.then(hbt_deploy::net::SecureLaunch::default),
             ..LaunchOptions::new(&opts.scenario, opts.timeout)
         };
         let run = match run_distributed(scn.clone(), &launch).await {

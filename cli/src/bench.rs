@@ -145,6 +145,10 @@ pub struct FailoverArgs {
     pub pace_ms: u64,
     #[arg(long, default_value_t = 20_000)]
     pub timeout_ms: u64,
+    /// A secure mesh (`hbt run --mesh N --secure`): QUIC, a password per
+    /// role, the mission's rules; the router is closed in the launcher.
+    #[arg(long)]
+    pub secure: bool,
     /// Write failover.json here.
     #[arg(long)]
     pub out: Option<PathBuf>,
@@ -542,6 +546,7 @@ fn bench_failover(a: FailoverArgs) -> anyhow::Result<bool> {
         pace: Duration::from_millis(a.pace_ms),
         timeout: Duration::from_millis(a.timeout_ms),
         exe: std::env::current_exe()?,
+        secure: a.secure,
     };
     let rt = tokio::runtime::Runtime::new()?;
     let mut bar = Progress::default();

@@ -196,16 +196,23 @@ fn a_router_lost_mid_mission_hands_its_robots_to_another() {
         "{}",
         out[0].stdout
     );
-    // Both robots' links went with the router, and both came back (through
-    // the third router) within the grace: none was lost.
+    // The robots' links went with the router, and came back (through the
+    // third router) within the grace: none was lost.
+    // (A robot whose new link is up before the sim sees the old one go
+    // shows no gap at all: that is a failover too.)
+    let about = |robot: &str, kind: &str| sim.iter().any(|r| r.kind() == kind && r.subject() == Some(robot));
     for robot in ["arm", "rover"] {
-        let about = |kind: &str| sim.iter().any(|r| r.kind() == kind && r.subject() == Some(robot));
         assert!(
-            about("robot_gone") && about("rejoined"),
+            !about(robot, "robot_gone") || about(robot, "rejoined"),
             "{robot}: {}",
             out[0].stdout
         );
     }
+    assert!(
+        about("arm", "robot_gone") || about("rover", "robot_gone"),
+        "the router went mid-mission: {}",
+        out[0].stdout
+    );
     assert!(!sim.iter().any(|r| r.kind() == "robot_lost"), "no robot lost");
     drop(routers);
 }
@@ -223,4 +230,102 @@ fn bench_failover_kills_a_router_in_each_run_and_counts_the_outcomes() {
         assert_eq!(r["success"], true, "{r}");
         assert!(r["kill_after_ms"].as_u64().unwrap() < 6 * 200, "{r}");
     }
+}
+
+/// `hbt run --mesh 3 --secure --kill-router-after-ms`: the second router of
+/// a secure mesh (the arm's own) is closed mid-mission, once the clock has
+/// started; the arm dials the next router of its list (over QUIC, where
+/// nothing refuses a dead router's port: a short attempt per router), the
+/// sim and Alex see it back, and the café succeeds with the arm's actions.
+#[test]
+fn a_router_closed_mid_mission_on_a_secure_mesh_hands_its_robots_to_another() {
+    use hbt_tests::log::Records;
+    let out = std::process::Command::new(hbt_tests::hbt_binary())
+        .args([
+            "run",
+            "cafe",
+            "--mesh",
+            "3",
+            "--secure",
+            "--kill-router-after-ms",
+            "400",
+            "--pace-ms",
+            "300",
+            "--json",
+        ])
+        .env("HBT_LOG_FORMAT", "json")
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(0), "{stdout}\n{stderr}");
+    let summary: serde_json::Value = serde_json::from_str(stdout.lines().last().unwrap()).unwrap();
+    assert_eq!(summary["success"], true, "{summary}");
+    let records = hbt_tests::log::records_among(&format!("{stdout}\n{stderr}"));
+    assert!(
+        records.iter().any(|r| r.kind() == "router_killed"),
+        "the router was closed: {stdout}"
+    );
+    // The arm's link went with its router, and came back through another.
+    assert!(
+        records
+            .iter()
+            .any(|r| r.role() == "arm" && r.kind() == "sim_back"),
+        "the arm lost the sim and found it again: {stdout}"
+    );
+    let d = hbt_tests::cafe_domain();
+    assert!(records.did(&d, "arm.PutOn(bottle, counter_spot)"), "{stdout}");
+}
+
+/// Robots on their own executors on a secure mesh: each executor joins as
+/// the mission's `exec.<robot>` user with its password in the environment,
+/// over TLS to the first router, and the café succeeds; an executor that
+/// would serve two robots is refused with what to give instead (the mesh's
+/// rules give each robot an executor of its own).
+#[test]
+fn executors_join_a_secure_mesh_one_per_robot() {
+    let Some(python) = hbt_tests::python_with_zenoh() else {
+        return;
+    };
+    let minimal = hbt_tests::python_executor("minimal.py");
+    let exec = |robots: &str| format!("{robots}={} {}", python.display(), minimal.display());
+    let run = |execs: &[String]| {
+        // Actions in real time, ticks as fast as they come: bound them high.
+        let mut args: Vec<String> = [
+            "run",
+            "cafe",
+            "--mesh",
+            "3",
+            "--secure",
+            "--max-ticks",
+            "4000",
+            "--json",
+        ]
+        .iter()
+        .map(|s| s.to_string())
+        .collect();
+        for x in execs {
+            args.extend(["--executor".to_string(), x.clone()]);
+        }
+        std::process::Command::new(hbt_tests::hbt_binary())
+            .args(&args)
+            .env("HBT_LOG_FORMAT", "json")
+            .env("HBT_ACTION_SECONDS", "0.1")
+            .output()
+            .unwrap()
+    };
+    let out = run(&[exec("arm"), exec("rover")]);
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert_eq!(
+        out.status.code(),
+        Some(0),
+        "{stdout}\n{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let summary: serde_json::Value = serde_json::from_str(stdout.lines().last().unwrap()).unwrap();
+    assert_eq!(summary["success"], true, "{summary}");
+    let both = run(&[exec("arm,rover")]);
+    assert_eq!(both.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&both.stderr);
+    assert!(err.contains("an executor serves one robot each"), "{err}");
 }

@@ -126,6 +126,11 @@ fn zerr(e: zenoh::Error) -> anyhow::Error {
 /// The Zenoh configuration `opts` asks for: the file, then the mode,
 /// endpoints, overrides and user on top. Multicast scouting is always off:
 /// endpoints are dialled explicitly (dora-rs found gossip racy in tests).
+/// How long one attempt to open a link to a router may take when the role
+/// has others to fail over to (`transport/unicast/open_timeout`): well
+/// under the grace (3 s), well over a TLS handshake on loopback.
+pub const FAILOVER_OPEN_TIMEOUT_MS: u64 = 1000;
+
 pub fn zenoh_config(opts: &NetOptions) -> anyhow::Result<zenoh::Config> {
     let mut config = match &opts.zenoh_config {
         Some(p) => zenoh::Config::from_file(p).map_err(|e| anyhow!("{}: {e}", p.display()))?,
@@ -160,6 +165,23 @@ pub fn zenoh_config(opts: &NetOptions) -> anyhow::Result<zenoh::Config> {
         )?;
     }
     set(&mut config, "scouting/multicast/enabled", "false".into())?;
+    // With routers to fail over to, a dead one is given up on quickly: over
+    // QUIC (UDP) nothing refuses the dial, and Zenoh's default 10 s per
+    // attempt outlasts the grace before a robot counts as lost.
+    // And the next router is dialled at once, not after Zenoh's 1 s pause
+    // (doubling to 4 s).
+    if opts.connect.len() > 1 {
+        set(
+            &mut config,
+            "transport/unicast/open_timeout",
+            FAILOVER_OPEN_TIMEOUT_MS.to_string(),
+        )?;
+        set(
+            &mut config,
+            "connect/retry",
+            "{ period_init_ms: 100, period_max_ms: 500, period_increase_factor: 2 }".into(),
+        )?;
+    }
     for (k, v) in &opts.cfg {
         set(&mut config, k, v.clone())?;
     }

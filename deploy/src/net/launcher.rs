@@ -427,12 +427,21 @@ async fn run_on_secure_mesh(
     if opts.secure.as_ref().is_some_and(|s| s.certs.is_some()) {
         bail!("--mesh with --secure makes its own certificates: --certs is not built for a mesh yet");
     }
-    if m.kill_after.is_some() || !opts.executors.is_empty() || opts.router.is_some() {
-        bail!("--mesh with --secure: a router killed, executors or an outside router are not built yet");
+    if opts.router.is_some() {
+        bail!("--mesh with --secure: an outside router is not built yet");
+    }
+    // The mesh's rules give each robot an executor of its own.
+    if let Some(x) = opts.executors.iter().find(|x| x.robots.len() > 1) {
+        bail!(
+            "--mesh with --secure: an executor serves one robot each (give --executor {}=... and so on, one per robot; `{}` serves {})",
+            x.robots[0],
+            x.command,
+            x.robots.join(", ")
+        );
     }
     let mission = uuid::Uuid::new_v4().simple().to_string();
     let shared = super::secure_run::SharedSecure::create(&[(mission.clone(), &*scn.domain)], m.routers)?;
-    let mesh =
+    let mut mesh =
         super::RouterMesh::open_secure(&shared.routers, &shared.mesh_user, m.line, opts.timeout).await?;
     let routers = mesh.endpoints().to_vec();
     tracing::info!(
@@ -453,9 +462,73 @@ async fn run_on_secure_mesh(
         credentials: shared.credentials(&mission),
         ..opts.clone()
     };
+    // The fault asked for: the second router (the first robots' own) goes,
+    // this long after the roles have started (the clock's token is up, the
+    // clock starting last); its robots dial the next.
+    let fault = match (m.kill_after, mesh.take(1)) {
+        (Some(after), Some((ep, victim))) => {
+            let watch = NetOptions {
+                mission: mission.clone(),
+                zenoh_config: Some(shared.client_config.clone()),
+                user: inner.credentials.as_ref().map(|c| {
+                    (
+                        super::secure::mission_user(&mission, super::secure::LAUNCHER_USER),
+                        c.passwords
+                            .get(super::secure::LAUNCHER_USER)
+                            .cloned()
+                            .unwrap_or_default(),
+                    )
+                }),
+                connect: vec![routers[0].clone()],
+                mode: Some("client".into()),
+                ..NetOptions::default()
+            };
+            let clock = hbt_protocol::keys::Keys::new(&mission)
+                .map_err(|e| anyhow!(e))?
+                .alive(if opts.no_sim { "mission" } else { "sim" });
+            let timeout = opts.timeout;
+            Some(tokio::spawn(async move {
+                if let Err(e) = wait_for_token(&watch, &clock, timeout).await {
+                    tracing::warn!(kind = "error", "the fault waits for the clock: {e:#}");
+                }
+                tokio::time::sleep(after).await;
+                tracing::info!(kind = "router_killed", label = %ep, "killing the router on {ep} (the fault asked for)");
+                let _ = victim.close().await;
+            }))
+        }
+        (_, Some((_, kept))) => {
+            mesh.put_back(1, kept);
+            None
+        }
+        _ => None,
+    };
     let result = run_distributed(scn, &inner).await;
+    if let Some(f) = fault {
+        f.abort();
+    }
     mesh.close().await?;
     result
+}
+
+/// Waits, at most `timeout`, until the liveliness token `key` is up, seen
+/// through a session of `net`'s.
+async fn wait_for_token(net: &NetOptions, key: &str, timeout: Duration) -> anyhow::Result<()> {
+    let session = zenoh::open(super::bus::zenoh_config(net)?)
+        .await
+        .map_err(|e| anyhow!("{e}"))?;
+    let deadline = tokio::time::Instant::now() + timeout;
+    let mut up = false;
+    while !up && tokio::time::Instant::now() < deadline {
+        if let Ok(replies) = session.liveliness().get(key).await {
+            up = replies.recv_async().await.is_ok_and(|r| r.result().is_ok());
+        }
+        if !up {
+            tokio::time::sleep(Duration::from_millis(50)).await;
+        }
+    }
+    session.close().await.map_err(|e| anyhow!("{e}"))?;
+    anyhow::ensure!(up, "no token on {key} after {timeout:?}");
+    Ok(())
 }
 
 /// Runs a mission as separate processes and gathers the same result the
@@ -466,10 +539,8 @@ pub async fn run_distributed(scn: Arc<Scenario>, opts: &LaunchOptions) -> anyhow
     }
     let d = scn.domain.clone();
     let creds = opts.credentials.as_ref();
-    if creds.is_some() && (opts.router.is_none() || opts.secure.is_some() || !opts.executors.is_empty()) {
-        bail!(
-            "a mission's credentials on a shared secure router need that router (and no --secure, no executors yet)"
-        );
+    if creds.is_some() && (opts.router.is_none() || opts.secure.is_some()) {
+        bail!("a mission's credentials on a shared secure router need that router (and no --secure)");
     }
     let mission = match creds {
         Some(c) => c.mission.clone(),
@@ -712,6 +783,13 @@ pub async fn run_distributed(scn: Arc<Scenario>, opts: &LaunchOptions) -> anyhow
         // Under --secure: the client configuration (TLS), its user and
         // password, in the environment.
         let mut env = exec_env.to_vec();
+        // On a shared secure router: the mission's user for the executor
+        // (one robot each, see `run_on_secure_mesh`).
+        if let (Some(c), Some((user, pw))) = (creds, shared_user(&super::secure::executor_user(&x.robots))) {
+            env.push(("HBT_ZENOH_CONFIG", c.client_config.display().to_string()));
+            env.push(("HBT_ZENOH_PASSWORD", pw));
+            env.push(("HBT_ZENOH_USER", user));
+        }
         if let Some(s) = &secure {
             let user = super::secure::executor_user(&x.robots);
             env.push(("HBT_ZENOH_CONFIG", s.client_config.display().to_string()));

@@ -43,7 +43,8 @@ pub async fn open_router(opts: &NetOptions) -> anyhow::Result<zenoh::Session> {
 /// Routers in this process on loopback, each dialling every one before it
 /// (a long-lived mesh for many missions: `hbt bench soak --mesh N`).
 pub struct RouterMesh {
-    sessions: Vec<zenoh::Session>,
+    /// `None`: taken out (see [`RouterMesh::take`]).
+    sessions: Vec<Option<zenoh::Session>>,
     endpoints: Vec<String>,
 }
 
@@ -62,7 +63,7 @@ impl RouterMesh {
                 connect: mesh.endpoints.clone(),
                 ..NetOptions::default()
             };
-            mesh.sessions.push(open_router(&net).await?);
+            mesh.sessions.push(Some(open_router(&net).await?));
             mesh.endpoints.push(ep);
         }
         mesh.wait_linked(timeout).await?;
@@ -95,11 +96,27 @@ impl RouterMesh {
                 user: Some(user.clone()),
                 ..NetOptions::default()
             };
-            mesh.sessions.push(open_router(&net).await?);
+            mesh.sessions.push(Some(open_router(&net).await?));
             mesh.endpoints.push(ep.clone());
         }
         mesh.wait_linked(timeout).await?;
         Ok(mesh)
+    }
+
+    /// Router `i`'s session, taken out of the mesh (to close it as a fault:
+    /// `hbt run --mesh N --secure --kill-router-after-ms`), with its
+    /// endpoint; `None` past the end or when taken already. The others
+    /// close without it.
+    pub fn take(&mut self, i: usize) -> Option<(String, zenoh::Session)> {
+        let s = self.sessions.get_mut(i)?.take()?;
+        Some((self.endpoints[i].clone(), s))
+    }
+
+    /// Puts back router `i`'s session that [`RouterMesh::take`] took.
+    pub fn put_back(&mut self, i: usize, session: zenoh::Session) {
+        if let Some(slot) = self.sessions.get_mut(i) {
+            *slot = Some(session);
+        }
     }
 
     /// The routers' endpoints, the first first.
@@ -109,10 +126,14 @@ impl RouterMesh {
 
     async fn wait_linked(&self, timeout: std::time::Duration) -> anyhow::Result<()> {
         let deadline = tokio::time::Instant::now() + timeout;
+        let Some(Some(first)) = self.sessions.first() else {
+            return Ok(());
+        };
         for (i, s) in self.sessions.iter().enumerate().skip(1) {
+            let Some(s) = s else { continue };
             // Under `hbt/`: a secure mesh's rules let its routers route that.
             let key = format!("hbt/_mesh/probe/{i}");
-            if !routes_to(&self.sessions[0], s, &key, deadline).await? {
+            if !routes_to(first, s, &key, deadline).await? {
                 anyhow::bail!(
                     "router {} of the mesh does not route to {} after {timeout:?}",
                     self.endpoints[i],
@@ -128,7 +149,7 @@ impl RouterMesh {
     /// after 30 missions: Zenoh's close timed out at 10 s; the last first,
     /// each closes in milliseconds).
     pub async fn close(self) -> anyhow::Result<()> {
-        for s in self.sessions.into_iter().rev() {
+        for s in self.sessions.into_iter().rev().flatten() {
             s.close().await.map_err(|e| anyhow!("{e}"))?;
         }
         Ok(())

@@ -117,8 +117,15 @@ pub async fn run_sim(
         outcome.reason
     );
     let end = node.end_message().expect("the mission has ended");
-    bus.put(&bus.keys.sim_end(), &Message::End(end.clone())).await?;
-    linger(bus).await;
+    let end_msg = Message::End(end.clone());
+    bus.put(&bus.keys.sim_end(), &end_msg).await?;
+    let robots: Vec<String> = scn
+        .domain
+        .robots
+        .iter()
+        .map(|r| bus.keys.alive(&format!("robot/{}", r.name)))
+        .collect();
+    linger(bus, &robots, &end_msg).await;
     match outcome.error {
         Some(e) => Err(anyhow!(e)),
         None => Ok(end),
@@ -131,15 +138,27 @@ pub async fn run_sim(
 /// before the end has reached it (which it would note as the sim gone). A
 /// router in this process (`hbt sim --mode router`) carries those last
 /// messages too.
-async fn linger(bus: &mut Bus) {
+///
+/// A robot of the team (`robots`: their tokens' keys) whose token is not
+/// there when the mission ends may be between routers (its own went down
+/// just then): the clock waits for it too, and announces the end again
+/// (`end`) to each robot whose token comes up, so that the robot that
+/// missed it learns it once it is back. A robot lost for good costs the
+/// wait, no more.
+async fn linger(bus: &mut Bus, robots: &[String], end: &Message) {
     let Ok(mut presence) = bus.watch_alive().await else {
         return;
     };
     let mine = bus.keys.alive("sim");
     let mut up: std::collections::BTreeSet<String> = std::collections::BTreeSet::new();
+    // Robots that have left after the end (or were there and then left).
+    let mut left: std::collections::BTreeSet<String> = std::collections::BTreeSet::new();
     let deadline = tokio::time::Instant::now() + LINGER;
     // The tokens there now come first (history), then their changes.
     let mut settled = false;
+    let done = |up: &std::collections::BTreeSet<String>, left: &std::collections::BTreeSet<String>| {
+        up.is_empty() && robots.iter().all(|r| left.contains(r))
+    };
     loop {
         let wait = if settled {
             tokio::time::timeout_at(deadline, presence.recv()).await
@@ -148,7 +167,7 @@ async fn linger(bus: &mut Bus) {
             match tokio::time::timeout(Duration::from_millis(50), presence.recv()).await {
                 Err(_) => {
                     settled = true;
-                    if up.is_empty() {
+                    if done(&up, &left) {
                         return;
                     }
                     continue;
@@ -163,11 +182,17 @@ async fn linger(bus: &mut Bus) {
                     continue;
                 }
                 if p.up {
+                    // Back after the end was announced: it may have missed it.
+                    if settled && robots.contains(&p.key) {
+                        let _ = bus.put(&bus.keys.sim_end(), end).await;
+                    }
+                    left.remove(&p.key);
                     up.insert(p.key);
                 } else {
                     up.remove(&p.key);
+                    left.insert(p.key);
                 }
-                if settled && up.is_empty() {
+                if settled && done(&up, &left) {
                     return;
                 }
             }
