@@ -550,9 +550,9 @@ impl SimNode {
                     };
                     self.send(self.keys.sim_roster(), Message::Roster(roster));
                 }
-                if let Phase::Collect(c) = &mut self.phase {
-                    c.batches[r.index()].clear();
-                }
+                // Its commands of this tick that are in already stay: a
+                // link lost after the robot spoke (its router went) leaves
+                // the tick as it would have been (see `try_complete`).
             }
             Change::RobotBack(r) => {
                 let name = self.roll.names[r.index()].clone();
@@ -981,10 +981,13 @@ impl SimNode {
         if !(cmds_in && halts_in) {
             return;
         }
+        // A robot that went mid-tick after its commands were in: they are
+        // applied (what it would have done without the fault); one that
+        // went before, or whose commands were only halts, has none.
         let batches: Vec<Option<Vec<Commands>>> = std::mem::take(&mut c.batches)
             .into_iter()
             .enumerate()
-            .map(|(r, b)| (!absent[r]).then_some(b))
+            .map(|(r, b)| (!absent[r] || b.iter().any(|x| !x.after_patch)).then_some(b))
             .collect();
         let done = c.done.take();
         let tick = self.sim.tick();
@@ -1019,6 +1022,15 @@ impl SimNode {
             return;
         }
         self.end_tick();
+        // What a robot gone mid-tick started runs no further than the tick
+        // (it gets no tick while it is gone), as its earlier actions did not.
+        for (r, b) in batches.iter().enumerate() {
+            if b.is_some() && self.roll.absent.get(r) == Some(&true) {
+                for e in self.sim.abandon(RobotIdx(r as u16)) {
+                    self.event(e);
+                }
+            }
+        }
         let until = self.tick_start + self.cfg.pace;
         // Only a pace that has not passed yet waits (a replay waits for none).
         if now < until && !self.replaying {

@@ -426,6 +426,28 @@ fn a_robot_that_goes_is_waited_for_then_lost_and_one_that_comes_back_joins_again
     assert_eq!(ticked(&out).len(), 2);
 }
 
+/// A robot whose link goes mid-tick after its commands are in (its router
+/// went): the tick is applied with them, as it would have been without the
+/// fault, and the robot is waited for at the next tick as any that went.
+#[test]
+fn commands_in_before_a_robot_goes_mid_tick_are_applied() {
+    let t0 = Instant::now();
+    let k = keys();
+    let mut n = node(t0);
+    answered(&mut n, None, t0);
+    sent(&mut n);
+    let s = scenario();
+    // a walks to the sofa (the goal), then its token goes; b idles.
+    n.handle_message(&k.robot("a", "cmd"), &cmds(0, 0, false, vec![walk(&s)]), t0)
+        .unwrap();
+    n.handle_presence(&k.alive_robot("a"), false, t0);
+    idle(&mut n, 1, 0, t0);
+    answered(&mut n, Some(0), t0);
+    let at_sofa = s.domain.parse_literal("at(a, sofa)").unwrap();
+    assert!(n.sim().state().contains(&at_sofa.atom), "a's walk was applied");
+    assert_eq!(n.sim().tick(), 1);
+}
+
 #[test]
 fn alex_gone_shortens_the_wait_to_the_grace_period() {
     let t0 = Instant::now();
