@@ -95,6 +95,7 @@ pub async fn run_soak(opts: &SoakOptions, progress: &mut dyn FnMut(u32, u32)) ->
             Some(hbt_deploy::net::secure_run::SharedSecure::create(
                 &teams,
                 opts.mesh.max(1),
+                None,
             )?)
         }
         false => None,

@@ -109,6 +109,16 @@ pub struct RunArgs {
     /// router's certificate must name 127.0.0.1).
     #[arg(long, requires = "secure")]
     pub certs: Option<PathBuf>,
+    /// With --mesh and --certs: the common name of the routers'
+    /// certificate, by which each router knows the others that dial it.
+    #[arg(
+        long,
+        value_name = "CN",
+        requires = "certs",
+        requires = "mesh",
+        default_value = "localhost"
+    )]
+    pub mesh_cert_name: String,
 }
 
 /// `hbt run`: the options checked, the scenario loaded, the mission run.
@@ -151,9 +161,10 @@ pub fn command(a: RunArgs, rt: &tokio::runtime::Runtime) -> anyhow::Result<bool>
         executors: a.executor,
         no_sim: a.no_sim,
         exec_timeout: Duration::from_millis(a.exec_timeout_ms),
-        secure: a
-            .secure
-            .then_some(hbt_deploy::net::SecureLaunch { certs: a.certs }),
+        secure: a.secure.then_some(hbt_deploy::net::SecureLaunch {
+            certs: a.certs,
+            mesh_cert_name: Some(a.mesh_cert_name),
+        }),
         router: None,
         mesh_routers: Vec::new(),
         mesh: a.mesh.map(|routers| hbt_deploy::net::Mesh {

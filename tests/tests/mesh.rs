@@ -329,3 +329,38 @@ fn executors_join_a_secure_mesh_one_per_robot() {
     let err = String::from_utf8_lossy(&both.stderr);
     assert!(err.contains("an executor serves one robot each"), "{err}");
 }
+
+/// `hbt run --mesh 3 --secure --certs DIR`: the mesh's routers take the
+/// certificates given (these name `localhost` and 127.0.0.1), and know
+/// each other by that name; given another (`--mesh-cert-name`), the routers
+/// deny each other's links, and the error names the flag.
+#[test]
+fn a_secure_mesh_takes_the_certificates_given() {
+    let dir = tempfile::tempdir().unwrap();
+    hbt_tests::certs::make(dir.path());
+    let run = |extra: &[&str]| {
+        std::process::Command::new(hbt_tests::hbt_binary())
+            .args(["run", "cafe", "--mesh", "3", "--secure", "--certs"])
+            .arg(dir.path())
+            .args(["--timeout-ms", "3000", "-q"])
+            .args(extra)
+            .output()
+            .unwrap()
+    };
+    let ok = run(&[]);
+    assert_eq!(
+        ok.status.code(),
+        Some(0),
+        "{}\n{}",
+        String::from_utf8_lossy(&ok.stdout),
+        String::from_utf8_lossy(&ok.stderr)
+    );
+    assert!(String::from_utf8_lossy(&ok.stdout).contains("SUCCESS"));
+    let wrong = run(&["--mesh-cert-name", "not-the-routers"]);
+    assert_ne!(wrong.status.code(), Some(0));
+    let err = String::from_utf8_lossy(&wrong.stderr);
+    assert!(
+        err.contains("--mesh-cert-name") && err.contains("not-the-routers"),
+        "{err}"
+    );
+}

@@ -112,6 +112,10 @@ impl Mesh {
 #[derive(Clone, Debug, Default)]
 pub struct SecureLaunch {
     pub certs: Option<std::path::PathBuf>,
+    /// On a mesh with `certs`: the common name of the routers' certificate,
+    /// by which a router knows the ones that dial it (default `localhost`,
+    /// as the certificates made for a run name).
+    pub mesh_cert_name: Option<String>,
 }
 
 /// One executor process: the robots it runs and the shell command that
@@ -424,9 +428,6 @@ async fn run_on_secure_mesh(
     opts: &LaunchOptions,
     m: Mesh,
 ) -> anyhow::Result<MissionResult> {
-    if opts.secure.as_ref().is_some_and(|s| s.certs.is_some()) {
-        bail!("--mesh with --secure makes its own certificates: --certs is not built for a mesh yet");
-    }
     if opts.router.is_some() {
         bail!("--mesh with --secure: an outside router is not built yet");
     }
@@ -440,9 +441,21 @@ async fn run_on_secure_mesh(
         );
     }
     let mission = uuid::Uuid::new_v4().simple().to_string();
-    let shared = super::secure_run::SharedSecure::create(&[(mission.clone(), &*scn.domain)], m.routers)?;
-    let mut mesh =
-        super::RouterMesh::open_secure(&shared.routers, &shared.mesh_user, m.line, opts.timeout).await?;
+    let certs = opts.secure.as_ref().and_then(|s| {
+        let dir = s.certs.as_deref()?;
+        Some((dir, s.mesh_cert_name.as_deref().unwrap_or("localhost")))
+    });
+    let shared =
+        super::secure_run::SharedSecure::create(&[(mission.clone(), &*scn.domain)], m.routers, certs)?;
+    let mut mesh = super::RouterMesh::open_secure(&shared.routers, &shared.mesh_user, m.line, opts.timeout)
+        .await
+        .with_context(|| match certs {
+            Some((dir, name)) => format!(
+                "with --certs {}: a router dialled knows the others by their certificate's common name, `{name}` (--mesh-cert-name)",
+                dir.display()
+            ),
+            None => "the secure mesh made for the run".to_string(),
+        })?;
     let routers = mesh.endpoints().to_vec();
     tracing::info!(
         kind = "mesh",

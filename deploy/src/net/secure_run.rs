@@ -187,8 +187,14 @@ pub struct MissionCredentials {
 
 impl SharedSecure {
     /// The files for `missions` (id and team) on `routers` routers on
-    /// loopback, each on a free port.
-    pub fn create(missions: &[(String, &Domain)], routers: usize) -> anyhow::Result<SharedSecure> {
+    /// loopback, each on a free port. `certs`: a folder with the routers'
+    /// certificates ([`Certificates::in_dir`]) and the common name their
+    /// certificate bears, or none (made here, for `localhost`).
+    pub fn create(
+        missions: &[(String, &Domain)],
+        routers: usize,
+        certs: Option<(&Path, &str)>,
+    ) -> anyhow::Result<SharedSecure> {
         use super::secure::{LAUNCHER_USER, access_control_for_missions, allow_mesh_routers, mission_user};
         let dir = std::env::temp_dir().join(format!("hbt-mesh-{}", uuid::Uuid::new_v4().simple()));
         make_private_dir(&dir)?;
@@ -199,7 +205,10 @@ impl SharedSecure {
             mesh_user: ("mesh.router".into(), uuid::Uuid::new_v4().simple().to_string()),
             passwords: BTreeMap::new(),
         };
-        let certs = make_certificates(&out.dir)?;
+        let (certs, cert_name) = match certs {
+            Some((dir, name)) => (Certificates::in_dir(dir)?, name.to_string()),
+            None => (make_certificates(&out.dir)?, "localhost".to_string()),
+        };
         let mut lines = format!("{}:{}\n", out.mesh_user.0, out.mesh_user.1);
         for (m, d) in missions {
             let roles = [
@@ -221,8 +230,8 @@ impl SharedSecure {
         write_private(&dictionary, &lines)?;
         let files = router_files(&certs, &dictionary);
         let mut acl = access_control_for_missions(missions)?;
-        // The routers' certificates are the one made above, for `localhost`.
-        allow_mesh_routers(&mut acl, &out.mesh_user.0, &["localhost".to_string()]);
+        // The routers know each other by their certificate's common name.
+        allow_mesh_routers(&mut acl, &out.mesh_user.0, &[cert_name]);
         for i in 0..routers.max(1) {
             let ep = format!(
                 "{}/127.0.0.1:{}",
