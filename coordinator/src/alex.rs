@@ -966,20 +966,29 @@ impl Alex {
 
     /// The open goals, other than the held-back `g` (the `k`th deferred),
     /// that would undo `g` if achieved after it from the state of now (see
-    /// [`crate::ordering::undone_after`]); a goal that itself waits for `g`
-    /// is not one, so that no two wait for each other.
+    /// [`crate::ordering::undone_after`]); a goal that itself waits for `g`,
+    /// directly or through others held back, is not one, so that none waits
+    /// for itself.
     fn undone_after_release(&self, g: &Literal, k: usize) -> Vec<Literal> {
         let state = self.view.state();
-        let waits_for_g = |h: &Literal| {
-            self.deferred
-                .iter()
-                .enumerate()
-                .any(|(j, (x, after))| j != k && x == h && after.contains(g))
-        };
+        // The held-back goals that wait for `g`, through any chain of waits
+        // (bounded by the number held back).
+        let mut behind: Vec<Literal> = vec![*g];
+        loop {
+            let before = behind.len();
+            for (j, (x, after)) in self.deferred.iter().enumerate() {
+                if j != k && !behind.contains(x) && after.iter().any(|a| behind.contains(a)) {
+                    behind.push(*x);
+                }
+            }
+            if behind.len() == before {
+                break;
+            }
+        }
         let others: Vec<Literal> = self
             .goals
             .iter()
-            .filter(|h| *h != g && !holds(state, h) && !waits_for_g(h))
+            .filter(|h| !behind.contains(h) && !holds(state, h))
             .copied()
             .collect();
         crate::ordering::undone_after(&self.planner, g, &others, state)
