@@ -96,6 +96,7 @@ pub async fn run_soak(opts: &SoakOptions, progress: &mut dyn FnMut(u32, u32)) ->
                 &teams,
                 opts.mesh.max(1),
                 None,
+                None,
             )?)
         }
         false => None,

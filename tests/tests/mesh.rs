@@ -278,12 +278,12 @@ fn a_router_closed_mid_mission_on_a_secure_mesh_hands_its_robots_to_another() {
 }
 
 /// Robots on their own executors on a secure mesh: each executor joins as
-/// the mission's `exec.<robot>` user with its password in the environment,
-/// over TLS to the first router, and the café succeeds; an executor that
-/// would serve two robots is refused with what to give instead (the mesh's
-/// rules give each robot an executor of its own).
+/// the mission's `exec.<robots>` user with its password in the
+/// environment, over TLS to the first router, and the café succeeds, with
+/// an executor per robot and with one serving both (the mission's rules
+/// give each executor its robots' keys).
 #[test]
-fn executors_join_a_secure_mesh_one_per_robot() {
+fn executors_join_a_secure_mesh() {
     let Some(python) = hbt_tests::python_with_zenoh() else {
         return;
     };
@@ -314,20 +314,18 @@ fn executors_join_a_secure_mesh_one_per_robot() {
             .output()
             .unwrap()
     };
-    let out = run(&[exec("arm"), exec("rover")]);
-    let stdout = String::from_utf8_lossy(&out.stdout);
-    assert_eq!(
-        out.status.code(),
-        Some(0),
-        "{stdout}\n{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let summary: serde_json::Value = serde_json::from_str(stdout.lines().last().unwrap()).unwrap();
-    assert_eq!(summary["success"], true, "{summary}");
-    let both = run(&[exec("arm,rover")]);
-    assert_eq!(both.status.code(), Some(2));
-    let err = String::from_utf8_lossy(&both.stderr);
-    assert!(err.contains("an executor serves one robot each"), "{err}");
+    for execs in [vec![exec("arm"), exec("rover")], vec![exec("arm,rover")]] {
+        let out = run(&execs);
+        let stdout = String::from_utf8_lossy(&out.stdout);
+        assert_eq!(
+            out.status.code(),
+            Some(0),
+            "{execs:?}: {stdout}\n{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let summary: serde_json::Value = serde_json::from_str(stdout.lines().last().unwrap()).unwrap();
+        assert_eq!(summary["success"], true, "{execs:?}: {summary}");
+    }
 }
 
 /// `hbt run --mesh 3 --secure --certs DIR`: the mesh's routers take the

@@ -431,22 +431,20 @@ async fn run_on_secure_mesh(
     if opts.router.is_some() {
         bail!("--mesh with --secure: an outside router is not built yet");
     }
-    // The mesh's rules give each robot an executor of its own.
-    if let Some(x) = opts.executors.iter().find(|x| x.robots.len() > 1) {
-        bail!(
-            "--mesh with --secure: an executor serves one robot each (give --executor {}=... and so on, one per robot; `{}` serves {})",
-            x.robots[0],
-            x.command,
-            x.robots.join(", ")
-        );
-    }
     let mission = uuid::Uuid::new_v4().simple().to_string();
     let certs = opts.secure.as_ref().and_then(|s| {
         let dir = s.certs.as_deref()?;
         Some((dir, s.mesh_cert_name.as_deref().unwrap_or("localhost")))
     });
-    let shared =
-        super::secure_run::SharedSecure::create(&[(mission.clone(), &*scn.domain)], m.routers, certs)?;
+    // The mission's rules give each executor its robots' keys.
+    opts.check_executors(&scn.domain)?;
+    let groups: Vec<Vec<String>> = opts.executors.iter().map(|x| x.robots.clone()).collect();
+    let shared = super::secure_run::SharedSecure::create(
+        &[(mission.clone(), &*scn.domain)],
+        m.routers,
+        certs,
+        (!groups.is_empty()).then_some(&groups[..]),
+    )?;
     let mut mesh = super::RouterMesh::open_secure(&shared.routers, &shared.mesh_user, m.line, opts.timeout)
         .await
         .with_context(|| match certs {

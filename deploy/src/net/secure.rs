@@ -125,6 +125,16 @@ pub fn access_control(d: &Domain, executors: &[Vec<String>]) -> Result<Value, Ac
 /// alone (`hbt/<mission>/...`), so one mission's credentials can neither
 /// read nor write another's. Each robot gets an executor of its own.
 pub fn access_control_for_missions(missions: &[(String, &Domain)]) -> Result<Value, AclError> {
+    access_control_for_missions_with(missions, None)
+}
+
+/// [`access_control_for_missions`] with the executors' robots given
+/// (`executors`: the robots each executor process serves, for every
+/// mission; none: one executor per robot).
+pub fn access_control_for_missions_with(
+    missions: &[(String, &Domain)],
+    executors: Option<&[Vec<String>]>,
+) -> Result<Value, AclError> {
     let mut acl = Acl::default();
     let mut seen = std::collections::BTreeSet::new();
     for (m, d) in missions {
@@ -141,7 +151,11 @@ pub fn access_control_for_missions(missions: &[(String, &Domain)]) -> Result<Val
         if let Some(r) = d.robots.iter().find(|r| r.name == LAUNCHER_USER) {
             return Err(AclError::NameClash(r.name.clone(), "the launcher"));
         }
-        acl.add_team(d, &one_executor_per_robot(d), Some(m))?;
+        let groups = match executors {
+            Some(x) => x.to_vec(),
+            None => one_executor_per_robot(d),
+        };
+        acl.add_team(d, &groups, Some(m))?;
         // The mission's launcher (`hbt run` or `hbt bench soak` on the
         // shared router): its owner, it may do anything within the
         // mission's keys, nothing outside them.

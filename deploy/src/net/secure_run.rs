@@ -190,12 +190,18 @@ impl SharedSecure {
     /// loopback, each on a free port. `certs`: a folder with the routers'
     /// certificates ([`Certificates::in_dir`]) and the common name their
     /// certificate bears, or none (made here, for `localhost`).
+    /// `executors`: the robots each executor process serves, for every
+    /// mission (`hbt run` has one); none: an executor per robot.
     pub fn create(
         missions: &[(String, &Domain)],
         routers: usize,
         certs: Option<(&Path, &str)>,
+        executors: Option<&[Vec<String>]>,
     ) -> anyhow::Result<SharedSecure> {
-        use super::secure::{LAUNCHER_USER, access_control_for_missions, allow_mesh_routers, mission_user};
+        use super::secure::{
+            LAUNCHER_USER, access_control_for_missions_with, allow_mesh_routers, mission_user,
+            one_executor_per_robot,
+        };
         let dir = std::env::temp_dir().join(format!("hbt-mesh-{}", uuid::Uuid::new_v4().simple()));
         make_private_dir(&dir)?;
         let mut out = SharedSecure {
@@ -211,6 +217,9 @@ impl SharedSecure {
         };
         let mut lines = format!("{}:{}\n", out.mesh_user.0, out.mesh_user.1);
         for (m, d) in missions {
+            let groups = executors
+                .map(<[Vec<String>]>::to_vec)
+                .unwrap_or_else(|| one_executor_per_robot(d));
             let roles = [
                 ALEX_USER.to_string(),
                 SIM_USER.to_string(),
@@ -218,7 +227,7 @@ impl SharedSecure {
             ]
             .into_iter()
             .chain(d.robots.iter().map(|r| r.name.clone()))
-            .chain(d.robots.iter().map(|r| executor_user(&[r.name.as_str()])));
+            .chain(groups.iter().map(|x| executor_user(x)));
             let mine = out.passwords.entry(m.clone()).or_default();
             for role in roles {
                 let pw = uuid::Uuid::new_v4().simple().to_string();
@@ -229,7 +238,7 @@ impl SharedSecure {
         let dictionary = out.dir.join("users.txt");
         write_private(&dictionary, &lines)?;
         let files = router_files(&certs, &dictionary);
-        let mut acl = access_control_for_missions(missions)?;
+        let mut acl = access_control_for_missions_with(missions, executors)?;
         // The routers know each other by their certificate's common name.
         allow_mesh_routers(&mut acl, &out.mesh_user.0, &[cert_name]);
         for i in 0..routers.max(1) {
