@@ -91,12 +91,7 @@ pub fn undone_after(planner: &Planner, g: &Literal, others: &[Literal], state: &
     let costs_g = planner.h_add(&after_g);
     others
         .iter()
-        .filter(|h| !holds(&after_g, h))
-        .filter(|h| {
-            planner
-                .best_any(h, &costs_g)
-                .is_some_and(|(op, _)| !holds(&planner.project(&op, &after_g, &costs_g), g))
-        })
+        .filter(|h| undone_by(planner, g, &after_g, &costs_g, h))
         .copied()
         .collect()
 }
@@ -207,18 +202,20 @@ pub fn waits(planner: &Planner, goals: &[Literal], state: &AtomSet, costs: &Cost
         projected += 1;
         let costs2 = planner.h_add(after2);
         for &i in &partners[j] {
-            let g1 = goals[i];
-            if holds(after2, &g1) || out[j].contains(&i) {
-                continue;
-            }
-            let Some((op1, _)) = planner.best_any(&g1, &costs2) else {
-                continue;
-            };
-            let after1 = planner.project(&op1, after2, &costs2);
-            if !holds(&after1, &g2) {
+            if !out[j].contains(&i) && undone_by(planner, &g2, after2, &costs2, &goals[i]) {
                 out[j].push(i);
             }
         }
     }
     out
+}
+
+/// Whether achieving `h` the cheapest way from `after_g` (a state where `g`
+/// holds, `costs_g` its h_add) would undo `g`; false where `h` holds there
+/// already or has no achiever.
+fn undone_by(planner: &Planner, g: &Literal, after_g: &AtomSet, costs_g: &Costs, h: &Literal) -> bool {
+    !holds(after_g, h)
+        && planner
+            .best_any(h, costs_g)
+            .is_some_and(|(op, _)| !holds(&planner.project(&op, after_g, costs_g), g))
 }

@@ -476,20 +476,16 @@ async fn run_on_secure_mesh(
     // The fault asked for: the second router (the first robots' own) goes,
     // this long after the roles have started (the clock's token is up, the
     // clock starting last); its robots dial the next.
-    let fault = match (m.kill_after, mesh.take(1)) {
-        (Some(after), Some((ep, victim))) => {
+    let victim = m.kill_after.and_then(|after| Some((after, mesh.take(1)?)));
+    let fault = match victim {
+        Some((after, (ep, victim))) => {
             let watch = NetOptions {
                 mission: mission.clone(),
                 zenoh_config: Some(shared.client_config.clone()),
-                user: inner.credentials.as_ref().map(|c| {
-                    (
-                        super::secure::mission_user(&mission, super::secure::LAUNCHER_USER),
-                        c.passwords
-                            .get(super::secure::LAUNCHER_USER)
-                            .cloned()
-                            .unwrap_or_default(),
-                    )
-                }),
+                user: inner
+                    .credentials
+                    .as_ref()
+                    .map(|c| c.user(super::secure::LAUNCHER_USER)),
                 connect: vec![routers[0].clone()],
                 mode: Some("client".into()),
                 ..NetOptions::default()
@@ -507,11 +503,7 @@ async fn run_on_secure_mesh(
                 let _ = victim.close().await;
             }))
         }
-        (_, Some((_, kept))) => {
-            mesh.put_back(1, kept);
-            None
-        }
-        _ => None,
+        None => None,
     };
     let result = run_distributed(scn, &inner).await;
     if let Some(f) = fault {
@@ -558,13 +550,7 @@ pub async fn run_distributed(scn: Arc<Scenario>, opts: &LaunchOptions) -> anyhow
         None => uuid::Uuid::new_v4().simple().to_string(),
     };
     // A role's user and password on the shared router.
-    let shared_user = |role: &str| -> Option<(String, String)> {
-        let c = creds?;
-        Some((
-            super::secure::mission_user(&c.mission, role),
-            c.passwords.get(role).cloned().unwrap_or_default(),
-        ))
-    };
+    let shared_user = |role: &str| creds.map(|c| c.user(role));
     let port = free_port()?;
 
     // Removed (with its passwords) when the run ends.
@@ -795,7 +781,7 @@ pub async fn run_distributed(scn: Arc<Scenario>, opts: &LaunchOptions) -> anyhow
         // password, in the environment.
         let mut env = exec_env.to_vec();
         // On a shared secure router: the mission's user for the executor
-        // (one robot each, see `run_on_secure_mesh`).
+        // (its robots' keys, see `run_on_secure_mesh`).
         if let (Some(c), Some((user, pw))) = (creds, shared_user(&super::secure::executor_user(&x.robots))) {
             env.push(("HBT_ZENOH_CONFIG", c.client_config.display().to_string()));
             env.push(("HBT_ZENOH_PASSWORD", pw));

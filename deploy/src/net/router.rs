@@ -112,13 +112,6 @@ impl RouterMesh {
         Some((self.endpoints[i].clone(), s))
     }
 
-    /// Puts back router `i`'s session that [`RouterMesh::take`] took.
-    pub fn put_back(&mut self, i: usize, session: zenoh::Session) {
-        if let Some(slot) = self.sessions.get_mut(i) {
-            *slot = Some(session);
-        }
-    }
-
     /// The routers' endpoints, the first first.
     pub fn endpoints(&self) -> &[String] {
         &self.endpoints

@@ -185,6 +185,17 @@ pub struct MissionCredentials {
     pub passwords: BTreeMap<String, String>,
 }
 
+impl MissionCredentials {
+    /// The user of `role` (`alex`, `sim`, a robot, an executor, `launcher`)
+    /// and its password.
+    pub fn user(&self, role: &str) -> (String, String) {
+        (
+            super::secure::mission_user(&self.mission, role),
+            self.passwords.get(role).cloned().unwrap_or_default(),
+        )
+    }
+}
+
 impl SharedSecure {
     /// The files for `missions` (id and team) on `routers` routers on
     /// loopback, each on a free port. `certs`: a folder with the routers'
