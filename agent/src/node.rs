@@ -483,6 +483,38 @@ impl<A: RobotAdapter + SimCommands> AgentNode<A> {
                 self.finished = true;
                 Ok(Ok(()))
             }
+            // The sim sends the tick again to a robot whose link went
+            // mid-tick: what the robot answered may have gone with the link,
+            // so it goes again (the sim and Alex take each once).
+            Message::Tick(t)
+                if t.observation.robot == robot
+                    && tick_key
+                    && self.agent.is_some()
+                    && self.last_tick == Some(t.tick) =>
+            {
+                let line = format!(
+                    "{}: tick {} came again: sending its {} command batch(es) and report again",
+                    self.name,
+                    t.tick,
+                    self.tick_batches.len()
+                );
+                self.note(Note::new(NoteKind::TickAgain, line).at(t.tick));
+                for m in self.tick_batches.clone() {
+                    self.send(self.key("cmd"), m);
+                }
+                if let Some(rep) = self.last_report.clone() {
+                    self.send(self.key("report"), rep);
+                }
+                Ok(Ok(()))
+            }
+            // A tick before any join: this process was started again while
+            // the sim held the tick for the robot's old one. It says so, and
+            // the sim joins it at once.
+            Message::Tick(t) if t.observation.robot == robot && tick_key && self.agent.is_none() => {
+                let nj = Message::NotJoined(hbt_protocol::message::NotJoined { robot, tick: t.tick });
+                self.send(self.key("cmd"), nj);
+                Ok(Err("a tick before the robot joined: it asks the sim for a join"))
+            }
             Message::Tick(_) => Ok(Err("a tick already done (stale or a duplicate)")),
             Message::Join(_) => Ok(Err("a join of an epoch already joined (a duplicate)")),
             _ => Ok(Err("not expected by this agent now")),

@@ -373,6 +373,18 @@ pub enum Message {
     /// (`hbt coordinator --events`, for a distributed run's view or record).
     Event(crate::event::Event),
     Perception(Perception),
+    NotJoined(NotJoined),
+}
+
+/// Agent -> sim, on `robot/<name>/cmd`: a tick came to a robot process that
+/// has not joined (it was started again while its token was gone). The sim
+/// held the tick for the robot, hoping its process had kept its tree (a
+/// link that went and came back); this says it did not: the sim joins it
+/// again at once, a new epoch, from Alex's copy of its tree.
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct NotJoined {
+    pub robot: RobotIdx,
+    pub tick: u64,
 }
 
 /// Agent -> sim, on `robot/<name>/cmd`, before the robot's join goes to

@@ -54,6 +54,15 @@ pub enum NoteKind {
     /// A mission with no sim: a fact the scenario leaves to a draw that no
     /// robot's executor perceived (sim, at the first tick).
     NotPerceived,
+    /// Lock-step: a robot's link went before its commands of the tick came;
+    /// the clock holds the tick for it, up to the grace period (sim).
+    TickHeld,
+    /// A robot whose link went mid-tick is back and answered the tick: it
+    /// goes on as it was, with no join again (sim).
+    Resumed,
+    /// A tick the robot had done came again (its link went mid-tick): what
+    /// it answered goes again (robot).
+    TickAgain,
 }
 
 impl NoteKind {
@@ -79,6 +88,9 @@ impl NoteKind {
             NoteKind::MissionEnded => "mission_ended",
             NoteKind::ExecutorSilent => "executor_silent",
             NoteKind::NotPerceived => "not_perceived",
+            NoteKind::TickHeld => "tick_held",
+            NoteKind::Resumed => "resumed",
+            NoteKind::TickAgain => "tick_again",
         }
     }
 }

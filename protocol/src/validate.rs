@@ -119,6 +119,7 @@ pub fn validate(msg: &Message, d: &Domain) -> Check {
             }
             Ok(())
         }
+        Message::NotJoined(n) => robot("not_joined.robot", n.robot, d),
         Message::AlexSummary(_) | Message::AlexBusy(_) => Ok(()),
         Message::Roster(r) => {
             for (i, x) in r.absent.iter().chain(&r.lost).enumerate() {

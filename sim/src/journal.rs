@@ -50,6 +50,16 @@ pub enum SimEntry {
     Perceived(Perception),
     /// The mission is over: a new start begins a new journal.
     Ended,
+    /// Lock-step: the tick held for a robot whose link went before its
+    /// commands came was held for the grace period: it goes on without
+    /// them (the robot's running action stopped).
+    HoldEnded { robot: RobotIdx },
+    /// Lock-step: a robot whose link went mid-tick came back and answered
+    /// the tick: present again, as if it had never gone.
+    Resumed { robot: RobotIdx },
+    /// Lock-step: a robot held for said its process had not joined (a new
+    /// one): it joined again mid-tick, a new epoch.
+    Rejoined { robot: RobotIdx },
 }
 
 impl SimEntry {

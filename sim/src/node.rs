@@ -19,7 +19,7 @@ use crate::Sim;
 use crate::journal::SimEntry;
 use hbt_protocol::keys::Keys;
 use hbt_protocol::message::{
-    AlexBusy, AlexDone, Commands, Embodied, Message, MissionEnd, Perception, Roster,
+    ActionStatus, AlexBusy, AlexDone, Commands, Embodied, Message, MissionEnd, Perception, Roster,
 };
 use hbt_protocol::note::{Note, NoteKind};
 use hbt_protocol::{Domain, Event, RobotIdx, Scenario};
@@ -89,8 +89,12 @@ struct Roll {
     gone_since: Vec<Option<Instant>>,
     /// Gone past the grace period (told to Alex once).
     lost: Vec<bool>,
-    /// Token back while absent: joined again at the next tick.
+    /// Token back while absent: at the next tick it goes on (lock-step,
+    /// held for) or joins again.
     back: Vec<bool>,
+    /// Back, but held for a whole grace period without an answer to its
+    /// tick: it joins again at the next tick.
+    must_join: Vec<bool>,
     alex_gone_since: Option<Instant>,
 }
 
@@ -113,6 +117,7 @@ impl Roll {
             gone_since: vec![None; n],
             lost: vec![false; n],
             back: vec![false; n],
+            must_join: vec![false; n],
             alex_gone_since: None,
         }
     }
@@ -186,6 +191,34 @@ struct Collect {
     done: Option<AlexDone>,
     deadline: Instant,
     next_note: Instant,
+    /// Per robot, until when the tick waits for it though its token is
+    /// gone or just back: its link went before its commands of the tick
+    /// came (until the grace period from its going ends), or it came back
+    /// between ticks (a grace period from the boundary). A link that comes
+    /// back (another router) and a process that kept its tree answer the
+    /// tick, and the tick is as it would have been without the fault.
+    held: Vec<Option<Instant>>,
+    /// Robots joined again in this tick (a new process said `NotJoined`).
+    rejoined: Vec<bool>,
+    /// The statuses each robot's tick told (taken from the world when it
+    /// went), for the tick sent again to a robot back mid-tick.
+    told: Vec<Vec<ActionStatus>>,
+}
+
+impl Collect {
+    /// Whether robot `r`'s own batch of the tick (not one a patch caused) is in.
+    fn tick_batch_in(&self, r: usize) -> bool {
+        self.batches[r].iter().any(|b| !b.after_patch)
+    }
+
+    /// When the first hold ends.
+    fn hold_ends(&self) -> Option<Instant> {
+        self.held.iter().flatten().min().copied()
+    }
+
+    fn is_held(&self, r: usize) -> bool {
+        self.held[r].is_some()
+    }
 }
 
 /// Where the clock is.
@@ -355,6 +388,18 @@ impl SimNode {
                     self.end_tick();
                     self.begin_tick(now);
                 }
+                SimEntry::HoldEnded { robot }
+                | SimEntry::Resumed { robot }
+                | SimEntry::Rejoined { robot } => {
+                    if !matches!(self.phase, Phase::Collect(_)) || robot.index() >= n {
+                        return Err(bad("a held tick's end out of place".into()));
+                    }
+                    match e {
+                        SimEntry::Resumed { .. } => self.resume(*robot),
+                        SimEntry::Rejoined { .. } => self.join_now(*robot),
+                        _ => self.end_hold(*robot, now),
+                    }
+                }
             }
         }
         self.replaying = false;
@@ -435,7 +480,8 @@ impl SimNode {
         match &self.phase {
             Phase::Init { deadline } => Some(*deadline),
             Phase::Boundary { .. } => self.roll.awaited(self.cfg.grace).iter().map(|(_, t)| *t).min(),
-            Phase::Collect(c) => Some(c.next_note.min(c.deadline)),
+            // While a robot is held for, the tick waits for nothing else.
+            Phase::Collect(c) => Some(c.hold_ends().unwrap_or(c.deadline).min(c.next_note)),
             Phase::FreeRun { until } | Phase::Pace { until } => Some(*until),
             Phase::Ended(_) => None,
         }
@@ -466,6 +512,17 @@ impl SimNode {
                 self.stop_with_error(why);
             }
             Phase::Boundary { .. } => self.boundary(now),
+            Phase::Collect(c) if c.hold_ends().is_some() => {
+                let ended: Vec<usize> = (0..c.held.len())
+                    .filter(|r| c.held[*r].is_some_and(|t| t <= now))
+                    .collect();
+                for r in ended {
+                    let robot = RobotIdx(r as u16);
+                    self.journal(|| SimEntry::HoldEnded { robot });
+                    self.end_hold(robot, now);
+                }
+                self.try_complete(now);
+            }
             Phase::Collect(c) => {
                 let tick = self.sim.tick();
                 if now >= c.deadline {
@@ -525,6 +582,26 @@ impl SimNode {
         match change {
             Change::RobotWent(r) => {
                 let name = self.roll.names[r.index()].clone();
+                // Lock-step, mid-tick, its commands not in yet: the tick
+                // waits for it (its link may be back at once, through
+                // another router); nobody is told it went until the hold
+                // ends (`end_hold`).
+                if let Phase::Collect(c) = &mut self.phase
+                    && lockstep
+                    && !c.tick_batch_in(r.index())
+                {
+                    c.held[r.index()] = Some(now + grace);
+                    let line = format!(
+                        "sim: tick {tick}: {name}'s liveliness token is gone (process or link) before its commands came"
+                    );
+                    self.note(Note::new(NoteKind::RobotGone, line).at(tick).about(&name));
+                    let line = format!(
+                        "sim: tick {tick}: the clock holds the tick up to {grace:?} for {name}: a link back by then leaves it as without the fault"
+                    );
+                    self.note(Note::new(NoteKind::TickHeld, line).at(tick).about(&name));
+                    self.try_complete(now);
+                    return;
+                }
                 let line = format!(
                     "sim: tick {tick}: {name}'s liveliness token is gone (process or link); {} up to {grace:?} for it before it is lost",
                     if lockstep {
@@ -534,8 +611,13 @@ impl SimNode {
                     },
                 );
                 self.note(Note::new(NoteKind::RobotGone, line).at(tick).about(&name));
-                for e in self.sim.abandon(r) {
-                    self.event(e);
+                // In lock-step what it runs goes on while it is waited for:
+                // it stops once the robot is lost or joins again (a new
+                // process), and runs on if the robot comes back as it was.
+                if !lockstep || matches!(self.phase, Phase::Init { .. }) {
+                    for e in self.sim.abandon(r) {
+                        self.event(e);
+                    }
                 }
                 // Mid-tick, Alex stops waiting for its report. Between two
                 // lock-step ticks no roster goes: one named after the next
@@ -543,12 +625,7 @@ impl SimNode {
                 // Alex would answer it before it did); the next tick's own
                 // roster says who is absent.
                 if !self.between_ticks() {
-                    let roster = Roster {
-                        tick,
-                        absent: self.roll.absent_list(),
-                        lost: vec![],
-                    };
-                    self.send(self.keys.sim_roster(), Message::Roster(roster));
+                    self.tell_absent();
                 }
                 // Its commands of this tick that are in already stay: a
                 // link lost after the robot spoke (its router went) leaves
@@ -556,8 +633,22 @@ impl SimNode {
             }
             Change::RobotBack(r) => {
                 let name = self.roll.names[r.index()].clone();
+                // Held for: it gets the tick again (the first may have gone
+                // with its link), and goes on once it answers (`resume`).
+                if let Phase::Collect(c) = &mut self.phase
+                    && c.is_held(r.index())
+                {
+                    let told = c.told[r.index()].clone();
+                    let line = format!(
+                        "sim: tick {tick}: {name}'s liveliness token is back mid-tick: sending it the tick again"
+                    );
+                    self.note(Note::new(NoteKind::RobotBack, line).at(tick).about(&name));
+                    let msg = Message::Tick(self.sim.tick_msg_again(r, told));
+                    self.send(self.keys.robot(&name, "tick"), msg);
+                    return;
+                }
                 let line = format!(
-                    "sim: tick {tick}: {name}'s liveliness token is back; it joins again at the next tick"
+                    "sim: tick {tick}: {name}'s liveliness token is back; it goes on (or joins again) at the next tick"
                 );
                 self.note(Note::new(NoteKind::RobotBack, line).at(tick).about(&name));
             }
@@ -674,7 +765,7 @@ impl SimNode {
             }
             (Phase::Collect(c), Message::Commands(cmd)) if cmd.tick == tick && from_robot(cmd.robot) => {
                 let r = cmd.robot.index();
-                if self.roll.absent[r] {
+                if self.roll.absent[r] && !c.is_held(r) {
                     return Err("commands from a robot that is gone (its action was stopped)".into());
                 }
                 let taken = |b: &&Commands| (b.after_patch, b.batch) == (cmd.after_patch, cmd.batch);
@@ -686,7 +777,33 @@ impl SimNode {
                     });
                 }
                 c.batches[r].push(cmd.clone());
+                if c.is_held(r) && !cmd.after_patch {
+                    let robot = cmd.robot;
+                    if self.roll.back[r] {
+                        self.journal(|| SimEntry::Resumed { robot });
+                        self.resume(robot);
+                    } else {
+                        // In before its token is back (another path): the
+                        // tick has its commands, and it is gone as any
+                        // robot whose link went after they came.
+                        c.held[r] = None;
+                        self.tell_absent();
+                    }
+                }
                 self.try_complete(now);
+                Ok(())
+            }
+            (Phase::Collect(c), Message::NotJoined(nj)) if nj.tick == tick && from_robot(nj.robot) => {
+                let r = nj.robot.index();
+                let present = !self.roll.absent[r] && !c.tick_batch_in(r);
+                if c.rejoined[r] || !(c.is_held(r) || present) {
+                    return Err(
+                        "a robot not joined that the sim does not wait for (or joined again already)".into(),
+                    );
+                }
+                let robot = nj.robot;
+                self.journal(|| SimEntry::Rejoined { robot });
+                self.join_now(robot);
                 Ok(())
             }
             (Phase::Collect(c), Message::AlexDone(a)) if a.tick == Some(tick) && alex_done => {
@@ -905,7 +1022,9 @@ impl SimNode {
     }
 
     /// The tick proper begins: `lost` are given up, robots that came back
-    /// join again, the roster goes to Alex and a tick to every robot there.
+    /// get the tick (lock-step: held for, to go on as they were if their
+    /// process kept its tree) or join again, the roster goes to Alex and a
+    /// tick to every robot there.
     fn cross_boundary(&mut self, lost: Vec<RobotIdx>, now: Instant) {
         let tick = self.sim.tick();
         self.journal(|| SimEntry::Boundary {
@@ -921,34 +1040,38 @@ impl SimNode {
                 self.cfg.grace
             );
             self.note(Note::new(NoteKind::RobotGivenUp, line).at(tick).about(&name));
-        }
-        for r in 0..self.roll.back.len() {
-            if self.roll.back[r] {
-                self.roll.back[r] = false;
-                self.roll.absent[r] = false;
-                self.roll.lost[r] = false;
-                self.roll.gone_since[r] = None;
-                let join = self.sim.rejoin_msg(RobotIdx(r as u16));
-                let name = self.roll.names[r].clone();
-                let line = format!(
-                    "sim: tick {tick}: {name} is back: joined again (epoch {})",
-                    join.epoch
-                );
-                self.note(Note::new(NoteKind::Rejoined, line).at(tick).about(&name));
-                self.send_for_tick(self.keys.robot(&self.roll.names[r], "tick"), Message::Join(join));
+            for e in self.sim.abandon(RobotIdx(r as u16)) {
+                self.event(e);
             }
         }
-        let roster = Roster {
-            tick,
-            absent: self.roll.absent_list(),
-            lost,
-        };
-        self.send_for_tick(self.keys.sim_roster(), Message::Roster(roster));
         let n = self.roll.names.len();
-        for i in 0..n {
-            if !self.roll.absent[i] {
-                let msg = Message::Tick(self.sim.tick_msg(RobotIdx(i as u16)));
-                self.send_for_tick(self.keys.robot(&self.roll.names[i], "tick"), msg);
+        let lockstep = self.cfg.free_running.is_none();
+        let mut held = vec![None; n];
+        for (r, held) in held.iter_mut().enumerate() {
+            if !self.roll.back[r] {
+                continue;
+            }
+            // Back before it was lost, and not after a hold it left
+            // unanswered: its process may have kept its tree (a link that
+            // went, not a restart). The tick goes to it, and waits for it.
+            if lockstep && !self.roll.lost[r] && !self.roll.must_join[r] {
+                *held = Some(now + self.cfg.grace);
+            } else {
+                let join = self.join_again(RobotIdx(r as u16));
+                self.send_for_tick(self.keys.robot(&self.roll.names[r], "tick"), join);
+            }
+        }
+        // Alex waits for the reports of robots held for, as of any there.
+        let mut absent = self.roll.absent_list();
+        absent.retain(|r| held[r.index()].is_none());
+        let roster = Roster { tick, absent, lost };
+        self.send_for_tick(self.keys.sim_roster(), Message::Roster(roster));
+        let mut told = vec![Vec::new(); n];
+        for (i, told) in told.iter_mut().enumerate() {
+            if !self.roll.absent[i] || held[i].is_some() {
+                let t = self.sim.tick_msg(RobotIdx(i as u16));
+                told.clone_from(&t.statuses);
+                self.send_for_tick(self.keys.robot(&self.roll.names[i], "tick"), Message::Tick(t));
             }
         }
         self.phase = match self.cfg.free_running {
@@ -958,6 +1081,9 @@ impl SimNode {
                 done: None,
                 deadline: now + self.cfg.timeout,
                 next_note: now + STALL_NOTE,
+                held,
+                rejoined: vec![false; n],
+                told,
             }),
         };
         self.try_complete(now);
@@ -970,14 +1096,16 @@ impl SimNode {
             return;
         };
         let absent = &self.roll.absent;
+        // Gone and not held for: not waited for.
+        let away = |r: usize| absent[r] && !c.is_held(r);
         let after_patch = |r: usize| c.batches[r].iter().filter(|b| b.after_patch).count() as u32;
         let halts_in = c.done.as_ref().is_some_and(|a| {
             a.halts.iter().all(|(r, k)| {
-                absent.get(r.index()) != Some(&false)
-                    || (r.index() < absent.len() && after_patch(r.index()) >= *k)
+                let r = r.index();
+                r >= absent.len() || away(r) || after_patch(r) >= *k
             })
         });
-        let cmds_in = (0..absent.len()).all(|r| absent[r] || c.batches[r].iter().any(|b| !b.after_patch));
+        let cmds_in = (0..absent.len()).all(|r| away(r) || c.tick_batch_in(r));
         if !(cmds_in && halts_in) {
             return;
         }
@@ -1022,15 +1150,6 @@ impl SimNode {
             return;
         }
         self.end_tick();
-        // What a robot gone mid-tick started runs no further than the tick
-        // (it gets no tick while it is gone), as its earlier actions did not.
-        for (r, b) in batches.iter().enumerate() {
-            if b.is_some() && self.roll.absent.get(r) == Some(&true) {
-                for e in self.sim.abandon(RobotIdx(r as u16)) {
-                    self.event(e);
-                }
-            }
-        }
         let until = self.tick_start + self.cfg.pace;
         // Only a pace that has not passed yet waits (a replay waits for none).
         if now < until && !self.replaying {
@@ -1038,6 +1157,104 @@ impl SimNode {
         } else {
             self.begin_tick(now);
         }
+    }
+
+    /// A robot held for (its link went before its commands came) is given
+    /// up for the tick: what it ran stops, and Alex is told it is gone; it
+    /// is waited for no more (it is lost at the next boundary unless back).
+    fn end_hold(&mut self, robot: RobotIdx, now: Instant) {
+        let Phase::Collect(c) = &mut self.phase else {
+            return;
+        };
+        c.held[robot.index()] = None;
+        // Back but silent: it joins again at the next tick.
+        if self.roll.back[robot.index()] {
+            self.roll.must_join[robot.index()] = true;
+        }
+        // Alex's answer, told only now, may take its time.
+        c.deadline = c.deadline.max(now + self.cfg.timeout);
+        let tick = self.sim.tick();
+        let name = self.roll.names[robot.index()].clone();
+        let line = format!(
+            "sim: tick {tick}: {name} did not come back within {:?}: the tick goes on without its commands",
+            self.cfg.grace
+        );
+        self.note(Note::new(NoteKind::RobotGone, line).at(tick).about(&name));
+        for e in self.sim.abandon(robot) {
+            self.event(e);
+        }
+        self.tell_absent();
+    }
+
+    /// A robot that came back joins again, a new epoch, from Alex's copy of
+    /// its tree: what it ran stops. Returns the join to send it.
+    fn join_again(&mut self, robot: RobotIdx) -> Message {
+        let r = robot.index();
+        for e in self.sim.abandon(robot) {
+            self.event(e);
+        }
+        self.roll.back[r] = false;
+        self.roll.must_join[r] = false;
+        self.roll.absent[r] = false;
+        self.roll.lost[r] = false;
+        self.roll.gone_since[r] = None;
+        let join = self.sim.rejoin_msg(robot);
+        let tick = self.sim.tick();
+        let name = self.roll.names[r].clone();
+        let line = format!(
+            "sim: tick {tick}: {name} is back: joined again (epoch {})",
+            join.epoch
+        );
+        self.note(Note::new(NoteKind::Rejoined, line).at(tick).about(&name));
+        Message::Join(join)
+    }
+
+    /// Mid-tick, a robot's new process (`NotJoined`): it joins again now and
+    /// gets the tick again, and the tick waits for it as for any robot there.
+    fn join_now(&mut self, robot: RobotIdx) {
+        let r = robot.index();
+        let join = self.join_again(robot);
+        if let Phase::Collect(c) = &mut self.phase {
+            c.held[r] = None;
+            c.rejoined[r] = true;
+            c.batches[r].clear();
+        }
+        let key = self.keys.robot(&self.roll.names[r], "tick");
+        self.send(key.clone(), join);
+        let tick = Message::Tick(self.sim.tick_msg_again(robot, Vec::new()));
+        self.send(key, tick);
+    }
+
+    /// A robot held for came back and answered the tick: present again as
+    /// if it had not gone (no join again: its process kept its tree and the
+    /// world its running action).
+    fn resume(&mut self, robot: RobotIdx) {
+        let r = robot.index();
+        if let Phase::Collect(c) = &mut self.phase {
+            c.held[r] = None;
+        }
+        self.roll.absent[r] = false;
+        self.roll.back[r] = false;
+        self.roll.gone_since[r] = None;
+        let tick = self.sim.tick();
+        let name = self.roll.names[r].clone();
+        let line = format!("sim: tick {tick}: {name} answered its tick again: it goes on, nothing lost");
+        self.note(Note::new(NoteKind::Resumed, line).at(tick).about(&name));
+    }
+
+    /// Mid-tick: Alex stops waiting for the reports of robots gone (not
+    /// those the tick still holds for).
+    fn tell_absent(&mut self) {
+        let mut absent = self.roll.absent_list();
+        if let Phase::Collect(c) = &self.phase {
+            absent.retain(|r| !c.is_held(r.index()));
+        }
+        let roster = Roster {
+            tick: self.sim.tick(),
+            absent,
+            lost: vec![],
+        };
+        self.send(self.keys.sim_roster(), Message::Roster(roster));
     }
 
     fn end_tick(&mut self) {
@@ -1127,7 +1344,7 @@ fn awaited(keys: &Keys, d: &Domain, roll: &Roll, c: &Collect) -> String {
         .robots
         .iter()
         .enumerate()
-        .filter(|(i, _)| !roll.absent[*i] && !c.batches[*i].iter().any(|b| !b.after_patch))
+        .filter(|(i, _)| (!roll.absent[*i] || c.is_held(*i)) && !c.tick_batch_in(*i))
         .map(|(_, r)| keys.robot(&r.name, "cmd"))
         .chain(c.done.is_none().then(|| keys.alex("done")))
         .collect();

@@ -293,6 +293,18 @@ impl Sim {
         }
     }
 
+    /// The tick's message again, for a robot whose link went mid-tick (the
+    /// first may have gone with it): the view of now, and the statuses the
+    /// first one told (`told`; they were taken from the world then).
+    pub fn tick_msg_again(&mut self, robot: RobotIdx, told: Vec<ActionStatus>) -> TickMsg {
+        TickMsg {
+            tick: self.tick,
+            observation: self.observe_listed(robot),
+            statuses: told,
+            protect: self.protect[robot.index()].clone(),
+        }
+    }
+
     /// Alex's protections from its `AlexDone` (robots it does not name: none).
     pub fn set_protections(&mut self, protect: &[(RobotIdx, Vec<hbt_protocol::Literal>)]) {
         for p in &mut self.protect {

@@ -5,7 +5,7 @@
 use hbt_protocol::keys::Keys;
 use hbt_protocol::load::{LoadOptions, load_scenario_text};
 use hbt_protocol::message::{
-    ActionCommand, ActionHandle, AlexBusy, AlexDone, Commands, Message, Perception, Roster,
+    ActionCommand, ActionHandle, AlexBusy, AlexDone, Commands, Message, NotJoined, Perception, Roster,
 };
 use hbt_protocol::{GroundAction, RobotIdx, Scenario};
 use hbt_sim::{SimNode, SimNodeConfig, SimOutput};
@@ -42,12 +42,17 @@ const TIMEOUT: Duration = Duration::from_secs(10);
 const GRACE: Duration = Duration::from_secs(3);
 
 fn scenario() -> Arc<Scenario> {
+    scenario_of(KIND)
+}
+
+/// The walk with the walker `kind`.
+fn scenario_of(kind: &str) -> Arc<Scenario> {
     Arc::new(
         load_scenario_text(
             "walk.toml".into(),
             SCN.into(),
             LoadOptions {
-                builtin_kinds: &[("walker", KIND)],
+                builtin_kinds: &[("walker", kind)],
                 ..Default::default()
             },
         )
@@ -61,6 +66,10 @@ fn keys() -> Keys {
 
 /// A lock-step clock of 5 ticks, unpaced, seed 0, not started.
 fn fresh_node(t0: Instant) -> SimNode {
+    fresh_node_of(scenario(), t0)
+}
+
+fn fresh_node_of(s: Arc<Scenario>, t0: Instant) -> SimNode {
     let cfg = SimNodeConfig {
         max_ticks: 5,
         free_running: None,
@@ -70,7 +79,7 @@ fn fresh_node(t0: Instant) -> SimNode {
         simulated: true,
         journaled: true,
     };
-    SimNode::new(scenario(), 0, keys(), cfg, t0)
+    SimNode::new(s, 0, keys(), cfg, t0)
 }
 
 fn node(t0: Instant) -> SimNode {
@@ -394,22 +403,41 @@ fn a_robot_that_goes_is_waited_for_then_lost_and_one_that_comes_back_joins_again
     let mut n = node(t0);
     answered(&mut n, None, t0);
     sent(&mut n);
-    // b goes during tick 0: Alex is told at once, and the tick no longer
-    // waits for b's commands.
+    // b goes during tick 0 before its commands came: the tick holds for it
+    // up to the grace period, and Alex is not told yet.
     n.handle_presence(&k.alive_robot("b"), false, t0);
-    let out = sent(&mut n);
-    assert_eq!(roster_of(&out).unwrap().absent, vec![RobotIdx(1)]);
     idle(&mut n, 0, 0, t0);
     answered(&mut n, Some(0), t0);
-    // Tick 1 waits at its start, the clock stopped, for b's grace period.
+    assert_eq!(n.sim().tick(), 0, "tick 0 holds for b");
+    assert!(
+        roster_of(&sent(&mut n)).is_none(),
+        "Alex is not told while b is held for"
+    );
+    n.handle_timeout(t0 + GRACE - Duration::from_millis(1));
+    assert_eq!(n.sim().tick(), 0, "tick 0 holds for b through its grace");
+    sent(&mut n);
+    // Its grace over, the tick goes on without it and Alex is told; at
+    // tick 1 it is lost, and only a is ticked.
+    n.handle_timeout(t0 + GRACE);
     assert_eq!(n.sim().tick(), 1);
     let out = sent(&mut n);
-    assert!(ticked(&out).is_empty(), "no tick while b is awaited: {out:?}");
-    assert_eq!(n.poll_timeout(), Some(t0 + GRACE));
-    n.handle_timeout(t0 + GRACE);
-    let out = sent(&mut n);
-    let r = roster_of(&out).unwrap();
-    assert_eq!((r.absent, r.lost), (vec![RobotIdx(1)], vec![RobotIdx(1)]));
+    let rosters: Vec<Roster> = out
+        .iter()
+        .filter_map(|(_, m)| match m {
+            Message::Roster(r) => Some(r.clone()),
+            _ => None,
+        })
+        .collect();
+    assert_eq!(rosters.len(), 2, "{out:?}");
+    assert_eq!(
+        (rosters[0].tick, rosters[0].absent.clone()),
+        (0, vec![RobotIdx(1)])
+    );
+    let r = &rosters[1];
+    assert_eq!(
+        (r.tick, r.absent.clone(), r.lost.clone()),
+        (1, vec![RobotIdx(1)], vec![RobotIdx(1)])
+    );
     assert_eq!(ticked(&out), vec![k.robot("a", "tick")], "only a is ticked");
     // b comes back: it joins again (a new epoch) at the next tick.
     let t1 = t0 + GRACE;
@@ -424,6 +452,153 @@ fn a_robot_that_goes_is_waited_for_then_lost_and_one_that_comes_back_joins_again
     assert_eq!(join.expect("b joins again").epoch, 1);
     assert_eq!(roster_of(&out).unwrap().absent, vec![]);
     assert_eq!(ticked(&out).len(), 2);
+}
+
+/// A world whose walk takes 3 ticks, at tick 1: a started its walk at
+/// tick 0 (b idled), and what was sent so far is taken.
+fn walking(t0: Instant) -> (SimNode, Arc<Scenario>) {
+    let k = keys();
+    let s = scenario_of(&KIND.replace("name = \"Walk\"", "name = \"Walk\"\nduration = 3"));
+    let mut n = fresh_node_of(s.clone(), t0);
+    n.start(t0);
+    answered(&mut n, None, t0);
+    n.handle_message(&k.robot("a", "cmd"), &cmds(0, 0, false, vec![walk(&s)]), t0)
+        .unwrap();
+    idle(&mut n, 1, 0, t0);
+    answered(&mut n, Some(0), t0);
+    sent(&mut n);
+    (n, s)
+}
+
+/// A robot whose link goes before its commands of the tick came and is
+/// back at once (through another router): it gets the tick again, and once
+/// it answers it goes on as if it had not gone: its walk keeps running, no
+/// join again, nothing told to Alex.
+#[test]
+fn a_robot_back_mid_tick_answers_its_tick_again_and_goes_on() {
+    let t0 = Instant::now();
+    let k = keys();
+    let (mut n, _) = walking(t0);
+    // Tick 1: a's link goes and comes back before its commands.
+    n.handle_presence(&k.alive_robot("a"), false, t0);
+    assert!(
+        n.handle_message(&k.robot("a", "cmd"), &cmds(0, 0, false, vec![]), t0)
+            .is_err(),
+        "an old tick's batch is still refused"
+    );
+    n.handle_presence(&k.alive_robot("a"), true, t0);
+    let out = sent(&mut n);
+    let again: Vec<_> = out
+        .iter()
+        .filter_map(|(key, m)| match m {
+            Message::Tick(t) if *key == k.robot("a", "tick") => Some(t.tick),
+            _ => None,
+        })
+        .collect();
+    assert_eq!(again, vec![1], "a gets tick 1 again: {out:?}");
+    assert!(roster_of(&out).is_none(), "Alex is not told: {out:?}");
+    idle(&mut n, 1, 1, t0);
+    answered(&mut n, Some(1), t0);
+    assert_eq!(n.sim().tick(), 1, "the tick holds for a");
+    idle(&mut n, 0, 1, t0);
+    assert_eq!(n.sim().tick(), 2, "a answered: the tick is done");
+    let out = sent(&mut n);
+    assert!(
+        out.iter().all(|(_, m)| !matches!(m, Message::Join(_))),
+        "no join again: {out:?}"
+    );
+    assert_eq!(roster_of(&out).unwrap().absent, vec![]);
+    assert_eq!(ticked(&out).len(), 2, "both robots get tick 2");
+    let failed = events(&mut n)
+        .iter()
+        .filter(|e| matches!(e, hbt_protocol::Event::ActionFinished { ok: false, .. }))
+        .count();
+    assert_eq!(failed, 0, "nothing a ran was stopped");
+}
+
+/// A robot whose link goes between two ticks and is back by the next: the
+/// tick goes to it (no join again), waits for it, and once it answers it
+/// goes on as it was, its walk still running.
+#[test]
+fn a_robot_back_between_ticks_goes_on_as_it_was() {
+    let t0 = Instant::now();
+    let k = keys();
+    let (mut n, s) = walking(t0);
+    // Tick 1: a idles while its walk runs; Alex answers last.
+    idle(&mut n, 0, 1, t0);
+    idle(&mut n, 1, 1, t0);
+    // a goes with tick 1 all but done, and is back before tick 2.
+    n.handle_presence(&k.alive_robot("a"), false, t0);
+    n.handle_presence(&k.alive_robot("a"), true, t0);
+    answered(&mut n, Some(1), t0);
+    assert_eq!(n.sim().tick(), 2);
+    let out = sent(&mut n);
+    assert!(
+        out.iter().all(|(_, m)| !matches!(m, Message::Join(_))),
+        "no join again: {out:?}"
+    );
+    let roster = out.iter().find_map(|(_, m)| match m {
+        Message::Roster(r) if r.tick == 2 => Some(r.clone()),
+        _ => None,
+    });
+    assert_eq!(roster.unwrap().absent, vec![], "Alex waits for a's report");
+    assert_eq!(ticked(&out).len(), 2, "a gets tick 2 too");
+    idle(&mut n, 1, 2, t0);
+    answered(&mut n, Some(2), t0);
+    assert_eq!(n.sim().tick(), 2, "tick 2 waits for a");
+    idle(&mut n, 0, 2, t0);
+    assert_eq!(n.sim().tick(), 3);
+    let ev = events(&mut n);
+    assert!(
+        ev.iter()
+            .all(|e| !matches!(e, hbt_protocol::Event::ActionFinished { ok: false, .. })),
+        "a's walk was not stopped: {ev:?}"
+    );
+    let at_sofa = s.domain.parse_literal("at(a, sofa)").unwrap();
+    assert!(n.sim().state().contains(&at_sofa.atom), "and it ended: {ev:?}");
+}
+
+/// A robot started again (a new process) whose token is back mid-tick:
+/// it gets the tick again, says it has not joined, and joins again at once
+/// (a new epoch, its old run stopped); the tick then waits for its commands.
+#[test]
+fn a_new_process_held_for_joins_again_at_once() {
+    let t0 = Instant::now();
+    let k = keys();
+    let mut n = node(t0);
+    answered(&mut n, None, t0);
+    sent(&mut n);
+    n.handle_presence(&k.alive_robot("b"), false, t0);
+    n.handle_presence(&k.alive_robot("b"), true, t0);
+    sent(&mut n);
+    let nj = Message::NotJoined(NotJoined {
+        robot: RobotIdx(1),
+        tick: 0,
+    });
+    assert!(
+        n.handle_message(&k.robot("a", "cmd"), &nj, t0).is_err(),
+        "only from b's own key"
+    );
+    n.handle_message(&k.robot("b", "cmd"), &nj, t0).unwrap();
+    let out = sent(&mut n);
+    let to_b: Vec<&Message> = out
+        .iter()
+        .filter(|(key, _)| *key == k.robot("b", "tick"))
+        .map(|(_, m)| m)
+        .collect();
+    assert!(
+        matches!(to_b.as_slice(), [Message::Join(j), Message::Tick(t)] if j.epoch == 1 && t.tick == 0),
+        "{out:?}"
+    );
+    assert!(
+        n.handle_message(&k.robot("b", "cmd"), &nj, t0).is_err(),
+        "joined once"
+    );
+    idle(&mut n, 0, 0, t0);
+    answered(&mut n, Some(0), t0);
+    assert_eq!(n.sim().tick(), 0, "the tick waits for b's commands");
+    idle(&mut n, 1, 0, t0);
+    assert_eq!(n.sim().tick(), 1);
 }
 
 /// A robot whose link goes mid-tick after its commands are in (its router
@@ -713,13 +888,21 @@ fn with_no_sim_the_robots_executors_change_the_view_and_the_goal_is_checked_on_i
 enum Input {
     Msg(String, Box<Message>),
     Presence(String, bool),
+    /// The time is now t0 + this, and the node's wait is over.
+    Time(Duration),
 }
 
-fn feed(n: &mut SimNode, i: &Input, at: Instant) -> Result<(), String> {
+/// Feeds `i` at `at`, which a `Time` moves on (never back).
+fn feed(n: &mut SimNode, i: &Input, at: &mut Instant, t0: Instant) -> Result<(), String> {
     match i {
-        Input::Msg(k, m) => n.handle_message(k, m, at),
+        Input::Msg(k, m) => n.handle_message(k, m, *at),
         Input::Presence(k, up) => {
-            n.handle_presence(k, *up, at);
+            n.handle_presence(k, *up, *at);
+            Ok(())
+        }
+        Input::Time(d) => {
+            *at = (*at).max(t0 + *d);
+            n.handle_timeout(*at);
             Ok(())
         }
     }
@@ -740,26 +923,41 @@ fn a_restarted_sim_replays_its_journal_and_ends_the_mission_as_it_would_have() {
     let k = keys();
     let s = scenario();
     let walk_a = walk(&s);
-    // Tick 0 idle; at tick 1 b's token goes and comes back; at tick 2 a
-    // walks; the goal holds at tick 3.
+    // At tick 0 b's process is started again (held for, it says it has not
+    // joined and joins again); at tick 1 b's link goes and comes back
+    // before its commands (the tick is held for it, sent again, and b
+    // answers it); at tick 2 a walks while b's link goes for good (held
+    // for, then given up once its grace is over); the goal holds at tick 3.
     let mut inputs = vec![Input::Msg(k.alex("done"), Box::new(done(None)))];
     for tick in 0..3u64 {
-        if tick == 1 {
-            inputs.push(Input::Presence(k.alive_robot("b"), false));
+        inputs.push(Input::Presence(k.alive_robot("b"), false));
+        if tick < 2 {
             inputs.push(Input::Presence(k.alive_robot("b"), true));
+        }
+        if tick == 0 {
+            inputs.push(Input::Msg(
+                k.robot("b", "cmd"),
+                Box::new(Message::NotJoined(NotJoined {
+                    robot: RobotIdx(1),
+                    tick,
+                })),
+            ));
         }
         let a_cmds = if tick == 2 { vec![walk_a.clone()] } else { vec![] };
         inputs.push(Input::Msg(
             k.robot("a", "cmd"),
             Box::new(cmds(0, tick, false, a_cmds)),
         ));
-        if tick != 1 {
+        if tick != 2 {
             inputs.push(Input::Msg(
                 k.robot("b", "cmd"),
                 Box::new(cmds(1, tick, false, vec![])),
             ));
         }
         inputs.push(Input::Msg(k.alex("done"), Box::new(done(Some(tick)))));
+        if tick == 2 {
+            inputs.push(Input::Time(GRACE));
+        }
     }
     // The run without a crash, its journal after every input.
     let mut whole = node(t0);
@@ -770,8 +968,11 @@ fn a_restarted_sim_replays_its_journal_and_ends_the_mission_as_it_would_have() {
     }];
     let mut after = vec![journal.clone()];
     let mut ticks = vec![0];
+    let mut times = vec![t0];
+    let mut at = t0;
     for i in &inputs {
-        feed(&mut whole, i, t0).unwrap();
+        feed(&mut whole, i, &mut at, t0).unwrap();
+        times.push(at);
         journaled(&mut whole, &mut journal);
         after.push(journal.clone());
         ticks.push(whole.sim().tick());
@@ -779,12 +980,32 @@ fn a_restarted_sim_replays_its_journal_and_ends_the_mission_as_it_would_have() {
     let end = whole.end_message().expect("the mission ended");
     assert!(end.success && end.ticks == 3, "{end:?}");
     assert_eq!(journal.last(), Some(&hbt_sim::SimEntry::Ended));
+    let held: Vec<_> = journal
+        .iter()
+        .filter(|e| {
+            matches!(
+                e,
+                hbt_sim::SimEntry::Resumed { .. }
+                    | hbt_sim::SimEntry::HoldEnded { .. }
+                    | hbt_sim::SimEntry::Rejoined { .. }
+            )
+        })
+        .collect();
+    assert_eq!(
+        held,
+        vec![
+            &hbt_sim::SimEntry::Rejoined { robot: RobotIdx(1) },
+            &hbt_sim::SimEntry::Resumed { robot: RobotIdx(1) },
+            &hbt_sim::SimEntry::HoldEnded { robot: RobotIdx(1) }
+        ]
+    );
     // A crash after every input: the new life replays what was journaled,
     // gets again what the others resend (every message so far: copies and
     // what earlier ticks applied are taken once), and then the rest.
     for cut in 0..inputs.len() {
         let mut again = fresh_node(t0);
-        again.recover(&after[cut], t0).unwrap();
+        let mut at = times[cut];
+        again.recover(&after[cut], at).unwrap();
         assert_eq!(
             again.sim().tick(),
             ticks[cut],
@@ -796,6 +1017,7 @@ fn a_restarted_sim_replays_its_journal_and_ends_the_mission_as_it_would_have() {
         let resent = inputs[..cut].iter().filter(|i| match i {
             Input::Msg(_, m) => match m.as_ref() {
                 Message::Commands(c) => c.tick == tick,
+                Message::NotJoined(x) => x.tick == tick,
                 Message::AlexDone(d) => d.tick.is_none_or(|t| t + 1 >= tick),
                 _ => false,
             },
@@ -803,10 +1025,10 @@ fn a_restarted_sim_replays_its_journal_and_ends_the_mission_as_it_would_have() {
         });
         for i in resent {
             // Copies of what the replay applied are refused, the rest taken.
-            let _ = feed(&mut again, i, t0);
+            let _ = feed(&mut again, i, &mut at, t0);
         }
         for i in &inputs[cut..] {
-            feed(&mut again, i, t0).unwrap_or_else(|e| panic!("cut {cut}: {e}"));
+            feed(&mut again, i, &mut at, t0).unwrap_or_else(|e| panic!("cut {cut}: {e}"));
         }
         assert_eq!(again.end_message().as_ref(), Some(&end), "cut after input {cut}");
         assert_eq!(again.sim().state(), whole.sim().state(), "cut after input {cut}");

@@ -101,8 +101,28 @@ fn a_join_and_a_tick_are_taken_once() {
     let out = outputs(&mut n);
     // Its tree is whole (no failure node): the tick gives a command batch and a report, nothing more.
     assert_eq!(out.len(), 2, "{out:?}");
-    let keys_sent: Vec<String> = sends(&out).into_iter().map(|(key, _)| key).collect();
+    let first = sends(&out);
+    let keys_sent: Vec<String> = first.iter().map(|(key, _)| key.clone()).collect();
     assert_eq!(keys_sent, vec![k.robot("arm", "cmd"), k.robot("arm", "report")]);
+    // The same tick again (the sim sends it again to a robot whose link
+    // went mid-tick): the same answer goes again, the tree not ticked twice.
+    n.handle_message(&k.robot("arm", "tick"), &tick, t0)
+        .unwrap()
+        .unwrap();
+    let out = outputs(&mut n);
+    assert_eq!(sends(&out), first, "the same batch and report again");
+    assert!(
+        out.iter()
+            .any(|o| matches!(o, AgentOutput::Note(x) if x.kind == hbt_protocol::note::NoteKind::TickAgain)),
+        "{out:?}"
+    );
+    // Once the next tick is done, this one is a replay: refused.
+    team.sim.end_tick();
+    let next = Message::Tick(team.sim.tick_msg(RobotIdx(0)));
+    n.handle_message(&k.robot("arm", "tick"), &next, t0)
+        .unwrap()
+        .unwrap();
+    outputs(&mut n);
     let replay = n.handle_message(&k.robot("arm", "tick"), &tick, t0).unwrap();
     assert_eq!(replay, Err("a tick already done (stale or a duplicate)"));
     let elsewhere = n.handle_message(&k.robot("rover", "tick"), &tick, t0).unwrap();

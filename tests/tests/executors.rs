@@ -378,8 +378,8 @@ fn bad_reports_from_an_executor_are_refused_logged_and_counted() {
 /// A robot on an executor is there for the team while its executor is: the
 /// rover's Python executor is killed (SIGKILL) while the rover acts, the
 /// clock sees the robot go (its agent withdraws its token), a new executor
-/// comes up within the grace period, the robot joins again and the mission
-/// completes. Every role is its own process, started by hand.
+/// comes up within the grace period, the robot goes on as it was (its
+/// process kept its tree) and the mission completes. Every role is its own process, started by hand.
 #[test]
 fn a_dead_executor_takes_its_robot_out_until_a_new_one_is_up() {
     let Some(python) = python_with_zenoh() else { return };
@@ -485,7 +485,9 @@ fn a_dead_executor_takes_its_robot_out_until_a_new_one_is_up() {
     assert_eq!(sim.code, Some(0), "{ended:?} {}", sim.stderr);
     let log = sim.log();
     assert!(log.ended(true));
-    assert!(log.has("rejoined", Some("rover")), "{}", sim.stdout);
+    // The rover's process kept its tree: with a new executor up it goes
+    // on as it was (its runs on the dead one failed), no join again.
+    assert!(log.has("resumed", Some("rover")), "{}", sim.stdout);
     assert!(!log.has("robot_given_up", None), "back within the grace period");
     assert!(log.did(&d, "rover.PutOn(bottle, counter)"));
     assert!(by("rover").log().has("executor_silent", Some("rover")));

@@ -197,13 +197,14 @@ fn a_router_lost_mid_mission_hands_its_robots_to_another() {
         out[0].stdout
     );
     // The robots' links went with the router, and came back (through the
-    // third router) within the grace: none was lost.
+    // third router) within the grace: none was lost, and each went on as it
+    // was (its process kept its tree: no join again).
     // (A robot whose new link is up before the sim sees the old one go
     // shows no gap at all: that is a failover too.)
     let about = |robot: &str, kind: &str| sim.iter().any(|r| r.kind() == kind && r.subject() == Some(robot));
     for robot in ["arm", "rover"] {
         assert!(
-            !about(robot, "robot_gone") || about(robot, "rejoined"),
+            !about(robot, "robot_gone") || about(robot, "resumed"),
             "{robot}: {}",
             out[0].stdout
         );

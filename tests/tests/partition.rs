@@ -80,10 +80,16 @@ fn a_short_partition_stops_the_clock_and_the_mission_completes() {
     drop(hosts);
 }
 
+/// The rover's lease ends while the clock waits for its commands (its
+/// tick cannot reach it): the tick is held for it, and once its link is
+/// back the same process answers the tick again and goes on, nothing lost
+/// (no join again, nobody given up).
 #[test]
-fn a_partition_longer_than_the_lease_rejoins_the_same_robot_process() {
+fn a_partition_longer_than_the_lease_holds_the_tick_and_the_same_robot_process_goes_on() {
     if let Some(why) = unavailable() {
-        eprintln!("SKIPPED a_partition_longer_than_the_lease_rejoins_the_same_robot_process: {why}");
+        eprintln!(
+            "SKIPPED a_partition_longer_than_the_lease_holds_the_tick_and_the_same_robot_process_goes_on: {why}"
+        );
         return;
     }
     let tag = format!("l{}", std::process::id() % 10_000);
@@ -101,14 +107,10 @@ fn a_partition_longer_than_the_lease_rejoins_the_same_robot_process() {
     let out = p.wait(Duration::from_secs(90));
     let sim = assert_succeeded(&out);
     let log = sim.log();
-    assert!(log.has("robot_gone", Some("rover")), "{}", sim.stdout);
-    assert!(log.has("rejoined", Some("rover")), "{}", sim.stdout);
-    let rover = &out[3];
-    assert!(
-        rover.log().has("rejoined", Some("rover")),
-        "the same process took its tree from Alex: {}",
-        rover.stdout
-    );
+    assert!(log.has("tick_held", Some("rover")), "{}", sim.stdout);
+    assert!(log.has("resumed", Some("rover")), "{}", sim.stdout);
+    assert!(!log.has("robot_given_up", None), "{}", sim.stdout);
+    assert!(!log.has("rejoined", Some("rover")), "{}", sim.stdout);
     assert!(
         log.did(&cafe_domain(), "rover.PutOn(bottle, counter)"),
         "{}",
