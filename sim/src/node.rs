@@ -1219,10 +1219,11 @@ impl SimNode {
             c.rejoined[r] = true;
             c.batches[r].clear();
         }
+        // Kept with the boundary's, for a sim restarted inside this tick.
         let key = self.keys.robot(&self.roll.names[r], "tick");
-        self.send(key.clone(), join);
+        self.send_for_tick(key.clone(), join);
         let tick = Message::Tick(self.sim.tick_msg_again(robot, Vec::new()));
-        self.send(key, tick);
+        self.send_for_tick(key, tick);
     }
 
     /// A robot held for came back and answered the tick: present again as
