@@ -12,6 +12,11 @@
 //! for every present robot's commands, Alex's answer and the halts his
 //! patches caused (up to the timeout; Alex gone, up to the grace period);
 //! then it applies the commands, ends the tick and waits out the pace.
+//! A robot whose token goes mid-tick before its commands came holds the
+//! tick for it (up to the grace period); one back (mid-tick, or by the next
+//! tick) gets the tick and, answering it, goes on as it was, its running
+//! action never stopped; a new process says `NotJoined` and joins again at
+//! once (decision 30, docs/decisions/0030-a-robot-back-goes-on-as-it-was.md).
 //! Free-running, a tick lasts its period, commands are applied as they come
 //! and nobody is waited for.
 
