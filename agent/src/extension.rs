@@ -128,8 +128,7 @@ pub fn extend_locally(
     };
     if !later.is_empty() {
         let eligible = |o: &Operator| next.is_empty() || helps(o);
-        op = cheapest_for_later_goals(
-            planner,
+        op = planner.cheapest_for_later_goals(
             robot,
             &condition,
             op,
@@ -157,9 +156,6 @@ pub fn extend_locally(
     Some((patch, op.action.clone()))
 }
 
-/// Equally cheap achievers weighed against each other at most this many.
-const MAX_TIED: usize = 4;
-
 /// Later goals a tie is weighed against at most.
 const MAX_LATER_GOALS: usize = 8;
 
@@ -182,67 +178,6 @@ fn later_goals(tree: &Tree, s: u32, belief: &AtomSet) -> Vec<Literal> {
         .filter(|l| !holds(belief, l))
         .take(MAX_LATER_GOALS)
         .collect()
-}
-
-/// Among achievers as cheap as `op` (at `cost`, with `penalty`), the one
-/// after which the robot's later goals are cheapest (h_add from the
-/// projected state, see `Planner::project`), `op` where they tie. Three
-/// pots to water with a can: dipping each pot into the can and pouring
-/// the can over it cost the same for one pot, but after pouring the robot
-/// holds the can for the next two (4 ticks against 8). A small world only
-/// (a kept grounding): each candidate costs a relaxed pass.
-#[allow(clippy::too_many_arguments)]
-fn cheapest_for_later_goals(
-    planner: &Planner,
-    robot: RobotIdx,
-    condition: &Literal,
-    op: Operator,
-    cost: u32,
-    later: &[Literal],
-    belief: &AtomSet,
-    costs: &Costs,
-    exclude: &[Literal],
-    penalty: &dyn Fn(&Operator) -> u32,
-) -> Operator {
-    let mut tied = vec![op];
-    while tied.len() < MAX_TIED {
-        let seen: Vec<GroundAction> = tied.iter().map(|o| o.action.clone()).collect();
-        let fresh = |o: &Operator| {
-            if seen.contains(&o.action) {
-                hbt_planning::INF
-            } else {
-                penalty(o)
-            }
-        };
-        let rank = Rank {
-            penalty: &fresh,
-            below: cost.saturating_add(1),
-            ..Rank::default()
-        };
-        match planner.best_achiever_by(robot, condition, belief, costs, exclude, &rank) {
-            Some((o, c)) if c <= cost => tied.push(o),
-            _ => break,
-        }
-    }
-    if tied.len() == 1 {
-        return tied.swap_remove(0);
-    }
-    let score = |o: &Operator| {
-        let after = planner.project(o, belief, costs);
-        let c = planner.h_add(&after);
-        later
-            .iter()
-            .fold(0u32, |sum, g| sum.saturating_add(planner.cost(&c, &after, g)))
-    };
-    let mut best = 0;
-    let mut best_score = score(&tied[0]);
-    for (k, o) in tied.iter().enumerate().skip(1) {
-        let v = score(o);
-        if v < best_score {
-            (best, best_score) = (k, v);
-        }
-    }
-    tied.swap_remove(best)
 }
 
 /// The conditions that do not hold and that the Sequences around slot `s`

@@ -31,6 +31,10 @@ use hbt_protocol::{AtomSet, Literal, RobotIdx};
 /// Goals per robot beyond which the auction's order is kept.
 pub const MAX_CHAINED: usize = 16;
 
+/// Later goals an achiever's tie is weighed against at most (as the
+/// robot's own extension does).
+const MAX_LATER_GOALS: usize = 8;
+
 /// The order `robot` gets `goals` in (the auction's order given): see the
 /// module doc.
 pub fn best_order(
@@ -74,12 +78,34 @@ impl World<'_> {
 
     /// Where achieving `g` from `at` leaves the world (projected), `at`
     /// itself when `g` holds there, `None` when the robot has no achiever.
-    fn after(&self, at: Option<(AtomSet, Costs)>, g: &Literal) -> Option<Option<(AtomSet, Costs)>> {
+    /// Among equally cheap achievers, the one the robot itself would take
+    /// with `later` after `g` (the one after which they are cheapest): the
+    /// potato sprayed with the atomizer in hand, not dipped into it, so
+    /// that the next goal is the next spraying.
+    fn after(
+        &self,
+        at: Option<(AtomSet, Costs)>,
+        g: &Literal,
+        later: &[Literal],
+    ) -> Option<Option<(AtomSet, Costs)>> {
         let (s, c) = at.as_ref().map_or((self.state, self.costs), |(s, c)| (s, c));
         if holds(s, g) {
             return Some(at);
         }
-        let (op, _) = self.planner.best_achiever(self.robot, g, s, c, &[*g])?;
+        let (op, cost) = self.planner.best_achiever(self.robot, g, s, c, &[*g])?;
+        let later: Vec<Literal> = later
+            .iter()
+            .filter(|l| !holds(s, l))
+            .take(MAX_LATER_GOALS)
+            .copied()
+            .collect();
+        let op = match later.is_empty() {
+            true => op,
+            false => {
+                self.planner
+                    .cheapest_for_later_goals(self.robot, g, op, cost, &later, s, c, &[*g], &|_| 0)
+            }
+        };
         let next = self.planner.project(&op, s, c);
         let next_costs = self.planner.h_add(&next);
         Some(Some((next, next_costs)))
@@ -91,9 +117,9 @@ impl World<'_> {
     fn score(&self, order: &[Literal]) -> (usize, u32) {
         let mut here: Option<(AtomSet, Costs)> = None;
         let mut total = 0u32;
-        for g in order {
+        for (k, g) in order.iter().enumerate() {
             total = total.saturating_add(self.estimate(&here, g));
-            match self.after(here, g) {
+            match self.after(here, g, &order[k + 1..]) {
                 Some(next) => here = next,
                 None => return (usize::MAX, hbt_planning::INF),
             }
@@ -118,7 +144,7 @@ impl World<'_> {
                 .expect("not empty");
             let g = rest.remove(k);
             out.push(g);
-            match self.after(here, &g) {
+            match self.after(here, &g, &rest) {
                 Some(next) => here = next,
                 None => {
                     // Nobody can tell where this one leaves the world: the

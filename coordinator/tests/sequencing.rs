@@ -4,8 +4,23 @@
 use hbt_coordinator::sequencing::best_order;
 use hbt_planning::Planner;
 use hbt_protocol::load::{LoadOptions, load_scenario_text};
-use hbt_protocol::{Literal, RobotIdx};
+use hbt_protocol::{Literal, RobotIdx, Scenario};
 use std::path::PathBuf;
+
+/// The scenario of `text` and the order [`best_order`] gives its one
+/// robot's goals from its start.
+fn ordered(text: &str) -> (Scenario, Vec<Literal>) {
+    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../deploy/scenarios/test.toml");
+    let s = load_scenario_text(path, text.to_string(), LoadOptions::default()).unwrap();
+    let mut state = s.domain.empty_set();
+    for a in &s.init {
+        state.insert(a);
+    }
+    let planner = Planner::with_statics(s.domain.clone(), &s.init).unwrap();
+    let costs = planner.h_add(&state);
+    let order = best_order(&planner, RobotIdx(0), s.goal.clone(), &state, &costs);
+    (s, order)
+}
 
 /// A rag that wipes dust and a bottle of disinfectant, three things to
 /// wipe and disinfect, the auction's order alternating the two.
@@ -39,18 +54,55 @@ kind = "manipulator"
 
 #[test]
 fn one_robots_goals_keep_the_tool_in_hand() {
-    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../deploy/scenarios/test.toml");
-    let s = load_scenario_text(path, TOOLS.to_string(), LoadOptions::default()).unwrap();
-    let mut state = s.domain.empty_set();
-    for a in &s.init {
-        state.insert(a);
-    }
-    let planner = Planner::with_statics(s.domain.clone(), &s.init).unwrap();
-    let costs = planner.h_add(&state);
-    let order: Vec<Literal> = best_order(&planner, RobotIdx(0), s.goal.clone(), &state, &costs);
+    let (s, order) = ordered(TOOLS);
     let wipes: Vec<bool> = order.iter().map(|g| !g.positive).collect();
     // One tool after the other: the wipes together, the spreading together.
     let switches = wipes.windows(2).filter(|w| w[0] != w[1]).count();
     let named: Vec<String> = order.iter().map(|g| s.domain.fmt_lit(g)).collect();
     assert_eq!(switches, 1, "{named:?}");
+}
+
+/// Three potatoes to cover with fertilizer (an atomizer) and soil (a pot):
+/// each can be sprayed with the container in hand or dipped into it, at
+/// the same cost. Projected with the achiever the robot itself takes
+/// (the one after which its later goals are cheapest), the order sprays
+/// all three from one container, then from the other: 9 ticks, the
+/// optimum; with the first achiever found, the projection held a potato
+/// and kept the auction's alternating order (13 ticks).
+const POTATOES: &str = r#"
+name = "potatoes"
+robot_dir = "../robots"
+max_ticks = 64
+objects = [
+  "pot_1 potato_1 potato_2 potato_3 - item thing",
+  "atomizer_1 - item thing device",
+  "floor_1 - place thing",
+  "fertilizer_1 soil_1 - substance",
+]
+init = [
+  "at(robot, floor_1)", "handempty(robot)",
+  "contains(atomizer_1, fertilizer_1)", "contains(pot_1, soil_1)",
+  "fillable(pot_1)", "filled(pot_1, soil_1)",
+  "on(atomizer_1, floor_1)", "on(pot_1, floor_1)",
+  "on(potato_1, floor_1)", "on(potato_2, floor_1)", "on(potato_3, floor_1)",
+]
+goal = [
+  "covered(potato_1, fertilizer_1)", "covered(potato_1, soil_1)",
+  "covered(potato_2, fertilizer_1)", "covered(potato_2, soil_1)",
+  "covered(potato_3, fertilizer_1)", "covered(potato_3, soil_1)",
+]
+
+[[robot]]
+name = "robot"
+kind = "manipulator"
+"#;
+
+#[test]
+fn the_projection_takes_the_achiever_the_robot_takes() {
+    let (s, order) = ordered(POTATOES);
+    let named: Vec<String> = order.iter().map(|g| s.domain.fmt_lit(g)).collect();
+    let soil = s.domain.object("soil_1").unwrap();
+    let with_soil: Vec<bool> = order.iter().map(|g| g.atom.args.contains(&soil)).collect();
+    let switches = with_soil.windows(2).filter(|w| w[0] != w[1]).count();
+    assert_eq!(switches, 1, "one container, then the other: {named:?}");
 }

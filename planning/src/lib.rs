@@ -14,6 +14,7 @@
 
 mod achievers;
 mod grounding;
+mod later_goals;
 mod projection;
 mod relaxed;
 pub mod symmetry;

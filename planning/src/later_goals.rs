@@ -1,0 +1,69 @@
+//! Among equally cheap achievers, the one that serves the goals after it:
+//! the robot's own choice of extension (`hbt_agent`) and Alex's projection
+//! of a robot's goal order (`hbt_coordinator::sequencing`) take the same,
+//! so that the order Alex weighs is the one the robot then walks.
+
+use super::{Costs, INF, Operator, Planner, Rank};
+use hbt_protocol::{AtomSet, GroundAction, Literal, RobotIdx};
+
+/// Equally cheap achievers weighed against each other at most this many.
+const MAX_TIED: usize = 4;
+
+impl Planner {
+    /// Among achievers as cheap as `op` (at `cost`, with `penalty`), the one
+    /// after which the robot's later goals are cheapest (h_add from the
+    /// projected state, see `Planner::project`), `op` where they tie. Three
+    /// pots to water with a can: dipping each pot into the can and pouring
+    /// the can over it cost the same for one pot, but after pouring the robot
+    /// holds the can for the next two (4 ticks against 8). A small world only
+    /// (a kept grounding): each candidate costs a relaxed pass.
+    #[allow(clippy::too_many_arguments)]
+    pub fn cheapest_for_later_goals(
+        &self,
+        robot: RobotIdx,
+        condition: &Literal,
+        op: Operator,
+        cost: u32,
+        later: &[Literal],
+        belief: &AtomSet,
+        costs: &Costs,
+        exclude: &[Literal],
+        penalty: &dyn Fn(&Operator) -> u32,
+    ) -> Operator {
+        let mut tied = vec![op];
+        while tied.len() < MAX_TIED {
+            let seen: Vec<GroundAction> = tied.iter().map(|o| o.action.clone()).collect();
+            let fresh = |o: &Operator| {
+                if seen.contains(&o.action) { INF } else { penalty(o) }
+            };
+            let rank = Rank {
+                penalty: &fresh,
+                below: cost.saturating_add(1),
+                ..Rank::default()
+            };
+            match self.best_achiever_by(robot, condition, belief, costs, exclude, &rank) {
+                Some((o, c)) if c <= cost => tied.push(o),
+                _ => break,
+            }
+        }
+        if tied.len() == 1 {
+            return tied.swap_remove(0);
+        }
+        let score = |o: &Operator| {
+            let after = self.project(o, belief, costs);
+            let c = self.h_add(&after);
+            later
+                .iter()
+                .fold(0u32, |sum, g| sum.saturating_add(self.cost(&c, &after, g)))
+        };
+        let mut best = 0;
+        let mut best_score = score(&tied[0]);
+        for (k, o) in tied.iter().enumerate().skip(1) {
+            let v = score(o);
+            if v < best_score {
+                (best, best_score) = (k, v);
+            }
+        }
+        tied.swap_remove(best)
+    }
+}
