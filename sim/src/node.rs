@@ -624,6 +624,11 @@ impl SimNode {
                         self.event(e);
                     }
                 }
+                // Gone before the first tick, it may have gone before Alex
+                // had its join (Alex then starts without it): it joins again.
+                if matches!(self.phase, Phase::Init { .. }) {
+                    self.roll.must_join[r.index()] = true;
+                }
                 // Mid-tick, Alex stops waiting for its report. Between two
                 // lock-step ticks no roster goes: one named after the next
                 // tick would tell Alex that tick began (with everyone gone,

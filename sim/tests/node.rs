@@ -558,6 +558,30 @@ fn a_robot_back_between_ticks_goes_on_as_it_was() {
     assert!(n.sim().state().contains(&at_sofa.atom), "and it ended: {ev:?}");
 }
 
+/// A robot whose token goes before the first tick may have gone before
+/// Alex had its join (Alex then starts without it): back, it joins again
+/// at the first tick rather than going on.
+#[test]
+fn a_robot_gone_before_the_first_tick_joins_again() {
+    let t0 = Instant::now();
+    let k = keys();
+    let mut n = node(t0);
+    sent(&mut n);
+    n.handle_presence(&k.alive_robot("b"), false, t0);
+    n.handle_presence(&k.alive_robot("b"), true, t0);
+    answered(&mut n, None, t0);
+    let out = sent(&mut n);
+    let to_b: Vec<&Message> = out
+        .iter()
+        .filter(|(key, _)| *key == k.robot("b", "tick"))
+        .map(|(_, m)| m)
+        .collect();
+    assert!(
+        matches!(to_b.as_slice(), [Message::Join(j), Message::Tick(_)] if j.epoch == 1),
+        "{out:?}"
+    );
+}
+
 /// A robot started again (a new process) whose token is back mid-tick:
 /// it gets the tick again, says it has not joined, and joins again at once
 /// (a new epoch, its old run stopped); the tick then waits for its commands.
