@@ -517,20 +517,23 @@ impl SimNode {
                 self.stop_with_error(why);
             }
             Phase::Boundary { .. } => self.boundary(now),
-            Phase::Collect(c) if c.hold_ends().is_some() => {
+            Phase::Collect(c) => {
                 let ended: Vec<usize> = (0..c.held.len())
                     .filter(|r| c.held[*r].is_some_and(|t| t <= now))
                     .collect();
-                for r in ended {
-                    let robot = RobotIdx(r as u16);
-                    self.journal(|| SimEntry::HoldEnded { robot });
-                    self.end_hold(robot, now);
+                if !ended.is_empty() {
+                    for r in ended {
+                        let robot = RobotIdx(r as u16);
+                        self.journal(|| SimEntry::HoldEnded { robot });
+                        self.end_hold(robot, now);
+                    }
+                    self.try_complete(now);
+                    return;
                 }
-                self.try_complete(now);
-            }
-            Phase::Collect(c) => {
                 let tick = self.sim.tick();
-                if now >= c.deadline {
+                // While a robot is held for, its hold ends the wait, not the
+                // timeout (see `poll_timeout`).
+                if now >= c.deadline && c.hold_ends().is_none() {
                     let awaited = awaited(&self.keys, &self.scenario.domain, &self.roll, c);
                     let why = if self.roll.alex_gone_since.is_some() {
                         format!(

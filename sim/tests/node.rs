@@ -156,6 +156,15 @@ fn roster_of(out: &[(String, Message)]) -> Option<Roster> {
     })
 }
 
+/// What `out` sent robot `name` on its tick key, in order.
+fn to_robot(out: &[(String, Message)], name: &str) -> Vec<Message> {
+    let key = keys().robot(name, "tick");
+    out.iter()
+        .filter(|(k, _)| *k == key)
+        .map(|(_, m)| m.clone())
+        .collect()
+}
+
 fn ticked(out: &[(String, Message)]) -> Vec<String> {
     out.iter()
         .filter(|(_, m)| matches!(m, Message::Tick(_)))
@@ -488,14 +497,10 @@ fn a_robot_back_mid_tick_answers_its_tick_again_and_goes_on() {
     );
     n.handle_presence(&k.alive_robot("a"), true, t0);
     let out = sent(&mut n);
-    let again: Vec<_> = out
-        .iter()
-        .filter_map(|(key, m)| match m {
-            Message::Tick(t) if *key == k.robot("a", "tick") => Some(t.tick),
-            _ => None,
-        })
-        .collect();
-    assert_eq!(again, vec![1], "a gets tick 1 again: {out:?}");
+    assert!(
+        matches!(to_robot(&out, "a").as_slice(), [Message::Tick(t)] if t.tick == 1),
+        "a gets tick 1 again: {out:?}"
+    );
     assert!(roster_of(&out).is_none(), "Alex is not told: {out:?}");
     idle(&mut n, 1, 1, t0);
     answered(&mut n, Some(1), t0);
@@ -558,6 +563,43 @@ fn a_robot_back_between_ticks_goes_on_as_it_was() {
     assert!(n.sim().state().contains(&at_sofa.atom), "and it ended: {ev:?}");
 }
 
+/// A tick held for a robot still waits in steps: each wake-up lies ahead
+/// of the last (a stall note each second), never one already past, until
+/// the hold ends with the grace period.
+#[test]
+fn a_held_tick_wakes_up_ahead_until_the_grace_is_over() {
+    let t0 = Instant::now();
+    let k = keys();
+    let mut n = node(t0);
+    answered(&mut n, None, t0);
+    n.handle_presence(&k.alive_robot("b"), false, t0);
+    idle(&mut n, 0, 0, t0);
+    answered(&mut n, Some(0), t0);
+    notes(&mut n);
+    let mut wakes = Vec::new();
+    let mut at = t0;
+    for _ in 0..20 {
+        let Some(next) = n.poll_timeout() else { break };
+        assert!(
+            next > at,
+            "a wake-up at or before the last one: {next:?} after {at:?}"
+        );
+        at = next;
+        n.handle_timeout(at);
+        wakes.push(at);
+        if n.sim().tick() == 1 {
+            break;
+        }
+    }
+    assert_eq!(n.sim().tick(), 1, "the hold ended: {wakes:?}");
+    assert_eq!(at, t0 + GRACE, "at the end of b's grace");
+    let waiting = notes(&mut n)
+        .iter()
+        .filter(|x| x.kind == hbt_protocol::note::NoteKind::ClockWaiting)
+        .count();
+    assert_eq!(waiting, 2, "a stall note at 1 s and 2 s");
+}
+
 /// A robot whose token goes before the first tick may have gone before
 /// Alex had its join (Alex then starts without it): back, it joins again
 /// at the first tick rather than going on.
@@ -571,11 +613,7 @@ fn a_robot_gone_before_the_first_tick_joins_again() {
     n.handle_presence(&k.alive_robot("b"), true, t0);
     answered(&mut n, None, t0);
     let out = sent(&mut n);
-    let to_b: Vec<&Message> = out
-        .iter()
-        .filter(|(key, _)| *key == k.robot("b", "tick"))
-        .map(|(_, m)| m)
-        .collect();
+    let to_b = to_robot(&out, "b");
     assert!(
         matches!(to_b.as_slice(), [Message::Join(j), Message::Tick(_)] if j.epoch == 1),
         "{out:?}"
@@ -605,11 +643,7 @@ fn a_new_process_held_for_joins_again_at_once() {
     );
     n.handle_message(&k.robot("b", "cmd"), &nj, t0).unwrap();
     let out = sent(&mut n);
-    let to_b: Vec<&Message> = out
-        .iter()
-        .filter(|(key, _)| *key == k.robot("b", "tick"))
-        .map(|(_, m)| m)
-        .collect();
+    let to_b = to_robot(&out, "b");
     assert!(
         matches!(to_b.as_slice(), [Message::Join(j), Message::Tick(t)] if j.epoch == 1 && t.tick == 0),
         "{out:?}"
