@@ -137,6 +137,12 @@ pub struct Alex {
     foresight: std::cell::RefCell<ForesightCache>,
     /// Each delegation's time (see [`Alex::take_assignment_times`]).
     assignment_us: Vec<u32>,
+    /// Per robot, the last action it started and the tick it started at
+    /// (its reports'): a branch whose action runs from an earlier tick is
+    /// not offered help for (see [`crate::offering`]).
+    started: Vec<Option<(GroundAction, u64)>>,
+    /// The latest tick reported.
+    now: u64,
 }
 
 impl Alex {
@@ -170,6 +176,8 @@ impl Alex {
             protect: Vec::new(),
             foresight: Default::default(),
             assignment_us: Vec::new(),
+            started: vec![None; n],
+            now: 0,
         }
     }
 
@@ -759,6 +767,10 @@ impl Alex {
             return;
         }
         self.view.update(self.planner.domain(), &rep.observation);
+        self.now = self.now.max(rep.tick);
+        if let Some(a) = rep.started.last() {
+            self.started[r] = Some((a.clone(), rep.tick));
+        }
         for ext in &rep.local {
             self.stats.local_extensions += 1;
             for patch in &ext.patches {
@@ -833,6 +845,7 @@ impl Alex {
         }
         self.release_deferred()?;
         self.rebalance();
+        self.offer_help();
         // Livelock: the world keeps coming back to a state it left.
         let fp = self.view.state().fingerprint();
         if self.last_state != Some(fp) {
@@ -1082,6 +1095,133 @@ impl Alex {
             if waiting.is_empty() {
                 break;
             }
+        }
+    }
+
+    /// Robots with nothing left to do take preconditions that busy robots
+    /// extended their own trees for and have not started, where the busy
+    /// robot is done sooner for it (see [`crate::offering`]): the
+    /// manipulator's branch for opening the oven becomes a `Wait`, and the
+    /// idle dog opens it while the manipulator fetches the pie. Each
+    /// candidate goes to the idle robot the symbolic reasoner would pick
+    /// among the idle ones (the earliest finish, what the requester has left
+    /// to do from there counted), the largest estimated gain first, one job
+    /// per idle robot and tick. Alex decides this himself, as he moves
+    /// goals: it asks no model.
+    fn offer_help(&mut self) {
+        use crate::offering::{Busy, Candidate, MAX_CANDIDATES_PER_TICK, candidates, within};
+        let n = self.mirrors.len();
+        let alive = self.alive();
+        let load = self.loads();
+        let mut idle: Vec<bool> = (0..n).map(|r| alive[r] && load[r] == 0).collect();
+        if n < 2 || !idle.contains(&true) {
+            return;
+        }
+        let state = self.view.state().clone();
+        let costs = self.planner.h_add(&state);
+        let mut found: Vec<Candidate> = Vec::new();
+        for b in (0..n).filter(|&b| alive[b] && load[b] > 0) {
+            let running = self.started[b].as_ref().and_then(|(a, t)| {
+                let duration = self.planner.domain().schema(a).duration as u64;
+                (*t < self.now && t + duration > self.now).then_some(a)
+            });
+            let busy = Busy {
+                robot: RobotIdx(b as u16),
+                tree: &self.mirrors[b],
+                goals: &self.assigned[b],
+                running,
+            };
+            candidates(
+                &self.planner,
+                &costs,
+                &state,
+                &busy,
+                &idle,
+                MAX_CANDIDATES_PER_TICK,
+                &mut found,
+            );
+            if found.len() >= MAX_CANDIDATES_PER_TICK {
+                break;
+            }
+        }
+        // A condition handed on twice already is not offered again: offers
+        // never make a livelock of their own.
+        found.retain(|c| self.per_condition.get(&c.condition).copied().unwrap_or(0) < 2);
+        if found.is_empty() {
+            return;
+        }
+        let protected: Vec<Literal> = self.in_use().into_iter().flatten().map(|(l, _)| l).collect();
+        let planner = self.planner.clone();
+        let mut symbolic = crate::symbolic::SymbolicReasoner::new(planner.clone());
+        let mut choose = |c: &Candidate, idle: &[bool]| {
+            let req = AssignRequest {
+                condition: c.condition,
+                requester: Some(c.robot),
+                ancestors: &c.ancestors,
+                view: &state,
+                load: &load,
+                alive: idle,
+                protected: &protected,
+            };
+            let a = symbolic.assign(&req).ok()?;
+            // The job the helper can do alone: one that needs the requester's
+            // (or a third robot's) work first is no offer.
+            let alone = a.pre.iter().filter(|l| !holds(&state, l)).all(|l| {
+                planner
+                    .relaxed_plan_actions(l, &state, &costs)
+                    .iter()
+                    .all(|x| x.robot == a.robot)
+            });
+            (alone && idle[a.robot.index()] && c.gain(a.cost) > 0).then_some(a)
+        };
+        let mut weighed: Vec<(u32, usize, crate::reasoner::Assignment)> = found
+            .iter()
+            .enumerate()
+            .filter_map(|(k, c)| choose(c, &idle).map(|a| (c.gain(a.cost), k, a)))
+            .collect();
+        // The largest gain first; ties to the soonest needed, then the tree's order.
+        weighed.sort_by_key(|(gain, k, _)| (std::cmp::Reverse(*gain), found[*k].before, *k));
+        let mut taken: Vec<usize> = Vec::new();
+        for (_, k, a) in weighed {
+            let c = &found[k];
+            let mirror = &self.mirrors[c.robot.index()];
+            // Not inside (or around) a branch already handed over.
+            let overlaps = taken.iter().any(|&t| {
+                let o = &found[t];
+                o.robot == c.robot && (within(mirror, o.node, c.node) || within(mirror, c.node, o.node))
+            });
+            if overlaps || !mirror.contains(c.node) || !idle.contains(&true) {
+                continue;
+            }
+            let a = if idle[a.robot.index()] {
+                Some(a)
+            } else {
+                choose(c, &idle) // its best helper took another job: the next best
+            };
+            let Some(a) = a else { continue };
+            idle[a.robot.index()] = false;
+            taken.push(k);
+            let d = self.planner.domain();
+            let reason = format!(
+                "{} has nothing left to do: {} at estimated cost {}; {} would do it itself at about {} and has about {} to do meanwhile",
+                d.robots[a.robot.index()].name,
+                d.fmt_action(&a.action),
+                a.cost,
+                d.robots[c.robot.index()].name,
+                c.own,
+                c.before.saturating_add(c.after),
+            );
+            *self.per_condition.entry(c.condition).or_insert(0) += 1;
+            self.hand_over(c.robot, c.node, c.condition, &a);
+            self.stats.delegations += 1;
+            self.events.push(Event::HelpOffered {
+                tick: 0,
+                requester: c.robot,
+                helper: a.robot,
+                condition: c.condition,
+                action: a.action,
+                reason,
+            });
         }
     }
 
@@ -1367,25 +1507,48 @@ impl Alex {
                 },
             }
         })?;
+        self.hand_over(requester, help.node, help.condition, &a);
+        self.stats.delegations += 1;
+        self.events.push(Event::Delegated {
+            tick: 0,
+            requester,
+            helper: a.robot,
+            condition: help.condition,
+            action: a.action,
+            reason: a.reason,
+        });
+        Ok(())
+    }
+
+    /// Puts `a` (the job of achieving `condition`) where it goes: in place
+    /// of `node` when the requester does it itself, else under the helper's
+    /// root (see [`Alex::help_slot`]) with `node` turned into a `Wait` for it.
+    fn hand_over(
+        &mut self,
+        requester: RobotIdx,
+        node: NodeId,
+        condition: Literal,
+        a: &crate::reasoner::Assignment,
+    ) {
         let delegation = DelegationId(self.next_delegation);
         self.next_delegation += 1;
         let by = ExpandedBy::Delegated {
             delegation,
             requester,
         };
-        let subtree = expansion_subtree(help.condition, &a.pre, &a.action, by, &mut self.ids);
+        let subtree = expansion_subtree(condition, &a.pre, &a.action, by, &mut self.ids);
         let root = subtree.id;
         if a.robot == requester {
             // The requester itself after all (e.g. once it is less busy): extend in place.
             self.send(
                 requester,
                 vec![PatchOp::Replace {
-                    target: help.node,
+                    target: node,
                     subtree,
                 }],
             );
         } else {
-            let index = self.help_slot(a.robot, requester, help.node, &help.condition, &a.action);
+            let index = self.help_slot(a.robot, requester, node, &condition, &a.action);
             self.send(
                 a.robot,
                 vec![PatchOp::Insert {
@@ -1398,7 +1561,7 @@ impl Alex {
             let w = Subtree::leaf(
                 wait,
                 NodeKind::Wait {
-                    condition: help.condition,
+                    condition,
                     delegation,
                     helper: a.robot,
                 },
@@ -1406,14 +1569,14 @@ impl Alex {
             self.send(
                 requester,
                 vec![PatchOp::Replace {
-                    target: help.node,
+                    target: node,
                     subtree: w,
                 }],
             );
             self.active.insert(
                 delegation,
                 Delegation {
-                    condition: help.condition,
+                    condition,
                     requester,
                     wait,
                     helper: a.robot,
@@ -1422,16 +1585,6 @@ impl Alex {
                 },
             );
         }
-        self.stats.delegations += 1;
-        self.events.push(Event::Delegated {
-            tick: 0,
-            requester,
-            helper: a.robot,
-            condition: help.condition,
-            action: a.action,
-            reason: a.reason,
-        });
-        Ok(())
     }
 
     /// Where a helper's root Sequence takes the job of achieving `condition`
@@ -1591,6 +1744,8 @@ pub struct AlexState {
     events: Vec<Event>,
     stats: AlexStats,
     protect: Vec<(RobotIdx, Vec<Literal>)>,
+    started: Vec<Option<(GroundAction, u64)>>,
+    now: u64,
 }
 
 impl Alex {
@@ -1634,6 +1789,8 @@ impl Alex {
             events: self.events.clone(),
             stats: self.stats.clone(),
             protect: self.protect.clone(),
+            started: self.started.clone(),
+            now: self.now,
         })
     }
 
@@ -1680,6 +1837,9 @@ impl Alex {
         self.events = s.events.clone();
         self.stats = s.stats.clone();
         self.protect = s.protect.clone();
+        self.started = s.started.clone();
+        self.started.resize(n, None);
+        self.now = s.now;
         self.given = None;
         Ok(())
     }

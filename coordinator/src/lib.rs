@@ -6,6 +6,7 @@ pub mod allocation;
 pub mod journal;
 pub mod llm;
 pub mod node;
+pub mod offering;
 pub mod ordering;
 pub mod protection;
 pub mod reasoner;

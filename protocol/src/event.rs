@@ -20,6 +20,7 @@ macro_rules! ticked {
             | Event::LocalExtension { $tick, .. }
             | Event::CallHelp { $tick, .. }
             | Event::Delegated { $tick, .. }
+            | Event::HelpOffered { $tick, .. }
             | Event::Retired { $tick, .. }
             | Event::ActionStarted { $tick, .. }
             | Event::ActionFinished { $tick, .. }
@@ -66,6 +67,17 @@ pub enum Event {
         condition: Literal,
     },
     Delegated {
+        tick: u64,
+        requester: RobotIdx,
+        helper: RobotIdx,
+        condition: Literal,
+        action: GroundAction,
+        reason: String,
+    },
+    /// A robot with nothing left to do took a precondition that `requester`
+    /// had extended its own tree for and not started, sooner done so (see
+    /// `hbt_coordinator::offering`): a delegation nobody called for.
+    HelpOffered {
         tick: u64,
         requester: RobotIdx,
         helper: RobotIdx,
@@ -204,6 +216,20 @@ impl Event {
                 name(helper),
                 d.fmt_action(action)
             ),
+            Event::HelpOffered {
+                tick,
+                requester,
+                helper,
+                condition,
+                action,
+                reason,
+            } => format!(
+                "[t={tick}] alex: {} offered to take {} from {}: {} ({reason})",
+                name(helper),
+                d.fmt_lit(condition),
+                name(requester),
+                d.fmt_action(action)
+            ),
             Event::Retired {
                 tick,
                 helper,
@@ -306,6 +332,7 @@ impl Event {
             Event::LocalExtension { .. } => "local_extension",
             Event::CallHelp { .. } => "call_help",
             Event::Delegated { .. } => "delegated",
+            Event::HelpOffered { .. } => "help_offered",
             Event::Retired { .. } => "retired",
             Event::ActionStarted { .. } => "action_started",
             Event::ActionFinished { ok: true, .. } => "action_finished",

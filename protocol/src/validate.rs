@@ -170,6 +170,13 @@ fn event(e: &crate::event::Event, d: &Domain) -> Check {
             condition,
             action: a,
             ..
+        }
+        | E::HelpOffered {
+            requester,
+            helper,
+            condition,
+            action: a,
+            ..
         } => {
             robot("event.requester", *requester, d)?;
             robot("event.helper", *helper, d)?;

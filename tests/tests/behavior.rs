@@ -463,3 +463,64 @@ fn the_manipulator_cleans_fills_cooks_switches_folds_and_carries_a_full_bowl() {
         );
     }
 }
+
+/// A robot with nothing left to do takes a precondition that a busy robot
+/// extended its own tree for (`hbt_coordinator::offering`): in team B+S3
+/// the dog opens the oven while the manipulator fetches the quail from the
+/// fridge, where the manipulator alone (team B, the same conversion) opens
+/// both itself. Nothing else of the manipulator's is offered to the drone
+/// or the arm: they cannot open, toggle or carry to the oven.
+#[test]
+fn an_idle_teammate_opens_the_oven_while_the_manipulator_fetches_the_quail() {
+    let dir = behavior::activity_dir(&household());
+    let kb = Knowledge::read(&Knowledge::beside(&dir)).unwrap();
+    let teams = [Team::Manipulator, Team::ManipulatorAndPaper];
+    let mut converted = behavior::convert_all(&dir, &kb, &teams, &["roast_an_oiled_quail".into()]).unwrap();
+    let mut run = |team: Team| {
+        let s = converted
+            .suites
+            .get_mut(&team)
+            .and_then(|v| v.pop())
+            .expect("converts");
+        hbt_tests::run(s, 0)
+    };
+    let alone = run(Team::Manipulator);
+    let team = run(Team::ManipulatorAndPaper);
+    assert!(alone.result.success && team.result.success);
+    let offers: Vec<(String, String, String)> = team
+        .events
+        .iter()
+        .filter_map(|e| match e {
+            hbt_protocol::Event::HelpOffered {
+                requester,
+                helper,
+                condition,
+                ..
+            } => Some((
+                team.domain.robots[requester.index()].name.clone(),
+                team.domain.robots[helper.index()].name.clone(),
+                team.domain.fmt_lit(condition),
+            )),
+            _ => None,
+        })
+        .collect();
+    assert_eq!(
+        offers,
+        [(
+            "robot".to_string(),
+            "dog".to_string(),
+            "not closed(oven_1)".to_string()
+        )]
+    );
+    let opened_by_dog = team.events.iter().any(|e| {
+        matches!(e, hbt_protocol::Event::ActionFinished { action, ok: true, .. }
+            if team.domain.fmt_action(action) == "dog.Open(oven_1)")
+    });
+    assert!(opened_by_dog);
+    assert!(
+        team.result.ticks + 2 <= alone.result.ticks,
+        "{} ticks with the dog's help, {} alone",
+        team.result.ticks,
+        alone.result.ticks
+    );
+}

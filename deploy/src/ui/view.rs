@@ -150,6 +150,11 @@ impl View {
                 condition,
                 ..
             }
+            | Event::HelpOffered {
+                requester: robot,
+                condition,
+                ..
+            }
             | Event::Retired {
                 requester: robot,
                 condition,
