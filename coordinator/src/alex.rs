@@ -1098,23 +1098,32 @@ impl Alex {
         }
     }
 
-    /// Robots with nothing left to do take preconditions that busy robots
-    /// extended their own trees for and have not started, where the busy
-    /// robot is done sooner for it (see [`crate::offering`]): the
+    /// Less busy robots take preconditions that busy robots extended their
+    /// own trees for and have not started, where the busy robot is done
+    /// sooner for it (see [`crate::offering`], decision 31): the
     /// manipulator's branch for opening the oven becomes a `Wait`, and the
     /// idle dog opens it while the manipulator fetches the pie. Each
-    /// candidate goes to the idle robot the symbolic reasoner would pick
-    /// among the idle ones (the earliest finish, what the requester has left
-    /// to do from there counted), the largest estimated gain first, one job
-    /// per idle robot and tick. Alex decides this himself, as he moves
-    /// goals: it asks no model.
+    /// candidate goes to the robot the symbolic reasoner would pick among
+    /// those less busy than the requester and doing no job for another
+    /// (the earliest finish, what the requester has left to do from there
+    /// counted), the largest estimated gain first, one job per helper and
+    /// tick. Alex decides this himself, as he moves goals: it asks no model.
     fn offer_help(&mut self) {
         use crate::offering::{Busy, Candidate, MAX_CANDIDATES_PER_TICK, candidates, within};
         let n = self.mirrors.len();
         let alive = self.alive();
-        let load = self.loads();
-        let mut idle: Vec<bool> = (0..n).map(|r| alive[r] && load[r] == 0).collect();
-        if n < 2 || !idle.contains(&true) {
+        let mut load = self.loads();
+        // Who may help: a robot less busy than the one it helps (so less
+        // than the busiest) that is doing no job for another now (whose
+        // action may be the very one asked for), one job a tick.
+        let busiest = (0..n).filter(|&r| alive[r]).map(|r| load[r]).max().unwrap_or(0);
+        let mut free: Vec<bool> = (0..n).map(|r| alive[r] && load[r] < busiest).collect();
+        for d in self.active.values() {
+            if !holds(self.view.state(), &d.condition) {
+                free[d.helper.index()] = false;
+            }
+        }
+        if n < 2 || !free.contains(&true) {
             return;
         }
         let state = self.view.state().clone();
@@ -1131,12 +1140,13 @@ impl Alex {
                 goals: &self.assigned[b],
                 running,
             };
+            let can_help = |r: usize| r != b && free[r] && load[r] < load[b];
             candidates(
                 &self.planner,
                 &costs,
                 &state,
                 &busy,
-                &idle,
+                &can_help,
                 MAX_CANDIDATES_PER_TICK,
                 &mut found,
             );
@@ -1153,17 +1163,26 @@ impl Alex {
         let protected: Vec<Literal> = self.in_use().into_iter().flatten().map(|(l, _)| l).collect();
         let planner = self.planner.clone();
         let mut symbolic = crate::symbolic::SymbolicReasoner::new(planner.clone());
-        let mut choose = |c: &Candidate, idle: &[bool]| {
+        // The helper the symbolic reasoner picks among those less busy than
+        // the requester, with the requester's estimated saving, where there
+        // is one and the helper, its queue done first, is not done later
+        // than the requester will be.
+        let mut choose = |c: &Candidate, free: &[bool], load: &[u32]| {
+            let b = c.robot.index();
+            let mask: Vec<bool> = (0..n).map(|r| r != b && free[r] && load[r] < load[b]).collect();
             let req = AssignRequest {
                 condition: c.condition,
                 requester: Some(c.robot),
                 ancestors: &c.ancestors,
                 view: &state,
-                load: &load,
-                alive: idle,
+                load,
+                alive: &mask,
                 protected: &protected,
             };
             let a = symbolic.assign(&req).ok()?;
+            if !mask.get(a.robot.index()).copied().unwrap_or(false) {
+                return None;
+            }
             // The job the helper can do alone: one that needs the requester's
             // (or a third robot's) work first is no offer.
             let alone = a.pre.iter().filter(|l| !holds(&state, l)).all(|l| {
@@ -1172,17 +1191,19 @@ impl Alex {
                     .iter()
                     .all(|x| x.robot == a.robot)
             });
-            (alone && idle[a.robot.index()] && c.gain(a.cost) > 0).then_some(a)
+            let finish = load[a.robot.index()].saturating_add(a.cost);
+            let gain = c.gain(finish);
+            (alone && gain > 0 && finish <= load[b].saturating_sub(gain)).then_some((gain, a))
         };
         let mut weighed: Vec<(u32, usize, crate::reasoner::Assignment)> = found
             .iter()
             .enumerate()
-            .filter_map(|(k, c)| choose(c, &idle).map(|a| (c.gain(a.cost), k, a)))
+            .filter_map(|(k, c)| choose(c, &free, &load).map(|(gain, a)| (gain, k, a)))
             .collect();
         // The largest gain first; ties to the soonest needed, then the tree's order.
         weighed.sort_by_key(|(gain, k, _)| (std::cmp::Reverse(*gain), found[*k].before, *k));
         let mut taken: Vec<usize> = Vec::new();
-        for (_, k, a) in weighed {
+        for (gain, k, a) in weighed {
             let c = &found[k];
             let mirror = &self.mirrors[c.robot.index()];
             // Not inside (or around) a branch already handed over.
@@ -1190,21 +1211,29 @@ impl Alex {
                 let o = &found[t];
                 o.robot == c.robot && (within(mirror, o.node, c.node) || within(mirror, c.node, o.node))
             });
-            if overlaps || !mirror.contains(c.node) || !idle.contains(&true) {
+            if overlaps || !mirror.contains(c.node) || !free.contains(&true) {
                 continue;
             }
-            let a = if idle[a.robot.index()] {
-                Some(a)
+            let chosen = if free[a.robot.index()] {
+                Some((gain, a))
             } else {
-                choose(c, &idle) // its best helper took another job: the next best
+                choose(c, &free, &load) // its best helper took another job: the next best
             };
-            let Some(a) = a else { continue };
-            idle[a.robot.index()] = false;
+            let Some((gain, a)) = chosen else { continue };
+            let h = a.robot.index();
+            free[h] = false;
+            load[h] = load[h].saturating_add(a.cost);
+            load[c.robot.index()] = load[c.robot.index()].saturating_sub(gain);
             taken.push(k);
             let d = self.planner.domain();
             let reason = format!(
-                "{} has nothing left to do: {} at estimated cost {}; {} would do it itself at about {} and has about {} to do meanwhile",
-                d.robots[a.robot.index()].name,
+                "{} {}: {} at estimated cost {}; {} would do it itself at about {} and has about {} to do meanwhile",
+                d.robots[h].name,
+                if load[h] == a.cost {
+                    "has nothing left to do".to_string()
+                } else {
+                    format!("would be done with it by about {}", load[h])
+                },
                 d.fmt_action(&a.action),
                 a.cost,
                 d.robots[c.robot.index()].name,

@@ -1,13 +1,13 @@
-//! Help offered: a robot with nothing left to do takes a precondition that
-//! a busy robot extended its own tree for and has not started, when the
-//! busy robot would be done sooner for it (issue 32).
+//! Help offered: a less busy robot takes a precondition that a busy robot
+//! extended its own tree for and has not started, when the busy robot
+//! would be done sooner for it (issue 32, decision 31).
 //!
 //! The paper's robots fix what they can themselves and call for help only
 //! where they cannot: the manipulator that must open the oven and the
 //! fridge, fetch the pie, put it in and switch the oven on does all of it
 //! while the dog beside it stands idle (9 ticks where the team needs 6).
-//! Alex, who sees every robot's queue, offers the idle robot's help
-//! instead: the busy robot's own branch for the precondition becomes a
+//! Alex, who sees every robot's queue, offers the idle (or less busy)
+//! robot's help instead: the busy robot's own branch for the precondition becomes a
 //! `Wait` and the idle robot gets the job, as if the busy robot had called
 //! for help; the busy robot goes on with the steps after it meanwhile
 //! (work while waiting).
@@ -79,7 +79,7 @@ pub fn candidates(
     costs: &Costs,
     state: &AtomSet,
     busy: &Busy<'_>,
-    idle: &[bool],
+    can_help: &dyn Fn(usize) -> bool,
     limit: usize,
     out: &mut Vec<Candidate>,
 ) {
@@ -111,7 +111,7 @@ pub fn candidates(
             if holds(state, condition) {
                 continue; // done: nothing below it runs now
             }
-            if !has_wait_or(tree, s, busy.running) && made_by_one_of(planner, condition, idle) {
+            if !has_wait_or(tree, s, busy.running) && made_by_one_of(planner, condition, can_help) {
                 let ancestors = tree.ancestor_conditions(s);
                 let mut exclude = ancestors.clone();
                 exclude.push(*condition);
@@ -134,13 +134,13 @@ pub fn candidates(
     }
 }
 
-/// Whether one of the `idle` robots has an action that makes `lit` true
+/// Whether a robot that `can_help` has an action that makes `lit` true
 /// (whatever its preconditions): most of a busy robot's conditions name it
 /// (where it stands, what it holds), and nobody else can take those.
-fn made_by_one_of(planner: &Planner, lit: &Literal, idle: &[bool]) -> bool {
+fn made_by_one_of(planner: &Planner, lit: &Literal, can_help: &dyn Fn(usize) -> bool) -> bool {
     let mut found = false;
     planner.for_each_operator_making(lit, &mut |op| {
-        found = idle.get(op.action.robot.index()) == Some(&true);
+        found = can_help(op.action.robot.index());
         !found
     });
     found

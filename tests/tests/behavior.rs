@@ -439,7 +439,7 @@ fn the_manipulator_cleans_fills_cooks_switches_folds_and_carries_a_full_bowl() {
     let mut opts = options(2);
     opts.bench.methods = vec![Method::Hbt];
     let team = behavior::run_behavior(both, &opts, &mut |_, _, _| {});
-    assert_eq!(team.records.len(), 24);
+    assert_eq!(team.records.len(), 26);
     let mut team_sum = 0;
     for r in &team.records {
         assert!(r.success, "B+S3 {}: {}", r.task, r.note);
@@ -464,18 +464,38 @@ fn the_manipulator_cleans_fills_cooks_switches_folds_and_carries_a_full_bowl() {
     }
 }
 
-/// A robot with nothing left to do takes a precondition that a busy robot
-/// extended its own tree for (`hbt_coordinator::offering`): in team B+S3
-/// the dog opens the oven while the manipulator fetches the quail from the
-/// fridge, where the manipulator alone (team B, the same conversion) opens
-/// both itself. Nothing else of the manipulator's is offered to the drone
-/// or the arm: they cannot open, toggle or carry to the oven.
-#[test]
-fn an_idle_teammate_opens_the_oven_while_the_manipulator_fetches_the_quail() {
+/// The offers of help in a run: requester, helper, condition.
+fn offers(run: &hbt_tests::Run) -> Vec<(String, String, String)> {
+    let name = |r: &hbt_protocol::RobotIdx| run.domain.robots[r.index()].name.clone();
+    run.events
+        .iter()
+        .filter_map(|e| match e {
+            hbt_protocol::Event::HelpOffered {
+                requester,
+                helper,
+                condition,
+                ..
+            } => Some((name(requester), name(helper), run.domain.fmt_lit(condition))),
+            _ => None,
+        })
+        .collect()
+}
+
+/// Whether `action` (`robot.Action(args)`) finished well in the run.
+fn done(run: &hbt_tests::Run, action: &str) -> bool {
+    run.events.iter().any(|e| {
+        matches!(e, hbt_protocol::Event::ActionFinished { action: a, ok: true, .. }
+            if run.domain.fmt_action(a) == action)
+    })
+}
+
+/// Team B (the manipulator alone) and B+S3 (with the paper's three) on one
+/// household activity, in process.
+fn alone_and_with_the_team(activity: &str) -> (hbt_tests::Run, hbt_tests::Run) {
     let dir = behavior::activity_dir(&household());
     let kb = Knowledge::read(&Knowledge::beside(&dir)).unwrap();
     let teams = [Team::Manipulator, Team::ManipulatorAndPaper];
-    let mut converted = behavior::convert_all(&dir, &kb, &teams, &["roast_an_oiled_quail".into()]).unwrap();
+    let mut converted = behavior::convert_all(&dir, &kb, &teams, &[activity.into()]).unwrap();
     let mut run = |team: Team| {
         let s = converted
             .suites
@@ -486,41 +506,43 @@ fn an_idle_teammate_opens_the_oven_while_the_manipulator_fetches_the_quail() {
     };
     let alone = run(Team::Manipulator);
     let team = run(Team::ManipulatorAndPaper);
-    assert!(alone.result.success && team.result.success);
-    let offers: Vec<(String, String, String)> = team
-        .events
-        .iter()
-        .filter_map(|e| match e {
-            hbt_protocol::Event::HelpOffered {
-                requester,
-                helper,
-                condition,
-                ..
-            } => Some((
-                team.domain.robots[requester.index()].name.clone(),
-                team.domain.robots[helper.index()].name.clone(),
-                team.domain.fmt_lit(condition),
-            )),
-            _ => None,
-        })
-        .collect();
+    assert!(alone.result.success && team.result.success, "{activity}");
+    (alone, team)
+}
+
+/// A robot with nothing left to do takes a precondition that a busy robot
+/// extended its own tree for (`hbt_coordinator::offering`): in team B+S3
+/// the dog opens the oven while the manipulator fetches the quail from the
+/// fridge, where the manipulator alone (team B, the same conversion) opens
+/// both itself. Nothing else of the manipulator's is offered to the drone
+/// or the arm: they cannot open, toggle or carry to the oven.
+#[test]
+fn an_idle_teammate_opens_the_oven_while_the_manipulator_fetches_the_quail() {
+    let (alone, team) = alone_and_with_the_team("roast_an_oiled_quail");
     assert_eq!(
-        offers,
-        [(
-            "robot".to_string(),
-            "dog".to_string(),
-            "not closed(oven_1)".to_string()
-        )]
+        offers(&team),
+        [("robot".into(), "dog".into(), "not closed(oven_1)".into())]
     );
-    let opened_by_dog = team.events.iter().any(|e| {
-        matches!(e, hbt_protocol::Event::ActionFinished { action, ok: true, .. }
-            if team.domain.fmt_action(action) == "dog.Open(oven_1)")
-    });
-    assert!(opened_by_dog);
+    assert!(done(&team, "dog.Open(oven_1)"));
     assert!(
         team.result.ticks + 2 <= alone.result.ticks,
         "{} ticks with the dog's help, {} alone",
         team.result.ticks,
         alone.result.ticks
     );
+}
+
+/// A robot with work of its own is offered a precondition too, when it is
+/// less busy and the other is done sooner for it: the manipulator, given
+/// the oven to switch on, opens it on the way for the dog that carries the
+/// quail in (4 ticks, the optimum; 6 with the dog opening it itself).
+#[test]
+fn a_less_busy_teammate_opens_the_oven_for_the_one_that_carries_the_quail() {
+    let (_, team) = alone_and_with_the_team("put_the_quail_in_the_oven_and_switch_it_on");
+    assert_eq!(
+        offers(&team),
+        [("dog".into(), "robot".into(), "not closed(oven_1)".into())]
+    );
+    assert!(done(&team, "robot.Open(oven_1)") && !done(&team, "dog.Open(oven_1)"));
+    assert_eq!(team.result.ticks, 4);
 }
