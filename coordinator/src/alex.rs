@@ -1260,17 +1260,105 @@ impl Alex {
             || tree.slot(s).children.iter().any(|&c| Self::has_wait(tree, c))
     }
 
-    /// Per robot, the conditions the other robots' trees rely on now (see
-    /// [`crate::protection`]); the sim sends each robot its list with the
-    /// next tick. Robots that do not move for each other would wait forever:
-    /// an agent ignores these after `MAX_HOLD_TICKS` ticks of waiting.
-    pub fn protections(&self) -> &[(RobotIdx, Vec<Literal>)] {
-        &self.protect
+    /// Per robot, the conditions the other robots' trees will rely on at the
+    /// next tick (see [`crate::protection`]); the sim sends each robot its
+    /// list with that tick. Robots that do not move for each other would
+    /// wait forever: an agent ignores these after `MAX_HOLD_TICKS` ticks of
+    /// waiting.
+    ///
+    /// Asked once Alex has answered the tick: they are what the trees rely
+    /// on in the world as the tick leaves it, the view with the effects of
+    /// the actions that end in this tick (a one-tick action started in it,
+    /// a longer one in its last tick; `Alex::started`). From the view
+    /// itself, the bowl the manipulator fills in this tick was still kept
+    /// on the table for it in the next, and the dog waiting to carry it
+    /// waited a tick more. An action that does not end as planned (refused,
+    /// failed) leaves one tick's list short; the next tick's view puts it
+    /// right. The patches within a tick carry the lists of now
+    /// (`PatchMsg::act_now`): what runs in the tick needs them.
+    pub fn protections(&self) -> Vec<(RobotIdx, Vec<Literal>)> {
+        let Some((state, ending)) = self.after_tick() else {
+            return self.protect.clone();
+        };
+        // A condition in a robot's list is kept for it while another tree
+        // relies on it (not only for that robot's own step, see
+        // `protection`) once the tick is over. Only the trees whose robot's
+        // action ends move on; they are walked again over the world after
+        // the tick, without the relaxed plans of their next failed
+        // conditions (the next tick's to ask: asking them here for every
+        // robot of a thousand doubled the time of a tick); the others rely
+        // on what they rely on now. So only what the ending trees relied on
+        // can be released, and only that is looked up.
+        let now = self.in_use();
+        let mut after: HashMap<Literal, Vec<(usize, Option<RobotIdx>)>> = HashMap::new();
+        let mut changed: HashSet<Literal> = HashSet::new();
+        for (r, uses) in now.iter().enumerate() {
+            if ending[r] {
+                changed.extend(uses.iter().map(|(l, _)| *l));
+            }
+        }
+        for (r, uses) in now.iter().enumerate() {
+            let walked;
+            let uses = if ending[r] {
+                walked =
+                    crate::protection::in_use(&self.mirrors[r], &state, &mut crate::protection::Unforeseen);
+                &walked
+            } else {
+                uses
+            };
+            for (l, whose) in uses {
+                if changed.contains(l) {
+                    after.entry(*l).or_default().push((r, *whose));
+                }
+            }
+        }
+        let still = |l: &Literal, x: usize| {
+            after
+                .get(l)
+                .is_some_and(|e| e.iter().any(|(s, w)| *s != x && w.is_none_or(|w| w.index() != x)))
+        };
+        self.protect
+            .iter()
+            .filter_map(|(r, list)| {
+                let x = r.index();
+                let kept: Vec<Literal> = list
+                    .iter()
+                    .filter(|l| !changed.contains(l) || still(l, x))
+                    .copied()
+                    .collect();
+                (!kept.is_empty()).then_some((*r, kept))
+            })
+            .collect()
+    }
+
+    /// The view with the effects of the actions that end in this tick, and
+    /// per robot whether its action ends, if any does.
+    fn after_tick(&self) -> Option<(hbt_protocol::AtomSet, Vec<bool>)> {
+        let d = self.planner.domain();
+        let mut state: Option<hbt_protocol::AtomSet> = None;
+        let mut ending = vec![false; self.mirrors.len()];
+        for (r, (a, t)) in self
+            .started
+            .iter()
+            .enumerate()
+            .filter_map(|(r, x)| Some((r, x.as_ref()?)))
+        {
+            let duration = u64::from(d.schema(a).duration.max(1));
+            if *t <= self.now && t + duration - 1 == self.now {
+                a.apply(d, state.get_or_insert_with(|| self.view.state().clone()));
+                ending[r] = true;
+            }
+        }
+        state.map(|s| (s, ending))
     }
 
     /// Per robot, what its tree relies on now (see [`crate::protection`]).
     fn in_use(&self) -> Vec<Vec<crate::protection::Use>> {
-        let state = self.view.state();
+        self.in_use_in(self.view.state())
+    }
+
+    /// What each tree relies on in `state` (see [`Alex::in_use`]).
+    fn in_use_in(&self, state: &hbt_protocol::AtomSet) -> Vec<Vec<crate::protection::Use>> {
         let mut cache = self.foresight.borrow_mut();
         if cache.state.as_ref() != Some(state) {
             *cache = ForesightCache {
@@ -1314,7 +1402,13 @@ impl Alex {
     /// asked once per kind. A thousand robots relying on five thousand
     /// conditions took over a minute a tick with a list search per robot.
     fn update_protections(&mut self) {
-        let uses = self.in_use();
+        self.protect = self.protections_in(self.view.state());
+    }
+
+    /// Per robot, what the others' trees rely on in `state` and it could
+    /// undo (see [`Alex::update_protections`]).
+    fn protections_in(&self, state: &hbt_protocol::AtomSet) -> Vec<(RobotIdx, Vec<Literal>)> {
+        let uses = self.in_use_in(state);
         let d = self.planner.domain().clone();
         let mut ids: HashMap<Literal, u32> = HashMap::new();
         let mut lits: Vec<Literal> = Vec::new();
@@ -1336,7 +1430,7 @@ impl Alex {
         // condition does not name undo it (0 unknown, 1 no, 2 yes).
         let mut by_kind: Vec<Vec<u8>> = vec![vec![0; lits.len()]; d.kinds.len()];
         let mut seen: Vec<u32> = vec![0; lits.len()];
-        self.protect = (0..uses.len())
+        (0..uses.len())
             .map(|r| {
                 let robot = RobotIdx(r as u16);
                 let me = d.robots[r].object;
@@ -1374,7 +1468,7 @@ impl Alex {
                 (robot, mine)
             })
             .filter(|(_, l)| !l.is_empty())
-            .collect();
+            .collect()
     }
 
     /// Whether the requester of a delegation still needs its condition: its

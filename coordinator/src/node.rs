@@ -894,7 +894,7 @@ impl AlexNode {
             return self.work(Work::Round { tick: t }, now);
         }
         let halts = std::mem::take(&mut a.halts);
-        let protect = self.alex_mut().protections().to_vec();
+        let protect = self.alex_mut().protections();
         self.answer(
             AlexDone {
                 tick,

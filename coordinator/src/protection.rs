@@ -42,6 +42,21 @@ pub trait Foresight {
     fn undoes_on_way(&mut self, c: &Literal, l: &Literal) -> bool;
 }
 
+/// No foresight: a failed condition not extended yet relies on nothing
+/// (and achieving one undoes nothing on its way). What a tree relies on
+/// for certain, cheaply: Alex's look at the world after a tick
+/// (`Alex::protections`).
+pub struct Unforeseen;
+
+impl Foresight for Unforeseen {
+    fn needs(&mut self, _: &Literal) -> Vec<(Literal, RobotIdx)> {
+        Vec::new()
+    }
+    fn undoes_on_way(&mut self, _: &Literal, _: &Literal) -> bool {
+        false
+    }
+}
+
 fn walk(tree: &Tree, s: u32, state: &AtomSet, needs: &mut dyn Foresight, out: &mut Vec<Use>) -> Outcome {
     let n = tree.slot(s);
     match &n.kind {

@@ -400,3 +400,34 @@ fn a_goal_that_holds_is_not_undone_to_reach_another() {
         assert_eq!(r.hbt_actions, Some(10), "task {}", t.task_id);
     }
 }
+
+/// The conditions a robot keeps for another are those its tree relies on
+/// in the world as the tick leaves it (`Alex::protections`): the drone
+/// whose basket the dog puts the apple into takes off in the very next
+/// tick, not one later (the basket was kept landed for the dog's action of
+/// the tick before; other_scenes task 4, 11 ticks -> 10).
+#[test]
+fn a_robot_goes_on_the_tick_after_what_it_kept_for_another_is_done() {
+    let dir = tempfile::tempdir().unwrap();
+    let f = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("fixtures/coherent/other_scenes.json");
+    let out = std::process::Command::new(hbt_binary())
+        .args(["import", "coherent"])
+        .arg(&f)
+        .arg("--out")
+        .arg(dir.path())
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let path = dir.path().join("coherent_other_scenes_t4.toml");
+    let s = hbt_deploy::builtin::load(path.to_str().unwrap()).unwrap();
+    let run = hbt_tests::run(s, 0);
+    assert!(run.result.success);
+    let put = run
+        .first_start("robot_dog_12", "putinto(apple_21, basket_11)")
+        .expect("the dog puts the apple in");
+    let off = run
+        .first_start("quadrotor_10", "takeoff_from")
+        .expect("the drone takes off");
+    assert_eq!(off, put + 1, "{:?}", run.completed());
+    assert_eq!(run.result.ticks, 10);
+}
