@@ -196,3 +196,120 @@ fn names_an_exported_tree_cannot_carry_are_refused_with_their_place() {
         );
     }
 }
+
+/// A kind whose action needs every input of a recipe, however many: the
+/// `each` block is written out over the scenario's facts.
+const COOK: &str = r#"
+kind = "cook"
+types = ["robot", "place", "stuff", "recipe"]
+predicates = ["at(robot, place)", "in(stuff, place)", "needs(recipe, stuff)", "makes(recipe, stuff)"]
+
+[[action]]
+name = "Stir"
+params = ["?p - place", "?r - recipe"]
+pre = ["at(?self, ?p)"]
+  [[action.each]]
+  forall = ["?x - stuff"]
+  if = ["needs(?r, ?x)"]
+  pre = ["in(?x, ?p)"]
+  [[action.when]]
+  forall = ["?y - stuff"]
+  if = ["makes(?r, ?y)"]
+  add = ["in(?y, ?p)"]
+"#;
+
+fn cook(text: &str) -> Result<hbt_protocol::Scenario, hbt_protocol::load::LoadError> {
+    hbt_protocol::load::load_scenario_text(
+        std::path::PathBuf::from("test.toml"),
+        text.to_string(),
+        hbt_protocol::load::LoadOptions {
+            builtin_kinds: &[("cook", COOK)],
+            ..Default::default()
+        },
+    )
+}
+
+const KITCHEN: &str = r#"
+name = "kitchen"
+objects = ["pot - place", "water salt sugar lemon brine lemonade - stuff", "brine_r lemonade_r - recipe"]
+init = ["at(c, pot)", "needs(brine_r, water)", "needs(brine_r, salt)", "makes(brine_r, brine)",
+        "needs(lemonade_r, water)", "needs(lemonade_r, sugar)", "needs(lemonade_r, lemon)", "makes(lemonade_r, lemonade)"]
+goal = ["in(lemonade, pot)"]
+
+[[robot]]
+name = "c"
+kind = "cook"
+"#;
+
+#[test]
+fn each_precondition_is_written_out_per_recipe() {
+    let s = cook(KITCHEN).unwrap();
+    let d = &s.domain;
+    let actions = &d.kinds[0].actions;
+    let names: Vec<&str> = actions.iter().map(|a| a.name.as_str()).collect();
+    assert_eq!(names, ["Stir_brine_r", "Stir_lemonade_r"]);
+    let lemonade = &actions[1];
+    // ?r is gone: ?self and ?p are left.
+    assert_eq!(lemonade.params.len(), 2);
+    let pre: Vec<String> = lemonade
+        .pre
+        .iter()
+        .map(|l| {
+            let args: Vec<String> = l
+                .atom
+                .args
+                .iter()
+                .map(|t| match t {
+                    hbt_protocol::action::Term::Param(i) => format!("?{}", lemonade.params[*i as usize].name),
+                    hbt_protocol::action::Term::Const(o) => d.objects[o.0 as usize].name.clone(),
+                })
+                .collect();
+            format!(
+                "{}({})",
+                d.predicates[l.atom.pred.0 as usize].name,
+                args.join(", ")
+            )
+        })
+        .collect();
+    assert_eq!(
+        pre,
+        ["at(?self, ?p)", "in(water, ?p)", "in(sugar, ?p)", "in(lemon, ?p)"]
+    );
+    // The conditional effect keeps its own variable, after the parameters.
+    assert_eq!(
+        lemonade.when[0].add[0].args,
+        [
+            hbt_protocol::action::Term::Param(2),
+            hbt_protocol::action::Term::Param(1)
+        ]
+    );
+}
+
+#[test]
+fn each_condition_that_an_action_changes_is_refused() {
+    let kind = COOK.replace(
+        "add = [\"in(?y, ?p)\"]",
+        "add = [\"in(?y, ?p)\", \"needs(?r, ?y)\"]",
+    );
+    let e = hbt_protocol::load::load_scenario_text(
+        std::path::PathBuf::from("test.toml"),
+        KITCHEN.to_string(),
+        hbt_protocol::load::LoadOptions {
+            builtin_kinds: &[("cook", &kind)],
+            ..Default::default()
+        },
+    )
+    .expect_err("needs is not static")
+    .to_string();
+    assert!(
+        e.contains("`Stir`") && e.contains("names `needs`, which an action changes"),
+        "{e}"
+    );
+    let e = cook(&KITCHEN.replace(
+        "[[robot]]",
+        "[[randomize]]\natom = \"needs(?, salt)\"\nchoices = [\"brine_r\"]\n\n[[robot]]",
+    ))
+    .map(|_| String::new())
+    .unwrap_or_else(|e| e.to_string());
+    assert!(e.contains("names `needs`"), "{e}");
+}

@@ -5,6 +5,7 @@
 //! `deploy/scenarios/*.toml` for the format; each file documents itself.
 
 mod btcpp_names;
+mod each;
 mod error;
 mod raw;
 mod suggest;
@@ -552,7 +553,7 @@ impl<'a> Builder<'a> {
         Ok(())
     }
 
-    fn action(&self, f: &SourceFile, a: &RawAction) -> Result<ActionSchema, LoadError> {
+    fn action(&self, f: &SourceFile, a: &RawAction) -> Result<(ActionSchema, Vec<each::EachPre>), LoadError> {
         let mut params = vec![Param {
             name: "self".into(),
             ty: TypeId(0),
@@ -587,10 +588,32 @@ impl<'a> Builder<'a> {
                 del: atoms(&w.del, &scope)?,
             });
         }
+        let mut eaches = Vec::new();
+        for e in &a.each {
+            let mut scope = params.clone();
+            self.params(f, &e.forall, &mut scope)?;
+            let cond = lits(&e.cond, &scope)?;
+            for (l, s) in cond.iter().zip(&e.cond) {
+                if l.atom.args.contains(&Term::Param(0)) {
+                    return Err(f.err_at(
+                        s.span(),
+                        "an `each` condition is a fact of the scenario: it cannot name `?self`",
+                    ));
+                }
+            }
+            if e.pre.is_empty() {
+                return Err(f.err("an `[[action.each]]` needs `pre`: the preconditions it adds"));
+            }
+            eaches.push(each::EachPre {
+                forall: scope[params.len()..].to_vec(),
+                cond,
+                pre: lits(&e.pre, &scope)?,
+            });
+        }
         if *a.duration.get_ref() == 0 {
             return Err(f.err_at(a.duration.span(), "duration must be at least 1 tick"));
         }
-        Ok(ActionSchema {
+        let schema = ActionSchema {
             name: a.name.get_ref().clone(),
             pre: lits(&a.pre, &params)?,
             add: atoms(&a.add, &params)?,
@@ -598,7 +621,8 @@ impl<'a> Builder<'a> {
             when,
             duration: *a.duration.get_ref(),
             params,
-        })
+        };
+        Ok((schema, eaches))
     }
 
     /// A ground literal of the scenario (init, goal, disturbances), type-checked.
@@ -696,20 +720,98 @@ impl<'a> Builder<'a> {
         for (f, k) in &self.kinds {
             let mut actions = Vec::new();
             for a in &k.actions {
-                if actions.iter().any(|x: &ActionSchema| &x.name == a.name.get_ref()) {
+                if actions.iter().any(
+                    |(x, _, _): &(ActionSchema, Vec<each::EachPre>, std::ops::Range<usize>)| {
+                        &x.name == a.name.get_ref()
+                    },
+                ) {
                     return Err(f.err_at(
                         a.name.span(),
                         format!("action `{}` is declared twice", a.name.get_ref()),
                     ));
                 }
-                actions.push(self.action(f, a)?);
+                let (schema, eaches) = self.action(f, a)?;
+                actions.push((schema, eaches, a.name.span()));
             }
-            kinds.push(RobotKind {
-                name: k.kind.get_ref().clone(),
-                source: f.path.clone(),
+            kinds.push((
+                f,
+                RobotKind {
+                    name: k.kind.get_ref().clone(),
+                    source: f.path.clone(),
+                    actions: Vec::new(),
+                },
                 actions,
-            });
+            ));
         }
+        // A predicate is static when no action of the team changes it.
+        let mut predicates = self.predicates.clone();
+        for (_, _, actions) in &kinds {
+            for (a, _, _) in actions {
+                let changed = a
+                    .add
+                    .iter()
+                    .chain(&a.del)
+                    .chain(a.when.iter().flat_map(|w| w.add.iter().chain(&w.del)));
+                for t in changed {
+                    predicates[t.pred.0 as usize].is_static = false;
+                }
+            }
+        }
+        // Actions with preconditions for each fact of a kind: written out
+        // over the scenario's facts (`each`).
+        let init = self.ground_atoms(&self.raw.init)?;
+        let init_set: std::collections::HashSet<Atom> = init.iter().copied().collect();
+        let by_type = Domain::objects_by_type(self.types.len(), &self.objects);
+        let facts = each::Facts {
+            init: &init_set,
+            by_type: &by_type,
+            objects: &self.objects,
+        };
+        let kinds: Vec<RobotKind> = kinds
+            .into_iter()
+            .map(|(f, mut kind, actions)| {
+                for (schema, eaches, span) in actions {
+                    if eaches.is_empty() {
+                        kind.actions.push(schema);
+                        continue;
+                    }
+                    for l in eaches.iter().flat_map(|e| &e.cond) {
+                        let p = &predicates[l.atom.pred.0 as usize];
+                        if !p.is_static {
+                            return Err(f.err_at(
+                                span.clone(),
+                                format!(
+                                    "`{}`: an `each` condition names `{}`, which an action changes; it must be a fact that never changes",
+                                    schema.name, p.name
+                                ),
+                            ));
+                        }
+                        if self.raw.randomize.iter().any(|r| {
+                            syntax::parse_literal(r.atom.get_ref()).is_ok_and(|x| x.name == p.name)
+                        }) {
+                            return Err(f.err_at(
+                                span.clone(),
+                                format!(
+                                    "`{}`: an `each` condition names `{}`, which the scenario randomizes",
+                                    schema.name, p.name
+                                ),
+                            ));
+                        }
+                    }
+                    let written = each::specialize(&schema, &eaches, &facts).map_err(|m| f.err_at(span.clone(), m))?;
+                    for w in written {
+                        if kind.actions.iter().any(|x| x.name == w.name) {
+                            return Err(f.err_at(
+                                span.clone(),
+                                format!("`{}`, written out for the scenario's facts, is also the name of another action", w.name),
+                            ));
+                        }
+                        kind.actions.push(w);
+                    }
+                }
+                Ok(kind)
+            })
+            .collect::<Result<_, LoadError>>()?;
         let robots: Vec<Robot> = self
             .raw
             .robots
@@ -724,20 +826,6 @@ impl<'a> Builder<'a> {
                 object: ObjId(i as u16),
             })
             .collect();
-        // A predicate is static when no action of the team changes it.
-        let mut predicates = self.predicates.clone();
-        for k in &kinds {
-            for a in &k.actions {
-                let changed = a
-                    .add
-                    .iter()
-                    .chain(&a.del)
-                    .chain(a.when.iter().flat_map(|w| w.add.iter().chain(&w.del)));
-                for t in changed {
-                    predicates[t.pred.0 as usize].is_static = false;
-                }
-            }
-        }
         let indexer = AtomIndexer::typed(
             self.objects.len() as u32,
             &argument_ranges(&predicates, &kinds, &self.objects),
@@ -749,7 +837,6 @@ impl<'a> Builder<'a> {
             ))
         })?;
         // Scenario parts.
-        let init = self.ground_atoms(&self.raw.init)?;
         let goal = self.ground_lits(&self.raw.goal)?;
         if goal.is_empty() {
             return Err(self

@@ -35,6 +35,10 @@ pub(crate) struct RawAction {
     pub del: Vec<S>,
     #[serde(default)]
     pub when: Vec<RawWhen>,
+    /// Preconditions for every binding of `forall` under which the static
+    /// `if` holds (see `load::each`).
+    #[serde(default)]
+    pub each: Vec<RawEach>,
     #[serde(default = "one")]
     pub duration: Spanned<u32>,
     /// Free text: where the action comes from, fixes to the source, and so on.
@@ -58,6 +62,16 @@ pub(crate) struct RawWhen {
     pub add: Vec<S>,
     #[serde(default)]
     pub del: Vec<S>,
+}
+
+#[derive(Deserialize, Clone)]
+#[serde(deny_unknown_fields)]
+pub(crate) struct RawEach {
+    #[serde(default)]
+    pub forall: Vec<S>,
+    #[serde(default, rename = "if")]
+    pub cond: Vec<S>,
+    pub pre: Vec<S>,
 }
 
 /// A scenario file (`deploy/scenarios/<name>.toml`).
