@@ -111,7 +111,10 @@ pub fn candidates(
             if holds(state, condition) {
                 continue; // done: nothing below it runs now
             }
-            if !has_wait_or(tree, s, busy.running) && made_by_one_of(planner, condition, can_help) {
+            if !has_wait_or(tree, s, busy.running)
+                && !worked_on_before(tree, s, step, state, condition)
+                && made_by_one_of(planner, condition, can_help)
+            {
                 let ancestors = tree.ancestor_conditions(s);
                 let mut exclude = ancestors.clone();
                 exclude.push(*condition);
@@ -158,6 +161,37 @@ fn has_wait_or(tree: &Tree, s: u32, running: Option<&GroundAction>) -> bool {
         .children
         .iter()
         .any(|&c| has_wait_or(tree, c, running))
+}
+
+/// Whether the thing `condition` is about (its first argument: the pot of
+/// `on(pot, stove)`) is one the robot still works on before the branch at
+/// `s`: the subject of an unmet condition checked before it in a Sequence
+/// up to the goal's branch `step`, or of one below such a condition. Handing it to another then splits one thing's steps
+/// between two robots that both want it: the dog set the pot on the stove
+/// while the manipulator was to fill it at the sink first, each took it
+/// from the other, and the run livelocked (`make_a_basic_brine`). The
+/// oven the manipulator walks to (`at(robot, oven)`) is not worked on:
+/// the quadruped may open it.
+fn worked_on_before(tree: &Tree, s: u32, step: u32, state: &AtomSet, condition: &Literal) -> bool {
+    let subject = condition.atom.args[0];
+    let about = |l: &Literal| !holds(state, l) && l.atom.args[0] == subject;
+    fn any_below(tree: &Tree, c: u32, f: &dyn Fn(&Literal) -> bool) -> bool {
+        tree.checked_condition(c).is_some_and(|l| f(&l))
+            || tree.slot(c).children.iter().any(|&k| any_below(tree, k, f))
+    }
+    let mut x = s;
+    while x != step {
+        let Some(p) = tree.parent(x) else { break };
+        if matches!(tree.slot(p).kind, NodeKind::Sequence) {
+            let kids = &tree.slot(p).children;
+            let k = kids.iter().position(|&c| c == x).unwrap_or(0);
+            if kids[..k].iter().any(|&c| any_below(tree, c, &about)) {
+                return true;
+            }
+        }
+        x = p;
+    }
+    false
 }
 
 /// The estimated ticks of the unmet conditions checked before the branch

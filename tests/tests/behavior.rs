@@ -546,3 +546,91 @@ fn a_less_busy_teammate_opens_the_oven_for_the_one_that_carries_the_quail() {
     assert!(done(&team, "robot.Open(oven_1)") && !done(&team, "dog.Open(oven_1)"));
     assert_eq!(team.result.ticks, 4);
 }
+
+fn recipes() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("fixtures/behavior/recipes")
+}
+
+/// Recipes of several inputs (BEHAVIOR's transition maps, cut down in
+/// `tests/fixtures/behavior/recipes/`): lemonade stirred with a spoon,
+/// a smoothie run in the blender and poured into a glass, cookies baked on
+/// a sheet in the oven. Each is converted with its inputs, tool, machine
+/// or heat source as facts, and the robot, alone and with the paper's
+/// three, makes it with the action written out for the recipe; a recipe
+/// whose input the activity lacks is refused with the rule's name.
+#[test]
+fn the_manipulator_stirs_blends_and_bakes_recipes_of_several_inputs() {
+    let dir = behavior::activity_dir(&recipes());
+    let kb = Knowledge::read(&Knowledge::beside(&dir)).unwrap();
+    let teams = [Team::Manipulator, Team::ManipulatorAndPaper];
+    let mut converted = behavior::convert_all(&dir, &kb, &teams, &[]).unwrap();
+    let refused = converted
+        .conversions
+        .iter()
+        .find(|c| c.activity == "make_a_cappuccino_without_espresso" && c.team == "B")
+        .unwrap();
+    assert_eq!(
+        refused.class.as_deref(),
+        Some("objects made: a recipe"),
+        "{refused:?}"
+    );
+    let why = refused.not_expressible.as_deref().unwrap_or_default();
+    assert!(why.contains("recipe `cappuccino` needs `espresso.n.01`"), "{why}");
+    for (activity, facts, action) in [
+        (
+            "make_lemonade_in_a_pitcher",
+            &[
+                "needs(lemonade_recipe, water_1)",
+                "needs(lemonade_recipe, granulated_sugar_1)",
+                "needs(lemonade_recipe, lemon_juice_1)",
+                "makes(lemonade_recipe, lemonade_1)",
+                "stirred(lemonade_recipe)",
+                "stirs(wooden_spoon_1)",
+            ][..],
+            "Stir",
+        ),
+        (
+            "blend_a_smoothie_into_a_glass",
+            &[
+                "needs_item(smoothie_0_recipe, strawberry_1)",
+                "needs_item(smoothie_0_recipe, strawberry_2)",
+                "needs_item(smoothie_0_recipe, ice_cube_1)",
+                "needs(smoothie_0_recipe, lemon_juice_1)",
+                "runs_in(smoothie_0_recipe, blender_1)",
+            ][..],
+            "RunMachine",
+        ),
+        (
+            "bake_sugar_cookies",
+            &[
+                "needs_item(sugar_cookies_recipe, sugar_cookie_dough_1)",
+                "makes(sugar_cookies_recipe, sugar_cookie_1)",
+                "makes(sugar_cookies_recipe, sugar_cookie_2)",
+                "bakes_in(sugar_cookies_recipe, cookie_sheet_1)",
+                "bakes_at(sugar_cookies_recipe, oven_1)",
+            ][..],
+            "Bake",
+        ),
+    ] {
+        for team in teams {
+            let suite = converted.suites.get_mut(&team).unwrap();
+            let at = suite
+                .iter()
+                .position(|s| s.name.ends_with(&format!("/{activity}")))
+                .unwrap_or_else(|| panic!("{activity} converts"));
+            let s = suite.remove(at);
+            let init: Vec<String> = s.init.iter().map(|a| s.domain.fmt_atom(a)).collect();
+            for f in facts {
+                assert!(init.iter().any(|a| a == f), "{activity}: {f}: {init:?}");
+            }
+            let run = hbt_tests::run(s, 0);
+            assert!(run.result.success, "{activity} ({team:?}): {:?}", run.result);
+            // The recipe is made by its own action, written out for it.
+            let made = run.events.iter().any(|e| {
+                matches!(e, hbt_protocol::Event::ActionFinished { action: a, ok: true, .. }
+                    if run.domain.fmt_action(a).split_once('.').is_some_and(|(_, n)| n.starts_with(action) && n.contains("_recipe")))
+            });
+            assert!(made, "{activity} ({team:?}): no {action}_..._recipe finished");
+        }
+    }
+}

@@ -35,6 +35,7 @@ use super::convert::{
     is_self_relation, object_names, predicates,
 };
 use super::knowledge::{Knowledge, Removal};
+use super::recipes;
 use std::collections::{BTreeMap, BTreeSet, HashMap};
 
 /// States of one thing.
@@ -211,6 +212,7 @@ pub fn convert(
         .filter_map(|(a, _)| a.args.first().map(String::as_str))
         .collect();
     let mut made: Vec<(&'static str, &str, &str)> = Vec::new();
+    let mut chosen: Vec<recipes::Chosen> = Vec::new();
     let slicers: Vec<&str> = objects
         .iter()
         .copied()
@@ -228,23 +230,62 @@ pub fn convert(
             continue;
         }
         let cat = category(syn(y));
-        let recipe = || {
-            fail(
+        let simple = cat.split_once("__").and_then(|(how, from)| {
+            let (kind, property) = match how {
+                "half" => ("slice", "sliceable"),
+                "diced" => ("dice", "diceable"),
+                "cooked" => ("cook", "cookable"),
+                "melted" => ("cook", "meltable"),
+                _ => return None,
+            };
+            Some((kind, property, from))
+        });
+        let Some((kind, property, from)) = simple else {
+            // A recipe of several inputs (`recipes.rs`): one per rule, what
+            // it makes gathered (six cookies of one tray).
+            if let Some(c) = chosen
+                .iter_mut()
+                .find(|c| c.rule.outputs.iter().any(|o| o == syn(y)))
+            {
+                c.outputs.push(y);
+                continue;
+            }
+            let provided = |s: &str| {
+                let (a, b) = providers(s);
+                !a.is_empty() || !b.is_empty()
+            };
+            let goal_containers = |y: &str| -> Vec<&str> {
+                goal.iter()
+                    .filter(|l| l.positive)
+                    .filter_map(|l| match (l.pred.as_str(), l.args.as_slice()) {
+                        ("contains" | "filled", [x, s]) if s == y => Some(x.as_str()),
+                        ("inside" | "ontop", [s, x]) if s == y => Some(x.as_str()),
+                        _ => None,
+                    })
+                    .collect()
+            };
+            let is_future = |o: &str| future.contains(o);
+            let act = recipes::Activity {
+                kb,
+                objects: &objects,
+                synset: &syn,
+                fixed: &fixed,
+                future: &is_future,
+                provided: &provided,
+                goal_containers: &goal_containers,
+            };
+            let why = match recipes::choose(&act, y) {
+                Some(Ok(c)) => {
+                    chosen.push(c);
+                    continue;
+                }
+                Some(Err(why)) => why,
+                None => format!("`{cat}` is made by no rule of BEHAVIOR's transition maps"),
+            };
+            return Err(fail(
                 "objects made: a recipe",
-                format!(
-                    "line {}: `{}`: `{cat}` is made by a recipe of several inputs, which the manipulator's actions do not model",
-                    l.line,
-                    fmt_lit(l)
-                ),
-            )
-        };
-        let (how, from) = cat.split_once("__").ok_or_else(recipe)?;
-        let (kind, property) = match how {
-            "half" => ("slice", "sliceable"),
-            "diced" => ("dice", "diceable"),
-            "cooked" => ("cook", "cookable"),
-            "melted" => ("cook", "meltable"),
-            _ => return Err(recipe()),
+                format!("line {}: `{}`: {why}", l.line, fmt_lit(l)),
+            ));
         };
         let inputs: Vec<&str> = objects
             .iter()
@@ -295,7 +336,77 @@ pub fn convert(
             carried.extend(&slicers);
         }
     }
-    let is_made = |o: &str| made.iter().any(|(_, _, y)| *y == o);
+    // What a recipe needs: its inputs and where they come from, its tools,
+    // its container, machine or heat source.
+    for c in &chosen {
+        keep.extend(c.outputs.iter().copied());
+        let mut from_fixture = false;
+        for s in &c.substances {
+            keep.insert(s);
+            let (sources, holders) = providers(s);
+            from_fixture |= sources.iter().any(|d| fixed(d));
+            keep.extend(&sources);
+            for h in holders {
+                keep.insert(h);
+                if !fixed(h) {
+                    carried.insert(h);
+                }
+            }
+        }
+        for i in &c.items {
+            keep.insert(i);
+            carried.insert(i);
+        }
+        let poured_out = |m: &str| {
+            c.outputs.iter().any(|y| {
+                goal.iter().any(|l| {
+                    l.positive
+                        && matches!(l.pred.as_str(), "contains" | "filled")
+                        && l.args[1] == *y
+                        && l.args[0] != m
+                })
+            })
+        };
+        match &c.at {
+            recipes::Made::Stirred { tools, containers } => {
+                keep.extend(tools.iter().copied());
+                carried.extend(tools.iter().copied());
+                // Carried to the sink when what goes in runs from it; else
+                // stirred where it stands.
+                if from_fixture {
+                    for k in containers.iter().copied().filter(|k| !fixed(k)) {
+                        carried.insert(k);
+                    }
+                }
+            }
+            recipes::Made::Machine(machines) => {
+                for m in machines.iter().copied().filter(|m| !fixed(m) && poured_out(m)) {
+                    carried.insert(m);
+                }
+            }
+            recipes::Made::Heated { containers, sources } => {
+                heated = true;
+                keep.extend(sources.iter().copied());
+                for k in containers.iter().copied().filter(|k| !fixed(k)) {
+                    let on_source = location.get(k).is_some_and(|(_, y)| sources.contains(y));
+                    if !on_source {
+                        carried.insert(k);
+                    }
+                }
+            }
+        }
+        keep.extend(c.at.containers().iter().copied());
+        if from_fixture {
+            optional.extend(
+                carriers
+                    .iter()
+                    .copied()
+                    .filter(|k| !c.at.containers().contains(k)),
+            );
+        }
+    }
+    let is_made =
+        |o: &str| made.iter().any(|(_, _, y)| *y == o) || chosen.iter().any(|c| c.outputs.contains(&o));
     // A pan that is to hold what the heat makes or cooks, and stands at no
     // heat source, is carried to one.
     let cooked_things: BTreeSet<&str> = goal
@@ -577,6 +688,7 @@ pub fn convert(
     }
     holders.extend(heat_sources.iter().copied().filter(|h| keep.contains(h)));
     holders.extend(washers.iter().map(|(w, ..)| *w));
+    holders.extend(chosen.iter().flat_map(|c| c.at.containers().iter().copied()));
     holders.extend(cold_sources.iter().copied().filter(|h| keep.contains(h)));
     let mut pans: Vec<(&str, &str)> = Vec::new();
     if heated {
@@ -886,6 +998,49 @@ pub fn convert(
         init.push(format!("{pred}({}, {})", name(i), name(y)));
     }
     let mut devices: BTreeSet<String> = BTreeSet::new();
+    let mut recipe_names: Vec<String> = Vec::new();
+    for c in &chosen {
+        let r = format!(
+            "{}_recipe",
+            c.rule.name.replace(|ch: char| !ch.is_ascii_alphanumeric(), "_")
+        );
+        for s in &c.substances {
+            init.push(format!("needs({r}, {})", name(s)));
+        }
+        for i in &c.items {
+            init.push(format!("needs_item({r}, {})", name(i)));
+        }
+        for y in &c.outputs {
+            init.push(format!("makes({r}, {})", name(y)));
+        }
+        for k in c.at.containers() {
+            let at = place_of("inside", k, &mut places);
+            init.push(format!("fillable({at})"));
+            match &c.at {
+                recipes::Made::Stirred { .. } => {}
+                recipes::Made::Machine(_) => {
+                    devices.insert(at.clone());
+                    init.push(format!("runs_in({r}, {at})"));
+                }
+                recipes::Made::Heated { .. } => init.push(format!("bakes_in({r}, {at})")),
+            }
+        }
+        match &c.at {
+            recipes::Made::Stirred { tools, .. } => {
+                init.push(format!("stirred({r})"));
+                for t in tools {
+                    init.push(format!("stirs({})", name(t)));
+                }
+            }
+            recipes::Made::Heated { sources, .. } => {
+                for d in sources {
+                    init.push(format!("bakes_at({r}, {})", name(d)));
+                }
+            }
+            recipes::Made::Machine(_) => {}
+        }
+        recipe_names.push(r);
+    }
     for (w, s, agents) in &washers {
         devices.insert(name(w));
         init.push(format!("fillable({})", name(w)));
@@ -1051,6 +1206,9 @@ pub fn convert(
     for f in future.iter().filter(|f| keep.contains(*f) || subs.contains(*f)) {
         types_of.entry(name(f)).or_default().insert("made");
     }
+    for r in &recipe_names {
+        types_of.entry(r.clone()).or_default().insert("recipe");
+    }
     let mut typed: BTreeMap<String, Vec<String>> = BTreeMap::new();
     for (n, t) in types_of {
         // In the order the kind declares them.
@@ -1062,12 +1220,20 @@ pub fn convert(
             "device",
             "substance",
             "made",
+            "recipe",
         ];
         let t: Vec<&str> = order.into_iter().filter(|x| t.contains(x)).collect();
         typed.entry(t.join(" ")).or_default().push(n);
     }
     let q = |s: &str| format!("{s:?}");
-    let mut out = super::convert::file_header(activity, team, &notes, robot_dir, hbt_goal.len());
+    // A recipe's inputs are steps the goal does not list: each counts as a
+    // goal for the tick bound.
+    let steps = hbt_goal.len()
+        + chosen
+            .iter()
+            .map(|c| c.substances.len() + c.items.len())
+            .sum::<usize>();
+    let mut out = super::convert::file_header(activity, team, &notes, robot_dir, steps);
     out.push_str("objects = [\n");
     for (ty, names) in &typed {
         out.push_str(&format!("  {},\n", q(&format!("{} - {ty}", names.join(" ")))));

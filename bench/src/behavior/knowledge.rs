@@ -29,6 +29,37 @@ pub struct Knowledge {
     /// washer.json): substance synset -> the agents it needs inside, any
     /// one (empty: water alone); absent or null: it does not.
     washing: HashMap<String, Vec<String>>,
+    /// Recipes of several inputs (transition_map/tm_jsons/: mixing_stick,
+    /// single_toggleable_machine, heat_cook), in the files' order.
+    recipes: Vec<Recipe>,
+}
+
+/// One of BEHAVIOR's transition rules that makes things of several inputs.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Recipe {
+    /// The rule's name (`lemonade`, `sugar_cookies`, `drip_coffee_0`).
+    pub name: String,
+    pub how: RecipeHow,
+    /// Input synsets (objects and substances alike).
+    pub inputs: Vec<String>,
+    /// Output synsets.
+    pub outputs: Vec<String>,
+}
+
+/// Where and how a recipe is made.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum RecipeHow {
+    /// Stirred in a container with a mixing tool in hand (mixing_stick.json).
+    Stirred,
+    /// In a machine switched on, any of these synsets
+    /// (single_toggleable_machine.json: a blender, a coffee maker).
+    Machine(Vec<String>),
+    /// Heated in a container of one of `containers` at a heat source of one
+    /// of `sources` (heat_cook.json: cookies on a cookie sheet in the oven).
+    Heated {
+        containers: Vec<String>,
+        sources: Vec<String>,
+    },
 }
 
 /// What one cleaning tool removes (remover_synset_mapping.json): per
@@ -95,12 +126,24 @@ impl Knowledge {
         } else {
             HashMap::new()
         };
+        let mut recipes = Vec::new();
+        for (file, how) in [
+            ("mixing_stick.json", "stirred"),
+            ("single_toggleable_machine.json", "machine"),
+            ("heat_cook.json", "heated"),
+        ] {
+            let p = path.with_file_name("transition_map/tm_jsons").join(file);
+            if p.is_file() {
+                recipes.extend(read_recipes(&p, how)?);
+            }
+        }
         Ok(Knowledge {
             openable: set("openable")?,
             substance: set("substance")?,
             properties,
             removers,
             washing,
+            recipes,
         })
     }
 
@@ -138,6 +181,13 @@ impl Knowledge {
         self.washing.get(substance).map(Vec::as_slice)
     }
 
+    /// The recipes of several inputs that make `synset`.
+    pub fn recipes_making<'a>(&'a self, synset: &'a str) -> impl Iterator<Item = &'a Recipe> + 'a {
+        self.recipes
+            .iter()
+            .filter(move |r| r.outputs.iter().any(|o| o == synset))
+    }
+
     /// How `tool` removes `substance` (synsets), if it does.
     pub fn removal(&self, tool: &str, substance: &str) -> Option<Removal> {
         let r = self.removers.as_ref()?.get(tool)?;
@@ -165,6 +215,50 @@ fn read_json(path: &Path) -> Result<serde_json::Value, KnowledgeError> {
         path: path.to_path_buf(),
         message: e.to_string(),
     })
+}
+
+/// A transition map of recipes: a list of {rule_name, input_synsets: {synset:
+/// count}, output_synsets: {...}, and `machine` or `container` and
+/// `heat_source` ({synset: count})}.
+fn read_recipes(path: &Path, how: &str) -> Result<Vec<Recipe>, KnowledgeError> {
+    let format = |message: String| KnowledgeError::Format {
+        path: path.to_path_buf(),
+        message,
+    };
+    let v = read_json(path)?;
+    let list = v.as_array().ok_or_else(|| format("not a list of rules".into()))?;
+    let keys = |r: &serde_json::Value, k: &str, name: &str| -> Result<Vec<String>, KnowledgeError> {
+        match r.get(k) {
+            None | Some(serde_json::Value::Null) => Ok(Vec::new()),
+            Some(serde_json::Value::Object(m)) => Ok(m.keys().cloned().collect()),
+            Some(_) => Err(format(format!(
+                "rule `{name}`: `{k}` is not an object of synset -> count"
+            ))),
+        }
+    };
+    let mut out = Vec::new();
+    for r in list {
+        let name = r
+            .get("rule_name")
+            .and_then(|n| n.as_str())
+            .ok_or_else(|| format("a rule has no `rule_name`".into()))?
+            .to_string();
+        let how = match how {
+            "stirred" => RecipeHow::Stirred,
+            "machine" => RecipeHow::Machine(keys(r, "machine", &name)?),
+            _ => RecipeHow::Heated {
+                containers: keys(r, "container", &name)?,
+                sources: keys(r, "heat_source", &name)?,
+            },
+        };
+        out.push(Recipe {
+            inputs: keys(r, "input_synsets", &name)?,
+            outputs: keys(r, "output_synsets", &name)?,
+            how,
+            name,
+        });
+    }
+    Ok(out)
 }
 
 /// washer.json: substance synset -> agent synsets, or null.

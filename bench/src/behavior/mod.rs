@@ -8,6 +8,7 @@ pub mod bddl;
 pub mod convert;
 pub mod household;
 pub mod knowledge;
+mod recipes;
 pub mod run;
 
 pub use bddl::{BddlError, Problem, parse};

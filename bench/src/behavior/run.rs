@@ -32,6 +32,8 @@ pub struct Conversion {
 /// `hot`), freezing, filling (`filled`, `contains`, `saturated`),
 /// switching (`toggled_on`), folding, hanging (`attached`, `draped`,
 /// `overlaid`); a goal of places alone (`on`, `closed`) is pick and place.
+/// (Recipes, what a recipe of several inputs makes, are told by the
+/// scenario's objects: see `convert_all`.)
 pub fn families(goal: &[String]) -> Vec<String> {
     let mut out: Vec<&str> = Vec::new();
     for g in goal {
@@ -106,6 +108,12 @@ pub fn convert_all(dir: &Path, kb: &Knowledge, teams: &[Team], only: &[String]) 
                     row.goal_literals = s.goal.len();
                     let goal: Vec<String> = s.goal.iter().map(|l| s.domain.fmt_lit(l)).collect();
                     row.families = families(&goal);
+                    // What a recipe of several inputs makes (team B).
+                    let recipes = s.domain.type_id("recipe");
+                    if recipes.is_some_and(|t| s.domain.objects_of(t).next().is_some()) {
+                        row.families.push("recipes".into());
+                        row.families.sort();
+                    }
                     suites.entry(team).or_default().push(s);
                 }
                 Err(ActivityError::NotExpressible(e)) => {
