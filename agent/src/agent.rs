@@ -34,6 +34,9 @@ pub struct Agent<A: RobotAdapter> {
     ids: IdAllocator,
     /// Failure nodes already reported with a call for help.
     helped: HashSet<NodeId>,
+    /// Waits for help Alex offered (a branch of this robot's own handed to
+    /// a less busy one), not asked for.
+    offered: HashSet<NodeId>,
     /// Delegations already reported as served.
     served: HashSet<DelegationId>,
     last_visited: u32,
@@ -68,6 +71,7 @@ impl<A: RobotAdapter> Agent<A> {
             adapter,
             ids: IdAllocator::robot(robot),
             helped: HashSet::new(),
+            offered: HashSet::new(),
             served: HashSet::new(),
             last_visited: 0,
             held_for: 0,
@@ -102,6 +106,7 @@ impl<A: RobotAdapter> Agent<A> {
         self.ids.resume_after(&tree);
         self.tree = tree;
         self.helped.clear();
+        self.offered.clear();
         self.served.clear();
         self.held_for = 0;
         self.current = None;
@@ -212,9 +217,20 @@ impl<A: RobotAdapter> Agent<A> {
                     self.check_actions(subtree)?;
                 }
             }
+            // A Wait in place of a branch of the robot's own, not of a
+            // call for help: an offer (see `offered`).
+            for op in &msg.patch.ops {
+                if let PatchOp::Replace { target, subtree } = op
+                    && matches!(subtree.kind, NodeKind::Wait { .. })
+                    && !self.helped.contains(target)
+                {
+                    self.offered.insert(subtree.id);
+                }
+            }
             let applied = self.tree.apply(&msg.patch)?;
             halted = self.engine.forget(&applied.removed, &mut self.adapter);
             self.helped.retain(|id| !applied.removed.contains(id));
+            self.offered.retain(|id| !applied.removed.contains(id));
             Ok(applied.version)
         })();
         let pass = match (&result, self.current.clone()) {
@@ -424,6 +440,22 @@ impl<A: RobotAdapter> Agent<A> {
                 break;
             };
             if self.helped.contains(&node) || round == MAX_EXTENSIONS_PER_TICK {
+                break;
+            }
+            // A condition Alex offered to a helper in another branch (one
+            // the robot would have done itself): this branch waits for it
+            // too. Done here as well, the robot and its helper each took
+            // the thing from the other (BEHAVIOR B+S3 `make_muffins`: the
+            // dog bringing the egg to the mixer for one muffin's batter, the
+            // manipulator fetching it for the next). Not for help it asked
+            // for: that came when it could not, and it may be able to now
+            // (a seeded random world took 28 ticks against 21 so).
+            let awaited = self.offered.iter().any(|w| {
+                self.tree.find(*w).is_some_and(|s| {
+                    matches!(&self.tree.slot(s).kind, NodeKind::Wait { condition: c, .. } if *c == condition)
+                })
+            });
+            if awaited && !hbt_protocol::action::holds(self.belief.state(), &condition) {
                 break;
             }
             // A step of a later goal that names something the robot does

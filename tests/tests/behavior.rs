@@ -306,6 +306,12 @@ fn every_behavior_1k_activity_converts_or_says_why() {
         .filter(|r| !r.success)
         .map(|r| format!("{}: {}", r.task, r.note))
         .collect();
+    let alone_failed: Vec<String> = report
+        .records
+        .iter()
+        .filter(|r| !r.success)
+        .map(|r| r.task.clone())
+        .collect();
     assert!(failed.len() <= 3, "{failed:#?}");
     assert!(
         failed.iter().all(|f| f.contains("cannot be completed")),
@@ -322,10 +328,16 @@ fn every_behavior_1k_activity_converts_or_says_why() {
         expressible
     );
     let report = behavior::run_behavior(team, &opts, &mut |_, _, _| {});
+    // Every activity the robot alone does, the team does too: a failure
+    // said to be out of reach is out of reach alone as well (the dog and the
+    // manipulator each taking the egg from the other once made
+    // `make_muffins` look so).
     let stuck: Vec<String> = report
         .records
         .iter()
-        .filter(|r| !r.success && !r.note.contains("cannot be completed"))
+        .filter(|r| {
+            !r.success && (!r.note.contains("cannot be completed") || !alone_failed.contains(&r.task))
+        })
         .map(|r| format!("{}: {}", r.task, r.note))
         .collect();
     assert!(stuck.is_empty(), "{stuck:#?}");
@@ -554,7 +566,8 @@ fn recipes() -> PathBuf {
 /// Recipes of several inputs (BEHAVIOR's transition maps, cut down in
 /// `tests/fixtures/behavior/recipes/`): lemonade stirred with a spoon,
 /// a smoothie run in the blender and poured into a glass, cookies baked on
-/// a sheet in the oven. Each is converted with its inputs, tool, machine
+/// a sheet in the oven, and cookies of a dough the mixer makes first. Each
+/// is converted with its inputs, tool, machine
 /// or heat source as facts, and the robot, alone and with the paper's
 /// three, makes it with the action written out for the recipe; a recipe
 /// whose input the activity lacks is refused with the rule's name.
@@ -608,6 +621,19 @@ fn the_manipulator_stirs_blends_and_bakes_recipes_of_several_inputs() {
                 "makes(sugar_cookies_recipe, sugar_cookie_2)",
                 "bakes_in(sugar_cookies_recipe, cookie_sheet_1)",
                 "bakes_at(sugar_cookies_recipe, oven_1)",
+            ][..],
+            "Bake",
+        ),
+        // The dough is no object of the activity: another recipe makes it
+        // (run in the mixer from what is on the counter), then it is baked.
+        (
+            "bake_cookies_from_scratch",
+            &[
+                "makes(sugar_cookie_dough_recipe, sugar_cookie_dough_1)",
+                "runs_in(sugar_cookie_dough_recipe, electric_mixer_1)",
+                "needs_item(sugar_cookie_dough_recipe, raw_egg_2)",
+                "needs(sugar_cookie_dough_recipe, melted__butter_1)",
+                "needs_item(sugar_cookies_recipe, sugar_cookie_dough_1)",
             ][..],
             "Bake",
         ),

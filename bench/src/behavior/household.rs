@@ -65,6 +65,43 @@ pub fn convert(
         .name
         .trim_end_matches(|c: char| c.is_ascii_digit())
         .trim_end_matches('-');
+    // What the goal's recipes need and another recipe makes, added as
+    // objects to be made (`recipes::intermediates`).
+    let augmented;
+    let p = {
+        let synsets: Vec<&str> = p.objects.iter().map(|(_, t)| t.as_str()).collect();
+        let futures: BTreeSet<&str> = p
+            .init
+            .iter()
+            .filter(|(a, pos)| *pos && a.pred == "future")
+            .filter_map(|(a, _)| a.args.first().map(String::as_str))
+            .collect();
+        let goal_made: Vec<&str> = p
+            .objects
+            .iter()
+            .filter(|(o, _)| futures.contains(o.as_str()))
+            .map(|(_, t)| t.as_str())
+            .collect();
+        let extra = recipes::intermediates(kb, &synsets, &goal_made);
+        if extra.is_empty() {
+            p
+        } else {
+            let mut q = p.clone();
+            for (id, synset) in extra {
+                q.init.push((
+                    super::bddl::Atom {
+                        pred: "future".into(),
+                        args: vec![id.clone()],
+                        line: 0,
+                    },
+                    true,
+                ));
+                q.objects.push((id, synset));
+            }
+            augmented = q;
+            &augmented
+        }
+    };
     let fail = |class: &str, reason: String| NotExpressible {
         activity: activity.to_string(),
         reason,
@@ -218,6 +255,31 @@ pub fn convert(
         .copied()
         .filter(|o| !fixed(o) && kb.has("slicer", syn(o)))
         .collect();
+    // What the recipes of several inputs can use (`recipes.rs`).
+    let provided = |s: &str| {
+        let (a, b) = providers(s);
+        !a.is_empty() || !b.is_empty()
+    };
+    let goal_containers = |y: &str| -> Vec<&str> {
+        goal.iter()
+            .filter(|l| l.positive)
+            .filter_map(|l| match (l.pred.as_str(), l.args.as_slice()) {
+                ("contains" | "filled", [x, s]) if s == y => Some(x.as_str()),
+                ("inside" | "ontop", [s, x]) if s == y => Some(x.as_str()),
+                _ => None,
+            })
+            .collect()
+    };
+    let is_future = |o: &str| future.contains(o);
+    let act = recipes::Activity {
+        kb,
+        objects: &objects,
+        synset: &syn,
+        fixed: &fixed,
+        future: &is_future,
+        provided: &provided,
+        goal_containers: &goal_containers,
+    };
     for l in goal.iter().filter(|l| l.pred == "real") {
         let y = l.args[0].as_str();
         if !l.positive {
@@ -250,30 +312,6 @@ pub fn convert(
                 c.outputs.push(y);
                 continue;
             }
-            let provided = |s: &str| {
-                let (a, b) = providers(s);
-                !a.is_empty() || !b.is_empty()
-            };
-            let goal_containers = |y: &str| -> Vec<&str> {
-                goal.iter()
-                    .filter(|l| l.positive)
-                    .filter_map(|l| match (l.pred.as_str(), l.args.as_slice()) {
-                        ("contains" | "filled", [x, s]) if s == y => Some(x.as_str()),
-                        ("inside" | "ontop", [s, x]) if s == y => Some(x.as_str()),
-                        _ => None,
-                    })
-                    .collect()
-            };
-            let is_future = |o: &str| future.contains(o);
-            let act = recipes::Activity {
-                kb,
-                objects: &objects,
-                synset: &syn,
-                fixed: &fixed,
-                future: &is_future,
-                provided: &provided,
-                goal_containers: &goal_containers,
-            };
             let why = match recipes::choose(&act, y) {
                 Some(Ok(c)) => {
                     chosen.push(c);
@@ -336,6 +374,31 @@ pub fn convert(
             carried.extend(&slicers);
         }
     }
+    // What a recipe needs that another makes (the dough for the cookies):
+    // chosen in turn, each once.
+    for _ in 0..objects.len() {
+        let wanted: Vec<&str> = chosen
+            .iter()
+            .flat_map(|c| c.substances.iter().chain(&c.items).copied())
+            .filter(|i| future.contains(i) && !chosen.iter().any(|c| c.outputs.contains(i)))
+            .collect();
+        let Some(&y) = wanted.first() else { break };
+        match recipes::choose(&act, y) {
+            Some(Ok(c)) => chosen.push(c),
+            Some(Err(why)) => {
+                return Err(fail(
+                    "objects made: a recipe",
+                    format!("`{y}`, which a recipe of the goal needs: {why}"),
+                ));
+            }
+            None => {
+                return Err(fail(
+                    "objects made: a recipe",
+                    format!("`{y}`, which a recipe of the goal needs, is made by no rule"),
+                ));
+            }
+        }
+    }
     // What a recipe needs: its inputs and where they come from, its tools,
     // its container, machine or heat source.
     for c in &chosen {
@@ -380,7 +443,15 @@ pub fn convert(
                 }
             }
             recipes::Made::Machine(machines) => {
-                for m in machines.iter().copied().filter(|m| !fixed(m) && poured_out(m)) {
+                let used = c
+                    .outputs
+                    .iter()
+                    .any(|y| substance(y) && chosen.iter().any(|d| d.substances.contains(y)));
+                for m in machines
+                    .iter()
+                    .copied()
+                    .filter(|m| !fixed(m) && (poured_out(m) || used))
+                {
                     carried.insert(m);
                 }
             }

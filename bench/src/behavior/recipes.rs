@@ -76,30 +76,102 @@ pub(super) struct Activity<'s, 'a> {
 pub(super) fn choose<'a>(act: &Activity<'_, 'a>, y: &'a str) -> Option<Result<Chosen<'a>, String>> {
     let syn = (act.synset)(y);
     let mut why: Option<String> = None;
-    for rule in act.kb.recipes_making(syn) {
-        match fit(act, rule, y) {
-            Ok(c) => return Some(Ok(c)),
-            Err(e) => {
-                why.get_or_insert(e);
+    // What the activity has first; then what another recipe makes (the
+    // dough for the cookies: see [`intermediates`]).
+    for made_too in [false, true] {
+        for rule in act.kb.recipes_making(syn) {
+            match fit(act, rule, y, made_too) {
+                Ok(c) => return Some(Ok(c)),
+                Err(e) => {
+                    why.get_or_insert(e);
+                }
             }
         }
     }
     why.map(Err)
 }
 
-fn fit<'a>(act: &Activity<'_, 'a>, rule: &'a Recipe, y: &'a str) -> Result<Chosen<'a>, String> {
-    let of = |synsets: &[String], movable: bool| -> Vec<&'a str> {
+/// The depth of a chain of recipes made for one goal: the cookies of the
+/// dough of the melted butter.
+const MAX_CHAIN: usize = 3;
+
+/// What the activity's recipes need that it does not have and another
+/// recipe makes, as objects to add to it (`(id, synset)`, made: `future`):
+/// the sugar-cookie dough that the cookies are baked of, run in the mixer
+/// from the flour and sugar the activity has. For each thing the goal
+/// wants made (`goal_made`), the first recipe whose missing inputs are all
+/// made so, to [`MAX_CHAIN`] deep. A stirred recipe is not taken for an
+/// input: the goal names no container to stir it in.
+pub(super) fn intermediates(kb: &Knowledge, synsets: &[&str], goal_made: &[&str]) -> Vec<(String, String)> {
+    fn need(
+        kb: &Knowledge,
+        synsets: &[&str],
+        syn: &str,
+        depth: usize,
+        top: bool,
+        out: &mut Vec<String>,
+    ) -> bool {
+        let usable = |rule: &&Recipe| top || rule.how != RecipeHow::Stirred;
+        let missing_of = |rule: &'_ Recipe, out: &[String]| -> Vec<String> {
+            rule.inputs
+                .iter()
+                .filter(|i| !synsets.contains(&i.as_str()) && !out.contains(i))
+                .cloned()
+                .collect()
+        };
+        // A recipe of what is there needs nothing made.
+        if kb
+            .recipes_making(syn)
+            .filter(usable)
+            .any(|r| missing_of(r, out).is_empty())
+        {
+            return true;
+        }
+        if depth == 0 {
+            return false;
+        }
+        for rule in kb.recipes_making(syn).filter(usable) {
+            let missing = missing_of(rule, out);
+            let mut add = out.to_vec();
+            add.extend(missing.iter().cloned());
+            if missing
+                .iter()
+                .all(|m| need(kb, synsets, m, depth - 1, false, &mut add))
+            {
+                *out = add;
+                return true;
+            }
+        }
+        false
+    }
+    let mut out: Vec<String> = Vec::new();
+    for y in goal_made {
+        let mut add = out.clone();
+        if need(kb, synsets, y, MAX_CHAIN, true, &mut add) {
+            out = add;
+        }
+    }
+    out.into_iter().map(|s| (format!("{s}_1"), s)).collect()
+}
+
+fn fit<'a>(
+    act: &Activity<'_, 'a>,
+    rule: &'a Recipe,
+    y: &'a str,
+    made_too: bool,
+) -> Result<Chosen<'a>, String> {
+    let of = |synsets: &[String], movable: bool, made: bool| -> Vec<&'a str> {
         act.objects
             .iter()
             .copied()
-            .filter(|o| !(act.future)(o) && synsets.iter().any(|s| s == (act.synset)(o)))
-            .filter(|o| !movable || !(act.fixed)(o))
+            .filter(|o| (made || !(act.future)(o)) && synsets.iter().any(|s| s == (act.synset)(o)))
+            .filter(|o| *o != y && (!movable || !(act.fixed)(o)))
             .collect()
     };
     let mut substances = Vec::new();
     let mut items = Vec::new();
     for input in &rule.inputs {
-        let found = of(std::slice::from_ref(input), false);
+        let found = of(std::slice::from_ref(input), false, made_too);
         if found.is_empty() {
             return Err(format!(
                 "recipe `{}` needs `{input}`, which the activity does not have",
@@ -108,7 +180,7 @@ fn fit<'a>(act: &Activity<'_, 'a>, rule: &'a Recipe, y: &'a str) -> Result<Chose
         }
         for o in found {
             if act.kb.substance(input) {
-                if !(act.provided)(o) {
+                if !(act.future)(o) && !(act.provided)(o) {
                     return Err(format!(
                         "recipe `{}` needs `{o}`, which nothing of the activity gives or holds",
                         rule.name
@@ -149,7 +221,7 @@ fn fit<'a>(act: &Activity<'_, 'a>, rule: &'a Recipe, y: &'a str) -> Result<Chose
             Made::Stirred { tools, containers }
         }
         RecipeHow::Machine(machines) => {
-            let m = of(machines, false);
+            let m = of(machines, false, false);
             if m.is_empty() {
                 return Err(format!(
                     "recipe `{}` runs in a {}, which the activity does not have",
@@ -160,8 +232,8 @@ fn fit<'a>(act: &Activity<'_, 'a>, rule: &'a Recipe, y: &'a str) -> Result<Chose
             Made::Machine(m)
         }
         RecipeHow::Heated { containers, sources } => {
-            let c = of(containers, true);
-            let s: Vec<&str> = of(sources, false)
+            let c = of(containers, true, false);
+            let s: Vec<&str> = of(sources, false, false)
                 .into_iter()
                 .filter(|s| act.kb.has("heatSource", (act.synset)(s)))
                 .collect();
