@@ -1354,11 +1354,7 @@ impl Alex {
 
     /// Per robot, what its tree relies on now (see [`crate::protection`]).
     fn in_use(&self) -> Vec<Vec<crate::protection::Use>> {
-        self.in_use_in(self.view.state())
-    }
-
-    /// What each tree relies on in `state` (see [`Alex::in_use`]).
-    fn in_use_in(&self, state: &hbt_protocol::AtomSet) -> Vec<Vec<crate::protection::Use>> {
+        let state = self.view.state();
         let mut cache = self.foresight.borrow_mut();
         if cache.state.as_ref() != Some(state) {
             *cache = ForesightCache {
@@ -1402,13 +1398,7 @@ impl Alex {
     /// asked once per kind. A thousand robots relying on five thousand
     /// conditions took over a minute a tick with a list search per robot.
     fn update_protections(&mut self) {
-        self.protect = self.protections_in(self.view.state());
-    }
-
-    /// Per robot, what the others' trees rely on in `state` and it could
-    /// undo (see [`Alex::update_protections`]).
-    fn protections_in(&self, state: &hbt_protocol::AtomSet) -> Vec<(RobotIdx, Vec<Literal>)> {
-        let uses = self.in_use_in(state);
+        let uses = self.in_use();
         let d = self.planner.domain().clone();
         let mut ids: HashMap<Literal, u32> = HashMap::new();
         let mut lits: Vec<Literal> = Vec::new();
@@ -1430,7 +1420,7 @@ impl Alex {
         // condition does not name undo it (0 unknown, 1 no, 2 yes).
         let mut by_kind: Vec<Vec<u8>> = vec![vec![0; lits.len()]; d.kinds.len()];
         let mut seen: Vec<u32> = vec![0; lits.len()];
-        (0..uses.len())
+        self.protect = (0..uses.len())
             .map(|r| {
                 let robot = RobotIdx(r as u16);
                 let me = d.robots[r].object;
@@ -1468,7 +1458,7 @@ impl Alex {
                 (robot, mine)
             })
             .filter(|(_, l)| !l.is_empty())
-            .collect()
+            .collect();
     }
 
     /// Whether the requester of a delegation still needs its condition: its

@@ -179,19 +179,26 @@ fn worked_on_before(tree: &Tree, s: u32, step: u32, state: &AtomSet, condition: 
         tree.checked_condition(c).is_some_and(|l| f(&l))
             || tree.slot(c).children.iter().any(|&k| any_below(tree, k, f))
     }
+    sequences_up(tree, s, step)
+        .iter()
+        .any(|(kids, k)| kids[..*k].iter().any(|&c| any_below(tree, c, &about)))
+}
+
+/// The Sequences on the way from the branch at `s` up to the goal's branch
+/// `step`, nearest first: each one's children and the place of the way in
+/// them.
+fn sequences_up(tree: &Tree, s: u32, step: u32) -> Vec<(&[u32], usize)> {
+    let mut out = Vec::new();
     let mut x = s;
     while x != step {
         let Some(p) = tree.parent(x) else { break };
         if matches!(tree.slot(p).kind, NodeKind::Sequence) {
-            let kids = &tree.slot(p).children;
-            let k = kids.iter().position(|&c| c == x).unwrap_or(0);
-            if kids[..k].iter().any(|&c| any_below(tree, c, &about)) {
-                return true;
-            }
+            let kids = tree.slot(p).children.as_slice();
+            out.push((kids, kids.iter().position(|&c| c == x).unwrap_or(0)));
         }
         x = p;
     }
-    false
+    out
 }
 
 /// The estimated ticks of the unmet conditions checked before the branch
@@ -203,24 +210,15 @@ fn around(tree: &Tree, s: u32, step: u32, planner: &Planner, costs: &Costs, stat
             .filter(|l| !holds(state, l))
             .map_or(0, |l| planner.cost(costs, state, &l).min(INF - 1))
     };
-    let (mut before, mut after) = (0u32, 0u32);
-    let mut x = s;
-    let mut first = true;
-    while x != step {
-        let Some(p) = tree.parent(x) else { break };
-        if matches!(tree.slot(p).kind, NodeKind::Sequence) {
-            let kids = &tree.slot(p).children;
-            let k = kids.iter().position(|&c| c == x).unwrap_or(0);
-            before = kids[..k]
-                .iter()
-                .fold(before, |a, &c| a.saturating_add(cost_of(c)));
-            if first {
-                after = kids[k + 1..].iter().fold(0, |a, &c| a.saturating_add(cost_of(c)));
-                first = false;
-            }
-        }
-        x = p;
-    }
+    let up = sequences_up(tree, s, step);
+    let before = up.iter().fold(0u32, |a, (kids, k)| {
+        kids[..*k].iter().fold(a, |a, &c| a.saturating_add(cost_of(c)))
+    });
+    let after = up.first().map_or(0, |(kids, k)| {
+        kids[k + 1..]
+            .iter()
+            .fold(0u32, |a, &c| a.saturating_add(cost_of(c)))
+    });
     (before, after)
 }
 

@@ -313,3 +313,25 @@ fn each_condition_that_an_action_changes_is_refused() {
     .unwrap_or_else(|e| e.to_string());
     assert!(e.contains("names `needs`"), "{e}");
 }
+
+/// An `each` whose condition names only constants and its own variables
+/// binds no parameter: the action is written once, under its own name.
+#[test]
+fn each_of_constants_keeps_the_actions_name() {
+    let kind = COOK.replace("if = [\"needs(?r, ?x)\"]", "if = [\"needs(brine_r, ?x)\"]");
+    let s = hbt_protocol::load::load_scenario_text(
+        std::path::PathBuf::from("test.toml"),
+        KITCHEN.to_string(),
+        hbt_protocol::load::LoadOptions {
+            builtin_kinds: &[("cook", &kind)],
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    let actions = &s.domain.kinds[0].actions;
+    let names: Vec<&str> = actions.iter().map(|a| a.name.as_str()).collect();
+    assert_eq!(names, ["Stir"]);
+    // ?r stays a parameter (the when names it); the brine's two inputs.
+    assert_eq!(actions[0].params.len(), 3);
+    assert_eq!(actions[0].pre.len(), 3);
+}

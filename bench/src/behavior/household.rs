@@ -22,9 +22,10 @@
 //! sources, containers that carry a substance from a source, knives. Each
 //! at its place of `:init`, through what holds it. What one thing becomes
 //! (`real` of a `future` object: halves, diced pieces, cooked water, melted
-//! butter) is made by the action that makes it; recipes of several inputs
-//! are not expressible yet, and neither is emptying a container (no action
-//! of the set empties one).
+//! butter) is made by the action that makes it, and what a recipe of
+//! several inputs makes by stirring, a machine or baking (`recipes.rs`);
+//! emptying a container is not expressible yet (no action of the set
+//! empties one).
 //!
 //! The robot starts on the agent's floor and reaches every place it stands
 //! at (a Fetch lifts its torso to a shelf): there are no high places.
@@ -45,10 +46,18 @@ const WITH_SUBSTANCE: &[&str] = &["covered", "filled", "contains", "saturated"];
 /// A thing put over or onto another: it stays located there.
 const OVER: &[&str] = &["attached", "draped", "overlaid"];
 
+/// The objects `:init` says are made later (`future`): nowhere until then.
+fn made_later(p: &Problem) -> BTreeSet<&str> {
+    p.init
+        .iter()
+        .filter(|(a, pos)| *pos && a.pred == "future")
+        .filter_map(|(a, _)| a.args.first().map(String::as_str))
+        .collect()
+}
+
 /// The robot's name in the scenario.
 const ROBOT: &str = "robot";
 
-/// Converts one activity for the manipulator alone.
 /// Converts one activity for the manipulator alone (`Team::Manipulator`) or
 /// with the paper's three (`Team::ManipulatorAndPaper`): the quadruped and
 /// the drone start beside the manipulator, the drone lands on surfaces, the
@@ -70,12 +79,7 @@ pub fn convert(
     let augmented;
     let p = {
         let synsets: Vec<&str> = p.objects.iter().map(|(_, t)| t.as_str()).collect();
-        let futures: BTreeSet<&str> = p
-            .init
-            .iter()
-            .filter(|(a, pos)| *pos && a.pred == "future")
-            .filter_map(|(a, _)| a.args.first().map(String::as_str))
-            .collect();
+        let futures = made_later(p);
         let goal_made: Vec<&str> = p
             .objects
             .iter()
@@ -241,13 +245,8 @@ pub fn convert(
     let mut chilled = false;
     // What the goal makes: halves and diced pieces cut from a thing with a
     // knife, what a thing or a substance becomes when heated (cooked
-    // water, melted butter). Recipes of several inputs are not expressible.
-    let future: BTreeSet<&str> = p
-        .init
-        .iter()
-        .filter(|(a, pos)| *pos && a.pred == "future")
-        .filter_map(|(a, _)| a.args.first().map(String::as_str))
-        .collect();
+    // water, melted butter), what a recipe of several inputs makes.
+    let future = made_later(p);
     let mut made: Vec<(&'static str, &str, &str)> = Vec::new();
     let mut chosen: Vec<recipes::Chosen> = Vec::new();
     let slicers: Vec<&str> = objects

@@ -185,8 +185,15 @@ fn one(
         .iter()
         .map(|o| facts.objects[o.0 as usize].name.as_str())
         .collect();
+    // An `if` of constants and its own variables only binds nothing: the
+    // action keeps its name.
+    let name = if names.is_empty() {
+        schema.name.clone()
+    } else {
+        format!("{}_{}", schema.name, names.join("_"))
+    };
     ActionSchema {
-        name: format!("{}_{}", schema.name, names.join("_")),
+        name,
         params: schema
             .params
             .iter()
