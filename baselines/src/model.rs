@@ -46,6 +46,18 @@ impl Model {
             .collect()
     }
 
+    /// The actions `robot` can start in `s`, each with its index in
+    /// `per_robot[robot]`.
+    pub fn applicable_indexed(&self, s: &AtomSet, robot: usize) -> Vec<(u32, &GroundAction)> {
+        let d = self.planner.domain();
+        self.per_robot[robot]
+            .iter()
+            .enumerate()
+            .filter(|(_, a)| a.unmet_pre(d, s).is_none())
+            .map(|(i, a)| (i as u32, a))
+            .collect()
+    }
+
     /// Every robot's applicable actions in `s`.
     pub fn applicable_all(&self, s: &AtomSet) -> Vec<Vec<&GroundAction>> {
         (0..self.per_robot.len()).map(|r| self.applicable(s, r)).collect()

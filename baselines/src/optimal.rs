@@ -11,7 +11,7 @@
 //! still open is a proven lower bound. Both leave out the actions that
 //! cannot matter to the goal.
 
-use crate::lmcut::{Measure, RelaxedTask};
+use crate::lmcut::{Bound, Measure, RelaxedTask, Reuse};
 use crate::model::Model;
 use hbt_protocol::AtomSet;
 use std::cell::RefCell;
@@ -75,8 +75,8 @@ pub fn optimal_action_plan(
         |model, s| {
             let mut out = Vec::new();
             for r in 0..model.per_robot.len() {
-                for a in model.applicable(s, r) {
-                    out.push((model.step(s, &[Some(a)]).0, a.clone()));
+                for (k, a) in model.applicable_indexed(s, r) {
+                    out.push((model.step(s, &[Some(a)]).0, a.clone(), vec![(r as u16, k)]));
                 }
             }
             out
@@ -104,7 +104,7 @@ pub fn optimal_ticks_limited(model: &Model, init: &AtomSet, limits: Limits) -> O
     let succ = |model: &Model, s: &AtomSet| {
         tick_successors(model, s, limits.generated)
             .into_iter()
-            .map(|n| (n, ()))
+            .map(|(n, applied)| (n, (), applied))
             .collect()
     };
     optimum(model, init, Measure::Ticks, limits, succ).0
@@ -133,6 +133,13 @@ impl Limits {
     }
 }
 
+/// The actions a step took: (robot, index in `Model::per_robot`).
+type Applied = Vec<(u16, u32)>;
+
+/// One step of a search: the state it reaches, its label in the plan, and
+/// the actions it took.
+type Step<L> = (AtomSet, L, Applied);
+
 /// The optimum of `measure` over the steps `successors` gives (each costs
 /// one), and a plan that achieves it.
 ///
@@ -150,7 +157,7 @@ fn optimum<L: Clone>(
     init: &AtomSet,
     measure: Measure,
     limits: Limits,
-    successors: impl Fn(&Model, &AtomSet) -> Vec<(AtomSet, L)>,
+    successors: impl Fn(&Model, &AtomSet) -> Vec<Step<L>>,
 ) -> (Optimum, Vec<L>) {
     let budget = limits.expanded;
     let model = &relevant_only(model);
@@ -203,9 +210,13 @@ fn optimum<L: Clone>(
 ///
 /// Estimates are deferred (lazy A*): a successor is queued with its
 /// parent's estimate less one step, which is admissible wherever the
-/// parent's is (one step lowers the true cost by one at most), and costed
-/// only when it comes off the queue; one whose estimate then raises its f
-/// goes back in. A state of six robots has thousands of joint successors
+/// parent's is (one step lowers the true cost by one at most), or with
+/// what the parent's landmarks that its step did not pay still prove
+/// ([`Reuse`]), whichever is more, and costed only when it comes off the
+/// queue; one whose estimate then raises its f goes back in. Without the
+/// landmarks every successor of a four-robot state tied with its parent
+/// and was costed before the search went on (B+S3's
+/// `stash_snacks_in_your_room` at budget 1 000: 41 s, now 9 s). A state of six robots has thousands of joint successors
 /// and LM-cut costs most of the search's time: only the states that reach
 /// the front are costed, and they are few. The least f open stays a lower
 /// bound, so a budget's bound and the optimum are what they were.
@@ -216,7 +227,7 @@ fn astar<L: Clone>(
     weight: u32,
     upper: Option<u32>,
     limits: Limits,
-    successors: &dyn Fn(&AtomSet) -> Vec<(AtomSet, L)>,
+    successors: &dyn Fn(&AtomSet) -> Vec<Step<L>>,
 ) -> (Optimum, Vec<L>) {
     let mut generated = 0usize;
     let mut estimated = 0usize;
@@ -281,9 +292,11 @@ fn astar<L: Clone>(
         }
         let g2 = g + 1;
         // A successor's estimate until it is costed: one step less than
-        // this state's, and a step at least unless it is the goal.
+        // this state's, and a step at least unless it is the goal; or what
+        // this state's landmarks that the step did not pay still prove.
         let deferred = h.saturating_sub(1).max(1);
-        for (next, label) in successors(&states[i].0) {
+        let reuse = est.reuse(&states[i].0, proving.map_or(u32::MAX, |u| u.saturating_sub(g)));
+        for (next, label, applied) in successors(&states[i].0) {
             generated += 1;
             if generated > limits.generated {
                 return (Optimum::Budget { bound: f }, Vec::new());
@@ -292,6 +305,10 @@ fn astar<L: Clone>(
                 continue;
             }
             let goal = model.goal_holds(&next);
+            let deferred = match &reuse {
+                Some(r) if !goal => deferred.max(r.after(&applied, est.measure())),
+                _ => deferred,
+            };
             // Only a plan cheaper than the one known matters.
             if let Some(u) = proving
                 && g2 + deferred >= u
@@ -344,6 +361,9 @@ struct Estimate<'a> {
     /// Per state, its estimate and whether it is the whole estimate
     /// (`false`: LM-cut stopped once it proved what was asked).
     cache: RefCell<HashMap<AtomSet, (u32, bool)>>,
+    /// The last state LM-cut ran on and its landmarks (the search expands
+    /// it next, most often: see [`Estimate::reuse`]).
+    last: RefCell<Option<(AtomSet, Bound)>>,
 }
 
 impl<'a> Estimate<'a> {
@@ -352,6 +372,7 @@ impl<'a> Estimate<'a> {
             model,
             lm: None,
             cache: Default::default(),
+            last: Default::default(),
         }
     }
 
@@ -360,7 +381,27 @@ impl<'a> Estimate<'a> {
             model,
             lm: Some((RelaxedTask::new(model), measure)),
             cache: Default::default(),
+            last: Default::default(),
         }
+    }
+
+    /// The measure LM-cut bounds (h_max bounds both).
+    fn measure(&self) -> Measure {
+        self.lm.as_ref().map_or(Measure::Actions, |(_, m)| *m)
+    }
+
+    /// `s`'s landmarks to estimate its successors with (LM-cut run again
+    /// unless `s` was the last it ran on), asked up to `enough` as
+    /// [`Estimate::at_least`]; `None` with h_max alone or where the goal
+    /// is out of reach.
+    fn reuse(&self, s: &AtomSet, enough: u32) -> Option<Reuse> {
+        let (lm, measure) = self.lm.as_ref()?;
+        let last = self.last.borrow_mut().take();
+        let bound = match last {
+            Some((at, b)) if at == *s => b,
+            _ => lm.bound_until(s, *measure, enough)?,
+        };
+        Some(lm.reuse(bound))
     }
 
     fn of(&self, s: &AtomSet) -> u32 {
@@ -379,7 +420,11 @@ impl<'a> Estimate<'a> {
         let (h, complete) = match &self.lm {
             None => (self.model.h_max(s), true),
             Some((lm, measure)) => match lm.bound_until(s, *measure, enough) {
-                Some(b) => (b.of(*measure), b.complete),
+                Some(b) => {
+                    let found = (b.of(*measure), b.complete);
+                    *self.last.borrow_mut() = Some((s.clone(), b));
+                    found
+                }
                 None => (hbt_planning::INF, true),
             },
         };
@@ -397,30 +442,35 @@ impl<'a> Estimate<'a> {
 /// (a tick that changes nothing never shortens a plan). At most `max` of
 /// them: the search stops at its budget of generated states anyway, and
 /// the joint choices of six robots run to millions.
-fn tick_successors(model: &Model, s: &AtomSet, max: usize) -> Vec<AtomSet> {
+fn tick_successors(model: &Model, s: &AtomSet, max: usize) -> Vec<(AtomSet, Applied)> {
     let d = model.planner.domain();
-    let options = model.applicable_all(s);
+    let options: Vec<_> = (0..model.per_robot.len())
+        .map(|r| model.applicable_indexed(s, r))
+        .collect();
     let mut seen: HashSet<AtomSet> = HashSet::new();
     let mut out = Vec::new();
-    let mut stack: Vec<(AtomSet, usize)> = vec![(s.clone(), 0)];
-    while let Some((cur, r)) = stack.pop() {
+    // Each partial tick with the actions it took (robot, index).
+    let mut stack: Vec<(AtomSet, usize, Applied)> = vec![(s.clone(), 0, Vec::new())];
+    while let Some((cur, r, applied)) = stack.pop() {
         if r == options.len() {
             if cur != *s && seen.insert(cur.clone()) {
-                out.push(cur);
+                out.push((cur, applied));
                 if out.len() > max {
                     break;
                 }
             }
             continue;
         }
-        for a in &options[r] {
+        for (k, a) in &options[r] {
             if a.unmet_pre(d, &cur).is_none() {
                 let mut next = cur.clone();
                 a.apply(d, &mut next);
-                stack.push((next, r + 1));
+                let mut took = applied.clone();
+                took.push((r as u16, *k));
+                stack.push((next, r + 1, took));
             }
         }
-        stack.push((cur, r + 1)); // Robot r idles.
+        stack.push((cur, r + 1, applied)); // Robot r idles.
     }
     out
 }
