@@ -1138,6 +1138,7 @@ impl Alex {
                 robot: RobotIdx(b as u16),
                 tree: &self.mirrors[b],
                 goals: &self.assigned[b],
+                mission: &self.goals,
                 running,
             };
             let can_help = |r: usize| r != b && free[r] && load[r] < load[b];

@@ -131,8 +131,12 @@ pub struct Award {
 /// Sequential single-item auction with the MiniMax rule over `costs[g][r]`
 /// (INF: robot `r` cannot achieve goal `g`). `load[r]` is each robot's work
 /// already queued; it grows with every award. Ties go to the cheaper bid,
-/// then the earlier goal, then the earlier robot. Goals no robot can achieve
-/// are left out (the caller reports them).
+/// then to the goal fewer robots can achieve (the blanket only the
+/// manipulator can lay goes to it before the pillow the dog could carry
+/// as well, so the pillow then goes to the dog: 3 ticks for the team where
+/// the manipulator alone took 7), then the earlier goal, then the earlier
+/// robot. Goals no robot can achieve are left out (the caller reports
+/// them).
 ///
 /// The result is that of the plain loop (every open goal against every
 /// robot, the least finish awarded, again; see the test's
@@ -162,13 +166,17 @@ pub fn auction(costs: &[Vec<u32>], load: &mut [u32]) -> Vec<Award> {
         });
         members[k].insert((l, r));
     }
-    // Per class, its achievable goals by (bid, goal), and how far they are taken.
-    let order: Vec<Vec<(u32, usize)>> = column_of
+    let able: Vec<usize> = (0..n_goals)
+        .map(|g| (0..n_robots).filter(|&r| bid(g, r) < INF).count())
+        .collect();
+    // Per class, its achievable goals by (bid, robots able, goal), and how
+    // far they are taken.
+    let order: Vec<Vec<(u32, usize, usize)>> = column_of
         .iter()
         .map(|&r| {
-            let mut o: Vec<(u32, usize)> = (0..n_goals)
-                .map(|g| (bid(g, r), g))
-                .filter(|(c, _)| *c < INF)
+            let mut o: Vec<(u32, usize, usize)> = (0..n_goals)
+                .map(|g| (bid(g, r), able[g], g))
+                .filter(|(c, _, _)| *c < INF)
                 .collect();
             o.sort_unstable();
             o
@@ -176,14 +184,15 @@ pub fn auction(costs: &[Vec<u32>], load: &mut [u32]) -> Vec<Award> {
         .collect();
     let mut next = vec![0usize; order.len()];
     let mut open = vec![true; n_goals];
-    // A class's bid: (finish, cost, goal, robot, class).
+    // A class's bid: (finish, cost, robots that can achieve the goal, goal,
+    // robot, class).
     let bid_of = |k: usize, next: &mut [usize], open: &[bool], members: &[BTreeSet<(u32, usize)>]| {
-        while next[k] < order[k].len() && !open[order[k][next[k]].1] {
+        while next[k] < order[k].len() && !open[order[k][next[k]].2] {
             next[k] += 1;
         }
-        let &(c, g) = order[k].get(next[k])?;
+        let &(c, able, g) = order[k].get(next[k])?;
         let &(l, r) = members[k].first()?;
-        Some((l.saturating_add(c), c, g, r, k))
+        Some((l.saturating_add(c), c, able, g, r, k))
     };
     let mut heap = BinaryHeap::new();
     for k in 0..order.len() {
@@ -193,7 +202,7 @@ pub fn auction(costs: &[Vec<u32>], load: &mut [u32]) -> Vec<Award> {
     }
     let mut awards = Vec::new();
     while let Some(Reverse(b)) = heap.pop() {
-        let k = b.4;
+        let k = b.5;
         // Stale: its goal taken, or its robot's load grown since.
         let now = bid_of(k, &mut next, &open, &members);
         if now != Some(b) {
@@ -202,7 +211,7 @@ pub fn auction(costs: &[Vec<u32>], load: &mut [u32]) -> Vec<Award> {
             }
             continue;
         }
-        let (_, cost, g, r, _) = b;
+        let (_, cost, _, g, r, _) = b;
         open[g] = false;
         awards.push(Award {
             goal: g,
@@ -234,27 +243,28 @@ mod tests {
     use super::*;
 
     /// The auction as its rule says: every open goal against every robot,
-    /// the least (finish, cost) awarded, earlier goal then earlier robot
-    /// on ties; again until no goal is left.
+    /// the least (finish, cost, robots able) awarded, earlier goal then
+    /// earlier robot on ties; again until no goal is left.
     fn auction_by_rounds(costs: &[Vec<u32>], load: &mut [u32]) -> Vec<Award> {
         let mut open: Vec<usize> = (0..costs.len())
             .filter(|&g| costs[g].iter().any(|&c| c < INF))
             .collect();
+        let able = |g: usize| costs[g].iter().filter(|&&c| c < INF).count();
         let mut awards = Vec::new();
         while !open.is_empty() {
-            let mut best: Option<(u32, u32, usize, usize)> = None;
+            let mut best: Option<(u32, u32, usize, usize, usize)> = None;
             for (k, &g) in open.iter().enumerate() {
                 for (r, &c) in costs[g].iter().enumerate() {
                     if c >= INF {
                         continue;
                     }
-                    let key = (load[r].saturating_add(c), c, k, r);
-                    if best.is_none_or(|b| (key.0, key.1) < (b.0, b.1)) {
+                    let key = (load[r].saturating_add(c), c, able(g), k, r);
+                    if best.is_none_or(|b| (key.0, key.1, key.2) < (b.0, b.1, b.2)) {
                         best = Some(key);
                     }
                 }
             }
-            let Some((_, cost, k, r)) = best else { break };
+            let Some((_, cost, _, k, r)) = best else { break };
             let g = open.remove(k);
             awards.push(Award {
                 goal: g,

@@ -66,6 +66,8 @@ pub struct Busy<'a> {
     pub robot: RobotIdx,
     pub tree: &'a Tree,
     pub goals: &'a [(Literal, u32)],
+    /// The mission's goals, every robot's and those held back.
+    pub mission: &'a [Literal],
     pub running: Option<&'a GroundAction>,
 }
 
@@ -84,19 +86,67 @@ pub fn candidates(
     out: &mut Vec<Candidate>,
 ) {
     let tree = busy.tree;
-    let step = tree
+    // Every goal of the robot's not met yet, in its order. A later goal's
+    // precondition is offered as well (the dog brings the second glove to
+    // the washer while the manipulator washes the first), its `before`
+    // counting the goals ahead of it; but not one about a thing another
+    // unmet goal of the mission names: the strawberries to be cooked and then
+    // put in the jar, set on the stove by the dog while the manipulator
+    // moved the cooked ones, came back to the same state again and again.
+    let open: Vec<(u32, Literal)> = tree
         .slot(Tree::ROOT_SLOT)
         .children
         .iter()
-        .copied()
-        .find(|&c| tree.checked_condition(c).is_none_or(|g| !holds(state, &g)));
-    let Some(step) = step else { return };
-    let Some(goal) = tree.checked_condition(step) else {
-        return;
-    };
-    if !busy.goals.iter().any(|(g, _)| *g == goal) {
-        return; // a job for another robot: not this robot's to give away
+        .filter_map(|&c| Some((c, tree.checked_condition(c)?)))
+        .filter(|(_, g)| !holds(state, g))
+        .collect();
+    for (i, &(step, goal)) in open.iter().enumerate() {
+        if !busy.goals.iter().any(|(g, _)| *g == goal) {
+            return; // a job for another robot: not this robot's to give away
+        }
+        let from = out.len();
+        in_goal(planner, costs, state, busy, step, can_help, limit, out);
+        if i > 0 {
+            let named_elsewhere = |c: &Candidate| {
+                c.condition
+                    .atom
+                    .args
+                    .iter()
+                    .filter(|o| **o != hbt_protocol::ObjId::NONE)
+                    .any(|o| {
+                        busy.mission
+                            .iter()
+                            .any(|g| *g != goal && !holds(state, g) && g.atom.args.contains(o))
+                    })
+            };
+            let mut k = from;
+            while k < out.len() {
+                if named_elsewhere(&out[k]) {
+                    out.remove(k);
+                } else {
+                    k += 1;
+                }
+            }
+        }
+        if out.len() >= limit {
+            return;
+        }
     }
+}
+
+/// [`candidates`] in the branch `step` of one goal.
+#[allow(clippy::too_many_arguments)]
+fn in_goal(
+    planner: &Planner,
+    costs: &Costs,
+    state: &AtomSet,
+    busy: &Busy<'_>,
+    step: u32,
+    can_help: &dyn Fn(usize) -> bool,
+    limit: usize,
+    out: &mut Vec<Candidate>,
+) {
+    let tree = busy.tree;
     let mut stack: Vec<u32> = tree.slot(step).children.iter().rev().copied().collect();
     while let Some(s) = stack.pop() {
         if out.len() >= limit {
@@ -112,7 +162,7 @@ pub fn candidates(
                 continue; // done: nothing below it runs now
             }
             if !has_wait_or(tree, s, busy.running)
-                && !worked_on_before(tree, s, step, state, condition)
+                && !worked_on_before(tree, s, Tree::ROOT_SLOT, state, condition)
                 && made_by_one_of(planner, condition, can_help)
             {
                 let ancestors = tree.ancestor_conditions(s);
@@ -120,7 +170,7 @@ pub fn candidates(
                 exclude.push(*condition);
                 let own = crate::allocation::estimate(planner, costs, state, busy.robot, condition, &exclude);
                 if own < INF {
-                    let (before, after) = around(tree, s, step, planner, costs, state);
+                    let (before, after) = around(tree, s, Tree::ROOT_SLOT, planner, costs, state);
                     out.push(Candidate {
                         robot: busy.robot,
                         node: slot.id,
