@@ -276,6 +276,16 @@ mod tests {
         awards
     }
 
+    /// Equal bids: the blanket only the manipulator (robot 0) can lay goes
+    /// to it first, so the pillow either could carry goes to the dog.
+    #[test]
+    fn on_equal_bids_the_goal_fewer_robots_can_achieve_goes_first() {
+        let costs = vec![vec![3, 3], vec![3, INF]];
+        let awards = auction(&costs, &mut [0, 0]);
+        let who: Vec<(usize, u16)> = awards.iter().map(|a| (a.goal, a.robot.0)).collect();
+        assert_eq!(who, vec![(1, 0), (0, 1)]);
+    }
+
     /// Random cost tables with many ties, robots alike and goals nobody
     /// can achieve: the same awards in the same order as the rounds.
     #[test]
