@@ -1291,6 +1291,7 @@ impl Alex {
         // on what they rely on now. So only what the ending trees relied on
         // can be released, and only that is looked up.
         let now = self.in_use();
+        let mut things: Option<GoalThings> = None;
         let mut after: HashMap<Literal, Vec<(usize, Option<RobotIdx>)>> = HashMap::new();
         let mut changed: HashSet<Literal> = HashSet::new();
         for (r, uses) in now.iter().enumerate() {
@@ -1301,8 +1302,13 @@ impl Alex {
         for (r, uses) in now.iter().enumerate() {
             let walked;
             let uses = if ending[r] {
-                walked =
-                    crate::protection::in_use(&self.mirrors[r], &state, &mut crate::protection::Unforeseen);
+                walked = with_next_goal(
+                    things.get_or_insert_with(|| goal_things(&self.assigned, &state)),
+                    r,
+                    &self.mirrors[r],
+                    &state,
+                    crate::protection::in_use(&self.mirrors[r], &state, &mut crate::protection::Unforeseen),
+                );
                 &walked
             } else {
                 uses
@@ -1367,6 +1373,7 @@ impl Alex {
         // the same: one delegation patches two trees, not the team's.
         let mut uses = std::mem::take(&mut cache.uses);
         uses.resize(self.mirrors.len(), None);
+        let mut things: Option<GoalThings> = None;
         let mut foresight = RelaxedForesight {
             planner: &self.planner,
             state,
@@ -1376,10 +1383,13 @@ impl Alex {
             .mirrors
             .iter()
             .zip(uses.iter_mut())
-            .map(|(t, u)| match u {
+            .enumerate()
+            .map(|(r, (t, u))| match u {
                 Some((v, x)) if *v == t.version() => x.clone(),
                 _ => {
                     let x = crate::protection::in_use(t, state, &mut foresight);
+                    let things = things.get_or_insert_with(|| goal_things(&self.assigned, state));
+                    let x = with_next_goal(things, r, t, state, x);
                     *u = Some((t.version(), x.clone()));
                     x
                 }
@@ -2065,3 +2075,48 @@ impl crate::protection::Foresight for RelaxedForesight<'_> {
 
 /// The most achievers [`RelaxedForesight::undoes_on_way`] looks through.
 const MAX_WAYS: usize = 32;
+
+/// The things the robots' unmet goals name: per thing, the one robot
+/// whose goals name it, or `None` where several robots' do.
+type GoalThings = HashMap<hbt_protocol::ObjId, Option<usize>>;
+
+fn goal_things(assigned: &[Vec<(Literal, u32)>], state: &hbt_protocol::AtomSet) -> GoalThings {
+    let mut out: GoalThings = HashMap::new();
+    for (r, goals) in assigned.iter().enumerate() {
+        for (g, _) in goals.iter().filter(|(g, _)| !holds(state, g)) {
+            for &o in g.atom.args.iter().filter(|o| **o != hbt_protocol::ObjId::NONE) {
+                out.entry(o)
+                    .and_modify(|w| {
+                        if *w != Some(r) {
+                            *w = None;
+                        }
+                    })
+                    .or_insert(Some(r));
+            }
+        }
+    }
+    out
+}
+
+/// `uses` of robot `r`'s tree with what the branch of its next goal relies
+/// on, where that names a thing another robot's own goal names: two
+/// robots' goals on one thing (the manipulator is to switch the alarm on
+/// where it stands, next; the dog is to carry it to the table) go in the
+/// order the first robot's tree has them, instead of the dog carrying the
+/// alarm off and the two passing it to and fro. Not what merely another
+/// robot could fetch: that held back the very help Alex offers.
+fn with_next_goal(
+    things: &GoalThings,
+    r: usize,
+    tree: &Tree,
+    state: &hbt_protocol::AtomSet,
+    mut uses: Vec<crate::protection::Use>,
+) -> Vec<crate::protection::Use> {
+    let named_by_another = |o: &hbt_protocol::ObjId| things.get(o).is_some_and(|w| *w != Some(r));
+    for u in crate::protection::next_goal_in_use(tree, state) {
+        if !uses.contains(&u) && u.0.atom.args.iter().any(named_by_another) {
+            uses.push(u);
+        }
+    }
+    uses
+}

@@ -207,6 +207,23 @@ fn undone_on_way(tree: &Tree, s: u32, lit: &Literal, state: &AtomSet, foresight:
 /// The conditions `tree` relies on in `state` (see the module doc); nothing
 /// once the whole tree succeeds. `foresight` says what achieving a failed,
 /// not yet extended condition will rely on and undo (a relaxed plan's).
+/// What the branch of the goal after the one the robot is on relies on
+/// now, each with whose it is, if that branch is built (see `Alex`'s use
+/// of it: only what another robot's goals name is kept from them).
+pub fn next_goal_in_use(tree: &Tree, state: &AtomSet) -> Vec<Use> {
+    let root = &tree.slot(Tree::ROOT_SLOT).children;
+    let unmet = |c: u32| tree.checked_condition(c).is_some_and(|g| !holds(state, &g));
+    let mut out = Vec::new();
+    if let Some(k) = root.iter().position(|&c| unmet(c))
+        && let Some(&next) = root.get(k + 1)
+        && unmet(next)
+        && !tree.slot(next).children.is_empty()
+    {
+        walk(tree, next, state, &mut Unforeseen, &mut out);
+    }
+    out
+}
+
 pub fn in_use(tree: &Tree, state: &AtomSet, needs: &mut dyn Foresight) -> Vec<Use> {
     let mut out = Vec::new();
     if walk(tree, Tree::ROOT_SLOT, state, needs, &mut out) == Outcome::Success {
