@@ -216,9 +216,10 @@ fn optimum<L: Clone>(
 /// queue; one whose estimate then raises its f goes back in. Without the
 /// landmarks every successor of a four-robot state tied with its parent
 /// and was costed before the search went on (B+S3's
-/// `stash_snacks_in_your_room` at budget 1 000: 41 s, now 9 s). A state of six robots has thousands of joint successors
-/// and LM-cut costs most of the search's time: only the states that reach
-/// the front are costed, and they are few. The least f open stays a lower
+/// `stash_snacks_in_your_room` at budget 1 000: 41 s, now 9 s). A state
+/// of six robots has thousands of joint successors and LM-cut costs most
+/// of the search's time: only the states that reach the front are costed,
+/// and they are few. The least f open stays a lower
 /// bound, so a budget's bound and the optimum are what they were.
 fn astar<L: Clone>(
     model: &Model,

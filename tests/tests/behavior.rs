@@ -451,7 +451,7 @@ fn the_manipulator_cleans_fills_cooks_switches_folds_and_carries_a_full_bowl() {
     let mut opts = options(2);
     opts.bench.methods = vec![Method::Hbt];
     let team = behavior::run_behavior(both, &opts, &mut |_, _, _| {});
-    assert_eq!(team.records.len(), 26);
+    assert_eq!(team.records.len(), 30);
     let mut team_sum = 0;
     for r in &team.records {
         assert!(r.success, "B+S3 {}: {}", r.task, r.note);
@@ -557,6 +557,44 @@ fn a_less_busy_teammate_opens_the_oven_for_the_one_that_carries_the_quail() {
     );
     assert!(done(&team, "robot.Open(oven_1)") && !done(&team, "dog.Open(oven_1)"));
     assert_eq!(team.result.ticks, 4);
+}
+
+/// Two robots' goals on one thing, in the order the first one's tree has
+/// them (decision 12): the manipulator switches both lamps on where they
+/// stand, and the dog, whose goal is to carry the second to the other
+/// table, waits for it to be on (kept as what the manipulator's next goal
+/// relies on). Before, the dog took the lamp first and the two passed it
+/// to and fro: 19 ticks where the manipulator alone takes 6.
+#[test]
+fn a_teammate_leaves_the_lamp_until_it_is_switched_on_where_it_stands() {
+    let (alone, team) = alone_and_with_the_team("switch_on_both_lamps_and_move_one");
+    assert!(done(&team, "robot.ToggleOnObject(table_lamp_2, table_2)"));
+    assert!(
+        team.result.ticks <= alone.result.ticks,
+        "{} ticks with the team, {} alone",
+        team.result.ticks,
+        alone.result.ticks
+    );
+}
+
+/// A later goal's precondition is offered too (decision 31): the dog opens
+/// the cabinet for the second lamp while the manipulator switches the
+/// first on, instead of being offered it once the manipulator has come to
+/// the second lamp (4 ticks against 5 alone; 5 with the team before).
+#[test]
+fn an_idle_teammate_opens_the_cabinet_for_the_manipulators_next_goal() {
+    let (alone, team) = alone_and_with_the_team("switch_on_a_lamp_and_one_in_the_cabinet");
+    assert_eq!(
+        offers(&team),
+        [("robot".into(), "dog".into(), "not closed(cabinet_1)".into())]
+    );
+    assert!(done(&team, "dog.Open(cabinet_1)"));
+    assert!(
+        team.result.ticks < alone.result.ticks,
+        "{} ticks with the team, {} alone",
+        team.result.ticks,
+        alone.result.ticks
+    );
 }
 
 fn recipes() -> PathBuf {
