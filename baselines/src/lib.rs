@@ -11,5 +11,5 @@ pub use mcts::{Joint, MctsConfig, MctsOutcome, Prior, run_mcts, run_mcts_with};
 pub use model::Model;
 pub use optimal::{
     Limits, MAX_EXPANSIONS, Optimum, optimal_action_plan, optimal_actions, optimal_actions_within,
-    optimal_ticks, optimal_ticks_limited, optimal_ticks_within,
+    optimal_tick_plan, optimal_ticks, optimal_ticks_limited, optimal_ticks_within,
 };

@@ -110,6 +110,28 @@ pub fn optimal_ticks_limited(model: &Model, init: &AtomSet, limits: Limits) -> O
     optimum(model, init, Measure::Ticks, limits, succ).0
 }
 
+/// [`optimal_ticks_limited`] and one plan that achieves it, tick by tick
+/// (empty unless found): what the optimum does where hbt takes longer.
+pub fn optimal_tick_plan(
+    model: &Model,
+    init: &AtomSet,
+    limits: Limits,
+) -> (Optimum, Vec<Vec<hbt_protocol::GroundAction>>) {
+    let succ = |model: &Model, s: &AtomSet| {
+        tick_successors(model, s, limits.generated)
+            .into_iter()
+            .map(|(n, applied)| {
+                let tick = applied
+                    .iter()
+                    .map(|&(r, k)| model.per_robot[r as usize][k as usize].clone())
+                    .collect();
+                (n, tick, applied)
+            })
+            .collect()
+    };
+    optimum(model, init, Measure::Ticks, limits, succ)
+}
+
 /// How far one search (each of [`optimum`]'s phases) may go before it
 /// stops with the lower bound proved so far.
 #[derive(Clone, Copy, Debug)]

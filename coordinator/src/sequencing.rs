@@ -21,8 +21,17 @@
 //! leaves the fewest goals undone at the end, then the cheapest in all,
 //! wins; the auction's, repaired, where they tie.
 //!
+//! A greedy chain misses the order where the first goal is bought dearer
+//! so that the rest come cheap: a rag that wipes the monitor's dust and,
+//! soaked, its stain is soaked before the first wipe (grasp, soak, walk,
+//! wipe, wipe: 5 ticks), where the chain wipes the dust first since it is
+//! the cheaper goal and walks back to soak (7). So up to [`MAX_PERMUTED`]
+//! goals every order is weighed, the prefixes shared; one of the three
+//! above wins a tie.
+//!
 //! Bounded: small worlds only (a kept grounding), at most
-//! [`MAX_CHAINED`] goals per robot, since each step costs a relaxed pass.
+//! [`MAX_CHAINED`] goals per robot, since each step costs a relaxed pass;
+//! every order only up to [`MAX_PERMUTED`] (64 projected steps for four).
 
 use hbt_planning::{Costs, Planner};
 use hbt_protocol::action::holds;
@@ -30,6 +39,12 @@ use hbt_protocol::{AtomSet, Literal, RobotIdx};
 
 /// Goals per robot beyond which the auction's order is kept.
 pub const MAX_CHAINED: usize = 16;
+
+/// Goals per robot up to which every order is weighed.
+pub const MAX_PERMUTED: usize = 4;
+
+/// States one search for a goal's plan expands at most.
+const MAX_SEARCHED: usize = 64;
 
 /// Later goals an achiever's tie is weighed against at most (as the
 /// robot's own extension does).
@@ -45,7 +60,22 @@ pub fn best_order(
     costs: &Costs,
 ) -> Vec<Literal> {
     let repaired = |o: Vec<Literal>| planner.order_by_conflicts(o, state, costs, Some((robot, &[])), false);
-    if goals.len() < 3 || goals.len() > MAX_CHAINED || !planner.is_grounded() {
+    if goals.len() < 2 || goals.len() > MAX_CHAINED || !planner.is_grounded() {
+        return repaired(goals);
+    }
+    // Searched plans where the robot can do each goal alone from here;
+    // otherwise (a parcel only the drone can bring) the relaxed measure
+    // for every order, as before: a searched goal beside a relaxed one
+    // would be weighed by two measures.
+    let actions = planner.own_actions(robot).filter(|actions| {
+        goals.iter().all(|g| {
+            holds(state, g)
+                || planner
+                    .search_plan(robot, actions, &[*g], state, MAX_SEARCHED, &|_| 0)
+                    .is_some()
+        })
+    });
+    if actions.is_none() && goals.len() < 3 {
         return repaired(goals);
     }
     let w = World {
@@ -53,13 +83,30 @@ pub fn best_order(
         robot,
         state,
         costs,
+        actions,
     };
     let chained = w.chain(goals.clone());
-    let candidates = [repaired(goals), repaired(chained.clone()), chained];
-    let scores: Vec<(usize, u32)> = candidates.iter().map(|o| w.score(o)).collect();
+    let n = goals.len();
+    let candidates = [repaired(goals.clone()), repaired(chained.clone()), chained];
+    let scores: Vec<Score> = candidates.iter().map(|o| w.score(o)).collect();
     let best = (0..candidates.len()).min_by_key(|&k| (scores[k], k)).unwrap_or(0);
-    candidates.into_iter().nth(best).expect("three orders")
+    let mut best = (
+        scores[best],
+        candidates.into_iter().nth(best).expect("three orders"),
+    );
+    if n <= MAX_PERMUTED && w.actions.is_some() {
+        let mut prefix = Vec::with_capacity(n);
+        let mut found: Option<(Score, Vec<Literal>)> = None;
+        w.every_order(&goals, &mut prefix, &None, (0, 0), &mut found);
+        if let Some(f) = found.filter(|f| f.0 < best.0) {
+            best = f;
+        }
+    }
+    best.1
 }
+
+/// An order's measure, the least best (see [`World::score`]).
+type Score = (usize, u32, u32);
 
 /// One robot's goals weighed from the team's state.
 struct World<'a> {
@@ -67,6 +114,9 @@ struct World<'a> {
     robot: RobotIdx,
     state: &'a AtomSet,
     costs: &'a Costs,
+    /// The robot's ground actions, for the search of its plans (`None`
+    /// where the world is too large, see [`Planner::own_actions`]).
+    actions: Option<std::sync::Arc<Vec<hbt_protocol::GroundAction>>>,
 }
 
 impl World<'_> {
@@ -88,17 +138,57 @@ impl World<'_> {
         g: &Literal,
         later: &[Literal],
     ) -> Option<Option<(AtomSet, Costs)>> {
+        match self.step(&at, g, later)? {
+            (None, _) => Some(at),
+            (next, _) => Some(next),
+        }
+    }
+
+    /// [`World::after`] with `at` borrowed (`None` for the world where
+    /// `g` holds there already), and how many actions the projection took:
+    /// the achiever and the relaxed plans of its unmet preconditions, each
+    /// action once. That count, unlike the estimate (which adds up the
+    /// preconditions' costs, so the grasp of a rag to be soaked and then
+    /// wiped with counts twice), tells a goal bought dearer for the next.
+    fn step(
+        &self,
+        at: &Option<(AtomSet, Costs)>,
+        g: &Literal,
+        later: &[Literal],
+    ) -> Option<(Option<(AtomSet, Costs)>, u32)> {
         let (s, c) = at.as_ref().map_or((self.state, self.costs), |(s, c)| (s, c));
         if holds(s, g) {
-            return Some(at);
+            return Some((None, 0));
         }
-        let (op, cost) = self.planner.best_achiever(self.robot, g, s, c, &[*g])?;
         let later: Vec<Literal> = later
             .iter()
             .filter(|l| !holds(s, l))
             .take(MAX_LATER_GOALS)
             .copied()
             .collect();
+        if let Some(actions) = &self.actions {
+            let tie = |end: &AtomSet| {
+                let costs = self.planner.h_add(end);
+                later.iter().fold(0u32, |sum, l| {
+                    sum.saturating_add(crate::allocation::estimate(
+                        self.planner,
+                        &costs,
+                        end,
+                        self.robot,
+                        l,
+                        &[*l],
+                    ))
+                })
+            };
+            if let Some(plan) = self
+                .planner
+                .search_plan(self.robot, actions, &[*g], s, MAX_SEARCHED, &tie)
+            {
+                let costs = self.planner.h_add(&plan.end);
+                return Some((Some((plan.end, costs)), plan.ticks));
+            }
+        }
+        let (op, cost) = self.planner.best_achiever(self.robot, g, s, c, &[*g])?;
         let op = match later.is_empty() {
             true => op,
             false => {
@@ -106,26 +196,79 @@ impl World<'_> {
                     .cheapest_for_later_goals(self.robot, g, op, cost, &later, s, c, &[*g], &|_| 0)
             }
         };
+        // Without a search, the estimates alone (the measure before it).
+        let length = match self.actions {
+            Some(_) => self.planner.relaxed_plan_length(&op.pre, s, c) + 1,
+            None => 0,
+        };
         let next = self.planner.project(&op, s, c);
         let next_costs = self.planner.h_add(&next);
-        Some(Some((next, next_costs)))
+        Some((Some((next, next_costs)), length))
     }
 
     /// An order's projected outcome: how many of its goals do not hold once
-    /// the last is achieved, and the sum of the robot's estimates, each from
+    /// the last is achieved, how many actions the projection took (see
+    /// [`World::step`]), and the sum of the robot's estimates, each from
     /// where the goals before it leave the world.
-    fn score(&self, order: &[Literal]) -> (usize, u32) {
+    fn score(&self, order: &[Literal]) -> Score {
         let mut here: Option<(AtomSet, Costs)> = None;
-        let mut total = 0u32;
+        let (mut actions, mut total) = (0u32, 0u32);
         for (k, g) in order.iter().enumerate() {
             total = total.saturating_add(self.estimate(&here, g));
-            match self.after(here, g, &order[k + 1..]) {
-                Some(next) => here = next,
-                None => return (usize::MAX, hbt_planning::INF),
+            match self.step(&here, g, &order[k + 1..]) {
+                Some((next, n)) => {
+                    actions = actions.saturating_add(n);
+                    if next.is_some() {
+                        here = next;
+                    }
+                }
+                None => return (usize::MAX, hbt_planning::INF, hbt_planning::INF),
             }
         }
         let end = here.as_ref().map_or(self.state, |(s, _)| s);
-        (order.iter().filter(|g| !holds(end, g)).count(), total)
+        (order.iter().filter(|g| !holds(end, g)).count(), actions, total)
+    }
+
+    /// Every order of `goals` that begins with `prefix` (whose goals are
+    /// marked taken; the world after them `here`, their projected actions
+    /// and estimates `sums`), the best by [`World::score`]'s measure kept
+    /// in `found`, the first found where they tie.
+    fn every_order(
+        &self,
+        goals: &[Literal],
+        prefix: &mut Vec<usize>,
+        here: &Option<(AtomSet, Costs)>,
+        sums: (u32, u32),
+        found: &mut Option<(Score, Vec<Literal>)>,
+    ) {
+        if prefix.len() == goals.len() {
+            let end = here.as_ref().map_or(self.state, |(s, _)| s);
+            let score = (goals.iter().filter(|g| !holds(end, g)).count(), sums.0, sums.1);
+            if found.as_ref().is_none_or(|f| score < f.0) {
+                *found = Some((score, prefix.iter().map(|&k| goals[k]).collect()));
+            }
+            return;
+        }
+        for k in 0..goals.len() {
+            if prefix.contains(&k) {
+                continue;
+            }
+            let g = &goals[k];
+            let estimate = self.estimate(here, g);
+            let later: Vec<Literal> = (0..goals.len())
+                .filter(|j| *j != k && !prefix.contains(j))
+                .map(|j| goals[j])
+                .collect();
+            // An order through a goal nobody can tell the end of is no
+            // better than the three weighed already.
+            let Some((next, n)) = self.step(here, g, &later) else {
+                continue;
+            };
+            prefix.push(k);
+            let sums = (sums.0.saturating_add(n), sums.1.saturating_add(estimate));
+            self.every_order(goals, prefix, next.as_ref().map_or(here, |_| &next), sums, found);
+            prefix.pop();
+        }
     }
 
     /// `goals` (the auction's order) chained greedily: each next the one

@@ -17,11 +17,13 @@ mod grounding;
 mod later_goals;
 mod projection;
 mod relaxed;
+mod search;
 pub mod symmetry;
 
 pub use grounding::GROUND_LIMIT;
 
 pub use relaxed::Costs;
+pub use search::{MAX_SEARCHED_ACTIONS, SearchedPlan};
 
 use hbt_protocol::action::{GroundAction, holds};
 use hbt_protocol::atom::{Atom, Literal};
@@ -138,6 +140,9 @@ pub struct Planner {
     budget: AtomicU64,
     /// Estimates that reached the budget.
     budget_hits: AtomicU64,
+    /// Each robot's ground actions, for [`Planner::search_plan`] (see
+    /// [`Planner::own_actions`]).
+    own_actions: Mutex<HashMap<RobotIdx, Option<Arc<Vec<GroundAction>>>>>,
     /// Each robot's fixed facts, for telling interchangeable robots apart
     /// (see [`symmetry`]).
     static_signatures: symmetry::StaticSignatures,
@@ -251,6 +256,7 @@ impl Planner {
             memos: Mutex::new(Vec::new()),
             budget: AtomicU64::new(default_budget()),
             budget_hits: AtomicU64::new(0),
+            own_actions: Mutex::new(HashMap::new()),
         }
     }
 
@@ -1004,6 +1010,21 @@ impl Planner {
     /// `walk_relaxed_plan`).
     pub fn relaxed_plan_actions(&self, lit: &Literal, state: &AtomSet, costs: &Costs) -> Vec<GroundAction> {
         self.relaxed_plan(lit, state, costs, None).actions
+    }
+
+    /// How many actions the relaxed plans of `lits` from `state` take
+    /// together, each action once (FF's count): unlike h_add's sum, it does
+    /// not count twice the grasp two literals both need.
+    pub fn relaxed_plan_length(&self, lits: &[Literal], state: &AtomSet, costs: &Costs) -> u32 {
+        let mut actions: Vec<GroundAction> = Vec::new();
+        for l in lits.iter().filter(|l| !holds(state, l)) {
+            for a in self.relaxed_plan_actions(l, state, costs) {
+                if !actions.contains(&a) {
+                    actions.push(a);
+                }
+            }
+        }
+        actions.len() as u32
     }
 
     /// A set holding the static facts and `atoms`.

@@ -196,3 +196,31 @@ fn a_bounded_search_finds_only_cheaper_achievers() {
         ("r1.Grab(box, b)", 2)
     );
 }
+
+/// The bounded search of one robot's plan keeps the deletes the relaxed
+/// estimate drops: to hold the box *and* stand at `a` again, the robot
+/// walks back (3 ticks), where h_add counts `at(r1, a)` as held (2).
+#[test]
+fn a_searched_plan_walks_back_where_the_relaxed_estimate_stays() {
+    let (p, s) = planner(common::BASIC, &[("mover", common::MOVER)]);
+    let state = p.state_with(s.init.iter().copied());
+    let goal = [lit(&s, "holding(r1, box)"), lit(&s, "at(r1, a)")];
+    let costs = p.h_add(&state);
+    let relaxed: u32 = goal.iter().map(|l| p.cost(&costs, &state, l)).sum();
+    assert_eq!(relaxed, 2);
+    let actions = p
+        .own_actions(RobotIdx(0))
+        .expect("a small world's ground actions");
+    let plan = p
+        .search_plan(RobotIdx(0), &actions, &goal, &state, 64, &|_| 0)
+        .expect("a plan");
+    let named: Vec<String> = plan.actions.iter().map(|a| s.domain.fmt_action(a)).collect();
+    assert_eq!(named, ["r1.Move(a, b)", "r1.Grab(box, b)", "r1.Move(b, a)"]);
+    assert_eq!(plan.ticks, 3);
+    assert!(goal.iter().all(|l| holds(&plan.end, l)));
+    // Bounded: with no state to expand, no plan.
+    assert!(
+        p.search_plan(RobotIdx(0), &actions, &goal, &state, 0, &|_| 0)
+            .is_none()
+    );
+}

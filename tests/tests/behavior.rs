@@ -424,6 +424,7 @@ fn the_manipulator_cleans_fills_cooks_switches_folds_and_carries_a_full_bowl() {
         // Pouring the can over each pot, not dipping each pot into the
         // can: the robot holds the can for the next (6 ticks, was 13).
         "water_three_pots",
+        "wipe_the_dust_and_the_stain_off_a_plate",
     ] {
         let opt = runs(&report.records, "B", activity, Method::Optimal);
         let hbt = runs(&report.records, "B", activity, Method::Hbt);
@@ -451,7 +452,7 @@ fn the_manipulator_cleans_fills_cooks_switches_folds_and_carries_a_full_bowl() {
     let mut opts = options(2);
     opts.bench.methods = vec![Method::Hbt];
     let team = behavior::run_behavior(both, &opts, &mut |_, _, _| {});
-    assert_eq!(team.records.len(), 30);
+    assert_eq!(team.records.len(), 32);
     let mut team_sum = 0;
     for r in &team.records {
         assert!(r.success, "B+S3 {}: {}", r.task, r.note);
@@ -595,6 +596,37 @@ fn an_idle_teammate_opens_the_cabinet_for_the_manipulators_next_goal() {
         team.result.ticks,
         alone.result.ticks
     );
+}
+
+/// hbt's ticks and the optimum's on one household activity for team B
+/// (the manipulator alone), one trial.
+fn hbt_and_the_optimum(activity: &str) -> (u64, u64) {
+    let dir = behavior::activity_dir(&household());
+    let kb = Knowledge::read(&Knowledge::beside(&dir)).unwrap();
+    let converted = behavior::convert_all(&dir, &kb, &[Team::Manipulator], &[activity.into()]).unwrap();
+    let report = behavior::run_behavior(converted, &options(1), &mut |_, _, _| {});
+    let ticks = |m: Method| {
+        let r = runs(&report.records, "B", activity, m);
+        assert!(
+            r.len() == 1 && r[0].success,
+            "{activity} {m:?}: {:?}",
+            r.first().map(|r| &r.note)
+        );
+        r[0].ticks.unwrap()
+    };
+    (ticks(Method::Hbt), ticks(Method::Optimal))
+}
+
+/// Two goals on one plate, dust (the rag dry) and a stain (the rag soaked
+/// at the sink): the cheaper alone comes first by the estimate, and then
+/// the robot walks back to the sink. Every order of a robot's few goals
+/// is weighed by its searched plan (`hbt_coordinator::sequencing`): the
+/// rag is soaked first and both are wiped in one visit, the optimum (7
+/// ticks; 9 before).
+#[test]
+fn the_rag_is_soaked_before_the_first_wipe_so_one_visit_does_both() {
+    let (h, o) = hbt_and_the_optimum("wipe_the_dust_and_the_stain_off_a_plate");
+    assert_eq!(h, o, "hbt {h} ticks, the optimum {o}");
 }
 
 fn recipes() -> PathBuf {
