@@ -36,6 +36,7 @@
 use hbt_planning::{Costs, Planner};
 use hbt_protocol::action::holds;
 use hbt_protocol::{AtomSet, Literal, RobotIdx};
+use std::collections::HashMap;
 
 /// Goals per robot beyond which the auction's order is kept.
 pub const MAX_CHAINED: usize = 16;
@@ -63,28 +64,33 @@ pub fn best_order(
     if goals.len() < 2 || goals.len() > MAX_CHAINED || !planner.is_grounded() {
         return repaired(goals);
     }
-    // Searched plans where the robot can do each goal alone from here;
-    // otherwise (a parcel only the drone can bring) the relaxed measure
-    // for every order, as before: a searched goal beside a relaxed one
-    // would be weighed by two measures.
-    let actions = planner.own_actions(robot).filter(|actions| {
-        goals.iter().all(|g| {
-            holds(state, g)
-                || planner
-                    .search_plan(robot, actions, &[*g], state, MAX_SEARCHED, &|_| 0)
-                    .is_some()
-        })
-    });
-    if actions.is_none() && goals.len() < 3 {
-        return repaired(goals);
-    }
-    let w = World {
+    let mut w = World {
         planner,
         robot,
         state,
         costs,
-        actions,
+        actions: planner.own_actions(robot),
+        searched: Default::default(),
     };
+    // Searched plans where the robot can do each goal alone from here;
+    // otherwise (a parcel only the drone can bring) the relaxed measure
+    // for every order, as before: a searched goal beside a relaxed one
+    // would be weighed by two measures.
+    let alone = (0..goals.len()).all(|k| {
+        let others: Vec<Literal> = goals
+            .iter()
+            .enumerate()
+            .filter(|(j, _)| *j != k)
+            .map(|(_, g)| *g)
+            .collect();
+        holds(state, &goals[k]) || w.search(state, &goals[k], &others).is_some()
+    });
+    if !alone {
+        w.actions = None;
+    }
+    if w.actions.is_none() && goals.len() < 3 {
+        return repaired(goals);
+    }
     let chained = w.chain(goals.clone());
     let n = goals.len();
     let candidates = [repaired(goals.clone()), repaired(chained.clone()), chained];
@@ -108,6 +114,9 @@ pub fn best_order(
 /// An order's measure, the least best (see [`World::score`]).
 type Score = (usize, u32, u32);
 
+/// A search asked for: from a state, a goal, the later goals (sorted).
+type Asked = (AtomSet, Literal, Vec<Literal>);
+
 /// One robot's goals weighed from the team's state.
 struct World<'a> {
     planner: &'a Planner,
@@ -117,6 +126,9 @@ struct World<'a> {
     /// The robot's ground actions, for the search of its plans (`None`
     /// where the world is too large, see [`Planner::own_actions`]).
     actions: Option<std::sync::Arc<Vec<hbt_protocol::GroundAction>>>,
+    /// The searches made, by state, goal and later goals: the three
+    /// orders weighed first are among the orders weighed after.
+    searched: std::cell::RefCell<HashMap<Asked, Option<(AtomSet, u32)>>>,
 }
 
 impl World<'_> {
@@ -166,27 +178,11 @@ impl World<'_> {
             .take(MAX_LATER_GOALS)
             .copied()
             .collect();
-        if let Some(actions) = &self.actions {
-            let tie = |end: &AtomSet| {
-                let costs = self.planner.h_add(end);
-                later.iter().fold(0u32, |sum, l| {
-                    sum.saturating_add(crate::allocation::estimate(
-                        self.planner,
-                        &costs,
-                        end,
-                        self.robot,
-                        l,
-                        &[*l],
-                    ))
-                })
-            };
-            if let Some(plan) = self
-                .planner
-                .search_plan(self.robot, actions, &[*g], s, MAX_SEARCHED, &tie)
-            {
-                let costs = self.planner.h_add(&plan.end);
-                return Some((Some((plan.end, costs)), plan.ticks));
-            }
+        if self.actions.is_some()
+            && let Some((end, ticks)) = self.search(s, g, &later)
+        {
+            let costs = self.planner.h_add(&end);
+            return Some((Some((end, costs)), ticks));
         }
         let (op, cost) = self.planner.best_achiever(self.robot, g, s, c, &[*g])?;
         let op = match later.is_empty() {
@@ -204,6 +200,46 @@ impl World<'_> {
         let next = self.planner.project(&op, s, c);
         let next_costs = self.planner.h_add(&next);
         Some((Some((next, next_costs)), length))
+    }
+
+    /// The robot's searched plan for `g` from `s` (see
+    /// [`Planner::search_plan`]), among equally short ones the one after
+    /// which `later` is cheapest: where it ends and its ticks; `None`
+    /// without the robot's actions or where the search finds none within
+    /// its bound. Kept per state, goal and later goals.
+    fn search(&self, s: &AtomSet, g: &Literal, later: &[Literal]) -> Option<(AtomSet, u32)> {
+        let actions = self.actions.as_ref()?;
+        let later: Vec<Literal> = later
+            .iter()
+            .filter(|l| !holds(s, l))
+            .take(MAX_LATER_GOALS)
+            .copied()
+            .collect();
+        let mut key_later = later.clone();
+        key_later.sort();
+        let key = (s.clone(), *g, key_later);
+        if let Some(hit) = self.searched.borrow().get(&key) {
+            return hit.clone();
+        }
+        let tie = |end: &AtomSet| {
+            let costs = self.planner.h_add(end);
+            later.iter().fold(0u32, |sum, l| {
+                sum.saturating_add(crate::allocation::estimate(
+                    self.planner,
+                    &costs,
+                    end,
+                    self.robot,
+                    l,
+                    &[*l],
+                ))
+            })
+        };
+        let found = self
+            .planner
+            .search_plan(self.robot, actions, &[*g], s, MAX_SEARCHED, &tie)
+            .map(|p| (p.end, p.ticks));
+        self.searched.borrow_mut().insert(key, found.clone());
+        found
     }
 
     /// An order's projected outcome: how many of its goals do not hold once

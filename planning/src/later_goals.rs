@@ -9,6 +9,9 @@ use hbt_protocol::{AtomSet, GroundAction, Literal, RobotIdx};
 /// Equally cheap achievers weighed against each other at most this many.
 const MAX_TIED: usize = 4;
 
+/// States one search of [`Planner::least_searched`] expands at most.
+const MAX_SEARCHED: usize = 128;
+
 impl Planner {
     /// Among achievers as cheap as `op` (at `cost`, with `penalty`), the one
     /// after which the robot's later goals are cheapest (h_add from the
@@ -56,6 +59,9 @@ impl Planner {
                 .iter()
                 .fold(0u32, |sum, g| sum.saturating_add(self.cost(&c, &after, g)))
         };
+        if let Some(k) = self.least_searched(robot, &tied, later, belief) {
+            return tied.swap_remove(k);
+        }
         let mut best = 0;
         let mut best_score = score(&tied[0]);
         for (k, o) in tied.iter().enumerate().skip(1) {
@@ -65,5 +71,56 @@ impl Planner {
             }
         }
         tied.swap_remove(best)
+    }
+
+    /// Among `tied`, the one whose searched plan (see
+    /// [`Planner::search_plan`]: its preconditions' plan and its own
+    /// ticks) and the searched plan of the next of `later` from where it
+    /// leaves the world take the fewest ticks together, the earlier where
+    /// they tie; `None` where a search finds nothing within its bound for
+    /// one of them, or they all tie (the relaxed measure decides then).
+    ///
+    /// By h_add, soaking the keg in the disinfectant and spreading the
+    /// disinfectant over the keg cost the same, and so they do from the
+    /// projection, which never deletes; searched, the bottle is fetched
+    /// and carried to the keg, and the towel for the next goal is where
+    /// the bottle was (4 + 5 ticks), where the keg goes to the bottle and
+    /// the towel (3 + 3).
+    fn least_searched(
+        &self,
+        robot: RobotIdx,
+        tied: &[Operator],
+        later: &[Literal],
+        belief: &AtomSet,
+    ) -> Option<usize> {
+        let actions = self.own_actions(robot)?;
+        let d = self.domain();
+        let next = later.iter().find(|l| !hbt_protocol::action::holds(belief, l));
+        let mut totals = Vec::with_capacity(tied.len());
+        for o in tied {
+            // Every precondition, not the unmet alone: the robot stands at
+            // the keg now, and would not once it has fetched the bottle.
+            let (mut end, ticks) = match o.pre.iter().all(|p| hbt_protocol::action::holds(belief, p)) {
+                true => (belief.clone(), 0),
+                false => {
+                    let p = self.search_plan(robot, &actions, &o.pre, belief, MAX_SEARCHED, &|_| 0)?;
+                    (p.end, p.ticks)
+                }
+            };
+            o.action.apply(d, &mut end);
+            let then = match next {
+                Some(l) if !hbt_protocol::action::holds(&end, l) => {
+                    self.search_plan(robot, &actions, &[*l], &end, MAX_SEARCHED, &|_| 0)?
+                        .ticks
+                }
+                _ => 0,
+            };
+            totals.push(ticks.saturating_add(o.duration).saturating_add(then));
+        }
+        let least = *totals.iter().min()?;
+        if totals.iter().all(|&t| t == least) {
+            return None;
+        }
+        totals.iter().position(|&t| t == least)
     }
 }

@@ -93,13 +93,17 @@ impl Planner {
             sum.min(INF)
         };
         // Every state reached, with its parent and the action from there.
+        // A state's estimate is deferred (as in the optimum's A*): it is
+        // queued with its parent's less the step, and costed (a relaxed
+        // pass) only when it comes off the queue; one whose estimate then
+        // raises its f goes back in. Most states generated never are.
         let mut states: Vec<Reached> = vec![(state.clone(), None, 0)];
         let mut best: HashMap<AtomSet, u32> = HashMap::from([(state.clone(), 0)]);
-        let mut open = BinaryHeap::from([Reverse((h(state), 0u32, 0usize))]);
+        let mut open = BinaryHeap::from([Reverse((0u32, 0u32, 0usize, false))]);
         let mut ends: Vec<usize> = Vec::new();
         let mut cheapest = INF;
         let mut expanded = 0usize;
-        while let Some(Reverse((f, g, i))) = open.pop() {
+        while let Some(Reverse((f, g, i, costed))) = open.pop() {
             // Past the first plan's length by the estimate: the search is
             // done (the estimate may be off, so the plan is short, not
             // proved shortest).
@@ -117,6 +121,20 @@ impl Planner {
                 ends.push(i);
                 continue;
             }
+            let here = match costed {
+                true => f.saturating_sub(g),
+                false => {
+                    let v = h(&states[i].0);
+                    if v >= INF {
+                        continue;
+                    }
+                    if g.saturating_add(v) > f {
+                        open.push(Reverse((g.saturating_add(v), g, i, true)));
+                        continue;
+                    }
+                    v
+                }
+            };
             expanded += 1;
             if expanded > max_expanded {
                 break;
@@ -127,17 +145,15 @@ impl Planner {
                 }
                 let mut next = states[i].0.clone();
                 a.apply(d, &mut next);
-                let ng = g.saturating_add(duration(a));
+                let step = duration(a);
+                let ng = g.saturating_add(step);
                 if best.get(&next).is_some_and(|&b| b <= ng) {
                     continue;
                 }
                 best.insert(next.clone(), ng);
-                let f = ng.saturating_add(h(&next));
-                if f >= INF {
-                    continue;
-                }
+                let f = ng.saturating_add(here.saturating_sub(step));
                 states.push((next, Some((i, k)), ng));
-                open.push(Reverse((f, ng, states.len() - 1)));
+                open.push(Reverse((f, ng, states.len() - 1, false)));
             }
         }
         let end = ends.iter().copied().min_by_key(|&e| (tie(&states[e].0), e))?;

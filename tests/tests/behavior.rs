@@ -425,6 +425,7 @@ fn the_manipulator_cleans_fills_cooks_switches_folds_and_carries_a_full_bowl() {
         // can: the robot holds the can for the next (6 ticks, was 13).
         "water_three_pots",
         "wipe_the_dust_and_the_stain_off_a_plate",
+        "dust_and_oil_a_pan",
     ] {
         let opt = runs(&report.records, "B", activity, Method::Optimal);
         let hbt = runs(&report.records, "B", activity, Method::Hbt);
@@ -452,7 +453,7 @@ fn the_manipulator_cleans_fills_cooks_switches_folds_and_carries_a_full_bowl() {
     let mut opts = options(2);
     opts.bench.methods = vec![Method::Hbt];
     let team = behavior::run_behavior(both, &opts, &mut |_, _, _| {});
-    assert_eq!(team.records.len(), 32);
+    assert_eq!(team.records.len(), 34);
     let mut team_sum = 0;
     for r in &team.records {
         assert!(r.success, "B+S3 {}: {}", r.task, r.note);
@@ -622,10 +623,23 @@ fn hbt_and_the_optimum(activity: &str) -> (u64, u64) {
 /// the robot walks back to the sink. Every order of a robot's few goals
 /// is weighed by its searched plan (`hbt_coordinator::sequencing`): the
 /// rag is soaked first and both are wiped in one visit, the optimum (7
-/// ticks; 9 before).
+/// ticks; 8 before).
 #[test]
 fn the_rag_is_soaked_before_the_first_wipe_so_one_visit_does_both() {
     let (h, o) = hbt_and_the_optimum("wipe_the_dust_and_the_stain_off_a_plate");
+    assert_eq!(h, o, "hbt {h} ticks, the optimum {o}");
+}
+
+/// Oiling a pan: dipping the pan into the bottle and spreading the bottle
+/// over the pan cost the same by h_add, and the same from the relaxed
+/// projection, which never deletes; but the bottle must be fetched and
+/// carried to the pan, and the rag for the dust is where the bottle was.
+/// The robot's equally cheap achievers are weighed by searched plans
+/// (`Planner::cheapest_for_later_goals`): the pan goes to the oil and the
+/// rag, the optimum (6 ticks; 8 before).
+#[test]
+fn the_pan_goes_to_the_oil_and_the_rag_not_the_oil_to_the_pan() {
+    let (h, o) = hbt_and_the_optimum("dust_and_oil_a_pan");
     assert_eq!(h, o, "hbt {h} ticks, the optimum {o}");
 }
 
