@@ -114,6 +114,17 @@ pub fn best_order(
 /// An order's measure, the least best (see [`World::score`]).
 type Score = (usize, u32, u32);
 
+/// Those of `later` that do not hold in `s`, the first
+/// [`MAX_LATER_GOALS`] of them.
+fn pending(s: &AtomSet, later: &[Literal]) -> Vec<Literal> {
+    later
+        .iter()
+        .filter(|l| !holds(s, l))
+        .take(MAX_LATER_GOALS)
+        .copied()
+        .collect()
+}
+
 /// A search asked for: from a state, a goal, the later goals (sorted).
 type Asked = (AtomSet, Literal, Vec<Literal>);
 
@@ -172,12 +183,7 @@ impl World<'_> {
         if holds(s, g) {
             return Some((None, 0));
         }
-        let later: Vec<Literal> = later
-            .iter()
-            .filter(|l| !holds(s, l))
-            .take(MAX_LATER_GOALS)
-            .copied()
-            .collect();
+        let later = pending(s, later);
         if self.actions.is_some()
             && let Some((end, ticks)) = self.search(s, g, &later)
         {
@@ -209,12 +215,7 @@ impl World<'_> {
     /// its bound. Kept per state, goal and later goals.
     fn search(&self, s: &AtomSet, g: &Literal, later: &[Literal]) -> Option<(AtomSet, u32)> {
         let actions = self.actions.as_ref()?;
-        let later: Vec<Literal> = later
-            .iter()
-            .filter(|l| !holds(s, l))
-            .take(MAX_LATER_GOALS)
-            .copied()
-            .collect();
+        let later = pending(s, later);
         let mut key_later = later.clone();
         key_later.sort();
         let key = (s.clone(), *g, key_later);
