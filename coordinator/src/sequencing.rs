@@ -29,9 +29,20 @@
 //! goals every order is weighed, the prefixes shared; one of the three
 //! above wins a tie.
 //!
+//! The projection itself: where the robot can reach each of its goals
+//! alone, each goal's step is the robot's searched plan
+//! ([`Planner::search_plan`], with deletes: after walking to the sink it
+//! is no longer where it was), measured in ticks; the relaxed projection
+//! made the walk back to soak the rag free. Where some goal needs
+//! another robot (S2's parcel only the drone can bring down), every order
+//! is weighed by the relaxed measure as before: a searched goal beside a
+//! relaxed one would be weighed by two measures (S2 T16 took 11 ticks for
+//! 8 when they were).
+//!
 //! Bounded: small worlds only (a kept grounding), at most
 //! [`MAX_CHAINED`] goals per robot, since each step costs a relaxed pass;
-//! every order only up to [`MAX_PERMUTED`] (64 projected steps for four).
+//! every order only up to [`MAX_PERMUTED`] (325 projected steps for five,
+//! each search kept for the orders that share its prefix).
 
 use hbt_planning::{Costs, Planner};
 use hbt_protocol::action::holds;
@@ -42,7 +53,7 @@ use std::collections::HashMap;
 pub const MAX_CHAINED: usize = 16;
 
 /// Goals per robot up to which every order is weighed.
-pub const MAX_PERMUTED: usize = 4;
+pub const MAX_PERMUTED: usize = 5;
 
 /// States one search for a goal's plan expands at most.
 const MAX_SEARCHED: usize = 64;

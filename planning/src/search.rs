@@ -37,15 +37,21 @@ pub const MAX_SEARCHED_ACTIONS: usize = 4_000;
 /// action (index) from there, and the ticks so far.
 type Reached = (AtomSet, Option<(usize, usize)>, u32);
 
+/// Grounded operators (the whole team's) up to which plans are searched:
+/// each state a search costs reads every one of them (a relaxed pass), so
+/// in a larger world a decision would take seconds (a depot of 15 robots
+/// and 45 goals: Alex's first tick 61 ms before the search, 4 s with it).
+pub const MAX_SEARCHED_OPERATORS: usize = 20_000;
+
 /// Goal states of the cheapest plan compared at most by their `tie`.
 const MAX_TIED_ENDS: usize = 8;
 
 impl Planner {
     /// `robot`'s ground actions, for [`Planner::search_plan`]: in a small
-    /// world only (a kept grounding), up to [`MAX_SEARCHED_ACTIONS`];
-    /// listed once per planner.
+    /// world only (a kept grounding of at most [`MAX_SEARCHED_OPERATORS`]),
+    /// up to [`MAX_SEARCHED_ACTIONS`]; listed once per planner.
     pub fn own_actions(&self, robot: RobotIdx) -> Option<Arc<Vec<GroundAction>>> {
-        if !self.is_grounded() {
+        if !self.is_grounded() || self.grounded_operators() > MAX_SEARCHED_OPERATORS {
             return None;
         }
         let mut kept = self.own_actions.lock().unwrap_or_else(|e| e.into_inner());
