@@ -179,11 +179,13 @@ impl World<'_> {
     }
 
     /// [`World::after`] with `at` borrowed (`None` for the world where
-    /// `g` holds there already), and how many actions the projection took:
-    /// the achiever and the relaxed plans of its unmet preconditions, each
-    /// action once. That count, unlike the estimate (which adds up the
-    /// preconditions' costs, so the grasp of a rag to be soaked and then
-    /// wiped with counts twice), tells a goal bought dearer for the next.
+    /// `g` holds there already), and the step's length: the ticks of the
+    /// robot's searched plan (see [`World::search`]); where the search
+    /// finds none within its bound, the relaxed plans' actions, each once
+    /// (unlike h_add's sum, which counts twice the grasp of a rag to be
+    /// soaked and then wiped with); without the robot's actions (some goal
+    /// needs another robot), 0, so that the estimates alone decide, as
+    /// before.
     fn step(
         &self,
         at: &Option<(AtomSet, Costs)>,

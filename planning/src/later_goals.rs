@@ -14,8 +14,10 @@ const MAX_SEARCHED: usize = 128;
 
 impl Planner {
     /// Among achievers as cheap as `op` (at `cost`, with `penalty`), the one
-    /// after which the robot's later goals are cheapest (h_add from the
-    /// projected state, see `Planner::project`), `op` where they tie. Three
+    /// the robot's searched plans say is quickest with its next goal after
+    /// it (see `least_searched` below); where a search cannot tell,
+    /// the one after which the robot's later goals are cheapest (h_add from
+    /// the projected state, see `Planner::project`), `op` where they tie. Three
     /// pots to water with a can: dipping each pot into the can and pouring
     /// the can over it cost the same for one pot, but after pouring the robot
     /// holds the can for the next two (4 ticks against 8). A small world only

@@ -23,7 +23,7 @@ pub mod symmetry;
 pub use grounding::GROUND_LIMIT;
 
 pub use relaxed::Costs;
-pub use search::{MAX_SEARCHED_ACTIONS, SearchedPlan};
+pub use search::{MAX_SEARCHED_ACTIONS, MAX_SEARCHED_OPERATORS, SearchedPlan};
 
 use hbt_protocol::action::{GroundAction, holds};
 use hbt_protocol::atom::{Atom, Literal};

@@ -4,8 +4,10 @@
 //! The relaxed projection ([`Planner::project`]) never deletes: after the
 //! robot walks to the sink, it is still where it was, and a towel in hand
 //! leaves the hand free. Two orders of a robot's goals then look the same
-//! where one walks back and puts a tool down twice more (`clean_a_beer_keg`:
-//! wipe, then soak the keg, 8 ticks; soak, then wipe, 6). A best-first
+//! where one walks back to soak the rag (`clean_a_flat_panel_monitor`:
+//! wipe the dust, then soak for the stain, 7 ticks; soak first, 5). And
+//! two achievers look the same where one carries a bottle there and back
+//! (`clean_a_beer_keg`, see `Planner::cheapest_for_later_goals`). A best-first
 //! search over the robot's own ground actions, with deletes, gives the
 //! plan's true length and where it leaves the world; it is bounded in
 //! states expanded, and the caller falls back on the relaxed projection
@@ -33,10 +35,6 @@ pub struct SearchedPlan {
 /// [`Planner::own_actions`] has none and callers estimate as before.
 pub const MAX_SEARCHED_ACTIONS: usize = 4_000;
 
-/// A state the search reached: the state, its parent's index with the
-/// action (index) from there, and the ticks so far.
-type Reached = (AtomSet, Option<(usize, usize)>, u32);
-
 /// Grounded operators (the whole team's) up to which plans are searched:
 /// each state a search costs reads every one of them (a relaxed pass), so
 /// in a larger world a decision would take seconds (a depot of 15 robots
@@ -45,6 +43,10 @@ pub const MAX_SEARCHED_OPERATORS: usize = 20_000;
 
 /// Goal states of the cheapest plan compared at most by their `tie`.
 const MAX_TIED_ENDS: usize = 8;
+
+/// A state the search reached: the state, its parent's index with the
+/// action (index) from there, and the ticks so far.
+type Reached = (AtomSet, Option<(usize, usize)>, u32);
 
 impl Planner {
     /// `robot`'s ground actions, for [`Planner::search_plan`]: in a small
@@ -83,10 +85,7 @@ impl Planner {
         tie: &dyn Fn(&AtomSet) -> u32,
     ) -> Option<SearchedPlan> {
         let d = self.domain();
-        let duration = |a: &GroundAction| {
-            let kind = d.robots[a.robot.index()].kind;
-            d.kinds[kind].actions[a.schema as usize].duration.max(1)
-        };
+        let duration = |a: &GroundAction| d.schema(a).duration.max(1);
         let done = |s: &AtomSet| goal.iter().all(|l| holds(s, l));
         let h = |s: &AtomSet| -> u32 {
             let mut costs: Option<Costs> = None;
