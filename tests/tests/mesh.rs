@@ -185,6 +185,10 @@ fn a_router_lost_mid_mission_hands_its_robots_to_another() {
         "the mission got going"
     );
     routers.kill("b");
+    let killed_ms = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .unwrap()
+        .as_millis() as u64;
     let out = p.wait(Duration::from_secs(60));
     for f in &out {
         assert_eq!(f.code, Some(0), "{} exited {:?}: {}", f.label, f.code, f.stderr);
@@ -209,9 +213,14 @@ fn a_router_lost_mid_mission_hands_its_robots_to_another() {
             out[0].stdout
         );
     }
+    // The router went mid-mission: the robots dial B first (zenoh's client
+    // takes its endpoints in order), and the arm's actions came after B was
+    // killed. Whether the sim saw the robots' tokens go depends on which is
+    // first, the new link or the old one's loss: not asserted.
     assert!(
-        about("arm", "robot_gone") || about("rover", "robot_gone"),
-        "the router went mid-mission: {}",
+        sim.iter().any(|r| r.u64("time_ms").is_some_and(|t| t > killed_ms)
+            && r.completes(&d, "arm.PutOn(bottle, counter_spot)")),
+        "the arm acted after the router went: {}",
         out[0].stdout
     );
     assert!(!sim.iter().any(|r| r.kind() == "robot_lost"), "no robot lost");
