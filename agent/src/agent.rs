@@ -4,7 +4,9 @@
 
 use crate::adapter::RobotAdapter;
 use crate::engine::{Engine, StartRules};
-use crate::extension::{conflict_at_start, extend_locally, reground, reground_above, resolve_conflict};
+use crate::extension::{
+    conflict_at_start, extend_locally, reground, reground_above, resolve_conflict, shortcut_at_start,
+};
 use hbt_planning::Planner;
 use hbt_protocol::belief::Belief;
 use hbt_protocol::message::{
@@ -344,6 +346,7 @@ impl<A: RobotAdapter> Agent<A> {
             // branch moves before that condition below, and the tick runs
             // again.
             let conflicts = std::cell::RefCell::new(Vec::new());
+            let shortcuts = std::cell::RefCell::new(Vec::new());
             let may_start = |id: NodeId, a: &hbt_protocol::GroundAction| {
                 if !protected.is_empty() {
                     let effects = a.effects(&domain, belief.state());
@@ -351,20 +354,36 @@ impl<A: RobotAdapter> Agent<A> {
                         return false;
                     }
                 }
-                match conflict_at_start(
+                if conflict_at_start(
                     &self.planner,
                     tree,
                     id,
                     a,
                     belief.state(),
                     &mut IdAllocator::robot(me),
-                ) {
-                    Some(_) => {
-                        conflicts.borrow_mut().push((id, a.clone()));
-                        false
-                    }
-                    None => true,
+                )
+                .is_some()
+                {
+                    conflicts.borrow_mut().push((id, a.clone()));
+                    return false;
                 }
+                // A step towards an extension that another action of the
+                // robot's completes now: that one starts instead.
+                if shortcut_at_start(
+                    &self.planner,
+                    tree,
+                    id,
+                    a,
+                    belief.state(),
+                    &protected,
+                    &mut IdAllocator::robot(me),
+                )
+                .is_some()
+                {
+                    shortcuts.borrow_mut().push((id, a.clone()));
+                    return false;
+                }
+                true
             };
             // Work while waiting (see `StartRules::while_waiting`): an action
             // past a step that waits for another robot starts when it can run
@@ -387,9 +406,13 @@ impl<A: RobotAdapter> Agent<A> {
                 &self.served,
             );
             let conflicts = conflicts.into_inner();
+            let shortcuts = shortcuts.into_inner();
             self.last_visited = out.visited;
             self.last_trace = out.trace;
-            held |= out.held.iter().any(|h| !conflicts.iter().any(|(c, _)| c == h));
+            held |= out
+                .held
+                .iter()
+                .any(|h| !conflicts.iter().chain(&shortcuts).any(|(c, _)| c == h));
             if let Some((id, action)) = conflicts.first()
                 && round < MAX_EXTENSIONS_PER_TICK
                 && let Some((root, condition, mv, before)) = conflict_at_start(
@@ -410,6 +433,32 @@ impl<A: RobotAdapter> Agent<A> {
                     action: action.clone(),
                     patches: vec![mv],
                     moved_before: Some(before),
+                });
+                continue;
+            }
+            if let Some((id, action)) = shortcuts.first()
+                && round < MAX_EXTENSIONS_PER_TICK
+                && let Some((root, condition, patch, instead)) = shortcut_at_start(
+                    &self.planner,
+                    &self.tree,
+                    *id,
+                    action,
+                    self.belief.state(),
+                    &protected,
+                    &mut self.ids,
+                )
+            {
+                let applied = self
+                    .tree
+                    .apply(&patch)
+                    .expect("a local patch of the current version applies");
+                self.engine.forget(&applied.removed, &mut self.adapter);
+                report.local.push(LocalExtension {
+                    node: root,
+                    condition,
+                    action: instead,
+                    patches: vec![patch],
+                    moved_before: None,
                 });
                 continue;
             }

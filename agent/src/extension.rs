@@ -311,6 +311,105 @@ pub fn reground_above(
     }
 }
 
+/// A shortcut at the start of an action. `action` (node `action_node`) is
+/// a step towards the local extensions above its own: each one's condition
+/// `c` waits for `action` and then at least its own action. When another
+/// action of the robot makes `c` true and can start now, taking no longer
+/// than those two, the extension of `c` is replaced by it, so that it
+/// starts instead. Grounded when the towel lay on the floor, the robot's
+/// way to fold it was to fold it there; the dog has since put it in the
+/// basket the robot stands at, and the robot would take it out, lay it on
+/// the floor and fold it there (the dog then putting it back), where it
+/// can fold it in the basket at once.
+///
+/// Not taken when the shortcut undoes a goal passed before (earlier in
+/// the root Sequence), a condition checked before it (the conflict rule)
+/// or one of `protected`. Only local extensions are weighed, from the
+/// nearest up, and the first shortcut found wins; the walk is bounded by
+/// the tree's depth. Returns the extension replaced, its condition, the
+/// patch and the action that starts instead.
+pub fn shortcut_at_start(
+    planner: &Planner,
+    tree: &Tree,
+    action_node: hbt_protocol::NodeId,
+    action: &GroundAction,
+    belief: &AtomSet,
+    protected: &[Literal],
+    ids: &mut IdAllocator,
+) -> Option<(hbt_protocol::NodeId, Literal, Patch, GroundAction)> {
+    let d = planner.domain();
+    let robot = action.robot;
+    let is_local = |e: u32| {
+        matches!(
+            tree.slot(e).tag,
+            NodeTag::Expansion {
+                by: ExpandedBy::Local,
+                ..
+            }
+        )
+    };
+    let own = tree.parent(tree.parent(tree.find(action_node)?)?)?;
+    if !is_local(own) {
+        return None;
+    }
+    let step = d.schema(action).duration;
+    let mut e = tree.parent(tree.parent(own)?)?;
+    while is_local(e) {
+        let NodeTag::Expansion { condition, .. } = tree.slot(e).tag else {
+            return None;
+        };
+        let seq = *tree.slot(e).children.last()?;
+        let NodeKind::Action(old) = &tree.slot(*tree.slot(seq).children.last()?).kind else {
+            return None;
+        };
+        let within = step.saturating_add(d.schema(old).duration);
+        let passed = std::cell::OnceCell::new();
+        let mut found = None;
+        planner.for_each_own_operator_making(robot, &condition, &mut |op| {
+            let a = &op.action;
+            let fits = op.pre.iter().all(|p| holds(belief, p))
+                && a != old
+                && a != action
+                && d.schema(a).duration <= within
+                && a.unmet_pre(d, belief).is_none()
+                && {
+                    let passed: &Vec<Literal> = passed.get_or_init(|| {
+                        tree.goals_passed_before(e)
+                            .into_iter()
+                            .filter(|l| holds(belief, l))
+                            .collect()
+                    });
+                    let effects = a.effects(d, belief);
+                    !passed.iter().chain(protected).any(|l| effects.undoes(l))
+                }
+                && resolve_conflict(
+                    planner,
+                    tree,
+                    tree.slot(e).id,
+                    a,
+                    belief,
+                    &mut IdAllocator::robot(robot),
+                )
+                .is_none();
+            if fits {
+                found = Some(op);
+            }
+            !fits
+        });
+        if let Some(op) = found {
+            let mut above = tree.ancestor_conditions(e);
+            above.push(condition);
+            // Every precondition holds: no estimate is needed to order them.
+            let costs = planner.h_add(belief);
+            let target = tree.slot(e).id;
+            let patch = local_expansion(planner, tree, target, condition, &op, belief, &costs, &above, ids);
+            return Some((target, condition, patch, op.action));
+        }
+        e = tree.parent(tree.parent(e)?)?;
+    }
+    None
+}
+
 /// The patch that replaces node `target` by the local extension of
 /// `condition` with `op`'s action, its preconditions in order; `above` are
 /// the conditions being achieved above it (`condition` among them).

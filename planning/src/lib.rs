@@ -440,9 +440,23 @@ impl Planner {
     /// until `f` returns false (a thousand robots' `PutOn` need not all be
     /// made to find that there are more than a few).
     pub fn for_each_operator_making(&self, lit: &Literal, f: &mut dyn FnMut(Operator) -> bool) {
+        self.for_each_making(None, lit, f)
+    }
+
+    /// [`Planner::for_each_operator_making`] for `robot`'s operators only.
+    pub fn for_each_own_operator_making(
+        &self,
+        robot: RobotIdx,
+        lit: &Literal,
+        f: &mut dyn FnMut(Operator) -> bool,
+    ) {
+        self.for_each_making(Some(robot), lit, f)
+    }
+
+    fn for_each_making(&self, robot: Option<RobotIdx>, lit: &Literal, f: &mut dyn FnMut(Operator) -> bool) {
         let sources = self.sources(lit);
         let mut go_on = true;
-        for (r, k) in sources.entries(&self.domain, None) {
+        for (r, k) in sources.entries(&self.domain, robot) {
             let src = k.of(r, self.domain.robots[r.index()].object);
             self.for_each_binding(&src, None, &mut |b| {
                 go_on = f(self.operator(&src, b));

@@ -426,6 +426,7 @@ fn the_manipulator_cleans_fills_cooks_switches_folds_and_carries_a_full_bowl() {
         "water_three_pots",
         "wipe_the_dust_and_the_stain_off_a_plate",
         "dust_and_oil_a_pan",
+        "fold_the_towels_in_the_basket",
     ] {
         let opt = runs(&report.records, "B", activity, Method::Optimal);
         let hbt = runs(&report.records, "B", activity, Method::Hbt);
@@ -453,7 +454,7 @@ fn the_manipulator_cleans_fills_cooks_switches_folds_and_carries_a_full_bowl() {
     let mut opts = options(2);
     opts.bench.methods = vec![Method::Hbt];
     let team = behavior::run_behavior(both, &opts, &mut |_, _, _| {});
-    assert_eq!(team.records.len(), 34);
+    assert_eq!(team.records.len(), 36);
     let mut team_sum = 0;
     for r in &team.records {
         assert!(r.success, "B+S3 {}: {}", r.task, r.note);
@@ -602,12 +603,17 @@ fn an_idle_teammate_opens_the_cabinet_for_the_manipulators_next_goal() {
 /// hbt's ticks and the optimum's on one household activity for team B
 /// (the manipulator alone), one trial.
 fn hbt_and_the_optimum(activity: &str) -> (u64, u64) {
+    hbt_and_the_optimum_of(Team::Manipulator, activity)
+}
+
+/// [`hbt_and_the_optimum`] for `team`.
+fn hbt_and_the_optimum_of(team: Team, activity: &str) -> (u64, u64) {
     let dir = behavior::activity_dir(&household());
     let kb = Knowledge::read(&Knowledge::beside(&dir)).unwrap();
-    let converted = behavior::convert_all(&dir, &kb, &[Team::Manipulator], &[activity.into()]).unwrap();
+    let converted = behavior::convert_all(&dir, &kb, &[team], &[activity.into()]).unwrap();
     let report = behavior::run_behavior(converted, &options(1), &mut |_, _, _| {});
     let ticks = |m: Method| {
-        let r = runs(&report.records, "B", activity, m);
+        let r = runs(&report.records, team.scenario(), activity, m);
         assert!(
             r.len() == 1 && r[0].success,
             "{activity} {m:?}: {:?}",
@@ -641,6 +647,30 @@ fn the_rag_is_soaked_before_the_first_wipe_so_one_visit_does_both() {
 fn the_pan_goes_to_the_oil_and_the_rag_not_the_oil_to_the_pan() {
     let (h, o) = hbt_and_the_optimum("dust_and_oil_a_pan");
     assert_eq!(h, o, "hbt {h} ticks, the optimum {o}");
+}
+
+/// Two towels to fold and put in the hamper, in team B+S3: the
+/// manipulator folds the first on the floor while the dog carries the
+/// second to the hamper, and the arm the first. The manipulator's way to
+/// fold the second was grounded while it lay on the floor: fold it there.
+/// It would have taken the towel out of the hamper, laid it on the floor
+/// and folded it there, the dog then carrying it back (8 ticks). An action
+/// of its own that completes the extension now starts instead of the step
+/// towards it (`hbt_agent::extension::shortcut_at_start`): it folds the
+/// towel in the hamper it stands at, 4 ticks against the optimum's 3 (the
+/// optimum has the manipulator walk to the hamper while the arm and the
+/// dog carry, and fold there once).
+#[test]
+fn a_towel_a_teammate_put_in_the_hamper_is_folded_there() {
+    let (_, team) = alone_and_with_the_team("fold_the_towels_in_the_basket");
+    assert!(
+        done(&team, "robot.Fold(towel_2, hamper_1)") || done(&team, "robot.Fold(towel_1, hamper_1)"),
+        "{:?}",
+        team.result
+    );
+    assert!(!done(&team, "robot.Grasp(towel_2, hamper_1)") && !done(&team, "robot.Grasp(towel_1, hamper_1)"));
+    let (h, o) = hbt_and_the_optimum_of(Team::ManipulatorAndPaper, "fold_the_towels_in_the_basket");
+    assert!(h <= o + 1, "hbt {h} ticks, the optimum {o}");
 }
 
 fn recipes() -> PathBuf {
