@@ -40,7 +40,10 @@
 //! 8 when they were).
 //!
 //! Bounded: small worlds only (a kept grounding), at most
-//! [`MAX_CHAINED`] goals per robot, since each step costs a relaxed pass;
+//! [`MAX_CHAINED`] goals per robot, since each step costs a relaxed pass
+//! (the chain `n` passes and `n²/2` estimates; sixty-four covers
+//! BEHAVIOR's snack of twelve chips, each covered three times, that the
+//! auction's order had the robot fetch each topping for each chip);
 //! every order only up to [`MAX_PERMUTED`] (325 projected steps for five,
 //! each search kept for the orders that share its prefix).
 
@@ -49,8 +52,10 @@ use hbt_protocol::action::holds;
 use hbt_protocol::{AtomSet, Literal, RobotIdx};
 use std::collections::HashMap;
 
-/// Goals per robot beyond which the auction's order is kept.
-pub const MAX_CHAINED: usize = 16;
+/// Goals per robot beyond which the auction's order is kept (16 before:
+/// `making_a_snack`'s 37 went to the robot chip by chip, 157 ticks
+/// against 113 chained).
+pub const MAX_CHAINED: usize = 64;
 
 /// Goals per robot up to which every order is weighed.
 pub const MAX_PERMUTED: usize = 5;

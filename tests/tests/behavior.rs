@@ -347,6 +347,20 @@ fn household() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("fixtures/behavior/household")
 }
 
+/// The household fixtures but the nine pans (`wet_and_oil_nine_pans`):
+/// at the default budget the optimum takes a minute to prove its 22 ticks
+/// over every order of eighteen goals, so its own test gives it a small
+/// budget.
+fn household_families() -> Vec<String> {
+    let mut out: Vec<String> = std::fs::read_dir(behavior::activity_dir(&household()))
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .filter(|a| a != "wet_and_oil_nine_pans")
+        .collect();
+    out.sort();
+    out
+}
+
 /// Team B, BEHAVIOR's own robot: one case of each family of household work
 /// (`tests/fixtures/behavior/household/`), each converted with the
 /// knowledge base's facts and solved by hbt within 10 % of the optimum's
@@ -355,7 +369,7 @@ fn household() -> PathBuf {
 fn the_manipulator_cleans_fills_cooks_switches_folds_and_carries_a_full_bowl() {
     let dir = behavior::activity_dir(&household());
     let kb = Knowledge::read(&Knowledge::beside(&dir)).unwrap();
-    let converted = behavior::convert_all(&dir, &kb, &[Team::Manipulator], &[]).unwrap();
+    let converted = behavior::convert_all(&dir, &kb, &[Team::Manipulator], &household_families()).unwrap();
     let text = |activity: &str| {
         let s = converted.suites[&Team::Manipulator]
             .iter()
@@ -450,7 +464,7 @@ fn the_manipulator_cleans_fills_cooks_switches_folds_and_carries_a_full_bowl() {
     // With the paper's three beside it, every case is done, and in fewer
     // ticks in all than by the manipulator alone (Alex hands the carrying
     // to the quadruped and the arm).
-    let both = behavior::convert_all(&dir, &kb, &[Team::ManipulatorAndPaper], &[]).unwrap();
+    let both = behavior::convert_all(&dir, &kb, &[Team::ManipulatorAndPaper], &household_families()).unwrap();
     let mut opts = options(2);
     opts.bench.methods = vec![Method::Hbt];
     let team = behavior::run_behavior(both, &opts, &mut |_, _, _| {});
@@ -608,10 +622,17 @@ fn hbt_and_the_optimum(activity: &str) -> (u64, u64) {
 
 /// [`hbt_and_the_optimum`] for `team`.
 fn hbt_and_the_optimum_of(team: Team, activity: &str) -> (u64, u64) {
+    hbt_and_the_optimum_within(team, activity, hbt_baselines::MAX_EXPANSIONS)
+}
+
+/// [`hbt_and_the_optimum_of`] with the optimum's search budget given.
+fn hbt_and_the_optimum_within(team: Team, activity: &str, budget: usize) -> (u64, u64) {
     let dir = behavior::activity_dir(&household());
     let kb = Knowledge::read(&Knowledge::beside(&dir)).unwrap();
     let converted = behavior::convert_all(&dir, &kb, &[team], &[activity.into()]).unwrap();
-    let report = behavior::run_behavior(converted, &options(1), &mut |_, _, _| {});
+    let mut opts = options(1);
+    opts.bench.optimal_budget = budget;
+    let report = behavior::run_behavior(converted, &opts, &mut |_, _, _| {});
     let ticks = |m: Method| {
         let r = runs(&report.records, team.scenario(), activity, m);
         assert!(
@@ -671,6 +692,20 @@ fn a_towel_a_teammate_put_in_the_hamper_is_folded_there() {
     assert!(!done(&team, "robot.Grasp(towel_2, hamper_1)") && !done(&team, "robot.Grasp(towel_1, hamper_1)"));
     let (h, o) = hbt_and_the_optimum_of(Team::ManipulatorAndPaper, "fold_the_towels_in_the_basket");
     assert!(h <= o + 1, "hbt {h} ticks, the optimum {o}");
+}
+
+/// Nine pans each to be wetted from the bucket and oiled from the bottle:
+/// eighteen goals for one robot, which the auction hands out pan by pan.
+/// Chained from the projected state (`hbt_coordinator::sequencing`, up
+/// to `MAX_CHAINED` goals), each next goal is the one cheapest from where
+/// the last leaves the robot: with the bottle in hand, the next pan's
+/// oil. The robot takes each container in hand once, the optimum (22
+/// ticks; 36 when only 16 goals were chained and it dipped each pan into
+/// both in turn).
+#[test]
+fn eighteen_goals_are_chained_so_each_container_is_taken_once() {
+    let (h, o) = hbt_and_the_optimum_within(Team::Manipulator, "wet_and_oil_nine_pans", 1_000);
+    assert_eq!(h, o, "hbt {h} ticks, the optimum {o}");
 }
 
 fn recipes() -> PathBuf {
