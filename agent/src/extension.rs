@@ -122,7 +122,7 @@ pub fn extend_locally(
     }
     // Small worlds only: in a large one nothing of this runs per extension.
     let later = if planner.is_grounded() {
-        later_goals(tree, s, belief)
+        later_goals(tree, s)
     } else {
         Vec::new()
     };
@@ -159,9 +159,10 @@ pub fn extend_locally(
 /// Later goals a tie is weighed against at most.
 const MAX_LATER_GOALS: usize = 8;
 
-/// The goals of the root Sequence after the one slot `s` is in that do not
-/// hold, the next [`MAX_LATER_GOALS`] of them.
-fn later_goals(tree: &Tree, s: u32, belief: &AtomSet) -> Vec<Literal> {
+/// The goals of the root Sequence after the one slot `s` is in, the next
+/// [`MAX_LATER_GOALS`] of them: those that hold too, since an achiever
+/// may undo one (the pan taken off the counter to be dipped in the oil).
+fn later_goals(tree: &Tree, s: u32) -> Vec<Literal> {
     let mut top = s;
     while let Some(p) = tree.parent(top) {
         if p == Tree::ROOT_SLOT {
@@ -175,7 +176,6 @@ fn later_goals(tree: &Tree, s: u32, belief: &AtomSet) -> Vec<Literal> {
         .skip_while(|&&c| c != top)
         .skip(1)
         .filter_map(|&c| tree.checked_condition(c))
-        .filter(|l| !holds(belief, l))
         .take(MAX_LATER_GOALS)
         .collect()
 }

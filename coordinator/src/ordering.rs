@@ -28,7 +28,10 @@
 //! undoes it (the jar is closed, and the sausages go in it; the rag is on
 //! its shelf, and it wipes the table): it is achieved again after that one,
 //! instead of standing in its way as a goal already passed, which the
-//! robot's extension would go around at any price. Alex gives a goal held
+//! robot's extension would go around at any price. Not where an equally
+//! cheap way of the other keeps it (the oil poured over the pan where it
+//! stands, not the pan dipped into the bottle): the goal then stays a goal
+//! passed, and the robot's extension takes the way that keeps it. Alex gives a goal held
 //! back to the robot that bids best once it may go, right after the goals
 //! it waited for in that robot's tree (the jar is closed while the robot is
 //! at it).
@@ -179,7 +182,9 @@ pub fn waits(planner: &Planner, goals: &[Literal], state: &AtomSet, costs: &Cost
             // rag on its shelf, taken to wipe the table): it is achieved
             // again after that one, not kept in the way of it.
             for &i in &partners[j] {
-                if after[i].as_ref().is_some_and(|a| !holds(a, &g2)) {
+                if after[i].as_ref().is_some_and(|a| !holds(a, &g2))
+                    && !kept_by_a_cheapest_way(planner, &goals[i], &g2, state, costs)
+                {
                     out[j].push(i);
                 }
             }
@@ -208,6 +213,40 @@ pub fn waits(planner: &Planner, goals: &[Literal], state: &AtomSet, costs: &Cost
         }
     }
     out
+}
+
+/// Achievers of a goal looked at, at most, for one that keeps a goal
+/// holding (see [`kept_by_a_cheapest_way`]).
+const MAX_ACHIEVERS_LOOKED_AT: usize = 64;
+
+/// Whether some achiever of `h` (any robot's) as cheap as its cheapest
+/// keeps `g` (which holds in `state`) holding, projected from `state`.
+/// The lens is on the camera and to be covered with disinfectant: dipped
+/// into the bottle it must come off the camera, but the bottle poured over
+/// it where it is costs the same and leaves it there; the lens then does
+/// not wait to be put back, and stays a goal passed, which the robot's
+/// extension keeps. Looks at the first [`MAX_ACHIEVERS_LOOKED_AT`]
+/// achievers only.
+fn kept_by_a_cheapest_way(
+    planner: &Planner,
+    h: &Literal,
+    g: &Literal,
+    state: &AtomSet,
+    costs: &Costs,
+) -> bool {
+    let Some((_, least)) = planner.best_any(h, costs) else {
+        return false;
+    };
+    let (mut looked, mut kept) = (0usize, false);
+    planner.for_each_operator_making(h, &mut |op| {
+        looked += 1;
+        if planner.op_cost(&op, state, costs) <= least {
+            let s = planner.project(&op, state, costs);
+            kept = holds(&s, h) && holds(&s, g);
+        }
+        !kept && looked < MAX_ACHIEVERS_LOOKED_AT
+    });
+    kept
 }
 
 /// Whether achieving `h` the cheapest way from `after_g` (a state where `g`

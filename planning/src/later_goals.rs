@@ -78,7 +78,8 @@ impl Planner {
     /// Among `tied`, the one whose searched plan (see
     /// [`Planner::search_plan`]: its preconditions' plan and its own
     /// ticks) and the searched plan of the next of `later` from where it
-    /// leaves the world take the fewest ticks together, the earlier where
+    /// leaves the world (with the goals of `later` that hold now and not
+    /// there) take the fewest ticks together, the earlier where
     /// they tie; `None` where a search finds nothing within its bound for
     /// one of them, or they all tie (the relaxed measure decides then).
     ///
@@ -97,7 +98,8 @@ impl Planner {
     ) -> Option<usize> {
         let actions = self.own_actions(robot)?;
         let d = self.domain();
-        let next = later.iter().find(|l| !hbt_protocol::action::holds(belief, l));
+        let holds = hbt_protocol::action::holds;
+        let next = later.iter().find(|l| !holds(belief, l));
         let mut totals = Vec::with_capacity(tied.len());
         for o in tied {
             // Every precondition, not the unmet alone: the robot stands at
@@ -110,12 +112,23 @@ impl Planner {
                 }
             };
             o.action.apply(d, &mut end);
-            let then = match next {
-                Some(l) if !hbt_protocol::action::holds(&end, l) => {
-                    self.search_plan(robot, &actions, &[*l], &end, MAX_SEARCHED, &|_| 0)?
+            // The next goal to do, and the later ones that hold now but
+            // not where this leaves the world (the lens taken off the
+            // camera to be dipped is to be put back).
+            let mut then_goals: Vec<Literal> = later
+                .iter()
+                .filter(|l| holds(belief, l) && !holds(&end, l))
+                .copied()
+                .collect();
+            if let Some(l) = next.filter(|l| !holds(&end, l)) {
+                then_goals.push(*l);
+            }
+            let then = match then_goals.is_empty() {
+                true => 0,
+                false => {
+                    self.search_plan(robot, &actions, &then_goals, &end, MAX_SEARCHED, &|_| 0)?
                         .ticks
                 }
-                _ => 0,
             };
             totals.push(ticks.saturating_add(o.duration).saturating_add(then));
         }

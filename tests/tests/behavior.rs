@@ -441,6 +441,7 @@ fn the_manipulator_cleans_fills_cooks_switches_folds_and_carries_a_full_bowl() {
         "wipe_the_dust_and_the_stain_off_a_plate",
         "dust_and_oil_a_pan",
         "fold_the_towels_in_the_basket",
+        "oil_the_pan_where_it_stands",
     ] {
         let opt = runs(&report.records, "B", activity, Method::Optimal);
         let hbt = runs(&report.records, "B", activity, Method::Hbt);
@@ -468,7 +469,7 @@ fn the_manipulator_cleans_fills_cooks_switches_folds_and_carries_a_full_bowl() {
     let mut opts = options(2);
     opts.bench.methods = vec![Method::Hbt];
     let team = behavior::run_behavior(both, &opts, &mut |_, _, _| {});
-    assert_eq!(team.records.len(), 36);
+    assert_eq!(team.records.len(), 38);
     let mut team_sum = 0;
     for r in &team.records {
         assert!(r.success, "B+S3 {}: {}", r.task, r.note);
@@ -705,6 +706,20 @@ fn a_towel_a_teammate_put_in_the_hamper_is_folded_there() {
 #[test]
 fn eighteen_goals_are_chained_so_each_container_is_taken_once() {
     let (h, o) = hbt_and_the_optimum_within(Team::Manipulator, "wet_and_oil_nine_pans", 1_000);
+    assert_eq!(h, o, "hbt {h} ticks, the optimum {o}");
+}
+
+/// The pan stands on the counter, where a goal wants it, and is to be
+/// oiled: dipping it into the bottle on the floor and pouring the bottle
+/// over it cost the same, but the dip takes the pan off the counter.
+/// Alex does not hold the goal that holds back to be achieved again
+/// (`hbt_coordinator::ordering`: an equally cheap way keeps it), and the
+/// robot's tie rule weighs what each way undoes of the goals after it
+/// (`Planner::cheapest_for_later_goals`): the bottle goes to the pan, the
+/// optimum (3 ticks; 6 before).
+#[test]
+fn a_pan_that_stands_where_a_goal_wants_it_is_oiled_there() {
+    let (h, o) = hbt_and_the_optimum("oil_the_pan_where_it_stands");
     assert_eq!(h, o, "hbt {h} ticks, the optimum {o}");
 }
 
