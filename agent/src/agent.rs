@@ -369,18 +369,9 @@ impl<A: RobotAdapter> Agent<A> {
                 }
                 // A step towards an extension that another action of the
                 // robot's completes now: that one starts instead.
-                if shortcut_at_start(
-                    &self.planner,
-                    tree,
-                    id,
-                    a,
-                    belief.state(),
-                    &protected,
-                    &mut IdAllocator::robot(me),
-                )
-                .is_some()
+                if let Some(found) = shortcut_at_start(&self.planner, tree, id, a, belief.state(), &protected)
                 {
-                    shortcuts.borrow_mut().push((id, a.clone()));
+                    shortcuts.borrow_mut().push((id, found));
                     return false;
                 }
                 true
@@ -409,10 +400,13 @@ impl<A: RobotAdapter> Agent<A> {
             let shortcuts = shortcuts.into_inner();
             self.last_visited = out.visited;
             self.last_trace = out.trace;
-            held |= out
-                .held
-                .iter()
-                .any(|h| !conflicts.iter().chain(&shortcuts).any(|(c, _)| c == h));
+            held |= out.held.iter().any(|h| {
+                !conflicts
+                    .iter()
+                    .map(|(c, _)| c)
+                    .chain(shortcuts.iter().map(|(c, _)| c))
+                    .any(|c| c == h)
+            });
             if let Some((id, action)) = conflicts.first()
                 && round < MAX_EXTENSIONS_PER_TICK
                 && let Some((root, condition, mv, before)) = conflict_at_start(
@@ -436,27 +430,19 @@ impl<A: RobotAdapter> Agent<A> {
                 });
                 continue;
             }
-            if let Some((id, action)) = shortcuts.first()
+            if let Some((_, found)) = shortcuts.first()
                 && round < MAX_EXTENSIONS_PER_TICK
-                && let Some((root, condition, patch, instead)) = shortcut_at_start(
-                    &self.planner,
-                    &self.tree,
-                    *id,
-                    action,
-                    self.belief.state(),
-                    &protected,
-                    &mut self.ids,
-                )
             {
+                let patch = found.patch(&self.planner, &self.tree, self.belief.state(), &mut self.ids);
                 let applied = self
                     .tree
                     .apply(&patch)
                     .expect("a local patch of the current version applies");
                 self.engine.forget(&applied.removed, &mut self.adapter);
                 report.local.push(LocalExtension {
-                    node: root,
-                    condition,
-                    action: instead,
+                    node: found.target,
+                    condition: found.condition,
+                    action: found.op.action.clone(),
                     patches: vec![patch],
                     moved_before: None,
                 });

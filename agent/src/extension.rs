@@ -326,8 +326,8 @@ pub fn reground_above(
 /// the root Sequence), a condition checked before it (the conflict rule)
 /// or one of `protected`. Only local extensions are weighed, from the
 /// nearest up, and the first shortcut found wins; the walk is bounded by
-/// the tree's depth. Returns the extension replaced, its condition, the
-/// patch and the action that starts instead.
+/// the tree's depth. The patch is made by [`Shortcut::patch`], once the
+/// tick has found it (the tree does not change in between).
 pub fn shortcut_at_start(
     planner: &Planner,
     tree: &Tree,
@@ -335,8 +335,7 @@ pub fn shortcut_at_start(
     action: &GroundAction,
     belief: &AtomSet,
     protected: &[Literal],
-    ids: &mut IdAllocator,
-) -> Option<(hbt_protocol::NodeId, Literal, Patch, GroundAction)> {
+) -> Option<Shortcut> {
     let d = planner.domain();
     let robot = action.robot;
     let is_local = |e: u32| {
@@ -397,17 +396,48 @@ pub fn shortcut_at_start(
             !fits
         });
         if let Some(op) = found {
-            let mut above = tree.ancestor_conditions(e);
-            above.push(condition);
-            // Every precondition holds: no estimate is needed to order them.
-            let costs = planner.h_add(belief);
-            let target = tree.slot(e).id;
-            let patch = local_expansion(planner, tree, target, condition, &op, belief, &costs, &above, ids);
-            return Some((target, condition, patch, op.action));
+            return Some(Shortcut {
+                target: tree.slot(e).id,
+                condition,
+                op,
+            });
         }
         e = tree.parent(tree.parent(e)?)?;
     }
     None
+}
+
+/// What [`shortcut_at_start`] found: the extension to replace, its
+/// condition, and the operator whose action starts instead.
+#[derive(Clone, Debug)]
+pub struct Shortcut {
+    pub target: hbt_protocol::NodeId,
+    pub condition: Literal,
+    pub op: hbt_planning::Operator,
+}
+
+impl Shortcut {
+    /// The patch that replaces the extension by the shortcut's (for `tree`,
+    /// the tree it was found in).
+    pub fn patch(&self, planner: &Planner, tree: &Tree, belief: &AtomSet, ids: &mut IdAllocator) -> Patch {
+        let s = tree.find(self.target).expect("a shortcut of the current tree");
+        let mut above = tree.ancestor_conditions(s);
+        above.push(self.condition);
+        // Every precondition holds; h_add orders them (all at no cost) and
+        // spots their conflicts as for any extension.
+        let costs = planner.h_add(belief);
+        local_expansion(
+            planner,
+            tree,
+            self.target,
+            self.condition,
+            &self.op,
+            belief,
+            &costs,
+            &above,
+            ids,
+        )
+    }
 }
 
 /// The patch that replaces node `target` by the local extension of

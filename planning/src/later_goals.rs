@@ -104,7 +104,7 @@ impl Planner {
         for o in tied {
             // Every precondition, not the unmet alone: the robot stands at
             // the keg now, and would not once it has fetched the bottle.
-            let (mut end, ticks) = match o.pre.iter().all(|p| hbt_protocol::action::holds(belief, p)) {
+            let (mut end, ticks) = match o.pre.iter().all(|p| holds(belief, p)) {
                 true => (belief.clone(), 0),
                 false => {
                     let p = self.search_plan(robot, &actions, &o.pre, belief, MAX_SEARCHED, &|_| 0)?;

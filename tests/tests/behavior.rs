@@ -618,15 +618,11 @@ fn an_idle_teammate_opens_the_cabinet_for_the_manipulators_next_goal() {
 /// hbt's ticks and the optimum's on one household activity for team B
 /// (the manipulator alone), one trial.
 fn hbt_and_the_optimum(activity: &str) -> (u64, u64) {
-    hbt_and_the_optimum_of(Team::Manipulator, activity)
+    hbt_and_the_optimum_within(Team::Manipulator, activity, hbt_baselines::MAX_EXPANSIONS)
 }
 
-/// [`hbt_and_the_optimum`] for `team`.
-fn hbt_and_the_optimum_of(team: Team, activity: &str) -> (u64, u64) {
-    hbt_and_the_optimum_within(team, activity, hbt_baselines::MAX_EXPANSIONS)
-}
-
-/// [`hbt_and_the_optimum_of`] with the optimum's search budget given.
+/// [`hbt_and_the_optimum`] for `team`, with the optimum's search budget
+/// given; the optimum must be proved, not a lower bound.
 fn hbt_and_the_optimum_within(team: Team, activity: &str, budget: usize) -> (u64, u64) {
     let dir = behavior::activity_dir(&household());
     let kb = Knowledge::read(&Knowledge::beside(&dir)).unwrap();
@@ -637,7 +633,7 @@ fn hbt_and_the_optimum_within(team: Team, activity: &str, budget: usize) -> (u64
     let ticks = |m: Method| {
         let r = runs(&report.records, team.scenario(), activity, m);
         assert!(
-            r.len() == 1 && r[0].success,
+            r.len() == 1 && r[0].success && !r[0].note.contains("lower bound"),
             "{activity} {m:?}: {:?}",
             r.first().map(|r| &r.note)
         );
@@ -691,7 +687,11 @@ fn a_towel_a_teammate_put_in_the_hamper_is_folded_there() {
         team.result
     );
     assert!(!done(&team, "robot.Grasp(towel_2, hamper_1)") && !done(&team, "robot.Grasp(towel_1, hamper_1)"));
-    let (h, o) = hbt_and_the_optimum_of(Team::ManipulatorAndPaper, "fold_the_towels_in_the_basket");
+    let (h, o) = hbt_and_the_optimum_within(
+        Team::ManipulatorAndPaper,
+        "fold_the_towels_in_the_basket",
+        hbt_baselines::MAX_EXPANSIONS,
+    );
     assert!(h <= o + 1, "hbt {h} ticks, the optimum {o}");
 }
 
